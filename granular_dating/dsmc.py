@@ -1,0 +1,631 @@
+"""Direct simulation Monte Carlo of the homogeneous Boltzmann equation for smooth spheres.
+
+The gas is spatially homogeneous: only velocities are simulated.  Identical smooth 3-D
+spheres collide with the hard-sphere rate (proportional to the relative speed ``|g|``) and
+lose normal relative velocity according to any restitution law ``eps(x)`` of
+:mod:`granular_dating.restitution` (or a constant ``eps``), with the impact parameter
+
+    x = delta * g_n^(1/5),        g_n = |g . e| in units of sqrt(T0),
+
+which equals ``delta' * (g_n / v0)^(1/5)`` with ``delta' = delta (2 u)^(1/10)`` and
+``v0 = sqrt(2 T)`` (physics.md; :func:`impact_parameter` states both forms).
+
+Units: velocities in ``sqrt(T0)`` (``T0`` the initial temperature per unit mass, so that the
+initial Maxwellian has unit variance per component), time in the initial mean collision time
+``tau_c(0) = 1 / (4 sqrt(pi) g2 sigma^2 n sqrt(T0))``.
+
+Scheme
+------
+A stochastic simulation of the N-particle Kac master equation by *thinning of a majorant*
+(Bird's no-time-counter with a true majorant, equivalently Nanbu-Babovsky with a majorant
+kernel, run event by event):
+
+* a pair ``(i, j)`` collides at the rate ``C |g_ij| / (N - 1)`` with ``C = sqrt(pi)/4``, so a
+  particle of the initial Maxwellian collides once per ``tau_c(0)`` on average
+  (``<|g|> = 4/sqrt(pi)`` at ``T0 = 1``);
+* candidates are drawn uniformly among pairs at the majorant rate
+  ``Lambda = N C g_max / 2`` with ``g_max = 2 max_i |v_i| >= |v_i - v_j|`` (a strict bound,
+  raised at once when a collision makes a particle faster and recomputed exactly every
+  ``N`` collisions so that it follows the cooling); a candidate is accepted with probability
+  ``|g| / g_max``;
+* the unit vector ``e`` of an accepted pair has the hard-sphere density ``prop. to (g.e)``
+  on the hemisphere ``g.e > 0``: ``e = (g/|g| + w)/|g/|g| + w|`` with ``w`` uniform on the
+  sphere has exactly that law (the half-angle construction); then
+  ``v_i -= (1 + eps)/2 (g.e) e``, ``v_j += (1 + eps)/2 (g.e) e``.
+* The clock advances by the mean waiting time ``1/Lambda`` per candidate (Bird's time
+  counter) instead of an exponential variate.
+
+Bias: because the majorant is a true bound, acceptance-rejection introduces no bias and there
+is no time step.  The deterministic time counter changes only the fluctuations of the number
+of events in a time interval (relative ``O((Lambda t)^(-1/2))``), not their mean.  What
+remains is the finite-N bias of the Kac process with respect to the Boltzmann equation
+(molecular chaos holds to ``O(1/N)``), and an ``O(1/N)`` bias of the ratio estimators of
+``a2``, ``a3``: both are far below the statistical error for ``N >= 1e4``.  Momentum is
+conserved by every collision; the initial sample is centred and scaled to exactly ``T0``
+(so ``u(0) = 1``), and moments are taken about the current mean velocity.
+
+Restitution laws other than a constant are tabulated once on a uniform grid of
+``y = sqrt(x)`` (the exact law has half-integer powers of ``x``) and interpolated linearly in
+the kernel; the table error is below 1e-9 (tested against the law itself).
+
+Performance: the kernel is compiled with numba (one collision is a scattered update of two
+random particles; vectorised numpy cannot batch that without conflicts, and reaches ~1e6
+collisions/s; the compiled kernel ~2e7 on one core, ``benchmarks/bench_dsmc.py``).  The
+random numbers come from a xoshiro256** generator whose state is an explicit array, so runs
+are deterministic for a seed and there is no global random state.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numba import njit
+from tqdm.auto import tqdm
+
+from .validation import InputError, check_array, check_scalar
+
+logger = logging.getLogger("granular_dating.dsmc")
+
+#: Pair-rate constant in units T0 = 1, time tau_c(0): per-pair rate C |g| / (N - 1).
+RATE_CONSTANT: float = math.sqrt(math.pi) / 4.0
+
+#: Number of intervals of the restitution table in y = sqrt(x).
+TABLE_SIZE: int = 1 << 15
+
+#: Largest number of candidates per kernel call (keeps the progress bar responsive).
+_CHUNK: int = 20_000_000
+
+_MODE_CONSTANT = 0
+_MODE_TABLE = 1
+
+
+# --------------------------------------------------------------------------- random numbers
+@njit(cache=True, inline="always")
+def _rotl(x: np.uint64, k: int) -> np.uint64:
+    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
+
+
+@njit(cache=True, inline="always")
+def _next(s: np.ndarray) -> np.uint64:
+    """xoshiro256** (Blackman & Vigna 2018): next 64-bit output; updates the state ``s``."""
+    result = _rotl(s[1] * np.uint64(5), 7) * np.uint64(9)
+    t = s[1] << np.uint64(17)
+    s[2] ^= s[0]
+    s[3] ^= s[1]
+    s[1] ^= s[2]
+    s[0] ^= s[3]
+    s[2] ^= t
+    s[3] = _rotl(s[3], 45)
+    return result
+
+
+@njit(cache=True, inline="always")
+def _uniform(s: np.ndarray) -> float:
+    """Uniform double in [0, 1) with 53 random bits."""
+    return float(_next(s) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+# --------------------------------------------------------------------------- kernel
+@njit(cache=True)
+def _max_speed2(v: np.ndarray) -> float:
+    m = 0.0
+    for k in range(v.shape[0]):
+        s = v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1] + v[k, 2] * v[k, 2]
+        if s > m:
+            m = s
+    return m
+
+
+@njit(cache=True)
+def _advance(
+    v: np.ndarray,
+    t: float,
+    t_end: float,
+    max_candidates: int,
+    rng: np.ndarray,
+    mode: int,
+    eps_const: float,
+    sqrt_delta: float,
+    table: np.ndarray,
+    inv_h: float,
+) -> tuple[float, int, int, int]:
+    """Run candidate collisions while the clock stays <= ``t_end``.
+
+    Returns ``(t, accepted, candidates, clamped)``; ``clamped`` counts table look-ups beyond
+    the table (eps held at its last value; the caller sizes the table so this is 0).
+    """
+    n = v.shape[0]
+    rate_c = 0.44311346272637900682  # sqrt(pi)/4
+    vmax2 = _max_speed2(v)
+    gmax = 2.0 * math.sqrt(vmax2)
+    gmax2 = gmax * gmax
+    dt = 2.0 / (n * rate_c * gmax)
+    accepted = 0
+    cand = 0
+    clamped = 0
+    since_rescan = 0
+    last = table.shape[0] - 1
+    nf = float(n)
+    nm1 = float(n - 1)
+    while cand < max_candidates:
+        tn = t + dt
+        if tn > t_end:
+            break
+        t = tn
+        cand += 1
+        i = int(_uniform(rng) * nf)
+        j = int(_uniform(rng) * nm1)
+        if j >= i:
+            j += 1
+        gx = v[i, 0] - v[j, 0]
+        gy = v[i, 1] - v[j, 1]
+        gz = v[i, 2] - v[j, 2]
+        g2 = gx * gx + gy * gy + gz * gz
+        r = _uniform(rng)
+        if r * r * gmax2 >= g2:
+            continue
+        gabs = math.sqrt(g2)
+        # w uniform on the unit sphere (Marsaglia 1972)
+        while True:
+            a = 2.0 * _uniform(rng) - 1.0
+            b = 2.0 * _uniform(rng) - 1.0
+            s = a * a + b * b
+            if s < 1.0:
+                break
+        f = 2.0 * math.sqrt(1.0 - s)
+        ex = gx / gabs + a * f
+        ey = gy / gabs + b * f
+        ez = gz / gabs + (1.0 - 2.0 * s)
+        en2 = ex * ex + ey * ey + ez * ez
+        if en2 < 1e-24:
+            continue
+        inv = 1.0 / math.sqrt(en2)
+        ex *= inv
+        ey *= inv
+        ez *= inv
+        gn = gx * ex + gy * ey + gz * ez
+        if gn <= 0.0:
+            continue
+        if mode == _MODE_CONSTANT:
+            eps = eps_const
+        else:
+            yy = sqrt_delta * gn**0.1 * inv_h
+            k = int(yy)
+            if k >= last:
+                eps = table[last]
+                clamped += 1
+            else:
+                fr = yy - k
+                eps = table[k] + fr * (table[k + 1] - table[k])
+        fac = 0.5 * (1.0 + eps) * gn
+        v[i, 0] -= fac * ex
+        v[i, 1] -= fac * ey
+        v[i, 2] -= fac * ez
+        v[j, 0] += fac * ex
+        v[j, 1] += fac * ey
+        v[j, 2] += fac * ez
+        accepted += 1
+        si = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        sj = v[j, 0] * v[j, 0] + v[j, 1] * v[j, 1] + v[j, 2] * v[j, 2]
+        grow = False
+        if si > vmax2:
+            vmax2 = si
+            grow = True
+        if sj > vmax2:
+            vmax2 = sj
+            grow = True
+        since_rescan += 1
+        if since_rescan >= n:
+            vmax2 = _max_speed2(v)
+            since_rescan = 0
+            grow = True
+        if grow:
+            gmax = 2.0 * math.sqrt(vmax2)
+            gmax2 = gmax * gmax
+            dt = 2.0 / (n * rate_c * gmax)
+    return t, accepted, cand, clamped
+
+
+@njit(cache=True)
+def _power_sums(v: np.ndarray) -> np.ndarray:
+    """Mean of w^(2k), k = 1..6, with w = v - <v> (the speed about the mean velocity)."""
+    n = v.shape[0]
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for k in range(n):
+        mx += v[k, 0]
+        my += v[k, 1]
+        mz += v[k, 2]
+    mx /= n
+    my /= n
+    mz /= n
+    out = np.zeros(6)
+    for k in range(n):
+        wx = v[k, 0] - mx
+        wy = v[k, 1] - my
+        wz = v[k, 2] - mz
+        w2 = wx * wx + wy * wy + wz * wz
+        p = w2
+        for m in range(6):
+            out[m] += p
+            p *= w2
+    return out / n
+
+
+# --------------------------------------------------------------------------- moments
+def moments_from_power_sums(p: np.ndarray, n: int) -> tuple[float, float, float, float, float]:
+    """``(u, a2, a3, u_err, a2_err)`` from the mean powers ``<w^2>, ..., <w^12>``.
+
+    ``u = <w^2>/3`` (T/T0 with velocities in sqrt(T0)); with ``c = w/v0``, ``v0^2 = 2T``:
+    ``a2 = (4/15) <c^4> - 1 = (3/5) <w^4>/<w^2>^2 - 1`` and, from
+    ``<c^6> = (105/8)(1 + 3 a2 - a3)`` (Sonine S3 = L_3^(1/2), physics.md),
+    ``a3 = 1 + 3 a2 - (8/105) <c^6> = 1 + 3 a2 - (9/35) <w^6>/<w^2>^3``.
+    The errors are single-sample standard errors by the delta method (particles treated as
+    independent, which the Kac process satisfies to O(1/N)).
+    """
+    m2, m4, m6, m8, m10, m12 = (float(x) for x in p)
+    u = m2 / 3.0
+    a2 = 0.6 * m4 / m2**2 - 1.0
+    a3 = 1.0 + 3.0 * a2 - (9.0 / 35.0) * m6 / m2**3
+    u_err = math.sqrt(max(m4 - m2 * m2, 0.0) / n) / 3.0
+    # a2 = 0.6 m4 / m2^2 - 1: gradient (d/dm2, d/dm4)
+    g2 = -1.2 * m4 / m2**3
+    g4 = 0.6 / m2**2
+    var = (
+        g2 * g2 * (m4 - m2 * m2)
+        + 2.0 * g2 * g4 * (m6 - m2 * m4)
+        + g4 * g4 * (m8 - m4 * m4)
+    )
+    a2_err = math.sqrt(max(var, 0.0) / n)
+    return u, a2, a3, u_err, a2_err
+
+
+# --------------------------------------------------------------------------- helpers
+def impact_parameter(
+    delta: float, g_n: Any, u: float | None = None, *, reduced: bool = False
+) -> np.ndarray:
+    """Argument ``x`` of ``eps(x)`` for a collision with normal relative speed ``g_n``.
+
+    Parameters
+    ----------
+    delta : float
+        ``A alpha^(2/5) T0^(1/10)``, dimensionless.
+    g_n : array_like
+        Normal relative speed: in units of ``sqrt(T0)`` (``reduced=False``), or reduced,
+        ``|c12 . e|`` with ``c = v / v0(t)``, ``v0 = sqrt(2 T)`` (``reduced=True``).
+    u : float, optional
+        ``T/T0`` at the collision (needed when ``reduced=True``).
+    reduced : bool
+        Which form ``g_n`` is given in.
+
+    Returns
+    -------
+    ndarray
+        ``x = delta g_n^(1/5)`` (physical form) or ``x = delta' g_n^(1/5)`` with
+        ``delta' = delta (2 u)^(1/10)`` (reduced form); the two agree.
+    """
+    g = np.asarray(g_n, dtype=float)
+    if not reduced:
+        return delta * g**0.2
+    if u is None:
+        raise InputError("u must be given (in (0, 1]) when reduced=True")
+    return delta * (2.0 * u) ** 0.1 * g**0.2
+
+
+def _eps_table(law: Callable[[np.ndarray], np.ndarray], delta: float, g_top: float):
+    """Tabulate ``eps`` on a uniform grid of ``y = sqrt(x)`` covering ``x <= delta g_top^0.2``."""
+    y_max = math.sqrt(delta * g_top**0.2)
+    y = np.linspace(0.0, y_max, TABLE_SIZE + 1)
+    table = np.asarray(law(y * y), dtype=float)
+    if table.shape != y.shape or not np.all(np.isfinite(table)):
+        raise InputError("restitution must map an array of x >= 0 to finite eps of same shape")
+    return np.ascontiguousarray(table), TABLE_SIZE / y_max
+
+
+def eps_interpolated(table: np.ndarray, inv_h: float, x: Any) -> np.ndarray:
+    """The kernel's linear interpolation of a table from :func:`_eps_table` (for tests)."""
+    yy = np.sqrt(np.asarray(x, dtype=float)) * inv_h
+    k = np.minimum(yy.astype(np.int64), table.shape[0] - 2)
+    fr = yy - k
+    return table[k] + fr * (table[k + 1] - table[k])
+
+
+def _resolve_law(restitution: str | Callable) -> Callable[[np.ndarray], np.ndarray]:
+    if callable(restitution):
+        return restitution
+    from . import restitution as _rest
+
+    return _rest.get(restitution)
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class DSMCResult:
+    """Moments of a DSMC run (or the mean of several independent runs).
+
+    Attributes
+    ----------
+    t : ndarray
+        Times in units of ``tau_c(0)`` (as requested, sorted).
+    u : ndarray
+        ``T/T0``, mean over runs.
+    a2, a3 : ndarray
+        Sonine coefficients (``a2 = (4/15)<c^4> - 1``, ``a3 = 1 + 3 a2 - (8/105)<c^6>``).
+    collisions : ndarray
+        Cumulative number of collisions in the system up to ``t`` (mean over runs);
+        ``2 * collisions / n_particles`` is the number per particle.
+    u_err, a2_err, a3_err : ndarray
+        Standard errors of the means: from the scatter of independent runs when
+        ``n_runs > 1``; for one run the delta-method sampling error of one snapshot
+        (``a3_err`` NaN).
+    runs_u, runs_a2, runs_a3 : ndarray
+        Per-run values, shape ``(n_runs, len(t))``.
+    n_particles, n_runs : int
+    delta, epsilon : float or None
+        The dissipation parameter, or the constant restitution coefficient.
+    restitution : str
+        Name of the restitution law (``"constant"`` for constant eps).
+    seed : int or None
+    snapshots : ndarray or None
+        Velocities in units of ``sqrt(T0)`` (mean velocity removed), shape
+        ``(n_runs, len(snapshot_times), n_particles, 3)``, when requested.
+    snapshot_times : ndarray or None
+    candidates : int
+        Total candidate pairs tested (all runs), for diagnostics.
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    a2: np.ndarray
+    a3: np.ndarray
+    collisions: np.ndarray
+    u_err: np.ndarray
+    a2_err: np.ndarray
+    a3_err: np.ndarray
+    runs_u: np.ndarray
+    runs_a2: np.ndarray
+    runs_a3: np.ndarray
+    n_particles: int
+    n_runs: int
+    delta: float | None
+    epsilon: float | None
+    restitution: str
+    seed: int | None
+    snapshots: np.ndarray | None = None
+    snapshot_times: np.ndarray | None = None
+    candidates: int = 0
+    runs_collisions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @property
+    def collisions_per_particle(self) -> np.ndarray:
+        """Mean number of collisions suffered by one particle up to ``t``."""
+        return 2.0 * self.collisions / self.n_particles
+
+
+def combine(results: Sequence[DSMCResult]) -> DSMCResult:
+    """Merge results of independent runs with the same times and parameters.
+
+    Errors come from the scatter of all runs (needs at least two).
+    """
+    if not results:
+        raise InputError("results must be a non-empty sequence of DSMCResult")
+    first = results[0]
+    for r in results[1:]:
+        if r.t.shape != first.t.shape or not np.allclose(r.t, first.t):
+            raise InputError("results must share the same times t")
+        if r.n_particles != first.n_particles:
+            raise InputError("results must share n_particles")
+    ru = np.concatenate([r.runs_u for r in results])
+    ra2 = np.concatenate([r.runs_a2 for r in results])
+    ra3 = np.concatenate([r.runs_a3 for r in results])
+    rc = np.concatenate([r.runs_collisions for r in results])
+    return _assemble(
+        first.t, ru, ra2, ra3, rc, None, first, sum(r.candidates for r in results), None
+    )
+
+
+def _assemble(t, ru, ra2, ra3, rc, single_err, proto, candidates, snaps, snap_times=None):
+    n_runs = ru.shape[0]
+    if n_runs > 1:
+        k = math.sqrt(n_runs)
+        u_err = ru.std(axis=0, ddof=1) / k
+        a2_err = ra2.std(axis=0, ddof=1) / k
+        a3_err = ra3.std(axis=0, ddof=1) / k
+    else:
+        u_err, a2_err = single_err
+        a3_err = np.full_like(u_err, np.nan)
+    return DSMCResult(
+        t=t,
+        u=ru.mean(axis=0),
+        a2=ra2.mean(axis=0),
+        a3=ra3.mean(axis=0),
+        collisions=rc.mean(axis=0),
+        u_err=u_err,
+        a2_err=a2_err,
+        a3_err=a3_err,
+        runs_u=ru,
+        runs_a2=ra2,
+        runs_a3=ra3,
+        n_particles=proto.n_particles,
+        n_runs=n_runs,
+        delta=proto.delta,
+        epsilon=proto.epsilon,
+        restitution=proto.restitution,
+        seed=proto.seed,
+        snapshots=snaps,
+        snapshot_times=snap_times,
+        candidates=candidates,
+        runs_collisions=rc,
+    )
+
+
+# --------------------------------------------------------------------------- driver
+def simulate(
+    n_particles: int,
+    times: Any,
+    *,
+    delta: float | None = None,
+    epsilon: float | None = None,
+    restitution: str | Callable = "exact",
+    seed: int | None = None,
+    n_runs: int = 1,
+    snapshot_times: Any = None,
+    progress: bool | None = None,
+) -> DSMCResult:
+    """Simulate the homogeneous cooling of a granular gas by DSMC (see the module docstring).
+
+    Parameters
+    ----------
+    n_particles : int
+        Number of simulated particles per run, >= 2 (>= 1e4 for meaningful moments).
+    times : array_like
+        Times in units of ``tau_c(0)`` at which moments are recorded, >= 0 (any order,
+        duplicates removed; returned sorted).
+    delta : float, optional
+        Dissipation parameter ``A alpha^(2/5) T0^(1/10)`` in (0, 1] for a velocity-dependent
+        restitution law.  Exactly one of ``delta`` and ``epsilon`` must be given.
+    epsilon : float, optional
+        Constant restitution coefficient in (0, 1] (the Haff reference case).
+    restitution : str or callable
+        Law ``x -> eps(x)`` for ``delta``: a name of :func:`granular_dating.restitution.get`
+        (``"exact"``, ``"fast"``, ``"series1"``, ``"series2"``) or a vectorised callable.
+    seed : int, optional
+        Seed; runs are deterministic for a seed (``None``: fresh entropy).
+    n_runs : int
+        Number of independent runs (independent seeds spawned from ``seed``); their mean is
+        returned with standard errors from their scatter.
+    snapshot_times : array_like, optional
+        Times (units of ``tau_c(0)``) at which to keep all velocities (units of
+        ``sqrt(T0)``), e.g. as synthetic observations.  Memory ``O(n_particles)`` each.
+    progress : bool, optional
+        Show a progress bar; ``None`` (default) shows one only if the run lasts over 2 s.
+
+    Returns
+    -------
+    DSMCResult
+        With arrays ``t``, ``u``, ``a2``, ``a3``, ``collisions``, ``u_err``, ``a2_err``, ...
+    """
+    if isinstance(n_particles, bool) or not isinstance(n_particles, (int, np.integer)):
+        raise InputError(f"n_particles must be an integer in [2, 1e8], got {n_particles!r}")
+    n = int(check_scalar("n_particles", n_particles, low=2, high=1e8))
+    if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)):
+        raise InputError(f"n_runs must be an integer in [1, 10000], got {n_runs!r}")
+    n_runs = int(check_scalar("n_runs", n_runs, low=1, high=10000))
+    t_req = np.unique(check_array("times", times, low=0.0, high=1e15).ravel())
+    if t_req.size == 0:
+        raise InputError("times must contain at least one time >= 0")
+    if (delta is None) == (epsilon is None):
+        raise InputError("give exactly one of delta= (in (0, 1]) and epsilon= (in (0, 1])")
+    if epsilon is not None:
+        eps_c = check_scalar("epsilon", epsilon, low=0.0, high=1.0, low_inclusive=False)
+        delta_f = None
+        law_name = "constant"
+        mode = _MODE_CONSTANT
+    else:
+        delta_f = check_scalar("delta", delta, low=0.0, high=1.0, low_inclusive=False)
+        eps_c = 1.0
+        law_name = restitution if isinstance(restitution, str) else getattr(
+            restitution, "__name__", "callable"
+        )
+        law = _resolve_law(restitution)
+        mode = _MODE_TABLE
+    if snapshot_times is not None:
+        t_snap = np.unique(check_array("snapshot_times", snapshot_times, low=0.0, high=1e15))
+    else:
+        t_snap = np.zeros(0)
+    schedule = np.union1d(t_req, t_snap)
+    ss = np.random.SeedSequence(seed)
+    children = ss.spawn(n_runs)
+    nt = t_req.size
+    ru = np.empty((n_runs, nt))
+    ra2 = np.empty((n_runs, nt))
+    ra3 = np.empty((n_runs, nt))
+    rc = np.empty((n_runs, nt))
+    ue = np.empty(nt)
+    a2e = np.empty(nt)
+    snaps = np.empty((n_runs, t_snap.size, n, 3)) if t_snap.size else None
+    total_cand = 0
+    show = None if progress is None else (not progress)
+    bar = tqdm(
+        total=n_runs * schedule.size,
+        desc="dsmc",
+        unit="rec",
+        disable=show if show is not None else False,
+        delay=2.0 if progress is None else 0.0,
+        leave=False,
+    )
+    try:
+        for run, child in enumerate(children):
+            gen = np.random.Generator(np.random.PCG64(child))
+            v = gen.standard_normal((n, 3))
+            v -= v.mean(axis=0)
+            v *= math.sqrt(3.0 * n / np.sum(v * v))  # exactly T = T0 = 1
+            rng = child.spawn(1)[0].generate_state(4, dtype=np.uint64)
+            if mode == _MODE_TABLE:
+                # a speed can grow in a collision, but never beyond sqrt(2 E_total);
+                # 4 vmax(0) leaves ample room in practice, clamps are counted and logged
+                g_top = 4.0 * math.sqrt(_max_speed2(v)) + 1.0
+                table, inv_h = _eps_table(law, delta_f, g_top)
+                sqrt_delta = math.sqrt(delta_f)
+            else:
+                table, inv_h, sqrt_delta = np.ones(2), 1.0, 0.0
+            t_now = 0.0
+            ncoll = 0
+            clamped = 0
+            k_out = 0
+            k_snap = 0
+            for t_target in schedule:
+                while True:
+                    t_now, acc, cand, clp = _advance(
+                        v, t_now, float(t_target), _CHUNK, rng, mode, eps_c, sqrt_delta,
+                        table, inv_h,
+                    )
+                    ncoll += acc
+                    total_cand += cand
+                    clamped += clp
+                    if cand < _CHUNK:
+                        break
+                if k_out < nt and t_req[k_out] == t_target:
+                    p = _power_sums(v)
+                    u, a2, a3, u_err, a2_err = moments_from_power_sums(p, n)
+                    ru[run, k_out], ra2[run, k_out], ra3[run, k_out] = u, a2, a3
+                    rc[run, k_out] = ncoll
+                    if run == 0:
+                        ue[k_out], a2e[k_out] = u_err, a2_err
+                    k_out += 1
+                if k_snap < t_snap.size and t_snap[k_snap] == t_target:
+                    snaps[run, k_snap] = v - v.mean(axis=0)
+                    k_snap += 1
+                bar.update(1)
+            if clamped:
+                logger.warning("dsmc: %d collisions beyond the restitution table", clamped)
+            logger.debug("dsmc run %d: %d collisions", run, ncoll)
+    finally:
+        bar.close()
+    proto = DSMCResult(
+        t=t_req, u=ru[0], a2=ra2[0], a3=ra3[0], collisions=rc[0], u_err=ue, a2_err=a2e,
+        a3_err=ue, runs_u=ru, runs_a2=ra2, runs_a3=ra3, n_particles=n, n_runs=n_runs,
+        delta=delta_f, epsilon=None if epsilon is None else eps_c, restitution=law_name,
+        seed=seed,
+    )
+    return _assemble(
+        t_req, ru, ra2, ra3, rc, (ue, a2e), proto, total_cand, snaps,
+        t_snap if t_snap.size else None,
+    )
+
+
+__all__ = [
+    "simulate",
+    "combine",
+    "DSMCResult",
+    "impact_parameter",
+    "moments_from_power_sums",
+    "eps_interpolated",
+    "RATE_CONSTANT",
+]

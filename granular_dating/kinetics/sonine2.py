@@ -1,0 +1,198 @@
+"""The seed's second-order Sonine theory ("sonine2"), with corrected coefficients.
+
+Equations per ``tau_c(0)`` (physics.md; Brilliantov & Pöschel 2001 [BP01], eqs. dTdt, eqa2)::
+
+    du/dt  = -(2/3) B u mu2,            B = sqrt(2) u^(1/2) / (4 sqrt(pi))
+    da2/dt =  r0 u^(1/2) (mu2 (1 + a2) - mu4/5)
+    mu2 = sum_kn A_kn delta'^k a2^n,  mu4 = sum_kn B_kn delta'^k a2^n,  delta' = delta (2u)^(1/10)
+
+The coefficient tables are those of [BP01] eqs. (mu2A), (mu4A) with the signs settled by
+quadrature of the collision integral (``granular_dating.moments``; physics.md item 1):
+every second-order coefficient ``A_2n``, ``B_2n`` is negative as printed in magnitude, except
+that the exact evaluation gives ``B_12 = -(567/12500) omega0`` and
+``B_22 = +(348424/5500000) omega1``.  ``tests/test_sonine2.py`` checks these against the
+quadrature, so the tables are verified, not transcribed.
+
+Numerics: the solution spans t = 0 .. 1e15 and u down to 1e-25, so the integration variables
+are ``s = ln(1 + t)``, ``y = ln u`` and ``w = a2 / delta`` (O(1) for every delta), with an
+stiff-switching method (LSODA, which measured 3-10x faster than Radau or BDF here at equal
+accuracy) and the analytic Jacobian.  In these variables the right-hand side is
+bounded (u^(3/5) t -> const) and the late-time stiffness grows only like t^(1/6).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..constants import B01, omega0, omega1, r0
+from ..validation import InputError, check_scalar
+
+_SQRT2PI = float(np.sqrt(2 * np.pi))
+_B = float(np.sqrt(2) / (4 * np.sqrt(np.pi)))  # B / u^(1/2), per tau_c(0)
+_K = 2 ** (1 / 10)  # delta' = delta * _K * u^(1/10)
+
+DEFAULT_RTOL = 1e-8
+
+
+@lru_cache(maxsize=1)
+def coefficient_tables() -> tuple[np.ndarray, np.ndarray]:
+    """The corrected tables ``A[k, n]``, ``B[k, n]`` of mu2 and mu4 (k: power of delta', n: of a2).
+
+    Returns
+    -------
+    (A, B) : tuple of (3, 3) ndarrays
+        [BP01] eqs. (mu2A), (mu4A); signs as settled by quadrature (module docstring).
+    """
+    A = np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [omega0, 6 / 25 * omega0, 21 / 2500 * omega0],
+            [-omega1, -119 / 400 * omega1, -4641 / 640000 * omega1],
+        ]
+    )
+    B = np.array(
+        [
+            [0.0, B01, _SQRT2PI / 8],
+            [56 / 10 * omega0, 1806 / 250 * omega0, -567 / 12500 * omega0],
+            [-77 / 10 * omega1, -149054 / 13750 * omega1, 348424 / 5500000 * omega1],
+        ]
+    )
+    A.setflags(write=False)
+    B.setflags(write=False)
+    return A, B
+
+
+def moments(delta_prime: np.ndarray | float, a2: np.ndarray | float) -> tuple:
+    """mu2 and mu4 of the second-order theory.
+
+    Parameters
+    ----------
+    delta_prime : float or ndarray
+        Running dissipation parameter ``delta (2u)^(1/10)``, dimensionless.
+    a2 : float or ndarray
+        Sonine coefficient.
+
+    Returns
+    -------
+    (mu2, mu4) : tuple
+    """
+    A, B = coefficient_tables()
+    d = np.asarray(delta_prime, dtype=float)
+    a = np.asarray(a2, dtype=float)
+    pa = np.stack([np.ones_like(a), a, a * a])
+    pd = np.stack([np.ones_like(d), d, d * d])
+    mu2 = np.einsum("kn,k...,n...->...", A, pd, pa)
+    mu4 = np.einsum("kn,k...,n...->...", B, pd, pa)
+    return mu2, mu4
+
+
+def rhs(t: float, u: float, a2: float, delta: float) -> tuple[float, float]:
+    """du/dt and da2/dt per tau_c(0) in the plain variables (for tests and the docs)."""
+    dp = delta * _K * u**0.1
+    mu2, mu4 = moments(dp, a2)
+    du = -(2 / 3) * _B * u**1.5 * mu2
+    da2 = r0 * u**0.5 * (mu2 * (1 + a2) - mu4 / 5)
+    return float(du), float(da2)
+
+
+class _System:
+    """Right-hand side and Jacobian in (s = ln(1+t); y = ln u, w = a2/delta)."""
+
+    def __init__(self, delta: float) -> None:
+        A, B = coefficient_tables()
+        self.delta = delta
+        self.A = A
+        self.B = B
+
+    def _parts(self, s: float, y: np.ndarray):
+        A, B, delta = self.A, self.B, self.delta
+        u = np.exp(y[0])
+        a = delta * y[1]
+        G = np.sqrt(u)
+        D = delta * _K * u**0.1
+        P = A[1, 0] + A[1, 1] * a + A[1, 2] * a * a
+        Pa = A[1, 1] + 2 * A[1, 2] * a
+        Q = A[2, 0] + A[2, 1] * a + A[2, 2] * a * a
+        Qa = A[2, 1] + 2 * A[2, 2] * a
+        R = B[1, 0] + B[1, 1] * a + B[1, 2] * a * a
+        Ra = B[1, 1] + 2 * B[1, 2] * a
+        S = B[2, 0] + B[2, 1] * a + B[2, 2] * a * a
+        Sa = B[2, 1] + 2 * B[2, 2] * a
+        mu2 = D * P + D * D * Q
+        mu2_y = 0.1 * D * P + 0.2 * D * D * Q
+        mu2_a = D * Pa + D * D * Qa
+        # mu4 / delta without the 1/delta singularity: B01 a / delta = B01 w
+        mu4 = B[0, 1] * a + B[0, 2] * a * a + D * R + D * D * S
+        mu4_y = 0.1 * D * R + 0.2 * D * D * S
+        mu4_a = B[0, 1] + 2 * B[0, 2] * a + D * Ra + D * D * Sa
+        H = mu2 * (1 + a) - mu4 / 5
+        H_y = mu2_y * (1 + a) - mu4_y / 5
+        H_a = mu2_a * (1 + a) + mu2 - mu4_a / 5
+        e = np.exp(s)
+        return e, G, mu2, mu2_y, mu2_a, H, H_y, H_a
+
+    def fun(self, s: float, y: np.ndarray) -> np.ndarray:
+        e, G, mu2, _, _, H, _, _ = self._parts(s, y)
+        return np.array([-e * (2 / 3) * _B * G * mu2, e * r0 * G * H / self.delta])
+
+    def jac(self, s: float, y: np.ndarray) -> np.ndarray:
+        e, G, mu2, mu2_y, mu2_a, H, H_y, H_a = self._parts(s, y)
+        c1 = -e * (2 / 3) * _B * G
+        c2 = e * r0 * G
+        return np.array(
+            [
+                [c1 * (0.5 * mu2 + mu2_y), c1 * self.delta * mu2_a],
+                [c2 * (0.5 * H + H_y) / self.delta, c2 * H_a],
+            ]
+        )
+
+
+def solve(t: np.ndarray, delta: float, rtol: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate the corrected second-order theory.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sorted distinct times >= 0 in units of tau_c(0).
+    delta : float
+        Dissipation parameter (dimensionless, > 0).
+    rtol : float, optional
+        Relative tolerance of the integrator in ``ln u`` and ``a2/delta`` (default 1e-8;
+        range [1e-13, 1e-3]).  1e-11 gives about 1e-9 relative in u and 1e-10 absolute in a2.
+
+    Returns
+    -------
+    (u, a2) : tuple of ndarray
+        ``T/T0`` and ``a2`` at ``t``.
+    """
+    rtol = DEFAULT_RTOL if rtol is None else check_scalar("rtol", rtol, low=1e-13, high=1e-3)
+    t = np.asarray(t, dtype=float)
+    u = np.ones_like(t)
+    a2 = np.zeros_like(t)
+    s_eval = np.log1p(t)
+    pos = s_eval > 0
+    if not np.any(pos):
+        return u, a2
+    system = _System(delta)
+    sol = solve_ivp(
+        system.fun,
+        (0.0, float(s_eval[-1])),
+        np.array([0.0, 0.0]),
+        method="LSODA",
+        t_eval=s_eval[pos],
+        jac=system.jac,
+        rtol=rtol,
+        atol=np.array([rtol, rtol]),
+        first_step=min(1e-3, float(s_eval[-1])),
+    )
+    if sol.status != 0 or not np.all(np.isfinite(sol.y)):  # pragma: no cover - defensive
+        raise InputError(f"sonine2: integration failed for delta={delta:g}: {sol.message}")
+    u[pos] = np.exp(sol.y[0])
+    a2[pos] = delta * sol.y[1]
+    return u, a2
+
+
+__all__ = ["solve", "moments", "coefficient_tables", "rhs", "DEFAULT_RTOL"]

@@ -1,0 +1,427 @@
+"""The posterior density of a dating fit, in the sampler's variables.
+
+The observer measures ``a2`` and/or the granular temperature ``T`` at epochs ``t_k`` of their
+own clock.  For parameters (impact time ``t_i``, ``delta``, ``tau_c(0)``, ``T0``) the forward
+model (:mod:`granular_dating.kinetics`) is evaluated at the dimensionless times
+``(t_k - t_i) / tau_c(0)`` and compared with the data through a Gaussian likelihood (with the
+per-epoch ``(a2, T)`` covariance when the observations carry one, e.g. from raw velocity
+samples).
+
+The sampler works in *sampling variables*: the impact time as it is, and the logarithm of every
+positive scale parameter (``delta``, ``tau_c0``, ``initial_temperature``), so that the
+posterior is closer to Gaussian and ensemble moves are scale free.  The density returned by
+:class:`LogPosterior` is the density of those variables (the prior includes the Jacobian
+``d x / d ln x = x``).
+
+Everything here is plain floats (times in the observations' ``time_unit``, temperatures in
+their ``temperature_unit``); :class:`LogPosterior` is a picklable object (no closures) that is
+vectorised over walkers: ``logpost(theta)`` with ``theta`` of shape ``(W, d)`` returns ``(W,)``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .validation import InputError
+
+log = logging.getLogger("granular_dating.likelihood")
+
+#: Parameters sampled in log space (positive scale parameters).
+LOG_PARAMETERS: frozenset[str] = frozenset({"delta", "tau_c0", "initial_temperature"})
+
+#: Parameters the likelihood knows; ``number_density`` does not enter it (it is a nuisance
+#: parameter for the grain size only and is drawn from its prior, see ``docs/dating.md``).
+LIKELIHOOD_PARAMETERS: tuple[str, ...] = ("impact_time", "delta", "tau_c0", "initial_temperature")
+
+_LOG_2PI = float(np.log(2 * np.pi))
+
+
+@dataclass(frozen=True)
+class ParameterSpace:
+    """The sampled parameters, their priors and their sampling variables.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Sampled parameter names, in the order of the columns of ``theta``.
+    priors : tuple
+        One :class:`granular_dating.priors.Prior` per name, in the observations' units
+        (``time_unit`` for times, ``temperature_unit`` for temperatures).
+    log_scale : tuple of bool
+        Whether the sampling variable is ``ln x`` (else ``x``).
+    """
+
+    names: tuple[str, ...]
+    priors: tuple[Any, ...]
+    log_scale: tuple[bool, ...]
+
+    @property
+    def ndim(self) -> int:
+        """Number of sampled parameters."""
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Column of ``name`` in ``theta``."""
+        return self.names.index(name)
+
+    def to_physical(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+        """Sampling variables ``(..., d)`` -> ``{name: values in the prior's unit}``."""
+        theta = np.asarray(theta, dtype=float)
+        out = {}
+        for j, (name, is_log) in enumerate(zip(self.names, self.log_scale, strict=True)):
+            col = theta[..., j]
+            out[name] = np.exp(col) if is_log else col.copy()
+        return out
+
+    def from_physical(self, values: dict[str, Any]) -> np.ndarray:
+        """``{name: values}`` -> sampling variables ``(..., d)``."""
+        cols = []
+        for name, is_log in zip(self.names, self.log_scale, strict=True):
+            x = np.asarray(values[name], dtype=float)
+            if is_log:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    x = np.where(x > 0, np.log(np.where(x > 0, x, 1.0)), -np.inf)
+            cols.append(x)
+        return np.stack(np.broadcast_arrays(*cols), axis=-1)
+
+    def log_prior(self, theta: np.ndarray) -> np.ndarray:
+        """Log prior density of the *sampling variables* (with the log-transform Jacobian)."""
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        total = np.zeros(theta.shape[0])
+        for j, (prior, is_log) in enumerate(zip(self.priors, self.log_scale, strict=True)):
+            col = theta[:, j]
+            if is_log:
+                with np.errstate(over="ignore"):
+                    x = np.exp(col)
+                lp = np.asarray(prior.logpdf(x), dtype=float) + col
+            else:
+                lp = np.asarray(prior.logpdf(col), dtype=float)
+            total = total + np.where(np.isfinite(col), lp, -np.inf)
+        total[~np.isfinite(total)] = -np.inf
+        return total
+
+    def bounds(self) -> list[tuple[float, float]]:
+        """Support of every sampling variable (``-inf``/``inf`` where unbounded)."""
+        out = []
+        for prior, is_log in zip(self.priors, self.log_scale, strict=True):
+            lo, hi = (float(v) for v in prior.support)
+            if is_log:
+                lo = np.log(lo) if lo > 0 else -np.inf
+                hi = np.log(hi) if hi > 0 else -np.inf
+            out.append((lo, hi))
+        return out
+
+    def sample_prior(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """``size`` independent prior draws in sampling variables, shape ``(size, d)``."""
+        cols = {name: np.asarray(p.sample(rng, size), dtype=float)
+                for name, p in zip(self.names, self.priors, strict=True)}
+        return self.from_physical(cols)
+
+    def prior_quantiles(self, q: np.ndarray) -> np.ndarray:
+        """Prior quantiles ``q`` of every sampling variable, shape ``(len(q), d)``."""
+        q = np.asarray(q, dtype=float)
+        cols = {name: np.asarray(p.ppf(q), dtype=float)
+                for name, p in zip(self.names, self.priors, strict=True)}
+        return self.from_physical(cols)
+
+
+def make_space(priors: Any) -> ParameterSpace:
+    """The :class:`ParameterSpace` of a :class:`granular_dating.priors.PriorSet`.
+
+    Only the parameters the likelihood depends on are sampled (``number_density`` is drawn
+    from its prior afterwards).  ``impact_time``, ``delta`` and ``tau_c0`` are required.
+    """
+    names = [n for n in LIKELIHOOD_PARAMETERS if n in _keys(priors)]
+    for need in ("impact_time", "delta", "tau_c0"):
+        if need not in names:
+            raise InputError(f"priors must include {need!r} (got {sorted(_keys(priors))})")
+    unknown = sorted(set(_keys(priors)) - set(LIKELIHOOD_PARAMETERS) - {"number_density"})
+    if unknown:
+        raise InputError(
+            f"unknown sampled parameter {unknown[0]!r} in priors (known: "
+            f"{', '.join(LIKELIHOOD_PARAMETERS + ('number_density',))})"
+        )
+    return ParameterSpace(
+        names=tuple(names),
+        priors=tuple(priors[n] for n in names),
+        log_scale=tuple(n in LOG_PARAMETERS for n in names),
+    )
+
+
+def _keys(priors: Any) -> list[str]:
+    if hasattr(priors, "keys"):
+        return list(priors.keys())
+    if hasattr(priors, "priors"):
+        return list(priors.priors.keys())
+    return list(priors)
+
+
+def forward_batch(
+    tau: np.ndarray, delta: np.ndarray, model: str, options: dict[str, Any] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)`` of a forward model for many walkers at once.
+
+    Parameters
+    ----------
+    tau : ndarray, shape (W, N)
+        Times since the impact in units of tau_c(0), >= 0.
+    delta : ndarray, shape (W,)
+        Dissipation parameter of each walker, dimensionless.
+    model : str
+        A model of :func:`granular_dating.kinetics.evolve`.
+    options : dict, optional
+        Model options.
+
+    Returns
+    -------
+    u, a2 : ndarray, shape (W, N)
+        ``T/T0`` and the Sonine coefficient.
+    """
+    from . import kinetics
+
+    options = dict(options or {})
+    tau = np.asarray(tau, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    if tau.shape[0] == 0:
+        return np.empty_like(tau), np.empty_like(tau)
+    batch = getattr(kinetics, "evolve_batch", None)
+    if batch is not None:
+        u, a2 = batch(tau, delta, model=model, **options)
+        return np.asarray(u, dtype=float), np.asarray(a2, dtype=float)
+    if model == "linear" and not options:
+        from .kinetics.linear import a2_linear, u_linear
+
+        return u_linear(tau, delta[:, None]), a2_linear(tau, delta[:, None])
+    u = np.empty_like(tau)
+    a2 = np.empty_like(tau)
+    for w in range(tau.shape[0]):
+        ev = kinetics.evolve(tau[w], float(delta[w]), model=model, **options)
+        u[w], a2[w] = ev.u, ev.a2
+    return u, a2
+
+
+@dataclass(frozen=True)
+class DataArrays:
+    """The observations as plain float arrays (the likelihood's view of them).
+
+    Attributes
+    ----------
+    time : ndarray (N,)
+        Epochs on the observer's clock, in ``time_unit``, increasing.
+    a2, a2_err : ndarray (N,)
+        Measured ``a2`` and its standard error (NaN where not measured).
+    temperature, temperature_err : ndarray (N,)
+        Measured ``T`` and its error in ``temperature_unit`` (NaN where not measured).
+    cov : ndarray (N, 2, 2) or None
+        Covariance of ``(a2, T)`` per epoch (overrides the errors where both are measured).
+    """
+
+    time: np.ndarray
+    a2: np.ndarray
+    a2_err: np.ndarray
+    temperature: np.ndarray
+    temperature_err: np.ndarray
+    cov: np.ndarray | None = None
+
+    @classmethod
+    def from_observations(cls, obs: Any) -> DataArrays:
+        """Take the arrays of a :class:`granular_dating.observations.Observations`."""
+        n = len(obs.time)
+
+        def arr(name: str) -> np.ndarray:
+            v = getattr(obs, name, None)
+            return np.full(n, np.nan) if v is None else np.asarray(v, dtype=float).copy()
+
+        cov = getattr(obs, "cov", None)
+        return cls(
+            time=np.asarray(obs.time, dtype=float).copy(),
+            a2=arr("a2"),
+            a2_err=arr("a2_err"),
+            temperature=arr("temperature"),
+            temperature_err=arr("temperature_err"),
+            cov=None if cov is None else np.asarray(cov, dtype=float).copy(),
+        )
+
+    @property
+    def has_a2(self) -> np.ndarray:
+        """Mask of epochs where ``a2`` is measured."""
+        return np.isfinite(self.a2) & np.isfinite(self.a2_err) & (self.a2_err > 0)
+
+    @property
+    def has_temperature(self) -> np.ndarray:
+        """Mask of epochs where ``T`` is measured."""
+        return (
+            np.isfinite(self.temperature)
+            & np.isfinite(self.temperature_err)
+            & (self.temperature_err > 0)
+        )
+
+
+@dataclass(frozen=True)
+class LogPosterior:
+    """``ln p(theta | data)`` up to a constant, in sampling variables, vectorised.
+
+    Parameters
+    ----------
+    space : ParameterSpace
+        Sampled parameters and priors.
+    data : DataArrays
+        The observations.
+    model : str
+        Forward model name (a concrete model, not ``"auto"``).
+    model_options : dict
+        Options of the forward model.
+    impact_range : (float, float)
+        Restrict the impact time to this interval (``-inf, inf`` = no restriction); used to
+        sample one mode of a multimodal posterior at a time.
+    delta_range : (float, float)
+        Domain of the forward model in ``delta`` (open); outside it the density is ``-inf``.
+    t_max : float
+        Largest dimensionless time the model accepts.
+
+    Call it with ``theta`` of shape ``(d,)`` or ``(W, d)``; returns a float or ``(W,)``.
+    Outside the support (impact after the first epoch, ``delta`` outside the model's domain,
+    zero prior density) the value is ``-inf``; it is never NaN.
+    """
+
+    space: ParameterSpace
+    data: DataArrays
+    model: str
+    model_options: dict[str, Any] = field(default_factory=dict)
+    impact_range: tuple[float, float] = (-np.inf, np.inf)
+    delta_range: tuple[float, float] = (0.0, 0.5)
+    t_max: float = 1e15
+
+    def __call__(self, theta: np.ndarray) -> np.ndarray | float:
+        theta = np.asarray(theta, dtype=float)
+        single = theta.ndim == 1
+        lp = self.log_prob(np.atleast_2d(theta))
+        return float(lp[0]) if single else lp
+
+    def log_prob(self, theta: np.ndarray) -> np.ndarray:
+        """Vectorised log posterior, ``theta`` of shape ``(W, d)`` -> ``(W,)``."""
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        lp = self.space.log_prior(theta)
+        ok = np.isfinite(lp) & np.all(np.isfinite(theta), axis=1)
+        par = self.space.to_physical(theta)
+        ti = par["impact_time"]
+        lo, hi = self.impact_range
+        ok &= (ti >= lo) & (ti < hi) & (ti <= self.data.time[0])
+        dlo, dhi = self.delta_range
+        ok &= (par["delta"] > dlo) & (par["delta"] < dhi)
+        out = np.full(theta.shape[0], -np.inf)
+        if not np.any(ok):
+            return out
+        sub = {k: v[ok] for k, v in par.items()}
+        ll = self.log_likelihood_physical(sub)
+        res = lp[ok] + ll
+        res[~np.isfinite(res)] = -np.inf
+        out[ok] = res
+        return out
+
+    def predict(self, par: dict[str, np.ndarray], times: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Model ``a2`` and ``T`` (``temperature_unit``; NaN without T0) at observer times.
+
+        Parameters
+        ----------
+        par : dict
+            Physical parameter values, arrays of shape (W,).
+        times : ndarray, optional
+            Observer times (``time_unit``); default the observed epochs.  Times before the
+            impact give ``a2 = 0``, ``T = T0`` (the cloud did not exist; plotting only).
+
+        Returns
+        -------
+        a2, T : ndarray, shape (W, N)
+        """
+        times = self.data.time if times is None else np.asarray(times, dtype=float)
+        ti = np.asarray(par["impact_time"], dtype=float)
+        tau = (times[None, :] - ti[:, None]) / np.asarray(par["tau_c0"], dtype=float)[:, None]
+        tau = np.clip(tau, 0.0, self.t_max)
+        u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
+                              self.model_options)
+        if "initial_temperature" in par:
+            temp = u * np.asarray(par["initial_temperature"], dtype=float)[:, None]
+        else:
+            temp = np.full_like(u, np.nan)
+        return a2, temp
+
+    def log_likelihood_physical(self, par: dict[str, np.ndarray]) -> np.ndarray:
+        """Gaussian log likelihood for physical parameters (arrays (W,)); ``-inf`` if invalid."""
+        d = self.data
+        ti = par["impact_time"]
+        tau = (d.time[None, :] - ti[:, None]) / par["tau_c0"][:, None]
+        w = ti.shape[0]
+        bad = np.any(tau > self.t_max, axis=1) | np.any(tau < 0, axis=1)
+        out = np.full(w, -np.inf)
+        good = ~bad
+        if not np.any(good):
+            return out
+        sub = {k: v[good] for k, v in par.items()}
+        try:
+            a2m, tm = self.predict(sub)
+        except InputError as exc:  # a model refusing a point: outside its domain
+            log.debug("forward model refused a walker: %s", exc)
+            return out
+        out[good] = self._gauss(a2m, tm)
+        return out
+
+    def _gauss(self, a2m: np.ndarray, tm: np.ndarray) -> np.ndarray:
+        d = self.data
+        ma, mt = d.has_a2, d.has_temperature
+        both = ma & mt if d.cov is not None else np.zeros_like(ma)
+        total = np.zeros(a2m.shape[0])
+        only_a = ma & ~both
+        if np.any(only_a):
+            r = (a2m[:, only_a] - d.a2[only_a]) / d.a2_err[only_a]
+            total -= 0.5 * np.sum(r * r, axis=1)
+            total -= np.sum(np.log(d.a2_err[only_a])) + 0.5 * _LOG_2PI * only_a.sum()
+        only_t = mt & ~both
+        if np.any(only_t):
+            r = (tm[:, only_t] - d.temperature[only_t]) / d.temperature_err[only_t]
+            total -= 0.5 * np.sum(r * r, axis=1)
+            total -= np.sum(np.log(d.temperature_err[only_t])) + 0.5 * _LOG_2PI * only_t.sum()
+        if np.any(both):
+            cov = d.cov[both]
+            inv = np.linalg.inv(cov)
+            _, logdet = np.linalg.slogdet(cov)
+            ra = a2m[:, both] - d.a2[both]
+            rt = tm[:, both] - d.temperature[both]
+            chi2 = (inv[:, 0, 0] * ra * ra + 2 * inv[:, 0, 1] * ra * rt + inv[:, 1, 1] * rt * rt)
+            total -= 0.5 * np.sum(chi2, axis=1) + 0.5 * np.sum(logdet) + _LOG_2PI * both.sum()
+        total[~np.isfinite(total)] = -np.inf
+        return total
+
+    def restricted(self, impact_range: tuple[float, float]) -> LogPosterior:
+        """The same density restricted to an impact-time interval."""
+        return LogPosterior(self.space, self.data, self.model, dict(self.model_options),
+                            (float(impact_range[0]), float(impact_range[1])),
+                            self.delta_range, self.t_max)
+
+
+def model_delta_range(model: str) -> tuple[float, float]:
+    """The ``delta`` domain of a forward model (from its :class:`ModelSpec`)."""
+    from .kinetics import MODELS
+
+    spec = MODELS.get(model)
+    if spec is None:
+        return (0.0, 0.5)
+    lo, hi = spec.delta_range
+    return float(lo), float(hi)
+
+
+__all__ = [
+    "ParameterSpace",
+    "make_space",
+    "forward_batch",
+    "DataArrays",
+    "LogPosterior",
+    "model_delta_range",
+    "LOG_PARAMETERS",
+    "LIKELIHOOD_PARAMETERS",
+]

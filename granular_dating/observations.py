@@ -1,0 +1,816 @@
+"""What was measured, and how it is read from files.
+
+An :class:`Observations` holds, per epoch of the observer's clock, the measured Sonine
+coefficient ``a2`` and/or the granular temperature ``T`` (per unit grain mass) with their
+one-sigma errors; ``NaN`` marks "not measured at this epoch".  It is made
+
+* from a CSV file (:func:`read_csv`, format in ``docs/formats.md``), or
+* from raw velocity samples of individual grains per epoch (:func:`from_samples`), either
+  full 3-D vectors, line-of-sight components, or sky-plane (2-D) components; ``T`` and
+  ``a2`` are then estimated with their covariance by :func:`estimate_moments`.
+
+:func:`sample_velocities` draws grain velocities whose distribution is
+``phi(c) (1 + a2 S2(c^2))`` (exactly for ``a2 >= 0``; see its notes for ``a2 < 0``), for
+tests and synthetic observations.
+
+Moment relations (physics.md normalisation, ``c = v / sqrt(2 T)``, ``<c^2> = 3/2``): for
+``f = phi (1 + a2 S2)`` in 3-D, ``<c^4> = (15/4)(1 + a2)``, so
+``a2 = (3/5) <v^4> / <v^2>^2 - 1``.  A single Cartesian component has ``<c_x^2> = 1/2`` and,
+by isotropy (``<c^4> = 5 <c_x^4>``), ``<c_x^4> = (3/4)(1 + a2)``: its kurtosis is
+``3 (1 + a2)``, i.e. ``a2`` is a third of the excess kurtosis.  Two components (the sky plane)
+give ``<c_perp^4> / <c_perp^2>^2 = 2 (1 + a2)``.  All three are ``a2 = d/(d+2) m4/m2^2 - 1``
+with ``d`` the number of components and ``m_k`` the central moments of ``|v|``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import astropy.units as u
+import numpy as np
+from scipy import optimize, special
+
+from .validation import InputError, check_choice, check_scalar
+
+log = logging.getLogger(__name__)
+
+#: Columns a CSV observation file may have (``time`` is required).
+CSV_COLUMNS: tuple[str, ...] = ("time", "a2", "a2_err", "temperature", "temperature_err")
+
+#: ``kind=`` values of raw velocity samples and their number of velocity components.
+SAMPLE_KINDS: dict[str, int] = {"3d": 3, "2d": 2, "los": 1}
+
+#: Fewest grains per epoch :func:`estimate_moments` accepts.
+MIN_SAMPLES: int = 10
+
+#: Below this many grains per epoch the Gaussian error model of the estimate is rough (logged).
+FEW_SAMPLES: int = 200
+
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+# --------------------------------------------------------------------------------------
+# The container
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Observations:
+    """Measurements of a cooling dust cloud at a set of epochs.
+
+    Attributes
+    ----------
+    time : numpy.ndarray
+        Epochs on the observer's clock, in ``time_unit``, strictly increasing.
+    a2 : numpy.ndarray
+        Sonine coefficient (dimensionless); NaN where not measured.
+    a2_err : numpy.ndarray
+        One-sigma error of ``a2``; NaN where not measured, > 0 where ``a2`` is measured.
+    temperature : numpy.ndarray
+        Granular temperature per unit grain mass ``T = <v^2>/3``, in ``temperature_unit``;
+        NaN where not measured, > 0 where measured.
+    temperature_err : numpy.ndarray
+        One-sigma error of ``temperature`` (same unit, same NaN pattern).
+    time_unit : astropy.units.UnitBase
+        Unit of ``time``.
+    temperature_unit : astropy.units.UnitBase
+        Unit of ``temperature`` (must convert to m2 / s2).
+    source : str
+        Where the data came from (file path), for messages.
+    cov : numpy.ndarray or None
+        Optional full covariance of ``(a2, T)`` per epoch, shape ``(n, 2, 2)``, order
+        ``[a2, T]`` (T in ``temperature_unit``); then ``a2_err**2 == cov[:, 0, 0]`` and
+        ``temperature_err**2 == cov[:, 1, 1]``.  Only meaningful at epochs where both are
+        measured; set by :func:`from_samples`.
+    """
+
+    time: np.ndarray
+    a2: np.ndarray
+    a2_err: np.ndarray
+    temperature: np.ndarray
+    temperature_err: np.ndarray
+    time_unit: u.UnitBase
+    temperature_unit: u.UnitBase
+    source: str = ""
+    cov: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        where = f"{self.source}: " if self.source else ""
+        tu = _as_unit(self.time_unit, "time_unit", u.s, where)
+        Tu = _as_unit(self.temperature_unit, "temperature_unit", u.m**2 / u.s**2, where)
+        object.__setattr__(self, "time_unit", tu)
+        object.__setattr__(self, "temperature_unit", Tu)
+        t = _float_vector(self.time, "time", where)
+        n = t.size
+        if n == 0:
+            raise InputError(f"{where}time must have at least one epoch")
+        if not np.all(np.isfinite(t)):
+            raise InputError(f"{where}time must be finite numbers")
+        if n > 1 and not np.all(np.diff(t) > 0):
+            raise InputError(f"{where}time must be strictly increasing (no duplicate epochs)")
+        arrays = {"time": t}
+        for name in ("a2", "a2_err", "temperature", "temperature_err"):
+            arr = _float_vector(getattr(self, name), name, where)
+            if arr.size != n:
+                raise InputError(f"{where}{name} must have {n} values (one per epoch), got "
+                                 f"{arr.size}")
+            if np.any(np.isinf(arr)):
+                raise InputError(f"{where}{name} must be finite or NaN (not measured)")
+            arrays[name] = arr
+        for value, err in (("a2", "a2_err"), ("temperature", "temperature_err")):
+            v, e = arrays[value], arrays[err]
+            if np.any(np.isnan(v) != np.isnan(e)):
+                i = int(np.flatnonzero(np.isnan(v) != np.isnan(e))[0])
+                raise InputError(f"{where}{value} and {err} must be measured together; "
+                                 f"epoch {i} has only one of them")
+            if np.any(e[~np.isnan(e)] <= 0):
+                raise InputError(f"{where}{err} must be > 0 where {value} is measured")
+        if np.any(arrays["temperature"][~np.isnan(arrays["temperature"])] <= 0):
+            raise InputError(f"{where}temperature must be > 0 where measured")
+        if np.all(np.isnan(arrays["a2"])) and np.all(np.isnan(arrays["temperature"])):
+            raise InputError(f"{where}no usable data: neither a2 nor temperature is measured "
+                             "at any epoch")
+        for name, arr in arrays.items():
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if self.cov is not None:
+            c = np.array(self.cov, dtype=float)
+            if c.shape != (n, 2, 2):
+                raise InputError(f"{where}cov must have shape ({n}, 2, 2), got {c.shape}")
+            both = ~np.isnan(arrays["a2"]) & ~np.isnan(arrays["temperature"])
+            cb = c[both]
+            if not np.all(np.isfinite(cb)) or not np.allclose(cb, np.swapaxes(cb, 1, 2)):
+                raise InputError(f"{where}cov must be finite and symmetric where a2 and "
+                                 "temperature are both measured")
+            det = cb[:, 0, 0] * cb[:, 1, 1] - cb[:, 0, 1] ** 2
+            if np.any(cb[:, 0, 0] <= 0) or np.any(det <= 0):
+                raise InputError(f"{where}cov must be positive definite")
+            if not (np.allclose(cb[:, 0, 0], arrays["a2_err"][both] ** 2, rtol=1e-9)
+                    and np.allclose(cb[:, 1, 1], arrays["temperature_err"][both] ** 2,
+                                    rtol=1e-9)):
+                raise InputError(f"{where}cov diagonal must equal a2_err**2 and "
+                                 "temperature_err**2")
+            c.setflags(write=False)
+            object.__setattr__(self, "cov", c)
+
+    def __len__(self) -> int:
+        return int(self.time.size)
+
+    @property
+    def n_epochs(self) -> int:
+        """Number of epochs."""
+        return int(self.time.size)
+
+    @property
+    def has_a2(self) -> bool:
+        """Whether ``a2`` is measured at any epoch."""
+        return bool(np.any(~np.isnan(self.a2)))
+
+    @property
+    def has_temperature(self) -> bool:
+        """Whether the temperature is measured at any epoch."""
+        return bool(np.any(~np.isnan(self.temperature)))
+
+    def masks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Boolean masks ``(a2 measured, temperature measured)``, one entry per epoch."""
+        return ~np.isnan(self.a2), ~np.isnan(self.temperature)
+
+    @property
+    def window(self) -> float:
+        """Length of the observed window ``time[-1] - time[0]``, in ``time_unit``."""
+        return float(self.time[-1] - self.time[0])
+
+    def __repr__(self) -> str:
+        ma, mt = self.masks()
+        return (f"Observations({self.n_epochs} epochs, {int(ma.sum())} with a2, "
+                f"{int(mt.sum())} with T, time in {self.time_unit}, "
+                f"T in {self.temperature_unit}, source={self.source!r})")
+
+
+def _as_unit(value: Any, name: str, physical: u.UnitBase, where: str) -> u.UnitBase:
+    """Parse ``value`` as a unit that converts to ``physical``."""
+    try:
+        unit = u.Unit(value)
+    except (ValueError, TypeError):
+        raise InputError(f"{where}{name}: {value!r} is not a unit astropy understands") from None
+    if not unit.is_equivalent(physical):
+        raise InputError(f"{where}{name}: {unit} does not convert to {physical} "
+                         f"(need a unit of {physical.physical_type})")
+    return unit
+
+
+def _float_vector(value: Any, name: str, where: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}{name} must be an array of numbers") from None
+    if arr.ndim != 1:
+        raise InputError(f"{where}{name} must be 1-D, got shape {arr.shape}")
+    return arr
+
+
+# --------------------------------------------------------------------------------------
+# CSV
+# --------------------------------------------------------------------------------------
+
+
+def read_csv(
+    path: str | Path,
+    *,
+    time_unit: str | u.UnitBase,
+    temperature_unit: str | u.UnitBase = "m2 / s2",
+) -> Observations:
+    """Read observations from a CSV file.
+
+    Format (``docs/formats.md``): a header row naming the columns, ``time`` (required) then
+    ``a2``, ``a2_err`` and/or ``temperature``, ``temperature_err``, in any order; lines whose
+    first non-blank character is ``#`` are comments, blank lines are skipped; an empty cell
+    means "not measured"; a value needs its error (> 0) in the same row.  Rows need not be
+    sorted by time: they are sorted (and a note is logged); duplicate epochs are an error.
+    The file must be UTF-8 (a byte-order mark is accepted).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    time_unit : str or astropy.units.UnitBase
+        Unit of the ``time`` column (a unit of time).
+    temperature_unit : str or astropy.units.UnitBase
+        Unit of the ``temperature`` columns (converting to m2 / s2; granular temperature per
+        unit grain mass).
+
+    Returns
+    -------
+    Observations
+
+    Raises
+    ------
+    InputError
+        With a one-line message naming the file and the line and/or column at fault.
+    OSError
+        If the file cannot be read.
+    """
+    path = Path(path)
+    src = str(path)
+    tu = _as_unit(time_unit, "time_unit", u.s, f"{src}: ")
+    Tu = _as_unit(temperature_unit, "temperature_unit", u.m**2 / u.s**2, f"{src}: ")
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = raw[: err.start].count(b"\n") + 1
+        raise InputError(f"{src}, line {line}: not UTF-8 text (byte {err.start}); save the file "
+                         "as UTF-8") from None
+    if "\x00" in text:
+        line = text[: text.index("\x00")].count("\n") + 1
+        raise InputError(f"{src}, line {line}: contains NUL bytes; not a text CSV file "
+                         "(UTF-16? save it as UTF-8)")
+    rows = _csv_rows(text, src)
+    if not rows:
+        raise InputError(f"{src}: no header row (the file is empty or only comments)")
+    header_line, header = rows[0]
+    columns = [h.strip() for h in header]
+    _check_header(columns, src, header_line)
+    data: dict[str, list[float]] = {c: [] for c in CSV_COLUMNS}
+    lines: list[int] = []
+    for lineno, cells in rows[1:]:
+        if len(cells) != len(columns):
+            raise InputError(f"{src}, line {lineno}: {len(cells)} cells, but the header "
+                             f"(line {header_line}) has {len(columns)} columns")
+        values = {c: math.nan for c in CSV_COLUMNS}
+        for col, cell in zip(columns, cells, strict=True):
+            values[col] = _parse_cell(cell, src, lineno, col)
+        _check_row(values, src, lineno)
+        for c in CSV_COLUMNS:
+            data[c].append(values[c])
+        lines.append(lineno)
+    if not lines:
+        raise InputError(f"{src}: no data rows after the header (line {header_line})")
+    t = np.array(data["time"])
+    order = np.argsort(t, kind="stable")
+    ts = t[order]
+    dup = np.flatnonzero(np.diff(ts) == 0)
+    if dup.size:
+        i, j = order[dup[0]], order[dup[0] + 1]
+        raise InputError(f"{src}, line {lines[j]}, column 'time': duplicate epoch {t[j]:g} "
+                         f"(also on line {lines[i]})")
+    if np.any(np.diff(t) < 0):
+        log.info("%s: rows are not in time order; sorted them by time", src)
+    arrays = {c: np.array(data[c])[order] for c in CSV_COLUMNS}
+    if np.all(np.isnan(arrays["a2"])) and np.all(np.isnan(arrays["temperature"])):
+        raise InputError(f"{src}: no usable data: no row has a2 or temperature measured")
+    return Observations(
+        time=arrays["time"],
+        a2=arrays["a2"],
+        a2_err=arrays["a2_err"],
+        temperature=arrays["temperature"],
+        temperature_err=arrays["temperature_err"],
+        time_unit=tu,
+        temperature_unit=Tu,
+        source=src,
+    )
+
+
+def _csv_rows(text: str, src: str) -> list[tuple[int, list[str]]]:
+    """Non-comment, non-blank CSV records with their 1-based line numbers."""
+    rows: list[tuple[int, list[str]]] = []
+    for lineno, line in enumerate(io.StringIO(text, newline=None), start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        try:
+            cells = next(csv.reader([line]))
+        except csv.Error as err:
+            raise InputError(f"{src}, line {lineno}: not valid CSV ({err})") from None
+        rows.append((lineno, cells))
+    return rows
+
+
+def _check_header(columns: list[str], src: str, line: int) -> None:
+    where = f"{src}, line {line} (header)"
+    seen: set[str] = set()
+    for col in columns:
+        if col in seen:
+            raise InputError(f"{where}: column {col!r} appears twice")
+        seen.add(col)
+        if col not in CSV_COLUMNS:
+            hint = ""
+            if len(columns) == 1 and any(d in col for d in ";\t|"):
+                hint = " (the delimiter must be a comma)"
+            elif col == "":
+                hint = " (empty column name; trailing comma?)"
+            raise InputError(f"{where}: unknown column {col!r}{hint}; known columns: "
+                             f"{', '.join(CSV_COLUMNS)}")
+    if "time" not in seen:
+        raise InputError(f"{where}: missing column 'time' (required)")
+    for value, err in (("a2", "a2_err"), ("temperature", "temperature_err")):
+        if (value in seen) != (err in seen):
+            have, miss = (value, err) if value in seen else (err, value)
+            raise InputError(f"{where}: column {have!r} needs column {miss!r}")
+    if "a2" not in seen and "temperature" not in seen:
+        raise InputError(f"{where}: no data columns; need 'a2', 'a2_err' and/or "
+                         "'temperature', 'temperature_err'")
+
+
+def _parse_cell(cell: str, src: str, line: int, col: str) -> float:
+    s = cell.strip()
+    if s == "":
+        if col == "time":
+            raise InputError(f"{src}, line {line}, column 'time': empty; every row needs a time")
+        return math.nan
+    if not _NUMBER.match(s):
+        low = s.lower().lstrip("+-")
+        what = ("NaN/infinity is not allowed (leave the cell empty for 'not measured')"
+                if low in ("nan", "inf", "infinity") else "not a number")
+        raise InputError(f"{src}, line {line}, column {col!r}: {s!r}: {what}")
+    x = float(s)
+    if not math.isfinite(x):
+        raise InputError(f"{src}, line {line}, column {col!r}: {s!r} overflows a float")
+    return x
+
+
+def _check_row(values: dict[str, float], src: str, line: int) -> None:
+    for value, err in (("a2", "a2_err"), ("temperature", "temperature_err")):
+        v, e = values[value], values[err]
+        if math.isnan(v) and not math.isnan(e):
+            raise InputError(f"{src}, line {line}, column {err!r}: an error without its "
+                             f"value ({value!r} is empty)")
+        if not math.isnan(v) and math.isnan(e):
+            raise InputError(f"{src}, line {line}, column {err!r}: {value!r} = {v:g} has no "
+                             "error (need a value > 0)")
+        if not math.isnan(e) and e <= 0:
+            raise InputError(f"{src}, line {line}, column {err!r}: must be > 0, got {e:g}")
+    T = values["temperature"]
+    if not math.isnan(T) and T <= 0:
+        raise InputError(f"{src}, line {line}, column 'temperature': must be > 0, got {T:g}")
+
+
+def write_csv(obs: Observations, path: str | Path, *, comment: str = "") -> Path:
+    """Write ``obs`` in the CSV format :func:`read_csv` reads (``repr`` precision).
+
+    Only the columns that hold data are written (``a2``/``a2_err`` if ``a2`` is measured
+    anywhere, likewise the temperature).  Units are not part of the CSV (they belong in the
+    scene file); they are written as a comment line.  ``obs.cov`` is not written.
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
+    path = Path(path)
+    cols = ["time"]
+    if obs.has_a2:
+        cols += ["a2", "a2_err"]
+    if obs.has_temperature:
+        cols += ["temperature", "temperature_err"]
+    buf = io.StringIO()
+    for line in comment.splitlines():
+        buf.write(f"# {line}\n")
+    buf.write(f"# time_unit = {obs.time_unit}, temperature_unit = {obs.temperature_unit}\n")
+    buf.write(",".join(cols) + "\n")
+    for i in range(obs.n_epochs):
+        cells = []
+        for c in cols:
+            x = float(getattr(obs, c)[i])
+            cells.append("" if math.isnan(x) else repr(x))
+        buf.write(",".join(cells) + "\n")
+    path.write_text(buf.getvalue(), encoding="utf-8")
+    return path
+
+
+# --------------------------------------------------------------------------------------
+# Raw velocity samples
+# --------------------------------------------------------------------------------------
+
+
+def _components(samples: Any, kind: str, where: str = "samples") -> np.ndarray:
+    """``samples`` as a float array of shape ``(n, d)`` for ``kind``."""
+    d = SAMPLE_KINDS[kind]
+    try:
+        v = np.array(samples, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where} must be an array of velocities (numbers)") from None
+    if d == 1 and v.ndim == 2 and v.shape[1] == 1:
+        v = v[:, 0]
+    if d == 1:
+        if v.ndim != 1:
+            raise InputError(f"{where}: line-of-sight samples must have shape (n,), got "
+                             f"{v.shape}")
+        v = v[:, None]
+    elif v.ndim != 2 or v.shape[1] != d:
+        raise InputError(f"{where}: kind={kind!r} samples must have shape (n, {d}), got "
+                         f"{v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{where} must be finite numbers (found NaN or infinity)")
+    if v.shape[0] < MIN_SAMPLES:
+        raise InputError(f"{where}: need at least {MIN_SAMPLES} grains per epoch, got "
+                         f"{v.shape[0]}")
+    return v
+
+
+def _moment_estimates(m2: np.ndarray, m4: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """(a2, T) from the central moments ``m2 = <|w|^2>``, ``m4 = <|w|^4>`` of d components."""
+    return d / (d + 2.0) * m4 / m2**2 - 1.0, m2 / d
+
+
+def estimate_moments(samples: Any, kind: str = "3d") -> tuple[float, float, np.ndarray]:
+    """Estimate ``T`` and ``a2`` of one epoch from raw grain velocities, with covariance.
+
+    The bulk velocity (sample mean of each component) is removed first; with ``w`` the
+    velocities relative to it and ``d`` components per grain,
+    ``T = <|w|^2> / d`` and ``a2 = d/(d+2) <|w|^4> / <|w|^2>^2 - 1``
+    (3-D: ``(3/5) <v^4>/<v^2>^2 - 1``; line of sight: a third of the excess kurtosis).
+    The plug-in estimates are bias-corrected to O(1/n) and their covariance estimated by
+    the delete-one jackknife, evaluated exactly in O(n) from power sums (no resampling).
+    The corrected ``T`` equals the usual unbiased variance ``sum |w|^2 / (d (n - 1))``.
+
+    Parameters
+    ----------
+    samples : array_like
+        Velocities of the grains of one epoch in any one unit: shape ``(n, 3)`` for
+        ``kind="3d"``, ``(n, 2)`` for ``"2d"`` (two sky-plane components), ``(n,)`` for
+        ``"los"`` (line-of-sight components).  ``n >= 10``.
+    kind : {"3d", "2d", "los"}
+        What the samples are.
+
+    Returns
+    -------
+    T : float
+        Granular temperature per unit mass, in (velocity unit)^2.
+    a2 : float
+        Sonine coefficient (dimensionless).
+    cov : numpy.ndarray
+        2x2 covariance of the estimates in the order ``[a2, T]`` (the order of
+        :attr:`Observations.cov`).
+
+    Notes
+    -----
+    The estimator's bias and error bars are tested on samples from :func:`sample_velocities`
+    (pulls over repeated draws).  Below ~200 grains per epoch the distribution of the
+    kurtosis estimate is visibly skewed, so a Gaussian likelihood built from ``cov`` is rough.
+    """
+    kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
+    v = _components(samples, kind)
+    n, d = v.shape
+    if n < FEW_SAMPLES:
+        log.info("only %d grains in an epoch: the Gaussian error model of a2 is rough", n)
+    # centre and scale (the estimates are scale-covariant; scaling keeps power sums O(1))
+    w = v - v.mean(axis=0)
+    scale = math.sqrt(float(np.mean(np.sum(w * w, axis=1))))
+    if not scale > 0:
+        raise InputError("samples: all velocities are equal; T and a2 are undefined")
+    w = w / scale
+    r2 = np.sum(w * w, axis=1)
+    P2, P4 = r2.sum(), (r2 * r2).sum()
+    M = w.T @ w                    # sum w w^T
+    V = (r2[:, None] * w).sum(0)   # sum |w|^2 w
+    a2_full, T_full = _moment_estimates(np.array(P2 / n), np.array(P4 / n), d)
+    # delete-one sums, exactly: the mean without grain i moves by D_i = -w_i / (n - 1)
+    N = n - 1
+    D = -w / N
+    dd = np.sum(D * D, axis=1)
+    wD = np.sum(w * D, axis=1)
+    s2 = (P2 - r2) + 2 * wD + N * dd
+    DMD = np.einsum("ij,jk,ik->i", D, M, D) - wD**2
+    s4 = (
+        (P4 - r2 * r2)
+        + N * dd * dd
+        + 4 * DMD
+        + 2 * dd * (P2 - r2)
+        - 4 * (D @ V - r2 * wD)
+        + 4 * dd * wD
+    )
+    a2_i, T_i = _moment_estimates(s2 / N, s4 / N, d)
+    theta_i = np.stack([a2_i, T_i], axis=1)
+    mean_i = theta_i.mean(axis=0)
+    theta = n * np.array([a2_full, T_full]) - N * mean_i
+    dev = theta_i - mean_i
+    cov = (N / n) * (dev.T @ dev)
+    theta[1] *= scale**2
+    cov[1, :] *= scale**2
+    cov[:, 1] *= scale**2
+    return float(theta[1]), float(theta[0]), cov
+
+
+def from_samples(
+    times: Any,
+    samples: Sequence[Any],
+    *,
+    kind: str = "3d",
+    time_unit: str | u.UnitBase,
+    velocity_unit: str | u.UnitBase,
+    temperature_unit: str | u.UnitBase | None = None,
+    source: str = "",
+) -> Observations:
+    """Observations from raw velocity samples of individual grains, one array per epoch.
+
+    Parameters
+    ----------
+    times : array_like or astropy.units.Quantity
+        Epochs on the observer's clock (plain numbers are in ``time_unit``); any order,
+        no duplicates.
+    samples : sequence of array_like
+        One array per epoch (same order as ``times``), shape ``(n_i, 3)``, ``(n_i, 2)`` or
+        ``(n_i,)`` according to ``kind``, in ``velocity_unit`` (or Quantities).
+    kind : {"3d", "2d", "los"}
+        Full velocity vectors, two sky-plane components, or line-of-sight components.
+    time_unit : str or astropy.units.UnitBase
+        Unit of the epochs.
+    velocity_unit : str or astropy.units.UnitBase
+        Unit of plain-number velocities.
+    temperature_unit : str or astropy.units.UnitBase, optional
+        Unit of the resulting temperatures; default ``velocity_unit**2``.
+    source : str
+        Label for messages (e.g. the file the samples came from).
+
+    Returns
+    -------
+    Observations
+        ``a2``, ``temperature`` and errors at every epoch, with ``cov`` (order ``[a2, T]``)
+        from :func:`estimate_moments`.
+    """
+    where = f"{source}: " if source else ""
+    kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
+    tu = _as_unit(time_unit, "time_unit", u.s, where)
+    vu = _as_unit(velocity_unit, "velocity_unit", u.m / u.s, where)
+    Tu = _as_unit(vu**2 if temperature_unit is None else temperature_unit, "temperature_unit",
+                  u.m**2 / u.s**2, where)
+    t = _to_plain(times, tu, "times", where)
+    if t.ndim != 1 or t.size == 0:
+        raise InputError(f"{where}times must be a non-empty 1-D array")
+    if not np.all(np.isfinite(t)):
+        raise InputError(f"{where}times must be finite")
+    if isinstance(samples, np.ndarray) and samples.dtype != object:
+        raise InputError(f"{where}samples must be a list with one array per epoch")
+    if len(samples) != t.size:
+        raise InputError(f"{where}samples must have one array per epoch: {t.size} times but "
+                         f"{len(samples)} arrays")
+    order = np.argsort(t, kind="stable")
+    if np.any(np.diff(t[order]) == 0):
+        k = int(np.flatnonzero(np.diff(t[order]) == 0)[0])
+        raise InputError(f"{where}times: duplicate epoch {t[order][k]:g}")
+    n = t.size
+    a2 = np.empty(n)
+    T = np.empty(n)
+    cov = np.empty((n, 2, 2))
+    factor = (vu**2).to(Tu)
+    for k, i in enumerate(order):
+        vi = _to_plain(samples[i], vu, f"samples[{i}]", where)
+        try:
+            T_k, a2_k, c = estimate_moments(vi, kind)
+        except InputError as err:
+            raise InputError(f"{where}epoch {i} (time {t[i]:g}): {err}") from None
+        a2[k], T[k] = a2_k, T_k * factor
+        c = c.copy()
+        c[1, :] *= factor
+        c[:, 1] *= factor
+        cov[k] = c
+    return Observations(
+        time=t[order],
+        a2=a2,
+        a2_err=np.sqrt(cov[:, 0, 0]),
+        temperature=T,
+        temperature_err=np.sqrt(cov[:, 1, 1]),
+        time_unit=tu,
+        temperature_unit=Tu,
+        source=source,
+        cov=cov,
+    )
+
+
+def _to_plain(value: Any, unit: u.UnitBase, name: str, where: str) -> np.ndarray:
+    if isinstance(value, u.Quantity):
+        try:
+            return np.asarray(value.to_value(unit), dtype=float)
+        except u.UnitConversionError:
+            raise InputError(f"{where}{name}: unit {value.unit} does not convert to "
+                             f"{unit}") from None
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}{name} must be numbers") from None
+
+
+# --------------------------------------------------------------------------------------
+# Synthetic samples from phi (1 + a2 S2)
+# --------------------------------------------------------------------------------------
+
+# The density of x = c^2 under f = phi (1 + a2 S2) in 3-D is g_{3/2}(x) (1 + a2 S2(x)), with
+# g_s the Gamma(s) density; S2 is the Laguerre polynomial L_2^{(1/2)}, and x g_{3/2} =
+# (3/2) g_{5/2}, x^2 g_{3/2} = (15/4) g_{7/2}, so it is the signed mixture
+# (1 + 15 a2/8) g_{3/2} - (15 a2/4) g_{5/2} + (15 a2/8) g_{7/2}.
+_SHAPES = np.array([1.5, 2.5, 3.5])
+
+
+def _mixture_weights(a2: float) -> np.ndarray:
+    return np.array([1.0 + 15.0 * a2 / 8.0, -15.0 * a2 / 4.0, 15.0 * a2 / 8.0])
+
+
+def _sonine_root(a2: float) -> float:
+    """Where ``1 + a2 S2(x)`` turns negative (largest root), ``inf`` if it never does."""
+    if a2 >= 0:
+        return math.inf
+    # x^2 - 5x + 15/4 + 2/a2 = 0
+    return (5.0 + math.sqrt(10.0 - 8.0 / a2)) / 2.0
+
+
+def clipped_x_moments(b: float, kmax: int = 2) -> np.ndarray:
+    """Moments ``E[x^k]``, k = 0..kmax, of ``max(0, g_{3/2}(x)(1 + b S2(x)))`` (unnormalised).
+
+    ``x = c^2``; exact (regularised incomplete gamma functions).  For ``b >= 0`` the density
+    is positive and ``E[1] = 1``, ``E[x] = 3/2``, ``E[x^2] = (15/4)(1 + b)``.
+    Valid for ``-8/15 < b <= 4/5`` (positive at ``x = 0``).
+    """
+    X = _sonine_root(b)
+    w = _mixture_weights(b)
+    out = np.empty(kmax + 1)
+    for k in range(kmax + 1):
+        # int_0^X x^k g_s(x) dx = Gamma(s + k)/Gamma(s) P(s + k, X)
+        ratio = special.poch(_SHAPES, k)
+        P = np.ones(3) if math.isinf(X) else special.gammainc(_SHAPES + k, X)
+        out[k] = float(np.sum(w * ratio * P))
+    return out
+
+
+def clipped_a2(b: float) -> float:
+    """Moment ``a2 = (3/5) <c^4>/<c^2>^2 - 1`` of ``max(0, phi (1 + b S2))`` (3-D)."""
+    m = clipped_x_moments(b)
+    return 0.6 * m[2] * m[0] / m[1] ** 2 - 1.0
+
+
+#: Lowest Sonine coefficient for which the clipped density can be moment-matched.
+_B_MIN = -8.0 / 15.0 + 1e-9
+A2_SAMPLE_RANGE: tuple[float, float] = (-0.2, 0.8)
+
+
+def _matched_b(a2: float) -> float:
+    """The ``b <= 0`` whose clipped density ``max(0, phi (1 + b S2))`` has moment a2."""
+    if a2 >= 0:
+        return a2
+    return float(optimize.brentq(lambda b: clipped_a2(b) - a2, _B_MIN, 0.0, xtol=1e-14,
+                                 rtol=1e-13))
+
+
+def sample_velocities(
+    n: int,
+    a2: float,
+    T: float = 1.0,
+    kind: str = "3d",
+    rng: np.random.Generator | int | None = None,
+    *,
+    match_moments: bool = True,
+) -> np.ndarray:
+    """Draw grain velocities from ``f(v) ∝ phi(c) (1 + a2 S2(c^2))``, ``c = v / sqrt(2 T)``.
+
+    The squared reduced speed ``x = c^2`` has the density ``g_{3/2}(x) (1 + a2 S2(x))``,
+    a signed mixture of Gamma(3/2), Gamma(5/2) and Gamma(7/2) densities; it is drawn by
+    rejection against the mixture of their positive parts (a sum of Maxwellian-type
+    envelopes; a plain Maxwellian cannot bound it since ``S2`` grows like ``x^2``).
+    Directions are isotropic.  The acceptance rate is ``1 / (1 + 15 |a2| / 4)``.
+
+    For ``a2 >= 0`` (up to 4/5) the density is positive and the draw is exact.  For
+    ``a2 < 0`` it is negative for ``c^2 > x+ = (5 + sqrt(10 - 8/a2))/2`` (``x+ = 12.6`` at
+    ``a2 = -0.02``): no sampler can draw it.  Then the positive part
+    ``max(0, phi (1 + b S2))`` is drawn, with ``b`` chosen (``match_moments=True``, default)
+    so that its moments are exactly ``<v^2> = 3 T`` and ``(3/5)<v^4>/<v^2>^2 - 1 = a2``,
+    the quantities the model predicts and the estimator measures.  With
+    ``match_moments=False`` the positive part with ``b = a2`` is drawn as it is (its moment
+    ``a2`` is then ``clipped_a2(a2)``, e.g. -0.0464 for -0.05, and ``<v^2> != 3T``).
+
+    Parameters
+    ----------
+    n : int
+        Number of grains (>= 1).
+    a2 : float
+        Sonine coefficient, in [-0.2, 0.8] (``match_moments``) or (-8/15, 0.8].
+    T : float
+        Granular temperature per unit mass ``<v^2>/3``, in (velocity unit)^2; velocities are
+        returned in the matching velocity unit.
+    kind : {"3d", "2d", "los"}
+        Return full vectors ``(n, 3)``, two Cartesian components ``(n, 2)`` or one
+        (line of sight) ``(n,)``.
+    rng : numpy.random.Generator, int or None
+        Random generator or seed.
+    match_moments : bool
+        See above (only matters for ``a2 < 0``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Velocities.
+    """
+    n = int(check_scalar("n", n, low=1))
+    lo, hi = A2_SAMPLE_RANGE if match_moments else (-8.0 / 15.0, 0.8)
+    a2 = check_scalar("a2", a2, low=lo, high=hi, low_inclusive=match_moments)
+    T = check_scalar("T", T, low=0.0, low_inclusive=False)
+    kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
+    rng = np.random.default_rng(rng)
+    b = _matched_b(a2) if match_moments else a2
+    T_draw = T
+    if match_moments and b < 0:
+        m = clipped_x_moments(b)
+        T_draw = T * 1.5 / (m[1] / m[0])  # so that <v^2> = 2 T_draw <x> = 3 T
+    x = _draw_x(n, b, rng)
+    speed = np.sqrt(2.0 * T_draw * x)
+    d = SAMPLE_KINDS[kind]
+    direction = rng.standard_normal((n, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    v = speed[:, None] * direction[:, :d]
+    return v[:, 0] if d == 1 else v
+
+
+def _draw_x(n: int, b: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` draws of ``x = c^2`` from ``max(0, g_{3/2}(x)(1 + b S2(x)))`` by rejection."""
+    w = _mixture_weights(b)
+    wp = np.clip(w, 0.0, None)
+    total = wp.sum()
+    gam = special.gamma(_SHAPES)
+    out = np.empty(n)
+    filled = 0
+    while filled < n:
+        m = int((n - filled) * total * 1.1) + 16
+        comp = rng.choice(3, size=m, p=wp / total)
+        x = rng.gamma(_SHAPES[comp])
+        # ratio target/envelope: the common factor x^(1/2) e^(-x) cancels
+        powers = x[:, None] ** (_SHAPES - 1.5)[None, :] / gam[None, :]
+        ratio = np.clip(powers @ w, 0.0, None) / (powers @ wp)
+        keep = x[rng.random(m) < ratio]
+        take = min(keep.size, n - filled)
+        out[filled:filled + take] = keep[:take]
+        filled += take
+    return out
+
+
+def speed_cdf(x: Any, a2: float) -> np.ndarray:
+    """CDF of ``x = c^2`` under ``phi (1 + a2 S2)`` for ``0 <= a2 <= 4/5`` (exact).
+
+    ``P(c^2 <= x) = sum_k w_k P(s_k, x)`` with the mixture weights of
+    :func:`sample_velocities`; used to test the sampler.
+    """
+    a2 = check_scalar("a2", a2, low=0.0, high=0.8)
+    x = np.asarray(x, dtype=float)
+    w = _mixture_weights(a2)
+    return np.sum(w * special.gammainc(_SHAPES, x[..., None]), axis=-1)
+
+
+__all__ = [
+    "Observations",
+    "read_csv",
+    "write_csv",
+    "from_samples",
+    "estimate_moments",
+    "sample_velocities",
+    "speed_cdf",
+    "clipped_a2",
+    "clipped_x_moments",
+    "CSV_COLUMNS",
+    "SAMPLE_KINDS",
+]
