@@ -461,16 +461,18 @@ def _moment_estimates(m2: np.ndarray, m4: np.ndarray, d: int) -> tuple[np.ndarra
     return d / (d + 2.0) * m4 / m2**2 - 1.0, m2 / d
 
 
-def estimate_moments(samples: Any, kind: str = "3d") -> tuple[float, float, np.ndarray]:
+def estimate_moments(
+    samples: Any, kind: str = "3d", *, errors: str = "sonine"
+) -> tuple[float, float, np.ndarray]:
     """Estimate ``T`` and ``a2`` of one epoch from raw grain velocities, with covariance.
 
     The bulk velocity (sample mean of each component) is removed first; with ``w`` the
     velocities relative to it and ``d`` components per grain,
     ``T = <|w|^2> / d`` and ``a2 = d/(d+2) <|w|^4> / <|w|^2>^2 - 1``
     (3-D: ``(3/5) <v^4>/<v^2>^2 - 1``; line of sight: a third of the excess kurtosis).
-    The plug-in estimates are bias-corrected to O(1/n) and their covariance estimated by
-    the delete-one jackknife, evaluated exactly in O(n) from power sums (no resampling).
-    The corrected ``T`` equals the usual unbiased variance ``sum |w|^2 / (d (n - 1))``.
+    The plug-in estimates are bias-corrected to O(1/n) by the delete-one jackknife,
+    evaluated exactly in O(n) from power sums (no resampling); the corrected ``T`` equals
+    the unbiased variance ``sum |w|^2 / (d (n - 1))``.
 
     Parameters
     ----------
@@ -480,6 +482,14 @@ def estimate_moments(samples: Any, kind: str = "3d") -> tuple[float, float, np.n
         ``"los"`` (line-of-sight components).  ``n >= 10``.
     kind : {"3d", "2d", "los"}
         What the samples are.
+    errors : {"sonine", "jackknife"}
+        How the covariance is estimated.  ``"sonine"`` (default): the delta-method
+        covariance the estimator has when the grains follow ``phi (1 + a2 S2)`` with the
+        estimated ``a2`` and ``T`` (it needs the 6th and 8th moments, which the model fixes).
+        ``"jackknife"``: the delete-one jackknife covariance, free of that assumption but
+        driven by the sample's 8th moment, so the error bar of ``a2`` is strongly correlated
+        with ``a2`` itself (pulls are skewed: a low ``a2`` comes with a small error), which
+        biases a weighted fit of many epochs.  Both agree in expectation for Sonine data.
 
     Returns
     -------
@@ -498,6 +508,7 @@ def estimate_moments(samples: Any, kind: str = "3d") -> tuple[float, float, np.n
     kurtosis estimate is visibly skewed, so a Gaussian likelihood built from ``cov`` is rough.
     """
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
+    errors = check_choice("errors", errors, ("sonine", "jackknife"))
     v = _components(samples, kind)
     n, d = v.shape
     if n < FEW_SAMPLES:
@@ -513,7 +524,8 @@ def estimate_moments(samples: Any, kind: str = "3d") -> tuple[float, float, np.n
     M = w.T @ w                    # sum w w^T
     V = (r2[:, None] * w).sum(0)   # sum |w|^2 w
     a2_full, T_full = _moment_estimates(np.array(P2 / n), np.array(P4 / n), d)
-    # delete-one sums, exactly: the mean without grain i moves by D_i = -w_i / (n - 1)
+    # delete-one sums, exactly: the mean without grain i moves by D_i = -w_i / (n - 1), and
+    # sum_{j != i} |w_j - D_i|^k expands into the power sums above minus grain i's terms
     N = n - 1
     D = -w / N
     dd = np.sum(D * D, axis=1)
@@ -532,12 +544,50 @@ def estimate_moments(samples: Any, kind: str = "3d") -> tuple[float, float, np.n
     theta_i = np.stack([a2_i, T_i], axis=1)
     mean_i = theta_i.mean(axis=0)
     theta = n * np.array([a2_full, T_full]) - N * mean_i
-    dev = theta_i - mean_i
-    cov = (N / n) * (dev.T @ dev)
+    if errors == "jackknife":
+        dev = theta_i - mean_i
+        cov = (N / n) * (dev.T @ dev)
+    else:
+        cov = sonine_covariance(float(theta[0]), float(theta[1]), n, kind)
     theta[1] *= scale**2
     cov[1, :] *= scale**2
     cov[:, 1] *= scale**2
     return float(theta[1]), float(theta[0]), cov
+
+
+def sonine_covariance(a2: float, T: float, n: int, kind: str = "3d") -> np.ndarray:
+    """Covariance of the ``(a2, T)`` estimates of :func:`estimate_moments` for ``n`` grains
+    drawn by :func:`sample_velocities` with these ``a2`` and ``T`` (delta method, order 1/n).
+
+    That is ``phi (1 + a2 S2)`` itself for ``a2 >= 0``, its moment-matched positive part
+    for ``a2 < 0`` (``phi (1 + a2 S2)`` has no 8th moment worth the name there: it is
+    negative in the tail that dominates it).  With ``x = c^2`` and ``p`` the fraction of
+    ``|c|^2`` in the ``d`` observed components (``p = 1`` in 3-D; ``cos^2`` of an isotropic
+    direction, Beta(1/2, 1), for the line of sight; Beta(1, 1/2) for two components),
+    ``E[|w|^(2k)] = (2 T)^k E[x^k] E[p^k]``, ``k <= 4``.  ``a2`` is clipped to the range
+    of :func:`sample_velocities`, [-0.2, 0.8].
+
+    Returns
+    -------
+    numpy.ndarray
+        2x2 covariance, order ``[a2, T]``, T in the unit of ``T``.
+    """
+    d = SAMPLE_KINDS[check_choice("kind", kind, tuple(SAMPLE_KINDS))]
+    a2 = min(max(float(a2), A2_SAMPLE_RANGE[0]), A2_SAMPLE_RANGE[1])
+    k = np.arange(5)
+    ex = _matched_x_moments(a2, 4)
+    if d == 3:
+        ep = np.ones(5)
+    else:  # p ~ Beta(alpha, beta): E[p^k] = poch(alpha, k) / poch(alpha + beta, k)
+        alpha, beta = (0.5, 1.0) if d == 1 else (1.0, 0.5)
+        ep = special.poch(alpha, k) / special.poch(alpha + beta, k)
+    m = (2.0 * T) ** k * ex * ep          # E[|w|^(2k)], k = 0..4
+    sigma = np.array([[m[2] - m[1] ** 2, m[3] - m[1] * m[2]],
+                      [m[3] - m[1] * m[2], m[4] - m[2] ** 2]])
+    c = d / (d + 2.0)
+    grad = np.array([[-2.0 * c * m[2] / m[1] ** 3, c / m[1] ** 2],   # a2
+                     [1.0 / d, 0.0]])                               # T
+    return grad @ sigma @ grad.T / n
 
 
 def from_samples(
@@ -549,6 +599,7 @@ def from_samples(
     velocity_unit: str | u.UnitBase,
     temperature_unit: str | u.UnitBase | None = None,
     source: str = "",
+    errors: str = "sonine",
 ) -> Observations:
     """Observations from raw velocity samples of individual grains, one array per epoch.
 
@@ -570,6 +621,8 @@ def from_samples(
         Unit of the resulting temperatures; default ``velocity_unit**2``.
     source : str
         Label for messages (e.g. the file the samples came from).
+    errors : {"sonine", "jackknife"}
+        Error model of :func:`estimate_moments`.
 
     Returns
     -------
@@ -605,7 +658,7 @@ def from_samples(
     for k, i in enumerate(order):
         vi = _to_plain(samples[i], vu, f"samples[{i}]", where)
         try:
-            T_k, a2_k, c = estimate_moments(vi, kind)
+            T_k, a2_k, c = estimate_moments(vi, kind, errors=errors)
         except InputError as err:
             raise InputError(f"{where}epoch {i} (time {t[i]:g}): {err}") from None
         a2[k], T[k] = a2_k, T_k * factor
@@ -699,6 +752,17 @@ def _matched_b(a2: float) -> float:
                                  rtol=1e-13))
 
 
+def _matched_x_moments(a2: float, kmax: int) -> np.ndarray:
+    """Normalised ``E[x^k]``, k = 0..kmax, of ``x = c^2`` under the density that
+    :func:`sample_velocities` draws for ``a2`` (moment-matched for ``a2 < 0``; then the
+    draw's ``x`` is rescaled so that ``E[x] = 3/2``)."""
+    b = _matched_b(a2)
+    m = clipped_x_moments(b, kmax)
+    m = m / m[0]
+    scale = 1.5 / m[1]
+    return m * scale ** np.arange(kmax + 1)
+
+
 def sample_velocities(
     n: int,
     a2: float,
@@ -756,7 +820,7 @@ def sample_velocities(
     b = _matched_b(a2) if match_moments else a2
     T_draw = T
     if match_moments and b < 0:
-        m = clipped_x_moments(b)
+        m = clipped_x_moments(b, 1)
         T_draw = T * 1.5 / (m[1] / m[0])  # so that <v^2> = 2 T_draw <x> = 3 T
     x = _draw_x(n, b, rng)
     speed = np.sqrt(2.0 * T_draw * x)
@@ -807,6 +871,7 @@ __all__ = [
     "write_csv",
     "from_samples",
     "estimate_moments",
+    "sonine_covariance",
     "sample_velocities",
     "speed_cdf",
     "clipped_a2",

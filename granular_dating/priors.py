@@ -334,12 +334,13 @@ class TruncatedNormal(Prior):
     def ppf(self, q: Any) -> np.ndarray:
         q = self._check_q(q)
         a, b = self._ab()
-        if a > 0:  # work in the mirrored lower tail: z = -ndtri(Phi(-a) - q (Phi(-a)-Phi(-b)))
-            pa, pb = special.ndtr(-a), special.ndtr(-b)
-            z = -special.ndtri(pa - q * (pa - pb))
-        else:
-            pa, pb = special.ndtr(a), special.ndtr(b)
-            z = special.ndtri(pa + q * (pb - pa))
+        # z = Phi^-1((1 - q) Phi(a) + q Phi(b)), evaluated in log space (ndtri_exp) so that
+        # an interval deep in a tail keeps its precision; for a > 0 mirrored to the lower tail
+        sign, lo, hi = (-1.0, -a, -b) if a > 0 else (1.0, a, b)
+        with np.errstate(divide="ignore"):
+            log_p = np.logaddexp(np.log1p(-q) + special.log_ndtr(lo),
+                                 np.log(q) + special.log_ndtr(hi))
+        z = sign * special.ndtri_exp(log_p)
         return np.clip(self.mu + self.sigma * z, self.low, self.high)
 
     @property

@@ -101,6 +101,7 @@ MODELS: dict[str, ModelSpec] = {
             "granular_dating.kinetics.table:solve",
             "fast interpolation of a precomputed model over (delta, ln t)",
             options=("base",),
+            batched=True,
         ),
         ModelSpec(
             "auto",
@@ -236,4 +237,13 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
     return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f)
 
 
-__all__ = ["evolve", "evolve_batch", "Evolution", "available_models", "MODELS", "ModelSpec", "T_MAX", "get_solver"]
+__all__ = [
+    "evolve",
+    "evolve_batch",
+    "Evolution",
+    "available_models",
+    "MODELS",
+    "ModelSpec",
+    "T_MAX",
+    "get_solver",
+]

@@ -1,0 +1,495 @@
+"""Material presets for viscoelastic grains, each value with its source.
+
+A :class:`Material` holds what the viscoelastic collision law needs (Young modulus,
+Poisson ratio, density, dissipative constant ``A``) and the two thresholds outside which the
+viscoelastic law is not the right physics (``yield_speed``: plastic yield / fracture / the end
+of the measured range at high impact speed; ``surface_energy``: adhesion, which decides the
+sticking speed at low impact speed).  Every number carries its citation in ``sources``.
+
+Where ``A`` is not tabulated it is *calibrated*: a measured restitution law ``eps(v)`` of
+the material is matched by the exact viscoelastic ``eps(A alpha^(2/5) v^(1/5))``
+(:func:`granular_dating.restitution.exact`) in the least-squares sense over the measured
+range of speeds (:func:`calibrate_dissipative_constant`).  The calibrations are rerun by the
+tests and must reproduce the stored ``A``.
+
+Presets (see ``docs/materials.md`` for the discussion):
+
+``water_ice``
+    Polycrystalline ice; ``A`` calibrated on the frost-covered ice law of Bridges, Hatzes &
+    Lin (1984).
+``basalt``
+    A silicate; ``A`` calibrated on the metre-scale granite spheres of Durda et al. (2011)
+    (granite as the measured proxy of a rocky silicate).
+``forsterite``
+    Mg2SiO4 olivine, elastic constants only (``A`` unknown: supply a calibrated Material).
+``glass``
+    Soda-lime glass (silicate glass, also a proxy of chondrule-like glassy grains); ``A``
+    calibrated on Foerster et al. (1994).
+``fused_quartz``
+    Amorphous SiO2, elastic constants only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .validation import InputError, check_choice, check_scalar
+
+logger = logging.getLogger("granular_dating.materials")
+
+
+def _u():
+    from astropy import units as u
+
+    return u
+
+
+def as_quantity(
+    name: str, value: Any, unit: str, *, positive: bool = True, allow_inf: bool = False
+):
+    """Convert ``value`` (Quantity or a string astropy parses) to ``unit``, or raise.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name for the message.
+    value : Quantity or str
+        E.g. ``9 * u.GPa`` or ``"9 GPa"``.  Bare numbers are refused (units are required).
+    unit : str
+        Target unit, e.g. ``"Pa"``.
+    positive : bool
+        Require every value > 0 (else >= 0).
+
+    Returns
+    -------
+    Quantity
+        In ``unit``.
+    """
+    u = _u()
+    if isinstance(value, str):
+        try:
+            value = u.Quantity(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{name}: cannot parse {value!r} as a quantity in {unit}") from None
+    if not isinstance(value, u.Quantity):
+        raise InputError(f"{name} must be an astropy Quantity in units of {unit}, got {value!r}")
+    try:
+        q = value.to(u.Unit(unit))
+    except u.UnitConversionError:
+        raise InputError(
+            f"{name} must have units of {unit} (or compatible), got {value.unit}"
+        ) from None
+    v = np.asarray(q.value, dtype=float)
+    if np.any(np.isnan(v)) or (not allow_inf and not np.all(np.isfinite(v))):
+        raise InputError(f"{name} must be a finite quantity in {unit}, got {q}")
+    if positive and np.any(v <= 0):
+        raise InputError(f"{name} must be > 0 {unit}, got {q}")
+    if not positive and np.any(v < 0):
+        raise InputError(f"{name} must be >= 0 {unit}, got {q}")
+    return q
+
+
+@dataclass(frozen=True)
+class Material:
+    """Elastic and dissipative properties of a grain material.
+
+    Attributes
+    ----------
+    name : str
+        Identifier.
+    young_modulus : Quantity
+        Young modulus ``Y`` (Pa).
+    poisson_ratio : float
+        Poisson ratio ``nu`` (dimensionless, in (-1, 0.5)).
+    density : Quantity
+        Mass density of a grain (kg/m3).
+    dissipative_constant : Quantity or None
+        The viscoelastic time constant ``A`` (s); None if unknown.
+    sources : dict
+        Field name -> citation string.
+    yield_speed : Quantity or None
+        Normal impact speed (m/s) above which the viscoelastic law is not to be trusted
+        (plastic yield / fracture, or the end of the measured range); None if unknown.
+    surface_energy : Quantity or None
+        Surface energy per unit area ``gamma`` (J/m2), for the adhesion (sticking) speed.
+    """
+
+    name: str
+    young_modulus: Any
+    poisson_ratio: float
+    density: Any
+    dissipative_constant: Any = None
+    sources: dict[str, str] = field(default_factory=dict)
+    yield_speed: Any = None
+    surface_energy: Any = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "young_modulus", as_quantity("young_modulus", self.young_modulus, "Pa")
+        )
+        nu = check_scalar(
+            "poisson_ratio",
+            self.poisson_ratio,
+            low=-1.0,
+            high=0.5,
+            low_inclusive=False,
+            high_inclusive=False,
+        )
+        object.__setattr__(self, "poisson_ratio", nu)
+        object.__setattr__(self, "density", as_quantity("density", self.density, "kg / m3"))
+        for name, unit, positive in (
+            ("dissipative_constant", "s", False),
+            ("yield_speed", "m / s", True),
+            ("surface_energy", "J / m2", False),
+        ):
+            val = getattr(self, name)
+            if val is not None:
+                object.__setattr__(self, name, as_quantity(name, val, unit, positive=positive))
+
+    # -- derived ------------------------------------------------------------------
+    def grain_mass(self, radius: Any):
+        """Mass ``(4/3) pi R^3 rho`` of a sphere of the given radius (kg)."""
+        r = as_quantity("grain_radius", radius, "m")
+        return (4 / 3 * math.pi * r**3 * self.density).to(_u().kg)
+
+    def alpha(self, radius: Any, radius2: Any = None):
+        """``alpha`` of [BP01] for two spheres of this material (m^(-1/2) s^(-2)).
+
+        ``radius2`` defaults to ``radius`` (identical grains); ``radius2 = inf`` (a Quantity)
+        is a massive flat target of the same material (``R_eff = R``, ``m_eff = m``).
+        """
+        from .restitution import alpha
+
+        r1 = as_quantity("grain_radius", radius, "m")
+        if radius2 is not None and np.isinf(
+            as_quantity("radius2", radius2, "m", allow_inf=True).value
+        ):
+            y = self.young_modulus
+            a = 1.5**1.5 * y * np.sqrt(r1) / (self.grain_mass(r1) * (1 - self.poisson_ratio**2))
+            return a.to(_u().m ** -0.5 / _u().s ** 2)
+        r2 = r1 if radius2 is None else as_quantity("radius2", radius2, "m")
+        return alpha(
+            self.young_modulus,
+            self.poisson_ratio,
+            r1,
+            self.grain_mass(r1),
+            radius2=r2,
+            mass2=self.grain_mass(r2),
+        )
+
+    def A_alpha25(self, radius: Any):
+        """``A alpha^(2/5)`` for identical grains of this radius, in (s/m)^(1/5)."""
+        if self.dissipative_constant is None:
+            raise InputError(
+                f"material {self.name!r} has no dissipative constant A; give a Material with "
+                "dissipative_constant= (e.g. from calibrate_dissipative_constant)"
+            )
+        u = _u()
+        return (self.dissipative_constant * self.alpha(radius) ** 0.4).to((u.s / u.m) ** 0.2)
+
+    def sticking_speed(self, radius: Any):
+        """Impact speed below which identical grains stick (adhesion), m/s; None if unknown.
+
+        Chokshi, Tielens & Hollenbach, ApJ 407, 806 (1993), eq. (21):
+        ``v_cr = 3.86 gamma^(5/6) / (E*^(1/3) R^(5/6) rho^(1/2))`` with the reduced radius
+        ``R = R1 R2/(R1+R2) = R/2`` and ``1/E* = 2 (1 - nu^2)/Y`` for identical grains.
+        (Dominik & Tielens 1997 and experiments find thresholds up to ~10 times larger;
+        the warning uses this as an order of magnitude.)
+        """
+        if self.surface_energy is None:
+            return None
+        r = as_quantity("grain_radius", radius, "m")
+        e_star = self.young_modulus / (2 * (1 - self.poisson_ratio**2))
+        v = (
+            3.86
+            * self.surface_energy ** (5 / 6)
+            / (e_star ** (1 / 3) * (r / 2) ** (5 / 6) * self.density**0.5)
+        )
+        return v.to(_u().m / _u().s)
+
+    def with_values(self, **changes: Any) -> Material:
+        """A copy with some fields replaced (e.g. a calibrated ``dissipative_constant``)."""
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------- calibration
+def calibrate_dissipative_constant(
+    eps_of_speed: Callable[[np.ndarray], np.ndarray],
+    speeds: Any,
+    young_modulus: Any,
+    poisson_ratio: float,
+    density: Any,
+    radius: Any,
+    radius2: Any = None,
+) -> tuple[Any, float]:
+    """Fit ``A`` so that the exact viscoelastic eps matches a measured law ``eps(v)``.
+
+    For each speed ``v_i`` the measured ``eps_i`` is inverted, ``x_i = exact^-1(eps_i)``
+    (:func:`granular_dating.restitution.invert_exact`), giving ``A_i = x_i / (alpha^(2/5)
+    v_i^(1/5))``; then ``A`` minimises ``sum_i (exact(A alpha^(2/5) v_i^(1/5)) - eps_i)^2``
+    (bounded scalar minimisation in ``ln A`` between the smallest and largest ``A_i``).
+
+    Parameters
+    ----------
+    eps_of_speed : callable
+        Measured restitution law: array of normal impact speeds in m/s -> eps in (0, 1).
+    speeds : Quantity
+        Impact speeds inside the measured range (velocity units), at least one.
+    young_modulus, poisson_ratio, density :
+        Of the tested material (Pa, dimensionless, kg/m3).
+    radius : Quantity
+        Radius of the tested sphere.
+    radius2 : Quantity, optional
+        Radius of the target: None = an identical sphere, ``inf`` = a massive flat target.
+
+    Returns
+    -------
+    (Quantity, float)
+        ``A`` in seconds, and the rms of ``exact - eps_measured`` at the fitted ``A``.
+    """
+    from scipy.optimize import minimize_scalar
+
+    from .restitution import exact, invert_exact
+
+    mat = Material("calibration", young_modulus, poisson_ratio, density)
+    v = np.atleast_1d(as_quantity("speeds", speeds, "m / s").value)
+    eps = np.asarray(eps_of_speed(v), dtype=float)
+    if np.any((eps <= 0) | (eps >= 1)):
+        raise InputError("eps_of_speed must give values in (0, 1) at the calibration speeds")
+    a25 = mat.alpha(radius, radius2).value ** 0.4
+    a_i = invert_exact(eps) / (a25 * v**0.2)
+    if np.ptp(a_i) == 0:
+        a_fit = float(a_i[0])
+    else:
+
+        def cost(ln_a: float) -> float:
+            return float(np.sum((exact(np.exp(ln_a) * a25 * v**0.2) - eps) ** 2))
+
+        res = minimize_scalar(
+            cost,
+            bounds=(math.log(a_i.min()), math.log(a_i.max())),
+            method="bounded",
+            options={"xatol": 1e-12},
+        )
+        a_fit = math.exp(res.x)
+    rms = float(np.sqrt(np.mean((exact(a_fit * a25 * v**0.2) - eps) ** 2)))
+    logger.debug(
+        "calibrated A = %.6g s (rms %.3g; pointwise A %.3g..%.3g)", a_fit, rms, a_i.min(), a_i.max()
+    )
+    return a_fit * _u().s, rms
+
+
+# --------------------------------------------------------------------------- calibration data
+def bridges1984_ice(v_m_s: np.ndarray) -> np.ndarray:
+    """Restitution of frost-covered ice, Bridges, Hatzes & Lin, Nature 309, 333 (1984).
+
+    ``eps = (v / v_c)^(-0.234)`` with ``v_c = 0.0077 cm/s`` (``eps = 1`` below ``v_c``);
+    equivalently ``0.32 (v / 1 cm/s)^(-0.234)``, the form used e.g. by the REBOUND
+    shearing-sheet examples.  Argument in m/s.
+    """
+    v_cm = np.asarray(v_m_s, dtype=float) * 100.0
+    return np.minimum((v_cm / 0.0077) ** -0.234, 1.0)
+
+
+def durda2011_granite(v_m_s: np.ndarray) -> np.ndarray:
+    """Durda et al., Icarus 211, 849 (2011): eps = 0.83 +- 0.06 for 1-m granite spheres,
+    speeds up to 1.5 m/s, no trend with speed.  Argument in m/s."""
+    return np.full(np.shape(v_m_s), 0.83)
+
+
+def foerster1994_glass(v_m_s: np.ndarray) -> np.ndarray:
+    """Foerster, Louge, Chang & Allia, Phys. Fluids 6, 1108 (1994): normal restitution
+    0.97 +- 0.01 for 3-mm soda-lime glass spheres, no clear speed dependence.  m/s."""
+    return np.full(np.shape(v_m_s), 0.97)
+
+
+#: How each calibrated preset's A is made: (law, speeds in m/s, sphere radius in m,
+#: target radius in m or inf for a flat, citation).  Rerun by tests/test_materials.py.
+CALIBRATIONS: dict[str, tuple[Callable, tuple[float, ...], float, float | None, str]] = {
+    "water_ice": (
+        bridges1984_ice,
+        tuple(np.geomspace(5e-4, 2e-2, 9).tolist()),
+        0.025,
+        math.inf,
+        "least-squares fit of exact eps(A alpha^(2/5) v^(1/5)) to the Bridges et al. (1984) "
+        "law over 0.05-2 cm/s (9 log-spaced speeds), ice sphere of radius of curvature "
+        "2.5 cm on a flat ice target (R_eff = R, m_eff = m); fit rms 0.05: the measured "
+        "law falls faster with v than the viscoelastic v^(1/5) form",
+    ),
+    "basalt": (
+        durda2011_granite,
+        (0.3, 0.6, 0.9, 1.2, 1.5),
+        0.5,
+        None,
+        "exact eps = 0.83 at 0.3-1.5 m/s for two spheres of radius 0.5 m (Durda et al. 2011), "
+        "with the basalt elastic constants and density (granite as the measured proxy)",
+    ),
+    "glass": (
+        foerster1994_glass,
+        (0.5, 1.0, 2.0),
+        1.5e-3,
+        None,
+        "exact eps = 0.97 at 0.5-2 m/s for two spheres of radius 1.5 mm (Foerster et al. 1994)",
+    ),
+}
+
+#: Stored results of CALIBRATIONS (seconds); tests recompute them.
+_CALIBRATED_A: dict[str, float] = {
+    "water_ice": 1.4362085477e-4,
+    "basalt": 1.2498493900e-4,
+    "glass": 4.8649036457e-8,
+}
+
+
+def _chokshi_gamma(value_j_m2: float) -> str:
+    return (
+        f"gamma = {value_j_m2:g} J/m2 as tabulated by Chokshi, Tielens & Hollenbach, "
+        "ApJ 407, 806 (1993), Table 1"
+    )
+
+
+def _elastic_from_moduli(bulk_gpa: float, shear_gpa: float) -> tuple[float, float]:
+    """Isotropic Young modulus (GPa) and Poisson ratio from bulk and shear moduli."""
+    y = 9 * bulk_gpa * shear_gpa / (3 * bulk_gpa + shear_gpa)
+    nu = (3 * bulk_gpa - 2 * shear_gpa) / (2 * (3 * bulk_gpa + shear_gpa))
+    return y, nu
+
+
+def _build_presets() -> dict[str, Material]:
+    u = _u()
+    y_fo, nu_fo = _elastic_from_moduli(128.6, 81.6)
+    y_ba, nu_ba = _elastic_from_moduli(26.7, 22.7)
+    presets = [
+        Material(
+            "water_ice",
+            9.33 * u.GPa,
+            0.325,
+            917.0 * u.kg / u.m**3,
+            _CALIBRATED_A["water_ice"] * u.s,
+            sources={
+                "young_modulus": "polycrystalline ice at -16 C, Gammon, Kiefte, Clouter & "
+                "Denner, J. Glaciol. 29, 433 (1983); also Petrenko & Whitworth, Physics of "
+                "Ice (OUP 1999), ch. 3",
+                "poisson_ratio": "same as young_modulus (Gammon et al. 1983)",
+                "density": "ice Ih near 0 C, Petrenko & Whitworth (1999), ch. 1",
+                "dissipative_constant": CALIBRATIONS["water_ice"][4],
+                "yield_speed": "upper end (~5 cm/s) of the low-speed range of Bridges et al. "
+                "(1984) and Hatzes, Bridges & Lin, MNRAS 231, 1091 (1988) in which the "
+                "calibrating law was measured; faster impacts are extrapolation",
+                "surface_energy": _chokshi_gamma(0.37),
+            },
+            yield_speed=0.05 * u.m / u.s,
+            surface_energy=0.37 * u.J / u.m**2,
+        ),
+        Material(
+            "basalt",
+            y_ba * u.GPa,
+            nu_ba,
+            2700.0 * u.kg / u.m**3,
+            _CALIBRATED_A["basalt"] * u.s,
+            sources={
+                "young_modulus": "from the bulk modulus 26.7 GPa and shear modulus 22.7 GPa of "
+                "basalt, Benz & Asphaug, Icarus 142, 5 (1999), Table II "
+                "(Y = 9 K G/(3K + G))",
+                "poisson_ratio": "from the same moduli, nu = (3K - 2G)/(2(3K + G))",
+                "density": "Benz & Asphaug (1999), Table II",
+                "dissipative_constant": CALIBRATIONS["basalt"][4],
+                "yield_speed": "largest speed (1.5 m/s) of the Durda et al. (2011) "
+                "measurement used for A",
+                "surface_energy": _chokshi_gamma(0.025) + " (value for quartz)",
+            },
+            yield_speed=1.5 * u.m / u.s,
+            surface_energy=0.025 * u.J / u.m**2,
+        ),
+        Material(
+            "forsterite",
+            y_fo * u.GPa,
+            nu_fo,
+            3222.0 * u.kg / u.m**3,
+            None,
+            sources={
+                "young_modulus": "from the Hill-averaged K_S = 128.6 GPa and G = 81.6 GPa of "
+                "single-crystal forsterite at 300 K, Isaak, Anderson, Goto & Suzuki, JGR 94, "
+                "5895 (1989)",
+                "poisson_ratio": "from the same moduli",
+                "density": "Isaak et al. (1989)",
+                "dissipative_constant": "not tabulated; calibrate with "
+                "calibrate_dissipative_constant",
+                "surface_energy": _chokshi_gamma(0.025) + " (value for quartz)",
+            },
+            surface_energy=0.025 * u.J / u.m**2,
+        ),
+        Material(
+            "glass",
+            70.0 * u.GPa,
+            0.22,
+            2500.0 * u.kg / u.m**3,
+            _CALIBRATED_A["glass"] * u.s,
+            sources={
+                "young_modulus": "soda-lime silicate glass, typical value, J. E. Shelby, "
+                "Introduction to Glass Science and Technology (RSC, 2nd ed. 2005), ch. 8",
+                "poisson_ratio": "Shelby (2005), typical soda-lime value",
+                "density": "Shelby (2005), typical soda-lime value",
+                "dissipative_constant": CALIBRATIONS["glass"][4],
+                "yield_speed": "upper end (~2 m/s) of the speeds of Foerster et al. (1994)",
+                "surface_energy": _chokshi_gamma(0.025) + " (value for quartz)",
+            },
+            yield_speed=2.0 * u.m / u.s,
+            surface_energy=0.025 * u.J / u.m**2,
+        ),
+        Material(
+            "fused_quartz",
+            72.7 * u.GPa,
+            0.16,
+            2201.0 * u.kg / u.m**3,
+            None,
+            sources={
+                "young_modulus": "fused silica, Corning HPFS 7980 product data sheet",
+                "poisson_ratio": "Corning HPFS 7980 product data sheet",
+                "density": "Corning HPFS 7980 product data sheet",
+                "dissipative_constant": "not tabulated; calibrate with "
+                "calibrate_dissipative_constant",
+                "surface_energy": _chokshi_gamma(0.025),
+            },
+            surface_energy=0.025 * u.J / u.m**2,
+        ),
+    ]
+    return {m.name: m for m in presets}
+
+
+#: Names of the presets accepted by :func:`get`.
+PRESETS: tuple[str, ...] = ("water_ice", "basalt", "forsterite", "glass", "fused_quartz")
+
+
+def get(name: str | Material) -> Material:
+    """A preset :class:`Material` by name (a :class:`Material` is returned unchanged).
+
+    Parameters
+    ----------
+    name : str or Material
+        One of :data:`PRESETS`.
+    """
+    if isinstance(name, Material):
+        return name
+    check_choice("material", name, PRESETS)
+    return _build_presets()[name]
+
+
+__all__ = [
+    "Material",
+    "PRESETS",
+    "get",
+    "calibrate_dissipative_constant",
+    "CALIBRATIONS",
+    "bridges1984_ice",
+    "durda2011_granite",
+    "foerster1994_glass",
+    "as_quantity",
+]

@@ -1,0 +1,1210 @@
+"""Bayesian dating of a dust cloud: multi-start optimisation, one ensemble per mode, checkpoints.
+
+:func:`fit` is the public entry point (``granular_dating.fit``).  The steps, documented in
+``docs/dating.md``:
+
+1. **Multi-start.**  Many prior draws are evaluated (vectorised); the best in each bin of
+   ``ln(first epoch - impact time)`` and the best overall start bounded L-BFGS-B runs on the
+   negative log posterior (central finite-difference gradients, evaluated as one vectorised
+   batch).  The optima are clustered into *modes of the impact time*: two optima are one mode
+   unless the profile of the log posterior over the impact time between them dips by more than
+   ``valley_depth`` nats; the impact-time axis is cut at the bottom of each valley.
+2. **Sampling.**  One ``emcee`` ensemble per mode, restricted to its impact-time interval (an
+   ensemble sampler mixes poorly between well separated modes, so it is not asked to), with a
+   mix of differential-evolution, snooker and stretch moves, run in chunks until converged:
+   more than ``n_tau`` autocorrelation times, the autocorrelation estimate stable to
+   ``tau_rtol``, rank-normalised split R-hat below ``rhat_max`` and bulk ESS at least
+   ``ess_min`` for every sampled parameter - or until ``max_steps``, with a warning.
+3. **Weights.**  Each mode's evidence (the integral of the posterior over its interval) is
+   estimated by importance sampling with a multivariate Student-t fitted to its samples; the
+   modes' probabilities are the normalised evidences, and the reported posterior is the mixture.
+
+The sampler's state is checkpointed to HDF5 as it runs (``emcee.backends.HDFBackend``, one group
+per mode, plus the multi-start result), so :func:`fit` with ``resume=True`` continues without
+losing or duplicating samples; the same seed gives the same numbers, interrupted or not.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import os
+from collections.abc import Iterable
+from concurrent.futures import Executor
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
+from .validation import InputError, check_scalar
+
+log = logging.getLogger("granular_dating.sampling")
+
+#: Models tried, most accurate first, when ``model="auto"`` and ``kinetics.auto`` is missing.
+_AUTO_FALLBACK: tuple[str, ...] = ("boltzmann", "closure3", "closure", "sonine2", "linear")
+
+CHECKPOINT_FORMAT = 1
+
+
+# --------------------------------------------------------------------------------------
+# Settings
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SamplerSettings:
+    """Settings of the sampler (the scene's ``[sampler]`` table; all optional).
+
+    Attributes
+    ----------
+    nwalkers : int
+        Walkers per ensemble (one ensemble per mode); >= 2 * ndim + 2.
+    max_steps : int
+        Step cap per ensemble; reaching it without convergence gives a warning.
+    check_every : int
+        Convergence is checked every ``check_every`` steps (and the checkpoint is always current).
+    n_tau : float
+        Required chain length in autocorrelation times (issue 5: 50).
+    tau_rtol : float
+        Required relative stability of the autocorrelation time between checks (1 %).
+    rhat_max : float
+        Required rank-normalised split R-hat (1.01).
+    ess_min : float
+        Required bulk effective sample size per parameter (1000).
+    n_prior_draws : int
+        Prior draws evaluated to seed the multi-start.
+    n_starts : int
+        Optimisations of the multi-start.
+    valley_depth : float
+        Depth (nats) of the profile-posterior valley in impact time that separates two modes.
+    min_mode_weight : float
+        Optima whose Laplace weight relative to the best is below this are reported but not
+        sampled.
+    evidence_draws : int
+        Importance-sampling draws per mode for its evidence (multimodal fits only).
+    max_draws : int
+        At most this many posterior draws are stored (the chains are thinned to fit).
+    progress : bool
+        Show a tqdm progress bar.
+    """
+
+    nwalkers: int = 32
+    max_steps: int = 20000
+    check_every: int = 500
+    n_tau: float = 50.0
+    tau_rtol: float = 0.01
+    rhat_max: float = 1.01
+    ess_min: float = 1000.0
+    n_prior_draws: int = 2000
+    n_starts: int = 16
+    valley_depth: float = 2.0
+    min_mode_weight: float = 1e-4
+    evidence_draws: int = 4000
+    max_draws: int = 20000
+    progress: bool = True
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any] | None, *, where: str = "[sampler]"
+                  ) -> SamplerSettings:
+        """Settings from a dict (unknown keys and bad values raise :class:`InputError`).
+
+        The key ``seed`` is accepted and ignored here (it is an argument of :func:`fit`).
+        """
+        values = dict(values or {})
+        values.pop("seed", None)
+        known = {f.name: f for f in fields(cls)}
+        out: dict[str, Any] = {}
+        for key, value in values.items():
+            if key not in known:
+                raise InputError(f"{where}: unknown sampler setting {key!r} (known: seed, "
+                                 f"{', '.join(known)})")
+            out[key] = value
+        return cls(**out).validated(where)
+
+    def validated(self, where: str = "sampler") -> SamplerSettings:
+        """Check every value; return self."""
+        ints = {"nwalkers": 4, "max_steps": 1, "check_every": 1, "n_prior_draws": 1,
+                "n_starts": 1, "evidence_draws": 10, "max_draws": 10}
+        for name, low in ints.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise InputError(f"{where}: {name} must be an integer >= {low}, got {v!r}")
+        check_scalar(f"{where}: n_tau", self.n_tau, low=1.0)
+        check_scalar(f"{where}: tau_rtol", self.tau_rtol, low=0.0, low_inclusive=False)
+        check_scalar(f"{where}: rhat_max", self.rhat_max, low=1.0, low_inclusive=False)
+        check_scalar(f"{where}: ess_min", self.ess_min, low=0.0)
+        check_scalar(f"{where}: valley_depth", self.valley_depth, low=0.0, low_inclusive=False)
+        check_scalar(f"{where}: min_mode_weight", self.min_mode_weight, low=0.0, high=1.0)
+        if not isinstance(self.progress, bool):
+            raise InputError(f"{where}: progress must be true or false, got {self.progress!r}")
+        return self
+
+    def fingerprint_dict(self) -> dict[str, Any]:
+        """Settings that change the numbers (everything but ``progress``)."""
+        d = asdict(self)
+        d.pop("progress")
+        return d
+
+
+# --------------------------------------------------------------------------------------
+# Modes
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class Mode:
+    """A mode of the posterior in impact time, as found by the multi-start.
+
+    Attributes
+    ----------
+    theta : ndarray (d,)
+        Best point found (sampling variables).
+    log_post : float
+        Log posterior there.
+    cov : ndarray (d, d)
+        Laplace covariance (inverse Hessian of -log posterior), sampling variables.
+    log_laplace : float
+        Laplace approximation of the log evidence of the mode.
+    impact_range : (float, float)
+        The impact-time interval assigned to the mode.
+    sampled : bool
+        Whether an ensemble is run for it (False: negligible Laplace weight).
+    """
+
+    theta: np.ndarray
+    log_post: float
+    cov: np.ndarray
+    log_laplace: float
+    impact_range: tuple[float, float] = (-np.inf, np.inf)
+    sampled: bool = True
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-serialisable dict (for the checkpoint)."""
+        return {
+            "theta": self.theta.tolist(),
+            "log_post": self.log_post,
+            "cov": self.cov.tolist(),
+            "log_laplace": self.log_laplace,
+            "impact_range": [_json_float(x) for x in self.impact_range],
+            "sampled": self.sampled,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Mode:
+        """Inverse of :meth:`to_json`."""
+        return cls(
+            theta=np.asarray(d["theta"], dtype=float),
+            log_post=float(d["log_post"]),
+            cov=np.asarray(d["cov"], dtype=float),
+            log_laplace=float(d["log_laplace"]),
+            impact_range=tuple(float(x) for x in d["impact_range"]),
+            sampled=bool(d["sampled"]),
+        )
+
+
+def _json_float(x: float) -> float | str:
+    x = float(x)
+    return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")
+
+
+class _Objective:
+    """``-log posterior`` in standardised variables ``z = (theta - centre) / scale``.
+
+    Non-finite values become a large finite penalty so that line searches stay well defined.
+    Gradients by central differences, all ``2 d`` points evaluated in one vectorised call.
+    """
+
+    PENALTY = 1e12
+
+    def __init__(self, logpost: LogPosterior, centre: np.ndarray, scale: np.ndarray,
+                 fixed: dict[int, float] | None = None) -> None:
+        self.logpost = logpost
+        self.centre = centre
+        self.scale = scale
+        self.fixed = dict(fixed or {})
+        d = centre.size
+        self.free = np.array([j for j in range(d) if j not in self.fixed], dtype=int)
+        self.nfev = 0
+
+    def theta(self, z: np.ndarray) -> np.ndarray:
+        z = np.atleast_2d(z)
+        th = np.empty((z.shape[0], self.centre.size))
+        th[:, self.free] = self.centre[self.free] + z * self.scale[self.free]
+        for j, v in self.fixed.items():
+            th[:, j] = v
+        return th
+
+    def values(self, z: np.ndarray) -> np.ndarray:
+        lp = self.logpost.log_prob(self.theta(z))
+        self.nfev += lp.size
+        f = -lp
+        f[~np.isfinite(f)] = self.PENALTY
+        return f
+
+    def fun_and_grad(self, z: np.ndarray, step: float = 1e-6) -> tuple[float, np.ndarray]:
+        k = z.size
+        pts = np.repeat(z[None, :], 2 * k + 1, axis=0)
+        for j in range(k):
+            pts[1 + 2 * j, j] += step
+            pts[2 + 2 * j, j] -= step
+        f = self.values(pts)
+        grad = (f[1::2] - f[2::2]) / (2 * step)
+        if f[0] >= self.PENALTY or not np.all(np.isfinite(grad)) or np.any(
+            f[1:] >= self.PENALTY
+        ):
+            grad = np.where(np.isfinite(grad) & (np.abs(grad) < 1e8), grad, 0.0)
+        return float(f[0]), grad
+
+    def hessian(self, z: np.ndarray, step: float = 1e-3) -> np.ndarray:
+        """Central-difference Hessian (one vectorised evaluation of all points)."""
+        k = z.size
+        e = np.eye(k) * step
+        pts = [z]
+        for i in range(k):
+            for j in range(i, k):
+                for si, sj in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                    pts.append(z + si * e[i] + sj * e[j])
+        f = self.values(np.array(pts))
+        hess = np.empty((k, k))
+        n = 1
+        for i in range(k):
+            for j in range(i, k):
+                fpp, fpm, fmp, fmm = f[n: n + 4]
+                n += 4
+                hess[i, j] = hess[j, i] = (fpp - fpm - fmp + fmm) / (4 * step * step)
+        return hess
+
+
+def _optimise(obj: _Objective, z0: np.ndarray, bounds: list[tuple[float, float]],
+              maxiter: int = 300) -> tuple[np.ndarray, float]:
+    from scipy.optimize import minimize
+
+    res = minimize(obj.fun_and_grad, z0, jac=True, method="L-BFGS-B", bounds=bounds,
+                   options={"maxiter": maxiter})
+    return np.asarray(res.x, dtype=float), float(res.fun)
+
+
+@dataclass
+class _Frame:
+    """Standardisation of the sampling variables and the optimiser's bounds."""
+
+    centre: np.ndarray
+    scale: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def zbounds(self, free: np.ndarray) -> list[tuple[float | None, float | None]]:
+        out = []
+        for j in free:
+            lo = (self.lower[j] - self.centre[j]) / self.scale[j]
+            hi = (self.upper[j] - self.centre[j]) / self.scale[j]
+            out.append((lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None))
+        return out
+
+
+def _frame(logpost: LogPosterior) -> _Frame:
+    space = logpost.space
+    q = space.prior_quantiles(np.array([0.05, 0.5, 0.95]))
+    centre = q[1].copy()
+    scale = np.abs(q[2] - q[0])
+    scale[~np.isfinite(scale) | (scale <= 0)] = 1.0
+    b = np.array(space.bounds(), dtype=float)
+    lower, upper = b[:, 0].copy(), b[:, 1].copy()
+    j = space.index("impact_time")
+    lo, hi = logpost.impact_range
+    upper[j] = min(upper[j], logpost.data.time[0], hi)
+    lower[j] = max(lower[j], lo)
+    k = space.index("delta")
+    dlo, dhi = logpost.delta_range
+    with np.errstate(divide="ignore"):
+        lower[k] = max(lower[k], np.log(dlo) if dlo > 0 else -np.inf)
+        upper[k] = min(upper[k], np.log(dhi))
+    # keep strictly inside open bounds
+    width = upper - lower
+    pad = np.where(np.isfinite(width), 1e-9 * width, 0.0)
+    return _Frame(centre, scale, lower + pad, upper - pad)
+
+
+def find_modes(logpost: LogPosterior, settings: SamplerSettings, rng: np.random.Generator
+               ) -> list[Mode]:
+    """Multi-start optimisation and clustering of the optima into impact-time modes.
+
+    Parameters
+    ----------
+    logpost : LogPosterior
+        The (unrestricted) posterior.
+    settings : SamplerSettings
+        ``n_prior_draws``, ``n_starts``, ``valley_depth``, ``min_mode_weight`` are used.
+    rng : numpy.random.Generator
+        Source of the prior draws.
+
+    Returns
+    -------
+    list of Mode
+        Sorted by impact time, with disjoint ``impact_range`` covering the support.
+    """
+    space = logpost.space
+    ji = space.index("impact_time")
+    fr = _frame(logpost)
+    draws = space.sample_prior(rng, settings.n_prior_draws)
+    draws = np.clip(draws, fr.lower, fr.upper)
+    lp = logpost.log_prob(draws)
+    finite = np.isfinite(lp)
+    if not np.any(finite):
+        raise InputError("no prior draw has a finite posterior density: check the priors "
+                         "against the data (impact time before the first epoch, delta range)")
+    draws, lp = draws[finite], lp[finite]
+    starts = _choose_starts(draws, lp, ji, logpost.data.time[0], settings.n_starts)
+    obj = _Objective(logpost, fr.centre, fr.scale)
+    zb = fr.zbounds(obj.free)
+    optima = []
+    for th in starts:
+        z0 = (th - fr.centre) / fr.scale
+        z, f = _optimise(obj, z0, zb)
+        if f < _Objective.PENALTY:
+            optima.append((fr.centre + z * fr.scale, -f))
+    if not optima:
+        raise InputError("the multi-start optimisation found no point of finite posterior "
+                         "density")
+    optima.sort(key=lambda o: -o[1])
+    best = optima[0][1]
+    # Laplace covariance of every candidate
+    cands = []
+    for th, val in optima:
+        if val < best - 50:  # weight < e^-50 relative to the best: irrelevant
+            continue
+        cov, log_lap = _laplace(obj, th, val, fr)
+        cands.append(Mode(th, val, cov, log_lap))
+    modes = _cluster(cands, logpost, fr, settings)
+    log.info("multi-start: %d optima -> %d impact-time mode(s), %d likelihood evaluations",
+             len(optima), len(modes), obj.nfev)
+    top = max(m.log_laplace for m in modes)
+    for m in modes:
+        m.sampled = bool(m.log_laplace - top >= math.log(max(settings.min_mode_weight, 1e-300)))
+    return modes
+
+
+def _choose_starts(draws: np.ndarray, lp: np.ndarray, ji: int, t_first: float, n: int
+                   ) -> np.ndarray:
+    """The best draw in each of ``n - n//4`` bins of ln(t_first - t_i), plus the best overall."""
+    before = np.maximum(t_first - draws[:, ji], 1e-300)
+    key = np.log(before)
+    nbins = max(1, n - n // 4)
+    edges = np.linspace(key.min(), key.max() + 1e-12, nbins + 1)
+    chosen: list[int] = []
+    which = np.clip(np.searchsorted(edges, key, side="right") - 1, 0, nbins - 1)
+    for b in range(nbins):
+        idx = np.flatnonzero(which == b)
+        if idx.size:
+            chosen.append(int(idx[np.argmax(lp[idx])]))
+    for i in np.argsort(-lp):
+        if len(chosen) >= n:
+            break
+        if int(i) not in chosen:
+            chosen.append(int(i))
+    return draws[chosen]
+
+
+def _laplace(obj: _Objective, theta: np.ndarray, log_post: float, fr: _Frame
+             ) -> tuple[np.ndarray, float]:
+    """Laplace covariance (sampling variables) and log evidence at an optimum."""
+    z = (theta - fr.centre) / fr.scale
+    d = theta.size
+    hz = obj.hessian(z, step=1e-4)
+    try:
+        w, v = np.linalg.eigh(0.5 * (hz + hz.T))
+        ok = np.all(np.isfinite(w)) and w.min() > 0
+    except np.linalg.LinAlgError:
+        ok = False
+    if ok:
+        cov_z = (v / w) @ v.T
+        logdet_z = -float(np.sum(np.log(w)))
+    else:  # at a boundary or flat: a small isotropic width
+        w = np.clip(np.nan_to_num(np.abs(np.diag(hz)), nan=1e4), 1e2, None)
+        cov_z = np.diag(1.0 / w)
+        logdet_z = -float(np.sum(np.log(w)))
+    cov = cov_z * np.outer(fr.scale, fr.scale)
+    logdet = logdet_z + 2 * float(np.sum(np.log(fr.scale)))
+    log_lap = log_post + 0.5 * d * math.log(2 * math.pi) + 0.5 * logdet
+    return cov, log_lap
+
+
+def _profile(logpost: LogPosterior, fr: _Frame, a: np.ndarray, b: np.ndarray, n: int = 9
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Profile log posterior over the impact time on ``n`` points strictly between a and b."""
+    ji = logpost.space.index("impact_time")
+    fracs = np.linspace(0, 1, n + 2)[1:-1]
+    vals, tis = [], []
+    for s in fracs:
+        th = a + s * (b - a)
+        obj = _Objective(logpost, fr.centre, fr.scale, fixed={ji: th[ji]})
+        z0 = ((th - fr.centre) / fr.scale)[obj.free]
+        z, f = _optimise(obj, z0, fr.zbounds(obj.free), maxiter=200)
+        vals.append(-f)
+        tis.append(th[ji])
+    return np.array(tis), np.array(vals)
+
+
+def _cluster(cands: list[Mode], logpost: LogPosterior, fr: _Frame,
+             settings: SamplerSettings) -> list[Mode]:
+    """Merge optima into impact-time modes; assign each mode an impact-time interval."""
+    ji = logpost.space.index("impact_time")
+    modes: list[Mode] = []
+    for c in cands:  # best first
+        same = False
+        for m in modes:
+            dt = abs(c.theta[ji] - m.theta[ji])
+            sd = math.sqrt(max(m.cov[ji, ji], 0.0)) + math.sqrt(max(c.cov[ji, ji], 0.0))
+            if dt <= 3 * sd:
+                same = True
+                break
+        if not same:
+            modes.append(c)
+    modes.sort(key=lambda m: m.theta[ji])
+    # valleys between neighbours in impact time
+    k = 0
+    while k < len(modes) - 1:
+        a, b = modes[k], modes[k + 1]
+        tis, vals = _profile(logpost, fr, a.theta, b.theta)
+        i = int(np.argmin(vals))
+        if vals[i] > min(a.log_post, b.log_post) - settings.valley_depth:
+            keep = a if a.log_post >= b.log_post else b
+            merged = Mode(keep.theta, keep.log_post, keep.cov,
+                          float(np.logaddexp(a.log_laplace, b.log_laplace)))
+            modes[k: k + 2] = [merged]
+            continue
+        a.impact_range = (a.impact_range[0], float(tis[i]))
+        b.impact_range = (float(tis[i]), b.impact_range[1])
+        k += 1
+    modes[0].impact_range = (-np.inf, modes[0].impact_range[1])
+    modes[-1].impact_range = (modes[-1].impact_range[0], np.inf)
+    return modes
+
+
+# --------------------------------------------------------------------------------------
+# Convergence
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class Diagnostics:
+    """Convergence of one ensemble after ``steps`` steps.
+
+    Attributes
+    ----------
+    steps : int
+        Chain length.
+    tau : ndarray (d,)
+        Integrated autocorrelation time per sampled parameter (steps).
+    tau_change : float
+        Largest relative change of ``tau`` since the previous check (inf on the first).
+    discard : int
+        Burn-in discarded.
+    rhat, ess_bulk : ndarray (d,)
+        Rank-normalised split R-hat and bulk ESS (walkers as chains) after the burn-in.
+    ess_tau : ndarray (d,)
+        ``nwalkers * (steps - discard) / tau``, the ensemble ESS.
+    converged : bool
+        Every criterion met.
+    reasons : list of str
+        The criteria not met.
+    """
+
+    steps: int
+    tau: np.ndarray
+    tau_change: float
+    discard: int
+    rhat: np.ndarray
+    ess_bulk: np.ndarray
+    ess_tau: np.ndarray
+    converged: bool
+    reasons: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-friendly dict."""
+        return {
+            "steps": self.steps,
+            "tau": self.tau.tolist(),
+            "tau_change": _json_float(self.tau_change),
+            "discard": self.discard,
+            "r_hat": self.rhat.tolist(),
+            "ess_bulk": self.ess_bulk.tolist(),
+            "ess_tau": self.ess_tau.tolist(),
+            "converged": self.converged,
+            "unmet": list(self.reasons),
+        }
+
+
+def autocorr_time(chain: np.ndarray) -> np.ndarray:
+    """Integrated autocorrelation time per parameter of an ensemble chain (steps, W, d)."""
+    import emcee
+
+    if chain.shape[0] < 4:
+        return np.full(chain.shape[2], np.inf)
+    return np.asarray(emcee.autocorr.integrated_time(chain, tol=0, quiet=True), dtype=float)
+
+
+def burn_in(steps: int, tau: np.ndarray) -> int:
+    """Steps discarded as burn-in: ``max(2 tau_max, steps / 10)``, at most half the chain."""
+    t = float(np.max(tau)) if np.all(np.isfinite(tau)) else steps / 2
+    return int(min(steps // 2, max(math.ceil(2 * t), steps // 10)))
+
+
+def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | None = None
+             ) -> Diagnostics:
+    """Convergence diagnostics of an ensemble chain ``(steps, W, d)``.
+
+    The stability of ``tau`` is measured against the estimate from the chain truncated
+    ``check_every`` steps earlier (recomputed, so the answer depends on the chain alone).
+    """
+    import arviz_stats
+
+    steps = chain.shape[0]
+    check_every = settings.check_every if check_every is None else check_every
+    tau = autocorr_time(chain)
+    prev_len = steps - check_every
+    if prev_len >= 4 and np.all(np.isfinite(tau)):
+        tau_prev = autocorr_time(chain[:prev_len])
+        change = float(np.max(np.abs(tau - tau_prev) / tau))
+    else:
+        change = math.inf
+    discard = burn_in(steps, tau)
+    post = np.swapaxes(chain[discard:], 0, 1)  # (W, draws, d)
+    if post.shape[1] >= 4:
+        rhat = np.asarray(arviz_stats.rhat(post, chain_axis=0, draw_axis=1), dtype=float)
+        ess = np.asarray(arviz_stats.ess(post, chain_axis=0, draw_axis=1), dtype=float)
+    else:
+        rhat = np.full(chain.shape[2], np.inf)
+        ess = np.zeros(chain.shape[2])
+    with np.errstate(divide="ignore"):
+        ess_tau = chain.shape[1] * (steps - discard) / tau
+    reasons = []
+    if not (np.all(np.isfinite(tau)) and steps > settings.n_tau * np.max(tau)):
+        reasons.append(f"chain shorter than {settings.n_tau:g} autocorrelation times "
+                       f"(steps {steps}, tau_max {np.max(tau):.3g})")
+    if not change < settings.tau_rtol:
+        reasons.append(f"autocorrelation time not stable to {settings.tau_rtol:g} "
+                       f"(change {change:.3g})")
+    if not np.all(rhat < settings.rhat_max):
+        reasons.append(f"R-hat {np.max(rhat):.4f} >= {settings.rhat_max:g}")
+    ess_min = np.minimum(ess, ess_tau)
+    if not np.all(ess_min >= settings.ess_min):
+        reasons.append(f"bulk ESS {np.min(ess_min):.0f} < {settings.ess_min:g}")
+    return Diagnostics(steps, tau, change, discard, rhat, ess, ess_tau, not reasons, reasons)
+
+
+def default_moves() -> list[tuple[Any, float]]:
+    """The move mix: differential evolution, DE snooker and the stretch move."""
+    import emcee
+
+    return [
+        (emcee.moves.DEMove(), 0.6),
+        (emcee.moves.DESnookerMove(), 0.2),
+        (emcee.moves.StretchMove(), 0.2),
+    ]
+
+
+# --------------------------------------------------------------------------------------
+# Checkpoint
+# --------------------------------------------------------------------------------------
+
+
+class Checkpoint:
+    """The HDF5 checkpoint of a fit: the multi-start result and one emcee group per mode.
+
+    Layout: attributes ``granular_dating_fingerprint``, ``granular_dating_format``, ``seed``
+    and ``modes`` (JSON) on the root group ``/``; the emcee ``HDFBackend`` groups ``mode_0``,
+    ``mode_1``, ... (``chain``, ``log_prob``, ``accepted`` and the random state after every
+    step).  Nothing else is stored, so a copy of the file is a complete record of the run.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+
+    def exists(self) -> bool:
+        """Whether the file exists and holds a started fit."""
+        if not self.path.is_file():
+            return False
+        import h5py
+
+        try:
+            with h5py.File(self.path, "r") as f:
+                return "granular_dating_fingerprint" in f.attrs
+        except OSError:
+            return False
+
+    def read_meta(self) -> dict[str, Any]:
+        """The stored fingerprint, seed and modes."""
+        import h5py
+
+        try:
+            with h5py.File(self.path, "r") as f:
+                a = f.attrs
+                return {
+                    "fingerprint": str(a["granular_dating_fingerprint"]),
+                    "seed": int(a["seed"]),
+                    "modes": [Mode.from_json(m) for m in json.loads(str(a["modes"]))],
+                }
+        except (OSError, KeyError) as exc:
+            raise InputError(f"checkpoint {self.path} is unreadable or incomplete ({exc}); "
+                             "start again without resume") from None
+
+    def write_meta(self, fingerprint: str, seed: int, modes: list[Mode]) -> None:
+        """Start a new checkpoint file (replacing any old one atomically)."""
+        import h5py
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with h5py.File(tmp, "w") as f:
+            f.attrs["granular_dating_format"] = CHECKPOINT_FORMAT
+            f.attrs["granular_dating_fingerprint"] = fingerprint
+            f.attrs["seed"] = int(seed)
+            f.attrs["modes"] = json.dumps([m.to_json() for m in modes])
+        os.replace(tmp, self.path)
+
+    def backend(self, k: int) -> Any:
+        """The emcee backend of mode ``k``."""
+        import emcee
+
+        return emcee.backends.HDFBackend(str(self.path), name=f"mode_{k}")
+
+
+# --------------------------------------------------------------------------------------
+# Running one ensemble
+# --------------------------------------------------------------------------------------
+
+
+def _initial_walkers(logpost: LogPosterior, mode: Mode, nwalkers: int,
+                     rng: np.random.Generator) -> np.ndarray:
+    """Walkers around the mode's optimum from its Laplace Gaussian (finite density, in range)."""
+    d = mode.theta.size
+    out: list[np.ndarray] = []
+    scale = 1.0
+    for _ in range(200):
+        draws = rng.multivariate_normal(mode.theta, scale**2 * mode.cov, size=4 * nwalkers,
+                                        method="eigh")
+        lp = logpost.log_prob(draws)
+        out.extend(draws[np.isfinite(lp)])
+        if len(out) >= nwalkers:
+            return np.array(out[:nwalkers])
+        scale *= 0.5
+    # last resort: a tiny ball at the optimum
+    ball = mode.theta + 1e-8 * (1 + np.abs(mode.theta)) * rng.standard_normal((nwalkers, d))
+    return ball
+
+
+def _legacy_state(seed_seq: np.random.SeedSequence) -> tuple:
+    """A numpy RandomState state tuple for emcee, from a SeedSequence."""
+    return np.random.RandomState(np.random.MT19937(seed_seq)).get_state()
+
+
+def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: SamplerSettings,
+                 random_state: tuple, *, label: str = "") -> Diagnostics:
+    """Run (or continue) one ensemble until converged or ``max_steps``.
+
+    Parameters
+    ----------
+    logpost : LogPosterior
+        The (restricted) posterior, vectorised.
+    p0 : ndarray (W, d)
+        Initial walkers (used only when the backend is empty).
+    backend : emcee backend
+        Where the chain lives (an ``HDFBackend`` for a checkpoint); continued if not empty.
+    settings : SamplerSettings
+        Stopping rules and progress.
+    random_state : tuple
+        numpy ``RandomState`` state used when the backend is empty (else the stored one).
+    label : str
+        Progress-bar label.
+
+    Returns
+    -------
+    Diagnostics
+        Of the final chain.
+    """
+    import emcee
+    from tqdm.auto import tqdm
+
+    nwalkers, ndim = p0.shape
+    fresh = (not backend.initialized) or backend.iteration == 0
+    if fresh:
+        backend.reset(nwalkers, ndim)
+    sampler = emcee.EnsembleSampler(nwalkers, ndim, logpost.log_prob, vectorize=True,
+                                    moves=default_moves(), backend=backend)
+    state = emcee.State(p0, random_state=random_state) if fresh else None
+    diag = None
+    it = backend.iteration
+    if it > 0:
+        diag = diagnose(backend.get_chain(), settings)
+        if diag.converged or it >= settings.max_steps:
+            return diag
+    with tqdm(total=settings.max_steps, initial=it, desc=label or "sampling",
+              disable=not settings.progress, leave=False) as bar:
+        while True:
+            n = min(settings.check_every - it % settings.check_every, settings.max_steps - it)
+            if state is None:  # continue from the backend's last sample and random state
+                state = backend.get_last_sample()
+            for state in sampler.sample(state, iterations=n, store=True):
+                bar.update(1)
+            it = backend.iteration
+            diag = diagnose(backend.get_chain(), settings)
+            bar.set_postfix_str(f"tau={np.max(diag.tau):.3g}")
+            if diag.converged or it >= settings.max_steps:
+                break
+    return diag
+
+
+# --------------------------------------------------------------------------------------
+# Evidence of each mode
+# --------------------------------------------------------------------------------------
+
+
+def mode_log_evidence(logpost: LogPosterior, samples: np.ndarray, n: int,
+                      rng: np.random.Generator, df: float = 4.0) -> tuple[float, float]:
+    """Importance-sampling estimate of ``ln Z`` of a (restricted) posterior.
+
+    The proposal is a multivariate Student-t (``df`` degrees of freedom) with the mean and
+    1.5 times the covariance of ``samples``; ``ln Z = ln mean(p/q)``.
+
+    Returns
+    -------
+    log_z, log_z_err : float
+        The estimate and its standard error (delta method, ``sd(w) / (sqrt(n) mean(w))``).
+    """
+    from scipy.special import logsumexp
+    from scipy.stats import multivariate_t
+
+    mean = samples.mean(axis=0)
+    cov = np.atleast_2d(np.cov(samples, rowvar=False)) * 1.5**2
+    cov += np.eye(cov.shape[0]) * 1e-12 * np.max(np.abs(np.diag(cov)))
+    q = multivariate_t(loc=mean, shape=cov * (df - 2) / df, df=df, allow_singular=True)
+    x = np.atleast_2d(q.rvs(size=n, random_state=rng))
+    logw = logpost.log_prob(x) - q.logpdf(x)
+    logw = np.where(np.isfinite(logw), logw, -np.inf)
+    log_z = float(logsumexp(logw) - math.log(n))
+    w = np.exp(logw - np.max(logw))
+    rel = float(np.std(w) / (math.sqrt(n) * np.mean(w))) if np.mean(w) > 0 else math.inf
+    return log_z, rel
+
+
+# --------------------------------------------------------------------------------------
+# The fit
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class FitRun:
+    """Everything :func:`fit` computed, before it is turned into a :class:`Result`.
+
+    Attributes
+    ----------
+    logpost : LogPosterior
+        The unrestricted posterior.
+    modes : list of Mode
+        All modes found.
+    chains : list of ndarray
+        Post-burn-in chains ``(W, draws, d)`` of the sampled modes (thinned).
+    log_prob : list of ndarray
+        Matching log posterior values ``(W, draws)``.
+    diagnostics : list of Diagnostics
+        Per sampled mode.
+    weights : ndarray
+        Probability of each sampled mode.
+    weight_errors : ndarray
+        Their standard errors.
+    log_evidence : ndarray
+        ``ln Z`` of each sampled mode (NaN for a single mode: not needed).
+    acceptance : list of ndarray
+        Acceptance fraction per walker.
+    """
+
+    logpost: LogPosterior
+    modes: list[Mode]
+    chains: list[np.ndarray]
+    log_prob: list[np.ndarray]
+    diagnostics: list[Diagnostics]
+    weights: np.ndarray
+    weight_errors: np.ndarray
+    log_evidence: np.ndarray
+    acceptance: list[np.ndarray]
+    seed: int
+    settings: SamplerSettings
+    model: str
+    model_info: dict[str, Any]
+    warnings: list[str]
+    sampled_index: list[int] = field(default_factory=list)
+    post_rng: np.random.Generator | None = None
+
+
+def _fingerprint(logpost: LogPosterior, priors: dict[str, Any], settings: SamplerSettings,
+                 seed: int, model: str) -> str:
+    d = logpost.data
+    h = hashlib.sha256()
+    for arr in (d.time, d.a2, d.a2_err, d.temperature, d.temperature_err):
+        h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+    if d.cov is not None:
+        h.update(np.ascontiguousarray(d.cov, dtype=float).tobytes())
+    meta = {
+        "priors": {k: _prior_dict(p) for k, p in priors.items()},
+        "settings": settings.fingerprint_dict(),
+        "seed": int(seed),
+        "model": model,
+        "model_options": logpost.model_options,
+        "format": CHECKPOINT_FORMAT,
+    }
+    h.update(json.dumps(meta, sort_keys=True, default=str).encode())
+    return h.hexdigest()
+
+
+def _prior_dict(p: Any) -> Any:
+    try:
+        return p.to_dict()
+    except Exception:  # pragma: no cover - a prior without to_dict
+        return repr(p)
+
+
+def resolve_model(model: str, logpost_args: dict[str, Any], tolerance: float | None
+                  ) -> tuple[str, dict[str, Any]]:
+    """Turn ``"auto"`` into a concrete model; return ``(name, info)``.
+
+    ``info`` records the requested name and the model's error bound (``error_a2``, ``error_u``)
+    when :func:`granular_dating.kinetics.auto.choose` provides it.
+    """
+    from . import kinetics
+
+    info: dict[str, Any] = {"requested": model, "error_a2": None, "error_u": None}
+    if model != "auto":
+        if model not in kinetics.MODELS:
+            raise InputError(f"model must be one of {', '.join(kinetics.MODELS)}; got {model!r}")
+        spec = kinetics.MODELS[model]
+        note = getattr(spec, "error_note", None)
+        if note:
+            info["error_note"] = note
+        return model, info
+    try:
+        from .kinetics.auto import choose
+    except ImportError:
+        choose = None
+    if choose is not None:
+        name, extra = choose(logpost_args["delta_range"], logpost_args["t_max"], tolerance)
+        info.update({k: v for k, v in dict(extra).items()
+                     if isinstance(v, (int, float, str, bool, type(None)))})
+        info["tolerance"] = tolerance
+        return name, info
+    import importlib
+
+    for name in _AUTO_FALLBACK:
+        try:
+            importlib.import_module(kinetics.MODELS[name].target.split(":")[0])
+        except ImportError:
+            continue
+        info["note"] = ("kinetics.auto is not available; used the most accurate installed "
+                        "model without an error bound")
+        log.warning("model 'auto': kinetics.auto not available, using %r", name)
+        return name, info
+    raise InputError("no forward model is available")  # pragma: no cover
+
+
+def _prepare(observations: Any, priors: Any, number_density: Any, number_density_err: Any
+             ) -> tuple[Any, dict[str, Any], float | None]:
+    """Observations + priors (defaults filled in, converted to the observations' units)."""
+    import astropy.units as u
+
+    from . import priors as priors_mod
+
+    obs = observations
+    if not hasattr(obs, "time_unit"):
+        raise InputError("observations must be an Observations object, a SceneConfig or the "
+                         f"path of a scene file, got {type(obs).__name__}")
+    given = {k: priors[k] for k in _names(priors)} if priors is not None else {}
+    wanted = ["impact_time", "delta", "tau_c0"]
+    if obs.has_temperature or "initial_temperature" in given:
+        wanted.append("initial_temperature")
+    if number_density is not None and number_density_err is not None:
+        wanted.append("number_density")
+    merged: dict[str, Any] = {}
+    for k in wanted:
+        merged[k] = given[k] if k in given else priors_mod.default_prior(
+            k, obs, number_density=number_density, number_density_err=number_density_err)
+    for k in given:
+        merged.setdefault(k, given[k])
+    units = priors_mod.parameter_units(obs)
+    out = {}
+    for k, p in merged.items():
+        if k not in units:
+            raise InputError(f"priors: unknown parameter {k!r} (known: {', '.join(units)})")
+        out[k] = p.in_unit(units[k])
+    nd = None
+    if number_density is not None:
+        try:
+            nd = float(u.Quantity(number_density).to_value(u.m**-3))
+        except (u.UnitConversionError, TypeError, ValueError):
+            raise InputError(f"number_density must be a number density (m-3), got "
+                             f"{number_density!r}") from None
+    return obs, out, nd
+
+
+def _names(ps: Any) -> list[str]:
+    if hasattr(ps, "keys"):
+        return list(ps.keys())
+    return list(ps)
+
+
+def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
+            model_options: dict[str, Any] | None = None, seed: int | None = None,
+            settings: SamplerSettings | dict[str, Any] | None = None,
+            checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
+            number_density: Any = None, number_density_err: Any = None,
+            tolerance: float | None = None) -> tuple[FitRun, dict[str, Any], Any, float | None]:
+    """The numerical part of :func:`fit`; returns ``(run, priors, observations, n)``."""
+    if isinstance(settings, dict) or settings is None:
+        settings = SamplerSettings.from_dict(settings)
+    settings = settings.validated()
+    obs, pri, nd = _prepare(observations, priors, number_density, number_density_err)
+    space = make_space(pri)
+    data = DataArrays.from_observations(obs)
+    if not (np.any(data.has_a2) or np.any(data.has_temperature)):
+        raise InputError("observations: nothing measured")
+    if tolerance is None and np.any(data.has_a2):
+        tolerance = 0.2 * float(np.min(data.a2_err[data.has_a2]))
+    # the model
+    prior_delta = pri["delta"].support
+    t_window = data.time[-1] - min(pri["impact_time"].support[0], data.time[0])
+    tc_lo = max(pri["tau_c0"].support[0], 1e-300)
+    from .kinetics import T_MAX
+
+    t_max = float(min(T_MAX, t_window / tc_lo)) if np.isfinite(t_window) else T_MAX
+    name, info = resolve_model(model, {"delta_range": tuple(float(x) for x in prior_delta),
+                                       "t_max": t_max}, tolerance)
+    dlo, dhi = model_delta_range(name)
+    logpost = LogPosterior(space, data, name, dict(model_options or {}),
+                           delta_range=(dlo, dhi), t_max=T_MAX)
+    # seed
+    if seed is None:
+        if checkpoint is not None and resume and Checkpoint(checkpoint).exists():
+            seed = Checkpoint(checkpoint).read_meta()["seed"]
+        else:
+            seed = int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0] >> 1)
+    seed = int(seed)
+    ss_multi, ss_init, ss_emcee, ss_post = np.random.SeedSequence(seed).spawn(4)
+    fp = _fingerprint(logpost, pri, settings, seed, name)
+    ck = Checkpoint(checkpoint) if checkpoint is not None else None
+    modes: list[Mode] | None = None
+    if ck is not None and resume:
+        if not ck.exists():
+            raise InputError(f"--resume: no checkpoint at {ck.path}")
+        meta = ck.read_meta()
+        if meta["fingerprint"] != fp:
+            raise InputError(f"--resume: checkpoint {ck.path} belongs to a different fit "
+                             "(data, priors, model, seed or sampler settings changed)")
+        modes = meta["modes"]
+        log.info("resuming from %s", ck.path)
+    if modes is None:
+        modes = find_modes(logpost, settings, np.random.default_rng(ss_multi))
+        if ck is not None:
+            ck.write_meta(fp, seed, modes)
+    # sample each mode
+    import emcee
+
+    warnings_out: list[str] = []
+    chains, lps, diags, acc, sampled_idx = [], [], [], [], []
+    init_seeds = ss_init.spawn(len(modes))
+    emcee_seeds = ss_emcee.spawn(len(modes))
+    nsampled = sum(m.sampled for m in modes)
+    for k, mode in enumerate(modes):
+        if not mode.sampled:
+            continue
+        lpk = logpost.restricted(mode.impact_range)
+        p0 = _initial_walkers(lpk, mode, settings.nwalkers, np.random.default_rng(init_seeds[k]))
+        backend = ck.backend(k) if ck is not None else emcee.backends.Backend()
+        label = f"mode {k + 1}/{nsampled}" if nsampled > 1 else "sampling"
+        diag = run_ensemble(lpk, p0, backend, settings, _legacy_state(emcee_seeds[k]),
+                            label=label)
+        if not diag.converged:
+            msg = (f"mode {k}: not converged after {diag.steps} steps (max_steps="
+                   f"{settings.max_steps}): {'; '.join(diag.reasons)}")
+            log.warning(msg)
+            warnings_out.append(msg)
+        chain = backend.get_chain()[diag.discard:]
+        lp = backend.get_log_prob()[diag.discard:]
+        thin = _thin(chain.shape[0] * chain.shape[1], settings.max_draws, diag.tau)
+        chains.append(np.swapaxes(chain[::thin], 0, 1))
+        lps.append(np.swapaxes(lp[::thin], 0, 1))
+        diags.append(diag)
+        acc.append(np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1))
+        sampled_idx.append(k)
+    # weights
+    post_rng = np.random.default_rng(ss_post)
+    if len(chains) == 1:
+        weights = np.array([1.0])
+        errs = np.array([0.0])
+        logz = np.array([np.nan])
+    else:
+        logz, rel = [], []
+        for k, ch in zip(sampled_idx, chains, strict=True):
+            flat = ch.reshape(-1, ch.shape[-1])
+            lz, r = mode_log_evidence(logpost.restricted(modes[k].impact_range), flat,
+                                      settings.evidence_draws, post_rng)
+            logz.append(lz)
+            rel.append(r)
+        logz = np.array(logz)
+        weights = np.exp(logz - np.max(logz))
+        weights /= weights.sum()
+        rel = np.array(rel)
+        # error of w_k = Z_k / sum Z from independent relative errors of the Z's
+        errs = weights * np.sqrt(rel**2 * (1 - weights) ** 2
+                                 + np.sum((weights * rel) ** 2) - (weights * rel) ** 2)
+    run = FitRun(logpost=logpost, modes=modes, chains=chains, log_prob=lps, diagnostics=diags,
+                 weights=weights, weight_errors=errs, log_evidence=logz, acceptance=acc,
+                 seed=seed, settings=settings, model=name, model_info=info,
+                 warnings=warnings_out, sampled_index=sampled_idx, post_rng=post_rng)
+    return run, pri, obs, nd
+
+
+def _thin(n_total: int, max_draws: int, tau: np.ndarray) -> int:
+    """Thinning so that at most ``max_draws`` draws are kept (never below 1)."""
+    return max(1, math.ceil(n_total / max_draws))
+
+
+def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int | None = None,
+        model_options: dict[str, Any] | None = None,
+        sampler: SamplerSettings | dict[str, Any] | None = None,
+        checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
+        number_density: Any = None, number_density_err: Any = None,
+        tolerance: float | None = None, scene: str = "", progress: bool | None = None) -> Any:
+    """Date the impact that made a dust cloud: the posterior of its parameters.
+
+    Parameters
+    ----------
+    observations : Observations, SceneConfig or path
+        What was measured (:class:`granular_dating.observations.Observations`), or a scene
+        (a :class:`granular_dating.scenefile.SceneConfig` or the path of a scene TOML file,
+        whose priors, model, number density and sampler settings are then used unless given
+        here).
+    priors : PriorSet or dict, optional
+        Priors of the sampled parameters (``impact_time``, ``delta``, ``tau_c0``,
+        ``initial_temperature``, ``number_density``); missing ones take the documented
+        defaults of :func:`granular_dating.priors.default_priors`.
+    model : str
+        Forward model (``"auto"``: the most accurate needed, see ``docs/dating.md``).
+    seed : int, optional
+        Seed of every random choice (same seed, same numbers).  ``None``: a fresh seed,
+        recorded in the result.
+    model_options : dict, optional
+        Options of the forward model.
+    sampler : SamplerSettings or dict, optional
+        Sampler settings (walkers, step cap, convergence thresholds, ...).
+    checkpoint : path, optional
+        HDF5 file written as the fit runs.
+    resume : bool
+        Continue from ``checkpoint`` (which must belong to the same fit).
+    number_density, number_density_err : Quantity, optional
+        Measured number density of grains (m^-3) and its error, for the grain diameter.
+    tolerance : float, optional
+        Error in ``a2`` allowed to the forward model under ``model="auto"`` (default a fifth of
+        the smallest ``a2`` error).
+    scene : str
+        Name recorded in the summary.
+    progress : bool, optional
+        Override the progress-bar setting.
+
+    Returns
+    -------
+    Result
+        ``.data`` (arviz DataTree), ``.summary()``, ``.save(dir)``.
+    """
+    from .results import build_result
+
+    obs = observations
+    if isinstance(obs, (str, os.PathLike)):
+        from .scenefile import load_scene
+
+        obs = load_scene(obs)
+    if hasattr(obs, "observations") and hasattr(obs, "priors"):  # a SceneConfig
+        sc = obs
+        obs = sc.observations
+        priors = sc.priors if priors is None else priors
+        if model == "auto" and getattr(sc, "model", "auto") != "auto":
+            model = sc.model
+        model_options = dict(getattr(sc, "model_options", {}) or {}) if model_options is None \
+            else model_options
+        raw = dict(getattr(sc, "sampler", {}) or {})
+        if seed is None and raw.get("seed") is not None:
+            seed = int(raw["seed"])
+        if sampler is None:
+            sampler = SamplerSettings.from_dict(raw, where=f"{sc.path}: [sampler]")
+        number_density = sc.number_density if number_density is None else number_density
+        number_density_err = (sc.number_density_err if number_density_err is None
+                              else number_density_err)
+        scene = scene or sc.name
+    if isinstance(sampler, dict) or sampler is None:
+        sampler = SamplerSettings.from_dict(sampler)
+    if progress is not None:
+        from dataclasses import replace
+
+        sampler = replace(sampler, progress=bool(progress))
+    run, pri, obs, nd = run_fit(obs, priors, model=model, model_options=model_options, seed=seed,
+                                settings=sampler, checkpoint=checkpoint, resume=resume,
+                                number_density=number_density,
+                                number_density_err=number_density_err, tolerance=tolerance)
+    return build_result(run, pri, obs, number_density=nd, scene=scene)
+
+
+def _fit_task(kwargs: dict[str, Any]) -> Any:
+    """Top-level (picklable) wrapper of :func:`fit` for executors."""
+    kwargs = dict(kwargs)
+    obs = kwargs.pop("observations")
+    return fit(obs, **kwargs)
+
+
+def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = None,
+             max_workers: int | None = None) -> list[Any]:
+    """Run many fits (calibration runs, many clouds) on any ``concurrent.futures.Executor``.
+
+    Parameters
+    ----------
+    tasks : iterable of dict
+        Keyword arguments of :func:`fit`, each with ``observations``.  Give each its own
+        ``seed`` (and ``checkpoint`` path) for reproducible, resumable batches.
+    executor : concurrent.futures.Executor, optional
+        Where to run them: default a ``ProcessPoolExecutor(max_workers)``; on a cluster e.g.
+        ``mpi4py.futures.MPIPoolExecutor()`` or ``dask.distributed.Client().get_executor()``.
+    max_workers : int, optional
+        Size of the default process pool.
+
+    Returns
+    -------
+    list of Result
+        In the order of ``tasks``.
+    """
+    tasks = [dict(t, progress=False) for t in tasks]
+    if executor is None:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=max_workers) as pool:
+            return list(pool.map(_fit_task, tasks))
+    futures = [executor.submit(_fit_task, t) for t in tasks]
+    return [f.result() for f in futures]
+
+
+__all__ = [
+    "fit",
+    "fit_many",
+    "run_fit",
+    "SamplerSettings",
+    "Mode",
+    "find_modes",
+    "Diagnostics",
+    "diagnose",
+    "autocorr_time",
+    "run_ensemble",
+    "mode_log_evidence",
+    "Checkpoint",
+    "FitRun",
+    "resolve_model",
+    "default_moves",
+]

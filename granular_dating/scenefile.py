@@ -1,0 +1,404 @@
+"""Scene files: the TOML description of one dating problem (format in ``docs/formats.md``).
+
+A scene names the material, the cloud's number density (optional), the observations (a
+CSV file or raw velocity samples in an ``.npz`` file, relative to the scene file) with
+their units, the priors of the sampled parameters, the forward model and the sampler's
+settings.  :func:`load_scene` reads and checks it all; every error is one line naming the
+file and the table/key at fault.
+"""
+
+from __future__ import annotations
+
+import logging
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import astropy.units as u
+import numpy as np
+
+from . import priors as _priors
+from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
+from .validation import InputError
+
+log = logging.getLogger(__name__)
+
+#: Allowed top-level keys (tables) of a scene file.
+TOP_LEVEL: tuple[str, ...] = (
+    "name", "description", "material", "cloud", "observations", "priors", "model", "sampler",
+)
+
+#: Keys of ``[cloud]``.
+CLOUD_KEYS: tuple[str, ...] = ("number_density", "number_density_err")
+
+#: Keys of ``[observations]``.
+OBSERVATION_KEYS: tuple[str, ...] = (
+    "file", "samples", "time_unit", "temperature_unit", "velocity_unit", "kind",
+)
+
+#: Model names accepted besides those registered in :mod:`granular_dating.kinetics`.
+KNOWN_MODELS: tuple[str, ...] = (
+    "auto", "haff", "linear", "sonine2", "closure", "closure3", "boltzmann", "table",
+)
+
+#: Arrays of a raw-samples ``.npz`` file.
+NPZ_ARRAYS: tuple[str, ...] = ("time", "velocity", "epoch")
+
+
+@dataclass(frozen=True, eq=False)
+class SceneConfig:
+    """Everything a scene file says, checked and converted.
+
+    Attributes
+    ----------
+    name : str
+        Scene name (default: the file's stem).
+    path : Path
+        The scene file.
+    material : dict or None
+        The raw ``[material]`` table (``{"preset": "water_ice"}`` or explicit values with
+        units), for :mod:`granular_dating.materials` to interpret; None if absent.
+    number_density : astropy.units.Quantity or None
+        ``[cloud] number_density`` in m-3.
+    number_density_err : astropy.units.Quantity or None
+        Its one-sigma error in m-3 (then the number density is a sampled parameter).
+    observations : Observations
+        The data.
+    priors : PriorSet
+        Priors of the sampled parameters: the scene's ``[priors]`` merged into the defaults
+        of :func:`granular_dating.priors.default_priors`, in canonical order.
+    model : str
+        ``[model] name`` (default ``"auto"``).
+    model_options : dict
+        The other keys of ``[model]`` (options of the forward model).
+    sampler : dict
+        The raw ``[sampler]`` table (``seed``, ``nwalkers``, ``max_steps``, ...).
+    description : str
+        Optional free text.
+    """
+
+    name: str
+    path: Path
+    material: dict | None
+    number_density: u.Quantity | None
+    number_density_err: u.Quantity | None
+    observations: Observations
+    priors: _priors.PriorSet
+    model: str = "auto"
+    model_options: dict = field(default_factory=dict)
+    sampler: dict = field(default_factory=dict)
+    description: str = ""
+
+
+def load_scene(path: str | Path) -> SceneConfig:
+    """Read and check a scene file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML scene file.
+
+    Returns
+    -------
+    SceneConfig
+
+    Raises
+    ------
+    InputError
+        One line naming the file and the key (or, for the observations, the data file and
+        its line/column): not TOML, unknown top-level key, bad unit, bad prior, missing
+        observations file, ...
+    OSError
+        If the scene file cannot be read.
+    """
+    path = Path(path)
+    src = str(path)
+    table = _read_toml(path)
+    for key in table:
+        if key not in TOP_LEVEL:
+            raise InputError(f"{src}: unknown top-level key {key!r}; allowed: "
+                             f"{', '.join(TOP_LEVEL)}")
+    name = table.get("name", path.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(f"{src}: name must be a non-empty string, got {name!r}")
+    description = table.get("description", "")
+    if not isinstance(description, str):
+        raise InputError(f"{src}: description must be a string")
+    material = _material(table.get("material"), src)
+    n, n_err = _cloud(table.get("cloud", {}), src)
+    obs = _observations(table.get("observations"), path)
+    priors = _merge_priors(table.get("priors", {}), obs, n, n_err, src)
+    model, options = _model(table.get("model", {}), src)
+    sampler = _sampler(table.get("sampler", {}), src)
+    log.debug("loaded scene %s: %r, priors:\n%s", src, obs, priors)
+    return SceneConfig(
+        name=name.strip(),
+        path=path,
+        material=material,
+        number_density=n,
+        number_density_err=n_err,
+        observations=obs,
+        priors=priors,
+        model=model,
+        model_options=options,
+        sampler=sampler,
+        description=description,
+    )
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    src = str(path)
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = raw[: err.start].count(b"\n") + 1
+        raise InputError(f"{src}, line {line}: not a TOML file (not UTF-8 text)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{src}: not a valid TOML file: {err}") from None
+
+
+def _table(value: Any, key: str, src: str) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise InputError(f"{src}: [{key}] must be a table, got {value!r}")
+    return dict(value)
+
+
+def _unknown(table: Mapping[str, Any], allowed: tuple[str, ...], section: str, src: str) -> None:
+    for key in table:
+        if key not in allowed:
+            raise InputError(f"{src}: [{section}] unknown key {key!r}; allowed: "
+                             f"{', '.join(allowed)}")
+
+
+def _material(value: Any, src: str) -> dict | None:
+    if value is None:
+        return None
+    if isinstance(value, str):
+        return {"preset": value}
+    return _table(value, "material", src)
+
+
+def _quantity(value: Any, unit: u.UnitBase, where: str) -> u.Quantity:
+    """A scalar quantity in ``unit`` from a string (or a bare number, taken in ``unit``)."""
+    if isinstance(value, bool):
+        raise InputError(f"{where}: must be a quantity string like \"100 m-3\", got {value!r}")
+    if isinstance(value, int | float):
+        q = u.Quantity(float(value), unit)
+    elif isinstance(value, str):
+        try:
+            q = u.Quantity(value)
+        except (ValueError, TypeError):
+            raise InputError(f"{where}: {value!r} is not a quantity astropy understands") \
+                from None
+    else:
+        raise InputError(f"{where}: must be a quantity string, got {value!r}")
+    try:
+        q = q.to(unit)
+    except u.UnitConversionError:
+        raise InputError(f"{where}: unit of {value!r} does not convert to {unit}") from None
+    if q.ndim or not np.isfinite(q.value):
+        raise InputError(f"{where}: must be a single finite quantity, got {value!r}")
+    return q
+
+
+def _cloud(value: Any, src: str) -> tuple[u.Quantity | None, u.Quantity | None]:
+    cloud = _table(value, "cloud", src)
+    _unknown(cloud, CLOUD_KEYS, "cloud", src)
+    out: dict[str, u.Quantity | None] = {}
+    for key in CLOUD_KEYS:
+        if key in cloud:
+            q = _quantity(cloud[key], u.m**-3, f"{src}: [cloud] {key}")
+            if not q.value > 0:
+                raise InputError(f"{src}: [cloud] {key}: must be > 0, got {cloud[key]!r}")
+            out[key] = q
+        else:
+            out[key] = None
+    if out["number_density_err"] is not None and out["number_density"] is None:
+        raise InputError(f"{src}: [cloud] number_density_err given without number_density")
+    return out["number_density"], out["number_density_err"]
+
+
+def _unit(value: Any, physical: u.UnitBase, where: str) -> u.UnitBase:
+    if not isinstance(value, str):
+        raise InputError(f"{where}: must be a unit string like \"yr\", got {value!r}")
+    try:
+        unit = u.Unit(value)
+    except ValueError:
+        raise InputError(f"{where}: {value!r} is not a unit astropy understands") from None
+    if not unit.is_equivalent(physical):
+        raise InputError(f"{where}: {value!r} does not convert to {physical} (need a unit of "
+                         f"{physical.physical_type})")
+    return unit
+
+
+def _observations(value: Any, scene: Path) -> Observations:
+    src = str(scene)
+    if value is None:
+        raise InputError(f"{src}: missing table [observations] (file = \"...csv\" and "
+                         "time_unit = \"...\")")
+    obs = _table(value, "observations", src)
+    _unknown(obs, OBSERVATION_KEYS, "observations", src)
+    where = f"{src}: [observations]"
+    has_file, has_samples = "file" in obs, "samples" in obs
+    if has_file == has_samples:
+        raise InputError(f"{where}: give exactly one of 'file' (CSV) and 'samples' (npz)")
+    if "time_unit" not in obs:
+        raise InputError(f"{where}: missing key 'time_unit' (e.g. \"yr\")")
+    tu = _unit(obs["time_unit"], u.s, f"{where} time_unit")
+    Tu = _unit(obs.get("temperature_unit", "m2 / s2"), u.m**2 / u.s**2,
+               f"{where} temperature_unit")
+    key = "file" if has_file else "samples"
+    rel = obs[key]
+    if not isinstance(rel, str) or not rel:
+        raise InputError(f"{where} {key}: must be a file name, got {rel!r}")
+    data = (scene.parent / rel) if not Path(rel).is_absolute() else Path(rel)
+    if not data.is_file():
+        raise InputError(f"{where} {key}: {str(data)!r} not found (paths are relative to the "
+                         "scene file)")
+    if has_file:
+        for k in ("velocity_unit", "kind"):
+            if k in obs:
+                raise InputError(f"{where} {k}: only used with 'samples' (raw velocities)")
+        return read_csv(data, time_unit=tu, temperature_unit=Tu)
+    if "velocity_unit" not in obs:
+        raise InputError(f"{where}: missing key 'velocity_unit' (needed with 'samples')")
+    vu = _unit(obs["velocity_unit"], u.m / u.s, f"{where} velocity_unit")
+    kind = obs.get("kind", "3d")
+    if kind not in SAMPLE_KINDS:
+        raise InputError(f"{where} kind: must be one of {', '.join(map(repr, SAMPLE_KINDS))}, "
+                         f"got {kind!r}")
+    temperature_unit = Tu if "temperature_unit" in obs else None
+    return read_samples_npz(data, kind=kind, time_unit=tu, velocity_unit=vu,
+                            temperature_unit=temperature_unit)
+
+
+def read_samples_npz(
+    path: str | Path,
+    *,
+    kind: str = "3d",
+    time_unit: str | u.UnitBase,
+    velocity_unit: str | u.UnitBase,
+    temperature_unit: str | u.UnitBase | None = None,
+) -> Observations:
+    """Observations from an ``.npz`` file of raw grain velocities.
+
+    Layout (``docs/formats.md``): ``time`` shape ``(E,)``, the epochs; ``velocity`` shape
+    ``(N, 3)`` (``kind="3d"``), ``(N, 2)`` (``"2d"``) or ``(N,)`` (``"los"``), the
+    velocities of all grains; ``epoch`` shape ``(N,)`` integers in ``[0, E)``, the epoch
+    of each grain.  No other arrays; no pickled objects.
+    """
+    path = Path(path)
+    src = str(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except (ValueError, OSError) as err:
+        raise InputError(f"{src}: not a readable .npz file of arrays ({err})") from None
+    for k in arrays:
+        if k not in NPZ_ARRAYS:
+            raise InputError(f"{src}: unknown array {k!r}; expected {', '.join(NPZ_ARRAYS)}")
+    for k in NPZ_ARRAYS:
+        if k not in arrays:
+            raise InputError(f"{src}: missing array {k!r} (need {', '.join(NPZ_ARRAYS)})")
+    t, v, e = arrays["time"], arrays["velocity"], arrays["epoch"]
+    if t.ndim != 1 or t.size == 0 or t.dtype.kind not in "fiu":
+        raise InputError(f"{src}: array 'time' must be a non-empty 1-D numeric array")
+    if e.ndim != 1 or e.dtype.kind not in "iu":
+        raise InputError(f"{src}: array 'epoch' must be a 1-D integer array")
+    if v.dtype.kind not in "fiu" or v.shape[:1] != e.shape:
+        raise InputError(f"{src}: array 'velocity' must be numeric with one row per entry of "
+                         f"'epoch' ({e.size}), got shape {v.shape}")
+    if e.size and (e.min() < 0 or e.max() >= t.size):
+        raise InputError(f"{src}: array 'epoch' must hold indices in [0, {t.size})")
+    samples = [v[e == i] for i in range(t.size)]
+    return from_samples(t, samples, kind=kind, time_unit=time_unit,
+                        velocity_unit=velocity_unit, temperature_unit=temperature_unit,
+                        source=src)
+
+
+def write_samples_npz(path: str | Path, times: Any, samples: list[Any]) -> Path:
+    """Write raw velocity samples (one array per epoch) in the layout of
+    :func:`read_samples_npz`.  Returns the path."""
+    path = Path(path)
+    t = np.asarray(times, dtype=float)
+    v = np.concatenate([np.asarray(s, dtype=float) for s in samples], axis=0)
+    e = np.concatenate([np.full(len(s), i, dtype=np.int64) for i, s in enumerate(samples)])
+    with path.open("wb") as fh:
+        np.savez(fh, time=t, velocity=v, epoch=e)
+    return path
+
+
+def _merge_priors(
+    value: Any,
+    obs: Observations,
+    n: u.Quantity | None,
+    n_err: u.Quantity | None,
+    src: str,
+) -> _priors.PriorSet:
+    table = _table(value, "priors", src)
+    for key in table:
+        if key not in _priors.PARAMETERS:
+            raise InputError(f"{src}: [priors] unknown parameter {key!r}; known: "
+                             f"{', '.join(_priors.PARAMETERS)}")
+    units = _priors.parameter_units(obs)
+    explicit = {
+        k: _priors.from_spec(k, spec, unit=units[k], where=f"{src}: [priors] {k}")
+        for k, spec in table.items()
+    }
+    sampled = ["impact_time", "delta", "tau_c0"]
+    if obs.has_temperature or "initial_temperature" in explicit:
+        sampled.append("initial_temperature")
+    if n_err is not None or "number_density" in explicit:
+        sampled.append("number_density")
+    out: dict[str, _priors.Prior] = {}
+    for k in sampled:
+        if k in explicit:
+            out[k] = explicit[k]
+            continue
+        try:
+            out[k] = _priors.default_prior(k, obs, number_density=n, number_density_err=n_err)
+        except InputError as err:
+            raise InputError(f"{src}: [priors] {err}") from None
+    it = out["impact_time"]
+    if it.support[1] > obs.time[0]:
+        log.warning("%s: [priors] impact_time allows impacts after the first epoch (%g %s); "
+                    "such ages are outside the model", src, obs.time[0], obs.time_unit)
+    return _priors.PriorSet(out)
+
+
+def _model(value: Any, src: str) -> tuple[str, dict[str, Any]]:
+    if isinstance(value, str):
+        value = {"name": value}
+    model = _table(value, "model", src)
+    name = model.pop("name", "auto")
+    known = set(KNOWN_MODELS)
+    try:
+        from .kinetics import MODELS
+
+        known |= set(MODELS)
+    except ImportError:  # pragma: no cover - kinetics is part of the package
+        pass
+    if not isinstance(name, str) or name not in known:
+        raise InputError(f"{src}: [model] name: unknown model {name!r}; known: "
+                         f"{', '.join(sorted(known))}")
+    return name, model
+
+
+def _sampler(value: Any, src: str) -> dict[str, Any]:
+    sampler = _table(value, "sampler", src)
+    for key in ("seed", "nwalkers", "max_steps"):
+        if key in sampler:
+            x = sampler[key]
+            if isinstance(x, bool) or not isinstance(x, int) or x < (0 if key == "seed" else 1):
+                low = 0 if key == "seed" else 1
+                raise InputError(f"{src}: [sampler] {key}: must be an integer >= {low}, "
+                                 f"got {x!r}")
+    return sampler
+
+
+__all__ = ["SceneConfig", "load_scene", "read_samples_npz", "write_samples_npz", "TOP_LEVEL"]
