@@ -121,104 +121,6 @@ def _max_speed2(v: np.ndarray) -> float:
     return m
 
 
-@njit(cache=True, inline="always")
-def _class_of(s2: float, btop2: float, n_cls: int) -> int:
-    """Speed class k: ``s in (b_(k+1), b_k]`` with ``b_k = b_top 2^(-k/2)``; -1 if above."""
-    if s2 > btop2:
-        return -1
-    if s2 <= 0.0:
-        return n_cls - 1
-    k = int(-math.log2(s2 / btop2))
-    return k if k < n_cls else n_cls - 1
-
-
-@njit(cache=True)
-def _rebuild(v, tmp, cls, start, bound, headroom2):
-    """Sort the rows of ``v`` into contiguous blocks by speed class; set bounds and starts."""
-    n = v.shape[0]
-    n_cls = bound.shape[0]
-    btop2 = _max_speed2(v) * headroom2
-    if btop2 <= 0.0:
-        btop2 = 1e-300
-    for k in range(n_cls):
-        bound[k] = math.sqrt(btop2) * 2.0 ** (-0.5 * k)
-    counts = np.zeros(n_cls + 1, dtype=np.int64)
-    for p in range(n):
-        s2 = v[p, 0] * v[p, 0] + v[p, 1] * v[p, 1] + v[p, 2] * v[p, 2]
-        k = _class_of(s2, btop2, n_cls)
-        cls[p] = k
-        counts[k + 1] += 1
-    start[0] = 0
-    for k in range(n_cls):
-        start[k + 1] = start[k] + counts[k + 1]
-    fill = start[:n_cls].copy()
-    for p in range(n):
-        k = cls[p]
-        q = fill[k]
-        fill[k] += 1
-        tmp[q, 0] = v[p, 0]
-        tmp[q, 1] = v[p, 1]
-        tmp[q, 2] = v[p, 2]
-    for k in range(n_cls):
-        for q in range(start[k], start[k + 1]):
-            cls[q] = k
-    v[:, :] = tmp
-    w = 0.0
-    for k in range(n_cls):
-        w += (start[k + 1] - start[k]) * bound[k]
-    return btop2, w
-
-
-@njit(cache=True, inline="always")
-def _swap_rows(v, cls, a, b):
-    x0 = v[a, 0]
-    x1 = v[a, 1]
-    x2 = v[a, 2]
-    v[a, 0] = v[b, 0]
-    v[a, 1] = v[b, 1]
-    v[a, 2] = v[b, 2]
-    v[b, 0] = x0
-    v[b, 1] = x1
-    v[b, 2] = x2
-    c = cls[a]
-    cls[a] = cls[b]
-    cls[b] = c
-
-
-@njit(cache=True)
-def _move(v, cls, start, p, new, other):
-    """Move the particle in slot ``p`` to class ``new`` keeping blocks contiguous.
-
-    Returns the new slots of ``p`` and of the particle that was in slot ``other``.
-    """
-    old = cls[p]
-    if new > old:
-        for k in range(old, new):
-            q = start[k + 1] - 1
-            if q != p:
-                _swap_rows(v, cls, p, q)
-                if other == q:
-                    other = p
-                elif other == p:
-                    other = q
-                p = q
-            start[k + 1] -= 1
-            cls[p] = k + 1
-    elif new < old:
-        for k in range(old, new, -1):
-            q = start[k]
-            if q != p:
-                _swap_rows(v, cls, p, q)
-                if other == q:
-                    other = p
-                elif other == p:
-                    other = q
-                p = q
-            start[k] += 1
-            cls[p] = k - 1
-    return p, other
-
-
 @njit(cache=True)
 def _advance(
     v: np.ndarray,
@@ -231,64 +133,45 @@ def _advance(
     sqrt_delta: float,
     table: np.ndarray,
     inv_h: float,
-    n_cls: int = 16,
 ) -> tuple[float, int, int, int]:
     """Run candidate collisions while the clock stays <= ``t_end``.
-
-    Majorant by speed classes (composition-rejection): particle ``i`` carries the bound
-    ``b_i >= |v_i|`` of its class; ``i`` is drawn with probability ``b_i / sum b``, ``j``
-    uniformly among the others, so the pair ``{i, j}`` is drawn at the majorant rate
-    ``C (b_i + b_j) / (N - 1)`` (total ``Lambda = C sum_i b_i``), and accepted with
-    probability ``|g_ij| / (b_i + b_j) <= 1``.
 
     Returns ``(t, accepted, candidates, clamped)``; ``clamped`` counts table look-ups beyond
     the table (eps held at its last value; the caller sizes the table so this is 0).
     """
     n = v.shape[0]
     rate_c = 0.44311346272637900682  # sqrt(pi)/4
-    headroom2 = 1.44  # class-0 bound = 1.2 max speed at each rebuild
-    tmp = np.empty_like(v)
-    cls = np.empty(n, dtype=np.int64)
-    start = np.empty(n_cls + 1, dtype=np.int64)
-    bound = np.empty(n_cls)
-    btop2, wsum = _rebuild(v, tmp, cls, start, bound, headroom2)
+    vmax2 = _max_speed2(v)
+    gmax = 2.0 * math.sqrt(vmax2)
+    gmax2 = gmax * gmax
+    dt = 2.0 / (n * rate_c * gmax)
     accepted = 0
     cand = 0
     clamped = 0
-    since_rebuild = 0
+    since_rescan = 0
     last = table.shape[0] - 1
-    nm1 = float(n - 1)
+    n_u = np.uint64(n)
+    nm1_u = np.uint64(n - 1)
+    mask32 = np.uint64(0xFFFFFFFF)
+    sh32 = np.uint64(32)
     while cand < max_candidates:
-        tn = t + 1.0 / (rate_c * wsum)
+        tn = t + dt
         if tn > t_end:
             break
         t = tn
         cand += 1
-        # i with probability prop. to its class bound
-        r = _uniform(rng) * wsum
-        k = 0
-        while k < n_cls - 1:
-            wk = (start[k + 1] - start[k]) * bound[k]
-            if r < wk:
-                break
-            r -= wk
-            k += 1
-        nk = start[k + 1] - start[k]
-        if nk == 0:
-            continue
-        i = start[k] + int(r / bound[k])
-        if i >= start[k + 1]:
-            i = start[k + 1] - 1
-        j = int(_uniform(rng) * nm1)
+        # two 32-bit indices from one draw (Lemire's multiply-shift; bias < N / 2^32)
+        z = _next(rng)
+        i = np.int64(((z >> sh32) * n_u) >> sh32)
+        j = np.int64(((z & mask32) * nm1_u) >> sh32)
         if j >= i:
-            j += 1
+            j += np.int64(1)
         gx = v[i, 0] - v[j, 0]
         gy = v[i, 1] - v[j, 1]
         gz = v[i, 2] - v[j, 2]
         g2 = gx * gx + gy * gy + gz * gz
-        bsum = bound[k] + bound[cls[j]]
-        r = _uniform(rng) * bsum
-        if r * r >= g2:
+        r = _uniform(rng)
+        if r * r * gmax2 >= g2:
             continue
         gabs = math.sqrt(g2)
         # w uniform on the unit sphere (Marsaglia 1972)
@@ -331,26 +214,24 @@ def _advance(
         v[j, 1] += fac * ey
         v[j, 2] += fac * ez
         accepted += 1
-        since_rebuild += 1
         si = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
         sj = v[j, 0] * v[j, 0] + v[j, 1] * v[j, 1] + v[j, 2] * v[j, 2]
-        ki = _class_of(si, btop2, n_cls)
-        kj = _class_of(sj, btop2, n_cls)
-        if ki < 0 or kj < 0 or since_rebuild >= n:
-            btop2, wsum = _rebuild(v, tmp, cls, start, bound, headroom2)
-            since_rebuild = 0
-            continue
-        changed = False
-        if ki != cls[i]:
-            i, j = _move(v, cls, start, i, ki, j)
-            changed = True
-        if kj != cls[j]:
-            j, i = _move(v, cls, start, j, kj, i)
-            changed = True
-        if changed:
-            wsum = 0.0
-            for kk in range(n_cls):
-                wsum += (start[kk + 1] - start[kk]) * bound[kk]
+        grow = False
+        if si > vmax2:
+            vmax2 = si
+            grow = True
+        if sj > vmax2:
+            vmax2 = sj
+            grow = True
+        since_rescan += 1
+        if since_rescan >= n:
+            vmax2 = _max_speed2(v)
+            since_rescan = 0
+            grow = True
+        if grow:
+            gmax = 2.0 * math.sqrt(vmax2)
+            gmax2 = gmax * gmax
+            dt = 2.0 / (n * rate_c * gmax)
     return t, accepted, cand, clamped
 
 
@@ -674,12 +555,11 @@ def simulate(
     a2e = np.empty(nt)
     snaps = np.empty((n_runs, t_snap.size, n, 3)) if t_snap.size else None
     total_cand = 0
-    show = None if progress is None else (not progress)
     bar = tqdm(
         total=n_runs * schedule.size,
         desc="dsmc",
-        unit="rec",
-        disable=show if show is not None else False,
+        unit="record",
+        disable=progress is False,
         delay=2.0 if progress is None else 0.0,
         leave=False,
     )

@@ -56,7 +56,7 @@ S_MAX: float = 16.0
 X_REACH: float = S_MAX**0.2
 
 #: Gauss-Legendre nodes in ``y = s^(1/5)`` on ``[0, S_MAX^(1/5)]``.
-N_NODES: int = 160
+N_NODES: int = 128
 
 #: Monomials ``a2^n2 a3^n3`` of the coefficient arrays, index ``[n2, n3]``.
 MONOMIALS: tuple[tuple[int, int], ...] = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))

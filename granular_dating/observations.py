@@ -25,6 +25,7 @@ with ``d`` the number of components and ``m_k`` the central moments of ``|v|``.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import logging
 import math
@@ -90,6 +91,12 @@ class Observations:
         ``[a2, T]`` (T in ``temperature_unit``); then ``a2_err**2 == cov[:, 0, 0]`` and
         ``temperature_err**2 == cov[:, 1, 1]``.  Only meaningful at epochs where both are
         measured; set by :func:`from_samples`.
+    n_samples : numpy.ndarray or None
+        Number of grains per epoch behind ``a2`` and ``T`` (integers >= 10), when they were
+        estimated from raw samples (:func:`from_samples`); lets a likelihood evaluate the
+        error model at the model's ``a2`` (:func:`sonine_covariance`).
+    sample_kind : str or None
+        ``"3d"``, ``"2d"`` or ``"los"``: what the raw samples were (with ``n_samples``).
     """
 
     time: np.ndarray
@@ -101,6 +108,8 @@ class Observations:
     temperature_unit: u.UnitBase
     source: str = ""
     cov: np.ndarray | None = None
+    n_samples: np.ndarray | None = None
+    sample_kind: str | None = None
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
@@ -160,6 +169,15 @@ class Observations:
                                  "temperature_err**2")
             c.setflags(write=False)
             object.__setattr__(self, "cov", c)
+        if (self.n_samples is None) != (self.sample_kind is None):
+            raise InputError(f"{where}n_samples and sample_kind must be given together")
+        if self.n_samples is not None:
+            check_choice("sample_kind", self.sample_kind, tuple(SAMPLE_KINDS))
+            ns = np.array(self.n_samples)
+            if ns.shape != (n,) or ns.dtype.kind not in "iu" or np.any(ns < MIN_SAMPLES):
+                raise InputError(f"{where}n_samples must be {n} integers >= {MIN_SAMPLES}")
+            ns.setflags(write=False)
+            object.__setattr__(self, "n_samples", ns)
 
     def __len__(self) -> int:
         return int(self.time.size)
@@ -462,7 +480,7 @@ def _moment_estimates(m2: np.ndarray, m4: np.ndarray, d: int) -> tuple[np.ndarra
 
 
 def estimate_moments(
-    samples: Any, kind: str = "3d", *, errors: str = "sonine"
+    samples: Any, kind: str = "3d", *, errors: str = "jackknife"
 ) -> tuple[float, float, np.ndarray]:
     """Estimate ``T`` and ``a2`` of one epoch from raw grain velocities, with covariance.
 
@@ -482,14 +500,17 @@ def estimate_moments(
         ``"los"`` (line-of-sight components).  ``n >= 10``.
     kind : {"3d", "2d", "los"}
         What the samples are.
-    errors : {"sonine", "jackknife"}
-        How the covariance is estimated.  ``"sonine"`` (default): the delta-method
-        covariance the estimator has when the grains follow ``phi (1 + a2 S2)`` with the
-        estimated ``a2`` and ``T`` (it needs the 6th and 8th moments, which the model fixes).
-        ``"jackknife"``: the delete-one jackknife covariance, free of that assumption but
-        driven by the sample's 8th moment, so the error bar of ``a2`` is strongly correlated
-        with ``a2`` itself (pulls are skewed: a low ``a2`` comes with a small error), which
-        biases a weighted fit of many epochs.  Both agree in expectation for Sonine data.
+    errors : {"jackknife", "sonine"}
+        How the covariance is estimated.  ``"jackknife"`` (default): the delete-one
+        jackknife covariance, free of assumptions about the distribution's shape.  It is
+        driven by the sample's 8th moment, so the error bar of ``a2`` is correlated with
+        ``a2`` itself (a low ``a2`` tends to come with a smaller error): pulls computed with
+        it have a mean of about ``-0.1`` at 2000 grains (``-0.3`` at 300), falling like
+        ``1/sqrt(n)``.  ``"sonine"``: the delta-method covariance for grains drawn by
+        :func:`sample_velocities` at the estimated ``a2`` and ``T``
+        (:func:`sonine_covariance`); exact for that family but it fixes the 6th and 8th
+        moments by assumption (for ``a2 < 0`` a 2-4 times smaller variance of ``a2`` than a
+        Maxwellian's), so use it only when the shape is known.
 
     Returns
     -------
@@ -508,7 +529,7 @@ def estimate_moments(
     kurtosis estimate is visibly skewed, so a Gaussian likelihood built from ``cov`` is rough.
     """
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
-    errors = check_choice("errors", errors, ("sonine", "jackknife"))
+    errors = check_choice("errors", errors, ("jackknife", "sonine"))
     v = _components(samples, kind)
     n, d = v.shape
     if n < FEW_SAMPLES:
@@ -548,14 +569,14 @@ def estimate_moments(
         dev = theta_i - mean_i
         cov = (N / n) * (dev.T @ dev)
     else:
-        cov = sonine_covariance(float(theta[0]), float(theta[1]), n, kind)
+        cov = _sonine_cov_exact(float(theta[0]), float(theta[1]), n, kind)
     theta[1] *= scale**2
     cov[1, :] *= scale**2
     cov[:, 1] *= scale**2
     return float(theta[1]), float(theta[0]), cov
 
 
-def sonine_covariance(a2: float, T: float, n: int, kind: str = "3d") -> np.ndarray:
+def _sonine_cov_exact(a2: float, T: float, n: int, kind: str = "3d") -> np.ndarray:
     """Covariance of the ``(a2, T)`` estimates of :func:`estimate_moments` for ``n`` grains
     drawn by :func:`sample_velocities` with these ``a2`` and ``T`` (delta method, order 1/n).
 
@@ -590,6 +611,61 @@ def sonine_covariance(a2: float, T: float, n: int, kind: str = "3d") -> np.ndarr
     return grad @ sigma @ grad.T / n
 
 
+@functools.lru_cache(maxsize=8)
+def _cov_table(kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """``n * cov`` at ``T = 1`` on a grid of ``a2`` (memoised pure function)."""
+    grid = np.linspace(A2_SAMPLE_RANGE[0], A2_SAMPLE_RANGE[1], 1001)
+    table = np.array([_sonine_cov_exact(a, 1.0, 1, kind) for a in grid])
+    grid.setflags(write=False)
+    table.setflags(write=False)
+    return grid, table
+
+
+def sonine_covariance(a2: Any, T: Any, n: Any, kind: str = "3d") -> np.ndarray:
+    """Covariance of the ``(a2, T)`` estimates of :func:`estimate_moments` for ``n`` grains
+    drawn by :func:`sample_velocities` with these ``a2`` and ``T`` (delta method, order 1/n).
+
+    Vectorised (arrays broadcast; result shape ``(..., 2, 2)``), for a likelihood that
+    evaluates the error model at the *model's* ``a2`` and ``T`` rather than at the noisy
+    estimates (which correlates each error bar with its value).  Interpolated from a table
+    of the exact expression (relative accuracy ~1e-6); ``a2`` is clipped to [-0.2, 0.8].
+
+    That density is ``phi (1 + a2 S2)`` itself for ``a2 >= 0`` and its moment-matched
+    positive part for ``a2 < 0`` (``phi (1 + a2 S2)`` is negative in the tail that
+    dominates the 8th moment there).  With ``x = c^2`` and ``p`` the fraction of ``|c|^2``
+    in the ``d`` observed components (``p = 1`` in 3-D; ``cos^2`` of an isotropic
+    direction, Beta(1/2, 1), for the line of sight; Beta(1, 1/2) for two components),
+    ``E[|w|^(2k)] = (2 T)^k E[x^k] E[p^k]``, ``k <= 4``, and the covariance follows from
+    the gradient of ``(a2, T)`` in ``(<|w|^2>, <|w|^4>)``.
+
+    Parameters
+    ----------
+    a2 : array_like
+        Sonine coefficient.
+    T : array_like
+        Temperature per unit mass (any unit; the result's T entries are in that unit).
+    n : array_like
+        Number of grains.
+    kind : {"3d", "2d", "los"}
+        What was measured per grain.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(..., 2, 2)``, order ``[a2, T]``.
+    """
+    kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
+    a2, T, n = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (a2, T, n)))
+    grid, table = _cov_table(kind)
+    x = np.clip(a2, grid[0], grid[-1])
+    f = np.stack([np.interp(x, grid, table[:, i, j]) for i in range(2) for j in range(2)],
+                 axis=-1).reshape(*x.shape, 2, 2)
+    f[..., 0, 1] *= T
+    f[..., 1, 0] *= T
+    f[..., 1, 1] *= T * T
+    return f / n[..., None, None]
+
+
 def from_samples(
     times: Any,
     samples: Sequence[Any],
@@ -599,7 +675,7 @@ def from_samples(
     velocity_unit: str | u.UnitBase,
     temperature_unit: str | u.UnitBase | None = None,
     source: str = "",
-    errors: str = "sonine",
+    errors: str = "jackknife",
 ) -> Observations:
     """Observations from raw velocity samples of individual grains, one array per epoch.
 
@@ -621,7 +697,7 @@ def from_samples(
         Unit of the resulting temperatures; default ``velocity_unit**2``.
     source : str
         Label for messages (e.g. the file the samples came from).
-    errors : {"sonine", "jackknife"}
+    errors : {"jackknife", "sonine"}
         Error model of :func:`estimate_moments`.
 
     Returns
@@ -654,6 +730,7 @@ def from_samples(
     a2 = np.empty(n)
     T = np.empty(n)
     cov = np.empty((n, 2, 2))
+    counts = np.empty(n, dtype=np.int64)
     factor = (vu**2).to(Tu)
     for k, i in enumerate(order):
         vi = _to_plain(samples[i], vu, f"samples[{i}]", where)
@@ -662,6 +739,7 @@ def from_samples(
         except InputError as err:
             raise InputError(f"{where}epoch {i} (time {t[i]:g}): {err}") from None
         a2[k], T[k] = a2_k, T_k * factor
+        counts[k] = len(vi)
         c = c.copy()
         c[1, :] *= factor
         c[:, 1] *= factor
@@ -676,6 +754,8 @@ def from_samples(
         temperature_unit=Tu,
         source=source,
         cov=cov,
+        n_samples=counts,
+        sample_kind=kind,
     )
 
 

@@ -54,3 +54,8 @@ def test_relations_between_constants():
     # with tau_0 = 5/(16 q0 delta): r0 = 2/(3 sqrt(2 pi))
     assert 1 / c.r0 == pytest.approx(24 * sqrt(2 * pi) / 5 * 5 / 16, rel=1e-14)
     assert c.C1 == pytest.approx(gamma(0.6) * sqrt(pi) / (2**0.2 * 5**0.4 * gamma(2.1)))
+
+
+def test_h_equals_twelve_fifths_q0():
+    """docs/theory.md item 4: the linear theory's prefactor 12/5 is h/q0 exactly."""
+    assert c.h == pytest.approx(12 * c.q0 / 5, rel=1e-14)

@@ -18,6 +18,14 @@ import numpy as np
 from ..validation import InputError, check_array, check_choice, check_scalar
 
 
+#: Largest time (units of tau_c(0)) any model accepts.
+T_MAX: float = 1e15
+#: Smallest and largest delta the models accept (documented limits; the physics is
+#: validated on a narrower range, see ``docs/validation.md``).
+DELTA_MIN: float = 1e-12
+DELTA_MAX: float = 0.5
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     """What the package knows about one forward model.
@@ -33,7 +41,7 @@ class ModelSpec:
     options : tuple of str
         Keyword options the solver accepts.
     delta_range : (float, float)
-        Range of ``delta`` the solver accepts (open at 0).  Its numerics are verified on
+        Range of ``delta`` the solver accepts.  Its numerics are verified on
         ``[1e-8, 0.3]``; how far its *physics* can be trusted is a separate, measured question
         (``docs/validation.md``).
     """
@@ -42,7 +50,7 @@ class ModelSpec:
     target: str
     summary: str
     options: tuple[str, ...] = ()
-    delta_range: tuple[float, float] = (0.0, 0.5)
+    delta_range: tuple[float, float] = (DELTA_MIN, DELTA_MAX)
     needs: tuple[str, ...] = field(default=())
     #: Range of delta where the model's physics was measured to be within its error_note
     #: (docs/validation.md; updated from granular_dating/data/validity.json when present).
@@ -53,8 +61,6 @@ class ModelSpec:
     batched: bool = False
 
 
-#: Largest time (units of tau_c(0)) any model accepts.
-T_MAX: float = 1e15
 
 MODELS: dict[str, ModelSpec] = {
     spec.name: spec
@@ -227,7 +233,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
         delta_f = float("nan") if delta is None else check_scalar("delta", delta, low=0.0)
     else:
         lo, hi = spec.delta_range
-        delta_f = check_scalar("delta", delta, low=lo, high=hi, low_inclusive=False)
+        delta_f = check_scalar("delta", delta, low=lo, high=hi)
     t_arr = check_array("t", t, low=0.0, high=T_MAX)
     flat = t_arr.ravel()
     uniq, inverse = np.unique(flat, return_inverse=True)
@@ -245,5 +251,7 @@ __all__ = [
     "MODELS",
     "ModelSpec",
     "T_MAX",
+    "DELTA_MIN",
+    "DELTA_MAX",
     "get_solver",
 ]
