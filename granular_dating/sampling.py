@@ -144,9 +144,15 @@ class SamplerSettings:
         return self
 
     def fingerprint_dict(self) -> dict[str, Any]:
-        """Settings that change the numbers (everything but ``progress``)."""
+        """Settings a resumed fit must share with the original.
+
+        Everything but ``progress`` and ``max_steps``: the chain does not depend on the step
+        cap (it is checked at multiples of ``check_every`` only), so a fit stopped by the cap
+        can be resumed with a larger one.
+        """
         d = asdict(self)
         d.pop("progress")
+        d.pop("max_steps")
         return d
 
 
@@ -890,11 +896,13 @@ def resolve_model(model: str, logpost_args: dict[str, Any], tolerance: float | N
     except ImportError:
         choose = None
     if choose is not None:
-        name, extra = choose(logpost_args["delta_range"], logpost_args["t_max"], tolerance)
-        info.update({k: v for k, v in dict(extra).items()
-                     if isinstance(v, (int, float, str, bool, type(None)))})
-        info["tolerance"] = tolerance
-        return name, info
+        from .kinetics.auto import DEFAULT_TOLERANCE
+
+        tol = DEFAULT_TOLERANCE if tolerance is None else tolerance
+        choice = choose(logpost_args["delta_range"], logpost_args["t_max"], tol)
+        info.update(choice.to_dict())  # model, label, options, error_a2, error_u, ...
+        info["tolerance"] = tol
+        return choice.model, info
     import importlib
 
     for name in _AUTO_FALLBACK:
@@ -981,6 +989,8 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     name, info = resolve_model(model, {"delta_range": tuple(float(x) for x in prior_delta),
                                        "t_max": t_max}, tolerance)
     dlo, dhi = model_delta_range(name)
+    # "auto" may choose options too (e.g. the table's base model); explicit ones win
+    model_options = {**dict(info.get("options") or {}), **dict(model_options or {})}
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
     # seed

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy import integrate, stats
+from scipy import integrate, optimize, stats
 
 from granular_dating.observations import (
     _moment_estimates,
@@ -88,10 +88,13 @@ def test_sampler_is_exact_for_positive_a2(a2):
 
 def test_clipped_a2_against_quadrature():
     for b in (-0.05, -0.2, -0.45):
-        def mom(k, b=b):
-            g = lambda x: max(0.0, math.sqrt(x) * math.exp(-x) * (1 + b * S2(x)))  # noqa: E731
-            return integrate.quad(lambda x: x**k * g(x), 0, 60, points=[5, 10, 20],
-                                  limit=200)[0]
+        root = optimize.brentq(lambda x, b=b: 1 + b * S2(x), 2.5, 100.0, xtol=1e-14)
+
+        def mom(k, b=b, root=root):
+            def g(x):
+                return math.sqrt(x) * math.exp(-x) * (1 + b * S2(x))
+            return integrate.quad(lambda x: x**k * g(x), 0, root, limit=200,
+                                  epsabs=1e-14, epsrel=1e-13)[0]
         ref = 0.6 * mom(2) * mom(0) / mom(1) ** 2 - 1
         assert clipped_a2(b) == pytest.approx(ref, abs=1e-9)
     # the clipping is not negligible: at -0.05 the clipped density has a2 = -0.0464

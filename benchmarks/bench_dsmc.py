@@ -1,0 +1,59 @@
+"""Benchmark of the DSMC collision kernel: collisions per second on one core.
+
+Run: ``.venv/bin/python benchmarks/bench_dsmc.py [--n 20000 100000] [--collisions 2e7]``.
+Measures the compiled kernel only (compilation and the initial sample excluded), for the
+constant and the exact (tabulated) restitution law, and prints one JSON line per case.
+Target (issue 3): >= 1e7 collisions/s on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+from granular_dating import dsmc
+
+
+def bench(n: int, collisions: float, mode: str, repeats: int = 3) -> dict:
+    """Best-of-``repeats`` collision rate of the kernel for ``n`` particles."""
+    v0 = np.random.default_rng(0).standard_normal((n, 3))
+    v0 -= v0.mean(axis=0)
+    if mode == "constant":
+        args = (0, 0.8, 0.0, np.ones(2), 1.0)
+    else:
+        from granular_dating import restitution
+
+        table, inv_h = dsmc._eps_table(restitution.get("exact"), 0.1, 40.0)
+        args = (1, 1.0, math.sqrt(0.1), table, inv_h)
+    rng = np.random.SeedSequence(1).generate_state(4, dtype=np.uint64)
+    dsmc._advance(v0.copy(), 0.0, 1e-3, 10**9, rng, *args)  # compile / load the cache
+    t_end = 2.0 * collisions / n  # ~ collisions while T stays near T0 (eps mild)
+    best = 0.0
+    cand_ratio = 0.0
+    for _ in range(repeats):
+        v = v0.copy()
+        t0 = time.perf_counter()
+        _, acc, cand, _ = dsmc._advance(v, 0.0, t_end, 10**12, rng, *args)
+        dt = time.perf_counter() - t0
+        if acc / dt > best:
+            best, cand_ratio = acc / dt, cand / acc
+    return {"n_particles": n, "law": mode, "collisions_per_s": best,
+            "candidates_per_collision": cand_ratio}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[20_000, 100_000])
+    ap.add_argument("--collisions", type=float, default=2e7)
+    a = ap.parse_args()
+    for n in a.n:
+        for mode in ("constant", "exact"):
+            print(json.dumps(bench(n, a.collisions, mode)))
+
+
+if __name__ == "__main__":
+    main()
