@@ -1,7 +1,9 @@
 """Benchmark of the DSMC collision kernel: collisions per second on one core.
 
 Run: ``.venv/bin/python benchmarks/bench_dsmc.py [--n 20000 100000] [--collisions 2e7]``.
-Measures the compiled kernel only (compilation and the initial sample excluded), for the
+Measures the compiled kernel only (compilation and the initial sample excluded; rates per
+CPU second of this process, so that other load on a shared machine does not count, and per
+wall second), for the
 constant and the exact (tabulated) restitution law, and prints one JSON line per case.
 Target (issue 3): >= 1e7 collisions/s on one core.
 """
@@ -32,17 +34,16 @@ def bench(n: int, collisions: float, mode: str, repeats: int = 3) -> dict:
     rng = np.random.SeedSequence(1).generate_state(4, dtype=np.uint64)
     dsmc._advance(v0.copy(), 0.0, 1e-3, 10**9, rng, *args)  # compile / load the cache
     t_end = 2.0 * collisions / n  # ~ collisions while T stays near T0 (eps mild)
-    best = 0.0
-    cand_ratio = 0.0
+    best = best_wall = cand_ratio = 0.0
     for _ in range(repeats):
         v = v0.copy()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _, acc, cand, _ = dsmc._advance(v, 0.0, t_end, 10**12, rng, *args)
-        dt = time.perf_counter() - t0
-        if acc / dt > best:
-            best, cand_ratio = acc / dt, cand / acc
-    return {"n_particles": n, "law": mode, "collisions_per_s": best,
-            "candidates_per_collision": cand_ratio}
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if acc / cpu > best:
+            best, best_wall, cand_ratio = acc / cpu, acc / wall, cand / acc
+    return {"n_particles": n, "law": mode, "collisions_per_cpu_s": best,
+            "collisions_per_wall_s": best_wall, "candidates_per_collision": cand_ratio}
 
 
 def main() -> None:

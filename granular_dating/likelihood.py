@@ -74,7 +74,11 @@ class ParameterSpace:
         out = {}
         for j, (name, is_log) in enumerate(zip(self.names, self.log_scale, strict=True)):
             col = theta[..., j]
-            out[name] = np.exp(col) if is_log else col.copy()
+            if is_log:
+                with np.errstate(over="ignore"):
+                    out[name] = np.exp(col)
+            else:
+                out[name] = col.copy()
         return out
 
     def from_physical(self, values: dict[str, Any]) -> np.ndarray:
@@ -94,13 +98,15 @@ class ParameterSpace:
         total = np.zeros(theta.shape[0])
         for j, (prior, is_log) in enumerate(zip(self.priors, self.log_scale, strict=True)):
             col = theta[:, j]
+            fin = np.isfinite(col)
+            safe = np.where(fin, col, 0.0)
             if is_log:
                 with np.errstate(over="ignore"):
-                    x = np.exp(col)
-                lp = np.asarray(prior.logpdf(x), dtype=float) + col
+                    x = np.exp(safe)
+                lp = np.asarray(prior.logpdf(x), dtype=float) + safe
             else:
-                lp = np.asarray(prior.logpdf(col), dtype=float)
-            total = total + np.where(np.isfinite(col), lp, -np.inf)
+                lp = np.asarray(prior.logpdf(safe), dtype=float)
+            total = total + np.where(fin, lp, -np.inf)
         total[~np.isfinite(total)] = -np.inf
         return total
 
@@ -306,21 +312,23 @@ class LogPosterior:
         """Vectorised log posterior, ``theta`` of shape ``(W, d)`` -> ``(W,)``."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         lp = self.space.log_prior(theta)
-        ok = np.isfinite(lp) & np.all(np.isfinite(theta), axis=1)
-        par = self.space.to_physical(theta)
-        ti = par["impact_time"]
-        lo, hi = self.impact_range
-        ok &= (ti >= lo) & (ti < hi) & (ti <= self.data.time[0])
-        dlo, dhi = self.delta_range
-        ok &= (par["delta"] > dlo) & (par["delta"] < dhi)
         out = np.full(theta.shape[0], -np.inf)
+        ok = np.isfinite(lp) & np.all(np.isfinite(theta), axis=1)
         if not np.any(ok):
             return out
-        sub = {k: v[ok] for k, v in par.items()}
-        ll = self.log_likelihood_physical(sub)
-        res = lp[ok] + ll
+        par = self.space.to_physical(theta[ok])
+        ti = par["impact_time"]
+        lo, hi = self.impact_range
+        keep = (ti >= lo) & (ti < hi) & (ti <= self.data.time[0])
+        dlo, dhi = self.delta_range
+        keep &= (par["delta"] > dlo) & (par["delta"] < dhi)
+        if not np.any(keep):
+            return out
+        idx = np.flatnonzero(ok)[keep]
+        sub = {k: v[keep] for k, v in par.items()}
+        res = lp[idx] + self.log_likelihood_physical(sub)
         res[~np.isfinite(res)] = -np.inf
-        out[ok] = res
+        out[idx] = res
         return out
 
     def predict(self, par: dict[str, np.ndarray], times: np.ndarray | None = None

@@ -186,11 +186,18 @@ class Coefficients:
         The ``delta'`` values (dimensionless), shape ``S``.
     mu : dict
         ``{p: array of shape S + (3, 3)}``; element ``[..., n2, n3]`` multiplies
-        ``a2^n2 a3^n3`` (zero for ``n2 + n3 > 2``).
+        ``a2^n2 a3^n3`` (zero for ``n2 + n3 > 2``).  ``mu = elastic + inelastic``.
+    elastic : dict
+        ``{p: (3, 3) array}``: the part at ``eps = 1`` (exact rationals times sqrt(2 pi)).
+    inelastic : dict
+        ``{p: array of shape S + (3, 3)}``: the rest, computed without cancellation against
+        the elastic part (it vanishes like ``delta'`` for viscoelastic laws).
     """
 
     delta_prime: np.ndarray
     mu: dict[int, np.ndarray]
+    elastic: dict[int, np.ndarray]
+    inelastic: dict[int, np.ndarray]
 
     def evaluate(self, p: int, a2: Any = 0.0, a3: Any = 0.0) -> np.ndarray:
         """``mu_p(delta', a2, a3)``, broadcasting ``delta'`` against ``a2``, ``a3``."""
@@ -236,30 +243,31 @@ def coefficients(
             raise InputError(f"orders must be a subset of {ORDERS}, got {orders!r}")
     eps = resolve_restitution(restitution)
     y, elastic, kernel = _quadrature()
-    out: dict[int, np.ndarray] = {}
+    inel: dict[int, np.ndarray] = {}
     if isinstance(eps, float):
         w = 1.0 - eps
         for p in orders:
-            terms = exact_terms()[p]
-            c = elastic[p].copy()
-            for (n2, n3, j, k), v in terms.items():
+            c = np.zeros((3, 3))
+            for (n2, n3, j, k), v in exact_terms()[p].items():
                 if j:
                     c[n2, n3] += -_SQRT_2PI * float(v) * gaussian_moment(k) * w**j
-            out[p] = np.broadcast_to(c, dp.shape + (3, 3)).copy()
-        return Coefficients(delta_prime=dp, mu=out)
-    flat = dp.ravel()
-    w = _one_minus_eps(eps, flat[:, None] * y[None, :])  # (M, N)
-    jmax = max(kernel[p].shape[2] for p in orders)
-    wpow = [w]
-    for _ in range(jmax - 1):
-        wpow.append(wpow[-1] * w)
-    for p in orders:
-        ker = kernel[p]
-        c = np.broadcast_to(elastic[p], (flat.size, 3, 3)).copy()
-        for j in range(ker.shape[2]):
-            c += np.einsum("mn,abn->mab", wpow[j], ker[:, :, j])
-        out[p] = c.reshape(dp.shape + (3, 3))
-    return Coefficients(delta_prime=dp, mu=out)
+            inel[p] = np.broadcast_to(c, dp.shape + (3, 3)).copy()
+    else:
+        flat = dp.ravel()
+        w = _one_minus_eps(eps, flat[:, None] * y[None, :])  # (M, N)
+        jmax = max(kernel[p].shape[2] for p in orders)
+        wpow = [w]
+        for _ in range(jmax - 1):
+            wpow.append(wpow[-1] * w)
+        for p in orders:
+            ker = kernel[p]
+            c = np.zeros((flat.size, 3, 3))
+            for j in range(ker.shape[2]):
+                c += np.einsum("mn,abn->mab", wpow[j], ker[:, :, j])
+            inel[p] = c.reshape(dp.shape + (3, 3))
+    el = {p: elastic[p].copy() for p in orders}
+    mu = {p: el[p] + inel[p] for p in orders}
+    return Coefficients(delta_prime=dp, mu=mu, elastic=el, inelastic=inel)
 
 
 def _moment(p: int, delta_prime: Any, a2: Any, restitution: Restitution, a3: Any) -> Any:

@@ -125,7 +125,9 @@ class Prior(ABC):
         inside = (x >= lo) & (x <= hi)  # False for NaN
         out = np.full(x.shape, -np.inf)
         if np.any(inside):
-            out[inside] = self._logpdf_inside(x[inside])
+            with np.errstate(over="ignore", invalid="ignore"):  # |z| -> inf gives -inf
+                vals = self._logpdf_inside(x[inside])
+            out[inside] = np.where(np.isnan(vals), -np.inf, vals)
         return out if out.ndim else out[()]
 
     def sample(self, rng: np.random.Generator, size: Any = None) -> np.ndarray:

@@ -17,7 +17,6 @@ import numpy as np
 
 from ..validation import InputError, check_array, check_choice, check_scalar
 
-
 #: Largest time (units of tau_c(0)) any model accepts.
 T_MAX: float = 1e15
 #: Smallest and largest delta the models accept (documented limits; the physics is
@@ -84,6 +83,9 @@ MODELS: dict[str, ModelSpec] = {
             "granular_dating.kinetics.sonine2:solve",
             "the seed's second-order Sonine theory, coefficients corrected (physics.md)",
             options=("rtol",),
+            # beyond 0.3 the truncated theory leaves the regime of a distribution
+            # (a2 reaches 1.08 at delta = 0.5); [BP01] studies delta <= 0.2
+            delta_range=(DELTA_MIN, 0.3),
         ),
         ModelSpec(
             "closure",

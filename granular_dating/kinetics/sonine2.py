@@ -177,12 +177,14 @@ def solve(t: np.ndarray, delta: float, rtol: float | None = None) -> tuple[np.nd
     if not np.any(pos):
         return u, a2
     system = _System(delta)
+    # distinct times can share a value of ln(1 + t) near 1e15: evaluate each value once
+    s_unique, inverse = np.unique(s_eval[pos], return_inverse=True)
     sol = solve_ivp(
         system.fun,
         (0.0, float(s_eval[-1])),
         np.array([0.0, 0.0]),
         method="LSODA",
-        t_eval=s_eval[pos],
+        t_eval=s_unique,
         jac=system.jac,
         rtol=rtol,
         atol=np.array([rtol, rtol]),
@@ -190,8 +192,8 @@ def solve(t: np.ndarray, delta: float, rtol: float | None = None) -> tuple[np.nd
     )
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):  # pragma: no cover - defensive
         raise InputError(f"sonine2: integration failed for delta={delta:g}: {sol.message}")
-    u[pos] = np.exp(sol.y[0])
-    a2[pos] = delta * sol.y[1]
+    u[pos] = np.exp(sol.y[0])[inverse]
+    a2[pos] = delta * sol.y[1][inverse]
     return u, a2
 
 

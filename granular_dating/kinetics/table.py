@@ -272,6 +272,12 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
         raise InputError(f"base must be one of {', '.join(map(repr, BASES))}; got {base!r}")
     t = np.asarray(t, dtype=float)
     delta = np.asarray(delta, dtype=float)
+    from . import MODELS
+
+    hi = MODELS[base].delta_range[1]
+    if delta.size and delta.max() > hi:
+        raise InputError(f"delta must be in [{MODELS[base].delta_range[0]:g}, {hi:g}] for the "
+                         f"table of {base!r}, got {delta.max():g}")
     table = load(base)
     if (t.max(initial=0.0) <= T_MAX_TABLE and delta.min(initial=DELTA_MIN) >= DELTA_MIN
             and delta.max(initial=DELTA_MAX) <= DELTA_MAX):

@@ -1,0 +1,200 @@
+"""Model ``"closure"``: the ``a2`` truncation with collision moments not expanded in ``delta'``.
+
+Same equations as the seed's second-order theory ([BP01] eqs. genseteq1, genseteq2, in units
+of ``tau_c(0)``; physics.md)
+
+    du/dt  = -(2/3) B u mu2,       B = sqrt(2) u^(1/2) / (4 sqrt(pi)),
+    da2/dt = r0 u^(1/2) (mu2 (1 + a2) - mu4/5),
+
+but with ``mu2``, ``mu4`` the exact collision moments of ``f~ = phi (1 + a2 S2)`` for the
+chosen restitution law (:mod:`granular_dating.moments`: exactly quadratic in ``a2``, all
+orders in ``delta' = delta (2u)^(1/10)``).  The ``delta'``-dependence of the coefficients is
+tabulated once per law (lazily, cached) as a Chebyshev series in ``r = sqrt(delta')`` of
+``(mu - mu_elastic) / delta'`` (smooth also for the exact contact law, whose ``eps`` has
+half-integer powers of ``x``), accurate to ~1e-11 relative.  The ODE is integrated in
+``tau = ln(1 + t)`` with state ``(ln u, a2)`` (LSODA), well conditioned from ``t = 0`` to
+``t = 1e15``.
+
+A float ``restitution`` gives constant restitution (then ``delta`` only sets nothing but the
+tolerance scale of ``a2``): the closure then reduces to Haff's law with the nonlinear
+van Noije-Ernst ``a2``.
+
+[BP01]: N. V. Brilliantov and T. Pöschel, "Granular Gases - the early stage", LNP (2001).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import chebyshev
+from scipy.integrate import solve_ivp
+
+from ..constants import r0
+from ..moments import Restitution, coefficients, resolve_restitution
+from ..validation import InputError, check_scalar
+
+logger = logging.getLogger("granular_dating.kinetics.closure")
+
+#: Largest ``delta'`` covered by the tables (``delta <= 0.5`` gives ``delta' <= 0.536``).
+TABLE_DELTA_PRIME_MAX: float = 0.6
+
+#: Chebyshev nodes of the tables.
+TABLE_NODES: int = 48
+
+#: Default relative tolerance of the ODE solver.
+DEFAULT_RTOL: float = 1e-8
+
+
+@dataclass(frozen=True)
+class MomentTable:
+    """Collision-moment coefficients as functions of ``delta'`` (one restitution law).
+
+    ``mu_p(delta') = elastic[p] + delta' * F_p(sqrt(delta'))`` with ``F_p`` a Chebyshev
+    series (viscoelastic laws), or ``mu_p = elastic[p] + constant[p]`` (constant ``eps``).
+
+    Attributes
+    ----------
+    orders : tuple of int
+        The ``p`` covered, in the order of the arrays.
+    elastic : ndarray
+        Shape ``(len(orders), 3, 3)``.
+    cheb : ndarray or None
+        Chebyshev coefficients, shape ``(TABLE_NODES, len(orders), 3, 3)``, in
+        ``z = 2 sqrt(delta'/TABLE_DELTA_PRIME_MAX) - 1``; ``None`` for constant ``eps``.
+    constant : ndarray or None
+        Shape ``(len(orders), 3, 3)``: the inelastic part for constant ``eps``.
+    """
+
+    orders: tuple[int, ...]
+    elastic: np.ndarray
+    cheb: np.ndarray | None
+    constant: np.ndarray | None
+
+    def __call__(self, delta_prime: float) -> np.ndarray:
+        """Coefficient array ``(len(orders), 3, 3)`` at one ``delta'`` (plain float)."""
+        if self.cheb is None:
+            return self.elastic + self.constant
+        z = 2.0 * math.sqrt(delta_prime / TABLE_DELTA_PRIME_MAX) - 1.0
+        return self.elastic + delta_prime * chebyshev.chebval(z, self.cheb)
+
+
+@lru_cache(maxsize=16)
+def _cached_table(restitution: Any, orders: tuple[int, ...]) -> MomentTable:
+    eps = resolve_restitution(restitution)
+    if isinstance(eps, float):
+        c = coefficients(0.0, eps, orders=orders)
+        el = np.stack([c.elastic[p] for p in orders])
+        const = np.stack([c.inelastic[p] for p in orders])
+        return MomentTable(orders, el, None, const)
+    n = TABLE_NODES
+    z = np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    dp = TABLE_DELTA_PRIME_MAX * ((z + 1.0) / 2.0) ** 2
+    c = coefficients(dp, eps, orders=orders)
+    el = np.stack([c.elastic[p] for p in orders])
+    vals = np.stack([c.inelastic[p] for p in orders], axis=1) / dp[:, None, None, None]
+    cheb = chebyshev.chebfit(z, vals.reshape(n, -1), n - 1).reshape((n,) + vals.shape[1:])
+    logger.debug("built moment table for restitution=%r, orders=%s", restitution, orders)
+    return MomentTable(orders, el, cheb, None)
+
+
+def moment_table(restitution: Restitution = "exact", orders: tuple[int, ...] = (2, 4)):
+    """The (cached) :class:`MomentTable` of a restitution law.
+
+    Parameters
+    ----------
+    restitution : str, float or callable
+        As in :func:`granular_dating.moments.resolve_restitution`.  Callables are cached by
+        identity.
+    orders : tuple of int
+        Moment orders to tabulate.
+
+    Returns
+    -------
+    MomentTable
+    """
+    if isinstance(restitution, float | int) and not isinstance(restitution, bool):
+        restitution = check_scalar(
+            "restitution", restitution, low=0.0, high=1.0, low_inclusive=False
+        )
+    return _cached_table(restitution, tuple(orders))
+
+
+def check_options(delta: float, rtol: Any, restitution: Any) -> tuple[float, float]:
+    """Validate the common options; return ``(delta_prime_0, rtol)``."""
+    rtol_f = check_scalar("rtol", rtol, low=1e-13, high=1e-2)
+    dp0 = delta * 2.0**0.1
+    if not isinstance(restitution, float | int) and dp0 > TABLE_DELTA_PRIME_MAX:
+        raise InputError(
+            f"delta must be in (0, {TABLE_DELTA_PRIME_MAX / 2**0.1:g}] for model closure, "
+            f"got {delta:g}"
+        )
+    return dp0, rtol_f
+
+
+def solve(
+    t: np.ndarray,
+    delta: float,
+    *,
+    rtol: float = DEFAULT_RTOL,
+    restitution: Restitution = "exact",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the ``a2`` closure with untruncated moments.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sorted distinct times ``>= 0`` in units of ``tau_c(0)`` (checked by ``evolve``).
+    delta : float
+        Dissipation parameter ``delta = A alpha^(2/5) T0^(1/10)`` (dimensionless, > 0).
+    rtol : float
+        Relative tolerance of the ODE solver.
+    restitution : str, float or callable
+        Restitution law; default ``"exact"`` (contact equation).
+
+    Returns
+    -------
+    u, a2 : ndarray
+        ``T/T0`` and the Sonine coefficient at ``t``.
+    """
+    t = np.asarray(t, dtype=float)
+    dp0, rtol = check_options(delta, rtol, restitution)
+    table = moment_table(restitution, (2, 4))
+    constant = table.cheb is None
+    a2_scale = 0.3 if constant else 0.5 * dp0
+
+    def rhs(tau: float, y: np.ndarray) -> list[float]:
+        lnu, a2 = y
+        u = math.exp(lnu)
+        c = table(dp0 * math.exp(0.1 * lnu))
+        m2 = c[0, 0, 0] + a2 * (c[0, 1, 0] + a2 * c[0, 2, 0])
+        m4 = c[1, 0, 0] + a2 * (c[1, 1, 0] + a2 * c[1, 2, 0])
+        g = math.exp(tau) * math.sqrt(u)  # dt/dtau = 1 + t; collisions per tau_c(0) ~ sqrt(u)
+        return [-0.5 * r0 * g * m2, r0 * g * (m2 * (1.0 + a2) - m4 / 5.0)]
+
+    tau = np.log1p(t)
+    u = np.ones_like(t)
+    a2 = np.zeros_like(t)
+    pos = tau > 0
+    if np.any(pos):
+        sol = solve_ivp(
+            rhs,
+            (0.0, float(tau[-1])),
+            [0.0, 0.0],
+            method="LSODA",
+            t_eval=tau[pos],
+            rtol=rtol,
+            atol=[rtol * 1e-3, rtol * 1e-3 * a2_scale],
+        )
+        if not sol.success:
+            raise RuntimeError(f"closure ODE failed at delta={delta:g}: {sol.message}")
+        u[pos] = np.exp(sol.y[0])
+        a2[pos] = sol.y[1]
+    return u, a2
+
+
+__all__ = ["solve", "moment_table", "MomentTable", "DEFAULT_RTOL", "TABLE_DELTA_PRIME_MAX"]
