@@ -53,11 +53,20 @@ class ParameterSpace:
         (``time_unit`` for times, ``temperature_unit`` for temperatures).
     log_scale : tuple of bool
         Whether the sampling variable is ``ln x`` (else ``x``).
+    origin : bool
+        If True the ``impact_time`` column holds the *power-law origin*
+        ``s = t_i - tau_0`` (``tau_0 = 5 tau_c(0) / (16 q0 delta)``) instead of ``t_i``.  Late
+        in the cooling ``T ~ (t - s)^(-5/3)`` and ``a2 ~ delta ((t - t_i)/tau_0)^(-1/6)`` fix
+        ``s``, and the remaining degeneracy between ``tau_c(0)``, ``delta`` and ``T0`` is linear
+        in the logarithms, which the ensemble moves handle; with ``t_i`` it is a curved ridge.
+        The map ``(s, ln delta, ln tau_c0) -> (t_i, ...)`` has unit Jacobian, so the density
+        is unchanged.
     """
 
     names: tuple[str, ...]
     priors: tuple[Any, ...]
     log_scale: tuple[bool, ...]
+    origin: bool = False
 
     @property
     def ndim(self) -> int:
@@ -67,6 +76,10 @@ class ParameterSpace:
     def index(self, name: str) -> int:
         """Column of ``name`` in ``theta``."""
         return self.names.index(name)
+
+    def with_origin(self, origin: bool) -> ParameterSpace:
+        """The same parameters with the other choice of time variable."""
+        return ParameterSpace(self.names, self.priors, self.log_scale, bool(origin))
 
     def to_physical(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         """Sampling variables ``(..., d)`` -> ``{name: values in the prior's unit}``."""
@@ -79,6 +92,9 @@ class ParameterSpace:
                     out[name] = np.exp(col)
             else:
                 out[name] = col.copy()
+        if self.origin:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                out["impact_time"] = out["impact_time"] + _tau0(out["tau_c0"], out["delta"])
         return out
 
     def from_physical(self, values: dict[str, Any]) -> np.ndarray:
@@ -89,32 +105,37 @@ class ParameterSpace:
             if is_log:
                 with np.errstate(divide="ignore", invalid="ignore"):
                     x = np.where(x > 0, np.log(np.where(x > 0, x, 1.0)), -np.inf)
+            elif name == "impact_time" and self.origin:
+                x = x - _tau0(np.asarray(values["tau_c0"], dtype=float),
+                              np.asarray(values["delta"], dtype=float))
             cols.append(x)
         return np.stack(np.broadcast_arrays(*cols), axis=-1)
 
     def log_prior(self, theta: np.ndarray) -> np.ndarray:
         """Log prior density of the *sampling variables* (with the log-transform Jacobian)."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        fin = np.all(np.isfinite(theta), axis=1)
+        safe = np.where(fin[:, None], theta, 0.0)
+        par = self.to_physical(safe)
         total = np.zeros(theta.shape[0])
-        for j, (prior, is_log) in enumerate(zip(self.priors, self.log_scale, strict=True)):
-            col = theta[:, j]
-            fin = np.isfinite(col)
-            safe = np.where(fin, col, 0.0)
-            if is_log:
-                with np.errstate(over="ignore"):
-                    x = np.exp(safe)
-                lp = np.asarray(prior.logpdf(x), dtype=float) + safe
-            else:
-                lp = np.asarray(prior.logpdf(safe), dtype=float)
-            total = total + np.where(fin, lp, -np.inf)
-        total[~np.isfinite(total)] = -np.inf
+        for j, (name, prior, is_log) in enumerate(
+            zip(self.names, self.priors, self.log_scale, strict=True)
+        ):
+            lp = np.asarray(prior.logpdf(par[name]), dtype=float)
+            total = total + (lp + safe[:, j] if is_log else lp)
+        total[~fin | ~np.isfinite(total)] = -np.inf
         return total
 
     def bounds(self) -> list[tuple[float, float]]:
-        """Support of every sampling variable (``-inf``/``inf`` where unbounded)."""
+        """Support of every sampling variable (``-inf``/``inf`` where unbounded).
+
+        With ``origin`` the power-law origin is only bounded above (by the impact time's).
+        """
         out = []
-        for prior, is_log in zip(self.priors, self.log_scale, strict=True):
+        for name, prior, is_log in zip(self.names, self.priors, self.log_scale, strict=True):
             lo, hi = (float(v) for v in prior.support)
+            if name == "impact_time" and self.origin:
+                lo = -np.inf
             if is_log:
                 lo = np.log(lo) if lo > 0 else -np.inf
                 hi = np.log(hi) if hi > 0 else -np.inf
@@ -135,7 +156,14 @@ class ParameterSpace:
         return self.from_physical(cols)
 
 
-def make_space(priors: Any) -> ParameterSpace:
+def _tau0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """``tau_0 = 5 tau_c(0) / (16 q0 delta)`` (same unit as ``tau_c0``)."""
+    from .constants import q0
+
+    return 5.0 * tau_c0 / (16.0 * q0 * delta)
+
+
+def make_space(priors: Any, *, origin: bool = False) -> ParameterSpace:
     """The :class:`ParameterSpace` of a :class:`granular_dating.priors.PriorSet`.
 
     Only the parameters the likelihood depends on are sampled (``number_density`` is drawn
@@ -155,6 +183,7 @@ def make_space(priors: Any) -> ParameterSpace:
         names=tuple(names),
         priors=tuple(priors[n] for n in names),
         log_scale=tuple(n in LOG_PARAMETERS for n in names),
+        origin=origin,
     )
 
 
@@ -410,6 +439,11 @@ class LogPosterior:
         return LogPosterior(self.space, self.data, self.model, dict(self.model_options),
                             (float(impact_range[0]), float(impact_range[1])),
                             self.delta_range, self.t_max)
+
+    def with_space(self, space: ParameterSpace) -> LogPosterior:
+        """The same density in other sampling variables."""
+        return LogPosterior(space, self.data, self.model, dict(self.model_options),
+                            self.impact_range, self.delta_range, self.t_max)
 
 
 def model_delta_range(model: str) -> tuple[float, float]:

@@ -117,7 +117,7 @@ class Observations:
         Tu = _as_unit(self.temperature_unit, "temperature_unit", u.m**2 / u.s**2, where)
         object.__setattr__(self, "time_unit", tu)
         object.__setattr__(self, "temperature_unit", Tu)
-        t = _float_vector(self.time, "time", where)
+        t = _float_vector(_strip(self.time, tu, "time", where), "time", where)
         n = t.size
         if n == 0:
             raise InputError(f"{where}time must have at least one epoch")
@@ -127,7 +127,8 @@ class Observations:
             raise InputError(f"{where}time must be strictly increasing (no duplicate epochs)")
         arrays = {"time": t}
         for name in ("a2", "a2_err", "temperature", "temperature_err"):
-            arr = _float_vector(getattr(self, name), name, where)
+            unit = Tu if name.startswith("temperature") else u.dimensionless_unscaled
+            arr = _float_vector(_strip(getattr(self, name), unit, name, where), name, where)
             if arr.size != n:
                 raise InputError(f"{where}{name} must have {n} values (one per epoch), got "
                                  f"{arr.size}")
@@ -225,6 +226,17 @@ def _as_unit(value: Any, name: str, physical: u.UnitBase, where: str) -> u.UnitB
     return unit
 
 
+def _strip(value: Any, unit: u.UnitBase, name: str, where: str) -> Any:
+    """A Quantity converted to plain numbers in ``unit``; anything else unchanged."""
+    if isinstance(value, u.Quantity):
+        try:
+            return value.to_value(unit)
+        except u.UnitConversionError:
+            raise InputError(f"{where}{name}: unit {value.unit} does not convert to "
+                             f"{unit}") from None
+    return value
+
+
 def _float_vector(value: Any, name: str, where: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
@@ -295,7 +307,7 @@ def read_csv(
     if not rows:
         raise InputError(f"{src}: no header row (the file is empty or only comments)")
     header_line, header = rows[0]
-    columns = [h.strip() for h in header]
+    columns = [h.strip().lower() for h in header]
     _check_header(columns, src, header_line)
     data: dict[str, list[float]] = {c: [] for c in CSV_COLUMNS}
     lines: list[int] = []
@@ -505,12 +517,13 @@ def estimate_moments(
         jackknife covariance, free of assumptions about the distribution's shape.  It is
         driven by the sample's 8th moment, so the error bar of ``a2`` is correlated with
         ``a2`` itself (a low ``a2`` tends to come with a smaller error): pulls computed with
-        it have a mean of about ``-0.1`` at 2000 grains (``-0.3`` at 300), falling like
-        ``1/sqrt(n)``.  ``"sonine"``: the delta-method covariance for grains drawn by
-        :func:`sample_velocities` at the estimated ``a2`` and ``T``
+        it have a mean of about -0.1 (3-D) to -0.2 (line of sight) for 1000-4000 grains,
+        decaying slowly with ``n`` (measured; ``docs/formats.md``).  ``"sonine"``: the
+        delta-method covariance for grains drawn by :func:`sample_velocities` at the
+        estimated ``a2`` and ``T``
         (:func:`sonine_covariance`); exact for that family but it fixes the 6th and 8th
-        moments by assumption (for ``a2 < 0`` a 2-4 times smaller variance of ``a2`` than a
-        Maxwellian's), so use it only when the shape is known.
+        moments by assumption (for ``a2 < 0`` a variance of ``a2`` 1.8 times smaller than a
+        Maxwellian's at ``a2 = -0.05``, 3 times at -0.1), so use it only when the shape is known.
 
     Returns
     -------

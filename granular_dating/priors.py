@@ -366,9 +366,7 @@ def _parse_value(value: Any, key: str, where: str) -> u.Quantity:
     if isinstance(value, bool):
         raise InputError(f"{where}.{key}: must be a number or a quantity string, got {value!r}")
     if isinstance(value, int | float):
-        q = u.Quantity(float(value))
-        # a bare number: in the parameter's unit (set by the caller) -> mark as unitless
-        return q
+        return u.Quantity(float(value))  # a bare number: in the parameter's unit
     if isinstance(value, u.Quantity):
         return value
     if isinstance(value, str):
@@ -439,8 +437,8 @@ def from_spec(name: str, spec: Any, *, unit: Any = None, where: str = "") -> Pri
         target = with_unit[0] if with_unit else u.dimensionless_unscaled
     values: dict[str, float] = {}
     for key, q in raw.items():
-        if q.unit == u.dimensionless_unscaled and isinstance(spec[key], int | float):
-            x = float(q.value)  # bare number: already in the parameter's unit
+        if q.unit == u.dimensionless_unscaled and not isinstance(spec[key], u.Quantity):
+            x = float(q.value)  # a number without unit: already in the parameter's unit
         else:
             try:
                 x = float(q.to_value(target))

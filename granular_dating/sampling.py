@@ -88,6 +88,9 @@ class SamplerSettings:
         Importance-sampling draws per mode for its evidence (multimodal fits only).
     max_draws : int
         At most this many posterior draws are stored (the chains are thinned to fit).
+    variables : str
+        Time variable of the ensembles: ``"origin"`` (the power-law origin ``t_i - tau_0``,
+        default; see :class:`granular_dating.likelihood.ParameterSpace`) or ``"impact"``.
     progress : bool
         Show a tqdm progress bar.
     """
@@ -105,6 +108,7 @@ class SamplerSettings:
     min_mode_weight: float = 1e-4
     evidence_draws: int = 4000
     max_draws: int = 20000
+    variables: str = "origin"
     progress: bool = True
 
     @classmethod
@@ -139,6 +143,9 @@ class SamplerSettings:
         check_scalar(f"{where}: ess_min", self.ess_min, low=0.0)
         check_scalar(f"{where}: valley_depth", self.valley_depth, low=0.0, low_inclusive=False)
         check_scalar(f"{where}: min_mode_weight", self.min_mode_weight, low=0.0, high=1.0)
+        if self.variables not in ("origin", "impact"):
+            raise InputError(f"{where}: variables must be 'origin' or 'impact', got "
+                             f"{self.variables!r}")
         if not isinstance(self.progress, bool):
             raise InputError(f"{where}: progress must be true or false, got {self.progress!r}")
         return self
@@ -752,9 +759,9 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
               disable=not settings.progress, leave=False) as bar:
         while True:
             n = min(settings.check_every - it % settings.check_every, settings.max_steps - it)
-            if state is None:  # continue from the backend's last sample and random state
-                state = backend.get_last_sample()
-            for state in sampler.sample(state, iterations=n, store=True):
+            start = backend.get_last_sample() if state is None else state
+            state = None  # later chunks continue from the backend's last sample and rng state
+            for _ in sampler.sample(start, iterations=n, store=True):
                 bar.update(1)
             it = backend.iteration
             diag = diagnose(backend.get_chain(), settings)
@@ -1025,11 +1032,14 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     init_seeds = ss_init.spawn(len(modes))
     emcee_seeds = ss_emcee.spawn(len(modes))
     nsampled = sum(m.sampled for m in modes)
+    samp = logpost.with_space(space.with_origin(settings.variables == "origin"))
     for k, mode in enumerate(modes):
         if not mode.sampled:
             continue
-        lpk = logpost.restricted(mode.impact_range)
-        p0 = _initial_walkers(lpk, mode, settings.nwalkers, np.random.default_rng(init_seeds[k]))
+        p0_plain = _initial_walkers(logpost.restricted(mode.impact_range), mode,
+                                    settings.nwalkers, np.random.default_rng(init_seeds[k]))
+        p0 = samp.space.from_physical(space.to_physical(p0_plain))
+        lpk = samp.restricted(mode.impact_range)
         backend = ck.backend(k) if ck is not None else emcee.backends.Backend()
         label = f"mode {k + 1}/{nsampled}" if nsampled > 1 else "sampling"
         diag = run_ensemble(lpk, p0, backend, settings, _legacy_state(emcee_seeds[k]),
@@ -1042,7 +1052,9 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
         chain = backend.get_chain()[diag.discard:]
         lp = backend.get_log_prob()[diag.discard:]
         thin = _thin(chain.shape[0] * chain.shape[1], settings.max_draws, diag.tau)
-        chains.append(np.swapaxes(chain[::thin], 0, 1))
+        # back to the plain variables (unit Jacobian: the log density is the same)
+        chain = space.from_physical(samp.space.to_physical(chain[::thin]))
+        chains.append(np.swapaxes(chain, 0, 1))
         lps.append(np.swapaxes(lp[::thin], 0, 1))
         diags.append(diag)
         acc.append(np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1))
@@ -1057,7 +1069,8 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
         logz, rel = [], []
         for k, ch in zip(sampled_idx, chains, strict=True):
             flat = ch.reshape(-1, ch.shape[-1])
-            lz, r = mode_log_evidence(logpost.restricted(modes[k].impact_range), flat,
+            lz, r = mode_log_evidence(samp.restricted(modes[k].impact_range),
+                                      samp.space.from_physical(space.to_physical(flat)),
                                       settings.evidence_draws, post_rng)
             logz.append(lz)
             rel.append(r)

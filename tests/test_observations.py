@@ -227,3 +227,25 @@ def test_from_samples_errors(args, kw, needle):
     with pytest.raises(InputError, match=needle) as err:
         from_samples(*args, **opts)
     assert "f.npz" in str(err.value) or needle == "kind"
+
+
+def test_crlf_quotes_and_header_case(tmp_path):
+    p = _write(tmp_path, 'Time , A2,a2_err\r\n"1.0",-0.01,0.001\r\n2,-0.02,0.001\r\n')
+    obs = read_csv(p, time_unit="yr")
+    np.testing.assert_array_equal(obs.time, [1.0, 2.0])
+    np.testing.assert_array_equal(obs.a2, [-0.01, -0.02])
+
+
+def test_quantities_are_converted_and_pickle():
+    import pickle
+
+    o = Observations(u.Quantity([1.0, 2.0], u.d), [0.0, 0.1], [0.1, 0.1],
+                     u.Quantity([1.0, 2.0], u.km**2 / u.s**2), [0.1, 0.1] * u.km**2 / u.s**2,
+                     time_unit="yr", temperature_unit="m2/s2")
+    np.testing.assert_allclose(o.time, [1 / 365.25, 2 / 365.25])
+    np.testing.assert_allclose(o.temperature, [1e6, 2e6])
+    np.testing.assert_allclose(o.temperature_err, [1e5, 1e5])
+    with pytest.raises(InputError, match="time: unit kg"):
+        _obs(time=[1.0, 2.0] * u.kg)
+    back = pickle.loads(pickle.dumps(o))
+    np.testing.assert_array_equal(back.temperature, o.temperature)

@@ -197,3 +197,14 @@ def test_prior_set_vectorised():
     assert ps2.names == ps.names and ps2["delta"].low == 1e-3
     with pytest.raises(InputError, match=r"ppf needs q in \[0, 1\]"):
         ps["delta"].ppf(1.5)
+
+
+def test_unitless_string_is_in_parameter_unit_and_pickle():
+    import pickle
+
+    p = from_spec("tau_c0", {"dist": "loguniform", "low": "0.5", "high": "2 yr"}, unit="d")
+    assert p.low == 0.5 and p.high == pytest.approx(730.5)
+    for prior, _ in CASES:
+        assert pickle.loads(pickle.dumps(prior)) == prior
+    tn = pickle.loads(pickle.dumps(CASES[3][0]))
+    assert tn.logpdf(100.0) == CASES[3][0].logpdf(100.0)

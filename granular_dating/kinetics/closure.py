@@ -9,9 +9,10 @@ of ``tau_c(0)``; physics.md)
 but with ``mu2``, ``mu4`` the exact collision moments of ``f~ = phi (1 + a2 S2)`` for the
 chosen restitution law (:mod:`granular_dating.moments`: exactly quadratic in ``a2``, all
 orders in ``delta' = delta (2u)^(1/10)``).  The ``delta'``-dependence of the coefficients is
-tabulated once per law (lazily, cached) as a Chebyshev series in ``r = sqrt(delta')`` of
+tabulated once per law (lazily, cached) as a fitted Chebyshev series in ``r = sqrt(delta')`` of
 ``(mu - mu_elastic) / delta'`` (smooth also for the exact contact law, whose ``eps`` has
-half-integer powers of ``x``), accurate to ~1e-11 relative.  The ODE is integrated in
+half-integer powers of ``x``), accurate to ~1e-10 relative for smooth laws (see
+``tests/test_closure.py``).  The ODE is integrated in
 ``tau = ln(1 + t)`` with state ``(ln u, a2)`` (LSODA), well conditioned from ``t = 0`` to
 ``t = 1e15``.
 
@@ -43,8 +44,11 @@ logger = logging.getLogger("granular_dating.kinetics.closure")
 #: Largest ``delta'`` covered by the tables (``delta <= 0.5`` gives ``delta' <= 0.536``).
 TABLE_DELTA_PRIME_MAX: float = 0.6
 
-#: Chebyshev nodes of the tables.
-TABLE_NODES: int = 48
+#: Chebyshev nodes of the tables, degree of the fitted series, and the ``delta'`` below which
+#: the nodes are down-weighted (see :func:`_cached_table`).
+TABLE_NODES: int = 96
+TABLE_DEGREE: int = 47
+TABLE_WEIGHT_CUT: float = 1e-3
 
 #: Default relative tolerance of the ODE solver.
 DEFAULT_RTOL: float = 1e-8
@@ -64,7 +68,7 @@ class MomentTable:
     elastic : ndarray
         Shape ``(len(orders), 3, 3)``.
     cheb : ndarray or None
-        Chebyshev coefficients, shape ``(TABLE_NODES, len(orders), 3, 3)``, in
+        Chebyshev coefficients, shape ``(TABLE_DEGREE + 1, len(orders), 3, 3)``, in
         ``z = 2 sqrt(delta'/TABLE_DELTA_PRIME_MAX) - 1``; ``None`` for constant ``eps``.
     constant : ndarray or None
         Shape ``(len(orders), 3, 3)``: the inelastic part for constant ``eps``.
@@ -97,7 +101,13 @@ def _cached_table(restitution: Any, orders: tuple[int, ...]) -> MomentTable:
     c = coefficients(dp, eps, orders=orders)
     el = np.stack([c.elastic[p] for p in orders])
     vals = np.stack([c.inelastic[p] for p in orders], axis=1) / dp[:, None, None, None]
-    cheb = chebyshev.chebfit(z, vals.reshape(n, -1), n - 1).reshape((n,) + vals.shape[1:])
+    # Weighted least squares: a law known to an absolute accuracy e (restitution.exact:
+    # 1e-12) gives node values with relative noise ~ e / delta'; down-weighting the nodes
+    # below TABLE_WEIGHT_CUT keeps that noise out of the series (measured: 1e-12 noise gives
+    # 2e-7 relative error at delta' -> 0 instead of 4e-5 for plain interpolation).
+    weight = np.minimum(1.0, dp / TABLE_WEIGHT_CUT)
+    cheb = chebyshev.chebfit(z, vals.reshape(n, -1), TABLE_DEGREE, w=weight)
+    cheb = cheb.reshape((TABLE_DEGREE + 1,) + vals.shape[1:])
     logger.debug("built moment table for restitution=%r, orders=%s", restitution, orders)
     return MomentTable(orders, el, cheb, None)
 
