@@ -23,7 +23,6 @@ the fit; :func:`run` does the whole analysis.
 
 from __future__ import annotations
 
-import importlib
 import json
 import logging
 import os
@@ -40,10 +39,10 @@ log = logging.getLogger("granular_dating.demo")
 #: The packaged scene the demo cloud comes from (:func:`granular_dating.scene.preset_cloud`).
 SCENE: str = "icy_impact"
 #: Impact time on the observer's clock (days; the clock's zero is the discovery).
-IMPACT_TIME: float = -20.0
+IMPACT_TIME: float = -3.0
 #: Observed window (days from the discovery) and cadence (days).
-WINDOW: float = 150.0
-CADENCE: float = 10.0
+WINDOW: float = 60.0
+CADENCE: float = 2.0
 #: Grains whose 3-D velocities are measured at each epoch.
 N_GRAINS: int = 1_000_000
 #: Default seed of the campaign and of the fit.
@@ -128,15 +127,15 @@ def demo_model() -> tuple[str, dict[str, Any]]:
     (str, dict)
         ``("table", {"base": name})`` for the first of :data:`BASES` whose module exists.
     """
-    from .kinetics import MODELS
+    from .kinetics import MODELS, evolve
 
     for base in BASES:
-        spec = MODELS.get(base)
-        if spec is None:
+        if base not in MODELS:
             continue
-        try:
-            importlib.import_module(spec.target.split(":")[0])
-        except ImportError:
+        try:  # installed and working (a model may need data files not yet generated)
+            evolve(np.array([0.0, 1.0]), 0.05, model=base)
+        except (ImportError, InputError, OSError) as exc:
+            log.debug("demo: base model %r not usable: %s", base, exc)
             continue
         return "table", {"base": base}
     raise InputError("no base model for the table is installed")  # pragma: no cover

@@ -71,6 +71,10 @@ X_MIN_SERIES2: float = 5 / (6 * C1)
 #: x where the one-term series reaches zero.
 X_ZERO_SERIES1: float = 1 / C1
 
+#: Largest x the truncated series accept (x^2 stays far below the float overflow; the
+#: series are unphysical long before, see :func:`valid_x`).
+SERIES_X_MAX: float = 1e150
+
 #: Number of Chebyshev nodes of the interpolant behind :func:`exact` (measured error < 1e-12).
 _N_CHEB: int = 64
 
@@ -156,9 +160,15 @@ def series(x: Any, order: int = 2) -> Any:
         Dimensionless; same shape as ``x``.  Outside :func:`valid_x` the truncation is
         unphysical (order 2 rises again past its minimum 7/12 at ``x = 5/(6 C1)``; order 1
         goes negative past ``1/C1``): values are returned but should not be used there.
+
+    Raises
+    ------
+    InputError
+        If ``x`` is negative, not finite or above :data:`SERIES_X_MAX` (where ``x^2``
+        would overflow a float).
     """
     order = _check_order(order)
-    xa = _as_x(x)
+    xa = check_array("x", x, low=0.0, high=SERIES_X_MAX)
     val = 1.0 - C1 * xa
     if order == 2:
         val = val + C2 * xa * xa
@@ -274,7 +284,10 @@ def exact(x: Any) -> Any:
         ``eps(x)`` in [0, 1], monotone decreasing, same shape as ``x``; absolute error
         < 1e-12 for all ``x`` (the first call builds the interpolant, ~1 s).
     """
-    xa = np.asarray(x, dtype=float)
+    try:
+        xa = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        xa = _as_x(x)  # raises InputError with the standard message
     if xa.size and (np.isnan(xa).any() or (xa < 0).any()):
         xa = _as_x(x)  # raises InputError with the standard message
     from numpy.polynomial import chebyshev
@@ -309,9 +322,16 @@ def fast(x: Any) -> Any:
     """
     xa = _as_x(x)
     u = np.sqrt(xa)
-    num = np.polynomial.polynomial.polyval(u, _FAST_P)
-    den = np.polynomial.polynomial.polyval(u, _FAST_Q)
-    return _out(x, num / den)
+    poly = np.polynomial.polynomial.polyval
+    # for u > 1 evaluate P/Q = w^(deg Q - deg P) Prev(w)/Qrev(w) in w = 1/u: no overflow of
+    # u^7 for huge x (up to the largest float), same value to rounding
+    big = u > 1.0
+    w = 1.0 / np.where(big, u, 1.0)
+    small_u = np.where(big, 0.0, u)
+    lo = poly(small_u, _FAST_P) / poly(small_u, _FAST_Q)
+    d = len(_FAST_Q) - len(_FAST_P)
+    hi = w**d * poly(w, _FAST_P[::-1]) / poly(w, _FAST_Q[::-1])
+    return _out(x, np.where(big, hi, lo))
 
 
 def _fit_fast(num_degree: int = 4, den_degree: int = 7, seed: int = 0) -> tuple[list, list, float]:
@@ -547,6 +567,7 @@ __all__ = [
     "invert_exact",
     "X_MIN_SERIES2",
     "X_ZERO_SERIES1",
+    "SERIES_X_MAX",
     "FAST_X_RANGE",
     "FAST_MAX_ERROR",
 ]

@@ -82,8 +82,8 @@ class SamplerSettings:
     valley_depth : float
         Depth (nats) of the profile-posterior valley in impact time that separates two modes.
     min_mode_weight : float
-        Optima whose Laplace weight relative to the best is below this are reported but not
-        sampled.
+        Modes whose Laplace weight and peak density, both relative to the best mode's, are
+        below this are reported but not sampled.
     evidence_draws : int
         Importance-sampling draws per mode for its evidence (multimodal fits only).
     max_draws : int
@@ -395,9 +395,13 @@ def find_modes(logpost: LogPosterior, settings: SamplerSettings, rng: np.random.
     modes = _cluster(cands, logpost, fr, settings)
     log.info("multi-start: %d optima -> %d impact-time mode(s), %d likelihood evaluations",
              len(optima), len(modes), obj.nfev)
-    top = max(m.log_laplace for m in modes)
+    # sample every mode whose peak density or Laplace weight is not negligible (the Laplace
+    # weight alone is unreliable for modes on a prior bound or far from Gaussian)
+    top_lap = max(m.log_laplace for m in modes)
+    top_lp = max(m.log_post for m in modes)
+    cut = math.log(max(settings.min_mode_weight, 1e-300))
     for m in modes:
-        m.sampled = bool(m.log_laplace - top >= math.log(max(settings.min_mode_weight, 1e-300)))
+        m.sampled = bool(m.log_laplace - top_lap >= cut or m.log_post - top_lp >= cut)
     return modes
 
 
@@ -424,20 +428,32 @@ def _choose_starts(draws: np.ndarray, lp: np.ndarray, ji: int, t_first: float, n
 
 def _laplace(obj: _Objective, theta: np.ndarray, log_post: float, fr: _Frame
              ) -> tuple[np.ndarray, float]:
-    """Laplace covariance (sampling variables) and log evidence at an optimum."""
+    """Laplace covariance (sampling variables) and log evidence at an optimum.
+
+    The Hessian is taken at the optimum moved inside the optimiser's bounds by two
+    difference steps (an optimum on a prior bound has no two-sided curvature there).  Where
+    the Hessian is not positive definite the width in each direction falls back to the
+    curvature of that coordinate alone, or to a hundredth of the prior width.
+    """
+    step = 1e-4
     z = (theta - fr.centre) / fr.scale
+    lo = (fr.lower - fr.centre) / fr.scale
+    hi = (fr.upper - fr.centre) / fr.scale
+    zc = np.clip(z, np.where(np.isfinite(lo), lo + 2 * step, -np.inf),
+                 np.where(np.isfinite(hi), hi - 2 * step, np.inf))
     d = theta.size
-    hz = obj.hessian(z, step=1e-4)
-    try:
+    hz = obj.hessian(zc, step=step)
+    ok = np.all(np.isfinite(hz)) and np.max(np.abs(hz)) < 0.1 * _Objective.PENALTY
+    if ok:
         w, v = np.linalg.eigh(0.5 * (hz + hz.T))
-        ok = np.all(np.isfinite(w)) and w.min() > 0
-    except np.linalg.LinAlgError:
-        ok = False
+        ok = bool(w.min() > 0)
     if ok:
         cov_z = (v / w) @ v.T
         logdet_z = -float(np.sum(np.log(w)))
-    else:  # at a boundary or flat: a small isotropic width
-        w = np.clip(np.nan_to_num(np.abs(np.diag(hz)), nan=1e4), 1e2, None)
+    else:
+        diag = np.diag(hz) if np.all(np.isfinite(hz)) else np.full(d, np.nan)
+        good = np.isfinite(diag) & (diag > 0) & (diag < 0.1 * _Objective.PENALTY)
+        w = np.where(good, diag, 1e4)  # width 1e-2 of the prior's 90 % range
         cov_z = np.diag(1.0 / w)
         logdet_z = -float(np.sum(np.log(w)))
     cov = cov_z * np.outer(fr.scale, fr.scale)

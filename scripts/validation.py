@@ -94,6 +94,481 @@ def run(n_particles: int = N_PARTICLES, n_runs: int = N_RUNS, times=TIMES) -> No
                  r.collisions_per_particle[-1])
 
 
+# --------------------------------------------------------------------------- fit
+def case(store: dict, key: str) -> dict:
+    """Mean and standard error over runs of ``u``, ``a2``, ``a3`` for one case."""
+    out = {}
+    for q in ("u", "a2", "a3"):
+        runs = store[f"{key}_{q}"]
+        out[q] = runs.mean(axis=0)
+        out[q + "_err"] = runs.std(axis=0, ddof=1) / math.sqrt(runs.shape[0])
+        out[q + "_runs"] = runs
+    out["n_equiv"] = int(store[f"{key}_n"]) * store[f"{key}_a2"].shape[0]
+    return out
+
+
+def _closure(t: np.ndarray, delta: float):
+    from granular_dating import evolve
+
+    ev = evolve(t, delta, model="closure")
+    return ev.u, ev.a2
+
+
+T_R_GRID = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
+
+
+def _fit_kappa(blocks, t_r_grid=T_R_GRID):
+    """Weighted least squares of a2_dsmc - a2_c = a2_c ramp (k0 + k1 delta'); best t_r."""
+    best = None
+    for t_r in t_r_grid:
+        rows, rhs, w = [], [], []
+        for b in blocks:
+            ramp = -np.expm1(-b["t"] / t_r)
+            base = b["a2_c"] * ramp
+            rows.append(np.stack([base, base * b["dp"]], axis=1))
+            rhs.append(b["a2"] - b["a2_c"])
+            w.append(1.0 / b["a2_err"])
+        a = np.concatenate(rows) * np.concatenate(w)[:, None]
+        y = np.concatenate(rhs) * np.concatenate(w)
+        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+        chi2 = float(np.sum((a @ coef - y) ** 2))
+        if best is None or chi2 < best[0]:
+            best = (chi2, t_r, coef, y.size)
+    chi2, t_r, coef, n = best
+    return float(coef[0]), float(coef[1]), float(t_r), chi2 / (n - 3)
+
+
+def _blocks(store: dict, rng=None) -> list[dict]:
+    t = store["t"]
+    sel = t > 0
+    out = []
+    for d in DELTAS:
+        key = key_of(d)
+        if key + "_a2" not in store:
+            continue
+        runs = store[key + "_a2"]
+        if rng is not None:
+            runs = runs[rng.integers(0, runs.shape[0], runs.shape[0])]
+        u_c, a2_c = _closure_cached(d)
+        out.append({
+            "delta": d, "t": t[sel], "a2": runs.mean(0)[sel],
+            "a2_err": runs.std(0, ddof=1)[sel] / math.sqrt(runs.shape[0]),
+            "a2_c": a2_c[sel], "dp": d * (2 * u_c[sel]) ** 0.1,
+        })
+    return out
+
+
+_CLOSURE_CACHE: dict = {}
+
+
+def _closure_cached(d: float):
+    if d not in _CLOSURE_CACHE:
+        _CLOSURE_CACHE[d] = _closure(TIMES_OF_STORE[0], d)
+    return _CLOSURE_CACHE[d]
+
+
+TIMES_OF_STORE: list = [TIMES]
+
+
+def fit(n_boot: int = 200) -> dict:
+    """Fit the boltzmann correction and its error bound; write CORRECTION_FILE."""
+    store = _load_runs()
+    TIMES_OF_STORE[0] = store["t"]
+    blocks = _blocks(store)
+    k0, k1, t_r, chi2 = _fit_kappa(blocks)
+    rng = np.random.default_rng(0)
+    boot = np.array([_fit_kappa(_blocks(store, rng))[:3] for _ in range(n_boot)])
+    dps = np.concatenate([b["dp"] for b in blocks])
+    dp_lo, dp_hi = float(dps.min()), float(dps.max())
+    kap = lambda c, dp: c[0] + c[1] * dp  # noqa: E731
+    grid = np.linspace(0.0, dp_hi, 50)
+    k_sd = np.array([kap(c, grid) for c in boot]).std(axis=0)
+    # systematic error left after the correction: excess of the residual scatter over the
+    # DSMC error, per delta; and the largest u error of the closure (the u of the model)
+    excess, u_dev = [], []
+    for b in blocks:
+        ramp = -np.expm1(-b["t"] / t_r)
+        a2_b = b["a2_c"] * (1 + kap((k0, k1), b["dp"]) * ramp)
+        r2 = (b["a2"] - a2_b) ** 2 - b["a2_err"] ** 2
+        excess.append(math.sqrt(max(float(r2.mean()), 0.0)))
+    for d in DELTAS:
+        key = key_of(d)
+        if key + "_u" not in store:
+            continue
+        c = case(store, key)
+        u_c, _ = _closure_cached(d)
+        dev = np.abs(u_c / c["u"] - 1) - 2 * c["u_err"] / c["u"]
+        u_dev.append(float(max(dev.max(), 0.0)))
+    a2_rel = 2.0 * float(k_sd.max())
+    a2_abs = float(max(excess))
+    u_rel = float(max(max(u_dev), 1e-4))
+    out = {
+        "base": "closure",
+        "restitution": "exact",
+        "k0": k0,
+        "k1": k1,
+        "t_r": t_r,
+        "delta_prime_range": [dp_lo, dp_hi],
+        "bootstrap_sd": {"k0": float(boot[:, 0].std()), "k1": float(boot[:, 1].std()),
+                         "kappa_max": float(k_sd.max())},
+        "chi2_per_dof": chi2,
+        "error_bound": {"a2_rel": a2_rel, "a2_abs": a2_abs, "u_rel": u_rel},
+        "note": ("a2 = a2_closure (1 + (k0 + k1 delta') (1 - exp(-t/t_r))), fitted to DSMC "
+                 f"(exact contact law, deltas {list(DELTAS)}, {store['t'][-1]:g} tau_c(0)); "
+                 "bound |da2| <= a2_rel |a2| + a2_abs, |du/u| <= u_rel"),
+        "source": "scripts/validation.py fit, data granular_dating/data/boltzmann_dsmc.npz",
+    }
+    CORRECTION_FILE.write_text(json.dumps(out, indent=2) + "\n")
+    from granular_dating.kinetics import boltzmann
+
+    boltzmann.correction.cache_clear()
+    log.info("fit: k0=%.4f k1=%.4f t_r=%.2f chi2/dof=%.2f bound a2 %.3g|a2|+%.2g u %.2g",
+             k0, k1, t_r, chi2, a2_rel, a2_abs, u_rel)
+    return out
+
+# --------------------------------------------------------------------------- render
+MODELS_VISCO = ("sonine2", "linear", "closure", "closure3", "boltzmann")
+Z_WITHIN = 3.5  # a model is "within the simulation's error" if every |z| <= this
+U_FLOOR = 2e-4  # relative u tolerance floor (finite-N bias of the simulated T(t))
+
+
+def _model(model: str, t: np.ndarray, delta: float | None, epsilon: float | None = None):
+    from granular_dating import evolve
+
+    try:
+        if model == "haff":
+            ev = evolve(t, None, model="haff", epsilon=epsilon)
+        else:
+            ev = evolve(t, delta, model=model)
+    except (ImportError, AttributeError, ModuleNotFoundError) as exc:
+        log.warning("model %s unavailable (%s)", model, exc)
+        return None
+    return ev.u, ev.a2
+
+
+def compare(u_m, a2_m, c: dict, sel) -> dict:
+    """Errors of a model against one DSMC case at the times ``sel``."""
+    da2 = a2_m[sel] - c["a2"][sel]
+    du = u_m[sel] / c["u"][sel] - 1
+    za2 = np.abs(da2) / c["a2_err"][sel]
+    zu = np.abs(du) / np.hypot(c["u_err"][sel] / c["u"][sel], U_FLOOR / Z_WITHIN)
+    return {
+        "max_abs_a2_error": float(np.max(np.abs(da2))),
+        "max_rel_u_error": float(np.max(np.abs(du))),
+        "max_z_a2": float(za2.max()),
+        "max_z_u": float(zu.max()),
+        "within_error": bool(za2.max() <= Z_WITHIN and zu.max() <= Z_WITHIN),
+    }
+
+
+def _slope_exact(delta: float) -> float:
+    """Exact da2/dt(0) by quadrature (tests/test_dsmc.py::slope_quadrature)."""
+    from scipy.integrate import quad
+
+    from granular_dating import restitution
+
+    f = restitution.get("exact")
+    c = math.sqrt(math.pi) / 4
+
+    def pdf(s):
+        return math.exp(-s * s / 4) / math.sqrt(4 * math.pi)
+
+    def dd(s):
+        return (1 - f(delta * s**0.2) ** 2) * s * s
+
+    d2 = -c * quad(lambda s: s * dd(s) * pdf(s), 0, np.inf)[0]
+    d4 = 2 * c * quad(lambda s: s * (-dd(s) * (3.5 + s * s / 4) + dd(s) ** 2 / 8) * pdf(s),
+                      0, np.inf)[0]
+    return (d4 - 10 * d2) / 15
+
+
+def render() -> dict:
+    """Compare the models with the DSMC data; write the page, figures and validity.json."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    store = _load_runs()
+    t = store["t"]
+    sel = t > 0
+    results: dict = {}
+    curves: dict = {}
+    for d in DELTAS_DOC:
+        key = key_of(d)
+        if key + "_a2" not in store:
+            continue
+        c = case(store, key)
+        curves[d] = {"dsmc": c}
+        for m in MODELS_VISCO:
+            out = _model(m, t, d)
+            if out is None:
+                continue
+            curves[d][m] = out
+            results.setdefault(m, {"by_delta": {}})["by_delta"][f"{d:g}"] = compare(*out, c, sel)
+    haff_curves = {}
+    for e in EPSILONS:
+        key = key_of(epsilon=e)
+        if key + "_a2" not in store:
+            continue
+        c = case(store, key)
+        out = _model("haff", t, None, e)
+        haff_curves[e] = (c, out)
+        results.setdefault("haff", {"by_delta": {}, "by_epsilon": {}})["by_epsilon"][
+            f"{e:g}"] = compare(*out, c, sel)
+    for r in results.values():
+        bd = r["by_delta"]
+        r["delta_max_within_error"] = 0.0
+        for d in sorted(bd, key=float):
+            if not bd[d]["within_error"]:
+                break
+            r["delta_max_within_error"] = float(d)
+        entries = list(bd.values()) + list(r.get("by_epsilon", {}).values())
+        r["max_abs_a2_error"] = max(e["max_abs_a2_error"] for e in entries)
+        r["max_rel_u_error"] = max(e["max_rel_u_error"] for e in entries)
+        r["note"] = (f"measured against DSMC (exact contact law) for t <= {t[-1]:g} tau_c(0); "
+                     f"within error up to delta = {r['delta_max_within_error']:g}")
+    results["haff"]["note"] = "constant eps only (by_epsilon); no viscoelastic delta"
+    VALIDITY_FILE.write_text(json.dumps(results, indent=2) + "\n")
+    FIG.mkdir(parents=True, exist_ok=True)
+    _figures(plt, t, curves, haff_curves)
+    _page(store, results, curves)
+    return results
+
+
+STYLE = {"sonine2": ("C3", "--"), "linear": ("C1", ":"), "closure": ("C2", "-."),
+         "closure3": ("C4", (0, (5, 1))), "boltzmann": ("k", "-"), "haff": ("C0", "-")}
+
+
+def _figures(plt, t, curves, haff_curves) -> None:
+    sel = t > 0
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharex=True)
+    for ax, (d, cv) in zip(axes.flat, sorted(curves.items()), strict=False):
+        c = cv["dsmc"]
+        ax.errorbar(t[sel], c["a2"][sel], yerr=c["a2_err"][sel], fmt=".", color="0.4",
+                    ms=3, lw=0.8, label="DSMC")
+        for m in MODELS_VISCO:
+            if m in cv:
+                col, ls = STYLE[m]
+                ax.plot(t[sel], cv[m][1][sel], color=col, ls=ls, lw=1.3, label=m)
+        ax.set_xscale("log")
+        ax.set_title(f"delta = {d:g}")
+        ax.axhline(0, color="0.8", lw=0.5)
+    for ax in axes[-1]:
+        ax.set_xlabel("t / tau_c(0)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("a2")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(FIG / "validation_a2.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharex=True)
+    for ax, (d, cv) in zip(axes.flat, sorted(curves.items()), strict=False):
+        c = cv["dsmc"]
+        rel = c["u_err"][sel] / c["u"][sel]
+        ax.fill_between(t[sel], -2 * rel, 2 * rel, color="0.85", label="DSMC 2 sigma")
+        for m in MODELS_VISCO:
+            if m in cv:
+                col, ls = STYLE[m]
+                ax.plot(t[sel], cv[m][0][sel] / c["u"][sel] - 1, color=col, ls=ls, lw=1.3,
+                        label=m)
+        ax.set_xscale("log")
+        ax.set_ylim(-0.03, 0.06)
+        ax.set_title(f"delta = {d:g}")
+    for ax in axes[-1]:
+        ax.set_xlabel("t / tau_c(0)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("u_model / u_DSMC - 1")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(FIG / "validation_u.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for e, (c, out) in sorted(haff_curves.items()):
+        col = "C0" if e == 0.9 else "C3"
+        axes[0].errorbar(t[sel], c["a2"][sel], yerr=c["a2_err"][sel], fmt=".", color=col,
+                         ms=3, lw=0.8, label=f"DSMC eps={e:g}")
+        axes[0].plot(t[sel], out[1][sel], color=col, lw=1.2, label=f"haff eps={e:g} (vNE)")
+        rel = c["u_err"][sel] / c["u"][sel]
+        axes[1].fill_between(t[sel], -2 * rel, 2 * rel, color=col, alpha=0.2)
+        axes[1].plot(t[sel], out[0][sel] / c["u"][sel] - 1, color=col, label=f"eps={e:g}")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("t / tau_c(0)")
+    axes[0].set_ylabel("a2")
+    axes[1].set_ylabel("u_haff / u_DSMC - 1")
+    axes[0].legend(fontsize=8)
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(FIG / "validation_haff.png", dpi=110)
+    plt.close(fig)
+
+
+def _bench() -> list[dict]:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_dsmc", ROOT / "benchmarks" /
+                                                  "bench_dsmc.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return [mod.bench(n, 5e6, law) for n in (20_000, 100_000) for law in ("constant", "exact")]
+
+
+def _fmt_row(cells) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def _page(store: dict, results: dict, curves: dict) -> None:
+    t = store["t"]
+    corr = json.loads(CORRECTION_FILE.read_text()) if CORRECTION_FILE.exists() else None
+    lines = []
+    w = lines.append
+    w("# Validation of the forward models against the Boltzmann equation")
+    w("")
+    w("*Generated by `scripts/validation.py` (stages `run` -> `fit` -> `render`); do not edit "
+      "by hand.*  `run` simulates (about 10-20 min on one free core) and stores the runs in "
+      "`granular_dating/data/boltzmann_dsmc.npz`; `fit` and `render` take about a minute.")
+    w("")
+    w("## What is simulated")
+    w("")
+    n_eq = {d: case(store, key_of(d))["n_equiv"] for d in curves}
+    w(f"Direct simulation Monte Carlo (`granular_dating.dsmc.simulate`) of the spatially "
+      f"homogeneous Boltzmann equation for smooth viscoelastic spheres with the *exact* "
+      f"contact-law restitution `eps(x)` (`restitution.exact`), initially Maxwellian, for "
+      f"delta in {list(DELTAS)} and, for the reference case, constant eps in "
+      f"{list(EPSILONS)}. Each case is {N_RUNS} independent runs of {N_PARTICLES} particles "
+      f"({min(n_eq.values()) if n_eq else 0:.0e} particle-equivalents per point); error "
+      f"bars are standard errors of the mean over the independent runs. Times "
+      f"{t[1]:g} <= t <= {t[-1]:g} tau_c(0), {t.size - 1} log-spaced records.")
+    w("")
+    w("The scheme (module docstring of `granular_dating/dsmc.py`): event-by-event thinning "
+      "of a majorant of the hard-sphere kernel (Bird's NTC with a strict bound "
+      "`g_max = 2 max|v|`, equivalently Nanbu-Babovsky with a majorant); no time step, no "
+      "acceptance bias; remaining bias O(1/N) (molecular chaos of the finite Kac system), "
+      "far below the statistical errors here.")
+    w("")
+    w("Checks of the simulation itself (`tests/test_dsmc.py`, each against independent "
+      "truth, within statistical errors from independent seeds):")
+    w("")
+    w("* the initial collision rate per particle equals `4 sqrt(pi) g2 sigma^2 n sqrt(T0)` "
+      "(= 1 per tau_c(0)), and later `sqrt(u)` per tau_c(0);")
+    w("* Haff's law `u = (1 + t/tau_H)^-2` for constant eps = 0.8, and a steady a2 "
+      "(no age); the simulated a2 = -0.0145(5) is the known value (van Noije-Ernst's "
+      "a2-only -0.0126 is 15 % small in magnitude);")
+    w("* the exactly computable initial slope `da2/dt(0) = r0 (mu2 - mu4/5)` with moments "
+      "*not* expanded in delta' (one-dimensional quadrature of the collision integral of a "
+      "Maxwellian, derived in the test file) for constant eps = 0.5 and for the exact law "
+      "at delta = 0.05 ... 0.3 (`-m slow` for the precise ones).")
+    w("")
+    w("Exact initial slopes against the truncated theory (per tau_c(0); the truncated "
+      "slope is the seed's second-order tables, model `sonine2`, evaluated numerically):")
+    w("")
+    w(_fmt_row(["delta", "exact da2/dt(0)", "sonine2", "closure"]))
+    w(_fmt_row(["---"] * 4))
+    from granular_dating import evolve
+
+    h = 1e-6
+    for d in DELTAS_DOC:
+        ex = _slope_exact(d)
+        s2 = evolve([h], d, model="sonine2").a2[0] / h
+        cl = evolve([h], d, model="closure").a2[0] / h
+        w(_fmt_row([f"{d:g}", f"{ex:+.5f}", f"{s2:+.5f}", f"{cl:+.5f}"]))
+    w("")
+    w("## a2(t) and T(t)")
+    w("")
+    w("![a2 against DSMC](figures/validation_a2.png)")
+    w("")
+    w("![u against DSMC](figures/validation_u.png)")
+    w("")
+    w("Constant restitution (model `haff`, Haff's law with the van Noije-Ernst a2):")
+    w("")
+    w("![haff against DSMC](figures/validation_haff.png)")
+    w("")
+    w("## Maximum errors and the domain of validity")
+    w("")
+    w(f"Over all records with t > 0 (t <= {t[-1]:g} tau_c(0)). `z` is the largest error in "
+      f"units of the simulation's standard error (for u combined with a floor of "
+      f"{U_FLOOR:g} relative); a model is *within the simulation's error* at a delta when "
+      f"both z <= {Z_WITHIN:g}. The machine-readable copy is "
+      "`granular_dating/data/validity.json` (read by `auto` and the scene's warnings).")
+    w("")
+    w(_fmt_row(["model", "delta", "max abs a2 error", "max rel u error", "z(a2)", "z(u)",
+                "within error"]))
+    w(_fmt_row(["---"] * 7))
+    for m, r in results.items():
+        for d, e in sorted(r["by_delta"].items(), key=lambda kv: float(kv[0])):
+            w(_fmt_row([m, d, f"{e['max_abs_a2_error']:.2g}", f"{e['max_rel_u_error']:.2g}",
+                        f"{e['max_z_a2']:.1f}", f"{e['max_z_u']:.1f}",
+                        "yes" if e["within_error"] else "no"]))
+        for eps, e in sorted(r.get("by_epsilon", {}).items()):
+            w(_fmt_row([m, f"eps={eps}", f"{e['max_abs_a2_error']:.2g}",
+                        f"{e['max_rel_u_error']:.2g}", f"{e['max_z_a2']:.1f}",
+                        f"{e['max_z_u']:.1f}", "yes" if e["within_error"] else "no"]))
+    w("")
+    w(_fmt_row(["model", "within error up to delta", "max abs a2 error", "max rel u error"]))
+    w(_fmt_row(["---"] * 4))
+    for m, r in results.items():
+        if m == "haff":
+            continue
+        w(_fmt_row([m, f"{r['delta_max_within_error']:g}", f"{r['max_abs_a2_error']:.2g}",
+                    f"{r['max_rel_u_error']:.2g}"]))
+    w("")
+    if corr:
+        eb = corr["error_bound"]
+        w("## The `boltzmann` model")
+        w("")
+        w("The untruncated a2 closure (`closure`, exact contact law) gets T(t) right to the "
+          "simulation's precision, and the shape of a2(t), but its |a2| is about 10 % small "
+          "once the higher Sonine modes have relaxed (the a2-only truncation; for constant "
+          "eps it is the same 15 % as van Noije-Ernst's). `boltzmann` keeps the closure's "
+          "u(t) and corrects a2 by a factor depending on the running delta' only:")
+        w("")
+        w("    a2 = a2_closure (1 + (k0 + k1 delta'(t)) (1 - exp(-t/t_r)))")
+        w("")
+        w(f"fitted (weighted least squares, {N_RUNS}-run bootstrap errors) to all simulated "
+          f"delta: k0 = {corr['k0']:.4f} +- {corr['bootstrap_sd']['k0']:.4f}, "
+          f"k1 = {corr['k1']:.3f} +- {corr['bootstrap_sd']['k1']:.3f}, "
+          f"t_r = {corr['t_r']:g} tau_c(0); chi2/dof = {corr['chi2_per_dof']:.2f} "
+          "(records of one run are correlated in time, so this is indicative). "
+          f"delta' covered: {corr['delta_prime_range'][0]:.4f} ... "
+          f"{corr['delta_prime_range'][1]:.3f}.")
+        w("")
+        w(f"**Stated error bound** (delta in (0, 0.3], all t): "
+          f"`|a2 - a2_Boltzmann| <= {eb['a2_rel']:.3f} |a2| + {eb['a2_abs']:.1e}` and "
+          f"`|u/u_Boltzmann - 1| <= {eb['u_rel']:.1e}`. The relative part is twice the "
+          "bootstrap spread of the correction factor, the absolute part the residual "
+          "scatter in excess of the simulation's error (largest over delta), the u part "
+          "the largest deviation of the closure's u beyond 2 sigma.")
+        w("")
+        w("Beyond the simulated times (t > 1e4 tau_c(0)) delta' keeps falling as "
+          "`(2u)^(1/10)`; the correction is a function of delta' alone in the quasi-steady "
+          "regime, so it carries over, tending to k0 below the smallest simulated delta' "
+          "where the closure itself tends to the exact linear theory; |a2| there falls "
+          "like delta', and the absolute error with it. For dating, use "
+          "`model=\"table\"` with `base=\"boltzmann\"` (interpolation) or `auto`.")
+        w("")
+    w("## Speed of the simulation")
+    w("")
+    try:
+        for b in _bench():
+            w(f"* N = {b['n_particles']}, {b['law']} eps: "
+              f"{b['collisions_per_cpu_s'] / 1e6:.1f} M collisions per CPU-second "
+              f"({b['collisions_per_wall_s'] / 1e6:.1f} M per wall-second), "
+              f"{b['candidates_per_collision']:.1f} candidates per collision")
+    except Exception as exc:  # noqa: BLE001 - the page must still render
+        w(f"* benchmark failed: {exc}")
+    w("")
+    w("Measured while the 2-core machine was shared (`benchmarks/bench_dsmc.py`). The "
+      "kernel is compiled with numba (a declared dependency): each collision is a scattered "
+      "update of two random particles chosen by rejection, which vectorised numpy cannot "
+      "batch without write conflicts between pairs sharing a particle.")
+    w("")
+    DOC.parent.mkdir(parents=True, exist_ok=True)
+    DOC.write_text("\n".join(lines) + "\n")
+
+
 # --------------------------------------------------------------------------- main
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

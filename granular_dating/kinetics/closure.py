@@ -83,8 +83,11 @@ class MomentTable:
         """Coefficient array ``(len(orders), 3, 3)`` at one ``delta'`` (plain float)."""
         if self.cheb is None:
             return self.elastic + self.constant
-        z = 2.0 * math.sqrt(delta_prime / TABLE_DELTA_PRIME_MAX) - 1.0
-        return self.elastic + delta_prime * chebyshev.chebval(z, self.cheb)
+        z = min(1.0, 2.0 * math.sqrt(delta_prime / TABLE_DELTA_PRIME_MAX) - 1.0)
+        # T_k(z) = cos(k arccos z) in one vector operation (faster than Clenshaw here)
+        basis = np.cos(np.arange(self.cheb.shape[0]) * math.acos(z))
+        flat = self.cheb.reshape(self.cheb.shape[0], -1)
+        return self.elastic + delta_prime * (basis @ flat).reshape(self.elastic.shape)
 
 
 @lru_cache(maxsize=16)

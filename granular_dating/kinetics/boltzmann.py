@@ -1,0 +1,163 @@
+"""Model ``"boltzmann"``: the untruncated closure corrected against direct simulation.
+
+Evidence (``docs/validation.md``, data in ``granular_dating/data/boltzmann_dsmc.npz``): a DSMC
+of the homogeneous Boltzmann equation with the exact contact law shows that the ``a2``
+closure with collision moments *not* expanded in ``delta'`` (model ``"closure"``) gets the
+temperature right to the simulation's precision (``|u/u_DSMC - 1|`` ~ 1e-3) and the shape of
+``a2(t)`` right, but its ``|a2|`` is ~10 % too small once the higher Sonine modes have
+relaxed - the known error of keeping only ``a2`` (for constant ``eps = 0.8`` van Noije-Ernst's
+``-0.0126`` against the simulated ``-0.0146``).  This model is therefore
+
+    u(t)  = u_closure(t),
+    a2(t) = a2_closure(t) * (1 + kappa(delta'(t)) * (1 - exp(-t / t_r))),
+    kappa(delta') = k0 + k1 * delta',      delta'(t) = delta (2 u(t))^(1/10),
+
+with ``k0``, ``k1``, ``t_r`` fitted to the DSMC data (``scripts/validation.py fit``, shipped as
+``granular_dating/data/boltzmann_correction.json``, with bootstrap errors over independent
+runs).  The transient factor vanishes at ``t = 0``, where the closure's slope is exact
+(the gas is Maxwellian), and the correction depends on ``delta'`` alone once the gas is
+quasi-steady, so it continues beyond the simulated times (``t > 1e4``) where ``delta'``
+keeps falling: there ``kappa -> k0`` and the closure tends to the exact linear theory.
+
+Error bound (stored with the fit, :func:`error_bound`): ``|a2 - a2_Boltzmann| <=
+a2_rel * |a2| + a2_abs`` and ``|u/u_Boltzmann - 1| <= u_rel`` for ``delta`` in ``(0, 0.3]``
+and all ``t`` (beyond ``t = 1e4`` the relative a2 bound is the measured one at the smallest
+simulated ``delta'`` plus the bootstrap spread of ``k0``).
+
+Speed: one call is one closure solve (tens of ms); for dating use ``model="table"`` with
+``base="boltzmann"`` (interpolation, microseconds per point), whose error against this
+model is measured by the table itself.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from ..validation import InputError, check_scalar
+
+logger = logging.getLogger("granular_dating.kinetics.boltzmann")
+
+#: Largest delta the model is measured for (the DSMC grid ends at 0.3).
+DELTA_MAX: float = 0.3
+
+_FILE = "data/boltzmann_correction.json"
+
+
+@dataclass(frozen=True)
+class Correction:
+    """The fitted correction of the closure (see the module docstring).
+
+    Attributes
+    ----------
+    base : str
+        Underlying model (``"closure"``) and its ``restitution`` law.
+    restitution : str
+    k0, k1 : float
+        ``kappa(delta') = k0 + k1 delta'`` (dimensionless).
+    t_r : float
+        Relaxation time of the correction, units of ``tau_c(0)``.
+    delta_prime_range : (float, float)
+        Range of ``delta'`` covered by the simulations.
+    a2_rel, a2_abs, u_rel : float
+        Error bound of the model against the Boltzmann equation (see :func:`error_bound`).
+    """
+
+    base: str
+    restitution: str
+    k0: float
+    k1: float
+    t_r: float
+    delta_prime_range: tuple[float, float]
+    a2_rel: float
+    a2_abs: float
+    u_rel: float
+
+
+@lru_cache(maxsize=1)
+def correction() -> Correction:
+    """The shipped correction (read once from ``granular_dating/data``)."""
+    try:
+        text = resources.files("granular_dating").joinpath(_FILE).read_text()
+    except (FileNotFoundError, OSError) as exc:  # pragma: no cover - packaging error
+        raise InputError(
+            f"model 'boltzmann' needs {_FILE}; regenerate it with scripts/validation.py fit"
+        ) from exc
+    d = json.loads(text)
+    return Correction(
+        base=d["base"],
+        restitution=d["restitution"],
+        k0=float(d["k0"]),
+        k1=float(d["k1"]),
+        t_r=float(d["t_r"]),
+        delta_prime_range=(float(d["delta_prime_range"][0]), float(d["delta_prime_range"][1])),
+        a2_rel=float(d["error_bound"]["a2_rel"]),
+        a2_abs=float(d["error_bound"]["a2_abs"]),
+        u_rel=float(d["error_bound"]["u_rel"]),
+    )
+
+
+def apply(t: np.ndarray, u: np.ndarray, a2: np.ndarray, delta: float,
+          corr: Correction | None = None) -> np.ndarray:
+    """Corrected ``a2`` from the base model's ``(u, a2)`` at times ``t`` (units tau_c(0))."""
+    c = correction() if corr is None else corr
+    dp = delta * (2.0 * np.asarray(u, dtype=float)) ** 0.1
+    kappa = c.k0 + c.k1 * np.minimum(dp, c.delta_prime_range[1])
+    ramp = -np.expm1(-np.asarray(t, dtype=float) / c.t_r)
+    return np.asarray(a2, dtype=float) * (1.0 + kappa * ramp)
+
+
+def solve(t: np.ndarray, delta: float, **options: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)`` at the sorted distinct times ``t >= 0`` (units of ``tau_c(0)``).
+
+    Parameters
+    ----------
+    t : ndarray
+        Sorted distinct times in units of ``tau_c(0)``, 0 <= t <= 1e15.
+    delta : float
+        Dissipation parameter in (0, 0.3] (the range measured against DSMC).
+    **options
+        ``rtol`` is passed to the base closure (default its own).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        ``u = T/T0`` and ``a2``.
+    """
+    delta = check_scalar("delta", delta, low=0.0, high=DELTA_MAX, low_inclusive=False)
+    unknown = sorted(set(options) - {"rtol"})
+    if unknown:
+        raise InputError(f"model 'boltzmann' takes no option {unknown[0]!r} (options: rtol)")
+    c = correction()
+    from . import closure
+
+    u, a2 = closure.solve(np.asarray(t, dtype=float), delta, restitution=c.restitution,
+                          **options)
+    return np.asarray(u, dtype=float), apply(t, u, a2, delta, c)
+
+
+def error_bound(a2: Any) -> tuple[np.ndarray, float]:
+    """Stated error of the model against the Boltzmann equation.
+
+    Parameters
+    ----------
+    a2 : array_like
+        Model values of ``a2``.
+
+    Returns
+    -------
+    (ndarray, float)
+        Bound on ``|a2_model - a2_Boltzmann|`` (same shape as ``a2``) and on
+        ``|u_model / u_Boltzmann - 1|``, valid for delta in (0, 0.3], all t.
+    """
+    c = correction()
+    return c.a2_rel * np.abs(np.asarray(a2, dtype=float)) + c.a2_abs, c.u_rel
+
+
+__all__ = ["solve", "correction", "apply", "error_bound", "Correction", "DELTA_MAX"]

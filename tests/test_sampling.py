@@ -1,0 +1,109 @@
+"""Multi-start, ensembles per mode, convergence rules, seeds (granular_dating.sampling)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from granular_dating.sampling import SamplerSettings, diagnose, fit
+from granular_dating.validation import InputError
+
+from ._dating_cases import (
+    FAST,
+    bimodal_case,
+    impact_time_posterior_by_quadrature,
+    small_delta_case,
+)
+
+
+def test_diagnose_accepts_independent_draws_and_rejects_a_random_walk():
+    rng = np.random.default_rng(0)
+    s = SamplerSettings()
+    iid = rng.standard_normal((3000, 32, 2))
+    d = diagnose(iid, s)
+    assert d.converged, d.reasons
+    assert np.all(d.tau < 2) and np.all(d.rhat < 1.01) and np.all(d.ess_bulk > 1000)
+    walk = np.cumsum(rng.standard_normal((3000, 32, 2)), axis=0)
+    d = diagnose(walk, s)
+    assert not d.converged
+    assert any("R-hat" in r for r in d.reasons)
+
+
+def test_ar1_autocorrelation_time_matches_theory():
+    """AR(1) with coefficient rho has tau = (1 + rho) / (1 - rho)."""
+    rng = np.random.default_rng(1)
+    rho, n, w = 0.8, 20000, 8
+    x = np.empty((n, w, 1))
+    x[0] = rng.standard_normal((w, 1))
+    eps = rng.standard_normal((n, w, 1)) * np.sqrt(1 - rho**2)
+    for i in range(1, n):
+        x[i] = rho * x[i - 1] + eps[i]
+    d = diagnose(x, SamplerSettings())
+    assert d.tau[0] == pytest.approx((1 + rho) / (1 - rho), rel=0.1)
+
+
+def test_settings_validation_names_the_key():
+    with pytest.raises(InputError, match="nwalker"):
+        SamplerSettings.from_dict({"nwalker": 3})
+    with pytest.raises(InputError, match="max_steps"):
+        SamplerSettings.from_dict({"max_steps": 0})
+    with pytest.raises(InputError, match="variables"):
+        SamplerSettings.from_dict({"variables": "polar"})
+
+
+@pytest.fixture(scope="module")
+def small_fit():
+    obs, priors, truth = small_delta_case()
+    return fit(obs, priors, model="linear", seed=11, sampler=FAST), truth
+
+
+def test_injection_small_delta_recovers_truth_in_90_percent(small_fit):
+    res, truth = small_fit
+    s = res.summary()
+    assert s["model"] == "linear"
+    assert len([m for m in s["modes"] if m["probability"] > 0.01]) == 1
+    for name in ("impact_time", "delta", "tau_c0", "initial_temperature"):
+        p = s["parameters"][name]
+        assert p["q05"] <= truth[name] <= p["q95"], (name, p, truth[name])
+    a = truth["delta"] / truth["initial_temperature"] ** 0.1  # T0 in m2/s2 already
+    p = s["parameters"]["A_alpha25"]
+    assert p["q05"] <= a <= p["q95"]
+    p = s["parameters"]["age"]
+    assert p["q05"] <= 3.0 - truth["impact_time"] <= p["q95"]
+
+
+def test_same_seed_same_numbers_other_seed_other_numbers():
+    obs, priors, _ = small_delta_case()
+    settings = dict(FAST, max_steps=200, check_every=100)
+    a = fit(obs, priors, model="linear", seed=5, sampler=settings)
+    b = fit(obs, priors, model="linear", seed=5, sampler=settings)
+    c = fit(obs, priors, model="linear", seed=6, sampler=settings)
+    np.testing.assert_array_equal(a.draws("impact_time"), b.draws("impact_time"))
+    np.testing.assert_array_equal(a.draws("tau_c0"), b.draws("tau_c0"))
+    assert a.summary()["parameters"] == b.summary()["parameters"]
+    assert not np.array_equal(a.draws("impact_time"), c.draws("impact_time"))
+
+
+def test_bimodal_impact_time_reports_both_modes_with_quadrature_probabilities():
+    """Two candidate ages; their probabilities agree with 1-D quadrature of the posterior."""
+    obs, priors, truth = bimodal_case()
+    res = fit(obs, priors, model="linear", seed=3, sampler=dict(FAST, max_steps=400))
+    s = res.summary()
+    modes = [m for m in s["modes"] if m["sampled"]]
+    assert len(modes) == 2 and s["multimodal"]
+    early = max(modes, key=lambda m: m["impact_time_median"])
+    late = min(modes, key=lambda m: m["impact_time_median"])
+    # the injected impact is inside the early mode's 90 % interval
+    assert early["impact_time_q05"] <= truth["impact_time"] <= early["impact_time_q95"]
+    assert late["impact_time_q95"] < -20 < early["impact_time_q05"]
+    # independent truth: quadrature over the impact time with delta and tau_c0 fixed
+    grid = np.linspace(-200.0, 0.0, 40001)
+    dens = impact_time_posterior_by_quadrature(obs, truth, grid)
+    cut = early["impact_time_low"]
+    p_early = dens[grid > cut].sum() / dens.sum()
+    assert early["probability"] == pytest.approx(p_early, abs=0.2 * p_early + 3 * (
+        early["probability_err"] or 0))
+    # every posterior draw of the mixture lies in one of the two modes' intervals
+    ti = res.draws("impact_time")
+    frac_early = np.mean(ti > cut)
+    assert frac_early == pytest.approx(early["probability"], abs=0.02)
