@@ -364,6 +364,17 @@ def find_modes(logpost: LogPosterior, settings: SamplerSettings, rng: np.random.
     ji = space.index("impact_time")
     fr = _frame(logpost)
     draws = space.sample_prior(rng, settings.n_prior_draws)
+    # half of them with the impact time spread evenly in ln(first epoch - impact time), from a
+    # thousandth of the window (or of the prior range) to the whole prior range: short ages
+    # are rare under a prior that is uniform over a long span
+    t1 = float(logpost.data.time[0])
+    lo_ti = fr.lower[ji] if np.isfinite(fr.lower[ji]) else t1 - 1e3 * max(
+        float(np.ptp(logpost.data.time)), 1.0)
+    span = t1 - lo_ti
+    window = float(np.ptp(logpost.data.time)) or span
+    half = settings.n_prior_draws // 2
+    ages = np.exp(rng.uniform(np.log(min(1e-3 * window, 1e-3 * span)), np.log(span), half))
+    draws[:half, ji] = t1 - ages
     draws = np.clip(draws, fr.lower, fr.upper)
     lp = logpost.log_prob(draws)
     finite = np.isfinite(lp)

@@ -38,9 +38,9 @@ def simulate(truth: dict, t: np.ndarray, *, a2_err: float | None, t_rel_err: flo
 
 
 def small_delta_case() -> tuple[Observations, PriorSet, dict]:
-    """delta = 0.02: a2 and T seen from soon after the impact; one age."""
-    truth = {"impact_time": -0.3, "delta": 0.02, "tau_c0": 0.05, "initial_temperature": 4.0}
-    t = np.linspace(0.0, 3.0, 10)
+    """delta = 0.02: a2 seen rising from 0 within a few tau_c(0) of the impact; one age."""
+    truth = {"impact_time": -0.02, "delta": 0.02, "tau_c0": 0.05, "initial_temperature": 4.0}
+    t = np.array([0.0, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.0])
     obs = simulate(truth, t, a2_err=4e-4, t_rel_err=0.01)
     priors = PriorSet({
         "impact_time": Uniform(-5.0, 0.0, unit="d", name="impact_time"),

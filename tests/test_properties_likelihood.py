@@ -66,7 +66,9 @@ def posteriors(draw):
     tc_lo = 10.0 ** draw(st.floats(-6, 1))
     pri = {
         "impact_time": Uniform(high - span, high, unit="yr", name="impact_time"),
-        "delta": LogUniform(d_lo, min(0.5, d_lo * 10.0 ** draw(st.floats(0.5, 6))), unit="",
+        # 0.3: the upper end of every model's validated range (the table/sonine2 refuse
+        # more; test_one_refused_walker_does_not_poison_the_batch covers (0.3, 0.5])
+        "delta": LogUniform(d_lo, min(0.3, d_lo * 10.0 ** draw(st.floats(0.5, 6))), unit="",
                             name="delta"),
         "tau_c0": LogUniform(tc_lo, tc_lo * 10.0 ** draw(st.floats(0.5, 6)), unit="yr",
                              name="tau_c0"),
@@ -147,3 +149,36 @@ def test_impact_after_first_epoch_has_zero_density(post, after):
     par = {name: float(pri[name].ppf(0.5)) for name in lp.space.names}
     par["impact_time"] = float(obs.time[0]) + after
     assert lp(lp.space.from_physical(par)) == -np.inf
+
+
+def _simple_posterior(model: str) -> LogPosterior:
+    obs = Observations(time=np.array([1.0, 2.0, 3.0]), a2=np.array([-0.02, -0.03, -0.03]),
+                       a2_err=np.full(3, 0.01), temperature=np.full(3, np.nan),
+                       temperature_err=np.full(3, np.nan), time_unit="yr",
+                       temperature_unit="m2 / s2")
+    pri = PriorSet({
+        "impact_time": Uniform(-10.0, 1.0, unit="yr", name="impact_time"),
+        "delta": LogUniform(1e-3, 0.5, unit="", name="delta"),
+        "tau_c0": LogUniform(0.01, 10.0, unit="yr", name="tau_c0"),
+    })
+    return LogPosterior(make_space(pri), DataArrays.from_observations(obs), model)
+
+
+@pytest.mark.parametrize("model", [
+    "linear",
+    pytest.param("table", marks=pytest.mark.xfail(
+        strict=True, reason="BUG: kinetics.MODELS['table'].delta_range is (1e-12, 0.5) but "
+        "table.solve_batch refuses delta > 0.3 (its base sonine2's range), and "
+        "LogPosterior.log_likelihood_physical then returns -inf for the WHOLE batch")),
+])
+def test_one_refused_walker_does_not_poison_the_batch(model):
+    lp = _simple_posterior(model)
+    good = lp.space.from_physical({"impact_time": -1.0, "delta": 0.1, "tau_c0": 1.0})
+    edge = lp.space.from_physical({"impact_time": -1.0, "delta": 0.4, "tau_c0": 1.0})
+    alone = lp(good)
+    assert math.isfinite(alone)
+    batch = lp(np.stack([good, edge]))
+    # delta = 0.4 is inside the declared domain (0, 0.5) of every model but "sonine2": the
+    # other walker's density must not depend on it, and the edge walker must be finite too
+    assert batch[0] == alone
+    assert math.isfinite(batch[1])

@@ -121,3 +121,28 @@ def test_linear_theory_is_the_small_delta_limit():
     ru = [np.max(np.abs(evolve(t, d, "sonine2", rtol=1e-11).u / evolve(t, d, "linear").u - 1))
           for d in deltas]
     assert ru[2] < 1e-3 and ru[1] / ru[0] == pytest.approx(100, rel=0.3)
+
+
+def test_tables_equal_the_settled_tables_of_moments():
+    """The model's tables are those settled by quadrature in granular_dating.moments."""
+    from granular_dating import moments
+
+    A, B = sonine2.coefficient_tables()
+    ref = moments.sonine2_tables()
+    np.testing.assert_allclose(A, ref["A"], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(B, ref["B"], rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("a2", [-0.05, 0.0, 0.05])
+def test_truncated_moments_approach_the_quadrature_to_third_order(a2):
+    """|mu_sonine2 - mu_quadrature| = O(delta'^3) for the two-term eps (halving delta' -> /8)."""
+    from granular_dating import moments
+
+    errs = []
+    for dp in (0.02, 0.01):
+        m2, m4 = sonine2.moments(dp, a2)
+        errs.append((abs(m2 - moments.mu2(dp, a2, "series2")),
+                     abs(m4 - moments.mu4(dp, a2, "series2"))))
+    for k in range(2):
+        assert errs[1][k] < errs[0][k] / 6  # ~ 8 for a cubic remainder
+        assert errs[0][k] < 1e-3

@@ -9,9 +9,13 @@ Equations per ``tau_c(0)`` (physics.md; Brilliantov & Pöschel 2001 [BP01], eqs.
 The coefficient tables are those of [BP01] eqs. (mu2A), (mu4A) with the signs settled by
 quadrature of the collision integral (``granular_dating.moments``; physics.md item 1):
 every second-order coefficient ``A_2n``, ``B_2n`` is negative as printed in magnitude, except
-that the exact evaluation gives ``B_12 = -(567/12500) omega0`` and
-``B_22 = +(348424/5500000) omega1``.  ``tests/test_sonine2.py`` checks these against the
-quadrature, so the tables are verified, not transcribed.
+that the exact evaluation gives ``B_12 = -(567/12500) omega0`` and a positive ``B_22``; it also
+gives two rationals slightly different from the printed ones:
+``B_21 = -(476973/44000) omega1`` (printed 149054/13750, 4e-7 relative off) and
+``B_22 = +(4459833/70400000) omega1`` (printed 348424/5500000, 1.3e-6 off).
+``tests/test_sonine2.py`` checks these tables against ``granular_dating.moments``, whose own
+tests settle every coefficient by fitting the quadrature, so the tables are verified, not
+transcribed.
 
 Numerics: the solution spans t = 0 .. 1e15 and u down to 1e-25, so the integration variables
 are ``s = ln(1 + t)``, ``y = ln u`` and ``w = a2 / delta`` (O(1) for every delta), with an
@@ -57,7 +61,7 @@ def coefficient_tables() -> tuple[np.ndarray, np.ndarray]:
         [
             [0.0, B01, _SQRT2PI / 8],
             [56 / 10 * omega0, 1806 / 250 * omega0, -567 / 12500 * omega0],
-            [-77 / 10 * omega1, -149054 / 13750 * omega1, 348424 / 5500000 * omega1],
+            [-77 / 10 * omega1, -476973 / 44000 * omega1, 4459833 / 70400000 * omega1],
         ]
     )
     A.setflags(write=False)
