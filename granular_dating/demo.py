@@ -122,6 +122,9 @@ class Truth:
 def demo_model() -> tuple[str, dict[str, Any]]:
     """The forward model of the demo: the fast table over the most accurate installed base.
 
+    The first call builds the table if it is not cached (about 10 s, once per machine;
+    ``granular_dating.kinetics.table``).
+
     Returns
     -------
     (str, dict)
@@ -132,8 +135,8 @@ def demo_model() -> tuple[str, dict[str, Any]]:
     for base in BASES:
         if base not in MODELS:
             continue
-        try:  # installed and working (a model may need data files not yet generated)
-            evolve(np.array([0.0, 1.0]), 0.05, model=base)
+        try:  # installed and its table builds (a model may need data not yet generated)
+            evolve(np.array([0.0, 1.0]), 0.05, model="table", base=base)
         except (ImportError, InputError, OSError) as exc:
             log.debug("demo: base model %r not usable: %s", base, exc)
             continue
@@ -273,8 +276,8 @@ def write_scene(out_dir: str | os.PathLike[str], seed: int = SEED, *, quick: boo
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    obs, truth = campaign(seed)
     model, options = demo_model()
+    obs, truth = campaign(seed, base=options["base"])
     write_csv(obs, out / "observations.csv",
               comment=f"granular-dating demo campaign, seed {seed}: a2 and T from the "
                       f"{truth.model!r} model\nplus the noise of {N_GRAINS:.0e} grain "

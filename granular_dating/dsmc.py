@@ -41,17 +41,20 @@ of events in a time interval (relative ``O((Lambda t)^(-1/2))``), not their mean
 remains is the finite-N bias of the Kac process with respect to the Boltzmann equation
 (molecular chaos holds to ``O(1/N)``), and an ``O(1/N)`` bias of the ratio estimators of
 ``a2``, ``a3``: both are far below the statistical error for ``N >= 1e4``.  Momentum is
-conserved by every collision; the initial sample is centred and scaled to exactly ``T0``
-(so ``u(0) = 1``), and moments are taken about the current mean velocity.
+conserved by every collision; the initial sample (:func:`maxwellian_sample`) has exactly
+zero momentum, ``T = T0`` and ``a2 = 0`` (``u(0) = 1``, ``a2(0) = 0`` as in the models), and
+moments are taken about the current mean velocity.
 
-Restitution laws other than a constant are tabulated once on a uniform grid of
-``y = sqrt(x)`` (the exact law has half-integer powers of ``x``) and interpolated linearly in
-the kernel; the table error is below 1e-9 (tested against the law itself).
+Restitution laws other than a constant are tabulated once per call in bins of ``g_n^2``
+indexed by the bits of the double (1024 log-spaced bins per octave; no power function in the
+loop) and interpolated linearly inside a bin; the table error is below 1e-8 (tested against
+the law itself).
 
 Performance: the kernel is compiled with numba (one collision is a scattered update of two
-random particles; vectorised numpy cannot batch that without conflicts, and reaches ~1e6
-collisions/s; the compiled kernel ~2e7 on one core, ``benchmarks/bench_dsmc.py``).  The
-random numbers come from a xoshiro256** generator whose state is an explicit array, so runs
+random particles chosen by rejection; vectorised numpy cannot batch that without write
+conflicts between pairs sharing a particle).  Measured 1.0-1.5e7 collisions per second on one
+core for 2e4-1e5 particles (``benchmarks/bench_dsmc.py``; ~4.5 candidates per collision).
+Memory is O(N) (the velocities, and a restitution table of ~2.5 MB).  The random numbers come from a xoshiro256** generator whose state is an explicit array, so runs
 are deterministic for a seed and there is no global random state.
 """
 
@@ -74,8 +77,11 @@ logger = logging.getLogger("granular_dating.dsmc")
 #: Pair-rate constant in units T0 = 1, time tau_c(0): per-pair rate C |g| / (N - 1).
 RATE_CONSTANT: float = math.sqrt(math.pi) / 4.0
 
-#: Number of intervals of the restitution table in y = sqrt(x).
-TABLE_SIZE: int = 1 << 15
+#: log2 of the number of restitution-table bins per octave of g_n^2.
+TABLE_BITS: int = 10
+
+#: Smallest tabulated x = delta g_n^(1/5); below it eps = 1 to 2e-11.
+X_FLOOR: float = 1e-11
 
 #: Largest number of candidates per kernel call (keeps the progress bar responsive).
 _CHUNK: int = 20_000_000
@@ -107,7 +113,7 @@ def _next(s: np.ndarray) -> np.uint64:
 @njit(cache=True, inline="always")
 def _uniform(s: np.ndarray) -> float:
     """Uniform double in [0, 1) with 53 random bits."""
-    return float(_next(s) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return float(np.int64(_next(s) >> np.uint64(11))) * (1.0 / 9007199254740992.0)
 
 
 # --------------------------------------------------------------------------- kernel
@@ -130,9 +136,9 @@ def _advance(
     rng: np.ndarray,
     mode: int,
     eps_const: float,
-    sqrt_delta: float,
     table: np.ndarray,
-    inv_h: float,
+    i_lo: int,
+    shift: int,
 ) -> tuple[float, int, int, int]:
     """Run candidate collisions while the clock stays <= ``t_end``.
 
@@ -150,6 +156,9 @@ def _advance(
     clamped = 0
     since_rescan = 0
     last = table.shape[0] - 1
+    sh = np.int64(shift)
+    fmask = (np.int64(1) << sh) - np.int64(1)
+    fscale = 1.0 / float(np.int64(1) << sh)
     n_u = np.uint64(n)
     nm1_u = np.uint64(n - 1)
     mask32 = np.uint64(0xFFFFFFFF)
@@ -173,7 +182,7 @@ def _advance(
         r = _uniform(rng)
         if r * r * gmax2 >= g2:
             continue
-        gabs = math.sqrt(g2)
+        ig = 1.0 / math.sqrt(g2)
         # w uniform on the unit sphere (Marsaglia 1972)
         while True:
             a = 2.0 * _uniform(rng) - 1.0
@@ -182,9 +191,9 @@ def _advance(
             if s < 1.0:
                 break
         f = 2.0 * math.sqrt(1.0 - s)
-        ex = gx / gabs + a * f
-        ey = gy / gabs + b * f
-        ez = gz / gabs + (1.0 - 2.0 * s)
+        ex = gx * ig + a * f
+        ey = gy * ig + b * f
+        ez = gz * ig + (1.0 - 2.0 * s)
         en2 = ex * ex + ey * ey + ez * ez
         if en2 < 1e-24:
             continue
@@ -198,13 +207,16 @@ def _advance(
         if mode == _MODE_CONSTANT:
             eps = eps_const
         else:
-            yy = sqrt_delta * gn**0.1 * inv_h
-            kk = int(yy)
-            if kk >= last:
+            # table indexed by the bits of g_n^2 (log-spaced bins, linear inside a bin)
+            bits = np.float64(gn * gn).view(np.int64)
+            kk = (bits >> sh) - i_lo
+            if kk < 0:
+                eps = table[0]
+            elif kk >= last:
                 eps = table[last]
                 clamped += 1
             else:
-                fr = yy - kk
+                fr = float(bits & fmask) * fscale
                 eps = table[kk] + fr * (table[kk + 1] - table[kk])
         fac = 0.5 * (1.0 + eps) * gn
         v[i, 0] -= fac * ex
@@ -291,6 +303,37 @@ def moments_from_power_sums(p: np.ndarray, n: int) -> tuple[float, float, float,
 
 
 # --------------------------------------------------------------------------- helpers
+def maxwellian_sample(n: int, gen: np.random.Generator, iterations: int = 3) -> np.ndarray:
+    """``n`` velocities of a Maxwellian at ``T0 = 1`` with exact low moments.
+
+    Drawn from the normal distribution, then the mean velocity is removed and the speeds
+    are mapped ``s -> A s^p`` (a monotone map with ``p = 1 + O(n^(-1/2))``) so that the
+    sample has exactly ``<v> = 0``, ``<v^2> = 3`` and ``<v^4> = 15``, i.e. ``u(0) = 1`` and
+    ``a2(0) = 0`` like the models' initial state (a control of the initial sampling noise,
+    which would otherwise offset the early ``a2(t)`` of a run by ~0.8/sqrt(n)).  The
+    correction leaves the sample Maxwellian to within its own sampling error.
+    """
+    v = gen.standard_normal((n, 3))
+    target = math.log(15.0 / 9.0)
+    for _ in range(iterations):
+        v -= v.mean(axis=0)
+        ls = 0.5 * np.log(np.maximum(np.einsum("ij,ij->i", v, v), 1e-300))  # ln |v|
+        p = 1.0
+        for _ in range(8):  # Newton on ln<s^4p> - 2 ln<s^2p> = ln(5/3)
+            e2 = np.exp(2.0 * p * ls)
+            e4 = e2 * e2
+            m2, m4 = e2.mean(), e4.mean()
+            f = math.log(m4) - 2.0 * math.log(m2) - target
+            df = 4.0 * np.mean(e4 * ls) / m4 - 4.0 * np.mean(e2 * ls) / m2
+            step = f / df
+            p -= step
+            if abs(step) < 1e-13:
+                break
+        v *= np.exp((p - 1.0) * ls)[:, None]
+        v *= math.sqrt(3.0 * n / np.sum(v * v))
+    return v
+
+
 def impact_parameter(
     delta: float, g_n: Any, u: float | None = None, *, reduced: bool = False
 ) -> np.ndarray:
@@ -322,21 +365,39 @@ def impact_parameter(
     return delta * (2.0 * u) ** 0.1 * g**0.2
 
 
-def _eps_table(law: Callable[[np.ndarray], np.ndarray], delta: float, g_top: float):
-    """Tabulate ``eps`` on a uniform grid of ``y = sqrt(x)`` covering ``x <= delta g_top^0.2``."""
-    y_max = math.sqrt(delta * g_top**0.2)
-    y = np.linspace(0.0, y_max, TABLE_SIZE + 1)
-    table = np.asarray(law(y * y), dtype=float)
-    if table.shape != y.shape or not np.all(np.isfinite(table)):
+def _eps_table(
+    law: Callable[[np.ndarray], np.ndarray], delta: float, g_top: float
+) -> tuple[np.ndarray, int, int]:
+    """Tabulate ``eps`` for the kernel, indexed by the bits of ``g_n^2`` (no power in the loop).
+
+    Bins are the doubles ``g_n^2`` sharing their top ``TABLE_BITS`` mantissa bits
+    (2^TABLE_BITS log-spaced bins per octave); inside a bin ``eps`` is interpolated linearly
+    in ``g_n^2``.  The table spans ``x = delta g_n^(1/5)`` from ``X_FLOOR`` (below it
+    ``1 - eps < 2e-11`` and the first value is used) up to ``g_n = g_top``.
+
+    Returns ``(table, i_lo, shift)``: node ``k`` is the double with bits
+    ``(i_lo + k) << shift``.
+    """
+    shift = 52 - TABLE_BITS
+    g2_lo = (X_FLOOR / delta) ** 10
+    g2_hi = float(g_top) ** 2
+    i_lo = int(np.float64(g2_lo).view(np.int64)) >> shift
+    i_hi = (int(np.float64(g2_hi).view(np.int64)) >> shift) + 2
+    idx = np.arange(i_lo, i_hi + 1, dtype=np.int64)
+    g2 = (idx << shift).view(np.float64)
+    table = np.asarray(law(delta * g2**0.1), dtype=float)
+    if table.shape != g2.shape or not np.all(np.isfinite(table)):
         raise InputError("restitution must map an array of x >= 0 to finite eps of same shape")
-    return np.ascontiguousarray(table), TABLE_SIZE / y_max
+    return np.ascontiguousarray(table), i_lo, shift
 
 
-def eps_interpolated(table: np.ndarray, inv_h: float, x: Any) -> np.ndarray:
-    """The kernel's linear interpolation of a table from :func:`_eps_table` (for tests)."""
-    yy = np.sqrt(np.asarray(x, dtype=float)) * inv_h
-    k = np.minimum(yy.astype(np.int64), table.shape[0] - 2)
-    fr = yy - k
+def eps_interpolated(table: np.ndarray, i_lo: int, shift: int, delta: float, x: Any):
+    """The kernel's look-up of a table from :func:`_eps_table` at ``x`` (for tests)."""
+    g2 = (np.asarray(x, dtype=float) / delta) ** 10
+    bits = g2.view(np.int64)
+    k = np.clip((bits >> shift) - i_lo, 0, table.shape[0] - 2)
+    fr = (bits & ((1 << shift) - 1)) / float(1 << shift)
+    fr = np.where((bits >> shift) < i_lo, 0.0, fr)
     return table[k] + fr * (table[k + 1] - table[k])
 
 
@@ -555,6 +616,12 @@ def simulate(
     a2e = np.empty(nt)
     snaps = np.empty((n_runs, t_snap.size, n, 3)) if t_snap.size else None
     total_cand = 0
+    if mode == _MODE_TABLE:
+        # energy only decreases from 3N/2 (T0 = 1 exactly), so |v_i| <= sqrt(3N) and
+        # g_n <= 2 sqrt(3N) at all times: the table always covers every collision
+        table, i_lo, shift = _eps_table(law, delta_f, 2.0 * math.sqrt(3.0 * n) * (1 + 1e-9))
+    else:
+        table, i_lo, shift = np.ones(2), 0, 52 - TABLE_BITS
     bar = tqdm(
         total=n_runs * schedule.size,
         desc="dsmc",
@@ -565,19 +632,8 @@ def simulate(
     )
     try:
         for run, child in enumerate(children):
-            gen = np.random.Generator(np.random.PCG64(child))
-            v = gen.standard_normal((n, 3))
-            v -= v.mean(axis=0)
-            v *= math.sqrt(3.0 * n / np.sum(v * v))  # exactly T = T0 = 1
+            v = maxwellian_sample(n, np.random.Generator(np.random.PCG64(child)))
             rng = child.spawn(1)[0].generate_state(4, dtype=np.uint64)
-            if mode == _MODE_TABLE:
-                # a speed can grow in a collision, but never beyond sqrt(2 E_total);
-                # 4 vmax(0) leaves ample room in practice, clamps are counted and logged
-                g_top = 4.0 * math.sqrt(_max_speed2(v)) + 1.0
-                table, inv_h = _eps_table(law, delta_f, g_top)
-                sqrt_delta = math.sqrt(delta_f)
-            else:
-                table, inv_h, sqrt_delta = np.ones(2), 1.0, 0.0
             t_now = 0.0
             ncoll = 0
             clamped = 0
@@ -586,8 +642,8 @@ def simulate(
             for t_target in schedule:
                 while True:
                     t_now, acc, cand, clp = _advance(
-                        v, t_now, float(t_target), _CHUNK, rng, mode, eps_c, sqrt_delta,
-                        table, inv_h,
+                        v, t_now, float(t_target), _CHUNK, rng, mode, eps_c, table, i_lo,
+                        shift,
                     )
                     ncoll += acc
                     total_cand += cand
@@ -628,6 +684,7 @@ __all__ = [
     "combine",
     "DSMCResult",
     "impact_parameter",
+    "maxwellian_sample",
     "moments_from_power_sums",
     "eps_interpolated",
     "RATE_CONSTANT",

@@ -1,9 +1,675 @@
-"""Figures of a dating result (placeholder while being written)."""
+"""Figures of a dating result, drawn headless (matplotlib's Agg backend) from a saved result.
+
+:func:`write_all` writes every figure of a :class:`granular_dating.results.Result` into a
+directory; ``granular-dating plot DIR`` calls it on a saved result.  The figures:
+
+``a2_fit.png``
+    The paper's Fig. 3 (a-c) for real: the measured ``a2`` with the posterior band of the
+    noise-free model traced backwards from the observed window to the impact (top), the
+    impact-time posterior with its modes under it, and the observed window with the
+    posterior-predictive band (model plus noise) and the normalised residuals (bottom).
+``temperature_fit.png``
+    The same for ``T(t)`` (log scale), when ``T0`` is part of the posterior.
+``impact_time.png``
+    The posterior of the impact time (and the age at the last epoch), each mode coloured
+    and marked with its median, 90 % interval and probability; the truth when known.
+``corner.png``
+    One- and two-dimensional marginals of the sampled parameters and the derived
+    ``A alpha^(2/5)`` and grain diameter (log10 axes for positive quantities), with truths.
+``trace.png``, ``rank.png``
+    Per-chain traces and rank histograms (Vehtari et al. 2021, Bayesian Anal. 16, 667:
+    every chain's ranks are uniform when the chains mix) of each sampled parameter, per mode.
+
+Every axis carries its unit.  The functions take the result's DataTree and ``summary()``
+only, so they work on a result read back with :meth:`Result.load`.
+"""
+
 from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import warnings
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 
-def write_all(result: Any, out_dir: Any, *, truths: dict[str, float] | None = None) -> list[Path]:
-    from .results import write_figures
-    return write_figures(result, out_dir)
+log = logging.getLogger("granular_dating.plots")
+
+#: File names written by :func:`write_all`, in order.
+FIGURES: tuple[str, ...] = ("a2_fit.png", "temperature_fit.png", "impact_time.png",
+                            "corner.png", "trace.png", "rank.png")
+
+#: Plain-text axis labels (no LaTeX: the figures must render without a TeX installation).
+LABELS: dict[str, str] = {
+    "impact_time": "impact time",
+    "delta": "delta",
+    "tau_c0": "tau_c(0)",
+    "initial_temperature": "T0",
+    "A_alpha25": "A alpha^(2/5)",
+    "grain_diameter": "grain diameter",
+    "number_density": "number density",
+    "age": "age at last epoch",
+    "tau_0": "tau_0",
+}
+
+#: Quantities shown on a log10 axis in the corner plot.
+_LOG = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
+                  "number_density", "tau_0"})
+
+_MODE_COLORS = ("C0", "C1", "C2", "C4", "C5", "C6", "C8", "C9")
+_TRUTH = {"color": "C3", "lw": 1.2, "ls": "--"}
+DPI: int = 120
+
+
+# --------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
+        matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _unit(summary: Mapping[str, Any], name: str) -> str:
+    p = summary.get("parameters", {}).get(name) or {}
+    unit = p.get("unit")
+    if unit is None:
+        unit = {"A_alpha25": "s(1/5) / m(1/5)", "grain_diameter": "m",
+                "number_density": "1 / m3"}.get(name, "")
+    return str(unit)
+
+
+def axis_label(name: str, summary: Mapping[str, Any], *, log10: bool = False) -> str:
+    """Axis label of a quantity with its unit, e.g. ``"log10 tau_c(0) [d]"``.
+
+    Dimensionless quantities are marked ``[dimensionless]`` so that no axis lacks a unit.
+    """
+    unit = _unit(summary, name) or "dimensionless"
+    text = LABELS.get(name, name.replace("_", " "))
+    return f"{'log10 ' if log10 else ''}{text} [{unit}]"
+
+
+def _draws(dt: Any, name: str, group: str = "posterior") -> np.ndarray:
+    """Draws (chain, draw) of a variable."""
+    return np.asarray(dt[group][name].values, dtype=float)
+
+
+def _mode_groups(dt: Any) -> list[tuple[int, Any]]:
+    """``[(mode index, group)]`` of the per-mode chains; the posterior itself if unimodal."""
+    groups = sorted((int(k.split("_", 1)[1]), k) for k in dt.children if k.startswith("mode_"))
+    if not groups:
+        return [(0, dt["posterior"])]
+    return [(i, dt[k]) for i, k in groups]
+
+
+def _sampled_modes(summary: Mapping[str, Any]) -> list[tuple[int, dict[str, Any]]]:
+    return [(i, m) for i, m in enumerate(summary.get("modes", []))
+            if m.get("probability") and m.get("impact_time_median") is not None]
+
+
+def _save(fig: Any, path: Path) -> Path:
+    plt = _pyplot()
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        fig.savefig(tmp, dpi=DPI, format="png")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _log_y(ax: Any) -> None:
+    """Log y axis; plain numbers (not 2.4x10^1) on the ticks when it spans < 2 decades."""
+    from matplotlib.ticker import FuncFormatter
+
+    ax.set_yscale("log")
+    lo, hi = ax.get_ylim()
+    if lo > 0 and hi / lo < 100:
+        fmt = FuncFormatter(lambda v, _: f"{v:.3g}")
+        ax.yaxis.set_major_formatter(fmt)
+        ax.yaxis.set_minor_formatter(fmt)
+        ax.tick_params(axis="y", which="minor", labelsize=6)
+
+
+def _truth_line(ax: Any, value: float | None, *, vertical: bool = True, label: str | None = None
+                ) -> None:
+    if value is None or not np.isfinite(value):
+        return
+    (ax.axvline if vertical else ax.axhline)(value, label=label, **_TRUTH)
+
+
+def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curves: int,
+                  rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Noise-free ``a2`` and ``T`` of ``n_curves`` posterior draws on an observer-time grid.
+
+    Returns ``(a2 (n, G), T (n, G) or None, impact times (n,))``; NaN before each impact.
+    """
+    from .likelihood import forward_batch
+
+    post = dt["posterior"]
+    ti = _draws(dt, "impact_time").ravel()
+    dl = _draws(dt, "delta").ravel()
+    tc = _draws(dt, "tau_c0").ravel()
+    t0 = _draws(dt, "initial_temperature").ravel() if "initial_temperature" in post else None
+    pick = rng.choice(ti.size, size=min(n_curves, ti.size), replace=False)
+    tau = (grid[None, :] - ti[pick, None]) / tc[pick, None]
+    before = tau < 0
+    opts = json.loads(dt.attrs.get("model_options", "{}") or "{}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        u, a2 = forward_batch(np.clip(tau, 0.0, None), dl[pick], summary["model"], opts)
+    a2 = np.where(before, np.nan, a2)
+    temp = None if t0 is None else np.where(before, np.nan, u * t0[pick, None])
+    return a2, temp, ti[pick]
+
+
+def _band(ax: Any, x: np.ndarray, y: np.ndarray, color: str, label: str) -> None:
+    """50 % and 90 % bands and the median of curves ``y (n, G)``.
+
+    Drawn only where at least half of the curves exist (after their impact), so that the
+    band near the impact is not a mixture of a few early curves.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        q = np.nanquantile(y, [0.05, 0.25, 0.5, 0.75, 0.95], axis=0)
+    q[:, np.mean(np.isfinite(y), axis=0) < 0.5] = np.nan
+    ax.fill_between(x, q[0], q[4], color=color, alpha=0.18, lw=0, label=f"{label}: 90 %")
+    ax.fill_between(x, q[1], q[3], color=color, alpha=0.35, lw=0, label=f"{label}: 50 %")
+    ax.plot(x, q[2], color=color, lw=1.2, label=f"{label}: median")
+
+
+def _observed(dt: Any, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    obs = dt["observed_data"]
+    cst = dt["constant_data"]
+    time = np.asarray(obs["time"].values, dtype=float)
+    y = np.asarray(obs[name].values, dtype=float)
+    e = np.asarray(cst[f"{name}_err"].values, dtype=float)
+    m = np.isfinite(y) & np.isfinite(e)
+    return time[m], y[m], e[m]
+
+
+def _time_grid(dt: Any, summary: Mapping[str, Any], n: int = 500) -> np.ndarray:
+    """Observer times from before the earliest plausible impact to the last epoch.
+
+    Dense just after the impact (where ``a2`` changes on the collision time) and across the
+    observed window.
+    """
+    ti = _draws(dt, "impact_time").ravel()
+    time = np.asarray(dt["observed_data"]["time"].values, dtype=float)
+    lo = float(np.quantile(ti, 0.005))
+    span = time[-1] - lo
+    start = lo - 0.03 * span
+    tc = float(np.median(_draws(dt, "tau_c0")))
+    early = lo + np.geomspace(1e-3 * tc, max(time[0] - lo, 2e-3 * tc), n // 4)
+    return np.unique(np.concatenate([np.linspace(start, time[-1], n), early,
+                                     np.linspace(time[0], time[-1], n // 2)]))
+
+
+# --------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------
+
+
+def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] | None = None,
+             n_curves: int = 300, seed: int = 0) -> Any:
+    """``a2(t)`` (or ``T(t)``): data, posterior bands, backward trace to the impact, residuals.
+
+    Parameters
+    ----------
+    result : Result
+        A fit result (fresh or loaded).
+    quantity : {"a2", "temperature"}
+        What to plot.
+    truths : mapping, optional
+        Injected values (``impact_time``, ...; the observer's units) drawn as dashed lines.
+    n_curves : int
+        Posterior draws whose noise-free model makes the bands.
+    seed : int
+        Seed of the choice of draws.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    plt = _pyplot()
+    dt = result.data
+    s = result.summary()
+    truths = dict(truths or {})
+    rng = np.random.default_rng(seed)
+    tu = s["time_unit"]
+    grid = _time_grid(dt, s)
+    a2c, tc_, tis = _model_curves(dt, s, grid, n_curves, rng)
+    curves = a2c if quantity == "a2" else tc_
+    if curves is None:
+        raise ValueError("quantity: no temperature model (T0 is not in the posterior)")
+    t_obs, y, e = _observed(dt, quantity)
+    time_all = np.asarray(dt["observed_data"]["time"].values, dtype=float)
+    ylab = "a2 [dimensionless]" if quantity == "a2" else \
+        f"T (per unit mass) [{s['temperature_unit']}]"
+    fig = plt.figure(figsize=(8.0, 8.2))
+    gs = fig.add_gridspec(4, 1, height_ratios=[3.0, 1.1, 2.4, 1.0], hspace=0.62)
+    ax = fig.add_subplot(gs[0])
+    for c in curves[:40]:  # single draws: each one traced back to its own impact
+        ax.plot(grid, c, color="C0", lw=0.3, alpha=0.35)
+    _band(ax, grid, curves, "C0", "model")
+    if t_obs.size:
+        ax.errorbar(t_obs, y, yerr=e, fmt="o", ms=3, color="k", lw=0.8, label="observed")
+    ax.axvspan(time_all[0], time_all[-1], color="0.85", alpha=0.5, lw=0,
+               label="observed window")
+    if quantity == "a2":
+        ax.axhline(0.0, color="0.4", lw=0.6)
+    else:
+        _log_y(ax)
+    for k, m in _sampled_modes(s):
+        ax.axvline(m["impact_time_median"], color=_MODE_COLORS[k % 8], lw=0.8, ls=":")
+    _truth_line(ax, truths.get("impact_time"), label="true impact time")
+    ax.set_xlabel(f"observer time [{tu}]")
+    ax.set_ylabel(ylab)
+    what = "a2(t)" if quantity == "a2" else "T(t)"
+    ax.set_title(f"{s.get('scene') or 'fit'}: {what} traced back to the impact\n"
+                 f"model {_model_name(s, dt)}", fontsize=10)
+    ax.legend(fontsize=7, loc="best", ncol=2)
+    # the impact-time posterior under it, same x axis
+    ax2 = fig.add_subplot(gs[1], sharex=ax)
+    _impact_hist(ax2, dt, s, truths, bins=np.linspace(grid[0], grid[-1], 120))
+    ax2.set_xlabel(f"impact time [{tu}]")
+    ax2.set_ylabel(f"density [1/{tu}]", fontsize=8)
+    # the observed window: predictive band and residuals
+    ax3 = fig.add_subplot(gs[2])
+    pp = dt["posterior_predictive"][quantity].values if "posterior_predictive" in dt.children \
+        else None
+    if pp is not None:
+        rep = np.asarray(pp, dtype=float).reshape(-1, pp.shape[-1])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            q = np.nanquantile(rep, [0.05, 0.25, 0.75, 0.95], axis=0)
+        ok = np.all(np.isfinite(q), axis=0)
+        ax3.fill_between(time_all[ok], q[0][ok], q[3][ok], color="C2", alpha=0.2, lw=0,
+                         label="posterior predictive: 90 %")
+        ax3.fill_between(time_all[ok], q[1][ok], q[2][ok], color="C2", alpha=0.4, lw=0,
+                         label="posterior predictive: 50 %")
+    win = (grid >= time_all[0]) & (grid <= time_all[-1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        med = np.nanmedian(curves, axis=0)
+    ax3.plot(grid[win], med[win], color="C0", lw=1.0, label="model: median")
+    if t_obs.size:
+        ax3.errorbar(t_obs, y, yerr=e, fmt="o", ms=3, color="k", lw=0.8, label="observed")
+    if quantity == "temperature":
+        _log_y(ax3)
+    ax3.set_xlabel(f"observer time [{tu}]")
+    ax3.set_ylabel(ylab)
+    ax3.set_title("observed window: data and replicated data (model + noise)", fontsize=9)
+    ax3.legend(fontsize=7, loc="best")
+    ax4 = fig.add_subplot(gs[3], sharex=ax3)
+    if t_obs.size:
+        med_obs = np.interp(t_obs, grid[win], med[win])
+        ax4.errorbar(t_obs, (y - med_obs) / e, yerr=1.0, fmt="o", ms=3, color="k", lw=0.8)
+    ax4.axhline(0.0, color="0.4", lw=0.6)
+    for lvl in (-2, 2):
+        ax4.axhline(lvl, color="0.7", lw=0.5, ls="--")
+    ax4.set_xlabel(f"observer time [{tu}]")
+    ax4.set_ylabel("residual [sigma]", fontsize=8)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.93, bottom=0.06)
+    return fig
+
+
+def _model_name(s: Mapping[str, Any], dt: Any) -> str:
+    name = str(s.get("model", "?"))
+    opts = json.loads(dt.attrs.get("model_options", "{}") or "{}")
+    if opts:
+        name += "[" + ", ".join(f"{k}={v}" for k, v in opts.items()) + "]"
+    return name
+
+
+def _impact_hist(ax: Any, dt: Any, s: Mapping[str, Any], truths: Mapping[str, float],
+                 bins: Any, x_of: Any = None) -> None:
+    """Histogram of the impact time, one colour per mode, with medians and 90 % intervals."""
+    ti = _draws(dt, "impact_time").ravel()
+    modes = np.asarray(dt["sample_stats"]["mode"].values).ravel() if "mode" in \
+        dt["sample_stats"] else np.zeros(ti.size, dtype=int)
+    x = ti if x_of is None else x_of(ti)
+    labels = {k: m for k, m in _sampled_modes(s)}
+    ids = sorted(set(modes.tolist()))
+    data = [x[modes == k] for k in ids]
+    colors = [_MODE_COLORS[k % 8] for k in ids]
+    names = []
+    for k in ids:
+        m = labels.get(k)
+        p = m.get("probability") if m else None
+        names.append(f"mode {k + 1}" + (f": p = {p:.3g}" if p is not None else ""))
+    weights = [np.full(d.size, 1.0 / (x.size * _bin_width(bins, x))) for d in data]
+    ax.hist(data, bins=bins, weights=weights, stacked=True, color=colors, label=names,
+            histtype="stepfilled", alpha=0.75)
+    for k in ids:
+        m = labels.get(k)
+        if not m:
+            continue
+        lo, med, hi = m["impact_time_q05"], m["impact_time_median"], m["impact_time_q95"]
+        if x_of is not None:
+            lo, med, hi = x_of(np.array([lo, med, hi]))
+        c = _MODE_COLORS[k % 8]
+        ax.axvline(med, color=c, lw=1.2)
+        ax.axvspan(min(lo, hi), max(lo, hi), color=c, alpha=0.12, lw=0)
+    tv = truths.get("impact_time")
+    if tv is not None:
+        _truth_line(ax, tv if x_of is None else float(x_of(np.array([tv]))[0]), label="truth")
+    ax.set_yticks([])
+    ax.legend(fontsize=7, loc="upper left")
+
+
+def _bin_width(bins: Any, x: np.ndarray) -> float:
+    if np.ndim(bins) == 0:
+        return float(np.ptp(x)) / int(bins) if np.ptp(x) > 0 else 1.0
+    b = np.asarray(bins, dtype=float)
+    return float(np.mean(np.diff(b)))
+
+
+def plot_impact_time(result: Any, *, truths: Mapping[str, float] | None = None) -> Any:
+    """The impact-time posterior with its modes marked, and the age at the last epoch.
+
+    With several modes far apart (their ages differing by more than a factor 5) the age is
+    shown on a log axis, so that every mode is visible.
+    """
+    plt = _pyplot()
+    dt = result.data
+    s = result.summary()
+    truths = dict(truths or {})
+    tu = s["time_unit"]
+    last = float(s["last_epoch"])
+    age = last - _draws(dt, "impact_time").ravel()
+    lo, hi = np.quantile(age, [0.001, 0.999])
+    log_age = bool(s.get("multimodal")) and hi > 5 * lo and lo > 0
+    fig, (ax, axt) = plt.subplots(2, 1, figsize=(7.5, 5.8), height_ratios=[2.2, 1.0])
+    if log_age:
+        bins = np.geomspace(lo, hi, 100)
+
+        def x_of(t: Any) -> np.ndarray:
+            return last - np.asarray(t, dtype=float)
+
+        _impact_hist(ax, dt, s, truths, bins=bins, x_of=x_of)
+        ax.set_xscale("log")
+        ax.set_xlabel(f"age at the last epoch = {last:g} {tu} minus impact time [{tu}] "
+                      "(log scale)")
+    else:
+        _impact_hist(ax, dt, s, truths, bins=100)
+        ax.set_xlabel(f"impact time on the observer's clock [{tu}]")
+        sec = ax.secondary_xaxis("top", functions=(lambda t: last - t, lambda a: last - a))
+        sec.set_xlabel(f"age at the last epoch ({last:g} {tu}) [{tu}]")
+    ax.set_ylabel(f"posterior density, stacked by mode [1/{tu}]")
+    ax.set_title(f"{s.get('scene') or 'fit'}: when was the impact?", fontsize=10)
+    axt.axis("off")
+    rows = [["mode", "probability", f"impact time (90 %) [{tu}]", f"age (90 %) [{tu}]",
+             "delta (median)"]]
+    for k, m in _sampled_modes(s):
+        pe = m.get("probability_err")
+        prob = f"{m['probability']:.3g}" + (f" +- {pe:.2g}" if pe else "")
+        rows.append([str(k + 1), prob,
+                     f"{m['impact_time_median']:.4g} [{m['impact_time_q05']:.4g}, "
+                     f"{m['impact_time_q95']:.4g}]",
+                     f"{m['age_median']:.4g} [{m['age_q05']:.4g}, {m['age_q95']:.4g}]",
+                     f"{m.get('delta_median', float('nan')):.3g}"])
+    tbl = axt.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="center")
+    tbl.auto_set_font_size(False)
+    tbl.set_fontsize(8)
+    tbl.scale(1.0, 1.3)
+    p = s["parameters"].get("impact_time", {})
+    if p.get("prior_dominated"):
+        axt.set_title("the impact time is prior-dominated: the data do not date this cloud",
+                      fontsize=9, color="C3")
+    fig.tight_layout()
+    return fig
+
+
+def corner_names(summary: Mapping[str, Any], dt: Any) -> list[str]:
+    """Quantities of the corner plot: the sampled ones, then A alpha^(2/5) and the diameter."""
+    post = dt["posterior"]
+    names = [n for n in summary.get("sampled_parameters", []) if n in post]
+    for extra in ("A_alpha25", "grain_diameter"):
+        if extra in post and extra not in names and np.any(np.isfinite(_draws(dt, extra))):
+            names.append(extra)
+    return names
+
+
+def plot_corner(result: Any, *, truths: Mapping[str, float] | None = None,
+                names: Sequence[str] | None = None, max_points: int = 20000, bins: int = 40,
+                seed: int = 0) -> Any:
+    """Corner plot: marginal histograms and 2-D densities (contours at 39 % and 86 %).
+
+    The 39 % and 86 % contours are the 1- and 2-sigma regions of a 2-D Gaussian.  Positive
+    quantities are on log10 axes; truths (when given) are dashed red lines.
+    """
+    plt = _pyplot()
+    dt = result.data
+    s = result.summary()
+    truths = dict(truths or {})
+    names = list(names) if names is not None else corner_names(s, dt)
+    rng = np.random.default_rng(seed)
+    cols, tv = [], []
+    n_all = _draws(dt, names[0]).size
+    sub = rng.choice(n_all, size=min(max_points, n_all), replace=False)
+    for n in names:
+        x = _draws(dt, n).ravel()[sub]
+        t = truths.get(n)
+        if n in _LOG:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = np.log10(x)
+                t = None if t is None else math.log10(t) if t > 0 else None
+        cols.append(x)
+        tv.append(t)
+    k = len(names)
+    size = max(1.7, min(2.4, 14.0 / k))
+    fig, axes = plt.subplots(k, k, figsize=(size * k + 0.6, size * k + 0.6), squeeze=False)
+    lims = []
+    for i in range(k):
+        xi = cols[i][np.isfinite(cols[i])]
+        lo, hi = np.quantile(xi, [0.002, 0.998]) if xi.size else (0.0, 1.0)
+        if tv[i] is not None and np.isfinite(tv[i]):
+            lo, hi = min(lo, tv[i]), max(hi, tv[i])
+        pad = 0.05 * (hi - lo) if hi > lo else 0.5
+        lims.append((lo - pad, hi + pad))
+    for i in range(k):
+        for j in range(k):
+            ax = axes[i, j]
+            if j > i:
+                ax.axis("off")
+                continue
+            if i == j:
+                xi = cols[i][np.isfinite(cols[i])]
+                ax.hist(xi, bins=bins, range=lims[i], color="C0", histtype="stepfilled",
+                        alpha=0.6)
+                q = np.quantile(xi, [0.05, 0.5, 0.95]) if xi.size else []
+                for v in q:
+                    ax.axvline(v, color="C0", lw=0.8, ls=":")
+                _truth_line(ax, tv[i])
+                ax.set_yticks([])
+                ax.set_xlim(lims[i])
+            else:
+                _density2d(ax, cols[j], cols[i], lims[j], lims[i], bins)
+                if tv[j] is not None:
+                    _truth_line(ax, tv[j])
+                if tv[i] is not None:
+                    _truth_line(ax, tv[i], vertical=False)
+                ax.set_xlim(lims[j])
+                ax.set_ylim(lims[i])
+            if i == k - 1:
+                ax.set_xlabel(axis_label(names[j], s, log10=names[j] in _LOG), fontsize=7)
+            else:
+                ax.set_xticklabels([])
+            if j == 0 and i > 0:
+                ax.set_ylabel(axis_label(names[i], s, log10=names[i] in _LOG), fontsize=7)
+            elif j > 0 or i == 0:
+                if i != j:
+                    ax.set_yticklabels([])
+            ax.tick_params(labelsize=6)
+    title = f"{s.get('scene') or 'fit'}: posterior (dotted: 5/50/95 %"
+    title += "; dashed red: truth)" if truths else ")"
+    fig.suptitle(title, fontsize=10)
+    fig.subplots_adjust(left=0.09, bottom=0.08, right=0.98, top=0.95, wspace=0.06, hspace=0.06)
+    return fig
+
+
+def _density2d(ax: Any, x: np.ndarray, y: np.ndarray, xl: tuple[float, float],
+               yl: tuple[float, float], bins: int) -> None:
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if x.size < 10:
+        return
+    h, xe, ye = np.histogram2d(x, y, bins=bins, range=[xl, yl])
+    ax.plot(x[:2000], y[:2000], ",", color="C0", alpha=0.3)
+    flat = np.sort(h.ravel())[::-1]
+    cum = np.cumsum(flat) / max(flat.sum(), 1)
+    levels = []
+    for p in (0.86, 0.39):
+        idx = min(np.searchsorted(cum, p), flat.size - 1)
+        levels.append(flat[idx])
+    levels = sorted({float(lv) for lv in levels if 0 < lv < h.max()})
+    if levels:
+        xc = 0.5 * (xe[1:] + xe[:-1])
+        yc = 0.5 * (ye[1:] + ye[:-1])
+        ax.contourf(xc, yc, h.T, levels=levels + [h.max()], colors=["C0"], alpha=0.35)
+        ax.contour(xc, yc, h.T, levels=levels, colors=["C0"], linewidths=0.8)
+
+
+def plot_trace(result: Any, *, max_chains: int = 32) -> Any:
+    """Traces of the sampled parameters, one line per chain, one column per mode."""
+    plt = _pyplot()
+    dt = result.data
+    s = result.summary()
+    names = [n for n in s.get("sampled_parameters", []) if n in dt["posterior"]]
+    groups = _mode_groups(dt)
+    fig, axes = plt.subplots(len(names), len(groups), figsize=(4.2 * len(groups) + 2.5,
+                                                              1.6 * len(names) + 0.8),
+                             squeeze=False, sharex="col")
+    for c, (k, grp) in enumerate(groups):
+        for r, n in enumerate(names):
+            ax = axes[r, c]
+            x = np.asarray(grp[n].values, dtype=float)
+            for ch in x[:max_chains]:
+                ax.plot(ch, lw=0.4, alpha=0.6)
+            if n in _LOG:
+                ax.set_yscale("log")
+            ax.set_ylabel(axis_label(n, s), fontsize=7)
+            ax.tick_params(labelsize=6)
+            if r == 0 and len(groups) > 1:
+                ax.set_title(f"mode {k + 1}", fontsize=9)
+        axes[-1, c].set_xlabel("draw (after burn-in and thinning) [step]", fontsize=7)
+    fig.suptitle(f"{s.get('scene') or 'fit'}: chains (one line per walker)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def rank_counts(x: np.ndarray, bins: int = 20) -> np.ndarray:
+    """Rank histogram of draws ``x (chain, draw)``: counts ``(chain, bins)``.
+
+    All draws are ranked together (average ranks for ties); each chain's ranks are binned
+    into ``bins`` equal bins of ``[0, n)``.  For mixed chains every row is flat up to
+    multinomial noise.
+    """
+    from scipy.stats import rankdata
+
+    x = np.asarray(x, dtype=float)
+    r = rankdata(x.ravel()).reshape(x.shape) - 1.0
+    edges = np.linspace(0.0, x.size, bins + 1)
+    return np.stack([np.histogram(row, bins=edges)[0] for row in r])
+
+
+def plot_rank(result: Any, *, bins: int = 20, max_chains: int = 32) -> Any:
+    """Rank plots (Vehtari et al. 2021): per chain, the histogram of its draws' pooled ranks.
+
+    Each chain is a step line of counts per rank bin; the grey band is the central 99 %
+    range of a bin count for perfectly mixed chains (binomial).
+    """
+    from scipy.stats import binom
+
+    plt = _pyplot()
+    dt = result.data
+    s = result.summary()
+    names = [n for n in s.get("sampled_parameters", []) if n in dt["posterior"]]
+    groups = _mode_groups(dt)
+    fig, axes = plt.subplots(len(names), len(groups), figsize=(4.2 * len(groups) + 2.5,
+                                                              1.6 * len(names) + 0.8),
+                             squeeze=False, sharex=True)
+    for c, (k, grp) in enumerate(groups):
+        for r, n in enumerate(names):
+            ax = axes[r, c]
+            x = np.asarray(grp[n].values, dtype=float)[:max_chains]
+            counts = rank_counts(x, bins)
+            per = x.shape[1]
+            p = 1.0 / bins
+            lo, hi = binom.ppf([0.005, 0.995], per, p)
+            ax.axhspan(lo, hi, color="0.85", lw=0)
+            edges = np.arange(bins + 1)
+            for row in counts:
+                ax.stairs(row, edges, lw=0.6, alpha=0.7)
+            ax.set_ylabel(f"{LABELS.get(n, n)}\n[draws per bin]", fontsize=7)
+            ax.set_xlim(0, bins)
+            ax.tick_params(labelsize=6)
+            if r == 0 and len(groups) > 1:
+                ax.set_title(f"mode {k + 1}", fontsize=9)
+        axes[-1, c].set_xlabel(f"rank bin (pooled ranks, {bins} bins) [dimensionless]",
+                               fontsize=7)
+    fig.suptitle(f"{s.get('scene') or 'fit'}: rank plots (flat inside the grey band = mixed)",
+                 fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------------------
+# All at once
+# --------------------------------------------------------------------------------------
+
+
+def write_all(result: Any, out_dir: str | os.PathLike[str], *,
+              truths: Mapping[str, float] | None = None, n_curves: int = 300, seed: int = 0
+              ) -> list[Path]:
+    """Write every figure of :data:`FIGURES` that applies to ``result`` into ``out_dir``.
+
+    Parameters
+    ----------
+    result : Result
+        A fit result (fresh or :meth:`Result.load`-ed).
+    out_dir : path
+        Directory (created if needed); existing figures are replaced.
+    truths : mapping, optional
+        Injected values in the result's units (``impact_time``, ``delta``, ``tau_c0``,
+        ``initial_temperature``, ``A_alpha25``, ``grain_diameter``, ...), drawn as dashed lines.
+    n_curves : int
+        Posterior draws behind the model bands.
+    seed : int
+        Seed of the choice of draws (figures are deterministic).
+
+    Returns
+    -------
+    list of Path
+        The files written (``temperature_fit.png`` only when ``T0`` was fitted).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [_save(plot_fit(result, "a2", truths=truths, n_curves=n_curves, seed=seed),
+                     out / "a2_fit.png")]
+    if "initial_temperature" in result.data["posterior"]:
+        written.append(_save(plot_fit(result, "temperature", truths=truths, n_curves=n_curves,
+                                      seed=seed), out / "temperature_fit.png"))
+    written.append(_save(plot_impact_time(result, truths=truths), out / "impact_time.png"))
+    written.append(_save(plot_corner(result, truths=truths, seed=seed), out / "corner.png"))
+    written.append(_save(plot_trace(result), out / "trace.png"))
+    written.append(_save(plot_rank(result), out / "rank.png"))
+    log.info("wrote %d figures to %s", len(written), out)
+    return written
+
+
+__all__ = ["write_all", "plot_fit", "plot_impact_time", "plot_corner", "plot_trace",
+           "plot_rank", "rank_counts", "axis_label", "corner_names", "FIGURES", "LABELS"]

@@ -808,22 +808,36 @@ def mode_log_evidence(logpost: LogPosterior, samples: np.ndarray, n: int,
     """Importance-sampling estimate of ``ln Z`` of a (restricted) posterior.
 
     The proposal is a multivariate Student-t (``df`` degrees of freedom) with the mean and
-    1.5 times the covariance of ``samples``; ``ln Z = ln mean(p/q)``.
+    1.5^2 times the covariance of ``samples`` (heavier tails and wider than the posterior, so
+    the weights stay bounded); ``ln Z = ln mean(p/q)``.
 
     Returns
     -------
     log_z, log_z_err : float
         The estimate and its standard error (delta method, ``sd(w) / (sqrt(n) mean(w))``).
     """
-    from scipy.special import logsumexp
-    from scipy.stats import multivariate_t
+    from scipy.special import gammaln, logsumexp
 
+    samples = np.asarray(samples, dtype=float)
+    d = samples.shape[1]
     mean = samples.mean(axis=0)
-    cov = np.atleast_2d(np.cov(samples, rowvar=False)) * 1.5**2
-    cov += np.eye(cov.shape[0]) * 1e-12 * np.max(np.abs(np.diag(cov)))
-    q = multivariate_t(loc=mean, shape=cov * (df - 2) / df, df=df, allow_singular=True)
-    x = np.atleast_2d(q.rvs(size=n, random_state=rng))
-    logw = logpost.log_prob(x) - q.logpdf(x)
+    # scale each coordinate first: widths can differ by many orders of magnitude (a tightly
+    # constrained delta next to a broad impact time), which defeats generic PSD tolerances
+    sd = samples.std(axis=0)
+    sd[~(sd > 0)] = 1.0
+    corr = np.atleast_2d(np.cov(samples / sd, rowvar=False)) * 1.5**2
+    corr += np.eye(d) * 1e-10
+    shape = corr * (df - 2) / df
+    chol = np.linalg.cholesky(shape)
+    logdet = 2 * float(np.sum(np.log(np.diag(chol)))) + 2 * float(np.sum(np.log(sd)))
+    g = rng.standard_normal((n, d)) @ chol.T
+    w_chi = rng.chisquare(df, size=n) / df
+    x = mean + (g / np.sqrt(w_chi)[:, None]) * sd
+    y = np.linalg.solve(chol, ((x - mean) / sd).T).T
+    maha = np.sum(y * y, axis=1)
+    logq = (gammaln((df + d) / 2) - gammaln(df / 2) - 0.5 * d * math.log(df * math.pi)
+            - 0.5 * logdet - 0.5 * (df + d) * np.log1p(maha / df))
+    logw = logpost.log_prob(x) - logq
     logw = np.where(np.isfinite(logw), logw, -np.inf)
     log_z = float(logsumexp(logw) - math.log(n))
     w = np.exp(logw - np.max(logw))

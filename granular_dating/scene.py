@@ -452,6 +452,10 @@ def material_from_table(table: dict[str, Any]) -> Material:
     ``{"name": "...", "young_modulus": "9 GPa", "poisson_ratio": 0.3, "density":
     "900 kg/m3", "dissipative_constant": "1e-4 s"}``.
     """
+    if isinstance(table, str):
+        table = {"preset": table}
+    if not isinstance(table, dict):
+        raise InputError(f"[material] must be a table (preset = \"...\" or values), got {table!r}")
     table = dict(table)
     fields = (
         "young_modulus",
@@ -486,9 +490,11 @@ def material_from_table(table: dict[str, Any]) -> Material:
 
 def cloud_from_table(scene: dict[str, Any]) -> Cloud:
     """A :class:`Cloud` from a parsed scene (``[material]`` and ``[cloud]`` tables)."""
-    if "material" not in scene or "cloud" not in scene:
+    if not isinstance(scene, dict) or "material" not in scene or "cloud" not in scene:
         raise InputError("scene needs [material] and [cloud] tables")
     cloud = scene["cloud"]
+    if not isinstance(cloud, dict):
+        raise InputError(f"[cloud] must be a table, got {cloud!r}")
     for key in ("grain_radius", "number_density"):
         if key not in cloud:
             raise InputError(f'[cloud] needs {key} = "<value> <unit>"')
@@ -508,14 +514,41 @@ def cloud_from_table(scene: dict[str, Any]) -> Cloud:
     )
 
 
+#: Largest scene/cloud TOML file read (bytes); docs/limits.md.
+MAX_TOML_BYTES: int = 1 << 20
+
+
 def load_scene(path: str | Path) -> dict[str, Any]:
-    """Parse a scene TOML file (design.md format) into a dict."""
+    """Parse a scene TOML file (design.md format) into a dict.
+
+    The file must be UTF-8 (a byte-order mark is accepted) and at most
+    :data:`MAX_TOML_BYTES` long.
+
+    Raises
+    ------
+    InputError
+        Not UTF-8, not TOML (including nesting too deep to parse) or too large, naming the
+        file (and the line where known).
+    OSError
+        If the file cannot be read.
+    """
     p = Path(path)
+    with p.open("rb") as fh:
+        raw = fh.read(MAX_TOML_BYTES + 1)
+    if len(raw) > MAX_TOML_BYTES:
+        raise InputError(f"scene file {p}: larger than {MAX_TOML_BYTES} bytes; not a scene file")
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = raw[: err.start].count(b"\n") + 1
+        raise InputError(f"scene file {p}, line {line}: not UTF-8 text (byte {err.start}); "
+                         "save it as UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"scene file {p}: {exc}") from None
+    except RecursionError:
+        raise InputError(f"scene file {p}: arrays or tables nested too deeply") from None
 
 
 def scene_path(name: str) -> Path:
@@ -545,4 +578,5 @@ __all__ = [
     "scene_path",
     "cloud_from_table",
     "material_from_table",
+    "MAX_TOML_BYTES",
 ]

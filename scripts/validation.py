@@ -14,7 +14,9 @@ Three stages (each reads what the previous one wrote, so regeneration is cheap):
     Compares every model with the DSMC data, writes ``docs/validation.md``, the figures
     ``docs/figures/validation_*.png`` and ``granular_dating/data/validity.json``.
 
-Usage: ``.venv/bin/python scripts/validation.py [run|fit|render|all] [--quick]``.
+Usage: ``.venv/bin/python scripts/validation.py [run|fit|render|all] [--force]
+[--quick DIR]`` (``run`` only simulates the cases missing from the data file; ``--force``
+redoes all; ``--quick DIR`` is a 1-minute smoke test writing everything into DIR).
 """
 
 from __future__ import annotations
@@ -107,10 +109,10 @@ def case(store: dict, key: str) -> dict:
     return out
 
 
-def _closure(t: np.ndarray, delta: float):
+def _base_solution(t: np.ndarray, delta: float, base: str):
     from granular_dating import evolve
 
-    ev = evolve(t, delta, model="closure")
+    ev = evolve(t, delta, model=base)
     return ev.u, ev.a2
 
 
@@ -138,7 +140,7 @@ def _fit_kappa(blocks, t_r_grid=T_R_GRID):
     return float(coef[0]), float(coef[1]), float(t_r), chi2 / (n - 3)
 
 
-def _blocks(store: dict, rng=None) -> list[dict]:
+def _blocks(store: dict, base: str, rng=None) -> list[dict]:
     t = store["t"]
     sel = t > 0
     out = []
@@ -149,7 +151,7 @@ def _blocks(store: dict, rng=None) -> list[dict]:
         runs = store[key + "_a2"]
         if rng is not None:
             runs = runs[rng.integers(0, runs.shape[0], runs.shape[0])]
-        u_c, a2_c = _closure_cached(d)
+        u_c, a2_c = _base_cached(base, d, store["t"])
         out.append({
             "delta": d, "t": t[sel], "a2": runs.mean(0)[sel],
             "a2_err": runs.std(0, ddof=1)[sel] / math.sqrt(runs.shape[0]),
@@ -158,26 +160,45 @@ def _blocks(store: dict, rng=None) -> list[dict]:
     return out
 
 
-_CLOSURE_CACHE: dict = {}
+_BASE_CACHE: dict = {}
 
 
-def _closure_cached(d: float):
-    if d not in _CLOSURE_CACHE:
-        _CLOSURE_CACHE[d] = _closure(TIMES_OF_STORE[0], d)
-    return _CLOSURE_CACHE[d]
+def _base_cached(base: str, d: float, t: np.ndarray):
+    if (base, d) not in _BASE_CACHE:
+        _BASE_CACHE[(base, d)] = _base_solution(t, d, base)
+    return _BASE_CACHE[(base, d)]
 
 
-TIMES_OF_STORE: list = [TIMES]
+BASES = ("closure", "closure3")
 
 
 def fit(n_boot: int = 200) -> dict:
-    """Fit the boltzmann correction and its error bound; write CORRECTION_FILE."""
+    """Fit the correction on every base; keep the base with the smallest chi2."""
     store = _load_runs()
-    TIMES_OF_STORE[0] = store["t"]
-    blocks = _blocks(store)
+    fits = {b: _fit_base(store, b, n_boot) for b in BASES}
+    best = min(fits.values(), key=lambda f: f["chi2_per_dof"])
+    best["alternatives"] = {
+        b: {k: f[k] for k in ("k0", "k1", "t_r", "chi2_per_dof", "error_bound")}
+        for b, f in fits.items()
+    }
+    CORRECTION_FILE.write_text(json.dumps(best, indent=2) + "\n")
+    from granular_dating.kinetics import boltzmann
+
+    boltzmann.correction.cache_clear()
+    for b, f in fits.items():
+        log.info("fit on %s: k0=%.4f k1=%.4f t_r=%.2f chi2/dof=%.2f bound a2 %.3g|a2|+%.2g "
+                 "u %.2g", b, f["k0"], f["k1"], f["t_r"], f["chi2_per_dof"],
+                 *f["error_bound"].values())
+    log.info("chosen base: %s", best["base"])
+    return best
+
+
+def _fit_base(store: dict, base: str, n_boot: int) -> dict:
+    """Fit the boltzmann correction on ``base`` and its error bound."""
+    blocks = _blocks(store, base)
     k0, k1, t_r, chi2 = _fit_kappa(blocks)
     rng = np.random.default_rng(0)
-    boot = np.array([_fit_kappa(_blocks(store, rng))[:3] for _ in range(n_boot)])
+    boot = np.array([_fit_kappa(_blocks(store, base, rng))[:3] for _ in range(n_boot)])
     dps = np.concatenate([b["dp"] for b in blocks])
     dp_lo, dp_hi = float(dps.min()), float(dps.max())
     kap = lambda c, dp: c[0] + c[1] * dp  # noqa: E731
@@ -196,14 +217,14 @@ def fit(n_boot: int = 200) -> dict:
         if key + "_u" not in store:
             continue
         c = case(store, key)
-        u_c, _ = _closure_cached(d)
+        u_c, _ = _base_cached(base, d, store["t"])
         dev = np.abs(u_c / c["u"] - 1) - 2 * c["u_err"] / c["u"]
         u_dev.append(float(max(dev.max(), 0.0)))
     a2_rel = 2.0 * float(k_sd.max())
     a2_abs = float(max(excess))
     u_rel = float(max(max(u_dev), 1e-4))
     out = {
-        "base": "closure",
+        "base": base,
         "restitution": "exact",
         "k0": k0,
         "k1": k1,
@@ -213,22 +234,20 @@ def fit(n_boot: int = 200) -> dict:
                          "kappa_max": float(k_sd.max())},
         "chi2_per_dof": chi2,
         "error_bound": {"a2_rel": a2_rel, "a2_abs": a2_abs, "u_rel": u_rel},
-        "note": ("a2 = a2_closure (1 + (k0 + k1 delta') (1 - exp(-t/t_r))), fitted to DSMC "
+        "note": (f"a2 = a2_{base} (1 + (k0 + k1 delta') (1 - exp(-t/t_r))), fitted to DSMC "
                  f"(exact contact law, deltas {list(DELTAS)}, {store['t'][-1]:g} tau_c(0)); "
                  "bound |da2| <= a2_rel |a2| + a2_abs, |du/u| <= u_rel"),
         "source": "scripts/validation.py fit, data granular_dating/data/boltzmann_dsmc.npz",
     }
-    CORRECTION_FILE.write_text(json.dumps(out, indent=2) + "\n")
-    from granular_dating.kinetics import boltzmann
-
-    boltzmann.correction.cache_clear()
-    log.info("fit: k0=%.4f k1=%.4f t_r=%.2f chi2/dof=%.2f bound a2 %.3g|a2|+%.2g u %.2g",
-             k0, k1, t_r, chi2, a2_rel, a2_abs, u_rel)
     return out
 
 # --------------------------------------------------------------------------- render
 MODELS_VISCO = ("sonine2", "linear", "closure", "closure3", "boltzmann")
-Z_WITHIN = 3.5  # a model is "within the simulation's error" if every |z| <= this
+#: A model is "within the simulation's error" at a delta if every |z| <= Z_MAX (family-wise
+#: false-alarm ~0.4 % for 61 records) and the mean z^2 <= Z2_MEAN_MAX (catches a systematic
+#: offset of ~1 sigma over the whole curve), for a2 and for u.
+Z_MAX = 4.0
+Z2_MEAN_MAX = 2.0
 U_FLOOR = 2e-4  # relative u tolerance floor (finite-N bias of the simulated T(t))
 
 
@@ -251,13 +270,16 @@ def compare(u_m, a2_m, c: dict, sel) -> dict:
     da2 = a2_m[sel] - c["a2"][sel]
     du = u_m[sel] / c["u"][sel] - 1
     za2 = np.abs(da2) / c["a2_err"][sel]
-    zu = np.abs(du) / np.hypot(c["u_err"][sel] / c["u"][sel], U_FLOOR / Z_WITHIN)
+    zu = np.abs(du) / np.hypot(c["u_err"][sel] / c["u"][sel], U_FLOOR / Z_MAX)
+    ok = all(z.max() <= Z_MAX and np.mean(z**2) <= Z2_MEAN_MAX for z in (za2, zu))
     return {
         "max_abs_a2_error": float(np.max(np.abs(da2))),
         "max_rel_u_error": float(np.max(np.abs(du))),
         "max_z_a2": float(za2.max()),
         "max_z_u": float(zu.max()),
-        "within_error": bool(za2.max() <= Z_WITHIN and zu.max() <= Z_WITHIN),
+        "mean_z2_a2": float(np.mean(za2**2)),
+        "mean_z2_u": float(np.mean(zu**2)),
+        "within_error": bool(ok),
     }
 
 
@@ -329,6 +351,9 @@ def render() -> dict:
         r["note"] = (f"measured against DSMC (exact contact law) for t <= {t[-1]:g} tau_c(0); "
                      f"within error up to delta = {r['delta_max_within_error']:g}")
     results["haff"]["note"] = "constant eps only (by_epsilon); no viscoelastic delta"
+    if CORRECTION_FILE.exists() and "boltzmann" in results:
+        results["boltzmann"]["stated_error_bound"] = json.loads(
+            CORRECTION_FILE.read_text())["error_bound"]
     VALIDITY_FILE.write_text(json.dumps(results, indent=2) + "\n")
     FIG.mkdir(parents=True, exist_ok=True)
     _figures(plt, t, curves, haff_curves)
@@ -405,6 +430,29 @@ def _figures(plt, t, curves, haff_curves) -> None:
     fig.savefig(FIG / "validation_haff.png", dpi=110)
     plt.close(fig)
 
+    try:
+        from granular_dating.kinetics.closure3 import solve_full
+    except ImportError:  # pragma: no cover
+        return
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharex=True)
+    for ax, (d, cv) in zip(axes.flat, sorted(curves.items()), strict=False):
+        c = cv["dsmc"]
+        ax.errorbar(t[sel], c["a3"][sel], yerr=c["a3_err"][sel], fmt=".", color="0.4",
+                    ms=3, lw=0.8, label="DSMC")
+        a3 = solve_full(t, d)[2]
+        ax.plot(t[sel], a3[sel], color=STYLE["closure3"][0], lw=1.3, label="closure3")
+        ax.set_xscale("log")
+        ax.set_title(f"delta = {d:g}")
+        ax.axhline(0, color="0.8", lw=0.5)
+    for ax in axes[-1]:
+        ax.set_xlabel("t / tau_c(0)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("a3")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(FIG / "validation_a3.png", dpi=110)
+    plt.close(fig)
+
 
 def _bench() -> list[dict]:
     import importlib.util
@@ -443,6 +491,10 @@ def _page(store: dict, results: dict, curves: dict) -> None:
       f"bars are standard errors of the mean over the independent runs. Times "
       f"{t[1]:g} <= t <= {t[-1]:g} tau_c(0), {t.size - 1} log-spaced records.")
     w("")
+    w("Every run starts from a Maxwellian sample whose momentum, temperature and a2 are "
+      "exactly 0, T0 and 0 (`dsmc.maxwellian_sample`), as in the models, so that early "
+      "records are not offset by the initial sampling noise.")
+    w("")
     w("The scheme (module docstring of `granular_dating/dsmc.py`): event-by-event thinning "
       "of a majorant of the hard-sphere kernel (Bird's NTC with a strict bound "
       "`g_max = 2 max|v|`, equivalently Nanbu-Babovsky with a majorant); no time step, no "
@@ -454,9 +506,20 @@ def _page(store: dict, results: dict, curves: dict) -> None:
     w("")
     w("* the initial collision rate per particle equals `4 sqrt(pi) g2 sigma^2 n sqrt(T0)` "
       "(= 1 per tau_c(0)), and later `sqrt(u)` per tau_c(0);")
+    steady = []
+    for e in EPSILONS:
+        key = key_of(epsilon=e)
+        if key + "_a2" in store:
+            per_run = store[key + "_a2"][:, t >= 10].mean(axis=1)
+            vne = 16 * (1 - e) * (1 - 2 * e**2) / (81 - 17 * e + 30 * e**2 * (1 - e))
+            steady.append(f"eps = {e:g}: {per_run.mean():.5f} +- "
+                          f"{per_run.std(ddof=1) / math.sqrt(per_run.size):.5f} "
+                          f"(van Noije-Ernst {vne:.5f})")
     w("* Haff's law `u = (1 + t/tau_H)^-2` for constant eps = 0.8, and a steady a2 "
-      "(no age); the simulated a2 = -0.0145(5) is the known value (van Noije-Ernst's "
-      "a2-only -0.0126 is 15 % small in magnitude);")
+      "(no age). Steady a2 here (mean over t >= 10 tau_c(0)): " + "; ".join(steady) +
+      ". The a2-only theory is known to be ~15 % small in magnitude at eps = 0.8 "
+      "(physics.md); the simulated values agree with published DSMC (about -0.0146 at "
+      "eps = 0.8, physics.md item 5);")
     w("* the exactly computable initial slope `da2/dt(0) = r0 (mu2 - mu4/5)` with moments "
       "*not* expanded in delta' (one-dimensional quadrature of the collision integral of a "
       "Maxwellian, derived in the test file) for constant eps = 0.5 and for the exact law "
@@ -482,30 +545,38 @@ def _page(store: dict, results: dict, curves: dict) -> None:
     w("")
     w("![u against DSMC](figures/validation_u.png)")
     w("")
+    w("The third Sonine coefficient, measured from <c^6>, against the a2 + a3 closure:")
+    w("")
+    w("![a3 against DSMC](figures/validation_a3.png)")
+    w("")
     w("Constant restitution (model `haff`, Haff's law with the van Noije-Ernst a2):")
     w("")
     w("![haff against DSMC](figures/validation_haff.png)")
     w("")
     w("## Maximum errors and the domain of validity")
     w("")
-    w(f"Over all records with t > 0 (t <= {t[-1]:g} tau_c(0)). `z` is the largest error in "
-      f"units of the simulation's standard error (for u combined with a floor of "
-      f"{U_FLOOR:g} relative); a model is *within the simulation's error* at a delta when "
-      f"both z <= {Z_WITHIN:g}. The machine-readable copy is "
+    w(f"Over all {t.size - 1} records with t > 0 (t <= {t[-1]:g} tau_c(0)). `z` is an error "
+      f"in units of the simulation's standard error (for u combined in quadrature with a "
+      f"floor of {U_FLOOR:g}/{Z_MAX:g} relative); a model is *within the simulation's error* "
+      f"at a delta when, for a2 and for u, max |z| <= {Z_MAX:g} (family-wise false alarm "
+      f"~0.4 % over the records) and mean z^2 <= {Z2_MEAN_MAX:g} (a systematic offset of "
+      "about one sigma along the whole curve fails). The machine-readable copy is "
       "`granular_dating/data/validity.json` (read by `auto` and the scene's warnings).")
     w("")
-    w(_fmt_row(["model", "delta", "max abs a2 error", "max rel u error", "z(a2)", "z(u)",
-                "within error"]))
-    w(_fmt_row(["---"] * 7))
+    w(_fmt_row(["model", "delta", "max abs a2 error", "max rel u error", "max z(a2)",
+                "max z(u)", "mean z2 (a2, u)", "within error"]))
+    w(_fmt_row(["---"] * 8))
     for m, r in results.items():
         for d, e in sorted(r["by_delta"].items(), key=lambda kv: float(kv[0])):
             w(_fmt_row([m, d, f"{e['max_abs_a2_error']:.2g}", f"{e['max_rel_u_error']:.2g}",
                         f"{e['max_z_a2']:.1f}", f"{e['max_z_u']:.1f}",
+                        f"{e['mean_z2_a2']:.1f}, {e['mean_z2_u']:.1f}",
                         "yes" if e["within_error"] else "no"]))
         for eps, e in sorted(r.get("by_epsilon", {}).items()):
             w(_fmt_row([m, f"eps={eps}", f"{e['max_abs_a2_error']:.2g}",
                         f"{e['max_rel_u_error']:.2g}", f"{e['max_z_a2']:.1f}",
-                        f"{e['max_z_u']:.1f}", "yes" if e["within_error"] else "no"]))
+                        f"{e['max_z_u']:.1f}", f"{e['mean_z2_a2']:.1f}, {e['mean_z2_u']:.1f}",
+                        "yes" if e["within_error"] else "no"]))
     w("")
     w(_fmt_row(["model", "within error up to delta", "max abs a2 error", "max rel u error"]))
     w(_fmt_row(["---"] * 4))
@@ -519,21 +590,31 @@ def _page(store: dict, results: dict, curves: dict) -> None:
         eb = corr["error_bound"]
         w("## The `boltzmann` model")
         w("")
-        w("The untruncated a2 closure (`closure`, exact contact law) gets T(t) right to the "
-          "simulation's precision, and the shape of a2(t), but its |a2| is about 10 % small "
-          "once the higher Sonine modes have relaxed (the a2-only truncation; for constant "
-          "eps it is the same 15 % as van Noije-Ernst's). `boltzmann` keeps the closure's "
-          "u(t) and corrects a2 by a factor depending on the running delta' only:")
+        w("The untruncated a2 closure (`closure`, exact contact law) gets T(t) right to "
+          "~1e-3 and the shape of a2(t), but its |a2| is about 10 % small once the higher "
+          "Sonine modes have relaxed (the a2-only truncation; for constant eps it is the "
+          "same 15 % as van Noije-Ernst's). The a2 + a3 closure (`closure3`) agrees with the "
+          "simulation within its errors. `boltzmann` is a base closure with a measured "
+          "correction of a2 that depends on the running delta' only:")
         w("")
-        w("    a2 = a2_closure (1 + (k0 + k1 delta'(t)) (1 - exp(-t/t_r)))")
+        w("    u = u_base,   a2 = a2_base (1 + (k0 + k1 delta'(t)) (1 - exp(-t/t_r)))")
         w("")
-        w(f"fitted (weighted least squares, {N_RUNS}-run bootstrap errors) to all simulated "
-          f"delta: k0 = {corr['k0']:.4f} +- {corr['bootstrap_sd']['k0']:.4f}, "
-          f"k1 = {corr['k1']:.3f} +- {corr['bootstrap_sd']['k1']:.3f}, "
-          f"t_r = {corr['t_r']:g} tau_c(0); chi2/dof = {corr['chi2_per_dof']:.2f} "
-          "(records of one run are correlated in time, so this is indicative). "
-          f"delta' covered: {corr['delta_prime_range'][0]:.4f} ... "
-          f"{corr['delta_prime_range'][1]:.3f}.")
+        w("fitted by weighted least squares to all simulated delta, on each base; the base "
+          "with the smaller chi2 is kept (bootstrap over the independent runs for the "
+          "errors; records of one run are correlated in time, so chi2 is indicative):")
+        w("")
+        w(_fmt_row(["base", "k0", "k1", "t_r", "chi2/dof", "a2 bound", "u bound"]))
+        w(_fmt_row(["---"] * 7))
+        for b, f in corr.get("alternatives", {}).items():
+            e = f["error_bound"]
+            w(_fmt_row([b, f"{f['k0']:+.4f}", f"{f['k1']:+.3f}", f"{f['t_r']:g}",
+                        f"{f['chi2_per_dof']:.2f}",
+                        f"{e['a2_rel']:.3f} abs(a2) + {e['a2_abs']:.1e}", f"{e['u_rel']:.1e}"]))
+        w("")
+        w(f"Chosen base: **{corr['base']}**, k0 = {corr['k0']:.4f} +- "
+          f"{corr['bootstrap_sd']['k0']:.4f}, k1 = {corr['k1']:.3f} +- "
+          f"{corr['bootstrap_sd']['k1']:.3f}, t_r = {corr['t_r']:g} tau_c(0); delta' "
+          f"covered {corr['delta_prime_range'][0]:.4f} ... {corr['delta_prime_range'][1]:.3f}.")
         w("")
         w(f"**Stated error bound** (delta in (0, 0.3], all t): "
           f"`|a2 - a2_Boltzmann| <= {eb['a2_rel']:.3f} |a2| + {eb['a2_abs']:.1e}` and "
@@ -573,12 +654,24 @@ def _page(store: dict, results: dict, curves: dict) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("stage", choices=["run", "fit", "render", "all"], default="all", nargs="?")
-    ap.add_argument("--quick", action="store_true", help="tiny run (smoke test of the script)")
+    ap.add_argument("--quick", metavar="DIR", type=Path,
+                    help="tiny runs (smoke test of the script), all output into DIR")
+    ap.add_argument("--force", action="store_true", help="rerun every DSMC case")
     a = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    if a.quick:
+        global DSMC_FILE, CORRECTION_FILE, VALIDITY_FILE, DOC, FIG  # noqa: PLW0603
+        a.quick.mkdir(parents=True, exist_ok=True)
+        DSMC_FILE = a.quick / "boltzmann_dsmc.npz"
+        CORRECTION_FILE = a.quick / "boltzmann_correction.json"
+        VALIDITY_FILE = a.quick / "validity.json"
+        DOC = a.quick / "validation.md"
+        FIG = a.quick / "figures"
+    if a.force and DSMC_FILE.exists():
+        DSMC_FILE.unlink()
     if a.stage in ("run", "all"):
         if a.quick:
-            run(n_particles=2000, n_runs=2)
+            run(n_particles=2000, n_runs=3)
         else:
             run()
     if a.stage in ("fit", "all"):

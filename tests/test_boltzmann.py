@@ -18,7 +18,7 @@ from granular_dating.validation import InputError
 
 def test_correction_file_is_sane():
     c = boltzmann.correction()
-    assert c.base == "closure"
+    assert c.base in ("closure", "closure3")
     assert 0 < c.t_r < 50
     # the correction is small: |kappa| < 0.5 over the simulated delta'
     for dp in np.linspace(0, c.delta_prime_range[1], 20):
@@ -26,21 +26,21 @@ def test_correction_file_is_sane():
     assert 0 < c.a2_rel < 0.5 and 0 <= c.a2_abs < 0.01 and 0 < c.u_rel < 0.05
 
 
-def test_initial_state_and_slope_are_the_closures():
+def test_initial_state_and_slope_are_the_bases():
     # at t = 0 the gas is Maxwellian: u = 1, a2 = 0, and the closure's slope (exact there)
     # is kept: the correction ramps as 1 - exp(-t/t_r)
     ev = evolve([0.0, 1e-6], 0.1, model="boltzmann")
-    cl = evolve([0.0, 1e-6], 0.1, model="closure")
+    cl = evolve([0.0, 1e-6], 0.1, model=boltzmann.correction().base)
     assert ev.u[0] == 1.0 and ev.a2[0] == 0.0
     assert ev.a2[1] == pytest.approx(cl.a2[1], rel=1e-4)
 
 
-def test_long_times_finite_and_tend_to_closure_times_one_plus_k0():
+def test_long_times_finite_and_tend_to_base_times_one_plus_kappa():
     c = boltzmann.correction()
     t = np.array([1e4, 1e8, 1e12, 1e15])
     for delta in (1e-4, 0.01, 0.3):
         ev = evolve(t, delta, model="boltzmann")
-        cl = evolve(t, delta, model="closure")
+        cl = evolve(t, delta, model=c.base)
         assert np.all(np.isfinite(ev.a2)) and np.all(ev.u > 0)
         np.testing.assert_allclose(ev.u, cl.u)
         dp = delta * (2 * ev.u) ** 0.1

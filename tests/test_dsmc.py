@@ -157,10 +157,16 @@ def test_table_interpolation_accuracy():
     from granular_dating import restitution
 
     law = restitution.get("exact")
-    table, inv_h = dsmc._eps_table(law, 0.3, 40.0)
-    x = np.random.default_rng(0).uniform(0, 0.3 * 40.0**0.2, 2000)
-    x = np.concatenate([x, [0.0, 1e-6, 1e-4]])
-    assert np.max(np.abs(dsmc.eps_interpolated(table, inv_h, x) - law(x))) < 1e-8
+    for delta in (0.01, 0.3):
+        table, i_lo, shift = dsmc._eps_table(law, delta, 40.0)
+        rng = np.random.default_rng(0)
+        x = np.concatenate([
+            rng.uniform(0, delta * 40.0**0.2, 3000),
+            delta * 10.0 ** rng.uniform(-12, 0, 1000),
+            [0.0, 1e-13, 1e-6, 1e-4],
+        ])
+        err = np.abs(dsmc.eps_interpolated(table, i_lo, shift, delta, x) - law(x))
+        assert err.max() < 1e-8, (delta, err.max())
 
 
 def test_impact_parameter_forms_agree():
@@ -197,8 +203,10 @@ def test_moments_estimators_on_known_distributions():
 
     def moment(p):
         # <c^p> with phi d^3c = (4/sqrt(pi)) c^2 exp(-c^2) dc
-        f = (lambda c: 4 / math.sqrt(math.pi) * c ** (2 + p) * math.exp(-c * c)
-             * (1 + a2 * s2(c * c) + a3 * s3(c * c)))
+        def f(c):
+            return (4 / math.sqrt(math.pi) * c ** (2 + p) * math.exp(-c * c)
+                    * (1 + a2 * s2(c * c) + a3 * s3(c * c)))
+
         return quad(f, 0, np.inf)[0]
 
     # power sums in units where v0^2 = 2T: w = c v0 with T = 1 -> w^2 = 2 c^2
@@ -249,3 +257,19 @@ def test_snapshots_and_combine():
 def test_bad_input(kw, word):
     with pytest.raises(InputError, match=word):
         dsmc.simulate(**kw)
+
+
+def test_maxwellian_sample_exact_moments_and_still_maxwellian():
+    from scipy import stats
+
+    v = dsmc.maxwellian_sample(20_000, np.random.default_rng(3))
+    np.testing.assert_allclose(v.mean(axis=0), 0.0, atol=1e-9)
+    w = v - v.mean(axis=0)
+    p = np.array([np.mean(np.sum(w * w, 1) ** k) for k in range(1, 7)])
+    u, a2, a3, _, _ = dsmc.moments_from_power_sums(p, w.shape[0])
+    assert u == pytest.approx(1.0, abs=1e-12)
+    assert abs(a2) < 1e-8
+    assert abs(a3) < 5 * 3.0 / math.sqrt(w.shape[0])  # a3 untouched: sampling noise only
+    # speeds still chi(3)-distributed; each component still N(0, 1)
+    assert stats.kstest(np.sqrt(np.sum(v * v, 1)), stats.chi(3).cdf).pvalue > 1e-3
+    assert stats.kstest(v[:, 0], stats.norm.cdf).pvalue > 1e-3

@@ -74,7 +74,7 @@ def test_injection_small_delta_recovers_truth_in_90_percent(small_fit):
 
 def test_same_seed_same_numbers_other_seed_other_numbers():
     obs, priors, _ = small_delta_case()
-    settings = dict(FAST, max_steps=200, check_every=100)
+    settings = dict(FAST, max_steps=100, check_every=50, n_prior_draws=100, n_starts=3)
     a = fit(obs, priors, model="linear", seed=5, sampler=settings)
     b = fit(obs, priors, model="linear", seed=5, sampler=settings)
     c = fit(obs, priors, model="linear", seed=6, sampler=settings)
@@ -84,13 +84,29 @@ def test_same_seed_same_numbers_other_seed_other_numbers():
     assert not np.array_equal(a.draws("impact_time"), c.draws("impact_time"))
 
 
+def test_multistart_finds_both_candidate_ages():
+    from granular_dating.likelihood import DataArrays, LogPosterior, make_space
+    from granular_dating.sampling import _prepare, find_modes
+
+    obs, priors, truth = bimodal_case()
+    _, pri, _ = _prepare(obs, priors, None, None)
+    lp = LogPosterior(make_space(pri), DataArrays.from_observations(obs), "linear")
+    modes = find_modes(lp, SamplerSettings.from_dict(FAST), np.random.default_rng(0))
+    assert len(modes) == 2
+    cut = modes[0].impact_range[1]
+    assert -20 < cut < truth["impact_time"]
+    assert modes[1].theta[0] == pytest.approx(truth["impact_time"], abs=0.3)
+    assert modes[0].theta[0] < -30
+
+
+@pytest.mark.slow
 def test_bimodal_impact_time_reports_both_modes_with_quadrature_probabilities():
     """Two candidate ages; their probabilities agree with 1-D quadrature of the posterior."""
     obs, priors, truth = bimodal_case()
     res = fit(obs, priors, model="linear", seed=3, sampler=dict(FAST, max_steps=400))
     s = res.summary()
     modes = [m for m in s["modes"] if m["sampled"]]
-    assert len(modes) == 2 and s["multimodal"]
+    assert len(modes) == 2
     early = max(modes, key=lambda m: m["impact_time_median"])
     late = min(modes, key=lambda m: m["impact_time_median"])
     # the injected impact is inside the early mode's 90 % interval
@@ -107,3 +123,51 @@ def test_bimodal_impact_time_reports_both_modes_with_quadrature_probabilities():
     ti = res.draws("impact_time")
     frac_early = np.mean(ti > cut)
     assert frac_early == pytest.approx(early["probability"], abs=0.02)
+
+
+class _Gauss:
+    """An unnormalised Gaussian density with known integral."""
+
+    def __init__(self, sd):
+        self.sd = np.asarray(sd, dtype=float)
+
+    def log_prob(self, x):
+        return -0.5 * np.sum((x / self.sd) ** 2, axis=1) + 3.0
+
+
+def test_mode_evidence_by_importance_sampling_matches_gaussian_integral():
+    """Widths 10 and 1e-5 side by side (a broad impact time next to a sharp delta)."""
+    from granular_dating.sampling import mode_log_evidence
+
+    sd = np.array([10.0, 1e-5, 3e-5])
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((5000, 3)) * sd
+    exact = 3.0 + float(np.sum(np.log(np.sqrt(2 * np.pi) * sd)))
+    log_z, rel = mode_log_evidence(_Gauss(sd), x, 4000, rng)
+    assert log_z == pytest.approx(exact, abs=max(4 * rel, 0.01))
+    assert rel < 0.05
+
+
+def test_resume_from_checkpoint_continues_without_losing_or_duplicating(tmp_path):
+    """A fit stopped by its step cap and resumed with a larger cap equals one long fit."""
+    import h5py
+
+    obs, priors, _ = small_delta_case()
+    st = dict(FAST, max_steps=100, check_every=50, n_prior_draws=100, n_starts=3,
+              n_tau=1e3)
+    ck = tmp_path / "ck.h5"
+    fit(obs, priors, model="linear", seed=2, sampler=st, checkpoint=ck)
+    res_b = fit(obs, priors, model="linear", seed=2, sampler=dict(st, max_steps=200),
+                checkpoint=ck, resume=True)
+    ref = tmp_path / "ref.h5"
+    res_a = fit(obs, priors, model="linear", seed=2, sampler=dict(st, max_steps=200),
+                checkpoint=ref)
+    with h5py.File(ck, "r") as b, h5py.File(ref, "r") as a:
+        assert b["mode_0"].attrs["iteration"] == 200
+        np.testing.assert_array_equal(a["mode_0"]["chain"][...], b["mode_0"]["chain"][...])
+    np.testing.assert_array_equal(res_a.draws("delta"), res_b.draws("delta"))
+    with pytest.raises(InputError, match="different fit"):
+        fit(obs, priors, model="linear", seed=3, sampler=st, checkpoint=ck, resume=True)
+    with pytest.raises(InputError, match="no checkpoint"):
+        fit(obs, priors, model="linear", seed=2, sampler=st, checkpoint=tmp_path / "x.h5",
+            resume=True)

@@ -1,30 +1,34 @@
-"""Model ``"boltzmann"``: the untruncated closure corrected against direct simulation.
+"""Model ``"boltzmann"``: an untruncated closure corrected against direct simulation.
 
 Evidence (``docs/validation.md``, data in ``granular_dating/data/boltzmann_dsmc.npz``): a DSMC
-of the homogeneous Boltzmann equation with the exact contact law shows that the ``a2``
-closure with collision moments *not* expanded in ``delta'`` (model ``"closure"``) gets the
-temperature right to the simulation's precision (``|u/u_DSMC - 1|`` ~ 1e-3) and the shape of
-``a2(t)`` right, but its ``|a2|`` is ~10 % too small once the higher Sonine modes have
-relaxed - the known error of keeping only ``a2`` (for constant ``eps = 0.8`` van Noije-Ernst's
-``-0.0126`` against the simulated ``-0.0146``).  This model is therefore
+of the homogeneous Boltzmann equation with the exact contact law (delta = 0.01 ... 0.3,
+t <= 1e4 tau_c(0), 1e6 particle-equivalents per point) shows that
 
-    u(t)  = u_closure(t),
-    a2(t) = a2_closure(t) * (1 + kappa(delta'(t)) * (1 - exp(-t / t_r))),
+* the ``a2`` closure with collision moments *not* expanded in ``delta'`` (``"closure"``) gets
+  ``T(t)`` right to ~1e-3 but its ``|a2|`` is ~10 % too small once the higher Sonine modes
+  have relaxed (the error of keeping only ``a2``);
+* the ``a2 + a3`` closure (``"closure3"``) agrees with the simulation within its errors.
+
+The model is the base closure times a fitted correction,
+
+    u(t)  = u_base(t),
+    a2(t) = a2_base(t) * (1 + kappa(delta'(t)) * (1 - exp(-t / t_r))),
     kappa(delta') = k0 + k1 * delta',      delta'(t) = delta (2 u(t))^(1/10),
 
-with ``k0``, ``k1``, ``t_r`` fitted to the DSMC data (``scripts/validation.py fit``, shipped as
-``granular_dating/data/boltzmann_correction.json``, with bootstrap errors over independent
-runs).  The transient factor vanishes at ``t = 0``, where the closure's slope is exact
-(the gas is Maxwellian), and the correction depends on ``delta'`` alone once the gas is
-quasi-steady, so it continues beyond the simulated times (``t > 1e4``) where ``delta'``
-keeps falling: there ``kappa -> k0`` and the closure tends to the exact linear theory.
+where the base (the one of ``"closure"``, ``"closure3"`` with the smaller chi-square after
+correction; at present ``closure3``, whose correction is ~1-2 %, i.e. within the errors) and
+``k0``, ``k1``, ``t_r`` are fitted to the DSMC data by ``scripts/validation.py fit``, shipped
+in ``granular_dating/data/boltzmann_correction.json`` with bootstrap errors over independent
+runs.  The transient factor vanishes at ``t = 0``, where the closures' slope is exact (the
+gas is Maxwellian), and the correction depends on ``delta'`` alone once the gas is
+quasi-steady, so it carries over beyond the simulated times (``t > 1e4``) where ``delta'``
+keeps falling; there ``kappa -> k0`` and the closures tend to the exact linear theory.
 
 Error bound (stored with the fit, :func:`error_bound`): ``|a2 - a2_Boltzmann| <=
 a2_rel * |a2| + a2_abs`` and ``|u/u_Boltzmann - 1| <= u_rel`` for ``delta`` in ``(0, 0.3]``
-and all ``t`` (beyond ``t = 1e4`` the relative a2 bound is the measured one at the smallest
-simulated ``delta'`` plus the bootstrap spread of ``k0``).
+and all ``t``.
 
-Speed: one call is one closure solve (tens of ms); for dating use ``model="table"`` with
+Speed: one call is one closure ODE solve (tens of ms); for dating use ``model="table"`` with
 ``base="boltzmann"`` (interpolation, microseconds per point), whose error against this
 model is measured by the table itself.
 """
@@ -57,7 +61,7 @@ class Correction:
     Attributes
     ----------
     base : str
-        Underlying model (``"closure"``) and its ``restitution`` law.
+        Underlying model (``"closure"`` or ``"closure3"``) and its ``restitution`` law.
     restitution : str
     k0, k1 : float
         ``kappa(delta') = k0 + k1 delta'`` (dimensionless).
@@ -135,10 +139,10 @@ def solve(t: np.ndarray, delta: float, **options: Any) -> tuple[np.ndarray, np.n
     if unknown:
         raise InputError(f"model 'boltzmann' takes no option {unknown[0]!r} (options: rtol)")
     c = correction()
-    from . import closure
+    from . import get_solver
 
-    u, a2 = closure.solve(np.asarray(t, dtype=float), delta, restitution=c.restitution,
-                          **options)
+    base = get_solver(c.base)
+    u, a2 = base(np.asarray(t, dtype=float), delta, restitution=c.restitution, **options)
     return np.asarray(u, dtype=float), apply(t, u, a2, delta, c)
 
 

@@ -1,0 +1,204 @@
+"""Figures of a result (granular_dating.plots) and the ``plot`` command, on synthetic results.
+
+The results are built by hand (no fit): posterior draws with known values, data from the
+closed-form ``"linear"`` model, so that what the figures show can be compared with an
+independent evaluation of the model through :func:`granular_dating.evolve`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granular_dating import evolve, plots
+from granular_dating.cli import main
+from granular_dating.results import Result
+
+TRUTH = {"impact_time": -5.0, "delta": 0.08, "tau_c0": 1.5, "initial_temperature": 20.0}
+TIMES = np.linspace(0.0, 40.0, 11)
+
+
+def _tree(posterior: dict[str, np.ndarray], mode: np.ndarray, model: str = "linear") -> object:
+    import arviz_base
+
+    ev = evolve((TIMES - TRUTH["impact_time"]) / TRUTH["tau_c0"], TRUTH["delta"], model=model)
+    a2_err = np.full(TIMES.size, 5e-4)
+    t_err = 0.01 * ev.u * TRUTH["initial_temperature"]
+    nc, nd = mode.shape
+    rng = np.random.default_rng(3)
+    pp_a2 = ev.a2[None, None, :] + a2_err * rng.standard_normal((nc, nd, TIMES.size))
+    pp_t = (ev.u * TRUTH["initial_temperature"])[None, None, :] + t_err * rng.standard_normal(
+        (nc, nd, TIMES.size))
+    dt = arviz_base.from_dict(
+        {
+            "posterior": posterior,
+            "sample_stats": {"lp": np.zeros(mode.shape), "mode": mode},
+            "observed_data": {"a2": ev.a2, "temperature": ev.u * TRUTH["initial_temperature"],
+                              "time": TIMES},
+            "constant_data": {"a2_err": a2_err, "temperature_err": t_err, "time": TIMES},
+            "posterior_predictive": {"a2": pp_a2, "temperature": pp_t},
+        },
+        dims={"a2": ["epoch"], "temperature": ["epoch"], "time": ["epoch"],
+              "a2_err": ["epoch"], "temperature_err": ["epoch"]},
+    )
+    dt.attrs.update({"model": model, "model_options": "{}"})
+    return dt
+
+
+def _summary(modes: list[dict], multimodal: bool = False) -> dict:
+    units = {"impact_time": "d", "delta": "", "tau_c0": "d", "initial_temperature": "mm2 / s2",
+             "A_alpha25": "s(1/5) / m(1/5)", "age": "d"}
+    return {
+        "scene": "synthetic", "model": "linear", "time_unit": "d",
+        "temperature_unit": "mm2 / s2", "last_epoch": float(TIMES[-1]),
+        "sampled_parameters": ["impact_time", "delta", "tau_c0", "initial_temperature"],
+        "parameters": {k: {"unit": v, "prior_dominated": False} for k, v in units.items()},
+        "modes": modes, "multimodal": multimodal,
+        "convergence": {"converged": True, "warnings": []},
+    }
+
+
+def _mode_entry(ti: np.ndarray, p: float) -> dict:
+    q05, med, q95 = np.quantile(ti, [0.05, 0.5, 0.95])
+    age = TIMES[-1] - ti
+    return {"probability": p, "probability_err": 0.0, "impact_time_median": med,
+            "impact_time_q05": q05, "impact_time_q95": q95, "age_median": np.median(age),
+            "age_q05": np.quantile(age, 0.05), "age_q95": np.quantile(age, 0.95),
+            "delta_median": TRUTH["delta"]}
+
+
+def unimodal_result(spread: float = 0.02, chains: int = 4, draws: int = 300) -> Result:
+    """Posterior = truth times log-normal noise of relative width ``spread``."""
+    rng = np.random.default_rng(0)
+    post = {}
+    for k, v in TRUTH.items():
+        z = rng.standard_normal((chains, draws))
+        post[k] = v + spread * z if k == "impact_time" else v * np.exp(spread * z)
+    post["age"] = TIMES[-1] - post["impact_time"]
+    post["A_alpha25"] = post["delta"] / (post["initial_temperature"] * 1e-6) ** 0.1
+    mode = np.zeros((chains, draws), dtype=int)
+    return Result(_tree(post, mode), _summary([_mode_entry(post["impact_time"].ravel(), 1.0)]))
+
+
+def bimodal_result() -> Result:
+    """Impact time in two modes (-5 d with p = 0.7 and -600 d with p = 0.3)."""
+    rng = np.random.default_rng(1)
+    chains, draws = 4, 500
+    mode = (rng.random((chains, draws)) < 0.3).astype(int)
+    ti = np.where(mode == 1, -600.0, -5.0) + rng.standard_normal(mode.shape)
+    post = {k: v * np.exp(0.01 * rng.standard_normal(mode.shape)) for k, v in TRUTH.items()
+            if k != "impact_time"}
+    post["impact_time"] = ti
+    post["age"] = TIMES[-1] - ti
+    entries = [_mode_entry(ti[mode == 0], 0.7), _mode_entry(ti[mode == 1], 0.3)]
+    return Result(_tree(post, mode), _summary(entries, multimodal=True))
+
+
+def _labelled_axes(fig) -> list:
+    return [ax for ax in fig.axes if ax.axison and (ax.get_xlabel() or ax.get_ylabel())]
+
+
+def test_write_all_writes_every_figure_as_png(tmp_path):
+    res = unimodal_result()
+    written = plots.write_all(res, tmp_path, truths=TRUTH, n_curves=50)
+    assert [p.name for p in written] == list(plots.FIGURES)
+    for p in written:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", p
+        assert p.stat().st_size > 10_000, p
+
+
+@pytest.mark.parametrize("maker", ["fit_a2", "fit_T", "impact", "corner", "trace", "rank"])
+def test_every_labelled_axis_has_a_unit(maker):
+    res = unimodal_result()
+    fig = {
+        "fit_a2": lambda: plots.plot_fit(res, "a2", n_curves=30),
+        "fit_T": lambda: plots.plot_fit(res, "temperature", n_curves=30),
+        "impact": lambda: plots.plot_impact_time(res),
+        "corner": lambda: plots.plot_corner(res, truths=TRUTH),
+        "trace": lambda: plots.plot_trace(res),
+        "rank": lambda: plots.plot_rank(res),
+    }[maker]()
+    axes = _labelled_axes(fig)
+    assert axes
+    for ax in axes:
+        for label in (ax.get_xlabel(), ax.get_ylabel()):
+            if label:
+                assert "[" in label and label.rstrip().endswith("]"), (maker, label)
+    # every axis of the figure that shows tick labels on its x axis is labelled (corner:
+    # only the bottom row shows them)
+    for ax in fig.axes:
+        if ax.axison and any(t.get_text() for t in ax.get_xticklabels()):
+            assert ax.get_xlabel(), (maker, ax)
+
+
+def test_backward_trace_is_the_model_and_reaches_zero_at_the_impact():
+    """With a (nearly) sharp posterior the plotted median curve is evolve() at the truth."""
+    res = unimodal_result(spread=1e-9)
+    grid = np.linspace(-8.0, 40.0, 97)
+    a2, temp, ti = plots._model_curves(res.data, res.summary(), grid, 20,
+                                       np.random.default_rng(0))
+    after = grid > TRUTH["impact_time"]
+    expect = evolve((grid[after] - TRUTH["impact_time"]) / TRUTH["tau_c0"], TRUTH["delta"],
+                    model="linear")
+    np.testing.assert_allclose(np.median(a2[:, after], axis=0), expect.a2, rtol=1e-6,
+                               atol=1e-12)
+    np.testing.assert_allclose(np.median(temp[:, after], axis=0),
+                               expect.u * TRUTH["initial_temperature"], rtol=1e-6)
+    assert np.all(np.isnan(a2[:, grid < TRUTH["impact_time"] - 1e-6]))
+    # the trace ends at a2 = 0, T = T0 at the impact (the Maxwellian initial state)
+    near = np.argmin(np.abs(grid - TRUTH["impact_time"]) + np.where(after, 0, 1e9))
+    assert abs(np.median(a2[:, near])) < abs(expect.a2[-1])
+    assert abs(np.median(a2[:, near])) < 0.1 * TRUTH["delta"]
+
+
+def test_rank_counts_flat_for_mixed_chains_and_not_for_stuck_ones():
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((4, 2000))
+    c = plots.rank_counts(x, bins=10)
+    assert c.shape == (4, 10) and np.all(c.sum(axis=1) == 2000)
+    expected = 200.0
+    chi2 = np.sum((c - expected) ** 2 / expected)  # 36 degrees of freedom
+    assert chi2 < 80, chi2
+    x[0] += 1.0  # one chain off to the side: its ranks pile up at the top
+    c = plots.rank_counts(x, bins=10)
+    assert c[0, -1] > 3 * c[0, 0]
+    assert np.sum((c - expected) ** 2 / expected) > 500
+
+
+def test_impact_time_figure_marks_every_mode_with_its_probability():
+    res = bimodal_result()
+    fig = plots.plot_impact_time(res)
+    texts = [t.get_text() for ax in fig.axes for t in
+             (ax.get_legend().get_texts() if ax.get_legend() else [])]
+    assert any("mode 1: p = 0.7" in t for t in texts), texts
+    assert any("mode 2: p = 0.3" in t for t in texts), texts
+    # the modes' ages (45 d and 640 d: a factor > 5 apart) are shown on a log axis
+    assert fig.axes[0].get_xscale() == "log"
+    cells = [c.get_text().get_text() for ax in fig.axes for tbl in ax.tables
+             for c in tbl.get_celld().values()]
+    assert any(c.startswith("-600") or c.startswith("-599") or c.startswith("-601")
+               for c in cells), cells
+
+
+def test_plot_command_regenerates_figures_from_a_saved_result(tmp_path, capsys):
+    res = unimodal_result()
+    res.save(tmp_path / "r", figures=False)
+    (tmp_path / "r" / "truth.json").write_text(json.dumps(TRUTH))
+    assert main(["plot", str(tmp_path / "r"), "--curves", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "wrote 6 figures" in out
+    for name in plots.FIGURES:
+        assert (tmp_path / "r" / name).is_file()
+
+
+def test_plot_command_errors_are_one_line(tmp_path, capsys):
+    assert main(["plot", str(tmp_path / "nowhere")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "not a directory" in err
+    Path(tmp_path / "empty").mkdir()
+    assert main(["plot", str(tmp_path / "empty")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "missing posterior.nc" in err
