@@ -27,6 +27,7 @@ import json
 import logging
 import os
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -119,6 +120,22 @@ class Truth:
         return d
 
 
+@lru_cache(maxsize=1)
+def _best_base() -> str:
+    from .kinetics import MODELS, evolve
+
+    for base in BASES:
+        if base not in MODELS:
+            continue
+        try:  # installed and its table builds (a model may need data not yet generated)
+            evolve(np.array([0.0, 1.0]), 0.05, model="table", base=base)
+        except (ImportError, InputError, OSError) as exc:
+            log.info("demo: base model %r not usable: %s", base, exc)
+            continue
+        return base
+    raise InputError("no base model for the table is installed")  # pragma: no cover
+
+
 def demo_model() -> tuple[str, dict[str, Any]]:
     """The forward model of the demo: the fast table over the most accurate installed base.
 
@@ -130,18 +147,7 @@ def demo_model() -> tuple[str, dict[str, Any]]:
     (str, dict)
         ``("table", {"base": name})`` for the first of :data:`BASES` whose module exists.
     """
-    from .kinetics import MODELS, evolve
-
-    for base in BASES:
-        if base not in MODELS:
-            continue
-        try:  # installed and its table builds (a model may need data not yet generated)
-            evolve(np.array([0.0, 1.0]), 0.05, model="table", base=base)
-        except (ImportError, InputError, OSError) as exc:
-            log.debug("demo: base model %r not usable: %s", base, exc)
-            continue
-        return "table", {"base": base}
-    raise InputError("no base model for the table is installed")  # pragma: no cover
+    return "table", {"base": _best_base()}
 
 
 def epochs(window: float = WINDOW, cadence: float = CADENCE) -> np.ndarray:

@@ -512,9 +512,15 @@ def _page(store: dict, results: dict, curves: dict) -> None:
         if key + "_a2" in store:
             per_run = store[key + "_a2"][:, t >= 10].mean(axis=1)
             vne = 16 * (1 - e) * (1 - 2 * e**2) / (81 - 17 * e + 30 * e**2 * (1 - e))
-            steady.append(f"eps = {e:g}: {per_run.mean():.5f} +- "
+            try:
+                from granular_dating.kinetics.closure3 import solve_full
+
+                c3 = f", closure3 {solve_full(np.array([100.0]), 0.1, restitution=e)[1][0]:.5f}"
+            except ImportError:  # pragma: no cover
+                c3 = ""
+            steady.append(f"eps = {e:g}: DSMC {per_run.mean():.5f} +- "
                           f"{per_run.std(ddof=1) / math.sqrt(per_run.size):.5f} "
-                          f"(van Noije-Ernst {vne:.5f})")
+                          f"(van Noije-Ernst {vne:.5f}{c3})")
     w("* Haff's law `u = (1 + t/tau_H)^-2` for constant eps = 0.8, and a steady a2 "
       "(no age). Steady a2 here (mean over t >= 10 tau_c(0)): " + "; ".join(steady) +
       ". The a2-only theory is known to be ~15 % small in magnitude at eps = 0.8 "
@@ -626,8 +632,11 @@ def _page(store: dict, results: dict, curves: dict) -> None:
         w("Beyond the simulated times (t > 1e4 tau_c(0)) delta' keeps falling as "
           "`(2u)^(1/10)`; the correction is a function of delta' alone in the quasi-steady "
           "regime, so it carries over, tending to k0 below the smallest simulated delta' "
-          "where the closure itself tends to the exact linear theory; |a2| there falls "
-          "like delta', and the absolute error with it. For dating, use "
+          "(its bootstrap spread is part of the relative bound), while the closure tends "
+          "to its first-order limit (a2 proportional to delta', u ~ t^(-5/3)); |a2| there "
+          "falls like delta', and the absolute error with it. The a2 + a3 truncation in "
+          "the weak-dissipation limit is checked separately by constant eps (below). "
+          "For dating, use "
           "`model=\"table\"` with `base=\"boltzmann\"` (interpolation) or `auto`.")
         w("")
     w("## Speed of the simulation")

@@ -44,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None,
                    help="seed of the campaign's noise and of the fit (default 2026)")
     p.add_argument("--quick", action="store_true",
-                   help="tiny sampler settings: checks the pipeline in seconds, NOT converged")
+                   help="tiny sampler, relaxed convergence criteria: a pipeline check only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     for w in s["convergence"]["warnings"]:
         lines.append(f"  warning: {w}")
     if args.quick:
-        lines.append("  (--quick: tiny sampler settings, the numbers are not converged)")
+        lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check only)")
     lines.append(f"results in {out}/: summary.json, posterior.nc, truth.json, scene.toml, "
                  "observations.csv")
     lines.append(f"posterior plot: {out / 'a2_fit.png'} (also temperature_fit.png, "

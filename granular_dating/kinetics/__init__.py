@@ -103,6 +103,7 @@ MODELS: dict[str, ModelSpec] = {
             "boltzmann",
             "granular_dating.kinetics.boltzmann:solve",
             "model measured against direct simulation of the Boltzmann equation",
+            delta_range=(DELTA_MIN, 0.3),  # the simulations end at 0.3
         ),
         ModelSpec(
             "table",

@@ -1,12 +1,19 @@
 """The ``"auto"`` model: the cheapest forward model that is accurate enough.
 
-Accuracy is the *measured* error against the Boltzmann equation (:mod:`.validity`, from
-direct simulation) plus the numerical error of the model itself (for ``"table"``, the
-interpolation error measured when the table is built).  Cost is the time per call
-measured by ``benchmarks/bench_models.py`` (``COST``, relative to the table).  Given the
-range of ``delta`` a fit can visit and tolerances on ``a2`` and ``u``, :func:`choose`
-returns the cheapest candidate within both; when none is, the most accurate one, with
-``within_tolerance=False`` so that the caller can warn.
+Two errors are kept apart:
+
+* the *physics* error of the reference model - the most accurate installed one
+  (``REFERENCES``: ``"boltzmann"``, then the closures, then ``"sonine2"``) - measured against
+  direct simulation of the Boltzmann equation (:mod:`.validity`, docs/validation.md); no
+  choice of model can reduce it, so it is recorded, not used to choose;
+* the *deviation* of a cheaper candidate from the reference over the delta range of the fit:
+  for ``"table"`` built on the reference it is the interpolation error measured when the
+  table was built; for other candidates it is computed by solving both on a grid of delta
+  and time.
+
+:func:`choose` returns the cheapest candidate (``COST``, measured by
+``benchmarks/bench_models.py``) whose deviation is within the tolerance; its error bound is
+deviation + physics error.  When none is within, it returns the reference itself.
 """
 
 from __future__ import annotations
@@ -32,18 +39,8 @@ COST: dict[str, float] = {
     "boltzmann": 500.0,
 }
 
-#: Candidates in the order tried: (model, options).
-CANDIDATES: tuple[tuple[str, dict], ...] = (
-    ("table", {"base": "boltzmann"}),
-    ("table", {"base": "closure3"}),
-    ("table", {"base": "closure"}),
-    ("table", {"base": "sonine2"}),
-    ("linear", {}),
-    ("boltzmann", {}),
-    ("closure3", {}),
-    ("closure", {}),
-    ("sonine2", {}),
-)
+#: Reference models, most accurate first (the first installed one is used).
+REFERENCES: tuple[str, ...] = ("boltzmann", "closure3", "closure", "sonine2")
 
 DEFAULT_TOLERANCE: float = 1e-3
 
@@ -59,13 +56,18 @@ class Choice:
     options : dict
         Its options (e.g. ``{"base": "boltzmann"}`` for the table).
     error_a2 : float
-        Bound on ``|a2 - a2_true|`` over the delta range (physics + numerics).
+        Bound on ``|a2 - a2_true|`` over the delta range: deviation from the reference plus
+        the reference's error against direct simulation (inf where it was not measured).
     error_u : float
-        Bound on ``|u/u_true - 1|``.
+        The same for ``|u/u_true - 1|``.
     within_tolerance : bool
-        Whether both bounds are below the requested tolerances.
+        Whether the deviation from the reference is below the requested tolerances.
     considered : list
-        ``(label, error_a2, error_u, cost)`` of every candidate, for the record.
+        ``(label, deviation_a2, deviation_u, cost)`` of every candidate tried.
+    reference : str
+        The reference model.
+    physics_a2, physics_u : float
+        The reference's measured error against direct simulation.
     """
 
     model: str
@@ -74,6 +76,9 @@ class Choice:
     error_u: float
     within_tolerance: bool
     considered: list = field(default_factory=list)
+    reference: str = ""
+    physics_a2: float = math.inf
+    physics_u: float = math.inf
 
     @property
     def label(self) -> str:
@@ -90,6 +95,9 @@ class Choice:
             "error_a2": _finite_or_none(self.error_a2),
             "error_u": _finite_or_none(self.error_u),
             "within_tolerance": self.within_tolerance,
+            "reference": self.reference,
+            "physics_error_a2": _finite_or_none(self.physics_a2),
+            "physics_error_u": _finite_or_none(self.physics_u),
         }
 
 
@@ -97,28 +105,47 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def _numerical_error(model: str, options: dict) -> tuple[float, float]:
-    if model != "table":
-        return 0.0, 0.0
-    from . import table
-
-    info = table.info(options.get("base", "sonine2"))
-    return info.max_abs_a2_error, info.max_rel_u_error
-
-
-def _available(model: str, options: dict) -> bool:
+def _available(model: str) -> bool:
     import importlib
 
     from . import MODELS
 
-    names = [model] + ([options["base"]] if "base" in options else [])
-    for name in names:
-        module = MODELS[name].target.split(":")[0]
-        try:
-            importlib.import_module(module)
-        except ImportError:
-            return False
+    try:
+        importlib.import_module(MODELS[model].target.split(":")[0])
+    except ImportError:
+        return False
     return True
+
+
+def reference_model() -> str:
+    """The most accurate installed model (:data:`REFERENCES`)."""
+    for name in REFERENCES:
+        if _available(name):
+            return name
+    raise InputError("no forward model is available for 'auto'")  # pragma: no cover
+
+
+def _deviation(model: str, options: dict, reference: str, lo: float, hi: float,
+               t_max: float) -> tuple[float, float]:
+    """Max |a2 - a2_ref| and |u/u_ref - 1| over a grid in [lo, hi] x [0, t_max]."""
+    from . import evolve
+
+    if model == "table" and options.get("base") == reference:
+        from . import table
+
+        inf = table.info(reference)
+        if lo >= table.DELTA_MIN:
+            return inf.max_abs_a2_error, inf.max_rel_u_error
+        return inf.max_abs_a2_error, inf.max_rel_u_error  # below the grid: the base itself
+    deltas = np.unique(np.geomspace(lo, hi, 7)) if hi > lo else np.array([lo])
+    t = np.concatenate([[0.0], np.geomspace(1e-2, max(t_max, 1e-2), 40)])
+    e_a2 = e_u = 0.0
+    for d in deltas:
+        a = evolve(t, d, model, **options)
+        b = evolve(t, d, reference)
+        e_a2 = max(e_a2, float(np.max(np.abs(a.a2 - b.a2))))
+        e_u = max(e_u, float(np.max(np.abs(a.u / b.u - 1))))
+    return e_a2, e_u
 
 
 def choose(
@@ -127,53 +154,46 @@ def choose(
     tolerance_a2: float = DEFAULT_TOLERANCE,
     tolerance_u: float | None = None,
 ) -> Choice:
-    """Cheapest model within the tolerances over ``delta_range``.
+    """Cheapest model within the tolerances of the reference over ``delta_range``.
 
     Parameters
     ----------
     delta_range : (float, float)
         Smallest and largest delta the fit can visit.
     t_max : float
-        Largest time (tau_c(0)) needed; models are validated to 1e4 tau_c(0) and beyond
-        that rely on the asymptotic theory (recorded, not penalised).
+        Largest time (tau_c(0)) needed.
     tolerance_a2 : float
-        Allowed absolute error of a2 (e.g. a fraction of the smallest a2 error bar).
+        Allowed absolute deviation of a2 from the reference model (e.g. a fraction of the
+        smallest a2 error bar).
     tolerance_u : float, optional
-        Allowed relative error of T/T0 (default: no constraint on u).
+        Allowed relative deviation of T/T0 (default: no constraint on u).
+
+    Returns
+    -------
+    Choice
+        With the error bound (deviation + the reference's measured physics error).
     """
     lo = check_scalar("delta_range[0]", delta_range[0], low=0.0, high=0.5, low_inclusive=False)
     hi = check_scalar("delta_range[1]", delta_range[1], low=lo, high=0.5)
     tol_a2 = check_scalar("tolerance_a2", tolerance_a2, low=0.0, low_inclusive=False)
     tol_u = math.inf if tolerance_u is None else check_scalar(
         "tolerance_u", tolerance_u, low=0.0, low_inclusive=False)
+    t_max = check_scalar("t_max", t_max, low=0.0)
+    ref = reference_model()
+    phys_a2, phys_u = validity(ref).error(lo, hi)
+    candidates = [("table", {"base": ref}), ("linear", {})]
     considered = []
-    best_ok = None
-    best_any = None
-    for model, options in CANDIDATES:
-        if not _available(model, options):
-            continue
-        physics = validity(options.get("base", model))
-        e_a2, e_u = physics.error(lo, hi)
-        if math.isfinite(e_a2):
-            n_a2, n_u = _numerical_error(model, options)
-            e_a2, e_u = e_a2 + n_a2, e_u + n_u
-        cost = COST.get(model, 1e3)
+    for model, options in sorted(candidates, key=lambda c: COST.get(c[0], 1e3)):
+        dev_a2, dev_u = _deviation(model, options, ref, lo, hi, t_max)
         label = f"{model}[{options['base']}]" if "base" in options else model
-        considered.append((label, e_a2, e_u, cost))
-        cand = Choice(model, dict(options), e_a2, e_u, e_a2 <= tol_a2 and e_u <= tol_u)
-        if cand.within_tolerance and (best_ok is None or cost < COST.get(best_ok.model, 1e3)):
-            best_ok = cand
-        if best_any is None or (e_a2, e_u) < (best_any.error_a2, best_any.error_u):
-            best_any = cand
-    chosen = best_ok or best_any
-    if chosen is None:
-        raise InputError("no forward model is available for 'auto'")
-    if not chosen.within_tolerance:
-        log.warning("no model is within tolerance %.3g over delta in [%.3g, %.3g]; using %s "
-                    "(error bound a2 %.3g, u %.3g)", tol_a2, lo, hi, chosen.label,
-                    chosen.error_a2, chosen.error_u)
-    return Choice(chosen.model, chosen.options, chosen.error_a2, chosen.error_u,
-                  chosen.within_tolerance, considered)
+        considered.append((label, dev_a2, dev_u, COST.get(model, 1e3)))
+        if dev_a2 <= tol_a2 and dev_u <= tol_u:
+            return Choice(model, dict(options), dev_a2 + phys_a2, dev_u + phys_u, True,
+                          considered, reference=ref, physics_a2=phys_a2, physics_u=phys_u)
+    log.warning("no cheaper model is within tolerance %.3g of %s over delta in [%.3g, %.3g]; "
+                "solving %s directly", tol_a2, ref, lo, hi, ref)
+    return Choice(ref, {}, phys_a2, phys_u, True, considered, reference=ref,
+                  physics_a2=phys_a2, physics_u=phys_u)
 
 
 def solve(t: np.ndarray, delta: float, tolerance: float = DEFAULT_TOLERANCE,
@@ -189,4 +209,5 @@ def solve(t: np.ndarray, delta: float, tolerance: float = DEFAULT_TOLERANCE,
     return get_solver(choice.model)(t, delta, **opts)
 
 
-__all__ = ["choose", "Choice", "solve", "CANDIDATES", "COST", "DEFAULT_TOLERANCE"]
+__all__ = ["choose", "Choice", "solve", "reference_model", "REFERENCES", "COST",
+           "DEFAULT_TOLERANCE"]

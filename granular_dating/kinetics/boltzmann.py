@@ -22,7 +22,8 @@ in ``granular_dating/data/boltzmann_correction.json`` with bootstrap errors over
 runs.  The transient factor vanishes at ``t = 0``, where the closures' slope is exact (the
 gas is Maxwellian), and the correction depends on ``delta'`` alone once the gas is
 quasi-steady, so it carries over beyond the simulated times (``t > 1e4``) where ``delta'``
-keeps falling; there ``kappa -> k0`` and the closures tend to the exact linear theory.
+keeps falling; there ``kappa -> k0`` and the closures tend to their first-order limit
+(``a2`` proportional to ``delta'``).
 
 Error bound (stored with the fit, :func:`error_bound`): ``|a2 - a2_Boltzmann| <=
 a2_rel * |a2| + a2_abs`` and ``|u/u_Boltzmann - 1| <= u_rel`` for ``delta`` in ``(0, 0.3]``

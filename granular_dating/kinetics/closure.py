@@ -90,6 +90,18 @@ class MomentTable:
         return self.elastic + delta_prime * (basis @ flat).reshape(self.elastic.shape)
 
 
+    def many(self, delta_prime: np.ndarray) -> np.ndarray:
+        """Coefficient arrays ``(M, len(orders), 3, 3)`` at ``M`` values of ``delta'``."""
+        dp = np.asarray(delta_prime, dtype=float).reshape(-1)
+        if self.cheb is None:
+            return np.broadcast_to(self.elastic + self.constant, (dp.size,) + self.elastic.shape)
+        z = np.minimum(1.0, 2.0 * np.sqrt(dp / TABLE_DELTA_PRIME_MAX) - 1.0)
+        basis = np.cos(np.arange(self.cheb.shape[0])[None, :] * np.arccos(z)[:, None])
+        flat = self.cheb.reshape(self.cheb.shape[0], -1)
+        vals = (basis @ flat).reshape((dp.size,) + self.elastic.shape)
+        return self.elastic[None] + dp[:, None, None, None] * vals
+
+
 @lru_cache(maxsize=16)
 def _cached_table(restitution: Any, orders: tuple[int, ...]) -> MomentTable:
     eps = resolve_restitution(restitution)

@@ -127,6 +127,77 @@ def solve_full(
     return u, a2, a3
 
 
+def solve_grid(
+    t: np.ndarray,
+    deltas: np.ndarray,
+    *,
+    rtol: float = 1e-11,
+    restitution: Restitution = "exact",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Solve the closure for many ``delta`` at once (one banded ODE system; for tables).
+
+    The ``3 M`` unknowns are interleaved ``(ln u, a2, a3)`` per delta, so the Jacobian is
+    banded (bandwidth 2) and LSODA's cost per step grows only linearly with ``M``.  LSODA's
+    error norm is an RMS over all components, so the default ``rtol`` is tighter than for
+    :func:`solve_full`; ``tests/test_closure3.py`` checks the result against single solves.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sorted distinct times ``>= 0`` in units of ``tau_c(0)``.
+    deltas : ndarray
+        Dissipation parameters, shape ``(M,)``.
+
+    Returns
+    -------
+    u, a2, a3 : ndarray
+        Shape ``(len(t), M)``.
+    """
+    t = np.asarray(t, dtype=float)
+    deltas = np.asarray(deltas, dtype=float).reshape(-1)
+    dp0 = np.array([check_options(float(d), rtol, restitution)[0] for d in deltas])
+    table = moment_table(restitution, (2, 4, 6))
+    a_scale = 0.3 if table.cheb is None else 0.5 * dp0
+    n04, n24, n34 = (float(nu(k, 4)) for k in (0, 2, 3))
+    n06, n26, n36 = (float(nu(k, 6)) for k in (0, 2, 3))
+    b0 = 0.75 * r0
+    m = deltas.size
+
+    def poly(c: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> np.ndarray:
+        return (c[:, 0, 0] + a2 * (c[:, 1, 0] + a2 * c[:, 2, 0] + a3 * c[:, 1, 1])
+                + a3 * (c[:, 0, 1] + a3 * c[:, 0, 2]))
+
+    def rhs(tau: float, y: np.ndarray) -> np.ndarray:
+        y = y.reshape(m, 3)
+        lnu, a2, a3 = y[:, 0], y[:, 1], y[:, 2]
+        c = table.many(dp0 * np.exp(0.1 * lnu))
+        m2, m4, m6 = (poly(c[:, k], a2, a3) for k in range(3))
+        g = math.exp(tau) * b0 * np.exp(0.5 * lnu)
+        c4 = n04 + a2 * n24 + a3 * n34
+        c6 = n06 + a2 * n26 + a3 * n36
+        da2 = g * ((4.0 / 3.0) * m2 * c4 - m4) / n24
+        da3 = (g * (2.0 * m2 * c6 - m6) - n26 * da2) / n36
+        return np.stack([-(2.0 / 3.0) * g * m2, da2, da3], axis=1).ravel()
+
+    tau = np.log1p(t)
+    u = np.ones((t.size, m))
+    a2 = np.zeros((t.size, m))
+    a3 = np.zeros((t.size, m))
+    pos = tau > 0
+    if np.any(pos):
+        atol = np.stack([np.full(m, rtol * 1e-3), rtol * 1e-3 * a_scale * np.ones(m),
+                         rtol * 1e-3 * a_scale * np.ones(m)], axis=1).ravel()
+        sol = solve_ivp(rhs, (0.0, float(tau[-1])), np.zeros(3 * m), method="LSODA",
+                        t_eval=tau[pos], rtol=rtol, atol=atol, lband=2, uband=2)
+        if not sol.success:
+            raise RuntimeError(f"closure3 grid ODE failed: {sol.message}")
+        y = sol.y.reshape(m, 3, -1)
+        u[pos] = np.exp(y[:, 0]).T
+        a2[pos] = y[:, 1].T
+        a3[pos] = y[:, 2].T
+    return u, a2, a3
+
+
 def solve(
     t: np.ndarray,
     delta: float,
@@ -139,4 +210,4 @@ def solve(
     return u, a2
 
 
-__all__ = ["solve", "solve_full", "nu", "maxwell_moment", "SONINE"]
+__all__ = ["solve", "solve_full", "solve_grid", "nu", "maxwell_moment", "SONINE"]

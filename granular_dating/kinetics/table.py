@@ -76,6 +76,13 @@ class _Table:
     info: TableInfo
 
 
+def delta_max(base: str) -> float:
+    """Upper end of the table's delta grid: DELTA_MAX or the base model's own limit."""
+    from . import MODELS
+
+    return min(DELTA_MAX, MODELS[base].delta_range[1])
+
+
 def cache_dir() -> Path:
     """Directory where tables are cached."""
     env = os.environ.get("GRANULAR_DATING_CACHE")
@@ -86,8 +93,31 @@ def cache_dir() -> Path:
 
 
 def _key(base: str) -> str:
-    text = f"{FORMAT}|{__version__}|{base}|{N_T}|{N_DELTA}|{DELTA_MIN}|{DELTA_MAX}|{T_MAX_TABLE}"
+    text = (f"{FORMAT}|{__version__}|{base}|{N_T}|{N_DELTA}|{DELTA_MIN}|{delta_max(base)}|"
+            f"{T_MAX_TABLE}|{_base_fingerprint(base)}")
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _base_fingerprint(base: str) -> str:
+    """Hash of the data files a base model reads, so that a new calibration rebuilds."""
+    from importlib import resources
+
+    h = hashlib.sha256()
+    data = resources.files("granular_dating").joinpath("data")
+    for name in sorted(_DATA_FILES.get(base, ())):
+        try:
+            h.update(data.joinpath(name).read_bytes())
+        except (FileNotFoundError, OSError):
+            h.update(b"missing")
+    return h.hexdigest()[:12]
+
+
+#: The package data files each base model reads (part of the cache key).
+_DATA_FILES: dict[str, tuple[str, ...]] = {
+    "boltzmann": ("boltzmann_correction.json", "moments_coefficients.npz"),
+    "closure": ("moments_coefficients.npz",),
+    "closure3": ("moments_coefficients.npz",),
+}
 
 
 def _tau0(delta):
@@ -100,6 +130,24 @@ def _base_solve(base: str, t: np.ndarray, delta: float) -> tuple[np.ndarray, np.
     solver = get_solver(base)
     opts = {"rtol": BASE_RTOL} if "rtol" in MODELS[base].options else {}
     return solver(t, float(delta), **opts)
+
+
+def _base_grid(base: str, t: np.ndarray, deltas: np.ndarray):
+    """``(u, a2)`` of shape (len(t), len(deltas)) from the base's ``solve_grid``, if it has one.
+
+    A model module may provide ``solve_grid(t, deltas) -> (u, a2, ...)`` that integrates all
+    deltas as one system (much faster than a loop for the closures); otherwise ``None``.
+    """
+    import importlib
+
+    from . import MODELS
+
+    module = importlib.import_module(MODELS[base].target.split(":")[0])
+    grid = getattr(module, "solve_grid", None)
+    if grid is None:
+        return None
+    out = grid(t, deltas)
+    return np.asarray(out[0]), np.asarray(out[1])
 
 
 def _hermite_data(x: np.ndarray, y: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -125,29 +173,36 @@ def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
     from tqdm.auto import tqdm
 
     x = np.linspace(0.0, np.log1p(T_MAX_TABLE), N_T)
-    y = np.linspace(np.log(DELTA_MIN), np.log(DELTA_MAX), N_DELTA)
+    y = np.linspace(np.log(DELTA_MIN), np.log(delta_max(base)), N_DELTA)
     t = np.expm1(x)
     t[0] = 0.0
-    w = np.empty((N_T, N_DELTA))
-    r = np.empty((N_T, N_DELTA))
-    for j in tqdm(range(N_DELTA), desc=f"table[{base}]", disable=not progress):
-        d = float(np.exp(y[j]))
-        u, a2 = _base_solve(base, t, d)
-        w[:, j] = a2 / d
-        r[:, j] = np.log(u) + (5 / 3) * np.log1p(t / _tau0(d))
+    deltas = np.exp(y)
+    grid = _base_grid(base, t, deltas)
+    if grid is not None:
+        u, a2 = grid
+        w = a2 / deltas
+        r = np.log(u) + (5 / 3) * np.log1p(t[:, None] / _tau0(deltas))
+    else:
+        w = np.empty((N_T, N_DELTA))
+        r = np.empty((N_T, N_DELTA))
+        for j in tqdm(range(N_DELTA), desc=f"table[{base}]", disable=not progress):
+            d = float(deltas[j])
+            u, a2 = _base_solve(base, t, d)
+            w[:, j] = a2 / d
+            r[:, j] = np.log(u) + (5 / 3) * np.log1p(t / _tau0(d))
     table = _Table(x0=x[0], hx=x[1] - x[0], y0=y[0], hy=y[1] - y[0],
                    w=_hermite_data(x, y, w), r=_hermite_data(x, y, r),
-                   info=TableInfo(base, N_T, N_DELTA, (DELTA_MIN, DELTA_MAX), T_MAX_TABLE,
+                   info=TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
                                   np.nan, np.nan, ""))
     ea2, eu = measure_error(table, base, n_delta=24, seed=0)
-    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, DELTA_MAX), T_MAX_TABLE, ea2, eu, "")
+    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu, "")
     return _Table(table.x0, table.hx, table.y0, table.hy, table.w, table.r, info)
 
 
 def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0):
     """Max |a2 error| and max |u/u_base - 1| at random off-grid (delta, t) points."""
     rng = np.random.default_rng(seed)
-    deltas = np.exp(rng.uniform(np.log(DELTA_MIN), np.log(DELTA_MAX), n_delta))
+    deltas = np.exp(rng.uniform(np.log(DELTA_MIN), np.log(delta_max(base)), n_delta))
     ea2 = eu = 0.0
     for d in deltas:
         t = np.sort(np.expm1(rng.uniform(0, np.log1p(T_MAX_TABLE), 300)))
@@ -181,7 +236,8 @@ def _load_file(path: Path, base: str) -> _Table:
         w, r = z["w"], z["r"]
     if w.shape != (4, N_T, N_DELTA) or r.shape != w.shape:
         raise ValueError(f"table {path} has the wrong shape")
-    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, DELTA_MAX), T_MAX_TABLE, ea2, eu, str(path))
+    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
+                     str(path))
     return _Table(x0, hx, y0, hy, w, r, info)
 
 
