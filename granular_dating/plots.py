@@ -112,9 +112,15 @@ def _mode_groups(dt: Any) -> list[tuple[int, Any]]:
     return [(i, dt[k]) for i, k in groups]
 
 
-def _sampled_modes(summary: Mapping[str, Any]) -> list[tuple[int, dict[str, Any]]]:
+#: Modes less probable than this are listed (legend, table) but not marked on the axes.
+MARK_MODES_ABOVE: float = 0.01
+
+
+def _sampled_modes(summary: Mapping[str, Any], min_p: float = 0.0
+                   ) -> list[tuple[int, dict[str, Any]]]:
     return [(i, m) for i, m in enumerate(summary.get("modes", []))
-            if m.get("probability") and m.get("impact_time_median") is not None]
+            if m.get("probability") and m["probability"] >= min_p
+            and m.get("impact_time_median") is not None]
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -272,7 +278,7 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
         ax.axhline(0.0, color="0.4", lw=0.6)
     else:
         _log_y(ax)
-    for k, m in _sampled_modes(s):
+    for k, m in _sampled_modes(s, MARK_MODES_ABOVE):
         ax.axvline(m["impact_time_median"], color=_MODE_COLORS[k % 8], lw=0.8, ls=":")
     _truth_line(ax, truths.get("impact_time"), label="true impact time")
     ax.set_xlabel(f"observer time [{tu}]")
@@ -355,7 +361,7 @@ def _impact_hist(ax: Any, dt: Any, s: Mapping[str, Any], truths: Mapping[str, fl
             histtype="stepfilled", alpha=0.75)
     for k in ids:
         m = labels.get(k)
-        if not m:
+        if not m or m["probability"] < MARK_MODES_ABOVE:
             continue
         lo, med, hi = m["impact_time_q05"], m["impact_time_median"], m["impact_time_q95"]
         if x_of is not None:

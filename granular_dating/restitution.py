@@ -75,8 +75,10 @@ X_ZERO_SERIES1: float = 1 / C1
 #: series are unphysical long before, see :func:`valid_x`).
 SERIES_X_MAX: float = 1e150
 
-#: Number of Chebyshev nodes of the interpolant behind :func:`exact` (measured error < 1e-12).
-_N_CHEB: int = 64
+#: Number of Chebyshev nodes of the interpolant behind :func:`exact` (measured error < 6e-13
+#: against fresh direct integrations for 1e-9 <= x <= 1e4; 64 nodes gave 2.6e-12 near
+#: x ~ 1e-7, found by tests/test_properties_restitution.py).
+_N_CHEB: int = 96
 
 #: Relative tolerance of the direct integration used to build the interpolant.
 _RTOL_BUILD: float = 1e-13
@@ -253,7 +255,7 @@ def _exact_coefficients() -> np.ndarray:
 
     ``g`` is smooth on [0, 1]: near x = 0 it is a series in sqrt(x) = (1 - t)/t, and for
     x -> inf it tends to the overdamped constant 1.31037 with corrections in powers of
-    x^(-1/2) ~ t.  64 nodes give < 1e-12 (measured against fresh direct integrations).
+    x^(-1/2) ~ t.  96 nodes give < 1e-12 (measured against fresh direct integrations).
     """
     from numpy.polynomial import chebyshev
 

@@ -1010,16 +1010,15 @@ def _names(ps: Any) -> list[str]:
     return list(ps)
 
 
-def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
-            model_options: dict[str, Any] | None = None, seed: int | None = None,
-            settings: SamplerSettings | dict[str, Any] | None = None,
-            checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
-            number_density: Any = None, number_density_err: Any = None,
-            tolerance: float | None = None) -> tuple[FitRun, dict[str, Any], Any, float | None]:
-    """The numerical part of :func:`fit`; returns ``(run, priors, observations, n)``."""
-    if isinstance(settings, dict) or settings is None:
-        settings = SamplerSettings.from_dict(settings)
-    settings = settings.validated()
+def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
+                  model_options: dict[str, Any] | None = None, number_density: Any = None,
+                  number_density_err: Any = None, tolerance: float | None = None
+                  ) -> tuple[LogPosterior, dict[str, Any], dict[str, Any], Any, float | None]:
+    """The posterior of a fit: ``(logpost, model_info, priors, observations, n)``.
+
+    ``model="auto"`` is resolved here (:func:`resolve_model`) with the tolerance a fifth of
+    the smallest ``a2`` error unless given.
+    """
     obs, pri, nd = _prepare(observations, priors, number_density, number_density_err)
     space = make_space(pri)
     data = DataArrays.from_observations(obs)
@@ -1027,7 +1026,6 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
         raise InputError("observations: nothing measured")
     if tolerance is None and np.any(data.has_a2):
         tolerance = 0.2 * float(np.min(data.a2_err[data.has_a2]))
-    # the model
     prior_delta = pri["delta"].support
     t_window = data.time[-1] - min(pri["impact_time"].support[0], data.time[0])
     tc_lo = max(pri["tau_c0"].support[0], 1e-300)
@@ -1041,6 +1039,25 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     model_options = {**dict(info.get("options") or {}), **dict(model_options or {})}
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
+    return logpost, info, pri, obs, nd
+
+
+def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
+            model_options: dict[str, Any] | None = None, seed: int | None = None,
+            settings: SamplerSettings | dict[str, Any] | None = None,
+            checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
+            number_density: Any = None, number_density_err: Any = None,
+            tolerance: float | None = None) -> tuple[FitRun, dict[str, Any], Any, float | None]:
+    """The numerical part of :func:`fit`; returns ``(run, priors, observations, n)``."""
+    if isinstance(settings, dict) or settings is None:
+        settings = SamplerSettings.from_dict(settings)
+    settings = settings.validated()
+    logpost, info, pri, obs, nd = build_logpost(
+        observations, priors, model=model, model_options=model_options,
+        number_density=number_density, number_density_err=number_density_err,
+        tolerance=tolerance)
+    name = logpost.model
+    space = logpost.space
     # seed
     if seed is None:
         if checkpoint is not None and resume and Checkpoint(checkpoint).exists():
@@ -1270,5 +1287,6 @@ __all__ = [
     "Checkpoint",
     "FitRun",
     "resolve_model",
+    "build_logpost",
     "default_moves",
 ]

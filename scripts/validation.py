@@ -154,7 +154,7 @@ def _blocks(store: dict, base: str, rng=None) -> list[dict]:
         u_c, a2_c = _base_cached(base, d, store["t"])
         out.append({
             "delta": d, "t": t[sel], "a2": runs.mean(0)[sel],
-            "a2_err": runs.std(0, ddof=1)[sel] / math.sqrt(runs.shape[0]),
+            "a2_err": np.hypot(runs.std(0, ddof=1)[sel] / math.sqrt(runs.shape[0]), A2_FLOOR),
             "a2_c": a2_c[sel], "dp": d * (2 * u_c[sel]) ** 0.1,
         })
     return out
@@ -218,11 +218,11 @@ def _fit_base(store: dict, base: str, n_boot: int) -> dict:
             continue
         c = case(store, key)
         u_c, _ = _base_cached(base, d, store["t"])
-        dev = np.abs(u_c / c["u"] - 1) - 2 * c["u_err"] / c["u"]
-        u_dev.append(float(max(dev.max(), 0.0)))
+        dev = u_c[1:] / c["u"][1:] - 1
+        u_dev.append(float(np.sqrt(np.mean(dev**2))))  # rms, noise included (conservative)
     a2_rel = 2.0 * float(k_sd.max())
     a2_abs = float(max(excess))
-    u_rel = float(max(max(u_dev), 1e-4))
+    u_rel = float(max(max(u_dev), U_FLOOR))
     out = {
         "base": base,
         "restitution": "exact",
@@ -249,6 +249,7 @@ MODELS_VISCO = ("sonine2", "linear", "closure", "closure3", "boltzmann")
 Z_MAX = 4.0
 Z2_MEAN_MAX = 2.0
 U_FLOOR = 2e-4  # relative u tolerance floor (finite-N bias of the simulated T(t))
+A2_FLOOR = 1e-5  # a2 error floor (records before any collision have zero scatter)
 
 
 def _model(model: str, t: np.ndarray, delta: float | None, epsilon: float | None = None):
@@ -269,7 +270,7 @@ def compare(u_m, a2_m, c: dict, sel) -> dict:
     """Errors of a model against one DSMC case at the times ``sel``."""
     da2 = a2_m[sel] - c["a2"][sel]
     du = u_m[sel] / c["u"][sel] - 1
-    za2 = np.abs(da2) / c["a2_err"][sel]
+    za2 = np.abs(da2) / np.hypot(c["a2_err"][sel], A2_FLOOR)
     zu = np.abs(du) / np.hypot(c["u_err"][sel] / c["u"][sel], U_FLOOR / Z_MAX)
     ok = all(z.max() <= Z_MAX and np.mean(z**2) <= Z2_MEAN_MAX for z in (za2, zu))
     return {
@@ -461,7 +462,8 @@ def _bench() -> list[dict]:
                                                   "bench_dsmc.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return [mod.bench(n, 5e6, law) for n in (20_000, 100_000) for law in ("constant", "exact")]
+    return [mod.bench(n, 5e6, law, repeats=5) for n in (20_000, 100_000)
+            for law in ("constant", "exact")]
 
 
 def _fmt_row(cells) -> str:
@@ -523,9 +525,10 @@ def _page(store: dict, results: dict, curves: dict) -> None:
                           f"(van Noije-Ernst {vne:.5f}{c3})")
     w("* Haff's law `u = (1 + t/tau_H)^-2` for constant eps = 0.8, and a steady a2 "
       "(no age). Steady a2 here (mean over t >= 10 tau_c(0)): " + "; ".join(steady) +
-      ". The a2-only theory is known to be ~15 % small in magnitude at eps = 0.8 "
-      "(physics.md); the simulated values agree with published DSMC (about -0.0146 at "
-      "eps = 0.8, physics.md item 5);")
+      ". The a2-only theory (van Noije-Ernst) is ~10-15 % small in magnitude, as known "
+      "(physics.md item 5 quotes about -0.0146 from a direct simulation at eps = 0.8); "
+      "the a2 + a3 closure is within ~2 % of the simulation, the evidence for the "
+      "truncation error in the weak-dissipation limit;")
     w("* the exactly computable initial slope `da2/dt(0) = r0 (mu2 - mu4/5)` with moments "
       "*not* expanded in delta' (one-dimensional quadrature of the collision integral of a "
       "Maxwellian, derived in the test file) for constant eps = 0.5 and for the exact law "
@@ -551,13 +554,19 @@ def _page(store: dict, results: dict, curves: dict) -> None:
     w("")
     w("![u against DSMC](figures/validation_u.png)")
     w("")
-    w("The third Sonine coefficient, measured from <c^6>, against the a2 + a3 closure:")
+    w("The third Sonine coefficient, measured from <c^6>, against the a2 + a3 closure "
+      "(the initial samples fix a2 = 0 but not a3, so a run set can start off zero by its "
+      "sampling noise, which then relaxes within a few tau_c(0)):")
     w("")
     w("![a3 against DSMC](figures/validation_a3.png)")
     w("")
     w("Constant restitution (model `haff`, Haff's law with the van Noije-Ernst a2):")
     w("")
     w("![haff against DSMC](figures/validation_haff.png)")
+    w("")
+    w("`haff` carries the steady a2 from t = 0 while the simulated gas starts Maxwellian and "
+      "reaches it within a few tau_c(0), so its a2 is 'outside the error' early by "
+      "construction; its u is within ~2e-3 throughout.")
     w("")
     w("## Maximum errors and the domain of validity")
     w("")
@@ -627,7 +636,9 @@ def _page(store: dict, results: dict, curves: dict) -> None:
           f"`|u/u_Boltzmann - 1| <= {eb['u_rel']:.1e}`. The relative part is twice the "
           "bootstrap spread of the correction factor, the absolute part the residual "
           "scatter in excess of the simulation's error (largest over delta), the u part "
-          "the largest deviation of the closure's u beyond 2 sigma.")
+          "the rms deviation of the base's u from the simulation, noise included (largest "
+          "over delta; conservative), at least the finite-N floor "
+          f"{U_FLOOR:g}.")
         w("")
         w("Beyond the simulated times (t > 1e4 tau_c(0)) delta' keeps falling as "
           "`(2u)^(1/10)`; the correction is a function of delta' alone in the quasi-steady "
@@ -635,7 +646,7 @@ def _page(store: dict, results: dict, curves: dict) -> None:
           "(its bootstrap spread is part of the relative bound), while the closure tends "
           "to its first-order limit (a2 proportional to delta', u ~ t^(-5/3)); |a2| there "
           "falls like delta', and the absolute error with it. The a2 + a3 truncation in "
-          "the weak-dissipation limit is checked separately by constant eps (below). "
+          "the weak-dissipation limit is checked separately by constant eps (steady a2 above). "
           "For dating, use "
           "`model=\"table\"` with `base=\"boltzmann\"` (interpolation) or `auto`.")
         w("")
@@ -650,7 +661,8 @@ def _page(store: dict, results: dict, curves: dict) -> None:
     except Exception as exc:  # noqa: BLE001 - the page must still render
         w(f"* benchmark failed: {exc}")
     w("")
-    w("Measured while the 2-core machine was shared (`benchmarks/bench_dsmc.py`). The "
+    w("Best of 5, measured while the 2-core machine was shared with other work "
+      "(`benchmarks/bench_dsmc.py`; on a quiet core 1.1-1.5e7 were measured). The "
       "kernel is compiled with numba (a declared dependency): each collision is a scattered "
       "update of two random particles chosen by rejection, which vectorised numpy cannot "
       "batch without write conflicts between pairs sharing a particle.")

@@ -30,5 +30,5 @@ def test_cli_error_is_one_line_and_nonzero():
     r = subprocess.run([sys.executable, "-m", "granular_dating.cli", "forward", "--delta", "-1",
                         "--times", "1"], capture_output=True, text=True)
     assert r.returncode == 1
-    assert r.stderr.strip().count("\n") == 0 and "delta must be in [1e-12, 0.5]" in r.stderr
+    assert r.stderr.strip().count("\n") == 0 and "delta must be in [1e-12, 0.3]" in r.stderr
     assert "Traceback" not in r.stderr

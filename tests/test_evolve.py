@@ -21,10 +21,11 @@ def test_unsorted_repeated_and_shaped_times():
 @pytest.mark.parametrize(
     ("kwargs", "fragment"),
     [
-        (dict(t=[1.0], delta=0.0), "delta must be in [1e-12, 0.5]"),
-        (dict(t=[1.0], delta=-0.1), "delta must be in [1e-12, 0.5]"),
+        (dict(t=[1.0], delta=0.0), "delta must be in [1e-12, 0.3]"),
+        (dict(t=[1.0], delta=-0.1), "delta must be in [1e-12, 0.3]"),
         (dict(t=[1.0], delta=float("nan")), "delta must be a finite number"),
-        (dict(t=[1.0], delta=0.6), "delta must be in [1e-12, 0.5]"),
+        (dict(t=[1.0], delta=0.6), "delta must be in [1e-12, 0.3]"),
+        (dict(t=[1.0], delta=0.6, model="linear"), "delta must be in [1e-12, 0.5]"),
         (dict(t=[-1.0], delta=0.1), "t must be in [0, 1e+15]"),
         (dict(t=[np.nan], delta=0.1), "t must be finite"),
         (dict(t=[1.0], delta=0.1, model="nope"), "model must be one of"),

@@ -181,7 +181,7 @@ def _peak_bytes(scene, ck, steps: int) -> int:
     tracemalloc.start()
     try:
         fit(scene, checkpoint=ck, seed=SEED, progress=False,
-            sampler=dict(TINY, max_steps=steps, max_draws=200))
+            sampler=dict(TINY, nwalkers=32, max_steps=steps, check_every=40, max_draws=200))
         return tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -189,14 +189,15 @@ def _peak_bytes(scene, ck, steps: int) -> int:
 
 @pytest.mark.slow
 def test_peak_memory_does_not_grow_with_the_chain(tmp_path):
-    # chains stream to the HDF5 checkpoint: 8x the steps must not cost 8x the memory.  The
-    # only O(steps) arrays are transient copies of the chain read back for the diagnostics
-    # (steps * walkers * (d + 1) * 8 bytes, a few at a time)
+    # chains stream to the HDF5 checkpoint; the only O(steps) arrays are the transient
+    # copies of the chain read back for the diagnostics, so 16x the steps may add at most a
+    # few chain sizes (steps * walkers * (d + 1) * 8 bytes) to the peak (measured: 40 -> 640
+    # steps of 32 walkers adds 0.85 MiB for a 0.6 MiB chain; docs/limits.md)
     from granular_dating.sampling import fit
 
     scene = make_scene(tmp_path / "s")
     fit(scene, seed=SEED, progress=False, sampler=dict(TINY, max_steps=20))  # warm caches
     short = _peak_bytes(scene, tmp_path / "a.h5", 40)
-    long = _peak_bytes(scene, tmp_path / "b.h5", 320)
-    chain_bytes = 320 * TINY["nwalkers"] * 4 * 8
-    assert long - short < 20 * chain_bytes + 2 * 2**20, (short, long)
+    long = _peak_bytes(scene, tmp_path / "b.h5", 640)
+    chain_bytes = 640 * 32 * (3 + 1) * 8
+    assert long - short < 3 * chain_bytes + 2**19, (short, long)

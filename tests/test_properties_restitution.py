@@ -144,7 +144,7 @@ def test_any_x_gives_result_or_named_error(x, law):
 @given(order=anything, name=st.one_of(st.text(max_size=8), st.none(), st.integers()),
        eps=anything)
 def test_bad_options_are_named(order, name, eps):
-    if not (isinstance(order, int) and not isinstance(order, bool) and order in (1, 2)):
+    if isinstance(order, bool) or not (isinstance(order, int | float) and order in (1, 2)):
         with pytest.raises(InputError, match="order"):
             r.series(0.1, order)
     if name not in r.LAWS:
@@ -155,7 +155,7 @@ def test_bad_options_are_named(order, name, eps):
     except InputError as err:
         assert "eps" in str(err)
     else:
-        e = float(eps)
+        e = float(np.asarray(eps, dtype=float).reshape(()))  # size-1 arrays are accepted
         assert 0.0 <= e <= 1.0
         assert law(0.3) == e
 

@@ -103,6 +103,7 @@ MODELS: dict[str, ModelSpec] = {
             "boltzmann",
             "granular_dating.kinetics.boltzmann:solve",
             "model measured against direct simulation of the Boltzmann equation",
+            options=("rtol",),
             delta_range=(DELTA_MIN, 0.3),  # the simulations end at 0.3
         ),
         ModelSpec(
@@ -152,11 +153,14 @@ def available_models() -> list[str]:
     return list(MODELS)
 
 
+def _module(spec: ModelSpec):
+    return importlib.import_module(spec.target.split(":")[0])
+
+
 def get_solver(model: str):
     """Import and return the ``solve`` function of a model."""
     spec = MODELS[check_choice("model", model, tuple(MODELS))]
-    module, func = spec.target.split(":")
-    return getattr(importlib.import_module(module), func)
+    return getattr(_module(spec), spec.target.split(":")[1])
 
 
 def evolve_batch(
@@ -183,13 +187,11 @@ def evolve_batch(
     delta = np.asarray(delta, dtype=float).reshape(-1)
     if t.shape[0] != delta.shape[0]:
         raise InputError(f"t has {t.shape[0]} rows but delta has {delta.shape[0]} values")
-    module, func = spec.target.split(":")
-    mod = importlib.import_module(module)
     if spec.batched:
-        return mod.solve_batch(t, delta, **options)
+        return _module(spec).solve_batch(t, delta, **options)
     u = np.empty_like(t)
     a2 = np.empty_like(t)
-    solver = getattr(mod, func)
+    solver = get_solver(model)
     for i in range(t.shape[0]):
         uniq, inverse = np.unique(t[i], return_inverse=True)
         ui, ai = solver(uniq, float(delta[i]), **options)
@@ -238,8 +240,11 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
         lo, hi = spec.delta_range
         delta_f = check_scalar("delta", delta, low=lo, high=hi)
     t_arr = check_array("t", t, low=0.0, high=T_MAX)
-    flat = t_arr.ravel()
-    uniq, inverse = np.unique(flat, return_inverse=True)
+    if spec.batched:  # vectorised models take the times in any order, repeats included
+        u, a2 = _module(spec).solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), **options)
+        return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
+                         model=model, delta=delta_f)
+    uniq, inverse = np.unique(t_arr.ravel(), return_inverse=True)
     u, a2 = get_solver(model)(uniq, delta_f, **options)
     u = np.asarray(u, dtype=float)[inverse].reshape(t_arr.shape)
     a2 = np.asarray(a2, dtype=float)[inverse].reshape(t_arr.shape)

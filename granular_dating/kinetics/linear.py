@@ -37,6 +37,8 @@ from ..constants import h, q0, q1
 
 _NODES = 24
 _ASYMPTOTIC_Z = 50.0
+#: k! for the 25 terms of the asymptotic series of exp(-z) Ei(z).
+_FACTORIALS: tuple[float, ...] = tuple(float(factorial(k)) for k in range(25))
 
 
 @lru_cache(maxsize=1)
@@ -65,11 +67,12 @@ def scaled_ei(z: np.ndarray) -> np.ndarray:
     zs = z[small]
     out[small] = np.exp(-zs) * expi(zs)
     zl = z[~small]
-    inv = 1.0 / zl
-    acc = np.zeros_like(zl)
-    for k in range(24, -1, -1):  # Horner form of sum_k k! z^-(k+1)
-        acc = (acc + factorial(k)) * inv if k == 24 else acc * inv + factorial(k) * inv
-    out[~small] = acc
+    if zl.size:
+        inv = 1.0 / zl
+        acc = np.full_like(zl, _FACTORIALS[-1])
+        for f in _FACTORIALS[-2::-1]:  # Horner form of sum_k k! z^-(k+1)
+            acc = acc * inv + f
+        out[~small] = acc * inv
     return out
 
 

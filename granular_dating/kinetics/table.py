@@ -120,6 +120,9 @@ _DATA_FILES: dict[str, tuple[str, ...]] = {
 }
 
 
+_TAU0_COEF: float = 5.0 / (16.0 * q0)
+
+
 def _tau0(delta):
     return 5.0 / (16.0 * q0 * delta)
 
@@ -310,11 +313,14 @@ def _evaluate_kernel(t, delta, x0, hx, y0, hy, W, R, tau0_coef, u, a2):  # pragm
 
 def _evaluate(table: _Table, t: np.ndarray, delta: np.ndarray):
     """Interpolate at t (W, N) for delta (W,), all assumed inside the table."""
-    t = np.ascontiguousarray(t, dtype=float)
+    if not t.flags.c_contiguous:
+        t = np.ascontiguousarray(t)
+    if not delta.flags.c_contiguous:
+        delta = np.ascontiguousarray(delta)
     u = np.empty_like(t)
     a2 = np.empty_like(t)
-    _evaluate_kernel(t, np.ascontiguousarray(delta, dtype=float), table.x0, table.hx,
-                     table.y0, table.hy, table.w, table.r, 5.0 / (16.0 * q0), u, a2)
+    _evaluate_kernel(t, delta, table.x0, table.hx, table.y0, table.hy, table.w, table.r,
+                     _TAU0_COEF, u, a2)
     return u, a2
 
 
@@ -328,18 +334,14 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
         raise InputError(f"base must be one of {', '.join(map(repr, BASES))}; got {base!r}")
     t = np.asarray(t, dtype=float)
     delta = np.asarray(delta, dtype=float)
-    from . import MODELS
-
-    hi = MODELS[base].delta_range[1]
-    if delta.size and delta.max() > hi:
-        raise InputError(f"delta must be in [{MODELS[base].delta_range[0]:g}, {hi:g}] for the "
-                         f"table of {base!r}, got {delta.max():g}")
     table = load(base)
-    if (t.max(initial=0.0) <= T_MAX_TABLE and delta.min(initial=DELTA_MIN) >= DELTA_MIN
-            and delta.max(initial=DELTA_MAX) <= DELTA_MAX):
+    d_lo, d_hi = table.info.delta_range
+    if delta.size and delta.max() > d_hi:
+        raise InputError(f"delta must be at most {d_hi:g} for the table of {base!r} (the "
+                         f"base model's range), got {delta.max():g}")
+    if t.size and t.max() <= T_MAX_TABLE and delta.min() >= d_lo:
         return _evaluate(table, t, delta)
-    inside_d = (delta >= DELTA_MIN) & (delta <= DELTA_MAX)
-    inside = inside_d[:, None] & (t <= T_MAX_TABLE)
+    inside = (delta >= d_lo)[:, None] & (t <= T_MAX_TABLE)
     u = np.empty_like(t)
     a2 = np.empty_like(t)
     rows = np.all(inside, axis=1)

@@ -1,0 +1,135 @@
+"""Example 3: constant versus viscoelastic restitution - why a constant-eps gas has no age.
+
+Scene -> data -> fit -> plots:
+
+1. the scenes: two dust clumps in a debris disk (packaged scene ``debris_disk``,
+   docs/scenes.md: glass grains of radius 0.5 mm, 1 per m^3, dispersion 0.3 m/s, so
+   delta = 0.061 and tau_c(0) = 5.4 d).  Material V is that viscoelastic glass; material C
+   is a hypothetical grain with a speed-independent restitution eps = 0.8 (Haff's gas);
+2. the data: both clouds are observed every 10 d for 200 d from 30 d after the impact
+   (a2 to 1e-3, T to 1 %);
+3. the fits: each cloud with the viscoelastic model and with the constant-eps model
+   ("haff", eps from the measured mean a2 through van Noije & Ernst's formula).  For the
+   constant-eps gas the scaled velocity distribution never changes: a2 is constant and
+   T(t) = T0 tau^2 / (t - t_i + tau)^2 only fixes t_i - tau and T0 tau^2, so shifting the
+   impact is the same as changing T0 - the impact time is prior-dominated.  The widely
+   applicable information criterion (WAIC, Watanabe 2010, JMLR 11, 3571; lower is better)
+   from the pointwise likelihood of the posterior draws tells the two materials apart;
+4. the plots: impact-time posteriors of the four fits (docs/figures/example_3_impact.png).
+
+Run: ``python examples/03_constant_vs_viscoelastic.py`` (several minutes) or ``--quick``.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import astropy.units as u
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from _common import sampler, setup  # noqa: E402
+
+import granular_dating as gd  # noqa: E402
+from granular_dating import demo, plots  # noqa: E402
+from granular_dating.kinetics.haff import a2_van_noije_ernst  # noqa: E402
+from granular_dating.likelihood import forward_batch  # noqa: E402
+from granular_dating.observations import Observations  # noqa: E402
+from granular_dating.priors import LogUniform, Uniform  # noqa: E402
+from granular_dating.scene import preset_cloud  # noqa: E402
+
+quick, out, figs = setup("03_constant_vs_viscoelastic", __doc__)
+rng = np.random.default_rng(3)
+
+# 1. the scenes -------------------------------------------------------------------------
+cloud = preset_cloud("debris_disk")
+visco, visco_opt = demo.demo_model()
+EPS = 0.8
+tc, T0 = cloud.tau_c0.to_value(u.d), cloud.initial_temperature.to_value(u.m**2 / u.s**2)
+impact = -30.0
+times = np.arange(0.0, 201.0, 10.0)
+
+
+# 2. the data ---------------------------------------------------------------------------
+def observe(model: str, options: dict) -> Observations:
+    ev = gd.evolve((times - impact) / tc, cloud.delta, model=model, **options)
+    return Observations(
+        time=times, a2=ev.a2 + 1e-3 * rng.standard_normal(times.size),
+        a2_err=np.full(times.size, 1e-3),
+        temperature=T0 * ev.u * (1 + 0.01 * rng.standard_normal(times.size)),
+        temperature_err=0.01 * T0 * ev.u, time_unit="d", temperature_unit="m2 / s2")
+
+
+data = {"V (viscoelastic)": observe(visco, visco_opt),
+        "C (constant eps)": observe("haff", {"epsilon": EPS})}
+priors = {"impact_time": Uniform(-1000.0, 0.0, unit="d", name="impact_time"),
+          "delta": LogUniform(1e-3, 0.3, unit="", name="delta"),
+          "tau_c0": LogUniform(0.1, 1000.0, unit="d", name="tau_c0"),
+          "initial_temperature": LogUniform(1e-3, 1e3, unit="m2 / s2",
+                                            name="initial_temperature")}
+
+
+def eps_from_a2(a2: float) -> float:
+    """The eps in [0.8, 1) whose van Noije-Ernst a2 is closest to ``a2`` (a2(eps) falls from
+    -0.0126 at eps = 0.8 to its minimum -0.0155 near eps = 0.87, then rises to 0 at 1)."""
+    grid = np.linspace(0.8, 0.9999, 4000)
+    return float(grid[np.argmin([(a2_van_noije_ernst(e) - a2) ** 2 for e in grid])])
+
+
+def waic(res, obs: Observations, model: str, options: dict, n: int = 1000) -> float:
+    """-2 (lppd - p_waic) from the pointwise Gaussian log likelihood of n posterior draws."""
+    pick = rng.choice(res.draws("impact_time").size, size=n, replace=False)
+    ti, dl, tcd, t0 = (res.draws(k)[pick] for k in
+                       ("impact_time", "delta", "tau_c0", "initial_temperature"))
+    uu, a2 = forward_batch((obs.time[None, :] - ti[:, None]) / tcd[:, None], dl, model, options)
+    ll = np.concatenate([
+        -0.5 * ((a2 - obs.a2) / obs.a2_err) ** 2 - np.log(obs.a2_err * np.sqrt(2 * np.pi)),
+        -0.5 * ((uu * t0[:, None] - obs.temperature) / obs.temperature_err) ** 2
+        - np.log(obs.temperature_err * np.sqrt(2 * np.pi))], axis=1)
+    lppd = np.sum(np.log(np.mean(np.exp(ll - ll.max(0)), axis=0)) + ll.max(0))
+    return float(-2 * (lppd - np.sum(np.var(ll, axis=0, ddof=1))))
+
+
+# 3. the fits ---------------------------------------------------------------------------
+fits, table = {}, []
+for material, obs in data.items():
+    eps = eps_from_a2(float(np.mean(obs.a2)))
+    for label, model, opt in (("viscoelastic", visco, visco_opt),
+                              (f"constant eps = {eps:.3f}", "haff", {"epsilon": eps})):
+        res = gd.fit(obs, priors, model=model, model_options=opt, seed=4,
+                     sampler=sampler(quick), scene=f"Example 3: {material}, {label} model")
+        fits[(material, label)] = res
+        p = res.summary()["parameters"]["impact_time"]
+        table.append((material, label, waic(res, obs, model, opt), p))
+print(f"true impact time {impact} d (first epoch 0 d)\n")
+print(f"{'cloud':18s} {'model':24s} {'WAIC':>10s}  impact time [d]: median [5 %, 95 %]")
+for material, label, w, p in table:
+    flag = "  prior-dominated" if p["prior_dominated"] else ""
+    print(f"{material:18s} {label:24s} {w:10.1f}  {p['median']:8.1f} [{p['q05']:8.1f}, "
+          f"{p['q95']:7.1f}]{flag}")
+for material in data:
+    w = {lab: ww for mat, lab, ww, _ in table if mat == material}
+    best = min(w, key=w.get)
+    print(f"cloud {material}: the {best} model is preferred by dWAIC = "
+          f"{sorted(w.values())[1] - w[best]:.1f}")
+
+# 4. the plots --------------------------------------------------------------------------
+fig, axes = plt.subplots(2, 2, figsize=(9, 5.5), sharex=True)
+for ax, ((material, label), res) in zip(axes.ravel(), fits.items(), strict=True):
+    ax.hist(res.draws("impact_time"), bins=np.linspace(-1000, 0, 101), density=True,
+            color="C0" if label == "viscoelastic" else "C1", alpha=0.75)
+    ax.axvline(impact, color="C3", ls="--", label="truth")
+    ax.set_title(f"cloud {material}\n{label} model", fontsize=9)
+    ax.set_ylabel("density [1/d]", fontsize=8)
+    ax.legend(fontsize=7)
+for ax in axes[-1]:
+    ax.set_xlabel("impact time [d] (prior: uniform on [-1000, 0] d)")
+fig.tight_layout()
+fig.savefig(out / "impact.png", dpi=120)
+plots.write_all(fits[("C (constant eps)", table[3][1])], out / "C_haff")
+if figs != out:
+    shutil.copy(out / "impact.png", figs / "example_3_impact.png")
+    shutil.copy(out / "C_haff" / "a2_fit.png", figs / "example_3_haff_a2_fit.png")
+print(f"figures in {out}")
