@@ -161,10 +161,19 @@ def test_ctrl_c_saves_the_checkpoint_and_resume_completes_it(reference, interrup
                      "--no-progress"]) == 0
     _assert_same_chain(chain_record(out / "checkpoint.h5"), reference["chain"])
     assert (out / "summary.json").read_bytes() == reference["summary"]
-    # --force starts again from scratch and, with the same seed, gets the same numbers
+
+
+@pytest.mark.slow
+def test_force_starts_again_and_overwrites(reference, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("old")
+    (out / "checkpoint.h5").write_bytes(b"an old, unrelated checkpoint")
     assert cli_main(["fit", str(reference["scene"]), "--out", str(out), "--force",
                      "--no-progress"]) == 0
+    # from scratch (the old checkpoint is discarded) and, same seed, the same numbers
     assert (out / "summary.json").read_bytes() == reference["summary"]
+    _assert_same_chain(chain_record(out / "checkpoint.h5"), reference["chain"])
 
 
 @pytest.mark.xfail(strict=True, reason="BUG: cli.main (KeyboardInterrupt) prints only "

@@ -170,12 +170,12 @@ def test_missing_file_is_an_oserror(tmp_path):
 
 
 @pytest.mark.xfail(strict=True, reason="BUG: observations._NUMBER regex backtracks "
-                   "quadratically: a 6000-digit cell ending in a letter takes seconds "
+                   "quadratically: a 3000-digit cell ending in a letter takes ~0.5 s "
                    "(a 130000-character cell, allowed by the csv module, ~20 minutes)")
 def test_long_non_number_cell_is_refused_quickly(tmp_path):
     # a correct tokenizer refuses this in microseconds; the quadratic regex needs ~n^2/2 steps
-    p = _write(tmp_path, VALID.replace("0.70", "1" * 6000 + "x").encode())
+    p = _write(tmp_path, VALID.replace("0.70", "1" * 3000 + "x").encode())
     start = time.perf_counter()
     with pytest.raises(InputError, match="not a number"):
         read_csv(p, time_unit="yr")
-    assert time.perf_counter() - start < 0.5
+    assert time.perf_counter() - start < 0.1

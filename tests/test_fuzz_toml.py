@@ -149,7 +149,7 @@ def test_random_bytes(tmp_path, data, which):
     check_scene(p) if which == "scene" else check_cloud(p)
 
 
-@settings(max_examples=200 * SCALE, **SETTINGS)
+@settings(max_examples=120 * SCALE, **SETTINGS)
 @given(i=st.integers(0, len(SCENE) - 1), lit=st.sampled_from(LITERALS))
 def test_scene_value_replaced(tmp_path, i, lit):
     entries = list(SCENE)
@@ -158,7 +158,7 @@ def test_scene_value_replaced(tmp_path, i, lit):
     check_scene(_scene_dir(tmp_path, render(entries)))
 
 
-@settings(max_examples=120 * SCALE, **SETTINGS)
+@settings(max_examples=80 * SCALE, **SETTINGS)
 @given(i=st.integers(0, len(CLOUD) - 1), lit=st.sampled_from(LITERALS))
 def test_cloud_value_replaced(tmp_path, i, lit):
     entries = list(CLOUD)

@@ -60,3 +60,16 @@ def test_cache_round_trip_and_corrupt_file(tmp_path, monkeypatch, caplog):
         assert "unreadable table cache" in caplog.text
     finally:
         table.load.cache_clear()
+
+
+def test_grid_solver_of_the_boltzmann_base_equals_single_solves():
+    """The banded all-deltas ODE used to build tables agrees with one solve per delta."""
+    from granular_dating.kinetics import boltzmann
+
+    t = np.array([0.0, 0.5, 7.0, 300.0, 1e5, 1e9])
+    d = np.array([1e-4, 0.03, 0.25])
+    u, a2 = boltzmann.solve_grid(t, d)
+    for j, dj in enumerate(d):
+        us, a2s = boltzmann.solve(t, dj, rtol=1e-11)
+        np.testing.assert_allclose(a2[:, j], a2s, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(u[:, j], us, rtol=1e-7)

@@ -108,7 +108,7 @@ def correction() -> Correction:
     )
 
 
-def apply(t: np.ndarray, u: np.ndarray, a2: np.ndarray, delta: float,
+def apply(t: np.ndarray, u: np.ndarray, a2: np.ndarray, delta: Any,
           corr: Correction | None = None) -> np.ndarray:
     """Corrected ``a2`` from the base model's ``(u, a2)`` at times ``t`` (units tau_c(0))."""
     c = correction() if corr is None else corr
@@ -145,6 +145,34 @@ def solve(t: np.ndarray, delta: float, **options: Any) -> tuple[np.ndarray, np.n
     base = get_solver(c.base)
     u, a2 = base(np.asarray(t, dtype=float), delta, restitution=c.restitution, **options)
     return np.asarray(u, dtype=float), apply(t, u, a2, delta, c)
+
+
+def solve_grid(t: np.ndarray, deltas: np.ndarray, **options: Any
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)`` of shape ``(len(t), len(deltas))`` for many deltas (for tables).
+
+    Uses the base closure's ``solve_grid`` (one banded ODE system) when it has one.
+    """
+    import importlib
+
+    from . import MODELS
+
+    deltas = np.asarray(deltas, dtype=float).reshape(-1)
+    if deltas.size and deltas.max() > DELTA_MAX:
+        raise InputError(f"delta must be in (0, {DELTA_MAX:g}], got {deltas.max():g}")
+    c = correction()
+    t = np.asarray(t, dtype=float)
+    module = importlib.import_module(MODELS[c.base].target.split(":")[0])
+    grid = getattr(module, "solve_grid", None)
+    if grid is not None:
+        out = grid(t, deltas, restitution=c.restitution, **options)
+        u, a2 = np.asarray(out[0]), np.asarray(out[1])
+    else:
+        u = np.empty((t.size, deltas.size))
+        a2 = np.empty_like(u)
+        for j, d in enumerate(deltas):
+            u[:, j], a2[:, j] = module.solve(t, float(d), restitution=c.restitution, **options)
+    return u, apply(t[:, None], u, a2, deltas[None, :], c)
 
 
 def error_bound(a2: Any) -> tuple[np.ndarray, float]:
