@@ -81,9 +81,12 @@ for key, obs, pri, (m, opt) in (
                        scene=f"Example 2, campaign {key}")
 true_age = short[-1] - impact
 print(f"true impact time {impact:.3f} d; true age at 0.7 d: {true_age:.3f} d")
+early = {}  # posterior probability of the early branch: impact less than 30 d before 0
 for key, res in fits.items():
     s = res.summary()
-    print(f"\n{key}: model {s['model']}, converged {s['convergence']['converged']}")
+    early[key] = float(np.mean(res.draws("impact_time") > -30.0))
+    print(f"\n{key}: model {s['model']}, converged {s['convergence']['converged']}, "
+          f"P(impact within 30 d of the first epoch) = {early[key]:.3f}")
     for mo in s["modes"]:
         if mo.get("probability"):
             print(f"  p = {mo['probability']:.3f}: impact {mo['impact_time_median']:8.3f} d "
@@ -105,7 +108,8 @@ for ax, (key, res) in zip(axes, fits.items(), strict=True):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_ylabel("density [1/d]", fontsize=8)
-    ax.set_title(f"campaign {key}", fontsize=9)
+    ax.set_title(f"campaign {key}: P(early branch, impact < 30 d before) = {early[key]:.2f}",
+                 fontsize=9)
     ax.legend(fontsize=7)
 axes[-1].set_xlabel("age at the last epoch (time since the impact) [d]")
 fig.suptitle("Silicate collision cloud: one a2 level, two ages", fontsize=10)

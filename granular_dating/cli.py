@@ -56,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except KeyboardInterrupt:
-        print("granular-dating: interrupted", file=sys.stderr)
+        hint = getattr(args, "interrupt_hint", None)
+        extra = f"; {hint(args)}" if hint is not None else ""
+        print(f"granular-dating {args.command}: interrupted{extra}", file=sys.stderr)
         return 130
     except (ValueError, OSError, KeyError) as exc:
         if args.debug:

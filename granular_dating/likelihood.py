@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -281,12 +282,12 @@ class DataArrays:
             cov=None if cov is None else np.asarray(cov, dtype=float).copy(),
         )
 
-    @property
+    @cached_property
     def has_a2(self) -> np.ndarray:
         """Mask of epochs where ``a2`` is measured."""
         return np.isfinite(self.a2) & np.isfinite(self.a2_err) & (self.a2_err > 0)
 
-    @property
+    @cached_property
     def has_temperature(self) -> np.ndarray:
         """Mask of epochs where ``T`` is measured."""
         return (
@@ -294,6 +295,42 @@ class DataArrays:
             & np.isfinite(self.temperature_err)
             & (self.temperature_err > 0)
         )
+
+    @cached_property
+    def gauss_terms(self) -> _GaussTerms:
+        """Index arrays and normalisation constants of the Gaussian likelihood (cached)."""
+        ma, mt = self.has_a2, self.has_temperature
+        both = ma & mt if self.cov is not None else np.zeros_like(ma)
+        ia = np.flatnonzero(ma & ~both)
+        it = np.flatnonzero(mt & ~both)
+        ib = np.flatnonzero(both)
+        const = -(np.sum(np.log(self.a2_err[ia])) + 0.5 * _LOG_2PI * ia.size)
+        const -= np.sum(np.log(self.temperature_err[it])) + 0.5 * _LOG_2PI * it.size
+        inv = np.zeros((ib.size, 2, 2))
+        if ib.size:
+            cov = self.cov[ib]
+            inv = np.linalg.inv(cov)
+            const -= 0.5 * float(np.sum(np.linalg.slogdet(cov)[1])) + _LOG_2PI * ib.size
+        return _GaussTerms(ia, 1.0 / self.a2_err[ia], self.a2[ia], it,
+                           1.0 / self.temperature_err[it], self.temperature[it], ib,
+                           self.a2[ib], self.temperature[ib], inv, float(const))
+
+
+@dataclass(frozen=True)
+class _GaussTerms:
+    """Precomputed pieces of the Gaussian log likelihood (see ``DataArrays.gauss_terms``)."""
+
+    ia: np.ndarray
+    inv_a2_err: np.ndarray
+    a2: np.ndarray
+    it: np.ndarray
+    inv_t_err: np.ndarray
+    t: np.ndarray
+    ib: np.ndarray
+    a2_b: np.ndarray
+    t_b: np.ndarray
+    inv_cov: np.ndarray
+    const: float
 
 
 @dataclass(frozen=True)
@@ -328,8 +365,13 @@ class LogPosterior:
     model: str
     model_options: dict[str, Any] = field(default_factory=dict)
     impact_range: tuple[float, float] = (-np.inf, np.inf)
-    delta_range: tuple[float, float] = (0.0, 0.5)
+    delta_range: tuple[float, float] | None = None
     t_max: float = 1e15
+
+    def __post_init__(self) -> None:
+        if self.delta_range is None:  # the model's own domain (with the table's base)
+            object.__setattr__(self, "delta_range",
+                               model_delta_range(self.model, self.model_options))
 
     def __call__(self, theta: np.ndarray) -> np.ndarray | float:
         theta = np.asarray(theta, dtype=float)
@@ -402,35 +444,35 @@ class LogPosterior:
         sub = {k: v[good] for k, v in par.items()}
         try:
             a2m, tm = self.predict(sub)
-        except InputError as exc:  # a model refusing a point: outside its domain
-            log.debug("forward model refused a walker: %s", exc)
+        except InputError as exc:  # a model refusing a point: find which, refuse it alone
+            log.debug("forward model refused a batch: %s", exc)
+            idx = np.flatnonzero(good)
+            for k, i in enumerate(idx):
+                one = {key: v[k:k + 1] for key, v in sub.items()}
+                try:
+                    a2m, tm = self.predict(one)
+                except InputError:
+                    continue
+                out[i] = self._gauss(a2m, tm)[0]
             return out
         out[good] = self._gauss(a2m, tm)
         return out
 
     def _gauss(self, a2m: np.ndarray, tm: np.ndarray) -> np.ndarray:
-        d = self.data
-        ma, mt = d.has_a2, d.has_temperature
-        both = ma & mt if d.cov is not None else np.zeros_like(ma)
-        total = np.zeros(a2m.shape[0])
-        only_a = ma & ~both
-        if np.any(only_a):
-            r = (a2m[:, only_a] - d.a2[only_a]) / d.a2_err[only_a]
-            total -= 0.5 * np.sum(r * r, axis=1)
-            total -= np.sum(np.log(d.a2_err[only_a])) + 0.5 * _LOG_2PI * only_a.sum()
-        only_t = mt & ~both
-        if np.any(only_t):
-            r = (tm[:, only_t] - d.temperature[only_t]) / d.temperature_err[only_t]
-            total -= 0.5 * np.sum(r * r, axis=1)
-            total -= np.sum(np.log(d.temperature_err[only_t])) + 0.5 * _LOG_2PI * only_t.sum()
-        if np.any(both):
-            cov = d.cov[both]
-            inv = np.linalg.inv(cov)
-            _, logdet = np.linalg.slogdet(cov)
-            ra = a2m[:, both] - d.a2[both]
-            rt = tm[:, both] - d.temperature[both]
-            chi2 = (inv[:, 0, 0] * ra * ra + 2 * inv[:, 0, 1] * ra * rt + inv[:, 1, 1] * rt * rt)
-            total -= 0.5 * np.sum(chi2, axis=1) + 0.5 * np.sum(logdet) + _LOG_2PI * both.sum()
+        g = self.data.gauss_terms
+        total = np.full(a2m.shape[0], g.const)
+        if g.ia.size:
+            r = (a2m[:, g.ia] - g.a2) * g.inv_a2_err
+            total -= 0.5 * np.einsum("ij,ij->i", r, r)
+        if g.it.size:
+            r = (tm[:, g.it] - g.t) * g.inv_t_err
+            total -= 0.5 * np.einsum("ij,ij->i", r, r)
+        if g.ib.size:
+            ra = a2m[:, g.ib] - g.a2_b
+            rt = tm[:, g.ib] - g.t_b
+            inv = g.inv_cov
+            chi2 = inv[:, 0, 0] * ra * ra + 2 * inv[:, 0, 1] * ra * rt + inv[:, 1, 1] * rt * rt
+            total -= 0.5 * np.sum(chi2, axis=1)
         total[~np.isfinite(total)] = -np.inf
         return total
 
@@ -446,14 +488,21 @@ class LogPosterior:
                             self.impact_range, self.delta_range, self.t_max)
 
 
-def model_delta_range(model: str) -> tuple[float, float]:
-    """The ``delta`` domain of a forward model (from its :class:`ModelSpec`)."""
+def model_delta_range(model: str, options: dict[str, Any] | None = None
+                      ) -> tuple[float, float]:
+    """The ``delta`` domain of a forward model (its :class:`ModelSpec`; for ``"table"`` also
+    that of its base model, so that a walker outside it is refused alone)."""
     from .kinetics import MODELS
 
     spec = MODELS.get(model)
     if spec is None:
         return (0.0, 0.5)
     lo, hi = spec.delta_range
+    base = (options or {}).get("base")
+    if model == "table":
+        base_spec = MODELS.get(base or "sonine2")
+        if base_spec is not None:
+            lo, hi = max(lo, base_spec.delta_range[0]), min(hi, base_spec.delta_range[1])
     return float(lo), float(hi)
 
 

@@ -55,7 +55,18 @@ MIN_SAMPLES: int = 10
 #: Below this many grains per epoch the Gaussian error model of the estimate is rough (logged).
 FEW_SAMPLES: int = 200
 
-_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+#: Most epochs of one observation set (docs/limits.md).
+MAX_EPOCHS: int = 10_000
+
+#: Most grains per epoch of raw velocity samples (docs/limits.md; 240 MB of 3-D velocities).
+MAX_SAMPLES_PER_EPOCH: int = 10**7
+
+#: Largest observations CSV file read (bytes; docs/limits.md).
+MAX_CSV_BYTES: int = 64 * 2**20
+
+# A decimal number.  Unambiguous and possessive, so that a non-number is refused in time
+# linear in its length (``\d+\.?\d*`` backtracks quadratically on "111...1x").
+_NUMBER = re.compile(r"[+-]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][+-]?+\d++)?+")
 
 
 # --------------------------------------------------------------------------------------
@@ -121,6 +132,9 @@ class Observations:
         n = t.size
         if n == 0:
             raise InputError(f"{where}time must have at least one epoch")
+        if n > MAX_EPOCHS:
+            raise InputError(f"{where}time: {n} epochs; the number of epochs must be in "
+                             f"[1, {MAX_EPOCHS}] (MAX_EPOCHS, docs/limits.md)")
         if not np.all(np.isfinite(t)):
             raise InputError(f"{where}time must be finite numbers")
         if n > 1 and not np.all(np.diff(t) > 0):
@@ -292,7 +306,11 @@ def read_csv(
     src = str(path)
     tu = _as_unit(time_unit, "time_unit", u.s, f"{src}: ")
     Tu = _as_unit(temperature_unit, "temperature_unit", u.m**2 / u.s**2, f"{src}: ")
-    raw = path.read_bytes()
+    with path.open("rb") as fh:
+        raw = fh.read(MAX_CSV_BYTES + 1)
+    if len(raw) > MAX_CSV_BYTES:
+        raise InputError(f"{src}: larger than {MAX_CSV_BYTES} bytes (MAX_CSV_BYTES, "
+                         "docs/limits.md); not an observations file")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -396,7 +414,7 @@ def _parse_cell(cell: str, src: str, line: int, col: str) -> float:
         if col == "time":
             raise InputError(f"{src}, line {line}, column 'time': empty; every row needs a time")
         return math.nan
-    if not _NUMBER.match(s):
+    if not _NUMBER.fullmatch(s):
         low = s.lower().lstrip("+-")
         what = ("NaN/infinity is not allowed (leave the cell empty for 'not measured')"
                 if low in ("nan", "inf", "infinity") else "not a number")
@@ -484,6 +502,14 @@ def _components(samples: Any, kind: str, where: str = "samples") -> np.ndarray:
         raise InputError(f"{where}: need at least {MIN_SAMPLES} grains per epoch, got "
                          f"{v.shape[0]}")
     return v
+
+
+def _check_grains(n: int, where: str) -> None:
+    """Refuse an epoch of ``n`` grains outside ``[MIN_SAMPLES, MAX_SAMPLES_PER_EPOCH]``."""
+    if n > MAX_SAMPLES_PER_EPOCH:
+        raise InputError(f"{where}: {n} grains; the number of grains per epoch must be in "
+                         f"[{MIN_SAMPLES}, {MAX_SAMPLES_PER_EPOCH}] (MAX_SAMPLES_PER_EPOCH, "
+                         "docs/limits.md)")
 
 
 def _moment_estimates(m2: np.ndarray, m4: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:

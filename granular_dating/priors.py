@@ -366,7 +366,12 @@ def _parse_value(value: Any, key: str, where: str) -> u.Quantity:
     if isinstance(value, bool):
         raise InputError(f"{where}.{key}: must be a number or a quantity string, got {value!r}")
     if isinstance(value, int | float):
-        return u.Quantity(float(value))  # a bare number: in the parameter's unit
+        try:
+            x = float(value)
+        except OverflowError:  # a TOML integer beyond the float range
+            raise InputError(f"{where}.{key}: {str(value)[:20]}... is too large for a float "
+                             "(must be finite, |x| < 1.8e308)") from None
+        return u.Quantity(x)  # a bare number: in the parameter's unit
     if isinstance(value, u.Quantity):
         return value
     if isinstance(value, str):

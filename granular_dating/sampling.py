@@ -97,7 +97,7 @@ class SamplerSettings:
 
     nwalkers: int = 32
     max_steps: int = 20000
-    check_every: int = 500
+    check_every: int = 100
     n_tau: float = 50.0
     tau_rtol: float = 0.01
     rhat_max: float = 1.01
@@ -594,12 +594,14 @@ def burn_in(steps: int, tau: np.ndarray) -> int:
     return int(min(steps // 2, max(math.ceil(2 * t), steps // 10)))
 
 
-def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | None = None
-             ) -> Diagnostics:
+def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | None = None,
+             *, full: bool = True) -> Diagnostics:
     """Convergence diagnostics of an ensemble chain ``(steps, W, d)``.
 
     The stability of ``tau`` is measured against the estimate from the chain truncated
     ``check_every`` steps earlier (recomputed, so the answer depends on the chain alone).
+    With ``full=False`` the rank-normalised R-hat and bulk ESS (the expensive part) are only
+    computed once the autocorrelation criteria hold; until then they are reported as NaN.
     """
     import arviz_stats
 
@@ -614,7 +616,12 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
         change = math.inf
     discard = burn_in(steps, tau)
     post = np.swapaxes(chain[discard:], 0, 1)  # (W, draws, d)
-    if post.shape[1] >= 4:
+    tau_ok = bool(np.all(np.isfinite(tau)) and steps > settings.n_tau * np.max(tau)
+                  and change < settings.tau_rtol)
+    if not full and not tau_ok:
+        rhat = np.full(chain.shape[2], np.nan)
+        ess = np.full(chain.shape[2], np.nan)
+    elif post.shape[1] >= 4:
         rhat = np.asarray(arviz_stats.rhat(post, chain_axis=0, draw_axis=1), dtype=float)
         ess = np.asarray(arviz_stats.ess(post, chain_axis=0, draw_axis=1), dtype=float)
     else:
@@ -629,11 +636,14 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
     if not change < settings.tau_rtol:
         reasons.append(f"autocorrelation time not stable to {settings.tau_rtol:g} "
                        f"(change {change:.3g})")
-    if not np.all(rhat < settings.rhat_max):
-        reasons.append(f"R-hat {np.max(rhat):.4f} >= {settings.rhat_max:g}")
-    ess_min = np.minimum(ess, ess_tau)
-    if not np.all(ess_min >= settings.ess_min):
-        reasons.append(f"bulk ESS {np.min(ess_min):.0f} < {settings.ess_min:g}")
+    if np.all(np.isnan(rhat)) and not tau_ok:
+        reasons.append("R-hat and ESS not computed before the autocorrelation criteria hold")
+    else:
+        if not np.all(rhat < settings.rhat_max):
+            reasons.append(f"R-hat {np.max(rhat):.4f} >= {settings.rhat_max:g}")
+        ess_min = np.minimum(ess, ess_tau)
+        if not np.all(ess_min >= settings.ess_min):
+            reasons.append(f"bulk ESS {np.min(ess_min):.0f} < {settings.ess_min:g}")
     return Diagnostics(steps, tau, change, discard, rhat, ess, ess_tau, not reasons, reasons)
 
 
@@ -642,8 +652,8 @@ def default_moves() -> list[tuple[Any, float]]:
     import emcee
 
     return [
-        (emcee.moves.DEMove(), 0.6),
-        (emcee.moves.DESnookerMove(), 0.2),
+        (emcee.moves.DEMove(), 0.7),
+        (emcee.moves.DESnookerMove(), 0.1),
         (emcee.moves.StretchMove(), 0.2),
     ]
 
@@ -791,7 +801,7 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
             for _ in sampler.sample(start, iterations=n, store=True):
                 bar.update(1)
             it = backend.iteration
-            diag = diagnose(backend.get_chain(), settings)
+            diag = diagnose(backend.get_chain(), settings, full=it >= settings.max_steps)
             bar.set_postfix_str(f"tau={np.max(diag.tau):.3g}")
             if diag.converged or it >= settings.max_steps:
                 break
@@ -1034,9 +1044,9 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     t_max = float(min(T_MAX, t_window / tc_lo)) if np.isfinite(t_window) else T_MAX
     name, info = resolve_model(model, {"delta_range": tuple(float(x) for x in prior_delta),
                                        "t_max": t_max}, tolerance)
-    dlo, dhi = model_delta_range(name)
     # "auto" may choose options too (e.g. the table's base model); explicit ones win
     model_options = {**dict(info.get("options") or {}), **dict(model_options or {})}
+    dlo, dhi = model_delta_range(name, model_options)
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
     return logpost, info, pri, obs, nd

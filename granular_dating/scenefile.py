@@ -46,6 +46,9 @@ KNOWN_MODELS: tuple[str, ...] = (
 #: Arrays of a raw-samples ``.npz`` file.
 NPZ_ARRAYS: tuple[str, ...] = ("time", "velocity", "epoch")
 
+#: Largest scene file read (bytes); docs/limits.md.
+MAX_TOML_BYTES: int = 1 << 20
+
 
 @dataclass(frozen=True, eq=False)
 class SceneConfig:
@@ -149,8 +152,13 @@ def load_scene(path: str | Path) -> SceneConfig:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
+    """Parse a scene file (UTF-8, at most :data:`MAX_TOML_BYTES` bytes) into a dict."""
     src = str(path)
-    raw = path.read_bytes()
+    with path.open("rb") as fh:
+        raw = fh.read(MAX_TOML_BYTES + 1)
+    if len(raw) > MAX_TOML_BYTES:
+        raise InputError(f"{src}: larger than {MAX_TOML_BYTES} bytes; not a scene file "
+                         "(docs/limits.md)")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -160,6 +168,9 @@ def _read_toml(path: Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{src}: not a valid TOML file: {err}") from None
+    except RecursionError:
+        raise InputError(f"{src}: not a valid scene file: arrays or tables nested too "
+                         "deeply") from None
 
 
 def _table(value: Any, key: str, src: str) -> dict[str, Any]:
@@ -188,7 +199,12 @@ def _quantity(value: Any, unit: u.UnitBase, where: str) -> u.Quantity:
     if isinstance(value, bool):
         raise InputError(f"{where}: must be a quantity string like \"100 m-3\", got {value!r}")
     if isinstance(value, int | float):
-        q = u.Quantity(float(value), unit)
+        try:
+            x = float(value)
+        except OverflowError:  # a TOML integer beyond the float range
+            raise InputError(f"{where}: {str(value)[:20]}... is too large for a float (must "
+                             "be finite, |x| < 1.8e308)") from None
+        q = u.Quantity(x, unit)
     elif isinstance(value, str):
         try:
             q = u.Quantity(value)
@@ -257,7 +273,12 @@ def _observations(value: Any, scene: Path) -> Observations:
     if not isinstance(rel, str) or not rel:
         raise InputError(f"{where} {key}: must be a file name, got {rel!r}")
     data = (scene.parent / rel) if not Path(rel).is_absolute() else Path(rel)
-    if not data.is_file():
+    try:
+        found = data.is_file()
+    except OSError as err:  # e.g. ENAMETOOLONG, EACCES on a parent directory
+        raise InputError(f"{where} {key}: cannot use {_short(str(data))!r}: "
+                         f"{err.strerror or err}") from None
+    if not found:
         raise InputError(f"{where} {key}: {str(data)!r} not found (paths are relative to the "
                          "scene file)")
     if has_file:
@@ -275,6 +296,11 @@ def _observations(value: Any, scene: Path) -> Observations:
     temperature_unit = Tu if "temperature_unit" in obs else None
     return read_samples_npz(data, kind=kind, time_unit=tu, velocity_unit=vu,
                             temperature_unit=temperature_unit)
+
+
+def _short(text: str, limit: int = 120) -> str:
+    """``text`` cut to ``limit`` characters (with an ellipsis) for one-line messages."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def read_samples_npz(

@@ -176,9 +176,6 @@ def test_force_starts_again_and_overwrites(reference, tmp_path):
     _assert_same_chain(chain_record(out / "checkpoint.h5"), reference["chain"])
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: cli.main (KeyboardInterrupt) prints only "
-                   "'granular-dating: interrupted'; it must say that the checkpoint is saved "
-                   "and how to resume (granular-dating fit SCENE --out DIR --resume)")
 def test_ctrl_c_says_how_to_resume(interrupted):
     err = interrupted["proc"].stderr
     assert "--resume" in err and "checkpoint" in err

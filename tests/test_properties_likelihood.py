@@ -164,13 +164,7 @@ def _simple_posterior(model: str) -> LogPosterior:
     return LogPosterior(make_space(pri), DataArrays.from_observations(obs), model)
 
 
-@pytest.mark.parametrize("model", [
-    "linear",
-    pytest.param("table", marks=pytest.mark.xfail(
-        strict=True, reason="BUG: kinetics.MODELS['table'].delta_range is (1e-12, 0.5) but "
-        "table.solve_batch refuses delta > 0.3 (its base sonine2's range), and "
-        "LogPosterior.log_likelihood_physical then returns -inf for the WHOLE batch")),
-])
+@pytest.mark.parametrize("model", ["linear", "table"])
 def test_one_refused_walker_does_not_poison_the_batch(model):
     lp = _simple_posterior(model)
     good = lp.space.from_physical({"impact_time": -1.0, "delta": 0.1, "tau_c0": 1.0})
@@ -178,7 +172,13 @@ def test_one_refused_walker_does_not_poison_the_batch(model):
     alone = lp(good)
     assert math.isfinite(alone)
     batch = lp(np.stack([good, edge]))
-    # delta = 0.4 is inside the declared domain (0, 0.5) of every model but "sonine2": the
-    # other walker's density must not depend on it, and the edge walker must be finite too
+    # delta = 0.4 is inside the domain of "linear" (0.5) but outside that of the table of
+    # "sonine2" (0.3, its base model's range, which LogPosterior takes as its own): the other
+    # walker's density must not depend on it, and the edge walker gets what it gets alone
     assert batch[0] == alone
-    assert math.isfinite(batch[1])
+    assert batch[1] == lp(edge)
+    assert math.isfinite(batch[1]) == (model == "linear")
+    # and a forward model refusing one walker inside a batch refuses it alone
+    wide = LogPosterior(lp.space, lp.data, model, delta_range=(0.0, 0.5))
+    both = wide(np.stack([good, edge]))
+    assert both[0] == alone and (math.isfinite(both[1]) == (model == "linear"))

@@ -40,7 +40,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true",
                    help="overwrite an existing results directory (and its checkpoint)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, interrupt_hint=interrupt_hint)
+
+
+def interrupt_hint(args: argparse.Namespace) -> str:
+    """What Ctrl-C tells the user (the checkpoint is current after every step)."""
+    ck = Path(args.out) / CHECKPOINT
+    return (f"the checkpoint {ck} is saved; continue with: "
+            f"granular-dating fit {args.scene} --out {args.out} --resume")
 
 
 def run(args: argparse.Namespace) -> int:
