@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 
 from . import __version__
@@ -42,8 +43,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Single-threaded BLAS for the command line: every linear-algebra call in a fit is tiny
+#: (4x4), and a multi-threaded OpenBLAS spends ~10x longer synchronising threads than
+#: computing (measured: L-BFGS-B 6 ms -> 0.6 ms per optimisation, the demo fit 12 s -> 7 s
+#: on 2 cores).  Set before numpy is imported; the user's own settings win.
+BLAS_THREAD_VARIABLES: tuple[str, ...] = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                          "MKL_NUM_THREADS")
+
+
+def single_threaded_blas() -> None:
+    """Default the BLAS thread pools to one thread (only effective before numpy loads)."""
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``granular-dating`` console script."""
+    single_threaded_blas()
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(

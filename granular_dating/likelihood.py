@@ -112,18 +112,48 @@ class ParameterSpace:
             cols.append(x)
         return np.stack(np.broadcast_arrays(*cols), axis=-1)
 
+    @cached_property
+    def _flat_columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, tuple[int, ...]]:
+        """Columns whose prior density is constant in the sampling variable on an interval.
+
+        A uniform prior on a plain variable, or a log-uniform one on a log variable: the
+        density of the sampling variable is then a constant on ``[a, b]``.  Returns the
+        column indices, ``a``, ``b``, the sum of the constants and the other columns.
+        """
+        from .priors import LogUniform, Uniform
+
+        cols, lows, highs, const, rest = [], [], [], 0.0, []
+        for j, (name, prior, is_log) in enumerate(
+            zip(self.names, self.priors, self.log_scale, strict=True)
+        ):
+            plain_uniform = isinstance(prior, Uniform) and not is_log
+            log_uniform = isinstance(prior, LogUniform) and is_log
+            if (plain_uniform or log_uniform) and not (self.origin and name == "impact_time"):
+                lo, hi = prior.support
+                a, b = (np.log(lo), np.log(hi)) if log_uniform else (lo, hi)
+                cols.append(j)
+                lows.append(a)
+                highs.append(b)
+                const -= float(np.log(b - a))
+            else:
+                rest.append(j)
+        return np.array(cols, dtype=int), np.array(lows), np.array(highs), const, tuple(rest)
+
     def log_prior(self, theta: np.ndarray) -> np.ndarray:
         """Log prior density of the *sampling variables* (with the log-transform Jacobian)."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         fin = np.all(np.isfinite(theta), axis=1)
         safe = np.where(fin[:, None], theta, 0.0)
-        par = self.to_physical(safe)
-        total = np.zeros(theta.shape[0])
-        for j, (name, prior, is_log) in enumerate(
-            zip(self.names, self.priors, self.log_scale, strict=True)
-        ):
-            lp = np.asarray(prior.logpdf(par[name]), dtype=float)
-            total = total + (lp + safe[:, j] if is_log else lp)
+        cols, lows, highs, const, rest = self._flat_columns
+        total = np.full(theta.shape[0], const)
+        if cols.size:
+            sub = safe[:, cols]
+            total[~np.all((sub >= lows) & (sub <= highs), axis=1)] = -np.inf
+        if rest:
+            par = self.to_physical(safe)
+            for j in rest:
+                lp = np.asarray(self.priors[j].logpdf(par[self.names[j]]), dtype=float)
+                total = total + (lp + safe[:, j] if self.log_scale[j] else lp)
         total[~fin | ~np.isfinite(total)] = -np.inf
         return total
 
@@ -434,14 +464,15 @@ class LogPosterior:
         """Gaussian log likelihood for physical parameters (arrays (W,)); ``-inf`` if invalid."""
         d = self.data
         ti = par["impact_time"]
-        tau = (d.time[None, :] - ti[:, None]) / par["tau_c0"][:, None]
         w = ti.shape[0]
-        bad = np.any(tau > self.t_max, axis=1) | np.any(tau < 0, axis=1)
+        # tau is monotone in the epochs: its extremes are at the first and last epoch
+        tau_first = (d.time[0] - ti) / par["tau_c0"]
+        tau_last = (d.time[-1] - ti) / par["tau_c0"]
+        good = (tau_first >= 0) & (tau_last <= self.t_max)
         out = np.full(w, -np.inf)
-        good = ~bad
         if not np.any(good):
             return out
-        sub = {k: v[good] for k, v in par.items()}
+        sub = par if good.all() else {k: v[good] for k, v in par.items()}
         try:
             a2m, tm = self.predict(sub)
         except InputError as exc:  # a model refusing a point: find which, refuse it alone

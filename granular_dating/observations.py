@@ -482,10 +482,15 @@ def write_csv(obs: Observations, path: str | Path, *, comment: str = "") -> Path
 def _components(samples: Any, kind: str, where: str = "samples") -> np.ndarray:
     """``samples`` as a float array of shape ``(n, d)`` for ``kind``."""
     d = SAMPLE_KINDS[kind]
+    shape = getattr(samples, "shape", None)
+    if shape:  # an array already: refuse before copying it
+        _check_grains(int(shape[0]), where)
     try:
         v = np.array(samples, dtype=float)
     except (TypeError, ValueError):
         raise InputError(f"{where} must be an array of velocities (numbers)") from None
+    if v.ndim:
+        _check_grains(int(v.shape[0]), where)
     if d == 1 and v.ndim == 2 and v.shape[1] == 1:
         v = v[:, 0]
     if d == 1:
@@ -754,6 +759,9 @@ def from_samples(
     t = _to_plain(times, tu, "times", where)
     if t.ndim != 1 or t.size == 0:
         raise InputError(f"{where}times must be a non-empty 1-D array")
+    if t.size > MAX_EPOCHS:
+        raise InputError(f"{where}times: {t.size} epochs; the number of epochs must be in "
+                         f"[1, {MAX_EPOCHS}] (MAX_EPOCHS, docs/limits.md)")
     if not np.all(np.isfinite(t)):
         raise InputError(f"{where}times must be finite")
     if isinstance(samples, np.ndarray) and samples.dtype != object:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import tomllib
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
+from . import observations as _observations_mod
 from . import priors as _priors
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
 from .validation import InputError
@@ -48,6 +50,11 @@ NPZ_ARRAYS: tuple[str, ...] = ("time", "velocity", "epoch")
 
 #: Largest scene file read (bytes); docs/limits.md.
 MAX_TOML_BYTES: int = 1 << 20
+
+#: Most grains (rows of ``velocity``) in a raw-samples ``.npz`` file, all epochs together
+#: (2.4 GB of 3-D float64 velocities); docs/limits.md.  The epochs are limited by
+#: ``observations.MAX_EPOCHS``, the grains per epoch by ``observations.MAX_SAMPLES_PER_EPOCH``.
+MAX_NPZ_GRAINS: int = 10**8
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,21 +323,31 @@ def read_samples_npz(
     Layout (``docs/formats.md``): ``time`` shape ``(E,)``, the epochs; ``velocity`` shape
     ``(N, 3)`` (``kind="3d"``), ``(N, 2)`` (``"2d"``) or ``(N,)`` (``"los"``), the
     velocities of all grains; ``epoch`` shape ``(N,)`` integers in ``[0, E)``, the epoch
-    of each grain.  No other arrays; no pickled objects.
+    of each grain.  No other arrays; no pickled objects.  At most
+    ``observations.MAX_EPOCHS`` epochs and :data:`MAX_NPZ_GRAINS` grains, checked from the
+    array headers before anything is loaded (docs/limits.md).
     """
     path = Path(path)
     src = str(path)
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
-    except (ValueError, OSError) as err:
+        npz = np.load(path, allow_pickle=False)
+        if not isinstance(npz, np.lib.npyio.NpzFile):
+            raise ValueError("a single array, not an .npz archive")
+        with npz:
+            for k in npz.files:
+                if k not in NPZ_ARRAYS:
+                    raise InputError(f"{src}: unknown array {k!r}; expected "
+                                     f"{', '.join(NPZ_ARRAYS)}")
+            for k in NPZ_ARRAYS:
+                if k not in npz.files:
+                    raise InputError(f"{src}: missing array {k!r} (need "
+                                     f"{', '.join(NPZ_ARRAYS)})")
+            _check_npz_shapes({k: _npz_shape(npz, k) for k in NPZ_ARRAYS}, src)
+            arrays = {k: npz[k] for k in NPZ_ARRAYS}
+    except InputError:
+        raise
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as err:
         raise InputError(f"{src}: not a readable .npz file of arrays ({err})") from None
-    for k in arrays:
-        if k not in NPZ_ARRAYS:
-            raise InputError(f"{src}: unknown array {k!r}; expected {', '.join(NPZ_ARRAYS)}")
-    for k in NPZ_ARRAYS:
-        if k not in arrays:
-            raise InputError(f"{src}: missing array {k!r} (need {', '.join(NPZ_ARRAYS)})")
     t, v, e = arrays["time"], arrays["velocity"], arrays["epoch"]
     if t.ndim != 1 or t.size == 0 or t.dtype.kind not in "fiu":
         raise InputError(f"{src}: array 'time' must be a non-empty 1-D numeric array")
@@ -345,6 +362,34 @@ def read_samples_npz(
     return from_samples(t, samples, kind=kind, time_unit=time_unit,
                         velocity_unit=velocity_unit, temperature_unit=temperature_unit,
                         source=src)
+
+
+def _npz_shape(npz: Any, key: str) -> tuple[int, ...]:
+    """Shape of array ``key`` of an open ``NpzFile``, from its ``.npy`` header only."""
+    member = key + ".npy" if key + ".npy" in npz.zip.namelist() else key
+    with npz.zip.open(member) as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, _, _ = np.lib.format.read_array_header_1_0(fh)
+        else:
+            shape, _, _ = np.lib.format.read_array_header_2_0(fh)
+    return tuple(int(x) for x in shape)
+
+
+def _check_npz_shapes(shapes: Mapping[str, tuple[int, ...]], src: str) -> None:
+    """Refuse arrays beyond the size limits before they are loaded (docs/limits.md)."""
+    max_epochs = _observations_mod.MAX_EPOCHS
+    n_t = int(np.prod(shapes["time"]))
+    if n_t > max_epochs:
+        raise InputError(f"{src}: array 'time' has {n_t} epochs; the number of epochs must be "
+                         f"in [1, {max_epochs}] (MAX_EPOCHS, docs/limits.md)")
+    for k in ("velocity", "epoch"):
+        sh = shapes[k]
+        rows = sh[0] if sh else 1
+        if rows > MAX_NPZ_GRAINS or len(sh) > 2 or (len(sh) == 2 and sh[1] > 3):
+            raise InputError(f"{src}: array {k!r} has shape {sh}; at most {MAX_NPZ_GRAINS} "
+                             "grains (MAX_NPZ_GRAINS, docs/limits.md) of at most 3 "
+                             "components")
 
 
 def write_samples_npz(path: str | Path, times: Any, samples: list[Any]) -> Path:
