@@ -79,7 +79,9 @@ def _cli_help_directive():
             buf = io.StringIO()
             os.environ["COLUMNS"] = "92"
             parser.print_help(buf)
-            return [nodes.literal_block(buf.getvalue(), buf.getvalue())]
+            block = nodes.literal_block(buf.getvalue(), buf.getvalue())
+            block["language"] = "text"
+            return [block]
 
     return CliHelp
 

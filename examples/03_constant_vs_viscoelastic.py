@@ -6,7 +6,7 @@ Scene -> data -> fit -> plots:
    docs/scenes.md: glass grains of radius 0.5 mm, 1 per m^3, dispersion 0.3 m/s, so
    delta = 0.061 and tau_c(0) = 5.4 d).  Material V is that viscoelastic glass; material C
    is a hypothetical grain with a speed-independent restitution eps = 0.8 (Haff's gas);
-2. the data: both clouds are observed every 10 d for 200 d from 30 d after the impact
+2. the data: both clouds are observed every 4 d for 100 d from 5 d after the impact
    (a2 to 1e-3, T to 1 %);
 3. the fits: each cloud with the viscoelastic model and with the constant-eps model
    ("haff", eps from the measured mean a2 through van Noije & Ernst's formula).  For the
@@ -34,7 +34,7 @@ from _common import sampler, setup  # noqa: E402
 
 import granular_dating as gd  # noqa: E402
 from granular_dating import demo, plots  # noqa: E402
-from granular_dating.kinetics.haff import a2_van_noije_ernst  # noqa: E402
+from granular_dating.kinetics.haff import a2_van_noije_ernst, inverse_haff_time  # noqa: E402
 from granular_dating.likelihood import forward_batch  # noqa: E402
 from granular_dating.observations import Observations  # noqa: E402
 from granular_dating.priors import LogUniform, Uniform  # noqa: E402
@@ -48,8 +48,8 @@ cloud = preset_cloud("debris_disk")
 visco, visco_opt = demo.demo_model()
 EPS = 0.8
 tc, T0 = cloud.tau_c0.to_value(u.d), cloud.initial_temperature.to_value(u.m**2 / u.s**2)
-impact = -30.0
-times = np.arange(0.0, 201.0, 10.0)
+impact = -5.0
+times = np.arange(0.0, 101.0, 4.0)
 
 
 # 2. the data ---------------------------------------------------------------------------
@@ -72,9 +72,13 @@ priors = {"impact_time": Uniform(-1000.0, 0.0, unit="d", name="impact_time"),
 
 
 def eps_from_a2(a2: float) -> float:
-    """The eps in [0.8, 1) whose van Noije-Ernst a2 is closest to ``a2`` (a2(eps) falls from
-    -0.0126 at eps = 0.8 to its minimum -0.0155 near eps = 0.87, then rises to 0 at 1)."""
-    grid = np.linspace(0.8, 0.9999, 4000)
+    """The eps whose van Noije-Ernst a2 is closest to ``a2``, on the branch eps < 0.866.
+
+    a2(eps) has its minimum, -0.0155, at eps = 0.866: each a2 above it belongs to two eps,
+    and with tau_c(0) free both give the same fit (the cooling rate per collision is
+    absorbed in tau_c(0)); the more dissipative branch is taken.
+    """
+    grid = np.linspace(0.72, 0.866, 3000)
     return float(grid[np.argmin([(a2_van_noije_ernst(e) - a2) ** 2 for e in grid])])
 
 
@@ -99,7 +103,8 @@ for material, obs in data.items():
     for label, model, opt in (("viscoelastic", visco, visco_opt),
                               (f"constant eps = {eps:.3f}", "haff", {"epsilon": eps})):
         res = gd.fit(obs, priors, model=model, model_options=opt, seed=4,
-                     sampler=sampler(quick), scene=f"Example 3: {material}, {label} model")
+                     sampler=sampler(quick, max_steps=8000) if not quick else sampler(quick),
+                     scene=f"Example 3: {material}, {label} model")
         fits[(material, label)] = res
         p = res.summary()["parameters"]["impact_time"]
         table.append((material, label, waic(res, obs, model, opt), p))
@@ -109,6 +114,13 @@ for material, label, w, p in table:
     flag = "  prior-dominated" if p["prior_dominated"] else ""
     print(f"{material:18s} {label:24s} {w:10.1f}  {p['median']:8.1f} [{p['q05']:8.1f}, "
           f"{p['q95']:7.1f}]{flag}")
+res_c = fits[("C (constant eps)", table[3][1])]
+eps_c = float(table[3][1].split("=")[1])
+origin = res_c.draws("impact_time") - res_c.draws("tau_c0") / inverse_haff_time(eps_c)
+q = np.quantile(origin, [0.05, 0.5, 0.95])
+print(f"cloud C, constant-eps fit: the data fix the Haff origin t_i - tau_H = {q[1]:.1f} d "
+      f"[{q[0]:.1f}, {q[2]:.1f}]; the impact can be anywhere from there to the first epoch, "
+      "where the prior on T0 places it")
 for material in data:
     w = {lab: ww for mat, lab, ww, _ in table if mat == material}
     best = min(w, key=w.get)
@@ -118,7 +130,7 @@ for material in data:
 # 4. the plots --------------------------------------------------------------------------
 fig, axes = plt.subplots(2, 2, figsize=(9, 5.5), sharex=True)
 for ax, ((material, label), res) in zip(axes.ravel(), fits.items(), strict=True):
-    ax.hist(res.draws("impact_time"), bins=np.linspace(-1000, 0, 101), density=True,
+    ax.hist(res.draws("impact_time"), bins=np.linspace(-200, 0, 101), density=True,
             color="C0" if label == "viscoelastic" else "C1", alpha=0.75)
     ax.axvline(impact, color="C3", ls="--", label="truth")
     ax.set_title(f"cloud {material}\n{label} model", fontsize=9)

@@ -161,22 +161,33 @@ class Result:
 
     def save(self, out_dir: str | os.PathLike[str], *, force: bool = False,
              figures: bool = True) -> Path:
-        """Write ``posterior.nc``, ``summary.json`` and the figures into ``out_dir``.
+        """Write ``posterior.nc``, the figures and ``summary.json`` into ``out_dir``.
 
-        Each file is written to a temporary file and moved into place (``os.replace``).
-        Existing results are not overwritten unless ``force``.
+        Each file is written to a temporary file and moved into place (``os.replace``), in
+        that order: ``summary.json``, which says a result is complete, comes last, so a
+        failure (full disk, Ctrl-C) leaves either the old pair of files or a new
+        ``posterior.nc`` next to the old (or no) summary, never a new summary without its
+        posterior.  Existing results are not overwritten unless ``force``.
+
+        Raises
+        ------
+        InputError
+            If results exist and not ``force``.
+        OSError
+            One line naming the file (``[Errno 28] No space left on device (writing
+            .../posterior.nc)``); no temporary file is left behind.
         """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         for name in ("posterior.nc", "summary.json"):
             if (out / name).exists() and not force:
                 raise InputError(f"{out / name} exists; use force=True (--force) to overwrite")
-        _atomic_write(out / "summary.json",
-                      lambda p: Path(p).write_text(json.dumps(self._summary, indent=2) + "\n"))
         _atomic_write(out / "posterior.nc",
                       lambda p: self.data.to_netcdf(p, engine="h5netcdf"))
         if figures:
             write_figures(self, out)
+        _atomic_write(out / "summary.json",
+                      lambda p: Path(p).write_text(json.dumps(self._summary, indent=2) + "\n"))
         return out
 
     @classmethod
@@ -198,7 +209,17 @@ class Result:
 
 
 def _atomic_write(path: Path, writer: Any) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    """``writer(tmp)`` to a temporary file next to ``path``, then ``os.replace`` it there.
+
+    An ``OSError`` becomes one line naming ``path`` (h5py's messages are long and name the
+    temporary file); the temporary file is removed on any failure.
+    """
+    from .checkpoint import clear_os_error
+
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise clear_os_error(err, path, "writing") from None
     os.close(fd)
     try:
         writer(tmp)
@@ -206,6 +227,8 @@ def _atomic_write(path: Path, writer: Any) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
+    except OSError as err:
+        raise clear_os_error(err, path, "writing") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -670,8 +693,10 @@ def _axis_label(name: str, s: dict[str, Any]) -> str:
 def _save_fig(fig: Any, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    _atomic_write(path, lambda p: fig.savefig(p, dpi=110, format="png"))
-    plt.close(fig)
+    try:
+        _atomic_write(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
 
 
 __all__ = ["Result", "build_result", "write_figures", "quantities", "units_of",

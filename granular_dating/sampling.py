@@ -34,11 +34,11 @@ import os
 from collections.abc import Iterable
 from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .validation import InputError, check_scalar
 
@@ -47,12 +47,25 @@ log = logging.getLogger("granular_dating.sampling")
 #: Models tried, most accurate first, when ``model="auto"`` and ``kinetics.auto`` is missing.
 _AUTO_FALLBACK: tuple[str, ...] = ("boltzmann", "closure3", "closure", "sonine2", "linear")
 
-CHECKPOINT_FORMAT = 1
-
 
 # --------------------------------------------------------------------------------------
 # Settings
 # --------------------------------------------------------------------------------------
+
+#: Most walkers per ensemble (docs/limits.md).
+MAX_WALKERS: int = 10**4
+
+#: Largest ``max_steps`` (and ``check_every``).
+MAX_STEPS: int = 10**7
+
+#: Largest chain, ``nwalkers * max_steps`` (a 3.2 GB checkpoint per mode for 4 parameters).
+MAX_CHAIN: int = 10**8
+
+#: Largest ``max_draws``, ``n_prior_draws`` and ``evidence_draws``.
+MAX_DRAWS: int = 10**6
+
+#: Largest ``n_starts`` (optimisations of the multi-start).
+MAX_STARTS: int = 10**4
 
 
 @dataclass(frozen=True)
@@ -130,13 +143,20 @@ class SamplerSettings:
         return cls(**out).validated(where)
 
     def validated(self, where: str = "sampler") -> SamplerSettings:
-        """Check every value; return self."""
-        ints = {"nwalkers": 4, "max_steps": 1, "check_every": 1, "n_prior_draws": 1,
-                "n_starts": 1, "evidence_draws": 10, "max_draws": 10}
-        for name, low in ints.items():
+        """Check every value (ranges in ``docs/limits.md``); return self."""
+        ints = {"nwalkers": (4, MAX_WALKERS), "max_steps": (1, MAX_STEPS),
+                "check_every": (1, MAX_STEPS), "n_prior_draws": (1, MAX_DRAWS),
+                "n_starts": (1, MAX_STARTS), "evidence_draws": (10, MAX_DRAWS),
+                "max_draws": (10, MAX_DRAWS)}
+        for name, (low, high) in ints.items():
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-                raise InputError(f"{where}: {name} must be an integer >= {low}, got {v!r}")
+            if (isinstance(v, bool) or not isinstance(v, (int, np.integer))
+                    or not low <= v <= high):
+                raise InputError(f"{where}: {name} must be an integer in [{low}, {high}], "
+                                 f"got {v!r}")
+        if int(self.nwalkers) * int(self.max_steps) > MAX_CHAIN:
+            raise InputError(f"{where}: nwalkers * max_steps must be <= {MAX_CHAIN} "
+                             f"(MAX_CHAIN), got {self.nwalkers} * {self.max_steps}")
         check_scalar(f"{where}: n_tau", self.n_tau, low=1.0)
         check_scalar(f"{where}: tau_rtol", self.tau_rtol, low=0.0, low_inclusive=False)
         check_scalar(f"{where}: rhat_max", self.rhat_max, low=1.0, low_inclusive=False)
@@ -658,69 +678,7 @@ def default_moves() -> list[tuple[Any, float]]:
     ]
 
 
-# --------------------------------------------------------------------------------------
-# Checkpoint
-# --------------------------------------------------------------------------------------
-
-
-class Checkpoint:
-    """The HDF5 checkpoint of a fit: the multi-start result and one emcee group per mode.
-
-    Layout: attributes ``granular_dating_fingerprint``, ``granular_dating_format``, ``seed``
-    and ``modes`` (JSON) on the root group ``/``; the emcee ``HDFBackend`` groups ``mode_0``,
-    ``mode_1``, ... (``chain``, ``log_prob``, ``accepted`` and the random state after every
-    step).  Nothing else is stored, so a copy of the file is a complete record of the run.
-    """
-
-    def __init__(self, path: str | os.PathLike[str]) -> None:
-        self.path = Path(path)
-
-    def exists(self) -> bool:
-        """Whether the file exists and holds a started fit."""
-        if not self.path.is_file():
-            return False
-        import h5py
-
-        try:
-            with h5py.File(self.path, "r") as f:
-                return "granular_dating_fingerprint" in f.attrs
-        except OSError:
-            return False
-
-    def read_meta(self) -> dict[str, Any]:
-        """The stored fingerprint, seed and modes."""
-        import h5py
-
-        try:
-            with h5py.File(self.path, "r") as f:
-                a = f.attrs
-                return {
-                    "fingerprint": str(a["granular_dating_fingerprint"]),
-                    "seed": int(a["seed"]),
-                    "modes": [Mode.from_json(m) for m in json.loads(str(a["modes"]))],
-                }
-        except (OSError, KeyError) as exc:
-            raise InputError(f"checkpoint {self.path} is unreadable or incomplete ({exc}); "
-                             "start again without resume") from None
-
-    def write_meta(self, fingerprint: str, seed: int, modes: list[Mode]) -> None:
-        """Start a new checkpoint file (replacing any old one atomically)."""
-        import h5py
-
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with h5py.File(tmp, "w") as f:
-            f.attrs["granular_dating_format"] = CHECKPOINT_FORMAT
-            f.attrs["granular_dating_fingerprint"] = fingerprint
-            f.attrs["seed"] = int(seed)
-            f.attrs["modes"] = json.dumps([m.to_json() for m in modes])
-        os.replace(tmp, self.path)
-
-    def backend(self, k: int) -> Any:
-        """The emcee backend of mode ``k``."""
-        import emcee
-
-        return emcee.backends.HDFBackend(str(self.path), name=f"mode_{k}")
+# Checkpoint: granular_dating.checkpoint (Checkpoint is re-exported here)
 
 
 # --------------------------------------------------------------------------------------
@@ -1078,6 +1036,11 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     ss_multi, ss_init, ss_emcee, ss_post = np.random.SeedSequence(seed).spawn(4)
     fp = _fingerprint(logpost, pri, settings, seed, name)
     ck = Checkpoint(checkpoint) if checkpoint is not None else None
+    space_args = dict(nwalkers=settings.nwalkers, max_steps=settings.max_steps,
+                      ndim=space.ndim, max_draws=settings.max_draws,
+                      n_epochs=int(np.asarray(obs.time).size))
+    if ck is not None:  # refuse early (one mode) if the disk cannot even hold that
+        ck.ensure_space(**space_args)
     modes: list[Mode] | None = None
     if ck is not None and resume:
         if not ck.exists():
@@ -1091,7 +1054,10 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     if modes is None:
         modes = find_modes(logpost, settings, np.random.default_rng(ss_multi))
         if ck is not None:
+            ck.ensure_space(modes=[k for k, m in enumerate(modes) if m.sampled], **space_args)
             ck.write_meta(fp, seed, modes)
+    elif ck is not None:
+        ck.ensure_space(modes=[k for k, m in enumerate(modes) if m.sampled], **space_args)
     # sample each mode
     import emcee
 

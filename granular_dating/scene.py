@@ -385,7 +385,7 @@ class Cloud:
         return None
 
     # -- forward model -------------------------------------------------------------------
-    def predict(self, times_since_impact: Any, model: str = "sonine2", **options: Any):
+    def predict(self, times_since_impact: Any, model: str = "boltzmann", **options: Any):
         """``a2`` and ``T`` at the given times after the impact.
 
         Parameters
@@ -393,7 +393,8 @@ class Cloud:
         times_since_impact : Quantity
             Times (time units, >= 0), any shape.
         model : str
-            A model of :func:`granular_dating.kinetics.evolve`.
+            A model of :func:`granular_dating.kinetics.evolve` (default ``"boltzmann"``, the
+            one measured against direct simulation; ``"sonine2"`` is the paper's theory).
         **options
             Passed to ``evolve`` (e.g. ``rtol=``).
 

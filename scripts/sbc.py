@@ -17,14 +17,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
-import numpy as np
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # tiny linear algebra: threads only cost (granular_dating.cli)
 
-from granular_dating.kinetics import evolve
-from granular_dating.observations import Observations
-from granular_dating.priors import LogUniform, PriorSet, Uniform
+import numpy as np  # noqa: E402
+
+from granular_dating.kinetics import evolve  # noqa: E402
+from granular_dating.observations import Observations  # noqa: E402
+from granular_dating.priors import LogUniform, PriorSet, Uniform  # noqa: E402
 
 PARAMS = ("impact_time", "delta", "tau_c0", "initial_temperature")
 TIMES = np.array([0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.0])  # days
@@ -43,12 +47,17 @@ def priors() -> PriorSet:
     })
 
 
+#: Forward model of the simulations and of the fits (SBC needs them equal): the fast table of
+#: the dating model.
+MODEL: tuple[str, dict] = ("table", {"base": "boltzmann"})
+
+
 def dataset(i: int, seed: int) -> tuple[dict, Observations]:
-    """Truth drawn from the prior and noisy observations of the linear model."""
+    """Truth drawn from the prior and noisy observations of :data:`MODEL`."""
     rng = np.random.default_rng([seed, i])
     truth = {k: float(p.sample(rng)) for k, p in priors().items()}
     tau = (TIMES - truth["impact_time"]) / truth["tau_c0"]
-    ev = evolve(tau, truth["delta"], model="linear")
+    ev = evolve(tau, truth["delta"], MODEL[0], **MODEL[1])
     T = ev.u * truth["initial_temperature"]
     te = T_REL_ERR * T  # errors known (fixed by the truth), data noisy
     obs = Observations(time=TIMES, a2=ev.a2 + A2_ERR * rng.standard_normal(TIMES.size),
@@ -64,8 +73,7 @@ def settings(fast: bool) -> dict:
         return {"nwalkers": 16, "max_steps": 600, "check_every": 200, "n_prior_draws": 200,
                 "n_starts": 4, "n_tau": 10.0, "tau_rtol": 0.5, "rhat_max": 1.1,
                 "ess_min": 200.0, "evidence_draws": 1000, "progress": False}
-    return {"nwalkers": 32, "max_steps": 6000, "check_every": 500, "ess_min": 400.0,
-            "tau_rtol": 0.05, "progress": False}
+    return {"progress": False}  # the production convergence rules (docs/dating.md)
 
 
 def ranks(n: int, *, seed: int = 0, fast: bool = True, workers: int | None = None,
@@ -76,8 +84,9 @@ def ranks(n: int, *, seed: int = 0, fast: bool = True, workers: int | None = Non
     from granular_dating.sampling import fit_many
 
     data = [dataset(i, seed) for i in range(n)]
-    tasks = [{"observations": obs, "priors": priors(), "model": "linear", "seed": seed + i,
-              "sampler": settings(fast)} for i, (_, obs) in enumerate(data)]
+    tasks = [{"observations": obs, "priors": priors(), "model": MODEL[0],
+              "model_options": dict(MODEL[1]), "seed": seed + i, "sampler": settings(fast)}
+             for i, (_, obs) in enumerate(data)]
     executor = ProcessPoolExecutor(workers) if workers and workers > 1 else None
     if executor is None:
         from granular_dating.sampling import fit

@@ -243,9 +243,6 @@ def test_failed_write_leaves_old_files_and_no_temporaries(reference, tmp_path, m
     assert (out / "posterior.nc").read_bytes() == old["posterior.nc"]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: results.Result.save replaces summary.json before "
-                   "posterior.nc is written: a failure leaves a new summary next to an old "
-                   "posterior (write posterior.nc first, summary.json last)")
 def test_failed_write_leaves_a_consistent_pair(reference, tmp_path, monkeypatch):
     out = tmp_path / "out"
     out.mkdir()

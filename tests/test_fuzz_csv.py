@@ -169,9 +169,6 @@ def test_missing_file_is_an_oserror(tmp_path):
         read_csv(tmp_path / "nope.csv", time_unit="yr")
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: observations._NUMBER regex backtracks "
-                   "quadratically: a 3000-digit cell ending in a letter takes ~0.5 s "
-                   "(a 130000-character cell, allowed by the csv module, ~20 minutes)")
 def test_long_non_number_cell_is_refused_quickly(tmp_path):
     # a correct tokenizer refuses this in microseconds; the quadratic regex needs ~n^2/2 steps
     p = _write(tmp_path, VALID.replace("0.70", "1" * 3000 + "x").encode())

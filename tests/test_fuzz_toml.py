@@ -208,8 +208,6 @@ def test_deep_nesting_cloud_file(tmp_path, nest):
         S.load_scene(p)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: scenefile._read_toml catches only "
-                   "TOMLDecodeError; tomllib raises RecursionError on deeply nested arrays")
 @pytest.mark.parametrize("nest", ["[" * 5000, "{ a = " * 3000])
 def test_deep_nesting_scene_file(tmp_path, nest):
     p = _scene_dir(tmp_path, f"x = {nest}\n" + render(SCENE))
@@ -217,8 +215,6 @@ def test_deep_nesting_scene_file(tmp_path, nest):
         SF.load_scene(p)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: priors._parse_value / scenefile._quantity call "
-                   "float() on a TOML integer > 1.8e308, raising OverflowError (not InputError)")
 @pytest.mark.parametrize("i", [2, 7])
 def test_huge_integer_is_named(tmp_path, i):
     entries = list(SCENE)

@@ -1,10 +1,11 @@
 """Documented limits (docs/limits.md) are enforced with clear errors, and memory stays bounded.
 
-Enforced today: ``delta`` in [DELTA_MIN, DELTA_MAX] and ``t <= T_MAX`` (kinetics), the size
-of cloud TOML files (scene.MAX_TOML_BYTES), the series' x range (restitution.SERIES_X_MAX),
-the number of stored posterior draws (``max_draws``).  The other limits of docs/limits.md
-are not enforced yet: their tests are strict xfails naming the constant the code should
-define, so they turn into failures (to be un-marked) the day the limit is added.
+Enforced: ``delta`` in [DELTA_MIN, DELTA_MAX] and ``t <= T_MAX`` (kinetics), the size of
+cloud and scene TOML files (scene.MAX_TOML_BYTES, scenefile.MAX_TOML_BYTES) and of CSV files
+(observations.MAX_CSV_BYTES), the epochs (observations.MAX_EPOCHS) and grains per epoch
+(observations.MAX_SAMPLES_PER_EPOCH), the series' x range (restitution.SERIES_X_MAX), the
+sampler's sizes (sampling.MAX_WALKERS, MAX_STEPS, MAX_CHAIN, MAX_DRAWS) and the number of
+stored posterior draws (``max_draws``).
 """
 
 from __future__ import annotations
@@ -22,8 +23,6 @@ from granular_dating.validation import InputError
 from .test_faults_support import SEED, TINY, make_scene
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
-
-UNENFORCED = "LIMIT NOT ENFORCED (docs/limits.md): "
 
 
 # --------------------------------------------------------------------------- kinetics
@@ -85,8 +84,6 @@ def test_cloud_toml_size_limit(tmp_path):
         S.load_scene(p)
 
 
-@pytest.mark.xfail(strict=True, reason=UNENFORCED + "scenefile.load_scene reads a scene file "
-                   "of any size (add MAX_TOML_BYTES, 1 MiB, in scenefile._read_toml)")
 def test_scene_toml_size_limit(tmp_path):
     from granular_dating import scenefile as SF
 
@@ -96,8 +93,6 @@ def test_scene_toml_size_limit(tmp_path):
         SF.load_scene(p)
 
 
-@pytest.mark.xfail(strict=True, reason=UNENFORCED + "observations.read_csv reads a CSV of any "
-                   "size into memory (add MAX_CSV_BYTES, 64 MiB, checked before read_bytes)")
 def test_csv_size_limit(tmp_path, monkeypatch):
     from granular_dating import observations as O
 
@@ -117,8 +112,6 @@ def _obs(n: int):
                         time_unit="yr", temperature_unit="m2 / s2")
 
 
-@pytest.mark.xfail(strict=True, reason=UNENFORCED + "Observations accepts any number of "
-                   "epochs (add MAX_EPOCHS = 10000 in observations.Observations.__post_init__)")
 def test_most_epochs(monkeypatch):
     from granular_dating import observations as O
 
@@ -129,9 +122,6 @@ def test_most_epochs(monkeypatch):
         _obs(51)
 
 
-@pytest.mark.xfail(strict=True, reason=UNENFORCED + "estimate_moments/from_samples accept any "
-                   "number of grains per epoch (add MAX_SAMPLES_PER_EPOCH = 10**7 in "
-                   "observations._components)")
 def test_most_samples_per_epoch(monkeypatch):
     from granular_dating import observations as O
 
@@ -151,12 +141,6 @@ def test_fewest_samples_per_epoch():
 
 
 # --------------------------------------------------------------------------- sampler sizes
-@pytest.mark.xfail(strict=True, reason=UNENFORCED + "SamplerSettings.validated has no upper "
-                   "bounds: nwalkers=10**30 or max_steps=10**30 reach emcee/HDF5 and fail "
-                   "there (ValueError 'Maximum allowed dimension exceeded', MemoryError, "
-                   "OverflowError); add MAX_WALKERS = 10**4, "
-                   "MAX_STEPS = 10**7, MAX_CHAIN = nwalkers*max_steps <= 10**8, "
-                   "max_draws <= 10**6")
 @pytest.mark.parametrize("key,value", [("nwalkers", 10**30), ("max_steps", 10**30),
                                        ("max_draws", 10**12), ("n_prior_draws", 10**12)])
 def test_sampler_settings_upper_limits(key, value):

@@ -67,7 +67,10 @@ class Choice:
     reference : str
         The reference model.
     physics_a2, physics_u : float
-        The reference's measured error against direct simulation.
+        The reference's largest measured deviation from direct simulation over the delta
+        range (it includes the simulation's own noise, ~0.002 in a2).
+    stated_bound : dict
+        The reference's stated error bound, when it has one (:class:`.validity.Validity`).
     """
 
     model: str
@@ -79,6 +82,7 @@ class Choice:
     reference: str = ""
     physics_a2: float = math.inf
     physics_u: float = math.inf
+    stated_bound: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -98,6 +102,7 @@ class Choice:
             "reference": self.reference,
             "physics_error_a2": _finite_or_none(self.physics_a2),
             "physics_error_u": _finite_or_none(self.physics_u),
+            "reference_stated_bound": dict(self.stated_bound),
         }
 
 
@@ -180,7 +185,9 @@ def choose(
         "tolerance_u", tolerance_u, low=0.0, low_inclusive=False)
     t_max = check_scalar("t_max", t_max, low=0.0)
     ref = reference_model()
-    phys_a2, phys_u = validity(ref).error(lo, hi)
+    ref_validity = validity(ref)
+    phys_a2, phys_u = ref_validity.error(lo, hi)
+    bound = ref_validity.stated_bound
     candidates = [("table", {"base": ref}), ("linear", {})]
     considered = []
     for model, options in sorted(candidates, key=lambda c: COST.get(c[0], 1e3)):
@@ -189,11 +196,12 @@ def choose(
         considered.append((label, dev_a2, dev_u, COST.get(model, 1e3)))
         if dev_a2 <= tol_a2 and dev_u <= tol_u:
             return Choice(model, dict(options), dev_a2 + phys_a2, dev_u + phys_u, True,
-                          considered, reference=ref, physics_a2=phys_a2, physics_u=phys_u)
+                          considered, reference=ref, physics_a2=phys_a2, physics_u=phys_u,
+                          stated_bound=bound)
     log.warning("no cheaper model is within tolerance %.3g of %s over delta in [%.3g, %.3g]; "
                 "solving %s directly", tol_a2, ref, lo, hi, ref)
     return Choice(ref, {}, phys_a2, phys_u, True, considered, reference=ref,
-                  physics_a2=phys_a2, physics_u=phys_u)
+                  physics_a2=phys_a2, physics_u=phys_u, stated_bound=bound)
 
 
 def solve(t: np.ndarray, delta: float, tolerance: float = DEFAULT_TOLERANCE,

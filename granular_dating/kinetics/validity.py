@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
 
@@ -30,12 +30,16 @@ class Validity:
         Largest simulated delta at which the model is within the simulation's error.
     note : str
         One line for warnings and the docs.
+    stated_bound : dict
+        The model's own stated error bound when it has one (``"boltzmann"``:
+        ``|da2| <= a2_rel |a2| + a2_abs``, ``|du/u| <= u_rel``), else empty.
     """
 
     model: str
     by_delta: dict[float, tuple[float, float]]
     delta_max_within_error: float
     note: str
+    stated_bound: dict = field(default_factory=dict)
 
     def error(self, delta_low: float, delta_high: float) -> tuple[float, float]:
         """Largest measured (a2, u) error over ``[delta_low, delta_high]``.
@@ -74,6 +78,7 @@ def validity(model: str) -> Validity:
         by_delta=by_delta,
         delta_max_within_error=float(data.get("delta_max_within_error", 0.0)),
         note=str(data.get("note", "not measured against direct simulation")),
+        stated_bound={k: float(v) for k, v in data.get("stated_error_bound", {}).items()},
     )
 
 
