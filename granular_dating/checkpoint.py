@@ -9,13 +9,14 @@ problems of ``emcee.backends.HDFBackend`` (emcee 3.1):
   process killed (SIGKILL, power loss) or interrupted (Ctrl-C) between those writes leaves
   the counts and the random state of a step that ``iteration`` says never happened; resuming
   counted that step's acceptances twice and continued from the wrong random state.  Before
-  each step this backend records, in a separate, closed (flushed) HDF5 session, what the
-  counts and the random state will be *after* the step, keyed by the iteration they belong
-  to, in a two-slot ring (dataset ``gd_resume``, shape ``(2, 1 + nwalkers + 628)``).  The
-  slot of the stored ``iteration`` is therefore always complete, and :meth:`repair`
-  (called when a checkpoint is reopened) rewrites ``accepted`` and ``random_state_*`` from it:
-  the resumed chain is identical, step for step and count for count, to an uninterrupted
-  run.  Writes of the torn step itself (its walkers) are simply overwritten.
+  each step this backend records what the counts and the random state will be *after* the
+  step, keyed by the iteration they belong to, in a two-slot ring (dataset ``gd_resume``,
+  shape ``(2, 1 + nwalkers + 627)``), and flushes it to the file before emcee writes
+  anything of the step (same HDF5 session, so no extra open per step).  The slot of the
+  stored ``iteration`` is therefore always complete, and ``repair()`` (called when a
+  checkpoint is reopened, :meth:`Checkpoint.backend`) rewrites ``accepted`` and
+  ``random_state_*`` from it: the resumed chain is identical, step for step and count for
+  count, to an uninterrupted run.  The torn step's walkers are simply overwritten.
 * **Readers.**  Every open uses ``locking=False``: a reader holding the file open (h5ls, a
   monitoring script, ``granular-dating plot``) would otherwise make the next write fail with
   ``BlockingIOError: unable to lock file``.  The price: nothing stops two fits from writing
@@ -30,6 +31,7 @@ fails with unhelpful messages, and can crash, when the disk fills up mid-write).
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import functools
 import json
@@ -56,8 +58,15 @@ _RNG_WORDS: int = 624 + 3
 #: Name of the ring dataset in each mode group.
 _RING: str = "gd_resume"
 
-#: HDF5 bookkeeping per mode group and for the root (bytes; measured ~40 KiB per group).
-HDF5_OVERHEAD_BYTES: int = 256 * 1024
+#: HDF5 bookkeeping per mode group and for the root (bytes; a new group with its first
+#: chunks takes ~70 KiB).
+HDF5_OVERHEAD_BYTES: int = 128 * 1024
+
+#: File growth per stored step besides the walkers themselves (bytes).  emcee rewrites the
+#: random state (2.5 KB of attributes) at every step and HDF5 does not reuse the space:
+#: measured 4.0-4.7 KB per step for 8 and 32 walkers (a 400-step chain of 32 walkers and 4
+#: parameters is 2.3 MB, of which 0.66 MB are the chunks of the chain).
+STEP_OVERHEAD_BYTES: int = 6 * 1024
 
 #: Figures and summary.json of a saved result (bytes; three PNGs of ~60-200 KiB).
 RESULTS_FIXED_BYTES: int = 1 << 20
@@ -82,7 +91,8 @@ def clear_os_error(err: OSError, path: str | os.PathLike[str], action: str) -> O
     Returns
     -------
     OSError
-        ``[Errno N] <strerror> (<action> <path>)``, with ``errno`` and ``filename`` set.
+        ``[Errno N] <strerror> (<action> <path>)`` with ``errno`` set, or
+        ``<action> <path>: <first line>`` when no errno is known.
     """
     code = err.errno if isinstance(err.errno, int) and err.errno > 0 else None
     text = str(err)
@@ -92,29 +102,50 @@ def clear_os_error(err: OSError, path: str | os.PathLike[str], action: str) -> O
     if "No space left" in text:
         code = errno.ENOSPC
     if code is not None:
-        out = OSError(code, f"{os.strerror(code)} ({action} {path})")
-    else:
-        first = text.strip().splitlines()[0] if text.strip() else type(err).__name__
-        out = OSError(f"{action} {path}: {first}")
-    out.filename = str(path)
-    return out
+        return OSError(code, f"{os.strerror(code)} ({action} {path})")
+    first = text.strip().splitlines()[0] if text.strip() else type(err).__name__
+    return OSError(f"{action} {path}: {first}")
 
 
 def _free_bytes(directory: Path) -> tuple[Path, int]:
-    """Free bytes (for this user) of the file system of ``directory`` or its first parent
-    that exists."""
-    d = directory.absolute()
+    """Free bytes of the file system of ``directory`` or its first parent that exists."""
+    d = Path(directory).absolute()
     while not d.exists() and d != d.parent:
         d = d.parent
     return d, int(shutil.disk_usage(d).free)
+
+
+def ensure_free(directory: str | os.PathLike[str], need: int, what: str) -> None:
+    """Raise ``OSError`` (ENOSPC, one line naming the directory, the bytes needed and free)
+    unless the file system of ``directory`` has at least ``need`` bytes free.
+
+    HDF5 reacts badly to a full disk (unhelpful messages, sometimes a segmentation fault
+    when the file is closed after a failed write), so writers check first.
+
+    Parameters
+    ----------
+    directory : path-like
+        Where the data will be written (or a parent, if it does not exist yet).
+    need : int
+        Bytes about to be written.
+    what : str
+        What they are, for the message (e.g. ``"this fit (checkpoint and results)"``).
+    """
+    where, free = _free_bytes(Path(directory))
+    log.debug("%s: need about %d bytes, %d free in %s", what, need, free, where)
+    if need > free:
+        raise OSError(errno.ENOSPC, f"No space left on device for {what} in {where}: it needs "
+                      f"about {need} bytes, {free} are free")
 
 
 def required_bytes(nwalkers: int, max_steps: int, ndim: int, n_modes: int, *,
                    max_draws: int = 0, n_epochs: int = 0, steps_done: int = 0) -> int:
     """Bytes a fit will still write: the chains to ``max_steps`` and the saved results.
 
-    Chains: ``n_modes * nwalkers * (max_steps - steps_done) * (ndim + 1) * 8`` (walkers and
-    log-probabilities, float64) plus 10 % and :data:`HDF5_OVERHEAD_BYTES` per mode.  Results
+    Chains: ``n_modes * (max_steps - steps_done) * (1.1 * nwalkers * (ndim + 1) * 8 +
+    STEP_OVERHEAD_BYTES)`` (walkers and log-probabilities, float64, 10 % for chunk padding,
+    and the per-step growth of the file, :data:`STEP_OVERHEAD_BYTES`) plus
+    :data:`HDF5_OVERHEAD_BYTES` per mode and for the root.  Results
     (``posterior.nc`` and figures): ``max_draws * 32 * 8`` (posterior, derived quantities,
     log-likelihoods) plus ``min(max_draws, 4000) * n_epochs * 2 * 8`` (posterior predictive)
     plus :data:`RESULTS_FIXED_BYTES`.
@@ -136,12 +167,18 @@ def required_bytes(nwalkers: int, max_steps: int, ndim: int, n_modes: int, *,
         Bytes.
     """
     remaining = max(int(max_steps) - int(steps_done), 0)
-    chain = int(n_modes) * int(nwalkers) * remaining * (int(ndim) + 1) * 8
-    need = int(1.1 * chain) + (int(n_modes) + 1) * HDF5_OVERHEAD_BYTES
+    need = (int(n_modes) * remaining * (step_bytes(nwalkers, ndim) + STEP_OVERHEAD_BYTES)
+            + (int(n_modes) + 1) * HDF5_OVERHEAD_BYTES)
     if max_draws:
         need += (int(max_draws) * 32 * 8 + min(int(max_draws), 4000) * int(n_epochs) * 16
                  + RESULTS_FIXED_BYTES)
     return need
+
+
+def step_bytes(nwalkers: int, ndim: int) -> int:
+    """Bytes of one stored step of ``nwalkers`` walkers in ``ndim`` dimensions (walkers and
+    log-probabilities, float64, plus 10 % for chunk padding)."""
+    return int(1.1 * int(nwalkers) * (int(ndim) + 1) * 8)
 
 
 def _h5(path: Path, mode: str) -> Any:
@@ -200,6 +237,7 @@ class Checkpoint:
         tmp = self.path.with_name(self.path.name + ".tmp")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            ensure_free(self.path.parent, 65536, f"the checkpoint {self.path}")
             with _h5(tmp, "w") as f:
                 f.attrs["granular_dating_format"] = CHECKPOINT_FORMAT
                 f.attrs["granular_dating_fingerprint"] = fingerprint
@@ -245,13 +283,7 @@ class Checkpoint:
         done = min((self.steps_done(k) for k in modes), default=0)
         need = required_bytes(nwalkers, max_steps, ndim, max(len(modes), 1),
                               max_draws=max_draws, n_epochs=n_epochs, steps_done=done)
-        where, free = _free_bytes(self.path.parent)
-        log.debug("checkpoint %s: need about %d bytes, %d free in %s", self.path, need, free,
-                  where)
-        if need > free:
-            raise OSError(errno.ENOSPC,
-                          f"No space left on device for this fit in {where}: it needs about "
-                          f"{need} bytes (checkpoint and results), {free} are free")
+        ensure_free(self.path.parent, need, "this fit (checkpoint and results)")
         return need
 
     def backend(self, k: int) -> Any:
@@ -299,6 +331,9 @@ def _backend_class() -> type:
             if self.read_only and mode != "r":
                 raise RuntimeError("The backend has been loaded in read-only mode. Set "
                                    "`read_only = False` to make changes.")
+            shared = getattr(self, "_gd_file", None)
+            if shared is not None:  # inside save_step: one HDF5 session per step
+                return contextlib.nullcontext(shared)
             try:
                 f = _h5(Path(self.filename), mode)
             except OSError as err:
@@ -311,6 +346,9 @@ def _backend_class() -> type:
             return f
 
         def reset(self, nwalkers: int, ndim: int) -> None:
+            ensure_free(Path(self.filename).parent,
+                        HDF5_OVERHEAD_BYTES + 16 * (1 + int(nwalkers) + _RNG_WORDS),
+                        f"a new chain in {self.filename}")
             try:
                 super().reset(nwalkers, ndim)
                 with self.open("a") as f:
@@ -321,6 +359,11 @@ def _backend_class() -> type:
                 raise clear_os_error(err, self.filename, "writing the checkpoint") from None
 
         def grow(self, ngrow: int, blobs: Any) -> None:
+            nwalkers, ndim = self.shape
+            need = (int(ngrow) * (step_bytes(nwalkers, ndim) + STEP_OVERHEAD_BYTES)
+                    + HDF5_OVERHEAD_BYTES)
+            ensure_free(Path(self.filename).parent, need,
+                        f"the next {ngrow} steps of {self.filename}")
             try:
                 super().grow(ngrow, blobs)
             except OSError as err:
@@ -328,9 +371,10 @@ def _backend_class() -> type:
 
         def save_step(self, state: Any, accepted: np.ndarray) -> None:
             try:
-                # 1. the outcome of this step, keyed by the iteration it leads to, in its
-                #    own closed session: on disk before emcee writes anything of the step
-                with self.open("a") as f:
+                f = self.open("a")
+                try:
+                    # 1. the outcome of this step, keyed by the iteration it leads to, flushed
+                    #    to the file before emcee writes anything of the step
                     g = f[self.name]
                     if _RING in g:
                         it = int(g.attrs["iteration"])
@@ -341,8 +385,13 @@ def _backend_class() -> type:
                         row[1:1 + nw] = g["accepted"][...] + accepted
                         row[1 + nw:] = _pack_rng(state.random_state)
                         ring[(it + 1) % 2] = row
-                # 2. emcee's own write, which a kill may tear
-                super().save_step(state, accepted)
+                        f.flush()
+                    # 2. emcee's own write (a kill may tear it), in the same session
+                    self._gd_file = f
+                    super().save_step(state, accepted)
+                finally:
+                    self._gd_file = None
+                    f.close()
             except OSError as err:
                 raise clear_os_error(err, self.filename, "writing the checkpoint") from None
 
@@ -413,4 +462,5 @@ def _repair(backend: Any) -> bool:
 
 
 __all__ = ["Checkpoint", "resumable_backend", "CHECKPOINT_FORMAT", "clear_os_error",
-           "required_bytes", "HDF5_OVERHEAD_BYTES", "RESULTS_FIXED_BYTES"]
+           "ensure_free", "required_bytes", "step_bytes", "STEP_OVERHEAD_BYTES",
+           "HDF5_OVERHEAD_BYTES", "RESULTS_FIXED_BYTES"]

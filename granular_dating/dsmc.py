@@ -5,7 +5,7 @@ spheres collide with the hard-sphere rate (proportional to the relative speed ``
 lose normal relative velocity according to any restitution law ``eps(x)`` of
 :mod:`granular_dating.restitution` (or a constant ``eps``), with the impact parameter
 
-    x = delta * g_n^(1/5),        g_n = |g . e| in units of sqrt(T0),
+    x = delta * g_n^(1/5),        g_n = abs(g . e) in units of sqrt(T0),
 
 which equals ``delta' * (g_n / v0)^(1/5)`` with ``delta' = delta (2 u)^(1/10)`` and
 ``v0 = sqrt(2 T)`` (physics.md; :func:`impact_parameter` states both forms).
@@ -75,7 +75,7 @@ from .validation import InputError, check_array, check_scalar
 
 logger = logging.getLogger("granular_dating.dsmc")
 
-#: Pair-rate constant in units T0 = 1, time tau_c(0): per-pair rate C |g| / (N - 1).
+#: Pair-rate constant in units T0 = 1, time tau_c(0): per-pair rate ``C |g| / (N - 1)``.
 RATE_CONSTANT: float = math.sqrt(math.pi) / 4.0
 
 #: log2 of the number of restitution-table bins per octave of g_n^2.

@@ -409,8 +409,13 @@ def plot_impact_time(result: Any, *, truths: Mapping[str, float] | None = None) 
         ax.set_xscale("log")
         ax.set_xlabel(f"age at the last epoch = {last:g} {tu} minus impact time [{tu}] "
                       "(log scale)")
-    else:
-        _impact_hist(ax, dt, s, truths, bins=100)
+    else:  # the central 99.9 %: a negligible far mode does not squash the figure
+        t_lo, t_hi = np.quantile(_draws(dt, "impact_time").ravel(), [0.0005, 0.9995])
+        tv = truths.get("impact_time")
+        if tv is not None and np.isfinite(tv):
+            t_lo, t_hi = min(t_lo, tv), max(t_hi, tv)
+        pad = 0.05 * (t_hi - t_lo) if t_hi > t_lo else 1.0
+        _impact_hist(ax, dt, s, truths, bins=np.linspace(t_lo - pad, t_hi + pad, 100))
         ax.set_xlabel(f"impact time on the observer's clock [{tu}]")
         sec = ax.secondary_xaxis("top", functions=(lambda t: last - t, lambda a: last - a))
         sec.set_xlabel(f"age at the last epoch ({last:g} {tu}) [{tu}]")

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from . import derived
+from .checkpoint import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from .validation import InputError
 
 log = logging.getLogger("granular_dating.results")
@@ -182,6 +183,7 @@ class Result:
         for name in ("posterior.nc", "summary.json"):
             if (out / name).exists() and not force:
                 raise InputError(f"{out / name} exists; use force=True (--force) to overwrite")
+        ensure_free(out, self._bytes_estimate(figures), f"the results {out / 'posterior.nc'}")
         _atomic_write(out / "posterior.nc",
                       lambda p: self.data.to_netcdf(p, engine="h5netcdf"))
         if figures:
@@ -189,6 +191,13 @@ class Result:
         _atomic_write(out / "summary.json",
                       lambda p: Path(p).write_text(json.dumps(self._summary, indent=2) + "\n"))
         return out
+
+    def _bytes_estimate(self, figures: bool) -> int:
+        """Bytes :meth:`save` writes, about (arrays + 25 % + HDF5 and figure margins)."""
+        arrays = sum(int(v.nbytes) for node in self.data.subtree
+                     for v in node.dataset.variables.values())
+        return (int(1.25 * arrays) + HDF5_OVERHEAD_BYTES
+                + (RESULTS_FIXED_BYTES if figures else 64 * 1024))
 
     @classmethod
     def load(cls, out_dir: str | os.PathLike[str]) -> Result:
@@ -214,8 +223,6 @@ def _atomic_write(path: Path, writer: Any) -> None:
     An ``OSError`` becomes one line naming ``path`` (h5py's messages are long and name the
     temporary file); the temporary file is removed on any failure.
     """
-    from .checkpoint import clear_os_error
-
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as err:

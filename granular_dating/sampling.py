@@ -517,8 +517,11 @@ def _cluster(cands: list[Mode], logpost: LogPosterior, fr: _Frame,
     for c in cands:  # best first
         same = False
         for m in modes:
+            # the same optimum found twice: within 3 sd of the NARROWER of the two (with the
+            # sum, a broad mode would swallow a narrow one beside it unchecked; whether two
+            # distinct optima are one mode is the valley test's job, below)
             dt = abs(c.theta[ji] - m.theta[ji])
-            sd = math.sqrt(max(m.cov[ji, ji], 0.0)) + math.sqrt(max(c.cov[ji, ji], 0.0))
+            sd = min(math.sqrt(max(m.cov[ji, ji], 0.0)), math.sqrt(max(c.cov[ji, ji], 0.0)))
             if dt <= 3 * sd:
                 same = True
                 break

@@ -88,20 +88,8 @@ def test_sigkill_between_steps_resumes_without_lost_or_duplicated_samples(refere
     assert summary == reference["summary"]
 
 
-_TORN = "BUG: emcee's HDFBackend.save_step (used by sampling.Checkpoint) is not atomic: "
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("point", [
-    "start",
-    "chain",
-    pytest.param("accepted", marks=pytest.mark.xfail(strict=True, reason=_TORN + (
-        "killed after 'accepted += ...' but before 'iteration += 1', the resumed run counts "
-        "that step's acceptances twice (summary acceptance_fraction differs)"))),
-    pytest.param("random", marks=pytest.mark.xfail(strict=True, reason=_TORN + (
-        "killed after the random state is stored but before 'iteration += 1', the "
-        "acceptances are double counted"))),
-])
+@pytest.mark.parametrize("point", ["start", "chain", "accepted", "random"])
 def test_sigkill_inside_a_checkpoint_write(reference, tmp_path, point):
     chain, summary = _killed_then_resumed(reference, tmp_path, 30, point)
     _assert_same_chain(chain, reference["chain"])
@@ -378,22 +366,8 @@ def test_full_disk_when_saving_is_a_clear_error(reference, full_disk):
     assert list(out.iterdir()) == []  # nothing half-written left behind
 
 
-_DISK = ("BUG: a disk filling up during 'granular-dating fit' is not a clear one-line "
-         "error: ")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("size", [
-    pytest.param("4k", marks=pytest.mark.xfail(strict=True, reason=_DISK + (
-        "the message is h5py's first line \"[Errno 28] Can't close file (file write failed: "
-        "time = ...\" without 'No space left on device' or the path"))),
-    pytest.param("24k", marks=pytest.mark.xfail(strict=True, reason=_DISK + (
-        "HDF5 segfaults (exit -11) after ENOSPC while the checkpoint grows (sampling."
-        "Checkpoint / emcee HDFBackend; check free space before sampling)"))),
-    pytest.param("400k", marks=pytest.mark.xfail(strict=True, reason=_DISK + (
-        "posterior.nc (h5netcdf) fails, the process then segfaults, and summary.json is "
-        "left without posterior.nc (results.Result.save)"))),
-])
+@pytest.mark.parametrize("size", ["4k", "24k", "400k"])
 def test_full_disk_during_a_fit(reference, tmp_path, size):
     mnt = tmp_path / "disk"
     _mount_tmpfs(mnt, f"size={size}")
@@ -413,11 +387,6 @@ def test_full_disk_during_a_fit(reference, tmp_path, size):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="BUG: a reader holding checkpoint.h5 open (h5ls, a "
-                   "monitoring script, 'plot' on a running fit) makes the fit crash with "
-                   "BlockingIOError 'unable to lock file' (emcee HDFBackend opens the file "
-                   "for every step; sampling.Checkpoint should retry or open with "
-                   "locking=False)")
 def test_reading_the_checkpoint_does_not_crash_a_running_fit(tmp_path):
     import h5py
 

@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     for w in s["convergence"]["warnings"]:
         lines.append(f"  warning: {w}")
     if args.quick:
-        lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check only)")
+        lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check)")
     lines.append(f"results in {out}/: summary.json, posterior.nc, truth.json, scene.toml, "
                  "observations.csv")
     lines.append(f"posterior plot: {out / 'a2_fit.png'} (also temperature_fit.png, "
