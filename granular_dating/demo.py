@@ -65,7 +65,7 @@ PRIORS: dict[str, dict[str, Any]] = {
 
 #: Sampler settings of the demo: the package's convergence criteria (issue 5), with a step
 #: cap that keeps the demo within its minute on 2 cores.
-SAMPLER: dict[str, Any] = {"nwalkers": 32, "max_steps": 12000, "check_every": 500}
+SAMPLER: dict[str, Any] = {"nwalkers": 32, "max_steps": 12000}
 #: Reduced settings for ``--quick`` (tests): not converged, a smoke test of the pipeline.
 QUICK_SAMPLER: dict[str, Any] = {"nwalkers": 16, "max_steps": 300, "check_every": 100,
                                  "n_prior_draws": 300, "n_starts": 4, "ess_min": 50.0,
@@ -290,7 +290,9 @@ def write_scene(out_dir: str | os.PathLike[str], seed: int = SEED, *, quick: boo
                       "velocities per epoch (truth.json has the injected values)")
     (out / "truth.json").write_text(json.dumps(truth.to_dict(), indent=2) + "\n")
     scene = out / "scene.toml"
-    scene.write_text(scene_text(truth, model=model, model_options=options,
+    # the fit chooses its model itself ("auto": the table of the most accurate model, with
+    # its error bound recorded in summary.json), as a user's scene would
+    scene.write_text(scene_text(truth, model="auto", model_options={},
                                 sampler=QUICK_SAMPLER if quick else SAMPLER, seed=seed))
     return scene, truth
 

@@ -111,8 +111,8 @@ def _grain_diameter(tau_s: np.ndarray, t0_si: np.ndarray, n: np.ndarray) -> np.n
             fn = getattr(importlib.import_module(mod), "grain_diameter_from_tau", None)
         except ImportError:
             fn = None
-        if fn is not None:
-            return np.asarray(fn(tau_s, t0_si, n), dtype=float)
+        if fn is not None:  # NaN where no gas grain fits (prior draws can be anywhere)
+            return np.asarray(fn(tau_s, t0_si, n, invalid="nan"), dtype=float)
     return derived.grain_diameter(tau_s, t0_si, n)
 
 
@@ -374,8 +374,9 @@ def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: 
             r, e = _rhat_ess(pm[n])
             rh.append(r)
             es.append(e)
-        ratio = _width(q[n], n in _POSITIVE) / _width(prior_q[n], n in _POSITIVE) \
-            if n in prior_q else math.nan
+        prior_width = _width(prior_q[n], n in _POSITIVE) if n in prior_q else math.nan
+        ratio = (_width(q[n], n in _POSITIVE) / prior_width
+                 if math.isfinite(prior_width) and prior_width > 0 else math.nan)
         entry.update({
             "median": med, "q05": q05, "q95": q95,
             "r_hat": float(np.nanmax(rh)) if np.any(np.isfinite(rh)) else math.nan,
@@ -568,142 +569,16 @@ def _attach_predictive(dt: Any, pp: dict[str, Any], units: dict[str, str]) -> No
 
 
 # --------------------------------------------------------------------------------------
-# Figures (minimal; the plots module may replace this function)
+# Figures
 # --------------------------------------------------------------------------------------
 
 
-def write_figures(result: Result, out_dir: str | os.PathLike[str], *, n_curves: int = 200,
-                  seed: int = 0) -> list[Path]:
-    """Minimal figures: ``a2_fit.png`` (and ``temperature_fit.png``) and ``corner.png``.
+def write_figures(result: Result, out_dir: str | os.PathLike[str], *, n_curves: int = 300,
+                  seed: int = 0, truths: dict[str, float] | None = None) -> list[Path]:
+    """Every figure of the result (:func:`granular_dating.plots.write_all`) into ``out_dir``."""
+    from .plots import write_all
 
-    ``a2_fit.png`` shows the data, the 50 % and 90 % posterior bands of the noise-free model on
-    a grid from the earliest plausible impact to the last epoch (the backward trace to the
-    impact) and the impact-time posterior (its 90 % interval per mode).
-    """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from .likelihood import forward_batch
-
-    out = Path(out_dir)
-    s = result.summary()
-    dt = result.data
-    post = dt["posterior"]
-    rng = np.random.default_rng(seed)
-    ti = np.asarray(post["impact_time"].values).ravel()
-    dl = np.asarray(post["delta"].values).ravel()
-    tc = np.asarray(post["tau_c0"].values).ravel()
-    has_t0 = "initial_temperature" in post
-    t0 = np.asarray(post["initial_temperature"].values).ravel() if has_t0 else None
-    pick = rng.choice(ti.size, size=min(n_curves, ti.size), replace=False)
-    obs = dt["observed_data"]
-    cst = dt["constant_data"]
-    time = np.asarray(obs["time"].values)
-    t_lo = float(np.quantile(ti, 0.02))
-    grid = np.concatenate([np.linspace(t_lo, time[0], 200), np.linspace(time[0], time[-1], 200)])
-    tau = np.clip((grid[None, :] - ti[pick, None]) / tc[pick, None], 0.0, None)
-    opts = json.loads(dt.attrs.get("model_options", "{}"))
-    u_, a2_ = forward_batch(tau, dl[pick], s["model"], opts)
-    a2_[grid[None, :] < ti[pick, None]] = np.nan
-    written = []
-    tu = s["time_unit"]
-
-    def band(ax: Any, y: np.ndarray, color: str) -> None:
-        with np.errstate(all="ignore"):
-            q = np.nanquantile(y, [0.05, 0.25, 0.5, 0.75, 0.95], axis=0)
-        ax.fill_between(grid, q[0], q[4], color=color, alpha=0.2, lw=0, label="90 % band")
-        ax.fill_between(grid, q[1], q[3], color=color, alpha=0.35, lw=0, label="50 % band")
-        ax.plot(grid, q[2], color=color, lw=1, label="median model")
-
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        fig, ax = plt.subplots(figsize=(7, 4.2))
-        band(ax, a2_, "C0")
-        m = np.isfinite(np.asarray(obs["a2"].values))
-        if np.any(m):
-            ax.errorbar(time[m], np.asarray(obs["a2"].values)[m],
-                        yerr=np.asarray(cst["a2_err"].values)[m], fmt="o", ms=3, color="k",
-                        label="observed a2")
-        for mode in s["modes"]:
-            if mode.get("impact_time_q05") is not None and (mode.get("probability") or 0) > 0:
-                ax.axvspan(mode["impact_time_q05"], mode["impact_time_q95"], color="C3",
-                           alpha=0.15)
-                ax.axvline(mode["impact_time_median"], color="C3", lw=1)
-        ax.axhline(0, color="0.5", lw=0.5)
-        ax.set_xlabel(f"observer time [{tu}]")
-        ax.set_ylabel("a2")
-        ax.set_title(f"{s['scene'] or 'fit'}: model {s['model']}; red: impact time (90 %)")
-        ax.legend(fontsize=7, loc="best")
-        fig.tight_layout()
-        p = out / "a2_fit.png"
-        _save_fig(fig, p)
-        written.append(p)
-        if has_t0:
-            fig, ax = plt.subplots(figsize=(7, 4.2))
-            band(ax, u_ * t0[pick, None], "C1")
-            m = np.isfinite(np.asarray(obs["temperature"].values))
-            if np.any(m):
-                ax.errorbar(time[m], np.asarray(obs["temperature"].values)[m],
-                            yerr=np.asarray(cst["temperature_err"].values)[m], fmt="o",
-                            ms=3, color="k", label="observed T")
-            ax.set_yscale("log")
-            ax.set_xlabel(f"observer time [{tu}]")
-            ax.set_ylabel(f"T [{s['temperature_unit']}]")
-            ax.legend(fontsize=7)
-            fig.tight_layout()
-            p = out / "temperature_fit.png"
-            _save_fig(fig, p)
-            written.append(p)
-        # corner plot of the sampled parameters
-        names = list(s["sampled_parameters"])
-        cols = []
-        for n in names:
-            x = np.asarray(post[n].values).ravel()
-            cols.append(np.log10(x) if n != "impact_time" else x)
-        k = len(names)
-        fig, axes = plt.subplots(k, k, figsize=(2.2 * k, 2.2 * k), squeeze=False)
-        sub = rng.choice(cols[0].size, size=min(4000, cols[0].size), replace=False)
-        for i in range(k):
-            for j in range(k):
-                ax = axes[i, j]
-                if j > i:
-                    ax.axis("off")
-                    continue
-                if i == j:
-                    ax.hist(cols[i], bins=40, color="C0", histtype="stepfilled", alpha=0.7)
-                    ax.set_yticks([])
-                else:
-                    ax.plot(cols[j][sub], cols[i][sub], ",", color="C0", alpha=0.5)
-                if i == k - 1:
-                    ax.set_xlabel(_axis_label(names[j], s), fontsize=7)
-                if j == 0 and i > 0:
-                    ax.set_ylabel(_axis_label(names[i], s), fontsize=7)
-                ax.tick_params(labelsize=6)
-        fig.tight_layout()
-        p = out / "corner.png"
-        _save_fig(fig, p)
-        written.append(p)
-    return written
-
-
-def _axis_label(name: str, s: dict[str, Any]) -> str:
-    unit = s["parameters"][name]["unit"]
-    if name == "impact_time":
-        return f"impact time [{unit}]"
-    return f"log10 {name}" + (f" [{unit}]" if unit else "")
-
-
-def _save_fig(fig: Any, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    try:
-        _atomic_write(path, lambda p: fig.savefig(p, dpi=110, format="png"))
-    finally:
-        plt.close(fig)
+    return write_all(result, out_dir, truths=truths, n_curves=n_curves, seed=seed)
 
 
 __all__ = ["Result", "build_result", "write_figures", "quantities", "units_of",

@@ -34,6 +34,10 @@ TOP_LEVEL: tuple[str, ...] = (
 
 #: Keys of ``[cloud]``.
 CLOUD_KEYS: tuple[str, ...] = ("number_density", "number_density_err")
+#: Descriptive keys of ``[cloud]`` (the packaged scenes carry them, docs/scenes.md): checked
+#: for their units, not used by the fit, which infers what they describe.
+CLOUD_DESCRIPTIVE_KEYS: dict[str, str] = {
+    "grain_radius": "m", "velocity_dispersion": "m / s", "initial_temperature": "m2 / s2"}
 
 #: Keys of ``[observations]``.
 OBSERVATION_KEYS: tuple[str, ...] = (
@@ -231,7 +235,10 @@ def _quantity(value: Any, unit: u.UnitBase, where: str) -> u.Quantity:
 
 def _cloud(value: Any, src: str) -> tuple[u.Quantity | None, u.Quantity | None]:
     cloud = _table(value, "cloud", src)
-    _unknown(cloud, CLOUD_KEYS, "cloud", src)
+    _unknown(cloud, CLOUD_KEYS + tuple(CLOUD_DESCRIPTIVE_KEYS), "cloud", src)
+    for key, unit in CLOUD_DESCRIPTIVE_KEYS.items():
+        if key in cloud:
+            _quantity(cloud[key], u.Unit(unit), f"{src}: [cloud] {key}")
     out: dict[str, u.Quantity | None] = {}
     for key in CLOUD_KEYS:
         if key in cloud:

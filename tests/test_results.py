@@ -80,3 +80,27 @@ def test_save_load_round_trip_and_no_silent_overwrite(result, tmp_path):
     assert back.data["posterior"]["impact_time"].attrs["unit"] == "d"
     with pytest.raises(InputError, match="exists"):
         result.save(out)
+
+
+def test_fixed_number_density_without_error_gives_grain_diameters():
+    """A number density with no error is a fixed input: no prior width to divide by, and the
+    grain diameter is still derived (NaN only where no gas grain fits)."""
+    import astropy.units as u
+
+    from granular_dating import fit
+    from granular_dating.scene import grain_diameter_from_tau
+
+    from ._dating_cases import FAST, small_delta_case
+
+    obs, priors, truth = small_delta_case()
+    n = 1e-4
+    res = fit(obs, priors, model="linear", seed=3, sampler=FAST, number_density=n / u.m**3)
+    s = res.summary()
+    assert s["parameters"]["number_density"]["width_ratio"] is None
+    d = res.draws("grain_diameter")
+    assert np.isfinite(np.median(d))
+    # an independent evaluation of the inverse map at the posterior median inputs
+    tau_s = np.median(res.draws("tau_c0")) * 86400.0
+    t0 = np.median(res.draws("initial_temperature"))
+    ref = grain_diameter_from_tau(tau_s, t0, n)
+    assert np.median(d) == pytest.approx(float(ref), rel=0.2)

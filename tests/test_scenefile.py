@@ -190,8 +190,10 @@ SCENE_ERRORS = [
      ["[cloud] number_density", "does not convert"]),
     (_replace('number_density_err = "10 m-3"', 'number_density_err = "-10 m-3"'),
      ["[cloud] number_density_err", "> 0"]),
-    (_replace('number_density = "100 m-3"', 'grain_radius = "1 mm"'),
-     ["[cloud] unknown key 'grain_radius'"]),
+    (_replace('number_density = "100 m-3"', 'grain_size = "1 mm"'),
+     ["[cloud] unknown key 'grain_size'"]),
+    (_replace('number_density_err = "10 m-3"', 'number_density_err = "10 m-3"\n'
+              'grain_radius = "1 kg"'), ["[cloud] grain_radius", "does not convert"]),
     (_replace('number_density = "100 m-3"      # optional; needed for the grain size\n', ''),
      ["number_density_err given without number_density"]),
     (_replace('name = "auto"', 'name = "magic"'), ["[model] name", "unknown model 'magic'"]),
@@ -249,3 +251,17 @@ def test_not_utf8_and_missing_file(tmp_path):
         load_scene(p)
     with pytest.raises(OSError):
         load_scene(tmp_path / "missing.toml")
+
+
+def test_packaged_scene_with_observations_is_a_fit_scene(tmp_path):
+    """The packaged cloud descriptions (grain_radius, velocity_dispersion in [cloud]) load as
+    fit scenes once an observation file is named."""
+    from importlib import resources
+
+    text = resources.files("granular_dating").joinpath("scenes/icy_impact.toml").read_text()
+    (tmp_path / "obs.csv").write_text("time,a2,a2_err\n0,-0.01,0.002\n1,-0.012,0.002\n")
+    text += '\n[observations]\nfile = "obs.csv"\ntime_unit = "d"\n'
+    (tmp_path / "scene.toml").write_text(text)
+    sc = load_scene(tmp_path / "scene.toml")
+    assert sc.model == "auto"
+    assert sc.number_density is not None and sc.observations.time.size == 2
