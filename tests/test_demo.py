@@ -64,7 +64,7 @@ def test_campaign_noise_has_unit_pulls():
 def test_written_scene_reads_back_with_the_documented_settings(tmp_path):
     scene, truth = demo.write_scene(tmp_path, seed=3, quick=True)
     sc = load_scene(scene)
-    assert sc.model == "table" and sc.model_options["base"] == demo.demo_model()[1]["base"]
+    assert sc.model == "auto" and not sc.model_options  # the fit chooses, as a user's would
     assert sc.sampler["seed"] == 3
     assert sc.observations.n_epochs == demo.epochs().size
     assert sc.number_density.value == pytest.approx(truth.number_density)

@@ -41,6 +41,7 @@ def test_example_1_young_icy_cloud(tmp_path):
     assert "grain_diameter" in out and "impact_time" in out
 
 
+@pytest.mark.slow
 def test_example_2_two_ages(tmp_path):
     out = run_example("02_silicate_two_ages.py", tmp_path)
     assert (tmp_path / "ages.png").is_file() and (tmp_path / "A" / "a2_fit.png").is_file()
