@@ -132,7 +132,7 @@ def reference_model() -> str:
 
 def _deviation(model: str, options: dict, reference: str, lo: float, hi: float,
                t_max: float) -> tuple[float, float]:
-    """Max |a2 - a2_ref| and |u/u_ref - 1| over a grid in [lo, hi] x [0, t_max]."""
+    """Max ``|a2 - a2_ref|`` and ``|u/u_ref - 1|`` over a grid in [lo, hi] x [0, t_max]."""
     from . import evolve
 
     if model == "table" and options.get("base") == reference:

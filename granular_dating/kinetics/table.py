@@ -203,7 +203,7 @@ def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
 
 
 def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0):
-    """Max |a2 error| and max |u/u_base - 1| at random off-grid (delta, t) points."""
+    """Max ``|a2 error|`` and max ``|u/u_base - 1|`` at random off-grid (delta, t) points."""
     rng = np.random.default_rng(seed)
     deltas = np.exp(rng.uniform(np.log(DELTA_MIN), np.log(delta_max(base)), n_delta))
     ea2 = eu = 0.0

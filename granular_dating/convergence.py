@@ -1,0 +1,148 @@
+"""Convergence of an emcee ensemble: autocorrelation time, burn-in, R-hat and bulk ESS.
+
+The stopping rule of a fit (``docs/dating.md``): more than ``n_tau`` autocorrelation times,
+the estimate stable to ``tau_rtol``, rank-normalised split R-hat below ``rhat_max`` and bulk
+ESS at least ``ess_min`` for every sampled parameter.  Used by :mod:`granular_dating.sampling`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .sampling import SamplerSettings
+
+
+# --------------------------------------------------------------------------------------
+# Convergence
+# --------------------------------------------------------------------------------------
+
+
+def json_float(x: float) -> float | str:
+    """A float for JSON: infinities as the strings ``"inf"``/``"-inf"``."""
+    x = float(x)
+    return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")
+
+
+@dataclass
+class Diagnostics:
+    """Convergence of one ensemble after ``steps`` steps.
+
+    Attributes
+    ----------
+    steps : int
+        Chain length.
+    tau : ndarray (d,)
+        Integrated autocorrelation time per sampled parameter (steps).
+    tau_change : float
+        Largest relative change of ``tau`` since the previous check (inf on the first).
+    discard : int
+        Burn-in discarded.
+    rhat, ess_bulk : ndarray (d,)
+        Rank-normalised split R-hat and bulk ESS (walkers as chains) after the burn-in.
+    ess_tau : ndarray (d,)
+        ``nwalkers * (steps - discard) / tau``, the ensemble ESS.
+    converged : bool
+        Every criterion met.
+    reasons : list of str
+        The criteria not met.
+    """
+
+    steps: int
+    tau: np.ndarray
+    tau_change: float
+    discard: int
+    rhat: np.ndarray
+    ess_bulk: np.ndarray
+    ess_tau: np.ndarray
+    converged: bool
+    reasons: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-friendly dict."""
+        return {
+            "steps": self.steps,
+            "tau": self.tau.tolist(),
+            "tau_change": json_float(self.tau_change),
+            "discard": self.discard,
+            "r_hat": self.rhat.tolist(),
+            "ess_bulk": self.ess_bulk.tolist(),
+            "ess_tau": self.ess_tau.tolist(),
+            "converged": self.converged,
+            "unmet": list(self.reasons),
+        }
+
+
+def autocorr_time(chain: np.ndarray) -> np.ndarray:
+    """Integrated autocorrelation time per parameter of an ensemble chain (steps, W, d)."""
+    import emcee
+
+    if chain.shape[0] < 4:
+        return np.full(chain.shape[2], np.inf)
+    return np.asarray(emcee.autocorr.integrated_time(chain, tol=0, quiet=True), dtype=float)
+
+
+def burn_in(steps: int, tau: np.ndarray) -> int:
+    """Steps discarded as burn-in: ``max(2 tau_max, steps / 10)``, at most half the chain."""
+    t = float(np.max(tau)) if np.all(np.isfinite(tau)) else steps / 2
+    return int(min(steps // 2, max(math.ceil(2 * t), steps // 10)))
+
+
+def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | None = None,
+             *, full: bool = True) -> Diagnostics:
+    """Convergence diagnostics of an ensemble chain ``(steps, W, d)``.
+
+    The stability of ``tau`` is measured against the estimate from the chain truncated
+    ``check_every`` steps earlier (recomputed, so the answer depends on the chain alone).
+    With ``full=False`` the rank-normalised R-hat and bulk ESS (the expensive part) are only
+    computed once the autocorrelation criteria hold; until then they are reported as NaN.
+    """
+    import arviz_stats
+
+    steps = chain.shape[0]
+    check_every = settings.check_every if check_every is None else check_every
+    tau = autocorr_time(chain)
+    prev_len = steps - check_every
+    if prev_len >= 4 and np.all(np.isfinite(tau)):
+        tau_prev = autocorr_time(chain[:prev_len])
+        change = float(np.max(np.abs(tau - tau_prev) / tau))
+    else:
+        change = math.inf
+    discard = burn_in(steps, tau)
+    post = np.swapaxes(chain[discard:], 0, 1)  # (W, draws, d)
+    tau_ok = bool(np.all(np.isfinite(tau)) and steps > settings.n_tau * np.max(tau)
+                  and change < settings.tau_rtol)
+    if not full and not tau_ok:
+        rhat = np.full(chain.shape[2], np.nan)
+        ess = np.full(chain.shape[2], np.nan)
+    elif post.shape[1] >= 4:
+        rhat = np.asarray(arviz_stats.rhat(post, chain_axis=0, draw_axis=1), dtype=float)
+        ess = np.asarray(arviz_stats.ess(post, chain_axis=0, draw_axis=1), dtype=float)
+    else:
+        rhat = np.full(chain.shape[2], np.inf)
+        ess = np.zeros(chain.shape[2])
+    with np.errstate(divide="ignore"):
+        ess_tau = chain.shape[1] * (steps - discard) / tau
+    reasons = []
+    if not (np.all(np.isfinite(tau)) and steps > settings.n_tau * np.max(tau)):
+        reasons.append(f"chain shorter than {settings.n_tau:g} autocorrelation times "
+                       f"(steps {steps}, tau_max {np.max(tau):.3g})")
+    if not change < settings.tau_rtol:
+        reasons.append(f"autocorrelation time not stable to {settings.tau_rtol:g} "
+                       f"(change {change:.3g})")
+    if np.all(np.isnan(rhat)) and not tau_ok:
+        reasons.append("R-hat and ESS not computed before the autocorrelation criteria hold")
+    else:
+        if not np.all(rhat < settings.rhat_max):
+            reasons.append(f"R-hat {np.max(rhat):.4f} >= {settings.rhat_max:g}")
+        ess_min = np.minimum(ess, ess_tau)
+        if not np.all(ess_min >= settings.ess_min):
+            reasons.append(f"bulk ESS {np.min(ess_min):.0f} < {settings.ess_min:g}")
+    return Diagnostics(steps, tau, change, discard, rhat, ess, ess_tau, not reasons, reasons)
+
+
+__all__ = ["Diagnostics", "autocorr_time", "burn_in", "diagnose", "json_float"]
