@@ -162,7 +162,9 @@ def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = 
         out[_label(model, opts)] = {
             "seconds": wall,
             "model_used": summ.get("model"),
-            "converged": summ.get("converged", summ.get("sampler", {}).get("converged")),
+            "converged": summ.get("convergence", {}).get("converged"),
+            "steps": [m.get("diagnostics", {}).get("steps") for m in summ.get("modes", [])
+                      if m.get("sampled")],
             "quantiles": _quantiles(result),
             "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         }

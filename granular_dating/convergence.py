@@ -77,13 +77,33 @@ class Diagnostics:
         }
 
 
-def autocorr_time(chain: np.ndarray) -> np.ndarray:
-    """Integrated autocorrelation time per parameter of an ensemble chain (steps, W, d)."""
-    import emcee
+def autocorr_time(chain: np.ndarray, c: float = 5.0) -> np.ndarray:
+    """Integrated autocorrelation time per parameter of an ensemble chain (steps, W, d).
 
-    if chain.shape[0] < 4:
-        return np.full(chain.shape[2], np.inf)
-    return np.asarray(emcee.autocorr.integrated_time(chain, tol=0, quiet=True), dtype=float)
+    The estimator of ``emcee.autocorr.integrated_time`` (Goodman & Weare 2010; the
+    autocorrelation function averaged over walkers, Sokal's automatic window with ``c = 5``),
+    computed with one FFT over all walkers and parameters instead of one per walker
+    (``tests/test_convergence.py`` checks it equals emcee's to rounding).
+    """
+    steps, walkers, ndim = chain.shape
+    if steps < 4:
+        return np.full(ndim, np.inf)
+    x = np.moveaxis(np.asarray(chain, dtype=float), 0, -1)  # (W, d, steps)
+    x = x - x.mean(axis=-1, keepdims=True)
+    n = 1 << int(2 * steps - 1).bit_length()  # zero padding >= 2 steps, a power of two
+    f = np.fft.rfft(x, n=n, axis=-1)
+    acf = np.fft.irfft(f * np.conj(f), n=n, axis=-1)[..., :steps]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        acf = acf / acf[..., :1]
+    mean_acf = acf.mean(axis=0)  # (d, steps)
+    taus = 2.0 * np.cumsum(mean_acf, axis=-1) - 1.0
+    out = np.empty(ndim)
+    m = np.arange(steps)
+    for k in range(ndim):
+        ok = m >= c * taus[k]
+        window = int(np.argmax(ok)) if ok.any() else steps - 1
+        out[k] = taus[k, window]
+    return out
 
 
 def burn_in(steps: int, tau: np.ndarray) -> int:
@@ -107,7 +127,8 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
     check_every = settings.check_every if check_every is None else check_every
     tau = autocorr_time(chain)
     prev_len = steps - check_every
-    if prev_len >= 4 and np.all(np.isfinite(tau)):
+    long_enough = bool(np.all(np.isfinite(tau)) and steps > settings.n_tau * np.max(tau))
+    if prev_len >= 4 and np.all(np.isfinite(tau)) and (full or long_enough):
         tau_prev = autocorr_time(chain[:prev_len])
         change = float(np.max(np.abs(tau - tau_prev) / tau))
     else:

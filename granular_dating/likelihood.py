@@ -426,7 +426,7 @@ class LogPosterior:
         if not np.any(keep):
             return out
         idx = np.flatnonzero(ok)[keep]
-        sub = {k: v[keep] for k, v in par.items()}
+        sub = par if keep.all() else {k: v[keep] for k, v in par.items()}
         res = lp[idx] + self.log_likelihood_physical(sub)
         res[~np.isfinite(res)] = -np.inf
         out[idx] = res
