@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .validation import InputError, check_choice, check_scalar
+from .validation import InputError, as_quantity, check_choice, check_scalar
 
 logger = logging.getLogger("granular_dating.materials")
 
@@ -49,51 +49,6 @@ def _u():
     from astropy import units as u
 
     return u
-
-
-def as_quantity(
-    name: str, value: Any, unit: str, *, positive: bool = True, allow_inf: bool = False
-):
-    """Convert ``value`` (Quantity or a string astropy parses) to ``unit``, or raise.
-
-    Parameters
-    ----------
-    name : str
-        Parameter name for the message.
-    value : Quantity or str
-        E.g. ``9 * u.GPa`` or ``"9 GPa"``.  Bare numbers are refused (units are required).
-    unit : str
-        Target unit, e.g. ``"Pa"``.
-    positive : bool
-        Require every value > 0 (else >= 0).
-
-    Returns
-    -------
-    Quantity
-        In ``unit``.
-    """
-    u = _u()
-    if isinstance(value, str):
-        try:
-            value = u.Quantity(value)
-        except (TypeError, ValueError):
-            raise InputError(f"{name}: cannot parse {value!r} as a quantity in {unit}") from None
-    if not isinstance(value, u.Quantity):
-        raise InputError(f"{name} must be an astropy Quantity in units of {unit}, got {value!r}")
-    try:
-        q = value.to(u.Unit(unit))
-    except u.UnitConversionError:
-        raise InputError(
-            f"{name} must have units of {unit} (or compatible), got {value.unit}"
-        ) from None
-    v = np.asarray(q.value, dtype=float)
-    if np.any(np.isnan(v)) or (not allow_inf and not np.all(np.isfinite(v))):
-        raise InputError(f"{name} must be a finite quantity in {unit}, got {q}")
-    if positive and np.any(v <= 0):
-        raise InputError(f"{name} must be > 0 {unit}, got {q}")
-    if not positive and np.any(v < 0):
-        raise InputError(f"{name} must be >= 0 {unit}, got {q}")
-    return q
 
 
 @dataclass(frozen=True)

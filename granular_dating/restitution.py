@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from .constants import C1, C2
-from .validation import InputError, check_array, check_choice, check_scalar
+from .validation import InputError, as_quantity, check_array, check_choice, check_scalar
 
 logger = logging.getLogger("granular_dating.restitution")
 
@@ -418,19 +418,9 @@ def get(name: str) -> Callable[[Any], Any]:
 
 
 # --------------------------------------------------------------------------- units
-def _quantity(name: str, value: Any, unit: str, *, low: float = 0.0, strict: bool = True):
-    from astropy import units as u
-
-    if not isinstance(value, u.Quantity):
-        raise InputError(f"{name} must be an astropy Quantity in units of {unit}, got {value!r}")
-    try:
-        q = value.to(u.Unit(unit))
-    except u.UnitConversionError:
-        raise InputError(
-            f"{name} must have units of {unit} (or compatible), got {value.unit}"
-        ) from None
-    check_array(name, q.value, low=low, low_inclusive=not strict)
-    return q
+def _quantity(name: str, value: Any, unit: str, *, strict: bool = True):
+    """``value`` as a Quantity in ``unit``: > 0 (``strict``) or >= 0 (:func:`as_quantity`)."""
+    return as_quantity(name, value, unit, positive=strict)
 
 
 def alpha(
