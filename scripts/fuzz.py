@@ -22,7 +22,8 @@ def main() -> int:
     parser.add_argument("--scale", type=int, default=100)
     args, rest = parser.parse_known_args()
     env = dict(os.environ, GD_FUZZ_SCALE=str(args.scale))
-    files = sorted(glob.glob("tests/test_properties*.py")) + sorted(glob.glob("tests/test_fuzz*.py"))
+    files = sorted(glob.glob("tests/test_properties*.py"))
+    files += sorted(glob.glob("tests/test_fuzz*.py"))
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
            "--hypothesis-show-statistics", *files, *rest]
     return subprocess.call(cmd, env=env)
