@@ -103,17 +103,11 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
 
 
 def _grain_diameter(tau_s: np.ndarray, t0_si: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """H1's vectorised inverse map when present (scene/materials), else :mod:`derived`."""
-    import importlib
+    """The inverse map of :func:`granular_dating.scene.grain_diameter_from_tau`, NaN where no
+    gas grain fits (prior draws can be anywhere)."""
+    from .scene import grain_diameter_from_tau
 
-    for mod in ("granular_dating.scene", "granular_dating.materials"):
-        try:
-            fn = getattr(importlib.import_module(mod), "grain_diameter_from_tau", None)
-        except ImportError:
-            fn = None
-        if fn is not None:  # NaN where no gas grain fits (prior draws can be anywhere)
-            return np.asarray(fn(tau_s, t0_si, n, invalid="nan"), dtype=float)
-    return derived.grain_diameter(tau_s, t0_si, n)
+    return np.asarray(grain_diameter_from_tau(tau_s, t0_si, n, invalid="nan"), dtype=float)
 
 
 def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:

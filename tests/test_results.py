@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from granular_dating.derived import grain_diameter
 from granular_dating.results import Result
 from granular_dating.sampling import fit
+from granular_dating.scene import grain_diameter_from_tau
 from granular_dating.validation import InputError
 
 from ._dating_cases import FAST, small_delta_case
@@ -66,8 +66,11 @@ def test_grain_diameter_inverts_the_collision_time_with_carnahan_starling():
     eta = np.pi * n * sigma**3 / 6
     g2 = (2 - eta) / (2 * (1 - eta) ** 3)
     tau = 1 / (4 * np.sqrt(np.pi) * g2 * sigma**2 * n * np.sqrt(t0))
-    assert grain_diameter(tau, t0, n) == pytest.approx(sigma, rel=1e-10)
-    assert np.isnan(grain_diameter(-1.0, t0, n))
+    assert grain_diameter_from_tau(tau, t0, n) == pytest.approx(sigma, rel=1e-10)
+    # a denser cloud than a gas allows: NaN on request (prior draws), else a named error
+    assert np.isnan(grain_diameter_from_tau(np.array([1e-12]), t0, n, invalid="nan"))[0]
+    with pytest.raises(InputError, match="tau_c0"):
+        grain_diameter_from_tau(-1.0, t0, n)
 
 
 def test_save_load_round_trip_and_no_silent_overwrite(result, tmp_path):
