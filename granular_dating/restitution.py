@@ -27,8 +27,8 @@ Laws
 ``constant(eps)``
     A constant restitution coefficient, for the reference (Haff) case.
 
-The contact equation (and a correction of the brief's form of it)
------------------------------------------------------------------
+The contact equation (and where a factor 3/2 goes)
+--------------------------------------------------
 The viscoelastic Hertz force is ``F = rho (xi^(3/2) + (3/2) A sqrt(xi) xi')`` with
 ``rho = 2 Y sqrt(R_eff) / (3 (1 - nu^2))`` (Brilliantov, Spahn, Hertzsch & Pöschel,
 PRE 53, 5382 (1996)), so ``m_eff xi'' + F = 0``.  The ``alpha`` of [BP01] is *not*

@@ -61,7 +61,7 @@ def test_preset_scene_hand_calculation(name):
     assert c.mean_free_path.to_value(u.m) == pytest.approx(h["mfp"], rel=1e-12)
     assert c.A_alpha25.to_value((u.s / u.m) ** 0.2) == pytest.approx(h["A25"], rel=1e-12)
     assert c.alpha.to_value(u.m**-0.5 / u.s**2) == pytest.approx(h["alpha"], rel=1e-12)
-    # the brief's physical targets: delta ~ 0.01-0.2, tau_c0 of days to years
+    # physically meaningful scenes: delta ~ 0.01-0.2, tau_c0 of days to years
     assert 0.01 < c.delta < 0.2
     assert 1 * u.d < c.tau_c0 < 3 * u.yr
 
