@@ -1,0 +1,18 @@
+"""The benchmark runs and reports what docs/performance.md quotes (a smoke test, not a timing)."""
+
+import json
+
+from granular_dating.cli import main
+
+
+def test_bench_quick_writes_work_precision_and_likelihood_costs(tmp_path):
+    assert main(["bench", "--quick", "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "performance.json").read_text())
+    assert (tmp_path / "work_precision.png").stat().st_size > 0
+    rows = {r["label"]: r for r in res["work_precision"]}
+    # the table reproduces its base within its stated bound, and is the cheapest model
+    assert rows["table[base=sonine2]"]["max_abs_a2_error"] <= 1e-6
+    cheapest = min(rows.values(), key=lambda r: r["seconds_per_call"])
+    assert cheapest["model"] == "table"
+    costs = {r["model"]: r["seconds_per_walker_step"] for r in res["likelihood"]}
+    assert costs["table[base=sonine2]"] < costs["sonine2"]
