@@ -554,16 +554,22 @@ def _density2d(ax: Any, x: np.ndarray, y: np.ndarray, xl: tuple[float, float],
         ax.contour(xc, yc, h.T, levels=levels, colors=["C0"], linewidths=0.8)
 
 
-def plot_trace(result: Any, *, max_chains: int = 32) -> Any:
-    """Traces of the sampled parameters, one line per chain, one column per mode."""
-    plt = _pyplot()
+def _mode_panels(plt: Any, result: Any, *, sharex: Any) -> tuple:
+    """A grid of panels: one row per sampled parameter, one column per sampled mode."""
     dt = result.data
     s = result.summary()
     names = [n for n in s.get("sampled_parameters", []) if n in dt["posterior"]]
     groups = _mode_groups(dt)
     fig, axes = plt.subplots(len(names), len(groups), figsize=(4.2 * len(groups) + 2.5,
                                                               1.6 * len(names) + 0.8),
-                             squeeze=False, sharex="col")
+                             squeeze=False, sharex=sharex)
+    return dt, s, names, groups, fig, axes
+
+
+def plot_trace(result: Any, *, max_chains: int = 32) -> Any:
+    """Traces of the sampled parameters, one line per chain, one column per mode."""
+    plt = _pyplot()
+    dt, s, names, groups, fig, axes = _mode_panels(plt, result, sharex="col")
     for c, (k, grp) in enumerate(groups):
         for r, n in enumerate(names):
             ax = axes[r, c]
@@ -606,13 +612,7 @@ def plot_rank(result: Any, *, bins: int = 20, max_chains: int = 32) -> Any:
     from scipy.stats import binom
 
     plt = _pyplot()
-    dt = result.data
-    s = result.summary()
-    names = [n for n in s.get("sampled_parameters", []) if n in dt["posterior"]]
-    groups = _mode_groups(dt)
-    fig, axes = plt.subplots(len(names), len(groups), figsize=(4.2 * len(groups) + 2.5,
-                                                              1.6 * len(names) + 0.8),
-                             squeeze=False, sharex=True)
+    dt, s, names, groups, fig, axes = _mode_panels(plt, result, sharex=True)
     for c, (k, grp) in enumerate(groups):
         for r, n in enumerate(names):
             ax = axes[r, c]
