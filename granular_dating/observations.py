@@ -39,6 +39,7 @@ import astropy.units as u
 import numpy as np
 from scipy import optimize, special
 
+from .textfile import read_text
 from .validation import InputError, check_choice, check_scalar
 
 log = logging.getLogger(__name__)
@@ -306,17 +307,7 @@ def read_csv(
     src = str(path)
     tu = _as_unit(time_unit, "time_unit", u.s, f"{src}: ")
     Tu = _as_unit(temperature_unit, "temperature_unit", u.m**2 / u.s**2, f"{src}: ")
-    with path.open("rb") as fh:
-        raw = fh.read(MAX_CSV_BYTES + 1)
-    if len(raw) > MAX_CSV_BYTES:
-        raise InputError(f"{src}: larger than {MAX_CSV_BYTES} bytes (MAX_CSV_BYTES, "
-                         "docs/limits.md); not an observations file")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        line = raw[: err.start].count(b"\n") + 1
-        raise InputError(f"{src}, line {line}: not UTF-8 text (byte {err.start}); save the file "
-                         "as UTF-8") from None
+    text = read_text(path, max_bytes=MAX_CSV_BYTES, src=src, what="an observations file")
     if "\x00" in text:
         line = text[: text.index("\x00")].count("\n") + 1
         raise InputError(f"{src}, line {line}: contains NUL bytes; not a text CSV file "

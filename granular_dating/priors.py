@@ -26,7 +26,7 @@ import astropy.units as u
 import numpy as np
 from scipy import special
 
-from .validation import InputError
+from .validation import InputError, number_to_float
 
 if TYPE_CHECKING:
     from .observations import Observations
@@ -366,12 +366,8 @@ def _parse_value(value: Any, key: str, where: str) -> u.Quantity:
     if isinstance(value, bool):
         raise InputError(f"{where}.{key}: must be a number or a quantity string, got {value!r}")
     if isinstance(value, int | float):
-        try:
-            x = float(value)
-        except OverflowError:  # a TOML integer beyond the float range
-            raise InputError(f"{where}.{key}: {str(value)[:20]}... is too large for a float "
-                             "(must be finite, |x| < 1.8e308)") from None
-        return u.Quantity(x)  # a bare number: in the parameter's unit
+        # a bare number: in the parameter's unit
+        return u.Quantity(number_to_float(value, f"{where}.{key}"))
     if isinstance(value, u.Quantity):
         return value
     if isinstance(value, str):

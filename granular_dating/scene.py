@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import logging
 import math
-import tomllib
 import warnings
 from dataclasses import dataclass
 from importlib import resources
@@ -47,6 +46,7 @@ import numpy as np
 from .constants import q0
 from .materials import Material, as_quantity
 from .materials import get as get_material
+from .textfile import read_toml
 from .validation import InputError, check_array, check_choice
 
 logger = logging.getLogger("granular_dating.scene")
@@ -534,22 +534,7 @@ def load_scene(path: str | Path) -> dict[str, Any]:
         If the file cannot be read.
     """
     p = Path(path)
-    with p.open("rb") as fh:
-        raw = fh.read(MAX_TOML_BYTES + 1)
-    if len(raw) > MAX_TOML_BYTES:
-        raise InputError(f"scene file {p}: larger than {MAX_TOML_BYTES} bytes; not a scene file")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        line = raw[: err.start].count(b"\n") + 1
-        raise InputError(f"scene file {p}, line {line}: not UTF-8 text (byte {err.start}); "
-                         "save it as UTF-8") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"scene file {p}: {exc}") from None
-    except RecursionError:
-        raise InputError(f"scene file {p}: arrays or tables nested too deeply") from None
+    return read_toml(p, max_bytes=MAX_TOML_BYTES, src=f"scene file {p}")
 
 
 def scene_path(name: str) -> Path:

@@ -10,7 +10,6 @@ file and the table/key at fault.
 from __future__ import annotations
 
 import logging
-import tomllib
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -23,7 +22,8 @@ import numpy as np
 from . import observations as _observations_mod
 from . import priors as _priors
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
-from .validation import InputError
+from .textfile import read_toml
+from .validation import InputError, number_to_float
 
 log = logging.getLogger(__name__)
 
@@ -164,24 +164,7 @@ def load_scene(path: str | Path) -> SceneConfig:
 
 def _read_toml(path: Path) -> dict[str, Any]:
     """Parse a scene file (UTF-8, at most :data:`MAX_TOML_BYTES` bytes) into a dict."""
-    src = str(path)
-    with path.open("rb") as fh:
-        raw = fh.read(MAX_TOML_BYTES + 1)
-    if len(raw) > MAX_TOML_BYTES:
-        raise InputError(f"{src}: larger than {MAX_TOML_BYTES} bytes; not a scene file "
-                         "(docs/limits.md)")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        line = raw[: err.start].count(b"\n") + 1
-        raise InputError(f"{src}, line {line}: not a TOML file (not UTF-8 text)") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"{src}: not a valid TOML file: {err}") from None
-    except RecursionError:
-        raise InputError(f"{src}: not a valid scene file: arrays or tables nested too "
-                         "deeply") from None
+    return read_toml(path, max_bytes=MAX_TOML_BYTES, src=str(path))
 
 
 def _table(value: Any, key: str, src: str) -> dict[str, Any]:
@@ -210,12 +193,7 @@ def _quantity(value: Any, unit: u.UnitBase, where: str) -> u.Quantity:
     if isinstance(value, bool):
         raise InputError(f"{where}: must be a quantity string like \"100 m-3\", got {value!r}")
     if isinstance(value, int | float):
-        try:
-            x = float(value)
-        except OverflowError:  # a TOML integer beyond the float range
-            raise InputError(f"{where}: {str(value)[:20]}... is too large for a float (must "
-                             "be finite, |x| < 1.8e308)") from None
-        q = u.Quantity(x, unit)
+        q = u.Quantity(number_to_float(value, where), unit)
     elif isinstance(value, str):
         try:
             q = u.Quantity(value)

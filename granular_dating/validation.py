@@ -95,6 +95,15 @@ def describe_range(
     return f"{left}{lo}, {hi}{right}"
 
 
+def number_to_float(value: int | float, where: str) -> float:
+    """``float(value)`` for a number read from a file; a too-large integer is an InputError."""
+    try:
+        return float(value)
+    except OverflowError:  # a TOML integer beyond the float range
+        raise InputError(f"{where}: {str(value)[:20]}... is too large for a float (must "
+                         "be finite, |x| < 1.8e308)") from None
+
+
 def check_choice(name: str, value: Any, choices: list[str] | tuple[str, ...]) -> str:
     """Return ``value`` if it is one of ``choices``, else raise :class:`InputError`."""
     if not isinstance(value, str) or value not in choices:
@@ -148,5 +157,5 @@ def as_quantity(
     return q
 
 
-__all__ = ["InputError", "as_quantity", "check_scalar", "check_array", "check_choice",
-           "describe_range"]
+__all__ = ["InputError", "as_quantity", "number_to_float", "check_scalar", "check_array",
+           "check_choice", "describe_range"]

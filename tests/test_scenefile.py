@@ -247,7 +247,7 @@ tau_c0 = { dist = "loguniform", low = "0.01 yr", high = "10 yr" }
 def test_not_utf8_and_missing_file(tmp_path):
     p = tmp_path / "s.toml"
     p.write_bytes(b'name = "caf\xe9"\n')
-    with pytest.raises(InputError, match=r"s\.toml, line 1: not a TOML file"):
+    with pytest.raises(InputError, match=r"s\.toml, line 1: not UTF-8 text .*, so not a TOML file"):
         load_scene(p)
     with pytest.raises(OSError):
         load_scene(tmp_path / "missing.toml")
