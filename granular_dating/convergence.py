@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import scipy.fft
+from scipy.special import ndtri
 
 if TYPE_CHECKING:
     from .sampling import SamplerSettings
@@ -90,9 +92,11 @@ def autocorr_time(chain: np.ndarray, c: float = 5.0) -> np.ndarray:
         return np.full(ndim, np.inf)
     x = np.moveaxis(np.asarray(chain, dtype=float), 0, -1)  # (W, d, steps)
     x = x - x.mean(axis=-1, keepdims=True)
-    n = 1 << int(2 * steps - 1).bit_length()  # zero padding >= 2 steps, a power of two
-    f = np.fft.rfft(x, n=n, axis=-1)
-    acf = np.fft.irfft(f * np.conj(f), n=n, axis=-1)[..., :steps]
+    # zero padding to >= 2 steps - 1 (no circular wrap), a fast FFT length (2-3x cheaper than
+    # the next power of two that emcee uses; the correlation at lags < steps is the same)
+    n = scipy.fft.next_fast_len(2 * steps - 1, real=True)
+    f = scipy.fft.rfft(x, n=n, axis=-1)
+    acf = scipy.fft.irfft(f.real**2 + f.imag**2, n=n, axis=-1)[..., :steps]
     with np.errstate(invalid="ignore", divide="ignore"):
         acf = acf / acf[..., :1]
     mean_acf = acf.mean(axis=0)  # (d, steps)
@@ -112,14 +116,52 @@ def burn_in(steps: int, tau: np.ndarray) -> int:
     return int(min(steps // 2, max(math.ceil(2 * t), steps // 10)))
 
 
+def _average_ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of a 1-D array, ties given their average rank (as ``scipy.stats.rankdata``).
+
+    One sort; the averages are half-integers, so the result equals scipy's exactly.
+    """
+    order = np.argsort(x)
+    xs = x[order]
+    start = np.flatnonzero(np.concatenate(([True], xs[1:] != xs[:-1])))
+    end = np.append(start[1:], x.size)
+    ranks = np.empty(x.size)
+    ranks[order] = np.repeat(0.5 * (start + 1 + end), end - start)
+    return ranks
+
+
+def rhat_bulk(post: np.ndarray) -> np.ndarray:
+    """Rank-normalised split R-hat of the bulk, per parameter, of ``post`` (W, draws, d).
+
+    Vehtari et al. (2021, Bayesian Analysis 16, 667), eqs. 4 and 14, as
+    ``arviz_stats.rhat(method="z_scale")`` (equal to rounding, ``tests/test_convergence.py``):
+    each chain split in halves, the pooled draws replaced by ``Phi^-1((r - 3/8) / (S + 1/4))``
+    of their ranks.  The full rank R-hat is ``max(bulk, tail)``, so a bulk value at or above
+    the threshold already fails the rule; :func:`diagnose` uses this to skip the rest.
+    """
+    w, n, d = post.shape
+    half = n // 2
+    out = np.empty(d)
+    for k in range(d):
+        split = np.concatenate((post[:, :half, k], post[:, n - half:, k]), axis=0)
+        z = ndtri((_average_ranks(split.ravel()) - 0.375) / (split.size + 0.25))
+        z = z.reshape(split.shape)
+        between = half * np.var(np.mean(z, axis=1), ddof=1)
+        within = np.mean(np.var(z, axis=1, ddof=1))
+        out[k] = np.sqrt((between / within + half - 1) / half)
+    return out
+
+
 def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | None = None,
-             *, full: bool = True) -> Diagnostics:
+             *, full: bool = True, previous: Diagnostics | None = None) -> Diagnostics:
     """Convergence diagnostics of an ensemble chain ``(steps, W, d)``.
 
     The stability of ``tau`` is measured against the estimate from the chain truncated
-    ``check_every`` steps earlier (recomputed, so the answer depends on the chain alone).
+    ``check_every`` steps earlier: recomputed, or taken from ``previous`` (the diagnostics of
+    that truncated chain, whose ``tau`` is the same function of the same draws).
     With ``full=False`` the rank-normalised R-hat and bulk ESS (the expensive part) are only
-    computed once the autocorrelation criteria hold; until then they are reported as NaN.
+    computed once the autocorrelation criteria hold, and only the bulk R-hat
+    (:func:`rhat_bulk`) while it fails; the others are then reported as NaN.
     """
     import arviz_stats
 
@@ -129,7 +171,10 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
     prev_len = steps - check_every
     long_enough = bool(np.all(np.isfinite(tau)) and steps > settings.n_tau * np.max(tau))
     if prev_len >= 4 and np.all(np.isfinite(tau)) and (full or long_enough):
-        tau_prev = autocorr_time(chain[:prev_len])
+        if previous is not None and previous.steps == prev_len:
+            tau_prev = previous.tau
+        else:
+            tau_prev = autocorr_time(chain[:prev_len])
         change = float(np.max(np.abs(tau - tau_prev) / tau))
     else:
         change = math.inf
@@ -137,8 +182,15 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
     post = np.swapaxes(chain[discard:], 0, 1)  # (W, draws, d)
     tau_ok = bool(np.all(np.isfinite(tau)) and steps > settings.n_tau * np.max(tau)
                   and change < settings.tau_rtol)
+    bulk_fails = False
+    if not full and tau_ok and post.shape[1] >= 4:
+        bulk = rhat_bulk(post)
+        bulk_fails = not bool(np.all(bulk < settings.rhat_max))
     if not full and not tau_ok:
         rhat = np.full(chain.shape[2], np.nan)
+        ess = np.full(chain.shape[2], np.nan)
+    elif bulk_fails:  # the rank R-hat (>= the bulk one) fails: tail and ESS are not needed
+        rhat = bulk
         ess = np.full(chain.shape[2], np.nan)
     elif post.shape[1] >= 4:
         rhat = np.asarray(arviz_stats.rhat(post, chain_axis=0, draw_axis=1), dtype=float)
@@ -159,11 +211,13 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
         reasons.append("R-hat and ESS not computed before the autocorrelation criteria hold")
     else:
         if not np.all(rhat < settings.rhat_max):
-            reasons.append(f"R-hat {np.max(rhat):.4f} >= {settings.rhat_max:g}")
-        ess_min = np.minimum(ess, ess_tau)
-        if not np.all(ess_min >= settings.ess_min):
-            reasons.append(f"bulk ESS {np.min(ess_min):.0f} < {settings.ess_min:g}")
+            reasons.append(f"R-hat {np.max(rhat):.4f} >= {settings.rhat_max:g}"
+                           + (" (bulk; ESS not computed)" if bulk_fails else ""))
+        if not bulk_fails:
+            ess_min = np.minimum(ess, ess_tau)
+            if not np.all(ess_min >= settings.ess_min):
+                reasons.append(f"bulk ESS {np.min(ess_min):.0f} < {settings.ess_min:g}")
     return Diagnostics(steps, tau, change, discard, rhat, ess, ess_tau, not reasons, reasons)
 
 
-__all__ = ["Diagnostics", "autocorr_time", "burn_in", "diagnose", "json_float"]
+__all__ = ["Diagnostics", "autocorr_time", "burn_in", "diagnose", "json_float", "rhat_bulk"]

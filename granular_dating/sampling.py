@@ -156,6 +156,9 @@ class SamplerSettings:
                     or not low <= v <= high):
                 raise InputError(f"{where}: {name} must be an integer in [{low}, {high}], "
                                  f"got {v!r}")
+        if int(self.max_draws) < int(self.nwalkers):
+            raise InputError(f"{where}: max_draws must be at least nwalkers ({self.nwalkers}) "
+                             f"(one step of every walker), got {self.max_draws}")
         if int(self.nwalkers) * int(self.max_steps) > MAX_CHAIN:
             raise InputError(f"{where}: nwalkers * max_steps must be <= {MAX_CHAIN} "
                              f"(MAX_CHAIN), got {self.nwalkers} * {self.max_steps}")
@@ -185,18 +188,25 @@ class SamplerSettings:
         return d
 
 
+#: Identity of the move mix of :func:`default_moves` (part of a checkpoint's fingerprint, so
+#: that a chain is never continued with other moves).  2: granular_dating.moves (the
+#: corrected snooker move); 1 was emcee 3.1.6's moves.
+MOVES_VERSION: int = 2
+
+
 # Mode finding (granular_dating.modes) and convergence (granular_dating.convergence) are
 # re-exported here: sampling composes them.
 
 def default_moves() -> list[tuple[Any, float]]:
-    """The move mix: differential evolution, DE snooker and the stretch move."""
-    import emcee
+    """The move mix: differential evolution, DE snooker and the stretch move.
 
-    return [
-        (emcee.moves.DEMove(), 0.7),
-        (emcee.moves.DESnookerMove(), 0.1),
-        (emcee.moves.StretchMove(), 0.2),
-    ]
+    The moves of :mod:`granular_dating.moves`: emcee's DE and stretch moves with a
+    vectorised acceptance step, and a snooker move written there because emcee's
+    ``DESnookerMove`` (3.1.6) does not sample its target.
+    """
+    from .moves import DEMove, SnookerMove, StretchMove
+
+    return [(DEMove(), 0.7), (SnookerMove(), 0.1), (StretchMove(), 0.2)]
 
 
 # Checkpoint: granular_dating.checkpoint (Checkpoint is re-exported here)
@@ -280,7 +290,8 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
             for _ in sampler.sample(start, iterations=n, store=True):
                 bar.update(1)
             it = backend.iteration
-            diag = diagnose(backend.get_chain(), settings, full=it >= settings.max_steps)
+            diag = diagnose(backend.get_chain(), settings, full=it >= settings.max_steps,
+                            previous=diag)
             bar.set_postfix_str(f"tau={np.max(diag.tau):.3g}")
             if diag.converged or it >= settings.max_steps:
                 break
@@ -351,6 +362,7 @@ def _fingerprint(logpost: LogPosterior, priors: dict[str, Any], settings: Sample
         "model": model,
         "model_options": logpost.model_options,
         "format": CHECKPOINT_FORMAT,
+        "moves": MOVES_VERSION,
     }
     h.update(json.dumps(meta, sort_keys=True, default=str).encode())
     return h.hexdigest()
@@ -559,11 +571,11 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
             warnings_out.append(msg)
         chain = backend.get_chain()[diag.discard:]
         lp = backend.get_log_prob()[diag.discard:]
-        thin = _thin(chain.shape[0] * chain.shape[1], settings.max_draws, diag.tau)
+        keep = _kept_steps(chain.shape[0], chain.shape[1], settings.max_draws)
         # back to the plain variables (unit Jacobian: the log density is the same)
-        chain = space.from_physical(samp.space.to_physical(chain[::thin]))
+        chain = space.from_physical(samp.space.to_physical(chain[keep]))
         chains.append(np.swapaxes(chain, 0, 1))
-        lps.append(np.swapaxes(lp[::thin], 0, 1))
+        lps.append(np.swapaxes(lp[keep], 0, 1))
         diags.append(diag)
         acc.append(np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1))
         sampled_idx.append(k)
@@ -596,9 +608,12 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     return run, pri, obs, nd
 
 
-def _thin(n_total: int, max_draws: int, tau: np.ndarray) -> int:
-    """Thinning so that at most ``max_draws`` draws are kept (never below 1)."""
-    return max(1, math.ceil(n_total / max_draws))
+def _kept_steps(steps: int, nwalkers: int, max_draws: int) -> np.ndarray:
+    """Steps kept of a chain of ``steps`` x ``nwalkers`` so that at most ``max_draws`` draws
+    remain: every ``thin``-th step, ending at the last one (``max_draws >= nwalkers``)."""
+    n_keep = max(1, min(steps, max_draws // nwalkers))
+    thin = math.ceil(steps / n_keep)
+    return np.arange(steps - 1, -1, -thin)[::-1][-n_keep:]
 
 
 def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int | None = None,

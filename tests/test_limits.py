@@ -185,3 +185,15 @@ def test_peak_memory_does_not_grow_with_the_chain(tmp_path):
     long = _peak_bytes(scene, tmp_path / "b.h5", 640)
     chain_bytes = 640 * 32 * (3 + 1) * 8
     assert long - short < 3 * chain_bytes + 2**19, (short, long)
+
+
+def test_kept_steps_respect_the_cap_and_end_at_the_last_step():
+    from granular_dating.sampling import SamplerSettings, _kept_steps
+    from granular_dating.validation import InputError
+
+    for steps, walkers, cap in [(53, 8, 50), (1900, 32, 20000), (10, 8, 1000), (7, 4, 10)]:
+        keep = _kept_steps(steps, walkers, cap)
+        assert keep.size * walkers <= cap and keep[-1] == steps - 1
+        assert np.all(np.diff(keep) > 0)
+    with pytest.raises(InputError, match="max_draws must be at least nwalkers"):
+        SamplerSettings(nwalkers=32, max_draws=16).validated()

@@ -1,0 +1,114 @@
+"""Ensemble moves of the sampler (emcee ``Move`` classes).
+
+Each class is one idea, on emcee's ``RedBlueMove`` (the ensemble split in sets, each moved
+with the others as the complement):
+
+* :class:`VectorisedAcceptance` - emcee's accept/reject step with one vector of uniforms
+  instead of a Python loop over the walkers (same rule; ~0.15 ms less per step of 32
+  walkers, which is a fifth of a whole step of a fit with the table model);
+* :class:`DEMove`, :class:`StretchMove` - emcee's moves with that acceptance step;
+* :class:`SnookerMove` - the snooker update, written here (below).
+
+The fit mixes emcee's differential-evolution and stretch moves with the *snooker* update of
+ter Braak & Vrugt (2008, Statistics and Computing 18, 435; section 3.2).  emcee 3.1.6 (the
+newest release) ships that move as ``emcee.moves.DESnookerMove`` with two errors: the
+direction ``x - z`` is divided by the square root of its norm instead of the norm, and the
+Metropolis correction uses ``(d - 1)/2`` instead of ``d - 1`` (fixed upstream in
+dfm/emcee pull request 531, not yet released).  On its own it samples a 4-D standard normal
+with variances of 0.73 instead of 1; in the fit's mix (10 % of the moves) the posterior came
+out ~1 % narrower in standard deviation.  :class:`SnookerMove` is the published move,
+vectorised over the walkers (emcee's loops over them in Python).
+"""
+
+from __future__ import annotations
+
+import emcee
+import numpy as np
+from emcee.moves.red_blue import RedBlueMove
+from emcee.state import State
+
+
+class VectorisedAcceptance(RedBlueMove):
+    """``RedBlueMove.propose`` with the Metropolis step vectorised over the walkers.
+
+    Accepts a proposal when ``factor + ln p(q) - ln p(x) > ln U`` with ``U ~ U(0, 1)``, the
+    rule of emcee 3.1.6 (a NaN difference rejects), for all walkers of a set at once.
+    """
+
+    def propose(self, model, state):
+        """Move every set of the ensemble in turn; return ``(state, accepted)`` (emcee API)."""
+        nwalkers, ndim = state.coords.shape
+        if nwalkers < 2 * ndim and not self.live_dangerously:
+            raise RuntimeError("It is unadvisable to use a red-blue move with fewer walkers "
+                               "than twice the number of dimensions.")
+        self.setup(state.coords)
+        accepted = np.zeros(nwalkers, dtype=bool)
+        inds = np.arange(nwalkers) % self.nsplits
+        if self.randomize_split:
+            model.random.shuffle(inds)
+        for split in range(self.nsplits):
+            members = inds == split
+            sets = [state.coords[inds == j] for j in range(self.nsplits)]
+            q, factors = self.get_proposal(sets[split], sets[:split] + sets[split + 1:],
+                                           model.random)
+            new_log_probs, new_blobs = model.compute_log_prob_fn(q)
+            diff = factors + new_log_probs - state.log_prob[members]
+            accepted[members] = diff > np.log(model.random.rand(q.shape[0]))
+            state = self.update(state, State(q, log_prob=new_log_probs, blobs=new_blobs),
+                                accepted, members)
+        return state, accepted
+
+
+class DEMove(VectorisedAcceptance, emcee.moves.DEMove):
+    """emcee's differential-evolution move (ter Braak 2006; Nelson et al. 2014)."""
+
+
+class StretchMove(VectorisedAcceptance, emcee.moves.StretchMove):
+    """emcee's affine-invariant stretch move (Goodman & Weare 2010)."""
+
+
+class SnookerMove(VectorisedAcceptance):
+    """The DE snooker update (ter Braak & Vrugt 2008, eqs. 7-8), vectorised.
+
+    For a walker ``x`` of one quarter of the ensemble, walkers ``z``, ``z1`` and ``z2`` are
+    drawn from the other three quarters (which quarter serves as which is random).  With the
+    unit vector ``e = (x - z) / |x - z|`` the proposal is
+
+        ``x' = x + gamma * (e . (z1 - z2)) e``,
+
+    a move along the line through ``x`` and ``z``, accepted with probability
+    ``min(1, p(x') / p(x) * (|x' - z| / |x - z|)^(d - 1))``.
+
+    Parameters
+    ----------
+    gammas : float
+        Step scale (1.7, the mean of the paper's uniform draw from [1.2, 2.2]).
+    """
+
+    def __init__(self, gammas: float = 1.7, **kwargs) -> None:
+        self.gammas = float(gammas)
+        kwargs["nsplits"] = 4
+        super().__init__(**kwargs)
+
+    def get_proposal(self, s: np.ndarray, c: list[np.ndarray], random: np.random.RandomState
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Proposals for the walkers ``s`` (n, d) from the complementary sets ``c``."""
+        n, ndim = s.shape
+        picks = np.stack([c[j][random.randint(len(c[j]), size=n)] for j in range(3)], axis=1)
+        roles = np.argsort(random.rand(n, 3), axis=1)  # a random permutation per walker
+        picks = np.take_along_axis(picks, roles[:, :, None], axis=1)
+        z, z1, z2 = picks[:, 0], picks[:, 1], picks[:, 2]
+        delta = s - z
+        norm = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+        line = norm > 0  # x = z has no line: x stays (a valid, always accepted proposal)
+        safe = np.where(line, norm, 1.0)
+        e = delta / safe[:, None]
+        step = np.where(line, self.gammas * np.einsum("ij,ij->i", e, z1 - z2), 0.0)
+        q = s + step[:, None] * e
+        dq = q - z
+        with np.errstate(divide="ignore"):  # x' = z: log 0 = -inf, rejected
+            log_ratio = 0.5 * np.log(np.einsum("ij,ij->i", dq, dq)) - np.log(safe)
+        return q, np.where(line, (ndim - 1.0) * log_ratio, 0.0)
+
+
+__all__ = ["DEMove", "SnookerMove", "StretchMove", "VectorisedAcceptance"]
