@@ -409,8 +409,34 @@ class LogPosterior:
         lp = self.log_prob(np.atleast_2d(theta))
         return float(lp[0]) if single else lp
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("_fused", None)  # rebuilt on demand (keeps pickles small for pools)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    @cached_property
+    def _fused(self) -> Any:
+        from .fastlike import fused_table
+
+        return fused_table(self)
+
     def log_prob(self, theta: np.ndarray) -> np.ndarray:
-        """Vectorised log posterior, ``theta`` of shape ``(W, d)`` -> ``(W,)``."""
+        """Vectorised log posterior, ``theta`` of shape ``(W, d)`` -> ``(W,)``.
+
+        The ``"table"`` model runs as one compiled loop (:mod:`granular_dating.fastlike`);
+        every other model, and walkers outside the table, take :meth:`log_prob_numpy`.
+        """
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        fused = self._fused
+        if fused is not None and theta.ndim == 2 and theta.shape[1] == self.space.ndim:
+            return fused.log_prob(self, theta)
+        return self.log_prob_numpy(theta)
+
+    def log_prob_numpy(self, theta: np.ndarray) -> np.ndarray:
+        """The reference (numpy) log posterior, ``theta`` of shape ``(W, d)`` -> ``(W,)``."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         lp = self.space.log_prior(theta)
         out = np.full(theta.shape[0], -np.inf)

@@ -1,0 +1,223 @@
+"""The log posterior of the ``"table"`` model in one compiled loop.
+
+With the table (:mod:`granular_dating.kinetics.table`) the forward model costs ~0.3 us per
+walker and epoch, and the numpy bookkeeping around it (sampling variables to physical
+parameters, prior, clipping, the Gaussian) dominates :meth:`LogPosterior.log_prob`: ~0.2 ms
+per call of 16 walkers, against ~15 us for the same arithmetic in a compiled loop.  This
+module is that loop: for every walker it maps the sampling variables to physical parameters,
+applies the prior and the support rules, interpolates ``a2`` and ``T/T0`` at the epochs and
+accumulates the Gaussian log likelihood, with the same formulas and in the same order as the
+numpy path of :class:`granular_dating.likelihood.LogPosterior` (which stays the reference:
+``tests/test_fastlike.py`` compares the two).
+
+Walkers the table does not cover (``delta`` below its grid, or times beyond ``T_MAX_TABLE``,
+where the table falls back to its ODE) are flagged by the kernel and evaluated by the numpy
+path, so the result never depends on an extrapolation.
+
+:func:`fused_table` decides whether a posterior can use the kernel (the ``"table"`` model, and
+temperature data only together with a sampled ``T0``) and returns a :class:`FusedTable`, or
+``None``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, load
+
+
+@njit(cache=True)
+def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi,
+            prior_const, box, support, time, need_a2, need_u, grid, W, R, tab_limits,
+            ia, a2_ia, inv_a2_err, it, t_it, inv_t_err, ib, a2_b, t_b, inv_cov, g_const,
+            out, status):  # pragma: no cover - compiled
+    """Log posterior of every walker; ``status[m] = 1`` where the numpy path must take over.
+
+    ``cols`` = column of (impact time or origin, ln delta, ln tau_c0, ln T0 or -1);
+    ``box`` = (active, low, high) of a uniform prior on the physical impact time;
+    ``support`` = (impact low, impact high, delta low, delta high, t_max);
+    ``grid`` = (x0, hx, y0, hy, tau0 coefficient); ``tab_limits`` = (delta min, delta max,
+    t max) of the table.
+    """
+    nw, nd = theta.shape
+    n = time.shape[0]
+    a2m = np.empty(n)
+    tm = np.empty(n)
+    nx = W.shape[1]
+    ny = W.shape[2]
+    x0, hx, y0, hy, tau0_coef = grid[0], grid[1], grid[2], grid[3], grid[4]
+    i_t, i_d, i_c, i_T = cols[0], cols[1], cols[2], cols[3]
+    for m in range(nw):
+        out[m] = -np.inf
+        status[m] = 0
+        finite = True
+        for c in range(nd):
+            if not np.isfinite(theta[m, c]):
+                finite = False
+        if not finite:
+            continue
+        # physical parameters (exp may overflow to inf: refused below, as in numpy)
+        delta = np.exp(theta[m, i_d])
+        tauc = np.exp(theta[m, i_c])
+        ti = theta[m, i_t]
+        if origin:
+            ti = ti + tau0_coef * tauc / delta
+        # prior
+        if prior_given:
+            lp = lp_in[m]
+            if not np.isfinite(lp):
+                continue
+        else:
+            lp = prior_const
+            inside = True
+            for c in range(flat_cols.shape[0]):
+                v = theta[m, flat_cols[c]]
+                if not (v >= flat_lo[c] and v <= flat_hi[c]):
+                    inside = False
+            if box[0] > 0.0 and not (ti >= box[1] and ti <= box[2]):
+                inside = False
+            if not inside or not np.isfinite(lp):
+                continue
+        # support of the likelihood
+        if not (ti >= support[0] and ti < support[1] and ti <= time[0]):
+            continue
+        if not (delta > support[2] and delta < support[3]):
+            continue
+        tau_first = (time[0] - ti) / tauc
+        tau_last = (time[n - 1] - ti) / tauc
+        if not (tau_first >= 0.0 and tau_last <= support[4]):
+            continue
+        if delta < tab_limits[0] or delta > tab_limits[1] or tau_last > tab_limits[2]:
+            status[m] = 1  # outside the table: the numpy path solves (or refuses) it
+            continue
+        temp0 = np.exp(theta[m, i_T]) if i_T >= 0 else np.nan
+        fy = (np.log(delta) - y0) / hy
+        j = min(max(int(fy), 0), ny - 2)
+        q = fy - j
+        inv_tau0 = delta / tau0_coef
+        for k in range(n):
+            if not (need_a2[k] or need_u[k]):
+                continue
+            tau = min(max((time[k] - ti) / tauc, 0.0), support[4])
+            fx = (np.log1p(tau) - x0) / hx
+            i = min(max(int(fx), 0), nx - 2)
+            p = fx - i
+            if need_a2[k]:
+                a2m[k] = _hermite(W, i, j, p, q, hx, hy) * delta
+            if need_u[k]:
+                r = _hermite(R, i, j, p, q, hx, hy)
+                tm[k] = np.exp(r - (5.0 / 3.0) * np.log1p(tau * inv_tau0)) * temp0
+        chi2 = 0.0
+        for s in range(ia.shape[0]):
+            d = (a2m[ia[s]] - a2_ia[s]) * inv_a2_err[s]
+            chi2 += d * d
+        for s in range(it.shape[0]):
+            d = (tm[it[s]] - t_it[s]) * inv_t_err[s]
+            chi2 += d * d
+        for s in range(ib.shape[0]):
+            ra = a2m[ib[s]] - a2_b[s]
+            rt = tm[ib[s]] - t_b[s]
+            chi2 += (inv_cov[s, 0, 0] * ra * ra + 2.0 * inv_cov[s, 0, 1] * ra * rt
+                     + inv_cov[s, 1, 1] * rt * rt)
+        ll = g_const - 0.5 * chi2
+        if not np.isfinite(ll):
+            continue
+        res = lp + ll
+        if np.isfinite(res):
+            out[m] = res
+
+
+class FusedTable:
+    """The arrays :func:`_kernel` needs, taken once from a :class:`LogPosterior`.
+
+    Built by :func:`fused_table`; not pickled (a :class:`LogPosterior` rebuilds it).
+
+    Attributes
+    ----------
+    base : str
+        Base model of the table.
+    prior_in_kernel : bool
+        The prior is flat in the sampling variables (and/or uniform in the physical impact
+        time) and is applied in the kernel; otherwise numpy evaluates it first.
+    """
+
+    def __init__(self, base: str, prior_in_kernel: bool, args: tuple) -> None:
+        self.base = base
+        self.prior_in_kernel = prior_in_kernel
+        self._args = args  # _kernel's arguments after theta, prior flag and lp_in
+
+    def log_prob(self, logpost: Any, theta: np.ndarray) -> np.ndarray:
+        """``logpost.log_prob(theta)`` for ``theta`` of shape ``(W, d)``."""
+        theta = np.ascontiguousarray(theta, dtype=float)
+        nw = theta.shape[0]
+        lp_in = _EMPTY if self.prior_in_kernel else logpost.space.log_prior(theta)
+        out = np.empty(nw)
+        status = np.zeros(nw, dtype=np.int8)
+        _kernel(theta, not self.prior_in_kernel, lp_in, *self._args, out, status)
+        fallback = np.flatnonzero(status)
+        if fallback.size:
+            out[fallback] = logpost.log_prob_numpy(theta[fallback])
+        return out
+
+
+_EMPTY = np.empty(0)
+
+
+def fused_table(logpost: Any) -> FusedTable | None:
+    """The compiled log posterior of ``logpost``, or ``None`` where only numpy applies.
+
+    The kernel applies to the ``"table"`` model (no option but ``base``), with temperature
+    data only when ``initial_temperature`` is sampled.
+    """
+    from .priors import Uniform
+
+    if logpost.model != "table" or set(logpost.model_options) - {"base"}:
+        return None
+    space = logpost.space
+    names = space.names
+    g = logpost.data.gauss_terms
+    has_t0 = "initial_temperature" in names
+    if (g.it.size or g.ib.size) and not has_t0:
+        return None
+    if tuple(n in names for n in ("impact_time", "delta", "tau_c0")) != (True,) * 3:
+        return None
+    if any(space.log_scale[space.index(n)] != (n != "impact_time") for n in names):
+        return None  # the kernel knows the documented sampling variables only
+    cols = np.array([space.index("impact_time"), space.index("delta"), space.index("tau_c0"),
+                     space.index("initial_temperature") if has_t0 else -1], dtype=np.int64)
+    flat, lows, highs, const, rest = space._flat_columns
+    box = np.array([0.0, -np.inf, np.inf])
+    rest = list(rest)
+    i_t = space.index("impact_time")
+    prior_t = space.priors[i_t]
+    if space.origin and rest == [i_t] and isinstance(prior_t, Uniform):
+        box = np.array([1.0, prior_t.low, prior_t.high])
+        const -= math.log(prior_t.high - prior_t.low)
+        rest = []
+    lo, hi = logpost.impact_range
+    dlo, dhi = logpost.delta_range
+    d = logpost.data
+    ma = np.zeros(d.time.size, dtype=np.bool_)
+    mu = np.zeros(d.time.size, dtype=np.bool_)
+    ma[g.ia] = True
+    ma[g.ib] = True
+    mu[g.it] = True
+    mu[g.ib] = True
+    base = str(logpost.model_options.get("base", "sonine2"))
+    table = load(base)
+    grid = np.array([table.x0, table.hx, table.y0, table.hy, _TAU0_COEF])
+    tab_limits = np.array([table.info.delta_range[0], table.info.delta_range[1], T_MAX_TABLE])
+    args = (cols, bool(space.origin), np.asarray(flat, dtype=np.int64),
+            np.asarray(lows, dtype=float), np.asarray(highs, dtype=float), float(const), box,
+            np.array([lo, hi, dlo, dhi, logpost.t_max], dtype=float),
+            np.ascontiguousarray(d.time, dtype=float), ma, mu, grid, table.w, table.r,
+            tab_limits, g.ia, g.a2, g.inv_a2_err, g.it, g.t, g.inv_t_err, g.ib, g.a2_b, g.t_b,
+            g.inv_cov, float(g.const))
+    return FusedTable(base, not rest, args)
+
+
+__all__ = ["FusedTable", "fused_table"]
