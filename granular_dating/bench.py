@@ -89,6 +89,41 @@ def work_precision(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 
     return rows
 
 
+def model_level(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 50,
+                t_max: float = 1e6, batch: int = 64, min_time: float = 0.5
+                ) -> list[dict[str, Any]]:
+    """The table against one ``"sonine2"`` solve at the model level (no ``evolve`` checks).
+
+    What the likelihood calls: ``kinetics.table.solve_batch`` for one curve and per curve of
+    a batch of ``batch`` walkers, next to ``kinetics.sonine2.solve`` (default tolerance) on
+    the same times, with the table's error against a tight ``sonine2`` solve.
+    """
+    from .kinetics import sonine2, table
+
+    t = np.logspace(-2, np.log10(t_max), n_times)
+    rows = []
+    for delta in deltas:
+        d1 = np.array([delta])
+        tb = np.repeat(t[None, :], batch, axis=0)
+        db = np.full(batch, delta)
+        one = _per_call(lambda d=d1: table.solve_batch(t[None, :], d, "sonine2"), min_time)
+        many = _per_call(lambda d=db, x=tb: table.solve_batch(x, d, "sonine2"), min_time) / batch
+        ode = _per_call(lambda d=delta: sonine2.solve(t, d), min_time)
+        u_ref, a2_ref = sonine2.solve(t, delta, rtol=1e-12)
+        u_tab, a2_tab = table.solve_batch(t[None, :], d1, "sonine2")
+        rows.append({
+            "delta": delta, "table_one_curve_s": one, "table_per_curve_in_batch_s": many,
+            "batch": batch, "sonine2_solve_s": ode, "speedup_one_curve": ode / one,
+            "speedup_batch": ode / many,
+            "max_abs_a2_error": float(np.max(np.abs(a2_tab[0] - a2_ref))),
+            "max_rel_u_error": float(np.max(np.abs(u_tab[0] / u_ref - 1))),
+        })
+        log.info("model level delta=%-5g table %.1f us (batch %.2f us/curve), sonine2 %.2f ms: "
+                 "%.0fx / %.0fx", delta, one * 1e6, many * 1e6, ode * 1e3, ode / one,
+                 ode / many)
+    return rows
+
+
 def _demo_scene(workdir: Path) -> Path:
     from .demo import write_scene
 
@@ -241,6 +276,7 @@ def run(out_dir: str | Path, *, quick: bool = False, naive: bool = True,
     deltas = (0.1,) if quick else (0.01, 0.1, 0.3)
     result["work_precision"] = work_precision(deltas, min_time=0.05 if quick else 0.5)
     plot_work_precision(result["work_precision"], out / "work_precision.png")
+    result["model_level"] = model_level(deltas, min_time=0.05 if quick else 0.5)
     with tempfile.TemporaryDirectory() as tmp:
         scene = _demo_scene(Path(tmp))
         result["likelihood"] = likelihood_cost(scene, min_time=0.05 if quick else 0.5)

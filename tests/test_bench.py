@@ -14,5 +14,8 @@ def test_bench_quick_writes_work_precision_and_likelihood_costs(tmp_path):
     assert rows["table[base=sonine2]"]["max_abs_a2_error"] <= 1e-6
     cheapest = min(rows.values(), key=lambda r: r["seconds_per_call"])
     assert cheapest["model"] == "table"
+    (level,) = res["model_level"]  # the model-level comparison the 1000x target is about
+    assert level["max_abs_a2_error"] <= 1e-6 and level["max_rel_u_error"] <= 1e-6
+    assert level["table_per_curve_in_batch_s"] < level["sonine2_solve_s"]
     costs = {r["model"]: r["seconds_per_walker_step"] for r in res["likelihood"]}
     assert costs["table[base=sonine2]"] < costs["sonine2"]

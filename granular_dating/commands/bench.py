@@ -41,8 +41,13 @@ def run(args: argparse.Namespace) -> int:
                     naive_max_steps=args.naive_max_steps)
     fits = res.get("fits", {})
     print(f"wrote {args.out}/performance.json and {args.out}/work_precision.png")
+    for row in res.get("model_level", []):
+        print(f"table vs one sonine2 solve, delta={row['delta']:g}: "
+              f"{row['speedup_one_curve']:.0f}x (one curve), {row['speedup_batch']:.0f}x "
+              f"(per curve of {row['batch']})")
     if "speedup_table_vs_naive" in fits:
         print(f"time to posterior, table vs naive ODE fit: "
               f"{fits['speedup_table_vs_naive']:.0f}x faster")
-    print(json.dumps({k: v.get("seconds") for k, v in fits.items() if isinstance(v, dict)}))
+    print(json.dumps({k: v["seconds"] for k, v in fits.items()
+                      if isinstance(v, dict) and "seconds" in v}))
     return 0
