@@ -311,6 +311,23 @@ def _evaluate_kernel(t, delta, x0, hx, y0, hy, W, R, tau0_coef, u, a2):  # pragm
             a2[m, k] = w * d
 
 
+@njit(cache=True)
+def _coverage(t, delta, d_lo, d_hi, t_max):  # pragma: no cover - compiled
+    """2 if some delta > d_hi; else 1 if some point is outside the table (or NaN); else 0."""
+    code = 0
+    for m in range(t.shape[0]):
+        d = delta[m]
+        if d > d_hi:
+            return 2
+        if not d >= d_lo:
+            code = 1
+        for k in range(t.shape[1]):
+            if not t[m, k] <= t_max:
+                code = 1
+                break
+    return code
+
+
 def _evaluate(table: _Table, t: np.ndarray, delta: np.ndarray):
     """Interpolate at t (W, N) for delta (W,), all assumed inside the table."""
     if not t.flags.c_contiguous:
@@ -336,6 +353,10 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
     delta = np.asarray(delta, dtype=float)
     table = load(base)
     d_lo, d_hi = table.info.delta_range
+    if t.ndim == 2 and t.size and delta.shape == (t.shape[0],):  # one compiled range check
+        code = _coverage(t, delta, d_lo, d_hi, T_MAX_TABLE)
+        if code == 0:
+            return _evaluate(table, t, delta)
     if delta.size and delta.max() > d_hi:
         raise InputError(f"delta must be at most {d_hi:g} for the table of {base!r} (the "
                          f"base model's range), got {delta.max():g}")
