@@ -173,29 +173,39 @@ def _quantiles(result: Any) -> dict[str, list[float]]:
     return out
 
 
-def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = None
-              ) -> dict[str, Any]:
-    """Wall time to a converged demo posterior: table vs the naive ODE fit, and "auto"."""
+def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = None,
+              repeats: int = 3) -> dict[str, Any]:
+    """Wall time to a converged demo posterior: table vs the naive ODE fit, and "auto".
+
+    The fast fits are run ``repeats`` times (same seed: the same chain each time) and their
+    median wall time is reported, so that a second of machine noise does not move the ratio;
+    the naive fit, minutes long, runs once.  ``"auto"`` runs first in the process and so also
+    pays the one-time imports and the loading of compiled kernels.
+    """
     from .sampling import fit
     from .scenefile import load_scene
 
     sc = load_scene(scene)
     out: dict[str, Any] = {}
-    runs = [("auto", {}, None), ("table", {"base": "sonine2"}, None)]
+    runs = [("auto", {}, None, repeats), ("table", {"base": "sonine2"}, None, repeats)]
     if naive:
-        runs.append(("sonine2", {}, naive_max_steps))
-    for model, opts, cap in runs:
+        runs.append(("sonine2", {}, naive_max_steps, 1))
+    for model, opts, cap, n_runs in runs:
         sampler = dict(sc.sampler or {})
         sampler.pop("seed", None)
         if cap is not None:
             sampler["max_steps"] = cap
-        t0 = time.perf_counter()
-        result = fit(sc, model=model, model_options=opts or None, seed=1, sampler=sampler,
-                     progress=False)
-        wall = time.perf_counter() - t0
+        walls = []
+        for _ in range(max(1, n_runs)):
+            t0 = time.perf_counter()
+            result = fit(sc, model=model, model_options=opts or None, seed=1, sampler=sampler,
+                         progress=False)
+            walls.append(time.perf_counter() - t0)
+        wall = float(np.median(walls))
         summ = result.summary()
         out[_label(model, opts)] = {
             "seconds": wall,
+            "seconds_each_run": walls,
             "model_used": summ.get("model"),
             "converged": summ.get("convergence", {}).get("converged"),
             "steps": [m.get("diagnostics", {}).get("steps") for m in summ.get("modes", [])

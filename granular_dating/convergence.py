@@ -84,8 +84,9 @@ def autocorr_time(chain: np.ndarray, c: float = 5.0) -> np.ndarray:
 
     The estimator of ``emcee.autocorr.integrated_time`` (Goodman & Weare 2010; the
     autocorrelation function averaged over walkers, Sokal's automatic window with ``c = 5``),
-    computed with one FFT over all walkers and parameters instead of one per walker
-    (``tests/test_convergence.py`` checks it equals emcee's to rounding).
+    computed with one FFT over all walkers and parameters instead of one per walker, and one
+    inverse FFT per parameter (``tests/test_convergence.py`` checks it equals emcee's to
+    rounding).
     """
     steps, walkers, ndim = chain.shape
     if steps < 4:
@@ -96,10 +97,12 @@ def autocorr_time(chain: np.ndarray, c: float = 5.0) -> np.ndarray:
     # the next power of two that emcee uses; the correlation at lags < steps is the same)
     n = scipy.fft.next_fast_len(2 * steps - 1, real=True)
     f = scipy.fft.rfft(x, n=n, axis=-1)
-    acf = scipy.fft.irfft(f.real**2 + f.imag**2, n=n, axis=-1)[..., :steps]
+    # each walker's autocorrelation normalised by its lag-0 value (sum x^2), averaged over
+    # walkers: by linearity one inverse FFT of the averaged normalised power per parameter
+    lag0 = np.sum(x * x, axis=-1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
-        acf = acf / acf[..., :1]
-    mean_acf = acf.mean(axis=0)  # (d, steps)
+        power = np.mean((f.real**2 + f.imag**2) / lag0, axis=0)  # (d, n // 2 + 1)
+    mean_acf = scipy.fft.irfft(power, n=n, axis=-1)[..., :steps]  # (d, steps)
     taus = 2.0 * np.cumsum(mean_acf, axis=-1) - 1.0
     out = np.empty(ndim)
     m = np.arange(steps)

@@ -268,12 +268,14 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
     import emcee
     from tqdm.auto import tqdm
 
+    from .ensemble import EnsembleSampler
+
     nwalkers, ndim = p0.shape
     fresh = (not backend.initialized) or backend.iteration == 0
     if fresh:
         backend.reset(nwalkers, ndim)
-    sampler = emcee.EnsembleSampler(nwalkers, ndim, logpost.log_prob, vectorize=True,
-                                    moves=default_moves(), backend=backend)
+    sampler = EnsembleSampler(nwalkers, ndim, logpost.log_prob, vectorize=True,
+                              moves=default_moves(), backend=backend)
     state = emcee.State(p0, random_state=random_state) if fresh else None
     diag = None
     it = backend.iteration

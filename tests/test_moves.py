@@ -69,3 +69,31 @@ def test_snooker_on_coincident_walkers_stays_finite():
     c = [np.zeros((4, 3)), np.ones((4, 3)), -np.ones((4, 3))]
     q, f = move.get_proposal(s, c, np.random.RandomState(0))
     assert np.all(np.isfinite(q)) and np.all(np.isfinite(f))
+
+
+def test_our_sampler_gives_emcees_chain():
+    """granular_dating.ensemble.EnsembleSampler only changes how the values are collected."""
+    from granular_dating.ensemble import EnsembleSampler
+
+    chains = []
+    for cls in (EnsembleSampler, emcee.EnsembleSampler):
+        s = cls(16, 4, _log_gauss, vectorize=True, moves=default_moves())
+        s.run_mcmc(emcee.State(np.random.default_rng(0).standard_normal((16, 4)),
+                               random_state=np.random.RandomState(5).get_state()), 100)
+        chains.append((s.get_chain(), s.get_log_prob()))
+    np.testing.assert_array_equal(chains[0][0], chains[1][0])
+    np.testing.assert_array_equal(chains[0][1], chains[1][1])
+
+
+def test_our_sampler_refuses_nan_and_blobs_like_emcee():
+    from granular_dating.ensemble import EnsembleSampler
+
+    p0 = np.random.default_rng(0).standard_normal((8, 2))
+    with pytest.raises(ValueError, match="returned NaN"):
+        EnsembleSampler(8, 2, lambda x: np.full(len(x), np.nan), vectorize=True
+                        ).compute_log_prob(p0)
+    with pytest.raises(ValueError, match="one float per walker"):
+        EnsembleSampler(8, 2, lambda x: np.zeros((len(x), 2)), vectorize=True
+                        ).compute_log_prob(p0)
+    with pytest.raises(ValueError, match="NaN"):
+        EnsembleSampler(8, 2, _log_gauss, vectorize=True).compute_log_prob(p0 * np.nan)
