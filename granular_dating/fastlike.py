@@ -30,7 +30,7 @@ from numba import njit
 from .kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, load
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # IEEE division (0/0 -> NaN, refused), as numpy
 def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi,
             prior_const, box, support, time, need_a2, need_u, grid, W, R, tab_limits,
             ia, a2_ia, inv_a2_err, it, t_it, inv_t_err, ib, a2_b, t_b, inv_cov, g_const,

@@ -182,3 +182,25 @@ def test_one_refused_walker_does_not_poison_the_batch(model):
     wide = LogPosterior(lp.space, lp.data, model, delta_range=(0.0, 0.5))
     both = wide(np.stack([good, edge]))
     assert both[0] == alone and (math.isfinite(both[1]) == (model == "linear"))
+
+
+@settings(max_examples=60 * SCALE, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(post=posteriors(), origin=st.booleans(), data=st.data())
+def test_compiled_table_posterior_equals_the_numpy_path(post, origin, data):
+    """The fused kernel (granular_dating.fastlike) against the reference numpy path, for any
+    observations, priors and sampling-variable vectors (prior draws and arbitrary floats)."""
+    _, _, lp = post
+    lp = LogPosterior(lp.space.with_origin(origin), lp.data, "table")
+    d = lp.space.ndim
+    wild = data.draw(hnp.arrays(np.float64, (data.draw(st.integers(1, 6)), d),
+                                elements=st.floats(allow_nan=True, allow_infinity=True)))
+    seed = data.draw(st.integers(0, 2**32 - 1))
+    theta = np.concatenate([wild, lp.space.sample_prior(np.random.default_rng(seed), 8)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        fast = lp.log_prob(theta)
+    ref = lp.log_prob_numpy(theta)
+    np.testing.assert_array_equal(np.isfinite(fast), np.isfinite(ref))
+    fin = np.isfinite(ref)
+    np.testing.assert_allclose(fast[fin], ref[fin], rtol=1e-11, atol=1e-9)
