@@ -173,10 +173,13 @@ def fused_table(logpost: Any) -> FusedTable | None:
     The kernel applies to the ``"table"`` model (no option but ``base``), with temperature
     data only when ``initial_temperature`` is sampled.
     """
+    from .kinetics.table import BASES
     from .priors import Uniform
 
     if logpost.model != "table" or set(logpost.model_options) - {"base"}:
         return None
+    if logpost.model_options.get("base", "sonine2") not in BASES:
+        return None  # the numpy path refuses it with a clear error
     space = logpost.space
     names = space.names
     g = logpost.data.gauss_terms

@@ -492,6 +492,9 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                                        "t_max": t_max}, tolerance)
     # "auto" may choose options too (e.g. the table's base model); explicit ones win
     model_options = {**dict(info.get("options") or {}), **dict(model_options or {})}
+    from .kinetics import check_model_options
+
+    check_model_options(name, model_options)
     dlo, dhi = model_delta_range(name, model_options)
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)

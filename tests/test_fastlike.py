@@ -143,3 +143,18 @@ def test_pickles_without_the_compiled_arrays():
     assert len(blob) < 50_000  # the 6 MB table is not in it
     again = pickle.loads(blob)
     np.testing.assert_array_equal(again.log_prob(theta), before)
+
+
+def test_a_bad_model_option_is_refused_before_the_fit():
+    """An unknown table base or option: a clear error from build_logpost (the likelihood
+    itself would only see -inf everywhere)."""
+    from granular_dating.sampling import build_logpost
+    from granular_dating.validation import InputError
+
+    lp = LogPosterior(make_space(_priors()), DataArrays.from_observations(_obs()), "table",
+                      {"base": "nonsense"}, delta_range=(0.0, 0.3))
+    assert lp._fused is None
+    with pytest.raises(InputError, match="base must be one of"):
+        build_logpost(_obs(), _priors(), model="table", model_options={"base": "nonsense"})
+    with pytest.raises(InputError, match="takes no option 'rtol'"):
+        build_logpost(_obs(), _priors(), model="table", model_options={"rtol": 1e-3})

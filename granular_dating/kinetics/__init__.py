@@ -200,6 +200,21 @@ def evolve_batch(
     return u, a2
 
 
+def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
+    """The :class:`ModelSpec` of ``model``; raise :class:`InputError` for an unknown model, an
+    option it does not take, or a ``"table"`` base that is not one of ``table.BASES``."""
+    spec = MODELS[check_choice("model", model, tuple(MODELS))]
+    unknown = sorted(set(options) - set(spec.options))
+    if unknown:
+        allowed = ", ".join(spec.options) or "none"
+        raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
+    if model == "table" and options.get("base") is not None:
+        from .table import BASES
+
+        check_choice("base", options["base"], BASES)
+    return spec
+
+
 def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) -> Evolution:
     """Solve a forward model at the times ``t``.
 
@@ -226,11 +241,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
     InputError
         A ``ValueError`` naming the bad parameter and its valid range.
     """
-    spec = MODELS[check_choice("model", model, tuple(MODELS))]
-    unknown = sorted(set(options) - set(spec.options))
-    if unknown:
-        allowed = ", ".join(spec.options) or "none"
-        raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
+    spec = check_model_options(model, options)
     for need in spec.needs:
         if options.get(need) is None:
             raise InputError(f"model {model!r} needs {need}=")
@@ -252,6 +263,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
 
 
 __all__ = [
+    "check_model_options",
     "evolve",
     "evolve_batch",
     "Evolution",
