@@ -2,9 +2,10 @@
 
 Over the whole declared domain (any preset material with a dissipative constant, grain
 radius, number density and temperature giving a packing fraction below 0.49) the derived
-parameters are finite and equal the hand formulas of physics.md / [BP01] written out here
-independently; the inverse map (delta, tau_c0, T0, n) -> (A alpha^(2/5), sigma) recovers
-the inputs; everything else raises :class:`InputError` naming the parameter.
+parameters are finite and equal the hand formulas of physics.md / [BP01] written out in
+``tests/test_scene.py`` (``hand_formulas``), independently of the package; the inverse map
+(delta, tau_c0, T0, n) -> (A alpha^(2/5), sigma) recovers the inputs; everything else raises
+:class:`InputError` naming the parameter.
 
 ``scripts/fuzz.py`` multiplies ``max_examples`` by ``GD_FUZZ_SCALE``.
 """
@@ -25,6 +26,8 @@ from granular_dating import materials as M
 from granular_dating import scene as S
 from granular_dating.validation import InputError
 
+from .test_scene import hand_formulas
+
 SCALE = int(os.environ.get("GD_FUZZ_SCALE", "1"))
 
 WITH_A = [name for name in M.PRESETS if M.get(name).dissipative_constant is not None]
@@ -39,26 +42,6 @@ etas = log_uniform(1e-15, 0.489)  # packing fraction
 pytestmark = pytest.mark.filterwarnings("ignore::granular_dating.scene.ValidityWarning")
 
 
-def _hand(mat: M.Material, R: float, n: float, T0: float) -> dict[str, float]:
-    """physics.md / [BP01] written out in SI floats (identical grains)."""
-    Y = mat.young_modulus.to_value(u.Pa)
-    nu = mat.poisson_ratio
-    rho = mat.density.to_value(u.kg / u.m**3)
-    A = mat.dissipative_constant.to_value(u.s)
-    m = 4 / 3 * math.pi * R**3 * rho
-    alpha = 1.5**1.5 * Y * math.sqrt(R / 2) / (m / 2 * (1 - nu**2))
-    sigma = 2 * R
-    eta = math.pi * n * sigma**3 / 6
-    g2 = (2 - eta) / (2 * (1 - eta) ** 3)
-    return {
-        "A_alpha25": A * alpha**0.4,
-        "delta": A * alpha**0.4 * T0**0.1,
-        "eta": eta,
-        "tau_c0": 1 / (4 * math.sqrt(math.pi) * g2 * sigma**2 * n * math.sqrt(T0)),
-        "sigma": sigma,
-    }
-
-
 @settings(max_examples=40 * SCALE, deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(name=st.sampled_from(WITH_A), R=radii, eta=etas, T0=temps)
@@ -67,9 +50,9 @@ def test_cloud_matches_hand_formulas(name, R, eta, T0):
     assume(1e-300 < n < 1e300)
     mat = M.get(name)
     cloud = S.Cloud(name, R * u.m, n * u.m**-3, T0 * u.m**2 / u.s**2)
-    h = _hand(mat, R, n, T0)
+    h = hand_formulas(mat, R, n, T0)
     assert cloud.delta == pytest.approx(h["delta"], rel=1e-10)
-    assert cloud.A_alpha25.to_value((u.s / u.m) ** 0.2) == pytest.approx(h["A_alpha25"],
+    assert cloud.A_alpha25.to_value((u.s / u.m) ** 0.2) == pytest.approx(h["A25"],
                                                                            rel=1e-10)
     assert cloud.packing_fraction.value == pytest.approx(h["eta"], rel=1e-10)
     assert cloud.tau_c0.to_value(u.s) == pytest.approx(h["tau_c0"], rel=1e-10)
@@ -83,9 +66,9 @@ def test_cloud_matches_hand_formulas(name, R, eta, T0):
 def test_inverse_map_recovers_the_cloud(name, R, eta, T0):
     n = 6 * eta / (math.pi * (2 * R) ** 3)
     assume(1e-300 < n < 1e300)
-    h = _hand(M.get(name), R, n, T0)
+    h = hand_formulas(M.get(name), R, n, T0)
     a25, sigma = S.invert(h["delta"], h["tau_c0"] * u.s, T0 * u.m**2 / u.s**2, n * u.m**-3)
-    assert float(a25.to_value((u.s / u.m) ** 0.2)) == pytest.approx(h["A_alpha25"], rel=1e-10)
+    assert float(a25.to_value((u.s / u.m) ** 0.2)) == pytest.approx(h["A25"], rel=1e-10)
     assert float(sigma.to_value(u.m)) == pytest.approx(h["sigma"], rel=1e-9)
 
 

@@ -21,15 +21,15 @@ SCENES = {  # name: (material, R [m], n [m^-3], sigma_1D [m/s]) as in the TOML f
 }
 
 
-def hand(material, R, n, s1d):
-    mat = M.get(material)
+def hand_formulas(mat: M.Material, R: float, n: float, T0: float) -> dict[str, float]:
+    """physics.md / [BP01] written out in SI floats (identical grains of radius R, number
+    density n, temperature T0 in m2/s2); also used by tests/test_properties_scene.py."""
     Y = mat.young_modulus.to_value(u.Pa)
     nu = mat.poisson_ratio
     rho = mat.density.to_value(u.kg / u.m**3)
     A = mat.dissipative_constant.to_value(u.s)
     m = 4 / 3 * math.pi * R**3 * rho
     alpha = 1.5**1.5 * Y * math.sqrt(R / 2) / (m / 2 * (1 - nu**2))
-    T0 = s1d**2
     delta = A * alpha**0.4 * T0**0.1
     sigma = 2 * R
     eta = math.pi * n * sigma**3 / 6
@@ -44,7 +44,13 @@ def hand(material, R, n, s1d):
         mfp=1 / (math.sqrt(2) * math.pi * sigma**2 * n * g2),
         A25=A * alpha**0.4,
         alpha=alpha,
+        sigma=sigma,
     )
+
+
+def hand(material, R, n, s1d):
+    """:func:`hand_formulas` of a preset material at the 1-D velocity dispersion ``s1d``."""
+    return hand_formulas(M.get(material), R, n, s1d**2)
 
 
 @pytest.mark.parametrize("name", S.PRESET_CLOUDS)
