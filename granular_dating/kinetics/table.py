@@ -351,16 +351,16 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
         raise InputError(f"base must be one of {', '.join(map(repr, BASES))}; got {base!r}")
     t = np.asarray(t, dtype=float)
     delta = np.asarray(delta, dtype=float)
+    if t.ndim != 2 or delta.shape != (t.shape[0],):
+        raise InputError(f"t must have shape (W, N) and delta shape (W,), got {t.shape} and "
+                         f"{delta.shape}")
     table = load(base)
     d_lo, d_hi = table.info.delta_range
-    if t.ndim == 2 and t.size and delta.shape == (t.shape[0],):  # one compiled range check
-        code = _coverage(t, delta, d_lo, d_hi, T_MAX_TABLE)
-        if code == 0:
-            return _evaluate(table, t, delta)
-    if delta.size and delta.max() > d_hi:
+    code = _coverage(t, delta, d_lo, d_hi, T_MAX_TABLE)  # one compiled pass over the inputs
+    if code == 2:
         raise InputError(f"delta must be at most {d_hi:g} for the table of {base!r} (the "
-                         f"base model's range), got {delta.max():g}")
-    if t.size and t.max() <= T_MAX_TABLE and delta.min() >= d_lo:
+                         f"base model's range), got {np.nanmax(delta):g}")
+    if code == 0:
         return _evaluate(table, t, delta)
     inside = (delta >= d_lo)[:, None] & (t <= T_MAX_TABLE)
     u = np.empty_like(t)
