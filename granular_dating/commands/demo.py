@@ -7,7 +7,7 @@ import json
 import time
 from pathlib import Path
 
-from ..validation import InputError
+from .fit import check_results_dir
 
 EXAMPLE = """examples:
   granular-dating demo                      # writes demo-out/
@@ -23,10 +23,6 @@ progress bar, and DIR gets scene.toml + observations.csv (re-fit them with
 'granular-dating fit DIR/scene.toml --out ...'), truth.json (the injected values),
 summary.json, posterior.nc and the figures (a2_fit.png first).
 """
-
-#: Files whose presence marks a results directory (as for ``fit``).
-OUTPUTS: tuple[str, ...] = ("posterior.nc", "summary.json")
-
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the sub-command."""
@@ -54,12 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import demo
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a directory")
-    existing = [n for n in OUTPUTS if (out / n).exists()]
-    if existing and not args.force:
-        raise InputError(f"{out} already holds results ({', '.join(existing)}); use --force to "
-                         "overwrite or another --out")
+    check_results_dir(out, overwrite=args.force)
     seed = demo.SEED if args.seed is None else args.seed
     start = time.perf_counter()
     print(f"granular-dating demo: {demo.SCENE} cloud, campaign of "

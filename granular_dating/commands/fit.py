@@ -22,6 +22,17 @@ OUTPUTS: tuple[str, ...] = ("posterior.nc", "summary.json")
 CHECKPOINT: str = "checkpoint.h5"
 
 
+def check_results_dir(out: Path, *, overwrite: bool) -> None:
+    """Refuse an ``--out`` that is not a directory, or that already holds results
+    (:data:`OUTPUTS`) unless ``overwrite`` (``--force``, or ``--resume`` of a fit)."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a directory")
+    existing = [n for n in OUTPUTS if (out / n).exists()]
+    if existing and not overwrite:
+        raise InputError(f"{out} already holds results ({', '.join(existing)}); use --force to "
+                         "overwrite or another --out")
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the sub-command."""
     p = sub.add_parser(
@@ -57,13 +68,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.resume and args.force:
         raise InputError("--resume and --force exclude each other")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a directory")
-    existing = [n for n in OUTPUTS if (out / n).exists()]
+    check_results_dir(out, overwrite=args.force or args.resume)
     checkpoint = out / CHECKPOINT
-    if existing and not (args.force or args.resume):
-        raise InputError(f"{out} already holds results ({', '.join(existing)}); use --force to "
-                         "overwrite or another --out")
     if args.resume and not checkpoint.exists():
         raise InputError(f"--resume: no checkpoint {checkpoint} (run without --resume first)")
     if checkpoint.exists() and not (args.resume or args.force):
