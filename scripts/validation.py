@@ -368,8 +368,8 @@ STYLE = {"sonine2": ("C3", "--"), "linear": ("C1", ":"), "closure": ("C2", "-.")
 
 def _figures(plt, t, curves, haff_curves) -> None:
     sel = t > 0
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharex=True)
-    for ax, (d, cv) in zip(axes.flat, sorted(curves.items()), strict=False):
+
+    def a2_panel(ax, d, cv):
         c = cv["dsmc"]
         ax.errorbar(t[sel], c["a2"][sel], yerr=c["a2_err"][sel], fmt=".", color="0.4",
                     ms=3, lw=0.8, label="DSMC")
@@ -377,20 +377,9 @@ def _figures(plt, t, curves, haff_curves) -> None:
             if m in cv:
                 col, ls = STYLE[m]
                 ax.plot(t[sel], cv[m][1][sel], color=col, ls=ls, lw=1.3, label=m)
-        ax.set_xscale("log")
-        ax.set_title(f"delta = {d:g}")
         ax.axhline(0, color="0.8", lw=0.5)
-    for ax in axes[-1]:
-        ax.set_xlabel("t / tau_c(0)")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("a2")
-    axes.flat[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(FIG / "validation_a2.png", dpi=110)
-    plt.close(fig)
 
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharex=True)
-    for ax, (d, cv) in zip(axes.flat, sorted(curves.items()), strict=False):
+    def u_panel(ax, d, cv):
         c = cv["dsmc"]
         rel = c["u_err"][sel] / c["u"][sel]
         ax.fill_between(t[sel], -2 * rel, 2 * rel, color="0.85", label="DSMC 2 sigma")
@@ -399,17 +388,10 @@ def _figures(plt, t, curves, haff_curves) -> None:
                 col, ls = STYLE[m]
                 ax.plot(t[sel], cv[m][0][sel] / c["u"][sel] - 1, color=col, ls=ls, lw=1.3,
                         label=m)
-        ax.set_xscale("log")
         ax.set_ylim(-0.03, 0.06)
-        ax.set_title(f"delta = {d:g}")
-    for ax in axes[-1]:
-        ax.set_xlabel("t / tau_c(0)")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("u_model / u_DSMC - 1")
-    axes.flat[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(FIG / "validation_u.png", dpi=110)
-    plt.close(fig)
+
+    _delta_grid(plt, curves, a2_panel, "a2", "validation_a2.png")
+    _delta_grid(plt, curves, u_panel, "u_model / u_DSMC - 1", "validation_u.png")
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for e, (c, out) in sorted(haff_curves.items()):
@@ -435,23 +417,33 @@ def _figures(plt, t, curves, haff_curves) -> None:
         from granular_dating.kinetics.closure3 import solve_full
     except ImportError:  # pragma: no cover
         return
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharex=True)
-    for ax, (d, cv) in zip(axes.flat, sorted(curves.items()), strict=False):
+
+    def a3_panel(ax, d, cv):
         c = cv["dsmc"]
         ax.errorbar(t[sel], c["a3"][sel], yerr=c["a3_err"][sel], fmt=".", color="0.4",
                     ms=3, lw=0.8, label="DSMC")
         a3 = solve_full(t, d)[2]
         ax.plot(t[sel], a3[sel], color=STYLE["closure3"][0], lw=1.3, label="closure3")
+        ax.axhline(0, color="0.8", lw=0.5)
+
+    _delta_grid(plt, curves, a3_panel, "a3", "validation_a3.png")
+
+
+def _delta_grid(plt, curves, panel, ylabel: str, name: str) -> None:
+    """A 2 x 3 grid of log-t panels, one per delta of ``curves``, drawn by ``panel(ax, d,
+    curves[d])``; labelled, with the first panel's legend, saved as ``FIG / name``."""
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), sharex=True)
+    for ax, (d, cv) in zip(axes.flat, sorted(curves.items()), strict=False):
+        panel(ax, d, cv)
         ax.set_xscale("log")
         ax.set_title(f"delta = {d:g}")
-        ax.axhline(0, color="0.8", lw=0.5)
     for ax in axes[-1]:
         ax.set_xlabel("t / tau_c(0)")
     for ax in axes[:, 0]:
-        ax.set_ylabel("a3")
+        ax.set_ylabel(ylabel)
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(FIG / "validation_a3.png", dpi=110)
+    fig.savefig(FIG / name, dpi=110)
     plt.close(fig)
 
 
