@@ -136,7 +136,7 @@ def _average_ranks(x: np.ndarray) -> np.ndarray:
 def rhat_bulk(post: np.ndarray) -> np.ndarray:
     """Rank-normalised split R-hat of the bulk, per parameter, of ``post`` (W, draws, d).
 
-    Vehtari et al. (2021, Bayesian Analysis 16, 667), eqs. 4 and 14, as
+    Vehtari et al. (2021, Bayesian Analysis 16, 667; the Blom offsets 3/8, 1/4), as
     ``arviz_stats.rhat(method="z_scale")`` (equal to rounding, ``tests/test_convergence.py``):
     each chain split in halves, the pooled draws replaced by ``Phi^-1((r - 3/8) / (S + 1/4))``
     of their ranks.  The full rank R-hat is ``max(bulk, tail)``, so a bulk value at or above

@@ -10,7 +10,7 @@ with the others as the complement):
 * :class:`SnookerMove` - the snooker update, written here (below).
 
 The fit mixes emcee's differential-evolution and stretch moves with the *snooker* update of
-ter Braak & Vrugt (2008, Statistics and Computing 18, 435; section 3.2).  emcee 3.1.6 (the
+ter Braak & Vrugt (2008, Statistics and Computing 18, 435).  emcee 3.1.6 (the
 newest release) ships that move as ``emcee.moves.DESnookerMove`` with two errors: the
 direction ``x - z`` is divided by the square root of its norm instead of the norm, and the
 Metropolis correction uses ``(d - 1)/2`` instead of ``d - 1`` (fixed upstream in
@@ -68,7 +68,7 @@ class StretchMove(VectorisedAcceptance, emcee.moves.StretchMove):
 
 
 class SnookerMove(VectorisedAcceptance):
-    """The DE snooker update (ter Braak & Vrugt 2008, eqs. 7-8), vectorised.
+    """The DE snooker update of ter Braak & Vrugt (2008), vectorised.
 
     For a walker ``x`` of one quarter of the ensemble, walkers ``z``, ``z1`` and ``z2`` are
     drawn from the other three quarters (which quarter serves as which is random).  With the
