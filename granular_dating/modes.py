@@ -83,31 +83,34 @@ class Mode:
 
 
 class _Objective:
-    """``-log posterior`` in standardised variables ``z = (theta - centre) / scale``.
+    """``-log posterior`` in standardised frame coordinates ``z = (u - centre) / scale``.
 
-    Non-finite values become a large finite penalty so that line searches stay well defined.
-    Gradients by central differences, all ``2 d`` points evaluated in one vectorised call.
+    ``u`` are the sampling variables except the impact time, which is ``ln(t_1 - t_i)`` (the
+    log age at the first epoch, :class:`_Frame`).  Non-finite values become a large finite
+    penalty so that line searches stay well defined.  Gradients by central differences, all
+    ``2 d`` points evaluated in one vectorised call.
     """
 
     PENALTY = 1e12
 
-    def __init__(self, logpost: LogPosterior, centre: np.ndarray, scale: np.ndarray,
+    def __init__(self, logpost: LogPosterior, frame: _Frame,
                  fixed: dict[int, float] | None = None) -> None:
         self.logpost = logpost
-        self.centre = centre
-        self.scale = scale
-        self.fixed = dict(fixed or {})
-        d = centre.size
+        self.frame = frame
+        self.centre = frame.centre
+        self.scale = frame.scale
+        self.fixed = dict(fixed or {})  # column -> value of u
+        d = self.centre.size
         self.free = np.array([j for j in range(d) if j not in self.fixed], dtype=int)
         self.nfev = 0
 
     def theta(self, z: np.ndarray) -> np.ndarray:
         z = np.atleast_2d(z)
-        th = np.empty((z.shape[0], self.centre.size))
-        th[:, self.free] = self.centre[self.free] + z * self.scale[self.free]
+        uu = np.empty((z.shape[0], self.centre.size))
+        uu[:, self.free] = self.centre[self.free] + z * self.scale[self.free]
         for j, v in self.fixed.items():
-            th[:, j] = v
-        return th
+            uu[:, j] = v
+        return self.frame.to_theta(uu)
 
     def values(self, z: np.ndarray) -> np.ndarray:
         lp = self.logpost.log_prob(self.theta(z))
@@ -130,10 +133,14 @@ class _Objective:
             grad = np.where(np.isfinite(grad) & (np.abs(grad) < 1e8), grad, 0.0)
         return float(f[0]), grad
 
-    def hessian(self, z: np.ndarray, step: float = 1e-3) -> np.ndarray:
-        """Central-difference Hessian (one vectorised evaluation of all points)."""
+    def hessian(self, z: np.ndarray, step: float | np.ndarray = 1e-3) -> np.ndarray:
+        """Central-difference Hessian (one vectorised evaluation of all points).
+
+        ``step``: one difference step, or one per coordinate.
+        """
         k = z.size
-        e = np.eye(k) * step
+        step = np.broadcast_to(np.asarray(step, dtype=float), (k,))
+        e = np.diag(step)
         pts = [z]
         for i in range(k):
             for j in range(i, k):
@@ -146,7 +153,7 @@ class _Objective:
             for j in range(i, k):
                 fpp, fpm, fmp, fmm = f[n: n + 4]
                 n += 4
-                hess[i, j] = hess[j, i] = (fpp - fpm - fmp + fmm) / (4 * step * step)
+                hess[i, j] = hess[j, i] = (fpp - fpm - fmp + fmm) / (4 * step[i] * step[j])
         return hess
 
 
@@ -161,12 +168,46 @@ def _optimise(obj: _Objective, z0: np.ndarray, bounds: list[tuple[float, float]]
 
 @dataclass
 class _Frame:
-    """Standardisation of the sampling variables and the optimiser's bounds."""
+    """Coordinates of the optimiser: standardisation and bounds.
+
+    The optimiser works in ``u``: the sampling variables with the impact time replaced by
+    the log age at the first epoch, ``ln(t_1 - t_i)``.  Default priors span ~1000 observed
+    windows in impact time while the posterior's width is a fraction of one; in ``t_i`` the
+    problem's condition number is ~1e6 and L-BFGS-B stops short, in the log age it is ~1e3,
+    and a clock whose zero is not the first epoch gives the same coordinates.
+    """
 
     centre: np.ndarray
     scale: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    t_first: float
+    age_col: int
+
+    def to_theta(self, uu: np.ndarray) -> np.ndarray:
+        """Frame coordinates ``(..., d)`` -> sampling variables."""
+        th = np.array(uu, dtype=float, copy=True)
+        with np.errstate(over="ignore"):
+            th[..., self.age_col] = self.t_first - np.exp(th[..., self.age_col])
+        return th
+
+    def to_u(self, theta: np.ndarray) -> np.ndarray:
+        """Sampling variables -> frame coordinates."""
+        uu = np.array(theta, dtype=float, copy=True)
+        age = self.t_first - uu[..., self.age_col]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uu[..., self.age_col] = np.where(age > 0, np.log(np.where(age > 0, age, 1.0)),
+                                             -np.inf)
+        return uu
+
+    def z_of(self, theta: np.ndarray) -> np.ndarray:
+        """Standardised coordinates of sampling-variable points, clipped to the bounds."""
+        uu = np.clip(self.to_u(theta), self.lower, self.upper)
+        return (uu - self.centre) / self.scale
+
+    def theta_of(self, z: np.ndarray) -> np.ndarray:
+        """Sampling variables of standardised coordinates."""
+        return self.to_theta(self.centre + z * self.scale)
 
     def zbounds(self, free: np.ndarray) -> list[tuple[float | None, float | None]]:
         out = []
@@ -179,25 +220,39 @@ class _Frame:
 
 def _frame(logpost: LogPosterior) -> _Frame:
     space = logpost.space
-    q = space.prior_quantiles(np.array([0.05, 0.5, 0.95]))
-    centre = q[1].copy()
-    scale = np.abs(q[2] - q[0])
-    scale[~np.isfinite(scale) | (scale <= 0)] = 1.0
+    j = space.index("impact_time")
+    t1 = float(logpost.data.time[0])
+    window = float(np.ptp(logpost.data.time))
     b = np.array(space.bounds(), dtype=float)
     lower, upper = b[:, 0].copy(), b[:, 1].copy()
-    j = space.index("impact_time")
     lo, hi = logpost.impact_range
-    upper[j] = min(upper[j], logpost.data.time[0], hi)
-    lower[j] = max(lower[j], lo)
+    ti_hi = min(upper[j], t1, hi)
+    ti_lo = max(lower[j], lo)
     k = space.index("delta")
     dlo, dhi = logpost.delta_range
     with np.errstate(divide="ignore"):
         lower[k] = max(lower[k], np.log(dlo) if dlo > 0 else -np.inf)
         upper[k] = min(upper[k], np.log(dhi))
+    # log age: from ln(t1 - ti_hi) (-inf when the impact may be at the first epoch) to
+    # ln(t1 - ti_lo); floored at a millionth of the window (or of the span)
+    span = t1 - ti_lo
+    tiny = 1e-6 * (window if window > 0 else (span if np.isfinite(span) else 1.0))
+    lower[j] = math.log(max(t1 - ti_hi, tiny))
+    upper[j] = math.log(span) if np.isfinite(span) else np.inf
+    q = space.prior_quantiles(np.array([0.05, 0.5, 0.95]))
+    fr0 = _Frame(np.zeros(b.shape[0]), np.ones(b.shape[0]), lower, upper, t1, j)
+    qu = fr0.to_u(q)
+    centre = qu[1].copy()
+    scale = np.abs(qu[2] - qu[0])
+    if not np.isfinite(centre[j]):
+        centre[j] = math.log(window) if window > 0 else 0.0
+    scale[j] = max(scale[j], 1.0) if np.isfinite(scale[j]) else 1.0
+    scale[~np.isfinite(scale) | (scale <= 0)] = 1.0
+    centre = np.where(np.isfinite(centre), centre, 0.0)
     # keep strictly inside open bounds
     width = upper - lower
     pad = np.where(np.isfinite(width), 1e-9 * width, 0.0)
-    return _Frame(centre, scale, lower + pad, upper - pad)
+    return _Frame(centre, scale, lower + pad, upper - pad, t1, j)
 
 
 def find_modes(logpost: LogPosterior, settings: SamplerSettings, rng: np.random.Generator
@@ -225,30 +280,28 @@ def find_modes(logpost: LogPosterior, settings: SamplerSettings, rng: np.random.
     # half of them with the impact time spread evenly in ln(first epoch - impact time), from a
     # thousandth of the window (or of the prior range) to the whole prior range: short ages
     # are rare under a prior that is uniform over a long span
-    t1 = float(logpost.data.time[0])
-    lo_ti = fr.lower[ji] if np.isfinite(fr.lower[ji]) else t1 - 1e3 * max(
+    t1 = fr.t_first
+    span = math.exp(fr.upper[ji]) if np.isfinite(fr.upper[ji]) else 1e3 * max(
         float(np.ptp(logpost.data.time)), 1.0)
-    span = t1 - lo_ti
     window = float(np.ptp(logpost.data.time)) or span
     half = settings.n_prior_draws // 2
     ages = np.exp(rng.uniform(np.log(min(1e-3 * window, 1e-3 * span)), np.log(span), half))
     draws[:half, ji] = t1 - ages
-    draws = np.clip(draws, fr.lower, fr.upper)
+    draws = fr.theta_of(fr.z_of(draws))  # inside the optimiser's bounds
     lp = logpost.log_prob(draws)
     finite = np.isfinite(lp)
     if not np.any(finite):
         raise InputError("no prior draw has a finite posterior density: check the priors "
                          "against the data (impact time before the first epoch, delta range)")
     draws, lp = draws[finite], lp[finite]
-    starts = _choose_starts(draws, lp, ji, logpost.data.time[0], settings.n_starts)
-    obj = _Objective(logpost, fr.centre, fr.scale)
+    starts = _choose_starts(draws, lp, ji, t1, settings.n_starts)
+    obj = _Objective(logpost, fr)
     zb = fr.zbounds(obj.free)
     optima = []
     for th in starts:
-        z0 = (th - fr.centre) / fr.scale
-        z, f = _optimise(obj, z0, zb)
+        z, f = _optimise(obj, fr.z_of(th), zb)
         if f < _Objective.PENALTY:
-            optima.append((fr.centre + z * fr.scale, -f))
+            optima.append((fr.theta_of(z), -f))
     if not optima:
         raise InputError("the multi-start optimisation found no point of finite posterior "
                          "density")
@@ -295,38 +348,100 @@ def _choose_starts(draws: np.ndarray, lp: np.ndarray, ji: int, t_first: float, n
     return draws[chosen]
 
 
+def _adaptive_steps(obj: _Objective, z: np.ndarray, room: np.ndarray, f0: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-coordinate difference steps whose second difference is 0.05-5 nats.
+
+    A fixed step in the standardised variables fails on long prior spans: the 90 % range of
+    a default impact-time prior is ~900 windows, and a step of 1e-4 of it can be wider than
+    the posterior.  Starting at ``1e-4`` (at most ``room``, the distance to the nearest
+    bound), each step is divided by 4 while its second difference exceeds 5 nats (or leaves
+    the support) and multiplied by 4 while it is below 0.05 nats (flat), at most 24 rounds,
+    all coordinates in one vectorised call per round.  Returns the steps and the second
+    differences ``f(z + h) + f(z - h) - 2 f(z)`` (NaN where no step gave a finite one).
+    """
+    k = z.size
+    h = np.minimum(1e-4, room)
+    curv = np.full(k, np.nan)
+    done = np.zeros(k, dtype=bool)
+    for _ in range(24):
+        pts = np.repeat(z[None, :], 2 * k, axis=0)
+        idx = np.arange(k)
+        pts[2 * idx, idx] += h
+        pts[2 * idx + 1, idx] -= h
+        f = obj.values(pts)
+        d2 = f[0::2] + f[1::2] - 2.0 * f0
+        bad = (f[0::2] >= _Objective.PENALTY) | (f[1::2] >= _Objective.PENALTY)
+        for j in range(k):
+            if done[j]:
+                continue
+            if bad[j] or d2[j] > 5.0:
+                h[j] *= 0.25
+            elif d2[j] < 0.05 and h[j] * 4 <= room[j]:
+                curv[j] = d2[j]
+                h[j] *= 4.0
+            else:
+                curv[j] = d2[j]
+                done[j] = True
+        if done.all():
+            break
+    return h, curv
+
+
 def _laplace(obj: _Objective, theta: np.ndarray, log_post: float, fr: _Frame
              ) -> tuple[np.ndarray, float]:
     """Laplace covariance (sampling variables) and log evidence at an optimum.
 
-    The Hessian is taken at the optimum moved inside the optimiser's bounds by two
-    difference steps (an optimum on a prior bound has no two-sided curvature there).  Where
-    the Hessian is not positive definite the width in each direction falls back to the
-    curvature of that coordinate alone, or to a hundredth of the prior width.
+    The difference steps adapt to the posterior's width in each coordinate
+    (:func:`_adaptive_steps`), so that widths many orders of magnitude below the prior's are
+    resolved.  The Hessian is taken at the optimum moved inside the optimiser's bounds (an
+    optimum on a prior bound has no two-sided curvature there).  A direction of non-positive
+    curvature (an optimum on a bound, a flat direction) takes the curvature of the
+    coordinates it is made of, each alone (its own second difference, or a width of a
+    hundredth of the prior's 90 % range where even that is flat).
     """
-    step = 1e-4
-    z = (theta - fr.centre) / fr.scale
+    z = fr.z_of(theta)
     lo = (fr.lower - fr.centre) / fr.scale
     hi = (fr.upper - fr.centre) / fr.scale
-    zc = np.clip(z, np.where(np.isfinite(lo), lo + 2 * step, -np.inf),
-                 np.where(np.isfinite(hi), hi - 2 * step, np.inf))
+    margin = np.minimum(1e-6, 0.25 * (hi - lo))
+    zc = np.clip(z, np.where(np.isfinite(lo), lo + margin, -np.inf),
+                 np.where(np.isfinite(hi), hi - margin, np.inf))
+    room = np.minimum(np.where(np.isfinite(hi), hi - zc, np.inf),
+                      np.where(np.isfinite(lo), zc - lo, np.inf))
+    room = np.minimum(0.999 * room, 1.0)
     d = theta.size
-    hz = obj.hessian(zc, step=step)
-    ok = np.all(np.isfinite(hz)) and np.max(np.abs(hz)) < 0.1 * _Objective.PENALTY
+    f0 = float(obj.values(zc[None, :])[0])
+    h, curv = _adaptive_steps(obj, zc, room, f0)
+    diag_curv = np.where(np.isfinite(curv) & (curv > 0), curv / h**2, np.nan)
+    hz = obj.hessian(zc, step=0.5 * h)
+    ok = bool(np.all(np.isfinite(hz)) and np.max(np.abs(hz)) < 0.1 * _Objective.PENALTY)
+    # a bounded coordinate is never wider than its box: the curvature of a Gaussian with the
+    # variance of a uniform distribution over it, (hi - lo)^2 / 12, is added (it matters
+    # only in directions the data leave flat within the prior)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        box = np.where(np.isfinite(hi - lo) & (hi > lo), 12.0 / (hi - lo) ** 2, 0.0)
+    # fallback curvature of each coordinate alone: its own second difference, or a width
+    # of a hundredth of the prior's 90 % range where even that is flat
+    own = np.where(np.isfinite(diag_curv), diag_curv, 1e4) + box
+    if ok:
+        hz = hz + np.diag(box)
     if ok:
         w, v = np.linalg.eigh(0.5 * (hz + hz.T))
-        ok = bool(w.min() > 0)
-    if ok:
+        # a direction of non-positive curvature: the curvature of the coordinate it is
+        # mostly made of, alone
+        floor = (v**2).T @ own
+        w = np.where(w > 0, w, floor)
         cov_z = (v / w) @ v.T
         logdet_z = -float(np.sum(np.log(w)))
     else:
-        diag = np.diag(hz) if np.all(np.isfinite(hz)) else np.full(d, np.nan)
-        good = np.isfinite(diag) & (diag > 0) & (diag < 0.1 * _Objective.PENALTY)
-        w = np.where(good, diag, 1e4)  # width 1e-2 of the prior's 90 % range
-        cov_z = np.diag(1.0 / w)
-        logdet_z = -float(np.sum(np.log(w)))
-    cov = cov_z * np.outer(fr.scale, fr.scale)
-    logdet = logdet_z + 2 * float(np.sum(np.log(fr.scale)))
+        cov_z = np.diag(1.0 / own)
+        logdet_z = -float(np.sum(np.log(own)))
+    # to the sampling variables: u = centre + scale z, and t_i = t_1 - exp(u) in the age
+    # column (the Jacobian's determinant enters the evidence)
+    jac = fr.scale.copy()
+    jac[fr.age_col] *= fr.t_first - float(fr.theta_of(zc)[fr.age_col])
+    cov = cov_z * np.outer(jac, jac)
+    logdet = logdet_z + 2 * float(np.sum(np.log(jac)))
     log_lap = log_post + 0.5 * d * math.log(2 * math.pi) + 0.5 * logdet
     return cov, log_lap
 
@@ -339,8 +454,9 @@ def _profile(logpost: LogPosterior, fr: _Frame, a: np.ndarray, b: np.ndarray, n:
     vals, tis = [], []
     for s in fracs:
         th = a + s * (b - a)
-        obj = _Objective(logpost, fr.centre, fr.scale, fixed={ji: th[ji]})
-        z0 = ((th - fr.centre) / fr.scale)[obj.free]
+        u = fr.to_u(th)
+        obj = _Objective(logpost, fr, fixed={ji: float(u[ji])})
+        z0 = fr.z_of(th)[obj.free]
         z, f = _optimise(obj, z0, fr.zbounds(obj.free), maxiter=200)
         vals.append(-f)
         tis.append(th[ji])
@@ -375,7 +491,8 @@ def _cluster(cands: list[Mode], logpost: LogPosterior, fr: _Frame,
         if vals[i] > min(a.log_post, b.log_post) - settings.valley_depth:
             keep = a if a.log_post >= b.log_post else b
             merged = Mode(keep.theta, keep.log_post, keep.cov,
-                          float(np.logaddexp(a.log_laplace, b.log_laplace)))
+                          float(np.logaddexp(a.log_laplace, b.log_laplace)),
+                          (a.impact_range[0], b.impact_range[1]))
             modes[k: k + 2] = [merged]
             continue
         a.impact_range = (a.impact_range[0], float(tis[i]))

@@ -313,6 +313,8 @@ def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: 
 
     import granular_dating
 
+    from .convergence import summary_block
+
     space = run.logpost.space
     data = run.logpost.data
     rng = run.post_rng if run.post_rng is not None else np.random.default_rng(run.seed)
@@ -421,7 +423,6 @@ def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: 
                       "note": "Laplace weight below min_mode_weight: not sampled"})
         modes_out.append(d)
     significant = sum(1 for m in modes_out if (m.get("probability") or 0) >= 0.01)
-    converged = all(dg.converged for dg in run.diagnostics)
     summary = {
         "scene": scene,
         "model": run.model,
@@ -429,15 +430,8 @@ def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: 
         "parameters": params,
         "modes": modes_out,
         "multimodal": significant > 1,
-        "convergence": {
-            "converged": converged,
-            "warnings": list(run.warnings),
-            "criteria": {
-                "n_tau": run.settings.n_tau, "tau_rtol": run.settings.tau_rtol,
-                "rhat_max": run.settings.rhat_max, "ess_min": run.settings.ess_min,
-                "max_steps": run.settings.max_steps,
-            },
-        },
+        "convergence": summary_block(run.diagnostics, run.settings, run.warnings,
+                                     run.weights),
         "seed": int(run.seed),
         "n_draws": int(lp.size),
         "n_epochs": int(data.time.size),

@@ -39,7 +39,14 @@ from typing import Any
 import numpy as np
 
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
-from .convergence import Diagnostics, autocorr_time, diagnose
+from .convergence import (
+    VERDICT_WEIGHT,
+    Diagnostics,
+    autocorr_time,
+    diagnose,
+    fit_converged,
+    stuck_walkers,
+)
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modes import Mode, find_modes, mode_log_evidence
 from .validation import InputError, check_scalar
@@ -217,23 +224,63 @@ def default_moves() -> list[tuple[Any, float]]:
 # --------------------------------------------------------------------------------------
 
 
+#: Walkers start at most this many nats below their mode's optimum: half the 99.9 %
+#: quantile of chi2_d (9.2 nats for d = 4), where a draw of the Laplace Gaussian lies.
+def init_window(ndim: int) -> float:
+    """Largest drop below the optimum (nats) of an initial walker: ``chi2_d.ppf(0.999) / 2``."""
+    from scipy.stats import chi2
+
+    return 0.5 * float(chi2.ppf(0.999, max(int(ndim), 1)))
+
+
+def _support_box(logpost: LogPosterior) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of every sampling variable of ``logpost`` (impact-time column:
+    the prior's support, the restriction to the mode, and the first epoch; ``delta``: the
+    model's domain), strictly inside by a relative 1e-12."""
+    space = logpost.space
+    b = np.array(space.bounds(), dtype=float)
+    lower, upper = b[:, 0].copy(), b[:, 1].copy()
+    if not space.origin:
+        j = space.index("impact_time")
+        lo, hi = logpost.impact_range
+        lower[j] = max(lower[j], lo)
+        upper[j] = min(upper[j], hi, float(logpost.data.time[0]))
+    k = space.index("delta")
+    dlo, dhi = logpost.delta_range
+    with np.errstate(divide="ignore"):
+        lower[k] = max(lower[k], math.log(dlo) if dlo > 0 else -np.inf)
+        upper[k] = min(upper[k], math.log(dhi))
+    pad = 1e-12 * np.maximum(np.abs(lower), np.abs(upper))
+    pad = np.where(np.isfinite(pad), pad, 0.0)
+    return lower + pad, upper - pad
+
+
 def _initial_walkers(logpost: LogPosterior, mode: Mode, nwalkers: int,
                      rng: np.random.Generator) -> np.ndarray:
-    """Walkers around the mode's optimum from its Laplace Gaussian (finite density, in range)."""
+    """Walkers from the mode itself: its optimum and Laplace covariance, clipped to the support.
+
+    Draws of ``N(theta, s^2 cov)`` (``s = 1, 1/2, 1/4, ...``), clipped to the support, are
+    kept when their log posterior is within :func:`init_window` nats of the optimum's;
+    a Laplace covariance that is too broad (a non-Gaussian mode) is thus narrowed until the
+    walkers start in the mode, never in its far tails.  Never prior draws.
+    """
     d = mode.theta.size
+    lower, upper = _support_box(logpost)
+    floor = float(mode.log_post) - init_window(d)
     out: list[np.ndarray] = []
     scale = 1.0
-    for _ in range(200):
+    for _ in range(40):
         draws = rng.multivariate_normal(mode.theta, scale**2 * mode.cov, size=4 * nwalkers,
                                         method="eigh")
+        draws = np.clip(draws, lower, upper)
         lp = logpost.log_prob(draws)
-        out.extend(draws[np.isfinite(lp)])
+        out.extend(draws[np.isfinite(lp) & (lp >= floor)])
         if len(out) >= nwalkers:
             return np.array(out[:nwalkers])
         scale *= 0.5
     # last resort: a tiny ball at the optimum
     ball = mode.theta + 1e-8 * (1 + np.abs(mode.theta)) * rng.standard_normal((nwalkers, d))
-    return ball
+    return np.clip(ball, lower, upper)
 
 
 def _legacy_state(seed_seq: np.random.SeedSequence) -> tuple:
@@ -241,9 +288,53 @@ def _legacy_state(seed_seq: np.random.SeedSequence) -> tuple:
     return np.random.RandomState(np.random.MT19937(seed_seq)).get_state()
 
 
+def _repair_rng(seed_seq: np.random.SeedSequence, step: int) -> np.random.Generator:
+    """The generator of the re-seeding at ``step`` (a pure function of the seed and step, so
+    a resumed fit re-seeds exactly as an uninterrupted one)."""
+    return np.random.default_rng(np.random.SeedSequence(
+        seed_seq.entropy, spawn_key=(*seed_seq.spawn_key, 0x5EED, int(step))))
+
+
+def _reseed(chain: np.ndarray, log_prob: np.ndarray, stuck: np.ndarray,
+            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """New positions and log probabilities for the ``stuck`` walkers of the last interval.
+
+    Each takes the position (and stored log probability) of a good walker at a step of the
+    interval ``chain (steps, W, d)``, distinct (step, walker) pairs drawn uniformly: points
+    of the ensemble's current distribution, never copies of a walker's current position.
+    """
+    steps, nw, _ = chain.shape
+    good = np.setdiff1d(np.arange(nw), stuck)
+    pairs = rng.choice(steps * good.size, size=stuck.size, replace=stuck.size > steps * good.size)
+    st, gw = np.divmod(pairs, good.size)
+    return chain[st, good[gw]].copy(), log_prob[st, good[gw]].copy()
+
+
+def _replay_repairs(log_prob: np.ndarray, ndim: int, every: int, upto: int) -> tuple[int, int]:
+    """``(walkers re-seeded, step of the last re-seeding)`` at the checks before ``upto``.
+
+    The detection is a function of the stored log probabilities alone, so a resumed run
+    recovers the count of an uninterrupted one from its checkpoint.
+    """
+    count, last = 0, 0
+    for n in range(every, upto, every):
+        stuck = stuck_walkers(log_prob[max(n - every, last):n], ndim)
+        if stuck.size:
+            count += int(stuck.size)
+            last = n
+    return count, last
+
+
 def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: SamplerSettings,
-                 random_state: tuple, *, label: str = "") -> Diagnostics:
+                 random_state: tuple, *, label: str = "",
+                 repair_seed: np.random.SeedSequence | None = None,
+                 repair: bool = True) -> Diagnostics:
     """Run (or continue) one ensemble until converged or ``max_steps``.
+
+    At every check that does not stop the run, walkers stuck over the last interval
+    (:func:`granular_dating.convergence.stuck_walkers`) are re-seeded from the good ones
+    (:func:`_reseed`, generator :func:`_repair_rng`), and the diagnostics use only the chain
+    after the last re-seeding.
 
     Parameters
     ----------
@@ -259,11 +350,15 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
         numpy ``RandomState`` state used when the backend is empty (else the stored one).
     label : str
         Progress-bar label.
+    repair_seed : SeedSequence, optional
+        Seed of the re-seeding (default: derived from nothing, ``SeedSequence(0)``).
+    repair : bool
+        Re-seed stuck walkers (False: only for tests of the verdict).
 
     Returns
     -------
     Diagnostics
-        Of the final chain.
+        Of the final chain (``repaired``: walkers re-seeded; ``start``: the last re-seeding).
     """
     import emcee
     from tqdm.auto import tqdm
@@ -271,6 +366,8 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
     from .ensemble import EnsembleSampler
 
     nwalkers, ndim = p0.shape
+    every = settings.check_every
+    repair_seed = np.random.SeedSequence(0) if repair_seed is None else repair_seed
     fresh = (not backend.initialized) or backend.iteration == 0
     if fresh:
         backend.reset(nwalkers, ndim)
@@ -279,25 +376,60 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
     state = emcee.State(p0, random_state=random_state) if fresh else None
     diag = None
     it = backend.iteration
+    repaired, last = 0, 0
     if it > 0:
-        diag = diagnose(backend.get_chain(), settings)
+        lp_all = backend.get_log_prob()
+        if repair:
+            repaired, last = _replay_repairs(lp_all, ndim, every, it)
+        diag = diagnose(backend.get_chain(), settings, full=it >= settings.max_steps,
+                        start=last, log_prob=lp_all, repaired=repaired)
         if diag.converged or it >= settings.max_steps:
             return diag
     with tqdm(total=settings.max_steps, initial=it, desc=label or "sampling",
               disable=not settings.progress, leave=False) as bar:
         while True:
-            n = min(settings.check_every - it % settings.check_every, settings.max_steps - it)
+            if state is None and it % every == 0 and repair:
+                state, n_stuck = _repair(backend, ndim, every, last, repair_seed)
+                if n_stuck:
+                    repaired += n_stuck
+                    last = it
+                    log.info("%s: re-seeded %d stuck walker(s) at step %d", label or "sampling",
+                             n_stuck, it)
+            n = min(every - it % every, settings.max_steps - it)
             start = backend.get_last_sample() if state is None else state
             state = None  # later chunks continue from the backend's last sample and rng state
             for _ in sampler.sample(start, iterations=n, store=True):
                 bar.update(1)
             it = backend.iteration
             diag = diagnose(backend.get_chain(), settings, full=it >= settings.max_steps,
-                            previous=diag)
+                            previous=diag, start=last, log_prob=backend.get_log_prob(),
+                            repaired=repaired)
             bar.set_postfix_str(f"tau={np.max(diag.tau):.3g}")
             if diag.converged or it >= settings.max_steps:
                 break
     return diag
+
+
+def _repair(backend: Any, ndim: int, every: int, last: int,
+            seed_seq: np.random.SeedSequence) -> tuple[Any, int]:
+    """``(state, n)``: the state to continue from after re-seeding the ``n`` stuck walkers of
+    the last interval (the backend's last sample with them moved, its random state kept), or
+    ``(None, 0)`` when none is stuck."""
+    import emcee
+
+    it = backend.iteration
+    first = max(it - every, last)
+    lp = backend.get_log_prob(discard=first)
+    stuck = stuck_walkers(lp, ndim)
+    if not stuck.size:
+        return None, 0
+    chain = backend.get_chain(discard=first)
+    last_sample = backend.get_last_sample()
+    coords = np.array(last_sample.coords, copy=True)
+    log_prob = np.array(last_sample.log_prob, copy=True)
+    coords[stuck], log_prob[stuck] = _reseed(chain, lp, stuck, _repair_rng(seed_seq, it))
+    return emcee.State(coords, log_prob=log_prob, random_state=last_sample.random_state), \
+        int(stuck.size)
 
 
 # --------------------------------------------------------------------------------------
@@ -329,6 +461,9 @@ class FitRun:
         ``ln Z`` of each sampled mode (NaN for a single mode: not needed).
     acceptance : list of ndarray
         Acceptance fraction per walker.
+
+    ``repaired_walkers`` (walkers re-seeded during burn-in) and ``converged`` sum up the
+    diagnostics.
     """
 
     logpost: LogPosterior
@@ -347,6 +482,17 @@ class FitRun:
     warnings: list[str]
     sampled_index: list[int] = field(default_factory=list)
     post_rng: np.random.Generator | None = None
+
+    @property
+    def repaired_walkers(self) -> int:
+        """Walkers re-seeded during burn-in, summed over the sampled modes."""
+        return int(sum(d.repaired for d in self.diagnostics))
+
+    @property
+    def converged(self) -> bool:
+        """The verdict: every sampled mode of probability >= 1 % converged
+        (:func:`granular_dating.convergence.fit_converged`)."""
+        return fit_converged(self.diagnostics, self.weights)
 
 
 def _fingerprint(logpost: LogPosterior, priors: dict[str, Any], settings: SamplerSettings,
@@ -501,37 +647,27 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     return logpost, info, pri, obs, nd
 
 
-def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
-            model_options: dict[str, Any] | None = None, seed: int | None = None,
-            settings: SamplerSettings | dict[str, Any] | None = None,
-            checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
-            number_density: Any = None, number_density_err: Any = None,
-            tolerance: float | None = None) -> tuple[FitRun, dict[str, Any], Any, float | None]:
-    """The numerical part of :func:`fit`; returns ``(run, priors, observations, n)``."""
+def _settings(settings: SamplerSettings | dict[str, Any] | None) -> SamplerSettings:
+    """Checked sampler settings from settings, a dict or ``None`` (the defaults)."""
     if isinstance(settings, dict) or settings is None:
         settings = SamplerSettings.from_dict(settings)
-    settings = settings.validated()
-    logpost, info, pri, obs, nd = build_logpost(
-        observations, priors, model=model, model_options=model_options,
-        number_density=number_density, number_density_err=number_density_err,
-        tolerance=tolerance)
-    name = logpost.model
-    space = logpost.space
-    # seed
+    return settings.validated()
+
+
+def _seed(seed: int | None, ck: Checkpoint | None, resume: bool) -> int:
+    """The fit's seed: given, that of the checkpoint being resumed, or a fresh one."""
     if seed is None:
-        if checkpoint is not None and resume and Checkpoint(checkpoint).exists():
-            seed = Checkpoint(checkpoint).read_meta()["seed"]
-        else:
-            seed = int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0] >> 1)
-    seed = int(seed)
-    ss_multi, ss_init, ss_emcee, ss_post = np.random.SeedSequence(seed).spawn(4)
-    fp = _fingerprint(logpost, pri, settings, seed, name)
-    ck = Checkpoint(checkpoint) if checkpoint is not None else None
-    space_args = dict(nwalkers=settings.nwalkers, max_steps=settings.max_steps,
-                      ndim=space.ndim, max_draws=settings.max_draws,
-                      n_epochs=int(np.asarray(obs.time).size))
-    if ck is not None:  # refuse early (one mode) if the disk cannot even hold that
-        ck.ensure_space(**space_args)
+        if ck is not None and resume and ck.exists():
+            return int(ck.read_meta()["seed"])
+        return int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0] >> 1)
+    return int(seed)
+
+
+def _modes(logpost: LogPosterior, settings: SamplerSettings, ss_multi: np.random.SeedSequence,
+           ck: Checkpoint | None, resume: bool, fp: str, seed: int,
+           space_args: dict[str, Any]) -> list[Mode]:
+    """The modes: read from the checkpoint being resumed (which must belong to this fit),
+    or found (:func:`find_modes`) and written to the checkpoint."""
     modes: list[Mode] | None = None
     if ck is not None and resume:
         if not ck.exists():
@@ -549,67 +685,136 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
             ck.write_meta(fp, seed, modes)
     elif ck is not None:
         ck.ensure_space(modes=[k for k, m in enumerate(modes) if m.sampled], **space_args)
-    # sample each mode
+    return modes
+
+
+@dataclass
+class _ModeDraws:
+    """What sampling one mode gives: kept chain and log probabilities ``(W, draws, ...)``,
+    diagnostics, acceptance fraction per walker."""
+
+    chain: np.ndarray
+    log_prob: np.ndarray
+    diagnostics: Diagnostics
+    acceptance: np.ndarray
+
+
+def _sample_mode(logpost: LogPosterior, samp: LogPosterior, mode: Mode, backend: Any,
+                 settings: SamplerSettings, ss_init: np.random.SeedSequence,
+                 ss_emcee: np.random.SeedSequence, label: str) -> _ModeDraws:
+    """One mode's ensemble: walkers from the mode, run to convergence, burn-in discarded,
+    thinned to ``max_draws`` and mapped back to the plain sampling variables.
+
+    ``logpost`` is the plain posterior (where the mode lives), ``samp`` the same posterior in
+    the ensemble's variables.
+    """
+    space = logpost.space
+    p0_plain = _initial_walkers(logpost.restricted(mode.impact_range), mode,
+                                settings.nwalkers, np.random.default_rng(ss_init))
+    p0 = samp.space.from_physical(space.to_physical(p0_plain))
+    diag = run_ensemble(samp.restricted(mode.impact_range), p0, backend, settings,
+                        _legacy_state(ss_emcee), label=label, repair_seed=ss_emcee)
+    chain = backend.get_chain()[diag.discard:]
+    lp = backend.get_log_prob()[diag.discard:]
+    keep = _kept_steps(chain.shape[0], chain.shape[1], settings.max_draws)
+    # back to the plain variables (unit Jacobian: the log density is the same)
+    chain = space.from_physical(samp.space.to_physical(chain[keep]))
+    acc = np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1)
+    return _ModeDraws(np.swapaxes(chain, 0, 1), np.swapaxes(lp[keep], 0, 1), diag, acc)
+
+
+def _mode_weights(samp: LogPosterior, logpost: LogPosterior, modes: list[Mode],
+                  sampled: list[int], chains: list[np.ndarray], settings: SamplerSettings,
+                  rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(weights, errors, ln Z)`` of the sampled modes (one mode: 1, 0, NaN).
+
+    Each mode's evidence by importance sampling (:func:`mode_log_evidence`); the weights'
+    errors from independent relative errors of the evidences (delta method).
+    """
+    if len(chains) == 1:
+        return np.array([1.0]), np.array([0.0]), np.array([np.nan])
+    logz, rel = [], []
+    for k, ch in zip(sampled, chains, strict=True):
+        flat = ch.reshape(-1, ch.shape[-1])
+        lz, r = mode_log_evidence(samp.restricted(modes[k].impact_range),
+                                  samp.space.from_physical(logpost.space.to_physical(flat)),
+                                  settings.evidence_draws, rng)
+        logz.append(lz)
+        rel.append(r)
+    logz = np.array(logz)
+    weights = np.exp(logz - np.max(logz))
+    weights /= weights.sum()
+    rel = np.array(rel)
+    errs = weights * np.sqrt(rel**2 * (1 - weights) ** 2
+                             + np.sum((weights * rel) ** 2) - (weights * rel) ** 2)
+    return weights, errs, logz
+
+
+def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
+            model_options: dict[str, Any] | None = None, seed: int | None = None,
+            settings: SamplerSettings | dict[str, Any] | None = None,
+            checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
+            number_density: Any = None, number_density_err: Any = None,
+            tolerance: float | None = None) -> tuple[FitRun, dict[str, Any], Any, float | None]:
+    """The numerical part of :func:`fit`; returns ``(run, priors, observations, n)``.
+
+    The steps: settings; the posterior (:func:`build_logpost`); the seed and its streams; the
+    fingerprint and the checkpoint; the modes (found, or read back on resume); one ensemble
+    per sampled mode (:func:`_sample_mode`); the modes' weights (:func:`_mode_weights`).
+    """
+    settings = _settings(settings)
+    logpost, info, pri, obs, nd = build_logpost(
+        observations, priors, model=model, model_options=model_options,
+        number_density=number_density, number_density_err=number_density_err,
+        tolerance=tolerance)
+    ck = Checkpoint(checkpoint) if checkpoint is not None else None
+    seed = _seed(seed, ck, resume)
+    ss_multi, ss_init, ss_emcee, ss_post = np.random.SeedSequence(seed).spawn(4)
+    fp = _fingerprint(logpost, pri, settings, seed, logpost.model)
+    space_args = dict(nwalkers=settings.nwalkers, max_steps=settings.max_steps,
+                      ndim=logpost.space.ndim, max_draws=settings.max_draws,
+                      n_epochs=int(np.asarray(obs.time).size))
+    if ck is not None:  # refuse early (one mode) if the disk cannot even hold that
+        ck.ensure_space(**space_args)
+    modes = _modes(logpost, settings, ss_multi, ck, resume, fp, seed, space_args)
     import emcee
 
+    samp = logpost.with_space(logpost.space.with_origin(settings.variables == "origin"))
+    init_seeds, emcee_seeds = ss_init.spawn(len(modes)), ss_emcee.spawn(len(modes))
+    sampled = [k for k, m in enumerate(modes) if m.sampled]
     warnings_out: list[str] = []
-    chains, lps, diags, acc, sampled_idx = [], [], [], [], []
-    init_seeds = ss_init.spawn(len(modes))
-    emcee_seeds = ss_emcee.spawn(len(modes))
-    nsampled = sum(m.sampled for m in modes)
-    samp = logpost.with_space(space.with_origin(settings.variables == "origin"))
-    for k, mode in enumerate(modes):
-        if not mode.sampled:
-            continue
-        p0_plain = _initial_walkers(logpost.restricted(mode.impact_range), mode,
-                                    settings.nwalkers, np.random.default_rng(init_seeds[k]))
-        p0 = samp.space.from_physical(space.to_physical(p0_plain))
-        lpk = samp.restricted(mode.impact_range)
+    draws: list[_ModeDraws] = []
+    for k in sampled:
         backend = ck.backend(k) if ck is not None else emcee.backends.Backend()
-        label = f"mode {k + 1}/{nsampled}" if nsampled > 1 else "sampling"
-        diag = run_ensemble(lpk, p0, backend, settings, _legacy_state(emcee_seeds[k]),
-                            label=label)
+        label = f"mode {k + 1}/{len(sampled)}" if len(sampled) > 1 else "sampling"
+        md = _sample_mode(logpost, samp, modes[k], backend, settings, init_seeds[k],
+                          emcee_seeds[k], label)
+        diag = md.diagnostics
+        if diag.repaired:
+            msg = (f"mode {k}: {diag.repaired} stuck walker(s) re-seeded during burn-in "
+                   f"(last at step {diag.start}; everything before it discarded)")
+            log.info(msg)
+        draws.append(md)
+    post_rng = np.random.default_rng(ss_post)
+    chains = [md.chain for md in draws]
+    weights, errs, logz = _mode_weights(samp, logpost, modes, sampled, chains, settings,
+                                        post_rng)
+    for k, md, w in zip(sampled, draws, weights, strict=True):
+        diag = md.diagnostics
         if not diag.converged:
+            minor = (f" (probability {w:.2g} < {VERDICT_WEIGHT:g}: does not decide the verdict)"
+                     if w < VERDICT_WEIGHT else "")
             msg = (f"mode {k}: not converged after {diag.steps} steps (max_steps="
-                   f"{settings.max_steps}): {'; '.join(diag.reasons)}")
+                   f"{settings.max_steps}): {'; '.join(diag.reasons)}{minor}")
             log.warning(msg)
             warnings_out.append(msg)
-        chain = backend.get_chain()[diag.discard:]
-        lp = backend.get_log_prob()[diag.discard:]
-        keep = _kept_steps(chain.shape[0], chain.shape[1], settings.max_draws)
-        # back to the plain variables (unit Jacobian: the log density is the same)
-        chain = space.from_physical(samp.space.to_physical(chain[keep]))
-        chains.append(np.swapaxes(chain, 0, 1))
-        lps.append(np.swapaxes(lp[keep], 0, 1))
-        diags.append(diag)
-        acc.append(np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1))
-        sampled_idx.append(k)
-    # weights
-    post_rng = np.random.default_rng(ss_post)
-    if len(chains) == 1:
-        weights = np.array([1.0])
-        errs = np.array([0.0])
-        logz = np.array([np.nan])
-    else:
-        logz, rel = [], []
-        for k, ch in zip(sampled_idx, chains, strict=True):
-            flat = ch.reshape(-1, ch.shape[-1])
-            lz, r = mode_log_evidence(samp.restricted(modes[k].impact_range),
-                                      samp.space.from_physical(space.to_physical(flat)),
-                                      settings.evidence_draws, post_rng)
-            logz.append(lz)
-            rel.append(r)
-        logz = np.array(logz)
-        weights = np.exp(logz - np.max(logz))
-        weights /= weights.sum()
-        rel = np.array(rel)
-        # error of w_k = Z_k / sum Z from independent relative errors of the Z's
-        errs = weights * np.sqrt(rel**2 * (1 - weights) ** 2
-                                 + np.sum((weights * rel) ** 2) - (weights * rel) ** 2)
-    run = FitRun(logpost=logpost, modes=modes, chains=chains, log_prob=lps, diagnostics=diags,
-                 weights=weights, weight_errors=errs, log_evidence=logz, acceptance=acc,
-                 seed=seed, settings=settings, model=name, model_info=info,
-                 warnings=warnings_out, sampled_index=sampled_idx, post_rng=post_rng)
+    run = FitRun(logpost=logpost, modes=modes, chains=chains,
+                 log_prob=[md.log_prob for md in draws],
+                 diagnostics=[md.diagnostics for md in draws], weights=weights,
+                 weight_errors=errs, log_evidence=logz,
+                 acceptance=[md.acceptance for md in draws], seed=seed, settings=settings,
+                 model=logpost.model, model_info=info, warnings=warnings_out,
+                 sampled_index=sampled, post_rng=post_rng)
     return run, pri, obs, nd
 
 
@@ -675,15 +880,17 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         from .scenefile import load_scene
 
         obs = load_scene(obs)
-    if hasattr(obs, "observations") and hasattr(obs, "priors"):  # a SceneConfig
+    from .scenefile import SceneConfig
+
+    if isinstance(obs, SceneConfig):
         sc = obs
         obs = sc.observations
         priors = sc.priors if priors is None else priors
-        if model == "auto" and getattr(sc, "model", "auto") != "auto":
+        if model == "auto" and sc.model != "auto":
             model = sc.model
-        model_options = dict(getattr(sc, "model_options", {}) or {}) if model_options is None \
+        model_options = dict(sc.model_options or {}) if model_options is None \
             else model_options
-        raw = dict(getattr(sc, "sampler", {}) or {})
+        raw = dict(sc.sampler or {})
         if seed is None and raw.get("seed") is not None:
             seed = int(raw["seed"])
         if sampler is None:
