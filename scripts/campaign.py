@@ -1,0 +1,185 @@
+"""A campaign of user-like dating fits: several materials, delta 0.01-0.2, windows from days to
+years, default and user priors, clocks whose zero is not the first epoch.
+
+Each scene is made with the package's own forward model (``Cloud.predict``, the
+``"boltzmann"`` model) and Gaussian noise (``a2`` error 1e-3, ``T`` error 1 %), then fitted
+as a user would: ``granular_dating.fit`` with ``model="auto"`` and the default sampler
+settings.  Recorded per fit: wall time, the verdict, walkers re-seeded, steps, and whether the
+truths of ``impact_time``, ``delta``, ``tau_c0``, ``initial_temperature`` and ``A_alpha25``
+fall inside the posterior's 90 % intervals.
+
+Usage::
+
+    python scripts/campaign.py --out campaign_out            # every scene
+    python scripts/campaign.py --out campaign_out --only 0 1 # some of them
+
+Writes ``campaign.json`` (per fit and totals) into ``--out`` and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import astropy.units as u  # noqa: E402
+import numpy as np  # noqa: E402
+
+#: Quantities whose truth is checked against the 90 % interval.
+CHECKED: tuple[str, ...] = ("impact_time", "delta", "tau_c0", "initial_temperature",
+                            "A_alpha25")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A user-like scene: a cloud, an observing window and the priors the user gives.
+
+    ``delta``, ``t0`` (m2/s2) and ``tau_c0`` (days) are targets: the grain radius and the
+    number density that give them are computed for the material (``A alpha^(2/5)`` scales
+    as ``1 / R``).  The impact is ``age_first`` days before the first epoch, which is at
+    ``offset`` on the clock.
+    """
+
+    name: str
+    material: str
+    t0: float
+    delta: float
+    tau_c0_d: float
+    age_first_d: float
+    window_d: float
+    n_epochs: int
+    offset_d: float = 0.0
+    priors: dict = field(default_factory=dict)
+
+
+SCENES: tuple[Scene, ...] = (
+    Scene("basalt, 90 d, defaults", "basalt", 0.09, 0.0452, 3.02, 7.0, 90.0, 31),
+    Scene("basalt, 90 d, clock -50 d", "basalt", 0.09, 0.0452, 3.02, 7.0, 90.0, 31, -50.0),
+    Scene("basalt, 200 d, user impact prior", "basalt", 0.05, 0.10, 5.0, 12.0, 200.0, 21, 0.0,
+          {"impact_time": {"dist": "uniform", "low": "-400 d", "high": "0 d"}}),
+    Scene("water_ice, 30 d, defaults", "water_ice", 0.02, 0.04, 1.0, 2.0, 30.0, 16),
+    Scene("water_ice, 2 yr, clock +1000 d", "water_ice", 1.0, 0.15, 20.0, 40.0, 730.0, 25,
+          1000.0),
+    Scene("basalt, 10 d, delta 0.01", "basalt", 0.3, 0.01, 0.3, 0.5, 10.0, 21),
+    Scene("glass, 60 d, user delta prior", "glass", 0.1, 0.2, 2.0, 3.0, 60.0, 21, 0.0,
+          {"delta": {"dist": "loguniform", "low": 0.05, "high": 0.3}}),
+    Scene("water_ice, 5 d, clock +3 d", "water_ice", 0.5, 0.12, 0.1, 0.2, 5.0, 26, 3.0),
+)
+
+
+def make_cloud(sc: Scene):
+    """The ``Cloud`` of a scene: ``R`` from the target ``delta`` and ``T0``, ``n`` from
+    ``tau_c0``."""
+    from granular_dating import Cloud
+    from granular_dating.materials import get as get_material
+
+    mat = get_material(sc.material)
+    a25_1m = float(mat.A_alpha25(1.0 * u.m).to_value(u.s**0.2 / u.m**0.2))
+    radius = a25_1m * sc.t0**0.1 / sc.delta  # delta = A alpha^(2/5) T0^(1/10), A alpha ~ 1/R
+    t0 = sc.t0 * u.m**2 / u.s**2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = Cloud(mat, radius * u.m, 1e-9 / u.m**3, t0)
+        n = 1e-9 * ref.tau_c0.to_value(u.d) / sc.tau_c0_d
+        return Cloud(mat, radius * u.m, n / u.m**3, t0)
+
+
+def make_task(sc: Scene, seed: int) -> tuple[dict, dict]:
+    """``(fit keywords, truth)`` of a scene; the noise is drawn with ``seed``."""
+    from granular_dating.observations import Observations
+    from granular_dating.priors import PriorSet
+
+    cloud = make_cloud(sc)
+    t = np.linspace(0.0, sc.window_d, sc.n_epochs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a2, temp = cloud.predict((t + sc.age_first_d) * u.d)
+    a2 = np.asarray(a2.value, dtype=float)
+    temp = temp.to_value(u.m**2 / u.s**2)
+    rng = np.random.default_rng(seed)
+    te = 0.01 * temp
+    obs = Observations(time=t + sc.offset_d, a2=a2 + 1e-3 * rng.standard_normal(t.size),
+                       a2_err=np.full(t.size, 1e-3),
+                       temperature=temp + te * rng.standard_normal(t.size),
+                       temperature_err=te, time_unit="d", temperature_unit="m2 / s2")
+    t0 = float(cloud.initial_temperature.to_value(u.m**2 / u.s**2))
+    truth = {"impact_time": sc.offset_d - sc.age_first_d, "delta": cloud.delta,
+             "tau_c0": float(cloud.tau_c0.to_value(u.d)), "initial_temperature": t0,
+             "A_alpha25": float(cloud.A_alpha25.to_value(u.s**0.2 / u.m**0.2))}
+    priors = (PriorSet.from_dict(sc.priors, units={"impact_time": "d", "delta": ""})
+              if sc.priors else None)
+    return {"observations": obs, "priors": priors, "model": "auto", "seed": seed,
+            "progress": False}, truth
+
+
+def run_scene(sc: Scene, seed: int) -> dict:
+    """Fit one scene; the record of :data:`CHECKED` truths, verdict, repairs and time."""
+    from granular_dating import fit
+
+    task, truth = make_task(sc, seed)
+    obs = task.pop("observations")
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = fit(obs, **task)
+    wall = time.perf_counter() - t0
+    s = res.summary()
+    conv = s["convergence"]
+    inside = {}
+    for name in CHECKED:
+        p = s["parameters"].get(name) or {}
+        if p.get("q05") is None:
+            inside[name] = None
+            continue
+        inside[name] = bool(p["q05"] <= truth[name] <= p["q95"])
+    return {"scene": asdict(sc), "seed": seed, "time_s": wall, "model": s["model"],
+            "converged": conv["converged"], "repaired_walkers": conv["repaired_walkers"],
+            "steps": [m["steps"] for m in conv["modes"]],
+            "n_draws_below": [m["n_draws_below"] for m in conv["modes"]],
+            "probabilities": [m.get("probability") for m in s["modes"] if m["sampled"]],
+            "truth": truth, "inside90": inside, "warnings": conv["warnings"]}
+
+
+def totals(records: list[dict]) -> dict:
+    """Fits, converged, walkers re-seeded, truths inside their 90 % intervals, times."""
+    checks = [v for r in records for v in r["inside90"].values() if v is not None]
+    times = [r["time_s"] for r in records]
+    return {"fits": len(records), "converged": sum(r["converged"] for r in records),
+            "repaired_walkers": sum(r["repaired_walkers"] for r in records),
+            "truths_checked": len(checks), "truths_inside90": int(sum(checks)),
+            "time_median_s": float(np.median(times)), "time_max_s": float(np.max(times))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="campaign_out")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--only", type=int, nargs="*", help="indices of the scenes to run")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    which = args.only if args.only else range(len(SCENES))
+    records = []
+    for i in which:
+        rec = run_scene(SCENES[i], args.seed + i)
+        records.append(rec)
+        miss = [k for k, v in rec["inside90"].items() if v is False]
+        print(f"{SCENES[i].name:36s} {rec['time_s']:6.1f} s  converged {rec['converged']!s:5s}"
+              f"  repaired {rec['repaired_walkers']:2d}  steps {rec['steps']}  "
+              f"outside 90 %: {', '.join(miss) or '-'}", flush=True)
+        (out / "campaign.json").write_text(json.dumps(
+            {"records": records, "totals": totals(records)}, indent=2, default=float))
+    print(json.dumps(totals(records)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
