@@ -1,0 +1,225 @@
+"""Walkers that cannot be left behind, and a convergence verdict that can fail.
+
+Independent truths: constructed chains whose defects are known (a draw 45 nats below the
+best, a walker whose median is at a known normal score), a target with a trap that no
+ensemble move can leave, and injected parameters of scenes made with the package's own
+forward model.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import astropy.units as u
+import numpy as np
+import pytest
+
+from granular_dating.convergence import CHAIN_MEDIAN_Z, LP_GAP_MAX, diagnose, stuck_walkers
+from granular_dating.sampling import SamplerSettings, run_ensemble
+
+# ----------------------------------------------------------------------------- the verdict
+
+
+def _iid(steps: int, walkers: int, ndim: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    chain = rng.standard_normal((steps, walkers, ndim))
+    return chain, -0.5 * np.sum(chain**2, axis=-1)
+
+
+def test_draws_40_nats_below_the_best_flip_converged():
+    s = SamplerSettings()
+    chain, lp = _iid(3000, 32, 2, seed=0)
+    d = diagnose(chain, s, log_prob=lp)
+    assert d.converged, d.reasons
+    assert np.all(d.n_below == 0) and np.max(d.lp_gap) < 20
+    # one walker's draws 45 nats below the best, late in the chain (after any burn-in)
+    lp[-50:, 7] = np.max(lp) - (LP_GAP_MAX + 5.0)
+    d = diagnose(chain, s, log_prob=lp)
+    assert not d.converged
+    assert d.n_below[7] == 50 and np.sum(d.n_below) == 50
+    assert d.reasons == [r for r in d.reasons if "nats below" in r] and len(d.reasons) == 1
+    assert d.to_dict()["chains"][7]["n_draws_below"] == 50
+
+
+def test_a_walker_median_outside_the_pooled_99_percent_flips_converged():
+    """1000 walkers, so that one displaced walker leaves R-hat and ESS passing: the median
+    rule alone decides."""
+    s = SamplerSettings(ess_min=1000, check_every=50, tau_rtol=0.2)
+    chain, lp = _iid(200, 1000, 2, seed=1)
+    d = diagnose(chain, s, log_prob=lp)
+    assert d.converged, d.reasons
+    assert np.nanmax(np.abs(d.median_z)) < CHAIN_MEDIAN_Z
+    # walker 5 sits at the pooled 99.8 % point (normal score 2.9) in parameter 1
+    rng = np.random.default_rng(2)
+    chain[:, 5, 1] = 2.9 + 0.05 * rng.standard_normal(200)
+    d = diagnose(chain, s, log_prob=lp)
+    assert not d.converged
+    assert np.all(d.rhat < s.rhat_max)  # R-hat alone would have passed it
+    assert len(d.reasons) == 1 and "median" in d.reasons[0]
+    assert d.median_z[5, 1] == pytest.approx(2.9, abs=0.1)
+    far = np.flatnonzero(np.any(np.abs(d.median_z) > CHAIN_MEDIAN_Z, axis=1))
+    assert far.tolist() == [5]
+
+
+def test_stuck_walkers_are_those_far_below_the_ensemble():
+    rng = np.random.default_rng(3)
+    lp = -0.5 * rng.chisquare(4, size=(100, 16))
+    assert stuck_walkers(lp, 4).size == 0
+    lp[:, 3] -= 30.0  # 30 nats below: beyond chi2_4's 1e-9 tail (22.7 nats)
+    assert stuck_walkers(lp, 4).tolist() == [3]
+
+
+# ------------------------------------------------------------------------ repair in the run
+
+
+class _Trap:
+    """A 3-D standard normal, and a trap 100 nats lower behind a gap no move can cross.
+
+    The density is zero for 5 < x0 < 15; beyond, a narrow Gaussian bump at x0 = 20 with peak
+    ln p = -100.  A walker in the trap cannot leave it: the stretch move would need a factor
+    below 1/4 towards a walker near 0 (emcee draws it in [1/2, 2]), and differential
+    evolution steps are the size of the ensemble's spread.
+    """
+
+    def log_prob(self, x: np.ndarray) -> np.ndarray:
+        x = np.atleast_2d(x)
+        main = -0.5 * np.sum(x**2, axis=1)
+        trap = -100.0 - 0.5 * ((x[:, 0] - 20.0) ** 2 + np.sum(x[:, 1:] ** 2, axis=1))
+        out = np.where(x[:, 0] <= 5.0, main, np.where(x[:, 0] >= 15.0, trap, -np.inf))
+        return out
+
+
+_TRAP_SETTINGS = SamplerSettings(nwalkers=16, max_steps=3000, check_every=100, n_tau=20,
+                                 tau_rtol=0.2, rhat_max=1.05, ess_min=300, progress=False)
+
+
+def _trap_start(seed: int = 0) -> np.ndarray:
+    p0 = 0.5 * np.random.default_rng(seed).standard_normal((16, 3))
+    p0[4] = [20.0, 0.0, 0.0]  # a deliberately bad initialisation: one walker in the trap
+    return p0
+
+
+def _run(backend, settings, repair=True):
+    from granular_dating.sampling import _legacy_state
+
+    ss = np.random.SeedSequence(7)
+    return run_ensemble(_Trap(), _trap_start(), backend, settings, _legacy_state(ss),
+                        repair_seed=ss, repair=repair)
+
+
+def test_a_walker_left_in_a_trap_is_reseeded_and_the_verdict_fails_without_repair():
+    import emcee
+
+    bad = emcee.backends.Backend()
+    d = _run(bad, _TRAP_SETTINGS, repair=False)
+    assert not d.converged and d.repaired == 0
+    assert any("nats below" in r for r in d.reasons)
+    assert np.all(bad.get_chain()[:, 4, 0] >= 15.0)  # it never left the trap
+    good = emcee.backends.Backend()
+    d = _run(good, _TRAP_SETTINGS)
+    assert d.converged, d.reasons
+    assert d.repaired == 1 and d.start == _TRAP_SETTINGS.check_every
+    assert d.discard >= d.start
+    kept = good.get_chain()[d.discard:]
+    assert np.all(kept[:, :, 0] <= 5.0)  # no kept draw in the trap
+    # the kept draws are the standard normal
+    flat = kept.reshape(-1, 3)
+    assert np.all(np.abs(flat.mean(axis=0)) < 0.15)
+    assert np.all(np.abs(flat.std(axis=0) - 1) < 0.1)
+
+
+def test_repair_is_the_same_when_resumed():
+    """Stopped at 200 steps (after the re-seeding at 100) and resumed to 600 = one run to 600,
+    bit for bit, with the same count of re-seeded walkers."""
+    from dataclasses import replace
+
+    import emcee
+
+    short = replace(_TRAP_SETTINGS, max_steps=200, n_tau=1e3)
+    long = replace(short, max_steps=600)
+    a = emcee.backends.Backend()
+    _run(a, short)
+    d_a = _run(a, long)
+    b = emcee.backends.Backend()
+    d_b = _run(b, long)
+    np.testing.assert_array_equal(a.get_chain(), b.get_chain())
+    np.testing.assert_array_equal(a.get_log_prob(), b.get_log_prob())
+    assert d_a.repaired == d_b.repaired == 1 and d_a.start == d_b.start == 100
+
+
+# ------------------------------------------------------------ the basalt scene, four seeds
+
+
+def basalt_observations(shift: float = 0.0):
+    """31 epochs every 3 d from 0 to 90 d of Cloud("basalt", R = 1.5 m, n = 2e-7 m-3,
+    sigma = 0.3 m/s) hit at -7 d, by the package's forward model; a2 error 1e-3, T 1 %."""
+    from granular_dating import Cloud
+    from granular_dating.observations import Observations
+
+    cloud = Cloud("basalt", grain_radius=1.5 * u.m, number_density=2e-7 * u.m**-3,
+                  initial_temperature=0.3 * u.m / u.s)
+    t = np.arange(31) * 3.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a2, temp = cloud.predict((t + 7.0) * u.d)
+    temp = temp.to_value(u.m**2 / u.s**2)
+    rng = np.random.default_rng(0)
+    te = 0.01 * temp
+    obs = Observations(time=t + shift, a2=a2.value + 1e-3 * rng.standard_normal(t.size),
+                       a2_err=np.full(t.size, 1e-3),
+                       temperature=temp + te * rng.standard_normal(t.size),
+                       temperature_err=te, time_unit="d", temperature_unit="m2 / s2")
+    return obs, cloud
+
+
+def _basalt_fit(seed: int, shift: float = 0.0):
+    from granular_dating import fit
+
+    obs, cloud = basalt_observations(shift)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = fit(obs, model="auto", seed=seed, progress=False)
+    return res, cloud
+
+
+def _check_basalt(res, cloud, shift=0.0):
+    s = res.summary()
+    conv = s["convergence"]
+    assert conv["converged"], conv["warnings"]
+    p = s["parameters"]
+    # the injected truths inside the 90 % intervals
+    assert p["impact_time"]["q05"] <= -7.0 + shift <= p["impact_time"]["q95"]
+    assert p["delta"]["q05"] <= cloud.delta <= p["delta"]["q95"]
+    assert p["impact_time"]["q95"] - p["impact_time"]["q05"] < 8.0  # not a stuck walker's
+    # no kept draw of the dominant mode far below its best
+    main = int(np.argmax([m.get("probability") or 0 for m in s["modes"]]))
+    k = [i for i, m in enumerate(s["modes"]) if m["sampled"]].index(main)
+    assert conv["modes"][k]["n_draws_below"] == 0
+    assert conv["modes"][k]["max_abs_median_z"] < CHAIN_MEDIAN_Z
+    return s
+
+
+def test_basalt_scene_default_priors_seed_3():
+    res, cloud = _basalt_fit(3)
+    _check_basalt(res, cloud)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 4])
+def test_basalt_scene_default_priors_other_seeds(seed):
+    res, cloud = _basalt_fit(seed)
+    _check_basalt(res, cloud)
+
+
+def test_a_clock_whose_zero_is_not_the_first_epoch_gives_the_same_dating():
+    """The same scene with every epoch 50 d earlier: the same ages (to Monte Carlo error),
+    impact times shifted by 50 d, both converged."""
+    a, cloud = _basalt_fit(3)
+    b, _ = _basalt_fit(3, shift=-50.0)
+    _check_basalt(b, cloud, shift=-50.0)
+    pa, pb = a.summary()["parameters"], b.summary()["parameters"]
+    sd = 0.5 * (pa["age"]["q95"] - pa["age"]["q05"]) / 1.645
+    for q in ("q05", "median", "q95"):
+        assert pb["age"][q] == pytest.approx(pa["age"][q], abs=0.25 * sd)
+        assert pb["impact_time"][q] == pytest.approx(pa["impact_time"][q] - 50.0, abs=0.25 * sd)
+        assert pb["delta"][q] == pytest.approx(pa["delta"][q], rel=0.02)
