@@ -199,8 +199,13 @@ def _check_basalt(res, cloud, shift=0.0):
     return s
 
 
-def test_basalt_scene_default_priors_seed_3():
-    res, cloud = _basalt_fit(3)
+@pytest.fixture(scope="module")
+def basalt_seed_3():
+    return _basalt_fit(3)
+
+
+def test_basalt_scene_default_priors_seed_3(basalt_seed_3):
+    res, cloud = basalt_seed_3
     _check_basalt(res, cloud)
 
 
@@ -211,10 +216,10 @@ def test_basalt_scene_default_priors_other_seeds(seed):
     _check_basalt(res, cloud)
 
 
-def test_a_clock_whose_zero_is_not_the_first_epoch_gives_the_same_dating():
+def test_a_clock_whose_zero_is_not_the_first_epoch_gives_the_same_dating(basalt_seed_3):
     """The same scene with every epoch 50 d earlier: the same ages (to Monte Carlo error),
     impact times shifted by 50 d, both converged."""
-    a, cloud = _basalt_fit(3)
+    a, cloud = basalt_seed_3
     b, _ = _basalt_fit(3, shift=-50.0)
     _check_basalt(b, cloud, shift=-50.0)
     pa, pb = a.summary()["parameters"], b.summary()["parameters"]
