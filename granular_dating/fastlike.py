@@ -31,13 +31,15 @@ from .kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, load
 
 
 @njit(cache=True, error_model="numpy")  # IEEE division (0/0 -> NaN, refused), as numpy
-def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi,
+def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, flat_lo, flat_hi,
             prior_const, box, support, time, need_a2, need_u, grid, W, R, tab_limits,
             ia, a2_ia, inv_a2_err, it, t_it, inv_t_err, ib, a2_b, t_b, inv_cov, g_const,
             out, status):  # pragma: no cover - compiled
     """Log posterior of every walker; ``status[m] = 1`` where the numpy path must take over.
 
     ``cols`` = column of (impact time or origin, ln delta, ln tau_c0, ln T0 or -1);
+    ``log_age``: that column holds ``ln(t_ref - x)`` of the impact time or origin ``x`` (its
+    Jacobian is added to an in-kernel prior);
     ``box`` = (active, low, high) of a uniform prior on the physical impact time;
     ``support`` = (impact low, impact high, delta low, delta high, t_max);
     ``grid`` = (x0, hx, y0, hy, tau0 coefficient); ``tab_limits`` = (delta min, delta max,
@@ -64,6 +66,8 @@ def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi
         delta = np.exp(theta[m, i_d])
         tauc = np.exp(theta[m, i_c])
         ti = theta[m, i_t]
+        if log_age:
+            ti = t_ref - np.exp(ti)
         if origin:
             ti = ti + tau0_coef * tauc / delta
         # prior
@@ -82,6 +86,10 @@ def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi
                 inside = False
             if not inside or not np.isfinite(lp):
                 continue
+            if log_age:  # as numpy: flat constants + (box log density + Jacobian)
+                lp = prior_const + (box[3] + theta[m, i_t])
+            elif box[0] > 0.0:
+                lp = prior_const + box[3]
         # support of the likelihood
         if not (ti >= support[0] and ti < support[1] and ti <= time[0]):
             continue
@@ -193,13 +201,14 @@ def fused_table(logpost: Any) -> FusedTable | None:
     cols = np.array([space.index("impact_time"), space.index("delta"), space.index("tau_c0"),
                      space.index("initial_temperature") if has_t0 else -1], dtype=np.int64)
     flat, lows, highs, const, rest = space._flat_columns
-    box = np.array([0.0, -np.inf, np.inf])
+    box = np.array([0.0, -np.inf, np.inf, 0.0])
     rest = list(rest)
     i_t = space.index("impact_time")
     prior_t = space.priors[i_t]
-    if space.origin and rest == [i_t] and isinstance(prior_t, Uniform):
-        box = np.array([1.0, prior_t.low, prior_t.high])
-        const -= math.log(prior_t.high - prior_t.low)
+    log_age = space.age_from is not None
+    if (space.origin or log_age) and rest == [i_t] and isinstance(prior_t, Uniform):
+        box = np.array([1.0, prior_t.low, prior_t.high,
+                        -math.log(prior_t.high - prior_t.low)])
         rest = []
     lo, hi = logpost.impact_range
     dlo, dhi = logpost.delta_range
@@ -214,7 +223,8 @@ def fused_table(logpost: Any) -> FusedTable | None:
     table = load(base)
     grid = np.array([table.x0, table.hx, table.y0, table.hy, _TAU0_COEF])
     tab_limits = np.array([table.info.delta_range[0], table.info.delta_range[1], T_MAX_TABLE])
-    args = (cols, bool(space.origin), np.asarray(flat, dtype=np.int64),
+    args = (cols, bool(space.origin), log_age,
+            float(space.age_from) if log_age else 0.0, np.asarray(flat, dtype=np.int64),
             np.asarray(lows, dtype=float), np.asarray(highs, dtype=float), float(const), box,
             np.array([lo, hi, dlo, dhi, logpost.t_max], dtype=float),
             np.ascontiguousarray(d.time, dtype=float), ma, mu, grid, table.w, table.r,

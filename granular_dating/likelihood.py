@@ -62,12 +62,19 @@ class ParameterSpace:
         in the logarithms, which the ensemble moves handle; with ``t_i`` it is a curved ridge.
         The map ``(s, ln delta, ln tau_c0) -> (t_i, ...)`` has unit Jacobian, so the density
         is unchanged.
+    age_from : float or None
+        If set (the first epoch ``t_1``), the ``impact_time`` column holds the *log age*
+        ``ln(t_1 - x)`` of ``x`` = the impact time (or, with ``origin``, the power-law
+        origin) instead of ``x``: scale free over default priors that span 1000 windows,
+        and the same for any clock zero.  The prior density carries the Jacobian
+        ``|dx / dv| = t_1 - x``.
     """
 
     names: tuple[str, ...]
     priors: tuple[Any, ...]
     log_scale: tuple[bool, ...]
     origin: bool = False
+    age_from: float | None = None
 
     @property
     def ndim(self) -> int:
@@ -78,9 +85,14 @@ class ParameterSpace:
         """Column of ``name`` in ``theta``."""
         return self.names.index(name)
 
-    def with_origin(self, origin: bool) -> ParameterSpace:
-        """The same parameters with the other choice of time variable."""
-        return ParameterSpace(self.names, self.priors, self.log_scale, bool(origin))
+    def with_origin(self, origin: bool, age_from: float | None = None) -> ParameterSpace:
+        """The same parameters with another choice of time variable (``origin`` and/or the
+        log age from ``age_from``)."""
+        return ParameterSpace(self.names, self.priors, self.log_scale, bool(origin),
+                              None if age_from is None else float(age_from))
+
+    def _log_age_column(self, name: str) -> bool:
+        return name == "impact_time" and self.age_from is not None
 
     def to_physical(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         """Sampling variables ``(..., d)`` -> ``{name: values in the prior's unit}``."""
@@ -91,6 +103,9 @@ class ParameterSpace:
             if is_log:
                 with np.errstate(over="ignore"):
                     out[name] = np.exp(col)
+            elif self._log_age_column(name):
+                with np.errstate(over="ignore"):
+                    out[name] = self.age_from - np.exp(col)
             else:
                 out[name] = col.copy()
         if self.origin:
@@ -109,6 +124,10 @@ class ParameterSpace:
             elif name == "impact_time" and self.origin:
                 x = x - _tau0(np.asarray(values["tau_c0"], dtype=float),
                               np.asarray(values["delta"], dtype=float))
+            if self._log_age_column(name):
+                age = self.age_from - x
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    x = np.where(age > 0, np.log(np.where(age > 0, age, 1.0)), -np.inf)
             cols.append(x)
         return np.stack(np.broadcast_arrays(*cols), axis=-1)
 
@@ -128,7 +147,8 @@ class ParameterSpace:
         ):
             plain_uniform = isinstance(prior, Uniform) and not is_log
             log_uniform = isinstance(prior, LogUniform) and is_log
-            if (plain_uniform or log_uniform) and not (self.origin and name == "impact_time"):
+            if (plain_uniform or log_uniform) and not (
+                    name == "impact_time" and (self.origin or self.age_from is not None)):
                 lo, hi = prior.support
                 a, b = (np.log(lo), np.log(hi)) if log_uniform else (lo, hi)
                 cols.append(j)
@@ -153,7 +173,8 @@ class ParameterSpace:
             par = self.to_physical(safe)
             for j in rest:
                 lp = np.asarray(self.priors[j].logpdf(par[self.names[j]]), dtype=float)
-                total = total + (lp + safe[:, j] if self.log_scale[j] else lp)
+                jacobian = self.log_scale[j] or self._log_age_column(self.names[j])
+                total = total + (lp + safe[:, j] if jacobian else lp)
         total[~fin | ~np.isfinite(total)] = -np.inf
         return total
 
@@ -167,6 +188,10 @@ class ParameterSpace:
             lo, hi = (float(v) for v in prior.support)
             if name == "impact_time" and self.origin:
                 lo = -np.inf
+            if self._log_age_column(name):
+                t1 = float(self.age_from)
+                lo, hi = (np.log(t1 - hi) if t1 > hi else -np.inf,
+                          np.log(t1 - lo) if np.isfinite(lo) else np.inf)
             if is_log:
                 lo = np.log(lo) if lo > 0 else -np.inf
                 hi = np.log(hi) if hi > 0 else -np.inf

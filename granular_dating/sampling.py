@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
+from .constants import q0
 from .convergence import (
     VERDICT_WEIGHT,
     Diagnostics,
@@ -111,8 +112,10 @@ class SamplerSettings:
     max_draws : int
         At most this many posterior draws are stored (the chains are thinned to fit).
     variables : str
-        Time variable of the ensembles: ``"origin"`` (the power-law origin ``t_i - tau_0``,
-        default; see :class:`granular_dating.likelihood.ParameterSpace`) or ``"impact"``.
+        Time variable of the ensembles: ``"auto"`` (default: per mode, the log age of the
+        power-law origin ``t_i - tau_0`` or of the impact, :func:`sampling_space`),
+        ``"log_origin"``, ``"log_age"``, ``"origin"`` or ``"impact"`` (see
+        :class:`granular_dating.likelihood.ParameterSpace`).
     progress : bool
         Show a tqdm progress bar.
     """
@@ -130,7 +133,7 @@ class SamplerSettings:
     min_mode_weight: float = 1e-4
     evidence_draws: int = 4000
     max_draws: int = 20000
-    variables: str = "origin"
+    variables: str = "auto"
     progress: bool = True
 
     @classmethod
@@ -175,9 +178,9 @@ class SamplerSettings:
         check_scalar(f"{where}: ess_min", self.ess_min, low=0.0)
         check_scalar(f"{where}: valley_depth", self.valley_depth, low=0.0, low_inclusive=False)
         check_scalar(f"{where}: min_mode_weight", self.min_mode_weight, low=0.0, high=1.0)
-        if self.variables not in ("origin", "impact"):
-            raise InputError(f"{where}: variables must be 'origin' or 'impact', got "
-                             f"{self.variables!r}")
+        if self.variables not in TIME_VARIABLES:
+            raise InputError(f"{where}: variables must be one of {', '.join(TIME_VARIABLES)}, "
+                             f"got {self.variables!r}")
         if not isinstance(self.progress, bool):
             raise InputError(f"{where}: progress must be true or false, got {self.progress!r}")
         return self
@@ -236,7 +239,7 @@ def init_window(ndim: int) -> float:
 def _support_box(logpost: LogPosterior) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds of every sampling variable of ``logpost`` (impact-time column:
     the prior's support, the restriction to the mode, and the first epoch; ``delta``: the
-    model's domain), strictly inside by a relative 1e-12."""
+    model's domain), strictly inside by ``1e-12 (1 + |bound|)``."""
     space = logpost.space
     b = np.array(space.bounds(), dtype=float)
     lower, upper = b[:, 0].copy(), b[:, 1].copy()
@@ -250,9 +253,10 @@ def _support_box(logpost: LogPosterior) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide="ignore"):
         lower[k] = max(lower[k], math.log(dlo) if dlo > 0 else -np.inf)
         upper[k] = min(upper[k], math.log(dhi))
-    pad = 1e-12 * np.maximum(np.abs(lower), np.abs(upper))
-    pad = np.where(np.isfinite(pad), pad, 0.0)
-    return lower + pad, upper - pad
+    with np.errstate(invalid="ignore"):
+        lower = np.where(np.isfinite(lower), lower + 1e-12 * (1 + np.abs(lower)), lower)
+        upper = np.where(np.isfinite(upper), upper - 1e-12 * (1 + np.abs(upper)), upper)
+    return lower, upper
 
 
 def _initial_walkers(logpost: LogPosterior, mode: Mode, nwalkers: int,
@@ -647,6 +651,38 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     return logpost, info, pri, obs, nd
 
 
+#: Time variables of the ensembles: ``[sampler] variables`` -> (power-law origin, log age);
+#: ``"auto"`` chooses per mode (:func:`sampling_space`).
+TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
+    "auto": None, "log_origin": (True, True), "log_age": (False, True),
+    "origin": (True, False), "impact": (False, False),
+}
+
+#: ``variables = "auto"``: the log origin age when the window reaches this fraction of the
+#: slow time ``tau_0`` after the impact, else the log age.
+LATE_FRACTION: float = 0.1
+
+
+def sampling_space(logpost: LogPosterior, variables: str, mode: Mode | None = None) -> Any:
+    """The ensembles' :class:`granular_dating.likelihood.ParameterSpace` for ``variables``.
+
+    :data:`TIME_VARIABLES`; logarithms of ages are measured from the first epoch ``t_1``.
+    ``"auto"`` (needs ``mode``): ``ln(t_1 - s)`` of the power-law origin ``s = t_i - tau_0``
+    where the last epoch is at least :data:`LATE_FRACTION` ``tau_0`` after the mode's
+    impact (data that see the power-law cooling fix ``s``, and in logarithms the rest of the
+    degeneracy is linear), otherwise the log age ``ln(t_1 - t_i)`` (long before ``tau_0``
+    the age is a vanishing part of ``t_1 - s``).
+    """
+    choice = TIME_VARIABLES[variables]
+    if choice is None:
+        par = logpost.space.to_physical(mode.theta)
+        tau0 = 5.0 * float(par["tau_c0"]) / (16.0 * q0 * float(par["delta"]))
+        late = (float(logpost.data.time[-1]) - float(par["impact_time"])) >= LATE_FRACTION * tau0
+        choice = (True, True) if late else (False, True)
+    origin, log_age = choice
+    return logpost.space.with_origin(origin, float(logpost.data.time[0]) if log_age else None)
+
+
 def _settings(settings: SamplerSettings | dict[str, Any] | None) -> SamplerSettings:
     """Checked sampler settings from settings, a dict or ``None`` (the defaults)."""
     if isinstance(settings, dict) or settings is None:
@@ -723,7 +759,7 @@ def _sample_mode(logpost: LogPosterior, samp: LogPosterior, mode: Mode, backend:
     return _ModeDraws(np.swapaxes(chain, 0, 1), np.swapaxes(lp[keep], 0, 1), diag, acc)
 
 
-def _mode_weights(samp: LogPosterior, logpost: LogPosterior, modes: list[Mode],
+def _mode_weights(samps: list[LogPosterior], logpost: LogPosterior, modes: list[Mode],
                   sampled: list[int], chains: list[np.ndarray], settings: SamplerSettings,
                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(weights, errors, ln Z)`` of the sampled modes (one mode: 1, 0, NaN).
@@ -734,7 +770,7 @@ def _mode_weights(samp: LogPosterior, logpost: LogPosterior, modes: list[Mode],
     if len(chains) == 1:
         return np.array([1.0]), np.array([0.0]), np.array([np.nan])
     logz, rel = [], []
-    for k, ch in zip(sampled, chains, strict=True):
+    for k, ch, samp in zip(sampled, chains, samps, strict=True):
         flat = ch.reshape(-1, ch.shape[-1])
         lz, r = mode_log_evidence(samp.restricted(modes[k].impact_range),
                                   samp.space.from_physical(logpost.space.to_physical(flat)),
@@ -779,12 +815,13 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     modes = _modes(logpost, settings, ss_multi, ck, resume, fp, seed, space_args)
     import emcee
 
-    samp = logpost.with_space(logpost.space.with_origin(settings.variables == "origin"))
     init_seeds, emcee_seeds = ss_init.spawn(len(modes)), ss_emcee.spawn(len(modes))
     sampled = [k for k, m in enumerate(modes) if m.sampled]
     warnings_out: list[str] = []
     draws: list[_ModeDraws] = []
-    for k in sampled:
+    samps = [logpost.with_space(sampling_space(logpost, settings.variables, modes[k]))
+             for k in sampled]
+    for k, samp in zip(sampled, samps, strict=True):
         backend = ck.backend(k) if ck is not None else emcee.backends.Backend()
         label = f"mode {k + 1}/{len(sampled)}" if len(sampled) > 1 else "sampling"
         md = _sample_mode(logpost, samp, modes[k], backend, settings, init_seeds[k],
@@ -797,7 +834,7 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
         draws.append(md)
     post_rng = np.random.default_rng(ss_post)
     chains = [md.chain for md in draws]
-    weights, errs, logz = _mode_weights(samp, logpost, modes, sampled, chains, settings,
+    weights, errs, logz = _mode_weights(samps, logpost, modes, sampled, chains, settings,
                                         post_rng)
     for k, md, w in zip(sampled, draws, weights, strict=True):
         diag = md.diagnostics

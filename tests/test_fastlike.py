@@ -56,9 +56,12 @@ def _priors(*, t0: str = "loguniform", delta_low: float = 1e-3, tau_low: float =
     return PriorSet(pri)
 
 
-def _post(obs: Observations, priors: PriorSet, *, origin: bool) -> LogPosterior:
-    return LogPosterior(make_space(priors, origin=origin), DataArrays.from_observations(obs),
-                        "table", {"base": "sonine2"})
+def _post(obs: Observations, priors: PriorSet, *, origin: bool, log_age: bool = False
+          ) -> LogPosterior:
+    space = make_space(priors, origin=origin)
+    if log_age:
+        space = space.with_origin(origin, float(obs.time[0]))
+    return LogPosterior(space, DataArrays.from_observations(obs), "table", {"base": "sonine2"})
 
 
 def _walkers(lp: LogPosterior, n: int = 600, seed: int = 0) -> np.ndarray:
@@ -88,12 +91,26 @@ def _compare(lp: LogPosterior, theta: np.ndarray) -> None:
     np.testing.assert_allclose(fast[fin], ref[fin], rtol=1e-12, atol=1e-9)
 
 
+@pytest.mark.parametrize("log_age", [False, True])
 @pytest.mark.parametrize("origin", [False, True])
 @pytest.mark.parametrize("cov", [False, True])
-def test_equals_the_numpy_path(origin, cov):
-    lp = _post(_obs(cov=cov), _priors(), origin=origin)
+def test_equals_the_numpy_path(origin, cov, log_age):
+    lp = _post(_obs(cov=cov), _priors(), origin=origin, log_age=log_age)
     assert lp._fused is not None and lp._fused.prior_in_kernel
     _compare(lp, _walkers(lp))
+
+
+def test_log_age_variables_keep_the_density_of_the_impact_time():
+    """The log-age density is the impact-time density times the Jacobian t_1 - x."""
+    obs = _obs()
+    plain = _post(obs, _priors(), origin=False)
+    la = _post(obs, _priors(), origin=False, log_age=True)
+    th = plain.space.sample_prior(np.random.default_rng(4), 200)
+    v = la.space.from_physical(plain.space.to_physical(th))
+    ok = np.isfinite(plain.log_prob(th))
+    age = float(obs.time[0]) - th[:, 0]
+    np.testing.assert_allclose(la.log_prob(v)[ok], plain.log_prob(th)[ok] + np.log(age[ok]),
+                               rtol=1e-12, atol=1e-9)
 
 
 def test_restricted_impact_range_and_a2_only():
