@@ -7,7 +7,8 @@ model (:mod:`granular_dating.kinetics`) is evaluated at the dimensionless times
 per-epoch ``(a2, T)`` covariance when the observations carry one, e.g. from raw velocity
 samples).
 
-The sampler works in *sampling variables*: the impact time as it is, and the logarithm of every
+The sampler works in *sampling variables*: the impact time as it is (or the power-law origin,
+and/or their log age from the first epoch, :class:`ParameterSpace`), and the logarithm of every
 positive scale parameter (``delta``, ``tau_c0``, ``initial_temperature``), so that the
 posterior is closer to Gaussian and ensemble moves are scale free.  The density returned by
 :class:`LogPosterior` is the density of those variables (the prior includes the Jacobian

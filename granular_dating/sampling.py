@@ -10,11 +10,15 @@
    unless the profile of the log posterior over the impact time between them dips by more than
    ``valley_depth`` nats; the impact-time axis is cut at the bottom of each valley.
 2. **Sampling.**  One ``emcee`` ensemble per mode, restricted to its impact-time interval (an
-   ensemble sampler mixes poorly between well separated modes, so it is not asked to), with a
-   mix of differential-evolution, snooker and stretch moves, run in chunks until converged:
-   more than ``n_tau`` autocorrelation times, the autocorrelation estimate stable to
-   ``tau_rtol``, rank-normalised split R-hat below ``rhat_max`` and bulk ESS at least
-   ``ess_min`` for every sampled parameter - or until ``max_steps``, with a warning.
+   ensemble sampler mixes poorly between well separated modes, so it is not asked to), started
+   from the mode (Laplace draws within reach of the optimum), in log-age variables
+   (:func:`sampling_space`), with a mix of differential-evolution, snooker and stretch moves,
+   run in chunks; at each check, stuck walkers are re-seeded from good ones and the chain
+   before is discarded; until converged: more than ``n_tau`` autocorrelation times, the
+   autocorrelation estimate stable to ``tau_rtol``, rank-normalised split R-hat below
+   ``rhat_max``, bulk ESS at least ``ess_min`` for every sampled parameter, no kept draw 40
+   nats below the best and no walker median outside the pooled 99 % - or until
+   ``max_steps``, with a warning.
 3. **Weights.**  Each mode's evidence (the integral of the posterior over its interval) is
    estimated by importance sampling with a multivariate Student-t fitted to its samples; the
    modes' probabilities are the normalised evidences, and the reported posterior is the mixture.
