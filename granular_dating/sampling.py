@@ -662,29 +662,48 @@ TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
     "origin": (True, False), "impact": (False, False),
 }
 
-#: ``variables = "auto"``: the log origin age when the window reaches this fraction of the
-#: slow time ``tau_0`` after the impact, else the log age.
+#: ``variables = "auto"``: the power-law origin when the window reaches this fraction of the
+#: slow time ``tau_0`` after the impact, else the impact time.
 LATE_FRACTION: float = 0.1
+
+#: ``variables = "auto"``: the log age of the time variable when its Laplace standard
+#: deviation exceeds this fraction of its age at the first epoch.
+LOG_WIDTH: float = 0.1
 
 
 def sampling_space(logpost: LogPosterior, variables: str, mode: Mode | None = None) -> Any:
     """The ensembles' :class:`granular_dating.likelihood.ParameterSpace` for ``variables``.
 
     :data:`TIME_VARIABLES`; logarithms of ages are measured from the first epoch ``t_1``.
-    ``"auto"`` (needs ``mode``): ``ln(t_1 - s)`` of the power-law origin ``s = t_i - tau_0``
-    where the last epoch is at least :data:`LATE_FRACTION` ``tau_0`` after the mode's
-    impact (data that see the power-law cooling fix ``s``, and in logarithms the rest of the
-    degeneracy is linear), otherwise the log age ``ln(t_1 - t_i)`` (long before ``tau_0``
-    the age is a vanishing part of ``t_1 - s``).
+    ``"auto"`` (needs ``mode``, plain variables) chooses from the mode's optimum and Laplace
+    covariance:
+
+    * the time variable ``x``: the power-law origin ``s = t_i - tau_0`` where the last epoch
+      is at least :data:`LATE_FRACTION` ``tau_0`` after the impact (data that see the
+      power-law cooling fix ``s``, and leave a degeneracy linear in the logarithms),
+      otherwise the impact time ``t_i`` (long before ``tau_0`` the age is a vanishing part
+      of ``t_1 - s``);
+    * its log age ``ln(t_1 - x)`` where the Laplace standard deviation of ``x`` exceeds
+      :data:`LOG_WIDTH` ``(t_1 - x)`` (a posterior spread over decades of age), otherwise
+      ``x`` itself (a narrow posterior is closer to Gaussian in ``x``).
     """
     choice = TIME_VARIABLES[variables]
+    t1 = float(logpost.data.time[0])
     if choice is None:
-        par = logpost.space.to_physical(mode.theta)
+        space = logpost.space
+        par = space.to_physical(mode.theta)
         tau0 = 5.0 * float(par["tau_c0"]) / (16.0 * q0 * float(par["delta"]))
         late = (float(logpost.data.time[-1]) - float(par["impact_time"])) >= LATE_FRACTION * tau0
-        choice = (True, True) if late else (False, True)
+        grad = np.zeros(space.ndim)
+        grad[space.index("impact_time")] = 1.0
+        if late:  # s = t_i - tau_0(ln tau_c0 - ln delta)
+            grad[space.index("tau_c0")] = -tau0
+            grad[space.index("delta")] = tau0
+        x = float(par["impact_time"]) - (tau0 if late else 0.0)
+        sd = math.sqrt(max(float(grad @ mode.cov @ grad), 0.0))
+        choice = (late, bool(sd > LOG_WIDTH * (t1 - x)))
     origin, log_age = choice
-    return logpost.space.with_origin(origin, float(logpost.data.time[0]) if log_age else None)
+    return logpost.space.with_origin(origin, t1 if log_age else None)
 
 
 def _settings(settings: SamplerSettings | dict[str, Any] | None) -> SamplerSettings:
