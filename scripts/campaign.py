@@ -141,9 +141,9 @@ def run_scene(sc: Scene, seed: int) -> dict:
             continue
         inside[name] = bool(p["q05"] <= truth[name] <= p["q95"])
     return {"scene": asdict(sc), "seed": seed, "time_s": wall, "model": s["model"],
-            "converged": conv["converged"], "repaired_walkers": conv["repaired_walkers"],
-            "steps": [m["steps"] for m in conv["modes"]],
-            "n_draws_below": [m["n_draws_below"] for m in conv["modes"]],
+            "converged": conv["converged"], "repaired_walkers": conv.get("repaired_walkers", 0),
+            "steps": [m["diagnostics"]["steps"] for m in s["modes"] if m["sampled"]],
+            "n_draws_below": [m["n_draws_below"] for m in conv.get("modes", [])],
             "probabilities": [m.get("probability") for m in s["modes"] if m["sampled"]],
             "truth": truth, "inside90": inside, "warnings": conv["warnings"]}
 
