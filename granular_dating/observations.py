@@ -40,7 +40,7 @@ import numpy as np
 from scipy import optimize, special
 
 from .textfile import read_text
-from .validation import InputError, check_choice, check_scalar
+from .validation import InputError, as_unit, check_choice, check_scalar, to_plain
 
 log = logging.getLogger(__name__)
 
@@ -129,7 +129,7 @@ class Observations:
         Tu = _as_unit(self.temperature_unit, "temperature_unit", u.m**2 / u.s**2, where)
         object.__setattr__(self, "time_unit", tu)
         object.__setattr__(self, "temperature_unit", Tu)
-        t = _float_vector(_strip(self.time, tu, "time", where), "time", where)
+        t = _float_vector(self.time, tu, "time", where)
         n = t.size
         if n == 0:
             raise InputError(f"{where}time must have at least one epoch")
@@ -143,7 +143,7 @@ class Observations:
         arrays = {"time": t}
         for name in ("a2", "a2_err", "temperature", "temperature_err"):
             unit = Tu if name.startswith("temperature") else u.dimensionless_unscaled
-            arr = _float_vector(_strip(getattr(self, name), unit, name, where), name, where)
+            arr = _float_vector(getattr(self, name), unit, name, where)
             if arr.size != n:
                 raise InputError(f"{where}{name} must have {n} values (one per epoch), got "
                                  f"{arr.size}")
@@ -230,33 +230,13 @@ class Observations:
 
 
 def _as_unit(value: Any, name: str, physical: u.UnitBase, where: str) -> u.UnitBase:
-    """Parse ``value`` as a unit that converts to ``physical``."""
-    try:
-        unit = u.Unit(value)
-    except (ValueError, TypeError):
-        raise InputError(f"{where}{name}: {value!r} is not a unit astropy understands") from None
-    if not unit.is_equivalent(physical):
-        raise InputError(f"{where}{name}: {unit} does not convert to {physical} "
-                         f"(need a unit of {physical.physical_type})")
-    return unit
+    """Parse ``value`` as a unit that converts to ``physical`` (:func:`validation.as_unit`)."""
+    return as_unit(f"{where}{name}", value, physical)
 
 
-def _strip(value: Any, unit: u.UnitBase, name: str, where: str) -> Any:
-    """A Quantity converted to plain numbers in ``unit``; anything else unchanged."""
-    if isinstance(value, u.Quantity):
-        try:
-            return value.to_value(unit)
-        except u.UnitConversionError:
-            raise InputError(f"{where}{name}: unit {value.unit} does not convert to "
-                             f"{unit}") from None
-    return value
-
-
-def _float_vector(value: Any, name: str, where: str) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}{name} must be an array of numbers") from None
+def _float_vector(value: Any, unit: u.UnitBase, name: str, where: str) -> np.ndarray:
+    """A new 1-D float array in ``unit`` from a Quantity or numbers."""
+    arr = np.array(to_plain(f"{where}{name}", value, unit), dtype=float)
     if arr.ndim != 1:
         raise InputError(f"{where}{name} must be 1-D, got shape {arr.shape}")
     return arr
@@ -747,7 +727,7 @@ def from_samples(
     vu = _as_unit(velocity_unit, "velocity_unit", u.m / u.s, where)
     Tu = _as_unit(vu**2 if temperature_unit is None else temperature_unit, "temperature_unit",
                   u.m**2 / u.s**2, where)
-    t = _to_plain(times, tu, "times", where)
+    t = to_plain(f"{where}times", times, tu)
     if t.ndim != 1 or t.size == 0:
         raise InputError(f"{where}times must be a non-empty 1-D array")
     if t.size > MAX_EPOCHS:
@@ -771,7 +751,7 @@ def from_samples(
     counts = np.empty(n, dtype=np.int64)
     factor = (vu**2).to(Tu)
     for k, i in enumerate(order):
-        vi = _to_plain(samples[i], vu, f"samples[{i}]", where)
+        vi = to_plain(f"{where}samples[{i}]", samples[i], vu)
         try:
             T_k, a2_k, c = estimate_moments(vi, kind, errors=errors)
         except InputError as err:
@@ -795,19 +775,6 @@ def from_samples(
         n_samples=counts,
         sample_kind=kind,
     )
-
-
-def _to_plain(value: Any, unit: u.UnitBase, name: str, where: str) -> np.ndarray:
-    if isinstance(value, u.Quantity):
-        try:
-            return np.asarray(value.to_value(unit), dtype=float)
-        except u.UnitConversionError:
-            raise InputError(f"{where}{name}: unit {value.unit} does not convert to "
-                             f"{unit}") from None
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}{name} must be numbers") from None
 
 
 # --------------------------------------------------------------------------------------

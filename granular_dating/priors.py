@@ -26,7 +26,7 @@ import astropy.units as u
 import numpy as np
 from scipy import special
 
-from .validation import InputError, number_to_float
+from .validation import InputError, as_quantity, as_unit
 
 if TYPE_CHECKING:
     from .observations import Observations
@@ -60,12 +60,10 @@ _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 def _unit(unit: Any) -> u.UnitBase:
+    """A prior's unit (None: dimensionless), through :func:`validation.as_unit`."""
     if unit is None:
         return u.dimensionless_unscaled
-    try:
-        return u.Unit(unit)
-    except (ValueError, TypeError):
-        raise InputError(f"unit {unit!r} is not a unit astropy understands") from None
+    return as_unit("prior unit", unit, None)
 
 
 def _fmt(x: float, unit: u.UnitBase) -> Any:
@@ -363,23 +361,10 @@ DISTRIBUTIONS: dict[str, tuple[type[Prior], tuple[str, ...], tuple[str, ...]]] =
 
 
 def _parse_value(value: Any, key: str, where: str) -> u.Quantity:
-    if isinstance(value, bool):
-        raise InputError(f"{where}.{key}: must be a number or a quantity string, got {value!r}")
-    if isinstance(value, int | float):
-        # a bare number: in the parameter's unit
-        return u.Quantity(number_to_float(value, f"{where}.{key}"))
-    if isinstance(value, u.Quantity):
-        return value
-    if isinstance(value, str):
-        try:
-            q = u.Quantity(value)
-        except (ValueError, TypeError):
-            raise InputError(f"{where}.{key}: {value!r} is not a quantity astropy understands "
-                             "(e.g. \"-100 yr\")") from None
-        if q.ndim:
-            raise InputError(f"{where}.{key}: {value!r} must be a single quantity")
-        return q
-    raise InputError(f"{where}.{key}: must be a number or a quantity string, got {value!r}")
+    """A scene-file value: a quantity string, a Quantity, or a bare number (returned
+    dimensionless, read later in the parameter's unit); :func:`validation.as_quantity`."""
+    return as_quantity(f"{where}.{key}", value, u.dimensionless_unscaled, positive=None,
+                       allow_inf=True, bare=True, scalar=True, convert=False)
 
 
 def from_spec(name: str, spec: Any, *, unit: Any = None, where: str = "") -> Prior:

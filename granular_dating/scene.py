@@ -44,12 +44,12 @@ from typing import Any
 import numpy as np
 
 from .constants import q0
-from .materials import Material, as_quantity
+from .materials import PRESETS, Material
 from .materials import get as get_material
-from .textfile import read_toml
-from .validation import InputError, check_array, check_choice
+from .textfile import MAX_TOML_BYTES, read_scene_table
+from .validation import InputError, as_quantity, as_temperature, check_array, check_choice
 
-logger = logging.getLogger("granular_dating.scene")
+logger = logging.getLogger(__name__)
 
 #: Packing fraction at which hard spheres freeze: a denser "cloud" is not a gas.
 ETA_MAX: float = 0.49
@@ -184,25 +184,80 @@ def invert(delta: Any, tau_c0: Any, T0: Any, number_density: Any) -> tuple[Any, 
 
     d = check_array("delta", delta, low=0.0, low_inclusive=False)
     tau = as_quantity("tau_c0", tau_c0, "s").value
-    t0 = _temperature(T0).value
+    t0 = as_temperature("T0", T0).value
     n = as_quantity("number_density", number_density, "m-3").value
     a25 = A_alpha25_from_delta(d, t0) * (u.s / u.m) ** 0.2
     sigma = grain_diameter_from_tau(tau, t0, n) * u.m
     return a25, sigma
 
 
-def _temperature(value: Any):
-    """Temperature per unit mass (m2/s2) from a Quantity in m2/s2 or a 1-D dispersion (m/s)."""
-    from astropy import units as u
+# --------------------------------------------------------------------------- validity
+#: Largest ``delta`` at which a kinetic model of :mod:`granular_dating.kinetics` is validated
+#: (their ``valid_delta``; the viscoelastic expansion in ``delta``, docs/theory.md).
+DELTA_VALID_MAX: float = 0.3
 
-    if isinstance(value, str):
-        try:
-            value = u.Quantity(value)
-        except (TypeError, ValueError):
-            raise InputError(f"initial_temperature: cannot parse {value!r}") from None
-    if isinstance(value, u.Quantity) and value.unit.is_equivalent(u.m / u.s):
-        return as_quantity("initial_temperature", value, "m / s") ** 2
-    return as_quantity("initial_temperature", value, "m2 / s2")
+
+def delta_warning(delta: float) -> str | None:
+    """The warning for a ``delta`` outside ``(0, DELTA_VALID_MAX]``, or None."""
+    if 0 < delta <= DELTA_VALID_MAX:
+        return None
+    return (f"delta = {delta:.4g} is outside (0, {DELTA_VALID_MAX:g}], the range in which the "
+            "kinetic models are valid (the expansion in delta of the viscoelastic "
+            "restitution); predict() and fit() cannot describe this cloud: smaller "
+            "dissipation needs larger grains or a colder cloud (delta ~ T0^(1/10) / R)")
+
+
+def distinct(a: Any, b: Any, digits: int = 3) -> tuple[str, str]:
+    """``a`` and ``b`` (Quantities in the same unit, or floats) printed with the fewest
+    significant digits (at least ``digits``) that tell them apart, so that a message
+    comparing two values never reads ``1.5 m / s exceeds 1.5 m / s``."""
+    unit = getattr(a, "unit", None)
+    x = float(a.value) if unit is not None else float(a)
+    y = float(_u().Quantity(b).to_value(unit)) if unit is not None else float(b)
+    suffix = f" {unit}" if unit is not None and str(unit) else ""
+    for n in range(digits, 18):
+        sx, sy = f"{x:.{n}g}", f"{y:.{n}g}"
+        if sx != sy or x == y:
+            break
+    return sx + suffix, sy + suffix
+
+
+def impact_speed_warnings(material: Material, temperature: Any,
+                          grain_radius: Any = None) -> list[str]:
+    """Where the viscoelastic law fails for ``material`` at a temperature (m2/s2).
+
+    The 99th percentile of the collision-weighted normal impact speed (Rayleigh of scale
+    ``sqrt(2 T)``) above the material's ``yield_speed``, or its median below the sticking
+    speed of grains of ``grain_radius`` (when given).  Values that differ are printed with
+    enough digits to differ (:func:`distinct`).
+
+    Returns
+    -------
+    list of str
+        The messages (empty if none); nothing is warned here.
+    """
+    u = _u()
+    t = as_temperature("temperature", temperature)
+    scale = np.sqrt(2 * t).to(u.m / u.s)
+    median, high = _Q50 * scale, _Q99 * scale
+    msgs = []
+    if material.yield_speed is not None and np.any(high > material.yield_speed):
+        v, lim = distinct(np.max(high), material.yield_speed.to(u.m / u.s))
+        msgs.append(
+            f"99th-percentile impact speed {v} exceeds the {material.name} threshold {lim} "
+            f"above which the viscoelastic law fails (plastic yield/fracture or untested; "
+            f"source: {material.sources.get('yield_speed', 'unknown')})"
+        )
+    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
+    if stick is not None and np.any(median < stick):
+        v, lim = distinct(np.min(median), stick.to(u.m / u.s))
+        r = as_quantity("grain_radius", grain_radius, "m")
+        msgs.append(
+            f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
+            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
+            f"eq. 21; {material.sources.get('surface_energy', '')})"
+        )
+    return msgs
 
 
 # --------------------------------------------------------------------------- the cloud
@@ -222,6 +277,8 @@ class Cloud:
     initial_temperature : Quantity
         ``T0`` per unit mass (m2/s2), or a 1-D velocity dispersion ``sigma_1D`` (m/s), in
         which case ``T0 = sigma_1D^2``.
+    warn : bool
+        Emit the validity warnings (else read them from :meth:`validity_messages`).
 
     Raises
     ------
@@ -232,7 +289,9 @@ class Cloud:
     Warns
     -----
     ValidityWarning
-        Impact speeds above the material's yield threshold or below its sticking speed.
+        Impact speeds above the material's yield threshold or below its sticking speed;
+        ``delta`` above :data:`DELTA_VALID_MAX`, where no kinetic model is valid
+        (:func:`delta_warning`).
     """
 
     material: Material
@@ -241,7 +300,8 @@ class Cloud:
     initial_temperature: Any
 
     def __init__(
-        self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any
+        self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any,
+        *, warn: bool = True,
     ) -> None:
         mat = get_material(material)
         object.__setattr__(self, "material", mat)
@@ -249,23 +309,25 @@ class Cloud:
         object.__setattr__(
             self, "number_density", as_quantity("number_density", number_density, "m-3")
         )
-        object.__setattr__(self, "initial_temperature", _temperature(initial_temperature))
+        object.__setattr__(self, "initial_temperature",
+                           as_temperature("initial_temperature", initial_temperature))
         for name in ("grain_radius", "number_density", "initial_temperature"):
             if np.ndim(getattr(self, name)) != 0:
                 raise InputError(f"{name} must be a scalar Quantity")
-        eta = self.packing_fraction.value
-        if eta >= ETA_MAX:
-            raise InputError(
-                f"packing fraction {eta:.4g} >= {ETA_MAX}: not a gas (hard spheres freeze at "
-                f"0.494); reduce number_density (< {self._n_max():.4g}) or grain_radius"
-            )
+        _check_packing(self.grain_radius, self.number_density)
         self.A_alpha25  # noqa: B018 - raises early if the material has no A
-        self.check_impact_speeds(self.initial_temperature)
+        if warn:
+            for msg in self.validity_messages():
+                warnings.warn(msg, ValidityWarning, stacklevel=2)
+
+    def validity_messages(self) -> list[str]:
+        """The validity warnings of this cloud at ``T0`` (not emitted): impact speeds
+        (:func:`impact_speed_warnings`) and ``delta`` (:func:`delta_warning`)."""
+        msgs = impact_speed_warnings(self.material, self.initial_temperature, self.grain_radius)
+        msg = delta_warning(self.delta)
+        return msgs + ([msg] if msg else [])
 
     # -- derived quantities -------------------------------------------------------------
-    def _n_max(self) -> float:
-        return ETA_MAX * 6 / (math.pi * self.grain_diameter.to_value("m") ** 3)
-
     @property
     def grain_diameter(self):
         """``sigma = 2 R`` (m)."""
@@ -310,7 +372,7 @@ class Cloud:
             self.grain_diameter.to_value("m"),
             self.initial_temperature.to_value("m2 / s2"),
             self.number_density.to_value("m-3"),
-        ) * _unit("s")
+        ) * _u().s
 
     @property
     def tau_0(self):
@@ -336,33 +398,19 @@ class Cloud:
         Collisions sample the normal relative speed with weight ``g_n``: a Rayleigh
         distribution of scale ``sqrt(2 T)`` (mean ``sqrt(pi T)``).
         """
-        t = self.initial_temperature if temperature is None else _temperature(temperature)
+        t = (self.initial_temperature if temperature is None
+             else as_temperature("temperature", temperature))
         scale = np.sqrt(2 * t).to("m / s")
         return _Q50 * scale, _Q99 * scale
 
     def check_impact_speeds(self, temperature: Any = None) -> list[str]:
         """Warn where the viscoelastic law fails at the given temperature (default ``T0``).
 
-        Returns the warning messages (empty if none).
+        Returns the warning messages (empty if none); :func:`impact_speed_warnings`.
         """
-        median, high = self.impact_speed_quantiles(temperature)
-        mat = self.material
-        msgs = []
-        if mat.yield_speed is not None and np.any(high > mat.yield_speed):
-            msgs.append(
-                f"99th-percentile impact speed {np.max(high):.3g} exceeds the {mat.name} "
-                f"threshold {mat.yield_speed:.3g} above which the viscoelastic law fails "
-                f"(plastic yield/fracture or untested; source: "
-                f"{mat.sources.get('yield_speed', 'unknown')})"
-            )
-        stick = mat.sticking_speed(self.grain_radius)
-        if stick is not None and np.any(median < stick):
-            msgs.append(
-                f"median impact speed {np.min(median):.3g} is below the {mat.name} sticking "
-                f"speed {stick:.3g} for R = {self.grain_radius:.3g}: adhesion dominates "
-                f"(source: Chokshi et al., ApJ 407, 806 (1993) eq. 21; "
-                f"{mat.sources.get('surface_energy', '')})"
-            )
+        t = (self.initial_temperature if temperature is None
+             else as_temperature("temperature", temperature))
+        msgs = impact_speed_warnings(self.material, t, self.grain_radius)
         for m in msgs:
             warnings.warn(m, ValidityWarning, stacklevel=3)
         return msgs
@@ -434,10 +482,10 @@ class Cloud:
         }
 
 
-def _unit(name: str):
+def _u() -> Any:
     from astropy import units as u
 
-    return u.Unit(name)
+    return u
 
 
 # --------------------------------------------------------------------------- scene files
@@ -445,96 +493,190 @@ def _unit(name: str):
 PRESET_CLOUDS: tuple[str, ...] = ("icy_impact", "asteroid_collision", "debris_disk")
 
 
-def material_from_table(table: dict[str, Any]) -> Material:
+#: Quantities of a ``[cloud]`` table and their units (bare numbers are taken in them).
+CLOUD_QUANTITIES: dict[str, str] = {
+    "grain_radius": "m",
+    "number_density": "m-3",
+    "number_density_err": "m-3",
+    "velocity_dispersion": "m / s",
+    "initial_temperature": "m2 / s2",
+}
+
+#: Keys of a ``[material]`` table besides ``preset`` and ``name``.
+MATERIAL_FIELDS: tuple[str, ...] = (
+    "young_modulus", "poisson_ratio", "density", "dissipative_constant", "yield_speed",
+    "surface_energy",
+)
+
+
+def material_from_table(table: Any, where: str = "[material]") -> Material:
     """A :class:`Material` from a scene's ``[material]`` table (``preset =`` or values).
 
     Explicit values (strings with units) override the preset's, e.g.
     ``{"preset": "water_ice", "dissipative_constant": "1e-4 s"}``, or give a new material:
     ``{"name": "...", "young_modulus": "9 GPa", "poisson_ratio": 0.3, "density":
     "900 kg/m3", "dissipative_constant": "1e-4 s"}``.
+
+    Raises
+    ------
+    InputError
+        One line naming ``where``: an unknown key, an unknown preset (listing the known
+        ones), a custom material without its elastic constants, a bad value.
     """
     if isinstance(table, str):
         table = {"preset": table}
     if not isinstance(table, dict):
-        raise InputError(f"[material] must be a table (preset = \"...\" or values), got {table!r}")
+        raise InputError(f"{where} must be a table (preset = \"...\" or values), got {table!r}")
     table = dict(table)
-    fields = (
-        "young_modulus",
-        "poisson_ratio",
-        "density",
-        "dissipative_constant",
-        "yield_speed",
-        "surface_energy",
-    )
-    unknown = sorted(set(table) - set(fields) - {"preset", "name"})
+    unknown = sorted(set(table) - set(MATERIAL_FIELDS) - {"preset", "name"})
     if unknown:
-        raise InputError(
-            f"[material]: unknown key {unknown[0]!r} (keys: preset, name, {', '.join(fields)})"
+        raise InputError(f"{where}: unknown key {unknown[0]!r}; allowed: preset, name, "
+                         f"{', '.join(MATERIAL_FIELDS)}")
+    values = {k: table[k] for k in MATERIAL_FIELDS if k in table}
+    try:
+        if "preset" in table:
+            preset = table["preset"]
+            if not isinstance(preset, str) or preset not in PRESETS:
+                raise InputError(f"unknown preset {preset!r}; known presets: "
+                                 f"{', '.join(PRESETS)}")
+            mat = get_material(preset)
+            if "name" in table and table["name"] != preset:
+                raise InputError(f"name = {table['name']!r} contradicts preset = {preset!r} "
+                                 "(leave name out to use the preset)")
+            if values:
+                srcs = dict(mat.sources)
+                srcs.update({k: "given in the scene file" for k in values})
+                mat = mat.with_values(**values, sources=srcs)
+            return mat
+        missing = [k for k in ("young_modulus", "poisson_ratio", "density") if k not in table]
+        if missing:
+            name = table.get("name")
+            hint = (f"; for the preset write preset = {name!r}"
+                    if isinstance(name, str) and name in PRESETS else
+                    f" (known presets: {', '.join(PRESETS)})")
+            raise InputError(f"a custom material needs {', '.join(missing)}, or give "
+                             f"preset = \"...\"{hint}")
+        return Material(
+            table.get("name", "custom"),
+            **values,
+            sources={k: "given in the scene file" for k in values},
         )
-    values = {k: table[k] for k in fields if k in table}
-    if "preset" in table:
-        mat = get_material(table["preset"])
-        if values:
-            srcs = dict(mat.sources)
-            srcs.update({k: "given in the scene file" for k in values})
-            mat = mat.with_values(**values, sources=srcs)
-        return mat
-    missing = [k for k in ("young_modulus", "poisson_ratio", "density") if k not in table]
-    if missing:
-        raise InputError(f"[material] needs preset= or {', '.join(missing)}")
-    return Material(
-        table.get("name", "custom"),
-        **values,
-        sources={k: "given in the scene file" for k in values},
-    )
+    except InputError as err:
+        raise InputError(f"{where}: {err}") from None
+
+
+def material_record(material: Material) -> dict[str, Any]:
+    """The material as recorded in ``summary.json``: name, values with units, sources."""
+    out: dict[str, Any] = {"name": material.name}
+    for k in MATERIAL_FIELDS:
+        v = getattr(material, k)
+        out[k] = None if v is None else (f"{v.value:.10g} {v.unit}" if hasattr(v, "unit")
+                                         else float(v))
+    out["sources"] = dict(material.sources)
+    return out
+
+
+def cloud_values(cloud: Any, where: str = "[cloud]") -> dict[str, Any]:
+    """The checked quantities of a ``[cloud]`` table (keys of :data:`CLOUD_QUANTITIES`).
+
+    Each value is a quantity string or a bare number in the key's unit, single, finite and
+    > 0.  ``velocity_dispersion`` (a 1-D dispersion ``sigma``) and ``initial_temperature``
+    both describe ``T0``: at most one may be given, and the result holds
+    ``initial_temperature`` (m2/s2, ``sigma^2``).
+
+    Raises
+    ------
+    InputError
+        One line naming ``where`` and the key.
+    """
+    if not isinstance(cloud, dict):
+        raise InputError(f"{where} must be a table, got {cloud!r}")
+    for key in cloud:
+        if key not in CLOUD_QUANTITIES:
+            raise InputError(f"{where} unknown key {key!r}; allowed: "
+                             f"{', '.join(CLOUD_QUANTITIES)}")
+    if "initial_temperature" in cloud and "velocity_dispersion" in cloud:
+        raise InputError(f"{where} give at most one of initial_temperature (m2/s2) and "
+                         "velocity_dispersion (m/s): both describe T0")
+    out = {key: as_quantity(f"{where} {key}", cloud[key], unit, bare=True, scalar=True)
+           for key, unit in CLOUD_QUANTITIES.items() if key in cloud}
+    if "velocity_dispersion" in out:
+        out["initial_temperature"] = (out.pop("velocity_dispersion") ** 2).to("m2 / s2")
+    return out
+
+
+def _check_packing(grain_radius: Any, number_density: Any) -> float:
+    """The packing fraction of grains of this radius and number density; InputError if it
+    is not a gas (>= :data:`ETA_MAX`)."""
+    sigma = 2 * grain_radius.to_value("m")
+    n = number_density.to_value("m-3")
+    eta = math.pi * n * sigma**3 / 6
+    if eta >= ETA_MAX:
+        n_max = ETA_MAX * 6 / (math.pi * sigma**3)
+        raise InputError(
+            f"packing fraction {eta:.4g} >= {ETA_MAX}: not a gas (hard spheres freeze at "
+            f"0.494); reduce number_density (< {n_max:.4g} m-3) or grain_radius"
+        )
+    return eta
+
+
+def check_cloud_values(material: Material | None, values: dict[str, Any]
+                       ) -> tuple[dict[str, Any], list[str]]:
+    """The checks of :class:`Cloud` on whatever a scene gives of R, n and T0.
+
+    With the material (and its ``A``), the grain radius, the number density and ``T0`` the
+    :class:`Cloud` itself is built; with less, the checks that need less: the packing
+    fraction (R and n) and the impact speeds (material and T0).
+
+    Returns
+    -------
+    (dict, list of str)
+        What the values imply (``delta``, ``tau_c0`` in s, ``packing_fraction``, where they
+        can be computed) and the validity warnings, which are not emitted here.
+
+    Raises
+    ------
+    InputError
+        A packing fraction >= :data:`ETA_MAX` (not a gas).
+    """
+    r = values.get("grain_radius")
+    n = values.get("number_density")
+    t0 = values.get("initial_temperature")
+    implied: dict[str, Any] = {}
+    if r is not None and n is not None:
+        implied["packing_fraction"] = _check_packing(r, n)
+    if material is None or t0 is None:
+        return implied, []
+    if r is not None and n is not None and material.dissipative_constant is not None:
+        cloud = Cloud(material, r, n, t0, warn=False)
+        implied.update({"delta": cloud.delta, "tau_c0_s": float(cloud.tau_c0.to_value("s"))})
+        return implied, cloud.validity_messages()
+    return implied, impact_speed_warnings(material, t0, r)
+
+
+def load_scene(path: str | Path) -> dict[str, Any]:
+    """Deprecated: the tables of a scene file; use
+    :func:`granular_dating.textfile.read_scene_table`, the one reader of scene files."""
+    warnings.warn("granular_dating.scene.load_scene is deprecated; use "
+                  "granular_dating.textfile.read_scene_table (or scenefile.load_scene for a "
+                  "checked SceneConfig)", DeprecationWarning, stacklevel=2)
+    return read_scene_table(path)
 
 
 def cloud_from_table(scene: dict[str, Any]) -> Cloud:
     """A :class:`Cloud` from a parsed scene (``[material]`` and ``[cloud]`` tables)."""
     if not isinstance(scene, dict) or "material" not in scene or "cloud" not in scene:
         raise InputError("scene needs [material] and [cloud] tables")
-    cloud = scene["cloud"]
-    if not isinstance(cloud, dict):
-        raise InputError(f"[cloud] must be a table, got {cloud!r}")
+    values = cloud_values(scene["cloud"])
     for key in ("grain_radius", "number_density"):
-        if key not in cloud:
+        if key not in values:
             raise InputError(f'[cloud] needs {key} = "<value> <unit>"')
-    if ("initial_temperature" in cloud) == ("velocity_dispersion" in cloud):
+    if "initial_temperature" not in values:
         raise InputError(
             "[cloud] needs exactly one of initial_temperature (m2/s2) or velocity_dispersion (m/s)"
         )
-    if "initial_temperature" in cloud:
-        temp = as_quantity("initial_temperature", cloud["initial_temperature"], "m2 / s2")
-    else:
-        temp = as_quantity("velocity_dispersion", cloud["velocity_dispersion"], "m / s")
-    return Cloud(
-        material_from_table(scene["material"]),
-        as_quantity("grain_radius", cloud["grain_radius"], "m"),
-        as_quantity("number_density", cloud["number_density"], "m-3"),
-        temp,
-    )
-
-
-#: Largest scene/cloud TOML file read (bytes); docs/limits.md.
-MAX_TOML_BYTES: int = 1 << 20
-
-
-def load_scene(path: str | Path) -> dict[str, Any]:
-    """Parse a scene TOML file (design.md format) into a dict.
-
-    The file must be UTF-8 (a byte-order mark is accepted) and at most
-    :data:`MAX_TOML_BYTES` long.
-
-    Raises
-    ------
-    InputError
-        Not UTF-8, not TOML (including nesting too deep to parse) or too large, naming the
-        file (and the line where known).
-    OSError
-        If the file cannot be read.
-    """
-    p = Path(path)
-    return read_toml(p, max_bytes=MAX_TOML_BYTES, src=f"scene file {p}")
+    return Cloud(material_from_table(scene["material"]), values["grain_radius"],
+                 values["number_density"], values["initial_temperature"])
 
 
 def scene_path(name: str) -> Path:
@@ -545,7 +687,7 @@ def scene_path(name: str) -> Path:
 
 def preset_cloud(name: str) -> Cloud:
     """The :class:`Cloud` of a packaged scene (:data:`PRESET_CLOUDS`)."""
-    return cloud_from_table(load_scene(scene_path(name)))
+    return cloud_from_table(read_scene_table(scene_path(name)))
 
 
 __all__ = [
@@ -564,5 +706,11 @@ __all__ = [
     "scene_path",
     "cloud_from_table",
     "material_from_table",
+    "material_record",
+    "cloud_values",
+    "check_cloud_values",
+    "impact_speed_warnings",
+    "delta_warning",
+    "DELTA_VALID_MAX",
     "MAX_TOML_BYTES",
 ]

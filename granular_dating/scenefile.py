@@ -21,9 +21,18 @@ import numpy as np
 
 from . import observations as _observations_mod
 from . import priors as _priors
+from .kinetics import MODELS
+from .materials import Material
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
-from .textfile import read_toml
-from .validation import InputError, number_to_float
+from .scene import (
+    CLOUD_QUANTITIES,
+    check_cloud_values,
+    cloud_values,
+    material_from_table,
+    material_record,
+)
+from .textfile import read_scene_table
+from .validation import InputError, as_unit
 
 log = logging.getLogger(__name__)
 
@@ -32,28 +41,24 @@ TOP_LEVEL: tuple[str, ...] = (
     "name", "description", "material", "cloud", "observations", "priors", "model", "sampler",
 )
 
-#: Keys of ``[cloud]``.
+#: Keys of ``[cloud]`` the fit uses.
 CLOUD_KEYS: tuple[str, ...] = ("number_density", "number_density_err")
-#: Descriptive keys of ``[cloud]`` (the packaged scenes carry them, docs/scenes.md): checked
-#: for their units, not used by the fit, which infers what they describe.
+#: Descriptive keys of ``[cloud]`` (the packaged scenes carry them, docs/scenes.md): not used
+#: by the fit, which infers what they describe, but checked like a
+#: :class:`granular_dating.Cloud` (units, validity warnings) and recorded in the summary.
 CLOUD_DESCRIPTIVE_KEYS: dict[str, str] = {
-    "grain_radius": "m", "velocity_dispersion": "m / s", "initial_temperature": "m2 / s2"}
+    k: v for k, v in CLOUD_QUANTITIES.items() if k not in CLOUD_KEYS}
 
 #: Keys of ``[observations]``.
 OBSERVATION_KEYS: tuple[str, ...] = (
     "file", "samples", "time_unit", "temperature_unit", "velocity_unit", "kind",
 )
 
-#: Model names accepted besides those registered in :mod:`granular_dating.kinetics`.
-KNOWN_MODELS: tuple[str, ...] = (
-    "auto", "haff", "linear", "sonine2", "closure", "closure3", "boltzmann", "table",
-)
+#: Model names a scene may give: those of :data:`granular_dating.kinetics.MODELS`.
+KNOWN_MODELS: tuple[str, ...] = tuple(MODELS)
 
 #: Arrays of a raw-samples ``.npz`` file.
 NPZ_ARRAYS: tuple[str, ...] = ("time", "velocity", "epoch")
-
-#: Largest scene file read (bytes); docs/limits.md.
-MAX_TOML_BYTES: int = 1 << 20
 
 #: Most grains (rows of ``velocity``) in a raw-samples ``.npz`` file, all epochs together
 #: (2.4 GB of 3-D float64 velocities); docs/limits.md.  The epochs are limited by
@@ -73,7 +78,7 @@ class SceneConfig:
         The scene file.
     material : dict or None
         The raw ``[material]`` table (``{"preset": "water_ice"}`` or explicit values with
-        units), for :mod:`granular_dating.materials` to interpret; None if absent.
+        units); None if absent.
     number_density : astropy.units.Quantity or None
         ``[cloud] number_density`` in m-3.
     number_density_err : astropy.units.Quantity or None
@@ -91,6 +96,16 @@ class SceneConfig:
         The raw ``[sampler]`` table (``seed``, ``nwalkers``, ``max_steps``, ...).
     description : str
         Optional free text.
+    grain_material : Material or None
+        The ``[material]`` table interpreted (:func:`granular_dating.scene.material_from_table`:
+        a known preset, known keys).
+    cloud : dict
+        The checked quantities of ``[cloud]`` (:func:`granular_dating.scene.cloud_values`;
+        a ``velocity_dispersion`` becomes ``initial_temperature``) and what they imply
+        (``delta``, ``tau_c0_s``, ``packing_fraction``, where they can be computed).
+    warnings : tuple of str
+        Validity warnings of the scene's descriptive values, as :class:`granular_dating.Cloud`
+        gives them (:func:`granular_dating.scene.check_cloud_values`).
     """
 
     name: str
@@ -104,6 +119,21 @@ class SceneConfig:
     model_options: dict = field(default_factory=dict)
     sampler: dict = field(default_factory=dict)
     description: str = ""
+    grain_material: Material | None = None
+    cloud: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+    def record(self) -> dict[str, Any]:
+        """What ``summary.json`` records of the scene: the material, the ``[cloud]`` values
+        (with units) and the validity warnings of the scene file."""
+        cloud = {k: (f"{v.value:.10g} {v.unit}" if hasattr(v, "unit") else v)
+                 for k, v in self.cloud.items()}
+        return {
+            "material": None if self.grain_material is None
+            else material_record(self.grain_material),
+            "cloud": cloud,
+            "warnings": list(self.warnings),
+        }
 
 
 def load_scene(path: str | Path) -> SceneConfig:
@@ -129,7 +159,7 @@ def load_scene(path: str | Path) -> SceneConfig:
     """
     path = Path(path)
     src = str(path)
-    table = _read_toml(path)
+    table = read_scene_table(path)
     for key in table:
         if key not in TOP_LEVEL:
             raise InputError(f"{src}: unknown top-level key {key!r}; allowed: "
@@ -141,7 +171,15 @@ def load_scene(path: str | Path) -> SceneConfig:
     if not isinstance(description, str):
         raise InputError(f"{src}: description must be a string")
     material = _material(table.get("material"), src)
-    n, n_err = _cloud(table.get("cloud", {}), src)
+    cloud, n, n_err = _cloud(table.get("cloud", {}), src)
+    grain_material = (None if material is None
+                      else material_from_table(material, f"{src}: [material]"))
+    try:
+        implied, checks = check_cloud_values(grain_material, cloud)
+    except InputError as err:
+        raise InputError(f"{src}: [cloud] {err}") from None
+    for w in checks:
+        log.warning("%s: %s", src, w)
     obs = _observations(table.get("observations"), path)
     priors = _merge_priors(table.get("priors", {}), obs, n, n_err, src)
     model, options = _model(table.get("model", {}), src)
@@ -159,12 +197,10 @@ def load_scene(path: str | Path) -> SceneConfig:
         model_options=options,
         sampler=sampler,
         description=description,
+        grain_material=grain_material,
+        cloud={**cloud, **implied},
+        warnings=tuple(checks),
     )
-
-
-def _read_toml(path: Path) -> dict[str, Any]:
-    """Parse a scene file (UTF-8, at most :data:`MAX_TOML_BYTES` bytes) into a dict."""
-    return read_toml(path, max_bytes=MAX_TOML_BYTES, src=str(path))
 
 
 def _table(value: Any, key: str, src: str) -> dict[str, Any]:
@@ -188,60 +224,18 @@ def _material(value: Any, src: str) -> dict | None:
     return _table(value, "material", src)
 
 
-def _quantity(value: Any, unit: u.UnitBase, where: str) -> u.Quantity:
-    """A scalar quantity in ``unit`` from a string (or a bare number, taken in ``unit``)."""
-    if isinstance(value, bool):
-        raise InputError(f"{where}: must be a quantity string like \"100 m-3\", got {value!r}")
-    if isinstance(value, int | float):
-        q = u.Quantity(number_to_float(value, where), unit)
-    elif isinstance(value, str):
-        try:
-            q = u.Quantity(value)
-        except (ValueError, TypeError):
-            raise InputError(f"{where}: {value!r} is not a quantity astropy understands") \
-                from None
-    else:
-        raise InputError(f"{where}: must be a quantity string, got {value!r}")
-    try:
-        q = q.to(unit)
-    except u.UnitConversionError:
-        raise InputError(f"{where}: unit of {value!r} does not convert to {unit}") from None
-    if q.ndim or not np.isfinite(q.value):
-        raise InputError(f"{where}: must be a single finite quantity, got {value!r}")
-    return q
-
-
-def _cloud(value: Any, src: str) -> tuple[u.Quantity | None, u.Quantity | None]:
-    cloud = _table(value, "cloud", src)
-    _unknown(cloud, CLOUD_KEYS + tuple(CLOUD_DESCRIPTIVE_KEYS), "cloud", src)
-    for key, unit in CLOUD_DESCRIPTIVE_KEYS.items():
-        if key in cloud:
-            _quantity(cloud[key], u.Unit(unit), f"{src}: [cloud] {key}")
-    out: dict[str, u.Quantity | None] = {}
-    for key in CLOUD_KEYS:
-        if key in cloud:
-            q = _quantity(cloud[key], u.m**-3, f"{src}: [cloud] {key}")
-            if not q.value > 0:
-                raise InputError(f"{src}: [cloud] {key}: must be > 0, got {cloud[key]!r}")
-            out[key] = q
-        else:
-            out[key] = None
-    if out["number_density_err"] is not None and out["number_density"] is None:
+def _cloud(value: Any, src: str
+           ) -> tuple[dict[str, u.Quantity], u.Quantity | None, u.Quantity | None]:
+    """The checked ``[cloud]`` quantities, the number density and its error (m-3)."""
+    cloud = cloud_values(_table(value, "cloud", src), f"{src}: [cloud]")
+    n, n_err = cloud.get("number_density"), cloud.get("number_density_err")
+    if n_err is not None and n is None:
         raise InputError(f"{src}: [cloud] number_density_err given without number_density")
-    return out["number_density"], out["number_density_err"]
+    return cloud, n, n_err
 
 
 def _unit(value: Any, physical: u.UnitBase, where: str) -> u.UnitBase:
-    if not isinstance(value, str):
-        raise InputError(f"{where}: must be a unit string like \"yr\", got {value!r}")
-    try:
-        unit = u.Unit(value)
-    except ValueError:
-        raise InputError(f"{where}: {value!r} is not a unit astropy understands") from None
-    if not unit.is_equivalent(physical):
-        raise InputError(f"{where}: {value!r} does not convert to {physical} (need a unit of "
-                         f"{physical.physical_type})")
-    return unit
+    return as_unit(where, value, physical)
 
 
 def _observations(value: Any, scene: Path) -> Observations:
@@ -432,16 +426,9 @@ def _model(value: Any, src: str) -> tuple[str, dict[str, Any]]:
         value = {"name": value}
     model = _table(value, "model", src)
     name = model.pop("name", "auto")
-    known = set(KNOWN_MODELS)
-    try:
-        from .kinetics import MODELS
-
-        known |= set(MODELS)
-    except ImportError:  # pragma: no cover - kinetics is part of the package
-        pass
-    if not isinstance(name, str) or name not in known:
+    if not isinstance(name, str) or name not in KNOWN_MODELS:
         raise InputError(f"{src}: [model] name: unknown model {name!r}; known: "
-                         f"{', '.join(sorted(known))}")
+                         f"{', '.join(sorted(KNOWN_MODELS))}")
     return name, model
 
 

@@ -14,6 +14,9 @@ from typing import Any
 
 from .validation import InputError
 
+#: Largest scene file (TOML) read, in bytes; docs/limits.md.
+MAX_TOML_BYTES: int = 1 << 20
+
 
 def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: str) -> str:
     """The text of ``path`` if it is UTF-8 and at most ``max_bytes`` long.
@@ -60,4 +63,21 @@ def read_toml(path: str | os.PathLike[str], *, max_bytes: int, src: str) -> dict
                          "deeply") from None
 
 
-__all__ = ["read_text", "read_toml"]
+def read_scene_table(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The tables of a scene file (TOML, UTF-8, at most :data:`MAX_TOML_BYTES` bytes).
+
+    The one reader of scene files: :func:`granular_dating.scenefile.load_scene` checks what
+    it returns, :func:`granular_dating.scene.preset_cloud` takes the cloud from it.
+
+    Raises
+    ------
+    InputError
+        Not UTF-8, not TOML (including nesting too deep to parse) or too large, naming the
+        file (and the line where known).
+    OSError
+        If the file cannot be read.
+    """
+    return read_toml(path, max_bytes=MAX_TOML_BYTES, src=str(path))
+
+
+__all__ = ["read_text", "read_toml", "read_scene_table", "MAX_TOML_BYTES"]

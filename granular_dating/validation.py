@@ -111,51 +111,177 @@ def check_choice(name: str, value: Any, choices: list[str] | tuple[str, ...]) ->
     return value
 
 
+def _units() -> Any:
+    """``astropy.units``, imported on first use: it costs ~0.3 s, and the kinetics and the
+    sampler, which import this module, need no units."""
+    from astropy import units as u
+
+    return u
+
+
+#: What a unit measures, in words a scientist reads (astropy's ``physical_type`` of
+#: ``m2 / s2`` is "dose of ionizing radiation/specific energy").  Checked in order.
+_KINDS: tuple[tuple[str, str], ...] = (
+    ("s", "time"),
+    ("m", "length"),
+    ("m / s", "velocity"),
+    ("m2 / s2", "temperature per unit mass (a velocity squared, e.g. m2 / s2)"),
+    ("m-3", "number density"),
+)
+
+
+def unit_kind(unit: Any) -> str:
+    """What ``unit`` measures, in words (``"time"``, ``"velocity"``, ...)."""
+    u = _units()
+    unit = u.Unit(unit)
+    for ref, words in _KINDS:
+        if unit.is_equivalent(u.Unit(ref)):
+            return words
+    return str(unit.physical_type)
+
+
+def _hint(unit: Any, target: Any) -> str:
+    """A sentence for the common mix-up of a velocity dispersion and a temperature."""
+    u = _units()
+    if u.Unit(target).is_equivalent(u.m**2 / u.s**2) and u.Unit(unit).is_equivalent(u.m / u.s):
+        return ("; a velocity is not a temperature: T = <v^2>/3 per unit mass, so a 1-D "
+                "velocity dispersion sigma gives T = sigma^2 (T_err = 2 sigma sigma_err)")
+    return ""
+
+
+def as_unit(name: str, value: Any, physical: Any) -> Any:
+    """``value`` (a unit string or astropy unit) as a unit that converts to ``physical``.
+
+    This and :func:`as_quantity` are the package's one parser of units and quantities;
+    their errors read ``NAME: 'x' is not a unit astropy understands`` and ``NAME: unit U
+    does not convert to P (need a unit of KIND)``.
+
+    Parameters
+    ----------
+    name : str
+        Where the value comes from, for the message (e.g. ``"scene.toml: [observations]
+        time_unit"``).
+    value : str or astropy.units.UnitBase
+        The unit.
+    physical : str, astropy.units.UnitBase or None
+        A unit of the wanted kind (e.g. ``"s"``); None accepts any unit.
+    """
+    u = _units()
+    if not isinstance(value, str | u.UnitBase):
+        raise InputError(f"{name}: must be a unit string like \"{physical or 'm'}\", got "
+                         f"{value!r}")
+    try:
+        unit = u.Unit(value)
+    except (ValueError, TypeError):
+        raise InputError(f"{name}: {value!r} is not a unit astropy understands") from None
+    if physical is None:
+        return unit
+    physical = u.Unit(physical)
+    if not unit.is_equivalent(physical):
+        raise InputError(f"{name}: unit {unit} does not convert to {physical} (need a unit of "
+                         f"{unit_kind(physical)}){_hint(unit, physical)}")
+    return unit
+
+
 def as_quantity(
-    name: str, value: Any, unit: str, *, positive: bool = True, allow_inf: bool = False
-):
+    name: str, value: Any, unit: Any, *, positive: bool | None = True,
+    allow_inf: bool = False, bare: bool = False, scalar: bool = False, convert: bool = True,
+) -> Any:
     """Convert ``value`` (Quantity or a string astropy parses) to ``unit``, or raise.
 
     Parameters
     ----------
     name : str
-        Parameter name for the message.
-    value : Quantity or str
-        E.g. ``9 * u.GPa`` or ``"9 GPa"``.  Bare numbers are refused (units are required).
-    unit : str
+        Where the value comes from, for the message.
+    value : Quantity, str or number
+        E.g. ``9 * u.GPa`` or ``"9 GPa"``.  Bare numbers are refused (units are required)
+        unless ``bare``, when they are taken in ``unit`` (the scene files' rule).
+    unit : str or astropy.units.UnitBase
         Target unit, e.g. ``"Pa"``.
-    positive : bool
-        Require every value > 0 (else >= 0).
+    positive : bool or None
+        ``True``: every value > 0; ``False``: >= 0; ``None``: any sign.
+    allow_inf : bool
+        Accept infinite values (never NaN).
+    bare : bool
+        Accept plain numbers, in ``unit``.
+    scalar : bool
+        Require a single value.
+    convert : bool
+        ``False``: keep the value's own unit (parse and check only; ``unit`` then only
+        names the expected unit in messages).
 
     Returns
     -------
     Quantity
-        In ``unit``.
+        In ``unit`` (in its own unit when not ``convert``).
     """
-    from astropy import units as u
-
+    u = _units()
+    target = u.Unit(unit)
+    raw = value
+    example = f"\"1.5 {target}\"" if str(target) else "\"1.5\""
+    if isinstance(value, bool):
+        raise InputError(f"{name}: must be {'a number or ' if bare else ''}a quantity string "
+                         f"like {example}, got {value!r}")
     if isinstance(value, str):
         try:
             value = u.Quantity(value)
         except (TypeError, ValueError):
-            raise InputError(f"{name}: cannot parse {value!r} as a quantity in {unit}") from None
+            raise InputError(f"{name}: {raw!r} is not a quantity astropy understands (e.g. "
+                             f"{example})") from None
+    elif bare and isinstance(value, int | float | np.integer | np.floating):
+        value = u.Quantity(number_to_float(value, name), target)
+    if not convert and isinstance(value, u.Quantity):
+        target = value.unit
     if not isinstance(value, u.Quantity):
-        raise InputError(f"{name} must be an astropy Quantity in units of {unit}, got {value!r}")
+        raise InputError(f"{name}: must be an astropy Quantity in units of {target} (a "
+                         f"{unit_kind(target)}), got {raw!r}")
     try:
-        q = value.to(u.Unit(unit))
+        q = value.to(target)
     except u.UnitConversionError:
-        raise InputError(
-            f"{name} must have units of {unit} (or compatible), got {value.unit}"
-        ) from None
+        raise InputError(f"{name}: unit {value.unit} does not convert to {target} (need a "
+                         f"unit of {unit_kind(target)}){_hint(value.unit, target)}") from None
+    shown = repr(raw) if isinstance(raw, str) else str(q)
+    if scalar and q.ndim:
+        raise InputError(f"{name}: must be a single quantity, got {shown}")
     v = np.asarray(q.value, dtype=float)
     if np.any(np.isnan(v)) or (not allow_inf and not np.all(np.isfinite(v))):
-        raise InputError(f"{name} must be a finite quantity in {unit}, got {q}")
-    if positive and np.any(v <= 0):
-        raise InputError(f"{name} must be > 0 {unit}, got {q}")
-    if not positive and np.any(v < 0):
-        raise InputError(f"{name} must be >= 0 {unit}, got {q}")
+        raise InputError(f"{name}: must be a finite quantity in {target}, got {shown}")
+    if positive is True and np.any(v <= 0):
+        raise InputError(f"{name}: must be > 0 {target}, got {shown}")
+    if positive is False and np.any(v < 0):
+        raise InputError(f"{name}: must be >= 0 {target}, got {shown}")
     return q
 
 
-__all__ = ["InputError", "as_quantity", "number_to_float", "check_scalar", "check_array",
-           "check_choice", "describe_range"]
+def to_plain(name: str, value: Any, unit: Any) -> np.ndarray:
+    """Plain floats in ``unit`` from a Quantity (converted) or numbers (taken in ``unit``).
+
+    NaN is kept (it marks "not measured" in observations); the caller checks the range.
+    """
+    u = _units()
+    if isinstance(value, u.Quantity):
+        try:
+            return np.asarray(value.to_value(u.Unit(unit)), dtype=float)
+        except u.UnitConversionError:
+            raise InputError(f"{name}: unit {value.unit} does not convert to {unit} (need a "
+                             f"unit of {unit_kind(unit)}){_hint(value.unit, unit)}") from None
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: must be numbers (or a Quantity in {unit})") from None
+
+
+def as_temperature(name: str, value: Any) -> Any:
+    """A temperature per unit mass (m2/s2) from a Quantity (or string) in m2/s2, or from a
+    1-D velocity dispersion ``sigma`` in velocity units (then ``T = sigma^2``)."""
+    u = _units()
+    if isinstance(value, str):
+        value = as_quantity(name, value, u.dimensionless_unscaled, positive=None,
+                            convert=False)
+    if isinstance(value, u.Quantity) and value.unit.is_equivalent(u.m / u.s):
+        return as_quantity(name, value, "m / s") ** 2
+    return as_quantity(name, value, "m2 / s2")
+
+
+__all__ = ["InputError", "as_quantity", "as_unit", "as_temperature", "to_plain", "unit_kind",
+           "number_to_float", "check_scalar", "check_array", "check_choice", "describe_range"]

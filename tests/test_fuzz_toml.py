@@ -1,5 +1,5 @@
 """Fuzzing of the TOML readers: scene files (:func:`granular_dating.scenefile.load_scene`)
-and cloud files (:func:`granular_dating.scene.load_scene` + ``cloud_from_table``).
+and cloud files (:func:`granular_dating.textfile.read_scene_table` + ``cloud_from_table``).
 
 Malformed input - truncated files, random bytes, UTF-16, a byte-order mark, huge numbers,
 NaN/inf, wrong types (arrays, tables, dates, booleans) for any key, missing tables, deep
@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 
 from granular_dating import scene as S
 from granular_dating import scenefile as SF
+from granular_dating.textfile import read_scene_table
 from granular_dating.validation import InputError
 
 SCALE = int(os.environ.get("GD_FUZZ_SCALE", "1"))
@@ -109,13 +110,13 @@ def check_scene(path: Path) -> None:
 
 
 def check_cloud(path: Path) -> None:
-    """scene.load_scene + cloud_from_table give a Cloud or an InputError."""
+    """read_scene_table + cloud_from_table give a Cloud or an InputError."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", S.ValidityWarning)
         try:
-            cloud = S.cloud_from_table(S.load_scene(path))
+            cloud = S.cloud_from_table(read_scene_table(path))
         except InputError as err:
             assert str(err)
             return
@@ -126,7 +127,7 @@ def test_valid_files_load(tmp_path):
     check_scene(_scene_dir(tmp_path, render(SCENE)))
     cfg = SF.load_scene(tmp_path / "scene.toml")
     assert cfg.model == "linear" and cfg.observations.n_epochs == 3
-    cloud = S.cloud_from_table(S.load_scene(_scene_dir(tmp_path, render(CLOUD))))
+    cloud = S.cloud_from_table(read_scene_table(_scene_dir(tmp_path, render(CLOUD))))
     assert cloud.velocity_dispersion.to_value("mm/s") == pytest.approx(5.0)
 
 
@@ -188,7 +189,7 @@ def test_byte_order_mark_is_accepted(tmp_path):
     p = _scene_dir(tmp_path, b"\xef\xbb\xbf" + render(SCENE).encode())
     assert SF.load_scene(p).name == "fuzz"
     p = _scene_dir(tmp_path, b"\xef\xbb\xbf" + render(CLOUD).encode())
-    assert S.load_scene(p)["name"] == "fuzz cloud"
+    assert read_scene_table(p)["name"] == "fuzz cloud"
 
 
 @pytest.mark.parametrize("encoding", ["utf-16", "utf-32", "latin-1"])
@@ -198,14 +199,14 @@ def test_other_encodings_are_named(tmp_path, encoding):
     with pytest.raises(InputError, match="scene.toml"):
         SF.load_scene(p)
     with pytest.raises(InputError, match="scene.toml"):
-        S.load_scene(p)
+        read_scene_table(p)
 
 
 @pytest.mark.parametrize("nest", ["[" * 5000, "{ a = " * 3000])
 def test_deep_nesting_cloud_file(tmp_path, nest):
     p = _scene_dir(tmp_path, f"x = {nest}\n" + render(CLOUD))
     with pytest.raises(InputError, match="scene.toml"):
-        S.load_scene(p)
+        read_scene_table(p)
 
 
 @pytest.mark.parametrize("nest", ["[" * 5000, "{ a = " * 3000])
@@ -229,4 +230,4 @@ def test_missing_scene_file_is_an_oserror(tmp_path):
     with pytest.raises(OSError):
         SF.load_scene(tmp_path / "nope.toml")
     with pytest.raises(OSError):
-        S.load_scene(tmp_path / "nope.toml")
+        read_scene_table(tmp_path / "nope.toml")

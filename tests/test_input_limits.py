@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from granular_dating import observations as O
 from granular_dating import scenefile as SF
+from granular_dating import textfile
 from granular_dating.validation import InputError
 
 #: The number syntax of docs/formats.md as the original (backtracking) pattern wrote it: the
@@ -93,9 +94,9 @@ def test_a_huge_bare_number_names_the_key(tmp_path):
 
 def test_scene_file_size_limit_is_exact(tmp_path, monkeypatch):
     p = _scene(tmp_path, "obs.csv")
-    monkeypatch.setattr(SF, "MAX_TOML_BYTES", p.stat().st_size)
+    monkeypatch.setattr(textfile, "MAX_TOML_BYTES", p.stat().st_size)
     assert SF.load_scene(p).observations.n_epochs == 2
-    monkeypatch.setattr(SF, "MAX_TOML_BYTES", p.stat().st_size - 1)
+    monkeypatch.setattr(textfile, "MAX_TOML_BYTES", p.stat().st_size - 1)
     with pytest.raises(InputError, match="larger than"):
         SF.load_scene(p)
 

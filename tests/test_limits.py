@@ -75,20 +75,14 @@ def test_series_x_limit():
 
 
 # --------------------------------------------------------------------------- file sizes
-def test_cloud_toml_size_limit(tmp_path):
-    from granular_dating import scene as S
-
-    p = tmp_path / "big.toml"
-    p.write_bytes(b"# " + b"x" * S.MAX_TOML_BYTES + b"\n")
-    with pytest.raises(InputError, match="larger than"):
-        S.load_scene(p)
-
-
 def test_scene_toml_size_limit(tmp_path):
     from granular_dating import scenefile as SF
+    from granular_dating.textfile import MAX_TOML_BYTES, read_scene_table
 
     p = tmp_path / "big.toml"
-    p.write_bytes(b"# " + b"x" * SF.MAX_TOML_BYTES + b"\n")
+    p.write_bytes(b"# " + b"x" * MAX_TOML_BYTES + b"\n")
+    with pytest.raises(InputError, match="larger than"):
+        read_scene_table(p)
     with pytest.raises(InputError, match="larger than"):
         SF.load_scene(p)
 
