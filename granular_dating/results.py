@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from . import derived
+from . import derived, fitcheck
 from .checkpoint import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from .validation import InputError
 
-log = logging.getLogger("granular_dating.results")
+log = logging.getLogger(__name__)
 
 #: At most this many posterior draws get a posterior-predictive replicate.
 MAX_PREDICTIVE: int = 4000
@@ -306,198 +306,398 @@ def _clean(x: Any) -> Any:
     return x
 
 
-def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: float | None,
-                 scene: str = "") -> Result:
-    """Assemble the :class:`Result` of a :class:`granular_dating.sampling.FitRun`."""
-    import arviz_base
+class ResultConverter:
+    """Turns a :class:`granular_dating.sampling.FitRun` into a :class:`Result`.
 
-    import granular_dating
+    One method per group of the DataTree (:meth:`posterior`, :meth:`sample_stats`,
+    :meth:`observed_data`, :meth:`constant_data`, :meth:`posterior_predictive`,
+    :meth:`mode_groups`) and one for the summary (:meth:`summary`, from
+    :meth:`parameters`, :meth:`modes`, :meth:`goodness_of_fit` and :meth:`warnings`), as
+    ``arviz_base``'s emcee converter does.  The random draws (number densities, the
+    mixture of modes, the prior's widths, the replicated data) are taken in a fixed order
+    from the run's post-processing generator, so the same run gives the same result bit
+    for bit.
 
-    space = run.logpost.space
-    data = run.logpost.data
-    rng = run.post_rng if run.post_rng is not None else np.random.default_rng(run.seed)
-    last = float(data.time[-1])
-    units = units_of(obs.time_unit, obs.temperature_unit)
+    Parameters
+    ----------
+    run : FitRun
+        The sampler's output.
+    priors : dict
+        The priors of the fit (``name -> Prior``, in the observations' units).
+    obs : Observations
+        The data.
+    number_density : float or None
+        The fixed number density (m-3) when it is not sampled.
+    scene : str
+        The scene's name.
+    scene_config : SceneConfig, optional
+        The scene file, for what it says beyond the fit's inputs: the material, the
+        ``[cloud]`` values and their validity warnings
+        (:meth:`granular_dating.scenefile.SceneConfig.record`).
+    """
 
-    def nd_draws(shape: tuple[int, ...]) -> np.ndarray | float | None:
-        if "number_density" in priors:
-            return priors["number_density"].sample(rng, shape)
-        return number_density
-
-    # per-mode quantities (for diagnostics and the mode groups)
-    per_mode = []
-    for ch in run.chains:
-        per_mode.append(quantities(space, ch, last_epoch=last, time_unit=obs.time_unit,
-                                   temperature_unit=obs.temperature_unit,
-                                   number_density=nd_draws(ch.shape[:2])))
-    if len(run.chains) == 1:
-        theta, lp = run.chains[0], run.log_prob[0]
-        label = np.zeros(lp.shape, dtype=int)
-        q = per_mode[0]
-    else:
-        theta, lp, label = _mixture(run.chains, run.log_prob, run.weights, rng)
-        q = quantities(space, theta, last_epoch=last, time_unit=obs.time_unit,
-                       temperature_unit=obs.temperature_unit,
-                       number_density=nd_draws(theta.shape[:2]))
-
-    # prior widths (prior draws pushed through the same maps)
-    prior_theta = space.sample_prior(rng, 20000)
-    prior_q = quantities(space, prior_theta, last_epoch=last, time_unit=obs.time_unit,
-                         temperature_unit=obs.temperature_unit,
-                         number_density=nd_draws((20000,)))
-
-    # summary parameters
-    params: dict[str, Any] = {}
-    for n in SUMMARY_PARAMETERS:
-        entry: dict[str, Any] = {"unit": units[n], "label": LABELS[n]}
-        if n not in q:
-            entry.update({"median": None, "q05": None, "q95": None, "r_hat": None,
-                          "ess_bulk": None, "prior_dominated": None, "width_ratio": None,
-                          "note": _missing_note(n, space, number_density is not None)})
-            if n not in ("number_density", "tau_0"):
-                params[n] = entry
-            continue
-        x = np.asarray(q[n], dtype=float).ravel()
-        x = x[np.isfinite(x)]
-        if x.size == 0:
-            med = q05 = q95 = math.nan
+    def __init__(self, run: Any, priors: dict[str, Any], obs: Any, *,
+                 number_density: float | None, scene: str = "",
+                 scene_config: Any = None) -> None:
+        self.run = run
+        self.priors = priors
+        self.obs = obs
+        self.number_density = number_density
+        self.scene = scene
+        self.scene_record = scene_config.record() if scene_config is not None else {}
+        self.material = getattr(scene_config, "grain_material", None)
+        self.space = run.logpost.space
+        self.data = run.logpost.data
+        self.rng = run.post_rng if run.post_rng is not None else np.random.default_rng(run.seed)
+        self.last = float(self.data.time[-1])
+        self.units = units_of(obs.time_unit, obs.temperature_unit)
+        # the draws, in the order their random numbers are taken
+        self.per_mode = [self._quantities(ch) for ch in run.chains]
+        if len(run.chains) == 1:
+            self.theta, self.lp = run.chains[0], run.log_prob[0]
+            self.label = np.zeros(self.lp.shape, dtype=int)
+            self.q = self.per_mode[0]
         else:
-            q05, med, q95 = (float(v) for v in np.quantile(x, [0.05, 0.5, 0.95]))
-        rh, es = [], []
-        for pm in per_mode:
-            r, e = _rhat_ess(pm[n])
-            rh.append(r)
-            es.append(e)
-        prior_width = _width(prior_q[n], n in _POSITIVE) if n in prior_q else math.nan
-        ratio = (_width(q[n], n in _POSITIVE) / prior_width
-                 if math.isfinite(prior_width) and prior_width > 0 else math.nan)
-        entry.update({
-            "median": med, "q05": q05, "q95": q95,
-            "r_hat": float(np.nanmax(rh)) if np.any(np.isfinite(rh)) else math.nan,
-            "ess_bulk": float(np.nanmin(es)) if np.any(np.isfinite(es)) else math.nan,
-            "prior_dominated": bool(ratio > PRIOR_DOMINATED_RATIO) if math.isfinite(ratio)
-            else None,
-            "width_ratio": ratio,
-        })
-        if n == "number_density" and "number_density" not in priors:
-            entry["note"] = "fixed input (no number_density_err given)"
-        params[n] = entry
+            self.theta, self.lp, self.label = _mixture(run.chains, run.log_prob, run.weights,
+                                                       self.rng)
+            self.q = self._quantities(self.theta)
+        self.prior_q = self._quantities(self.space.sample_prior(self.rng, 20000))
+        self._summary: dict[str, Any] | None = None
+        self._predictive: dict[str, Any] | None = None
 
-    # modes
-    ji = space.index("impact_time")
-    modes_out = []
-    sampled = {k: i for i, k in enumerate(run.sampled_index)}
-    for k, m in enumerate(run.modes):
-        d: dict[str, Any] = {
-            "impact_time_low": float(m.impact_range[0]),
-            "impact_time_high": float(m.impact_range[1]),
-            "impact_time_best": float(m.theta[ji]),
-            "log_post_best": m.log_post,
-            "log_evidence_laplace": m.log_laplace,
-            "sampled": bool(m.sampled),
-        }
-        if k in sampled:
-            i = sampled[k]
-            ti = per_mode[i]["impact_time"].ravel()
-            ag = per_mode[i]["age"].ravel()
-            dg = run.diagnostics[i]
-            d.update({
-                "probability": float(run.weights[i]),
-                "probability_err": float(run.weight_errors[i]),
-                "log_evidence": float(run.log_evidence[i]),
-                "impact_time_median": float(np.median(ti)),
-                "impact_time_q05": float(np.quantile(ti, 0.05)),
-                "impact_time_q95": float(np.quantile(ti, 0.95)),
-                "age_median": float(np.median(ag)),
-                "age_q05": float(np.quantile(ag, 0.05)),
-                "age_q95": float(np.quantile(ag, 0.95)),
-                "delta_median": float(np.median(per_mode[i]["delta"])),
-                "converged": bool(dg.converged),
-                "diagnostics": dg.to_json(),
-                "acceptance_fraction": float(np.mean(run.acceptance[i])),
-            })
-        else:
-            d.update({"probability": 0.0, "probability_err": None,
-                      "note": "Laplace weight below min_mode_weight: not sampled"})
-        modes_out.append(d)
-    significant = sum(1 for m in modes_out if (m.get("probability") or 0) >= 0.01)
-    converged = all(dg.converged for dg in run.diagnostics)
-    summary = {
-        "scene": scene,
-        "model": run.model,
-        "model_info": run.model_info,
-        "parameters": params,
-        "modes": modes_out,
-        "multimodal": significant > 1,
-        "convergence": {
-            "converged": converged,
-            "warnings": list(run.warnings),
-            "criteria": {
-                "n_tau": run.settings.n_tau, "tau_rtol": run.settings.tau_rtol,
-                "rhat_max": run.settings.rhat_max, "ess_min": run.settings.ess_min,
-                "max_steps": run.settings.max_steps,
-            },
-        },
-        "seed": int(run.seed),
-        "n_draws": int(lp.size),
-        "n_epochs": int(data.time.size),
-        "time_unit": units["impact_time"],
-        "temperature_unit": units["initial_temperature"],
-        "last_epoch": last,
-        "sampled_parameters": list(space.names),
-        "priors": {k: p.to_dict() for k, p in priors.items()},
-        "version": granular_dating.__version__,
-    }
-    summary = _clean(summary)
+    # -- draws -------------------------------------------------------------------------
+    def _quantities(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+        return quantities(self.space, theta, last_epoch=self.last,
+                          time_unit=self.obs.time_unit,
+                          temperature_unit=self.obs.temperature_unit,
+                          number_density=self._nd_draws(theta.shape[:-1]))
 
-    # the DataTree
-    attrs_of = {n: {"unit": units[n], "label": LABELS[n]} for n in q}
-    posterior = {n: np.asarray(v, dtype=float) for n, v in q.items()}
-    epoch = np.arange(data.time.size)
-    coords = {"epoch": epoch}
-    dims = {"a2": ["epoch"], "temperature": ["epoch"], "a2_err": ["epoch"],
-            "temperature_err": ["epoch"], "time": ["epoch"]}
-    pp = _posterior_predictive(run, theta, rng)
-    tree_dict: dict[str, dict[str, Any]] = {
-        "posterior": posterior,
-        "sample_stats": {"lp": lp, "mode": label},
-        "observed_data": {"a2": data.a2, "temperature": data.temperature, "time": data.time},
-        "constant_data": {"a2_err": data.a2_err, "temperature_err": data.temperature_err,
-                          "time": data.time},
-    }
-    dt = arviz_base.from_dict(tree_dict, coords=coords, dims=dims)
-    for n, a in attrs_of.items():
-        dt["posterior"][n].attrs.update(a)
-    for g in ("observed_data", "constant_data"):
-        for v in list(dt[g].data_vars):
-            unit = units["impact_time"] if v == "time" else (
-                units["initial_temperature"] if v.startswith("temperature") else "")
-            dt[g][v].attrs["unit"] = unit
-    dt["sample_stats"]["lp"].attrs.update({"unit": "", "label": "log posterior (sampling "
-                                           "variables)"})
-    dt["sample_stats"]["mode"].attrs.update({"unit": "", "label": "mode index"})
-    _attach_predictive(dt, pp, units)
-    if len(run.chains) > 1:
+    def _nd_draws(self, shape: tuple[int, ...]) -> np.ndarray | float | None:
+        if "number_density" in self.priors:
+            return self.priors["number_density"].sample(self.rng, shape)
+        return self.number_density
+
+    def _attrs(self, name: str) -> dict[str, str]:
+        return {"unit": self.units[name], "label": LABELS[name]}
+
+    # -- DataTree groups ---------------------------------------------------------------
+    def posterior(self) -> dict[str, np.ndarray]:
+        """The sampled and derived quantities, ``(chain, draw)`` each."""
+        return {n: np.asarray(v, dtype=float) for n, v in self.q.items()}
+
+    def sample_stats(self) -> dict[str, np.ndarray]:
+        """``lp`` (log posterior in the sampling variables) and ``mode`` (mode index)."""
+        return {"lp": self.lp, "mode": self.label}
+
+    def observed_data(self) -> dict[str, np.ndarray]:
+        """The measured ``a2`` and ``temperature`` (NaN: not measured) and the epochs."""
+        d = self.data
+        return {"a2": d.a2, "temperature": d.temperature, "time": d.time}
+
+    def constant_data(self) -> dict[str, np.ndarray]:
+        """The errors of the measurements and the epochs."""
+        d = self.data
+        return {"a2_err": d.a2_err, "temperature_err": d.temperature_err, "time": d.time}
+
+    def posterior_predictive(self) -> Any:
+        """Replicated data (model + noise) for up to :data:`MAX_PREDICTIVE` draws
+        (xarray Dataset over ``chain``, ``draw`` (a subset), ``epoch``)."""
         import xarray as xr
 
-        for i, pm in enumerate(per_mode):
+        pp = self._replicates()
+        coords = {"chain": np.arange(self.theta.shape[0]), "draw": pp["draw"],
+                  "epoch": np.arange(pp["a2"].shape[-1])}
+        ds = xr.Dataset({"a2": (("chain", "draw", "epoch"), pp["a2"]),
+                         "temperature": (("chain", "draw", "epoch"), pp["temperature"])},
+                        coords=coords)
+        ds["a2"].attrs.update({"unit": "", "label": "replicated a2 (model + noise)"})
+        ds["temperature"].attrs.update({"unit": self.units["initial_temperature"],
+                                        "label": "replicated temperature (model + noise)"})
+        return ds
+
+    def _replicates(self) -> dict[str, Any]:
+        if self._predictive is None:
+            self._predictive = _posterior_predictive(self.run, self.theta, self.rng)
+        return self._predictive
+
+    def mode_groups(self) -> dict[str, Any]:
+        """``mode_k``: each sampled mode's own chains, for a multimodal fit (else empty)."""
+        import xarray as xr
+
+        if len(self.run.chains) < 2:
+            return {}
+        out = {}
+        for i, pm in enumerate(self.per_mode):
             ds = xr.Dataset({n: (("chain", "draw"), np.asarray(v, dtype=float))
                              for n, v in pm.items()})
             for n in ds.data_vars:
-                ds[n].attrs.update(attrs_of.get(n, {"unit": units.get(n, "")}))
-            ds.attrs["mode"] = int(run.sampled_index[i])
-            dt[f"mode_{run.sampled_index[i]}"] = xr.DataTree(ds)
-    dt.attrs.update({
-        "model": run.model,
-        "scene": scene,
-        "seed": int(run.seed),
-        "time_unit": units["impact_time"],
-        "temperature_unit": units["initial_temperature"],
-        "model_options": json.dumps(run.logpost.model_options),
-        "summary_json": json.dumps(summary),
-        "granular_dating_version": granular_dating.__version__,
-    })
-    return Result(dt, summary)
+                ds[n].attrs.update(self._attrs(n) if n in LABELS
+                                   else {"unit": self.units.get(n, "")})
+            k = int(self.run.sampled_index[i])
+            ds.attrs["mode"] = k
+            out[f"mode_{k}"] = xr.DataTree(ds)
+        return out
+
+    def to_datatree(self) -> Any:
+        """The arviz DataTree of every group, with ``unit``/``label`` attrs and the summary
+        in the root attrs."""
+        import arviz_base
+
+        import granular_dating
+
+        run, units = self.run, self.units
+        summary = self.summary()
+        dims = {"a2": ["epoch"], "temperature": ["epoch"], "a2_err": ["epoch"],
+                "temperature_err": ["epoch"], "time": ["epoch"]}
+        tree = {"posterior": self.posterior(), "sample_stats": self.sample_stats(),
+                "observed_data": self.observed_data(), "constant_data": self.constant_data()}
+        dt = arviz_base.from_dict(tree, coords={"epoch": np.arange(self.data.time.size)},
+                                  dims=dims)
+        for n in self.q:
+            dt["posterior"][n].attrs.update(self._attrs(n))
+        for g in ("observed_data", "constant_data"):
+            for v in list(dt[g].data_vars):
+                dt[g][v].attrs["unit"] = units["impact_time"] if v == "time" else (
+                    units["initial_temperature"] if v.startswith("temperature") else "")
+        dt["sample_stats"]["lp"].attrs.update(
+            {"unit": "", "label": "log posterior (sampling variables)"})
+        dt["sample_stats"]["mode"].attrs.update({"unit": "", "label": "mode index"})
+        pp = self.posterior_predictive()
+        pp = pp.assign_coords(chain=dt["posterior"]["chain"].values)
+        import xarray as xr
+
+        dt["posterior_predictive"] = xr.DataTree(pp)
+        for name, node in self.mode_groups().items():
+            dt[name] = node
+        dt.attrs.update({
+            "model": run.model,
+            "scene": self.scene,
+            "seed": int(run.seed),
+            "time_unit": units["impact_time"],
+            "temperature_unit": units["initial_temperature"],
+            "model_options": json.dumps(run.logpost.model_options),
+            "summary_json": json.dumps(summary),
+            "granular_dating_version": granular_dating.__version__,
+        })
+        return dt
+
+    # -- the summary -------------------------------------------------------------------
+    def parameters(self) -> dict[str, Any]:
+        """summary.json ``parameters``: quantiles, R-hat, ESS, prior dominance, prior edge."""
+        q, prior_q, units = self.q, self.prior_q, self.units
+        edges = self._edges()
+        params: dict[str, Any] = {}
+        for n in SUMMARY_PARAMETERS:
+            entry: dict[str, Any] = {"unit": units[n], "label": LABELS[n]}
+            if n not in q:
+                entry.update({"median": None, "q05": None, "q95": None, "r_hat": None,
+                              "ess_bulk": None, "prior_dominated": None, "width_ratio": None,
+                              "note": _missing_note(n, self.space,
+                                                    self.number_density is not None
+                                                    or "number_density" in self.priors)})
+                if n not in ("number_density", "tau_0"):
+                    params[n] = entry
+                continue
+            x = np.asarray(q[n], dtype=float).ravel()
+            finite = x[np.isfinite(x)]
+            if finite.size == 0:
+                med = q05 = q95 = math.nan
+            else:
+                q05, med, q95 = (float(v) for v in np.quantile(finite, [0.05, 0.5, 0.95]))
+            rh, es = [], []
+            for pm in self.per_mode:
+                r, e = _rhat_ess(pm[n])
+                rh.append(r)
+                es.append(e)
+            prior_width = _width(prior_q[n], n in _POSITIVE) if n in prior_q else math.nan
+            ratio = (_width(q[n], n in _POSITIVE) / prior_width
+                     if math.isfinite(prior_width) and prior_width > 0 else math.nan)
+            entry.update({
+                "median": med, "q05": q05, "q95": q95,
+                "r_hat": float(np.nanmax(rh)) if np.any(np.isfinite(rh)) else math.nan,
+                "ess_bulk": float(np.nanmin(es)) if np.any(np.isfinite(es)) else math.nan,
+                "prior_dominated": bool(ratio > PRIOR_DOMINATED_RATIO) if math.isfinite(ratio)
+                else None,
+                "width_ratio": ratio,
+            })
+            if n in self.space.names:
+                entry["prior_edge"] = edges[n]["side"] if n in edges else None
+            if n == "number_density" and "number_density" not in self.priors:
+                entry["note"] = "fixed input (no number_density_err given)"
+            if n == "grain_diameter" and finite.size < x.size:
+                entry["undefined_fraction"] = 1 - finite.size / x.size
+                entry["note"] = _NO_GAS_NOTE
+            params[n] = entry
+        return params
+
+    def modes(self) -> list[dict[str, Any]]:
+        """summary.json ``modes``: every mode found, sampled or not."""
+        run, per_mode = self.run, self.per_mode
+        ji = self.space.index("impact_time")
+        sampled = {k: i for i, k in enumerate(run.sampled_index)}
+        out = []
+        for k, m in enumerate(run.modes):
+            d: dict[str, Any] = {
+                "impact_time_low": float(m.impact_range[0]),
+                "impact_time_high": float(m.impact_range[1]),
+                "impact_time_best": float(m.theta[ji]),
+                "log_post_best": m.log_post,
+                "log_evidence_laplace": m.log_laplace,
+                "sampled": bool(m.sampled),
+            }
+            if k in sampled:
+                i = sampled[k]
+                ti = per_mode[i]["impact_time"].ravel()
+                ag = per_mode[i]["age"].ravel()
+                dg = run.diagnostics[i]
+                d.update({
+                    "probability": float(run.weights[i]),
+                    "probability_err": float(run.weight_errors[i]),
+                    "log_evidence": float(run.log_evidence[i]),
+                    "impact_time_median": float(np.median(ti)),
+                    "impact_time_q05": float(np.quantile(ti, 0.05)),
+                    "impact_time_q95": float(np.quantile(ti, 0.95)),
+                    "age_median": float(np.median(ag)),
+                    "age_q05": float(np.quantile(ag, 0.05)),
+                    "age_q95": float(np.quantile(ag, 0.95)),
+                    "delta_median": float(np.median(per_mode[i]["delta"])),
+                    "converged": bool(dg.converged),
+                    "diagnostics": dg.to_json(),
+                    "acceptance_fraction": float(np.mean(run.acceptance[i])),
+                })
+            else:
+                d.update({"probability": 0.0, "probability_err": None,
+                          "note": "Laplace weight below min_mode_weight: not sampled"})
+            out.append(d)
+        return out
+
+    def goodness_of_fit(self) -> dict[str, Any]:
+        """summary.json ``goodness_of_fit`` (:func:`granular_dating.fitcheck.goodness_of_fit`),
+        from the best draws and the mode optima."""
+        if not hasattr(self, "_gof"):
+            self._gof = fitcheck.goodness_of_fit(self.run.logpost, self._candidates())
+        return self._gof
+
+    def _candidates(self) -> np.ndarray:
+        """The posterior draws of highest likelihood and the optima of the sampled modes."""
+        run, space = self.run, self.space
+        flats = [c.reshape(-1, c.shape[-1]) for c in run.chains]
+        lps = [lp.reshape(-1) for lp in run.log_prob]
+        theta = np.concatenate(flats)
+        loglike = np.concatenate(lps) - space.log_prior(theta)
+        loglike = np.where(np.isfinite(loglike), loglike, -np.inf)
+        best = np.argsort(-loglike, kind="stable")[:fitcheck.N_CANDIDATES]
+        optima = [m.theta for m in run.modes if m.sampled]
+        return np.concatenate([theta[best], np.atleast_2d(optima)]) if optima else theta[best]
+
+    def _edges(self) -> dict[str, dict[str, float]]:
+        if not hasattr(self, "_edge_cache"):
+            self._edge_cache = fitcheck.prior_edges(self.run.logpost, self.q)
+        return self._edge_cache
+
+    def warnings(self) -> list[str]:
+        """Every warning of the fit, in one list: convergence (the sampler's), model choice,
+        the scene file's validity checks, misfit, prior edges, validity of the posterior and
+        the grain size; each once."""
+        run, units = self.run, self.units
+        out = list(run.warnings)
+        out += list((run.model_info or {}).get("warnings", []) or [])
+        out += list(self.scene_record.get("warnings", []))
+        gof = self.goodness_of_fit()
+        msg = fitcheck.misfit_warning(gof, units["impact_time"])
+        if msg:
+            out.append(msg)
+        for name, edge in self._edges().items():
+            out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
+        out += fitcheck.validity_warnings(
+            run.model, self.q, material=self.material, temperature_si=self._t0_si(),
+            coldest_si=self._coldest_si())
+        gd = self.q.get("grain_diameter")
+        if gd is not None:
+            bad = float(np.mean(~np.isfinite(np.asarray(gd, dtype=float))))
+            if bad > 0:
+                out.append(f"grain size: {100 * bad:.3g} % of the draws have no grain "
+                           f"diameter: {_NO_GAS_NOTE}")
+        return list(dict.fromkeys(out))
+
+    def _t0_si(self) -> float | None:
+        import astropy.units as u
+
+        t0 = self.q.get("initial_temperature")
+        if t0 is None:
+            return None
+        f = float(u.Unit(self.obs.temperature_unit).to(u.m**2 / u.s**2))
+        return float(np.median(t0)) * f
+
+    def _coldest_si(self) -> float | None:
+        import astropy.units as u
+
+        d = self.data
+        if not np.any(d.has_temperature):
+            return None
+        f = float(u.Unit(self.obs.temperature_unit).to(u.m**2 / u.s**2))
+        return float(np.min(d.temperature[d.has_temperature])) * f
+
+    def summary(self) -> dict[str, Any]:
+        """The dict written as ``summary.json`` (design in the module docstring)."""
+        if self._summary is not None:
+            return self._summary
+        import granular_dating
+
+        run, space, units = self.run, self.space, self.units
+        modes_out = self.modes()
+        significant = sum(1 for m in modes_out if (m.get("probability") or 0) >= 0.01)
+        summary = {
+            "scene": self.scene,
+            "model": run.model,
+            "model_info": run.model_info,
+            "parameters": self.parameters(),
+            "modes": modes_out,
+            "multimodal": significant > 1,
+            "convergence": {
+                "converged": all(dg.converged for dg in run.diagnostics),
+                "warnings": list(run.warnings),
+                "criteria": {
+                    "n_tau": run.settings.n_tau, "tau_rtol": run.settings.tau_rtol,
+                    "rhat_max": run.settings.rhat_max, "ess_min": run.settings.ess_min,
+                    "max_steps": run.settings.max_steps,
+                },
+            },
+            "seed": int(run.seed),
+            "n_draws": int(self.lp.size),
+            "n_epochs": int(self.data.time.size),
+            "time_unit": units["impact_time"],
+            "temperature_unit": units["initial_temperature"],
+            "last_epoch": self.last,
+            "sampled_parameters": list(space.names),
+            "priors": {k: p.to_dict() for k, p in self.priors.items()},
+            "version": granular_dating.__version__,
+            "goodness_of_fit": self.goodness_of_fit(),
+            "material": self.scene_record.get("material"),
+            "cloud": self.scene_record.get("cloud"),
+            "warnings": self.warnings(),
+        }
+        self._summary = _clean(summary)
+        return self._summary
+
+    def to_result(self) -> Result:
+        """The :class:`Result`: the summary first, then the DataTree (which holds it)."""
+        summary = self.summary()
+        return Result(self.to_datatree(), summary)
+
+
+#: Why a draw has no grain diameter.
+_NO_GAS_NOTE = ("no gas of grains fits tau_c0, T0 and the number density there (the "
+                "packing fraction would be >= 0.49: tau_c0 is too short for this n and T0); "
+                "the quantiles are over the other draws")
+
+
+def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: float | None,
+                 scene: str = "", scene_config: Any = None) -> Result:
+    """Assemble the :class:`Result` of a :class:`granular_dating.sampling.FitRun`
+    (:class:`ResultConverter`; ``scene_config``: the scene file, if the fit came from one)."""
+    return ResultConverter(run, priors, obs, number_density=number_density, scene=scene,
+                           scene_config=scene_config).to_result()
 
 
 def _missing_note(n: str, space: Any, has_n: bool) -> str:
@@ -544,24 +744,6 @@ def _posterior_predictive(run: Any, theta: np.ndarray, rng: np.random.Generator
             "draw": draw_idx}
 
 
-def _attach_predictive(dt: Any, pp: dict[str, Any], units: dict[str, str]) -> None:
-    import xarray as xr
-
-    coords = {"chain": dt["posterior"]["chain"].values, "draw": pp["draw"],
-              "epoch": np.arange(pp["a2"].shape[-1])}
-    ds = xr.Dataset(
-        {
-            "a2": (("chain", "draw", "epoch"), pp["a2"]),
-            "temperature": (("chain", "draw", "epoch"), pp["temperature"]),
-        },
-        coords=coords,
-    )
-    ds["a2"].attrs.update({"unit": "", "label": "replicated a2 (model + noise)"})
-    ds["temperature"].attrs.update({"unit": units["initial_temperature"],
-                                    "label": "replicated temperature (model + noise)"})
-    dt["posterior_predictive"] = xr.DataTree(ds)
-
-
 # --------------------------------------------------------------------------------------
 # Figures
 # --------------------------------------------------------------------------------------
@@ -575,5 +757,5 @@ def write_figures(result: Result, out_dir: str | os.PathLike[str], *, n_curves: 
     return write_all(result, out_dir, truths=truths, n_curves=n_curves, seed=seed)
 
 
-__all__ = ["Result", "build_result", "write_figures", "quantities", "units_of",
+__all__ = ["Result", "ResultConverter", "build_result", "write_figures", "quantities", "units_of",
            "MAX_PREDICTIVE", "PRIOR_DOMINATED_RATIO", "SUMMARY_PARAMETERS"]

@@ -675,6 +675,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         from .scenefile import load_scene
 
         obs = load_scene(obs)
+    sc = None
     if hasattr(obs, "observations") and hasattr(obs, "priors"):  # a SceneConfig
         sc = obs
         obs = sc.observations
@@ -702,7 +703,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 settings=sampler, checkpoint=checkpoint, resume=resume,
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
-    return build_result(run, pri, obs, number_density=nd, scene=scene)
+    return build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)
 
 
 def _fit_task(kwargs: dict[str, Any]) -> Any:

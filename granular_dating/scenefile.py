@@ -126,8 +126,8 @@ class SceneConfig:
     def record(self) -> dict[str, Any]:
         """What ``summary.json`` records of the scene: the material, the ``[cloud]`` values
         (with units) and the validity warnings of the scene file."""
-        cloud = {k: (f"{v.value:.10g} {v.unit}" if hasattr(v, "unit") else v)
-                 for k, v in self.cloud.items()}
+        cloud = {k: (f"{v.to_value(CLOUD_QUANTITIES[k]):.10g} {CLOUD_QUANTITIES[k]}"
+                     if hasattr(v, "unit") else v) for k, v in self.cloud.items()}
         return {
             "material": None if self.grain_material is None
             else material_record(self.grain_material),

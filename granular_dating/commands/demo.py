@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
-from .fit import check_results_dir
+from .fit import check_results_dir, summary_lines
 
 EXAMPLE = """examples:
   granular-dating demo                      # writes demo-out/
@@ -58,33 +57,7 @@ def run(args: argparse.Namespace) -> int:
     result, truth = demo.run(out, seed=seed, quick=args.quick,
                              progress=False if args.no_progress else None)
     elapsed = time.perf_counter() - start
-    s = result.summary()
-    t = truth.to_dict()
-    conv = s["convergence"]["converged"]
-    opts = json.loads(result.data.attrs.get("model_options", "{}") or "{}")
-    model = s["model"] + ("[" + ", ".join(f"{k}={v}" for k, v in opts.items()) + "]"
-                          if opts else "")
-    lines = [f"model {model}, converged {conv}, {elapsed:.0f} s",
-             f"  {'':20s} {'median':>10s}  {'90 % interval':>23s}  {'truth':>10s}  unit"]
-    for name in ("impact_time", "age", "delta", "tau_c0", "initial_temperature", "A_alpha25",
-                 "grain_diameter"):
-        e = s["parameters"].get(name) or {}
-        if e.get("median") is None:
-            continue
-        flag = " (prior-dominated)" if e.get("prior_dominated") else ""
-        tv = t.get(name)
-        tv_s = f"{tv:10.4g}" if isinstance(tv, float) else f"{'':10s}"
-        lines.append(f"  {name:20s} {e['median']:10.4g}  [{e['q05']:10.4g}, {e['q95']:10.4g}]"
-                     f"  {tv_s}  {e['unit']}{flag}")
-    if s.get("multimodal"):
-        lines.append("  the impact time is multimodal:")
-        for m in s["modes"]:
-            if m.get("probability"):
-                lines.append(f"    p = {m['probability']:.3f}: impact "
-                             f"{m['impact_time_median']:.4g} [{m['impact_time_q05']:.4g}, "
-                             f"{m['impact_time_q95']:.4g}] {s['time_unit']}")
-    for w in s["convergence"]["warnings"]:
-        lines.append(f"  warning: {w}")
+    lines = summary_lines(result, truth=truth.to_dict(), elapsed=elapsed)
     if args.quick:
         lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check)")
     lines.append(f"results in {out}/: summary.json, posterior.nc, truth.json, scene.toml, "

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
+from typing import Any
 
 from ..validation import InputError
 
@@ -31,6 +33,64 @@ def check_results_dir(out: Path, *, overwrite: bool) -> None:
     if existing and not overwrite:
         raise InputError(f"{out} already holds results ({', '.join(existing)}); use --force to "
                          "overwrite or another --out")
+
+
+#: Rows of the results table, in order.
+TABLE_ROWS: tuple[str, ...] = ("impact_time", "age", "delta", "tau_c0", "initial_temperature",
+                               "A_alpha25", "grain_diameter")
+
+
+def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
+                  elapsed: float | None = None) -> list[str]:
+    """The results table that ``fit`` and ``demo`` print, one layout for both.
+
+    A header line (model with its options, seed, convergence, time), one row per quantity
+    (median, 90 % interval, the injected value when ``truth`` is given, unit, flags), a row
+    saying why a quantity is not available, the goodness of fit, the modes of a multimodal
+    fit, and every warning of ``summary.json["warnings"]`` on its own line beginning
+    ``warning:``.
+    """
+    s = result.summary()
+    opts = json.loads(result.data.attrs.get("model_options", "{}") or "{}")
+    model = s["model"] + ("[" + ", ".join(f"{k}={v}" for k, v in opts.items()) + "]"
+                          if opts else "")
+    head = f"model {model}, seed {s['seed']}, converged {s['convergence']['converged']}"
+    if elapsed is not None:
+        head += f", {elapsed:.0f} s"
+    truth_col = f"  {'truth':>10s}" if truth is not None else ""
+    lines = [head, f"  {'':20s} {'median':>10s}  {'90 % interval':>24s}{truth_col}  unit"]
+    for name in TABLE_ROWS:
+        e = s["parameters"].get(name)
+        if not e:
+            continue
+        if e.get("median") is None:
+            lines.append(f"  {name:20s} {e.get('note') or 'not available'}")
+            continue
+        flags = [f for f, on in (("prior-dominated", e.get("prior_dominated")),
+                                 (f"at the {e.get('prior_edge')} prior bound",
+                                  e.get("prior_edge"))) if on]
+        flag = f" ({', '.join(flags)})" if flags else ""
+        tv = (truth or {}).get(name)
+        tv_s = (f"  {tv:10.4g}" if isinstance(tv, float) else f"  {'':10s}") if truth_col else ""
+        lines.append(f"  {name:20s} {e['median']:10.4g}  [{e['q05']:10.4g}, {e['q95']:10.4g}]"
+                     f"{tv_s}  {e['unit']}{flag}")
+    gof = s.get("goodness_of_fit") or {}
+    if gof.get("chi2") is not None:
+        p = gof.get("p_value")
+        lines.append(f"  goodness of fit: chi2 = {gof['chi2']:.4g} for {gof['dof']} degrees of "
+                     f"freedom, p = {p:.3g}" if p is not None else
+                     f"  goodness of fit: chi2 = {gof['chi2']:.4g} ({gof['dof']} degrees of "
+                     "freedom: no p-value)")
+    if s.get("multimodal"):
+        lines.append("  the impact time is multimodal:")
+        for m in s["modes"]:
+            if m.get("probability"):
+                lines.append(f"    p = {m['probability']:.3f}: impact "
+                             f"{m['impact_time_median']:.4g} [{m['impact_time_q05']:.4g}, "
+                             f"{m['impact_time_q95']:.4g}] {s['time_unit']}")
+    warnings = s.get("warnings", s["convergence"]["warnings"])
+    lines += [f"warning: {w}" for w in warnings]
+    return lines
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -83,24 +143,7 @@ def run(args: argparse.Namespace) -> int:
     result = fit(args.scene, seed=args.seed, checkpoint=checkpoint, resume=args.resume,
                  progress=False if args.no_progress else None)
     result.save(out, force=True)
-    s = result.summary()
-    p = s["parameters"]
-    lines = [f"model {s['model']}, seed {s['seed']}, converged {s['convergence']['converged']}"]
-    for name in ("impact_time", "age", "delta", "tau_c0", "initial_temperature", "A_alpha25",
-                 "grain_diameter"):
-        e = p.get(name)
-        if e and e.get("median") is not None:
-            flag = " (prior-dominated)" if e.get("prior_dominated") else ""
-            lines.append(f"  {name:20s} {e['median']:.5g}  [{e['q05']:.5g}, {e['q95']:.5g}] "
-                         f"{e['unit']}{flag}")
-    if s.get("multimodal"):
-        lines.append("  impact time is multimodal:")
-        for m in s["modes"]:
-            if m.get("probability"):
-                lines.append(f"    p={m['probability']:.3f}  impact {m['impact_time_median']:.5g}"
-                             f" [{m['impact_time_q05']:.5g}, {m['impact_time_q95']:.5g}]")
-    for w in s["convergence"]["warnings"]:
-        lines.append(f"  warning: {w}")
+    lines = summary_lines(result)
     lines.append(f"results in {out}/ (summary.json, posterior.nc, figures)")
     print("\n".join(lines))
     return 0
