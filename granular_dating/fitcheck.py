@@ -207,8 +207,9 @@ def misfit_warning(gof: dict[str, Any], time_unit: str) -> str | None:
         return None
     worst = max(gof["per_observable"].items(), key=lambda kv: kv[1]["max_abs_pull"])
     name, w = worst
+    shown = f"p = {p:.2g}" if p > 0 else "p < 1e-300"
     return (f"misfit: chi2 = {gof['chi2']:.4g} for {gof['dof']} degrees of freedom "
-            f"(p = {p:.2g} < {MISFIT_P:g}): the model cannot make these data, so the posterior "
+            f"({shown} < {MISFIT_P:g}): the model cannot make these data, so the posterior "
             f"is not to be trusted; worst residual {name} at t = {w['time_of_max_pull']:.6g} "
             f"{time_unit} ({w['max_abs_pull']:.3g} sigma)")
 

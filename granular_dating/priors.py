@@ -26,7 +26,7 @@ import astropy.units as u
 import numpy as np
 from scipy import special
 
-from .validation import InputError, as_quantity, as_unit
+from .validation import InputError, as_quantity, as_unit, conversion_error
 
 if TYPE_CHECKING:
     from .observations import Observations
@@ -156,8 +156,7 @@ class Prior(ABC):
         try:
             factor = float(self.unit.to(unit))
         except u.UnitConversionError:
-            raise InputError(f"prior {self.name}: unit {self.unit} does not convert to "
-                             f"{unit}") from None
+            raise conversion_error(f"prior {self.name}", self.unit, unit) from None
         params = {k: v * factor for k, v in self._params().items()}
         return replace(self, unit=unit, **params)
 
@@ -429,8 +428,7 @@ def from_spec(name: str, spec: Any, *, unit: Any = None, where: str = "") -> Pri
             try:
                 x = float(q.to_value(target))
             except u.UnitConversionError:
-                raise InputError(f"{where}.{key}: unit {q.unit} does not convert to "
-                                 f"{target} ({spec[key]!r})") from None
+                raise conversion_error(f"{where}.{key}", q.unit, target) from None
         if not math.isfinite(x):
             raise InputError(f"{where}.{key}: must be finite, got {spec[key]!r}")
         values[key] = x

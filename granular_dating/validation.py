@@ -149,6 +149,12 @@ def _hint(unit: Any, target: Any) -> str:
     return ""
 
 
+def conversion_error(name: str, unit: Any, target: Any) -> InputError:
+    """The one message for a value whose unit does not convert to ``target``."""
+    return InputError(f"{name}: unit {unit} does not convert to {target} (need a unit of "
+                      f"{unit_kind(target)}){_hint(unit, target)}")
+
+
 def as_unit(name: str, value: Any, physical: Any) -> Any:
     """``value`` (a unit string or astropy unit) as a unit that converts to ``physical``.
 
@@ -178,8 +184,7 @@ def as_unit(name: str, value: Any, physical: Any) -> Any:
         return unit
     physical = u.Unit(physical)
     if not unit.is_equivalent(physical):
-        raise InputError(f"{name}: unit {unit} does not convert to {physical} (need a unit of "
-                         f"{unit_kind(physical)}){_hint(unit, physical)}")
+        raise conversion_error(name, unit, physical)
     return unit
 
 
@@ -238,8 +243,7 @@ def as_quantity(
     try:
         q = value.to(target)
     except u.UnitConversionError:
-        raise InputError(f"{name}: unit {value.unit} does not convert to {target} (need a "
-                         f"unit of {unit_kind(target)}){_hint(value.unit, target)}") from None
+        raise conversion_error(name, value.unit, target) from None
     shown = repr(raw) if isinstance(raw, str) else str(q)
     if scalar and q.ndim:
         raise InputError(f"{name}: must be a single quantity, got {shown}")
@@ -263,8 +267,7 @@ def to_plain(name: str, value: Any, unit: Any) -> np.ndarray:
         try:
             return np.asarray(value.to_value(u.Unit(unit)), dtype=float)
         except u.UnitConversionError:
-            raise InputError(f"{name}: unit {value.unit} does not convert to {unit} (need a "
-                             f"unit of {unit_kind(unit)}){_hint(value.unit, unit)}") from None
+            raise conversion_error(name, value.unit, unit) from None
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -284,4 +287,5 @@ def as_temperature(name: str, value: Any) -> Any:
 
 
 __all__ = ["InputError", "as_quantity", "as_unit", "as_temperature", "to_plain", "unit_kind",
+           "conversion_error",
            "number_to_float", "check_scalar", "check_array", "check_choice", "describe_range"]
