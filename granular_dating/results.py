@@ -1,7 +1,8 @@
 """The result of a dating fit: an arviz DataTree, ``summary.json`` and minimal figures.
 
 :func:`build_result` turns the sampler's output (:class:`granular_dating.sampling.FitRun`) into a
-:class:`Result`:
+:class:`Result` through :class:`ResultConverter` (one method per DataTree group, one for the
+summary):
 
 * ``posterior``: the sampled parameters (``impact_time``, ``delta``, ``tau_c0``, and
   ``initial_temperature`` when sampled) and the derived ``age``, ``tau_0``, ``A_alpha25`` (when
@@ -16,9 +17,11 @@
 * ``posterior_predictive``: replicated ``a2`` and ``temperature`` (model plus noise) for up to
   ``MAX_PREDICTIVE`` posterior draws (a subset of the ``draw`` coordinate when there are more).
 
-``summary.json`` follows design.md: ``{"scene", "model", "parameters": {NAME: {"unit",
-"median", "q05", "q95", "r_hat", "ess_bulk", "prior_dominated", "width_ratio"}}, "modes",
-...}``.
+``summary.json`` (``docs/dating.md``): ``{"scene", "model", "model_info", "parameters": {NAME:
+{"unit", "median", "q05", "q95", "r_hat", "ess_bulk", "prior_dominated", "width_ratio",
+"prior_edge"}}, "modes", "multimodal", "convergence", "goodness_of_fit", "material", "cloud",
+"warnings", ...}``; ``warnings`` gathers every warning of the fit
+(:meth:`ResultConverter.warnings`).
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ MAX_PREDICTIVE: int = 4000
 #: interval (in log for positive quantities) is reported as prior-dominated.
 PRIOR_DOMINATED_RATIO: float = 0.5
 
-#: Quantities of summary.json, in order (design.md), then the extras.
+#: Quantities of summary.json, in order (docs/dating.md), then the extras.
 SUMMARY_PARAMETERS: tuple[str, ...] = (
     "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
     "age", "tau_0", "number_density",

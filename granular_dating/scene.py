@@ -23,8 +23,11 @@ and an :class:`~granular_dating.validation.InputError` says so.
 Validity rules (:class:`ValidityWarning` unless stated):
 
 * ``eta >= 0.49``: not a gas - :class:`InputError`;
+* ``delta`` above :data:`DELTA_VALID_MAX` (0.3, where no kinetic model is valid): warning at
+  construction, naming the range;
 * ``delta`` outside the range where the chosen model was validated
-  (``MODELS[model].valid_delta``): warning naming the model and its stated error;
+  (``MODELS[model].valid_delta``): warning in :meth:`Cloud.predict` naming the model and its
+  stated error;
 * the 99th percentile of the collision-weighted normal impact speed (a Rayleigh
   distribution of scale ``sqrt(2 T)``: ``3.035 sqrt(2 T)``) above the material's
   ``yield_speed``, or the median (``1.177 sqrt(2 T)``) below its adhesion (sticking) speed:
