@@ -31,6 +31,7 @@ import logging
 import math
 import os
 import tempfile
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -445,6 +446,7 @@ class ResultConverter:
         """The arviz DataTree of every group, with ``unit``/``label`` attrs and the summary
         in the root attrs."""
         import arviz_base
+        import xarray as xr
 
         import granular_dating
 
@@ -465,11 +467,7 @@ class ResultConverter:
         dt["sample_stats"]["lp"].attrs.update(
             {"unit": "", "label": "log posterior (sampling variables)"})
         dt["sample_stats"]["mode"].attrs.update({"unit": "", "label": "mode index"})
-        pp = self.posterior_predictive()
-        pp = pp.assign_coords(chain=dt["posterior"]["chain"].values)
-        import xarray as xr
-
-        dt["posterior_predictive"] = xr.DataTree(pp)
+        dt["posterior_predictive"] = xr.DataTree(self.posterior_predictive())
         for name, node in self.mode_groups().items():
             dt[name] = node
         dt.attrs.update({
@@ -488,7 +486,7 @@ class ResultConverter:
     def parameters(self) -> dict[str, Any]:
         """summary.json ``parameters``: quantiles, R-hat, ESS, prior dominance, prior edge."""
         q, prior_q, units = self.q, self.prior_q, self.units
-        edges = self._edges()
+        edges = self._edges
         params: dict[str, Any] = {}
         for n in SUMMARY_PARAMETERS:
             entry: dict[str, Any] = {"unit": units[n], "label": LABELS[n]}
@@ -574,11 +572,13 @@ class ResultConverter:
             out.append(d)
         return out
 
+    @cached_property
+    def _gof(self) -> dict[str, Any]:
+        return fitcheck.goodness_of_fit(self.run.logpost, self._candidates())
+
     def goodness_of_fit(self) -> dict[str, Any]:
         """summary.json ``goodness_of_fit`` (:func:`granular_dating.fitcheck.goodness_of_fit`),
         from the best draws and the mode optima."""
-        if not hasattr(self, "_gof"):
-            self._gof = fitcheck.goodness_of_fit(self.run.logpost, self._candidates())
         return self._gof
 
     def _candidates(self) -> np.ndarray:
@@ -593,10 +593,9 @@ class ResultConverter:
         optima = [m.theta for m in run.modes if m.sampled]
         return np.concatenate([theta[best], np.atleast_2d(optima)]) if optima else theta[best]
 
+    @cached_property
     def _edges(self) -> dict[str, dict[str, float]]:
-        if not hasattr(self, "_edge_cache"):
-            self._edge_cache = fitcheck.prior_edges(self.run.logpost, self.q)
-        return self._edge_cache
+        return fitcheck.prior_edges(self.run.logpost, self.q)
 
     def warnings(self) -> list[str]:
         """Every warning of the fit, in one list: convergence (the sampler's), model choice,
@@ -610,7 +609,7 @@ class ResultConverter:
         msg = fitcheck.misfit_warning(gof, units["impact_time"])
         if msg:
             out.append(msg)
-        for name, edge in self._edges().items():
+        for name, edge in self._edges.items():
             out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
         out += fitcheck.validity_warnings(
             run.model, self.q, material=self.material, temperature_si=self._t0_si(),
