@@ -125,8 +125,8 @@ class Observations:
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
-        tu = _as_unit(self.time_unit, "time_unit", u.s, where)
-        Tu = _as_unit(self.temperature_unit, "temperature_unit", u.m**2 / u.s**2, where)
+        tu = as_unit(f"{where}time_unit", self.time_unit, u.s)
+        Tu = as_unit(f"{where}temperature_unit", self.temperature_unit, u.m**2 / u.s**2)
         object.__setattr__(self, "time_unit", tu)
         object.__setattr__(self, "temperature_unit", Tu)
         t = _float_vector(self.time, tu, "time", where)
@@ -229,11 +229,6 @@ class Observations:
                 f"T in {self.temperature_unit}, source={self.source!r})")
 
 
-def _as_unit(value: Any, name: str, physical: u.UnitBase, where: str) -> u.UnitBase:
-    """Parse ``value`` as a unit that converts to ``physical`` (:func:`validation.as_unit`)."""
-    return as_unit(f"{where}{name}", value, physical)
-
-
 def _float_vector(value: Any, unit: u.UnitBase, name: str, where: str) -> np.ndarray:
     """A new 1-D float array in ``unit`` from a Quantity or numbers."""
     arr = np.array(to_plain(f"{where}{name}", value, unit), dtype=float)
@@ -285,8 +280,8 @@ def read_csv(
     """
     path = Path(path)
     src = str(path)
-    tu = _as_unit(time_unit, "time_unit", u.s, f"{src}: ")
-    Tu = _as_unit(temperature_unit, "temperature_unit", u.m**2 / u.s**2, f"{src}: ")
+    tu = as_unit(f"{src}: time_unit", time_unit, u.s)
+    Tu = as_unit(f"{src}: temperature_unit", temperature_unit, u.m**2 / u.s**2)
     text = read_text(path, max_bytes=MAX_CSV_BYTES, src=src, what="an observations file")
     if "\x00" in text:
         line = text[: text.index("\x00")].count("\n") + 1
@@ -723,10 +718,10 @@ def from_samples(
     """
     where = f"{source}: " if source else ""
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
-    tu = _as_unit(time_unit, "time_unit", u.s, where)
-    vu = _as_unit(velocity_unit, "velocity_unit", u.m / u.s, where)
-    Tu = _as_unit(vu**2 if temperature_unit is None else temperature_unit, "temperature_unit",
-                  u.m**2 / u.s**2, where)
+    tu = as_unit(f"{where}time_unit", time_unit, u.s)
+    vu = as_unit(f"{where}velocity_unit", velocity_unit, u.m / u.s)
+    Tu = as_unit(f"{where}temperature_unit",
+                 vu**2 if temperature_unit is None else temperature_unit, u.m**2 / u.s**2)
     t = to_plain(f"{where}times", times, tu)
     if t.ndim != 1 or t.size == 0:
         raise InputError(f"{where}times must be a non-empty 1-D array")

@@ -527,7 +527,7 @@ class ResultConverter:
                 entry["note"] = "fixed input (no number_density_err given)"
             if n == "grain_diameter" and finite.size < x.size:
                 entry["undefined_fraction"] = 1 - finite.size / x.size
-                entry["note"] = _NO_GAS_NOTE
+                entry["note"] = _no_gas_note(finite.size == 0)
             params[n] = entry
         return params
 
@@ -617,9 +617,11 @@ class ResultConverter:
         gd = self.q.get("grain_diameter")
         if gd is not None:
             bad = float(np.mean(~np.isfinite(np.asarray(gd, dtype=float))))
-            if bad > 0:
+            if bad == 1:
+                out.append(f"grain size: {_no_gas_note(True)}")
+            elif bad > 0:
                 out.append(f"grain size: {100 * bad:.3g} % of the draws have no grain "
-                           f"diameter: {_NO_GAS_NOTE}")
+                           f"diameter: {_no_gas_note(False)}")
         return list(dict.fromkeys(out))
 
     def _t0_si(self) -> float | None:
@@ -688,10 +690,13 @@ class ResultConverter:
         return Result(self.to_datatree(), summary)
 
 
-#: Why a draw has no grain diameter.
-_NO_GAS_NOTE = ("no gas of grains fits tau_c0, T0 and the number density there (the "
-                "packing fraction would be >= 0.49: tau_c0 is too short for this n and T0); "
-                "the quantiles are over the other draws")
+def _no_gas_note(everywhere: bool) -> str:
+    """Why draws have no grain diameter (at every draw, or at some)."""
+    why = ("no gas of grains fits tau_c0, T0 and the number density (the packing fraction "
+           "would be >= 0.49: tau_c0 is too short for this n and T0)")
+    if everywhere:
+        return f"not available at any draw: {why}"
+    return f"{why} at these draws; the quantiles are over the other draws"
 
 
 def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: float | None,

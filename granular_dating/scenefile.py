@@ -234,10 +234,6 @@ def _cloud(value: Any, src: str
     return cloud, n, n_err
 
 
-def _unit(value: Any, physical: u.UnitBase, where: str) -> u.UnitBase:
-    return as_unit(where, value, physical)
-
-
 def _observations(value: Any, scene: Path) -> Observations:
     src = str(scene)
     if value is None:
@@ -251,9 +247,9 @@ def _observations(value: Any, scene: Path) -> Observations:
         raise InputError(f"{where}: give exactly one of 'file' (CSV) and 'samples' (npz)")
     if "time_unit" not in obs:
         raise InputError(f"{where}: missing key 'time_unit' (e.g. \"yr\")")
-    tu = _unit(obs["time_unit"], u.s, f"{where} time_unit")
-    Tu = _unit(obs.get("temperature_unit", "m2 / s2"), u.m**2 / u.s**2,
-               f"{where} temperature_unit")
+    tu = as_unit(f"{where} time_unit", obs["time_unit"], u.s)
+    Tu = as_unit(f"{where} temperature_unit", obs.get("temperature_unit", "m2 / s2"),
+                 u.m**2 / u.s**2)
     key = "file" if has_file else "samples"
     rel = obs[key]
     if not isinstance(rel, str) or not rel:
@@ -274,7 +270,7 @@ def _observations(value: Any, scene: Path) -> Observations:
         return read_csv(data, time_unit=tu, temperature_unit=Tu)
     if "velocity_unit" not in obs:
         raise InputError(f"{where}: missing key 'velocity_unit' (needed with 'samples')")
-    vu = _unit(obs["velocity_unit"], u.m / u.s, f"{where} velocity_unit")
+    vu = as_unit(f"{where} velocity_unit", obs["velocity_unit"], u.m / u.s)
     kind = obs.get("kind", "3d")
     if kind not in SAMPLE_KINDS:
         raise InputError(f"{where} kind: must be one of {', '.join(map(repr, SAMPLE_KINDS))}, "
