@@ -86,6 +86,11 @@ def test_demo_quick_end_to_end_and_refuses_to_overwrite(tmp_path, capsys):
     for name in ("impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25",
                  "grain_diameter", "age"):
         assert s["parameters"][name]["median"] is not None, name
+    # the scene's material is recorded; the fit checks itself; each warning is printed
+    assert s["material"]["name"] == "water_ice"
+    assert s["goodness_of_fit"]["p_value"] > 1e-3
+    assert sum(ln.startswith("warning: ") for ln in text.splitlines()) == len(s["warnings"])
+    assert "goodness of fit: chi2 = " in text
     assert main(["demo", "--out", str(out), "--quick"]) == 1
     err = capsys.readouterr().err
     assert "--force" in err and err.strip().count("\n") == 0
