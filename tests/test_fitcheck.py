@@ -280,3 +280,27 @@ def _write(tmp_path, text):
     p = tmp_path / "s.toml"
     p.write_text(text)
     return p
+
+
+def test_a_material_without_A_is_checked_as_far_as_it_goes(tmp_path):
+    """forsterite has no dissipative constant: no Cloud (no delta), but the packing fraction
+    and the impact speeds (here below its sticking speed) are still checked."""
+    sc = _scene_config(tmp_path, '[material]\npreset = "forsterite"\n[cloud]\n'
+                       'number_density = "1 m-3"\ngrain_radius = "1 mm"\n'
+                       'velocity_dispersion = "1 um / s"\n')
+    assert "delta" not in sc.cloud and sc.cloud["packing_fraction"] > 0
+    assert len(sc.warnings) == 1 and "below the forsterite sticking speed" in sc.warnings[0]
+
+
+@pytest.mark.slow
+def test_p_values_of_whole_fits_are_uniform():
+    """The whole pipeline (best draws + polish): 40 fits of data drawn from the model."""
+    obs, priors, truth = small_delta_case()
+    t = np.asarray(obs.time)
+    st = dict(FAST, max_steps=400, check_every=200, n_prior_draws=200, n_starts=3)
+    p = []
+    for i in range(40):
+        o = simulate(truth, t, a2_err=4e-4, t_rel_err=0.01, rng=np.random.default_rng(500 + i))
+        p.append(fit(o, priors, model="linear", seed=i, sampler=st)
+                 .summary()["goodness_of_fit"]["p_value"])
+    assert stats.kstest(p, "uniform").pvalue > 1e-3
