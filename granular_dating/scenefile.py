@@ -41,13 +41,10 @@ TOP_LEVEL: tuple[str, ...] = (
     "name", "description", "material", "cloud", "observations", "priors", "model", "sampler",
 )
 
-#: Keys of ``[cloud]`` the fit uses.
-CLOUD_KEYS: tuple[str, ...] = ("number_density", "number_density_err")
-#: Descriptive keys of ``[cloud]`` (the packaged scenes carry them, docs/scenes.md): not used
-#: by the fit, which infers what they describe, but checked like a
+#: ``[cloud]`` keys and units: :data:`granular_dating.scene.CLOUD_QUANTITIES`.  The fit uses
+#: ``number_density`` (and its error); the others (the packaged scenes carry them,
+#: docs/scenes.md) describe what the fit infers, and are checked like a
 #: :class:`granular_dating.Cloud` (units, validity warnings) and recorded in the summary.
-CLOUD_DESCRIPTIVE_KEYS: dict[str, str] = {
-    k: v for k, v in CLOUD_QUANTITIES.items() if k not in CLOUD_KEYS}
 
 #: Keys of ``[observations]``.
 OBSERVATION_KEYS: tuple[str, ...] = (
