@@ -200,6 +200,11 @@ def goodness_of_fit(logpost: LogPosterior, candidates: np.ndarray) -> dict[str, 
     }
 
 
+def format_p(p: float) -> str:
+    """``"p = 0.57"``, or ``"p < 1e-300"`` where the float underflows."""
+    return f"p = {p:.2g}" if p > 0 else "p < 1e-300"
+
+
 def misfit_warning(gof: dict[str, Any], time_unit: str) -> str | None:
     """The warning for ``p_value < MISFIT_P``, naming the worst residual; else None."""
     p = gof.get("p_value")
@@ -207,11 +212,10 @@ def misfit_warning(gof: dict[str, Any], time_unit: str) -> str | None:
         return None
     worst = max(gof["per_observable"].items(), key=lambda kv: kv[1]["max_abs_pull"])
     name, w = worst
-    shown = f"p = {p:.2g}" if p > 0 else "p < 1e-300"
     return (f"misfit: chi2 = {gof['chi2']:.4g} for {gof['dof']} degrees of freedom "
-            f"({shown} < {MISFIT_P:g}): the model cannot make these data, so the posterior "
-            f"is not to be trusted; worst residual {name} at t = {w['time_of_max_pull']:.6g} "
-            f"{time_unit} ({w['max_abs_pull']:.3g} sigma)")
+            f"({format_p(p)}, below {MISFIT_P:g}): the model cannot make these data, so the "
+            f"posterior is not to be trusted; worst residual {name} at t = "
+            f"{w['time_of_max_pull']:.6g} {time_unit} ({w['max_abs_pull']:.3g} sigma)")
 
 
 # --------------------------------------------------------------------------------------
@@ -320,5 +324,5 @@ def validity_warnings(model: str, draws: dict[str, np.ndarray], *,
 
 
 __all__ = ["goodness_of_fit", "best_fit", "whitened_residuals", "misfit_warning",
-           "prior_edges", "prior_edge_warning", "edge_fraction", "validity_warnings",
+           "format_p", "prior_edges", "prior_edge_warning", "edge_fraction", "validity_warnings",
            "MISFIT_P", "EDGE_FRACTION", "EDGE_BAND"]

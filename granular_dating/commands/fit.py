@@ -50,6 +50,8 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
     fit, and every warning of ``summary.json["warnings"]`` on its own line beginning
     ``warning:``.
     """
+    from ..fitcheck import format_p  # scipy and astropy: not for ``--help``
+
     s = result.summary()
     opts = json.loads(result.data.attrs.get("model_options", "{}") or "{}")
     model = s["model"] + ("[" + ", ".join(f"{k}={v}" for k, v in opts.items()) + "]"
@@ -78,7 +80,7 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
     if gof.get("chi2") is not None:
         p = gof.get("p_value")
         lines.append(f"  goodness of fit: chi2 = {gof['chi2']:.4g} for {gof['dof']} degrees of "
-                     f"freedom, p = {p:.3g}" if p is not None else
+                     f"freedom, {format_p(p)}" if p is not None else
                      f"  goodness of fit: chi2 = {gof['chi2']:.4g} ({gof['dof']} degrees of "
                      "freedom: no p-value)")
     if s.get("multimodal"):
