@@ -304,3 +304,16 @@ def test_p_values_of_whole_fits_are_uniform():
         p.append(fit(o, priors, model="linear", seed=i, sampler=st)
                  .summary()["goodness_of_fit"]["p_value"])
     assert stats.kstest(p, "uniform").pvalue > 1e-3
+
+
+def test_one_scene_reader(tmp_path):
+    """scene.load_scene is the deprecated name of textfile.read_scene_table, which both the
+    scene files and the packaged clouds read through (one size limit)."""
+    from granular_dating import scene, textfile
+
+    p = _write(tmp_path, '[material]\npreset = "glass"\n')
+    with pytest.warns(DeprecationWarning, match="read_scene_table"):
+        assert scene.load_scene(p) == textfile.read_scene_table(p) == {
+            "material": {"preset": "glass"}}
+    assert scene.MAX_TOML_BYTES is textfile.MAX_TOML_BYTES
+    assert not hasattr(scenefile, "MAX_TOML_BYTES")
