@@ -125,7 +125,7 @@ _KINDS: tuple[tuple[str, str], ...] = (
     ("s", "time"),
     ("m", "length"),
     ("m / s", "velocity"),
-    ("m2 / s2", "temperature per unit mass (a velocity squared, e.g. m2 / s2)"),
+    ("m2 / s2", "temperature per unit mass, i.e. velocity squared"),
     ("m-3", "number density"),
 )
 
@@ -279,8 +279,7 @@ def as_temperature(name: str, value: Any) -> Any:
     1-D velocity dispersion ``sigma`` in velocity units (then ``T = sigma^2``)."""
     u = _units()
     if isinstance(value, str):
-        value = as_quantity(name, value, u.dimensionless_unscaled, positive=None,
-                            convert=False)
+        value = as_quantity(name, value, "m2 / s2", positive=None, convert=False)
     if isinstance(value, u.Quantity) and value.unit.is_equivalent(u.m / u.s):
         return as_quantity(name, value, "m / s") ** 2
     return as_quantity(name, value, "m2 / s2")
