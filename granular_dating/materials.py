@@ -46,7 +46,7 @@ logger = logging.getLogger(__name__)
 
 
 def _u():
-    from astropy import units as u
+    from astropy import units as u  # deferred: astropy.units, ~0.8 s
 
     return u
 

@@ -35,10 +35,12 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+import astropy.units as u
 import numpy as np
 
-from . import derived, fitcheck
+from . import __version__, derived, fitcheck
 from .checkpoint import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from .scene import grain_diameter_from_tau
 from .validation import InputError
 
 log = logging.getLogger(__name__)
@@ -86,8 +88,6 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
     Times are in ``time_unit``, temperatures in ``temperature_unit``, ``A_alpha25`` in
     (s/m)^(1/5), ``grain_diameter`` in m, ``number_density`` in m^-3.
     """
-    import astropy.units as u
-
     par = space.to_physical(theta)
     out = dict(par)
     out["age"] = derived.age(par["impact_time"], last_epoch)
@@ -109,15 +109,11 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
 def _grain_diameter(tau_s: np.ndarray, t0_si: np.ndarray, n: np.ndarray) -> np.ndarray:
     """The inverse map of :func:`granular_dating.scene.grain_diameter_from_tau`, NaN where no
     gas grain fits (prior draws can be anywhere)."""
-    from .scene import grain_diameter_from_tau
-
     return np.asarray(grain_diameter_from_tau(tau_s, t0_si, n, invalid="nan"), dtype=float)
 
 
 def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
     """Unit strings (astropy-parseable) of every quantity."""
-    import astropy.units as u
-
     tu = u.Unit(time_unit).to_string()
     Tu = u.Unit(temperature_unit).to_string()
     return {
@@ -200,7 +196,7 @@ class Result:
     @classmethod
     def load(cls, out_dir: str | os.PathLike[str]) -> Result:
         """Read a saved result back."""
-        import xarray as xr
+        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
 
         out = Path(out_dir)
         data = xr.open_datatree(out / "posterior.nc", engine="h5netcdf").load()
@@ -271,7 +267,7 @@ def _mixture(chains: list[np.ndarray], lps: list[np.ndarray], weights: np.ndarra
 
 
 def _rhat_ess(x: np.ndarray) -> tuple[float, float]:
-    import arviz_stats
+    import arviz_stats  # deferred: arviz_stats, ~2 s, only when a result is built
 
     x = np.asarray(x, dtype=float)
     if x.shape[1] < 4 or not np.all(np.isfinite(x)):
@@ -406,7 +402,7 @@ class ResultConverter:
     def posterior_predictive(self) -> Any:
         """Replicated data (model + noise) for up to :data:`MAX_PREDICTIVE` draws
         (xarray Dataset over ``chain``, ``draw`` (a subset), ``epoch``)."""
-        import xarray as xr
+        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
 
         pp = self._replicates()
         coords = {"chain": np.arange(self.theta.shape[0]), "draw": pp["draw"],
@@ -426,7 +422,7 @@ class ResultConverter:
 
     def mode_groups(self) -> dict[str, Any]:
         """``mode_k``: each sampled mode's own chains, for a multimodal fit (else empty)."""
-        import xarray as xr
+        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
 
         if len(self.run.chains) < 2:
             return {}
@@ -445,10 +441,8 @@ class ResultConverter:
     def to_datatree(self) -> Any:
         """The arviz DataTree of every group, with ``unit``/``label`` attrs and the summary
         in the root attrs."""
-        import arviz_base
-        import xarray as xr
-
-        import granular_dating
+        import arviz_base  # deferred: arviz_base, ~1.5 s, only when a result is built
+        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
 
         run, units = self.run, self.units
         summary = self.summary()
@@ -478,7 +472,7 @@ class ResultConverter:
             "temperature_unit": units["initial_temperature"],
             "model_options": json.dumps(run.logpost.model_options),
             "summary_json": json.dumps(summary),
-            "granular_dating_version": granular_dating.__version__,
+            "granular_dating_version": __version__,
         })
         return dt
 
@@ -625,8 +619,6 @@ class ResultConverter:
         return list(dict.fromkeys(out))
 
     def _t0_si(self) -> float | None:
-        import astropy.units as u
-
         t0 = self.q.get("initial_temperature")
         if t0 is None:
             return None
@@ -634,8 +626,6 @@ class ResultConverter:
         return float(np.median(t0)) * f
 
     def _coldest_si(self) -> float | None:
-        import astropy.units as u
-
         d = self.data
         if not np.any(d.has_temperature):
             return None
@@ -646,8 +636,6 @@ class ResultConverter:
         """The dict written as ``summary.json`` (design in the module docstring)."""
         if self._summary is not None:
             return self._summary
-        import granular_dating
-
         run, space, units = self.run, self.space, self.units
         modes_out = self.modes()
         significant = sum(1 for m in modes_out if (m.get("probability") or 0) >= 0.01)
@@ -675,7 +663,7 @@ class ResultConverter:
             "last_epoch": self.last,
             "sampled_parameters": list(space.names),
             "priors": {k: p.to_dict() for k, p in self.priors.items()},
-            "version": granular_dating.__version__,
+            "version": __version__,
             "goodness_of_fit": self.goodness_of_fit(),
             "material": self.scene_record.get("material"),
             "cloud": self.scene_record.get("cloud"),
@@ -759,7 +747,7 @@ def _posterior_predictive(run: Any, theta: np.ndarray, rng: np.random.Generator
 def write_figures(result: Result, out_dir: str | os.PathLike[str], *, n_curves: int = 300,
                   seed: int = 0, truths: dict[str, float] | None = None) -> list[Path]:
     """Every figure of the result (:func:`granular_dating.plots.write_all`) into ``out_dir``."""
-    from .plots import write_all
+    from .plots import write_all  # deferred: matplotlib, ~1.5 s, only for figures
 
     return write_all(result, out_dir, truths=truths, n_curves=n_curves, seed=seed)
 

@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from .constants import q0
+from .kinetics import MODELS, evolve
 from .materials import PRESETS, Material
 from .materials import get as get_material
 from .textfile import MAX_TOML_BYTES, read_scene_table
@@ -183,7 +184,7 @@ def invert(delta: Any, tau_c0: Any, T0: Any, number_density: Any) -> tuple[Any, 
     (Quantity, Quantity)
         ``A alpha^(2/5)`` in (s/m)^(1/5) and the grain diameter ``sigma`` in m.
     """
-    from astropy import units as u
+    from astropy import units as u  # deferred: astropy.units, ~0.8 s
 
     d = check_array("delta", delta, low=0.0, low_inclusive=False)
     tau = as_quantity("tau_c0", tau_c0, "s").value
@@ -359,7 +360,7 @@ class Cloud:
     @property
     def packing_fraction(self):
         """``eta = pi n sigma^3 / 6`` (dimensionless Quantity)."""
-        from astropy import units as u
+        from astropy import units as u  # deferred: astropy.units, ~0.8 s
 
         return (math.pi * self.number_density * self.grain_diameter**3 / 6).to(u.one)
 
@@ -420,8 +421,6 @@ class Cloud:
 
     def check_model(self, model: str) -> str | None:
         """Warn if ``delta`` is outside the range where ``model`` was validated."""
-        from .kinetics import MODELS
-
         spec = MODELS[check_choice("model", model, tuple(MODELS))]
         lo, hi = getattr(spec, "valid_delta", _DEFAULT_VALID_DELTA)
         note = getattr(spec, "error_note", "") or "error not stated"
@@ -454,9 +453,7 @@ class Cloud:
         (Quantity, Quantity)
             ``a2`` (dimensionless) and ``T`` per unit mass (m2/s2), shaped like the times.
         """
-        from astropy import units as u
-
-        from .kinetics import evolve
+        from astropy import units as u  # deferred: astropy.units, ~0.8 s
 
         t = as_quantity("times_since_impact", times_since_impact, "s", positive=False)
         self.check_model(model)
@@ -486,7 +483,7 @@ class Cloud:
 
 
 def _u() -> Any:
-    from astropy import units as u
+    from astropy import units as u  # deferred: astropy.units, ~0.8 s
 
     return u
 

@@ -46,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from .. import demo
+    from .. import demo  # deferred: the sampler, seconds; not for --help
 
     out = Path(args.out)
     check_results_dir(out, overwrite=args.force)

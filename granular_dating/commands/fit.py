@@ -50,7 +50,7 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
     fit, and every warning of ``summary.json["warnings"]`` on its own line beginning
     ``warning:``.
     """
-    from ..fitcheck import format_p  # scipy and astropy: not for ``--help``
+    from ..fitcheck import format_p  # deferred: scipy, astropy, ~3 s; not for --help
 
     s = result.summary()
     opts = json.loads(result.data.attrs.get("model_options", "{}") or "{}")
@@ -125,7 +125,7 @@ def interrupt_hint(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..sampling import fit
+    from ..sampling import fit  # deferred: the sampler, seconds; not for --help
 
     out = Path(args.out)
     if args.resume and args.force:
