@@ -317,3 +317,27 @@ def test_one_scene_reader(tmp_path):
             "material": {"preset": "glass"}}
     assert scene.MAX_TOML_BYTES is textfile.MAX_TOML_BYTES
     assert not hasattr(scenefile, "MAX_TOML_BYTES")
+
+
+def test_whitened_residuals_are_the_likelihood():
+    """sum r^2 = -2 (ln L - const) at any point: raw-sample observations, whose (a2, T) pairs
+    carry a covariance, and observations with independent errors."""
+    from granular_dating.observations import from_samples, sample_velocities
+
+    rng = np.random.default_rng(7)
+    t = np.array([0.5, 1.0, 2.0, 4.0])
+    samples = [sample_velocities(3000, -0.01 * (i + 1), 2.0 / (1 + i), rng=rng)
+               for i in range(t.size)]
+    raw = from_samples(t, samples, time_unit="d", velocity_unit="m / s")
+    csv, priors, _ = small_delta_case()
+    assert raw.cov is not None and csv.cov is None
+    for o in (raw, csv):
+        lp = build_logpost(o, dict(priors), model="linear")[0]
+        theta = lp.space.from_physical({"impact_time": np.array([-0.3, -1.0]),
+                                        "delta": np.array([0.05, 0.1]),
+                                        "tau_c0": np.array([0.2, 0.5]),
+                                        "initial_temperature": np.array([3.0, 5.0])})
+        r = fitcheck.whitened_residuals(lp, theta)
+        loglike = lp.log_likelihood_physical(lp.space.to_physical(theta))
+        np.testing.assert_allclose(np.sum(r * r, axis=1),
+                                   -2 * (loglike - lp.data.gauss_terms.const), rtol=1e-10)
