@@ -5,7 +5,7 @@ Measures the compiled kernel only (compilation and the initial sample excluded; 
 CPU second of this process, so that other load on a shared machine does not count, and per
 wall second), for the
 constant and the exact (tabulated) restitution law, and prints one JSON line per case.
-Target (issue 3): >= 1e7 collisions/s on one core.
+Target: >= 1e7 collisions/s on one core.
 """
 
 from __future__ import annotations

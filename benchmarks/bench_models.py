@@ -1,4 +1,4 @@
-"""Time per evolve() call and its error, for every forward model (issue 2, issue 6).
+"""Time per evolve() call and its error, for every forward model.
 
 Usage::
 

@@ -9,7 +9,7 @@ Scene -> data -> fit -> plots:
 2. the data: the impact is 5.7 d (4.2 tau_c(0)) before the first epoch.  a2 falls to a
    minimum (-0.017 near 12 tau_c(0)) and relaxes back slowly, so its value at the first
    epoch (-0.0153) is reached twice: 4 tau_c(0) after the impact and again about
-   140 tau_c(0) after it (physics.md, "The age of a gas").  Four campaigns:
+   140 tau_c(0) after it (docs/theory.md, "The age of a gas").  Four campaigns:
    A. a2 alone, 6 epochs in 0.7 d: the slope is not measured -> two ages;
    B. the same epochs with the temperature (1 %): the cooling rate breaks the tie;
    C. a2 alone over a longer window, 17 epochs in 8 d: the fall of a2 breaks the tie;

@@ -63,7 +63,7 @@ PRIORS: dict[str, dict[str, Any]] = {
     "initial_temperature": {"dist": "loguniform", "low": "1 mm2 / s2", "high": "1e4 mm2 / s2"},
 }
 
-#: Sampler settings of the demo: the package's convergence criteria (issue 5), with a step
+#: Sampler settings of the demo: the package's convergence criteria, with a step
 #: cap that keeps the demo within its minute on 2 cores.
 SAMPLER: dict[str, Any] = {"nwalkers": 32, "max_steps": 12000}
 #: Reduced settings for ``--quick`` (tests): not converged, a smoke test of the pipeline.

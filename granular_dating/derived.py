@@ -1,10 +1,10 @@
 """Quantities derived from the sampled parameters of a dating fit (plain floats, vectorised).
 
 * ``age``: time from the impact to the last epoch, ``t_last - t_i`` (observer's time unit);
-* ``tau_0 = 5 tau_c(0) / (16 q0 delta)``: the slow time of the theory (physics.md; [BP01]
-  eq. tau0), same unit as ``tau_c(0)``;
+* ``tau_0 = 5 tau_c(0) / (16 q0 delta)``: the slow time of the theory ([BP01]
+  eq. (28)), same unit as ``tau_c(0)``;
 * ``A_alpha25 = delta / T0^(1/10)`` with ``T0`` per unit mass in m^2/s^2, unit (s/m)^(1/5)
-  (physics.md, "Objects": ``delta = A alpha^(2/5) T0^(1/10)``);
+  (docs/theory.md, "Objects and normalisation": ``delta = A alpha^(2/5) T0^(1/10)``);
 * the grain diameter comes from the inverse map of the scene module,
   :func:`granular_dating.scene.grain_diameter_from_tau` (Carnahan-Starling ``g2``, a gas only).
 """

@@ -8,7 +8,8 @@ lose normal relative velocity according to any restitution law ``eps(x)`` of
     x = delta * g_n^(1/5),        g_n = abs(g . e) in units of sqrt(T0),
 
 which equals ``delta' * (g_n / v0)^(1/5)`` with ``delta' = delta (2 u)^(1/10)`` and
-``v0 = sqrt(2 T)`` (physics.md; :func:`impact_parameter` states both forms).
+``v0 = sqrt(2 T)`` (docs/theory.md, "Objects and normalisation"; :func:`impact_parameter`
+states both forms).
 
 Units: velocities in ``sqrt(T0)`` (``T0`` the initial temperature per unit mass, so that the
 initial Maxwellian has unit variance per component), time in the initial mean collision time
@@ -281,7 +282,7 @@ def moments_from_power_sums(p: np.ndarray, n: int) -> tuple[float, float, float,
 
     ``u = <w^2>/3`` (T/T0 with velocities in sqrt(T0)); with ``c = w/v0``, ``v0^2 = 2T``:
     ``a2 = (4/15) <c^4> - 1 = (3/5) <w^4>/<w^2>^2 - 1`` and, from
-    ``<c^6> = (105/8)(1 + 3 a2 - a3)`` (Sonine S3 = L_3^(1/2), physics.md),
+    ``<c^6> = (105/8)(1 + 3 a2 - a3)`` (Sonine S3 = L_3^(1/2), docs/moments.md),
     ``a3 = 1 + 3 a2 - (8/105) <c^6> = 1 + 3 a2 - (9/35) <w^6>/<w^2>^3``.
     The errors are single-sample standard errors by the delta method (particles treated as
     independent, which the Kac process satisfies to O(1/N)).

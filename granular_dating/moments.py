@@ -6,8 +6,9 @@ For the scaled distribution ``f~ = phi(c) (1 + a2 S2(c^2) + a3 S3(c^2))`` with
 
     mu_p = -(1/2) Int dc1 dc2 de Theta(-c12.e) |c12.e| f~1 f~2 Delta(c1^p + c2^p)
 
-([BP01] eq. mupa2, extended by ``a3``).  In centre-of-mass / relative variables the Gaussian
-integrals over the centre-of-mass velocity and the tangential relative velocity are done
+([BP01], the unnumbered ``mu_p`` integral before eq. (24), extended by ``a3``).  In
+centre-of-mass / relative variables the Gaussian integrals over the centre-of-mass velocity
+and the tangential relative velocity are done
 exactly (``docs/moments.md``), which leaves
 
     mu_p = -sqrt(2 pi) sum_{n2,n3,j,k} c^{(p)}_{n2 n3 j k} a2^n2 a3^n3
@@ -308,9 +309,9 @@ def mu6(delta_prime: Any, a2: Any = 0.0, restitution: Restitution = "exact", a3:
 
 
 # ----------------------------------------------------------------------------- tables
-#: Rational factors of the [BP01] tables (eqs. mu2A, mu4A) as derived here (docs/moments.md):
+#: Rational factors of the [BP01] tables (eqs. (24), (25)) as derived here (docs/moments.md):
 #: A_1n, B_1n multiply omega0; A_2n, B_2n multiply omega1; A_0n, B_0n multiply sqrt(2 pi).
-#: Signs corrected (physics.md item 1).  B_21 and B_22 differ from the printed 149054/13750
+#: Signs corrected (docs/theory.md, item 1).  B_21 and B_22 differ from the printed 149054/13750
 #: and 348424/5500000 by 4e-7 and 1.3e-6 (relative); the values here follow from the
 #: collision integral (tests/test_moments.py checks them by quadrature).
 _TABLE_FACTORS: dict[str, tuple[tuple[Fraction, ...], ...]] = {
@@ -328,7 +329,7 @@ _TABLE_FACTORS: dict[str, tuple[tuple[Fraction, ...], ...]] = {
 
 
 def sonine2_tables() -> dict[str, np.ndarray]:
-    """The coefficient tables ``A_kn``, ``B_kn`` of [BP01] eqs. (mu2A), (mu4A), signs corrected.
+    """The coefficient tables ``A_kn``, ``B_kn`` of [BP01] eqs. (24), (25), signs corrected.
 
     ``mu_2 = sum_{k,n=0..2} A_kn delta'^k a2^n`` and ``mu_4 = sum B_kn delta'^k a2^n`` are the
     expansions to second order in ``delta'`` of the moments for the two-term restitution

@@ -13,7 +13,8 @@ one-sigma errors; ``NaN`` marks "not measured at this epoch".  It is made
 ``phi(c) (1 + a2 S2(c^2))`` (exactly for ``a2 >= 0``; see its notes for ``a2 < 0``), for
 tests and synthetic observations.
 
-Moment relations (physics.md normalisation, ``c = v / sqrt(2 T)``, ``<c^2> = 3/2``): for
+Moment relations (docs/theory.md, "Objects and normalisation"; ``c = v / sqrt(2 T)``,
+``<c^2> = 3/2``): for
 ``f = phi (1 + a2 S2)`` in 3-D, ``<c^4> = (15/4)(1 + a2)``, so
 ``a2 = (3/5) <v^4> / <v^2>^2 - 1``.  A single Cartesian component has ``<c_x^2> = 1/2`` and,
 by isotropy (``<c^4> = 5 <c_x^4>``), ``<c_x^4> = (3/4)(1 + a2)``: its kurtosis is

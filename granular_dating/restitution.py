@@ -6,13 +6,13 @@ Everything here is a function of the dimensionless impact parameter
 
 with ``v`` the normal relative speed, ``A`` the dissipative time constant of the material
 (seconds) and ``alpha = (3/2)^(3/2) Y sqrt(R_eff) / (m_eff (1 - nu^2))``
-(Brilliantov & Pöschel, LNP 2001, [BP01] eq. after ``epsC1C2``).  In the kinetic theory
-``x = delta' * g_n^(1/5)`` with ``g_n`` the reduced normal relative speed (physics.md).
+(Brilliantov & Pöschel, LNP 2001, [BP01] after eq. (2)).  In the kinetic theory
+``x = delta' * g_n^(1/5)`` with ``g_n`` the reduced normal relative speed (docs/theory.md).
 
 Laws
 ----
 ``series(x, order)``
-    The truncated expansion ``1 - C1 x (+ C2 x^2)``, [BP01] eq. ``epsC1C2``.  The two-term
+    The truncated expansion ``1 - C1 x (+ C2 x^2)``, [BP01] eq. (2).  The two-term
     series has a minimum ``7/12`` at ``x = 5/(6 C1) = 0.7225`` and rises beyond it; the
     one-term series becomes negative beyond ``x = 1/C1 = 0.8670``.  Values are returned
     anyway; :func:`valid_x` gives the range where each truncation is monotone and >= 0.
@@ -39,7 +39,7 @@ PRE 53, 5382 (1996)), so ``m_eff xi'' + F = 0``.  The ``alpha`` of [BP01] is *no
     z'' = -z^(3/2) - x sqrt(z) z',      z(0) = 0,  z'(0) = 1,
 
 (no extra factor 3/2 in front of ``x`` when ``x`` is the [BP01] variable: with a factor
-3/2 the computed eps is ``1 - 1.5 C1 x``, contradicting [BP01] eq. ``epsC1C2``).  The
+3/2 the computed eps is ``1 - 1.5 C1 x``, contradicting [BP01] eq. (2)).  The
 collision ends when the normal force vanishes, ``z + x z' = 0`` with ``z' < 0``
 (Schwager & Pöschel, PRE 78, 051304 (2008)), not when ``z`` returns to 0; then
 ``eps = -z'(end)``.  The ``sqrt(z)`` singularity at the start is removed by integrating in
@@ -65,7 +65,7 @@ from .validation import InputError, as_quantity, check_array, check_choice, chec
 
 logger = logging.getLogger("granular_dating.restitution")
 
-#: x where the two-term series has its minimum 7/12 (physics.md).
+#: x where the two-term series has its minimum 7/12 (docs/theory.md, "Exact restitution").
 X_MIN_SERIES2: float = 5 / (6 * C1)
 
 #: x where the one-term series reaches zero.
@@ -147,7 +147,7 @@ def _out(x_in: Any, values: np.ndarray) -> Any:
 
 
 def series(x: Any, order: int = 2) -> Any:
-    """Truncated viscoelastic series ``1 - C1 x (+ C2 x^2)``, [BP01] eq. ``epsC1C2``.
+    """Truncated viscoelastic series ``1 - C1 x (+ C2 x^2)``, [BP01] eq. (2).
 
     Parameters
     ----------

@@ -16,7 +16,7 @@
 * ``posterior_predictive``: replicated ``a2`` and ``temperature`` (model plus noise) for up to
   ``MAX_PREDICTIVE`` posterior draws (a subset of the ``draw`` coordinate when there are more).
 
-``summary.json`` follows design.md: ``{"scene", "model", "parameters": {NAME: {"unit",
+``summary.json`` follows docs/formats.md: ``{"scene", "model", "parameters": {NAME: {"unit",
 "median", "q05", "q95", "r_hat", "ess_bulk", "prior_dominated", "width_ratio"}}, "modes",
 ...}``.
 """
@@ -46,7 +46,7 @@ MAX_PREDICTIVE: int = 4000
 #: interval (in log for positive quantities) is reported as prior-dominated.
 PRIOR_DOMINATED_RATIO: float = 0.5
 
-#: Quantities of summary.json, in order (design.md), then the extras.
+#: Quantities of summary.json, in order (docs/formats.md), then the extras.
 SUMMARY_PARAMETERS: tuple[str, ...] = (
     "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
     "age", "tau_0", "number_density",

@@ -83,7 +83,7 @@ class SamplerSettings:
     check_every : int
         Convergence is checked every ``check_every`` steps (and the checkpoint is always current).
     n_tau : float
-        Required chain length in autocorrelation times (issue 5: 50).
+        Required chain length in autocorrelation times (50).
     tau_rtol : float
         Required relative stability of the autocorrelation time between checks (1 %).
     rhat_max : float

@@ -4,7 +4,7 @@ A :class:`Cloud` of identical viscoelastic spheres (material, grain radius ``R``
 density ``n``, initial granular temperature per unit mass ``T0``) maps to
 
 * ``alpha = (3/2)^(3/2) Y sqrt(R/2) / ((m/2)(1 - nu^2))`` (identical grains, [BP01]),
-* ``A alpha^(2/5)`` in (s/m)^(1/5) and ``delta = A alpha^(2/5) T0^(1/10)`` (physics.md),
+* ``A alpha^(2/5)`` in (s/m)^(1/5) and ``delta = A alpha^(2/5) T0^(1/10)`` (docs/theory.md),
 * ``sigma = 2R``, packing fraction ``eta = pi n sigma^3 / 6``, Carnahan-Starling
   ``g2 = (2 - eta)/(2 (1 - eta)^3)``,
 * ``tau_c(0) = 1/(4 sqrt(pi) g2 sigma^2 n sqrt(T0))``, ``tau_0 = 5 tau_c(0)/(16 q0 delta)``,
@@ -520,7 +520,7 @@ MAX_TOML_BYTES: int = 1 << 20
 
 
 def load_scene(path: str | Path) -> dict[str, Any]:
-    """Parse a scene TOML file (design.md format) into a dict.
+    """Parse a scene TOML file (docs/formats.md, "Scene file (TOML)") into a dict.
 
     The file must be UTF-8 (a byte-order mark is accepted) and at most
     :data:`MAX_TOML_BYTES` long.

@@ -38,9 +38,9 @@ VALIDITY_FILE = DATA / "validity.json"
 DOC = ROOT / "docs" / "validation.md"
 FIG = ROOT / "docs" / "figures"
 
-#: delta of the simulations (the issue's validation set plus 0.02 and 0.25 for the fit).
+#: delta of the simulations (the validation table's set plus 0.02 and 0.25 for the fit).
 DELTAS = (0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
-#: delta of the validation table (issue 3).
+#: delta of the validation table of docs/validation.md.
 DELTAS_DOC = (0.01, 0.05, 0.1, 0.15, 0.2, 0.3)
 EPSILONS = (0.9, 0.8)
 TIMES = np.concatenate([[0.0], np.logspace(-2, 4, 61)])
@@ -517,8 +517,7 @@ def _page(store: dict, results: dict, curves: dict) -> None:
                           f"(van Noije-Ernst {vne:.5f}{c3})")
     w("* Haff's law `u = (1 + t/tau_H)^-2` for constant eps = 0.8, and a steady a2 "
       "(no age). Steady a2 here (mean over t >= 10 tau_c(0)): " + "; ".join(steady) +
-      ". The a2-only theory (van Noije-Ernst) is ~10-15 % small in magnitude, as known "
-      "(physics.md item 5 quotes about -0.0146 from a direct simulation at eps = 0.8); "
+      ". The a2-only theory (van Noije-Ernst) is ~10-15 % small in magnitude, as known; "
       "the a2 + a3 closure is within ~2 % of the simulation, the evidence for the "
       "truncation error in the weak-dissipation limit;")
     w("* the exactly computable initial slope `da2/dt(0) = r0 (mu2 - mu4/5)` with moments "
@@ -527,7 +526,7 @@ def _page(store: dict, results: dict, curves: dict) -> None:
       "at delta = 0.05 ... 0.3 (`-m slow` for the precise ones).")
     w("")
     w("Exact initial slopes against the truncated theory (per tau_c(0); the truncated "
-      "slope is the seed's second-order tables, model `sonine2`, evaluated numerically):")
+      "slope is the second-order tables of [BP01], model `sonine2`, evaluated numerically):")
     w("")
     w(_fmt_row(["delta", "exact da2/dt(0)", "sonine2", "closure"]))
     w(_fmt_row(["---"] * 4))

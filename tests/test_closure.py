@@ -1,9 +1,9 @@
 """Tests of the "closure" model (a2 truncation, collision moments not expanded in delta').
 
 Independent truth: the linear theory of [BP01] (steady a2 = -h delta', relaxation rate 8/15;
-physics.md items 2-4), the exact initial slope (physics.md: -0.0103 per tau_c(0) at
+docs/theory.md items 2-4), the exact initial slope (docs/theory.md: -0.0103 per tau_c(0) at
 delta = 0.1 for the two-term eps), Haff's law and the van Noije-Ernst a2 for constant eps,
-and the seed's truncated theory ("sonine2") approached as delta -> 0.
+and the truncated theory of [BP01] ("sonine2") approached as delta -> 0.
 """
 
 from __future__ import annotations
@@ -65,14 +65,14 @@ def test_exact_initial_slope(delta):
     assert slope == pytest.approx(want, rel=1e-5)
     assert slope < 0
     if delta == 0.1:
-        assert slope == pytest.approx(-0.0103, abs=1e-4)  # physics.md
+        assert slope == pytest.approx(-0.0103, abs=1e-4)  # docs/theory.md
 
 
 def test_small_delta_linear_theory_short_times():
     delta = 1e-4
     t = np.array([0.5, 2.0, 5.0, 20.0])
     ev = evolve(t, delta, model="closure")
-    lin = -h * delta * (1 - np.exp(-8 * t / 15))  # [BP01] eq. a21tsmallsol, rate 8/15
+    lin = -h * delta * (1 - np.exp(-8 * t / 15))  # [BP01] eq. (31), rate 8/15
     np.testing.assert_allclose(ev.a2, lin, rtol=3e-3)
     # steady a2 = -h delta' with the running delta' (quasi-static, t << tau_0 not needed)
     t_mid = np.array([200.0, 1e3])
@@ -125,8 +125,8 @@ def test_hard_cases_finite_and_monotone(delta):
     assert np.all(np.isfinite(ev.u)) and np.all(np.isfinite(ev.a2))
     assert np.all(np.diff(ev.u) <= 0) and np.all(np.diff(ev.u[2:]) < 0) and np.all(ev.u > 0)
     assert abs(ev.a2[1]) < 1e-12
-    # late times: u -> (t/tau_0)^(-5/3) (linear theory, [BP01] eq. Tsol; corrections are
-    # relative O(delta (t/tau_0)^(-1/6))), so the local exponent tends to -5/3
+    # late times: u -> (t/tau_0)^(-5/3) (linear theory, leading term of [BP01] eq. (33);
+    # corrections are relative O(delta (t/tau_0)^(-1/6))), so the local exponent tends to -5/3
     slope = np.log(ev.u[-1] / ev.u[-2]) / np.log(t[-1] / t[-2])
     assert slope == pytest.approx(-5 / 3, abs=0.01)
     if delta < 1e-6:

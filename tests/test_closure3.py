@@ -44,7 +44,7 @@ def test_sonine_are_laguerre_half_and_nu_by_quadrature():
     for k, p in ((0, 4), (2, 4), (3, 4), (0, 6), (2, 6), (3, 6), (2, 2)):
         ref = phi_avg(lambda x, k=k, p=p: x ** (p // 2) * _sonine(k, x))
         assert float(nu(k, p)) == pytest.approx(ref, rel=1e-10, abs=1e-10)
-    assert nu(2, 4) == pytest.approx(15 / 4)  # [BP01] after eq. nukp
+    assert nu(2, 4) == pytest.approx(15 / 4)  # [BP01] after eq. (22)
     assert nu(2, 2) == 0
 
 
@@ -53,7 +53,7 @@ def test_initial_slopes():
     dp = 0.1 * 2**0.1
     u, a2, a3 = solve_full(t, 0.1, restitution=series2, rtol=1e-10)
     m2, m4, m6 = (moments.coefficients(dp, series2).mu[p][0, 0] for p in (2, 4, 6))
-    # nu_34 = 0: the a2 slope is the exact one of the a2 closure (physics.md: -0.0103)
+    # nu_34 = 0: the a2 slope is the exact one of the a2 closure (docs/theory.md: -0.0103)
     assert a2[0] / t[0] == pytest.approx(r0 * (m2 - m4 / 5), rel=1e-5)
     assert a2[0] / t[0] == pytest.approx(-0.0103, abs=1e-4)
     b = 0.75 * r0
@@ -70,7 +70,8 @@ def test_constant_eps_steady_state(eps):
     np.testing.assert_allclose(a3, a3[-1], rtol=1e-8)
     two = evolve(t, 0.1, model="closure", restitution=eps, rtol=1e-10).a2[-1]
     if eps == 0.8:
-        # DSMC of the Boltzmann equation: a2 ~ -0.0146 at eps = 0.8 (physics.md item 5);
+        # DSMC of the Boltzmann equation: a2 ~ -0.0146 at eps = 0.8 (docs/validation.md:
+        # -0.01416 +- 0.00014);
         # the a3 term moves a2 from the a2-closure value towards it
         assert abs(a2[-1] - (-0.0146)) < abs(two - (-0.0146))
         assert a2[-1] == pytest.approx(-0.0146, abs=0.001)

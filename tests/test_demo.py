@@ -32,7 +32,7 @@ def test_campaign_truth_is_the_documented_icy_scene():
     assert t.tau_c0 == pytest.approx(3.26, rel=2e-3)
     assert t.initial_temperature == pytest.approx(25.0, rel=1e-12)  # mm2/s2
     assert t.grain_diameter == pytest.approx(1.0) and t.number_density == pytest.approx(1e-4)
-    # A alpha^(2/5) = delta / T0^(1/10), T0 in m2/s2 (physics.md)
+    # A alpha^(2/5) = delta / T0^(1/10), T0 in m2/s2 (docs/theory.md)
     assert t.A_alpha25 == pytest.approx(t.delta / (25e-6) ** 0.1, rel=1e-12)
     assert t.age == pytest.approx(demo.WINDOW - demo.IMPACT_TIME)
 

@@ -1,5 +1,5 @@
 """Determinism: the same seed gives a byte-identical ``summary.json`` - across runs, across
-processes (different hash seeds), and across an interrupted-and-resumed run (issue 8).
+processes (different hash seeds), and across an interrupted-and-resumed run.
 
 The tests can fail: a different seed must change the summary, and every comparison is of
 the whole file's bytes (plus the posterior draws).  Interruptions are injected at an exact

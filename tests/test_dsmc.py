@@ -44,7 +44,7 @@ def slope_quadrature(eps_of_s) -> float:
 
 
 def van_noije_ernst_a2(eps: float) -> float:
-    """a2 of van Noije & Ernst, d = 3 (physics.md item 5, corrected sign of 41 eps)."""
+    """a2 of van Noije & Ernst, d = 3 (docs/theory.md item 5, corrected sign of 41 eps)."""
     return 16 * (1 - eps) * (1 - 2 * eps**2) / (81 - 17 * eps + 30 * eps**2 * (1 - eps))
 
 
@@ -57,7 +57,7 @@ def test_slope_quadrature_constant_eps_closed_form():
 
 
 def test_slope_quadrature_reproduces_physics_note():
-    # physics.md: untruncated slope at delta = 0.1 is -0.0103 per tau_c(0) (two-term eps)
+    # docs/theory.md: untruncated slope at delta = 0.1 is -0.0103 per tau_c(0) (two-term eps)
     from granular_dating import restitution
 
     law = restitution.get("series2")
@@ -95,7 +95,7 @@ def test_haff_law_and_constant_eps_a2():
     tau_h = 6.0 / ((1 - eps**2) * (1 + 3 * a2_ref / 16))
     haff = (1 + t / tau_h) ** -2
     # Haff's law: the a2 correction of tau_H is 0.2 %; the a2-Sonine error of a2 (about
-    # 0.002, physics.md) changes u(100) by < 0.1 %: allowed as 0.001 relative
+    # 0.002, docs/theory.md) changes u(100) by < 0.1 %: allowed as 0.001 relative
     rel = np.abs(r.u / haff - 1)
     assert np.all(rel[1:] < 4 * r.u_err[1:] / haff[1:] + 1e-3), rel
     # the scaled distribution is steady after a few collisions: a2 near van Noije-Ernst

@@ -1,5 +1,5 @@
 """Faults: SIGKILL and Ctrl-C during a fit, full disks, unwritable directories, overwrites,
-atomic writes and pickle-free reading (issue 8).
+atomic writes and pickle-free reading.
 
 The truth every interrupted run is compared with is the same fit run without interruption
 (same seed): after resuming, the stored chain must be *identical* step for step - nothing

@@ -33,7 +33,7 @@ CSV = (
     "4.0,-0.013,0.002,0.60,0.03\n"
 )
 
-#: (table, key, TOML literal) of a valid scene file (design.md format).
+#: (table, key, TOML literal) of a valid scene file (docs/formats.md format).
 SCENE: list[tuple[str, str, str]] = [
     ("", "name", '"fuzz"'),
     ("material", "preset", '"water_ice"'),

@@ -10,7 +10,7 @@ from granular_dating.kinetics.haff import a2_van_noije_ernst
 
 def test_van_noije_ernst_values():
     assert a2_van_noije_ernst(1.0) == 0.0
-    # physics.md item 5: -0.01258 at eps = 0.8 with the corrected denominator
+    # docs/theory.md item 5: -0.01258 at eps = 0.8 with the corrected denominator
     assert a2_van_noije_ernst(0.8) == pytest.approx(-0.01258, abs=5e-6)
     # a2 changes sign at eps = 1/sqrt(2) (numerator 1 - 2 eps^2)
     assert a2_van_noije_ernst(0.70) > 0 > a2_van_noije_ernst(0.72)

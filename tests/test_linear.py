@@ -60,7 +60,7 @@ def test_long_time_limits():
     np.testing.assert_allclose(linear.a2_linear(t, delta), linear.a2_long_time(t, delta), rtol=2e-3)
     u = linear.u_linear(t, delta)
     leading = (1 + t / linear.tau0(delta)) ** (-5 / 3)
-    # the delta correction is there (physics.md item 3) and matches the corrected law
+    # the delta correction is there (docs/theory.md item 3) and matches the corrected law
     corr = (u - leading) / leading
     expected = (linear.u_long_time(t, delta) - leading) / leading
     np.testing.assert_allclose(corr, expected, rtol=5e-2)

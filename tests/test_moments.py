@@ -5,10 +5,10 @@
 * constant eps: van Noije & Ernst, Phys. Rev. E 57, 4891 (1998) and Brilliantov & Pöschel,
   "Kinetic Theory of Granular Gases" (OUP 2004): mu2 = sqrt(2 pi)(1-eps^2)(1 + 3 a2/16
   + 9 a2^2/1024), mu4(a2=0) = sqrt(2 pi)(9/2 + eps^2)(1 - eps^2), the a2 of van Noije-Ernst;
-* elastic terms B01 = 4 sqrt(2 pi), B02 = sqrt(2 pi)/8 ([BP01] eq. mu4A);
-* the tables A_kn, B_kn of [BP01] eqs. (mu2A), (mu4A) by polynomial regression of the
+* elastic terms B01 = 4 sqrt(2 pi), B02 = sqrt(2 pi)/8 ([BP01] eq. (25));
+* the tables A_kn, B_kn of [BP01] eqs. (24), (25) by polynomial regression of the
   quadrature (series2) in delta';
-* the exact initial slope of a2 (physics.md: -0.0103 per tau_c(0) at delta = 0.1).
+* the exact initial slope of a2 (docs/theory.md: -0.0103 per tau_c(0) at delta = 0.1).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ SQ = math.sqrt(2 * math.pi)
 
 
 def series2(x):
-    """Two-term viscoelastic series eps = 1 - C1 x + C2 x^2 ([BP01] eq. epsC1C2)."""
+    """Two-term viscoelastic series eps = 1 - C1 x + C2 x^2 ([BP01] eq. (2))."""
     return 1.0 - C1 * x + C2 * x * x
 
 
@@ -184,19 +184,19 @@ def test_constant_eps_van_noije_ernst(eps):
             rtol=1e-11,
         )
         assert m4[0, 0] == pytest.approx(SQ * (4.5 + eps**2) * (1 - eps**2), rel=1e-11)
-        # a2 from mu2 (1 + a2) - mu4/5 = 0, linearised in a2 (physics.md item 5)
+        # a2 from mu2 (1 + a2) - mu4/5 = 0, linearised in a2 (docs/theory.md item 5)
         a2 = (m4[0, 0] / 5 - m2[0, 0]) / (m2[0, 0] + m2[1, 0] - m4[1, 0] / 5)
         vne = 16 * (1 - eps) * (1 - 2 * eps**2) / (81 - 17 * eps + 30 * eps**2 * (1 - eps))
         assert a2 == pytest.approx(vne, rel=1e-10)
     if eps == 0.8:
-        assert vne == pytest.approx(-0.01258, abs=1e-5)  # physics.md item 5
+        assert vne == pytest.approx(-0.01258, abs=1e-5)  # docs/theory.md item 5
 
 
 def test_elastic_terms():
     c = moments.coefficients(0.0, "series2" if _has_restitution() else series2)
     assert np.all(c.mu[2] == 0)
     assert c.mu[4][0, 0] == 0
-    assert c.mu[4][1, 0] == pytest.approx(4 * SQ, rel=1e-14)  # B01, [BP01] eq. mu4A
+    assert c.mu[4][1, 0] == pytest.approx(4 * SQ, rel=1e-14)  # B01, [BP01] eq. (25)
     assert c.mu[4][2, 0] == pytest.approx(SQ / 8, rel=1e-14)  # B02
     assert moments.mu4(0.0, a2=0.1, restitution=1.0) == pytest.approx(
         4 * SQ * 0.1 + SQ / 8 * 0.01, rel=1e-14
@@ -228,7 +228,7 @@ def test_sonine2_tables_by_regression_of_quadrature():
     for name in ("A", "B"):
         np.testing.assert_allclose(tables[name], fitted[name], rtol=1e-8, atol=1e-9)
     A, B = fitted["A"], fitted["B"]
-    # magnitudes of [BP01] eqs. (mu2A), (mu4A) and the corrected signs of physics.md
+    # magnitudes of [BP01] eqs. (24), (25) and the corrected signs of docs/theory.md
     printed_A = {(1, 0): 1, (1, 1): 6 / 25, (1, 2): 21 / 2500}
     printed_A |= {(2, 0): 1, (2, 1): 119 / 400, (2, 2): 4641 / 640000}
     printed_B = {(1, 0): 56 / 10, (1, 1): 1806 / 250, (1, 2): 567 / 12500}
@@ -238,7 +238,7 @@ def test_sonine2_tables_by_regression_of_quadrature():
         assert abs(A[k, n]) == pytest.approx(f * scale[k], rel=1e-8)
     for (k, n), f in printed_B.items():
         assert abs(B[k, n]) == pytest.approx(f * scale[k], rel=2e-6)
-    assert np.all(A[1] > 0) and np.all(A[2] < 0)  # A_2n negative (physics.md item 1)
+    assert np.all(A[1] > 0) and np.all(A[2] < 0)  # A_2n negative (docs/theory.md item 1)
     assert B[1, 0] > 0 and B[1, 1] > 0 and B[1, 2] < 0  # B_12 = -(567/12500) omega0
     assert B[2, 0] < 0 and B[2, 1] < 0 and B[2, 2] > 0  # B_22 = +(348424/5500000) omega1
     assert B[0, 1] == pytest.approx(4 * SQ, rel=1e-10) and B[0, 2] == pytest.approx(SQ / 8)
@@ -253,9 +253,9 @@ def test_exact_initial_slope_of_a2():
         dp = delta * 2**0.1
         return r0 * (moments.mu2(dp, 0, series2) - moments.mu4(dp, 0, series2) / 5)
 
-    assert slope(0.1) == pytest.approx(-0.0103, abs=1e-4)  # physics.md
+    assert slope(0.1) == pytest.approx(-0.0103, abs=1e-4)  # docs/theory.md
     assert np.all([slope(d) < 0 for d in np.linspace(0.01, 0.2, 20)])
-    # the truncated tables give -0.0069 at delta = 0.1 (physics.md)
+    # the truncated tables give -0.0069 at delta = 0.1 (docs/theory.md)
     A, B = moments.sonine2_tables().values()
     dp = 0.1 * 2**0.1
     trunc = r0 * (A[1, 0] * dp + A[2, 0] * dp**2 - (B[1, 0] * dp + B[2, 0] * dp**2) / 5)

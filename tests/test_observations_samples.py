@@ -30,7 +30,7 @@ def S2(x):
 
 
 def f3(c, a2):
-    """phi(c) (1 + a2 S2(c^2)) in 3-D (physics.md)."""
+    """phi(c) (1 + a2 S2(c^2)) in 3-D (docs/theory.md)."""
     return math.pi**-1.5 * math.exp(-c * c) * (1 + a2 * S2(c * c))
 
 

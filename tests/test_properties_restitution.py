@@ -1,7 +1,7 @@
 """Property-based tests of :mod:`granular_dating.restitution` over its whole declared domain.
 
 Truths: eps(0) = 1 (elastic limit), 0 <= eps <= 1 and monotone decrease of the contact-law
-solution (Schwager & Poeschel, PRE 78, 051304 (2008)), the series of [BP01] eq. (epsC1C2)
+solution (Schwager & Poeschel, PRE 78, 051304 (2008)), the series of [BP01] eq. (2)
 at small x (the first neglected term is O(x^(5/2)), Schwager & Poeschel 2008), the stated
 error FAST_MAX_ERROR of the fast approximant, and the inverse map exact^-1(exact(x)) = x.
 Every other input must raise :class:`InputError` naming the parameter.
@@ -76,7 +76,7 @@ def test_exact_monotone_decreasing(x, f):
 @settings(max_examples=60 * SCALE, deadline=None)
 @given(x=st.floats(min_value=0.0, max_value=0.05))
 def test_exact_matches_series_at_small_x(x):
-    # [BP01] eq. epsC1C2: eps = 1 - C1 x + C2 x^2 + O(x^(5/2)); the coefficient of the
+    # [BP01] eq. (2): eps = 1 - C1 x + C2 x^2 + O(x^(5/2)); the coefficient of the
     # x^(5/2) term is ~0.26 (module docstring); 1.0 is a safe bound of |c3| plus the rest
     e = r.exact(x)
     assert abs(e - (1 - C1 * x + C2 * x * x)) <= 1.0 * x**2.5 + 2e-12

@@ -2,7 +2,7 @@
 
 Over the whole declared domain (any preset material with a dissipative constant, grain
 radius, number density and temperature giving a packing fraction below 0.49) the derived
-parameters are finite and equal the hand formulas of physics.md / [BP01] written out in
+parameters are finite and equal the hand formulas of docs/theory.md / [BP01] written out in
 ``tests/test_scene.py`` (``hand_formulas``), independently of the package; the inverse map
 (delta, tau_c0, T0, n) -> (A alpha^(2/5), sigma) recovers the inputs; everything else raises
 :class:`InputError` naming the parameter.

@@ -1,6 +1,6 @@
 """Tests of granular_dating.restitution against independent truths.
 
-Truths used: the closed-form C1, C2 of [BP01] eq. (C2) (fitted from direct integration at
+Truths used: the closed-form C1, C2 of [BP01] eq. (5) (fitted from direct integration at
 small x), the elastic limit eps(0) = 1, the overdamped large-x limit, tolerance refinement
 of the integrator, the algebra of the truncated series (minimum 7/12 at 5/(6 C1)), and
 dimensional analysis for the unit handling.
@@ -30,7 +30,7 @@ def test_series_values_and_limits():
 
 
 def test_series2_minimum_is_7_12():
-    # physics.md: the two-term series has its minimum 7/12 at x = 5/(6 C1)
+    # docs/theory.md: the two-term series has its minimum 7/12 at x = 5/(6 C1)
     x = np.linspace(0, 2, 200001)
     e = r.series(x, 2)
     i = np.argmin(e)
@@ -62,7 +62,7 @@ def test_exact_recovers_C1_C2_at_small_x():
     coef, *_ = np.linalg.lstsq(basis, e - 1.0, rcond=None)
     assert -coef[0] == pytest.approx(C1, rel=1e-6)
     assert coef[1] == pytest.approx(C2, rel=2e-3)
-    # the closed form itself (BP01 eq. C2)
+    # the closed form itself ([BP01] eq. (5))
     assert C1 == pytest.approx(1.1534, abs=1e-4)
 
 

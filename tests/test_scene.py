@@ -22,7 +22,7 @@ SCENES = {  # name: (material, R [m], n [m^-3], sigma_1D [m/s]) as in the TOML f
 
 
 def hand_formulas(mat: M.Material, R: float, n: float, T0: float) -> dict[str, float]:
-    """physics.md / [BP01] written out in SI floats (identical grains of radius R, number
+    """docs/theory.md / [BP01] written out in SI floats (identical grains of radius R, number
     density n, temperature T0 in m2/s2); also used by tests/test_properties_scene.py."""
     Y = mat.young_modulus.to_value(u.Pa)
     nu = mat.poisson_ratio

@@ -1,4 +1,4 @@
-"""Scene files: the design.md example, relative paths, raw samples, every bad-input message."""
+"""Scene files: the docs/formats.md example, relative paths, raw samples, bad-input messages."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ CSV = """time,a2,a2_err,temperature,temperature_err
 3.0,-0.013,0.002,,
 """
 
-# The scene of design.md, verbatim except the impact_time prior (ends at the first epoch).
+# The scene of docs/formats.md, verbatim except the impact_time prior (ends at the first epoch).
 SCENE = """name = "Icy debris cloud"
 [material]
 preset = "water_ice"            # or explicit values with units, e.g. young_modulus = "9 GPa"

@@ -12,11 +12,11 @@ from granular_dating.kinetics import linear, sonine2
 
 
 def seed_form_rhs(t, y, delta):
-    """[BP01] eqs. genseteq1/genseteq2 written with tau_0 (time in tau_c(0)), corrected signs.
+    """[BP01] eqs. (26)/(27) written with tau_0 (time in tau_c(0)), corrected signs.
 
-    Independent of the module: it transcribes the printed polynomials of genseteq1
+    Independent of the module: it transcribes the printed polynomials of eq. (26)
     (5/3 + 2/5 a2 + 7/500 a2^2 and 5/3 + 119/240 a2 + 1547/128000 a2^2, with the q1 term as
-    printed) and evaluates mu2, mu4 of genseteq2 from the tables.
+    printed) and evaluates mu2, mu4 of eq. (27) from the tables.
     """
     u, a2 = y
     tau0 = 5 / (16 * c.q0 * delta)
@@ -61,7 +61,7 @@ def test_steady_state_and_relaxation_rate_at_small_delta():
     delta = 1e-6  # small enough that the slow drift of delta'(t) is negligible up to t = 40
     t = np.linspace(1, 12, 40)
     a2 = evolve(t, delta, "sonine2", rtol=1e-12).a2
-    steady = -c.h * delta  # "steady state" of [BP01] eq. a21tsmallsol
+    steady = -c.h * delta  # "steady state" of [BP01] eq. (31)
     late = evolve([40.0], delta, "sonine2", rtol=1e-12).a2[0]
     assert late == pytest.approx(steady, rel=2e-3)
     slope = np.polyfit(t, np.log(np.abs(a2 - late)), 1)[0]
@@ -69,7 +69,7 @@ def test_steady_state_and_relaxation_rate_at_small_delta():
 
 
 def test_late_time_power_law():
-    """a2 -> -h delta (t/tau_0)^(-1/6) for t >> tau_0 ([BP01] eq. a21tlargesol)."""
+    """a2 -> -h delta (t/tau_0)^(-1/6) for t >> tau_0 ([BP01] eq. (32))."""
     delta = 1e-3
     tau0 = linear.tau0(delta)
     t = tau0 * np.array([1e4, 1e6])

@@ -75,13 +75,13 @@ MODELS: dict[str, ModelSpec] = {
         ModelSpec(
             "linear",
             "granular_dating.kinetics.linear:solve",
-            "closed-form theory linear in delta (corrected seed eq. a21gensolLi)",
+            "closed-form theory linear in delta ([BP01] eq. (30), corrected)",
             batched=True,
         ),
         ModelSpec(
             "sonine2",
             "granular_dating.kinetics.sonine2:solve",
-            "the seed's second-order Sonine theory, coefficients corrected (physics.md)",
+            "the second-order Sonine theory of [BP01], coefficients corrected",
             options=("rtol",),
             # beyond 0.3 the truncated theory leaves the regime of a distribution
             # (a2 reaches 1.08 at delta = 0.5); [BP01] studies delta <= 0.2

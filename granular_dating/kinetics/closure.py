@@ -1,7 +1,7 @@
 """Model ``"closure"``: the ``a2`` truncation with collision moments not expanded in ``delta'``.
 
-Same equations as the seed's second-order theory ([BP01] eqs. genseteq1, genseteq2, in units
-of ``tau_c(0)``; physics.md)
+Same equations as the second-order theory of [BP01] (eqs. (26), (27), in units
+of ``tau_c(0)``; docs/theory.md, "The moment equations")
 
     du/dt  = -(2/3) B u mu2,       B = sqrt(2) u^(1/2) / (4 sqrt(pi)),
     da2/dt = r0 u^(1/2) (mu2 (1 + a2) - mu4/5),

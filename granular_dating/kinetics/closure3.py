@@ -2,7 +2,7 @@
 
 With ``f~ = phi (1 + a2 S2(c^2) + a3 S3(c^2))``, ``S_p = L_p^(1/2)`` (associated Laguerre;
 ``S2 = x^2/2 - 5x/2 + 15/8``, ``S3 = -x^3/6 + 7x^2/4 - 35x/8 + 35/16``), the moment equations
-of [BP01] eq. (momeq) for ``p = 4`` and ``p = 6`` are, per ``tau_c(0)``,
+of [BP01] eq. (21) for ``p = 4`` and ``p = 6`` are, per ``tau_c(0)``,
 
     nu_24 da2/dt + nu_34 da3/dt = B ((4/3) mu2 <c^4> - mu4),
     nu_26 da2/dt + nu_36 da3/dt = B (2 mu2 <c^6> - mu6),
@@ -51,7 +51,7 @@ def maxwell_moment(m: int) -> Fraction:
 
 
 def nu(k: int, p: int) -> Fraction:
-    """``nu_kp = Int phi(c) c^p S_k(c^2) dc`` ([BP01] eq. nukp), exact, for even ``p``."""
+    """``nu_kp = Int phi(c) c^p S_k(c^2) dc`` ([BP01] eq. (22)), exact, for even ``p``."""
     return sum((c * maxwell_moment(p // 2 + i) for i, c in SONINE[k].items()), Fraction(0))
 
 

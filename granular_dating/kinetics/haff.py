@@ -2,8 +2,8 @@
 
 A gas of grains with a constant restitution coefficient ``epsilon`` is taken to be in its
 homogeneous cooling state: the scaled velocity distribution never changes, so ``a2`` is
-the constant of van Noije & Ernst, Granular Matter 1, 57 (1998) ([BP01] eq. a2Noije, with
-the sign of ``41 eps`` corrected, physics.md item 5; in 3-D)::
+the constant of van Noije & Ernst, Granular Matter 1, 57 (1998) ([BP01] eq. (11), with
+the sign of ``41 eps`` corrected, docs/theory.md item 5; in 3-D)::
 
     a2 = 16 (1 - eps)(1 - 2 eps^2) / (81 - 17 eps + 30 eps^2 (1 - eps)),
 

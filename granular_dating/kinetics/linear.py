@@ -1,6 +1,6 @@
 """The closed-form theory linear in delta ("linear").
 
-``a2`` (physics.md item 4; [BP01] eq. a21gensolLi, which prints it as ``a21`` and in a form
+``a2`` (docs/theory.md, item 4; [BP01] eq. (30), which prints it as ``a21`` and in a form
 that overflows)::
 
     a2(t) = -(12/5) y(z_t),   y(z) = g(z) - exp(-(z - z0)) g(z0),   g(z) = exp(-z) Ei(z),
@@ -12,13 +12,13 @@ For ``Delta = z - z0 < 1`` it is evaluated by Gauss-Legendre quadrature of that 
 below z = 50 and by its asymptotic series above, so no overflow for any delta >= 1e-8).
 
 ``u``: to first order in delta, with ``U = u^(-3/5)``, the temperature equation of [BP01]
-(genseteq1) gives ``dU/dt = (1/tau_0) (1 + (6/25) a2 - q1 delta u^(1/10))``, hence::
+(eq. (26)) gives ``dU/dt = (1/tau_0) (1 + (6/25) a2 - q1 delta u^(1/10))``, hence::
 
     U(t) = 1 + t/tau_0 + (6/25) J(t) - (6/5) q1 delta ((1 + t/tau_0)^(5/6) - 1),
     J(t) = int_0^t a2 dt'/tau_0 = -(12/5) (6/z0^6) int_{z0}^{z_t} s^5 y(s) ds,
 
 and ``u = U^(-5/3)``.  For ``t >> tau_0`` this reduces to the corrected late-time law
-(physics.md item 3; [BP01] eq. T(t)del1 with its missing factor delta)
+(docs/theory.md, item 3; [BP01] eq. (33) with its missing factor delta)
 ``u = (1 + t/tau_0)^(-5/3) + delta (12 h/25 + 2 q1) (t/tau_0)^(-11/6)``.
 The moment integral uses the recursion ``K_n = (z^n - z0^n)/n - z^n y(z) + n K_{n-1}``,
 ``K_0 = ln(z/z0) - y(z)`` (from ``y = 1/z - y'``) for ``Delta >= 1`` and Gauss-Legendre
@@ -118,7 +118,7 @@ def _moment_integral(z0: np.ndarray, dz: np.ndarray) -> np.ndarray:
 
 
 def tau0(delta: np.ndarray | float) -> np.ndarray:
-    """Slow time ``tau_0 = 5/(16 q0 delta)`` in units of tau_c(0) ([BP01] eq. tau0)."""
+    """Slow time ``tau_0 = 5/(16 q0 delta)`` in units of tau_c(0) ([BP01] eq. (28))."""
     return 5.0 / (16.0 * q0 * np.asarray(delta, dtype=float))
 
 
@@ -146,17 +146,17 @@ def u_linear(t: np.ndarray, delta: np.ndarray | float) -> np.ndarray:
 
 
 def a2_short_time(t: np.ndarray, delta: np.ndarray | float) -> np.ndarray:
-    """``-h delta (1 - exp(-8t/15))``, the limit t << tau_0 ([BP01] eq. a21tsmallsol)."""
+    """``-h delta (1 - exp(-8t/15))``, the limit t << tau_0 ([BP01] eq. (31))."""
     return -h * np.asarray(delta) * -np.expm1(-8 * np.asarray(t, dtype=float) / 15)
 
 
 def a2_long_time(t: np.ndarray, delta: np.ndarray | float) -> np.ndarray:
-    """``-h delta (t/tau_0)^(-1/6)``, the limit t >> tau_0 ([BP01] eq. a21tlargesol)."""
+    """``-h delta (t/tau_0)^(-1/6)``, the limit t >> tau_0 ([BP01] eq. (32))."""
     return -h * np.asarray(delta) * (np.asarray(t, dtype=float) / tau0(delta)) ** (-1 / 6)
 
 
 def u_long_time(t: np.ndarray, delta: np.ndarray | float) -> np.ndarray:
-    """Late-time temperature with the factor delta restored (physics.md item 3)."""
+    """Late-time temperature with the factor delta restored (docs/theory.md, item 3)."""
     x = np.asarray(t, dtype=float) / tau0(delta)
     return (1 + x) ** (-5 / 3) + np.asarray(delta) * (12 * h / 25 + 2 * q1) * x ** (-11 / 6)
 

@@ -1,13 +1,13 @@
-"""The seed's second-order Sonine theory ("sonine2"), with corrected coefficients.
+"""The second-order Sonine theory of [BP01] ("sonine2"), with corrected coefficients.
 
-Equations per ``tau_c(0)`` (physics.md; Brilliantov & Pöschel 2001 [BP01], eqs. dTdt, eqa2)::
+Equations per ``tau_c(0)`` (Brilliantov & Pöschel 2001 [BP01], eqs. (19), (23))::
 
     du/dt  = -(2/3) B u mu2,            B = sqrt(2) u^(1/2) / (4 sqrt(pi))
     da2/dt =  r0 u^(1/2) (mu2 (1 + a2) - mu4/5)
     mu2 = sum_kn A_kn delta'^k a2^n,  mu4 = sum_kn B_kn delta'^k a2^n,  delta' = delta (2u)^(1/10)
 
-The coefficient tables are those of [BP01] eqs. (mu2A), (mu4A) with the signs settled by
-quadrature of the collision integral (``granular_dating.moments``; physics.md item 1):
+The coefficient tables are those of [BP01] eqs. (24), (25) with the signs settled by
+quadrature of the collision integral (``granular_dating.moments``; docs/theory.md item 1):
 every second-order coefficient ``A_2n``, ``B_2n`` is negative as printed in magnitude, except
 that the exact evaluation gives ``B_12 = -(567/12500) omega0`` and a positive ``B_22``; it also
 gives two rationals slightly different from the printed ones:
@@ -48,7 +48,7 @@ def coefficient_tables() -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     (A, B) : tuple of (3, 3) ndarrays
-        [BP01] eqs. (mu2A), (mu4A); signs as settled by quadrature (module docstring).
+        [BP01] eqs. (24), (25); signs as settled by quadrature (module docstring).
     """
     A = np.array(
         [
