@@ -1,6 +1,6 @@
 """Speed against error: the measurements behind ``docs/performance.md``.
 
-``granular-dating bench [--out DIR]`` (or ``benchmarks/bench.py``) measures, in one run on
+``granular-dating bench [--out DIR]`` measures, in one run on
 one machine, so that every comparison is a ratio of numbers taken side by side:
 
 1. **Work-precision** of every forward model: time per :func:`granular_dating.evolve` call on

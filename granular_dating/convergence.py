@@ -16,7 +16,7 @@ import scipy.fft
 from scipy.special import ndtri
 
 if TYPE_CHECKING:
-    from .sampling import SamplerSettings
+    from .settings import SamplerSettings
 
 
 # --------------------------------------------------------------------------------------

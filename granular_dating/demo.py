@@ -31,8 +31,14 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import astropy.units as u
 import numpy as np
 
+from . import plots
+from .kinetics import MODELS, evolve
+from .observations import Observations, sonine_covariance, write_csv
+from .sampling import fit
+from .scene import preset_cloud
 from .validation import InputError, check_scalar
 
 log = logging.getLogger("granular_dating.demo")
@@ -122,8 +128,6 @@ class Truth:
 
 @lru_cache(maxsize=1)
 def _best_base() -> str:
-    from .kinetics import MODELS, evolve
-
     for base in BASES:
         if base not in MODELS:
             continue
@@ -179,12 +183,6 @@ def campaign(seed: int = SEED, *, impact_time: float = IMPACT_TIME,
     -------
     (Observations, Truth)
     """
-    import astropy.units as u
-
-    from .kinetics import evolve
-    from .observations import Observations, sonine_covariance
-    from .scene import preset_cloud
-
     t_obs = epochs() if times is None else np.asarray(times, dtype=float)
     check_scalar("n_grains", n_grains, low=100.0)
     check_scalar("impact_time", impact_time, high=float(t_obs[0]), high_inclusive=False)
@@ -278,8 +276,6 @@ def write_scene(out_dir: str | os.PathLike[str], seed: int = SEED, *, quick: boo
     (Path, Truth)
         The scene file and the injected parameters.
     """
-    from .observations import write_csv
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model, options = demo_model()
@@ -318,8 +314,6 @@ def run(out_dir: str | os.PathLike[str], *, seed: int = SEED, quick: bool = Fals
     -------
     (Result, Truth)
     """
-    from .sampling import fit
-
     out = Path(out_dir)
     scene, truth = write_scene(out, seed, quick=quick)
     result = fit(scene, seed=seed, progress=progress)
@@ -332,8 +326,6 @@ def run(out_dir: str | os.PathLike[str], *, seed: int = SEED, quick: bool = Fals
 def write_figures(result: Any, out_dir: str | os.PathLike[str], truth: Truth | None = None
                   ) -> list[Path]:
     """The figures of the demo (all of :func:`granular_dating.plots.write_all`, with truths)."""
-    from . import plots
-
     truths = None if truth is None else {k: v for k, v in truth.to_dict().items()
                                          if isinstance(v, float)}
     return plots.write_all(result, out_dir, truths=truths)

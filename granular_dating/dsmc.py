@@ -72,6 +72,7 @@ import numpy as np
 from numba import njit
 from tqdm.auto import tqdm
 
+from . import restitution as _rest
 from .validation import InputError, check_array, check_scalar
 
 logger = logging.getLogger("granular_dating.dsmc")
@@ -406,7 +407,6 @@ def eps_interpolated(table: np.ndarray, i_lo: int, shift: int, delta: float, x: 
 def _resolve_law(restitution: str | Callable) -> Callable[[np.ndarray], np.ndarray]:
     if callable(restitution):
         return restitution
-    from . import restitution as _rest
 
     return _rest.get(restitution)
 

@@ -21,7 +21,7 @@ from .likelihood import LogPosterior
 from .validation import InputError
 
 if TYPE_CHECKING:
-    from .sampling import SamplerSettings
+    from .settings import SamplerSettings
 
 log = logging.getLogger("granular_dating.modes")
 

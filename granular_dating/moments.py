@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from . import restitution as _restitution
 from .constants import omega0, omega1
 from .validation import InputError, check_array, check_scalar
 
@@ -153,8 +154,6 @@ def resolve_restitution(restitution: Restitution) -> Callable[[np.ndarray], np.n
     callable or float
     """
     if isinstance(restitution, str):
-        from . import restitution as _restitution  # deferred: another module, no import work
-
         return _restitution.get(restitution)
     if callable(restitution):
         return restitution

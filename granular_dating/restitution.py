@@ -59,6 +59,10 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
+from astropy import units as u
+from numpy.polynomial import chebyshev
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq, least_squares
 
 from .constants import C1, C2
 from .validation import InputError, as_quantity, check_array, check_choice, check_scalar
@@ -195,8 +199,6 @@ def _rhs(w: float, y: np.ndarray, x: float) -> list[float]:
 
 
 def _direct_one(x: float, rtol: float) -> float:
-    from scipy.integrate import solve_ivp
-
     def force_zero(w: float, y: np.ndarray, x: float) -> float:
         return y[0] + x * y[1]
 
@@ -257,8 +259,6 @@ def _exact_coefficients() -> np.ndarray:
     x -> inf it tends to the overdamped constant 1.31037 with corrections in powers of
     x^(-1/2) ~ t.  96 nodes give < 1e-12 (measured against fresh direct integrations).
     """
-    from numpy.polynomial import chebyshev
-
     s = _cheb_nodes(_N_CHEB)
     t = 0.5 * (s + 1.0)
     u = (1.0 - t) / t
@@ -292,7 +292,6 @@ def exact(x: Any) -> Any:
         xa = _as_x(x)  # raises InputError with the standard message
     if xa.size and (np.isnan(xa).any() or (xa < 0).any()):
         xa = _as_x(x)  # raises InputError with the standard message
-    from numpy.polynomial import chebyshev
 
     coef = _exact_coefficients()
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -348,8 +347,6 @@ def _fit_fast(num_degree: int = 4, den_degree: int = 7, seed: int = 0) -> tuple[
     (list, list, float)
         ``p``, ``q`` and the maximum absolute error on the grid.
     """
-    from scipy.optimize import least_squares
-
     x = np.concatenate([np.linspace(0, 1, 2001), np.linspace(1, FAST_X_RANGE, 2001)])
     u = np.sqrt(x)
     e = exact(x)
@@ -450,8 +447,6 @@ def alpha(
         ``alpha`` in ``m^(-1/2) s^(-2)``.  (The contact equation's ``rho/m_eff`` is
         ``(2/3)^(5/2) alpha``; see the module docstring.)
     """
-    from astropy import units as u
-
     y = _quantity("young_modulus", young_modulus, "Pa")
     nu = check_scalar(
         "poisson_ratio",
@@ -504,8 +499,6 @@ def coefficient(
     float or ndarray
         The dimensionless ``eps``, same shape as ``impact_speed``.
     """
-    from astropy import units as u
-
     f = get(law)
     v = _quantity("impact_speed", impact_speed, "m / s", strict=False)
     a_const = _quantity("dissipative_constant", dissipative_constant, "s", strict=False)
@@ -527,8 +520,6 @@ def invert_exact(eps: Any) -> Any:
     float or ndarray
         ``x = A alpha^(2/5) v^(1/5)`` >= 0, same shape; accurate to ~1e-12 relative in eps.
     """
-    from scipy.optimize import brentq
-
     ea = check_array("eps", eps, low=0.0, high=1.0, low_inclusive=False)
 
     def one(e: float) -> float:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from . import derived
-from .checkpoint import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from .diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from .validation import InputError
 
 log = logging.getLogger("granular_dating.results")

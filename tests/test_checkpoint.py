@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from granular_dating import checkpoint as C
+from granular_dating import diskio
 
 from .test_faults_support import SEED, TINY, chain_record, make_scene
 
@@ -158,7 +159,7 @@ def test_required_bytes_bounds_the_real_checkpoint(ref):
 def test_a_fit_is_refused_up_front_when_the_disk_is_too_small(ref, tmp_path, monkeypatch):
     from granular_dating.sampling import fit
 
-    monkeypatch.setattr(C, "_free_bytes", lambda d: (d, 1000))
+    monkeypatch.setattr(diskio, "_free_bytes", lambda d: (d, 1000))
     ck = tmp_path / "out" / "ck.h5"
     with pytest.raises(OSError) as err:
         fit(ref["scene"], checkpoint=ck, seed=SEED, progress=False)
@@ -177,7 +178,7 @@ def test_the_disk_filling_up_mid_fit_stops_before_the_next_chunk(ref, tmp_path, 
         calls.append(d)
         return d, 10**12 if len(calls) <= 4 else 10  # full after the first checks
 
-    monkeypatch.setattr(C, "_free_bytes", free)
+    monkeypatch.setattr(diskio, "_free_bytes", free)
     ck = tmp_path / "ck.h5"
     with pytest.raises(OSError, match=r"No space left on device for the next \d+ steps"):
         fit(ref["scene"], checkpoint=ck, seed=SEED, progress=False)

@@ -23,6 +23,8 @@ T_MAX: float = 1e15
 #: validated on a narrower range, see ``docs/validation.md``).
 DELTA_MIN: float = 1e-12
 DELTA_MAX: float = 0.5
+#: Models a ``"table"`` can be built from (``kinetics.table.BASES``).
+TABLE_BASES: tuple[str, ...] = ("sonine2", "closure", "closure3", "boltzmann", "linear")
 
 
 @dataclass(frozen=True)
@@ -202,16 +204,14 @@ def evolve_batch(
 
 def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     """The :class:`ModelSpec` of ``model``; raise :class:`InputError` for an unknown model, an
-    option it does not take, or a ``"table"`` base that is not one of ``table.BASES``."""
+    option it does not take, or a ``"table"`` base that is not one of :data:`TABLE_BASES`."""
     spec = MODELS[check_choice("model", model, tuple(MODELS))]
     unknown = sorted(set(options) - set(spec.options))
     if unknown:
         allowed = ", ".join(spec.options) or "none"
         raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
     if model == "table" and options.get("base") is not None:
-        from .table import BASES
-
-        check_choice("base", options["base"], BASES)
+        check_choice("base", options["base"], TABLE_BASES)
     return spec
 
 
@@ -271,6 +271,7 @@ __all__ = [
     "MODELS",
     "ModelSpec",
     "T_MAX",
+    "TABLE_BASES",
     "DELTA_MIN",
     "DELTA_MAX",
     "get_solver",

@@ -37,6 +37,7 @@ from scipy.interpolate import RectBivariateSpline
 from .. import __version__
 from ..constants import q0
 from ..validation import InputError
+from . import TABLE_BASES
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +49,7 @@ N_DELTA: int = 161
 BASE_RTOL: float = 1e-11
 FORMAT: int = 1
 #: Models a table can be built from.
-BASES: tuple[str, ...] = ("sonine2", "closure", "closure3", "boltzmann", "linear")
+BASES: tuple[str, ...] = TABLE_BASES
 
 
 @dataclass(frozen=True)

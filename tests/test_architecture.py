@@ -1,0 +1,323 @@
+"""The package's structure: no import cycle, deferred imports named, references that resolve.
+
+Import graph (``docs/architecture.md``, "Rules the tests keep"): every ``import`` and
+``from ... import`` statement of every module of ``granular_dating`` is an edge - at module
+level, inside ``if TYPE_CHECKING:`` and inside functions alike, relative imports resolved to
+absolute module names - because a deferred import still is a dependency, and a cycle through
+one only waits for the first call to break.  An import inside a function is allowed only with
+a comment on its line that names the cost it defers (``# deferred: matplotlib, 0.4 s``);
+modules that still have unexplained ones are listed in :data:`PENDING_DEFERRED` with their
+count, which may only go down.
+
+References: code, docs and scripts cite the project's own files (``docs/theory.md``,
+``docs/formats.md``, tests) and the paper's printed equation numbers, never files outside the
+repository, issue numbers or LaTeX labels.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "granular_dating"
+
+#: Modules (path relative to the repository) that still import inside functions without a
+#: comment naming the deferred cost, with the number of such imports: the counts may only go
+#: down (hoist the import to the top of the module, or name its cost on its line).
+PENDING_DEFERRED: dict[str, int] = {
+    "granular_dating/bench.py": 11,
+    "granular_dating/checkpoint.py": 3,
+    "granular_dating/commands/bench.py": 1,
+    "granular_dating/commands/demo.py": 1,
+    "granular_dating/commands/fit.py": 1,
+    "granular_dating/commands/forward.py": 2,
+    "granular_dating/commands/plot.py": 2,
+    "granular_dating/convergence.py": 1,
+    "granular_dating/fastlike.py": 2,
+    "granular_dating/kinetics/auto.py": 6,
+    "granular_dating/kinetics/boltzmann.py": 3,
+    "granular_dating/kinetics/table.py": 7,
+    "granular_dating/likelihood.py": 8,
+    "granular_dating/materials.py": 5,
+    "granular_dating/modes.py": 3,
+    "granular_dating/plots.py": 6,
+    "granular_dating/results.py": 10,
+    "granular_dating/sampling.py": 19,
+    "granular_dating/scene.py": 7,
+    "granular_dating/scenefile.py": 1,
+    "granular_dating/validation.py": 1,
+}
+
+#: A comment naming the cost of a deferred import, on the import's own line.
+DEFERRED_COMMENT = re.compile(r"#\s*deferred:\s*\S")
+
+
+def module_name(path: Path) -> str:
+    """Dotted module name of a file of the package (``__init__.py`` names its package)."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def package_modules() -> dict[str, Path]:
+    """Every module of the package by dotted name."""
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _resolve(node: ast.ImportFrom, current: str, is_package: bool) -> str:
+    """Absolute module of a ``from X import ...`` statement."""
+    if node.level == 0:
+        return node.module or ""
+    base = current.split(".") if is_package else current.split(".")[:-1]
+    if node.level > 1:
+        base = base[: len(base) - (node.level - 1)]
+    return ".".join([*base, node.module] if node.module else base)
+
+
+def imports(path: Path, known: dict[str, Path]) -> list[tuple[str, int, bool]]:
+    """``(imported package module, line, inside a function)`` of every import statement."""
+    current = module_name(path)
+    is_package = path.name == "__init__.py"
+    tree = ast.parse(path.read_text(), filename=str(path))
+    in_function: set[int] = set()
+    for fn in ast.walk(tree):
+        if isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+            in_function.update(id(n) for n in ast.walk(fn) if n is not fn)
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve(node, current, is_package)
+            # ``from pkg import sub`` imports the submodule; ``from mod import name`` the module
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base
+                       for a in node.names]
+        else:
+            continue
+        for target in targets:
+            found.append((target, node.lineno, id(node) in in_function))
+    return found
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> package modules it imports (every statement, wherever it is)."""
+    known = package_modules()
+    graph: dict[str, set[str]] = {name: set() for name in known}
+    for name, path in known.items():
+        for target, _, _ in imports(path, known):
+            # ``import granular_dating.a.b`` also names the module ``a.b``; keep the longest
+            # known prefix, the module that is actually loaded
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                graph[name].add(target)
+    return graph
+
+
+def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan), sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out: list[list[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+# --------------------------------------------------------------------------------------
+# Import graph
+# --------------------------------------------------------------------------------------
+
+def test_the_cycle_finder_finds_a_cycle():
+    """The check can fail: a three-module ring and a self-contained pair are found."""
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"e"}, "e": set(), "f": {"g"}, "g": {"f"}}
+    assert find_cycles(graph) == [["a", "b", "c"], ["f", "g"]]
+    assert find_cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_relative_imports_resolve_to_modules():
+    """``from . import x``, ``from ..y import z`` and ``import a.b`` become module names."""
+    known = package_modules()
+    assert "granular_dating" in known and len(known) > 20
+    graph = import_graph()
+    assert graph and all(t in known for targets in graph.values() for t in targets)
+    tree = ast.parse("from . import a\nfrom ..b import c\nfrom .d import e\n")
+    nodes = [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+    assert [_resolve(n, "p.q.m", False) for n in nodes] == ["p.q", "p.b", "p.q.d"]
+    assert [_resolve(n, "p.q", True) for n in nodes] == ["p.q", "p.b", "p.q.d"]
+
+
+def test_no_import_cycle():
+    """No cycle among the package's modules, counting deferred and TYPE_CHECKING imports."""
+    cycles = find_cycles(import_graph())
+    assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
+def test_imports_inside_functions_name_their_cost():
+    """An import inside a function carries ``# deferred: <cost>`` on its line."""
+    known = package_modules()
+    counts: dict[str, int] = {}
+    for path in known.values():
+        lines = path.read_text().splitlines()
+        rel = str(path.relative_to(ROOT))
+        for _, lineno, deferred in imports(path, known):
+            if deferred and not DEFERRED_COMMENT.search(lines[lineno - 1]):
+                counts[rel] = counts.get(rel, 0) + 1
+    grown = {f: n for f, n in counts.items() if n > PENDING_DEFERRED.get(f, 0)}
+    assert not grown, f"imports inside functions without '# deferred: <cost>': {grown}"
+    stale = {f: (n, counts.get(f, 0)) for f, n in PENDING_DEFERRED.items()
+             if counts.get(f, 0) < n}
+    assert not stale, f"PENDING_DEFERRED can go down (listed, found): {stale}"
+
+
+# --------------------------------------------------------------------------------------
+# References
+# --------------------------------------------------------------------------------------
+
+#: Equation labels of the LaTeX source of [BP01]; the printed paper shows numbers only.
+BP01_LABELS = ("restdef", "epsC1C2", "collint", "veldis", "deftemp1", "Soninexp",
+               "Soninfewfirst", "a2Noije", "genscal", "geneqveldis", "dimlcolint", "chiscal",
+               "deltaprime", "dTdt", "momeq", "nukp", "eqa2", "mupa2", "mu2A", "mu4A",
+               "genseteq1", "genseteq2", "expudel", "a21gensolLi", "a21tsmallsol",
+               "a21tlargesol", "T(t)del1")
+
+#: (what, pattern) of references a reader of the repository cannot follow.
+FORBIDDEN: tuple[tuple[str, re.Pattern[str]], ...] = (
+    ("a file outside the repository", re.compile(r"physics\.md|design\.md|shared/")),
+    ("development history", re.compile(r"\bissues? #?\d|\bthe brief\b|\bbrief's\b",
+                                        re.IGNORECASE)),
+    # ``eq. (mu2A)``, ``eqs. (24), (mu4A)``: a parenthesised equation reference that is not a
+    # number (``(24)``, ``(24a)``, ``(C.3)`` are numbers)
+    ("a LaTeX label in eq. parentheses",
+     re.compile(r"\b[Ee]qs?\.\s*(?:after\s+)?(?:\(\s*[\w.]+\s*\)\s*(?:,|and|–|-|/)\s*)*"
+                r"\((?![A-Z]?\.?\d+[a-z]?\))[^)\s]*\)")),
+    # ``eq. tau0``, ``eq. ``epsC1C2````: a word after "eq." where a number belongs
+    ("a LaTeX label after eq.", re.compile(r"\b[Ee]qs?\.\s*(?:after\s+)?`*(?=[A-Za-z])"
+                                           r"(?!after\b)(\w+)")),
+    ("a LaTeX label of [BP01]",
+     re.compile(r"(?<![\w])(?:" + "|".join(re.escape(x) for x in BP01_LABELS) + r")(?![\w])")),
+)
+
+#: Trees whose text is checked.
+CHECKED = ("granular_dating", "docs", "scripts")
+SUFFIXES = {".py", ".md", ".toml", ".txt", ".rst"}
+
+
+def _text_files() -> list[Path]:
+    out = []
+    for top in CHECKED:
+        out += [p for p in sorted((ROOT / top).rglob("*"))
+                if p.is_file() and p.suffix in SUFFIXES and "_build" not in p.parts]
+    return out
+
+
+def offending_lines(text: str) -> list[tuple[int, str, str]]:
+    """``(line, what, match)`` of every forbidden reference in ``text``."""
+    out = []
+    for i, line in enumerate(text.splitlines(), 1):
+        for what, pattern in FORBIDDEN:
+            m = pattern.search(line)
+            if m:
+                out.append((i, what, m.group(0)))
+    return out
+
+
+@pytest.mark.parametrize(("line", "bad"), [
+    ("see physics.md item 3", True),
+    ("the format of design.md", True),
+    ("cite ``../shared/x``", True),
+    ("fixed in issue 5", True),
+    ("as the brief says", True),
+    ("[BP01] eq. (mu2A)", True),
+    ("[BP01] eqs. (24), (mu4A)", True),
+    ("[BP01] eq. genseteq2", True),
+    ("[BP01] after eq. ``epsC1C2``", True),
+    ("the genseteq1 form", True),
+    ("[BP01] eq. (24)", False),
+    ("[BP01] eqs. (24), (25)", False),
+    ("[BP01] eqs. (21)–(23)", False),
+    ("[BP01] after eq. (28)", False),
+    ("docs/theory.md, item 3", False),
+    ("tau0 = 5 / (16 q0 delta)", False),
+])
+def test_reference_patterns(line, bad):
+    """The patterns catch each kind of unfollowable reference and pass the right forms."""
+    assert bool(offending_lines(line)) == bad
+
+
+def test_no_reference_outside_the_repository():
+    """No physics.md/design.md, issue numbers, "the brief" or LaTeX equation labels."""
+    found = []
+    for path in _text_files():
+        if path == Path(__file__).resolve():
+            continue
+        for line, what, match in offending_lines(path.read_text(errors="replace")):
+            found.append(f"{path.relative_to(ROOT)}:{line}: {what}: {match!r}")
+    assert not found, "\n".join(found)
+
+
+#: A repository file named in a docstring or comment: ``docs/x.md``, ``tests/test_x.py`` ...
+CITED_FILE = re.compile(r"(?<![\w/.-])((?:docs|tests|scripts|examples|benchmarks|granular_dating)"
+                        r"/[\w./-]*\w\.(?:md|py|toml|json|npz|csv|ipynb|sh))")
+
+
+#: A placeholder in a cited path (``examples/NN_name.py``, ``out/NAME/``): not a file.
+PLACEHOLDER = re.compile(r"(?<![A-Za-z])[A-Z]{2,}(?![a-z])")
+
+
+def cited_files(text: str) -> list[str]:
+    """Repository paths cited in ``text`` (placeholders left out)."""
+    return [c for c in CITED_FILE.findall(text) if not PLACEHOLDER.search(c)]
+
+
+def test_cited_file_pattern():
+    """Paths are found with their directory; placeholders and URLs' tails are not paths."""
+    assert cited_files("see docs/theory.md, tests/test_x.py.") == [
+        "docs/theory.md", "tests/test_x.py"]
+    assert cited_files("run examples/NN_name.py; https://x.org/docs/a.md") == []
+
+
+def test_every_cited_file_exists():
+    """Every repository file that code, docs, scripts or tests cite exists."""
+    missing = []
+    files = _text_files() + sorted((ROOT / "tests").glob("*.py"))
+    for path in sorted(set(files)):
+        if path == Path(__file__).resolve():
+            continue
+        for i, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            for cited in cited_files(line):
+                if not (ROOT / cited).exists():
+                    missing.append(f"{path.relative_to(ROOT)}:{i}: {cited}")
+    assert not missing, "\n".join(missing)
