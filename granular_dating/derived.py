@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constants import q0
+from . import timescales
 
 #: Unit string (astropy-parseable) of A alpha^(2/5), i.e. (s/m)^(1/5).
 A_ALPHA25_UNIT: str = "s(1/5) / m(1/5)"
@@ -25,7 +25,7 @@ def age(impact_time: np.ndarray, last_epoch: float) -> np.ndarray:
 
 def tau_0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """Slow time ``5 tau_c(0) / (16 q0 delta)`` in the unit of ``tau_c0``."""
-    return 5.0 * np.asarray(tau_c0, dtype=float) / (16.0 * q0 * np.asarray(delta, dtype=float))
+    return timescales.tau_0(np.asarray(tau_c0, dtype=float), np.asarray(delta, dtype=float))
 
 
 def a_alpha25(delta: np.ndarray, t0_m2s2: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .timescales import tau_0
 from .validation import InputError
 
 log = logging.getLogger("granular_dating.likelihood")
@@ -189,9 +190,7 @@ class ParameterSpace:
 
 def _tau0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """``tau_0 = 5 tau_c(0) / (16 q0 delta)`` (same unit as ``tau_c0``)."""
-    from .constants import q0
-
-    return 5.0 * tau_c0 / (16.0 * q0 * delta)
+    return tau_0(tau_c0, delta)
 
 
 def make_space(priors: Any, *, origin: bool = False) -> ParameterSpace:

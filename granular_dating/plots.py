@@ -37,28 +37,19 @@ from typing import Any
 
 import numpy as np
 
-log = logging.getLogger("granular_dating.plots")
+from .parameters import LOG_SCALED, SYMBOLS
+
+log = logging.getLogger(__name__)
 
 #: File names written by :func:`write_all`, in order.
 FIGURES: tuple[str, ...] = ("a2_fit.png", "temperature_fit.png", "impact_time.png",
                             "corner.png", "trace.png", "rank.png")
 
 #: Plain-text axis labels (no LaTeX: the figures must render without a TeX installation).
-LABELS: dict[str, str] = {
-    "impact_time": "impact time",
-    "delta": "delta",
-    "tau_c0": "tau_c(0)",
-    "initial_temperature": "T0",
-    "A_alpha25": "A alpha^(2/5)",
-    "grain_diameter": "grain diameter",
-    "number_density": "number density",
-    "age": "age at last epoch",
-    "tau_0": "tau_0",
-}
+LABELS: dict[str, str] = SYMBOLS
 
 #: Quantities shown on a log10 axis in the corner plot.
-_LOG = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
-                  "number_density", "tau_0"})
+_LOG = LOG_SCALED
 
 _MODE_COLORS = ("C0", "C1", "C2", "C4", "C5", "C6", "C8", "C9")
 _TRUTH = {"color": "C3", "lw": 1.2, "ls": "--"}

@@ -26,28 +26,14 @@ import astropy.units as u
 import numpy as np
 from scipy import special
 
+from .parameters import LABELS, SAMPLED
 from .validation import InputError, number_to_float
 
 if TYPE_CHECKING:
     from .observations import Observations
 
 #: Canonical order of the sampled parameters.
-PARAMETERS: tuple[str, ...] = (
-    "impact_time",
-    "delta",
-    "tau_c0",
-    "initial_temperature",
-    "number_density",
-)
-
-#: Plain-text axis labels of the sampled parameters.
-LABELS: dict[str, str] = {
-    "impact_time": "impact time",
-    "delta": "dissipation parameter delta",
-    "tau_c0": "initial mean collision time tau_c(0)",
-    "initial_temperature": "initial granular temperature T0",
-    "number_density": "number density n",
-}
+PARAMETERS: tuple[str, ...] = SAMPLED
 
 #: Default prior ranges (see :func:`default_priors`).
 IMPACT_WINDOWS_BEFORE: float = 1000.0

@@ -35,6 +35,7 @@ import numpy as np
 
 from . import derived
 from .diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from .parameters import LABELS, LOG_SCALED
 from .validation import InputError
 
 log = logging.getLogger("granular_dating.results")
@@ -53,20 +54,7 @@ SUMMARY_PARAMETERS: tuple[str, ...] = (
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
-_POSITIVE = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25",
-                       "grain_diameter", "tau_0", "number_density"})
-
-LABELS: dict[str, str] = {
-    "impact_time": "impact time",
-    "delta": "dissipation parameter delta",
-    "tau_c0": "initial collision time tau_c(0)",
-    "initial_temperature": "initial temperature T0 (per unit mass)",
-    "A_alpha25": "A alpha^(2/5)",
-    "grain_diameter": "grain diameter",
-    "age": "age at the last epoch",
-    "tau_0": "slow time tau_0",
-    "number_density": "number density",
-}
+_POSITIVE = LOG_SCALED
 
 
 # --------------------------------------------------------------------------------------

@@ -43,10 +43,10 @@ from typing import Any
 
 import numpy as np
 
-from .constants import q0
 from .materials import Material, as_quantity
 from .materials import get as get_material
 from .textfile import read_toml
+from .timescales import tau_0
 from .validation import InputError, check_array, check_choice
 
 logger = logging.getLogger("granular_dating.scene")
@@ -315,7 +315,7 @@ class Cloud:
     @property
     def tau_0(self):
         """Slow time ``tau_0 = 5 tau_c(0) / (16 q0 delta)`` (s)."""
-        return 5 * self.tau_c0 / (16 * q0 * self.delta)
+        return tau_0(self.tau_c0, self.delta)
 
     @property
     def mean_free_path(self):

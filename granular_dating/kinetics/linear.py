@@ -34,6 +34,7 @@ import numpy as np
 from scipy.special import expi
 
 from ..constants import h, q0, q1
+from ..timescales import tau_0
 
 _NODES = 24
 _ASYMPTOTIC_Z = 50.0
@@ -119,7 +120,7 @@ def _moment_integral(z0: np.ndarray, dz: np.ndarray) -> np.ndarray:
 
 def tau0(delta: np.ndarray | float) -> np.ndarray:
     """Slow time ``tau_0 = 5/(16 q0 delta)`` in units of tau_c(0) ([BP01] eq. (28))."""
-    return 5.0 / (16.0 * q0 * np.asarray(delta, dtype=float))
+    return tau_0(1.0, np.asarray(delta, dtype=float))
 
 
 def _z(t: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

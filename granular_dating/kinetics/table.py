@@ -35,7 +35,7 @@ from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
 from .. import __version__
-from ..constants import q0
+from ..timescales import tau_0
 from ..validation import InputError
 from . import TABLE_BASES
 
@@ -121,11 +121,11 @@ _DATA_FILES: dict[str, tuple[str, ...]] = {
 }
 
 
-_TAU0_COEF: float = 5.0 / (16.0 * q0)
+_TAU0_COEF: float = tau_0(1.0, 1.0)
 
 
 def _tau0(delta):
-    return 5.0 / (16.0 * q0 * delta)
+    return tau_0(1.0, delta)
 
 
 def _base_solve(base: str, t: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:

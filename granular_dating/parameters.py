@@ -1,0 +1,93 @@
+"""The parameters of a dating fit, in one table: name, unit kind, label, log scale, meaning.
+
+Every wording of a parameter and every choice of a log scale is read from :data:`PARAMETERS`:
+the priors' labels (:mod:`granular_dating.priors`), the summary and the DataTree attributes
+(:mod:`granular_dating.results`) and the figures' axes (:mod:`granular_dating.plots`).  The
+sampled parameters come first, in the order of the fit; the derived ones follow
+(``docs/dating.md``, "Parameters"; the relations are those of ``docs/theory.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Unit kinds: ``"time"`` is the observer's time unit of the scene (``time_unit``),
+#: ``"temperature"`` a granular temperature per unit mass (m^2/s^2), ``"number_density"``
+#: 1/m^3, ``"length"`` m, ``"A_alpha25"`` (s/m)^(1/5), ``"dimensionless"`` none.
+UNIT_KINDS: tuple[str, ...] = ("time", "dimensionless", "temperature", "number_density",
+                               "A_alpha25", "length")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter of a fit.
+
+    Attributes
+    ----------
+    name : str
+        Key in scene files, priors, ``summary.json`` and the DataTree.
+    unit_kind : str
+        One of :data:`UNIT_KINDS`.
+    label : str
+        Plain-text name for tables, priors and the summary.
+    symbol : str
+        Short plain-text axis label of the figures (no LaTeX: figures render without TeX).
+    log_scaled : bool
+        Positive quantity summarised and drawn on a log scale (prior widths, corner axes).
+    sampled : bool
+        Sampled by the fit (else derived from the sampled ones).
+    description : str
+        One sentence on what it is.
+    """
+
+    name: str
+    unit_kind: str
+    label: str
+    symbol: str
+    log_scaled: bool
+    sampled: bool
+    description: str
+
+    def __post_init__(self) -> None:
+        if self.unit_kind not in UNIT_KINDS:
+            raise ValueError(f"parameter {self.name}: unit_kind must be one of {UNIT_KINDS}, "
+                             f"got {self.unit_kind!r}")
+
+
+#: Every parameter, sampled ones first.
+PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
+    Parameter("impact_time", "time", "impact time", "impact time", False, True,
+              "Time of the impact on the observer's clock, where a2 was last zero."),
+    Parameter("delta", "dimensionless", "dissipation parameter delta", "delta", True, True,
+              "delta = A alpha^(2/5) T0^(1/10), the strength of the dissipation."),
+    Parameter("tau_c0", "time", "initial mean collision time tau_c(0)", "tau_c(0)", True, True,
+              "Mean time between collisions of a grain at the impact."),
+    Parameter("initial_temperature", "temperature",
+              "initial granular temperature T0 (per unit mass)", "T0", True, True,
+              "Granular temperature <v^2>/3 at the impact."),
+    Parameter("number_density", "number_density", "number density n", "number density", True,
+              True, "Grains per unit volume (a measured input with an error, or fixed)."),
+    Parameter("A_alpha25", "A_alpha25", "A alpha^(2/5)", "A alpha^(2/5)", True, False,
+              "Material constant of the restitution law, delta / T0^(1/10)."),
+    Parameter("grain_diameter", "length", "grain diameter sigma", "grain diameter", True,
+              False, "Grain diameter from tau_c(0), n and T0 through the contact value g2."),
+    Parameter("age", "time", "age at the last epoch", "age at last epoch", False, False,
+              "Time from the impact to the last observed epoch."),
+    Parameter("tau_0", "time", "slow time tau_0", "tau_0", True, False,
+              "Slow time 5 tau_c(0) / (16 q0 delta) of the theory."),
+)}
+
+#: ``name -> label`` (tables, priors, summary).
+LABELS: dict[str, str] = {n: p.label for n, p in PARAMETERS.items()}
+
+#: ``name -> symbol`` (figure axes).
+SYMBOLS: dict[str, str] = {n: p.symbol for n, p in PARAMETERS.items()}
+
+#: Names of the parameters on a log scale.
+LOG_SCALED: frozenset[str] = frozenset(n for n, p in PARAMETERS.items() if p.log_scaled)
+
+#: Names of the sampled parameters, in the order of the fit.
+SAMPLED: tuple[str, ...] = tuple(n for n, p in PARAMETERS.items() if p.sampled)
+
+__all__ = ["Parameter", "PARAMETERS", "LABELS", "SYMBOLS", "LOG_SCALED", "SAMPLED",
+           "UNIT_KINDS"]
