@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-log = logging.getLogger("granular_dating.bench")
+log = logging.getLogger(__name__)
 
 #: (model, options, reference model, reference options) of the work-precision sweep.
 SWEEP: tuple[tuple[str, dict, str, dict], ...] = (

@@ -18,7 +18,7 @@ from . import __version__
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = ("demo", "fit", "forward", "plot", "bench")
 
-log = logging.getLogger("granular_dating")
+log = logging.getLogger(__name__)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,13 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"granular_dating.commands.{name}")
-        except ModuleNotFoundError as exc:  # a command still being built
-            if exc.name != f"granular_dating.commands.{name}":
-                raise
-            continue
-        module.add_parser(sub)
+        importlib.import_module(f".commands.{name}", __package__).add_parser(sub)
     return parser
 
 

@@ -41,7 +41,7 @@ from .sampling import fit
 from .scene import preset_cloud
 from .validation import InputError, check_scalar
 
-log = logging.getLogger("granular_dating.demo")
+log = logging.getLogger(__name__)
 
 #: The packaged scene the demo cloud comes from (:func:`granular_dating.scene.preset_cloud`).
 SCENE: str = "icy_impact"

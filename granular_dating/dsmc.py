@@ -75,7 +75,7 @@ from tqdm.auto import tqdm
 from . import restitution as _rest
 from .validation import InputError, check_array, check_scalar
 
-logger = logging.getLogger("granular_dating.dsmc")
+logger = logging.getLogger(__name__)
 
 #: Pair-rate constant in units T0 = 1, time tau_c(0): per-pair rate ``C |g| / (N - 1)``.
 RATE_CONSTANT: float = math.sqrt(math.pi) / 4.0

@@ -30,7 +30,7 @@ import numpy as np
 from .timescales import tau_0
 from .validation import InputError
 
-log = logging.getLogger("granular_dating.likelihood")
+log = logging.getLogger(__name__)
 
 #: Parameters sampled in log space (positive scale parameters).
 LOG_PARAMETERS: frozenset[str] = frozenset({"delta", "tau_c0", "initial_temperature"})

@@ -42,7 +42,7 @@ import numpy as np
 
 from .validation import InputError, as_quantity, check_choice, check_scalar
 
-logger = logging.getLogger("granular_dating.materials")
+logger = logging.getLogger(__name__)
 
 
 def _u():

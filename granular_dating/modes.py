@@ -23,7 +23,7 @@ from .validation import InputError
 if TYPE_CHECKING:
     from .settings import SamplerSettings
 
-log = logging.getLogger("granular_dating.modes")
+log = logging.getLogger(__name__)
 
 
 # --------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ from . import restitution as _restitution
 from .constants import omega0, omega1
 from .validation import InputError, check_array, check_scalar
 
-logger = logging.getLogger("granular_dating.moments")
+logger = logging.getLogger(__name__)
 
 #: Orders ``p`` of the moments provided.
 ORDERS: tuple[int, ...] = (2, 4, 6)

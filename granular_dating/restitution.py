@@ -67,7 +67,7 @@ from scipy.optimize import brentq, least_squares
 from .constants import C1, C2
 from .validation import InputError, as_quantity, check_array, check_choice, check_scalar
 
-logger = logging.getLogger("granular_dating.restitution")
+logger = logging.getLogger(__name__)
 
 #: x where the two-term series has its minimum 7/12 (docs/theory.md, "Exact restitution").
 X_MIN_SERIES2: float = 5 / (6 * C1)

@@ -29,7 +29,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -38,7 +38,11 @@ from .diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, en
 from .parameters import LABELS, LOG_SCALED
 from .validation import InputError
 
-log = logging.getLogger("granular_dating.results")
+if TYPE_CHECKING:
+    from .fitrun import FitRun
+    from .observations import Observations
+
+log = logging.getLogger(__name__)
 
 #: At most this many posterior draws get a posterior-predictive replicate.
 MAX_PREDICTIVE: int = 4000
@@ -294,7 +298,8 @@ def _clean(x: Any) -> Any:
     return x
 
 
-def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: float | None,
+def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
+                 number_density: float | None,
                  scene: str = "") -> Result:
     """Assemble the :class:`Result` of a :class:`granular_dating.sampling.FitRun`."""
     import arviz_base

@@ -33,13 +33,13 @@ import math
 import os
 from collections.abc import Iterable
 from concurrent.futures import Executor
-from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import Diagnostics, autocorr_time, diagnose
+from .fitrun import FitRun  # re-exported: granular_dating.sampling.FitRun
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modes import Mode, find_modes, mode_log_evidence
 from .settings import (  # re-exported: granular_dating.sampling.SamplerSettings
@@ -52,7 +52,10 @@ from .settings import (  # re-exported: granular_dating.sampling.SamplerSettings
 )
 from .validation import InputError
 
-log = logging.getLogger("granular_dating.sampling")
+if TYPE_CHECKING:
+    from .results import Result
+
+log = logging.getLogger(__name__)
 
 #: Models tried, most accurate first, when ``model="auto"`` and ``kinetics.auto`` is missing.
 _AUTO_FALLBACK: tuple[str, ...] = ("boltzmann", "closure3", "closure", "sonine2", "linear")
@@ -173,50 +176,6 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
 # --------------------------------------------------------------------------------------
 # The fit
 # --------------------------------------------------------------------------------------
-
-
-@dataclass
-class FitRun:
-    """Everything :func:`fit` computed, before it is turned into a :class:`Result`.
-
-    Attributes
-    ----------
-    logpost : LogPosterior
-        The unrestricted posterior.
-    modes : list of Mode
-        All modes found.
-    chains : list of ndarray
-        Post-burn-in chains ``(W, draws, d)`` of the sampled modes (thinned).
-    log_prob : list of ndarray
-        Matching log posterior values ``(W, draws)``.
-    diagnostics : list of Diagnostics
-        Per sampled mode.
-    weights : ndarray
-        Probability of each sampled mode.
-    weight_errors : ndarray
-        Their standard errors.
-    log_evidence : ndarray
-        ``ln Z`` of each sampled mode (NaN for a single mode: not needed).
-    acceptance : list of ndarray
-        Acceptance fraction per walker.
-    """
-
-    logpost: LogPosterior
-    modes: list[Mode]
-    chains: list[np.ndarray]
-    log_prob: list[np.ndarray]
-    diagnostics: list[Diagnostics]
-    weights: np.ndarray
-    weight_errors: np.ndarray
-    log_evidence: np.ndarray
-    acceptance: list[np.ndarray]
-    seed: int
-    settings: SamplerSettings
-    model: str
-    model_info: dict[str, Any]
-    warnings: list[str]
-    sampled_index: list[int] = field(default_factory=list)
-    post_rng: np.random.Generator | None = None
 
 
 def _fingerprint(logpost: LogPosterior, priors: dict[str, Any], settings: SamplerSettings,
@@ -496,7 +455,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         sampler: SamplerSettings | dict[str, Any] | None = None,
         checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
         number_density: Any = None, number_density_err: Any = None,
-        tolerance: float | None = None, scene: str = "", progress: bool | None = None) -> Any:
+        tolerance: float | None = None, scene: str = "", progress: bool | None = None) -> Result:
     """Date the impact that made a dust cloud: the posterior of its parameters.
 
     Parameters
@@ -575,7 +534,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     return build_result(run, pri, obs, number_density=nd, scene=scene)
 
 
-def _fit_task(kwargs: dict[str, Any]) -> Any:
+def _fit_task(kwargs: dict[str, Any]) -> Result:
     """Top-level (picklable) wrapper of :func:`fit` for executors."""
     kwargs = dict(kwargs)
     obs = kwargs.pop("observations")
@@ -583,7 +542,7 @@ def _fit_task(kwargs: dict[str, Any]) -> Any:
 
 
 def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = None,
-             max_workers: int | None = None) -> list[Any]:
+             max_workers: int | None = None) -> list[Result]:
     """Run many fits (calibration runs, many clouds) on any ``concurrent.futures.Executor``.
 
     Parameters

@@ -49,7 +49,7 @@ from .textfile import read_toml
 from .timescales import tau_0
 from .validation import InputError, check_array, check_choice
 
-logger = logging.getLogger("granular_dating.scene")
+logger = logging.getLogger(__name__)
 
 #: Packing fraction at which hard spheres freeze: a denser "cloud" is not a gas.
 ETA_MAX: float = 0.49

@@ -41,7 +41,7 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/kinetics/auto.py": 6,
     "granular_dating/kinetics/boltzmann.py": 3,
     "granular_dating/kinetics/table.py": 7,
-    "granular_dating/likelihood.py": 8,
+    "granular_dating/likelihood.py": 7,
     "granular_dating/materials.py": 5,
     "granular_dating/modes.py": 3,
     "granular_dating/plots.py": 6,

@@ -47,7 +47,7 @@ import numpy as np
 
 from ..validation import InputError, check_scalar
 
-logger = logging.getLogger("granular_dating.kinetics.boltzmann")
+logger = logging.getLogger(__name__)
 
 #: Largest delta the model is measured for (the DSMC grid ends at 0.3).
 DELTA_MAX: float = 0.3

@@ -39,7 +39,7 @@ from ..constants import r0
 from ..moments import Restitution, coefficients, resolve_restitution
 from ..validation import InputError, check_scalar
 
-logger = logging.getLogger("granular_dating.kinetics.closure")
+logger = logging.getLogger(__name__)
 
 #: Largest ``delta'`` covered by the tables (``delta <= 0.5`` gives ``delta' <= 0.536``).
 TABLE_DELTA_PRIME_MAX: float = 0.6

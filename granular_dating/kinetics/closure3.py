@@ -31,7 +31,7 @@ from ..constants import r0
 from ..moments import Restitution
 from .closure import DEFAULT_RTOL, check_options, moment_table
 
-logger = logging.getLogger("granular_dating.kinetics.closure3")
+logger = logging.getLogger(__name__)
 
 #: Sonine polynomials S_k(x) = L_k^(1/2)(x) as {power: coefficient}.
 SONINE: dict[int, dict[int, Fraction]] = {
