@@ -43,19 +43,19 @@ def test_a_bad_unit_kind_is_refused():
 
 
 def _formula_sites() -> list[str]:
-    """Modules whose code (not docstrings or comments) divides by ``16 q0``."""
+    """Files whose code (not docstrings or comments) multiplies ``16 * q0``."""
     sites = []
     for path in sorted(PACKAGE.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             if (isinstance(node, ast.BinOp) and isinstance(node.op, ast.Mult)
                     and isinstance(node.left, ast.Constant) and node.left.value == 16
                     and isinstance(node.right, ast.Name) and node.right.id == "q0"):
-                sites.append(path.relative_to(PACKAGE).as_posix())
+                sites.append(path.resolve())
     return sites
 
 
 def test_tau_0_is_written_once():
-    assert _formula_sites() == ["timescales.py"]
+    assert _formula_sites() == [Path(timescales.__file__).resolve()]
 
 
 def test_every_caller_gives_the_same_bits():
