@@ -1,0 +1,79 @@
+"""The four extension points of ``docs/architecture.md``, each checked for every entry.
+
+A new forward model, material preset, kind of raw velocity sample or CLI command is picked up
+by the registry it is added to; these tests run every entry of each registry against an
+independent truth (the Maxwellian start of every model, the hand formula of ``delta``, the
+injected temperature of synthetic samples, the documentation page of every command).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from pathlib import Path
+
+import astropy.units as u
+import numpy as np
+import pytest
+
+from granular_dating import cli, kinetics, materials
+from granular_dating.observations import SAMPLE_KINDS, estimate_moments, sample_velocities
+from granular_dating.scene import Cloud
+from granular_dating.validation import InputError
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+#: Models evaluated here (``table`` builds a cache of minutes; ``auto`` chooses among these).
+EVOLVED = sorted(set(kinetics.MODELS) - {"table", "auto"})
+
+
+@pytest.mark.parametrize("name", sorted(kinetics.MODELS))
+def test_every_model_names_a_solver_and_is_documented(name):
+    spec = kinetics.MODELS[name]
+    module, _, function = spec.target.partition(":")
+    assert callable(getattr(importlib.import_module(module), function))
+    documented = "\n".join(p.read_text() for p in DOCS.glob("*.md"))
+    assert f"`{name}`" in documented or f'"{name}"' in documented, name
+
+
+@pytest.mark.parametrize("name", EVOLVED)
+def test_every_model_starts_maxwellian_and_cools(name):
+    opts = {"epsilon": 0.8} if name == "haff" else {}
+    delta = None if name == "haff" else 0.05
+    ev = kinetics.evolve([0.0, 1.0, 10.0], delta, name, **opts)
+    assert ev.u[0] == pytest.approx(1.0, abs=1e-9)
+    if name != "haff":  # the homogeneous cooling state keeps its constant a2 from the start
+        assert abs(ev.a2[0]) < 1e-3
+    assert np.all(np.diff(ev.u) < 0) and np.all(np.isfinite(ev.a2))
+
+
+@pytest.mark.parametrize("name", materials.PRESETS)
+def test_every_material_makes_a_cloud_with_the_hand_delta(name):
+    if materials.get(name).dissipative_constant is None:  # no measured A: a named refusal
+        with pytest.raises(InputError, match="dissipative constant"):
+            Cloud(name, 0.5 * u.m, 1e-4 / u.m**3, 5 * u.mm / u.s)
+        return
+    cloud = Cloud(name, 0.5 * u.m, 1e-4 / u.m**3, 5 * u.mm / u.s)
+    t0 = cloud.initial_temperature.to_value("m2 / s2")
+    a25 = cloud.A_alpha25.to_value("s(1/5) / m(1/5)")
+    assert 0 < cloud.delta < 1
+    assert cloud.delta == pytest.approx(a25 * t0**0.1, rel=1e-12)  # docs/theory.md
+
+
+@pytest.mark.parametrize(("kind", "ncomp"), sorted(SAMPLE_KINDS.items()))
+def test_every_sample_kind_recovers_the_injected_temperature(kind, ncomp):
+    v = sample_velocities(20000, -0.02, 2.0, kind, rng=1)
+    assert v.shape == ((20000,) if ncomp == 1 else (20000, ncomp))
+    T, a2, cov = estimate_moments(v, kind)
+    assert abs(T - 2.0) < 5 * math.sqrt(cov[0, 0])
+    assert abs(a2 + 0.02) < 5 * math.sqrt(cov[1, 1])
+
+
+@pytest.mark.parametrize("name", cli.COMMANDS)
+def test_every_command_is_wired_and_documented(name):
+    module = importlib.import_module(f"granular_dating.commands.{name}")
+    assert callable(module.add_parser) and callable(module.run)
+    with pytest.raises(SystemExit) as done:
+        cli.build_parser().parse_args([name, "--help"])
+    assert done.value.code == 0
+    assert f"## `granular-dating {name}`" in (DOCS / "cli.md").read_text()
