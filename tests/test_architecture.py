@@ -195,11 +195,13 @@ def test_imports_inside_functions_name_their_cost():
         for _, lineno, deferred in imports(path, known):
             if deferred and not DEFERRED_COMMENT.search(lines[lineno - 1]):
                 counts[rel] = counts.get(rel, 0) + 1
+    current = "".join(f'    "{f}": {n},\n' for f, n in sorted(counts.items()))
     grown = {f: n for f, n in counts.items() if n > PENDING_DEFERRED.get(f, 0)}
-    assert not grown, f"imports inside functions without '# deferred: <cost>': {grown}"
+    assert not grown, (f"imports inside functions without '# deferred: <cost>': {grown}; "
+                       "hoist them or name the cost on the line")
     stale = {f: (n, counts.get(f, 0)) for f, n in PENDING_DEFERRED.items()
              if counts.get(f, 0) < n}
-    assert not stale, f"PENDING_DEFERRED can go down (listed, found): {stale}"
+    assert not stale, f"PENDING_DEFERRED can go down (listed, found): {stale}; now:\n{current}"
 
 
 # --------------------------------------------------------------------------------------
