@@ -14,11 +14,12 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+import granular_dating
 from granular_dating import derived, likelihood, parameters, plots, priors, results, timescales
 from granular_dating.constants import q0
 from granular_dating.kinetics import linear, table
 
-PACKAGE = Path(parameters.__file__).resolve().parent
+PACKAGE = Path(granular_dating.__file__).resolve().parent
 
 
 def test_every_parameter_of_the_summary_and_the_priors_is_in_the_table():
