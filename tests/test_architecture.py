@@ -204,6 +204,83 @@ def test_imports_inside_functions_name_their_cost():
     assert not stale, f"PENDING_DEFERRED can go down (listed, found): {stale}; now:\n{current}"
 
 
+#: Layer of every module (``docs/architecture.md``, "Layers"), by its last name so that the
+#: flat and the subpackage layouts read the same; ``kinetics.*`` and ``commands.*`` by
+#: package.  A module imports only from its own layer or the ones below.
+LAYERS: dict[str, int] = {
+    # 0 foundation (and the package's lazy facade, which imports nothing at module level)
+    "granular_dating": 0, "validation": 0, "textfile": 0, "diskio": 0, "cache": 0,
+    # 1 physics
+    "constants": 1, "timescales": 1, "restitution": 1, "moments": 1,
+    # 2 forward models
+    "kinetics": 2, "dsmc": 2,
+    # 3 the cloud and the observations
+    "materials": 3, "scene": 3, "observations": 3,
+    # 4 inference
+    "parameters": 4, "priors": 4, "likelihood": 4, "fastlike": 4, "settings": 4, "modes": 4,
+    "convergence": 4, "moves": 4, "ensemble": 4, "checkpoint": 4, "fitrun": 4, "derived": 4,
+    "fitcheck": 4,
+    # 5 scene files (observations, priors and sampler settings from one TOML file)
+    "scenefile": 5,
+    # 6 outputs
+    "results": 6, "plots": 6,
+    # 7 the fit (sampler, Result, many fits)
+    "sampling": 7, "batch": 7,
+    # 8 applications
+    "demo": 8, "bench": 8,
+    # 9 command line
+    "cli": 9, "commands": 9,
+}
+#: Names that may appear in a module path but are not a module's role (subpackages).
+_SUBPACKAGES = ("physics", "cloud", "inference", "outputs", "apps")
+
+
+def layer_of(module: str) -> int | None:
+    parts = [p for p in module.split(".") if p not in _SUBPACKAGES]
+    for pkg in ("kinetics", "commands"):
+        if pkg in parts:
+            return LAYERS[pkg]
+    return LAYERS.get(parts[-1]) if module != "granular_dating" else 0
+
+
+def test_every_module_has_a_layer():
+    """A new module is placed in a layer (``LAYERS``) before it can be checked."""
+    missing = [m for m in package_modules() if layer_of(m) is None
+               and not m.endswith("_deprecated")]
+    assert not missing, f"add to LAYERS (docs/architecture.md, Layers): {missing}"
+
+
+def upward_edges(graph: dict[str, set[str]]) -> list[str]:
+    """Edges from a module to a module of a higher layer."""
+    up = []
+    for module, targets in graph.items():
+        for target in targets:
+            lm, lt = layer_of(module), layer_of(target)
+            if lm is not None and lt is not None and lt > lm:
+                up.append(f"{module} (layer {lm}) -> {target} (layer {lt})")
+    return sorted(up)
+
+
+def test_imports_go_down_the_layers():
+    """No module imports from a layer above its own (deferred imports included)."""
+    up = upward_edges(import_graph())
+    assert not up, "imports up the layers:\n" + "\n".join(up)
+    # the check can fail: the foundation reaching up to the cloud is caught
+    assert upward_edges({"granular_dating.validation": {"granular_dating.scene"},
+                         "granular_dating.scene": {"granular_dating.validation"}}) == [
+        "granular_dating.validation (layer 0) -> granular_dating.scene (layer 3)"]
+    assert layer_of("granular_dating.inference.sampling") == 7
+    assert layer_of("granular_dating.kinetics.table") == 2
+    assert layer_of("granular_dating.commands.demo") == 9
+
+
+def test_import_granular_dating_imports_no_module_of_it():
+    """The facade is lazy: ``granular_dating/__init__.py`` imports none of its modules."""
+    init = PACKAGE / "__init__.py"
+    inside = [t for t, _, _ in imports(init, package_modules()) if t.startswith("granular_dating")]
+    assert inside == []
+
+
 # --------------------------------------------------------------------------------------
 # References
 # --------------------------------------------------------------------------------------
