@@ -33,15 +33,21 @@ import os
 import tempfile
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import astropy.units as u
 import numpy as np
 
 from . import __version__, derived, fitcheck
-from .checkpoint import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from .diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from .parameters import LABELS, LOG_SCALED
 from .scene import grain_diameter_from_tau
 from .validation import InputError
+
+if TYPE_CHECKING:
+    from .fitrun import FitRun
+    from .observations import Observations
+    from .scenefile import SceneConfig
 
 log = logging.getLogger(__name__)
 
@@ -59,20 +65,7 @@ SUMMARY_PARAMETERS: tuple[str, ...] = (
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
-_POSITIVE = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25",
-                       "grain_diameter", "tau_0", "number_density"})
-
-LABELS: dict[str, str] = {
-    "impact_time": "impact time",
-    "delta": "dissipation parameter delta",
-    "tau_c0": "initial collision time tau_c(0)",
-    "initial_temperature": "initial temperature T0 (per unit mass)",
-    "A_alpha25": "A alpha^(2/5)",
-    "grain_diameter": "grain diameter",
-    "age": "age at the last epoch",
-    "tau_0": "slow time tau_0",
-    "number_density": "number density",
-}
+_POSITIVE = LOG_SCALED
 
 
 # --------------------------------------------------------------------------------------
@@ -336,9 +329,9 @@ class ResultConverter:
         (:meth:`granular_dating.scenefile.SceneConfig.record`).
     """
 
-    def __init__(self, run: Any, priors: dict[str, Any], obs: Any, *,
+    def __init__(self, run: FitRun, priors: dict[str, Any], obs: Observations, *,
                  number_density: float | None, scene: str = "",
-                 scene_config: Any = None) -> None:
+                 scene_config: SceneConfig | None = None) -> None:
         self.run = run
         self.priors = priors
         self.obs = obs
@@ -687,8 +680,9 @@ def _no_gas_note(everywhere: bool) -> str:
     return f"{why} at these draws; the quantiles are over the other draws"
 
 
-def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: float | None,
-                 scene: str = "", scene_config: Any = None) -> Result:
+def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
+                 number_density: float | None, scene: str = "",
+                 scene_config: SceneConfig | None = None) -> Result:
     """Assemble the :class:`Result` of a :class:`granular_dating.sampling.FitRun`
     (:class:`ResultConverter`; ``scene_config``: the scene file, if the fit came from one)."""
     return ResultConverter(run, priors, obs, number_density=number_density, scene=scene,

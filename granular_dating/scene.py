@@ -4,7 +4,7 @@ A :class:`Cloud` of identical viscoelastic spheres (material, grain radius ``R``
 density ``n``, initial granular temperature per unit mass ``T0``) maps to
 
 * ``alpha = (3/2)^(3/2) Y sqrt(R/2) / ((m/2)(1 - nu^2))`` (identical grains, [BP01]),
-* ``A alpha^(2/5)`` in (s/m)^(1/5) and ``delta = A alpha^(2/5) T0^(1/10)`` (physics.md),
+* ``A alpha^(2/5)`` in (s/m)^(1/5) and ``delta = A alpha^(2/5) T0^(1/10)`` (docs/theory.md),
 * ``sigma = 2R``, packing fraction ``eta = pi n sigma^3 / 6``, Carnahan-Starling
   ``g2 = (2 - eta)/(2 (1 - eta)^3)``,
 * ``tau_c(0) = 1/(4 sqrt(pi) g2 sigma^2 n sqrt(T0))``, ``tau_0 = 5 tau_c(0)/(16 q0 delta)``,
@@ -46,11 +46,11 @@ from typing import Any
 
 import numpy as np
 
-from .constants import q0
 from .kinetics import MODELS, evolve
 from .materials import PRESETS, Material
 from .materials import get as get_material
 from .textfile import MAX_TOML_BYTES, read_scene_table
+from .timescales import tau_0
 from .validation import InputError, as_quantity, as_temperature, check_array, check_choice
 
 logger = logging.getLogger(__name__)
@@ -381,7 +381,7 @@ class Cloud:
     @property
     def tau_0(self):
         """Slow time ``tau_0 = 5 tau_c(0) / (16 q0 delta)`` (s)."""
-        return 5 * self.tau_c0 / (16 * q0 * self.delta)
+        return tau_0(self.tau_c0, self.delta)
 
     @property
     def mean_free_path(self):
