@@ -196,9 +196,9 @@ def invert(delta: Any, tau_c0: Any, T0: Any, number_density: Any) -> tuple[Any, 
 
 
 # --------------------------------------------------------------------------- validity
-#: Largest ``delta`` at which a kinetic model of :mod:`granular_dating.kinetics` is validated
-#: (their ``valid_delta``; the viscoelastic expansion in ``delta``, docs/theory.md).
-DELTA_VALID_MAX: float = 0.3
+#: Largest ``delta`` at which any kinetic model of :mod:`granular_dating.kinetics` is valid
+#: (the largest of their ``valid_delta``; the expansion in ``delta``, docs/theory.md).
+DELTA_VALID_MAX: float = float(max(spec.valid_delta[1] for spec in MODELS.values()))
 
 
 def delta_warning(delta: float) -> str | None:

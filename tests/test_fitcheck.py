@@ -248,7 +248,11 @@ def test_a_velocity_unit_for_temperatures_is_refused_clearly(tmp_path):
 
 
 def test_a_cloud_beyond_the_theory_warns_at_construction():
-    with pytest.warns(ValidityWarning, match=r"delta = 2\.73\d* is outside \(0, 0\.3\]"):
+    from granular_dating.scene import DELTA_VALID_MAX
+
+    assert DELTA_VALID_MAX == max(m.valid_delta[1] for m in kinetics.MODELS.values())
+    with pytest.warns(ValidityWarning, match=rf"delta = 2\.73\d* is outside \(0, "
+                                             rf"{DELTA_VALID_MAX:g}\]"):
         c = Cloud("water_ice", 1 * u.cm, 1e-4 * u.m**-3, 5 * u.mm / u.s)
     assert c.delta > 0.3
     with pytest.raises(InputError, match="delta must be in"), warnings.catch_warnings():
