@@ -57,7 +57,7 @@ def test_cache_round_trip_and_corrupt_file(tmp_path, monkeypatch, caplog):
         table.load.cache_clear()
         rebuilt = table.load("linear")
         np.testing.assert_array_equal(rebuilt.w, first.w)
-        assert "unreadable table cache" in caplog.text
+        assert "rebuilding it" in caplog.text
     finally:
         table.load.cache_clear()
 

@@ -17,15 +17,15 @@ The table covers ``delta`` in ``[DELTA_MIN, DELTA_MAX]`` and ``t`` in ``[0, T_MA
 outside it the base model is solved directly (never extrapolated).  Tables are built on
 first use (a few seconds) and cached as ``.npz`` in the user's cache directory
 (``$GRANULAR_DATING_CACHE``, else ``$XDG_CACHE_HOME/granular_dating``, else
-``~/.cache/granular_dating``); an unwritable cache only costs the rebuild.
+``~/.cache/granular_dating``) through :mod:`granular_dating.cache`: each file carries its
+provenance and a checksum, and one that is damaged, altered or of another grid is rebuilt;
+an unwritable cache only costs the rebuild.
 """
 
 from __future__ import annotations
 
 import hashlib
 import logging
-import os
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -35,6 +35,7 @@ from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
 from .. import __version__
+from ..cache import cache_dir, cached_arrays
 from ..constants import q0
 from ..validation import InputError
 
@@ -83,19 +84,12 @@ def delta_max(base: str) -> float:
     return min(DELTA_MAX, MODELS[base].delta_range[1])
 
 
-def cache_dir() -> Path:
-    """Directory where tables are cached."""
-    env = os.environ.get("GRANULAR_DATING_CACHE")
-    if env:
-        return Path(env)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "granular_dating"
-
-
-def _key(base: str) -> str:
-    text = (f"{FORMAT}|{__version__}|{base}|{N_T}|{N_DELTA}|{DELTA_MIN}|{delta_max(base)}|"
-            f"{T_MAX_TABLE}|{_base_fingerprint(base)}")
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+def _provenance(base: str) -> dict:
+    """What a cached table of ``base`` holds (checked on every read of the cache)."""
+    return {"kind": "table", "format": FORMAT, "version": __version__, "base": base,
+            "options": {"rtol": BASE_RTOL}, "data": _base_fingerprint(base),
+            "grid": {"n_t": N_T, "n_delta": N_DELTA, "delta": [DELTA_MIN, delta_max(base)],
+                     "t_max": T_MAX_TABLE}}
 
 
 def _base_fingerprint(base: str) -> str:
@@ -216,52 +210,29 @@ def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0)
     return ea2, eu
 
 
-def _save(table: _Table, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    os.close(fd)
+def _arrays(table: _Table) -> dict[str, np.ndarray]:
     info = table.info
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, w=table.w, r=table.r, grid=np.array([table.x0, table.hx, table.y0,
-                     table.hy]), errors=np.array([info.max_abs_a2_error, info.max_rel_u_error]),
-                     base=np.array(info.base))
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    return {"w": table.w, "r": table.r, "grid": np.array([table.x0, table.hx, table.y0, table.hy]),
+            "errors": np.array([info.max_abs_a2_error, info.max_rel_u_error])}
 
 
-def _load_file(path: Path, base: str) -> _Table:
-    with np.load(path, allow_pickle=False) as z:
-        x0, hx, y0, hy = (float(v) for v in z["grid"])
-        ea2, eu = (float(v) for v in z["errors"])
-        w, r = z["w"], z["r"]
-    if w.shape != (4, N_T, N_DELTA) or r.shape != w.shape:
-        raise ValueError(f"table {path} has the wrong shape")
+def _from_arrays(a: dict[str, np.ndarray], base: str, path: Path | None) -> _Table:
+    x0, hx, y0, hy = (float(v) for v in a["grid"])
+    ea2, eu = (float(v) for v in a["errors"])
     info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
-                     str(path))
-    return _Table(x0, hx, y0, hy, w, r, info)
+                     str(path) if path is not None else "")
+    return _Table(x0, hx, y0, hy, a["w"], a["r"], info)
 
 
 @lru_cache(maxsize=4)
 def load(base: str = "sonine2") -> _Table:
-    """The table of ``base``: from the cache, else built (and cached when possible)."""
-    path = cache_dir() / f"table-{base}-{_key(base)}.npz"
-    if path.exists():
-        try:
-            return _load_file(path, base)
-        except (OSError, ValueError, KeyError) as exc:
-            log.warning("ignoring unreadable table cache %s (%s); rebuilding", path, exc)
-    log.info("building the %s table (%d x %d solves; cached in %s)", base, N_DELTA, N_T, path)
-    table = build(base, progress=True)
-    try:
-        _save(table, path)
-        table = _Table(table.x0, table.hx, table.y0, table.hy, table.w, table.r,
-                       TableInfo(**{**table.info.__dict__, "path": str(path)}))
-    except OSError as exc:
-        log.warning("could not cache the table in %s (%s); it is kept in memory", path, exc)
-    return table
+    """The table of ``base``: from the cache (verified), else built and cached when possible."""
+    shape = (4, N_T, N_DELTA)
+    arrays, path = cached_arrays(
+        f"table-{base}", _provenance(base), lambda: _arrays(build(base, progress=True)),
+        shapes={"w": shape, "r": shape, "grid": (4,), "errors": (2,)},
+        what=f"the {base} table ({N_DELTA} x {N_T} solves)")
+    return _from_arrays(arrays, base, path)
 
 
 def info(base: str = "sonine2") -> TableInfo:
