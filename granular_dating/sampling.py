@@ -19,13 +19,14 @@
    estimated by importance sampling with a multivariate Student-t fitted to its samples; the
    modes' probabilities are the normalised evidences, and the reported posterior is the mixture.
 
-The sampler's state is checkpointed to HDF5 as it runs (``emcee.backends.HDFBackend``, one group
+The sampler's state is checkpointed to HDF5 as it runs (:mod:`granular_dating.checkpoint`, one group
 per mode, plus the multi-start result), so :func:`fit` with ``resume=True`` continues without
 losing or duplicating samples; the same seed gives the same numbers, interrupted or not.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -567,8 +568,9 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
         lpk = samp.restricted(mode.impact_range)
         backend = ck.backend(k) if ck is not None else emcee.backends.Backend()
         label = f"mode {k + 1}/{nsampled}" if nsampled > 1 else "sampling"
-        diag = run_ensemble(lpk, p0, backend, settings, _legacy_state(emcee_seeds[k]),
-                            label=label)
+        with ck.writing(backend) if ck is not None else contextlib.nullcontext():
+            diag = run_ensemble(lpk, p0, backend, settings, _legacy_state(emcee_seeds[k]),
+                                label=label)
         if not diag.converged:
             msg = (f"mode {k}: not converged after {diag.steps} steps (max_steps="
                    f"{settings.max_steps}): {'; '.join(diag.reasons)}")
@@ -584,6 +586,8 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
         diags.append(diag)
         acc.append(np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1))
         sampled_idx.append(k)
+    if ck is not None:
+        ck.close()  # the writer lock
     # weights
     post_rng = np.random.default_rng(ss_post)
     if len(chains) == 1:

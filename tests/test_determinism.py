@@ -73,22 +73,22 @@ def test_seed_none_is_recorded_and_reproducible(tmp_path):
 @pytest.mark.parametrize("step", [20, 31])  # at a chunk boundary, and inside a chunk
 def test_interrupted_and_resumed_gives_the_same_summary(scene, first, tmp_path, monkeypatch,
                                                         step):
-    import emcee.backends.hdf as hdf
+    from granular_dating.checkpoint import BlockBackend
 
     ck = tmp_path / "checkpoint.h5"
-    orig = hdf.HDFBackend.save_step
+    orig = BlockBackend.save_step
     count = [0]
 
     def save_step(self, state, accepted):
         orig(self, state, accepted)
         count[0] += 1
         if count[0] == step:
-            raise KeyboardInterrupt  # Ctrl-C right after this step was checkpointed
+            raise KeyboardInterrupt  # Ctrl-C right after this step (written on the way out)
 
-    monkeypatch.setattr(hdf.HDFBackend, "save_step", save_step)
+    monkeypatch.setattr(BlockBackend, "save_step", save_step)
     with pytest.raises(KeyboardInterrupt):
         _fit(scene, seed=SEED, checkpoint=ck)
-    monkeypatch.setattr(hdf.HDFBackend, "save_step", orig)
+    monkeypatch.setattr(BlockBackend, "save_step", orig)
     assert int(chain_record(ck)["iteration"]) == step
     r = _fit(scene, seed=SEED, checkpoint=ck, resume=True)
     assert summary_bytes(r, tmp_path / "out") == first["summary"]

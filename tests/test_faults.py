@@ -29,6 +29,7 @@ from granular_dating.cli import main as cli_main
 from granular_dating.validation import InputError
 
 from .test_faults_support import (
+    FLUSH_STEPS,
     SEED,
     TINY,
     chain_record,
@@ -70,30 +71,82 @@ def _resume(scene: Path, ck: Path):
 
 
 # --------------------------------------------------------------------------- SIGKILL
-def _killed_then_resumed(reference, tmp_path, step: int, point: str) -> tuple[dict, bytes]:
+def _stored(ck: Path) -> int:
+    """Steps of mode 0 the checkpoint vouches for (its newest intact commit record)."""
+    from granular_dating.checkpoint import BlockBackend
+
+    return BlockBackend(ck, "mode_0", read_only=True).iteration
+
+
+def _killed_then_resumed(reference, tmp_path, step: int, point: str, stored: int,
+                         sig: str = "KILL") -> tuple[dict, bytes]:
     ck = tmp_path / "checkpoint.h5"
-    proc = run_child(["fit", str(step), point, "KILL", str(reference["scene"]), str(ck),
+    proc = run_child(["fit", str(step), point, sig, str(reference["scene"]), str(ck),
                       str(SEED)])
-    assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
-    before = chain_record(ck)
-    assert int(before["iteration"]) in (step - 1, step)  # the kill really cut the run short
+    assert proc.returncode == -getattr(signal, f"SIG{sig}"), proc.stderr[-2000:]
+    assert _stored(ck) == stored  # the kill cut the run short, losing at most one block
     result = _resume(reference["scene"], ck)
     return chain_record(ck), summary_bytes(result, tmp_path / "out")
 
 
-def test_sigkill_between_steps_resumes_without_lost_or_duplicated_samples(reference, tmp_path):
-    # killed after step 30 of 60, in the middle of the second 20-step chunk
-    chain, summary = _killed_then_resumed(reference, tmp_path, 30, "after")
+def test_sigkill_between_blocks_loses_at_most_one_block(reference, tmp_path):
+    # blocks end at steps 10, 20, 30 (one per "second"); killed after step 37 of 60:
+    # steps 31-37 were only in memory
+    assert FLUSH_STEPS == 10
+    chain, summary = _killed_then_resumed(reference, tmp_path, 37, "step", 30)
     _assert_same_chain(chain, reference["chain"])
     assert summary == reference["summary"]
+
+
+def test_sigkill_after_the_commit_record_keeps_the_block(reference, tmp_path):
+    # emcee's attributes still say 20 steps; the commit record says 30 and wins
+    ck = tmp_path / "checkpoint.h5"
+    proc = run_child(["fit", "30", "commit", "KILL", str(reference["scene"]), str(ck),
+                      str(SEED)])
+    assert proc.returncode == -signal.SIGKILL
+    assert int(chain_record(ck)["iteration"]) == 20 and _stored(ck) == 30
+    _resume(reference["scene"], ck)
+    _assert_same_chain(chain_record(ck), reference["chain"])
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("point", ["start", "chain", "accepted", "random"])
-def test_sigkill_inside_a_checkpoint_write(reference, tmp_path, point):
-    chain, summary = _killed_then_resumed(reference, tmp_path, 30, point)
+@pytest.mark.parametrize(("point", "stored"), [("chain", 20), ("commit", 30), ("attrs", 30)])
+def test_sigkill_inside_a_block_write(reference, tmp_path, point, stored):
+    chain, summary = _killed_then_resumed(reference, tmp_path, 30, point, stored)
     _assert_same_chain(chain, reference["chain"])
     assert summary == reference["summary"]
+
+
+@pytest.mark.parametrize("slot", ["older", "newer"])
+def test_a_torn_commit_record_falls_back_to_the_previous_block(reference, tmp_path, slot):
+    # killed after the walkers of the block 21-30 were written, before its record; then the
+    # slot that record was going to overwrite is torn as a kill inside its write would leave
+    # it (half new bytes): the newest record (20 steps) is used.  Tearing the newest record
+    # instead is damage no kill makes (emcee's attributes say 20 steps, the only intact
+    # record 10): refused.
+    import h5py
+
+    from granular_dating.checkpoint import CheckpointError
+
+    ck = tmp_path / "checkpoint.h5"
+    proc = run_child(["fit", "30", "chain", "KILL", str(reference["scene"]), str(ck),
+                      str(SEED)])
+    assert proc.returncode == -signal.SIGKILL and _stored(ck) == 20
+    with h5py.File(ck, "r+", locking=False) as f:
+        ring = f["mode_0/gd_commit"]
+        seq = [int.from_bytes(ring[i, 12:20].tobytes(), "little") for i in (0, 1)]
+        i = int(np.argmax(seq)) if slot == "newer" else int(np.argmin(seq))
+        row = ring[i]
+        half = row.size // 2
+        row[half:] = np.random.default_rng(0).integers(0, 256, row.size - half, dtype=np.uint8)
+        ring[i] = row
+    if slot == "newer":
+        with pytest.raises(CheckpointError, match=r"step counter \(20\) is beyond.*--force"):
+            _resume(reference["scene"], ck)
+        return
+    assert _stored(ck) == 20
+    _resume(reference["scene"], ck)
+    _assert_same_chain(chain_record(ck), reference["chain"])
 
 
 @pytest.mark.slow
@@ -131,7 +184,7 @@ def interrupted(reference, tmp_path_factory):
     """The CLI interrupted by SIGINT (Ctrl-C) right after step 30 of 60."""
     d = tmp_path_factory.mktemp("ctrl_c")
     out = d / "out"
-    proc = run_child(["cli", "30", "after", "INT", "fit", str(reference["scene"]), "--out",
+    proc = run_child(["cli", "30", "step", "INT", "fit", str(reference["scene"]), "--out",
                       str(out), "--no-progress"])
     return {"proc": proc, "out": out}
 
@@ -162,6 +215,25 @@ def test_force_starts_again_and_overwrites(reference, tmp_path):
     # from scratch (the old checkpoint is discarded) and, same seed, the same numbers
     assert (out / "summary.json").read_bytes() == reference["summary"]
     _assert_same_chain(chain_record(out / "checkpoint.h5"), reference["chain"])
+
+
+@pytest.mark.parametrize(("step", "point", "sig"), [
+    (33, "step", "TERM"), pytest.param(30, "chain", "INT", marks=pytest.mark.slow)])
+def test_sigterm_and_ctrl_c_inside_a_block_write_save_every_step(reference, tmp_path, step,
+                                                                  point, sig):
+    # SIGTERM is handled like Ctrl-C while the checkpoint is written; a signal that arrives
+    # while a block is being written waits for the block to be complete
+    out = tmp_path / "out"
+    proc = run_child(["cli", str(step), point, sig, "fit", str(reference["scene"]), "--out",
+                      str(out), "--no-progress"])
+    assert proc.returncode == 130, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "--resume" in proc.stderr
+    ck = out / "checkpoint.h5"
+    assert _stored(ck) == int(chain_record(ck)["iteration"]) == step
+    assert cli_main(["fit", str(reference["scene"]), "--out", str(out), "--resume",
+                     "--no-progress"]) == 0
+    _assert_same_chain(chain_record(ck), reference["chain"])
+    assert (out / "summary.json").read_bytes() == reference["summary"]
 
 
 def test_ctrl_c_says_how_to_resume(interrupted):

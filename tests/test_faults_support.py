@@ -2,9 +2,10 @@
 
 A tiny dating problem (8 epochs of the "linear" model, a2 and T, 8 walkers, 60 steps in
 chunks of 20) that fits in ~1 s in-process, and a child-process script that runs the same
-fit (or the CLI) and kills or interrupts itself at an exact step of the sampler, inside or
-after emcee's ``HDFBackend.save_step``.  Killing from inside the process makes the moment
-of the fault exact and the test deterministic; the external-kill variant is a slow test.
+fit (or the CLI) with a clock driven by the steps (a block of the checkpoint every
+``FLUSH_STEPS`` steps) and kills or interrupts itself at an exact step, or at an exact stage
+of a block's write.  Killing from inside the process makes the moment of the fault exact and
+the test deterministic; the external-kill variant is a slow test.
 """
 
 from __future__ import annotations
@@ -23,54 +24,49 @@ TINY = {"nwalkers": 8, "max_steps": 60, "check_every": 20, "n_prior_draws": 64,
 
 SEED = 3
 
-#: Where a child may die inside save_step (emcee 3.1 order of writes).
-KILL_POINTS = ("start", "chain", "accepted", "random", "after")
+#: Steps per block in the child: its clock advances one second per step and blocks are
+#: written every FLUSH_STEPS seconds, so the blocks end at steps 10, 20, 30, ...
+FLUSH_STEPS = 10
 
-CHILD = r'''
+#: Where a child may die: after a step is buffered ("step"), or inside the write of the block
+#: holding that step, after its stage of the write (granular_dating.checkpoint._stage): the
+#: walkers written and fsync-ed ("chain"), the commit record ("commit"), emcee's attributes
+#: ("attrs").
+KILL_POINTS = ("step", "chain", "commit", "attrs")
+
+CHILD = r"""
 import os, signal, sys
-import emcee.backends.hdf as hdf
+from granular_dating import checkpoint as C
 
 mode, kill_at, point, sig = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
-signum = {"KILL": signal.SIGKILL, "INT": signal.SIGINT}[sig]
-orig = hdf.HDFBackend.save_step
-count = [0]
-
-
-def die(where):
-    if point == where:
-        os.kill(os.getpid(), signum)  # SIGINT: KeyboardInterrupt at the next bytecode
+signum = {"KILL": signal.SIGKILL, "INT": signal.SIGINT, "TERM": signal.SIGTERM}[sig]
+steps = [0]
+C.FLUSH_INTERVAL_S = FLUSH_STEPS
+C._clock = lambda: float(steps[0])
+orig = C.BlockBackend.save_step
 
 
 def save_step(self, state, accepted):
-    count[0] += 1
-    if count[0] != kill_at:
-        return orig(self, state, accepted)
-    # emcee 3.1 HDFBackend.save_step, with the fault injected between its writes
-    self._check(state, accepted)
-    with self.open("a") as f:
-        g = f[self.name]
-        it = g.attrs["iteration"]
-        die("start")
-        g["chain"][it, :, :] = state.coords
-        g["log_prob"][it, :] = state.log_prob
-        die("chain")
-        g["accepted"][:] += accepted
-        die("accepted")
-        for i, v in enumerate(state.random_state):
-            g.attrs["random_state_{0}".format(i)] = v
-        die("random")
-        g.attrs["iteration"] = it + 1
-    die("after")
+    steps[0] += 1
+    orig(self, state, accepted)
+    if point == "step" and steps[0] == kill_at:
+        os.kill(os.getpid(), signum)  # SIGINT/SIGTERM: an exception at the next bytecode
 
 
-hdf.HDFBackend.save_step = save_step
+def stage(name):
+    if point == name and steps[0] >= kill_at:
+        os.kill(os.getpid(), signum)
+
+
+C.BlockBackend.save_step = save_step
+C._stage = stage
 if mode == "fit":
     from granular_dating.sampling import fit
     fit(sys.argv[5], checkpoint=sys.argv[6], seed=int(sys.argv[7]), progress=False)
 else:
     from granular_dating.cli import main
     sys.exit(main(sys.argv[5:]))
-'''
+""".replace("FLUSH_STEPS", str(FLUSH_STEPS))
 
 
 def make_scene(directory: Path, *, seed: int = SEED, settings: dict | None = None) -> Path:

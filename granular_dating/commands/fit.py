@@ -55,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def interrupt_hint(args: argparse.Namespace) -> str:
-    """What Ctrl-C tells the user (the checkpoint is current after every step)."""
+    """What Ctrl-C (or SIGTERM) tells the user (the checkpoint is written on the way out)."""
     ck = Path(args.out) / CHECKPOINT
     return (f"the checkpoint {ck} is saved; continue with: "
             f"granular-dating fit {args.scene} --out {args.out} --resume")
@@ -76,8 +76,6 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{checkpoint} exists (an interrupted fit?): use --resume to continue "
                          "it or --force to start again")
     out.mkdir(parents=True, exist_ok=True)
-    if args.force and checkpoint.exists():
-        checkpoint.unlink()
     for stale in out.glob(f"{CHECKPOINT}.tmp"):
         stale.unlink()
     result = fit(args.scene, seed=args.seed, checkpoint=checkpoint, resume=args.resume,
