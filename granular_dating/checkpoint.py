@@ -4,11 +4,12 @@
 per mode); :meth:`Checkpoint.backend` is the emcee backend of one mode
 (:class:`BlockBackend`, the interface of ``emcee.backends.HDFBackend`` plus :meth:`flush`).
 
-* **Blocks.**  Steps are kept in memory and written as one block at most every
-  :data:`FLUSH_INTERVAL_S` seconds, at the end of every run of the sampler, on Ctrl-C
-  (SIGINT) and on SIGTERM (:meth:`Checkpoint.writing`), so a checkpoint costs a few
-  milliseconds a second instead of ~3.6 ms a step.  A kill (SIGKILL, power loss) loses at
-  most the steps of the last second, never the file.
+* **Blocks.**  Steps are kept in memory and written as one block every
+  :data:`FLUSH_INTERVAL_S` seconds (sooner if :data:`MAX_BUFFER_BYTES` of steps wait), when
+  the sampling of a mode ends, on Ctrl-C (SIGINT) and on SIGTERM
+  (:meth:`Checkpoint.writing`), so a checkpoint costs a few milliseconds a second instead
+  of ~3.6 ms a step.  A kill (SIGKILL, power loss) loses at most the steps of the last
+  second, never the file.
 * **Commit records.**  A block is written in this order: the walkers and log-probabilities
   of its steps (after the stored ones), flushed and ``fsync``-ed; then a *commit record*
   (dataset ``gd_commit``, two slots used in turn: step counter, block number, acceptance
@@ -68,6 +69,9 @@ CHECKPOINT_FORMAT: int = 2
 
 #: Longest time steps stay in memory before they are written (s).
 FLUSH_INTERVAL_S: float = 1.0
+
+#: Most bytes of steps kept in memory before a block is written regardless of the time.
+MAX_BUFFER_BYTES: int = 64 << 20
 
 #: Name of the commit-record dataset in each mode group.
 _COMMIT: str = "gd_commit"
@@ -797,7 +801,8 @@ class BlockBackend:
         self._buf_lp.append(lp)
         self._accepted = self._accepted + accepted
         self._rng = state.random_state
-        if _clock() - self._last_flush >= self.flush_interval:
+        if _clock() - self._last_flush >= self.flush_interval or \
+                len(self._buf_chain) * (coords.nbytes + lp.nbytes) >= MAX_BUFFER_BYTES:
             self.flush()
 
     def get_value(self, name: str, flat: bool = False, thin: int = 1, discard: int = 0
