@@ -668,14 +668,16 @@ class BlockBackend:
 
     def _verify(self, g: Any) -> tuple | None:
         where = f"[{self.name}]"
+        if _COMMIT not in g:
+            # reset() creates the record last: a group without one and without steps is a
+            # chain whose creation was interrupted, i.e. empty
+            if g.attrs.get("iteration", 0) == 0:
+                return None
+            raise _refuse(self.path, f"{where} has no commit record")
         try:
             nw, ndim = _as_int(g.attrs["nwalkers"]), _as_int(g.attrs["ndim"])
             it_attr = _as_int(g.attrs["iteration"])
             chain, lp, acc = g["chain"], g["log_prob"], g["accepted"]
-            if _COMMIT not in g:
-                if it_attr == 0 and chain.shape[0] == 0:
-                    return None  # killed while the group was being created: empty
-                raise _refuse(self.path, f"{where} has no commit record")
             ring = g[_COMMIT][...]
         except (KeyError, ValueError, TypeError) as exc:
             raise _refuse(self.path, f"{where} is incomplete ({_first_line(exc)})") from None
