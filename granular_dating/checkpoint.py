@@ -408,7 +408,7 @@ class Checkpoint:
         try:
             with _h5(self.path, "r") as f:
                 a = dict(f.attrs)
-        except OSError as exc:
+        except Exception as exc:  # h5py on a damaged file: OSError, KeyError, RuntimeError..
             raise _refuse(self.path, f"it does not open ({_first_line(exc)})") from None
         fmt = a.get("granular_dating_format")
         if fmt is None or "granular_dating_fingerprint" not in a:
@@ -653,7 +653,9 @@ class BlockBackend:
                     return
                 g = f[self.name]
                 state = self._verify(g)
-        except OSError as exc:
+        except CheckpointError:
+            raise
+        except Exception as exc:  # h5py on a damaged file: OSError, KeyError, RuntimeError..
             raise _refuse(self.path, f"it does not open ({_first_line(exc)})") from None
         if state is None:
             return

@@ -317,6 +317,16 @@ def interrupted(ref, tmp_path_factory):
     return ck
 
 
+@pytest.fixture
+def no_figures(monkeypatch):
+    """The CLI saves results without figures (they cost more than these tiny fits)."""
+    from granular_dating.results import Result
+
+    save = Result.save
+    monkeypatch.setattr(Result, "save", lambda self, *a, **kw: save(self, *a, **{
+        **kw, "figures": False}))
+
+
 def _h5_edit(edit):
     def damage(ck: Path) -> None:
         with h5py.File(ck, "r+", locking=False) as f:
@@ -399,7 +409,7 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_damaged_checkpoint_is_refused_or_resumed_unchanged(ref, interrupted, tmp_path,
-                                                             capsys, case):
+                                                             capsys, no_figures, case):
     damage, expect = CASES[case]
     out = tmp_path / "out"
     out.mkdir()
@@ -424,7 +434,7 @@ def test_a_damaged_checkpoint_is_refused_or_resumed_unchanged(ref, interrupted, 
 
 
 def test_force_after_a_refusal_starts_over_with_the_same_numbers(ref, interrupted, tmp_path,
-                                                                 capsys):
+                                                                 capsys, no_figures):
     out = tmp_path / "out"
     out.mkdir()
     ck = out / "checkpoint.h5"
@@ -473,3 +483,37 @@ def test_a_checkpoint_without_permissions_is_refused(ref, interrupted, tmp_path,
                      "--no-progress"]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(ck) in err
+
+
+def test_random_damage_anywhere_is_refused_or_changes_nothing(interrupted, tmp_path):
+    # 40 copies, each with 64 random bytes at a random place: reading the checkpoint as a
+    # resume does either refuses it in one line or yields exactly the undamaged file's state
+    good_meta = C.Checkpoint(interrupted).read_meta()
+    good = C.BlockBackend(interrupted, "mode_0", read_only=True)
+    rng = np.random.default_rng(7)
+    size = interrupted.stat().st_size
+    outcomes = {"refused": 0, "same": 0}
+    for i in range(40):
+        ck = tmp_path / f"ck{i}.h5"
+        data = bytearray(interrupted.read_bytes())
+        at = int(rng.integers(0, size - 64))
+        data[at:at + 64] = rng.integers(0, 256, 64, dtype=np.uint8).tobytes()
+        ck.write_bytes(bytes(data))
+        try:
+            meta = C.Checkpoint(ck).read_meta()
+            b = C.BlockBackend(ck, "mode_0", read_only=True)
+        except C.CheckpointError as err:
+            msg = str(err)
+            assert len(msg.splitlines()) == 1 and str(ck) in msg and "--force" in msg
+            outcomes["refused"] += 1
+            continue
+        assert meta["fingerprint"] == good_meta["fingerprint"] and meta["seed"] == good_meta["seed"]
+        assert [m.to_json() for m in meta["modes"]] == [m.to_json() for m in good_meta["modes"]]
+        assert b.iteration == good.iteration == 30
+        np.testing.assert_array_equal(b.get_chain(), good.get_chain())
+        np.testing.assert_array_equal(b.get_log_prob(), good.get_log_prob())
+        np.testing.assert_array_equal(b.accepted, good.accepted)
+        assert all(np.array_equal(x, y) for x, y in zip(b.random_state, good.random_state,
+                                                        strict=True))
+        outcomes["same"] += 1
+    assert outcomes["refused"] > 0, outcomes  # the damage was real
