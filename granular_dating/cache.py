@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fcntl
 import hashlib
 import json
 import logging
@@ -199,8 +200,6 @@ def build_lock(path: Path, wait: float = LOCK_WAIT_S) -> Iterator[bool]:
     a file system without ``flock``) or after the wait it yields ``False`` and the caller
     builds anyway (safe: writes are atomic).
     """
-    import fcntl
-
     lock = path.with_name(path.name + ".lock")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

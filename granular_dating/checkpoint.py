@@ -48,7 +48,6 @@ import json
 import logging
 import os
 import re
-import shutil
 import signal
 import struct
 import threading
@@ -58,8 +57,18 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import h5py
 import numpy as np
+from emcee import State, autocorr
+from emcee import __version__ as emcee_version
 
+from .diskio import (  # re-exported: checkpoint.clear_os_error, checkpoint.ensure_free
+    HDF5_OVERHEAD_BYTES,
+    RESULTS_FIXED_BYTES,
+    clear_os_error,
+    ensure_free,
+)
+from .modes import Mode
 from .validation import InputError
 
 log = logging.getLogger(__name__)
@@ -79,17 +88,10 @@ _COMMIT: str = "gd_commit"
 #: Magic of a commit record.
 _MAGIC: bytes = b"GDC2"
 
-#: HDF5 bookkeeping per mode group and for the root (bytes; a new group with its first
-#: chunks takes ~70 KiB).
-HDF5_OVERHEAD_BYTES: int = 128 * 1024
-
 #: File growth per stored step besides the walkers themselves (bytes): the chain grows in
 #: blocks, and each block rewrites the random state and the commit record (~8 KB, not
 #: reused by HDF5), so a block of >= 8 steps costs at most ~1 KB a step.
 STEP_OVERHEAD_BYTES: int = 1024
-
-#: Figures and summary.json of a saved result (bytes; three PNGs of ~60-200 KiB).
-RESULTS_FIXED_BYTES: int = 1 << 20
 
 
 class CheckpointError(InputError):
@@ -109,72 +111,6 @@ def _clock() -> float:
 def _stage(name: str) -> None:
     """Called after each stage of a block write (``"chain"``, ``"commit"``, ``"attrs"``):
     a no-op; the fault tests replace it to kill the process at an exact point."""
-
-
-def clear_os_error(err: OSError, path: str | os.PathLike[str], action: str) -> OSError:
-    """One-line ``OSError`` naming ``path`` for an error of h5py/HDF5 (or any I/O).
-
-    h5py's messages are long ("Can't close file (file write failed: time = ..., errno = 28,
-    error message = 'No space left on device', ...)"); the errno is recovered (from the
-    exception or the message) and reported with its standard text.
-
-    Parameters
-    ----------
-    err : OSError
-        The original error.
-    path : path-like
-        The file being accessed.
-    action : str
-        What was being done, e.g. ``"writing the checkpoint"``.
-
-    Returns
-    -------
-    OSError
-        ``[Errno N] <strerror> (<action> <path>)`` with ``errno`` set, or
-        ``<action> <path>: <first line>`` when no errno is known.
-    """
-    code = err.errno if isinstance(err.errno, int) and err.errno > 0 else None
-    text = str(err)
-    if code is None:
-        m = re.search(r"errno = (\d+)", text)
-        code = int(m.group(1)) if m else None
-    if "No space left" in text:
-        code = errno.ENOSPC
-    if code is not None:
-        return OSError(code, f"{os.strerror(code)} ({action} {path})")
-    first = text.strip().splitlines()[0] if text.strip() else type(err).__name__
-    return OSError(f"{action} {path}: {first}")
-
-
-def _free_bytes(directory: Path) -> tuple[Path, int]:
-    """Free bytes of the file system of ``directory`` or its first parent that exists."""
-    d = Path(directory).absolute()
-    while not d.exists() and d != d.parent:
-        d = d.parent
-    return d, int(shutil.disk_usage(d).free)
-
-
-def ensure_free(directory: str | os.PathLike[str], need: int, what: str) -> None:
-    """Raise ``OSError`` (ENOSPC, one line naming the directory, the bytes needed and free)
-    unless the file system of ``directory`` has at least ``need`` bytes free.
-
-    HDF5 reacts badly to a full disk (unhelpful messages, sometimes a segmentation fault
-    when the file is closed after a failed write), so writers check first.
-
-    Parameters
-    ----------
-    directory : path-like
-        Where the data will be written (or a parent, if it does not exist yet).
-    need : int
-        Bytes about to be written.
-    what : str
-        What they are, for the message (e.g. ``"this fit (checkpoint and results)"``).
-    """
-    where, free = _free_bytes(Path(directory))
-    log.debug("%s: need about %d bytes, %d free in %s", what, need, free, where)
-    if need > free:
-        raise OSError(errno.ENOSPC, f"No space left on device for {what} in {where}: it needs "
-                      f"about {need} bytes, {free} are free")
 
 
 def required_bytes(nwalkers: int, max_steps: int, ndim: int, n_modes: int, *,
@@ -222,8 +158,6 @@ def step_bytes(nwalkers: int, ndim: int) -> int:
 
 def _h5(path: Path, mode: str) -> Any:
     """``h5py.File(path, mode)`` without HDF5 file locking (see the module notes)."""
-    import h5py
-
     return h5py.File(path, mode, locking=False)
 
 
@@ -403,8 +337,6 @@ class Checkpoint:
     def read_meta(self) -> dict[str, Any]:
         """The stored fingerprint, seed and modes (:class:`granular_dating.sampling.Mode`),
         verified (:class:`CheckpointError` if they cannot be trusted)."""
-        from .sampling import Mode
-
         try:
             with _h5(self.path, "r") as f:
                 a = dict(f.attrs)
@@ -755,8 +687,6 @@ class BlockBackend:
         self._rng = None
         self._sha = hashlib.sha256()
         self._buf_chain, self._buf_lp = [], []
-        from emcee import __version__ as emcee_version
-
         try:
             with _signals_deferred(), _h5(self.path, "a") as f:
                 if self.name in f:
@@ -856,8 +786,6 @@ class BlockBackend:
 
     def get_last_sample(self) -> Any:
         """The last step as an ``emcee.State`` with the random state after it."""
-        from emcee import State
-
         if self.iteration <= 0:
             raise AttributeError("you must run the sampler with 'store == True' before "
                                  "accessing the results")
@@ -868,8 +796,6 @@ class BlockBackend:
 
     def get_autocorr_time(self, discard: int = 0, thin: int = 1, **kwargs: Any) -> np.ndarray:
         """emcee's integrated autocorrelation time of the chain."""
-        from emcee import autocorr
-
         return thin * autocorr.integrated_time(self.get_chain(discard=discard, thin=thin),
                                                **kwargs)
 

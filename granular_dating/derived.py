@@ -1,10 +1,10 @@
 """Quantities derived from the sampled parameters of a dating fit (plain floats, vectorised).
 
 * ``age``: time from the impact to the last epoch, ``t_last - t_i`` (observer's time unit);
-* ``tau_0 = 5 tau_c(0) / (16 q0 delta)``: the slow time of the theory (physics.md; [BP01]
-  eq. tau0), same unit as ``tau_c(0)``;
+* ``tau_0 = 5 tau_c(0) / (16 q0 delta)``: the slow time of the theory ([BP01]
+  eq. (28)), same unit as ``tau_c(0)``;
 * ``A_alpha25 = delta / T0^(1/10)`` with ``T0`` per unit mass in m^2/s^2, unit (s/m)^(1/5)
-  (physics.md, "Objects": ``delta = A alpha^(2/5) T0^(1/10)``);
+  (docs/theory.md, "Objects and normalisation": ``delta = A alpha^(2/5) T0^(1/10)``);
 * the grain diameter comes from the inverse map of the scene module,
   :func:`granular_dating.scene.grain_diameter_from_tau` (Carnahan-Starling ``g2``, a gas only).
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constants import q0
+from . import timescales
 
 #: Unit string (astropy-parseable) of A alpha^(2/5), i.e. (s/m)^(1/5).
 A_ALPHA25_UNIT: str = "s(1/5) / m(1/5)"
@@ -25,7 +25,7 @@ def age(impact_time: np.ndarray, last_epoch: float) -> np.ndarray:
 
 def tau_0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """Slow time ``5 tau_c(0) / (16 q0 delta)`` in the unit of ``tau_c0``."""
-    return 5.0 * np.asarray(tau_c0, dtype=float) / (16.0 * q0 * np.asarray(delta, dtype=float))
+    return timescales.tau_0(np.asarray(tau_c0, dtype=float), np.asarray(delta, dtype=float))
 
 
 def a_alpha25(delta: np.ndarray, t0_m2s2: np.ndarray) -> np.ndarray:
