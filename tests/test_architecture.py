@@ -30,7 +30,6 @@ PACKAGE = ROOT / "granular_dating"
 #: down (hoist the import to the top of the module, or name its cost on its line).
 PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/bench.py": 11,
-    "granular_dating/checkpoint.py": 3,
     "granular_dating/commands/bench.py": 1,
     "granular_dating/commands/forward.py": 2,
     "granular_dating/commands/plot.py": 2,
