@@ -14,13 +14,11 @@ Scene -> data -> fit -> plots:
 4. the plots: a2(t) traced back to the impact, T(t), the impact-time posterior, the corner
    plot with the injected values.
 
-Run: ``python examples/01_young_icy_cloud.py`` (a few minutes; writes
-docs/figures/example_1_*.png) or ``--quick`` (seconds, not converged).
+Run: ``python examples/01_young_icy_cloud.py`` (a few minutes; writes into
+examples/out/01_young_icy_cloud/) or ``--quick`` (seconds, not converged).
 """
 
 from __future__ import annotations
-
-import shutil
 
 import astropy.units as u
 import numpy as np
@@ -32,7 +30,7 @@ from granular_dating.observations import from_samples, sample_velocities
 from granular_dating.priors import LogUniform, Uniform
 from granular_dating.scene import preset_cloud
 
-quick, out, figs = setup("01_young_icy_cloud", __doc__)
+quick, out, numbers = setup("01_young_icy_cloud", __doc__)
 rng = np.random.default_rng(11)
 
 # 1. the scene --------------------------------------------------------------------------
@@ -74,17 +72,33 @@ truth = {"impact_time": impact.to_value(u.d), "delta": cloud.delta,
          "grain_diameter": cloud.grain_diameter.to_value(u.m)}
 s = result.summary()
 print(f"\n{'':20s} {'median':>10s} {'5 %':>10s} {'95 %':>10s} {'truth':>10s}")
+outside = []
 for name, value in truth.items():
     p = s["parameters"][name]
-    inside = "ok" if p["q05"] <= value <= p["q95"] else "OUTSIDE"
-    print(f"{name:20s} {p['median']:10.4g} {p['q05']:10.4g} {p['q95']:10.4g} {value:10.4g} "
-          f"{p['unit']}  {inside}")
-print(f"modes: {len([m for m in s['modes'] if m.get('probability')])}, "
-      f"converged: {s['convergence']['converged']}")
+    inside = p["q05"] <= value <= p["q95"]
+    outside += [] if inside else [name]
+    fmt = "{:.3g}" if name != "initial_temperature" else "{:.1f}"
+    med, lo, hi = (numbers(f"{name}_{q}", p[q], fmt) for q in ("median", "q05", "q95"))
+    print(f"{name:20s} {med:>10s} {lo:>10s} {hi:>10s} {numbers(f'{name}_truth', value, fmt):>10s}"
+          f" {p['unit']}  "
+          f"{'ok' if inside else 'OUTSIDE'}")
+print("outside their 90 % intervals: "
+      + numbers("outside", ", ".join(f"`{n}`" for n in outside) or "none", "{}"))
+draws = {k: result.draws(k) for k in ("impact_time", "delta", "tau_c0")}
+corr = np.corrcoef([draws["impact_time"], draws["delta"], draws["tau_c0"]])
+print("correlation of delta with tau_c(0) and with the impact time: "
+      f"{numbers('corr_delta_tau', corr[1, 2], '{:.2f}')}, "
+      f"{numbers('corr_delta_impact', corr[1, 0], '{:.2f}')}")
+modes = sorted((m for m in s["modes"] if m.get("probability")), key=lambda m: -m["probability"])
+minor = [f"probability {m['probability']:.1g} at {m['impact_time_median']:.0f} d"
+         for m in modes[1:]]
+print(f"modes: {numbers('n_modes', len(modes), '{:.0f}')} "
+      f"(others than the main one: {numbers('minor_modes', '; '.join(minor) or 'none', '{}')}),"
+      f" converged: {numbers('converged', bool(s['convergence']['converged']), '{}')}")
 
 # 4. the plots --------------------------------------------------------------------------
 written = plots.write_all(result, out, truths=truth)
 for name in ("a2_fit", "temperature_fit", "corner"):
-    if figs != out:
-        shutil.copy(out / f"{name}.png", figs / f"example_1_{name}.png")
+    numbers.figure(out / f"{name}.png", name)
+numbers.save()
 print(f"figures: {', '.join(p.name for p in written)} in {out}")

@@ -9,20 +9,22 @@ Scene -> data -> fit -> plots:
 2. the data: the impact is 5.7 d (4.2 tau_c(0)) before the first epoch.  a2 falls to a
    minimum (-0.017 near 12 tau_c(0)) and relaxes back slowly, so its value at the first
    epoch (-0.0153) is reached twice: 4 tau_c(0) after the impact and again about
-   140 tau_c(0) after it (physics.md, "The age of a gas").  Four campaigns:
+   140 tau_c(0) after it (docs/theory.md, "The age of a gas").  At each epoch the 3-D
+   velocities of N grains give a2 and T with the errors of the moment estimators for N
+   grains (observations.sonine_covariance: 1e-3 in a2 and 0.13 % in T for N = 4.5e5).
+   Four campaigns:
    A. a2 alone, 6 epochs in 0.7 d: the slope is not measured -> two ages;
-   B. the same epochs with the temperature (1 %): the cooling rate breaks the tie;
+   B. the same epochs with the temperature: the cooling rate breaks the tie;
    C. a2 alone over a longer window, 17 epochs in 8 d: the fall of a2 breaks the tie;
    D. campaign B dated with the paper's own model ("sonine2", table): how far it misdates;
-3. the fits, 4. the plots: the age posterior of every campaign on one log axis
-   (docs/figures/example_2_ages.png) and the a2 figure of campaign A.
+3. the fits, 4. the plots: the age posterior of every campaign on one log axis (ages.png)
+   and the a2 figure of campaign A (A/a2_fit.png).
 
-Run: ``python examples/02_silicate_two_ages.py`` (several minutes) or ``--quick``.
+Run: ``python examples/02_silicate_two_ages.py`` (several minutes; writes into
+examples/out/02_silicate_two_ages/) or ``--quick``.
 """
 
 from __future__ import annotations
-
-import shutil
 
 import astropy.units as u
 import matplotlib
@@ -34,11 +36,11 @@ from _common import sampler, setup  # noqa: E402
 
 import granular_dating as gd  # noqa: E402
 from granular_dating import demo, plots  # noqa: E402
-from granular_dating.observations import Observations  # noqa: E402
+from granular_dating.observations import Observations, sonine_covariance  # noqa: E402
 from granular_dating.priors import LogUniform, Normal, Uniform  # noqa: E402
 from granular_dating.scene import preset_cloud  # noqa: E402
 
-quick, out, figs = setup("02_silicate_two_ages", __doc__)
+quick, out, numbers = setup("02_silicate_two_ages", __doc__)
 rng = np.random.default_rng(2)
 
 # 1. the scene --------------------------------------------------------------------------
@@ -55,20 +57,28 @@ with_t = dict(priors, initial_temperature=LogUniform(1e-3, 10.0, unit="m2 / s2",
 
 
 # 2. the data ---------------------------------------------------------------------------
+N_GRAINS = 450_000                          # grain velocities measured per epoch
+
+
 def campaign(times: np.ndarray, temperature: bool) -> Observations:
+    """a2 (and T) with the errors that N_GRAINS measured 3-D velocities give to both."""
     a2, T = cloud.predict((times - impact) * u.d, model=model, **options)
     a2, T = a2.value, T.to_value(u.m**2 / u.s**2)
+    err = np.sqrt(np.diagonal(sonine_covariance(a2, T, N_GRAINS, "3d"), axis1=1, axis2=2))
+    noise = rng.standard_normal((2, times.size))
     nan = np.full(times.size, np.nan)
     return Observations(
-        time=times, a2=a2 + 1e-3 * rng.standard_normal(times.size),
-        a2_err=np.full(times.size, 1e-3),
-        temperature=T * (1 + 0.01 * rng.standard_normal(times.size)) if temperature else nan,
-        temperature_err=0.01 * T if temperature else nan,
+        time=times, a2=a2 + err[:, 0] * noise[0], a2_err=err[:, 0],
+        temperature=T + err[:, 1] * noise[1] if temperature else nan,
+        temperature_err=err[:, 1] if temperature else nan,
         time_unit="d", temperature_unit="m2 / s2")
 
 
 short, long_ = np.linspace(0.0, 0.7, 6), np.linspace(0.0, 8.0, 17)
 obs_a, obs_b, obs_c = campaign(short, False), campaign(short, True), campaign(long_, False)
+print(f"errors: a2 {numbers('a2_err', np.median(obs_b.a2_err), '{:.2g}')}, T "
+      f"{numbers('T_err_percent', 100 * np.median(obs_b.temperature_err / obs_b.temperature),
+                 '{:.2f}')} % ({N_GRAINS:.2g} grains per epoch)")
 
 # 3. the fits ---------------------------------------------------------------------------
 fits = {}
@@ -79,24 +89,35 @@ for key, obs, pri, (m, opt) in (
         ("D: as B, paper's model", obs_b, with_t, ("table", {"base": "sonine2"}))):
     fits[key] = gd.fit(obs, pri, model=m, model_options=opt, seed=3, sampler=sampler(quick),
                        scene=f"Example 2, campaign {key}")
-true_age = short[-1] - impact
-print(f"true impact time {impact:.3f} d; true age at 0.7 d: {true_age:.3f} d")
+print(f"true impact time {numbers('impact_truth', impact, '{:.2f}')} d, "
+      f"{impact / tc:.1f} tau_c(0) before the first epoch")
 early = {}  # posterior probability of the early branch: impact less than 30 d before 0
 for key, res in fits.items():
-    s = res.summary()
+    s, c = res.summary(), key[0]
     early[key] = float(np.mean(res.draws("impact_time") > -30.0))
-    print(f"\n{key}: model {s['model']}, converged {s['convergence']['converged']}, "
-          f"P(impact within 30 d of the first epoch) = {early[key]:.3f}")
-    for mo in s["modes"]:
-        if mo.get("probability"):
-            print(f"  p = {mo['probability']:.3f}: impact {mo['impact_time_median']:8.3f} d "
-                  f"[{mo['impact_time_q05']:.3f}, {mo['impact_time_q95']:.3f}]")
+    p = s["parameters"]["impact_time"]
+    modes = [mo for mo in s["modes"] if mo.get("probability")]
+    print(f"\n{key}: model {s['model']}, converged "
+          f"{numbers(f'{c}_converged', bool(s['convergence']['converged']), '{}')}, "
+          f"{numbers(f'{c}_n_modes', len(modes), '{:.0f}')} mode(s), impact time "
+          f"{numbers(f'{c}_median', p['median'], '{:.3g}')} d "
+          f"[{numbers(f'{c}_q05', p['q05'], '{:.3g}')}, "
+          f"{numbers(f'{c}_q95', p['q95'], '{:.3g}')}], "
+          f"P(impact within 30 d of the first epoch) = "
+          f"{numbers(f'{c}_p_early', early[key], '{:.3f}')}")
+    for mo in modes:
+        print(f"  mode p = {mo['probability']:.3f}: impact {mo['impact_time_median']:8.3f} d "
+              f"[{mo['impact_time_q05']:.3f}, {mo['impact_time_q95']:.3f}]")
 p_b, p_d = (fits[k].summary()["parameters"]["impact_time"] for k in
             ("B: a2 + T, 0.7 d", "D: as B, paper's model"))
-sd = 0.5 * (p_b["q95"] - p_b["q05"]) / 1.645
-print(f"\nthe paper's model dates the impact at {p_d['median']:.3f} d instead of "
-      f"{p_b['median']:.3f} d (truth {impact:.3f} d): {p_d['median'] - impact:+.3f} d, "
-      f"{(p_d['median'] - impact) / sd:+.1f} standard deviations of campaign B")
+sd_b = float(np.std(fits["B: a2 + T, 0.7 d"].draws("impact_time")))
+age_ratio = (short[-1] - p_d["median"]) / (short[-1] - impact)
+print(f"\nthe paper's model dates the impact "
+      f"{numbers('D_offset', impact - p_d['median'], '{:.0f}')} d too early "
+      f"({p_d['median']:.3f} d instead of {impact:.3f} d): "
+      f"{numbers('D_offset_sd', (impact - p_d['median']) / sd_b, '{:.0f}')} posterior "
+      f"standard deviations of campaign B ({sd_b:.2f} d), an age "
+      f"{numbers('D_age_ratio', age_ratio, '{:.1f}')} times the true one")
 
 # 4. the plots --------------------------------------------------------------------------
 fig, axes = plt.subplots(len(fits), 1, figsize=(7.5, 7.5), sharex=True)
@@ -116,7 +137,7 @@ fig.suptitle("Silicate collision cloud: one a2 level, two ages", fontsize=10)
 fig.tight_layout()
 fig.savefig(out / "ages.png", dpi=120)
 plots.write_all(fits["A: a2, 0.7 d"], out / "A")
-if figs != out:
-    shutil.copy(out / "ages.png", figs / "example_2_ages.png")
-    shutil.copy(out / "A" / "a2_fit.png", figs / "example_2_a2_fit.png")
+numbers.figure(out / "ages.png", "ages")
+numbers.figure(out / "A" / "a2_fit.png", "a2_fit")
+numbers.save()
 print(f"figures in {out}")

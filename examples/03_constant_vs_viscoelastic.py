@@ -15,14 +15,13 @@ Scene -> data -> fit -> plots:
    impact is the same as changing T0 - the impact time is prior-dominated.  The widely
    applicable information criterion (WAIC, Watanabe 2010, JMLR 11, 3571; lower is better)
    from the pointwise likelihood of the posterior draws tells the two materials apart;
-4. the plots: impact-time posteriors of the four fits (docs/figures/example_3_impact.png).
+4. the plots: impact-time posteriors of the four fits (impact.png).
 
-Run: ``python examples/03_constant_vs_viscoelastic.py`` (several minutes) or ``--quick``.
+Run: ``python examples/03_constant_vs_viscoelastic.py`` (several minutes; writes into
+examples/out/03_constant_vs_viscoelastic/) or ``--quick``.
 """
 
 from __future__ import annotations
-
-import shutil
 
 import astropy.units as u
 import matplotlib
@@ -40,7 +39,7 @@ from granular_dating.observations import Observations  # noqa: E402
 from granular_dating.priors import LogUniform, Uniform  # noqa: E402
 from granular_dating.scene import preset_cloud  # noqa: E402
 
-quick, out, figs = setup("03_constant_vs_viscoelastic", __doc__)
+quick, out, numbers = setup("03_constant_vs_viscoelastic", __doc__)
 rng = np.random.default_rng(3)
 
 # 1. the scenes -------------------------------------------------------------------------
@@ -111,21 +110,32 @@ for material, obs in data.items():
 print(f"true impact time {impact} d (first epoch 0 d)\n")
 print(f"{'cloud':18s} {'model':24s} {'WAIC':>10s}  impact time [d]: median [5 %, 95 %]")
 for material, label, w, p in table:
+    key = material[0] + ("_visco" if label == "viscoelastic" else "_haff")
     flag = "  prior-dominated" if p["prior_dominated"] else ""
-    print(f"{material:18s} {label:24s} {w:10.1f}  {p['median']:8.1f} [{p['q05']:8.1f}, "
-          f"{p['q95']:7.1f}]{flag}")
+    if label != "viscoelastic":
+        label = f"constant eps = {numbers(f'{key}_eps', float(label.split('=')[1]), '{:.3f}')}"
+    print(f"{material:18s} {label:24s} {numbers(f'{key}_waic', w, '{:.1f}'):>10s}  "
+          f"{numbers(f'{key}_median', p['median'], '{:.2g}'):>8s} "
+          f"[{numbers(f'{key}_q05', p['q05'], '{:.2g}'):>8s}, "
+          f"{numbers(f'{key}_q95', p['q95'], '{:.2g}'):>7s}]{flag}")
 res_c = fits[("C (constant eps)", table[3][1])]
 eps_c = float(table[3][1].split("=")[1])
 origin = res_c.draws("impact_time") - res_c.draws("tau_c0") / inverse_haff_time(eps_c)
-q = np.quantile(origin, [0.05, 0.5, 0.95])
-print(f"cloud C, constant-eps fit: the data fix the Haff origin t_i - tau_H = {q[1]:.1f} d "
-      f"[{q[0]:.1f}, {q[2]:.1f}]; the impact can be anywhere from there to the first epoch, "
+q = [numbers(f"C_origin_{k}", v, "{:.1f}") for k, v in
+     zip(("q05", "median", "q95"), np.quantile(origin, [0.05, 0.5, 0.95]), strict=True)]
+print(f"cloud C, constant-eps fit: the data fix the Haff origin t_i - tau_H = {q[1]} d "
+      f"[{q[0]}, {q[2]}]; the impact can be anywhere from there to the first epoch, "
       "where the prior on T0 places it")
 for material in data:
     w = {lab: ww for mat, lab, ww, _ in table if mat == material}
     best = min(w, key=w.get)
-    print(f"cloud {material}: the {best} model is preferred by dWAIC = "
-          f"{sorted(w.values())[1] - w[best]:.1f}")
+    kind = "viscoelastic" if best == "viscoelastic" else "constant-eps"
+    print(f"cloud {material}: the {numbers(f'{material[0]}_preferred', kind, '{}')} "
+          f"model ({best}) is preferred by dWAIC = "
+          f"{numbers(f'{material[0]}_dwaic', sorted(w.values())[1] - w[best], '{:.0f}')}")
+converged = [bool(r.summary()["convergence"]["converged"]) for r in fits.values()]
+print(f"converged: {converged}; fits that did not converge: "
+      f"{numbers('n_unconverged', len(converged) - sum(converged), '{:.0f}')}")
 
 # 4. the plots --------------------------------------------------------------------------
 fig, axes = plt.subplots(2, 2, figsize=(9, 5.5), sharex=True)
@@ -141,7 +151,6 @@ for ax in axes[-1]:
 fig.tight_layout()
 fig.savefig(out / "impact.png", dpi=120)
 plots.write_all(fits[("C (constant eps)", table[3][1])], out / "C_haff")
-if figs != out:
-    shutil.copy(out / "impact.png", figs / "example_3_impact.png")
-    shutil.copy(out / "C_haff" / "a2_fit.png", figs / "example_3_haff_a2_fit.png")
+numbers.figure(out / "impact.png", "impact")
+numbers.save()
 print(f"figures in {out}")
