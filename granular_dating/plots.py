@@ -15,13 +15,19 @@ directory; ``granular-dating plot DIR`` calls it on a saved result.  The figures
     and marked with its median, 90 % interval and probability; the truth when known.
 ``corner.png``
     One- and two-dimensional marginals of the sampled parameters and the derived
-    ``A alpha^(2/5)`` and grain diameter (log10 axes for positive quantities), with truths.
+    ``A alpha^(2/5)`` and grain diameter (log10 axes for positive quantities), with truths,
+    drawn by the ``corner`` package (Foreman-Mackey 2016, JOSS 1, 24).
 ``trace.png``, ``rank.png``
     Per-chain traces and rank histograms (Vehtari et al. 2021, Bayesian Anal. 16, 667:
     every chain's ranks are uniform when the chains mix) of each sampled parameter, per mode.
 
 Every axis carries its unit.  The functions take the result's DataTree and ``summary()``
-only, so they work on a result read back with :meth:`Result.load`.
+only, so they work on a result read back with :meth:`Result.load`.  The domain figures
+(``a2_fit``, ``temperature_fit``, ``impact_time``) are drawn here; ``docs/dating.md``
+("Figures") says why the diagnostics are drawn as they are.  :func:`write_all` evaluates
+the posterior's model curves once for both fit figures, thins long chains for the trace
+(at most :data:`TRACE_POINTS` points per chain) and rasterises the scatter of the corner
+plot, so that the six figures of a typical fit take about a second or two.
 """
 
 from __future__ import annotations
@@ -63,6 +69,8 @@ _LOG = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_
 _MODE_COLORS = ("C0", "C1", "C2", "C4", "C5", "C6", "C8", "C9")
 _TRUTH = {"color": "C3", "lw": 1.2, "ls": "--"}
 DPI: int = 120
+#: At most this many points per chain in the trace plot (longer chains are thinned evenly).
+TRACE_POINTS: int = 250
 
 
 # --------------------------------------------------------------------------------------
@@ -228,8 +236,28 @@ def _time_grid(dt: Any, summary: Mapping[str, Any], n: int = 500) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 
 
+def fit_curves(result: Any, n_curves: int = 300, seed: int = 0
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The observer-time grid and the noise-free ``a2`` and ``T`` of ``n_curves`` draws.
+
+    What :func:`plot_fit` draws, computed once for both of its figures.
+
+    Returns
+    -------
+    (ndarray, ndarray, ndarray or None)
+        ``grid (G,)`` in the result's time unit, ``a2 (n, G)`` and ``T (n, G)`` (``None``
+        without ``T0`` in the posterior); NaN before each draw's impact.
+    """
+    dt = result.data
+    s = result.summary()
+    grid = _time_grid(dt, s)
+    a2, temp, _ = _model_curves(dt, s, grid, n_curves, np.random.default_rng(seed))
+    return grid, a2, temp
+
+
 def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] | None = None,
-             n_curves: int = 300, seed: int = 0) -> Any:
+             n_curves: int = 300, seed: int = 0,
+             curves: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None) -> Any:
     """``a2(t)`` (or ``T(t)``): data, posterior bands, backward trace to the impact, residuals.
 
     Parameters
@@ -244,19 +272,21 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
         Posterior draws whose noise-free model makes the bands.
     seed : int
         Seed of the choice of draws.
+    curves : tuple, optional
+        :func:`fit_curves` of this result (computed here when not given).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.collections import LineCollection
+
     plt = _pyplot()
     dt = result.data
     s = result.summary()
     truths = dict(truths or {})
-    rng = np.random.default_rng(seed)
     tu = s["time_unit"]
-    grid = _time_grid(dt, s)
-    a2c, tc_, tis = _model_curves(dt, s, grid, n_curves, rng)
+    grid, a2c, tc_ = curves if curves is not None else fit_curves(result, n_curves, seed)
     curves = a2c if quantity == "a2" else tc_
     if curves is None:
         raise ValueError("quantity: no temperature model (T0 is not in the posterior)")
@@ -267,8 +297,9 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
     fig = plt.figure(figsize=(8.0, 8.2))
     gs = fig.add_gridspec(4, 1, height_ratios=[3.0, 1.1, 2.4, 1.0], hspace=0.62)
     ax = fig.add_subplot(gs[0])
-    for c in curves[:40]:  # single draws: each one traced back to its own impact
-        ax.plot(grid, c, color="C0", lw=0.3, alpha=0.35)
+    # single draws, each traced back to its own impact (one collection: cheap to draw)
+    ax.add_collection(LineCollection([np.column_stack([grid, c]) for c in curves[:40]],
+                                     colors="C0", linewidths=0.3, alpha=0.35))
     _band(ax, grid, curves, "C0", "model")
     if t_obs.size:
         ax.errorbar(t_obs, y, yerr=e, fmt="o", ms=3, color="k", lw=0.8, label="observed")
@@ -457,101 +488,60 @@ def corner_names(summary: Mapping[str, Any], dt: Any) -> list[str]:
 def plot_corner(result: Any, *, truths: Mapping[str, float] | None = None,
                 names: Sequence[str] | None = None, max_points: int = 20000, bins: int = 40,
                 seed: int = 0) -> Any:
-    """Corner plot: marginal histograms and 2-D densities (contours at 39 % and 86 %).
+    """Corner plot (the ``corner`` package): marginals and 2-D densities at 39 % and 86 %.
 
-    The 39 % and 86 % contours are the 1- and 2-sigma regions of a 2-D Gaussian.  Positive
-    quantities are on log10 axes; truths (when given) are dashed red lines.
+    The 39 % and 86 % contours are the 1- and 2-sigma regions of a 2-D Gaussian; the dashed
+    lines of the marginals are the 5, 50 and 95 % quantiles.  Positive quantities are on
+    log10 axes; truths (when given) are red lines.  At most ``max_points`` draws
+    (chosen with ``seed``) make the figure; the scatter of the draws is rasterised.
     """
-    plt = _pyplot()
+    _pyplot()
+    import corner
+
     dt = result.data
     s = result.summary()
     truths = dict(truths or {})
     names = list(names) if names is not None else corner_names(s, dt)
     rng = np.random.default_rng(seed)
-    cols, tv = [], []
     n_all = _draws(dt, names[0]).size
     sub = rng.choice(n_all, size=min(max_points, n_all), replace=False)
+    cols, tv = [], []
     for n in names:
         x = _draws(dt, n).ravel()[sub]
         t = truths.get(n)
         if n in _LOG:
             with np.errstate(divide="ignore", invalid="ignore"):
                 x = np.log10(x)
-                t = None if t is None else math.log10(t) if t > 0 else None
+            t = math.log10(t) if t is not None and t > 0 else None
         cols.append(x)
-        tv.append(t)
-    k = len(names)
-    size = max(1.7, min(2.4, 14.0 / k))
-    fig, axes = plt.subplots(k, k, figsize=(size * k + 0.6, size * k + 0.6), squeeze=False)
+        tv.append(t if t is not None and np.isfinite(t) else None)
+    data = np.column_stack(cols)
+    data = data[np.all(np.isfinite(data), axis=1)]
     lims = []
-    for i in range(k):
-        xi = cols[i][np.isfinite(cols[i])]
-        lo, hi = np.quantile(xi, [0.002, 0.998]) if xi.size else (0.0, 1.0)
-        if tv[i] is not None and np.isfinite(tv[i]):
+    for i in range(len(names)):
+        lo, hi = np.quantile(data[:, i], [0.002, 0.998]) if data.size else (0.0, 1.0)
+        if tv[i] is not None:
             lo, hi = min(lo, tv[i]), max(hi, tv[i])
         pad = 0.05 * (hi - lo) if hi > lo else 0.5
         lims.append((lo - pad, hi + pad))
-    for i in range(k):
-        for j in range(k):
-            ax = axes[i, j]
-            if j > i:
-                ax.axis("off")
-                continue
-            if i == j:
-                xi = cols[i][np.isfinite(cols[i])]
-                ax.hist(xi, bins=bins, range=lims[i], color="C0", histtype="stepfilled",
-                        alpha=0.6)
-                q = np.quantile(xi, [0.05, 0.5, 0.95]) if xi.size else []
-                for v in q:
-                    ax.axvline(v, color="C0", lw=0.8, ls=":")
-                _truth_line(ax, tv[i])
-                ax.set_yticks([])
-                ax.set_xlim(lims[i])
-            else:
-                _density2d(ax, cols[j], cols[i], lims[j], lims[i], bins)
-                if tv[j] is not None:
-                    _truth_line(ax, tv[j])
-                if tv[i] is not None:
-                    _truth_line(ax, tv[i], vertical=False)
-                ax.set_xlim(lims[j])
-                ax.set_ylim(lims[i])
-            if i == k - 1:
-                ax.set_xlabel(axis_label(names[j], s, log10=names[j] in _LOG), fontsize=7)
-            else:
-                ax.set_xticklabels([])
-            if j == 0 and i > 0:
-                ax.set_ylabel(axis_label(names[i], s, log10=names[i] in _LOG), fontsize=7)
-            elif j > 0 or i == 0:
-                if i != j:
-                    ax.set_yticklabels([])
-            ax.tick_params(labelsize=6)
-    title = f"{s.get('scene') or 'fit'}: posterior (dotted: 5/50/95 %"
-    title += "; dashed red: truth)" if truths else ")"
+    k = len(names)
+    size = max(1.7, min(2.4, 14.0 / k))
+    fig = _pyplot().figure(figsize=(size * k + 0.6, size * k + 0.6))
+    corner.corner(
+        data, fig=fig, bins=bins, range=lims, color="C0", truths=tv,
+        truth_color=_TRUTH["color"], quantiles=[0.05, 0.5, 0.95],
+        levels=(1.0 - math.exp(-0.5), 1.0 - math.exp(-2.0)), fill_contours=True,
+        plot_density=False, max_n_ticks=4, label_kwargs={"fontsize": 7},
+        labels=[axis_label(n, s, log10=n in _LOG) for n in names],
+        hist_kwargs={"histtype": "stepfilled", "alpha": 0.6},
+        data_kwargs={"alpha": 0.15, "ms": 1.0})  # corner rasterises them
+    for ax in fig.axes:
+        ax.tick_params(labelsize=6)
+    title = f"{s.get('scene') or 'fit'}: posterior (dashed: 5/50/95 %"
+    title += "; red: truth)" if truths else ")"
     fig.suptitle(title, fontsize=10)
     fig.subplots_adjust(left=0.09, bottom=0.08, right=0.98, top=0.95, wspace=0.06, hspace=0.06)
     return fig
-
-
-def _density2d(ax: Any, x: np.ndarray, y: np.ndarray, xl: tuple[float, float],
-               yl: tuple[float, float], bins: int) -> None:
-    ok = np.isfinite(x) & np.isfinite(y)
-    x, y = x[ok], y[ok]
-    if x.size < 10:
-        return
-    h, xe, ye = np.histogram2d(x, y, bins=bins, range=[xl, yl])
-    ax.plot(x[:2000], y[:2000], ",", color="C0", alpha=0.3)
-    flat = np.sort(h.ravel())[::-1]
-    cum = np.cumsum(flat) / max(flat.sum(), 1)
-    levels = []
-    for p in (0.86, 0.39):
-        idx = min(np.searchsorted(cum, p), flat.size - 1)
-        levels.append(flat[idx])
-    levels = sorted({float(lv) for lv in levels if 0 < lv < h.max()})
-    if levels:
-        xc = 0.5 * (xe[1:] + xe[:-1])
-        yc = 0.5 * (ye[1:] + ye[:-1])
-        ax.contourf(xc, yc, h.T, levels=levels + [h.max()], colors=["C0"], alpha=0.35)
-        ax.contour(xc, yc, h.T, levels=levels, colors=["C0"], linewidths=0.8)
 
 
 def _mode_panels(plt: Any, result: Any, *, sharex: Any) -> tuple:
@@ -566,24 +556,51 @@ def _mode_panels(plt: Any, result: Any, *, sharex: Any) -> tuple:
     return dt, s, names, groups, fig, axes
 
 
-def plot_trace(result: Any, *, max_chains: int = 32) -> Any:
-    """Traces of the sampled parameters, one line per chain, one column per mode."""
+def _decades(x: np.ndarray) -> float:
+    """Decades spanned by the positive finite values of ``x`` (0 when there are none)."""
+    x = x[np.isfinite(x) & (x > 0)]
+    return float(np.log10(x.max() / x.min())) if x.size else 0.0
+
+
+def _chain_lines(ax: Any, x: np.ndarray, y: np.ndarray) -> None:
+    """One line per chain (rows of ``y``, over ``x``) as one collection, a colour each."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import to_rgba_array
+
+    cycle = to_rgba_array(_pyplot().rcParams["axes.prop_cycle"].by_key()["color"])
+    colors = cycle[np.arange(y.shape[0]) % len(cycle)]
+    segments = np.stack([np.broadcast_to(x, y.shape), y], axis=-1)
+    ax.add_collection(LineCollection(segments, colors=colors, linewidths=0.5, alpha=0.6))
+    ax.autoscale_view()
+
+
+def plot_trace(result: Any, *, max_chains: int = 32, max_points: int | None = None) -> Any:
+    """Traces of the sampled parameters, one line per chain, one column per mode.
+
+    Chains longer than ``max_points`` (default :data:`TRACE_POINTS`) are thinned evenly: a
+    trace is read for drifts and stuck chains, which a few hundred points per chain show.
+    """
     plt = _pyplot()
+    max_points = TRACE_POINTS if max_points is None else int(max_points)
     dt, s, names, groups, fig, axes = _mode_panels(plt, result, sharex="col")
+    thinned = False
     for c, (k, grp) in enumerate(groups):
         for r, n in enumerate(names):
             ax = axes[r, c]
-            x = np.asarray(grp[n].values, dtype=float)
-            for ch in x[:max_chains]:
-                ax.plot(ch, lw=0.4, alpha=0.6)
-            if n in _LOG:
+            x = np.asarray(grp[n].values, dtype=float)[:max_chains]
+            step = max(1, -(-x.shape[1] // max_points))
+            thinned |= step > 1
+            if n in _LOG and _decades(x) > 1.0:  # else linear: log ticks cost mathtext
                 ax.set_yscale("log")
+            _chain_lines(ax, np.arange(0, x.shape[1], step), x[:, ::step])
             ax.set_ylabel(axis_label(n, s), fontsize=7)
             ax.tick_params(labelsize=6)
             if r == 0 and len(groups) > 1:
                 ax.set_title(f"mode {k + 1}", fontsize=9)
         axes[-1, c].set_xlabel("draw (after burn-in and thinning) [step]", fontsize=7)
-    fig.suptitle(f"{s.get('scene') or 'fit'}: chains (one line per walker)", fontsize=10)
+    fig.suptitle(f"{s.get('scene') or 'fit'}: chains\n(one line per walker"
+                 + (f"; at most {max_points} points shown per chain)" if thinned else ")"),
+                 fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -622,9 +639,8 @@ def plot_rank(result: Any, *, bins: int = 20, max_chains: int = 32) -> Any:
             p = 1.0 / bins
             lo, hi = binom.ppf([0.005, 0.995], per, p)
             ax.axhspan(lo, hi, color="0.85", lw=0)
-            edges = np.arange(bins + 1)
-            for row in counts:
-                ax.stairs(row, edges, lw=0.6, alpha=0.7)
+            edges = np.repeat(np.arange(bins + 1), 2)[1:-1]  # the steps of each chain's row
+            _chain_lines(ax, edges, np.repeat(counts, 2, axis=1))
             ax.set_ylabel(f"{LABELS.get(n, n)}\n[draws per bin]", fontsize=7)
             ax.set_xlim(0, bins)
             ax.tick_params(labelsize=6)
@@ -669,11 +685,11 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = [_save(plot_fit(result, "a2", truths=truths, n_curves=n_curves, seed=seed),
-                     out / "a2_fit.png")]
-    if "initial_temperature" in result.data["posterior"]:
-        written.append(_save(plot_fit(result, "temperature", truths=truths, n_curves=n_curves,
-                                      seed=seed), out / "temperature_fit.png"))
+    curves = fit_curves(result, n_curves, seed)  # the model once, for both fit figures
+    written = [_save(plot_fit(result, "a2", truths=truths, curves=curves), out / "a2_fit.png")]
+    if curves[2] is not None:
+        written.append(_save(plot_fit(result, "temperature", truths=truths, curves=curves),
+                             out / "temperature_fit.png"))
     written.append(_save(plot_impact_time(result, truths=truths), out / "impact_time.png"))
     written.append(_save(plot_corner(result, truths=truths, seed=seed), out / "corner.png"))
     written.append(_save(plot_trace(result), out / "trace.png"))
@@ -682,5 +698,5 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
     return written
 
 
-__all__ = ["write_all", "plot_fit", "plot_impact_time", "plot_corner", "plot_trace",
+__all__ = ["write_all", "fit_curves", "plot_fit", "plot_impact_time", "plot_corner", "plot_trace",
            "plot_rank", "rank_counts", "axis_label", "corner_names", "FIGURES", "LABELS"]
