@@ -90,7 +90,7 @@ for key, obs, pri, (m, opt) in (
     fits[key] = gd.fit(obs, pri, model=m, model_options=opt, seed=3, sampler=sampler(quick),
                        scene=f"Example 2, campaign {key}")
 print(f"true impact time {numbers('impact_truth', impact, '{:.2f}')} d, "
-      f"{impact / tc:.1f} tau_c(0) before the first epoch")
+      f"{-impact / tc:.1f} tau_c(0) before the first epoch")
 early = {}  # posterior probability of the early branch: impact less than 30 d before 0
 for key, res in fits.items():
     s, c = res.summary(), key[0]
