@@ -9,6 +9,7 @@ argument parser itself by the ``cli-help`` directive defined below, so it cannot
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from pathlib import Path
@@ -38,8 +39,14 @@ source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 master_doc = "index"
 exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/.ipynb_checkpoints"]
 
-myst_enable_extensions = ["dollarmath", "colon_fence", "deflist"]
+myst_enable_extensions = ["dollarmath", "colon_fence", "deflist", "substitution"]
 myst_heading_anchors = 3
+# The numbers quoted by examples.md (``{{ ex2_B_median }}``), as the examples printed them;
+# written by scripts/docs_figures.py together with the figures.
+myst_substitutions = {
+    key: entry["text"]
+    for key, entry in json.loads((HERE / "figures" / "examples.json").read_text()).items()
+}
 
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"  # numpydoc's Parameters sections state the types

@@ -77,7 +77,7 @@ for name, value in truth.items():
     p = s["parameters"][name]
     inside = p["q05"] <= value <= p["q95"]
     outside += [] if inside else [name]
-    fmt = "{:.3g}" if name != "initial_temperature" else "{:.1f}"
+    fmt = {"impact_time": "{:.3g}", "initial_temperature": "{:.1f}"}.get(name, "{:.4g}")
     med, lo, hi = (numbers(f"{name}_{q}", p[q], fmt) for q in ("median", "q05", "q95"))
     print(f"{name:20s} {med:>10s} {lo:>10s} {hi:>10s} {numbers(f'{name}_truth', value, fmt):>10s}"
           f" {p['unit']}  "

@@ -25,8 +25,8 @@ Every axis carries its unit.  The functions take the result's DataTree and ``sum
 only, so they work on a result read back with :meth:`Result.load`.  The domain figures
 (``a2_fit``, ``temperature_fit``, ``impact_time``) are drawn here; ``docs/dating.md``
 ("Figures") says why the diagnostics are drawn as they are.  :func:`write_all` evaluates
-the posterior's model curves once for both fit figures, thins long chains for the trace
-(at most :data:`TRACE_POINTS` points per chain) and rasterises the scatter of the corner
+the posterior's model curves once for both fit figures, reduces long chains to their
+envelope for the trace (at most :data:`TRACE_POINTS` points per chain, :func:`decimate`) and rasterises the scatter of the corner
 plot, so that the six figures of a typical fit take about a second or two.
 """
 
@@ -563,7 +563,8 @@ def _decades(x: np.ndarray) -> float:
 
 
 def _chain_lines(ax: Any, x: np.ndarray, y: np.ndarray) -> None:
-    """One line per chain (rows of ``y``, over ``x``) as one collection, a colour each."""
+    """One line per chain (rows of ``y`` over ``x``, both ``(chains, n)`` or ``x (n,)``) as one
+    collection, a colour each."""
     from matplotlib.collections import LineCollection
     from matplotlib.colors import to_rgba_array
 
@@ -574,11 +575,39 @@ def _chain_lines(ax: Any, x: np.ndarray, y: np.ndarray) -> None:
     ax.autoscale_view()
 
 
+def decimate(y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each chain's draws reduced to at most ``max_points`` points that keep its envelope.
+
+    The draws ``y (chains, n)`` are cut into blocks of ``b = ceil(2 n / max_points)``; each
+    block keeps its smallest and its largest draw, in draw order, so every excursion of a
+    walker stays visible (plain thinning would drop the extremes).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Draw indices and values, both ``(chains, m)`` with ``m <= max_points``.
+    """
+    chains, n = y.shape
+    if n <= max_points:
+        return np.broadcast_to(np.arange(n), y.shape), y
+    b = -(-2 * n // max_points)
+    blocks = -(-n // b)
+    pad = np.concatenate([y, np.repeat(y[:, -1:], blocks * b - n, axis=1)], axis=1)
+    pad = pad.reshape(chains, blocks, b)
+    lo, hi = np.argmin(pad, axis=2), np.argmax(pad, axis=2)
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    start = np.arange(blocks) * b
+    idx = np.stack([start + first, start + second], axis=2).reshape(chains, 2 * blocks)
+    idx = np.minimum(idx, n - 1)
+    return idx, np.take_along_axis(y, idx, axis=1)
+
+
 def plot_trace(result: Any, *, max_chains: int = 32, max_points: int | None = None) -> Any:
     """Traces of the sampled parameters, one line per chain, one column per mode.
 
-    Chains longer than ``max_points`` (default :data:`TRACE_POINTS`) are thinned evenly: a
-    trace is read for drifts and stuck chains, which a few hundred points per chain show.
+    Chains longer than ``max_points`` (default :data:`TRACE_POINTS`) are reduced to that
+    many points by :func:`decimate`, which keeps each block's smallest and largest draw: a
+    trace is read for drifts, excursions and stuck chains, which that envelope shows.
     """
     plt = _pyplot()
     max_points = TRACE_POINTS if max_points is None else int(max_points)
@@ -588,18 +617,18 @@ def plot_trace(result: Any, *, max_chains: int = 32, max_points: int | None = No
         for r, n in enumerate(names):
             ax = axes[r, c]
             x = np.asarray(grp[n].values, dtype=float)[:max_chains]
-            step = max(1, -(-x.shape[1] // max_points))
-            thinned |= step > 1
+            thinned |= x.shape[1] > max_points
             if n in _LOG and _decades(x) > 1.0:  # else linear: log ticks cost mathtext
                 ax.set_yscale("log")
-            _chain_lines(ax, np.arange(0, x.shape[1], step), x[:, ::step])
+            _chain_lines(ax, *decimate(x, max_points))
             ax.set_ylabel(axis_label(n, s), fontsize=7)
             ax.tick_params(labelsize=6)
             if r == 0 and len(groups) > 1:
                 ax.set_title(f"mode {k + 1}", fontsize=9)
         axes[-1, c].set_xlabel("draw (after burn-in and thinning) [step]", fontsize=7)
     fig.suptitle(f"{s.get('scene') or 'fit'}: chains\n(one line per walker"
-                 + (f"; at most {max_points} points shown per chain)" if thinned else ")"),
+                 + (f"; each block's min and max, {max_points} points per walker)" if thinned
+                    else ")"),
                  fontsize=10)
     fig.tight_layout()
     return fig
@@ -699,4 +728,4 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
 
 
 __all__ = ["write_all", "fit_curves", "plot_fit", "plot_impact_time", "plot_corner", "plot_trace",
-           "plot_rank", "rank_counts", "axis_label", "corner_names", "FIGURES", "LABELS"]
+           "plot_rank", "rank_counts", "decimate", "axis_label", "corner_names", "FIGURES", "LABELS"]

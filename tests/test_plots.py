@@ -202,3 +202,104 @@ def test_plot_command_errors_are_one_line(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "empty")]) == 1
     err = capsys.readouterr().err.strip()
     assert "missing posterior.nc" in err
+
+
+def _collections(ax) -> list:
+    from matplotlib.collections import LineCollection
+
+    return [c for c in ax.collections if isinstance(c, LineCollection)]
+
+
+def test_trace_panels_show_every_chain_over_the_posterior_range():
+    """One line per chain; the lines span every draw and each chain's whole range."""
+    res = unimodal_result(spread=0.05, chains=6, draws=1000)
+    fig = plots.plot_trace(res, max_points=200)
+    names = res.summary()["sampled_parameters"]
+    assert len(fig.axes) == len(names)
+    for ax, name in zip(fig.axes, names, strict=True):
+        x = res.data["posterior"][name].values
+        (lines,) = _collections(ax)
+        segs = lines.get_segments()
+        assert len(segs) == x.shape[0]
+        for seg, chain in zip(segs, x, strict=True):
+            assert len(seg) <= 200
+            assert seg[0, 0] < 10 and seg[-1, 0] > x.shape[1] - 10  # every draw's span
+            assert seg[:, 1].min() == chain.min() and seg[:, 1].max() == chain.max()
+            np.testing.assert_array_equal(seg[:, 1], chain[seg[:, 0].astype(int)])
+        lo, hi = ax.get_ylim()
+        assert lo <= x.min() and hi >= x.max(), name
+
+
+def test_decimate_keeps_a_single_excursion():
+    y = np.zeros((2, 10_000))
+    y[1, 4321] = 7.0  # one walker jumps once
+    idx, v = plots.decimate(y, 100)
+    assert v.shape[1] <= 100 and v[1].max() == 7.0 and 4321 in idx[1]
+    assert np.all(np.diff(idx, axis=1) >= 0)  # in draw order
+
+
+def test_trace_and_rank_have_one_column_per_mode():
+    import xarray as xr
+
+    res = bimodal_result()
+    rng = np.random.default_rng(2)
+    for k, (centre, draws) in enumerate(((-5.0, 300), (-600.0, 200))):  # own chain lengths
+        post = {n: v * np.exp(0.01 * rng.standard_normal((3, draws))) for n, v in TRUTH.items()}
+        post["impact_time"] = centre + rng.standard_normal((3, draws))
+        res.data[f"mode_{k}"] = xr.DataTree(xr.Dataset(
+            {n: (("chain", "draw"), v) for n, v in post.items()}))
+    names = res.summary()["sampled_parameters"]
+    for fig in (plots.plot_trace(res), plots.plot_rank(res)):
+        assert len(fig.axes) == 2 * len(names)
+    fig = plots.plot_trace(res)
+    for col, centre in enumerate((-5.0, -600.0)):  # row 0 is the impact time
+        lo, hi = fig.axes[col].get_ylim()
+        assert lo < centre < hi and hi - lo < 20
+
+
+def test_rank_lines_are_the_rank_counts_of_each_chain():
+    res = unimodal_result(chains=4, draws=400)
+    fig = plots.plot_rank(res, bins=10)
+    x = res.data["posterior"]["impact_time"].values
+    (lines,) = _collections(fig.axes[0])
+    counts = plots.rank_counts(x, 10)
+    for seg, row in zip(lines.get_segments(), counts, strict=True):
+        np.testing.assert_array_equal(seg[::2, 1], row)  # the step's level in each bin
+        assert seg[0, 0] == 0 and seg[-1, 0] == 10
+
+
+def test_corner_marginals_cover_the_posterior_and_the_truth():
+    res = unimodal_result(spread=0.05)
+    names = plots.corner_names(res.summary(), res.data)
+    truths = dict(TRUTH, impact_time=-4.5)  # a truth off the posterior's centre
+    fig = plots.plot_corner(res, truths=truths)
+    k = len(names)
+    assert len(fig.axes) == k * k
+    for i, name in enumerate(names):
+        ax = fig.axes[i * k + i]
+        x = res.data["posterior"][name].values.ravel()
+        t = truths.get(name)
+        if name in plots._LOG:
+            x = np.log10(x)
+            t = None if t is None else np.log10(t)
+        lo, hi = ax.get_xlim()
+        q = np.quantile(x, [0.01, 0.99])
+        assert lo <= q[0] and hi >= q[1], name
+        assert hi - lo < 3 * np.ptp(x), name  # not squashed by a wide range
+        if t is not None:
+            assert lo <= t <= hi, name
+        # the bottom row is labelled with the unit
+    for j, name in enumerate(names):
+        assert plots.axis_label(name, res.summary(), log10=name in plots._LOG) == \
+            fig.axes[(k - 1) * k + j].get_xlabel()
+
+
+def test_fit_figure_reuses_the_given_curves():
+    """write_all evaluates the model once: plot_fit draws the curves it is given."""
+    res = unimodal_result()
+    grid, a2, temp = plots.fit_curves(res, n_curves=25)
+    fake = (grid, np.full_like(a2, 0.123), temp)
+    fig = plots.plot_fit(res, "a2", curves=fake)
+    # the single draws: the one line collection of 25 curves (the error bars are another)
+    (single,) = [c for c in _collections(fig.axes[0]) if len(c.get_segments()) == 25]
+    assert np.allclose(np.concatenate(single.get_segments())[:, 1], 0.123)
