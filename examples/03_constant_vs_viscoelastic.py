@@ -115,9 +115,9 @@ for material, label, w, p in table:
     if label != "viscoelastic":
         label = f"constant eps = {numbers(f'{key}_eps', float(label.split('=')[1]), '{:.3f}')}"
     print(f"{material:18s} {label:24s} {numbers(f'{key}_waic', w, '{:.1f}'):>10s}  "
-          f"{numbers(f'{key}_median', p['median'], '{:.2g}'):>8s} "
-          f"[{numbers(f'{key}_q05', p['q05'], '{:.2g}'):>8s}, "
-          f"{numbers(f'{key}_q95', p['q95'], '{:.2g}'):>7s}]{flag}")
+          f"{numbers(f'{key}_median', p['median'], '{:.3g}'):>8s} "
+          f"[{numbers(f'{key}_q05', p['q05'], '{:.3g}'):>8s}, "
+          f"{numbers(f'{key}_q95', p['q95'], '{:.3g}'):>7s}]{flag}")
 res_c = fits[("C (constant eps)", table[3][1])]
 eps_c = float(table[3][1].split("=")[1])
 origin = res_c.draws("impact_time") - res_c.draws("tau_c0") / inverse_haff_time(eps_c)

@@ -69,13 +69,20 @@ def load_numbers(docs: Path) -> dict[str, dict[str, Any]]:
 
 
 def publish(reports: list[dict[str, Any]], docs: Path) -> None:
-    """Copy the listed figures into ``docs`` and merge the numbers into its numbers file."""
+    """Copy the listed figures into ``docs`` and merge the numbers into its numbers file.
+
+    An example's figures in ``docs`` that it no longer lists are removed, so that the
+    directory holds exactly what the page can show.
+    """
     docs.mkdir(parents=True, exist_ok=True)
     numbers = load_numbers(docs)
     for rep in reports:
         prefix = f"ex{rep['example']}_"
         numbers = {k: v for k, v in numbers.items() if not k.startswith(prefix)}
         numbers.update(rep["numbers"])
+        for stale in docs.glob(f"example_{rep['example']}_*.png"):
+            if stale.name not in rep["figures"]:  # a figure the example no longer makes
+                stale.unlink()
         for name, rel in rep["figures"].items():
             shutil.copyfile(Path(rep["out"]) / rel, docs / name)
     (docs / NUMBERS_FILE).write_text(json.dumps(dict(sorted(numbers.items())), indent=1) + "\n")

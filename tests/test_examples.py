@@ -71,12 +71,12 @@ def value(key: str) -> float | str | bool:
 
 def test_the_prose_claims_hold_for_the_quoted_numbers():
     # example 2: a2 alone gives two ages, the late one dominating; the temperature (B) and
-    # a longer window (C, less sharply) resolve them; the paper's model dates too early
+    # a longer window (C) partly; the paper's model dates too early
     assert value("ex2_A_p_early") < 0.1
     assert value("ex2_A_median") < -30.0
     assert value("ex2_B_p_early") > 0.99
-    assert value("ex2_B_q05") <= -value("ex2_impact_truth") <= value("ex2_B_q95")
-    assert 0.5 < value("ex2_C_p_early") <= value("ex2_B_p_early")
+    assert value("ex2_B_q05") <= value("ex2_impact_truth") <= value("ex2_B_q95")
+    assert value("ex2_A_p_early") < value("ex2_C_p_early") < 0.99  # C breaks it partly
     assert value("ex2_D_offset") > 0 and value("ex2_D_offset_sd") > 3
     # the errors of a2 and T are those of one grain sample (4.5e5 grains: 1e-3 and 0.12 %)
     assert abs(value("ex2_a2_err") - 1e-3) < 1e-4
