@@ -58,6 +58,9 @@ def test_every_example_is_listed_in_the_docs():
 def test_the_page_quotes_exactly_the_reported_numbers_and_shows_the_published_figures():
     keys = quoted_keys()
     assert len(keys) > 50
+    # MyST does not substitute inside code spans: such a quote would print its braces
+    spans = re.findall(r"`([^`]*)`", PAGE.read_text().replace("```", ""))
+    assert spans and not [c for c in spans if "{{" in c]
     assert keys - set(QUOTED) == set(), "quoted on the page but not reported"
     assert set(QUOTED) - keys == set(), "reported but not quoted (stale numbers)"
     shown = set(re.findall(r"figures/(example_\w+\.png)", PAGE.read_text()))
@@ -135,7 +138,7 @@ def test_quick_example_3_agrees_with_the_quoted_full_run(quick_runs):
     Why 5: WAIC = -2 (lppd - p_waic) is set by the likelihood near the best fit of the 52
     data, which the multi-start optimiser reaches before any sampling, and by p_waic (about
     the number of parameters, 4); a 200-step ensemble moves it by about one unit (quick
-    against full, measured: 0.1 to 1.4), while the differences the page draws conclusions
+    against full, measured: 0.1 to 1.5), while the differences the page draws conclusions
     from are 17 and 159.  The impact time of the viscoelastic fit of cloud V, well
     identified, lies within the quoted 90 % interval.
     """
