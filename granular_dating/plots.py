@@ -68,7 +68,7 @@ _LOG = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_
 
 _MODE_COLORS = ("C0", "C1", "C2", "C4", "C5", "C6", "C8", "C9")
 _TRUTH = {"color": "C3", "lw": 1.2, "ls": "--"}
-DPI: int = 120
+DPI: int = 100
 #: At most this many points per chain in the trace plot (longer chains are thinned evenly).
 TRACE_POINTS: int = 250
 
