@@ -57,6 +57,9 @@ def run_example(script: Path, out: Path, quick: bool) -> dict[str, Any]:
     if proc.returncode != 0:
         sys.stderr.write(proc.stderr[-4000:])
         raise SystemExit(f"{script.name} failed (exit status {proc.returncode})")
+    if not (out / "numbers.json").is_file():
+        raise SystemExit(f"{script.name} wrote no numbers.json: an example reports the "
+                         "numbers and figures of the page through examples/_common.Numbers")
     report = json.loads((out / "numbers.json").read_text())
     report["stdout"] = proc.stdout
     return report
