@@ -11,7 +11,7 @@ Scene -> data -> fit -> plots:
    epoch (-0.0153) is reached twice: 4 tau_c(0) after the impact and again about
    140 tau_c(0) after it (docs/theory.md, "The age of a gas").  At each epoch the 3-D
    velocities of N grains give a2 and T with the errors of the moment estimators for N
-   grains (observations.sonine_covariance: 1e-3 in a2 and 0.13 % in T for N = 4.5e5).
+   grains (observations.sonine_covariance: 1e-3 in a2 and 0.12 % in T for N = 4.5e5).
    Four campaigns:
    A. a2 alone, 6 epochs in 0.7 d: the slope is not measured -> two ages;
    B. the same epochs with the temperature: the cooling rate breaks the tie;

@@ -23,11 +23,11 @@ directory; ``granular-dating plot DIR`` calls it on a saved result.  The figures
 
 Every axis carries its unit.  The functions take the result's DataTree and ``summary()``
 only, so they work on a result read back with :meth:`Result.load`.  The domain figures
-(``a2_fit``, ``temperature_fit``, ``impact_time``) are drawn here; ``docs/dating.md``
-("Figures") says why the diagnostics are drawn as they are.  :func:`write_all` evaluates
+(``a2_fit``, ``temperature_fit``, ``impact_time``) are drawn here; ``docs/cli.md`` (the
+``plot`` command) says which library draws which figure, and why.  :func:`write_all` evaluates
 the posterior's model curves once for both fit figures, reduces long chains to their
-envelope for the trace (at most :data:`TRACE_POINTS` points per chain, :func:`decimate`) and rasterises the scatter of the corner
-plot, so that the six figures of a typical fit take about a second or two.
+envelope for the trace (at most :data:`TRACE_POINTS` points per chain, :func:`decimate`)
+and rasterises the scatter of the corner plot.
 """
 
 from __future__ import annotations
@@ -43,28 +43,19 @@ from typing import Any
 
 import numpy as np
 
-log = logging.getLogger("granular_dating.plots")
+from .parameters import LOG_SCALED, SYMBOLS
+
+log = logging.getLogger(__name__)
 
 #: File names written by :func:`write_all`, in order.
 FIGURES: tuple[str, ...] = ("a2_fit.png", "temperature_fit.png", "impact_time.png",
                             "corner.png", "trace.png", "rank.png")
 
 #: Plain-text axis labels (no LaTeX: the figures must render without a TeX installation).
-LABELS: dict[str, str] = {
-    "impact_time": "impact time",
-    "delta": "delta",
-    "tau_c0": "tau_c(0)",
-    "initial_temperature": "T0",
-    "A_alpha25": "A alpha^(2/5)",
-    "grain_diameter": "grain diameter",
-    "number_density": "number density",
-    "age": "age at last epoch",
-    "tau_0": "tau_0",
-}
+LABELS: dict[str, str] = SYMBOLS
 
 #: Quantities shown on a log10 axis in the corner plot.
-_LOG = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
-                  "number_density", "tau_0"})
+_LOG = LOG_SCALED
 
 _MODE_COLORS = ("C0", "C1", "C2", "C4", "C5", "C6", "C8", "C9")
 _TRUTH = {"color": "C3", "lw": 1.2, "ls": "--"}
@@ -279,7 +270,7 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection  # deferred: matplotlib, drawn only
 
     plt = _pyplot()
     dt = result.data
@@ -496,7 +487,7 @@ def plot_corner(result: Any, *, truths: Mapping[str, float] | None = None,
     (chosen with ``seed``) make the figure; the scatter of the draws is rasterised.
     """
     _pyplot()
-    import corner
+    import corner  # deferred: corner imports arviz (~1 s cold)
 
     dt = result.data
     s = result.summary()
@@ -565,8 +556,8 @@ def _decades(x: np.ndarray) -> float:
 def _chain_lines(ax: Any, x: np.ndarray, y: np.ndarray) -> None:
     """One line per chain (rows of ``y`` over ``x``, both ``(chains, n)`` or ``x (n,)``) as one
     collection, a colour each."""
-    from matplotlib.collections import LineCollection
-    from matplotlib.colors import to_rgba_array
+    from matplotlib.collections import LineCollection  # deferred: matplotlib, drawn only
+    from matplotlib.colors import to_rgba_array  # deferred: matplotlib, drawn only
 
     cycle = to_rgba_array(_pyplot().rcParams["axes.prop_cycle"].by_key()["color"])
     colors = cycle[np.arange(y.shape[0]) % len(cycle)]
@@ -727,5 +718,6 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
     return written
 
 
-__all__ = ["write_all", "fit_curves", "plot_fit", "plot_impact_time", "plot_corner", "plot_trace",
-           "plot_rank", "rank_counts", "decimate", "axis_label", "corner_names", "FIGURES", "LABELS"]
+__all__ = ["write_all", "fit_curves", "plot_fit", "plot_impact_time", "plot_corner",
+           "plot_trace", "plot_rank", "rank_counts", "decimate", "axis_label", "corner_names",
+           "FIGURES", "LABELS"]
