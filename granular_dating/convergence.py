@@ -20,7 +20,7 @@ import scipy.fft
 from scipy.special import ndtri
 
 if TYPE_CHECKING:
-    from .sampling import SamplerSettings
+    from .settings import SamplerSettings
 
 #: A kept draw more than this many nats below the best kept draw fails the verdict.  For a
 #: posterior of d <= 5 sampled dimensions, ``ln p_max - ln p`` is about ``chi2_d / 2``: 40
@@ -235,7 +235,7 @@ def stuck_threshold(ndim: int) -> float:
     whose *best* value over a whole check interval stays that far below the ensemble's
     median is not exploring the posterior.
     """
-    from scipy.stats import chi2
+    from scipy.stats import chi2  # deferred: scipy.stats (~0.3 s), needed only by a fit
 
     return 0.5 * float(chi2.isf(STUCK_TAIL, max(int(ndim), 1)))
 

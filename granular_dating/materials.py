@@ -42,11 +42,11 @@ import numpy as np
 
 from .validation import InputError, as_quantity, check_choice, check_scalar
 
-logger = logging.getLogger("granular_dating.materials")
+logger = logging.getLogger(__name__)
 
 
 def _u():
-    from astropy import units as u
+    from astropy import units as u  # deferred: astropy.units, ~0.8 s
 
     return u
 
@@ -120,7 +120,7 @@ class Material:
         ``radius2`` defaults to ``radius`` (identical grains); ``radius2 = inf`` (a Quantity)
         is a massive flat target of the same material (``R_eff = R``, ``m_eff = m``).
         """
-        from .restitution import alpha
+        from .restitution import alpha  # deferred: scipy.integrate, astropy, ~2 s
 
         r1 = as_quantity("grain_radius", radius, "m")
         if radius2 is not None and np.isinf(
@@ -209,9 +209,9 @@ def calibrate_dissipative_constant(
     (Quantity, float)
         ``A`` in seconds, and the rms of ``exact - eps_measured`` at the fitted ``A``.
     """
-    from scipy.optimize import minimize_scalar
+    from scipy.optimize import minimize_scalar  # deferred: scipy.optimize, ~1.5 s
 
-    from .restitution import exact, invert_exact
+    from .restitution import exact, invert_exact  # deferred: scipy.integrate, astropy, ~2 s
 
     mat = Material("calibration", young_modulus, poisson_ratio, density)
     v = np.atleast_1d(as_quantity("speeds", speeds, "m / s").value)
