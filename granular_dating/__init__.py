@@ -10,7 +10,8 @@ Public entry points (imported lazily, so ``import granular_dating`` does no work
 
 * :func:`evolve` - forward models of ``a2(t)`` and ``T(t)/T0``;
 * :class:`Cloud` - a dust cloud in physical units;
-* :func:`fit` - Bayesian dating of observations.
+* :func:`fit` - Bayesian dating of observations;
+* :func:`fit_many` - many fits on any ``concurrent.futures.Executor``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ _LAZY = {
     "Cloud": ("granular_dating.scene", "Cloud"),
     "Material": ("granular_dating.materials", "Material"),
     "fit": ("granular_dating.sampling", "fit"),
+    "fit_many": ("granular_dating.batch", "fit_many"),
     "Result": ("granular_dating.results", "Result"),
 }
 

@@ -57,6 +57,16 @@ def single_threaded_blas() -> None:
         os.environ.setdefault(name, "1")
 
 
+def error_line(exc: BaseException) -> str:
+    """The one line a user error prints: the message's first line (a user error, i.e. a
+    ``ValueError``, ``OSError`` or ``KeyError``), else the exception's type and message."""
+    text = str(exc).strip()
+    first = text.splitlines()[0] if text else ""
+    if isinstance(exc, (ValueError, OSError, KeyError)) and first:
+        return first
+    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``granular-dating`` console script."""
     single_threaded_blas()
@@ -79,8 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError, KeyError) as exc:
         if args.debug:
             raise
-        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"granular-dating {args.command}: error: {message}", file=sys.stderr)
+        print(f"granular-dating {args.command}: error: {error_line(exc)}", file=sys.stderr)
         return 1
 
 

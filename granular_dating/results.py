@@ -145,6 +145,21 @@ class Result:
         """The dict written as ``summary.json`` (a copy)."""
         return json.loads(json.dumps(self._summary))
 
+    def annotate(self, **entries: Any) -> None:
+        """Add top-level entries to the summary (and to its copy in the DataTree's attrs),
+        e.g. how the sampler settings were chosen; existing entries are not replaced.
+
+        Raises
+        ------
+        InputError
+            If an entry of that name exists.
+        """
+        clash = sorted(set(entries) & set(self._summary))
+        if clash:
+            raise InputError(f"summary already has {', '.join(map(repr, clash))}")
+        self._summary.update(json.loads(json.dumps(_clean(entries))))
+        self.data.attrs["summary_json"] = json.dumps(self._summary)
+
     @property
     def posterior(self) -> Any:
         """The posterior group (xarray Dataset)."""

@@ -31,13 +31,12 @@ import json
 import logging
 import math
 import os
-from collections.abc import Iterable
-from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
+from .batch import fit_many  # re-exported: batches of fits (granular_dating.batch)
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import Diagnostics, autocorr_time, diagnose
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
@@ -284,7 +283,7 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
         if diag.converged or it >= settings.max_steps:
             return diag
     with tqdm(total=settings.max_steps, initial=it, desc=label or "sampling",
-              disable=not settings.progress, leave=False) as bar:
+              disable=not settings.progress) as bar:
         while True:
             n = min(settings.check_every - it % settings.check_every, settings.max_steps - it)
             start = backend.get_last_sample() if state is None else state
@@ -297,6 +296,10 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
             bar.set_postfix_str(f"tau={np.max(diag.tau):.3g}")
             if diag.converged or it >= settings.max_steps:
                 break
+        # end at 100 %, saying why it stopped (an early convergence is not an abort)
+        bar.total = it
+        bar.set_postfix_str(f"{'converged' if diag.converged else 'step cap reached'} after "
+                            f"{it} steps, tau={np.max(diag.tau):.3g}")
     return diag
 
 
@@ -703,43 +706,6 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
     return build_result(run, pri, obs, number_density=nd, scene=scene)
-
-
-def _fit_task(kwargs: dict[str, Any]) -> Any:
-    """Top-level (picklable) wrapper of :func:`fit` for executors."""
-    kwargs = dict(kwargs)
-    obs = kwargs.pop("observations")
-    return fit(obs, **kwargs)
-
-
-def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = None,
-             max_workers: int | None = None) -> list[Any]:
-    """Run many fits (calibration runs, many clouds) on any ``concurrent.futures.Executor``.
-
-    Parameters
-    ----------
-    tasks : iterable of dict
-        Keyword arguments of :func:`fit`, each with ``observations``.  Give each its own
-        ``seed`` (and ``checkpoint`` path) for reproducible, resumable batches.
-    executor : concurrent.futures.Executor, optional
-        Where to run them: default a ``ProcessPoolExecutor(max_workers)``; on a cluster e.g.
-        ``mpi4py.futures.MPIPoolExecutor()`` or ``dask.distributed.Client().get_executor()``.
-    max_workers : int, optional
-        Size of the default process pool.
-
-    Returns
-    -------
-    list of Result
-        In the order of ``tasks``.
-    """
-    tasks = [dict(t, progress=False) for t in tasks]
-    if executor is None:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=max_workers) as pool:
-            return list(pool.map(_fit_task, tasks))
-    futures = [executor.submit(_fit_task, t) for t in tasks]
-    return [f.result() for f in futures]
 
 
 __all__ = [

@@ -32,12 +32,18 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: s
     Raises
     ------
     InputError
-        Too large, or not UTF-8 (with the line of the first bad byte).
+        No such file, a directory, too large, or not UTF-8 (with the line of the first bad
+        byte).
     OSError
-        The file cannot be read.
+        The file cannot be read otherwise (e.g. no permission).
     """
-    with Path(path).open("rb") as fh:
-        raw = fh.read(max_bytes + 1)
+    try:
+        with Path(path).open("rb") as fh:
+            raw = fh.read(max_bytes + 1)
+    except FileNotFoundError:
+        raise InputError(f"{src}: no such file (expected {what})") from None
+    except IsADirectoryError:
+        raise InputError(f"{src}: is a directory, not {what}") from None
     if len(raw) > max_bytes:
         raise InputError(f"{src}: larger than {max_bytes} bytes (docs/limits.md); not {what}")
     try:

@@ -3,23 +3,42 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import textwrap
+import traceback
 from pathlib import Path
+from typing import Any
 
 from ..validation import InputError
+
+#: Files of a results directory (an existing one is not overwritten without --force).
+OUTPUTS: tuple[str, ...] = ("posterior.nc", "summary.json")
+CHECKPOINT: str = "checkpoint.h5"
+
+
+def outputs_text() -> str:
+    """What a fit writes into its directory, for ``--help`` (the figures: plots.FIGURES)."""
+    from ..plots import FIGURES
+
+    figures = ", ".join(f for f in FIGURES if f != "temperature_fit.png")
+    return textwrap.fill(
+        f"outputs in DIR: {OUTPUTS[0]} (arviz DataTree), {OUTPUTS[1]}, the figures {figures} "
+        f"(and temperature_fit.png when temperatures are fitted), {CHECKPOINT} (the "
+        "sampler's state; --resume).", width=90)
+
 
 EXAMPLE = """examples:
   granular-dating fit scene.toml --out results/            # fit, write results/
   granular-dating fit scene.toml --out results/ --seed 7   # another seed
   granular-dating fit scene.toml --out results/ --resume   # continue an interrupted fit
   granular-dating fit scene.toml --out results/ --force    # start again, overwrite
-
-outputs in DIR: posterior.nc (arviz DataTree), summary.json, a2_fit.png, corner.png
-(temperature_fit.png with temperatures), checkpoint.h5 (the sampler's state; --resume).
+  granular-dating fit scene.toml --out quick/ --quick      # tiny sampler: a pipeline check
+  granular-dating fit a.toml b.toml c.toml --out batch/ --workers 2   # batch/a/, batch/b/, ...
+  granular-dating fit scenes/*.toml --out batch/ --scheduler tcp://head:8786  # dask cluster
 """
 
-#: Files of a results directory (an existing one is not overwritten without --force).
-OUTPUTS: tuple[str, ...] = ("posterior.nc", "summary.json")
-CHECKPOINT: str = "checkpoint.h5"
+#: What ``--quick`` sets (the demo's reduced settings: not converged, a pipeline check).
+QUICK_NOTE = "tiny sampler, relaxed convergence criteria: a pipeline check, not a result"
 
 
 def check_results_dir(out: Path, *, overwrite: bool) -> None:
@@ -33,56 +52,121 @@ def check_results_dir(out: Path, *, overwrite: bool) -> None:
                          "overwrite or another --out")
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the sub-command."""
     p = sub.add_parser(
         "fit",
-        help="date the impact of a scene (posterior, summary, figures)",
-        description="Fit a scene file: posterior of the impact time, delta, tau_c(0), T0, "
-        "A alpha^(2/5), the grain diameter and the age, with diagnostics.",
-        epilog=EXAMPLE,
+        help="date the impact of a scene (posterior, summary, figures); many scenes at once",
+        description=textwrap.fill(
+            "Fit a scene file: posterior of the impact time, delta, tau_c(0), T0, "
+            "A alpha^(2/5), the grain diameter and the age, with diagnostics. Several scene "
+            "files are fitted in parallel (local processes, or a dask.distributed cluster), "
+            "each into its own subdirectory DIR/NAME/ (NAME: the file name without .toml); a "
+            "scene that fails is reported and the others go on (exit status 1 if any "
+            "failed).", width=90),
+        epilog=EXAMPLE + "\n" + outputs_text(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("scene", help="scene file (TOML, see docs/formats.md)")
-    p.add_argument("--out", required=True, help="results directory")
+    p.add_argument("scene", nargs="+", metavar="SCENE",
+                   help="scene file (TOML, see docs/formats.md); several: a batch")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="results directory (several scenes: one subdirectory each)")
     p.add_argument("--seed", type=int, help="random seed (default: the scene's [sampler] seed)")
     p.add_argument("--resume", action="store_true",
-                   help="continue from DIR/checkpoint.h5 of an interrupted fit")
+                   help="continue from DIR/checkpoint.h5 of an interrupted fit (several scenes: "
+                   "those without a checkpoint start afresh)")
     p.add_argument("--force", action="store_true",
                    help="overwrite an existing results directory (and its checkpoint)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s = p.add_argument_group("sampler", "override the scene's [sampler] settings (recorded "
+                             "in summary.json as sampler_overrides)")
+    s.add_argument("--quick", action="store_true", help=QUICK_NOTE)
+    s.add_argument("--max-steps", type=_positive_int, metavar="N",
+                   help="step cap per ensemble ([sampler] max_steps)")
+    s.add_argument("--walkers", type=_positive_int, metavar="N",
+                   help="walkers per ensemble ([sampler] nwalkers)")
+    b = p.add_argument_group("several scenes").add_mutually_exclusive_group()
+    b.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="local processes (default: one per scene, at most one per CPU)")
+    b.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a dask.distributed scheduler, e.g. tcp://head:8786 (needs the "
+                   "'distributed' extra; the scenes are read here, the workers write "
+                   "DIR/NAME/ and the checkpoints: DIR must be on a file system they share)")
     p.set_defaults(run=run, interrupt_hint=interrupt_hint)
 
 
 def interrupt_hint(args: argparse.Namespace) -> str:
     """What Ctrl-C tells the user (the checkpoint is current after every step)."""
-    ck = Path(args.out) / CHECKPOINT
-    return (f"the checkpoint {ck} is saved; continue with: "
-            f"granular-dating fit {args.scene} --out {args.out} --resume")
+    where = Path(args.out) / CHECKPOINT if len(args.scene) == 1 else \
+        Path(args.out) / "*" / CHECKPOINT
+    return (f"the checkpoint {where} is saved; continue with: "
+            f"granular-dating fit {' '.join(args.scene)} --out {args.out} --resume")
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the sub-command."""
-    from ..sampling import fit
+def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
+    """The ``[sampler]`` settings the options set, and the options as typed."""
+    settings: dict[str, Any] = {}
+    typed: list[str] = []
+    if args.quick:
+        from ..demo import QUICK_SAMPLER
 
-    out = Path(args.out)
-    if args.resume and args.force:
-        raise InputError("--resume and --force exclude each other")
-    check_results_dir(out, overwrite=args.force or args.resume)
+        settings.update({k: v for k, v in QUICK_SAMPLER.items() if k != "seed"})
+        typed.append("--quick")
+    if args.max_steps is not None:
+        settings["max_steps"] = args.max_steps
+        typed.append(f"--max-steps {args.max_steps}")
+    if args.walkers is not None:
+        settings["nwalkers"] = args.walkers
+        typed.append(f"--walkers {args.walkers}")
+    return settings, " ".join(typed)
+
+
+def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
+            ) -> dict[str, Any]:
+    """Check one scene and its results directory; the task of :func:`batch.run_task`."""
+    from ..sampling import SamplerSettings
+    from ..scenefile import load_scene
+
+    config = load_scene(scene)
+    resume = args.resume
+    check_results_dir(out, overwrite=args.force or resume)
     checkpoint = out / CHECKPOINT
-    if args.resume and not checkpoint.exists():
-        raise InputError(f"--resume: no checkpoint {checkpoint} (run without --resume first)")
-    if checkpoint.exists() and not (args.resume or args.force):
+    if resume and not checkpoint.exists():
+        if not batch:
+            raise InputError(f"--resume: no checkpoint {checkpoint} (run without --resume "
+                             "first)")
+        resume = False  # a scene of the batch that had not started yet
+    if checkpoint.exists() and not (resume or args.force):
         raise InputError(f"{checkpoint} exists (an interrupted fit?): use --resume to continue "
                          "it or --force to start again")
+    task: dict[str, Any] = {"observations": config, "seed": args.seed,
+                            "checkpoint": checkpoint.resolve(), "resume": resume,
+                            "out": out.resolve()}
+    overrides, typed = sampler_overrides(args)
+    if overrides:
+        raw = {**dict(config.sampler or {}), **overrides}
+        task["sampler"] = SamplerSettings.from_dict(raw, where=f"{scene}: [sampler] with {typed}")
+        task["summary"] = {"sampler_overrides": {"options": typed, "settings": overrides}}
     out.mkdir(parents=True, exist_ok=True)
     if args.force and checkpoint.exists():
         checkpoint.unlink()
     for stale in out.glob(f"{CHECKPOINT}.tmp"):
         stale.unlink()
-    result = fit(args.scene, seed=args.seed, checkpoint=checkpoint, resume=args.resume,
-                 progress=False if args.no_progress else None)
-    result.save(out, force=True)
+    return task
+
+
+def result_lines(result: Any, out: Path) -> list[str]:
+    """The lines ``fit`` prints about one result."""
     s = result.summary()
     p = s["parameters"]
     lines = [f"model {s['model']}, seed {s['seed']}, converged {s['convergence']['converged']}"]
@@ -101,6 +185,91 @@ def run(args: argparse.Namespace) -> int:
                              f" [{m['impact_time_q05']:.5g}, {m['impact_time_q95']:.5g}]")
     for w in s["convergence"]["warnings"]:
         lines.append(f"  warning: {w}")
+    if "sampler_overrides" in s:
+        lines.append(f"  sampler settings overridden by {s['sampler_overrides']['options']}")
     lines.append(f"results in {out}/ (summary.json, posterior.nc, figures)")
-    print("\n".join(lines))
-    return 0
+    return lines
+
+
+def batch_dirs(scenes: list[str], out: Path) -> list[Path]:
+    """``out/NAME`` of each scene (NAME: its file name without ``.toml``); names must differ."""
+    dirs: dict[str, str] = {}
+    for scene in scenes:
+        name = Path(scene).stem
+        if name in dirs:
+            raise InputError(f"scenes {dirs[name]} and {scene} would both write {out / name}; "
+                             "rename one (the subdirectory is the file name without .toml)")
+        dirs[name] = scene
+    return [out / name for name in dirs]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the sub-command."""
+    from ..batch import run_task
+
+    if args.resume and args.force:
+        raise InputError("--resume and --force exclude each other")
+    out = Path(args.out)
+    if len(args.scene) == 1 and args.workers is None and args.scheduler is None:
+        task = prepare(args.scene[0], out, args, batch=False)
+        result = run_task({**task, "progress": False if args.no_progress else None})
+        print("\n".join(result_lines(result, out)))
+        return 0
+    return run_batch(args, out)
+
+
+def run_batch(args: argparse.Namespace, out: Path) -> int:
+    """Several scenes (or one on --workers/--scheduler): DIR/NAME each, failures reported."""
+    from ..batch import default_workers, iter_fits
+    from ..cli import error_line
+
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a directory")
+    scenes = list(args.scene)
+    dirs = batch_dirs(scenes, out) if len(scenes) > 1 else [out]
+    failed: dict[str, str] = {}
+    tasks, names, shown = [], [], []
+    for scene, d in zip(scenes, dirs, strict=True):
+        try:
+            tasks.append(prepare(scene, d, args, batch=True))
+            names.append(scene)
+            shown.append(d)
+        except (ValueError, OSError, KeyError) as exc:
+            failed[scene] = error_line(exc)
+            print(f"granular-dating fit: {scene}: error: {failed[scene]}", file=sys.stderr)
+    executor, client = None, None
+    if args.scheduler is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InputError("--scheduler needs dask.distributed: pip install "
+                             "'granular_dating[distributed]'") from None
+        client = Client(args.scheduler, timeout=30)
+        executor = client.get_executor(pure=False)
+        where = f"the dask scheduler {args.scheduler}"
+    else:
+        workers = args.workers or default_workers(len(tasks))
+        where = f"{workers} local process{'es' if workers > 1 else ''}"
+    print(f"granular-dating fit: {len(tasks)} scene{'s' if len(tasks) != 1 else ''} on "
+          f"{where}, writing {out}/", flush=True)
+    done = 0
+    try:
+        for i, res in iter_fits(tasks, executor=executor,
+                                max_workers=None if executor else workers):
+            scene, d = names[i], shown[i]
+            if isinstance(res, BaseException):
+                failed[scene] = error_line(res)
+                print(f"granular-dating fit: {scene}: error: {failed[scene]}", file=sys.stderr,
+                      flush=True)
+                if args.debug:
+                    traceback.print_exception(res)
+                continue
+            done += 1
+            print(f"[{done + len(failed)}/{len(scenes)}] {scene}: " + "\n".join(
+                result_lines(res, d)), flush=True)
+    finally:
+        if client is not None:
+            client.close()
+    print(f"fitted {done} of {len(scenes)} scenes into {out}/"
+          + (f"; failed: {', '.join(s for s in scenes if s in failed)}" if failed else ""))
+    return 1 if failed else 0
