@@ -26,9 +26,9 @@ def run_task(task: dict[str, Any]) -> Any:
     ----------
     task : dict
         Keywords of :func:`granular_dating.sampling.fit` with ``observations``; optionally
-        ``summary`` (entries added to the result's summary, :meth:`Result.annotate`) and
-        ``out`` (a results directory, written here with ``Result.save(out, force=True)``,
-        figures included).
+        ``summary`` (entries added to the result's summary, :meth:`Result.annotate`),
+        ``out`` (a results directory, written here with ``Result.save(out, force=True)``)
+        and ``figures`` (whether that writes the figures too; default True).
 
     Returns
     -------
@@ -40,11 +40,12 @@ def run_task(task: dict[str, Any]) -> Any:
     obs = kwargs.pop("observations")
     out = kwargs.pop("out", None)
     extra = kwargs.pop("summary", None)
+    figures = bool(kwargs.pop("figures", True))
     result = fit(obs, **kwargs)
     if extra:
         result.annotate(**extra)
     if out is not None:
-        result.save(out, force=True)
+        result.save(out, force=True, figures=figures)
     return result
 
 
@@ -63,9 +64,7 @@ def iter_fits(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = No
             raise InputError(f"fit_many: task {i} has no 'observations'")
     own = executor is None
     if own:
-        from concurrent.futures import ProcessPoolExecutor
-
-        executor = ProcessPoolExecutor(max_workers=max_workers)
+        executor = process_pool(max_workers)
     try:
         futures = {executor.submit(run_task, t): i for i, t in enumerate(tasks)}
         for future in as_completed(futures):
@@ -91,12 +90,12 @@ def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = Non
         ``observations`` (an :class:`~granular_dating.observations.Observations`, a
         :class:`~granular_dating.scenefile.SceneConfig` or the path of a scene file, readable
         where the fit runs).  Give each its own ``seed`` (and ``checkpoint`` path) for
-        reproducible, resumable batches.  Two optional keys: ``out``, a results directory
-        the worker writes (``Result.save(out, force=True)``, figures included; on a cluster
-        it must be on a file system the workers share), and ``summary``, a dict of entries
-        added to the result's summary.
+        reproducible, resumable batches.  Optional keys: ``out``, a results directory the
+        worker writes (``Result.save(out, force=True)``; on a cluster it must be on a file
+        system the workers share), ``figures`` (False: ``out`` without the figures) and
+        ``summary``, a dict of entries added to the result's summary.
     executor : concurrent.futures.Executor, optional
-        Where to run them: default a ``ProcessPoolExecutor(max_workers)`` (shut down
+        Where to run them: default local processes (:func:`process_pool`, shut down
         afterwards); on a cluster ``dask.distributed.Client(address).get_executor(pure=False)``
         or ``mpi4py.futures.MPIPoolExecutor()`` (the caller shuts those down).
     max_workers : int, optional
@@ -121,9 +120,22 @@ def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = Non
     return results
 
 
+def process_pool(max_workers: int | None = None) -> Executor:
+    """The default executor: local processes started by a fork server where there is one
+    (Python 3.14's default on Linux; forking a process with threads - a tqdm monitor, a dask
+    client - can deadlock), else the platform's default.  As with any process pool, a script
+    that uses it must guard its top level with ``if __name__ == "__main__":``."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("forkserver" if "forkserver" in methods else None)
+    return ProcessPoolExecutor(max_workers=max_workers, mp_context=context)
+
+
 def default_workers(n_tasks: int) -> int:
     """Local processes for ``n_tasks`` fits: one per task, at most one per CPU."""
     return max(1, min(n_tasks, os.cpu_count() or 1))
 
 
-__all__ = ["fit_many", "iter_fits", "run_task", "default_workers"]
+__all__ = ["fit_many", "iter_fits", "run_task", "process_pool", "default_workers"]

@@ -11,6 +11,7 @@ import argparse
 import importlib
 import logging
 import os
+import re
 import sys
 
 from . import __version__
@@ -57,6 +58,26 @@ def single_threaded_blas() -> None:
         os.environ.setdefault(name, "1")
 
 
+#: Options whose value may begin with a minus sign (a list of numbers, the first negative):
+#: ``--times -1,10`` is read as ``--times=-1,10`` (argparse would take ``-1,10`` for an option).
+NEGATIVE_VALUE_OPTIONS: tuple[str, ...] = ("--times",)
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``[..., "--times", "-1,10", ...]`` -> ``[..., "--times=-1,10", ...]``."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if (argv[i] in NEGATIVE_VALUE_OPTIONS and i + 1 < len(argv)
+                and re.match(r"-(\d|\.\d)", argv[i + 1])):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def error_line(exc: BaseException) -> str:
     """The one line a user error prints: the message's first line (a user error, i.e. a
     ``ValueError``, ``OSError`` or ``KeyError``), else the exception's type and message."""
@@ -71,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``granular-dating`` console script."""
     single_threaded_blas()
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     logging.basicConfig(
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",

@@ -32,3 +32,39 @@ def test_cli_error_is_one_line_and_nonzero():
     assert r.returncode == 1
     assert r.stderr.strip().count("\n") == 0 and "delta must be in [1e-12, 0.3]" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def _argparse_error(capsys, argv: list[str]) -> str:
+    """The last stderr line of an argparse refusal (which exits with status 2)."""
+    import pytest
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    return capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_forward_times_with_a_leading_minus_reach_the_times_check(capsys):
+    # argparse alone takes "-1,10" for an option ("expected one argument"); both spellings
+    # must get to the check of the values, which names the option and the valid range
+    for argv in (["--times", "-1,10"], ["--times=-1,10"], ["--times", "-.5"]):
+        err = _argparse_error(capsys, ["forward", "--delta", "0.1", *argv])
+        assert "argument --times:" in err and "must be finite and >= 0" in err, err
+        assert "expected one argument" not in err
+
+
+def test_forward_times_not_numbers_is_a_clear_refusal(capsys):
+    for text in ("1,x", "", "nan,1"):
+        err = _argparse_error(capsys, ["forward", "--delta", "0.1", "--times", text])
+        assert err.startswith("granular-dating forward: error: argument --times: "), err
+        assert "invalid" not in err and "_times" not in err
+
+
+def test_join_negative_values_only_joins_the_listed_options():
+    from granular_dating.cli import join_negative_values
+
+    assert join_negative_values(["forward", "--times", "-1,10", "--delta", "0.1"]) == [
+        "forward", "--times=-1,10", "--delta", "0.1"]
+    # a following option is left alone, and so is any other option
+    assert join_negative_values(["--times", "--json"]) == ["--times", "--json"]
+    assert join_negative_values(["--delta", "-1"]) == ["--delta", "-1"]

@@ -88,6 +88,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true",
                    help="overwrite an existing results directory (and its checkpoint)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true",
+                   help="write no figures (draw them later with: granular-dating plot DIR)")
     s = p.add_argument_group("sampler", "override the scene's [sampler] settings (recorded "
                              "in summary.json as sampler_overrides)")
     s.add_argument("--quick", action="store_true", help=QUICK_NOTE)
@@ -151,7 +153,7 @@ def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
                          "it or --force to start again")
     task: dict[str, Any] = {"observations": config, "seed": args.seed,
                             "checkpoint": checkpoint.resolve(), "resume": resume,
-                            "out": out.resolve()}
+                            "out": out.resolve(), "figures": not args.no_figures}
     overrides, typed = sampler_overrides(args)
     if overrides:
         raw = {**dict(config.sampler or {}), **overrides}
@@ -165,7 +167,7 @@ def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
     return task
 
 
-def result_lines(result: Any, out: Path) -> list[str]:
+def result_lines(result: Any, out: Path, *, figures: bool = True) -> list[str]:
     """The lines ``fit`` prints about one result."""
     s = result.summary()
     p = s["parameters"]
@@ -187,7 +189,7 @@ def result_lines(result: Any, out: Path) -> list[str]:
         lines.append(f"  warning: {w}")
     if "sampler_overrides" in s:
         lines.append(f"  sampler settings overridden by {s['sampler_overrides']['options']}")
-    lines.append(f"results in {out}/ (summary.json, posterior.nc, figures)")
+    lines.append(f"results in {out}/ (summary.json, posterior.nc{', figures' if figures else ''})")
     return lines
 
 
@@ -213,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
     if len(args.scene) == 1 and args.workers is None and args.scheduler is None:
         task = prepare(args.scene[0], out, args, batch=False)
         result = run_task({**task, "progress": False if args.no_progress else None})
-        print("\n".join(result_lines(result, out)))
+        print("\n".join(result_lines(result, out, figures=not args.no_figures)))
         return 0
     return run_batch(args, out)
 
@@ -266,7 +268,7 @@ def run_batch(args: argparse.Namespace, out: Path) -> int:
                 continue
             done += 1
             print(f"[{done + len(failed)}/{len(scenes)}] {scene}: " + "\n".join(
-                result_lines(res, d)), flush=True)
+                result_lines(res, d, figures=not args.no_figures)), flush=True)
     finally:
         if client is not None:
             client.close()

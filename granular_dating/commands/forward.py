@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 from ..validation import InputError
@@ -11,11 +12,20 @@ from ..validation import InputError
 EXAMPLE = "example:\n  granular-dating forward --delta 0.16 --times 0,1,10,100,1000 --json"
 
 
-def _times(text: str) -> list[float]:
+def parse_times(text: str) -> list[float]:
+    """``"0,1,10"`` -> ``[0.0, 1.0, 10.0]``; anything else is an argparse error naming it."""
     try:
-        return [float(x) for x in text.split(",") if x.strip()]
+        values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise InputError(f"--times must be comma-separated numbers, got {text!r}") from None
+        values = []
+    if not values:
+        raise argparse.ArgumentTypeError(f"must be comma-separated numbers, e.g. 0,1,10, got "
+                                         f"{text!r}")
+    bad = [x for x in values if not 0 <= x < math.inf]
+    if bad:
+        raise argparse.ArgumentTypeError(f"times are counted from the impact in units of "
+                                         f"tau_c(0) and must be finite and >= 0, got {bad[0]:g}")
+    return values
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +38,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--delta", type=float, help="dissipation parameter delta (dimensionless, > 0)")
-    p.add_argument("--times", required=True, type=_times, help="comma-separated times, tau_c(0)")
+    p.add_argument("--times", required=True, type=parse_times,
+                   help="comma-separated times, units of tau_c(0) (e.g. 0,1,10)")
     p.add_argument("--model", default="sonine2", help="forward model (default: sonine2)")
     p.add_argument("--epsilon", type=float, help="constant restitution (model haff)")
     p.add_argument("--rtol", type=float, help="relative tolerance (ODE models)")
