@@ -1,12 +1,21 @@
 #!/bin/sh
 # Set up .venv with a Python >= 3.12 found on this machine, install the package with its
-# test extra, then run one job:
+# test extra at the versions of constraints.txt (those the test suite last passed with), then
+# run one job:
 #   sh bootstrap.sh demo   the default impact analysis (writes demo-out/, ends with a posterior plot)
 #   sh bootstrap.sh test   the test suite (what CI runs)
 #   sh bootstrap.sh ARGS   any granular-dating command, e.g. "forward --delta 0.1 --times 1,10 --json"
+#   sh bootstrap.sh --upgrade JOB   the same with the newest versions pyproject.toml allows;
+#                          "--upgrade test" rewrites constraints.txt when the suite passes
 # Set PYTHON=/path/to/python3.12 to choose the interpreter yourself.
 set -eu
 cd "$(dirname "$0")"
+
+upgrade=0
+if [ "${1:-}" = "--upgrade" ]; then
+    upgrade=1
+    shift
+fi
 
 is_new_enough() {
     "$1" -c 'import sys, venv; sys.exit(0 if sys.version_info >= (3, 12) else 1)' >/dev/null 2>&1
@@ -40,16 +49,34 @@ if [ ! -x .venv/bin/python ] || ! is_new_enough .venv/bin/python; then
     "$py" -m venv .venv
 fi
 stamp=.venv/.granular_dating-installed
-want=$(cat pyproject.toml | cksum)
-if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
-    echo "bootstrap: installing granular_dating and its dependencies into .venv" >&2
-    .venv/bin/python -m pip install --quiet --disable-pip-version-check --upgrade pip
-    .venv/bin/python -m pip install --quiet --disable-pip-version-check -e ".[test]"
+pip="python -m pip --quiet --disable-pip-version-check"
+want=$(cat pyproject.toml constraints.txt | cksum)
+if [ "$upgrade" = 1 ]; then
+    echo "bootstrap: installing granular_dating with the newest versions of its dependencies" >&2
+    .venv/bin/$pip install --upgrade pip
+    .venv/bin/$pip install --upgrade --upgrade-strategy eager -e ".[test]"
+    echo "upgraded" > "$stamp"  # the next run without --upgrade goes back to constraints.txt
+elif [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+    echo "bootstrap: installing granular_dating and its dependencies (constraints.txt) into .venv" >&2
+    .venv/bin/$pip install --upgrade pip
+    .venv/bin/$pip install -c constraints.txt -e ".[test]"
     echo "$want" > "$stamp"
 fi
 
 job="${1:-demo}"
 [ $# -gt 0 ] && shift
+if [ "$upgrade" = 1 ] && [ "$job" = test ]; then
+    # the suite passed with the newest versions: they become the constraints
+    .venv/bin/python -m pytest "$@"
+    { echo "# The versions the test suite last passed with (pip freeze of .venv, without"
+      echo "# granular_dating): bootstrap.sh installs these; 'sh bootstrap.sh --upgrade test'"
+      echo "# rewrites this file after a passing run with the newest versions."
+      .venv/bin/$pip freeze --exclude-editable | grep -v -i '^granular[-_]dating'
+    } > constraints.txt
+    echo "bootstrap: the suite passed; constraints.txt now holds these versions" >&2
+    cat pyproject.toml constraints.txt | cksum > "$stamp"
+    exit 0
+fi
 case "$job" in
     test) exec .venv/bin/python -m pytest "$@" ;;
     demo) exec .venv/bin/granular-dating demo "$@" ;;
