@@ -89,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
         lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check)")
     lines.append(f"results in {out}/: summary.json, posterior.nc, truth.json, scene.toml, "
                  "observations.csv")
-    lines.append(f"posterior plot: {out / 'a2_fit.png'} (also temperature_fit.png, "
-                 "impact_time.png, corner.png, trace.png, rank.png)")
+    from ..plots import FIGURES
+
+    lines.append(f"posterior plot: {out / FIGURES[0]} (also {', '.join(FIGURES[1:])})")
     print("\n".join(lines))
     return 0
