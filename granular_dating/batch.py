@@ -74,6 +74,10 @@ def iter_fits(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = No
             except Exception as exc:  # reported; the other fits go on
                 log.warning("fit %d failed: %s: %s", i, type(exc).__name__, exc)
                 yield i, exc
+    except BaseException:  # Ctrl-C, or the caller stopped early: stop the fits running
+        if own:
+            stop_workers(executor)
+        raise
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
@@ -131,6 +135,20 @@ def process_pool(max_workers: int | None = None) -> Executor:
     methods = multiprocessing.get_all_start_methods()
     context = multiprocessing.get_context("forkserver" if "forkserver" in methods else None)
     return ProcessPoolExecutor(max_workers=max_workers, mp_context=context)
+
+
+def stop_workers(pool: Any) -> None:
+    """Terminate a process pool's workers now, not after their fits (when the caller was
+    interrupted but the workers were not, or stopped iterating early).  Their checkpoints
+    are left to ``--resume``."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
 
 
 def default_workers(n_tasks: int) -> int:

@@ -132,3 +132,34 @@ def test_cli_batch_refuses_two_scenes_of_the_same_name(tmp_path, capsys):
     a, b = _scene(tmp_path / "x"), _scene(tmp_path / "y")
     assert main(["fit", str(a), str(b), "--out", str(tmp_path / "o")]) == 1
     assert "would both write" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_batch_interrupted_then_resumed(tmp_path):
+    """Ctrl-C stops the batch at once with the resume command; --resume finishes every scene
+    (continuing those with a checkpoint, starting those without one)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    a, b, _ = _batch_scenes(tmp_path)
+    out = tmp_path / "batch"
+    cmd = [sys.executable, "-m", "granular_dating.cli", "fit", str(a), str(b), "--out",
+           str(out), "--workers", "2", "--no-figures"]
+    p = subprocess.Popen([*cmd, "--max-steps", "100000"], start_new_session=True, text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(8)
+    os.killpg(p.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert f"continue with: granular-dating fit {a} {b} --out {out} --resume" in err
+    assert not list(out.glob("*/summary.json"))
+    r = subprocess.run([*cmd, "--resume", "--max-steps", "200"], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    for scene in (a, b):
+        s = json.loads((out / scene.stem / "summary.json").read_text())
+        assert s["sampler_overrides"]["settings"] == {"max_steps": 200}
