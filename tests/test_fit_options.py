@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from granular_dating.cli import main
@@ -105,3 +106,25 @@ def test_fit_of_a_missing_path_is_an_input_error_naming_it(tmp_path):
         fit(tmp_path / "my_scene.toml")
     with pytest.raises(InputError, match="is a directory"):
         fit(Path(tmp_path))
+
+
+def test_progress_bar_at_the_step_cap_says_so(tmp_path, capsys):
+    scene = _scene(tmp_path)  # n_tau = 1000: never converges
+    assert main(["fit", str(scene), "--out", str(tmp_path / "r"), "--max-steps", "100",
+                 "--no-figures"]) == 0
+    last = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
+    assert "100%" in last and "step cap reached after 100 steps" in last, last
+    assert not list((tmp_path / "r").glob("*.png"))
+
+
+def test_annotate_adds_entries_and_refuses_to_replace(quick_fit):
+    from granular_dating.validation import InputError
+
+    res = Result.load(quick_fit[0])
+    res.annotate(campaign={"observer": "tests", "n": np.int64(3)})
+    assert res.summary()["campaign"] == {"observer": "tests", "n": 3}
+    assert json.loads(res.data.attrs["summary_json"])["campaign"]["n"] == 3
+    with pytest.raises(InputError, match="'seed'"):
+        res.annotate(seed=5)
+    assert res.summary()["seed"] == json.loads((quick_fit[0] / "summary.json").read_text())[
+        "seed"]
