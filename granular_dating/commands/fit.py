@@ -222,7 +222,6 @@ def run(args: argparse.Namespace) -> int:
 
 def run_batch(args: argparse.Namespace, out: Path) -> int:
     """Several scenes (or one on --workers/--scheduler): DIR/NAME each, failures reported."""
-    from ..batch import default_workers, iter_fits
     from ..cli import error_line
 
     if out.exists() and not out.is_dir():
@@ -239,7 +238,22 @@ def run_batch(args: argparse.Namespace, out: Path) -> int:
         except (ValueError, OSError, KeyError) as exc:
             failed[scene] = error_line(exc)
             print(f"granular-dating fit: {scene}: error: {failed[scene]}", file=sys.stderr)
-    executor, client = None, None
+    done = 0
+    if tasks:
+        done = _run_tasks(tasks, names, shown, failed, args, out)
+    print(f"fitted {done} of {len(scenes)} scenes into {out}/"
+          + (f"; failed: {', '.join(s for s in scenes if s in failed)}" if failed else ""))
+    return 1 if failed else 0
+
+
+def _run_tasks(tasks: list[dict[str, Any]], names: list[str], shown: list[Path],
+               failed: dict[str, str], args: argparse.Namespace, out: Path) -> int:
+    """Fit the prepared scenes on local processes or a dask cluster, printing each result as
+    it ends (failures into ``failed``); the number of scenes fitted."""
+    from ..batch import default_workers, iter_fits
+    from ..cli import error_line
+
+    executor, client, workers = None, None, None
     if args.scheduler is not None:
         try:
             from dask.distributed import Client
@@ -256,9 +270,8 @@ def run_batch(args: argparse.Namespace, out: Path) -> int:
           f"{where}, writing {out}/", flush=True)
     done = 0
     try:
-        for i, res in iter_fits(tasks, executor=executor,
-                                max_workers=None if executor else workers):
-            scene, d = names[i], shown[i]
+        for i, res in iter_fits(tasks, executor=executor, max_workers=workers):
+            scene = names[i]
             if isinstance(res, BaseException):
                 failed[scene] = error_line(res)
                 print(f"granular-dating fit: {scene}: error: {failed[scene]}", file=sys.stderr,
@@ -267,11 +280,9 @@ def run_batch(args: argparse.Namespace, out: Path) -> int:
                     traceback.print_exception(res)
                 continue
             done += 1
-            print(f"[{done + len(failed)}/{len(scenes)}] {scene}: " + "\n".join(
-                result_lines(res, d, figures=not args.no_figures)), flush=True)
+            print(f"[{done + len(failed)}/{len(args.scene)}] {scene}: " + "\n".join(
+                result_lines(res, shown[i], figures=not args.no_figures)), flush=True)
     finally:
         if client is not None:
             client.close()
-    print(f"fitted {done} of {len(scenes)} scenes into {out}/"
-          + (f"; failed: {', '.join(s for s in scenes if s in failed)}" if failed else ""))
-    return 1 if failed else 0
+    return done
