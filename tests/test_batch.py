@@ -139,6 +139,7 @@ def test_cli_batch_interrupted_then_resumed(tmp_path):
     """Ctrl-C stops the batch at once with the resume command; --resume finishes every scene
     (continuing those with a checkpoint, starting those without one)."""
     import os
+    import shlex
     import signal
     import subprocess
     import sys
@@ -155,10 +156,12 @@ def test_cli_batch_interrupted_then_resumed(tmp_path):
     os.killpg(p.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
-    assert f"continue with: granular-dating fit {a} {b} --out {out} --resume" in err
+    hint = err.split("continue with: granular-dating ")[1].strip()
+    assert hint == f"fit {a} {b} --out {out} --max-steps 100000 --resume"
     assert not list(out.glob("*/summary.json"))
-    r = subprocess.run([*cmd, "--resume", "--max-steps", "200"], capture_output=True,
-                       text=True, timeout=300)
+    # the command it printed, with a lower step cap (not part of a checkpoint's identity)
+    resume = [*cmd[:3], *shlex.split(hint.replace("100000", "200"))]
+    r = subprocess.run(resume, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     for scene in (a, b):
         s = json.loads((out / scene.stem / "summary.json").read_text())

@@ -128,3 +128,15 @@ def test_annotate_adds_entries_and_refuses_to_replace(quick_fit):
         res.annotate(seed=5)
     assert res.summary()["seed"] == json.loads((quick_fit[0] / "summary.json").read_text())[
         "seed"]
+
+
+def test_interrupt_hint_repeats_what_the_checkpoint_depends_on():
+    from granular_dating.cli import build_parser
+
+    args = build_parser().parse_args(["fit", "x.toml", "--out", "r", "--seed", "7", "--quick",
+                                      "--walkers", "20"])
+    hint = args.interrupt_hint(args)
+    # seed and walkers are part of the checkpoint's identity: a resume without them is refused
+    assert hint.endswith("continue with: granular-dating fit x.toml --out r --seed 7 --quick "
+                         "--walkers 20 --resume")
+    assert "r/checkpoint.h5" in hint

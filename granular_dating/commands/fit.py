@@ -111,8 +111,10 @@ def interrupt_hint(args: argparse.Namespace) -> str:
     """What Ctrl-C tells the user (the checkpoint is current after every step)."""
     where = Path(args.out) / CHECKPOINT if len(args.scene) == 1 else \
         Path(args.out) / "*" / CHECKPOINT
+    same = [f"--seed {args.seed}"] if args.seed is not None else []
+    same += [sampler_overrides(args)[1]] if sampler_overrides(args)[1] else []
     return (f"the checkpoint {where} is saved; continue with: "
-            f"granular-dating fit {' '.join(args.scene)} --out {args.out} --resume")
+            f"granular-dating fit {' '.join([*args.scene, '--out', args.out, *same])} --resume")
 
 
 def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
