@@ -15,6 +15,11 @@ from typing import Any
 from .validation import InputError
 
 
+class FileInputError(InputError, OSError):
+    """A user's file that does not exist or is a directory: one clear line naming it (an
+    :class:`InputError`), and still an ``OSError`` for code that catches those."""
+
+
 def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: str) -> str:
     """The text of ``path`` if it is UTF-8 and at most ``max_bytes`` long.
 
@@ -32,8 +37,8 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: s
     Raises
     ------
     InputError
-        No such file, a directory, too large, or not UTF-8 (with the line of the first bad
-        byte).
+        Too large, or not UTF-8 (with the line of the first bad byte); no such file, or a
+        directory (:class:`FileInputError`, also an ``OSError``).
     OSError
         The file cannot be read otherwise (e.g. no permission).
     """
@@ -41,9 +46,9 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: s
         with Path(path).open("rb") as fh:
             raw = fh.read(max_bytes + 1)
     except FileNotFoundError:
-        raise InputError(f"{src}: no such file (expected {what})") from None
+        raise FileInputError(f"{src}: no such file (expected {what})") from None
     except IsADirectoryError:
-        raise InputError(f"{src}: is a directory, not {what}") from None
+        raise FileInputError(f"{src}: is a directory, not {what}") from None
     if len(raw) > max_bytes:
         raise InputError(f"{src}: larger than {max_bytes} bytes (docs/limits.md); not {what}")
     try:
@@ -66,4 +71,4 @@ def read_toml(path: str | os.PathLike[str], *, max_bytes: int, src: str) -> dict
                          "deeply") from None
 
 
-__all__ = ["read_text", "read_toml"]
+__all__ = ["FileInputError", "read_text", "read_toml"]

@@ -102,8 +102,9 @@ def test_fit_of_a_missing_path_is_an_input_error_naming_it(tmp_path):
     from granular_dating import fit
     from granular_dating.validation import InputError
 
-    with pytest.raises(InputError, match=re.escape(str(tmp_path / "my_scene.toml"))):
+    with pytest.raises(InputError, match=re.escape(str(tmp_path / "my_scene.toml"))) as exc:
         fit(tmp_path / "my_scene.toml")
+    assert isinstance(exc.value, OSError)  # what a missing file was before, for old callers
     with pytest.raises(InputError, match="is a directory"):
         fit(Path(tmp_path))
 
