@@ -1,7 +1,7 @@
 """Model ``"closure"``: the ``a2`` truncation with collision moments not expanded in ``delta'``.
 
-Same equations as the seed's second-order theory ([BP01] eqs. genseteq1, genseteq2, in units
-of ``tau_c(0)``; physics.md)
+Same equations as the second-order theory of [BP01] (eqs. (26), (27), in units
+of ``tau_c(0)``; docs/theory.md, "The moment equations")
 
     du/dt  = -(2/3) B u mu2,       B = sqrt(2) u^(1/2) / (4 sqrt(pi)),
     da2/dt = r0 u^(1/2) (mu2 (1 + a2) - mu4/5),
@@ -39,7 +39,7 @@ from ..constants import r0
 from ..moments import Restitution, coefficients, resolve_restitution
 from ..validation import InputError, check_scalar
 
-logger = logging.getLogger("granular_dating.kinetics.closure")
+logger = logging.getLogger(__name__)
 
 #: Largest ``delta'`` covered by the tables (``delta <= 0.5`` gives ``delta' <= 0.536``).
 TABLE_DELTA_PRIME_MAX: float = 0.6

@@ -35,8 +35,9 @@ from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
 from .. import __version__
-from ..constants import q0
+from ..timescales import tau_0
 from ..validation import InputError
+from . import TABLE_BASES
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +49,7 @@ N_DELTA: int = 161
 BASE_RTOL: float = 1e-11
 FORMAT: int = 1
 #: Models a table can be built from.
-BASES: tuple[str, ...] = ("sonine2", "closure", "closure3", "boltzmann", "linear")
+BASES: tuple[str, ...] = TABLE_BASES
 
 
 @dataclass(frozen=True)
@@ -120,11 +121,11 @@ _DATA_FILES: dict[str, tuple[str, ...]] = {
 }
 
 
-_TAU0_COEF: float = 5.0 / (16.0 * q0)
+_TAU0_COEF: float = tau_0(1.0, 1.0)
 
 
 def _tau0(delta):
-    return 5.0 / (16.0 * q0 * delta)
+    return tau_0(1.0, delta)
 
 
 def _base_solve(base: str, t: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
