@@ -28,7 +28,7 @@ _LAZY = {
     "Cloud": ("granular_dating.scene", "Cloud"),
     "Material": ("granular_dating.materials", "Material"),
     "fit": ("granular_dating.sampling", "fit"),
-    "fit_many": ("granular_dating.batch", "fit_many"),
+    "fit_many": ("granular_dating.sampling", "fit_many"),
     "Result": ("granular_dating.results", "Result"),
 }
 

@@ -15,6 +15,7 @@ import re
 import sys
 
 from . import __version__
+from .commands import error_line
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = ("demo", "fit", "forward", "plot", "bench")
@@ -70,16 +71,6 @@ def join_negative_values(argv: list[str]) -> list[str]:
             out.append(argv[i])
             i += 1
     return out
-
-
-def error_line(exc: BaseException) -> str:
-    """The one line a user error prints: the message's first line (a user error, i.e. a
-    ``ValueError``, ``OSError`` or ``KeyError``), else the exception's type and message."""
-    text = str(exc).strip()
-    first = text.splitlines()[0] if text else ""
-    if isinstance(exc, (ValueError, OSError, KeyError)) and first:
-        return first
-    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,11 +31,13 @@ import json
 import logging
 import math
 import os
+from collections.abc import Iterable, Iterator
+from concurrent.futures import Executor
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .batch import fit_many  # re-exported: batches of fits (granular_dating.batch)
+from .batch import as_completed_results
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import Diagnostics, autocorr_time, diagnose
 from .fitrun import FitRun  # re-exported: granular_dating.sampling.FitRun
@@ -537,6 +539,97 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     return build_result(run, pri, obs, number_density=nd, scene=scene)
 
 
+# --------------------------------------------------------------------------------------
+# Many fits (the executor machinery: granular_dating.batch)
+# --------------------------------------------------------------------------------------
+
+
+def run_task(task: dict[str, Any]) -> Result:
+    """One fit of :func:`fit_many` (top level, so that executors can pickle it).
+
+    Parameters
+    ----------
+    task : dict
+        Keywords of :func:`fit` with ``observations``; optionally ``summary`` (entries added
+        to the result's summary, :meth:`Result.annotate`), ``out`` (a results directory,
+        written here with ``Result.save(out, force=True)``) and ``figures`` (whether that
+        writes the figures too; default True).
+
+    Returns
+    -------
+    Result
+    """
+    kwargs = dict(task)
+    obs = kwargs.pop("observations")
+    out = kwargs.pop("out", None)
+    extra = kwargs.pop("summary", None)
+    figures = bool(kwargs.pop("figures", True))
+    result = fit(obs, **kwargs)
+    if extra:
+        result.annotate(**extra)
+    if out is not None:
+        result.save(out, force=True, figures=figures)
+    return result
+
+
+def iter_fits(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = None,
+              max_workers: int | None = None) -> Iterator[tuple[int, Result | Exception]]:
+    """Run the fits of ``tasks`` and yield ``(index, Result or exception)`` as each ends.
+
+    Parameters and executors as in :func:`fit_many`.  A task that raises yields its
+    exception (the other tasks go on); the progress bars of the fits are off.
+    """
+    tasks = [dict(t, progress=False) for t in tasks]
+    for i, t in enumerate(tasks):
+        if "observations" not in t:
+            raise InputError(f"fit_many: task {i} has no 'observations'")
+    yield from as_completed_results(run_task, tasks, executor=executor,
+                                    max_workers=max_workers)
+
+
+def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = None,
+             max_workers: int | None = None, return_exceptions: bool = False
+             ) -> list[Result | Exception]:
+    """Run many fits (calibration runs, many clouds) on any ``concurrent.futures.Executor``.
+
+    Parameters
+    ----------
+    tasks : iterable of dict
+        Keyword arguments of :func:`fit`, each with ``observations`` (an
+        :class:`~granular_dating.observations.Observations`, a
+        :class:`~granular_dating.scenefile.SceneConfig` or the path of a scene file, readable
+        where the fit runs).  Give each its own ``seed`` (and ``checkpoint`` path) for
+        reproducible, resumable batches.  Optional keys (:func:`run_task`): ``out``, a
+        results directory the worker writes (on a cluster it must be on a file system the
+        workers share), ``figures`` (False: ``out`` without the figures) and ``summary``, a
+        dict of entries added to the result's summary.
+    executor : concurrent.futures.Executor, optional
+        Where to run them: default local processes
+        (:func:`granular_dating.batch.process_pool`, shut down afterwards); on a cluster
+        ``dask.distributed.Client(address).get_executor(pure=False)`` or
+        ``mpi4py.futures.MPIPoolExecutor()`` (the caller shuts those down).
+    max_workers : int, optional
+        Size of the default process pool (default: the number of CPUs).
+    return_exceptions : bool
+        A failed fit's exception takes its place in the list.  Otherwise (default) every fit
+        still runs to its end, and then the exception of the first failed task is raised.
+
+    Returns
+    -------
+    list of Result
+        In the order of ``tasks``.
+    """
+    tasks = list(tasks)
+    results: list[Any] = [None] * len(tasks)
+    for i, res in iter_fits(tasks, executor=executor, max_workers=max_workers):
+        results[i] = res
+    if not return_exceptions:
+        for res in results:
+            if isinstance(res, BaseException):
+                raise res
+    return results
+
+
 __all__ = [
     "MAX_CHAIN",
     "MAX_DRAWS",
@@ -545,6 +638,8 @@ __all__ = [
     "MAX_WALKERS",
     "fit",
     "fit_many",
+    "iter_fits",
+    "run_task",
     "run_fit",
     "SamplerSettings",
     "Mode",

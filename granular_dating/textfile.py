@@ -19,6 +19,11 @@ class FileInputError(InputError, OSError):
     """A user's file that does not exist or is a directory: one clear line naming it (an
     :class:`InputError`), and still an ``OSError`` for code that catches those."""
 
+    def __new__(cls, *args: Any) -> FileInputError:
+        # OSError's constructor (its instances' layout), also when an unpickler calls
+        # ``cls.__new__`` directly (tblib, for exceptions sent back by dask workers)
+        return OSError.__new__(cls, *args)
+
 
 def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: str) -> str:
     """The text of ``path`` if it is UTF-8 and at most ``max_bytes`` long.

@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check)")
     lines.append(f"results in {out}/: summary.json, posterior.nc, truth.json, scene.toml, "
                  "observations.csv")
-    from ..plots import FIGURES
+    from ..plots import FIGURES  # deferred: numpy, not needed to parse the arguments
 
     lines.append(f"posterior plot: {out / FIGURES[0]} (also {', '.join(FIGURES[1:])})")
     print("\n".join(lines))

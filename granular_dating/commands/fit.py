@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..validation import InputError
+from . import error_line
 
 #: Files of a results directory (an existing one is not overwritten without --force).
 OUTPUTS: tuple[str, ...] = ("posterior.nc", "summary.json")
@@ -18,7 +19,7 @@ CHECKPOINT: str = "checkpoint.h5"
 
 def outputs_text() -> str:
     """What a fit writes into its directory, for ``--help`` (the figures: plots.FIGURES)."""
-    from ..plots import FIGURES
+    from ..plots import FIGURES  # deferred: numpy, not needed to parse the arguments
 
     figures = ", ".join(f for f in FIGURES if f != "temperature_fit.png")
     return textwrap.fill(
@@ -122,7 +123,7 @@ def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     settings: dict[str, Any] = {}
     typed: list[str] = []
     if args.quick:
-        from ..demo import QUICK_SAMPLER
+        from ..demo import QUICK_SAMPLER  # deferred: the demo's numpy and astropy, ~1 s
 
         settings.update({k: v for k, v in QUICK_SAMPLER.items() if k != "seed"})
         typed.append("--quick")
@@ -138,8 +139,8 @@ def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
             ) -> dict[str, Any]:
     """Check one scene and its results directory; the task of :func:`batch.run_task`."""
-    from ..sampling import SamplerSettings
-    from ..scenefile import load_scene
+    from ..sampling import SamplerSettings  # deferred: the sampler (scipy, emcee), seconds
+    from ..scenefile import load_scene  # deferred: astropy, ~1 s
 
     config = load_scene(scene)
     resume = args.resume
@@ -209,7 +210,7 @@ def batch_dirs(scenes: list[str], out: Path) -> list[Path]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..batch import run_task
+    from ..sampling import run_task  # deferred: the sampler (scipy, emcee), seconds
 
     if args.resume and args.force:
         raise InputError("--resume and --force exclude each other")
@@ -224,7 +225,6 @@ def run(args: argparse.Namespace) -> int:
 
 def run_batch(args: argparse.Namespace, out: Path) -> int:
     """Several scenes (or one on --workers/--scheduler): DIR/NAME each, failures reported."""
-    from ..cli import error_line
 
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a directory")
@@ -252,13 +252,13 @@ def _run_tasks(tasks: list[dict[str, Any]], names: list[str], shown: list[Path],
                failed: dict[str, str], args: argparse.Namespace, out: Path) -> int:
     """Fit the prepared scenes on local processes or a dask cluster, printing each result as
     it ends (failures into ``failed``); the number of scenes fitted."""
-    from ..batch import default_workers, iter_fits
-    from ..cli import error_line
+    from ..batch import default_workers  # deferred: multiprocessing, for batches only
+    from ..sampling import iter_fits  # deferred: the sampler (scipy, emcee), seconds
 
     executor, client, workers = None, None, None
     if args.scheduler is not None:
         try:
-            from dask.distributed import Client
+            from dask.distributed import Client  # deferred: dask, an optional extra, ~1 s
         except ImportError:
             raise InputError("--scheduler needs dask.distributed: pip install "
                              "'granular_dating[distributed]'") from None
