@@ -41,7 +41,7 @@ import numpy as np
 from scipy import optimize, special
 
 from .textfile import read_text
-from .validation import InputError, check_choice, check_scalar
+from .validation import InputError, as_unit, check_choice, check_scalar, to_plain
 
 log = logging.getLogger(__name__)
 
@@ -126,11 +126,11 @@ class Observations:
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
-        tu = _as_unit(self.time_unit, "time_unit", u.s, where)
-        Tu = _as_unit(self.temperature_unit, "temperature_unit", u.m**2 / u.s**2, where)
+        tu = as_unit(f"{where}time_unit", self.time_unit, u.s)
+        Tu = as_unit(f"{where}temperature_unit", self.temperature_unit, u.m**2 / u.s**2)
         object.__setattr__(self, "time_unit", tu)
         object.__setattr__(self, "temperature_unit", Tu)
-        t = _float_vector(_strip(self.time, tu, "time", where), "time", where)
+        t = _float_vector(self.time, tu, "time", where)
         n = t.size
         if n == 0:
             raise InputError(f"{where}time must have at least one epoch")
@@ -144,7 +144,7 @@ class Observations:
         arrays = {"time": t}
         for name in ("a2", "a2_err", "temperature", "temperature_err"):
             unit = Tu if name.startswith("temperature") else u.dimensionless_unscaled
-            arr = _float_vector(_strip(getattr(self, name), unit, name, where), name, where)
+            arr = _float_vector(getattr(self, name), unit, name, where)
             if arr.size != n:
                 raise InputError(f"{where}{name} must have {n} values (one per epoch), got "
                                  f"{arr.size}")
@@ -230,34 +230,9 @@ class Observations:
                 f"T in {self.temperature_unit}, source={self.source!r})")
 
 
-def _as_unit(value: Any, name: str, physical: u.UnitBase, where: str) -> u.UnitBase:
-    """Parse ``value`` as a unit that converts to ``physical``."""
-    try:
-        unit = u.Unit(value)
-    except (ValueError, TypeError):
-        raise InputError(f"{where}{name}: {value!r} is not a unit astropy understands") from None
-    if not unit.is_equivalent(physical):
-        raise InputError(f"{where}{name}: {unit} does not convert to {physical} "
-                         f"(need a unit of {physical.physical_type})")
-    return unit
-
-
-def _strip(value: Any, unit: u.UnitBase, name: str, where: str) -> Any:
-    """A Quantity converted to plain numbers in ``unit``; anything else unchanged."""
-    if isinstance(value, u.Quantity):
-        try:
-            return value.to_value(unit)
-        except u.UnitConversionError:
-            raise InputError(f"{where}{name}: unit {value.unit} does not convert to "
-                             f"{unit}") from None
-    return value
-
-
-def _float_vector(value: Any, name: str, where: str) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}{name} must be an array of numbers") from None
+def _float_vector(value: Any, unit: u.UnitBase, name: str, where: str) -> np.ndarray:
+    """A new 1-D float array in ``unit`` from a Quantity or numbers."""
+    arr = np.array(to_plain(f"{where}{name}", value, unit), dtype=float)
     if arr.ndim != 1:
         raise InputError(f"{where}{name} must be 1-D, got shape {arr.shape}")
     return arr
@@ -306,8 +281,8 @@ def read_csv(
     """
     path = Path(path)
     src = str(path)
-    tu = _as_unit(time_unit, "time_unit", u.s, f"{src}: ")
-    Tu = _as_unit(temperature_unit, "temperature_unit", u.m**2 / u.s**2, f"{src}: ")
+    tu = as_unit(f"{src}: time_unit", time_unit, u.s)
+    Tu = as_unit(f"{src}: temperature_unit", temperature_unit, u.m**2 / u.s**2)
     text = read_text(path, max_bytes=MAX_CSV_BYTES, src=src, what="an observations file")
     if "\x00" in text:
         line = text[: text.index("\x00")].count("\n") + 1
@@ -744,11 +719,11 @@ def from_samples(
     """
     where = f"{source}: " if source else ""
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
-    tu = _as_unit(time_unit, "time_unit", u.s, where)
-    vu = _as_unit(velocity_unit, "velocity_unit", u.m / u.s, where)
-    Tu = _as_unit(vu**2 if temperature_unit is None else temperature_unit, "temperature_unit",
-                  u.m**2 / u.s**2, where)
-    t = _to_plain(times, tu, "times", where)
+    tu = as_unit(f"{where}time_unit", time_unit, u.s)
+    vu = as_unit(f"{where}velocity_unit", velocity_unit, u.m / u.s)
+    Tu = as_unit(f"{where}temperature_unit",
+                 vu**2 if temperature_unit is None else temperature_unit, u.m**2 / u.s**2)
+    t = to_plain(f"{where}times", times, tu)
     if t.ndim != 1 or t.size == 0:
         raise InputError(f"{where}times must be a non-empty 1-D array")
     if t.size > MAX_EPOCHS:
@@ -772,7 +747,7 @@ def from_samples(
     counts = np.empty(n, dtype=np.int64)
     factor = (vu**2).to(Tu)
     for k, i in enumerate(order):
-        vi = _to_plain(samples[i], vu, f"samples[{i}]", where)
+        vi = to_plain(f"{where}samples[{i}]", samples[i], vu)
         try:
             T_k, a2_k, c = estimate_moments(vi, kind, errors=errors)
         except InputError as err:
@@ -796,19 +771,6 @@ def from_samples(
         n_samples=counts,
         sample_kind=kind,
     )
-
-
-def _to_plain(value: Any, unit: u.UnitBase, name: str, where: str) -> np.ndarray:
-    if isinstance(value, u.Quantity):
-        try:
-            return np.asarray(value.to_value(unit), dtype=float)
-        except u.UnitConversionError:
-            raise InputError(f"{where}{name}: unit {value.unit} does not convert to "
-                             f"{unit}") from None
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}{name} must be numbers") from None
 
 
 # --------------------------------------------------------------------------------------
