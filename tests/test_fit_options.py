@@ -73,7 +73,7 @@ def test_help_lists_every_file_a_fit_writes(quick_fit, capsys):
     with pytest.raises(SystemExit):
         main(["fit", "--help"])
     text = capsys.readouterr().out
-    listed = set(re.findall(r"[\w]+\.(?:png|nc|json|h5)", text.split("outputs in DIR:")[1]))
+    listed = set(re.findall(r"\w+(?:\.(?:png|nc|json|h5|lock))+", text.split("outputs in DIR:")[1]))
     written = {p.name for p in out.iterdir()}
     assert listed == written
 

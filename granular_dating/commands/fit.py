@@ -26,7 +26,8 @@ def outputs_text() -> str:
     return textwrap.fill(
         f"outputs in DIR: {OUTPUTS[0]} (arviz DataTree), {OUTPUTS[1]}, the figures {figures} "
         f"(and temperature_fit.png when temperatures are fitted), {CHECKPOINT} (the "
-        "sampler's state; --resume).", width=90)
+        f"sampler's state; --resume) and {CHECKPOINT}.lock (held while a fit writes it).",
+        width=90)
 
 
 EXAMPLE = """examples:
