@@ -18,6 +18,16 @@ from .validation import InputError
 MAX_TOML_BYTES: int = 1 << 20
 
 
+class FileInputError(InputError, OSError):
+    """A user's file that does not exist or is a directory: one clear line naming it (an
+    :class:`InputError`), and still an ``OSError`` for code that catches those."""
+
+    def __new__(cls, *args: Any) -> FileInputError:
+        # OSError's constructor (its instances' layout), also when an unpickler calls
+        # ``cls.__new__`` directly (tblib, for exceptions sent back by dask workers)
+        return OSError.__new__(cls, *args)
+
+
 def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: str) -> str:
     """The text of ``path`` if it is UTF-8 and at most ``max_bytes`` long.
 
@@ -35,12 +45,18 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int, src: str, what: s
     Raises
     ------
     InputError
-        Too large, or not UTF-8 (with the line of the first bad byte).
+        Too large, or not UTF-8 (with the line of the first bad byte); no such file, or a
+        directory (:class:`FileInputError`, also an ``OSError``).
     OSError
-        The file cannot be read.
+        The file cannot be read otherwise (e.g. no permission).
     """
-    with Path(path).open("rb") as fh:
-        raw = fh.read(max_bytes + 1)
+    try:
+        with Path(path).open("rb") as fh:
+            raw = fh.read(max_bytes + 1)
+    except FileNotFoundError:
+        raise FileInputError(f"{src}: no such file (expected {what})") from None
+    except IsADirectoryError:
+        raise FileInputError(f"{src}: is a directory, not {what}") from None
     if len(raw) > max_bytes:
         raise InputError(f"{src}: larger than {max_bytes} bytes (docs/limits.md); not {what}")
     try:
@@ -80,4 +96,4 @@ def read_scene_table(path: str | os.PathLike[str]) -> dict[str, Any]:
     return read_toml(path, max_bytes=MAX_TOML_BYTES, src=str(path))
 
 
-__all__ = ["read_text", "read_toml", "read_scene_table", "MAX_TOML_BYTES"]
+__all__ = ["FileInputError", "read_text", "read_toml", "read_scene_table", "MAX_TOML_BYTES"]

@@ -41,7 +41,7 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/likelihood.py": 7,
     "granular_dating/modes.py": 3,
     "granular_dating/plots.py": 6,
-    "granular_dating/sampling.py": 19,
+    "granular_dating/sampling.py": 18,
 }
 
 #: A comment naming the cost of a deferred import, on the import's own line.
