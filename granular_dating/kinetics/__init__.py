@@ -139,6 +139,13 @@ class Evolution:
         The model that produced it.
     delta : float
         Dissipation parameter ``A alpha^(2/5) T0^(1/10)``.
+    options : dict
+        The model options it was solved with.
+    expansion_time : float or None
+        Expansion time of the cloud in units of ``tau_c(0)``; ``None`` for a fixed volume.
+    collisions : ndarray
+        Cumulative collisions per grain up to ``t`` (``docs/theory.md`` eq. E11; computed on
+        first access for a fixed volume, see :mod:`granular_dating.kinetics.expansion`).
     """
 
     t: np.ndarray
@@ -146,6 +153,18 @@ class Evolution:
     a2: np.ndarray
     model: str
     delta: float
+    options: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    expansion_time: float | None = None
+    _collisions: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def collisions(self) -> np.ndarray:
+        """Cumulative collisions per grain at each ``t`` (same shape as ``t``)."""
+        if self._collisions is None:
+            from .expansion import fixed_volume_collisions
+
+            object.__setattr__(self, "_collisions", fixed_volume_collisions(self))
+        return self._collisions
 
 
 def available_models() -> list[str]:
@@ -215,7 +234,8 @@ def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     return spec
 
 
-def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) -> Evolution:
+def evolve(t: Any, delta: float | None, model: str = "sonine2",
+           expansion_time: float | None = None, **options: Any) -> Evolution:
     """Solve a forward model at the times ``t``.
 
     Parameters
@@ -228,19 +248,27 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
         (ignored by ``"haff"``, which may be given ``None``).
     model : str
         One of :func:`available_models`.
+    expansion_time : float, optional
+        Expansion time ``t_e`` of a homologously expanding cloud in units of ``tau_c(0)``
+        (> 0, a plain number); ``None`` (default): fixed volume.  Only the models of
+        :data:`granular_dating.kinetics.expansion.EXPANDING_MODELS` accept it.
     **options
         Model options: ``rtol=`` (ODE models), ``epsilon=`` (``"haff"``, in (0, 1]), ...
 
     Returns
     -------
     Evolution
-        With ``.t``, ``.u`` (= T/T0) and ``.a2`` of the same shape as ``t``.
+        With ``.t``, ``.u`` (= T/T0), ``.a2`` and ``.collisions`` of the same shape as ``t``.
 
     Raises
     ------
     InputError
         A ``ValueError`` naming the bad parameter and its valid range.
     """
+    if expansion_time is not None:
+        from .expansion import evolve_expanding
+
+        return evolve_expanding(t, delta, model, expansion_time, **options)
     spec = check_model_options(model, options)
     for need in spec.needs:
         if options.get(need) is None:
@@ -254,12 +282,12 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
     if spec.batched:  # vectorised models take the times in any order, repeats included
         u, a2 = _module(spec).solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), **options)
         return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
-                         model=model, delta=delta_f)
+                         model=model, delta=delta_f, options=dict(options))
     uniq, inverse = np.unique(t_arr.ravel(), return_inverse=True)
     u, a2 = get_solver(model)(uniq, delta_f, **options)
     u = np.asarray(u, dtype=float)[inverse].reshape(t_arr.shape)
     a2 = np.asarray(a2, dtype=float)[inverse].reshape(t_arr.shape)
-    return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f)
+    return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f, options=dict(options))
 
 
 __all__ = [
