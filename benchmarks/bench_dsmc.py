@@ -24,12 +24,12 @@ def bench(n: int, collisions: float, mode: str, repeats: int = 3) -> dict:
     v0 = np.random.default_rng(0).standard_normal((n, 3))
     v0 -= v0.mean(axis=0)
     if mode == "constant":
-        args = (0, 0.8, np.ones(2), 0, 42)
+        args = (0, 0.8, np.ones(2), 0, 42, 0.0)
     else:
         from granular_dating import restitution
 
         table, i_lo, shift = dsmc._eps_table(restitution.get("exact"), 0.1, 40.0)
-        args = (1, 1.0, table, i_lo, shift)
+        args = (1, 1.0, table, i_lo, shift, 0.0)  # s_e = 0: fixed volume
     rng = np.random.SeedSequence(1).generate_state(4, dtype=np.uint64)
     dsmc._advance(v0.copy(), 0.0, 1e-3, 10**9, rng, *args)  # compile / load the cache
     t_end = 2.0 * collisions / n  # ~ collisions while T stays near T0 (eps mild)

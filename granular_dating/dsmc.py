@@ -45,6 +45,21 @@ conserved by every collision; the initial sample (:func:`maxwellian_sample`) has
 zero momentum, ``T = T0`` and ``a2 = 0`` (``u(0) = 1``, ``a2(0) = 0`` as in the models), and
 moments are taken about the current mean velocity.
 
+Expansion
+---------
+A homologously expanding cloud (``expansion_time=t_e``, ``docs/theory.md`` eqs. E1-E9) has
+pair rates multiplied by ``D(t) = (t_e/(t + t_e))^3`` and a drag ``dw/dt = -w/(t + t_e)`` on
+every peculiar velocity.  Both are exact here, with no operator splitting: the drag is a
+common factor ``lambda(t) = t_e/(t + t_e)`` of all velocities, ``w = lambda w^``, and the
+collision rule is linear in the velocities, so the scaled ``w^`` change only in collisions;
+their pair rate ``C |g| D / (N - 1) = C lambda^4 |g^| / (N - 1)`` is the fixed-volume one in
+the *collisional clock* ``theta = int lambda^4 dt = (t_e/3)(1 - lambda^3)``.  The simulation
+runs the fixed-volume scheme in ``theta`` (which ends at ``t_e/3``: the finite number of
+collisions of E12) and looks up the restitution at the physical normal speed
+``lambda(theta) g^_n``, ``lambda^3 = 1 - 3 theta/t_e``; moments are rescaled by ``lambda`` at
+the record times.  The splitting error is therefore zero; the bias is the fixed-volume one
+(above), and ``a2``, ``a3`` and the collision count are unchanged by the rescaling.
+
 Restitution laws other than a constant are tabulated once per call in bins of ``g_n^2``
 indexed by the bits of the double (1024 log-spaced bins per octave; no power function in the
 loop) and interpolated linearly inside a bin; the table error is below 1e-8 (tested against
@@ -71,6 +86,7 @@ import numpy as np
 from numba import njit
 from tqdm.auto import tqdm
 
+from .kinetics.expansion import check_expansion_time
 from .validation import InputError, check_array, check_scalar
 
 logger = logging.getLogger("granular_dating.dsmc")
@@ -140,8 +156,14 @@ def _advance(
     table: np.ndarray,
     i_lo: int,
     shift: int,
+    s_e: float,
 ) -> tuple[float, int, int, int]:
     """Run candidate collisions while the clock stays <= ``t_end``.
+
+    ``s_e > 0``: an expanding cloud; the clock is the collisional clock ``theta`` and the
+    velocities are the scaled ones ``w / lambda`` (module docstring), so the restitution is
+    looked up at the physical ``g_n lambda(theta)``, ``lambda^3 = 1 - 3 theta / s_e``.
+    ``s_e = 0``: fixed volume.
 
     Returns ``(t, accepted, candidates, clamped)``; ``clamped`` counts table look-ups beyond
     the table (eps held at its last value; the caller sizes the table so this is 0).
@@ -209,7 +231,10 @@ def _advance(
             eps = eps_const
         else:
             # table indexed by the bits of g_n^2 (log-spaced bins, linear inside a bin)
-            bits = np.float64(gn * gn).view(np.int64)
+            gl = gn
+            if s_e > 0.0:
+                gl = gn * max(1.0 - 3.0 * t / s_e, 0.0) ** (1.0 / 3.0)
+            bits = np.float64(gl * gl).view(np.int64)
             kk = (bits >> sh) - i_lo
             if kk < 0:
                 eps = table[0]
@@ -543,6 +568,7 @@ def simulate(
     n_runs: int = 1,
     snapshot_times: Any = None,
     progress: bool | None = None,
+    expansion_time: float | None = None,
 ) -> DSMCResult:
     """Simulate the homogeneous cooling of a granular gas by DSMC (see the module docstring).
 
@@ -571,6 +597,12 @@ def simulate(
         ``sqrt(T0)``), e.g. as synthetic observations.  Memory ``O(n_particles)`` each.
     progress : bool, optional
         Show a progress bar; ``None`` (default) shows one only if the run lasts over 2 s.
+    expansion_time : float, optional
+        Expansion time ``t_e`` of a homologously expanding cloud, in units of ``tau_c(0)``
+        (> 0, a plain number; ``docs/theory.md`` eqs. E1-E9); ``None`` (default): fixed
+        volume.  Collision rates are multiplied by ``n(t)/n0 = (t_e/(t + t_e))^3`` and the
+        peculiar velocities feel the drag ``dw/dt = -w/(t + t_e)`` (see *Expansion* in the
+        module docstring: exact, no splitting error).
 
     Returns
     -------
@@ -606,6 +638,13 @@ def simulate(
     else:
         t_snap = np.zeros(0)
     schedule = np.union1d(t_req, t_snap)
+    s_e = check_expansion_time(expansion_time)
+    if s_e is None:
+        clock, scale, s_e_kernel = schedule, np.ones(schedule.size), 0.0
+    else:  # collisional clock theta(s) and velocity scale lambda(s) (module docstring)
+        clock = (s_e / 3.0) * -np.expm1(3.0 * np.log1p(-schedule / (schedule + s_e)))
+        scale = s_e / (schedule + s_e)
+        s_e_kernel = s_e
     ss = np.random.SeedSequence(seed)
     children = ss.spawn(n_runs)
     nt = t_req.size
@@ -640,11 +679,11 @@ def simulate(
             clamped = 0
             k_out = 0
             k_snap = 0
-            for t_target in schedule:
+            for k_sched, t_target in enumerate(schedule):
                 while True:
                     t_now, acc, cand, clp = _advance(
-                        v, t_now, float(t_target), _CHUNK, rng, mode, eps_c, table, i_lo,
-                        shift,
+                        v, t_now, float(clock[k_sched]), _CHUNK, rng, mode, eps_c, table,
+                        i_lo, shift, s_e_kernel,
                     )
                     ncoll += acc
                     total_cand += cand
@@ -654,13 +693,14 @@ def simulate(
                 if k_out < nt and t_req[k_out] == t_target:
                     p = _power_sums(v)
                     u, a2, a3, u_err, a2_err = moments_from_power_sums(p, n)
+                    u, u_err = u * scale[k_sched] ** 2, u_err * scale[k_sched] ** 2
                     ru[run, k_out], ra2[run, k_out], ra3[run, k_out] = u, a2, a3
                     rc[run, k_out] = ncoll
                     if run == 0:
                         ue[k_out], a2e[k_out] = u_err, a2_err
                     k_out += 1
                 if k_snap < t_snap.size and t_snap[k_snap] == t_target:
-                    snaps[run, k_snap] = v - v.mean(axis=0)
+                    snaps[run, k_snap] = (v - v.mean(axis=0)) * scale[k_sched]
                     k_snap += 1
                 bar.update(1)
             if clamped:

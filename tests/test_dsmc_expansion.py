@@ -1,0 +1,82 @@
+"""DSMC of an expanding cloud (granular_dating.dsmc, expansion_time=) against exact limits and
+the expanding closures (docs/theory.md, eqs. E1-E15)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from granular_dating import dsmc
+from granular_dating.kinetics import evolve
+from granular_dating.validation import InputError
+
+
+def _count_sd(per_particle: np.ndarray, n: int, runs: int = 1) -> np.ndarray:
+    """Counting noise of the collisions per particle: the accepted candidates are binomial,
+    relative sd below 1/sqrt(pairs collided) (pairs = per_particle n/2, over all runs)."""
+    pairs = np.maximum(per_particle * n / 2 * runs, 1.0)
+    return per_particle / np.sqrt(pairs)
+
+
+def test_elastic_expansion_exact_cooling_and_collision_count():
+    """eps = 1: energy is conserved by collisions, so u = D^(2/3) to rounding, and the
+    collisions per grain are (s_e/3)(1 - D) (E12) within their counting noise."""
+    s_e = 12.0
+    t = np.array([0.5, 3.0, 12.0, 120.0, 1e6])
+    r = dsmc.simulate(4000, t, epsilon=1.0, seed=3, expansion_time=s_e)
+    d = (s_e / (t + s_e)) ** 3
+    np.testing.assert_allclose(r.u, d ** (2 / 3), rtol=1e-10)
+    expected = (s_e / 3) * (1 - d)
+    sd = _count_sd(expected, 4000)
+    assert np.all(np.abs(r.collisions_per_particle - expected) < 5 * sd)
+    assert abs(r.collisions_per_particle[-1] - s_e / 3) < 0.02 * s_e / 3
+
+
+def test_dsmc_collision_count_fixed_volume():
+    """Fixed volume: the simulated collisions per particle against Evolution.collisions
+    (E11 with the exact rho(a2, a3))."""
+    t = np.array([1.0, 10.0, 100.0])
+    r = dsmc.simulate(20000, t, delta=0.2, seed=11)
+    evo = evolve(t, 0.2, model="closure3")
+    sd = _count_sd(evo.collisions, 20000)
+    assert np.all(np.abs(r.collisions_per_particle - evo.collisions) < 5 * sd)
+
+
+@pytest.mark.parametrize("delta, s_e", [(0.1, 5.0), (0.3, 40.0)])
+def test_dsmc_expanding_against_closure3(delta, s_e):
+    """Small runs: u, a2 and the collision count of the expanding closure within 5 sigma."""
+    t = np.array([0.5, 2.0, 8.0, 50.0, 1e4])
+    r = dsmc.simulate(20000, t, delta=delta, seed=7, expansion_time=s_e, n_runs=4)
+    evo = evolve(t, delta, model="closure3", expansion_time=s_e)
+    assert np.all(np.abs(r.u - evo.u) <= 5 * r.u_err + 2e-4 * evo.u)
+    assert np.all(np.abs(r.a2 - evo.a2) <= 5 * r.a2_err + 1e-3)
+    sd = _count_sd(evo.collisions, 20000, runs=4)
+    assert np.all(np.abs(r.collisions_per_particle - evo.collisions) < 5 * sd)
+    # after freeze-out the simulated a2 is frozen too
+    assert abs(r.a2[-1] - r.a2[-2]) < 5 * np.hypot(r.a2_err[-1], r.a2_err[-2])
+
+
+def test_expansion_time_refused():
+    for bad in (0.0, -2.0, float("nan")):
+        with pytest.raises(InputError, match="expansion_time"):
+            dsmc.simulate(100, [1.0], delta=0.1, expansion_time=bad)
+
+
+def test_same_seed_same_numbers_with_expansion():
+    a = dsmc.simulate(2000, [1.0, 5.0], delta=0.2, seed=4, expansion_time=3.0)
+    b = dsmc.simulate(2000, [1.0, 5.0], delta=0.2, seed=4, expansion_time=3.0)
+    assert np.array_equal(a.runs_a2, b.runs_a2) and np.array_equal(a.runs_u, b.runs_u)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delta, s_e", [(0.05, 3.0), (0.2, 10.0), (0.3, 100.0)])
+def test_dsmc_expanding_against_closure3_precise(delta, s_e):
+    """1e6 particle-equivalents per point: the expanding closure3 within 4 sigma in a2 and u
+    (it is within the simulation's error in a fixed volume, docs/validation.md)."""
+    t = np.logspace(-1, 4, 16)
+    r = dsmc.simulate(100_000, t, delta=delta, seed=21, expansion_time=s_e, n_runs=10)
+    evo = evolve(t, delta, model="closure3", expansion_time=s_e)
+    z_a2 = (r.a2 - evo.a2) / r.a2_err
+    z_u = (r.u - evo.u) / np.hypot(r.u_err, 5e-5 * evo.u)
+    assert np.max(np.abs(z_a2)) < 4.0 and np.max(np.abs(z_u)) < 4.0
+    assert np.mean(z_a2**2) < 2.0
