@@ -671,6 +671,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     from .results import build_result
 
     obs = observations
+    expansion_time = None
     if isinstance(obs, (str, os.PathLike)):
         from .scenefile import load_scene
 
@@ -692,6 +693,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         number_density_err = (sc.number_density_err if number_density_err is None
                               else number_density_err)
         scene = scene or sc.name
+        expansion_time = getattr(sc, "expansion_time", None)
     if isinstance(sampler, dict) or sampler is None:
         sampler = SamplerSettings.from_dict(sampler)
     if progress is not None:
@@ -702,6 +704,10 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 settings=sampler, checkpoint=checkpoint, resume=resume,
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
+    if expansion_time is not None:  # the model is for a fixed volume: say what that means
+        from .freezeout import fit_warnings
+
+        run.model_info.setdefault("warnings", []).extend(fit_warnings(run, obs, expansion_time))
     return build_result(run, pri, obs, number_density=nd, scene=scene)
 
 

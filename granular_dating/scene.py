@@ -222,6 +222,10 @@ class Cloud:
     initial_temperature : Quantity
         ``T0`` per unit mass (m2/s2), or a 1-D velocity dispersion ``sigma_1D`` (m/s), in
         which case ``T0 = sigma_1D^2``.
+    expansion_time : Quantity or dict, optional
+        Expansion time ``t_e`` of a homologously expanding cloud (a time), or
+        ``{"radius": R, "speed": v}`` for ``t_e = R/v`` (:mod:`granular_dating.freezeout`);
+        ``None`` (default): a cloud of fixed volume.
 
     Raises
     ------
@@ -239,10 +243,15 @@ class Cloud:
     grain_radius: Any
     number_density: Any
     initial_temperature: Any
+    expansion_time: Any = None
 
     def __init__(
-        self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any
+        self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any,
+        expansion_time: Any = None,
     ) -> None:
+        from .freezeout import as_expansion_time
+
+        object.__setattr__(self, "expansion_time", as_expansion_time(expansion_time))
         mat = get_material(material)
         object.__setattr__(self, "material", mat)
         object.__setattr__(self, "grain_radius", as_quantity("grain_radius", grain_radius, "m"))
@@ -329,6 +338,21 @@ class Cloud:
         """1-D velocity dispersion ``sqrt(T0)`` (m/s)."""
         return np.sqrt(self.initial_temperature).to("m / s")
 
+    # -- expansion (granular_dating.freezeout; docs/theory.md eqs. E1-E15) --------------
+    @property
+    def collisions_per_grain(self) -> float:
+        """Collisions per grain still to come after the impact (``inf``: fixed volume)."""
+        from .freezeout import cloud_collisions
+
+        return cloud_collisions(self)
+
+    @property
+    def freeze_out_time(self):
+        """Time after the impact when the collision rate falls below ``H`` (s)."""
+        from .freezeout import cloud_freeze_out
+
+        return cloud_freeze_out(self)
+
     # -- validity ----------------------------------------------------------------------
     def impact_speed_quantiles(self, temperature: Any = None):
         """Median and 99th percentile of the normal impact speed at a temperature (m/s).
@@ -410,7 +434,10 @@ class Cloud:
         t = as_quantity("times_since_impact", times_since_impact, "s", positive=False)
         self.check_model(model)
         tau = (t / self.tau_c0).to_value(u.one)
-        ev = evolve(tau, self.delta, model=model, **options)
+        from .freezeout import reduced_expansion_time
+
+        ev = evolve(tau, self.delta, model=model,
+                    expansion_time=reduced_expansion_time(self), **options)
         temperature = ev.u * self.initial_temperature
         if np.size(temperature):
             self.check_impact_speeds(np.min(temperature))
@@ -418,6 +445,8 @@ class Cloud:
 
     def summary(self) -> dict[str, Any]:
         """The derived parameters as a dict of Quantities/floats (for docs and logs)."""
+        from .freezeout import cloud_summary
+
         return {
             "material": self.material.name,
             "grain_radius": self.grain_radius,
@@ -431,7 +460,7 @@ class Cloud:
             "tau_c0": self.tau_c0,
             "tau_0": self.tau_0,
             "mean_free_path": self.mean_free_path,
-        }
+        } | cloud_summary(self)
 
 
 def _unit(name: str):
@@ -507,11 +536,14 @@ def cloud_from_table(scene: dict[str, Any]) -> Cloud:
         temp = as_quantity("initial_temperature", cloud["initial_temperature"], "m2 / s2")
     else:
         temp = as_quantity("velocity_dispersion", cloud["velocity_dispersion"], "m / s")
+    from .freezeout import expansion_from_table
+
     return Cloud(
         material_from_table(scene["material"]),
         as_quantity("grain_radius", cloud["grain_radius"], "m"),
         as_quantity("number_density", cloud["number_density"], "m-3"),
         temp,
+        expansion_time=expansion_from_table(cloud),
     )
 
 

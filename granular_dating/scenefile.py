@@ -21,6 +21,7 @@ import numpy as np
 
 from . import observations as _observations_mod
 from . import priors as _priors
+from .freezeout import EXPANSION_KEYS, expansion_from_table
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
 from .textfile import read_toml
 from .validation import InputError, number_to_float
@@ -91,6 +92,9 @@ class SceneConfig:
         The raw ``[sampler]`` table (``seed``, ``nwalkers``, ``max_steps``, ...).
     description : str
         Optional free text.
+    expansion_time : astropy.units.Quantity or None
+        ``[cloud] expansion_time`` or ``expansion = {radius, speed}`` (s): the cloud expands
+        (:mod:`granular_dating.freezeout`); None: fixed volume.
     """
 
     name: str
@@ -104,6 +108,7 @@ class SceneConfig:
     model_options: dict = field(default_factory=dict)
     sampler: dict = field(default_factory=dict)
     description: str = ""
+    expansion_time: u.Quantity | None = None
 
 
 def load_scene(path: str | Path) -> SceneConfig:
@@ -159,6 +164,7 @@ def load_scene(path: str | Path) -> SceneConfig:
         model_options=options,
         sampler=sampler,
         description=description,
+        expansion_time=expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src),
     )
 
 
@@ -213,7 +219,7 @@ def _quantity(value: Any, unit: u.UnitBase, where: str) -> u.Quantity:
 
 def _cloud(value: Any, src: str) -> tuple[u.Quantity | None, u.Quantity | None]:
     cloud = _table(value, "cloud", src)
-    _unknown(cloud, CLOUD_KEYS + tuple(CLOUD_DESCRIPTIVE_KEYS), "cloud", src)
+    _unknown(cloud, CLOUD_KEYS + tuple(CLOUD_DESCRIPTIVE_KEYS) + EXPANSION_KEYS, "cloud", src)
     for key, unit in CLOUD_DESCRIPTIVE_KEYS.items():
         if key in cloud:
             _quantity(cloud[key], u.Unit(unit), f"{src}: [cloud] {key}")

@@ -660,6 +660,10 @@ def _page(store: dict, results: dict, curves: dict) -> None:
       "batch without write conflicts between pairs sharing a particle.")
     w("")
     DOC.parent.mkdir(parents=True, exist_ok=True)
+    old = DOC.read_text() if DOC.exists() else ""
+    begin, end = "<!-- begin: expanding clouds", "<!-- end: expanding clouds -->"
+    if begin in old and end in old:  # kept: written by scripts/validation_expansion.py
+        lines += ["", old[old.index(begin):old.index(end) + len(end)]]
     DOC.write_text("\n".join(lines) + "\n")
 
 

@@ -1,0 +1,263 @@
+"""Expanding clouds in physical units: expansion time, collisions per grain, freeze-out, and
+whether a cloud can be dated at all (``docs/theory.md``, *Expanding clouds and collisional
+freeze-out*, eqs. E1-E15).
+
+A cloud thrown out by an impact expands homologously with expansion time ``t_e`` (for a
+cloud of radius ``R`` whose edge moves at ``v``, ``t_e = R/v``).  Its grains collide a finite
+number of times, at most ``t_e/(3 tau_c(0))`` per grain (E12); once the collision rate has
+fallen below the expansion rate ``H = 1/(t + t_e)`` (the *freeze-out*), ``a2`` stops changing.
+A cloud is **frozen** for dating when fewer than :data:`FROZEN_COLLISIONS` collisions per
+grain are left after the first observed epoch: from then on ``a2`` carries no information on
+the age.  What can still be said: the age is at least the first epoch's age under any
+impact time the data allow, and, if positions are observed, the kinematic age ``r/v - t_e``
+of the homologous flow.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from astropy import units as u
+
+from .kinetics.expansion import (
+    FROZEN_COLLISIONS,
+    collision_factor,
+    collisions_left,
+    dilution,
+    elastic_freeze_out,
+)
+from .validation import InputError
+
+logger = logging.getLogger(__name__)
+
+#: Model used for the collision counts of a cloud (valid for delta up to 0.5).
+COUNT_MODEL: str = "closure3"
+
+#: Keys of a scene's ``[cloud]`` table that describe the expansion.
+EXPANSION_KEYS: tuple[str, ...] = ("expansion_time", "expansion")
+
+
+def _time(value: Any, where: str) -> u.Quantity:
+    if isinstance(value, str):
+        try:
+            value = u.Quantity(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: {value!r} is not a quantity astropy understands") \
+                from None
+    if not isinstance(value, u.Quantity):
+        raise InputError(f"{where} must be a time Quantity (e.g. '30 s'), got {value!r}")
+    return value
+
+
+def _positive(q: u.Quantity, unit: str, where: str) -> u.Quantity:
+    try:
+        q = q.to(unit)
+    except u.UnitConversionError:
+        raise InputError(f"{where}: unit {q.unit} does not convert to {unit}") from None
+    if q.ndim or not np.isfinite(q.value) or not q.value > 0:
+        raise InputError(f"{where} must be a single finite quantity > 0, got {q}")
+    return q
+
+
+def expansion_time_from(radius: Any, speed: Any) -> u.Quantity:
+    """``t_e = R / v`` (s) of a cloud of radius ``R`` whose edge moves at ``v`` (E1)."""
+    r = _positive(_time(radius, "expansion radius"), "m", "expansion radius")
+    v = _positive(_time(speed, "expansion speed"), "m / s", "expansion speed")
+    return (r / v).to(u.s)
+
+
+def as_expansion_time(value: Any, where: str = "expansion_time") -> u.Quantity | None:
+    """``None``, a time (Quantity or string), or ``{"radius": ..., "speed": ...}`` -> s.
+
+    Raises
+    ------
+    InputError
+        A plain number (the unit is needed), a non-time unit, ``<= 0``, NaN, or a mapping
+        without exactly the keys ``radius`` and ``speed``.
+    """
+    if value is None:
+        return None
+    if isinstance(value, Mapping):
+        keys = set(value)
+        if keys != {"radius", "speed"}:
+            raise InputError(f"{where} = {{radius = ..., speed = ...}} needs exactly the keys "
+                             f"radius and speed, got {sorted(keys)}")
+        return expansion_time_from(value["radius"], value["speed"])
+    return _positive(_time(value, where), "s", where)
+
+
+def expansion_from_table(cloud: Mapping[str, Any], src: str = "scene") -> u.Quantity | None:
+    """The expansion time of a scene's ``[cloud]`` table (``expansion_time = "..."`` or
+    ``expansion = {radius = "...", speed = "..."}``; not both), or ``None``."""
+    if "expansion_time" in cloud and "expansion" in cloud:
+        raise InputError(f"{src}: [cloud] give expansion_time or expansion, not both")
+    for key in EXPANSION_KEYS:
+        if key in cloud:
+            return as_expansion_time(cloud[key], f"{src}: [cloud] {key}")
+    return None
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Whether an expanding cloud can be dated from ``a2`` (see the module docstring).
+
+    Attributes
+    ----------
+    expansion_time : float
+        ``t_e / tau_c(0)``.
+    first_age : float
+        Age at the first epoch, units of ``tau_c(0)``.
+    collisions_left : float
+        Collisions per grain still to come after the first epoch.
+    frozen : bool
+        ``collisions_left < threshold``.
+    threshold : float
+    message : str
+        One line for a warning or a table.
+    """
+
+    expansion_time: float
+    first_age: float
+    collisions_left: float
+    frozen: bool
+    threshold: float
+    message: str
+
+
+def verdict(expansion_time: float, first_age: float = 0.0, *, delta: float | None = None,
+            threshold: float = FROZEN_COLLISIONS) -> Verdict:
+    """Can a cloud with ``s_e = t_e/tau_c(0)`` first observed at age ``first_age`` (units of
+    ``tau_c(0)``) be dated?  ``delta=None``: the elastic count (an upper bound up to 0.3 %),
+    otherwise the count of :data:`COUNT_MODEL`."""
+    left = collisions_left(first_age, expansion_time, delta=delta,
+                           **({} if delta is None else {"model": COUNT_MODEL}))
+    frozen = left < threshold
+    head = (f"expanding cloud (t_e = {expansion_time:.3g} tau_c(0)): {left:.3g} collisions "
+            f"per grain left after the first epoch (age {first_age:.3g} tau_c(0))")
+    if frozen:
+        msg = (f"{head}, below {threshold:g}: a2 is frozen and cannot date the impact; only "
+               "a lower bound on the age (the first epoch's) and, with positions, the "
+               "kinematic age r/v - t_e remain")
+    else:
+        msg = f"{head}: a2 still relaxes after the first epoch"
+    return Verdict(float(expansion_time), float(first_age), float(left), bool(frozen),
+                   float(threshold), msg)
+
+
+# --------------------------------------------------------------------------- a Cloud
+def reduced_expansion_time(cloud: Any) -> float | None:
+    """``t_e / tau_c(0)`` of a :class:`~granular_dating.scene.Cloud` (None: fixed volume)."""
+    t_e = getattr(cloud, "expansion_time", None)
+    if t_e is None:
+        return None
+    return float((t_e / cloud.tau_c0).to_value(u.one))
+
+
+def cloud_collisions(cloud: Any, after: Any = None) -> float:
+    """Collisions per grain still to come after the age ``after`` (Quantity; default the
+    impact) in :data:`COUNT_MODEL` at the cloud's ``delta``; ``inf`` for a fixed volume."""
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return math.inf
+    s1 = 0.0 if after is None else float((_positive(_time(after, "after"), "s", "after")
+                                           / cloud.tau_c0).to_value(u.one))
+    return _model_left(s1, s_e, cloud.delta)
+
+
+@lru_cache(maxsize=256)
+def _model_left(s1: float, s_e: float, delta: float) -> float:
+    return collisions_left(s1, s_e, delta=delta, model=COUNT_MODEL)
+
+
+def cloud_freeze_out(cloud: Any) -> u.Quantity:
+    """Time after the impact when the collision rate falls below ``H`` (s); ``inf`` for a
+    fixed volume, 0 for a cloud born frozen (E13 with the model's cooling)."""
+    from scipy.optimize import brentq
+
+    from .kinetics import evolve
+
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return math.inf * u.s
+
+    def log_ratio(s: float) -> float:  # ln(nu / H), nu from the model (rho with a3 = 0)
+        evo = evolve([s], cloud.delta, model=COUNT_MODEL, expansion_time=s_e)
+        nu = math.sqrt(evo.u[0]) * float(collision_factor(evo.a2[0])) * (s_e / (s + s_e)) ** 3
+        return math.log(nu * (s + s_e))
+
+    if log_ratio(0.0) <= 0.0:
+        return 0.0 * u.s
+    hi = 2.0 * elastic_freeze_out(s_e) + 1.0  # dissipation only freezes the cloud earlier
+    while log_ratio(hi) > 0.0:
+        hi *= 2.0
+    s_f = brentq(log_ratio, 0.0, hi, rtol=1e-8)
+    return (s_f * cloud.tau_c0).to(u.s)
+
+
+def cloud_summary(cloud: Any) -> dict[str, Any]:
+    """Expansion entries of :meth:`Cloud.summary` (empty for a fixed volume)."""
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return {}
+    return {"expansion_time": cloud.expansion_time, "expansion_time_tau_c0": s_e,
+            "collisions_per_grain": cloud.collisions_per_grain,
+            "freeze_out_time": cloud.freeze_out_time}
+
+
+# --------------------------------------------------------------------------- a fit
+def fit_warnings(run: Any, obs: Any, expansion_time: u.Quantity,
+                 threshold: float = FROZEN_COLLISIONS) -> list[str]:
+    """Warnings of a fit whose scene gives an expansion time (the fit's forward model is
+    for a fixed volume).
+
+    From the posterior draws of ``tau_c0`` and ``impact_time`` (units of the observations),
+    the collisions per grain left after the first epoch in the elastic limit (an upper
+    bound: dissipation only lowers it), ``(s_e/3)(s_e/(s1 + s_e))^3`` with
+    ``s_e = t_e/tau_c0`` and ``s1`` the first epoch's age over ``tau_c0``.
+    """
+    from .results import quantities
+
+    space = run.logpost.space
+    data = run.logpost.data
+    theta = np.concatenate([np.asarray(ch).reshape(-1, np.shape(ch)[-1]) for ch in run.chains])
+    q = quantities(space, theta, last_epoch=float(data.time[-1]), time_unit=obs.time_unit,
+                   temperature_unit=obs.temperature_unit, number_density=None)
+    t_e = float(expansion_time.to_value(u.Unit(obs.time_unit)))
+    tau = np.asarray(q["tau_c0"], dtype=float)
+    s1 = np.maximum(float(np.min(data.time)) - np.asarray(q["impact_time"], dtype=float), 0.0)
+    s_e = t_e / tau
+    left = (s_e / 3.0) * dilution(s1 / tau, s_e) if tau.size else np.array([np.nan])
+    med = float(np.median(left))
+    frac = float(np.mean(left < threshold))
+    head = (f"the scene's cloud expands (t_e = {expansion_time.to(u.s):.4g}) but the fit's "
+            f"model '{run.model}' is for a fixed volume: posterior median {med:.3g} "
+            f"collisions per grain left after the first epoch ({100 * frac:.0f} % of draws "
+            f"below {threshold:g})")
+    if med < threshold:
+        return [f"{head}; a2 is frozen by then and cannot date the impact: the impact time is "
+                "not constrained by a2 (only a lower bound on the age, and with positions the "
+                "kinematic age r/v - t_e)"]
+    return [f"{head}; the expansion is not modelled, so the age is biased"]
+
+
+__all__ = [
+    "COUNT_MODEL",
+    "EXPANSION_KEYS",
+    "FROZEN_COLLISIONS",
+    "Verdict",
+    "as_expansion_time",
+    "cloud_collisions",
+    "cloud_freeze_out",
+    "cloud_summary",
+    "expansion_from_table",
+    "expansion_time_from",
+    "fit_warnings",
+    "reduced_expansion_time",
+    "verdict",
+]

@@ -1,0 +1,163 @@
+"""Expanding clouds in units (granular_dating.freezeout, Cloud(expansion_time=)) and the
+warnings of a fit whose cloud expands."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import astropy.units as u
+import numpy as np
+import pytest
+
+from granular_dating import freezeout as fo
+from granular_dating.kinetics import evolve
+from granular_dating.kinetics.expansion import elastic_freeze_out
+from granular_dating.scene import Cloud, cloud_from_table, load_scene, preset_cloud, scene_path
+from granular_dating.validation import InputError
+
+from ._dating_cases import FAST, small_delta_case
+
+
+def _cloud(expansion_time):
+    base = preset_cloud("asteroid_collision")
+    return Cloud(base.material, base.grain_radius, base.number_density,
+                 base.initial_temperature, expansion_time=expansion_time)
+
+
+def test_expansion_time_from_radius_and_speed():
+    c = _cloud({"radius": "560 km", "speed": "0.3 m / s"})
+    assert c.expansion_time.to_value(u.s) == pytest.approx(560e3 / 0.3)
+    assert _cloud(1.2 * u.d).expansion_time.to_value(u.s) == pytest.approx(1.2 * 86400)
+    assert preset_cloud("asteroid_collision").expansion_time is None
+
+
+@pytest.mark.parametrize("bad", [3.0, -1 * u.s, 0 * u.s, np.nan * u.s, 2 * u.m, "abc",
+                                 {"radius": "1 km"}, {"radius": "1 km", "speed": "0 m/s"},
+                                 {"radius": "1 s", "speed": "1 m/s"}])
+def test_bad_expansion_time_refused(bad):
+    with pytest.raises(InputError, match="expansion"):
+        _cloud(bad)
+
+
+def test_fixed_volume_cloud_never_freezes():
+    c = preset_cloud("icy_impact")
+    assert c.collisions_per_grain == math.inf
+    assert c.freeze_out_time == math.inf * u.s
+    assert "collisions_per_grain" not in c.summary()
+
+
+def test_cloud_counts_match_the_dimensionless_model():
+    c = _cloud(20 * u.d)
+    s_e = (c.expansion_time / c.tau_c0).to_value(u.one)
+    evo = evolve([0.0, 1e15], c.delta, model="closure3", expansion_time=s_e)
+    assert c.collisions_per_grain == pytest.approx(evo.collisions[1], rel=1e-9)
+    assert c.collisions_per_grain < s_e / 3  # dissipation: fewer than the elastic s_e/3
+    assert c.summary()["collisions_per_grain"] == c.collisions_per_grain
+
+
+def test_freeze_out_time_is_where_the_collision_rate_equals_h():
+    """nu(s_f) (s_f + s_e) = 1, with nu the derivative of the model's collision count."""
+    c = _cloud(40 * u.d)
+    s_e = (c.expansion_time / c.tau_c0).to_value(u.one)
+    s_f = (c.freeze_out_time / c.tau_c0).to_value(u.one)
+    h = 1e-4 * s_f
+    evo = evolve([s_f - h, s_f + h], c.delta, model="closure3", expansion_time=s_e,
+                 rtol=1e-11)
+    nu = (evo.collisions[1] - evo.collisions[0]) / (2 * h)
+    assert nu * (s_f + s_e) == pytest.approx(1.0, rel=1e-4)
+    # dissipation cools the gas, so it freezes before the elastic cloud would
+    assert 0.5 * elastic_freeze_out(s_e) < s_f < elastic_freeze_out(s_e)
+    # a cloud with t_e < tau_c(0) is born frozen
+    assert _cloud(0.5 * c.tau_c0).freeze_out_time == 0 * u.s
+
+
+def test_predict_uses_the_expansion():
+    c = _cloud(10 * u.d)
+    t = [0.5, 5.0, 50.0] * u.d
+    a2, temp = c.predict(t, model="closure3")
+    s_e = (c.expansion_time / c.tau_c0).to_value(u.one)
+    evo = evolve((t / c.tau_c0).to_value(u.one), c.delta, model="closure3", expansion_time=s_e)
+    np.testing.assert_allclose(a2.value, evo.a2)
+    np.testing.assert_allclose(temp.value, evo.u * c.initial_temperature.value)
+    with pytest.raises(InputError, match="cannot describe an expanding cloud"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            c.predict(t, model="sonine2")
+
+
+def test_scene_table_expansion_keys():
+    scene = load_scene(scene_path("asteroid_collision"))
+    scene["cloud"]["expansion"] = {"radius": "560 km", "speed": "0.3 m / s"}
+    assert cloud_from_table(scene).expansion_time.to_value(u.s) == pytest.approx(560e3 / 0.3)
+    scene["cloud"]["expansion_time"] = "3 d"
+    with pytest.raises(InputError, match="not both"):
+        cloud_from_table(scene)
+
+
+def test_verdict_threshold():
+    v = fo.verdict(6.0, 10.0)  # elastic: (6/3)(6/16)^3 = 0.105 < 1
+    assert v.frozen and v.collisions_left == pytest.approx(2 * (6 / 16) ** 3)
+    assert "cannot date" in v.message
+    w = fo.verdict(600.0, 10.0, delta=0.1)
+    elastic = 200 * (600 / 610) ** 3
+    assert not w.frozen and 10 < w.collisions_left < elastic
+
+
+SCENE = """name = "expanding test cloud"
+[cloud]
+number_density = "100 m-3"
+{expansion}
+[observations]
+file = "obs.csv"
+time_unit = "d"
+temperature_unit = "m2 / s2"
+[priors]
+impact_time = {{ dist = "uniform", low = "-5 d", high = "0 d" }}
+tau_c0 = {{ dist = "loguniform", low = "0.01 d", high = "1 d" }}
+initial_temperature = {{ dist = "loguniform", low = "0.5 m2 / s2", high = "50 m2 / s2" }}
+[model]
+name = "linear"
+"""
+
+
+def _scene(tmp_path, expansion: str):
+    obs, _, _ = small_delta_case()
+    lines = ["time,a2,a2_err,temperature,temperature_err"]
+    for row in zip(obs.time, obs.a2, obs.a2_err, obs.temperature, obs.temperature_err,
+                   strict=True):
+        lines.append(",".join(f"{x:.17g}" for x in row))
+    (tmp_path / "obs.csv").write_text("\n".join(lines) + "\n")
+    path = tmp_path / "scene.toml"
+    path.write_text(SCENE.format(expansion=expansion))
+    return path
+
+
+def _warnings(summary: dict) -> list[str]:
+    return list(summary.get("warnings", [])) + list(summary["model_info"].get("warnings", []))
+
+
+@pytest.mark.parametrize("expansion, frozen", [
+    ('expansion = { radius = "60 m", speed = "1 m / s" }', True),  # t_e = 60 s << tau_c(0)
+    ('expansion_time = "1e4 d"', False),
+])
+def test_fit_of_an_expanding_scene_warns(tmp_path, expansion, frozen):
+    from granular_dating.sampling import fit
+
+    res = fit(_scene(tmp_path, expansion), seed=2,
+              sampler=dict(FAST, nwalkers=12, max_steps=60, check_every=30,
+                           n_prior_draws=60, n_starts=2, evidence_draws=200))
+    msgs = [m for m in _warnings(res.summary()) if "expands" in m]
+    assert len(msgs) == 1
+    assert ("cannot date the impact" in msgs[0]) is frozen
+    assert "fixed volume" in msgs[0]
+
+
+def test_fit_without_expansion_has_no_expansion_warning(tmp_path):
+    from granular_dating.scenefile import load_scene as load_fit_scene
+
+    assert load_fit_scene(_scene(tmp_path, "")).expansion_time is None
+    sc = load_fit_scene(_scene(tmp_path, 'expansion_time = "2 h"'))
+    assert sc.expansion_time.to_value(u.s) == pytest.approx(7200)
+    with pytest.raises(InputError, match="expansion_time"):
+        load_fit_scene(_scene(tmp_path, 'expansion_time = "-2 h"'))
