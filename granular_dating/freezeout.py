@@ -30,6 +30,7 @@ from .kinetics.expansion import (
     collision_factor,
     collisions_left,
     dilution,
+    elastic_collisions_left,
     elastic_freeze_out,
 )
 from .validation import InputError
@@ -38,6 +39,9 @@ logger = logging.getLogger(__name__)
 
 #: Model used for the collision counts of a cloud (valid for delta up to 0.5).
 COUNT_MODEL: str = "closure3"
+
+#: Largest delta of :data:`COUNT_MODEL` (its moment tables end at delta' = 0.6).
+COUNT_DELTA_MAX: float = 0.5
 
 #: Keys of a scene's ``[cloud]`` table that describe the expansion.
 EXPANSION_KEYS: tuple[str, ...] = ("expansion_time", "expansion")
@@ -159,20 +163,55 @@ def reduced_expansion_time(cloud: Any) -> float | None:
     return float((t_e / cloud.tau_c0).to_value(u.one))
 
 
+def _count_delta(cloud: Any) -> float | None:
+    """The cloud's ``delta`` if :data:`COUNT_MODEL` takes it, else ``None`` (then the
+    elastic counts are used: upper bounds, since dissipation only cools the gas)."""
+    if cloud.delta <= COUNT_DELTA_MAX:
+        return cloud.delta
+    logger.info("delta = %.3g is beyond %s (<= %g): elastic upper bounds of the counts",
+                cloud.delta, COUNT_MODEL, COUNT_DELTA_MAX)
+    return None
+
+
 def cloud_collisions(cloud: Any, after: Any = None) -> float:
     """Collisions per grain still to come after the age ``after`` (Quantity; default the
-    impact) in :data:`COUNT_MODEL` at the cloud's ``delta``; ``inf`` for a fixed volume."""
+    impact) in :data:`COUNT_MODEL` at the cloud's ``delta`` (beyond its range: the elastic
+    upper bound); ``inf`` for a fixed volume."""
     s_e = reduced_expansion_time(cloud)
     if s_e is None:
         return math.inf
     s1 = 0.0 if after is None else float((_positive(_time(after, "after"), "s", "after")
                                            / cloud.tau_c0).to_value(u.one))
-    return _model_left(s1, s_e, cloud.delta)
+    return _model_left(s1, s_e, _count_delta(cloud))
 
 
 @lru_cache(maxsize=256)
-def _model_left(s1: float, s_e: float, delta: float) -> float:
+def _model_left(s1: float, s_e: float, delta: float | None) -> float:
+    if delta is None:
+        return float(elastic_collisions_left(s1, s_e))
     return collisions_left(s1, s_e, delta=delta, model=COUNT_MODEL)
+
+
+def latest_datable_age(cloud: Any, threshold: float = FROZEN_COLLISIONS) -> u.Quantity:
+    """The age after which fewer than ``threshold`` collisions per grain are left (s): a
+    first epoch later than this cannot date the impact from ``a2``.  ``inf`` for a fixed
+    volume, 0 if the cloud never has that many."""
+    from scipy.optimize import brentq
+
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return math.inf * u.s
+    delta = _count_delta(cloud)
+
+    def excess(s1: float) -> float:
+        return math.log(max(_model_left(s1, s_e, delta), 1e-300) / threshold)
+
+    if excess(0.0) <= 0.0:
+        return 0.0 * u.s
+    hi = max(s_e, 1.0)
+    while excess(hi) > 0.0:
+        hi *= 2.0
+    return (brentq(excess, 0.0, hi, rtol=1e-8) * cloud.tau_c0).to(u.s)
 
 
 def cloud_freeze_out(cloud: Any) -> u.Quantity:
@@ -185,9 +224,12 @@ def cloud_freeze_out(cloud: Any) -> u.Quantity:
     s_e = reduced_expansion_time(cloud)
     if s_e is None:
         return math.inf * u.s
+    delta = _count_delta(cloud)
+    if delta is None:  # elastic: an upper bound of the freeze-out time
+        return (elastic_freeze_out(s_e) * cloud.tau_c0).to(u.s)
 
     def log_ratio(s: float) -> float:  # ln(nu / H), nu from the model (rho with a3 = 0)
-        evo = evolve([s], cloud.delta, model=COUNT_MODEL, expansion_time=s_e)
+        evo = evolve([s], delta, model=COUNT_MODEL, expansion_time=s_e)
         nu = math.sqrt(evo.u[0]) * float(collision_factor(evo.a2[0])) * (s_e / (s + s_e)) ** 3
         return math.log(nu * (s + s_e))
 
@@ -207,7 +249,8 @@ def cloud_summary(cloud: Any) -> dict[str, Any]:
         return {}
     return {"expansion_time": cloud.expansion_time, "expansion_time_tau_c0": s_e,
             "collisions_per_grain": cloud.collisions_per_grain,
-            "freeze_out_time": cloud.freeze_out_time}
+            "freeze_out_time": cloud.freeze_out_time,
+            "latest_datable_age": latest_datable_age(cloud)}
 
 
 # --------------------------------------------------------------------------- a fit
@@ -247,6 +290,7 @@ def fit_warnings(run: Any, obs: Any, expansion_time: u.Quantity,
 
 
 __all__ = [
+    "COUNT_DELTA_MAX",
     "COUNT_MODEL",
     "EXPANSION_KEYS",
     "FROZEN_COLLISIONS",
@@ -258,6 +302,7 @@ __all__ = [
     "expansion_from_table",
     "expansion_time_from",
     "fit_warnings",
+    "latest_datable_age",
     "reduced_expansion_time",
     "verdict",
 ]

@@ -161,3 +161,87 @@ def test_fit_without_expansion_has_no_expansion_warning(tmp_path):
     assert sc.expansion_time.to_value(u.s) == pytest.approx(7200)
     with pytest.raises(InputError, match="expansion_time"):
         load_fit_scene(_scene(tmp_path, 'expansion_time = "-2 h"'))
+
+
+def _free(name: str, radius):
+    b = preset_cloud(name)
+    return Cloud(b.material, b.grain_radius, b.number_density, b.initial_temperature,
+                 expansion_time={"radius": radius, "speed": b.velocity_dispersion})
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}".replace("e+0", "e").replace("e+", "e")
+
+
+def _escape(b, radius):
+    from astropy import constants
+
+    mass = (4 / 3 * math.pi * radius**3 * b.number_density * b.grain_mass).to(u.kg)
+    return mass, np.sqrt(2 * constants.G * mass / radius).to(u.m / u.s)
+
+
+def test_scenes_table():
+    """The numbers of the table in docs/scenes.md (Expansion and freeze-out)."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "scenes.md").read_text()
+    table = text.split("| scene | setting | t_e |")[1].split("\n\n")[0]
+    rows = [r.split("|")[1:-1] for r in table.strip().splitlines()[2:]]
+    assert len(rows) == 4
+
+    def num(cell: str) -> float:
+        return float(cell.strip().split()[0])
+
+    warnings.simplefilter("ignore")
+    # free clouds of radius 5 mean free paths
+    for row, name in ((rows[1], "icy_impact"), (rows[3], "debris_disk")):
+        b = preset_cloud(name)
+        c = _free(name, 5 * b.mean_free_path)
+        assert num(row[2]) == pytest.approx(c.expansion_time.to_value(u.d), rel=5e-3)
+        assert num(row[3]) == pytest.approx(5 * math.sqrt(8 / math.pi), rel=5e-3)
+        assert num(row[4]) == pytest.approx(c.collisions_per_grain, rel=5e-3)
+        assert num(row[5]) == pytest.approx(c.freeze_out_time.to_value(u.d), rel=5e-3)
+        assert num(row[6]) == pytest.approx(fo.latest_datable_age(c).to_value(u.d), rel=5e-3)
+    b = preset_cloud("icy_impact")
+    mass, v_esc = _escape(b, 5 * b.mean_free_path)
+    assert f"{_g(mass.to_value(u.kg))} kg" in rows[0][1]
+    assert f"{v_esc.to_value(u.m / u.s):.3f} m/s" in rows[0][1]
+    assert v_esc > b.velocity_dispersion
+    b = preset_cloud("debris_disk")
+    mass, v_esc = _escape(b, 5 * b.mean_free_path)
+    assert f"{_g(mass.to_value(u.kg))} kg" in rows[3][1] and v_esc < b.velocity_dispersion
+    assert f"{v_esc.to_value(u.m / u.s):.3f} m/s" in rows[3][1]
+    # asteroid: the boulders of a 1-km parent (density 2.7 g/cm3) at the scene's density
+    b = preset_cloud("asteroid_collision")
+    parent = (4 / 3 * math.pi * (500 * u.m) ** 3 * 2700 * u.kg / u.m**3).to(u.kg)
+    n_grains = (parent / b.grain_mass).decompose().value
+    radius = ((3 * n_grains / (4 * math.pi * b.number_density)) ** (1 / 3)).to(u.km)
+    assert f"{_g(parent.to_value(u.kg))} kg" in rows[2][1]
+    assert f"{_g(n_grains)} boulders" in rows[2][1] and f"R = {radius.to_value(u.km):.1f} km" \
+        in rows[2][1]
+    c = _free("asteroid_collision", radius)
+    assert num(rows[2][2]) == pytest.approx(c.expansion_time.to_value(u.d), rel=5e-3)
+    assert num(rows[2][3]) == pytest.approx((c.expansion_time / c.tau_c0).to_value(u.one),
+                                            rel=5e-3)
+    assert num(rows[2][4]) == pytest.approx(c.collisions_per_grain, rel=5e-3)
+    assert c.freeze_out_time == 0 * u.s and fo.latest_datable_age(c) == 0 * u.s
+    assert radius < preset_cloud("asteroid_collision").mean_free_path  # a Knudsen cloud
+
+
+def test_latest_datable_age_leaves_the_threshold():
+    c = _cloud(20 * u.d)
+    age = fo.latest_datable_age(c)
+    assert fo.cloud_collisions(c, after=age) == pytest.approx(1.0, rel=1e-6)
+    assert fo.latest_datable_age(preset_cloud("icy_impact")) == math.inf * u.s
+
+
+def test_beyond_the_count_model_the_elastic_bounds_are_used():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        b = Cloud("basalt", 1 * u.mm, 1 * u.m**-3, 1 * u.m / u.s)
+        c = Cloud("basalt", 1 * u.mm, 1 * u.m**-3, 1 * u.m / u.s,
+                  expansion_time=30 * b.tau_c0)
+    assert c.delta > fo.COUNT_DELTA_MAX
+    assert c.collisions_per_grain == pytest.approx(10.0)
+    assert c.freeze_out_time.to_value(u.s) == pytest.approx(
+        elastic_freeze_out(30.0) * b.tau_c0.to_value(u.s))
