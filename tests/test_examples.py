@@ -65,3 +65,14 @@ def test_examples_are_about_100_lines_and_documented(name):
     n = len(text.splitlines())
     assert 60 <= n <= 160, n
     assert text.startswith('"""') and "Scene -> data -> fit -> plots" in text
+
+
+def test_example_4_dart_ejecta(tmp_path):
+    out = run_example("04_dart_ejecta.py", tmp_path)
+    assert (tmp_path / "freeze_out.png").is_file()
+    # the numbers quoted in docs/examples.md
+    assert "t_e/tau_c(0) = 112" in out and "collisions per grain still to come: 37.2" in out
+    assert "freeze-out 48.1 s after the impact" in out and "before 33.4 s" in out
+    assert "0.00638 collisions per grain left after the first epoch" in out
+    # and the fit says that the cloud cannot be dated
+    assert re.search(r"warning: the scene's cloud expands .* cannot date the impact", out), out
