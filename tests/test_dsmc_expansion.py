@@ -80,3 +80,25 @@ def test_dsmc_expanding_against_closure3_precise(delta, s_e):
     z_u = (r.u - evo.u) / np.hypot(r.u_err, 5e-5 * evo.u)
     assert np.max(np.abs(z_a2)) < 4.0 and np.max(np.abs(z_u)) < 4.0
     assert np.mean(z_a2**2) < 2.0
+
+
+def test_constant_eps_collapse_in_the_simulation_itself():
+    """E14 with no model: an expanding and a fixed-volume simulation at constant eps have the
+    same a2 at the same collision count, and u_exp = D^(2/3) u_fixed(N); Haff's law with
+    expansion (E15) follows the simulated u."""
+    s_e, eps, n = 10.0, 0.7, 20000
+    t = np.array([0.3, 1.0, 3.0, 10.0, 1e3])
+    e = dsmc.simulate(n, t, epsilon=eps, seed=8, expansion_time=s_e, n_runs=4)
+    tf = np.concatenate([np.linspace(0.02, 1.0, 50), np.linspace(1.05, 6.0, 100)])
+    f = dsmc.simulate(n, tf, epsilon=eps, seed=9, n_runs=4)
+    a2_f = np.interp(e.collisions_per_particle, f.collisions_per_particle, f.a2)
+    u_f = np.interp(e.collisions_per_particle, f.collisions_per_particle, f.u)
+    err = np.hypot(e.a2_err, np.interp(e.collisions_per_particle, f.collisions_per_particle,
+                                       f.a2_err))
+    assert np.all(np.abs(e.a2 - a2_f) < 5 * err)
+    d23 = ((s_e / (t + s_e)) ** 3) ** (2 / 3)
+    u_err = np.hypot(e.u_err, d23 * np.interp(e.collisions_per_particle,
+                                              f.collisions_per_particle, f.u_err))
+    assert np.all(np.abs(e.u - d23 * u_f) < 5 * u_err)
+    haff = evolve(t, None, model="haff", epsilon=eps, expansion_time=s_e)
+    assert np.all(np.abs(e.u - haff.u) < 5 * e.u_err + 2e-3 * haff.u)  # Haff's a2 from t=0

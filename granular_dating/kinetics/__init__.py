@@ -234,6 +234,23 @@ def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     return spec
 
 
+def check_inputs(t: Any, delta: float | None, model: str, options: dict[str, Any]
+                 ) -> tuple[ModelSpec, float, np.ndarray]:
+    """The checks of :func:`evolve`: ``(spec, delta, t)`` or :class:`InputError` for an
+    unknown model or option, a missing option, ``delta`` outside the model's range, or
+    times outside ``[0, T_MAX]`` (``"haff"`` ignores ``delta``: NaN when ``None``)."""
+    spec = check_model_options(model, options)
+    for need in spec.needs:
+        if options.get(need) is None:
+            raise InputError(f"model {model!r} needs {need}=")
+    if model == "haff":
+        delta_f = float("nan") if delta is None else check_scalar("delta", delta, low=0.0)
+    else:
+        lo, hi = spec.delta_range
+        delta_f = check_scalar("delta", delta, low=lo, high=hi)
+    return spec, delta_f, check_array("t", t, low=0.0, high=T_MAX)
+
+
 def evolve(t: Any, delta: float | None, model: str = "sonine2",
            expansion_time: float | None = None, **options: Any) -> Evolution:
     """Solve a forward model at the times ``t``.
@@ -269,16 +286,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
         from .expansion import evolve_expanding
 
         return evolve_expanding(t, delta, model, expansion_time, **options)
-    spec = check_model_options(model, options)
-    for need in spec.needs:
-        if options.get(need) is None:
-            raise InputError(f"model {model!r} needs {need}=")
-    if model == "haff":
-        delta_f = float("nan") if delta is None else check_scalar("delta", delta, low=0.0)
-    else:
-        lo, hi = spec.delta_range
-        delta_f = check_scalar("delta", delta, low=lo, high=hi)
-    t_arr = check_array("t", t, low=0.0, high=T_MAX)
+    spec, delta_f, t_arr = check_inputs(t, delta, model, options)
     if spec.batched:  # vectorised models take the times in any order, repeats included
         u, a2 = _module(spec).solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), **options)
         return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
@@ -291,6 +299,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
 
 
 __all__ = [
+    "check_inputs",
     "check_model_options",
     "evolve",
     "evolve_batch",

@@ -38,7 +38,7 @@ import numpy as np
 from scipy.integrate import cumulative_simpson, solve_ivp
 
 from ..constants import r0
-from ..validation import InputError, check_array, check_scalar
+from ..validation import InputError, check_scalar
 
 if TYPE_CHECKING:  # pragma: no cover
     from . import Evolution
@@ -250,24 +250,16 @@ def evolve_expanding(t: Any, delta: float | None, model: str, expansion_time: An
                      **options: Any) -> Evolution:
     """:func:`granular_dating.kinetics.evolve` for an expanding cloud (``expansion_time``
     in units of ``tau_c(0)``); see the module docstring."""
-    from . import T_MAX, Evolution, check_model_options
+    from . import Evolution, check_inputs, check_model_options
     from .boltzmann import apply, correction
 
     s_e = check_expansion_time(expansion_time)
-    spec = check_model_options(model, options)
+    check_model_options(model, options)
     if model not in EXPANDING_MODELS:
         raise InputError(
             f"model {model!r} cannot describe an expanding cloud (expansion_time=); "
             f"models that can: {', '.join(EXPANDING_MODELS)}")
-    for need in spec.needs:
-        if options.get(need) is None:
-            raise InputError(f"model {model!r} needs {need}=")
-    if model == "haff":
-        delta_f = float("nan") if delta is None else check_scalar("delta", delta, low=0.0)
-    else:
-        lo, hi = spec.delta_range
-        delta_f = check_scalar("delta", delta, low=lo, high=hi)
-    t_arr = check_array("t", t, low=0.0, high=T_MAX)
+    _, delta_f, t_arr = check_inputs(t, delta, model, options)
     uniq, inverse = np.unique(t_arr.ravel(), return_inverse=True)
     if model == "haff":
         out = solve_haff(uniq, options["epsilon"], s_e)
