@@ -254,15 +254,29 @@ def cloud_summary(cloud: Any) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- a fit
-def fit_warnings(run: Any, obs: Any, expansion_time: u.Quantity,
-                 threshold: float = FROZEN_COLLISIONS) -> list[str]:
-    """Warnings of a fit whose scene gives an expansion time (the fit's forward model is
-    for a fixed volume).
+def _posterior_summary(x: np.ndarray, unit: str) -> dict[str, Any]:
+    q05, q50, q95 = (float(v) for v in np.quantile(x, [0.05, 0.5, 0.95]))
+    return {"median": q50, "q05": q05, "q95": q95, "unit": unit}
+
+
+def fit_report(run: Any, obs: Any, expansion_time: u.Quantity,
+               threshold: float = FROZEN_COLLISIONS) -> tuple[dict[str, Any], list[str]]:
+    """What the expansion of a fitted scene means, and its warnings (the fit's forward model
+    is for a fixed volume).
 
     From the posterior draws of ``tau_c0`` and ``impact_time`` (units of the observations),
-    the collisions per grain left after the first epoch in the elastic limit (an upper
-    bound: dissipation only lowers it), ``(s_e/3)(s_e/(s1 + s_e))^3`` with
-    ``s_e = t_e/tau_c0`` and ``s1`` the first epoch's age over ``tau_c0``.
+    with ``s_e = t_e/tau_c0`` and ``s1`` the first epoch's age over ``tau_c0``, in the
+    elastic limit (upper bounds: dissipation only lowers the counts and brings the
+    freeze-out forward): the total collisions per grain ``s_e/3`` (E12), those left after
+    the first epoch ``(s_e/3)(s_e/(s1 + s_e))^3`` and the freeze-out time after the impact
+    ``tau_c0 (s_e^(4/3) - s_e)`` (E13).
+
+    Returns
+    -------
+    (dict, list of str)
+        ``{"expansion_time", "collisions_per_grain", "collisions_left_after_first_epoch",
+        "freeze_out_time", "frozen_fraction", "threshold", "note"}`` (posterior medians and
+        5-95 % quantiles) and one warning.
     """
     from .results import quantities
 
@@ -272,21 +286,33 @@ def fit_warnings(run: Any, obs: Any, expansion_time: u.Quantity,
     q = quantities(space, theta, last_epoch=float(data.time[-1]), time_unit=obs.time_unit,
                    temperature_unit=obs.temperature_unit, number_density=None)
     t_e = float(expansion_time.to_value(u.Unit(obs.time_unit)))
-    tau = np.asarray(q["tau_c0"], dtype=float)
-    s1 = np.maximum(float(np.min(data.time)) - np.asarray(q["impact_time"], dtype=float), 0.0)
+    tau = np.asarray(q["tau_c0"], dtype=float).ravel()
+    s1 = np.maximum(float(np.min(data.time)) - np.asarray(q["impact_time"], dtype=float).ravel(),
+                    0.0)
     s_e = t_e / tau
-    left = (s_e / 3.0) * dilution(s1 / tau, s_e) if tau.size else np.array([np.nan])
+    left = (s_e / 3.0) * dilution(s1 / tau, s_e)
+    freeze = tau * np.maximum(s_e ** (4.0 / 3.0) - s_e, 0.0)
     med = float(np.median(left))
     frac = float(np.mean(left < threshold))
+    info = {
+        "expansion_time": {"value": float(expansion_time.to_value(u.s)), "unit": "s"},
+        "collisions_per_grain": _posterior_summary(s_e / 3.0, ""),
+        "collisions_left_after_first_epoch": _posterior_summary(left, ""),
+        "freeze_out_time": _posterior_summary(freeze, str(obs.time_unit)),
+        "frozen_fraction": frac,
+        "threshold": threshold,
+        "note": "elastic-limit upper bounds from the posterior tau_c0 and impact_time of the "
+                "fixed-volume fit; the expansion is not part of the likelihood",
+    }
     head = (f"the scene's cloud expands (t_e = {expansion_time.to(u.s):.4g}) but the fit's "
             f"model '{run.model}' is for a fixed volume: posterior median {med:.3g} "
             f"collisions per grain left after the first epoch ({100 * frac:.0f} % of draws "
             f"below {threshold:g})")
     if med < threshold:
-        return [f"{head}; a2 is frozen by then and cannot date the impact: the impact time is "
-                "not constrained by a2 (only a lower bound on the age, and with positions the "
-                "kinematic age r/v - t_e)"]
-    return [f"{head}; the expansion is not modelled, so the age is biased"]
+        return info, [f"{head}; a2 is frozen by then and cannot date the impact: the impact "
+                      "time is not constrained by a2 (only a lower bound on the age, and with "
+                      "positions the kinematic age r/v - t_e)"]
+    return info, [f"{head}; the expansion is not modelled, so the age is biased"]
 
 
 __all__ = [
@@ -301,7 +327,7 @@ __all__ = [
     "cloud_summary",
     "expansion_from_table",
     "expansion_time_from",
-    "fit_warnings",
+    "fit_report",
     "latest_datable_age",
     "reduced_expansion_time",
     "verdict",

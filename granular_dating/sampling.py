@@ -705,9 +705,10 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
     if expansion_time is not None:  # the model is for a fixed volume: say what that means
-        from .freezeout import fit_warnings
+        from .freezeout import fit_report
 
-        run.model_info.setdefault("warnings", []).extend(fit_warnings(run, obs, expansion_time))
+        run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
+        run.model_info.setdefault("warnings", []).extend(msgs)
     return build_result(run, pri, obs, number_density=nd, scene=scene)
 
 

@@ -3,6 +3,7 @@ warnings of a fit whose cloud expands."""
 
 from __future__ import annotations
 
+import json
 import math
 import warnings
 
@@ -147,10 +148,18 @@ def test_fit_of_an_expanding_scene_warns(tmp_path, expansion, frozen):
     res = fit(_scene(tmp_path, expansion), seed=2,
               sampler=dict(FAST, nwalkers=12, max_steps=60, check_every=30,
                            n_prior_draws=60, n_starts=2, evidence_draws=200))
-    msgs = [m for m in _warnings(res.summary()) if "expands" in m]
+    summary = res.summary()
+    msgs = [m for m in _warnings(summary) if "expands" in m]
     assert len(msgs) == 1
     assert ("cannot date the impact" in msgs[0]) is frozen
     assert "fixed volume" in msgs[0]
+    info = summary["model_info"]["expansion"]
+    left = info["collisions_left_after_first_epoch"]
+    assert (left["median"] < 1.0) is frozen and left["q05"] <= left["median"] <= left["q95"]
+    assert info["collisions_per_grain"]["median"] >= left["median"]
+    assert info["expansion_time"] == {"value": 60.0 if frozen else 1e4 * 86400, "unit": "s"}
+    assert info["freeze_out_time"]["unit"] == "d" and info["freeze_out_time"]["q05"] >= 0
+    assert json.loads(json.dumps(info)) == info  # goes into summary.json as it is
 
 
 def test_fit_without_expansion_has_no_expansion_warning(tmp_path):
