@@ -134,11 +134,26 @@ class Verdict:
     message: str
 
 
-def verdict(expansion_time: float, first_age: float = 0.0, *, delta: float | None = None,
-            threshold: float = FROZEN_COLLISIONS) -> Verdict:
-    """Can a cloud with ``s_e = t_e/tau_c(0)`` first observed at age ``first_age`` (units of
-    ``tau_c(0)``) be dated?  ``delta=None``: the elastic count (an upper bound up to 0.3 %),
-    otherwise the count of :data:`COUNT_MODEL`."""
+def verdict(expansion_time: Any, first_age: Any = 0.0, *, tau_c0: Any = None,
+            delta: float | None = None, threshold: float = FROZEN_COLLISIONS) -> Verdict:
+    """Can a cloud with expansion time ``t_e``, first observed at age ``first_age``, be dated?
+
+    Parameters
+    ----------
+    expansion_time, first_age : float or Quantity
+        In units of ``tau_c(0)`` (floats), or times (Quantities) when ``tau_c0`` is given.
+    tau_c0 : Quantity, optional
+        The initial collision time.
+    delta : float, optional
+        ``None``: the elastic count (an upper bound up to 0.3 %); otherwise the count of
+        :data:`COUNT_MODEL` at this ``delta``.
+    threshold : float
+        Collisions per grain below which the cloud is frozen.
+    """
+    if tau_c0 is not None:
+        tau = _positive(_time(tau_c0, "tau_c0"), "s", "tau_c0")
+        expansion_time = float((as_expansion_time(expansion_time) / tau).to_value(u.one))
+        first_age = float((_time(first_age, "first_age").to(u.s) / tau).to_value(u.one))
     left = collisions_left(first_age, expansion_time, delta=delta,
                            **({} if delta is None else {"model": COUNT_MODEL}))
     frozen = left < threshold
@@ -152,6 +167,18 @@ def verdict(expansion_time: float, first_age: float = 0.0, *, delta: float | Non
         msg = f"{head}: a2 still relaxes after the first epoch"
     return Verdict(float(expansion_time), float(first_age), float(left), bool(frozen),
                    float(threshold), msg)
+
+
+def cloud_verdict(cloud: Any, first_age: Any, threshold: float = FROZEN_COLLISIONS
+                  ) -> Verdict:
+    """:func:`verdict` for a :class:`~granular_dating.scene.Cloud` first observed at the age
+    ``first_age`` (a time); a cloud of fixed volume is never frozen."""
+    s_e = reduced_expansion_time(cloud)
+    s1 = float((_time(first_age, "first_age").to(u.s) / cloud.tau_c0).to_value(u.one))
+    if s_e is None:
+        return Verdict(math.inf, s1, math.inf, False, float(threshold),
+                       "fixed volume: the grains keep colliding")
+    return verdict(s_e, s1, delta=_count_delta(cloud), threshold=threshold)
 
 
 # --------------------------------------------------------------------------- a Cloud
@@ -325,6 +352,7 @@ __all__ = [
     "cloud_collisions",
     "cloud_freeze_out",
     "cloud_summary",
+    "cloud_verdict",
     "expansion_from_table",
     "expansion_time_from",
     "fit_report",

@@ -103,6 +103,16 @@ def test_verdict_threshold():
     w = fo.verdict(600.0, 10.0, delta=0.1)
     elastic = 200 * (600 / 610) ** 3
     assert not w.frozen and 10 < w.collisions_left < elastic
+    # in units: t_e, tau_c(0) and the first epoch's age as times
+    q = fo.verdict(6.0 * u.min, 10 * u.min, tau_c0=1 * u.min)
+    assert q.collisions_left == pytest.approx(v.collisions_left) and q.frozen
+    with pytest.raises(InputError, match="tau_c0"):
+        fo.verdict(6.0 * u.min, 10 * u.min, tau_c0=-1 * u.min)
+    # for a Cloud, with its own delta
+    c = _cloud(20 * u.d)
+    cv = fo.cloud_verdict(c, 1 * u.d)
+    assert cv.collisions_left == pytest.approx(fo.cloud_collisions(c, after=1 * u.d), rel=1e-9)
+    assert not fo.cloud_verdict(preset_cloud("icy_impact"), 1e4 * u.d).frozen
 
 
 SCENE = """name = "expanding test cloud"
