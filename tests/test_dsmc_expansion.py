@@ -102,3 +102,38 @@ def test_constant_eps_collapse_in_the_simulation_itself():
     assert np.all(np.abs(e.u - d23 * u_f) < 5 * u_err)
     haff = evolve(t, None, model="haff", epsilon=eps, expansion_time=s_e)
     assert np.all(np.abs(e.u - haff.u) < 5 * e.u_err + 2e-3 * haff.u)  # Haff's a2 from t=0
+
+
+def _script():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "validation_expansion.py"
+    spec = importlib.util.spec_from_file_location("validation_expansion", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_validation_section_in_the_docs_is_replaced_not_duplicated():
+    mod = _script()
+    doc = mod.DOC.read_text()
+    assert doc.count(mod.BEGIN) == 1 and doc.count(mod.END) == 1
+    new = mod.BEGIN + "\nX\n" + mod.END
+    once = mod.splice(doc, new)
+    assert mod.splice(once, new) == once and once.count(mod.BEGIN) == 1
+    assert mod.splice("# title\n", new) == "# title\n\n" + new + "\n"
+
+
+@pytest.mark.slow
+def test_validation_script_quick(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    script = _script().__file__
+    proc = subprocess.run([sys.executable, script, "--quick", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads((tmp_path / "summary.json").read_text())["rows"]
+    assert len(rows) == 36 and (tmp_path / "validation_expansion.png").is_file()
