@@ -137,3 +137,10 @@ def test_validation_script_quick(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = json.loads((tmp_path / "summary.json").read_text())["rows"]
     assert len(rows) == 36 and (tmp_path / "validation_expansion.png").is_file()
+
+
+def test_snapshots_are_physical_velocities():
+    """Snapshots of an expanding run are the peculiar velocities, rescaled by lambda(t)."""
+    r = dsmc.simulate(3000, [5.0], delta=0.2, seed=1, expansion_time=3.0, snapshot_times=[5.0])
+    v = r.snapshots[0, 0]
+    assert np.sum(v * v) / (3 * 3000) == pytest.approx(r.u[0], rel=1e-12)
