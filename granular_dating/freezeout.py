@@ -8,9 +8,9 @@ number of times, at most ``t_e/(3 tau_c(0))`` per grain (E12); once the collisio
 fallen below the expansion rate ``H = 1/(t + t_e)`` (the *freeze-out*), ``a2`` stops changing.
 A cloud is **frozen** for dating when fewer than :data:`FROZEN_COLLISIONS` collisions per
 grain are left after the first observed epoch: from then on ``a2`` carries no information on
-the age.  What can still be said: the age is at least the first epoch's age under any
-impact time the data allow, and, if positions are observed, the kinematic age ``r/v - t_e``
-of the homologous flow.
+the age.  What can still be said: a lower bound, since a frozen cloud is older at its first
+epoch than its *latest datable age* (:func:`latest_datable_age`), and, if the positions of
+the grains are observed, the kinematic age ``r/v - t_e`` of the homologous flow.
 """
 
 from __future__ import annotations
@@ -160,9 +160,9 @@ def verdict(expansion_time: Any, first_age: Any = 0.0, *, tau_c0: Any = None,
     head = (f"expanding cloud (t_e = {expansion_time:.3g} tau_c(0)): {left:.3g} collisions "
             f"per grain left after the first epoch (age {first_age:.3g} tau_c(0))")
     if frozen:
-        msg = (f"{head}, below {threshold:g}: a2 is frozen and cannot date the impact; only "
-               "a lower bound on the age (the first epoch's) and, with positions, the "
-               "kinematic age r/v - t_e remain")
+        msg = (f"{head}, below {threshold:g}: a2 is frozen and cannot date the impact; what "
+               "remains is a lower bound (the age at the first epoch exceeds the latest "
+               "datable age) and, with positions, the kinematic age r/v - t_e")
     else:
         msg = f"{head}: a2 still relaxes after the first epoch"
     return Verdict(float(expansion_time), float(first_age), float(left), bool(frozen),
@@ -337,7 +337,8 @@ def fit_report(run: Any, obs: Any, expansion_time: u.Quantity,
             f"below {threshold:g})")
     if med < threshold:
         return info, [f"{head}; a2 is frozen by then and cannot date the impact: the impact "
-                      "time is not constrained by a2 (only a lower bound on the age, and with "
+                      "time is not constrained by a2 (what remains is a lower bound, the age "
+                      "at the first epoch exceeding the latest datable age, and with "
                       "positions the kinematic age r/v - t_e)"]
     return info, [f"{head}; the expansion is not modelled, so the age is biased"]
 
