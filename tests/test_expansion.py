@@ -199,3 +199,20 @@ def test_collisions_left_and_frozen():
     assert not ex.is_frozen(0.0, s_e)
     assert ex.is_frozen(10.0, s_e)  # (6/3) (6/16)^3 = 0.105
     assert ex.collisions_left(10.0, s_e) == pytest.approx(2 * (6 / 16) ** 3)
+
+
+def test_solve_batch_rows_are_single_solves():
+    """Many clouds at once (own delta, s_e and times per row) against one solve per row."""
+    rng = np.random.default_rng(3)
+    w = 6
+    delta = rng.uniform(0.01, 0.3, w)
+    s_e = np.exp(rng.uniform(np.log(0.5), np.log(1e4), w))
+    t = np.exp(rng.uniform(np.log(0.01), np.log(1e5), (w, 7)))
+    t[0, 0] = 0.0
+    b = ex.solve_batch(t, delta, s_e)
+    for i in range(w):
+        order = np.argsort(t[i])
+        one = ex.solve_closure(t[i][order], delta[i], s_e[i], model="closure3", rtol=1e-11)
+        for key in ("u", "a2", "a3", "collisions"):
+            np.testing.assert_allclose(b[key][i][order], one[key], rtol=1e-6, atol=1e-10)
+    assert b["u"][0, 0] == 1.0 and b["collisions"][0, 0] == 0.0

@@ -21,8 +21,13 @@ Models that can expand: ``"closure"``, ``"closure3"``, ``"boltzmann"`` (the ``cl
 base with its measured correction, whose transient ramp is taken in collisions, ``N``, instead
 of ``s``; the two agree in a fixed volume while ``u ~ 1``) and ``"haff"`` (constant
 restitution, closed form E15).  The others refuse ``expansion_time`` with an
-:class:`~granular_dating.validation.InputError`; a fast table over ``(delta, s_e)`` for fits
-does not exist yet.
+:class:`~granular_dating.validation.InputError`.
+
+Speed: one expanding ``closure3`` curve takes 10-25 ms (41 times up to 1e6 ``tau_c(0)``);
+:func:`solve_batch` solves many clouds, each with its own ``delta``, ``s_e`` and times, in one
+banded ODE run (measured on the shared 2-core machine: 0.27 s for 32 rows, against 1.1 s for
+32 single solves at the same accuracy).  That is the shape a likelihood needs, but no fit
+uses it yet: a table over ``(delta, s_e)`` for the sampler does not exist.
 
 For a fixed volume, :func:`fixed_volume_collisions` integrates (E11) with ``D = 1`` over a
 dense solution of any model (composite Simpson in ``ln(1 + s)``).
@@ -225,6 +230,84 @@ def solve_closure(
     return {"u": u, "a2": y_out[1], "a3": a3, "collisions": y_out[-1]}
 
 
+def solve_batch(t: np.ndarray, delta: np.ndarray, s_e: np.ndarray, *, rtol: float = 1e-9,
+                restitution: Any = "exact") -> dict[str, np.ndarray]:
+    """The expanding ``closure3`` for many clouds at once, each with its own ``delta`` and
+    ``s_e``, at its own times (the shape a likelihood needs: one row per walker).
+
+    One LSODA run of ``W`` interleaved blocks ``(ln u_c, a2, a3, N)`` (banded Jacobian,
+    bandwidth 3, cost linear in ``W``), dense output read at every row's times.  LSODA's error
+    norm is an RMS over all components, hence the tighter default ``rtol``;
+    ``tests/test_expansion.py`` checks the rows against :func:`solve_closure`.
+
+    Parameters
+    ----------
+    t : ndarray, shape (W, N)
+        Times ``>= 0`` in units of ``tau_c(0)`` (any order).
+    delta, s_e : ndarray, shape (W,)
+        Dissipation parameters in ``(0, 0.5]`` and expansion times ``> 0`` (units of
+        ``tau_c(0)``); not checked (the caller guarantees them).
+
+    Returns
+    -------
+    dict
+        ``u``, ``a2``, ``a3``, ``collisions``, each of shape ``(W, N)``.
+    """
+    from .closure import moment_table
+    from .closure3 import nu
+
+    t = np.atleast_2d(np.asarray(t, dtype=float))
+    delta = np.asarray(delta, dtype=float).reshape(-1)
+    s_e = np.asarray(s_e, dtype=float).reshape(-1)
+    w = delta.size
+    dp0 = delta * 2.0**0.1
+    table = moment_table(restitution, (2, 4, 6))
+    n04, n24, n34 = (float(nu(k, 4)) for k in (0, 2, 3))
+    n06, n26, n36 = (float(nu(k, 6)) for k in (0, 2, 3))
+    b0 = 0.75 * r0
+    a_scale = 0.3 * np.ones(w) if table.cheb is None else 0.5 * dp0
+
+    def poly(c: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> np.ndarray:
+        return (c[:, 0, 0] + a2 * (c[:, 1, 0] + a2 * c[:, 2, 0] + a3 * c[:, 1, 1])
+                + a3 * (c[:, 0, 1] + a3 * c[:, 0, 2]))
+
+    def rhs(tau: float, y: np.ndarray) -> np.ndarray:
+        y = y.reshape(w, 4)
+        s = math.expm1(tau)
+        lam = s_e / (s + s_e)
+        u = np.exp(y[:, 0]) * lam * lam
+        a2, a3 = y[:, 1], y[:, 2]
+        c = table.many(dp0 * u**0.1)
+        m2, m4, m6 = (poly(c[:, k], a2, a3) for k in range(3))
+        g = b0 * np.sqrt(u)
+        c4 = n04 + a2 * n24 + a3 * n34
+        c6 = n06 + a2 * n26 + a3 * n36
+        da2 = g * ((4.0 / 3.0) * m2 * c4 - m4) / n24
+        da3 = (g * (2.0 * m2 * c6 - m6) - n26 * da2) / n36
+        k = (1.0 + s) * lam**3
+        rho = collision_factor(a2, a3)
+        return (k[:, None] * np.stack([-(2.0 / 3.0) * g * m2, da2, da3, np.sqrt(u) * rho],
+                                      axis=1)).ravel()
+
+    tau = np.log1p(t)
+    tau_max = float(np.max(tau)) if tau.size else 0.0
+    y = np.zeros((w, 4) + t.shape[1:])
+    if tau_max > 0:
+        atol = np.stack([np.full(w, rtol * 1e-3), rtol * 1e-3 * a_scale, rtol * 1e-3 * a_scale,
+                         np.full(w, rtol * 1e-3)], axis=1).ravel()
+        sol = solve_ivp(rhs, (0.0, tau_max), np.zeros(4 * w), method="LSODA", rtol=rtol,
+                        atol=atol, lband=3, uband=3, dense_output=True)
+        if not sol.success:
+            raise RuntimeError(f"expanding closure3 batch ODE failed: {sol.message}")
+        for i in range(w):
+            pos = tau[i] > 0
+            if np.any(pos):
+                y[i][:, pos] = sol.sol(tau[i][pos]).reshape(w, 4, -1)[i]
+    lam = s_e[:, None] / (t + s_e[:, None])
+    return {"u": np.exp(y[:, 0]) * lam**2, "a2": y[:, 1], "a3": y[:, 2],
+            "collisions": y[:, 3]}
+
+
 def solve_haff(t: np.ndarray, epsilon: float, s_e: float | None) -> dict[str, np.ndarray]:
     """Haff's law in an expanding cloud, closed form (E15); ``s_e=None``: fixed volume."""
     from .haff import a2_van_noije_ernst, inverse_haff_time
@@ -367,6 +450,7 @@ __all__ = [
     "evolve_expanding",
     "fixed_volume_collisions",
     "is_frozen",
+    "solve_batch",
     "solve_closure",
     "solve_haff",
 ]
