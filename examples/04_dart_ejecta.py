@@ -12,7 +12,7 @@ Scene -> data -> fit -> plots:
    tau_c(0): the collision rate of the 2-mm grains, which carry the cross-section, with all
    the others; the package's identical grains get the number density with that rate;
 2. the data: temperatures and a2 of the frozen cloud from 3 min to 1 h after the impact;
-3. the fit: a scene file with ``[cloud] expansion_time``; the package fits its fixed-volume
+3. the fit: a scene file with ``[cloud] expansion_time``; the package fits the expanding
    model and says in its warnings that the cloud cannot be dated from a2;
 4. the plot: collisions per grain still to come and nu/H against time (freeze_out.png).
 
@@ -114,7 +114,7 @@ temperature_unit = "m2 / s2"
 [priors]
 impact_time = {{ dist = "uniform", low = "-3 min", high = "3 min" }}
 [model]
-name = "linear"
+name = "auto"
 """)
 result = gd.fit(out / "scene.toml", seed=5, sampler=sampler(quick, progress=False))
 summary = result.summary()

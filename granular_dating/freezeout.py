@@ -281,6 +281,30 @@ def cloud_summary(cloud: Any) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- a fit
+def fit_model(model: str, model_options: dict[str, Any] | None, expansion_time: u.Quantity,
+              obs: Any) -> tuple[str, dict[str, Any]]:
+    """The forward model of a fit of an expanding cloud and its options.
+
+    ``"auto"`` becomes ``"boltzmann"`` (the package's dating model, validated with expansion
+    in ``docs/validation.md``); ``model_options["expansion_time"]`` is ``t_e`` in the
+    observations' time unit, which the likelihood divides by each walker's ``tau_c0``.
+
+    Raises
+    ------
+    InputError
+        A model that cannot describe an expanding cloud in a fit.
+    """
+    from .kinetics.expansion import FIT_MODELS
+
+    name = "boltzmann" if model == "auto" else model
+    if name not in FIT_MODELS:
+        raise InputError(f"model {model!r} cannot fit an expanding cloud ([cloud] expansion); "
+                         f"use one of {', '.join(FIT_MODELS)} or auto")
+    opts = dict(model_options or {})
+    opts["expansion_time"] = float(expansion_time.to_value(u.Unit(obs.time_unit)))
+    return name, opts
+
+
 def _posterior_summary(x: np.ndarray, unit: str) -> dict[str, Any]:
     q05, q50, q95 = (float(v) for v in np.quantile(x, [0.05, 0.5, 0.95]))
     return {"median": q50, "q05": q05, "q95": q95, "unit": unit}
@@ -288,8 +312,7 @@ def _posterior_summary(x: np.ndarray, unit: str) -> dict[str, Any]:
 
 def fit_report(run: Any, obs: Any, expansion_time: u.Quantity,
                threshold: float = FROZEN_COLLISIONS) -> tuple[dict[str, Any], list[str]]:
-    """What the expansion of a fitted scene means, and its warnings (the fit's forward model
-    is for a fixed volume).
+    """What the expansion of a fitted scene means for its dating, and its warning.
 
     From the posterior draws of ``tau_c0`` and ``impact_time`` (units of the observations),
     with ``s_e = t_e/tau_c0`` and ``s1`` the first epoch's age over ``tau_c0``, in the
@@ -303,7 +326,8 @@ def fit_report(run: Any, obs: Any, expansion_time: u.Quantity,
     (dict, list of str)
         ``{"expansion_time", "collisions_per_grain", "collisions_left_after_first_epoch",
         "freeze_out_time", "frozen_fraction", "threshold", "note"}`` (posterior medians and
-        5-95 % quantiles) and one warning.
+        5-95 % quantiles) and a warning when the cloud is frozen at the first epoch
+        (posterior median below ``threshold``), else none.
     """
     from .results import quantities
 
@@ -328,19 +352,18 @@ def fit_report(run: Any, obs: Any, expansion_time: u.Quantity,
         "freeze_out_time": _posterior_summary(freeze, str(obs.time_unit)),
         "frozen_fraction": frac,
         "threshold": threshold,
-        "note": "elastic-limit upper bounds from the posterior tau_c0 and impact_time of the "
-                "fixed-volume fit; the expansion is not part of the likelihood",
+        "note": "elastic-limit upper bounds from the posterior tau_c0 and impact_time; the "
+                f"likelihood's model '{run.model}' includes the expansion",
     }
-    head = (f"the scene's cloud expands (t_e = {expansion_time.to(u.s):.4g}) but the fit's "
-            f"model '{run.model}' is for a fixed volume: posterior median {med:.3g} "
-            f"collisions per grain left after the first epoch ({100 * frac:.0f} % of draws "
-            f"below {threshold:g})")
     if med < threshold:
-        return info, [f"{head}; a2 is frozen by then and cannot date the impact: the impact "
-                      "time is not constrained by a2 (what remains is a lower bound, the age "
-                      "at the first epoch exceeding the latest datable age, and with "
-                      "positions the kinematic age r/v - t_e)"]
-    return info, [f"{head}; the expansion is not modelled, so the age is biased"]
+        return info, [
+            f"the scene's cloud expands (t_e = {expansion_time.to(u.s):.4g}): posterior median "
+            f"{med:.3g} collisions per grain left after the first epoch ({100 * frac:.0f} % "
+            f"of draws below {threshold:g}); a2 is frozen by then and cannot date the "
+            "impact: the impact time comes from T and the priors (what remains is a lower "
+            "bound, the age at the first epoch exceeding the latest datable age, and with "
+            "positions the kinematic age r/v - t_e)"]
+    return info, []
 
 
 __all__ = [
@@ -356,6 +379,7 @@ __all__ = [
     "cloud_verdict",
     "expansion_from_table",
     "expansion_time_from",
+    "fit_model",
     "fit_report",
     "latest_datable_age",
     "reduced_expansion_time",

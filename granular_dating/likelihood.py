@@ -478,8 +478,15 @@ class LogPosterior:
         ti = np.asarray(par["impact_time"], dtype=float)
         tau = (times[None, :] - ti[:, None]) / np.asarray(par["tau_c0"], dtype=float)[:, None]
         tau = np.clip(tau, 0.0, self.t_max)
-        u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
-                              self.model_options)
+        if "expansion_time" in self.model_options:  # an expanding cloud (t_e in time_unit)
+            from .kinetics.expansion import forward_expanding
+
+            s_e = self.model_options["expansion_time"] / np.asarray(par["tau_c0"], dtype=float)
+            u, a2 = forward_expanding(tau, np.asarray(par["delta"], dtype=float), s_e,
+                                      self.model, self.model_options)
+        else:
+            u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
+                                  self.model_options)
         if "initial_temperature" in par:
             temp = u * np.asarray(par["initial_temperature"], dtype=float)[:, None]
         else:

@@ -494,7 +494,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     model_options = {**dict(info.get("options") or {}), **dict(model_options or {})}
     from .kinetics import check_model_options
 
-    check_model_options(name, model_options)
+    check_model_options(name, {k: v for k, v in model_options.items() if k != "expansion_time"})
     dlo, dhi = model_delta_range(name, model_options)
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
@@ -694,6 +694,10 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                               else number_density_err)
         scene = scene or sc.name
         expansion_time = getattr(sc, "expansion_time", None)
+    if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
+        from .freezeout import fit_model
+
+        model, model_options = fit_model(model, model_options, expansion_time, obs)
     if isinstance(sampler, dict) or sampler is None:
         sampler = SamplerSettings.from_dict(sampler)
     if progress is not None:
@@ -704,7 +708,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 settings=sampler, checkpoint=checkpoint, resume=resume,
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
-    if expansion_time is not None:  # the model is for a fixed volume: say what that means
+    if expansion_time is not None:  # collisions per grain and freeze-out, and what they mean
         from .freezeout import fit_report
 
         run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)

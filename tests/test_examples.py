@@ -67,6 +67,7 @@ def test_examples_are_about_100_lines_and_documented(name):
     assert text.startswith('"""') and "Scene -> data -> fit -> plots" in text
 
 
+@pytest.mark.slow  # its fit runs the expanding model (one banded ODE per step): ~30 CPU-s
 def test_example_4_dart_ejecta(tmp_path):
     out = run_example("04_dart_ejecta.py", tmp_path)
     assert (tmp_path / "freeze_out.png").is_file()

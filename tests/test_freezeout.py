@@ -128,11 +128,11 @@ impact_time = {{ dist = "uniform", low = "-5 d", high = "0 d" }}
 tau_c0 = {{ dist = "loguniform", low = "0.01 d", high = "1 d" }}
 initial_temperature = {{ dist = "loguniform", low = "0.5 m2 / s2", high = "50 m2 / s2" }}
 [model]
-name = "linear"
+name = "{model}"
 """
 
 
-def _scene(tmp_path, expansion: str):
+def _scene(tmp_path, expansion: str, model: str = "auto"):
     obs, _, _ = small_delta_case()
     lines = ["time,a2,a2_err,temperature,temperature_err"]
     for row in zip(obs.time, obs.a2, obs.a2_err, obs.temperature, obs.temperature_err,
@@ -140,7 +140,7 @@ def _scene(tmp_path, expansion: str):
         lines.append(",".join(f"{x:.17g}" for x in row))
     (tmp_path / "obs.csv").write_text("\n".join(lines) + "\n")
     path = tmp_path / "scene.toml"
-    path.write_text(SCENE.format(expansion=expansion))
+    path.write_text(SCENE.format(expansion=expansion, model=model))
     return path
 
 
@@ -148,21 +148,24 @@ def _warnings(summary: dict) -> list[str]:
     return list(summary.get("warnings", [])) + list(summary["model_info"].get("warnings", []))
 
 
+QUICK_FIT = dict(FAST, nwalkers=12, max_steps=60, check_every=30, n_prior_draws=60,
+                 n_starts=2, evidence_draws=200)
+
+
 @pytest.mark.parametrize("expansion, frozen", [
     ('expansion = { radius = "60 m", speed = "1 m / s" }', True),  # t_e = 60 s << tau_c(0)
-    ('expansion_time = "1e4 d"', False),
+    pytest.param('expansion_time = "1e4 d"', False, marks=pytest.mark.slow),
 ])
-def test_fit_of_an_expanding_scene_warns(tmp_path, expansion, frozen):
+def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen):
     from granular_dating.sampling import fit
 
-    res = fit(_scene(tmp_path, expansion), seed=2,
-              sampler=dict(FAST, nwalkers=12, max_steps=60, check_every=30,
-                           n_prior_draws=60, n_starts=2, evidence_draws=200))
+    res = fit(_scene(tmp_path, expansion), seed=2, sampler=QUICK_FIT)
     summary = res.summary()
+    assert summary["model"] == "boltzmann"  # "auto" with an expansion: the dating model
     msgs = [m for m in _warnings(summary) if "expands" in m]
-    assert len(msgs) == 1
-    assert ("cannot date the impact" in msgs[0]) is frozen
-    assert "fixed volume" in msgs[0]
+    assert len(msgs) == int(frozen)
+    if frozen:
+        assert "cannot date the impact" in msgs[0]
     info = summary["model_info"]["expansion"]
     left = info["collisions_left_after_first_epoch"]
     assert (left["median"] < 1.0) is frozen and left["q05"] <= left["median"] <= left["q95"]
@@ -170,6 +173,14 @@ def test_fit_of_an_expanding_scene_warns(tmp_path, expansion, frozen):
     assert info["expansion_time"] == {"value": 60.0 if frozen else 1e4 * 86400, "unit": "s"}
     assert info["freeze_out_time"]["unit"] == "d" and info["freeze_out_time"]["q05"] >= 0
     assert json.loads(json.dumps(info)) == info  # goes into summary.json as it is
+
+
+def test_fit_of_an_expanding_scene_refuses_a_fixed_volume_model(tmp_path):
+    from granular_dating.sampling import fit
+
+    with pytest.raises(InputError, match="cannot fit an expanding cloud"):
+        fit(_scene(tmp_path, 'expansion_time = "2 h"', model="linear"), seed=2,
+            sampler=QUICK_FIT)
 
 
 def test_fit_without_expansion_has_no_expansion_warning(tmp_path):
@@ -264,3 +275,76 @@ def test_beyond_the_count_model_the_elastic_bounds_are_used():
     assert c.collisions_per_grain == pytest.approx(10.0)
     assert c.freeze_out_time.to_value(u.s) == pytest.approx(
         elastic_freeze_out(30.0) * b.tau_c0.to_value(u.s))
+
+
+def _expanding_case(t_e_days: float = 30.0):
+    """delta = 0.1, tau_c(0) = 1 d, t_e = 30 d: an expanding cloud observed while it still
+    collides (about 9 collisions per grain left after the first epoch)."""
+    from granular_dating.observations import Observations
+    from granular_dating.priors import LogUniform, PriorSet, Uniform
+    from granular_dating.scenefile import SceneConfig
+
+    truth = {"impact_time": -0.5, "delta": 0.1, "tau_c0": 1.0, "initial_temperature": 4.0}
+    t = np.linspace(0.0, 20.0, 21)
+    s = (t - truth["impact_time"]) / truth["tau_c0"]
+    ev = evolve(s, truth["delta"], model="boltzmann", expansion_time=t_e_days / truth["tau_c0"])
+    rng = np.random.default_rng(1)
+    a2_err = np.full(t.size, 5e-4)
+    temp = ev.u * truth["initial_temperature"]
+    obs = Observations(time=t, a2=ev.a2 + a2_err * rng.standard_normal(t.size), a2_err=a2_err,
+                       temperature=temp * (1 + 0.01 * rng.standard_normal(t.size)),
+                       temperature_err=0.01 * temp, time_unit="d",
+                       temperature_unit="m2 / s2")
+    priors = PriorSet({
+        "impact_time": Uniform(-5.0, 0.0, unit="d", name="impact_time"),
+        "delta": LogUniform(1e-3, 0.3, unit="", name="delta"),
+        "tau_c0": LogUniform(0.1, 10.0, unit="d", name="tau_c0"),
+        "initial_temperature": LogUniform(0.5, 50.0, unit="m2 / s2",
+                                          name="initial_temperature"),
+    })
+    from pathlib import Path
+
+    scene = SceneConfig(name="expanding", path=Path("expanding.toml"), material=None,
+                        number_density=None, number_density_err=None, observations=obs,
+                        priors=priors, expansion_time=t_e_days * u.d)
+    return scene, truth
+
+
+def test_likelihood_forward_model_with_expansion_is_evolve():
+    """The likelihood's batched expanding model (one banded ODE for all walkers) against
+    evolve(expansion_time=) walker by walker."""
+    from granular_dating.sampling import build_logpost
+
+    scene, _ = _expanding_case()
+    model, opts = fo.fit_model("auto", {}, scene.expansion_time, scene.observations)
+    logpost, *_ = build_logpost(scene.observations, scene.priors, model=model,
+                                model_options=opts)
+    par = {"impact_time": np.array([-0.5, -2.0, -0.1]), "delta": np.array([0.1, 0.03, 0.25]),
+           "tau_c0": np.array([1.0, 0.3, 4.0]), "initial_temperature": np.array([4.0] * 3)}
+    a2, temp = logpost.predict(par)
+    for w in range(3):
+        s = (scene.observations.time - par["impact_time"][w]) / par["tau_c0"][w]
+        ev = evolve(s, par["delta"][w], model="boltzmann",
+                    expansion_time=30.0 / par["tau_c0"][w])
+        np.testing.assert_allclose(a2[w], ev.a2, rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(temp[w], 4.0 * ev.u, rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_fit_recovers_an_expanding_cloud():
+    """Injected expanding cloud (docs/dating.md, Expanding clouds): the truth inside the 90 %
+    intervals of impact time, delta and tau_c0, and no frozen warning."""
+    from granular_dating.sampling import fit
+
+    scene, truth = _expanding_case()
+    res = fit(scene, seed=3, sampler=dict(FAST, max_steps=400, check_every=100,
+                                           n_prior_draws=200, n_starts=3, n_tau=5.0,
+                                           tau_rtol=0.5, rhat_max=1.2, ess_min=50.0))
+    summary = res.summary()
+    assert summary["model"] == "boltzmann"
+    for name in ("impact_time", "delta", "tau_c0"):
+        p = summary["parameters"][name]
+        assert p["q05"] <= truth[name] <= p["q95"], (name, p)
+    assert not [m for m in _warnings(summary) if "expands" in m]
+    assert summary["model_info"]["expansion"]["collisions_left_after_first_epoch"][
+        "median"] > 1

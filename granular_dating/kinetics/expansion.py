@@ -26,8 +26,10 @@ restitution, closed form E15).  The others refuse ``expansion_time`` with an
 Speed: one expanding ``closure3`` curve takes 10-25 ms (41 times up to 1e6 ``tau_c(0)``);
 :func:`solve_batch` solves many clouds, each with its own ``delta``, ``s_e`` and times, in one
 banded ODE run (measured on the shared 2-core machine: 0.27 s for 32 rows, against 1.1 s for
-32 single solves at the same accuracy).  That is the shape a likelihood needs, but no fit
-uses it yet: a table over ``(delta, s_e)`` for the sampler does not exist.
+32 single solves at the same accuracy); :func:`forward_expanding` is the likelihood's forward
+model for a fit with a fixed ``t_e`` (each walker has its own ``s_e = t_e/tau_c0``).  A
+table over ``(delta, s_e)``, which would make such fits as fast as fixed-volume ones, does
+not exist yet.
 
 For a fixed volume, :func:`fixed_volume_collisions` integrates (E11) with ``D = 1`` over a
 dense solution of any model (composite Simpson in ``ln(1 + s)``).
@@ -308,6 +310,51 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, s_e: np.ndarray, *, rtol: floa
             "collisions": y[:, 3]}
 
 
+#: Models a fit of an expanding cloud can use (:func:`forward_expanding`).
+FIT_MODELS: tuple[str, ...] = ("closure3", "boltzmann")
+
+
+def forward_expanding(tau: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model: str,
+                      options: dict[str, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)`` of many expanding clouds at once, the likelihood's forward model.
+
+    Parameters
+    ----------
+    tau : ndarray, shape (W, N)
+        Times since the impact in units of each row's ``tau_c(0)``, >= 0.
+    delta, s_e : ndarray, shape (W,)
+        Dissipation parameters and expansion times (units of ``tau_c(0)``).
+    model : str
+        One of :data:`FIT_MODELS` (``"boltzmann"``: its correction on the ``closure3``
+        base, ramped in collisions).
+    options : dict, optional
+        ``rtol``, ``restitution`` (``closure3``); other keys are ignored.
+
+    Raises
+    ------
+    InputError
+        Another model, or an ODE failure (the likelihood then refuses the rows one by one).
+    """
+    from .boltzmann import apply, correction
+
+    if model not in FIT_MODELS:
+        raise InputError(f"a fit of an expanding cloud needs model in {FIT_MODELS}, got "
+                         f"{model!r}")
+    opts = {k: v for k, v in (options or {}).items() if k in ("rtol", "restitution")}
+    try:
+        if model == "boltzmann":
+            corr = correction()
+            out = solve_batch(tau, delta, s_e, restitution=corr.restitution,
+                              **{k: v for k, v in opts.items() if k == "rtol"})
+            a2 = apply(out["collisions"], out["u"], out["a2"],
+                       np.asarray(delta, dtype=float)[:, None], corr)
+            return out["u"], a2
+        out = solve_batch(tau, delta, s_e, **opts)
+    except RuntimeError as exc:
+        raise InputError(f"expanding forward model failed: {exc}") from None
+    return out["u"], out["a2"]
+
+
 def solve_haff(t: np.ndarray, epsilon: float, s_e: float | None) -> dict[str, np.ndarray]:
     """Haff's law in an expanding cloud, closed form (E15); ``s_e=None``: fixed volume."""
     from .haff import a2_van_noije_ernst, inverse_haff_time
@@ -438,6 +485,8 @@ def is_frozen(t1: Any, s_e: float | None, threshold: float = FROZEN_COLLISIONS,
 
 __all__ = [
     "EXPANDING_MODELS",
+    "FIT_MODELS",
+    "forward_expanding",
     "FROZEN_COLLISIONS",
     "RHO_COEFFICIENTS",
     "check_expansion_time",
