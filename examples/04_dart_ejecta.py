@@ -8,7 +8,7 @@ Scene -> data -> fit -> plots:
    (1 cm - 20 cm), 1.7e7 kg in 1 um - 20 cm at 3500 kg/m3 (Kim & Jewitt, ApJL (2023),
    arXiv:2309.15116).  Assumed here: speeds 20 - 500 m/s filling the cone uniformly, a local
    (peculiar) velocity dispersion of 10 m/s, the flow ballistic from t0 = 10 s after the
-   impact (then t_e = t0, docs/theory.md eq. E1).  The size distribution enters through
+   impact (then t_e = t0, docs/theory.md eq. (E1)).  The size distribution enters through
    tau_c(0): the collision rate of the 2-mm grains, which carry the cross-section, with all
    the others; the package's identical grains get the number density with that rate;
 2. the data: temperatures and a2 of the frozen cloud from 3 min to 1 h after the impact;

@@ -1,6 +1,6 @@
 """Expanding clouds in physical units: expansion time, collisions per grain, freeze-out, and
 whether a cloud can be dated at all (``docs/theory.md``, *Expanding clouds and collisional
-freeze-out*, eqs. E1-E15).
+freeze-out*, eqs. (E1)-(E15)).
 
 A cloud thrown out by an impact expands homologously with expansion time ``t_e`` (for a
 cloud of radius ``R`` whose edge moves at ``v``, ``t_e = R/v``).  Its grains collide a finite
@@ -24,8 +24,11 @@ from typing import Any
 
 import numpy as np
 from astropy import units as u
+from scipy.optimize import brentq
 
+from .kinetics import evolve
 from .kinetics.expansion import (
+    FIT_MODELS,
     FROZEN_COLLISIONS,
     collision_factor,
     collisions_left,
@@ -223,8 +226,6 @@ def latest_datable_age(cloud: Any, threshold: float = FROZEN_COLLISIONS) -> u.Qu
     """The age after which fewer than ``threshold`` collisions per grain are left (s): a
     first epoch later than this cannot date the impact from ``a2``.  ``inf`` for a fixed
     volume, 0 if the cloud never has that many."""
-    from scipy.optimize import brentq
-
     s_e = reduced_expansion_time(cloud)
     if s_e is None:
         return math.inf * u.s
@@ -244,10 +245,6 @@ def latest_datable_age(cloud: Any, threshold: float = FROZEN_COLLISIONS) -> u.Qu
 def cloud_freeze_out(cloud: Any) -> u.Quantity:
     """Time after the impact when the collision rate falls below ``H`` (s); ``inf`` for a
     fixed volume, 0 for a cloud born frozen (E13 with the model's cooling)."""
-    from scipy.optimize import brentq
-
-    from .kinetics import evolve
-
     s_e = reduced_expansion_time(cloud)
     if s_e is None:
         return math.inf * u.s
@@ -294,8 +291,6 @@ def fit_model(model: str, model_options: dict[str, Any] | None, expansion_time: 
     InputError
         A model that cannot describe an expanding cloud in a fit.
     """
-    from .kinetics.expansion import FIT_MODELS
-
     name = "boltzmann" if model == "auto" else model
     if name not in FIT_MODELS:
         raise InputError(f"model {model!r} cannot fit an expanding cloud ([cloud] expansion); "
@@ -329,13 +324,10 @@ def fit_report(run: Any, obs: Any, expansion_time: u.Quantity,
         5-95 % quantiles) and a warning when the cloud is frozen at the first epoch
         (posterior median below ``threshold``), else none.
     """
-    from .results import quantities
-
     space = run.logpost.space
     data = run.logpost.data
     theta = np.concatenate([np.asarray(ch).reshape(-1, np.shape(ch)[-1]) for ch in run.chains])
-    q = quantities(space, theta, last_epoch=float(data.time[-1]), time_unit=obs.time_unit,
-                   temperature_unit=obs.temperature_unit, number_density=None)
+    q = space.to_physical(theta)  # impact_time and tau_c0 in the observations' time unit
     t_e = float(expansion_time.to_value(u.Unit(obs.time_unit)))
     tau = np.asarray(q["tau_c0"], dtype=float).ravel()
     s1 = np.maximum(float(np.min(data.time)) - np.asarray(q["impact_time"], dtype=float).ravel(),

@@ -16,7 +16,7 @@
 * ``posterior_predictive``: replicated ``a2`` and ``temperature`` (model plus noise) for up to
   ``MAX_PREDICTIVE`` posterior draws (a subset of the ``draw`` coordinate when there are more).
 
-``summary.json`` follows design.md: ``{"scene", "model", "parameters": {NAME: {"unit",
+``summary.json`` follows docs/formats.md: ``{"scene", "model", "parameters": {NAME: {"unit",
 "median", "q05", "q95", "r_hat", "ess_bulk", "prior_dominated", "width_ratio"}}, "modes",
 ...}``.
 """
@@ -29,15 +29,20 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import derived
-from .checkpoint import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from .diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from .parameters import LABELS, LOG_SCALED
 from .validation import InputError
 
-log = logging.getLogger("granular_dating.results")
+if TYPE_CHECKING:
+    from .fitrun import FitRun
+    from .observations import Observations
+
+log = logging.getLogger(__name__)
 
 #: At most this many posterior draws get a posterior-predictive replicate.
 MAX_PREDICTIVE: int = 4000
@@ -46,27 +51,14 @@ MAX_PREDICTIVE: int = 4000
 #: interval (in log for positive quantities) is reported as prior-dominated.
 PRIOR_DOMINATED_RATIO: float = 0.5
 
-#: Quantities of summary.json, in order (design.md), then the extras.
+#: Quantities of summary.json, in order (docs/formats.md), then the extras.
 SUMMARY_PARAMETERS: tuple[str, ...] = (
     "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
     "age", "tau_0", "number_density",
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
-_POSITIVE = frozenset({"delta", "tau_c0", "initial_temperature", "A_alpha25",
-                       "grain_diameter", "tau_0", "number_density"})
-
-LABELS: dict[str, str] = {
-    "impact_time": "impact time",
-    "delta": "dissipation parameter delta",
-    "tau_c0": "initial collision time tau_c(0)",
-    "initial_temperature": "initial temperature T0 (per unit mass)",
-    "A_alpha25": "A alpha^(2/5)",
-    "grain_diameter": "grain diameter",
-    "age": "age at the last epoch",
-    "tau_0": "slow time tau_0",
-    "number_density": "number density",
-}
+_POSITIVE = LOG_SCALED
 
 
 # --------------------------------------------------------------------------------------
@@ -306,7 +298,8 @@ def _clean(x: Any) -> Any:
     return x
 
 
-def build_result(run: Any, priors: dict[str, Any], obs: Any, *, number_density: float | None,
+def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
+                 number_density: float | None,
                  scene: str = "") -> Result:
     """Assemble the :class:`Result` of a :class:`granular_dating.sampling.FitRun`."""
     import arviz_base

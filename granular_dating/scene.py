@@ -4,7 +4,7 @@ A :class:`Cloud` of identical viscoelastic spheres (material, grain radius ``R``
 density ``n``, initial granular temperature per unit mass ``T0``) maps to
 
 * ``alpha = (3/2)^(3/2) Y sqrt(R/2) / ((m/2)(1 - nu^2))`` (identical grains, [BP01]),
-* ``A alpha^(2/5)`` in (s/m)^(1/5) and ``delta = A alpha^(2/5) T0^(1/10)`` (physics.md),
+* ``A alpha^(2/5)`` in (s/m)^(1/5) and ``delta = A alpha^(2/5) T0^(1/10)`` (docs/theory.md),
 * ``sigma = 2R``, packing fraction ``eta = pi n sigma^3 / 6``, Carnahan-Starling
   ``g2 = (2 - eta)/(2 (1 - eta)^3)``,
 * ``tau_c(0) = 1/(4 sqrt(pi) g2 sigma^2 n sqrt(T0))``, ``tau_0 = 5 tau_c(0)/(16 q0 delta)``,
@@ -43,13 +43,13 @@ from typing import Any
 
 import numpy as np
 
-from .constants import q0
 from .materials import Material, as_quantity
 from .materials import get as get_material
 from .textfile import read_toml
+from .timescales import tau_0
 from .validation import InputError, check_array, check_choice
 
-logger = logging.getLogger("granular_dating.scene")
+logger = logging.getLogger(__name__)
 
 #: Packing fraction at which hard spheres freeze: a denser "cloud" is not a gas.
 ETA_MAX: float = 0.49
@@ -249,7 +249,7 @@ class Cloud:
         self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any,
         expansion_time: Any = None,
     ) -> None:
-        from .freezeout import as_expansion_time
+        from .freezeout import as_expansion_time  # deferred: astropy + scipy, 1.6 s
 
         object.__setattr__(self, "expansion_time", as_expansion_time(expansion_time))
         mat = get_material(material)
@@ -324,7 +324,7 @@ class Cloud:
     @property
     def tau_0(self):
         """Slow time ``tau_0 = 5 tau_c(0) / (16 q0 delta)`` (s)."""
-        return 5 * self.tau_c0 / (16 * q0 * self.delta)
+        return tau_0(self.tau_c0, self.delta)
 
     @property
     def mean_free_path(self):
@@ -338,18 +338,18 @@ class Cloud:
         """1-D velocity dispersion ``sqrt(T0)`` (m/s)."""
         return np.sqrt(self.initial_temperature).to("m / s")
 
-    # -- expansion (granular_dating.freezeout; docs/theory.md eqs. E1-E15) --------------
+    # -- expansion (granular_dating.freezeout; docs/theory.md eqs. (E1)-(E15)) --------------
     @property
     def collisions_per_grain(self) -> float:
         """Collisions per grain still to come after the impact (``inf``: fixed volume)."""
-        from .freezeout import cloud_collisions
+        from .freezeout import cloud_collisions  # deferred: astropy + scipy, 1.6 s
 
         return cloud_collisions(self)
 
     @property
     def freeze_out_time(self):
         """Time after the impact when the collision rate falls below ``H`` (s)."""
-        from .freezeout import cloud_freeze_out
+        from .freezeout import cloud_freeze_out  # deferred: astropy + scipy, 1.6 s
 
         return cloud_freeze_out(self)
 
@@ -429,13 +429,12 @@ class Cloud:
         """
         from astropy import units as u
 
+        from .freezeout import reduced_expansion_time  # deferred: astropy + scipy, 1.6 s
         from .kinetics import evolve
 
         t = as_quantity("times_since_impact", times_since_impact, "s", positive=False)
         self.check_model(model)
         tau = (t / self.tau_c0).to_value(u.one)
-        from .freezeout import reduced_expansion_time
-
         ev = evolve(tau, self.delta, model=model,
                     expansion_time=reduced_expansion_time(self), **options)
         temperature = ev.u * self.initial_temperature
@@ -445,7 +444,7 @@ class Cloud:
 
     def summary(self) -> dict[str, Any]:
         """The derived parameters as a dict of Quantities/floats (for docs and logs)."""
-        from .freezeout import cloud_summary
+        from .freezeout import cloud_summary  # deferred: astropy + scipy, 1.6 s
 
         return {
             "material": self.material.name,
@@ -536,7 +535,7 @@ def cloud_from_table(scene: dict[str, Any]) -> Cloud:
         temp = as_quantity("initial_temperature", cloud["initial_temperature"], "m2 / s2")
     else:
         temp = as_quantity("velocity_dispersion", cloud["velocity_dispersion"], "m / s")
-    from .freezeout import expansion_from_table
+    from .freezeout import expansion_from_table  # deferred: astropy + scipy, 1.6 s
 
     return Cloud(
         material_from_table(scene["material"]),
@@ -552,7 +551,7 @@ MAX_TOML_BYTES: int = 1 << 20
 
 
 def load_scene(path: str | Path) -> dict[str, Any]:
-    """Parse a scene TOML file (design.md format) into a dict.
+    """Parse a scene TOML file (docs/formats.md, "Scene file (TOML)") into a dict.
 
     The file must be UTF-8 (a byte-order mark is accepted) and at most
     :data:`MAX_TOML_BYTES` long.

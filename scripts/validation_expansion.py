@@ -3,7 +3,7 @@
 Simulates (:func:`granular_dating.dsmc.simulate` with ``expansion_time=``, exact contact law)
 homologously expanding clouds at several ``delta`` and expansion times ``s_e = t_e/tau_c(0)``,
 plus the constant-eps and elastic references, and compares them with the expanding models
-(``granular_dating.kinetics.expansion``; ``docs/theory.md`` eqs. E1-E15).
+(``granular_dating.kinetics.expansion``; ``docs/theory.md`` eqs. (E1)-(E15)).
 
 Everything goes to ``--out DIR`` (default ``out/validation_expansion``): ``runs.npz``,
 ``summary.json``, ``section.md`` and the figure.  With ``--docs`` the section also replaces
@@ -140,7 +140,7 @@ def section(rows: list[dict], col: dict, n: int, runs_n: int, fig_name: str) -> 
          "expansion (`dsmc.simulate(..., expansion_time=s_e)`: pair rates times "
          "`(s_e/(t + s_e))^3`, drag on the peculiar velocities, exact through the collisional "
          "clock, module docstring of `granular_dating/dsmc.py`) against the expanding models "
-         "of `granular_dating.kinetics.expansion` (`docs/theory.md`, eqs. E1-E15). "
+         "of `granular_dating.kinetics.expansion` (`docs/theory.md`, eqs. (E1)-(E15)). "
          f"Exact contact law; {runs_n} independent runs of {n} particles per case; "
          f"{TIMES.size} records from {TIMES[0]:g} to {TIMES[-1]:g} tau_c(0) (long after "
          "freeze-out). `z` as in the fixed-volume table above (u error with a floor of "

@@ -1,5 +1,5 @@
 """DSMC of an expanding cloud (granular_dating.dsmc, expansion_time=) against exact limits and
-the expanding closures (docs/theory.md, eqs. E1-E15)."""
+the expanding closures (docs/theory.md, eqs. (E1)-(E15))."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Expanding clouds (docs/theory.md, eqs. E1-E15): forward models and collision counts."""
+"""Expanding clouds (docs/theory.md, eqs. (E1)-(E15)): forward models and collision counts."""
 
 from __future__ import annotations
 

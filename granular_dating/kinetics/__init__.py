@@ -23,6 +23,8 @@ T_MAX: float = 1e15
 #: validated on a narrower range, see ``docs/validation.md``).
 DELTA_MIN: float = 1e-12
 DELTA_MAX: float = 0.5
+#: Models a ``"table"`` can be built from (``kinetics.table.BASES``).
+TABLE_BASES: tuple[str, ...] = ("sonine2", "closure", "closure3", "boltzmann", "linear")
 
 
 @dataclass(frozen=True)
@@ -75,13 +77,13 @@ MODELS: dict[str, ModelSpec] = {
         ModelSpec(
             "linear",
             "granular_dating.kinetics.linear:solve",
-            "closed-form theory linear in delta (corrected seed eq. a21gensolLi)",
+            "closed-form theory linear in delta ([BP01] eq. (30), corrected)",
             batched=True,
         ),
         ModelSpec(
             "sonine2",
             "granular_dating.kinetics.sonine2:solve",
-            "the seed's second-order Sonine theory, coefficients corrected (physics.md)",
+            "the second-order Sonine theory of [BP01], coefficients corrected",
             options=("rtol",),
             # beyond 0.3 the truncated theory leaves the regime of a distribution
             # (a2 reaches 1.08 at delta = 0.5); [BP01] studies delta <= 0.2
@@ -144,7 +146,7 @@ class Evolution:
     expansion_time : float or None
         Expansion time of the cloud in units of ``tau_c(0)``; ``None`` for a fixed volume.
     collisions : ndarray
-        Cumulative collisions per grain up to ``t`` (``docs/theory.md`` eq. E11; computed on
+        Cumulative collisions per grain up to ``t`` (``docs/theory.md`` eq. (E11); computed on
         first access for a fixed volume, see :mod:`granular_dating.kinetics.expansion`).
     """
 
@@ -161,9 +163,7 @@ class Evolution:
     def collisions(self) -> np.ndarray:
         """Cumulative collisions per grain at each ``t`` (same shape as ``t``)."""
         if self._collisions is None:
-            from .expansion import fixed_volume_collisions
-
-            object.__setattr__(self, "_collisions", fixed_volume_collisions(self))
+            object.__setattr__(self, "_collisions", _expansion().fixed_volume_collisions(self))
         return self._collisions
 
 
@@ -174,6 +174,12 @@ def available_models() -> list[str]:
 
 def _module(spec: ModelSpec):
     return importlib.import_module(spec.target.split(":")[0])
+
+
+def _expansion():
+    """:mod:`granular_dating.kinetics.expansion`, loaded on first use like the model modules
+    (it builds on this module: ``evolve``, ``Evolution``, the checks)."""
+    return importlib.import_module(f"{__name__}.expansion")
 
 
 def get_solver(model: str):
@@ -221,16 +227,14 @@ def evolve_batch(
 
 def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     """The :class:`ModelSpec` of ``model``; raise :class:`InputError` for an unknown model, an
-    option it does not take, or a ``"table"`` base that is not one of ``table.BASES``."""
+    option it does not take, or a ``"table"`` base that is not one of :data:`TABLE_BASES`."""
     spec = MODELS[check_choice("model", model, tuple(MODELS))]
     unknown = sorted(set(options) - set(spec.options))
     if unknown:
         allowed = ", ".join(spec.options) or "none"
         raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
     if model == "table" and options.get("base") is not None:
-        from .table import BASES
-
-        check_choice("base", options["base"], BASES)
+        check_choice("base", options["base"], TABLE_BASES)
     return spec
 
 
@@ -283,9 +287,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
         A ``ValueError`` naming the bad parameter and its valid range.
     """
     if expansion_time is not None:
-        from .expansion import evolve_expanding
-
-        return evolve_expanding(t, delta, model, expansion_time, **options)
+        return _expansion().evolve_expanding(t, delta, model, expansion_time, **options)
     spec, delta_f, t_arr = check_inputs(t, delta, model, options)
     if spec.batched:  # vectorised models take the times in any order, repeats included
         u, a2 = _module(spec).solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), **options)
@@ -308,6 +310,7 @@ __all__ = [
     "MODELS",
     "ModelSpec",
     "T_MAX",
+    "TABLE_BASES",
     "DELTA_MIN",
     "DELTA_MAX",
     "get_solver",

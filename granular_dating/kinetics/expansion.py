@@ -2,7 +2,7 @@
 
 A cloud thrown out by an impact expands homologously: bulk velocity ``H(t) r`` with
 ``H = 1/(t + t_e)``, density ``n/n0 = D(t) = (t_e/(t + t_e))^3`` (``docs/theory.md``, section
-*Expanding clouds and collisional freeze-out*, eqs. E1-E15).  In units of ``tau_c(0)``
+*Expanding clouds and collisional freeze-out*, eqs. (E1)-(E15)).  In units of ``tau_c(0)``
 (``s = t/tau_c(0)``, ``s_e = t_e/tau_c(0)``):
 
 * the drag on the peculiar velocities cools the gas, ``d ln u/ds = -2/(s + s_e)``, and does
@@ -39,16 +39,18 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.integrate import cumulative_simpson, solve_ivp
 
 from ..constants import r0
 from ..validation import InputError, check_scalar
-
-if TYPE_CHECKING:  # pragma: no cover
-    from . import Evolution
+from . import T_MAX, Evolution, check_inputs, check_model_options, evolve
+from .boltzmann import apply, correction
+from .closure import check_options, moment_table
+from .closure3 import nu
+from .haff import a2_van_noije_ernst, inverse_haff_time
 
 logger = logging.getLogger("granular_dating.kinetics.expansion")
 
@@ -135,8 +137,6 @@ def _collisional_rates(model: str, delta: float, restitution: Any):
     ``closure3.solve_full``), which ``tests/test_expansion.py`` checks by the limit
     ``s_e -> infinity``.
     """
-    from .closure import check_options, moment_table
-
     dp0, _ = check_options(delta, 1e-8, restitution)
     if model == "closure":
         table = moment_table(restitution, (2, 4))
@@ -152,8 +152,6 @@ def _collisional_rates(model: str, delta: float, restitution: Any):
         n_a = 1
         cheb = table.cheb
     else:
-        from .closure3 import nu
-
         table = moment_table(restitution, (2, 4, 6))
         n04, n24, n34 = (float(nu(k, 4)) for k in (0, 2, 3))
         n06, n26, n36 = (float(nu(k, 6)) for k in (0, 2, 3))
@@ -199,8 +197,6 @@ def solve_closure(
     dict
         ``u``, ``a2``, ``a3`` (zeros for ``"closure"``), ``collisions`` (per grain).
     """
-    from .closure import check_options
-
     t = np.asarray(t, dtype=float)
     _, rtol = check_options(delta, rtol, restitution)
     n_a, rates, a_scale = _collisional_rates(model, delta, restitution)
@@ -255,9 +251,6 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, s_e: np.ndarray, *, rtol: floa
     dict
         ``u``, ``a2``, ``a3``, ``collisions``, each of shape ``(W, N)``.
     """
-    from .closure import moment_table
-    from .closure3 import nu
-
     t = np.atleast_2d(np.asarray(t, dtype=float))
     delta = np.asarray(delta, dtype=float).reshape(-1)
     s_e = np.asarray(s_e, dtype=float).reshape(-1)
@@ -335,8 +328,6 @@ def forward_expanding(tau: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model
     InputError
         Another model, or an ODE failure (the likelihood then refuses the rows one by one).
     """
-    from .boltzmann import apply, correction
-
     if model not in FIT_MODELS:
         raise InputError(f"a fit of an expanding cloud needs model in {FIT_MODELS}, got "
                          f"{model!r}")
@@ -357,8 +348,6 @@ def forward_expanding(tau: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model
 
 def solve_haff(t: np.ndarray, epsilon: float, s_e: float | None) -> dict[str, np.ndarray]:
     """Haff's law in an expanding cloud, closed form (E15); ``s_e=None``: fixed volume."""
-    from .haff import a2_van_noije_ernst, inverse_haff_time
-
     t = np.asarray(t, dtype=float)
     gamma = inverse_haff_time(epsilon)
     a2 = a2_van_noije_ernst(epsilon)
@@ -380,9 +369,6 @@ def evolve_expanding(t: Any, delta: float | None, model: str, expansion_time: An
                      **options: Any) -> Evolution:
     """:func:`granular_dating.kinetics.evolve` for an expanding cloud (``expansion_time``
     in units of ``tau_c(0)``); see the module docstring."""
-    from . import Evolution, check_inputs, check_model_options
-    from .boltzmann import apply, correction
-
     s_e = check_expansion_time(expansion_time)
     check_model_options(model, options)
     if model not in EXPANDING_MODELS:
@@ -428,8 +414,6 @@ def fixed_volume_collisions(evo: Evolution) -> np.ndarray:
         opts = dict(evo.options)
         base = evo.model
         if base == "boltzmann":
-            from .boltzmann import correction
-
             base, opts["restitution"] = correction().base, correction().restitution
         n_uniq = solve_closure(uniq, evo.delta, None, model=base, **opts)["collisions"]
         return n_uniq[inverse].reshape(t.shape)
@@ -438,8 +422,6 @@ def fixed_volume_collisions(evo: Evolution) -> np.ndarray:
 
 def quadrature_collisions(evo: Evolution) -> np.ndarray:
     """(E11) with ``D = 1`` by Simpson's rule over a dense solve of ``evo``'s model."""
-    from . import evolve
-
     t = np.asarray(evo.t, dtype=float)
     uniq, inverse = np.unique(t.ravel(), return_inverse=True)
     tau_req = np.log1p(uniq)
@@ -471,8 +453,6 @@ def collisions_left(t1: Any, s_e: float | None, delta: float | None = None,
     s_e = check_expansion_time(s_e)
     if delta is None and model != "haff":
         return float(elastic_collisions_left(t1, s_e))
-    from . import T_MAX, evolve
-
     evo = evolve(np.array([t1, T_MAX]), delta, model=model, expansion_time=s_e, **options)
     return float(max(evo.collisions[1] - evo.collisions[0], 0.0))
 
