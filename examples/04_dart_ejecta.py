@@ -38,7 +38,7 @@ import granular_dating as gd  # noqa: E402
 from granular_dating import freezeout  # noqa: E402
 from granular_dating.kinetics.expansion import elastic_collisions_left  # noqa: E402
 
-quick, out, figs = setup("04_dart_ejecta", __doc__)
+quick, out, num = setup("04_dart_ejecta", __doc__)
 
 # 1. the scene --------------------------------------------------------------------------
 EDGES, INDICES = (1e-6, 2e-3, 1e-2, 0.2), (2.7, 3.9, 4.2)  # m; Kim & Jewitt (2023)
@@ -77,21 +77,29 @@ cloud = cloud_at(T0_REF, SIGMA)  # warns: impact speeds far beyond the viscoelas
 tc = cloud.tau_c0.to_value(u.s)
 s_e = T0_REF / tc
 first = 180.0 - T0_REF  # first epoch: 3 min after the impact, in the cloud's clock
-print(f"grains {scale * integral(lambda a: 1.0):.3g}, cross-section {cross:.3g} m2, "
-      f"tau_c(0) = {tc:.3g} s at t0 = {T0_REF:g} s, t_e/tau_c(0) = {s_e:.3g}, "
-      f"delta = {cloud.delta:.3g} (beyond the models: elastic bounds)")
-print(f"collisions per grain still to come: {cloud.collisions_per_grain:.3g}; freeze-out "
-      f"{T0_REF + cloud.freeze_out_time.to_value(u.s):.3g} s after the impact; datable only "
-      f"from a first epoch before {T0_REF + freezeout.latest_datable_age(cloud).value:.3g} s")
-print(freezeout.verdict(s_e, first / tc).message)
+print(f"grains {scale * integral(lambda a: 1.0):.3g}, cross-section {num('cross', cross)} m2, "
+      f"tau_c(0) = {num('tau_c0', tc, '{:.2g}')} s at t0 = {T0_REF:g} s, t_e/tau_c(0) = "
+      f"{num('s_e', s_e)}, delta = {num('delta', cloud.delta)} (beyond the models)")
+print(f"collisions per grain still to come: {num('total', cloud.collisions_per_grain)}; "
+      f"freeze-out {num('freeze', T0_REF + cloud.freeze_out_time.to_value(u.s))} s after the "
+      f"impact; datable only from a first epoch before "
+      f"{num('latest', T0_REF + freezeout.latest_datable_age(cloud).value)} s")
+verdict = freezeout.verdict(s_e, first / tc)
+print(f"{num('left', verdict.collisions_left)} collisions per grain left after the first epoch "
+      f"(3 min): {verdict.message}")
+freeze, left = [], []
 for t0 in (3.0, 10.0, 30.0):  # the two least known inputs (same warnings as above)
     for sig in (3.0, 10.0, 30.0):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             c = cloud_at(t0, sig)
+        freeze.append(t0 + c.freeze_out_time.to_value(u.s))
+        left.append(freezeout.cloud_collisions(c, (180 - t0) * u.s))
         print(f"  t0 = {t0:4g} s, sigma = {sig:4g} m/s: {c.collisions_per_grain:9.3g} "
-              f"collisions, freeze-out at {t0 + c.freeze_out_time.to_value(u.s):6.3g} s, "
-              f"left after 3 min {freezeout.cloud_collisions(c, (180 - t0) * u.s):.2g}")
+              f"collisions, freeze-out at {freeze[-1]:6.3g} s, left after 3 min {left[-1]:.2g}")
+print(f"over these: freeze-out {num('freeze_min', min(freeze), '{:.2g}')} to "
+      f"{num('freeze_max', max(freeze), '{:.2g}')} s, at most "
+      f"{num('left_max', max(left), '{:.2g}')} collisions per grain left after 3 min")
 
 # 2. the data: frozen a2 (the cloud barely collided), T falling by the drag alone ---------
 t_obs = np.linspace(3.0, 60.0, 12)                            # min after the impact
@@ -116,9 +124,15 @@ impact_time = {{ dist = "uniform", low = "-3 min", high = "3 min" }}
 [model]
 name = "auto"
 """)
-result = gd.fit(out / "scene.toml", seed=5, sampler=sampler(quick, progress=False))
+# a fixed budget: the posterior of a frozen cloud's impact time is the prior's, and the
+# expanding model costs one ODE run per step (docs/dating.md)
+result = gd.fit(out / "scene.toml", seed=5,
+                sampler=sampler(quick, progress=False, **({} if quick else {"max_steps": 600})))
 summary = result.summary()
-for w in summary.get("warnings", summary["model_info"].get("warnings", [])):
+frozen = [w for w in summary.get("warnings", []) if "cannot date the impact" in w]
+print("the fit says the cloud cannot be dated:", num("fit_frozen", "yes" if frozen else "no",
+                                                      "{}"))
+for w in summary.get("warnings", []):
     print("warning:", w)
 
 # 4. the plot ---------------------------------------------------------------------------
@@ -132,5 +146,6 @@ ax.axvline(180.0, color="C2", ls=":", label="first epoch (3 min)")
 ax.set_xlabel("time after the impact (s)")
 ax.legend(fontsize=8)
 fig.tight_layout()
-fig.savefig(out / "freeze_out.png", dpi=110)
+fig.savefig(out / "freeze_out.png", dpi=100)
+num.save()
 print(f"wrote {out}")

@@ -30,10 +30,7 @@ PACKAGE = ROOT / "granular_dating"
 #: down (hoist the import to the top of the module, or name its cost on its line).
 PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/bench.py": 11,
-    "granular_dating/checkpoint.py": 3,
     "granular_dating/commands/bench.py": 1,
-    "granular_dating/commands/demo.py": 1,
-    "granular_dating/commands/fit.py": 1,
     "granular_dating/commands/forward.py": 2,
     "granular_dating/commands/plot.py": 2,
     "granular_dating/convergence.py": 1,
@@ -42,14 +39,9 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/kinetics/boltzmann.py": 3,
     "granular_dating/kinetics/table.py": 7,
     "granular_dating/likelihood.py": 7,
-    "granular_dating/materials.py": 5,
     "granular_dating/modes.py": 3,
     "granular_dating/plots.py": 6,
-    "granular_dating/results.py": 10,
     "granular_dating/sampling.py": 19,
-    "granular_dating/scene.py": 7,
-    "granular_dating/scenefile.py": 1,
-    "granular_dating/validation.py": 1,
 }
 
 #: A comment naming the cost of a deferred import, on the import's own line.

@@ -14,7 +14,8 @@ import pytest
 from granular_dating import freezeout as fo
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.expansion import elastic_freeze_out
-from granular_dating.scene import Cloud, cloud_from_table, load_scene, preset_cloud, scene_path
+from granular_dating.scene import Cloud, cloud_from_table, preset_cloud, scene_path
+from granular_dating.textfile import read_scene_table
 from granular_dating.validation import InputError
 
 from ._dating_cases import FAST, small_delta_case
@@ -88,7 +89,7 @@ def test_predict_uses_the_expansion():
 
 
 def test_scene_table_expansion_keys():
-    scene = load_scene(scene_path("asteroid_collision"))
+    scene = read_scene_table(scene_path("asteroid_collision"))
     scene["cloud"]["expansion"] = {"radius": "560 km", "speed": "0.3 m / s"}
     assert cloud_from_table(scene).expansion_time.to_value(u.s) == pytest.approx(560e3 / 0.3)
     scene["cloud"]["expansion_time"] = "3 d"
@@ -145,7 +146,9 @@ def _scene(tmp_path, expansion: str, model: str = "auto"):
 
 
 def _warnings(summary: dict) -> list[str]:
-    return list(summary.get("warnings", [])) + list(summary["model_info"].get("warnings", []))
+    """summary.json["warnings"], which gathers the model's (``model_info["warnings"]``)."""
+    assert set(summary["model_info"].get("warnings", [])) <= set(summary["warnings"])
+    return list(summary["warnings"])
 
 
 QUICK_FIT = dict(FAST, nwalkers=12, max_steps=60, check_every=30, n_prior_draws=60,
