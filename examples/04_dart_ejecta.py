@@ -124,10 +124,9 @@ impact_time = {{ dist = "uniform", low = "-3 min", high = "3 min" }}
 [model]
 name = "auto"
 """)
-# a fixed budget: the posterior of a frozen cloud's impact time is the prior's, and the
-# expanding model costs one ODE run per step (docs/dating.md)
-result = gd.fit(out / "scene.toml", seed=5,
-                sampler=sampler(quick, progress=False, **({} if quick else {"max_steps": 600})))
+# the quick sampler in both modes: the posterior of a frozen cloud's impact time is the
+# prior's, and the expanding model costs one ODE run per step (docs/dating.md)
+result = gd.fit(out / "scene.toml", seed=5, sampler=sampler(True, progress=False))
 summary = result.summary()
 frozen = [w for w in summary.get("warnings", []) if "cannot date the impact" in w]
 print("the fit says the cloud cannot be dated:", num("fit_frozen", "yes" if frozen else "no",

@@ -188,7 +188,8 @@ def test_the_prose_claims_of_example_4_hold_for_the_quoted_numbers():
     assert value("ex4_freeze") < 60 and value("ex4_latest") < value("ex4_freeze")
     assert value("ex4_left") < 1 and value("ex4_left_max") < 1
     assert 10 < value("ex4_freeze_min") < value("ex4_freeze_max") < 180
-    assert value("ex4_total") < value("ex4_s_e") / 3  # below the elastic total t_e/(3 tau_c0)
+    # delta is beyond the models: the count is the elastic total t_e/(3 tau_c0) (an upper bound)
+    assert value("ex4_total") == pytest.approx(value("ex4_s_e") / 3, rel=1e-9)
     assert value("ex4_fit_frozen") == "yes"
 
 
