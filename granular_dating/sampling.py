@@ -468,7 +468,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     model_options = {**dict(info.get("options") or {}), **dict(model_options or {})}
     from .kinetics import check_model_options
 
-    check_model_options(name, model_options)
+    check_model_options(name, {k: v for k, v in model_options.items() if k != "expansion_time"})
     dlo, dhi = model_delta_range(name, model_options)
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
@@ -752,6 +752,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     from .results import build_result
 
     obs = observations
+    expansion_time = None
     if isinstance(obs, (str, os.PathLike)):
         from .scenefile import load_scene
 
@@ -776,6 +777,11 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         number_density_err = (sc.number_density_err if number_density_err is None
                               else number_density_err)
         scene = scene or sc.name
+        expansion_time = getattr(sc, "expansion_time", None)
+    if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
+        from .freezeout import fit_model  # deferred: astropy + scipy, expanding scenes only
+
+        model, model_options = fit_model(model, model_options, expansion_time, obs)
     if isinstance(sampler, dict) or sampler is None:
         sampler = SamplerSettings.from_dict(sampler)
     if progress is not None:
@@ -786,6 +792,11 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 settings=sampler, checkpoint=checkpoint, resume=resume,
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
+    if expansion_time is not None:  # collisions per grain and freeze-out, and what they mean
+        from .freezeout import fit_report  # deferred: astropy + scipy, expanding scenes only
+
+        run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
+        run.model_info.setdefault("warnings", []).extend(msgs)
     return build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)
 
 

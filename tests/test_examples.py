@@ -181,3 +181,28 @@ def test_examples_are_about_100_lines_and_documented(name):
     assert 60 <= n <= 160, n
     assert text.startswith('"""') and "Scene -> data -> fit -> plots" in text
     assert "docs/figures" not in text  # an example writes only into its output directory
+
+
+def test_the_prose_claims_of_example_4_hold_for_the_quoted_numbers():
+    # the cloud freezes out within a minute or two and is frozen at the first epoch (3 min)
+    assert value("ex4_freeze") < 60 and value("ex4_latest") < value("ex4_freeze")
+    assert value("ex4_left") < 1 and value("ex4_left_max") < 1
+    assert 10 < value("ex4_freeze_min") < value("ex4_freeze_max") < 180
+    # delta is beyond the models: the count is the elastic total t_e/(3 tau_c0) (an upper bound)
+    assert value("ex4_total") == pytest.approx(value("ex4_s_e") / 3, rel=1e-9)
+    assert value("ex4_fit_frozen") == "yes"
+
+
+@pytest.mark.slow  # its fit runs the expanding model (one banded ODE per step): ~30 CPU-s
+def test_quick_example_4_reports_what_the_page_quotes(tmp_path):
+    proc = docs_figures("--quick", "--only", "4", "--docs", str(tmp_path / "docs"),
+                        "--out", str(tmp_path / "out"))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads((tmp_path / "out" / "04_dart_ejecta" / "numbers.json").read_text())
+    stdout = (tmp_path / "out" / "04_dart_ejecta" / "stdout.txt").read_text()
+    assert set(report["numbers"]) == {k for k in QUOTED if k.startswith("ex4_")}
+    for key, entry in report["numbers"].items():
+        assert entry["text"] in stdout, key
+        if key != "ex4_fit_frozen":  # the cloud's numbers do not depend on the sampler
+            assert entry["text"] == QUOTED[key]["text"], key
+    assert re.search(r"warning: the scene's cloud expands .* cannot date the impact", stdout)

@@ -1,0 +1,379 @@
+"""Expanding clouds in physical units: expansion time, collisions per grain, freeze-out, and
+whether a cloud can be dated at all (``docs/theory.md``, *Expanding clouds and collisional
+freeze-out*, eqs. (E1)-(E15)).
+
+A cloud thrown out by an impact expands homologously with expansion time ``t_e`` (for a
+cloud of radius ``R`` whose edge moves at ``v``, ``t_e = R/v``).  Its grains collide a finite
+number of times, at most ``t_e/(3 tau_c(0))`` per grain (E12); once the collision rate has
+fallen below the expansion rate ``H = 1/(t + t_e)`` (the *freeze-out*), ``a2`` stops changing.
+A cloud is **frozen** for dating when fewer than :data:`FROZEN_COLLISIONS` collisions per
+grain are left after the first observed epoch: from then on ``a2`` carries no information on
+the age.  What can still be said: a lower bound, since a frozen cloud is older at its first
+epoch than its *latest datable age* (:func:`latest_datable_age`), and, if the positions of
+the grains are observed, the kinematic age ``r/v - t_e`` of the homologous flow.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from astropy import units as u
+from scipy.optimize import brentq
+
+from .kinetics import evolve
+from .kinetics.expansion import (
+    FIT_MODELS,
+    FROZEN_COLLISIONS,
+    collision_factor,
+    collisions_left,
+    dilution,
+    elastic_collisions_left,
+    elastic_freeze_out,
+)
+from .validation import InputError
+
+logger = logging.getLogger(__name__)
+
+#: Model used for the collision counts of a cloud (valid for delta up to 0.5).
+COUNT_MODEL: str = "closure3"
+
+#: Largest delta of :data:`COUNT_MODEL` (its moment tables end at delta' = 0.6).
+COUNT_DELTA_MAX: float = 0.5
+
+#: Keys of a scene's ``[cloud]`` table that describe the expansion.
+EXPANSION_KEYS: tuple[str, ...] = ("expansion_time", "expansion")
+
+
+def _time(value: Any, where: str) -> u.Quantity:
+    if isinstance(value, str):
+        try:
+            value = u.Quantity(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: {value!r} is not a quantity astropy understands") \
+                from None
+    if not isinstance(value, u.Quantity):
+        raise InputError(f"{where} must be a time Quantity (e.g. '30 s'), got {value!r}")
+    return value
+
+
+def _positive(q: u.Quantity, unit: str, where: str) -> u.Quantity:
+    try:
+        q = q.to(unit)
+    except u.UnitConversionError:
+        raise InputError(f"{where}: unit {q.unit} does not convert to {unit}") from None
+    if q.ndim or not np.isfinite(q.value) or not q.value > 0:
+        raise InputError(f"{where} must be a single finite quantity > 0, got {q}")
+    return q
+
+
+def expansion_time_from(radius: Any, speed: Any) -> u.Quantity:
+    """``t_e = R / v`` (s) of a cloud of radius ``R`` whose edge moves at ``v`` (E1)."""
+    r = _positive(_time(radius, "expansion radius"), "m", "expansion radius")
+    v = _positive(_time(speed, "expansion speed"), "m / s", "expansion speed")
+    return (r / v).to(u.s)
+
+
+def as_expansion_time(value: Any, where: str = "expansion_time") -> u.Quantity | None:
+    """``None``, a time (Quantity or string), or ``{"radius": ..., "speed": ...}`` -> s.
+
+    Raises
+    ------
+    InputError
+        A plain number (the unit is needed), a non-time unit, ``<= 0``, NaN, or a mapping
+        without exactly the keys ``radius`` and ``speed``.
+    """
+    if value is None:
+        return None
+    if isinstance(value, Mapping):
+        keys = set(value)
+        if keys != {"radius", "speed"}:
+            raise InputError(f"{where} = {{radius = ..., speed = ...}} needs exactly the keys "
+                             f"radius and speed, got {sorted(keys)}")
+        return expansion_time_from(value["radius"], value["speed"])
+    return _positive(_time(value, where), "s", where)
+
+
+def expansion_from_table(cloud: Mapping[str, Any], src: str = "scene") -> u.Quantity | None:
+    """The expansion time of a scene's ``[cloud]`` table (``expansion_time = "..."`` or
+    ``expansion = {radius = "...", speed = "..."}``; not both), or ``None``."""
+    if "expansion_time" in cloud and "expansion" in cloud:
+        raise InputError(f"{src}: [cloud] give expansion_time or expansion, not both")
+    for key in EXPANSION_KEYS:
+        if key in cloud:
+            return as_expansion_time(cloud[key], f"{src}: [cloud] {key}")
+    return None
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Whether an expanding cloud can be dated from ``a2`` (see the module docstring).
+
+    Attributes
+    ----------
+    expansion_time : float
+        ``t_e / tau_c(0)``.
+    first_age : float
+        Age at the first epoch, units of ``tau_c(0)``.
+    collisions_left : float
+        Collisions per grain still to come after the first epoch.
+    frozen : bool
+        ``collisions_left < threshold``.
+    threshold : float
+    message : str
+        One line for a warning or a table.
+    """
+
+    expansion_time: float
+    first_age: float
+    collisions_left: float
+    frozen: bool
+    threshold: float
+    message: str
+
+
+def verdict(expansion_time: Any, first_age: Any = 0.0, *, tau_c0: Any = None,
+            delta: float | None = None, threshold: float = FROZEN_COLLISIONS) -> Verdict:
+    """Can a cloud with expansion time ``t_e``, first observed at age ``first_age``, be dated?
+
+    Parameters
+    ----------
+    expansion_time, first_age : float or Quantity
+        In units of ``tau_c(0)`` (floats), or times (Quantities) when ``tau_c0`` is given.
+    tau_c0 : Quantity, optional
+        The initial collision time.
+    delta : float, optional
+        ``None``: the elastic count (an upper bound up to 0.3 %); otherwise the count of
+        :data:`COUNT_MODEL` at this ``delta``.
+    threshold : float
+        Collisions per grain below which the cloud is frozen.
+    """
+    if tau_c0 is not None:
+        tau = _positive(_time(tau_c0, "tau_c0"), "s", "tau_c0")
+        expansion_time = float((as_expansion_time(expansion_time) / tau).to_value(u.one))
+        first_age = float((_time(first_age, "first_age").to(u.s) / tau).to_value(u.one))
+    left = collisions_left(first_age, expansion_time, delta=delta,
+                           **({} if delta is None else {"model": COUNT_MODEL}))
+    frozen = left < threshold
+    head = (f"expanding cloud (t_e = {expansion_time:.3g} tau_c(0)): {left:.3g} collisions "
+            f"per grain left after the first epoch (age {first_age:.3g} tau_c(0))")
+    if frozen:
+        msg = (f"{head}, below {threshold:g}: a2 is frozen and cannot date the impact; what "
+               "remains is a lower bound (the age at the first epoch exceeds the latest "
+               "datable age) and, with positions, the kinematic age r/v - t_e")
+    else:
+        msg = f"{head}: a2 still relaxes after the first epoch"
+    return Verdict(float(expansion_time), float(first_age), float(left), bool(frozen),
+                   float(threshold), msg)
+
+
+def cloud_verdict(cloud: Any, first_age: Any, threshold: float = FROZEN_COLLISIONS
+                  ) -> Verdict:
+    """:func:`verdict` for a :class:`~granular_dating.scene.Cloud` first observed at the age
+    ``first_age`` (a time); a cloud of fixed volume is never frozen."""
+    s_e = reduced_expansion_time(cloud)
+    s1 = float((_time(first_age, "first_age").to(u.s) / cloud.tau_c0).to_value(u.one))
+    if s_e is None:
+        return Verdict(math.inf, s1, math.inf, False, float(threshold),
+                       "fixed volume: the grains keep colliding")
+    return verdict(s_e, s1, delta=_count_delta(cloud), threshold=threshold)
+
+
+# --------------------------------------------------------------------------- a Cloud
+def reduced_expansion_time(cloud: Any) -> float | None:
+    """``t_e / tau_c(0)`` of a :class:`~granular_dating.scene.Cloud` (None: fixed volume)."""
+    t_e = getattr(cloud, "expansion_time", None)
+    if t_e is None:
+        return None
+    return float((t_e / cloud.tau_c0).to_value(u.one))
+
+
+def _count_delta(cloud: Any) -> float | None:
+    """The cloud's ``delta`` if :data:`COUNT_MODEL` takes it, else ``None`` (then the
+    elastic counts are used: upper bounds, since dissipation only cools the gas)."""
+    if cloud.delta <= COUNT_DELTA_MAX:
+        return cloud.delta
+    logger.info("delta = %.3g is beyond %s (<= %g): elastic upper bounds of the counts",
+                cloud.delta, COUNT_MODEL, COUNT_DELTA_MAX)
+    return None
+
+
+def cloud_collisions(cloud: Any, after: Any = None) -> float:
+    """Collisions per grain still to come after the age ``after`` (Quantity; default the
+    impact) in :data:`COUNT_MODEL` at the cloud's ``delta`` (beyond its range: the elastic
+    upper bound); ``inf`` for a fixed volume."""
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return math.inf
+    s1 = 0.0 if after is None else float((_positive(_time(after, "after"), "s", "after")
+                                           / cloud.tau_c0).to_value(u.one))
+    return _model_left(s1, s_e, _count_delta(cloud))
+
+
+@lru_cache(maxsize=256)
+def _model_left(s1: float, s_e: float, delta: float | None) -> float:
+    if delta is None:
+        return float(elastic_collisions_left(s1, s_e))
+    return collisions_left(s1, s_e, delta=delta, model=COUNT_MODEL)
+
+
+def latest_datable_age(cloud: Any, threshold: float = FROZEN_COLLISIONS) -> u.Quantity:
+    """The age after which fewer than ``threshold`` collisions per grain are left (s): a
+    first epoch later than this cannot date the impact from ``a2``.  ``inf`` for a fixed
+    volume, 0 if the cloud never has that many."""
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return math.inf * u.s
+    delta = _count_delta(cloud)
+
+    def excess(s1: float) -> float:
+        return math.log(max(_model_left(s1, s_e, delta), 1e-300) / threshold)
+
+    if excess(0.0) <= 0.0:
+        return 0.0 * u.s
+    hi = max(s_e, 1.0)
+    while excess(hi) > 0.0:
+        hi *= 2.0
+    return (brentq(excess, 0.0, hi, rtol=1e-8) * cloud.tau_c0).to(u.s)
+
+
+def cloud_freeze_out(cloud: Any) -> u.Quantity:
+    """Time after the impact when the collision rate falls below ``H`` (s); ``inf`` for a
+    fixed volume, 0 for a cloud born frozen (E13 with the model's cooling)."""
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return math.inf * u.s
+    delta = _count_delta(cloud)
+    if delta is None:  # elastic: an upper bound of the freeze-out time
+        return (elastic_freeze_out(s_e) * cloud.tau_c0).to(u.s)
+
+    def log_ratio(s: float) -> float:  # ln(nu / H), nu from the model (rho with a3 = 0)
+        evo = evolve([s], delta, model=COUNT_MODEL, expansion_time=s_e)
+        nu = math.sqrt(evo.u[0]) * float(collision_factor(evo.a2[0])) * (s_e / (s + s_e)) ** 3
+        return math.log(nu * (s + s_e))
+
+    if log_ratio(0.0) <= 0.0:
+        return 0.0 * u.s
+    hi = 2.0 * elastic_freeze_out(s_e) + 1.0  # dissipation only freezes the cloud earlier
+    while log_ratio(hi) > 0.0:
+        hi *= 2.0
+    s_f = brentq(log_ratio, 0.0, hi, rtol=1e-8)
+    return (s_f * cloud.tau_c0).to(u.s)
+
+
+def cloud_summary(cloud: Any) -> dict[str, Any]:
+    """Expansion entries of :meth:`Cloud.summary` (empty for a fixed volume)."""
+    s_e = reduced_expansion_time(cloud)
+    if s_e is None:
+        return {}
+    return {"expansion_time": cloud.expansion_time, "expansion_time_tau_c0": s_e,
+            "collisions_per_grain": cloud.collisions_per_grain,
+            "freeze_out_time": cloud.freeze_out_time,
+            "latest_datable_age": latest_datable_age(cloud)}
+
+
+# --------------------------------------------------------------------------- a fit
+def fit_model(model: str, model_options: dict[str, Any] | None, expansion_time: u.Quantity,
+              obs: Any) -> tuple[str, dict[str, Any]]:
+    """The forward model of a fit of an expanding cloud and its options.
+
+    ``"auto"`` becomes ``"boltzmann"`` (the package's dating model, validated with expansion
+    in ``docs/validation.md``); ``model_options["expansion_time"]`` is ``t_e`` in the
+    observations' time unit, which the likelihood divides by each walker's ``tau_c0``.
+
+    Raises
+    ------
+    InputError
+        A model that cannot describe an expanding cloud in a fit.
+    """
+    name = "boltzmann" if model == "auto" else model
+    if name not in FIT_MODELS:
+        raise InputError(f"model {model!r} cannot fit an expanding cloud ([cloud] expansion); "
+                         f"use one of {', '.join(FIT_MODELS)} or auto")
+    opts = dict(model_options or {})
+    opts["expansion_time"] = float(expansion_time.to_value(u.Unit(obs.time_unit)))
+    return name, opts
+
+
+def _posterior_summary(x: np.ndarray, unit: str) -> dict[str, Any]:
+    q05, q50, q95 = (float(v) for v in np.quantile(x, [0.05, 0.5, 0.95]))
+    return {"median": q50, "q05": q05, "q95": q95, "unit": unit}
+
+
+def fit_report(run: Any, obs: Any, expansion_time: u.Quantity,
+               threshold: float = FROZEN_COLLISIONS) -> tuple[dict[str, Any], list[str]]:
+    """What the expansion of a fitted scene means for its dating, and its warning.
+
+    From the posterior draws of ``tau_c0`` and ``impact_time`` (units of the observations),
+    with ``s_e = t_e/tau_c0`` and ``s1`` the first epoch's age over ``tau_c0``, in the
+    elastic limit (upper bounds: dissipation only lowers the counts and brings the
+    freeze-out forward): the total collisions per grain ``s_e/3`` (E12), those left after
+    the first epoch ``(s_e/3)(s_e/(s1 + s_e))^3`` and the freeze-out time after the impact
+    ``tau_c0 (s_e^(4/3) - s_e)`` (E13).
+
+    Returns
+    -------
+    (dict, list of str)
+        ``{"expansion_time", "collisions_per_grain", "collisions_left_after_first_epoch",
+        "freeze_out_time", "frozen_fraction", "threshold", "note"}`` (posterior medians and
+        5-95 % quantiles) and a warning when the cloud is frozen at the first epoch
+        (posterior median below ``threshold``), else none.
+    """
+    space = run.logpost.space
+    data = run.logpost.data
+    theta = np.concatenate([np.asarray(ch).reshape(-1, np.shape(ch)[-1]) for ch in run.chains])
+    q = space.to_physical(theta)  # impact_time and tau_c0 in the observations' time unit
+    t_e = float(expansion_time.to_value(u.Unit(obs.time_unit)))
+    tau = np.asarray(q["tau_c0"], dtype=float).ravel()
+    s1 = np.maximum(float(np.min(data.time)) - np.asarray(q["impact_time"], dtype=float).ravel(),
+                    0.0)
+    s_e = t_e / tau
+    left = (s_e / 3.0) * dilution(s1 / tau, s_e)
+    freeze = tau * np.maximum(s_e ** (4.0 / 3.0) - s_e, 0.0)
+    med = float(np.median(left))
+    frac = float(np.mean(left < threshold))
+    info = {
+        "expansion_time": {"value": float(expansion_time.to_value(u.s)), "unit": "s"},
+        "collisions_per_grain": _posterior_summary(s_e / 3.0, ""),
+        "collisions_left_after_first_epoch": _posterior_summary(left, ""),
+        "freeze_out_time": _posterior_summary(freeze, str(obs.time_unit)),
+        "frozen_fraction": frac,
+        "threshold": threshold,
+        "note": "elastic-limit upper bounds from the posterior tau_c0 and impact_time; the "
+                f"likelihood's model '{run.model}' includes the expansion",
+    }
+    if med < threshold:
+        return info, [
+            f"the scene's cloud expands (t_e = {expansion_time.to(u.s):.4g}): posterior median "
+            f"{med:.3g} collisions per grain left after the first epoch ({100 * frac:.0f} % "
+            f"of draws below {threshold:g}); a2 is frozen by then and cannot date the "
+            "impact: the impact time comes from T and the priors (what remains is a lower "
+            "bound, the age at the first epoch exceeding the latest datable age, and with "
+            "positions the kinematic age r/v - t_e)"]
+    return info, []
+
+
+__all__ = [
+    "COUNT_DELTA_MAX",
+    "COUNT_MODEL",
+    "EXPANSION_KEYS",
+    "FROZEN_COLLISIONS",
+    "Verdict",
+    "as_expansion_time",
+    "cloud_collisions",
+    "cloud_freeze_out",
+    "cloud_summary",
+    "cloud_verdict",
+    "expansion_from_table",
+    "expansion_time_from",
+    "fit_model",
+    "fit_report",
+    "latest_datable_age",
+    "reduced_expansion_time",
+    "verdict",
+]
