@@ -45,7 +45,6 @@ import numpy as np
 
 from .batch import as_completed_results
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
-from .constants import q0
 from .convergence import (
     VERDICT_WEIGHT,
     Diagnostics,
@@ -65,6 +64,7 @@ from .settings import (  # re-exported: granular_dating.sampling.SamplerSettings
     TIME_VARIABLES,
     SamplerSettings,
 )
+from .timescales import tau_0
 from .validation import InputError
 
 if TYPE_CHECKING:
@@ -505,7 +505,7 @@ def sampling_space(logpost: LogPosterior, variables: str, mode: Mode | None = No
     if choice is None:
         space = logpost.space
         par = space.to_physical(mode.theta)
-        tau0 = 5.0 * float(par["tau_c0"]) / (16.0 * q0 * float(par["delta"]))
+        tau0 = tau_0(float(par["tau_c0"]), float(par["delta"]))
         late = (float(logpost.data.time[-1]) - float(par["impact_time"])) >= LATE_FRACTION * tau0
         grad = np.zeros(space.ndim)
         grad[space.index("impact_time")] = 1.0
