@@ -185,7 +185,11 @@ def test_imports_inside_functions_name_their_cost():
         lines = path.read_text().splitlines()
         rel = str(path.relative_to(ROOT))
         for _, lineno, deferred in imports(path, known):
-            if deferred and not DEFERRED_COMMENT.search(lines[lineno - 1]):
+            # the comment may sit on any line of a wrapped statement
+            statement = "\n".join(lines[lineno - 1:lineno + 20])
+            statement = statement.split(")", 1)[0] if "(" in lines[lineno - 1] else lines[
+                lineno - 1]
+            if deferred and not DEFERRED_COMMENT.search(statement):
                 counts[rel] = counts.get(rel, 0) + 1
     current = "".join(f'    "{f}": {n},\n' for f, n in sorted(counts.items()))
     grown = {f: n for f, n in counts.items() if n > PENDING_DEFERRED.get(f, 0)}
