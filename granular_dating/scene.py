@@ -636,16 +636,26 @@ def cloud_values(cloud: Any, where: str = "[cloud]") -> dict[str, Any]:
     return out
 
 
+def _exp_text(ln_x: float) -> str:
+    """``exp(ln_x)`` printed with 4 significant digits, also beyond the float range."""
+    if ln_x < 700:
+        return f"{math.exp(ln_x):.4g}"
+    e10 = math.floor(ln_x / math.log(10))
+    return f"{math.exp(ln_x - e10 * math.log(10)):.4g}e{e10:+d}"
+
+
 def _check_packing(grain_radius: Any, number_density: Any) -> float:
     """The packing fraction of grains of this radius and number density; InputError if it
     is not a gas (>= :data:`ETA_MAX`)."""
     sigma = 2 * grain_radius.to_value("m")
     n = number_density.to_value("m-3")
-    eta = math.pi * n * sigma**3 / 6
-    if eta >= ETA_MAX:
-        n_max = ETA_MAX * 6 / (math.pi * sigma**3)
+    # in logarithms: sigma**3 and n * sigma**3 overflow a float for extreme (refused) inputs
+    ln_eta = math.log(math.pi / 6) + math.log(n) + 3 * math.log(sigma)
+    eta = math.exp(min(ln_eta, 709.0))
+    if ln_eta >= math.log(ETA_MAX):
+        n_max = math.exp(math.log(ETA_MAX * 6 / math.pi) - 3 * math.log(sigma))
         raise InputError(
-            f"packing fraction {eta:.4g} >= {ETA_MAX}: not a gas (hard spheres freeze at "
+            f"packing fraction {_exp_text(ln_eta)} >= {ETA_MAX}: not a gas (hard spheres freeze at "
             f"0.494); reduce number_density (< {n_max:.4g} m-3) or grain_radius"
         )
     return eta
