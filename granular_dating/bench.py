@@ -13,6 +13,14 @@ one machine, so that every comparison is a ratio of numbers taken side by side:
    against a naive fit that solves the ``"sonine2"`` ODE in every likelihood call (same
    physics, same seed and sampler settings), with the posterior quantiles of both; and the
    production fit (``"auto"``).  Peak memory (max RSS) of the process is recorded.
+4. **The headline figures** (:func:`headline`), side by side: a fit with a *named* model
+   (``[model] name = "sonine2"``, 12 epochs, delta prior [1e-3, 0.3]) served by its table,
+   including the table's build in an empty cache, against the same fit solved directly
+   (``accelerate = false``, step-capped: a lower bound); one ``evolve()`` curve of 50 times
+   through the table against one ``"sonine2"`` solve at ``rtol=1e-10`` at 12 deltas in
+   [1e-4, 0.3], with the table's true error; the CLI fit (``granular-dating fit``, a
+   subprocess, checkpoint and figures included) against the API fit of the same scene; and
+   the time of :func:`granular_dating.plots.write_all` on its result.
 
 Results go to ``DIR/performance.json`` and ``DIR/work_precision.png``.
 """
@@ -74,10 +82,11 @@ def work_precision(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 
         for model, opts, ref_model, ref_opts in SWEEP:
             key = (delta, ref_model, tuple(sorted(ref_opts.items())))
             if key not in refs:
-                refs[key] = evolve(t, delta, ref_model, **ref_opts)
+                refs[key] = evolve(t, delta, ref_model, accelerate=False, **ref_opts)
             ref = refs[key]
-            ev = evolve(t, delta, model, **opts)
-            cost = _per_call(lambda m=model, o=opts, d=delta: evolve(t, d, m, **o), min_time)
+            ev = evolve(t, delta, model, accelerate=False, **opts)
+            cost = _per_call(lambda m=model, o=opts, d=delta: evolve(t, d, m, accelerate=False,
+                                                                      **o), min_time)
             rows.append({
                 "model": model, "options": opts, "label": _label(model, opts), "delta": delta,
                 "reference": _label(ref_model, ref_opts), "seconds_per_call": cost,
@@ -141,7 +150,8 @@ def likelihood_cost(scene: Path, nwalkers: int = 32, min_time: float = 0.5
     rows = []
     for model, opts in (("table", {"base": "sonine2"}), ("table", {"base": "boltzmann"}),
                         ("linear", {}), ("sonine2", {}), ("boltzmann", {})):
-        logpost, *_ = build_logpost(sc.observations, sc.priors, model=model, model_options=opts,
+        logpost, *_ = build_logpost(sc.observations, sc.priors, model=model,
+                                    model_options=opts or {"accelerate": False},
                                     number_density=sc.number_density,
                                     number_density_err=sc.number_density_err)
         rng = np.random.default_rng(0)
@@ -189,7 +199,7 @@ def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = 
     out: dict[str, Any] = {}
     runs = [("auto", {}, None, repeats), ("table", {"base": "sonine2"}, None, repeats)]
     if naive:
-        runs.append(("sonine2", {}, naive_max_steps, 1))
+        runs.append(("sonine2", {"accelerate": False}, naive_max_steps, 1))
     for model, opts, cap, n_runs in runs:
         sampler = dict(sc.sampler or {})
         sampler.pop("seed", None)
@@ -215,7 +225,7 @@ def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = 
         }
         log.info("fit %-20s %8.1f s", _label(model, opts), wall)
     fast = out.get("table[base=sonine2]")
-    slow = out.get("sonine2")
+    slow = out.get("sonine2[accelerate=False]")
     if fast and slow:
         out["speedup_table_vs_naive"] = slow["seconds"] / fast["seconds"]
         diffs = {}
@@ -225,6 +235,155 @@ def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = 
                 width = abs(q[2] - q[0]) or 1.0
                 diffs[name] = max(abs(a - b) for a, b in zip(q, qs, strict=True)) / width
         out["max_quantile_difference_in_widths"] = diffs
+    return out
+
+
+def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float = 1e6,
+              min_time: float = 0.3) -> list[dict[str, Any]]:
+    """One ``evolve()`` curve through the table against one direct ``"sonine2"`` solve.
+
+    At each delta (default 12, log-uniform in [1e-4, 0.3]): ``evolve(t, delta, "sonine2")``
+    (the fast path of the certified table) and ``evolve(t, delta, "sonine2", rtol=1e-10)``
+    (solved), timed next to each other, with the table's true error against ``"sonine2"`` at
+    ``rtol=1e-12``.
+    """
+    from .kinetics import evolve, sonine2
+
+    deltas = np.geomspace(1e-4, 0.3, 12) if deltas is None else np.asarray(deltas)
+    t = np.logspace(-2, np.log10(t_max), n_times)
+    rows = []
+    for delta in (float(d) for d in deltas):
+        fast = evolve(t, delta, "sonine2")
+        tab = _per_call(lambda d=delta: evolve(t, d, "sonine2"), min_time)
+        ode = _per_call(lambda d=delta: evolve(t, d, "sonine2", rtol=1e-10), min_time,
+                        max_calls=20)
+        u_ref, a2_ref = sonine2.solve(t, delta, rtol=1e-12)
+        rows.append({"delta": delta, "method": fast.method, "table_s": tab, "sonine2_s": ode,
+                     "ratio": ode / tab,
+                     "max_abs_a2_error": float(np.max(np.abs(fast.a2 - a2_ref))),
+                     "max_rel_u_error": float(np.max(np.abs(fast.u / u_ref - 1)))})
+        log.info("one curve delta=%-8.3g table %.2f us, sonine2 %.2f ms: %.0fx", delta,
+                 tab * 1e6, ode * 1e3, ode / tab)
+    return rows
+
+
+def table_errors(base: str = "sonine2", n_delta: int = 24, seed: int = 20261215
+                 ) -> dict[str, Any]:
+    """The table's stated error against its true error on a fresh random sample."""
+    from .kinetics import table
+
+    tab = table.load(base)
+    ea2, eu = table.measure_error(tab, base, n_delta=n_delta, seed=seed)
+    return {"base": base, "stated_a2": tab.info.max_abs_a2_error,
+            "stated_u": tab.info.max_rel_u_error, "true_a2_random": ea2, "true_u_random": eu,
+            "n_delta": tab.info.n_delta}
+
+
+def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
+                delta_low: float = 1e-3) -> Path:
+    """A demo-like scene with ``[model] name = model``, ``n_epochs`` epochs over the demo's
+    window and the delta prior ``[delta_low, 0.3]`` (data made by ``model``)."""
+    from . import demo
+    from .observations import write_csv
+
+    workdir.mkdir(parents=True, exist_ok=True)
+    times = np.linspace(0.0, demo.WINDOW, n_epochs)
+    obs, truth = demo.campaign(demo.SEED, times=times, base=model)
+    write_csv(obs, workdir / "observations.csv", comment="bench: named-model campaign")
+    text = demo.scene_text(truth, model=model, model_options={}, sampler=demo.SAMPLER,
+                           seed=demo.SEED)
+    old = f'delta = {{ dist = "loguniform", low = {demo.PRIORS["delta"]["low"]!r}'
+    if old not in text:  # pragma: no cover - the demo's prior changed
+        raise RuntimeError("bench: cannot set the delta prior of the named-model scene")
+    text = text.replace(old, f'delta = {{ dist = "loguniform", low = {delta_low!r}')
+    (workdir / "scene.toml").write_text(text)
+    return workdir / "scene.toml"
+
+
+def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, Any]:
+    """Wall time of the named-model fit through its table, the table built in an empty
+    cache, against the same fit solved directly (``accelerate=False``, step-capped)."""
+    import os
+
+    from .kinetics import table
+    from .sampling import fit
+    from .scenefile import load_scene
+
+    sc = load_scene(scene)
+    out: dict[str, Any] = {}
+    old = os.environ.get("GRANULAR_DATING_CACHE")
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["GRANULAR_DATING_CACHE"] = cache
+        table.load.cache_clear()
+        try:
+            t0 = time.perf_counter()
+            res = fit(sc, progress=False)
+            out["accelerated_s"] = time.perf_counter() - t0
+        finally:
+            if old is None:
+                os.environ.pop("GRANULAR_DATING_CACHE", None)
+            else:
+                os.environ["GRANULAR_DATING_CACHE"] = old
+            table.load.cache_clear()
+    summ = res.summary()
+    out["model_info"] = {k: summ["model_info"].get(k) for k in ("label", "method", "reason")}
+    out["accelerated_steps"] = [m.get("diagnostics", {}).get("steps")
+                                for m in summ.get("modes", []) if m.get("sampled")]
+    sampler = dict(sc.sampler or {})
+    sampler.pop("seed", None)
+    if direct_max_steps is not None:
+        sampler["max_steps"] = direct_max_steps
+    t0 = time.perf_counter()
+    slow = fit(sc, model_options={"accelerate": False}, sampler=sampler, progress=False)
+    out["direct_s"] = time.perf_counter() - t0
+    out["direct_max_steps"] = direct_max_steps
+    out["direct_is_lower_bound"] = direct_max_steps is not None
+    out["direct_method"] = slow.summary()["model_info"].get("method")
+    log.info("named-model fit: table %.1f s (build included), direct %.1f s%s",
+             out["accelerated_s"], out["direct_s"],
+             f" (capped at {direct_max_steps} steps)" if direct_max_steps else "")
+    return out
+
+
+def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:
+    """The CLI fit (a subprocess: start-up, checkpoint, figures) against the API fit, and the
+    time of ``plots.write_all`` on the API result."""
+    import subprocess
+    import sys
+
+    from . import plots
+    from .sampling import fit
+
+    t0 = time.perf_counter()
+    res = fit(scene, progress=False)
+    api = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plots.write_all(res, workdir / "figures")
+    figs = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "granular_dating.cli", "fit", str(scene),
+                           "--out", str(workdir / "cli"), "--no-progress"],
+                          capture_output=True, text=True, check=False)
+    cli = time.perf_counter() - t0
+    if proc.returncode != 0:
+        log.warning("bench: the CLI fit failed: %s", proc.stderr.strip()[-500:])
+    log.info("CLI fit %.1f s, API fit %.1f s (x%.1f); figures %.1f s", cli, api, cli / api, figs)
+    return {"cli_s": cli, "api_s": api, "ratio": cli / api, "figures_s": figs,
+            "cli_returncode": proc.returncode}
+
+
+def headline(workdir: Path, *, quick: bool = False, direct_max_steps: int | None = 300
+             ) -> dict[str, Any]:
+    """The four headline figures of the performance page, measured in one run."""
+    out: dict[str, Any] = {
+        "one_curve": one_curve(np.geomspace(1e-4, 0.3, 3 if quick else 12),
+                               min_time=0.05 if quick else 0.3),
+        "table_error": table_errors(n_delta=4 if quick else 24),
+    }
+    if not quick:
+        out["named_fit"] = named_fit(named_scene(workdir / "named"),
+                                     direct_max_steps=direct_max_steps)
+        out["cli_vs_api"] = cli_vs_api(_demo_scene(workdir / "demo"), workdir / "demo")
     return out
 
 
@@ -262,7 +421,8 @@ def plot_work_precision(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 def run(out_dir: str | Path, *, quick: bool = False, naive: bool = True,
-        naive_max_steps: int | None = None) -> dict[str, Any]:
+        naive_max_steps: int | None = None, named_max_steps: int | None = 300,
+        fits: bool = True) -> dict[str, Any]:
     """All measurements; writes ``performance.json`` and ``work_precision.png`` to ``out_dir``.
 
     Parameters
@@ -275,6 +435,10 @@ def run(out_dir: str | Path, *, quick: bool = False, naive: bool = True,
         Include the naive ODE fit (slow: tens of minutes).
     naive_max_steps : int, optional
         Step cap of the naive fit (its time is then a lower bound).
+    named_max_steps : int, optional
+        Step cap of the directly solved named-model fit (``None``: uncapped, ~10-20 min).
+    fits : bool
+        Include the demo fits of :func:`fit_speed`.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -282,6 +446,7 @@ def run(out_dir: str | Path, *, quick: bool = False, naive: bool = True,
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
                     "python": platform.python_version(), "cpus": _cpus()},
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "commit": _commit(),
     }
     deltas = (0.1,) if quick else (0.01, 0.1, 0.3)
     result["work_precision"] = work_precision(deltas, min_time=0.05 if quick else 0.5)
@@ -289,11 +454,25 @@ def run(out_dir: str | Path, *, quick: bool = False, naive: bool = True,
     result["model_level"] = model_level(deltas, min_time=0.05 if quick else 0.5)
     with tempfile.TemporaryDirectory() as tmp:
         scene = _demo_scene(Path(tmp))
+        result["headline"] = headline(Path(tmp) / "headline", quick=quick,
+                                      direct_max_steps=named_max_steps)
         result["likelihood"] = likelihood_cost(scene, min_time=0.05 if quick else 0.5)
-        if not quick:
+        if not quick and fits:
             result["fits"] = fit_speed(scene, naive=naive, naive_max_steps=naive_max_steps)
     (out / "performance.json").write_text(json.dumps(result, indent=1, default=str))
     return result
+
+
+def _commit() -> str | None:
+    """The git commit of the package's checkout (``None`` outside one)."""
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, cwd=Path(__file__).parent, check=False, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
 
 
 def _cpus() -> int:
@@ -303,4 +482,5 @@ def _cpus() -> int:
 
 
 __all__ = ["run", "work_precision", "likelihood_cost", "fit_speed", "plot_work_precision",
+           "headline", "one_curve", "table_errors", "named_fit", "named_scene", "cli_vs_api",
            "SWEEP"]

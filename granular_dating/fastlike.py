@@ -27,12 +27,12 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from .kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, load
+from .kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, _locate, load
 
 
 @njit(cache=True, error_model="numpy")  # IEEE division (0/0 -> NaN, refused), as numpy
 def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi,
-            prior_const, box, support, time, need_a2, need_u, grid, W, R, tab_limits,
+            prior_const, box, support, time, need_a2, need_u, grid, Y, J, W, R, tab_limits,
             ia, a2_ia, inv_a2_err, it, t_it, inv_t_err, ib, a2_b, t_b, inv_cov, g_const,
             out, status):  # pragma: no cover - compiled
     """Log posterior of every walker; ``status[m] = 1`` where the numpy path must take over.
@@ -40,16 +40,16 @@ def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi
     ``cols`` = column of (impact time or origin, ln delta, ln tau_c0, ln T0 or -1);
     ``box`` = (active, low, high) of a uniform prior on the physical impact time;
     ``support`` = (impact low, impact high, delta low, delta high, t_max);
-    ``grid`` = (x0, hx, y0, hy, tau0 coefficient); ``tab_limits`` = (delta min, delta max,
-    t max) of the table.
+    ``grid`` = (x0, hx, 1 / bin width of ``J``, tau0 coefficient), ``Y`` the table's nodes in
+    ln delta and ``J`` its cell map; ``tab_limits`` = (delta min, delta max, t max) of the
+    table.
     """
     nw, nd = theta.shape
     n = time.shape[0]
     a2m = np.empty(n)
     tm = np.empty(n)
     nx = W.shape[1]
-    ny = W.shape[2]
-    x0, hx, y0, hy, tau0_coef = grid[0], grid[1], grid[2], grid[3], grid[4]
+    x0, hx, inv_hb, tau0_coef = grid[0], grid[1], grid[2], grid[3]
     i_t, i_d, i_c, i_T = cols[0], cols[1], cols[2], cols[3]
     for m in range(nw):
         out[m] = -np.inf
@@ -95,9 +95,7 @@ def _kernel(theta, prior_given, lp_in, cols, origin, flat_cols, flat_lo, flat_hi
             status[m] = 1  # outside the table: the numpy path solves (or refuses) it
             continue
         temp0 = np.exp(theta[m, i_T]) if i_T >= 0 else np.nan
-        fy = (np.log(delta) - y0) / hy
-        j = min(max(int(fy), 0), ny - 2)
-        q = fy - j
+        j, q, hy = _locate(np.log(delta), Y, J, inv_hb)
         inv_tau0 = delta / tau0_coef
         for k in range(n):
             if not (need_a2[k] or need_u[k]):
@@ -212,14 +210,14 @@ def fused_table(logpost: Any) -> FusedTable | None:
     mu[g.ib] = True
     base = str(logpost.model_options.get("base", "sonine2"))
     table = load(base)
-    grid = np.array([table.x0, table.hx, table.y0, table.hy, _TAU0_COEF])
+    grid = np.array([table.x0, table.hx, table.inv_hb, _TAU0_COEF])
     tab_limits = np.array([table.info.delta_range[0], table.info.delta_range[1], T_MAX_TABLE])
     args = (cols, bool(space.origin), np.asarray(flat, dtype=np.int64),
             np.asarray(lows, dtype=float), np.asarray(highs, dtype=float), float(const), box,
             np.array([lo, hi, dlo, dhi, logpost.t_max], dtype=float),
-            np.ascontiguousarray(d.time, dtype=float), ma, mu, grid, table.w, table.r,
-            tab_limits, g.ia, g.a2, g.inv_a2_err, g.it, g.t, g.inv_t_err, g.ib, g.a2_b, g.t_b,
-            g.inv_cov, float(g.const))
+            np.ascontiguousarray(d.time, dtype=float), ma, mu, grid, table.y, table.jmap,
+            table.w, table.r, tab_limits, g.ia, g.a2, g.inv_a2_err, g.it, g.t, g.inv_t_err,
+            g.ib, g.a2_b, g.t_b, g.inv_cov, float(g.const))
     return FusedTable(base, not rest, args)
 
 

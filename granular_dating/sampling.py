@@ -46,9 +46,6 @@ from .validation import InputError, check_scalar
 
 log = logging.getLogger("granular_dating.sampling")
 
-#: Models tried, most accurate first, when ``model="auto"`` and ``kinetics.auto`` is missing.
-_AUTO_FALLBACK: tuple[str, ...] = ("boltzmann", "closure3", "closure", "sonine2", "linear")
-
 
 # --------------------------------------------------------------------------------------
 # Settings
@@ -379,46 +376,24 @@ def _prior_dict(p: Any) -> Any:
 
 def resolve_model(model: str, logpost_args: dict[str, Any], tolerance: float | None
                   ) -> tuple[str, dict[str, Any]]:
-    """Turn ``"auto"`` into a concrete model; return ``(name, info)``.
+    """The forward model the likelihood evaluates, and why: ``(name, model_info)``.
 
-    ``info`` records the requested name and the model's error bound (``error_a2``, ``error_u``)
-    when :func:`granular_dating.kinetics.auto.choose` provides it.
+    :func:`granular_dating.kinetics.auto.resolve`: ``"auto"`` becomes a concrete model, and
+    a named model a table can serve runs through its certified table unless
+    ``logpost_args["accelerate"]`` is false or the table is not accurate enough.
+    ``model_info["options"]`` holds the options so chosen (e.g. ``{"base": "sonine2"}``).
     """
-    from . import kinetics
+    from .kinetics.auto import resolve
 
-    info: dict[str, Any] = {"requested": model, "error_a2": None, "error_u": None}
-    if model != "auto":
-        if model not in kinetics.MODELS:
-            raise InputError(f"model must be one of {', '.join(kinetics.MODELS)}; got {model!r}")
-        spec = kinetics.MODELS[model]
-        note = getattr(spec, "error_note", None)
-        if note:
-            info["error_note"] = note
-        return model, info
-    try:
-        from .kinetics.auto import choose
-    except ImportError:
-        choose = None
-    if choose is not None:
-        from .kinetics.auto import DEFAULT_TOLERANCE
-
-        tol = DEFAULT_TOLERANCE if tolerance is None else tolerance
-        choice = choose(logpost_args["delta_range"], logpost_args["t_max"], tol)
-        info.update(choice.to_dict())  # model, label, options, error_a2, error_u, ...
-        info["tolerance"] = tol
-        return choice.model, info
-    import importlib
-
-    for name in _AUTO_FALLBACK:
-        try:
-            importlib.import_module(kinetics.MODELS[name].target.split(":")[0])
-        except ImportError:
-            continue
-        info["note"] = ("kinetics.auto is not available; used the most accurate installed "
-                        "model without an error bound")
-        log.warning("model 'auto': kinetics.auto not available, using %r", name)
-        return name, info
-    raise InputError("no forward model is available")  # pragma: no cover
+    name, opts, info = resolve(
+        model, dict(logpost_args.get("model_options") or {}),
+        delta_range=logpost_args["delta_range"], t_max=logpost_args["t_max"],
+        tolerance_a2=tolerance, tolerance_u=logpost_args.get("tolerance_u"),
+        accelerate=logpost_args.get("accelerate", True),
+        smallest_a2_error=logpost_args.get("smallest_a2_error"),
+        smallest_temperature_error=logpost_args.get("smallest_temperature_error"))
+    info["options"] = opts
+    return name, info
 
 
 def _prepare(observations: Any, priors: Any, number_density: Any, number_density_err: Any
@@ -466,14 +441,24 @@ def _names(ps: Any) -> list[str]:
     return list(ps)
 
 
+def _smallest_errors(data: DataArrays) -> dict[str, float | None]:
+    """Smallest ``a2`` error (absolute) and temperature error (relative) of the data."""
+    a2 = data.a2_err[data.has_a2]
+    has_t = data.has_temperature
+    rel_t = np.abs(data.temperature_err[has_t] / data.temperature[has_t])
+    return {"smallest_a2_error": float(np.min(a2)) if a2.size else None,
+            "smallest_temperature_error": float(np.min(rel_t)) if rel_t.size else None}
+
+
 def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                   model_options: dict[str, Any] | None = None, number_density: Any = None,
                   number_density_err: Any = None, tolerance: float | None = None
                   ) -> tuple[LogPosterior, dict[str, Any], dict[str, Any], Any, float | None]:
     """The posterior of a fit: ``(logpost, model_info, priors, observations, n)``.
 
-    ``model="auto"`` is resolved here (:func:`resolve_model`) with the tolerance a fifth of
-    the smallest ``a2`` error unless given.
+    The model is resolved here (:func:`resolve_model`: ``"auto"``, or a named model through
+    its table) with the tolerance a fifth of the smallest ``a2`` error unless given;
+    ``model_options["accelerate"] = False`` solves a named model directly.
     """
     obs, pri, nd = _prepare(observations, priors, number_density, number_density_err)
     space = make_space(pri)
@@ -488,10 +473,19 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     from .kinetics import T_MAX
 
     t_max = float(min(T_MAX, t_window / tc_lo)) if np.isfinite(t_window) else T_MAX
+    model_options = dict(model_options or {})
+    accelerate = model_options.pop("accelerate", True)
+    if not isinstance(accelerate, bool):
+        raise InputError(f"model option accelerate must be true or false, got {accelerate!r}")
+    errors = _smallest_errors(data)
+    t_err = errors["smallest_temperature_error"]
     name, info = resolve_model(model, {"delta_range": tuple(float(x) for x in prior_delta),
-                                       "t_max": t_max}, tolerance)
-    # "auto" may choose options too (e.g. the table's base model); explicit ones win
-    model_options = {**dict(info.get("options") or {}), **dict(model_options or {})}
+                                       "t_max": t_max, "model_options": model_options,
+                                       "accelerate": accelerate, **errors,
+                                       "tolerance_u": None if t_err is None else 0.2 * t_err},
+                                 tolerance)
+    # the choice may set options too (e.g. the table's base model); explicit ones win
+    model_options = {**dict(info.get("options") or {}), **model_options}
     from .kinetics import check_model_options
 
     check_model_options(name, model_options)

@@ -20,7 +20,7 @@ def test_cheapest_within_tolerance_is_the_table_of_the_reference():
     info = table.info("boltzmann")
     # the bound is the table's deviation plus the reference's measured physics error
     assert c.error_a2 == pytest.approx(info.max_abs_a2_error + c.physics_a2)
-    assert c.within_tolerance and c.reference == "boltzmann"
+    assert c.deviation_within_tolerance and c.reference == "boltzmann"
     json.dumps(c.to_dict())  # JSON-ready for summary.json
 
 

@@ -29,8 +29,8 @@ def test_correction_file_is_sane():
 def test_initial_state_and_slope_are_the_bases():
     # at t = 0 the gas is Maxwellian: u = 1, a2 = 0, and the closure's slope (exact there)
     # is kept: the correction ramps as 1 - exp(-t/t_r)
-    ev = evolve([0.0, 1e-6], 0.1, model="boltzmann")
-    cl = evolve([0.0, 1e-6], 0.1, model=boltzmann.correction().base)
+    ev = evolve([0.0, 1e-6], 0.1, model="boltzmann", accelerate=False)
+    cl = evolve([0.0, 1e-6], 0.1, model=boltzmann.correction().base, accelerate=False)
     assert ev.u[0] == 1.0 and ev.a2[0] == 0.0
     assert ev.a2[1] == pytest.approx(cl.a2[1], rel=1e-4)
 
@@ -39,8 +39,8 @@ def test_long_times_finite_and_tend_to_base_times_one_plus_kappa():
     c = boltzmann.correction()
     t = np.array([1e4, 1e8, 1e12, 1e15])
     for delta in (1e-4, 0.01, 0.3):
-        ev = evolve(t, delta, model="boltzmann")
-        cl = evolve(t, delta, model=c.base)
+        ev = evolve(t, delta, model="boltzmann", accelerate=False)
+        cl = evolve(t, delta, model=c.base, accelerate=False)
         assert np.all(np.isfinite(ev.a2)) and np.all(ev.u > 0)
         np.testing.assert_allclose(ev.u, cl.u)
         dp = delta * (2 * ev.u) ** 0.1

@@ -85,13 +85,13 @@ def test_constant_eps_steady_state(eps):
 @pytest.mark.parametrize("delta", [1e-8, 0.3])
 def test_hard_cases(delta):
     t = np.array([0.0, 1e-12, 1.0, 1e6, 1e15])
-    ev = evolve(t, delta, model="closure3")
+    ev = evolve(t, delta, model="closure3", accelerate=False)
     u, a2, a3 = solve_full(t, delta)
     np.testing.assert_array_equal(ev.a2, a2)
     assert u[0] == 1 and a2[0] == 0 and a3[0] == 0
     assert np.all(np.isfinite(u)) and np.all(np.isfinite(a2)) and np.all(np.isfinite(a3))
     assert np.all(np.diff(u[1:]) < 0)
     # close to the a2 closure (a3 shifts a2 by O(10 %) at most)
-    two = evolve(t, delta, model="closure")
+    two = evolve(t, delta, model="closure", accelerate=False)
     assert np.max(np.abs(a2 - two.a2)) < 0.2 * np.max(np.abs(two.a2))
     np.testing.assert_allclose(u, two.u, rtol=5e-3)

@@ -46,7 +46,8 @@ def test_bad_input_names_parameter_and_range(kwargs, fragment):
 def test_batch_loops_for_ode_models():
     t = np.array([[1.0, 10.0], [10.0, 1.0]])
     u, a2 = evolve_batch(t, np.array([0.1, 0.2]), "sonine2")
-    assert a2[0, 1] == evolve([10.0], 0.1).a2[0]
-    assert a2[1, 1] == pytest.approx(evolve([1.0], 0.2).a2[0], rel=1e-6)  # other span
+    assert a2[0, 1] == evolve([10.0], 0.1, accelerate=False).a2[0]
+    assert a2[1, 1] == pytest.approx(evolve([1.0], 0.2, accelerate=False).a2[0],
+                                     rel=1e-6)  # other span
     with pytest.raises(InputError):
         evolve_batch(t, np.array([0.1]), "sonine2")

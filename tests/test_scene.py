@@ -143,14 +143,17 @@ def _record(func, *args, **kw):
 
 
 def test_delta_outside_model_range_warns():
-    # 80-micron glass grains: delta = 0.38, outside the validated range (default (0, 0.3))
+    # 80-micron glass grains: delta = 0.38, outside the range where 'linear' was measured to
+    # be within the direct simulation's error (delta <= 0.01, kinetics/validity)
     c, _ = _record(S.Cloud, "glass", 80 * u.um, 1e6 / u.m**3, 0.09 * u.m**2 / u.s**2)
     assert 0.3 < c.delta < 0.5
     _, msgs = _record(c.predict, [0.0, 1.0] * u.s, model="linear")
     assert any("'linear'" in m and "validated" in m for m in msgs)
-    ok = S.preset_cloud("debris_disk")
-    _, msgs = _record(ok.predict, [0.0, 1.0] * u.d, model="linear")
+    ok = S.preset_cloud("debris_disk")  # delta = 0.061: within the measured range of boltzmann
+    _, msgs = _record(ok.predict, [0.0, 1.0] * u.d, model="boltzmann")
     assert not msgs
+    _, msgs = _record(ok.predict, [0.0, 1.0] * u.d, model="linear")
+    assert any("'linear'" in m and "within error up to delta = 0.01" in m for m in msgs)
 
 
 def test_yield_speed_rule():
@@ -173,9 +176,9 @@ def test_sticking_rule_at_late_times_in_predict():
     # the gas cools; once the median impact speed drops below the sticking speed, warn
     c, msgs = _record(S.Cloud, "glass", 1 * u.mm, 1.0 / u.m**3, 0.01 * u.m / u.s)
     assert not msgs
-    _, msgs = _record(c.predict, [0.0, 1e2] * c.tau_c0, model="linear")
+    _, msgs = _record(c.predict, [0.0, 1e2] * c.tau_c0, model="boltzmann")
     assert not msgs
-    _, msgs = _record(c.predict, [0.0, 1e6] * c.tau_c0, model="linear")
+    _, msgs = _record(c.predict, [0.0, 1e6] * c.tau_c0, model="boltzmann")
     assert any("sticking" in m for m in msgs)
 
 

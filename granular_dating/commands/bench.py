@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 EXAMPLE = """examples:
   granular-dating bench --out bench-out               # everything (the naive fit takes long)
@@ -30,6 +29,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-naive", action="store_true", help="skip the naive ODE fit")
     p.add_argument("--naive-max-steps", type=int, default=None,
                    help="step cap of the naive fit (its time is then a lower bound)")
+    p.add_argument("--named-max-steps", type=int, default=300,
+                   help="step cap of the directly solved named-model fit (default 300; 0: "
+                        "uncapped, 10-20 minutes)")
     p.set_defaults(run=run)
 
 
@@ -38,16 +40,53 @@ def run(args: argparse.Namespace) -> int:
     from ..bench import run as bench_run
 
     res = bench_run(args.out, quick=args.quick, naive=not args.no_naive,
-                    naive_max_steps=args.naive_max_steps)
-    fits = res.get("fits", {})
-    print(f"wrote {args.out}/performance.json and {args.out}/work_precision.png")
-    for row in res.get("model_level", []):
-        print(f"table vs one sonine2 solve, delta={row['delta']:g}: "
-              f"{row['speedup_one_curve']:.0f}x (one curve), {row['speedup_batch']:.0f}x "
-              f"(per curve of {row['batch']})")
-    if "speedup_table_vs_naive" in fits:
-        print(f"time to posterior, table vs naive ODE fit: "
-              f"{fits['speedup_table_vs_naive']:.0f}x faster")
-    print(json.dumps({k: v["seconds"] for k, v in fits.items()
-                      if isinstance(v, dict) and "seconds" in v}))
+                    naive_max_steps=args.naive_max_steps,
+                    named_max_steps=args.named_max_steps or None)
+    print(f"wrote {args.out}/performance.json and {args.out}/work_precision.png "
+          f"(commit {res.get('commit') or 'unknown'})")
+    for line in summary_lines(res):
+        print(line)
     return 0
+
+
+def summary_lines(res: dict) -> list[str]:
+    """The figures of a bench run, one per line (each measured in that run)."""
+    lines = []
+    head = res.get("headline", {})
+    nf = head.get("named_fit")
+    if nf:
+        cap = (f"capped at {nf['direct_max_steps']} steps: a lower bound"
+               if nf.get("direct_is_lower_bound") else "uncapped")
+        lines.append(f"named-model fit (sonine2, 12 epochs): {nf['accelerated_s']:.1f} s through "
+                     f"its table (build included), {nf['direct_s']:.1f} s solved directly "
+                     f"({cap})")
+    rows = head.get("one_curve", [])
+    if rows:
+        ratios = [r["ratio"] for r in rows]
+        err = max(r["max_abs_a2_error"] for r in rows)
+        eu = max(r["max_rel_u_error"] for r in rows)
+        lines.append(f"one curve, table vs one sonine2 solve (rtol 1e-10), {len(rows)} deltas in "
+                     f"[1e-4, 0.3]: min {min(ratios):.0f}x, median "
+                     f"{sorted(ratios)[len(ratios) // 2]:.0f}x; true error |da2| <= {err:.1e}, "
+                     f"|du/u| <= {eu:.1e}")
+    te = head.get("table_error")
+    if te:
+        lines.append(f"table[{te['base']}] stated |da2| <= {te['stated_a2']:.1e}, |du/u| <= "
+                     f"{te['stated_u']:.1e}; true on a fresh random sample "
+                     f"{te['true_a2_random']:.1e}, {te['true_u_random']:.1e}")
+    cv = head.get("cli_vs_api")
+    if cv:
+        lines.append(f"demo fit: CLI {cv['cli_s']:.1f} s, API {cv['api_s']:.1f} s (CLI/API "
+                     f"{cv['ratio']:.1f}x); figures (plots.write_all) {cv['figures_s']:.1f} s")
+    for row in res.get("model_level", []):
+        lines.append(f"table vs one sonine2 solve (model level), delta={row['delta']:g}: "
+                     f"{row['speedup_one_curve']:.0f}x (one curve), {row['speedup_batch']:.0f}x "
+                     f"(per curve of {row['batch']})")
+    fits = res.get("fits", {})
+    if "speedup_table_vs_naive" in fits:
+        lines.append(f"time to posterior, table vs naive ODE fit: "
+                     f"{fits['speedup_table_vs_naive']:.0f}x faster")
+    for name, v in fits.items():
+        if isinstance(v, dict) and "seconds" in v:
+            lines.append(f"demo fit {name}: {v['seconds']:.1f} s")
+    return lines

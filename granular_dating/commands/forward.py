@@ -8,6 +8,9 @@ import sys
 
 from ..validation import InputError
 
+#: The model a fit dates with by default ("auto" chooses the table of this model).
+DEFAULT_MODEL = "boltzmann"
+
 EXAMPLE = "example:\n  granular-dating forward --delta 0.16 --times 0,1,10,100,1000 --json"
 
 
@@ -29,7 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--delta", type=float, help="dissipation parameter delta (dimensionless, > 0)")
     p.add_argument("--times", required=True, type=_times, help="comma-separated times, tau_c(0)")
-    p.add_argument("--model", default="sonine2", help="forward model (default: sonine2)")
+    p.add_argument("--model", default=DEFAULT_MODEL,
+                   help=f"forward model (default: {DEFAULT_MODEL}, the dating model, through its "
+                        "certified table; sonine2 is the paper's theory)")
     p.add_argument("--epsilon", type=float, help="constant restitution (model haff)")
     p.add_argument("--rtol", type=float, help="relative tolerance (ODE models)")
     p.add_argument("--json", action="store_true", help="print JSON (the default is a table)")
@@ -49,11 +54,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--delta is required for model " + repr(args.model))
     ev = evolve(args.times, args.delta, model=args.model, **options)
     if args.json:
-        out = {"t": ev.t.tolist(), "u": ev.u.tolist(), "a2": ev.a2.tolist(), "model": ev.model}
+        out = {"t": ev.t.tolist(), "u": ev.u.tolist(), "a2": ev.a2.tolist(), "model": ev.model,
+               "method": ev.method}
         json.dump(out, sys.stdout)
         sys.stdout.write("\n")
     else:
-        print(f"# model={ev.model} delta={ev.delta:g}")
+        what = (f"epsilon={options['epsilon']:g}" if args.model == "haff"
+                else f"delta={ev.delta:g}")
+        print(f"# model={ev.model} {what} method={ev.method}")
         print(f"{'t/tau_c0':>14} {'T/T0':>22} {'a2':>22}")
         for t, u, a2 in zip(ev.t.ravel(), ev.u.ravel(), ev.a2.ravel(), strict=True):
             print(f"{t:14.6g} {u:22.15e} {a2:22.15e}")

@@ -51,14 +51,36 @@ class ModelSpec:
     options: tuple[str, ...] = ()
     delta_range: tuple[float, float] = (DELTA_MIN, DELTA_MAX)
     needs: tuple[str, ...] = field(default=())
-    #: Range of delta where the model's physics was measured to be within its error_note
-    #: (docs/validation.md; updated from granular_dating/data/validity.json when present).
-    valid_delta: tuple[float, float] = (0.0, 0.3)
-    #: One line on the measured error of the model against direct simulation.
-    error_note: str = "not yet measured against direct simulation"
     #: Whether the solver has a vectorised ``solve_batch(t[W, N], delta[W], **options)``.
     batched: bool = False
+    #: The model whose physics this one has, for its measured validity ("" = itself):
+    #: ``"table"`` that of its default base, ``"auto"`` that of the most accurate model.
+    physics: str = ""
 
+    @property
+    def validity(self):
+        """The measured accuracy against direct simulation (:mod:`.validity`, shipped in
+        ``granular_dating/data/validity.json``, docs/validation.md)."""
+        from .validity import validity
+
+        return validity(self.physics or self.name)
+
+    @property
+    def valid_delta(self) -> tuple[float, float]:
+        """Range of delta where the model's physics was measured to be within the direct
+        simulation's error: ``(0, delta_max_within_error)`` (all models tend to the exact
+        linear theory as delta -> 0); ``(0, 0)`` if it was never within."""
+        return (0.0, float(self.validity.delta_max_within_error))
+
+    @property
+    def error_note(self) -> str:
+        """One line on the measured error of the model against direct simulation."""
+        v = self.validity
+        if not v.by_delta:
+            return v.note
+        e_a2, e_u = v.error(min(v.by_delta), max(v.by_delta))
+        return (f"{v.note}; largest deviation |da2| {e_a2:.2g}, |du/u| {e_u:.2g} for delta "
+                f"<= {max(v.by_delta):g}, docs/validation.md")
 
 
 MODELS: dict[str, ModelSpec] = {
@@ -81,7 +103,7 @@ MODELS: dict[str, ModelSpec] = {
         ModelSpec(
             "sonine2",
             "granular_dating.kinetics.sonine2:solve",
-            "the seed's second-order Sonine theory, coefficients corrected (physics.md)",
+            "the paper's second-order Sonine theory, coefficients corrected (docs/theory.md)",
             options=("rtol",),
             # beyond 0.3 the truncated theory leaves the regime of a distribution
             # (a2 reaches 1.08 at delta = 0.5); [BP01] studies delta <= 0.2
@@ -112,12 +134,14 @@ MODELS: dict[str, ModelSpec] = {
             "fast interpolation of a precomputed model over (delta, ln t)",
             options=("base",),
             batched=True,
+            physics="sonine2",
         ),
         ModelSpec(
             "auto",
             "granular_dating.kinetics.auto:solve",
             "the cheapest model within a requested error (options tolerance=, delta_max=)",
             options=("tolerance", "delta_max", "rtol"),
+            physics="boltzmann",
         ),
     )
 }
@@ -146,6 +170,13 @@ class Evolution:
     a2: np.ndarray
     model: str
     delta: float
+    #: ``"table"`` when interpolated in the model's certified table, else ``"direct"``.
+    method: str = "direct"
+
+
+#: Models a table can serve: ``evolve`` (and a fit) with one of these names and no options
+#: uses its certified table unless ``accelerate=False`` (``docs/performance.md``).
+ACCELERATED: tuple[str, ...] = ("sonine2", "linear", "closure", "closure3", "boltzmann")
 
 
 def available_models() -> list[str]:
@@ -215,7 +246,30 @@ def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     return spec
 
 
-def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) -> Evolution:
+_F8 = np.dtype(float)
+
+
+def _evolution(t: np.ndarray, u: np.ndarray, a2: np.ndarray, model: str, delta: float,
+               method: str) -> Evolution:
+    """An :class:`Evolution` without the frozen dataclass's per-field ``__setattr__`` (the
+    fast path: ~0.2 us instead of ~2 us); equal to ``Evolution(t, u, a2, ...)``."""
+    ev = object.__new__(Evolution)
+    ev.__dict__.update(t=t, u=u, a2=a2, model=model, delta=delta, method=method)
+    return ev
+
+
+def _table_base(model: str, options: dict[str, Any], accelerate: bool) -> str | None:
+    """The base of the table that serves ``evolve(model, **options)``, or ``None``."""
+    if model == "table":
+        base = options.get("base", "sonine2")
+        return base if set(options) <= {"base"} and base in ACCELERATED else None
+    if accelerate and not options and model in ACCELERATED:
+        return model
+    return None
+
+
+def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool = True,
+           **options: Any) -> Evolution:
     """Solve a forward model at the times ``t``.
 
     Parameters
@@ -228,19 +282,38 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
         (ignored by ``"haff"``, which may be given ``None``).
     model : str
         One of :func:`available_models`.
+    accelerate : bool
+        A model a table can serve (:data:`ACCELERATED`), given without options, is
+        interpolated in its certified table (``kinetics.table``: stated error at most 1e-6 in
+        ``a2`` and in ``u/u_model - 1``) where the table covers ``(delta, t)``, and solved
+        directly elsewhere.  ``False``, or any option (e.g. ``rtol=``), solves it directly.
     **options
         Model options: ``rtol=`` (ODE models), ``epsilon=`` (``"haff"``, in (0, 1]), ...
 
     Returns
     -------
     Evolution
-        With ``.t``, ``.u`` (= T/T0) and ``.a2`` of the same shape as ``t``.
+        With ``.t``, ``.u`` (= T/T0), ``.a2`` of the same shape as ``t`` and ``.method``
+        (``"table"`` or ``"direct"``).
 
     Raises
     ------
     InputError
         A ``ValueError`` naming the bad parameter and its valid range.
     """
+    base = _table_base(model, options, accelerate)
+    if (base is not None and type(t) is np.ndarray and t.ndim == 1 and t.dtype == _F8
+            and isinstance(delta, float)):
+        # fast path of one curve: the checks below and the compiled loop's own check of t
+        from . import table
+
+        hi = _TABLE_DELTA_MAX.get(base)
+        if hi is None:
+            hi = _TABLE_DELTA_MAX[base] = table.delta_max(base)
+        if table.DELTA_MIN <= delta <= hi:
+            out = table.curve(t, delta, base)
+            if out is not None:
+                return _evolution(t, out[0], out[1], model, delta, "table")
     spec = check_model_options(model, options)
     for need in spec.needs:
         if options.get(need) is None:
@@ -251,6 +324,14 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
         lo, hi = spec.delta_range
         delta_f = check_scalar("delta", delta, low=lo, high=hi)
     t_arr = check_array("t", t, low=0.0, high=T_MAX)
+    if base is not None:
+        from . import table
+
+        u, a2 = table.solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), base=base)
+        inside = (table.DELTA_MIN <= delta_f and t_arr.size
+                  and float(np.max(t_arr)) <= table.T_MAX_TABLE)
+        return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
+                         model=model, delta=delta_f, method="table" if inside else "direct")
     if spec.batched:  # vectorised models take the times in any order, repeats included
         u, a2 = _module(spec).solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), **options)
         return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
@@ -262,7 +343,12 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", **options: Any) 
     return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f)
 
 
+#: Upper end of each base's table in delta (``table.delta_max``; the bases' ModelSpecs).
+_TABLE_DELTA_MAX: dict[str, float] = {}
+
+
 __all__ = [
+    "ACCELERATED",
     "check_model_options",
     "evolve",
     "evolve_batch",

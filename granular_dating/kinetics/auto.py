@@ -60,8 +60,10 @@ class Choice:
         the reference's error against direct simulation (inf where it was not measured).
     error_u : float
         The same for ``|u/u_true - 1|``.
-    within_tolerance : bool
-        Whether the deviation from the reference is below the requested tolerances.
+    deviation_within_tolerance : bool
+        Whether the chosen model's *deviation from the reference* (numerics, e.g. a table
+        against its base) is within the requested tolerances; it says nothing of the
+        physics error.
     considered : list
         ``(label, deviation_a2, deviation_u, cost)`` of every candidate tried.
     reference : str
@@ -77,7 +79,7 @@ class Choice:
     options: dict
     error_a2: float
     error_u: float
-    within_tolerance: bool
+    deviation_within_tolerance: bool
     considered: list = field(default_factory=list)
     reference: str = ""
     physics_a2: float = math.inf
@@ -98,7 +100,7 @@ class Choice:
             "options": dict(self.options),
             "error_a2": _finite_or_none(self.error_a2),
             "error_u": _finite_or_none(self.error_u),
-            "within_tolerance": self.within_tolerance,
+            "deviation_within_tolerance": self.deviation_within_tolerance,
             "reference": self.reference,
             "physics_error_a2": _finite_or_none(self.physics_a2),
             "physics_error_u": _finite_or_none(self.physics_u),
@@ -200,6 +202,7 @@ def choose(
                           stated_bound=bound)
     log.warning("no cheaper model is within tolerance %.3g of %s over delta in [%.3g, %.3g]; "
                 "solving %s directly", tol_a2, ref, lo, hi, ref)
+    considered.append((ref, 0.0, 0.0, COST.get(ref, 1e3)))
     return Choice(ref, {}, phys_a2, phys_u, True, considered, reference=ref,
                   physics_a2=phys_a2, physics_u=phys_u, stated_bound=bound)
 
@@ -217,5 +220,184 @@ def solve(t: np.ndarray, delta: float, tolerance: float = DEFAULT_TOLERANCE,
     return get_solver(choice.model)(t, delta, **opts)
 
 
-__all__ = ["choose", "Choice", "solve", "reference_model", "REFERENCES", "COST",
-           "DEFAULT_TOLERANCE"]
+def physics_error(model: str, delta_range: tuple[float, float]) -> tuple[float, float, str]:
+    """The error of ``model`` against the Boltzmann equation over ``delta_range``.
+
+    Returns ``(a2, u, source)``: the model's stated bound where it has one
+    (``"boltzmann"``: ``a2_rel |a2| + a2_abs`` with the largest ``|a2|`` of the model over the
+    range, and ``u_rel``), else the largest deviation measured against direct simulation
+    (:mod:`.validity`; it includes the simulation's own noise, ~0.002 in ``a2``); infinite
+    where the range was not measured.
+    """
+    from . import evolve
+
+    v = validity(model)
+    lo, hi = delta_range
+    m_a2, m_u = v.error(lo, hi)
+    bound = v.stated_bound
+    if {"a2_rel", "a2_abs", "u_rel"} <= set(bound) and hi <= max(v.by_delta, default=0) * 1.001:
+        t = np.concatenate([[0.0], np.geomspace(1e-2, 1e6, 60)])
+        a2_max = max(float(np.max(np.abs(evolve(t, float(d), model).a2)))
+                     for d in np.geomspace(lo, hi, 9))
+        s_a2 = bound["a2_rel"] * a2_max + bound["a2_abs"]
+        if s_a2 <= m_a2 and bound["u_rel"] <= m_u:
+            return s_a2, bound["u_rel"], "stated bound (docs/validation.md)"
+    return m_a2, m_u, "largest deviation measured against direct simulation (docs/validation.md)"
+
+
+def _candidate(label: str, method: str, dev_a2: float, dev_u: float, cost: float,
+               chosen: bool) -> dict:
+    return {"label": label, "method": method,
+            "numerical_error_a2": _finite_or_none(dev_a2),
+            "numerical_error_u": _finite_or_none(dev_u),
+            "relative_cost": cost, "chosen": chosen}
+
+
+def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_max: float,
+            tolerance_a2: float | None, tolerance_u: float | None = None,
+            accelerate: bool = True, smallest_a2_error: float | None = None,
+            smallest_temperature_error: float | None = None) -> tuple[str, dict, dict]:
+    """The forward model a fit evaluates, and why: ``(model, options, model_info)``.
+
+    ``"auto"`` is :func:`choose`.  A named model that a table can serve
+    (:data:`granular_dating.kinetics.ACCELERATED`) and is given no options is evaluated
+    through its certified table (``"table"`` with ``base=model``) when ``accelerate`` and
+    the table's stated error is within the tolerances; otherwise it is solved directly, and
+    ``model_info["reason"]`` says why.
+
+    Parameters
+    ----------
+    model : str
+        The requested model.
+    options : dict
+        Its options (without ``accelerate``).
+    delta_range : (float, float)
+        Smallest and largest delta the fit can visit.
+    t_max : float
+        Largest time, units of tau_c(0).
+    tolerance_a2, tolerance_u : float, optional
+        Numerical error allowed in ``a2`` (absolute; default :data:`DEFAULT_TOLERANCE`) and in
+        ``u = T/T0`` (relative; default: no constraint).
+    accelerate : bool
+        Allow the table for a named model.
+    smallest_a2_error, smallest_temperature_error : float, optional
+        The smallest error bar of the ``a2`` data (absolute) and of the temperatures
+        (relative), for the comparison with the physics error.
+
+    Returns
+    -------
+    (str, dict, dict)
+        Model name for :func:`granular_dating.kinetics.evolve_batch`, its options, and the
+        JSON-ready ``model_info`` (documented in ``docs/dating.md``).
+    """
+    from . import ACCELERATED, MODELS, check_model_options
+
+    if model != "auto":
+        if model not in MODELS:
+            raise InputError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
+        check_model_options(model, options)
+    tol_a2 = DEFAULT_TOLERANCE if tolerance_a2 is None else float(tolerance_a2)
+    tol_u = math.inf if tolerance_u is None else float(tolerance_u)
+    lo, hi = (float(delta_range[0]), float(delta_range[1]))
+    info: dict = {"requested": model, "tolerance_a2": tol_a2,
+                  "tolerance_u": _finite_or_none(tol_u)}
+    if model == "auto":
+        choice = choose((lo, hi), t_max, tol_a2, tolerance_u)
+        name, opts = choice.model, dict(choice.options)
+        physics = choice.reference
+        num_a2 = choice.error_a2 - choice.physics_a2 if math.isfinite(choice.error_a2) else 0.0
+        num_u = choice.error_u - choice.physics_u if math.isfinite(choice.error_u) else 0.0
+        info["reference"] = choice.reference
+        info["reference_stated_bound"] = dict(choice.stated_bound)
+        info["candidates"] = [_candidate(lab, "table" if lab.startswith("table") else "direct",
+                                         da, du, cost, lab == choice.label)
+                              for lab, da, du, cost in choice.considered]
+        info["reason"] = (
+            f"the cheapest candidate whose numerical error against the most accurate model "
+            f"({choice.reference}) is within the fit's tolerance (|da2| <= {tol_a2:.2g})"
+            if choice.model == "table" or choice.model != choice.reference else
+            f"no cheaper candidate is within the fit's tolerance (|da2| <= {tol_a2:.2g}): "
+            f"{choice.reference} is solved directly")
+    else:
+        name, opts = model, dict(options)
+        physics = opts.get("base", "sonine2") if model == "table" else model
+        num_a2 = num_u = 0.0
+        candidates = []
+        if model == "table":
+            from . import table
+
+            t_info = table.info(physics)
+            num_a2, num_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
+            candidates.append(_candidate(f"table[{physics}]", "table", num_a2, num_u,
+                                         COST["table"], True))
+            info["reason"] = "the table was requested"
+        elif model in ACCELERATED and accelerate and not options:
+            from . import table
+
+            t_info = table.info(model)
+            e_a2, e_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
+            ok = e_a2 <= tol_a2 and e_u <= tol_u
+            candidates.append(_candidate(f"table[{model}]", "table", e_a2, e_u, COST["table"],
+                                         ok))
+            candidates.append(_candidate(model, "direct", 0.0, 0.0, COST.get(model, 1e3),
+                                         not ok))
+            if ok:
+                name, opts = "table", {"base": model}
+                num_a2, num_u = e_a2, e_u
+                info["reason"] = (f"{model} through its certified table (stated error "
+                                  f"|da2| <= {e_a2:.1e}, |du/u| <= {e_u:.1e}, within the "
+                                  f"fit's tolerance |da2| <= {tol_a2:.2g})")
+            else:
+                info["reason"] = (f"the table of {model} states |da2| <= {e_a2:.1e}, "
+                                  f"|du/u| <= {e_u:.1e}, more than the fit's tolerance "
+                                  f"(|da2| <= {tol_a2:.2g}): {model} is solved directly")
+        else:
+            candidates.append(_candidate(model, "direct", 0.0, 0.0, COST.get(model, 1e3), True))
+            info["reason"] = (
+                "accelerate = false: solved directly" if model in ACCELERATED and not accelerate
+                else f"model options {sorted(options)} given: solved directly"
+                if model in ACCELERATED else f"{model} has no table: solved directly")
+        info["candidates"] = candidates
+    p_a2, p_u, source = physics_error(physics, (lo, hi)) if physics in MODELS else (
+        math.inf, math.inf, "not measured")
+    label = f"table[{opts['base']}]" if name == "table" else name
+    info.update({
+        "model": physics, "method": "table" if name == "table" else "direct", "label": label,
+        "options": dict(opts),
+        "numerical_error_a2": num_a2, "numerical_error_u": num_u,
+        "numerical_error_within_tolerance": bool(num_a2 <= tol_a2 and num_u <= tol_u),
+        "physics_error_a2": _finite_or_none(p_a2), "physics_error_u": _finite_or_none(p_u),
+        "physics_error_source": source,
+        "error_a2": _finite_or_none(p_a2 + num_a2), "error_u": _finite_or_none(p_u + num_u),
+        "delta_range": [lo, hi],
+        "smallest_a2_error": smallest_a2_error,
+        "smallest_temperature_error": smallest_temperature_error,
+    })
+    warnings = []
+    worse = []
+    if smallest_a2_error is not None and not p_a2 <= smallest_a2_error / 3:
+        worse.append(f"a2: {_fmt(p_a2)} against the smallest a2 error {smallest_a2_error:.2g}")
+    if smallest_temperature_error is not None and not p_u <= smallest_temperature_error / 3:
+        worse.append(f"T: {_fmt(p_u)} relative against the smallest relative T error "
+                     f"{smallest_temperature_error:.2g}")
+    if worse:
+        warnings.append(
+            f"model {physics}: its error against the Boltzmann equation over delta in "
+            f"[{lo:.3g}, {hi:.3g}] exceeds a third of the smallest data error ("
+            + "; ".join(worse) + "): the posterior can be biased by the model"
+            + (" (the 'boltzmann' model is the most accurate)" if physics != "boltzmann"
+               else ""))
+    info["warnings"] = warnings
+    log.info("forward model: %s (%s); physics error |da2| <= %s, |du/u| <= %s (%s)", label,
+             info["reason"], _fmt(p_a2), _fmt(p_u), source)
+    for w in warnings:  # the fit's summary and the CLI report them (summary["warnings"])
+        log.info("model warning: %s", w)
+    return name, opts, info
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.2g}" if math.isfinite(x) else "unmeasured"
+
+
+__all__ = ["choose", "Choice", "solve", "resolve", "physics_error", "reference_model",
+           "REFERENCES", "COST", "DEFAULT_TOLERANCE"]

@@ -201,4 +201,63 @@ def solve(t: np.ndarray, delta: float, rtol: float | None = None) -> tuple[np.nd
     return u, a2
 
 
-__all__ = ["solve", "moments", "coefficient_tables", "rhs", "DEFAULT_RTOL"]
+def solve_grid(t: np.ndarray, deltas: np.ndarray, rtol: float = 1e-11
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the theory for many ``delta`` at once (one banded ODE system; for tables).
+
+    The ``2 M`` unknowns ``(ln u, a2/delta)`` are interleaved per delta, so the Jacobian
+    (analytic, as in :func:`solve`) is banded with bandwidth 1 and LSODA's cost per step grows
+    linearly with ``M``.  LSODA's error norm is an RMS over all components, so the tolerance
+    given to it is ``rtol / sqrt(2 M)`` (a bound on each component's share);
+    ``tests/test_table.py`` checks the result against single solves.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sorted distinct times ``>= 0`` in units of tau_c(0).
+    deltas : ndarray
+        Dissipation parameters, shape ``(M,)``, each in (0, 0.3].
+    rtol : float
+        Relative tolerance per component (as ``rtol`` of :func:`solve`).
+
+    Returns
+    -------
+    (u, a2) : tuple of ndarray
+        Shape ``(len(t), M)``.
+    """
+    t = np.asarray(t, dtype=float)
+    deltas = np.asarray(deltas, dtype=float).reshape(-1)
+    m = deltas.size
+    u = np.ones((t.size, m))
+    a2 = np.zeros((t.size, m))
+    s_eval = np.log1p(t)
+    pos = s_eval > 0
+    if not np.any(pos) or m == 0:
+        return u, a2
+    system = _System(deltas)
+    tol = max(rtol / np.sqrt(2 * m), 2.5e-14)
+
+    def fun(s: float, y: np.ndarray) -> np.ndarray:
+        return system.fun(s, y.reshape(m, 2).T).T.ravel()
+
+    def jac(s: float, y: np.ndarray) -> np.ndarray:
+        (j00, j01), (j10, j11) = system.jac(s, y.reshape(m, 2).T)
+        packed = np.zeros((3, 2 * m))  # packed[1 + i - j, j] = J[i, j] (uband = lband = 1)
+        packed[1, 0::2], packed[1, 1::2] = j00, j11
+        packed[0, 1::2] = j01
+        packed[2, 0::2] = j10
+        return packed
+
+    s_unique, inverse = np.unique(s_eval[pos], return_inverse=True)
+    sol = solve_ivp(fun, (0.0, float(s_eval[-1])), np.zeros(2 * m), method="LSODA",
+                    t_eval=s_unique, jac=jac, lband=1, uband=1, rtol=tol, atol=tol,
+                    first_step=min(1e-3, float(s_eval[-1])))
+    if sol.status != 0 or not np.all(np.isfinite(sol.y)):  # pragma: no cover - defensive
+        raise InputError(f"sonine2: grid integration failed: {sol.message}")
+    y = sol.y.reshape(m, 2, -1)[:, :, inverse]
+    u[pos] = np.exp(y[:, 0]).T
+    a2[pos] = (deltas[:, None] * y[:, 1]).T
+    return u, a2
+
+
+__all__ = ["solve", "solve_grid", "moments", "coefficient_tables", "rhs", "DEFAULT_RTOL"]

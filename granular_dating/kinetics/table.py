@@ -24,9 +24,10 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -37,6 +38,7 @@ from scipy.interpolate import RectBivariateSpline
 from .. import __version__
 from ..constants import q0
 from ..validation import InputError
+from . import ACCELERATED
 
 log = logging.getLogger(__name__)
 
@@ -44,16 +46,48 @@ DELTA_MIN: float = 1e-5
 DELTA_MAX: float = 0.5
 T_MAX_TABLE: float = 1e12
 N_T: int = 641
+#: Nodes of the initial (uniform) grid in ln delta; cells are bisected where needed.
 N_DELTA: int = 161
+#: Tolerance of the solves at the nodes (``rtol`` of the base model).
 BASE_RTOL: float = 1e-11
-FORMAT: int = 1
-#: Models a table can be built from.
-BASES: tuple[str, ...] = ("sonine2", "closure", "closure3", "boltzmann", "linear")
+#: Tolerance of the reference solves that certify the table (tighter than the nodes').
+CHECK_RTOL: float = 1e-12
+#: Largest error (|da2| and |du/u|) a table may state; cells are refined until it holds.
+TARGET_ERROR: float = 1e-6
+#: Stated error = SAFETY x the largest error measured on the certification sample.
+SAFETY: float = 2.0
+#: Rounds of bisection at most.
+MAX_LEVELS: int = 8
+FORMAT: int = 2
+#: Models a table can be built from (the models ``evolve`` accelerates).
+BASES: tuple[str, ...] = ACCELERATED
 
 
 @dataclass(frozen=True)
 class TableInfo:
-    """Provenance and measured accuracy of a table."""
+    """Provenance and certified accuracy of a table.
+
+    Attributes
+    ----------
+    base : str
+        The tabulated model.
+    n_t, n_delta : int
+        Nodes in ``ln(1 + t)`` and in ``ln delta`` (after refinement).
+    delta_range : (float, float)
+        Range of delta the table covers.
+    t_max : float
+        Largest tabulated time, units of tau_c(0).
+    max_abs_a2_error, max_rel_u_error : float
+        Stated error bounds of ``a2`` (absolute) and ``u = T/T0`` (relative) against the
+        base model over the whole table: :data:`SAFETY` times the largest error measured on
+        the certification sample (module docstring).
+    path : str
+        Cache file ('' when not cached).
+    measured_a2_error, measured_u_error : float
+        The largest errors measured on the certification sample.
+    n_checked : int
+        Number of (delta, t) points of the certification sample.
+    """
 
     base: str
     n_t: int
@@ -63,17 +97,43 @@ class TableInfo:
     max_abs_a2_error: float
     max_rel_u_error: float
     path: str
+    measured_a2_error: float = math.nan
+    measured_u_error: float = math.nan
+    n_checked: int = 0
+
+    @property
+    def certified(self) -> bool:
+        """Whether both stated errors are within :data:`TARGET_ERROR`."""
+        return max(self.max_abs_a2_error, self.max_rel_u_error) <= TARGET_ERROR
 
 
 @dataclass(frozen=True)
 class _Table:
     x0: float
     hx: float
-    y0: float
-    hy: float
-    w: np.ndarray  # (4, N_T, N_DELTA): value, d/dx, d/dy, d2/dxdy
+    y: np.ndarray  # nodes in ln delta, increasing (not uniform after refinement)
+    jmap: np.ndarray  # cell of each bin of width 1/inv_hb starting at y[0] (O(1) look-up)
+    inv_hb: float
+    w: np.ndarray  # (4, N_T, n_delta): value, d/dx, d/dy, d2/dxdy
     r: np.ndarray
     info: TableInfo
+
+
+def _cell_map(y: np.ndarray) -> tuple[np.ndarray, float]:
+    """Bins narrower than the smallest cell, each with the cell of its left edge."""
+    hb = float(np.min(np.diff(y))) / 2
+    nb = int(math.ceil((y[-1] - y[0]) / hb)) + 1
+    edges = y[0] + hb * np.arange(nb)
+    jmap = np.clip(np.searchsorted(y, edges, side="right") - 1, 0, y.size - 2)
+    return jmap.astype(np.int64), 1.0 / hb
+
+
+def _make(x: np.ndarray, y: np.ndarray, w: np.ndarray, r: np.ndarray, info: TableInfo
+          ) -> _Table:
+    jmap, inv_hb = _cell_map(y)
+    return _Table(x0=float(x[0]), hx=float(x[1] - x[0]), y=np.ascontiguousarray(y),
+                  jmap=jmap, inv_hb=inv_hb, w=_hermite_data(x, y, w),
+                  r=_hermite_data(x, y, r), info=info)
 
 
 def delta_max(base: str) -> float:
@@ -94,7 +154,7 @@ def cache_dir() -> Path:
 
 def _key(base: str) -> str:
     text = (f"{FORMAT}|{__version__}|{base}|{N_T}|{N_DELTA}|{DELTA_MIN}|{delta_max(base)}|"
-            f"{T_MAX_TABLE}|{_base_fingerprint(base)}")
+            f"{T_MAX_TABLE}|{TARGET_ERROR}|{SAFETY}|{CHECK_RTOL}|{_base_fingerprint(base)}")
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -127,30 +187,40 @@ def _tau0(delta):
     return 5.0 / (16.0 * q0 * delta)
 
 
-def _base_solve(base: str, t: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+def _base_solve(base: str, t: np.ndarray, delta: float, rtol: float = BASE_RTOL
+                ) -> tuple[np.ndarray, np.ndarray]:
     from . import MODELS, get_solver
 
     solver = get_solver(base)
-    opts = {"rtol": BASE_RTOL} if "rtol" in MODELS[base].options else {}
+    opts = {"rtol": rtol} if "rtol" in MODELS[base].options else {}
     return solver(t, float(delta), **opts)
 
 
-def _base_grid(base: str, t: np.ndarray, deltas: np.ndarray):
-    """``(u, a2)`` of shape (len(t), len(deltas)) from the base's ``solve_grid``, if it has one.
+def reference(base: str, t: np.ndarray, deltas: np.ndarray, rtol: float = BASE_RTOL
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)`` of the base model, shape ``(len(t), len(deltas))``, at tolerance ``rtol``.
 
-    A model module may provide ``solve_grid(t, deltas) -> (u, a2, ...)`` that integrates all
-    deltas as one system (much faster than a loop for the closures); otherwise ``None``.
+    ``t``: sorted distinct times >= 0 (units of tau_c(0)), distinct also in ``ln(1 + t)``.
+
+    Uses the base's ``solve_grid(t, deltas, rtol=)`` (all deltas as one ODE system, much
+    faster than a loop) when the model module has one, else one solve per delta.
     """
     import importlib
 
     from . import MODELS
 
+    t = np.asarray(t, dtype=float)
+    deltas = np.asarray(deltas, dtype=float).reshape(-1)
     module = importlib.import_module(MODELS[base].target.split(":")[0])
     grid = getattr(module, "solve_grid", None)
-    if grid is None:
-        return None
-    out = grid(t, deltas)
-    return np.asarray(out[0]), np.asarray(out[1])
+    if grid is not None:
+        out = grid(t, deltas, rtol=rtol)
+        return np.asarray(out[0]), np.asarray(out[1])
+    u = np.empty((t.size, deltas.size))
+    a2 = np.empty_like(u)
+    for j, d in enumerate(deltas):
+        u[:, j], a2[:, j] = _base_solve(base, t, float(d), rtol)
+    return u, a2
 
 
 def _hermite_data(x: np.ndarray, y: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -163,57 +233,131 @@ def _hermite_data(x: np.ndarray, y: np.ndarray, f: np.ndarray) -> np.ndarray:
     return out
 
 
+def _wr(t: np.ndarray, deltas: np.ndarray, u: np.ndarray, a2: np.ndarray):
+    """The interpolated quantities ``w = a2/delta`` and ``r`` from ``(u, a2)`` on a grid."""
+    return a2 / deltas, np.log(u) + (5 / 3) * np.log1p(t[:, None] / _tau0(deltas))
+
+
+def _errors(table: _Table, t: np.ndarray, deltas: np.ndarray, u_ref: np.ndarray,
+            a2_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Max ``|da2|`` and ``|du/u|`` over ``t`` at each delta (reference shape (len(t), M))."""
+    tt = np.ascontiguousarray(np.broadcast_to(t, (deltas.size, t.size)))
+    u, a2 = _evaluate(table, tt, np.ascontiguousarray(deltas))
+    return (np.max(np.abs(a2 - a2_ref.T), axis=1), np.max(np.abs(u / u_ref.T - 1), axis=1))
+
+
+def check_times() -> np.ndarray:
+    """Times of the certification sample: every node and cell midpoint in ``ln(1 + t)``
+    and every decade from 1e-2 to ``T_MAX_TABLE`` (units of tau_c(0))."""
+    x = np.linspace(0.0, np.log1p(T_MAX_TABLE), N_T)
+    xs = np.concatenate([x, (x[:-1] + x[1:]) / 2])
+    decades = 10.0 ** np.arange(-2, int(np.log10(T_MAX_TABLE)) + 1)
+    xs = np.unique(np.concatenate([xs, np.log1p(decades[decades <= T_MAX_TABLE])]))
+    xs = xs[np.concatenate([[True], np.diff(xs) > 1e-9])]  # distinct in ln(1 + t) too
+    t = np.expm1(xs)
+    t[0] = 0.0
+    return t
+
+
+def _edge_sweep(y: np.ndarray, n: int = 12) -> np.ndarray:
+    """``n`` deltas across each of the two end cells of each end, ends included."""
+    lo = np.linspace(y[0], y[2], n)
+    hi = np.linspace(y[-3], y[-1], n)
+    return np.exp(np.concatenate([lo, hi]))
+
+
 def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
-    """Solve the base model on the grid and return the table (does not cache).
+    """Solve the base model on the grid, refine and certify it; return the table (uncached).
+
+    The nodes are solved at ``BASE_RTOL``.  The certification sample is every cell midpoint
+    in ``ln delta`` plus a fine sweep across the two end cells at each end of the delta
+    range (:func:`_edge_sweep`), each at every time of :func:`check_times` (nodes, cell
+    midpoints and decades of ``ln(1 + t)``), against the base solved at ``CHECK_RTOL``.  A
+    delta cell whose error exceeds ``TARGET_ERROR / (2 SAFETY)`` is bisected (the reference at
+    its midpoint becomes the new node) and the sample is measured again, for at most
+    ``MAX_LEVELS`` rounds.  The stated errors are ``SAFETY`` times the largest measured
+    ones; where they exceed ``TARGET_ERROR`` the table says so (``TableInfo.certified``) and
+    a log warning is issued.
 
     Parameters
     ----------
     base : str
         Name of the model to tabulate.
     progress : bool
-        Show a progress bar.
+        Log each refinement round at INFO level.
     """
-    from tqdm.auto import tqdm
-
     x = np.linspace(0.0, np.log1p(T_MAX_TABLE), N_T)
     y = np.linspace(np.log(DELTA_MIN), np.log(delta_max(base)), N_DELTA)
     t = np.expm1(x)
     t[0] = 0.0
-    deltas = np.exp(y)
-    grid = _base_grid(base, t, deltas)
-    if grid is not None:
-        u, a2 = grid
-        w = a2 / deltas
-        r = np.log(u) + (5 / 3) * np.log1p(t[:, None] / _tau0(deltas))
-    else:
-        w = np.empty((N_T, N_DELTA))
-        r = np.empty((N_T, N_DELTA))
-        for j in tqdm(range(N_DELTA), desc=f"table[{base}]", disable=not progress):
-            d = float(deltas[j])
-            u, a2 = _base_solve(base, t, d)
-            w[:, j] = a2 / d
-            r[:, j] = np.log(u) + (5 / 3) * np.log1p(t / _tau0(d))
-    table = _Table(x0=x[0], hx=x[1] - x[0], y0=y[0], hy=y[1] - y[0],
-                   w=_hermite_data(x, y, w), r=_hermite_data(x, y, r),
-                   info=TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
-                                  np.nan, np.nan, ""))
-    ea2, eu = measure_error(table, base, n_delta=24, seed=0)
-    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu, "")
-    return _Table(table.x0, table.hx, table.y0, table.hy, table.w, table.r, info)
+    tc = check_times()
+    at_nodes = np.searchsorted(tc, t)
+    if not np.allclose(tc[at_nodes], t, rtol=1e-15, atol=0):  # pragma: no cover - by design
+        raise RuntimeError("the certification times must include the nodes")
+    u, a2 = reference(base, t, np.exp(y))
+    w, r = _wr(t, np.exp(y), u, a2)
+    refs: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def reference_at(ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        new = np.array([v for v in ys if float(v) not in refs])
+        if new.size:
+            ur, ar = reference(base, tc, np.exp(new), rtol=CHECK_RTOL)
+            for k, v in enumerate(new):
+                refs[float(v)] = (ur[:, k], ar[:, k])
+        return (np.stack([refs[float(v)][0] for v in ys], axis=1),
+                np.stack([refs[float(v)][1] for v in ys], axis=1))
+
+    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
+                     math.nan, math.nan, "")
+    edge_y = np.log(_edge_sweep(y))
+    threshold = TARGET_ERROR / (2 * SAFETY)  # the stated bound then has a margin of 2
+    for level in range(MAX_LEVELS + 1):
+        table = _make(x, y, w, r, info)
+        mid = (y[:-1] + y[1:]) / 2
+        sample = np.concatenate([mid, edge_y])
+        u_ref, a2_ref = reference_at(sample)
+        ea2, eu = _errors(table, tc, np.exp(sample), u_ref, a2_ref)
+        cell = np.concatenate([np.arange(mid.size),
+                               np.clip(np.searchsorted(y, edge_y, "right") - 1, 0, mid.size - 1)])
+        bad = np.unique(cell[(ea2 > threshold) | (eu > threshold)])
+        if progress or bad.size:
+            log.info("table[%s] round %d: %d delta nodes, max |da2| %.2e, max |du/u| %.2e, "
+                     "%d cells to refine", base, level, y.size, ea2.max(), eu.max(), bad.size)
+        if bad.size == 0 or level == MAX_LEVELS:
+            break
+        y_new = mid[bad]
+        un, an = reference_at(y_new)
+        wn, rn = _wr(t, np.exp(y_new), un[at_nodes], an[at_nodes])
+        order = np.argsort(np.concatenate([y, y_new]), kind="stable")
+        y = np.concatenate([y, y_new])[order]
+        w = np.concatenate([w, wn], axis=1)[:, order]
+        r = np.concatenate([r, rn], axis=1)[:, order]
+    m_a2, m_u = float(ea2.max()), float(eu.max())
+    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
+                     SAFETY * m_a2, SAFETY * m_u, "", m_a2, m_u, int(sample.size * tc.size))
+    if not info.certified:
+        log.warning("table[%s]: stated error |da2| <= %.2e, |du/u| <= %.2e exceeds %.0e "
+                    "after %d rounds of refinement", base, info.max_abs_a2_error,
+                    info.max_rel_u_error, TARGET_ERROR, MAX_LEVELS)
+    return _Table(table.x0, table.hx, table.y, table.jmap, table.inv_hb, table.w, table.r,
+                  info)
 
 
-def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0):
-    """Max ``|a2 error|`` and max ``|u/u_base - 1|`` at random off-grid (delta, t) points."""
+def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0,
+                  n_t: int = 300, rtol: float = CHECK_RTOL) -> tuple[float, float]:
+    """Max ``|a2 error|`` and max ``|u/u_base - 1|`` at random (delta, t) points.
+
+    ``n_delta`` deltas log-uniform over the table's range and ``n_t`` times log-uniform in
+    ``1 + t`` over ``[0, T_MAX_TABLE]`` (the same times at every delta), against the base
+    solved at ``rtol``: an independent check of the stated bound.
+    """
     rng = np.random.default_rng(seed)
-    deltas = np.exp(rng.uniform(np.log(DELTA_MIN), np.log(delta_max(base)), n_delta))
-    ea2 = eu = 0.0
-    for d in deltas:
-        t = np.sort(np.expm1(rng.uniform(0, np.log1p(T_MAX_TABLE), 300)))
-        u_ref, a2_ref = _base_solve(base, t, d)
-        u, a2 = _evaluate(table, t[None, :], np.array([d]))
-        ea2 = max(ea2, float(np.max(np.abs(a2[0] - a2_ref))))
-        eu = max(eu, float(np.max(np.abs(u[0] / u_ref - 1))))
-    return ea2, eu
+    lo, hi = table.info.delta_range
+    deltas = np.exp(rng.uniform(np.log(lo), np.log(hi), n_delta))
+    t = np.sort(np.expm1(rng.uniform(0, np.log1p(T_MAX_TABLE), n_t)))
+    u_ref, a2_ref = reference(base, t, deltas, rtol=rtol)
+    ea2, eu = _errors(table, t, deltas, u_ref, a2_ref)
+    return float(ea2.max()), float(eu.max())
 
 
 def _save(table: _Table, path: Path) -> None:
@@ -223,9 +367,10 @@ def _save(table: _Table, path: Path) -> None:
     info = table.info
     try:
         with open(tmp, "wb") as fh:
-            np.savez(fh, w=table.w, r=table.r, grid=np.array([table.x0, table.hx, table.y0,
-                     table.hy]), errors=np.array([info.max_abs_a2_error, info.max_rel_u_error]),
-                     base=np.array(info.base))
+            np.savez(fh, w=table.w, r=table.r, grid=np.array([table.x0, table.hx]), y=table.y,
+                     errors=np.array([info.max_abs_a2_error, info.max_rel_u_error,
+                                      info.measured_a2_error, info.measured_u_error,
+                                      info.n_checked]), base=np.array(info.base))
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -234,14 +379,15 @@ def _save(table: _Table, path: Path) -> None:
 
 def _load_file(path: Path, base: str) -> _Table:
     with np.load(path, allow_pickle=False) as z:
-        x0, hx, y0, hy = (float(v) for v in z["grid"])
-        ea2, eu = (float(v) for v in z["errors"])
-        w, r = z["w"], z["r"]
-    if w.shape != (4, N_T, N_DELTA) or r.shape != w.shape:
+        x0, hx = (float(v) for v in z["grid"])
+        ea2, eu, ma2, mu, n_checked = (float(v) for v in z["errors"])
+        w, r, y = z["w"], z["r"], z["y"]
+    if y.ndim != 1 or w.shape != (4, N_T, y.size) or r.shape != w.shape:
         raise ValueError(f"table {path} has the wrong shape")
-    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
-                     str(path))
-    return _Table(x0, hx, y0, hy, w, r, info)
+    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
+                     str(path), ma2, mu, int(n_checked))
+    jmap, inv_hb = _cell_map(y)
+    return _Table(x0, hx, y, jmap, inv_hb, w, r, info)
 
 
 @lru_cache(maxsize=4)
@@ -253,12 +399,12 @@ def load(base: str = "sonine2") -> _Table:
             return _load_file(path, base)
         except (OSError, ValueError, KeyError) as exc:
             log.warning("ignoring unreadable table cache %s (%s); rebuilding", path, exc)
-    log.info("building the %s table (%d x %d solves; cached in %s)", base, N_DELTA, N_T, path)
+    log.info("building the %s table (%d x %d nodes before refinement; cached in %s)", base,
+             N_DELTA, N_T, path)
     table = build(base, progress=True)
     try:
         _save(table, path)
-        table = _Table(table.x0, table.hx, table.y0, table.hy, table.w, table.r,
-                       TableInfo(**{**table.info.__dict__, "path": str(path)}))
+        table = replace(table, info=replace(table.info, path=str(path)))
     except OSError as exc:
         log.warning("could not cache the table in %s (%s); it is kept in memory", path, exc)
     return table
@@ -291,24 +437,77 @@ def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
     )
 
 
+@njit(cache=True, inline="always")
+def _hermite2(W, R, i, j, p, q, hx, hy):  # pragma: no cover - compiled
+    """:func:`_hermite` of ``W`` and of ``R`` at one point, sharing the basis functions."""
+    p2 = p * p
+    q2 = q * q
+    hp0 = (2 * p - 3) * p2 + 1
+    hp1 = (3 - 2 * p) * p2
+    dp0 = (p2 - 2 * p + 1) * p * hx
+    dp1 = (p2 - p) * p * hx
+    hq0 = (2 * q - 3) * q2 + 1
+    hq1 = (3 - 2 * q) * q2
+    dq0 = (q2 - 2 * q + 1) * q * hy
+    dq1 = (q2 - q) * q * hy
+    k00, k01, k02, k03 = hp0 * hq0, hp0 * hq1, hp0 * dq0, hp0 * dq1
+    k10, k11, k12, k13 = hp1 * hq0, hp1 * hq1, hp1 * dq0, hp1 * dq1
+    k20, k21, k22, k23 = dp0 * hq0, dp0 * hq1, dp0 * dq0, dp0 * dq1
+    k30, k31, k32, k33 = dp1 * hq0, dp1 * hq1, dp1 * dq0, dp1 * dq1
+    i1 = i + 1
+    j1 = j + 1
+    w = (k00 * W[0, i, j] + k01 * W[0, i, j1] + k02 * W[2, i, j] + k03 * W[2, i, j1]
+         + k10 * W[0, i1, j] + k11 * W[0, i1, j1] + k12 * W[2, i1, j] + k13 * W[2, i1, j1]
+         + k20 * W[1, i, j] + k21 * W[1, i, j1] + k22 * W[3, i, j] + k23 * W[3, i, j1]
+         + k30 * W[1, i1, j] + k31 * W[1, i1, j1] + k32 * W[3, i1, j] + k33 * W[3, i1, j1])
+    r = (k00 * R[0, i, j] + k01 * R[0, i, j1] + k02 * R[2, i, j] + k03 * R[2, i, j1]
+         + k10 * R[0, i1, j] + k11 * R[0, i1, j1] + k12 * R[2, i1, j] + k13 * R[2, i1, j1]
+         + k20 * R[1, i, j] + k21 * R[1, i, j1] + k22 * R[3, i, j] + k23 * R[3, i, j1]
+         + k30 * R[1, i1, j] + k31 * R[1, i1, j1] + k32 * R[3, i1, j] + k33 * R[3, i1, j1])
+    return w, r
+
+
 @njit(cache=True)
-def _evaluate_kernel(t, delta, x0, hx, y0, hy, W, R, tau0_coef, u, a2):  # pragma: no cover
+def _locate(ly, Y, J, inv_hb):  # pragma: no cover - compiled
+    """Cell ``j`` of ``ln delta = ly`` (``Y[j] <= ly < Y[j+1]``, clamped), its ``q`` and width."""
+    ny = Y.shape[0]
+    b = int((ly - Y[0]) * inv_hb)
+    b = min(max(b, 0), J.shape[0] - 1)
+    j = J[b]
+    while j < ny - 2 and ly >= Y[j + 1]:
+        j += 1
+    hy = Y[j + 1] - Y[j]
+    return j, (ly - Y[j]) / hy, hy
+
+
+@njit(cache=True)
+def _curve(t, d, x0, hx, Y, J, inv_hb, W, R, tau0_coef, u, a2):  # pragma: no cover
+    """One delta at the times ``t`` (1-D, any order); False if a time is outside the table."""
     nx = W.shape[1]
-    ny = W.shape[2]
+    j, q, hy = _locate(np.log(d), Y, J, inv_hb)
+    inv_tau0 = d / tau0_coef
+    t_max = np.expm1(x0 + hx * (nx - 1)) * (1.0 + 1e-12)
+    for k in range(t.shape[0]):
+        tk = t[k]
+        if not (tk > 0.0 and tk <= t_max):
+            if tk == 0.0:  # the initial state, exactly
+                u[k] = 1.0
+                a2[k] = 0.0
+                continue
+            return False
+        fx = (np.log1p(tk) - x0) / hx
+        i = min(max(int(fx), 0), nx - 2)
+        p = fx - i
+        w, r = _hermite2(W, R, i, j, p, q, hx, hy)
+        u[k] = np.exp(r - (5.0 / 3.0) * np.log1p(tk * inv_tau0))
+        a2[k] = w * d
+    return True
+
+
+@njit(cache=True)
+def _evaluate_kernel(t, delta, x0, hx, Y, J, inv_hb, W, R, tau0_coef, u, a2):  # pragma: no cover
     for m in range(t.shape[0]):
-        d = delta[m]
-        fy = (np.log(d) - y0) / hy
-        j = min(max(int(fy), 0), ny - 2)
-        q = fy - j
-        inv_tau0 = d / tau0_coef
-        for k in range(t.shape[1]):
-            fx = (np.log1p(t[m, k]) - x0) / hx
-            i = min(max(int(fx), 0), nx - 2)
-            p = fx - i
-            w = _hermite(W, i, j, p, q, hx, hy)
-            r = _hermite(R, i, j, p, q, hx, hy)
-            u[m, k] = np.exp(r - (5.0 / 3.0) * np.log1p(t[m, k] * inv_tau0))
-            a2[m, k] = w * d
+        _curve(t[m], delta[m], x0, hx, Y, J, inv_hb, W, R, tau0_coef, u[m], a2[m])
 
 
 @njit(cache=True)
@@ -336,8 +535,8 @@ def _evaluate(table: _Table, t: np.ndarray, delta: np.ndarray):
         delta = np.ascontiguousarray(delta)
     u = np.empty_like(t)
     a2 = np.empty_like(t)
-    _evaluate_kernel(t, delta, table.x0, table.hx, table.y0, table.hy, table.w, table.r,
-                     _TAU0_COEF, u, a2)
+    _evaluate_kernel(t, delta, table.x0, table.hx, table.y, table.jmap, table.inv_hb, table.w,
+                     table.r, _TAU0_COEF, u, a2)
     return u, a2
 
 
@@ -375,11 +574,29 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
     return u, a2
 
 
+def curve(t: np.ndarray, delta: float, base: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fast path of one curve: ``(u, a2)`` at ``t``, or ``None`` if a time is outside.
+
+    ``t`` must be a C-contiguous 1-D float64 array and ``delta`` a float inside the table's
+    delta range (the caller checks both: :func:`granular_dating.kinetics.evolve`); every
+    time is checked (``0 <= t <= T_MAX_TABLE``, not NaN) in the compiled loop itself.  Only
+    the two result arrays are allocated.
+    """
+    tab = load(base)
+    u = np.empty_like(t)
+    a2 = np.empty_like(t)
+    if _curve(t, delta, tab.x0, tab.hx, tab.y, tab.jmap, tab.inv_hb, tab.w, tab.r, _TAU0_COEF,
+              u, a2):
+        return u, a2
+    return None
+
+
 def solve(t: np.ndarray, delta: float, base: str = "sonine2"):
     """The table model at sorted times ``t`` (units of tau_c(0)); returns ``(u, a2)``."""
     u, a2 = solve_batch(np.asarray(t, dtype=float)[None, :], np.array([delta]), base=base)
     return u[0], a2[0]
 
 
-__all__ = ["solve", "solve_batch", "load", "build", "info", "cache_dir", "TableInfo",
-           "measure_error", "DELTA_MIN", "DELTA_MAX", "T_MAX_TABLE"]
+__all__ = ["solve", "solve_batch", "curve", "reference", "check_times", "load", "build", "info",
+           "cache_dir", "TableInfo", "measure_error", "DELTA_MIN", "DELTA_MAX", "T_MAX_TABLE",
+           "TARGET_ERROR"]
