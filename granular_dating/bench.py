@@ -244,19 +244,24 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
 
     At each delta (default 12, log-uniform in [1e-4, 0.3]): ``evolve(t, delta, "sonine2")``
     (the fast path of the certified table) and ``evolve(t, delta, "sonine2", rtol=1e-10)``
-    (solved), timed next to each other, with the table's true error against ``"sonine2"`` at
-    ``rtol=1e-12``.
+    (solved), timed next to each other (best of 5 and of 3 repeats), with the table's true
+    error against ``"sonine2"`` at ``rtol=1e-12``.
     """
     from .kinetics import evolve, sonine2
+
+    import timeit
 
     deltas = np.geomspace(1e-4, 0.3, 12) if deltas is None else np.asarray(deltas)
     t = np.logspace(-2, np.log10(t_max), n_times)
     rows = []
     for delta in (float(d) for d in deltas):
         fast = evolve(t, delta, "sonine2")
-        tab = _per_call(lambda d=delta: evolve(t, d, "sonine2"), min_time)
-        ode = _per_call(lambda d=delta: evolve(t, d, "sonine2", rtol=1e-10), min_time,
-                        max_calls=20)
+        # best of 5 repeats each: the least disturbed by other work on a shared machine
+        n_fast = max(1, int(min_time / 5 / 5e-6))
+        tab = min(timeit.repeat(lambda d=delta: evolve(t, d, "sonine2"), number=n_fast,
+                                repeat=5)) / n_fast
+        ode = min(timeit.repeat(lambda d=delta: evolve(t, d, "sonine2", rtol=1e-10), number=2,
+                                repeat=3)) / 2
         u_ref, a2_ref = sonine2.solve(t, delta, rtol=1e-12)
         rows.append({"delta": delta, "method": fast.method, "table_s": tab, "sonine2_s": ode,
                      "ratio": ode / tab,
@@ -316,9 +321,10 @@ def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, A
         os.environ["GRANULAR_DATING_CACHE"] = cache
         table.load.cache_clear()
         try:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = fit(sc, progress=False)
             out["accelerated_s"] = time.perf_counter() - t0
+            out["accelerated_cpu_s"] = time.process_time() - c0
         finally:
             if old is None:
                 os.environ.pop("GRANULAR_DATING_CACHE", None)
@@ -333,9 +339,10 @@ def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, A
     sampler.pop("seed", None)
     if direct_max_steps is not None:
         sampler["max_steps"] = direct_max_steps
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     slow = fit(sc, model_options={"accelerate": False}, sampler=sampler, progress=False)
     out["direct_s"] = time.perf_counter() - t0
+    out["direct_cpu_s"] = time.process_time() - c0
     out["direct_max_steps"] = direct_max_steps
     out["direct_is_lower_bound"] = direct_max_steps is not None
     out["direct_method"] = slow.summary()["model_info"].get("method")

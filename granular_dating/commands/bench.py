@@ -57,9 +57,10 @@ def summary_lines(res: dict) -> list[str]:
     if nf:
         cap = (f"capped at {nf['direct_max_steps']} steps: a lower bound"
                if nf.get("direct_is_lower_bound") else "uncapped")
-        lines.append(f"named-model fit (sonine2, 12 epochs): {nf['accelerated_s']:.1f} s through "
-                     f"its table (build included), {nf['direct_s']:.1f} s solved directly "
-                     f"({cap})")
+        lines.append(f"named-model fit (sonine2, 12 epochs): {nf['accelerated_s']:.1f} s "
+                     f"({nf['accelerated_cpu_s']:.1f} s CPU) through its table (build "
+                     f"included), {nf['direct_s']:.1f} s ({nf['direct_cpu_s']:.1f} s CPU) solved "
+                     f"directly ({cap})")
     rows = head.get("one_curve", [])
     if rows:
         ratios = [r["ratio"] for r in rows]
