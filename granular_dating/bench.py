@@ -247,9 +247,9 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
     (solved), timed next to each other (best of 5 and of 3 repeats), with the table's true
     error against ``"sonine2"`` at ``rtol=1e-12``.
     """
-    from .kinetics import evolve, sonine2
-
     import timeit
+
+    from .kinetics import evolve, sonine2
 
     deltas = np.geomspace(1e-4, 0.3, 12) if deltas is None else np.asarray(deltas)
     t = np.logspace(-2, np.log10(t_max), n_times)

@@ -64,7 +64,8 @@ def test_fit_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
                  "temperature_fit.png", "checkpoint.h5"):
         assert (out / name).is_file(), name
     s = json.loads((out / "summary.json").read_text())
-    assert s["scene"] == "cli test cloud" and s["model"] == "linear" and s["seed"] == 4
+    assert s["scene"] == "cli test cloud" and s["model_info"]["model"] == "linear"
+    assert s["seed"] == 4
     # step cap reached with n_tau = 1000: a clear warning, not silence
     assert not s["convergence"]["converged"] and s["convergence"]["warnings"]
     assert s["parameters"]["grain_diameter"]["unit"] == "m"

@@ -54,7 +54,7 @@ PAR = {"impact_time": -3.0, "delta": 0.05, "tau_c0": 0.02, "initial_temperature"
 def _independent_loglike(obs: Observations, par: dict, cov: bool) -> float:
     """Log likelihood written out independently with scipy.stats and kinetics.evolve."""
     tau = (obs.time - par["impact_time"]) / par["tau_c0"]
-    ev = evolve(tau, par["delta"], model="linear")
+    ev = evolve(tau, par["delta"], model="linear", accelerate=False)
     T = ev.u * par["initial_temperature"]
     ll = 0.0
     for k in range(obs.time.size):

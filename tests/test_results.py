@@ -27,7 +27,7 @@ def result():
 
 def test_summary_has_design_fields_and_units(result):
     s = result.summary()
-    assert s["scene"] == "t" and s["model"] == "linear"
+    assert s["scene"] == "t" and s["model_info"]["model"] == "linear"
     for name in ("impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25",
                  "grain_diameter", "age"):
         p = s["parameters"][name]

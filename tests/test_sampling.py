@@ -60,7 +60,7 @@ def small_fit():
 def test_injection_small_delta_recovers_truth_in_90_percent(small_fit):
     res, truth = small_fit
     s = res.summary()
-    assert s["model"] == "linear"
+    assert s["model_info"]["model"] == "linear"  # the physics (through its table)
     assert len([m for m in s["modes"] if m["probability"] > 0.01]) == 1
     for name in ("impact_time", "delta", "tau_c0", "initial_temperature"):
         p = s["parameters"][name]

@@ -199,6 +199,9 @@ def evolve_batch(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solve a model for many deltas at once: the hot path of the likelihood.
 
+    The model is evaluated as named (a fit has already chosen ``"table"`` or the direct
+    solve, :func:`granular_dating.kinetics.auto.resolve`): no acceleration here.
+
     Parameters
     ----------
     t : ndarray, shape (W, N)
@@ -301,17 +304,18 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool
     InputError
         A ``ValueError`` naming the bad parameter and its valid range.
     """
-    base = _table_base(model, options, accelerate)
+    base = (model if accelerate and not options and model in ACCELERATED
+            else _table_base(model, options, accelerate))
     if (base is not None and type(t) is np.ndarray and t.ndim == 1 and t.dtype == _F8
             and isinstance(delta, float)):
-        # fast path of one curve: the checks below and the compiled loop's own check of t
-        from . import table
+        # fast path of one curve: these checks and the compiled loop's own check of t
+        fast = _FAST.get(base)
+        if fast is None:
+            from . import table
 
-        hi = _TABLE_DELTA_MAX.get(base)
-        if hi is None:
-            hi = _TABLE_DELTA_MAX[base] = table.delta_max(base)
-        if table.DELTA_MIN <= delta <= hi:
-            out = table.curve(t, delta, base)
+            fast = _FAST[base] = (table.DELTA_MIN, table.delta_max(base), table.curve)
+        if fast[0] <= delta <= fast[1]:
+            out = fast[2](t, delta, base)
             if out is not None:
                 return _evolution(t, out[0], out[1], model, delta, "table")
     spec = check_model_options(model, options)
@@ -343,8 +347,8 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool
     return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f)
 
 
-#: Upper end of each base's table in delta (``table.delta_max``; the bases' ModelSpecs).
-_TABLE_DELTA_MAX: dict[str, float] = {}
+#: Per base, on first use: the table's delta range and ``table.curve`` (the fast path).
+_FAST: dict[str, tuple[float, float, Any]] = {}
 
 
 __all__ = [

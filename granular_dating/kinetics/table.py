@@ -27,7 +27,7 @@ import logging
 import math
 import os
 import tempfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -52,7 +52,8 @@ N_DELTA: int = 161
 BASE_RTOL: float = 1e-11
 #: Tolerance of the reference solves that certify the table (tighter than the nodes').
 CHECK_RTOL: float = 1e-12
-#: Largest error (|da2| and |du/u|) a table may state; cells are refined until it holds.
+#: Largest error (absolute in a2, relative in u) a table may state; cells are refined until it
+#: holds.
 TARGET_ERROR: float = 1e-6
 #: Stated error = SAFETY x the largest error measured on the certification sample.
 SAFETY: float = 2.0
@@ -117,6 +118,14 @@ class _Table:
     w: np.ndarray  # (4, N_T, n_delta): value, d/dx, d/dy, d2/dxdy
     r: np.ndarray
     info: TableInfo
+    #: ``w`` and ``r`` interleaved per node, shape (N_T, n_delta, 8): the 8 numbers of a node
+    #: share one cache line (the one-curve fast path reads 4 lines per point instead of 16).
+    wr: np.ndarray = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.wr is None:
+            object.__setattr__(self, "wr", np.ascontiguousarray(
+                np.concatenate([self.w, self.r]).transpose(1, 2, 0)))
 
 
 def _cell_map(y: np.ndarray) -> tuple[np.ndarray, float]:
@@ -339,8 +348,7 @@ def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
         log.warning("table[%s]: stated error |da2| <= %.2e, |du/u| <= %.2e exceeds %.0e "
                     "after %d rounds of refinement", base, info.max_abs_a2_error,
                     info.max_rel_u_error, TARGET_ERROR, MAX_LEVELS)
-    return _Table(table.x0, table.hx, table.y, table.jmap, table.inv_hb, table.w, table.r,
-                  info)
+    return replace(table, info=info)
 
 
 def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0,
@@ -438,8 +446,8 @@ def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
-def _hermite2(W, R, i, j, p, q, hx, hy):  # pragma: no cover - compiled
-    """:func:`_hermite` of ``W`` and of ``R`` at one point, sharing the basis functions."""
+def _hermite2(WR, i, j, p, q, hx, hy):  # pragma: no cover - compiled
+    """:func:`_hermite` of ``w`` and of ``r`` at one point from the interleaved ``WR``."""
     p2 = p * p
     q2 = q * q
     hp0 = (2 * p - 3) * p2 + 1
@@ -450,20 +458,21 @@ def _hermite2(W, R, i, j, p, q, hx, hy):  # pragma: no cover - compiled
     hq1 = (3 - 2 * q) * q2
     dq0 = (q2 - 2 * q + 1) * q * hy
     dq1 = (q2 - q) * q * hy
-    k00, k01, k02, k03 = hp0 * hq0, hp0 * hq1, hp0 * dq0, hp0 * dq1
-    k10, k11, k12, k13 = hp1 * hq0, hp1 * hq1, hp1 * dq0, hp1 * dq1
-    k20, k21, k22, k23 = dp0 * hq0, dp0 * hq1, dp0 * dq0, dp0 * dq1
-    k30, k31, k32, k33 = dp1 * hq0, dp1 * hq1, dp1 * dq0, dp1 * dq1
     i1 = i + 1
     j1 = j + 1
-    w = (k00 * W[0, i, j] + k01 * W[0, i, j1] + k02 * W[2, i, j] + k03 * W[2, i, j1]
-         + k10 * W[0, i1, j] + k11 * W[0, i1, j1] + k12 * W[2, i1, j] + k13 * W[2, i1, j1]
-         + k20 * W[1, i, j] + k21 * W[1, i, j1] + k22 * W[3, i, j] + k23 * W[3, i, j1]
-         + k30 * W[1, i1, j] + k31 * W[1, i1, j1] + k32 * W[3, i1, j] + k33 * W[3, i1, j1])
-    r = (k00 * R[0, i, j] + k01 * R[0, i, j1] + k02 * R[2, i, j] + k03 * R[2, i, j1]
-         + k10 * R[0, i1, j] + k11 * R[0, i1, j1] + k12 * R[2, i1, j] + k13 * R[2, i1, j1]
-         + k20 * R[1, i, j] + k21 * R[1, i, j1] + k22 * R[3, i, j] + k23 * R[3, i, j1]
-         + k30 * R[1, i1, j] + k31 * R[1, i1, j1] + k32 * R[3, i1, j] + k33 * R[3, i1, j1])
+    # weights of (value, d/dx, d/dy, d2/dxdy) at the nodes (i, j), (i, j1), (i1, j), (i1, j1)
+    a0, a1, a2, a3 = hp0 * hq0, dp0 * hq0, hp0 * dq0, dp0 * dq0
+    b0, b1, b2, b3 = hp0 * hq1, dp0 * hq1, hp0 * dq1, dp0 * dq1
+    c0, c1, c2, c3 = hp1 * hq0, dp1 * hq0, hp1 * dq0, dp1 * dq0
+    e0, e1, e2, e3 = hp1 * hq1, dp1 * hq1, hp1 * dq1, dp1 * dq1
+    w = (a0 * WR[i, j, 0] + a1 * WR[i, j, 1] + a2 * WR[i, j, 2] + a3 * WR[i, j, 3]
+         + b0 * WR[i, j1, 0] + b1 * WR[i, j1, 1] + b2 * WR[i, j1, 2] + b3 * WR[i, j1, 3]
+         + c0 * WR[i1, j, 0] + c1 * WR[i1, j, 1] + c2 * WR[i1, j, 2] + c3 * WR[i1, j, 3]
+         + e0 * WR[i1, j1, 0] + e1 * WR[i1, j1, 1] + e2 * WR[i1, j1, 2] + e3 * WR[i1, j1, 3])
+    r = (a0 * WR[i, j, 4] + a1 * WR[i, j, 5] + a2 * WR[i, j, 6] + a3 * WR[i, j, 7]
+         + b0 * WR[i, j1, 4] + b1 * WR[i, j1, 5] + b2 * WR[i, j1, 6] + b3 * WR[i, j1, 7]
+         + c0 * WR[i1, j, 4] + c1 * WR[i1, j, 5] + c2 * WR[i1, j, 6] + c3 * WR[i1, j, 7]
+         + e0 * WR[i1, j1, 4] + e1 * WR[i1, j1, 5] + e2 * WR[i1, j1, 6] + e3 * WR[i1, j1, 7])
     return w, r
 
 
@@ -481,9 +490,9 @@ def _locate(ly, Y, J, inv_hb):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _curve(t, d, x0, hx, Y, J, inv_hb, W, R, tau0_coef, u, a2):  # pragma: no cover
+def _curve(t, d, x0, hx, Y, J, inv_hb, WR, tau0_coef, u, a2):  # pragma: no cover
     """One delta at the times ``t`` (1-D, any order); False if a time is outside the table."""
-    nx = W.shape[1]
+    nx = WR.shape[0]
     j, q, hy = _locate(np.log(d), Y, J, inv_hb)
     inv_tau0 = d / tau0_coef
     t_max = np.expm1(x0 + hx * (nx - 1)) * (1.0 + 1e-12)
@@ -498,16 +507,16 @@ def _curve(t, d, x0, hx, Y, J, inv_hb, W, R, tau0_coef, u, a2):  # pragma: no co
         fx = (np.log1p(tk) - x0) / hx
         i = min(max(int(fx), 0), nx - 2)
         p = fx - i
-        w, r = _hermite2(W, R, i, j, p, q, hx, hy)
+        w, r = _hermite2(WR, i, j, p, q, hx, hy)
         u[k] = np.exp(r - (5.0 / 3.0) * np.log1p(tk * inv_tau0))
         a2[k] = w * d
     return True
 
 
 @njit(cache=True)
-def _evaluate_kernel(t, delta, x0, hx, Y, J, inv_hb, W, R, tau0_coef, u, a2):  # pragma: no cover
+def _evaluate_kernel(t, delta, x0, hx, Y, J, inv_hb, WR, tau0_coef, u, a2):  # pragma: no cover
     for m in range(t.shape[0]):
-        _curve(t[m], delta[m], x0, hx, Y, J, inv_hb, W, R, tau0_coef, u[m], a2[m])
+        _curve(t[m], delta[m], x0, hx, Y, J, inv_hb, WR, tau0_coef, u[m], a2[m])
 
 
 @njit(cache=True)
@@ -535,8 +544,8 @@ def _evaluate(table: _Table, t: np.ndarray, delta: np.ndarray):
         delta = np.ascontiguousarray(delta)
     u = np.empty_like(t)
     a2 = np.empty_like(t)
-    _evaluate_kernel(t, delta, table.x0, table.hx, table.y, table.jmap, table.inv_hb, table.w,
-                     table.r, _TAU0_COEF, u, a2)
+    _evaluate_kernel(t, delta, table.x0, table.hx, table.y, table.jmap, table.inv_hb, table.wr,
+                     _TAU0_COEF, u, a2)
     return u, a2
 
 
@@ -583,10 +592,8 @@ def curve(t: np.ndarray, delta: float, base: str) -> tuple[np.ndarray, np.ndarra
     the two result arrays are allocated.
     """
     tab = load(base)
-    u = np.empty_like(t)
-    a2 = np.empty_like(t)
-    if _curve(t, delta, tab.x0, tab.hx, tab.y, tab.jmap, tab.inv_hb, tab.w, tab.r, _TAU0_COEF,
-              u, a2):
+    u, a2 = np.empty((2, t.shape[0]))  # one allocation for both results
+    if _curve(t, delta, tab.x0, tab.hx, tab.y, tab.jmap, tab.inv_hb, tab.wr, _TAU0_COEF, u, a2):
         return u, a2
     return None
 
