@@ -423,8 +423,9 @@ def info(base: str = "sonine2") -> TableInfo:
     return load(base).info
 
 
-@njit(cache=True)
-def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
+@njit(cache=True, inline="always")
+def _basis(p, q, hx, hy):  # pragma: no cover - compiled
+    """Cubic Hermite basis at ``p`` (x) and ``q`` (y) in [0, 1]: values and slopes."""
     p2 = p * p
     q2 = q * q
     hp0 = (2 * p - 3) * p2 + 1
@@ -435,6 +436,12 @@ def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
     hq1 = (3 - 2 * q) * q2
     dq0 = (q2 - 2 * q + 1) * q * hy
     dq1 = (q2 - q) * q * hy
+    return hp0, hp1, dp0, dp1, hq0, hq1, dq0, dq1
+
+
+@njit(cache=True)
+def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
+    hp0, hp1, dp0, dp1, hq0, hq1, dq0, dq1 = _basis(p, q, hx, hy)
     return (
         hp0 * (hq0 * F[0, i, j] + hq1 * F[0, i, j + 1] + dq0 * F[2, i, j] + dq1 * F[2, i, j + 1])
         + hp1 * (hq0 * F[0, i + 1, j] + hq1 * F[0, i + 1, j + 1]
@@ -448,16 +455,7 @@ def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
 @njit(cache=True, inline="always")
 def _hermite2(WR, i, j, p, q, hx, hy):  # pragma: no cover - compiled
     """:func:`_hermite` of ``w`` and of ``r`` at one point from the interleaved ``WR``."""
-    p2 = p * p
-    q2 = q * q
-    hp0 = (2 * p - 3) * p2 + 1
-    hp1 = (3 - 2 * p) * p2
-    dp0 = (p2 - 2 * p + 1) * p * hx
-    dp1 = (p2 - p) * p * hx
-    hq0 = (2 * q - 3) * q2 + 1
-    hq1 = (3 - 2 * q) * q2
-    dq0 = (q2 - 2 * q + 1) * q * hy
-    dq1 = (q2 - q) * q * hy
+    hp0, hp1, dp0, dp1, hq0, hq1, dq0, dq1 = _basis(p, q, hx, hy)
     i1 = i + 1
     j1 = j + 1
     # weights of (value, d/dx, d/dy, d2/dxdy) at the nodes (i, j), (i, j1), (i1, j), (i1, j1)
