@@ -116,3 +116,23 @@ def test_cloud_warns_only_outside_the_measured_range():
     with pytest.warns(ValidityWarning, match="DSMC"):
         msg = cloud.check_model("sonine2")  # within error only up to delta = 0.01
     assert "not yet measured" not in msg
+
+
+def test_a_scene_opts_out_with_accelerate_false(tmp_path):
+    from granular_dating.bench import named_scene
+    from granular_dating.scenefile import load_scene
+
+    path = named_scene(tmp_path)
+    sc = load_scene(path)
+    assert sc.model == "sonine2"
+    logpost, info, *_ = build_logpost(sc.observations, sc.priors, model=sc.model,
+                                      model_options=sc.model_options)
+    assert info["method"] == "table" and logpost.model == "table"
+    path.write_text(path.read_text().replace('name = "sonine2"',
+                                             'name = "sonine2"\naccelerate = false'))
+    sc = load_scene(path)
+    assert sc.model_options == {"accelerate": False}
+    logpost, info, *_ = build_logpost(sc.observations, sc.priors, model=sc.model,
+                                      model_options=sc.model_options)
+    assert (logpost.model, info["method"]) == ("sonine2", "direct")
+    assert "accelerate = false" in info["reason"]

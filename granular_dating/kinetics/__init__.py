@@ -236,9 +236,13 @@ def evolve_batch(
 
 def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     """The :class:`ModelSpec` of ``model``; raise :class:`InputError` for an unknown model, an
-    option it does not take, or a ``"table"`` base that is not one of ``table.BASES``."""
+    option it does not take, or a ``"table"`` base that is not one of ``table.BASES``.
+
+    ``accelerate`` (a fit's and a scene's ``[model]`` option, :func:`evolve`'s argument) is
+    accepted for every model."""
     spec = MODELS[check_choice("model", model, tuple(MODELS))]
-    unknown = sorted(set(options) - set(spec.options))
+    # "accelerate" is the fit's choice of method for any model, not a solver option
+    unknown = sorted(set(options) - set(spec.options) - {"accelerate"})
     if unknown:
         allowed = ", ".join(spec.options) or "none"
         raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
