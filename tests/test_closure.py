@@ -71,12 +71,12 @@ def test_exact_initial_slope(delta):
 def test_small_delta_linear_theory_short_times():
     delta = 1e-4
     t = np.array([0.5, 2.0, 5.0, 20.0])
-    ev = evolve(t, delta, model="closure")
+    ev = evolve(t, delta, model="closure", accelerate=False)
     lin = -h * delta * (1 - np.exp(-8 * t / 15))  # [BP01] eq. a21tsmallsol, rate 8/15
     np.testing.assert_allclose(ev.a2, lin, rtol=3e-3)
     # steady a2 = -h delta' with the running delta' (quasi-static, t << tau_0 not needed)
     t_mid = np.array([200.0, 1e3])
-    ev = evolve(t_mid, delta, model="closure")
+    ev = evolve(t_mid, delta, model="closure", accelerate=False)
     dprime = delta * (2 * ev.u) ** 0.1
     np.testing.assert_allclose(ev.a2, -h * dprime / 2**0.1, rtol=3e-3)
 
@@ -120,7 +120,7 @@ def test_constant_eps_haff_and_van_noije_ernst(eps):
 @pytest.mark.parametrize("delta", [1e-8, 0.3, 0.5])
 def test_hard_cases_finite_and_monotone(delta):
     t = np.array([0.0, 1e-12, 1e-3, 1.0, 1e3, 1e6, 1e9, 1e12, 1e15])
-    ev = evolve(t, delta, model="closure")
+    ev = evolve(t, delta, model="closure", accelerate=False)
     assert ev.u[0] == 1.0 and ev.a2[0] == 0.0
     assert np.all(np.isfinite(ev.u)) and np.all(np.isfinite(ev.a2))
     assert np.all(np.diff(ev.u) <= 0) and np.all(np.diff(ev.u[2:]) < 0) and np.all(ev.u > 0)
@@ -147,7 +147,7 @@ def test_rtol_convergence():
 
 def test_exact_vs_series2_differ_little_at_small_delta():
     t = np.logspace(-1, 8, 20)
-    ex = evolve(t, 0.05, model="closure")
+    ex = evolve(t, 0.05, model="closure", accelerate=False)
     s2 = evolve(t, 0.05, model="closure", restitution="series2")
     assert np.max(np.abs(ex.a2 - s2.a2)) < 0.05 * np.max(np.abs(s2.a2))
     assert not np.allclose(ex.a2, s2.a2, rtol=1e-6)
@@ -162,4 +162,4 @@ def test_bad_options():
         evolve([1.0], 0.1, model="closure", restitution="nonsense")
     with pytest.raises(InputError, match="delta"):
         evolve([1.0], 0.0, model="closure")
-    assert math.isfinite(float(evolve(1.0, 0.1, model="closure").a2))
+    assert math.isfinite(float(evolve(1.0, 0.1, model="closure", accelerate=False).a2))

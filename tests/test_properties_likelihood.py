@@ -115,7 +115,7 @@ def _independent(obs: Observations, pri: PriorSet, par: dict, model: str) -> flo
             # density of ln x under a log-uniform prior: 1/ln(high/low) on its support
             lp += -math.log(math.log(p.high / p.low)) if p.low <= x <= p.high else -math.inf
     tau = (obs.time - par["impact_time"]) / par["tau_c0"]
-    ev = evolve(tau, par["delta"], model=model)
+    ev = evolve(tau, par["delta"], model=model, accelerate=False)  # as the likelihood
     for k in range(obs.time.size):
         if not math.isnan(obs.a2[k]):
             lp += stats.norm(ev.a2[k], obs.a2_err[k]).logpdf(obs.a2[k])

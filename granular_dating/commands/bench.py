@@ -16,10 +16,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "bench",
         help="measure speed against error (work-precision, likelihood cost, time to posterior)",
         description=(
-            "Measure every forward model's time per call against its error, the likelihood "
-            "cost per walker-step and the time to a converged posterior of the demo scene "
-            "(fast table vs a naive fit solving the ODE in every call). Writes "
-            "performance.json and work_precision.png."
+            "Measure, side by side in one run: a fit with a named model (sonine2) through its "
+            "table against the same fit solved directly; one evolve() curve through the table "
+            "against one sonine2 solve, with its true error; the CLI fit against the API fit "
+            "and the figures' time; every forward model's time per call against its error, the "
+            "likelihood cost per walker-step and the time to a converged posterior of the demo "
+            "scene. Prints each figure; writes performance.json and work_precision.png."
         ),
         epilog=EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
