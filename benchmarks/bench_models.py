@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> dict:
     runs += [("sonine2", {"rtol": r}) for r in (1e-6, 1e-8, 1e-10)]
     for name in ("closure", "closure3", "boltzmann", "table"):
         try:
-            evolve([1.0], 0.1, name)
+            evolve([1.0], 0.1, name, accelerate=False)
         except (ImportError, ModuleNotFoundError, NotImplementedError):
             continue
         runs.append((name, {}))
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> dict:
             if name == "haff":
                 err_a2 = err_u = float("nan")
             else:
-                ev = evolve(t, delta, name, **opts)
+                ev = evolve(t, delta, name, accelerate=False, **opts)
                 own_ref = ref
                 if name in ("closure", "closure3", "boltzmann"):
                     own_ref = evolve(t, delta, name, **({"rtol": 1e-11} if
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> dict:
                 err_a2 = float(np.max(np.abs(ev.a2 - own_ref.a2)))
                 err_u = float(np.max(np.abs(ev.u / own_ref.u - 1)))
             d = None if name == "haff" else delta
-            cost = _time(lambda n=name, o=opts, d=d: evolve(t, d, n, **o))
+            cost = _time(lambda n=name, o=opts, d=d: evolve(t, d, n, accelerate=False, **o))
             rows.append(dict(model=name, options=opts, delta=delta, seconds_per_call=cost,
                              max_abs_a2_error=err_a2, max_rel_u_error=err_u))
             print(f"delta={delta:<5g} {name:<9} {json.dumps(opts):<18} "

@@ -112,7 +112,7 @@ def case(store: dict, key: str) -> dict:
 def _base_solution(t: np.ndarray, delta: float, base: str):
     from granular_dating import evolve
 
-    ev = evolve(t, delta, model=base)
+    ev = evolve(t, delta, model=base, accelerate=False)
     return ev.u, ev.a2
 
 
@@ -259,7 +259,7 @@ def _model(model: str, t: np.ndarray, delta: float | None, epsilon: float | None
         if model == "haff":
             ev = evolve(t, None, model="haff", epsilon=epsilon)
         else:
-            ev = evolve(t, delta, model=model)
+            ev = evolve(t, delta, model=model, accelerate=False)
     except (ImportError, AttributeError, ModuleNotFoundError) as exc:
         log.warning("model %s unavailable (%s)", model, exc)
         return None
@@ -536,8 +536,8 @@ def _page(store: dict, results: dict, curves: dict) -> None:
     h = 1e-6
     for d in DELTAS_DOC:
         ex = _slope_exact(d)
-        s2 = evolve([h], d, model="sonine2").a2[0] / h
-        cl = evolve([h], d, model="closure").a2[0] / h
+        s2 = evolve([h], d, model="sonine2", accelerate=False).a2[0] / h
+        cl = evolve([h], d, model="closure", accelerate=False).a2[0] / h
         w(_fmt_row([f"{d:g}", f"{ex:+.5f}", f"{s2:+.5f}", f"{cl:+.5f}"]))
     w("")
     w("## a2(t) and T(t)")
