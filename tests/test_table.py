@@ -89,7 +89,7 @@ def _check_fresh_sample(base, n_delta, seed):
     info = table.info(base)
     assert info.certified and info.max_abs_a2_error <= 1e-6 and info.max_rel_u_error <= 1e-6
     ea2, eu = table.measure_error(table.load(base), base, n_delta=n_delta, seed=seed)
-    assert ea2 <= info.max_abs_a2_error and eu <= info.max_rel_u_error
+    assert ea2 <= info.max_abs_a2_error and eu <= info.max_rel_u_error, f"seed {seed}"
     # and the two ends of the delta range, at every decade of t
     lo, hi = info.delta_range
     t = np.unique(np.concatenate([[0.0], 10.0 ** np.arange(-2, 13), np.geomspace(0.05, 50, 40)]))
