@@ -1,6 +1,6 @@
 """Speed against error: the measurements behind ``docs/performance.md``.
 
-``granular-dating bench [--out DIR]`` (or ``benchmarks/bench.py``) measures, in one run on
+``granular-dating bench [--out DIR]`` measures, in one run on
 one machine, so that every comparison is a ratio of numbers taken side by side:
 
 1. **Work-precision** of every forward model: time per :func:`granular_dating.evolve` call on
@@ -29,16 +29,20 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import platform
 import resource
+import subprocess
+import sys
 import tempfile
 import time
+import timeit
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-log = logging.getLogger("granular_dating.bench")
+log = logging.getLogger(__name__)
 
 #: (model, options, reference model, reference options) of the work-precision sweep.
 SWEEP: tuple[tuple[str, dict, str, dict], ...] = (
@@ -247,9 +251,7 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
     (solved), timed next to each other (best of 5 and of 3 repeats), with the table's true
     error against ``"sonine2"`` at ``rtol=1e-12``.
     """
-    import timeit
-
-    from .kinetics import evolve, sonine2
+    from .kinetics import evolve, sonine2  # deferred: the models load with the package
 
     deltas = np.geomspace(1e-4, 0.3, 12) if deltas is None else np.asarray(deltas)
     t = np.logspace(-2, np.log10(t_max), n_times)
@@ -275,7 +277,7 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
 def table_errors(base: str = "sonine2", n_delta: int = 24, seed: int = 20261215
                  ) -> dict[str, Any]:
     """The table's stated error against its true error on a fresh random sample."""
-    from .kinetics import table
+    from .kinetics import table  # deferred: numba kernels, only when measured
 
     tab = table.load(base)
     ea2, eu = table.measure_error(tab, base, n_delta=n_delta, seed=seed)
@@ -288,8 +290,8 @@ def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
                 delta_low: float = 1e-3) -> Path:
     """A demo-like scene with ``[model] name = model``, ``n_epochs`` epochs over the demo's
     window and the delta prior ``[delta_low, 0.3]`` (data made by ``model``)."""
-    from . import demo
-    from .observations import write_csv
+    from . import demo  # deferred: the demo campaign, only when measured
+    from .observations import write_csv  # deferred: file writer, only when measured
 
     workdir.mkdir(parents=True, exist_ok=True)
     times = np.linspace(0.0, demo.WINDOW, n_epochs)
@@ -308,11 +310,9 @@ def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
 def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, Any]:
     """Wall time of the named-model fit through its table, the table built in an empty
     cache, against the same fit solved directly (``accelerate=False``, step-capped)."""
-    import os
-
-    from .kinetics import table
-    from .sampling import fit
-    from .scenefile import load_scene
+    from .kinetics import table  # deferred: numba kernels, only when measured
+    from .sampling import fit  # deferred: the sampler stack, only when measured
+    from .scenefile import load_scene  # deferred: scene reader, only when measured
 
     sc = load_scene(scene)
     out: dict[str, Any] = {}
@@ -355,11 +355,8 @@ def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, A
 def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:
     """The CLI fit (a subprocess: start-up, checkpoint, figures) against the API fit, and the
     time of ``plots.write_all`` on the API result."""
-    import subprocess
-    import sys
-
-    from . import plots
-    from .sampling import fit
+    from . import plots  # deferred: matplotlib, only when measured
+    from .sampling import fit  # deferred: the sampler stack, only when measured
 
     t0 = time.perf_counter()
     res = fit(scene, progress=False)
@@ -472,8 +469,6 @@ def run(out_dir: str | Path, *, quick: bool = False, naive: bool = True,
 
 def _commit() -> str | None:
     """The git commit of the package's checkout (``None`` outside one)."""
-    import subprocess
-
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                              text=True, cwd=Path(__file__).parent, check=False, timeout=10)

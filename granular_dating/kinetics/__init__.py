@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..validation import InputError, check_array, check_choice, check_scalar
+from .validity import validity as _measured_validity
 
 #: Largest time (units of tau_c(0)) any model accepts.
 T_MAX: float = 1e15
@@ -23,6 +24,8 @@ T_MAX: float = 1e15
 #: validated on a narrower range, see ``docs/validation.md``).
 DELTA_MIN: float = 1e-12
 DELTA_MAX: float = 0.5
+#: Models a ``"table"`` can be built from (``kinetics.table.BASES``).
+TABLE_BASES: tuple[str, ...] = ("sonine2", "closure", "closure3", "boltzmann", "linear")
 
 
 @dataclass(frozen=True)
@@ -61,9 +64,7 @@ class ModelSpec:
     def validity(self):
         """The measured accuracy against direct simulation (:mod:`.validity`, shipped in
         ``granular_dating/data/validity.json``, docs/validation.md)."""
-        from .validity import validity
-
-        return validity(self.physics or self.name)
+        return _measured_validity(self.physics or self.name)
 
     @property
     def valid_delta(self) -> tuple[float, float]:
@@ -97,13 +98,13 @@ MODELS: dict[str, ModelSpec] = {
         ModelSpec(
             "linear",
             "granular_dating.kinetics.linear:solve",
-            "closed-form theory linear in delta (corrected seed eq. a21gensolLi)",
+            "closed-form theory linear in delta ([BP01] eq. (30), corrected)",
             batched=True,
         ),
         ModelSpec(
             "sonine2",
             "granular_dating.kinetics.sonine2:solve",
-            "the paper's second-order Sonine theory, coefficients corrected (docs/theory.md)",
+            "the second-order Sonine theory of [BP01], coefficients corrected",
             options=("rtol",),
             # beyond 0.3 the truncated theory leaves the regime of a distribution
             # (a2 reaches 1.08 at delta = 0.5); [BP01] studies delta <= 0.2
@@ -176,7 +177,7 @@ class Evolution:
 
 #: Models a table can serve: ``evolve`` (and a fit) with one of these names and no options
 #: uses its certified table unless ``accelerate=False`` (``docs/performance.md``).
-ACCELERATED: tuple[str, ...] = ("sonine2", "linear", "closure", "closure3", "boltzmann")
+ACCELERATED: tuple[str, ...] = TABLE_BASES
 
 
 def available_models() -> list[str]:
@@ -236,7 +237,7 @@ def evolve_batch(
 
 def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     """The :class:`ModelSpec` of ``model``; raise :class:`InputError` for an unknown model, an
-    option it does not take, or a ``"table"`` base that is not one of ``table.BASES``.
+    option it does not take, or a ``"table"`` base that is not one of :data:`TABLE_BASES`.
 
     ``accelerate`` (a fit's and a scene's ``[model]`` option, :func:`evolve`'s argument) is
     accepted for every model."""
@@ -247,9 +248,7 @@ def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
         allowed = ", ".join(spec.options) or "none"
         raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
     if model == "table" and options.get("base") is not None:
-        from .table import BASES
-
-        check_choice("base", options["base"], BASES)
+        check_choice("base", options["base"], TABLE_BASES)
     return spec
 
 
@@ -315,8 +314,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool
         # fast path of one curve: these checks and the compiled loop's own check of t
         fast = _FAST.get(base)
         if fast is None:
-            from . import table
-
+            table = _module(MODELS["table"])  # (imported by name: table imports this module)
             fast = _FAST[base] = (table.DELTA_MIN, table.delta_max(base), table.curve)
         if fast[0] <= delta <= fast[1]:
             out = fast[2](t, delta, base)
@@ -333,8 +331,7 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool
         delta_f = check_scalar("delta", delta, low=lo, high=hi)
     t_arr = check_array("t", t, low=0.0, high=T_MAX)
     if base is not None:
-        from . import table
-
+        table = _module(MODELS["table"])
         u, a2 = table.solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), base=base)
         inside = (table.DELTA_MIN <= delta_f and t_arr.size
                   and float(np.max(t_arr)) <= table.T_MAX_TABLE)
@@ -365,6 +362,7 @@ __all__ = [
     "MODELS",
     "ModelSpec",
     "T_MAX",
+    "TABLE_BASES",
     "DELTA_MIN",
     "DELTA_MAX",
     "get_solver",

@@ -229,7 +229,7 @@ def physics_error(model: str, delta_range: tuple[float, float]) -> tuple[float, 
     (:mod:`.validity`; it includes the simulation's own noise, ~0.002 in ``a2``); infinite
     where the range was not measured.
     """
-    from . import evolve
+    from . import evolve  # deferred: kinetics imports this module by name
 
     v = validity(model)
     lo, hi = delta_range
@@ -290,7 +290,7 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
         Model name for :func:`granular_dating.kinetics.evolve_batch`, its options, and the
         JSON-ready ``model_info`` (documented in ``docs/dating.md``).
     """
-    from . import ACCELERATED, MODELS, check_model_options
+    from . import ACCELERATED, MODELS, check_model_options  # deferred: package init order
 
     if model != "auto":
         if model not in MODELS:
@@ -324,7 +324,7 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
         num_a2 = num_u = 0.0
         candidates = []
         if model == "table":
-            from . import table
+            from . import table  # deferred: numba kernels, when a table is used
 
             t_info = table.info(physics)
             num_a2, num_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
@@ -332,7 +332,7 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
                                          COST["table"], True))
             info["reason"] = "the table was requested"
         elif model in ACCELERATED and accelerate and not options:
-            from . import table
+            from . import table  # deferred: numba kernels, when a table is used
 
             t_info = table.info(model)
             e_a2, e_u = t_info.max_abs_a2_error, t_info.max_rel_u_error

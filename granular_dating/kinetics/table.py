@@ -36,9 +36,9 @@ from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
 from .. import __version__
-from ..constants import q0
+from ..timescales import tau_0
 from ..validation import InputError
-from . import ACCELERATED
+from . import TABLE_BASES
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +61,7 @@ SAFETY: float = 2.0
 MAX_LEVELS: int = 8
 FORMAT: int = 2
 #: Models a table can be built from (the models ``evolve`` accelerates).
-BASES: tuple[str, ...] = ACCELERATED
+BASES: tuple[str, ...] = TABLE_BASES
 
 
 @dataclass(frozen=True)
@@ -189,11 +189,11 @@ _DATA_FILES: dict[str, tuple[str, ...]] = {
 }
 
 
-_TAU0_COEF: float = 5.0 / (16.0 * q0)
+_TAU0_COEF: float = tau_0(1.0, 1.0)
 
 
 def _tau0(delta):
-    return 5.0 / (16.0 * q0 * delta)
+    return tau_0(1.0, delta)
 
 
 def _base_solve(base: str, t: np.ndarray, delta: float, rtol: float = BASE_RTOL
