@@ -10,14 +10,18 @@ and two smooth, O(1) quantities are interpolated:
 
 with bicubic Hermite interpolation (values, ``d/dx``, ``d/dy`` and ``d2/dxdy`` at the nodes,
 from a tensor cubic spline through the node values), which is C1 and O(h^4) accurate.
-The build measures the error against fresh solves of the base model at points off the
-grid and stores it with the table (``TableInfo.max_abs_a2_error``, ``max_rel_u_error``).
+The build certifies the error against the base model solved at a tighter tolerance at every
+delta-cell midpoint and across the end cells, and bisects the cells where it exceeds the
+target (:func:`build`); the stated error (``TableInfo.max_abs_a2_error``,
+``max_rel_u_error``) is a bound of the true one.
 
 The table covers ``delta`` in ``[DELTA_MIN, DELTA_MAX]`` and ``t`` in ``[0, T_MAX_TABLE]``;
 outside it the base model is solved directly (never extrapolated).  Tables are built on
 first use (a few seconds) and cached as ``.npz`` in the user's cache directory
 (``$GRANULAR_DATING_CACHE``, else ``$XDG_CACHE_HOME/granular_dating``, else
-``~/.cache/granular_dating``); an unwritable cache only costs the rebuild.
+``~/.cache/granular_dating``) through :mod:`granular_dating.cache`: each file carries its
+provenance and a checksum, and one that is damaged, altered or of another grid is rebuilt;
+an unwritable cache only costs the rebuild.
 """
 
 from __future__ import annotations
@@ -25,8 +29,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
@@ -36,6 +38,7 @@ from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
 from .. import __version__
+from ..cache import cache_dir, cached_arrays
 from ..timescales import tau_0
 from ..validation import InputError
 from . import TABLE_BASES
@@ -152,19 +155,15 @@ def delta_max(base: str) -> float:
     return min(DELTA_MAX, MODELS[base].delta_range[1])
 
 
-def cache_dir() -> Path:
-    """Directory where tables are cached."""
-    env = os.environ.get("GRANULAR_DATING_CACHE")
-    if env:
-        return Path(env)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "granular_dating"
-
-
-def _key(base: str) -> str:
-    text = (f"{FORMAT}|{__version__}|{base}|{N_T}|{N_DELTA}|{DELTA_MIN}|{delta_max(base)}|"
-            f"{T_MAX_TABLE}|{TARGET_ERROR}|{SAFETY}|{CHECK_RTOL}|{_base_fingerprint(base)}")
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+def _provenance(base: str) -> dict:
+    """What a cached table of ``base`` holds (checked on every read of the cache)."""
+    return {"kind": "table", "format": FORMAT, "version": __version__, "base": base,
+            "options": {"rtol": BASE_RTOL, "check_rtol": CHECK_RTOL},
+            "data": _base_fingerprint(base),
+            "grid": {"n_t": N_T, "n_delta": N_DELTA, "delta": [DELTA_MIN, delta_max(base)],
+                     "t_max": T_MAX_TABLE},
+            "certification": {"target": TARGET_ERROR, "safety": SAFETY,
+                              "max_levels": MAX_LEVELS}}
 
 
 def _base_fingerprint(base: str) -> str:
@@ -368,54 +367,34 @@ def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0,
     return float(ea2.max()), float(eu.max())
 
 
-def _save(table: _Table, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    os.close(fd)
+def _arrays(table: _Table) -> dict[str, np.ndarray]:
     info = table.info
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, w=table.w, r=table.r, grid=np.array([table.x0, table.hx]), y=table.y,
-                     errors=np.array([info.max_abs_a2_error, info.max_rel_u_error,
-                                      info.measured_a2_error, info.measured_u_error,
-                                      info.n_checked]), base=np.array(info.base))
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    return {"w": table.w, "r": table.r, "grid": np.array([table.x0, table.hx]), "y": table.y,
+            "errors": np.array([info.max_abs_a2_error, info.max_rel_u_error,
+                                info.measured_a2_error, info.measured_u_error,
+                                info.n_checked])}
 
 
-def _load_file(path: Path, base: str) -> _Table:
-    with np.load(path, allow_pickle=False) as z:
-        x0, hx = (float(v) for v in z["grid"])
-        ea2, eu, ma2, mu, n_checked = (float(v) for v in z["errors"])
-        w, r, y = z["w"], z["r"], z["y"]
+def _from_arrays(a: dict[str, np.ndarray], base: str, path: Path | None) -> _Table:
+    x0, hx = (float(v) for v in a["grid"])
+    ea2, eu, ma2, mu, n_checked = (float(v) for v in a["errors"])
+    y, w, r = a["y"], a["w"], a["r"]
     if y.ndim != 1 or w.shape != (4, N_T, y.size) or r.shape != w.shape:
-        raise ValueError(f"table {path} has the wrong shape")
+        raise InputError(f"table cache {path}: inconsistent shapes; delete the file")
     info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
-                     str(path), ma2, mu, int(n_checked))
+                     str(path) if path is not None else "", ma2, mu, int(n_checked))
     jmap, inv_hb = _cell_map(y)
     return _Table(x0, hx, y, jmap, inv_hb, w, r, info)
 
 
 @lru_cache(maxsize=4)
 def load(base: str = "sonine2") -> _Table:
-    """The table of ``base``: from the cache, else built (and cached when possible)."""
-    path = cache_dir() / f"table-{base}-{_key(base)}.npz"
-    if path.exists():
-        try:
-            return _load_file(path, base)
-        except (OSError, ValueError, KeyError) as exc:
-            log.warning("ignoring unreadable table cache %s (%s); rebuilding", path, exc)
-    log.info("building the %s table (%d x %d nodes before refinement; cached in %s)", base,
-             N_DELTA, N_T, path)
-    table = build(base, progress=True)
-    try:
-        _save(table, path)
-        table = replace(table, info=replace(table.info, path=str(path)))
-    except OSError as exc:
-        log.warning("could not cache the table in %s (%s); it is kept in memory", path, exc)
-    return table
+    """The table of ``base``: from the cache (verified), else built and cached when possible."""
+    arrays, path = cached_arrays(
+        f"table-{base}", _provenance(base), lambda: _arrays(build(base, progress=True)),
+        shapes={"grid": (2,), "errors": (5,)},
+        what=f"the {base} table ({N_DELTA} x {N_T} nodes before refinement)")
+    return _from_arrays(arrays, base, path)
 
 
 def info(base: str = "sonine2") -> TableInfo:
