@@ -148,7 +148,8 @@ def save_arrays(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarray],
 
 
 def read_arrays(path: str | os.PathLike[str], provenance: Mapping[str, Any],
-                shapes: Mapping[str, tuple[int, ...]] | None = None) -> dict[str, np.ndarray]:
+                shapes: Mapping[str, tuple[int | None, ...]] | None = None
+                ) -> dict[str, np.ndarray]:
     """The arrays of a cache file, verified.
 
     Parameters
@@ -158,7 +159,8 @@ def read_arrays(path: str | os.PathLike[str], provenance: Mapping[str, Any],
     provenance : mapping
         What the file must hold (compared with the stored provenance).
     shapes : mapping, optional
-        Expected shape of each array (the arrays must be exactly these).
+        Expected shape of each array (the arrays must be exactly these; ``None`` in a shape
+        stands for any length of that axis).
 
     Returns
     -------
@@ -187,7 +189,10 @@ def read_arrays(path: str | os.PathLike[str], provenance: Mapping[str, Any],
     if shapes is not None:
         want = {k: tuple(v) for k, v in shapes.items()}
         got = {k: tuple(v.shape) for k, v in stored.items()}
-        if got != want:
+        if set(got) != set(want) or any(
+                len(got[k]) != len(w) or any(b is not None and a != b
+                                             for a, b in zip(got[k], w, strict=True))
+                for k, w in want.items()):
             raise ValueError(f"has arrays of the wrong shapes ({got}, expected {want})")
     return stored
 
@@ -230,7 +235,7 @@ def build_lock(path: Path, wait: float = LOCK_WAIT_S) -> Iterator[bool]:
 
 def cached_arrays(prefix: str, provenance: Mapping[str, Any],
                   build: Callable[[], Mapping[str, np.ndarray]], *,
-                  shapes: Mapping[str, tuple[int, ...]] | None = None,
+                  shapes: Mapping[str, tuple[int | None, ...]] | None = None,
                   what: str = "") -> tuple[dict[str, np.ndarray], Path | None]:
     """Arrays from the cache, or built (and cached) when missing, unreadable or wrong.
 

@@ -44,7 +44,8 @@ def _load() -> table._Table:
 def _same(got: table._Table, want: table._Table) -> None:
     np.testing.assert_array_equal(got.w, want.w)
     np.testing.assert_array_equal(got.r, want.r)
-    assert (got.x0, got.hx, got.y0, got.hy) == (want.x0, want.hx, want.y0, want.hy)
+    assert (got.x0, got.hx) == (want.x0, want.hx)
+    np.testing.assert_array_equal(got.y, want.y)
     assert got.info.max_abs_a2_error == want.info.max_abs_a2_error
     # and what a user computes with it
     t = np.array([[0.0, 0.3, 7.0, 1e3, 1e8]])
@@ -128,7 +129,8 @@ def test_a_damaged_cache_file_is_rebuilt_with_the_same_numbers(small, tmp_path, 
         got = _load()
     _same(got, small)
     assert "rebuilding it" in caplog.text and str(f) in caplog.text
-    assert len(caplog.records) == 1 and "\n" not in caplog.records[0].getMessage()
+    records = [r for r in caplog.records if r.name == "granular_dating.cache"]
+    assert len(records) == 1 and "\n" not in records[0].getMessage()
     # rebuilt in place (atomically: no temporaries), and good from now on
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == [f.name, f.name + ".lock"]
     caplog.clear()

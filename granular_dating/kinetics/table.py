@@ -392,7 +392,8 @@ def load(base: str = "sonine2") -> _Table:
     """The table of ``base``: from the cache (verified), else built and cached when possible."""
     arrays, path = cached_arrays(
         f"table-{base}", _provenance(base), lambda: _arrays(build(base, progress=True)),
-        shapes={"grid": (2,), "errors": (5,)},
+        shapes={"w": (4, N_T, None), "r": (4, N_T, None), "y": (None,), "grid": (2,),
+                "errors": (5,)},
         what=f"the {base} table ({N_DELTA} x {N_T} nodes before refinement)")
     return _from_arrays(arrays, base, path)
 
