@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .convergence import Diagnostics
+from .convergence import Diagnostics, fit_converged
 from .likelihood import LogPosterior
 from .modes import Mode
 from .settings import SamplerSettings
@@ -42,6 +42,9 @@ class FitRun:
         ``ln Z`` of each sampled mode (NaN for a single mode: not needed).
     acceptance : list of ndarray
         Acceptance fraction per walker.
+
+    ``repaired_walkers`` (walkers re-seeded during burn-in) and ``converged`` sum up the
+    diagnostics.
     """
 
     logpost: LogPosterior
@@ -60,6 +63,17 @@ class FitRun:
     warnings: list[str]
     sampled_index: list[int] = field(default_factory=list)
     post_rng: np.random.Generator | None = None
+
+    @property
+    def repaired_walkers(self) -> int:
+        """Walkers re-seeded during burn-in, summed over the sampled modes."""
+        return int(sum(d.repaired for d in self.diagnostics))
+
+    @property
+    def converged(self) -> bool:
+        """The verdict: every sampled mode of probability >= 1 % converged
+        (:func:`granular_dating.convergence.fit_converged`)."""
+        return fit_converged(self.diagnostics, self.weights)
 
 
 __all__ = ["FitRun"]

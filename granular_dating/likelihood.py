@@ -7,7 +7,8 @@ model (:mod:`granular_dating.kinetics`) is evaluated at the dimensionless times
 per-epoch ``(a2, T)`` covariance when the observations carry one, e.g. from raw velocity
 samples).
 
-The sampler works in *sampling variables*: the impact time as it is, and the logarithm of every
+The sampler works in *sampling variables*: the impact time as it is (or the power-law origin,
+and/or their log age from the first epoch, :class:`ParameterSpace`), and the logarithm of every
 positive scale parameter (``delta``, ``tau_c0``, ``initial_temperature``), so that the
 posterior is closer to Gaussian and ensemble moves are scale free.  The density returned by
 :class:`LogPosterior` is the density of those variables (the prior includes the Jacobian
@@ -63,12 +64,19 @@ class ParameterSpace:
         in the logarithms, which the ensemble moves handle; with ``t_i`` it is a curved ridge.
         The map ``(s, ln delta, ln tau_c0) -> (t_i, ...)`` has unit Jacobian, so the density
         is unchanged.
+    age_from : float or None
+        If set (the first epoch ``t_1``), the ``impact_time`` column holds the *log age*
+        ``ln(t_1 - x)`` of ``x`` = the impact time (or, with ``origin``, the power-law
+        origin) instead of ``x``: scale free over default priors that span 1000 windows,
+        and the same for any clock zero.  The prior density carries the Jacobian
+        ``|dx / dv| = t_1 - x``.
     """
 
     names: tuple[str, ...]
     priors: tuple[Any, ...]
     log_scale: tuple[bool, ...]
     origin: bool = False
+    age_from: float | None = None
 
     @property
     def ndim(self) -> int:
@@ -79,9 +87,14 @@ class ParameterSpace:
         """Column of ``name`` in ``theta``."""
         return self.names.index(name)
 
-    def with_origin(self, origin: bool) -> ParameterSpace:
-        """The same parameters with the other choice of time variable."""
-        return ParameterSpace(self.names, self.priors, self.log_scale, bool(origin))
+    def with_origin(self, origin: bool, age_from: float | None = None) -> ParameterSpace:
+        """The same parameters with another choice of time variable (``origin`` and/or the
+        log age from ``age_from``)."""
+        return ParameterSpace(self.names, self.priors, self.log_scale, bool(origin),
+                              None if age_from is None else float(age_from))
+
+    def _log_age_column(self, name: str) -> bool:
+        return name == "impact_time" and self.age_from is not None
 
     def to_physical(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         """Sampling variables ``(..., d)`` -> ``{name: values in the prior's unit}``."""
@@ -92,6 +105,9 @@ class ParameterSpace:
             if is_log:
                 with np.errstate(over="ignore"):
                     out[name] = np.exp(col)
+            elif self._log_age_column(name):
+                with np.errstate(over="ignore"):
+                    out[name] = self.age_from - np.exp(col)
             else:
                 out[name] = col.copy()
         if self.origin:
@@ -110,6 +126,10 @@ class ParameterSpace:
             elif name == "impact_time" and self.origin:
                 x = x - _tau0(np.asarray(values["tau_c0"], dtype=float),
                               np.asarray(values["delta"], dtype=float))
+            if self._log_age_column(name):
+                age = self.age_from - x
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    x = np.where(age > 0, np.log(np.where(age > 0, age, 1.0)), -np.inf)
             cols.append(x)
         return np.stack(np.broadcast_arrays(*cols), axis=-1)
 
@@ -129,7 +149,8 @@ class ParameterSpace:
         ):
             plain_uniform = isinstance(prior, Uniform) and not is_log
             log_uniform = isinstance(prior, LogUniform) and is_log
-            if (plain_uniform or log_uniform) and not (self.origin and name == "impact_time"):
+            if (plain_uniform or log_uniform) and not (
+                    name == "impact_time" and (self.origin or self.age_from is not None)):
                 lo, hi = prior.support
                 a, b = (np.log(lo), np.log(hi)) if log_uniform else (lo, hi)
                 cols.append(j)
@@ -154,7 +175,8 @@ class ParameterSpace:
             par = self.to_physical(safe)
             for j in rest:
                 lp = np.asarray(self.priors[j].logpdf(par[self.names[j]]), dtype=float)
-                total = total + (lp + safe[:, j] if self.log_scale[j] else lp)
+                jacobian = self.log_scale[j] or self._log_age_column(self.names[j])
+                total = total + (lp + safe[:, j] if jacobian else lp)
         total[~fin | ~np.isfinite(total)] = -np.inf
         return total
 
@@ -168,6 +190,10 @@ class ParameterSpace:
             lo, hi = (float(v) for v in prior.support)
             if name == "impact_time" and self.origin:
                 lo = -np.inf
+            if self._log_age_column(name):
+                t1 = float(self.age_from)
+                lo, hi = (np.log(t1 - hi) if t1 > hi else -np.inf,
+                          np.log(t1 - lo) if np.isfinite(lo) else np.inf)
             if is_log:
                 lo = np.log(lo) if lo > 0 else -np.inf
                 hi = np.log(hi) if hi > 0 else -np.inf
@@ -477,8 +503,15 @@ class LogPosterior:
         ti = np.asarray(par["impact_time"], dtype=float)
         tau = (times[None, :] - ti[:, None]) / np.asarray(par["tau_c0"], dtype=float)[:, None]
         tau = np.clip(tau, 0.0, self.t_max)
-        u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
-                              self.model_options)
+        if "expansion_time" in self.model_options:  # an expanding cloud (t_e in time_unit)
+            from .kinetics.expansion import forward_expanding  # deferred: scipy.integrate
+
+            s_e = self.model_options["expansion_time"] / np.asarray(par["tau_c0"], dtype=float)
+            u, a2 = forward_expanding(tau, np.asarray(par["delta"], dtype=float), s_e,
+                                      self.model, self.model_options)
+        else:
+            u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
+                                  self.model_options)
         if "initial_temperature" in par:
             temp = u * np.asarray(par["initial_temperature"], dtype=float)[:, None]
         else:

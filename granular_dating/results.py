@@ -39,6 +39,7 @@ import astropy.units as u
 import numpy as np
 
 from . import __version__, derived, fitcheck
+from .convergence import summary_block
 from .diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from .parameters import LABELS, LOG_SCALED
 from .scene import grain_diameter_from_tau
@@ -137,6 +138,21 @@ class Result:
     def summary(self) -> dict[str, Any]:
         """The dict written as ``summary.json`` (a copy)."""
         return json.loads(json.dumps(self._summary))
+
+    def annotate(self, **entries: Any) -> None:
+        """Add top-level entries to the summary (and to its copy in the DataTree's attrs),
+        e.g. how the sampler settings were chosen; existing entries are not replaced.
+
+        Raises
+        ------
+        InputError
+            If an entry of that name exists.
+        """
+        clash = sorted(set(entries) & set(self._summary))
+        if clash:
+            raise InputError(f"summary already has {', '.join(map(repr, clash))}")
+        self._summary.update(json.loads(json.dumps(_clean(entries))))
+        self.data.attrs["summary_json"] = json.dumps(self._summary)
 
     @property
     def posterior(self) -> Any:
@@ -639,15 +655,8 @@ class ResultConverter:
             "parameters": self.parameters(),
             "modes": modes_out,
             "multimodal": significant > 1,
-            "convergence": {
-                "converged": all(dg.converged for dg in run.diagnostics),
-                "warnings": list(run.warnings),
-                "criteria": {
-                    "n_tau": run.settings.n_tau, "tau_rtol": run.settings.tau_rtol,
-                    "rhat_max": run.settings.rhat_max, "ess_min": run.settings.ess_min,
-                    "max_steps": run.settings.max_steps,
-                },
-            },
+            "convergence": summary_block(run.diagnostics, run.settings, run.warnings,
+                                         run.weights),
             "seed": int(run.seed),
             "n_draws": int(self.lp.size),
             "n_epochs": int(self.data.time.size),

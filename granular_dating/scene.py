@@ -281,6 +281,10 @@ class Cloud:
     initial_temperature : Quantity
         ``T0`` per unit mass (m2/s2), or a 1-D velocity dispersion ``sigma_1D`` (m/s), in
         which case ``T0 = sigma_1D^2``.
+    expansion_time : Quantity or dict, optional
+        Expansion time ``t_e`` of a homologously expanding cloud (a time), or
+        ``{"radius": R, "speed": v}`` for ``t_e = R/v`` (:mod:`granular_dating.freezeout`);
+        ``None`` (default): a cloud of fixed volume.
     warn : bool
         Emit the validity warnings (else read them from :meth:`validity_messages`).
 
@@ -302,11 +306,16 @@ class Cloud:
     grain_radius: Any
     number_density: Any
     initial_temperature: Any
+    expansion_time: Any = None
 
     def __init__(
         self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any,
+        expansion_time: Any = None,
         *, warn: bool = True,
     ) -> None:
+        from .freezeout import as_expansion_time  # deferred: astropy + scipy, 1.6 s
+
+        object.__setattr__(self, "expansion_time", as_expansion_time(expansion_time))
         mat = get_material(material)
         object.__setattr__(self, "material", mat)
         object.__setattr__(self, "grain_radius", as_quantity("grain_radius", grain_radius, "m"))
@@ -395,6 +404,21 @@ class Cloud:
         """1-D velocity dispersion ``sqrt(T0)`` (m/s)."""
         return np.sqrt(self.initial_temperature).to("m / s")
 
+    # -- expansion (granular_dating.freezeout; docs/theory.md eqs. (E1)-(E15)) --------------
+    @property
+    def collisions_per_grain(self) -> float:
+        """Collisions per grain still to come after the impact (``inf``: fixed volume)."""
+        from .freezeout import cloud_collisions  # deferred: astropy + scipy, 1.6 s
+
+        return cloud_collisions(self)
+
+    @property
+    def freeze_out_time(self):
+        """Time after the impact when the collision rate falls below ``H`` (s)."""
+        from .freezeout import cloud_freeze_out  # deferred: astropy + scipy, 1.6 s
+
+        return cloud_freeze_out(self)
+
     # -- validity ----------------------------------------------------------------------
     def impact_speed_quantiles(self, temperature: Any = None):
         """Median and 99th percentile of the normal impact speed at a temperature (m/s).
@@ -455,10 +479,13 @@ class Cloud:
         """
         from astropy import units as u  # deferred: astropy.units, ~0.8 s
 
+        from .freezeout import reduced_expansion_time  # deferred: astropy + scipy, 1.6 s
+
         t = as_quantity("times_since_impact", times_since_impact, "s", positive=False)
         self.check_model(model)
         tau = (t / self.tau_c0).to_value(u.one)
-        ev = evolve(tau, self.delta, model=model, **options)
+        ev = evolve(tau, self.delta, model=model,
+                    expansion_time=reduced_expansion_time(self), **options)
         temperature = ev.u * self.initial_temperature
         if np.size(temperature):
             self.check_impact_speeds(np.min(temperature))
@@ -466,6 +493,8 @@ class Cloud:
 
     def summary(self) -> dict[str, Any]:
         """The derived parameters as a dict of Quantities/floats (for docs and logs)."""
+        from .freezeout import cloud_summary  # deferred: astropy + scipy, 1.6 s
+
         return {
             "material": self.material.name,
             "grain_radius": self.grain_radius,
@@ -479,7 +508,7 @@ class Cloud:
             "tau_c0": self.tau_c0,
             "tau_0": self.tau_0,
             "mean_free_path": self.mean_free_path,
-        }
+        } | cloud_summary(self)
 
 
 def _u() -> Any:
@@ -591,10 +620,12 @@ def cloud_values(cloud: Any, where: str = "[cloud]") -> dict[str, Any]:
     """
     if not isinstance(cloud, dict):
         raise InputError(f"{where} must be a table, got {cloud!r}")
-    for key in cloud:
-        if key not in CLOUD_QUANTITIES:
+    from .freezeout import EXPANSION_KEYS  # deferred: astropy + scipy, 1.6 s
+
+    for key in cloud:  # the expansion keys are read by freezeout.expansion_from_table
+        if key not in CLOUD_QUANTITIES and key not in EXPANSION_KEYS:
             raise InputError(f"{where} unknown key {key!r}; allowed: "
-                             f"{', '.join(CLOUD_QUANTITIES)}")
+                             f"{', '.join((*CLOUD_QUANTITIES, *EXPANSION_KEYS))}")
     if "initial_temperature" in cloud and "velocity_dispersion" in cloud:
         raise InputError(f"{where} give at most one of initial_temperature (m2/s2) and "
                          "velocity_dispersion (m/s): both describe T0")
@@ -675,8 +706,11 @@ def cloud_from_table(scene: dict[str, Any]) -> Cloud:
         raise InputError(
             "[cloud] needs exactly one of initial_temperature (m2/s2) or velocity_dispersion (m/s)"
         )
+    from .freezeout import expansion_from_table  # deferred: astropy + scipy, 1.6 s
+
     return Cloud(material_from_table(scene["material"]), values["grain_radius"],
-                 values["number_density"], values["initial_temperature"])
+                 values["number_density"], values["initial_temperature"],
+                 expansion_time=expansion_from_table(scene["cloud"]))
 
 
 def scene_path(name: str) -> Path:

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import observations as _observations_mod
 from . import priors as _priors
+from .freezeout import expansion_from_table
 from .kinetics import MODELS
 from .materials import Material
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
@@ -103,6 +104,9 @@ class SceneConfig:
     warnings : tuple of str
         Validity warnings of the scene's descriptive values, as :class:`granular_dating.Cloud`
         gives them (:func:`granular_dating.scene.check_cloud_values`).
+    expansion_time : astropy.units.Quantity or None
+        ``[cloud] expansion_time`` or ``expansion = {radius, speed}`` (s): the cloud expands
+        (:mod:`granular_dating.freezeout`); None: fixed volume.
     """
 
     name: str
@@ -119,6 +123,7 @@ class SceneConfig:
     grain_material: Material | None = None
     cloud: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    expansion_time: u.Quantity | None = None
 
     def record(self) -> dict[str, Any]:
         """What ``summary.json`` records of the scene: the material, the ``[cloud]`` values
@@ -197,6 +202,7 @@ def load_scene(path: str | Path) -> SceneConfig:
         grain_material=grain_material,
         cloud={**cloud, **implied},
         warnings=tuple(checks),
+        expansion_time=expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src),
     )
 
 

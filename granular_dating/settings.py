@@ -30,6 +30,14 @@ MAX_DRAWS: int = 10**6
 MAX_STARTS: int = 10**4
 
 
+#: Time variables of the ensembles: ``[sampler] variables`` -> (power-law origin, log age);
+#: ``"auto"`` chooses per mode (:func:`granular_dating.sampling.sampling_space`).
+TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
+    "auto": None, "log_origin": (True, True), "log_age": (False, True),
+    "origin": (True, False), "impact": (False, False),
+}
+
+
 @dataclass(frozen=True)
 class SamplerSettings:
     """Settings of the sampler (the scene's ``[sampler]`` table; all optional).
@@ -64,8 +72,10 @@ class SamplerSettings:
     max_draws : int
         At most this many posterior draws are stored (the chains are thinned to fit).
     variables : str
-        Time variable of the ensembles: ``"origin"`` (the power-law origin ``t_i - tau_0``,
-        default; see :class:`granular_dating.likelihood.ParameterSpace`) or ``"impact"``.
+        Time variable of the ensembles: ``"auto"`` (default: per mode, the power-law origin
+        ``t_i - tau_0`` or the impact time, or their log age,
+        :func:`granular_dating.sampling.sampling_space`), ``"log_origin"``, ``"log_age"``,
+        ``"origin"`` or ``"impact"`` (see :class:`granular_dating.likelihood.ParameterSpace`).
     progress : bool
         Show a tqdm progress bar.
     """
@@ -83,7 +93,7 @@ class SamplerSettings:
     min_mode_weight: float = 1e-4
     evidence_draws: int = 4000
     max_draws: int = 20000
-    variables: str = "origin"
+    variables: str = "auto"
     progress: bool = True
 
     @classmethod
@@ -128,9 +138,9 @@ class SamplerSettings:
         check_scalar(f"{where}: ess_min", self.ess_min, low=0.0)
         check_scalar(f"{where}: valley_depth", self.valley_depth, low=0.0, low_inclusive=False)
         check_scalar(f"{where}: min_mode_weight", self.min_mode_weight, low=0.0, high=1.0)
-        if self.variables not in ("origin", "impact"):
-            raise InputError(f"{where}: variables must be 'origin' or 'impact', got "
-                             f"{self.variables!r}")
+        if self.variables not in TIME_VARIABLES:
+            raise InputError(f"{where}: variables must be one of {', '.join(TIME_VARIABLES)}, "
+                             f"got {self.variables!r}")
         if not isinstance(self.progress, bool):
             raise InputError(f"{where}: progress must be true or false, got {self.progress!r}")
         return self
@@ -148,5 +158,5 @@ class SamplerSettings:
         return d
 
 
-__all__ = ["SamplerSettings", "MAX_WALKERS", "MAX_STEPS", "MAX_CHAIN", "MAX_DRAWS",
-           "MAX_STARTS"]
+__all__ = ["SamplerSettings", "TIME_VARIABLES", "MAX_WALKERS", "MAX_STEPS", "MAX_CHAIN",
+           "MAX_DRAWS", "MAX_STARTS"]

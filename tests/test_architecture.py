@@ -41,7 +41,7 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/likelihood.py": 7,
     "granular_dating/modes.py": 3,
     "granular_dating/plots.py": 6,
-    "granular_dating/sampling.py": 16,
+    "granular_dating/sampling.py": 15,
 }
 
 #: A comment naming the cost of a deferred import, on the import's own line.
@@ -207,7 +207,7 @@ LAYERS: dict[str, int] = {
     # 2 forward models
     "kinetics": 2, "dsmc": 2,
     # 3 the cloud and the observations
-    "materials": 3, "scene": 3, "observations": 3,
+    "materials": 3, "scene": 3, "observations": 3, "freezeout": 3,
     # 4 inference
     "parameters": 4, "priors": 4, "likelihood": 4, "fastlike": 4, "settings": 4, "modes": 4,
     "convergence": 4, "moves": 4, "ensemble": 4, "checkpoint": 4, "fitrun": 4, "derived": 4,

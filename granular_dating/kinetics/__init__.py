@@ -164,6 +164,15 @@ class Evolution:
         The model that produced it.
     delta : float
         Dissipation parameter ``A alpha^(2/5) T0^(1/10)``.
+    options : dict
+        The model options it was solved with.
+    expansion_time : float or None
+        Expansion time of the cloud in units of ``tau_c(0)``; ``None`` for a fixed volume.
+    collisions : ndarray
+        Cumulative collisions per grain up to ``t`` (``docs/theory.md`` eq. (E11); computed on
+        first access for a fixed volume, see :mod:`granular_dating.kinetics.expansion`).
+    method : str
+        ``"table"`` (interpolated in the model's certified table) or ``"direct"`` (solved).
     """
 
     t: np.ndarray
@@ -171,8 +180,18 @@ class Evolution:
     a2: np.ndarray
     model: str
     delta: float
+    options: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    expansion_time: float | None = None
+    _collisions: np.ndarray | None = field(default=None, repr=False, compare=False)
     #: ``"table"`` when interpolated in the model's certified table, else ``"direct"``.
     method: str = "direct"
+
+    @property
+    def collisions(self) -> np.ndarray:
+        """Cumulative collisions per grain at each ``t`` (same shape as ``t``)."""
+        if self._collisions is None:
+            object.__setattr__(self, "_collisions", _expansion().fixed_volume_collisions(self))
+        return self._collisions
 
 
 #: Models a table can serve: ``evolve`` (and a fit) with one of these names and no options
@@ -187,6 +206,12 @@ def available_models() -> list[str]:
 
 def _module(spec: ModelSpec):
     return importlib.import_module(spec.target.split(":")[0])
+
+
+def _expansion():
+    """:mod:`granular_dating.kinetics.expansion`, loaded on first use like the model modules
+    (it builds on this module: ``evolve``, ``Evolution``, the checks)."""
+    return importlib.import_module(f"{__name__}.expansion")
 
 
 def get_solver(model: str):
@@ -252,15 +277,34 @@ def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     return spec
 
 
+def check_inputs(t: Any, delta: float | None, model: str, options: dict[str, Any]
+                 ) -> tuple[ModelSpec, float, np.ndarray]:
+    """The checks of :func:`evolve`: ``(spec, delta, t)`` or :class:`InputError` for an
+    unknown model or option, a missing option, ``delta`` outside the model's range, or
+    times outside ``[0, T_MAX]`` (``"haff"`` ignores ``delta``: NaN when ``None``)."""
+    spec = check_model_options(model, options)
+    for need in spec.needs:
+        if options.get(need) is None:
+            raise InputError(f"model {model!r} needs {need}=")
+    if model == "haff":
+        delta_f = float("nan") if delta is None else check_scalar("delta", delta, low=0.0)
+    else:
+        lo, hi = spec.delta_range
+        delta_f = check_scalar("delta", delta, low=lo, high=hi)
+    return spec, delta_f, check_array("t", t, low=0.0, high=T_MAX)
+
+
 _F8 = np.dtype(float)
 
 
 def _evolution(t: np.ndarray, u: np.ndarray, a2: np.ndarray, model: str, delta: float,
                method: str) -> Evolution:
     """An :class:`Evolution` without the frozen dataclass's per-field ``__setattr__`` (the
-    fast path: ~0.2 us instead of ~2 us); equal to ``Evolution(t, u, a2, ...)``."""
+    fast path: ~0.2 us instead of ~2 us); equal to ``Evolution(t, u, a2, model, delta,
+    method=method)``."""
     ev = object.__new__(Evolution)
-    ev.__dict__.update(t=t, u=u, a2=a2, model=model, delta=delta, method=method)
+    ev.__dict__.update(t=t, u=u, a2=a2, model=model, delta=delta, options={},
+                       expansion_time=None, _collisions=None, method=method)
     return ev
 
 
@@ -274,7 +318,8 @@ def _table_base(model: str, options: dict[str, Any], accelerate: bool) -> str | 
     return None
 
 
-def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool = True,
+def evolve(t: Any, delta: float | None, model: str = "sonine2",
+           expansion_time: float | None = None, accelerate: bool = True,
            **options: Any) -> Evolution:
     """Solve a forward model at the times ``t``.
 
@@ -288,25 +333,32 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool
         (ignored by ``"haff"``, which may be given ``None``).
     model : str
         One of :func:`available_models`.
+    expansion_time : float, optional
+        Expansion time ``t_e`` of a homologously expanding cloud in units of ``tau_c(0)``
+        (> 0, a plain number); ``None`` (default): fixed volume.  Only the models of
+        :data:`granular_dating.kinetics.expansion.EXPANDING_MODELS` accept it.
     accelerate : bool
-        A model a table can serve (:data:`ACCELERATED`), given without options, is
-        interpolated in its certified table (``kinetics.table``: stated error at most 1e-6 in
-        ``a2`` and in ``u/u_model - 1``) where the table covers ``(delta, t)``, and solved
-        directly elsewhere.  ``False``, or any option (e.g. ``rtol=``), solves it directly.
+        For a fixed volume, a model a table can serve (:data:`ACCELERATED`), given without
+        options, is interpolated in its certified table (``kinetics.table``: stated error at
+        most 1e-6 in ``a2`` and in ``u/u_model - 1``) where the table covers ``(delta, t)``,
+        and solved directly elsewhere.  ``False``, or any option (e.g. ``rtol=``), solves it
+        directly.
     **options
         Model options: ``rtol=`` (ODE models), ``epsilon=`` (``"haff"``, in (0, 1]), ...
 
     Returns
     -------
     Evolution
-        With ``.t``, ``.u`` (= T/T0), ``.a2`` of the same shape as ``t`` and ``.method``
-        (``"table"`` or ``"direct"``).
+        With ``.t``, ``.u`` (= T/T0), ``.a2`` and ``.collisions`` of the same shape as ``t``,
+        and ``.method`` (``"table"`` or ``"direct"``).
 
     Raises
     ------
     InputError
         A ``ValueError`` naming the bad parameter and its valid range.
     """
+    if expansion_time is not None:
+        return _expansion().evolve_expanding(t, delta, model, expansion_time, **options)
     base = (model if accelerate and not options and model in ACCELERATED
             else _table_base(model, options, accelerate))
     if (base is not None and type(t) is np.ndarray and t.ndim == 1 and t.dtype == _F8
@@ -320,32 +372,24 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2", accelerate: bool
             out = fast[2](t, delta, base)
             if out is not None:
                 return _evolution(t, out[0], out[1], model, delta, "table")
-    spec = check_model_options(model, options)
-    for need in spec.needs:
-        if options.get(need) is None:
-            raise InputError(f"model {model!r} needs {need}=")
-    if model == "haff":
-        delta_f = float("nan") if delta is None else check_scalar("delta", delta, low=0.0)
-    else:
-        lo, hi = spec.delta_range
-        delta_f = check_scalar("delta", delta, low=lo, high=hi)
-    t_arr = check_array("t", t, low=0.0, high=T_MAX)
+    spec, delta_f, t_arr = check_inputs(t, delta, model, options)
     if base is not None:
         table = _module(MODELS["table"])
         u, a2 = table.solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), base=base)
         inside = (table.DELTA_MIN <= delta_f and t_arr.size
                   and float(np.max(t_arr)) <= table.T_MAX_TABLE)
         return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
-                         model=model, delta=delta_f, method="table" if inside else "direct")
+                         model=model, delta=delta_f, options=dict(options),
+                         method="table" if inside else "direct")
     if spec.batched:  # vectorised models take the times in any order, repeats included
         u, a2 = _module(spec).solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), **options)
         return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
-                         model=model, delta=delta_f)
+                         model=model, delta=delta_f, options=dict(options))
     uniq, inverse = np.unique(t_arr.ravel(), return_inverse=True)
     u, a2 = get_solver(model)(uniq, delta_f, **options)
     u = np.asarray(u, dtype=float)[inverse].reshape(t_arr.shape)
     a2 = np.asarray(a2, dtype=float)[inverse].reshape(t_arr.shape)
-    return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f)
+    return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f, options=dict(options))
 
 
 #: Per base, on first use: the table's delta range and ``table.curve`` (the fast path).
@@ -354,6 +398,7 @@ _FAST: dict[str, tuple[float, float, Any]] = {}
 
 __all__ = [
     "ACCELERATED",
+    "check_inputs",
     "check_model_options",
     "evolve",
     "evolve_batch",
