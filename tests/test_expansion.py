@@ -156,7 +156,7 @@ def test_huge_expansion_time_is_fixed_volume(model):
 
 def test_none_is_bit_identical_to_fixed_volume_solver():
     u, a2 = closure3_solve(np.unique(T), 0.1)
-    evo = evolve(T, 0.1, model="closure3", expansion_time=None)
+    evo = evolve(T, 0.1, model="closure3", expansion_time=None, accelerate=False)
     assert np.array_equal(evo.u, u) and np.array_equal(evo.a2, a2)
 
 
