@@ -37,11 +37,11 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/fastlike.py": 2,
     "granular_dating/kinetics/auto.py": 6,
     "granular_dating/kinetics/boltzmann.py": 3,
-    "granular_dating/kinetics/table.py": 7,
+    "granular_dating/kinetics/table.py": 6,
     "granular_dating/likelihood.py": 7,
     "granular_dating/modes.py": 3,
     "granular_dating/plots.py": 6,
-    "granular_dating/sampling.py": 18,
+    "granular_dating/sampling.py": 15,
 }
 
 #: A comment naming the cost of a deferred import, on the import's own line.

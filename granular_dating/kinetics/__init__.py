@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..validation import InputError, check_array, check_choice, check_scalar
+from .validity import validity as _measured_validity
 
 #: Largest time (units of tau_c(0)) any model accepts.
 T_MAX: float = 1e15
@@ -53,14 +54,34 @@ class ModelSpec:
     options: tuple[str, ...] = ()
     delta_range: tuple[float, float] = (DELTA_MIN, DELTA_MAX)
     needs: tuple[str, ...] = field(default=())
-    #: Range of delta where the model's physics was measured to be within its error_note
-    #: (docs/validation.md; updated from granular_dating/data/validity.json when present).
-    valid_delta: tuple[float, float] = (0.0, 0.3)
-    #: One line on the measured error of the model against direct simulation.
-    error_note: str = "not yet measured against direct simulation"
     #: Whether the solver has a vectorised ``solve_batch(t[W, N], delta[W], **options)``.
     batched: bool = False
+    #: The model whose physics this one has, for its measured validity ("" = itself):
+    #: ``"table"`` that of its default base, ``"auto"`` that of the most accurate model.
+    physics: str = ""
 
+    @property
+    def validity(self):
+        """The measured accuracy against direct simulation (:mod:`.validity`, shipped in
+        ``granular_dating/data/validity.json``, docs/validation.md)."""
+        return _measured_validity(self.physics or self.name)
+
+    @property
+    def valid_delta(self) -> tuple[float, float]:
+        """Range of delta where the model's physics was measured to be within the direct
+        simulation's error: ``(0, delta_max_within_error)`` (all models tend to the exact
+        linear theory as delta -> 0); ``(0, 0)`` if it was never within."""
+        return (0.0, float(self.validity.delta_max_within_error))
+
+    @property
+    def error_note(self) -> str:
+        """One line on the measured error of the model against direct simulation."""
+        v = self.validity
+        if not v.by_delta:
+            return v.note
+        e_a2, e_u = v.error(min(v.by_delta), max(v.by_delta))
+        return (f"{v.note}; largest deviation |da2| {e_a2:.2g}, |du/u| {e_u:.2g} for delta "
+                f"<= {max(v.by_delta):g}, docs/validation.md")
 
 
 MODELS: dict[str, ModelSpec] = {
@@ -114,12 +135,14 @@ MODELS: dict[str, ModelSpec] = {
             "fast interpolation of a precomputed model over (delta, ln t)",
             options=("base",),
             batched=True,
+            physics="sonine2",
         ),
         ModelSpec(
             "auto",
             "granular_dating.kinetics.auto:solve",
             "the cheapest model within a requested error (options tolerance=, delta_max=)",
             options=("tolerance", "delta_max", "rtol"),
+            physics="boltzmann",
         ),
     )
 }
@@ -148,6 +171,8 @@ class Evolution:
     collisions : ndarray
         Cumulative collisions per grain up to ``t`` (``docs/theory.md`` eq. (E11); computed on
         first access for a fixed volume, see :mod:`granular_dating.kinetics.expansion`).
+    method : str
+        ``"table"`` (interpolated in the model's certified table) or ``"direct"`` (solved).
     """
 
     t: np.ndarray
@@ -158,6 +183,8 @@ class Evolution:
     options: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
     expansion_time: float | None = None
     _collisions: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: ``"table"`` when interpolated in the model's certified table, else ``"direct"``.
+    method: str = "direct"
 
     @property
     def collisions(self) -> np.ndarray:
@@ -165,6 +192,11 @@ class Evolution:
         if self._collisions is None:
             object.__setattr__(self, "_collisions", _expansion().fixed_volume_collisions(self))
         return self._collisions
+
+
+#: Models a table can serve: ``evolve`` (and a fit) with one of these names and no options
+#: uses its certified table unless ``accelerate=False`` (``docs/performance.md``).
+ACCELERATED: tuple[str, ...] = TABLE_BASES
 
 
 def available_models() -> list[str]:
@@ -192,6 +224,9 @@ def evolve_batch(
     t: np.ndarray, delta: np.ndarray, model: str = "sonine2", **options: Any
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solve a model for many deltas at once: the hot path of the likelihood.
+
+    The model is evaluated as named (a fit has already chosen ``"table"`` or the direct
+    solve, :func:`granular_dating.kinetics.auto.resolve`): no acceleration here.
 
     Parameters
     ----------
@@ -227,9 +262,13 @@ def evolve_batch(
 
 def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     """The :class:`ModelSpec` of ``model``; raise :class:`InputError` for an unknown model, an
-    option it does not take, or a ``"table"`` base that is not one of :data:`TABLE_BASES`."""
+    option it does not take, or a ``"table"`` base that is not one of :data:`TABLE_BASES`.
+
+    ``accelerate`` (a fit's and a scene's ``[model]`` option, :func:`evolve`'s argument) is
+    accepted for every model."""
     spec = MODELS[check_choice("model", model, tuple(MODELS))]
-    unknown = sorted(set(options) - set(spec.options))
+    # "accelerate" is the fit's choice of method for any model, not a solver option
+    unknown = sorted(set(options) - set(spec.options) - {"accelerate"})
     if unknown:
         allowed = ", ".join(spec.options) or "none"
         raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
@@ -255,8 +294,33 @@ def check_inputs(t: Any, delta: float | None, model: str, options: dict[str, Any
     return spec, delta_f, check_array("t", t, low=0.0, high=T_MAX)
 
 
+_F8 = np.dtype(float)
+
+
+def _evolution(t: np.ndarray, u: np.ndarray, a2: np.ndarray, model: str, delta: float,
+               method: str) -> Evolution:
+    """An :class:`Evolution` without the frozen dataclass's per-field ``__setattr__`` (the
+    fast path: ~0.2 us instead of ~2 us); equal to ``Evolution(t, u, a2, model, delta,
+    method=method)``."""
+    ev = object.__new__(Evolution)
+    ev.__dict__.update(t=t, u=u, a2=a2, model=model, delta=delta, options={},
+                       expansion_time=None, _collisions=None, method=method)
+    return ev
+
+
+def _table_base(model: str, options: dict[str, Any], accelerate: bool) -> str | None:
+    """The base of the table that serves ``evolve(model, **options)``, or ``None``."""
+    if model == "table":
+        base = options.get("base", "sonine2")
+        return base if set(options) <= {"base"} and base in ACCELERATED else None
+    if accelerate and not options and model in ACCELERATED:
+        return model
+    return None
+
+
 def evolve(t: Any, delta: float | None, model: str = "sonine2",
-           expansion_time: float | None = None, **options: Any) -> Evolution:
+           expansion_time: float | None = None, accelerate: bool = True,
+           **options: Any) -> Evolution:
     """Solve a forward model at the times ``t``.
 
     Parameters
@@ -273,13 +337,20 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
         Expansion time ``t_e`` of a homologously expanding cloud in units of ``tau_c(0)``
         (> 0, a plain number); ``None`` (default): fixed volume.  Only the models of
         :data:`granular_dating.kinetics.expansion.EXPANDING_MODELS` accept it.
+    accelerate : bool
+        For a fixed volume, a model a table can serve (:data:`ACCELERATED`), given without
+        options, is interpolated in its certified table (``kinetics.table``: stated error at
+        most 1e-6 in ``a2`` and in ``u/u_model - 1``) where the table covers ``(delta, t)``,
+        and solved directly elsewhere.  ``False``, or any option (e.g. ``rtol=``), solves it
+        directly.
     **options
         Model options: ``rtol=`` (ODE models), ``epsilon=`` (``"haff"``, in (0, 1]), ...
 
     Returns
     -------
     Evolution
-        With ``.t``, ``.u`` (= T/T0), ``.a2`` and ``.collisions`` of the same shape as ``t``.
+        With ``.t``, ``.u`` (= T/T0), ``.a2`` and ``.collisions`` of the same shape as ``t``,
+        and ``.method`` (``"table"`` or ``"direct"``).
 
     Raises
     ------
@@ -288,7 +359,28 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
     """
     if expansion_time is not None:
         return _expansion().evolve_expanding(t, delta, model, expansion_time, **options)
+    base = (model if accelerate and not options and model in ACCELERATED
+            else _table_base(model, options, accelerate))
+    if (base is not None and type(t) is np.ndarray and t.ndim == 1 and t.dtype == _F8
+            and isinstance(delta, float)):
+        # fast path of one curve: these checks and the compiled loop's own check of t
+        fast = _FAST.get(base)
+        if fast is None:
+            table = _module(MODELS["table"])  # (imported by name: table imports this module)
+            fast = _FAST[base] = (table.DELTA_MIN, table.delta_max(base), table.curve)
+        if fast[0] <= delta <= fast[1]:
+            out = fast[2](t, delta, base)
+            if out is not None:
+                return _evolution(t, out[0], out[1], model, delta, "table")
     spec, delta_f, t_arr = check_inputs(t, delta, model, options)
+    if base is not None:
+        table = _module(MODELS["table"])
+        u, a2 = table.solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), base=base)
+        inside = (table.DELTA_MIN <= delta_f and t_arr.size
+                  and float(np.max(t_arr)) <= table.T_MAX_TABLE)
+        return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
+                         model=model, delta=delta_f, options=dict(options),
+                         method="table" if inside else "direct")
     if spec.batched:  # vectorised models take the times in any order, repeats included
         u, a2 = _module(spec).solve_batch(t_arr.reshape(1, -1), np.array([delta_f]), **options)
         return Evolution(t=t_arr, u=u.reshape(t_arr.shape), a2=a2.reshape(t_arr.shape),
@@ -300,7 +392,12 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
     return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f, options=dict(options))
 
 
+#: Per base, on first use: the table's delta range and ``table.curve`` (the fast path).
+_FAST: dict[str, tuple[float, float, Any]] = {}
+
+
 __all__ = [
+    "ACCELERATED",
     "check_inputs",
     "check_model_options",
     "evolve",

@@ -10,8 +10,10 @@ and two smooth, O(1) quantities are interpolated:
 
 with bicubic Hermite interpolation (values, ``d/dx``, ``d/dy`` and ``d2/dxdy`` at the nodes,
 from a tensor cubic spline through the node values), which is C1 and O(h^4) accurate.
-The build measures the error against fresh solves of the base model at points off the
-grid and stores it with the table (``TableInfo.max_abs_a2_error``, ``max_rel_u_error``).
+The build certifies the error against the base model solved at a tighter tolerance at every
+delta-cell midpoint and across the end cells, and bisects the cells where it exceeds the
+target (:func:`build`); the stated error (``TableInfo.max_abs_a2_error``,
+``max_rel_u_error``) is a bound of the true one.
 
 The table covers ``delta`` in ``[DELTA_MIN, DELTA_MAX]`` and ``t`` in ``[0, T_MAX_TABLE]``;
 outside it the base model is solved directly (never extrapolated).  Tables are built on
@@ -26,7 +28,8 @@ from __future__ import annotations
 
 import hashlib
 import logging
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -46,16 +49,49 @@ DELTA_MIN: float = 1e-5
 DELTA_MAX: float = 0.5
 T_MAX_TABLE: float = 1e12
 N_T: int = 641
+#: Nodes of the initial (uniform) grid in ln delta; cells are bisected where needed.
 N_DELTA: int = 161
+#: Tolerance of the solves at the nodes (``rtol`` of the base model).
 BASE_RTOL: float = 1e-11
-FORMAT: int = 1
-#: Models a table can be built from.
+#: Tolerance of the reference solves that certify the table (tighter than the nodes').
+CHECK_RTOL: float = 1e-12
+#: Largest error (absolute in a2, relative in u) a table may state; cells are refined until it
+#: holds.
+TARGET_ERROR: float = 1e-6
+#: Stated error = SAFETY x the largest error measured on the certification sample.
+SAFETY: float = 2.0
+#: Rounds of bisection at most.
+MAX_LEVELS: int = 8
+FORMAT: int = 2
+#: Models a table can be built from (the models ``evolve`` accelerates).
 BASES: tuple[str, ...] = TABLE_BASES
 
 
 @dataclass(frozen=True)
 class TableInfo:
-    """Provenance and measured accuracy of a table."""
+    """Provenance and certified accuracy of a table.
+
+    Attributes
+    ----------
+    base : str
+        The tabulated model.
+    n_t, n_delta : int
+        Nodes in ``ln(1 + t)`` and in ``ln delta`` (after refinement).
+    delta_range : (float, float)
+        Range of delta the table covers.
+    t_max : float
+        Largest tabulated time, units of tau_c(0).
+    max_abs_a2_error, max_rel_u_error : float
+        Stated error bounds of ``a2`` (absolute) and ``u = T/T0`` (relative) against the
+        base model over the whole table: :data:`SAFETY` times the largest error measured on
+        the certification sample (module docstring).
+    path : str
+        Cache file ('' when not cached).
+    measured_a2_error, measured_u_error : float
+        The largest errors measured on the certification sample.
+    n_checked : int
+        Number of (delta, t) points of the certification sample.
+    """
 
     base: str
     n_t: int
@@ -65,17 +101,51 @@ class TableInfo:
     max_abs_a2_error: float
     max_rel_u_error: float
     path: str
+    measured_a2_error: float = math.nan
+    measured_u_error: float = math.nan
+    n_checked: int = 0
+
+    @property
+    def certified(self) -> bool:
+        """Whether both stated errors are within :data:`TARGET_ERROR`."""
+        return max(self.max_abs_a2_error, self.max_rel_u_error) <= TARGET_ERROR
 
 
 @dataclass(frozen=True)
 class _Table:
     x0: float
     hx: float
-    y0: float
-    hy: float
-    w: np.ndarray  # (4, N_T, N_DELTA): value, d/dx, d/dy, d2/dxdy
+    y: np.ndarray  # nodes in ln delta, increasing (not uniform after refinement)
+    jmap: np.ndarray  # cell of each bin of width 1/inv_hb starting at y[0] (O(1) look-up)
+    inv_hb: float
+    w: np.ndarray  # (4, N_T, n_delta): value, d/dx, d/dy, d2/dxdy
     r: np.ndarray
     info: TableInfo
+    #: ``w`` and ``r`` interleaved per node, shape (N_T, n_delta, 8): the 8 numbers of a node
+    #: share one cache line (the one-curve fast path reads 4 lines per point instead of 16).
+    wr: np.ndarray = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.wr is None:
+            object.__setattr__(self, "wr", np.ascontiguousarray(
+                np.concatenate([self.w, self.r]).transpose(1, 2, 0)))
+
+
+def _cell_map(y: np.ndarray) -> tuple[np.ndarray, float]:
+    """Bins narrower than the smallest cell, each with the cell of its left edge."""
+    hb = float(np.min(np.diff(y))) / 2
+    nb = int(math.ceil((y[-1] - y[0]) / hb)) + 1
+    edges = y[0] + hb * np.arange(nb)
+    jmap = np.clip(np.searchsorted(y, edges, side="right") - 1, 0, y.size - 2)
+    return jmap.astype(np.int64), 1.0 / hb
+
+
+def _make(x: np.ndarray, y: np.ndarray, w: np.ndarray, r: np.ndarray, info: TableInfo
+          ) -> _Table:
+    jmap, inv_hb = _cell_map(y)
+    return _Table(x0=float(x[0]), hx=float(x[1] - x[0]), y=np.ascontiguousarray(y),
+                  jmap=jmap, inv_hb=inv_hb, w=_hermite_data(x, y, w),
+                  r=_hermite_data(x, y, r), info=info)
 
 
 def delta_max(base: str) -> float:
@@ -88,9 +158,12 @@ def delta_max(base: str) -> float:
 def _provenance(base: str) -> dict:
     """What a cached table of ``base`` holds (checked on every read of the cache)."""
     return {"kind": "table", "format": FORMAT, "version": __version__, "base": base,
-            "options": {"rtol": BASE_RTOL}, "data": _base_fingerprint(base),
+            "options": {"rtol": BASE_RTOL, "check_rtol": CHECK_RTOL},
+            "data": _base_fingerprint(base),
             "grid": {"n_t": N_T, "n_delta": N_DELTA, "delta": [DELTA_MIN, delta_max(base)],
-                     "t_max": T_MAX_TABLE}}
+                     "t_max": T_MAX_TABLE},
+            "certification": {"target": TARGET_ERROR, "safety": SAFETY,
+                              "max_levels": MAX_LEVELS}}
 
 
 def _base_fingerprint(base: str) -> str:
@@ -122,30 +195,40 @@ def _tau0(delta):
     return tau_0(1.0, delta)
 
 
-def _base_solve(base: str, t: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+def _base_solve(base: str, t: np.ndarray, delta: float, rtol: float = BASE_RTOL
+                ) -> tuple[np.ndarray, np.ndarray]:
     from . import MODELS, get_solver
 
     solver = get_solver(base)
-    opts = {"rtol": BASE_RTOL} if "rtol" in MODELS[base].options else {}
+    opts = {"rtol": rtol} if "rtol" in MODELS[base].options else {}
     return solver(t, float(delta), **opts)
 
 
-def _base_grid(base: str, t: np.ndarray, deltas: np.ndarray):
-    """``(u, a2)`` of shape (len(t), len(deltas)) from the base's ``solve_grid``, if it has one.
+def reference(base: str, t: np.ndarray, deltas: np.ndarray, rtol: float = BASE_RTOL
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)`` of the base model, shape ``(len(t), len(deltas))``, at tolerance ``rtol``.
 
-    A model module may provide ``solve_grid(t, deltas) -> (u, a2, ...)`` that integrates all
-    deltas as one system (much faster than a loop for the closures); otherwise ``None``.
+    ``t``: sorted distinct times >= 0 (units of tau_c(0)), distinct also in ``ln(1 + t)``.
+
+    Uses the base's ``solve_grid(t, deltas, rtol=)`` (all deltas as one ODE system, much
+    faster than a loop) when the model module has one, else one solve per delta.
     """
     import importlib
 
     from . import MODELS
 
+    t = np.asarray(t, dtype=float)
+    deltas = np.asarray(deltas, dtype=float).reshape(-1)
     module = importlib.import_module(MODELS[base].target.split(":")[0])
     grid = getattr(module, "solve_grid", None)
-    if grid is None:
-        return None
-    out = grid(t, deltas)
-    return np.asarray(out[0]), np.asarray(out[1])
+    if grid is not None:
+        out = grid(t, deltas, rtol=rtol)
+        return np.asarray(out[0]), np.asarray(out[1])
+    u = np.empty((t.size, deltas.size))
+    a2 = np.empty_like(u)
+    for j, d in enumerate(deltas):
+        u[:, j], a2[:, j] = _base_solve(base, t, float(d), rtol)
+    return u, a2
 
 
 def _hermite_data(x: np.ndarray, y: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -158,81 +241,160 @@ def _hermite_data(x: np.ndarray, y: np.ndarray, f: np.ndarray) -> np.ndarray:
     return out
 
 
+def _wr(t: np.ndarray, deltas: np.ndarray, u: np.ndarray, a2: np.ndarray):
+    """The interpolated quantities ``w = a2/delta`` and ``r`` from ``(u, a2)`` on a grid."""
+    return a2 / deltas, np.log(u) + (5 / 3) * np.log1p(t[:, None] / _tau0(deltas))
+
+
+def _errors(table: _Table, t: np.ndarray, deltas: np.ndarray, u_ref: np.ndarray,
+            a2_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Max ``|da2|`` and ``|du/u|`` over ``t`` at each delta (reference shape (len(t), M))."""
+    tt = np.ascontiguousarray(np.broadcast_to(t, (deltas.size, t.size)))
+    u, a2 = _evaluate(table, tt, np.ascontiguousarray(deltas))
+    return (np.max(np.abs(a2 - a2_ref.T), axis=1), np.max(np.abs(u / u_ref.T - 1), axis=1))
+
+
+def check_times() -> np.ndarray:
+    """Times of the certification sample: every node and cell midpoint in ``ln(1 + t)``
+    and every decade from 1e-2 to ``T_MAX_TABLE`` (units of tau_c(0))."""
+    x = np.linspace(0.0, np.log1p(T_MAX_TABLE), N_T)
+    xs = np.concatenate([x, (x[:-1] + x[1:]) / 2])
+    decades = 10.0 ** np.arange(-2, int(np.log10(T_MAX_TABLE)) + 1)
+    xs = np.unique(np.concatenate([xs, np.log1p(decades[decades <= T_MAX_TABLE])]))
+    xs = xs[np.concatenate([[True], np.diff(xs) > 1e-9])]  # distinct in ln(1 + t) too
+    t = np.expm1(xs)
+    t[0] = 0.0
+    return t
+
+
+def _edge_sweep(y: np.ndarray, n: int = 12) -> np.ndarray:
+    """``n`` deltas across each of the two end cells of each end, ends included."""
+    lo = np.linspace(y[0], y[2], n)
+    hi = np.linspace(y[-3], y[-1], n)
+    return np.exp(np.concatenate([lo, hi]))
+
+
 def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
-    """Solve the base model on the grid and return the table (does not cache).
+    """Solve the base model on the grid, refine and certify it; return the table (uncached).
+
+    The nodes are solved at ``BASE_RTOL``.  The certification sample is every cell midpoint
+    in ``ln delta`` plus a fine sweep across the two end cells at each end of the delta
+    range (:func:`_edge_sweep`), each at every time of :func:`check_times` (nodes, cell
+    midpoints and decades of ``ln(1 + t)``), against the base solved at ``CHECK_RTOL``.  A
+    delta cell whose error exceeds ``TARGET_ERROR / (2 SAFETY)`` is bisected (the reference at
+    its midpoint becomes the new node) and the sample is measured again, for at most
+    ``MAX_LEVELS`` rounds.  The stated errors are ``SAFETY`` times the largest measured
+    ones; where they exceed ``TARGET_ERROR`` the table says so (``TableInfo.certified``) and
+    a log warning is issued.
 
     Parameters
     ----------
     base : str
         Name of the model to tabulate.
     progress : bool
-        Show a progress bar.
+        Log each refinement round at INFO level.
     """
-    from tqdm.auto import tqdm
-
     x = np.linspace(0.0, np.log1p(T_MAX_TABLE), N_T)
     y = np.linspace(np.log(DELTA_MIN), np.log(delta_max(base)), N_DELTA)
     t = np.expm1(x)
     t[0] = 0.0
-    deltas = np.exp(y)
-    grid = _base_grid(base, t, deltas)
-    if grid is not None:
-        u, a2 = grid
-        w = a2 / deltas
-        r = np.log(u) + (5 / 3) * np.log1p(t[:, None] / _tau0(deltas))
-    else:
-        w = np.empty((N_T, N_DELTA))
-        r = np.empty((N_T, N_DELTA))
-        for j in tqdm(range(N_DELTA), desc=f"table[{base}]", disable=not progress):
-            d = float(deltas[j])
-            u, a2 = _base_solve(base, t, d)
-            w[:, j] = a2 / d
-            r[:, j] = np.log(u) + (5 / 3) * np.log1p(t / _tau0(d))
-    table = _Table(x0=x[0], hx=x[1] - x[0], y0=y[0], hy=y[1] - y[0],
-                   w=_hermite_data(x, y, w), r=_hermite_data(x, y, r),
-                   info=TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
-                                  np.nan, np.nan, ""))
-    ea2, eu = measure_error(table, base, n_delta=24, seed=0)
-    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu, "")
-    return _Table(table.x0, table.hx, table.y0, table.hy, table.w, table.r, info)
+    tc = check_times()
+    at_nodes = np.searchsorted(tc, t)
+    if not np.allclose(tc[at_nodes], t, rtol=1e-15, atol=0):  # pragma: no cover - by design
+        raise RuntimeError("the certification times must include the nodes")
+    u, a2 = reference(base, t, np.exp(y))
+    w, r = _wr(t, np.exp(y), u, a2)
+    refs: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def reference_at(ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        new = np.array([v for v in ys if float(v) not in refs])
+        if new.size:
+            ur, ar = reference(base, tc, np.exp(new), rtol=CHECK_RTOL)
+            for k, v in enumerate(new):
+                refs[float(v)] = (ur[:, k], ar[:, k])
+        return (np.stack([refs[float(v)][0] for v in ys], axis=1),
+                np.stack([refs[float(v)][1] for v in ys], axis=1))
+
+    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
+                     math.nan, math.nan, "")
+    edge_y = np.log(_edge_sweep(y))
+    threshold = TARGET_ERROR / (2 * SAFETY)  # the stated bound then has a margin of 2
+    for level in range(MAX_LEVELS + 1):
+        table = _make(x, y, w, r, info)
+        mid = (y[:-1] + y[1:]) / 2
+        sample = np.concatenate([mid, edge_y])
+        u_ref, a2_ref = reference_at(sample)
+        ea2, eu = _errors(table, tc, np.exp(sample), u_ref, a2_ref)
+        cell = np.concatenate([np.arange(mid.size),
+                               np.clip(np.searchsorted(y, edge_y, "right") - 1, 0, mid.size - 1)])
+        bad = np.unique(cell[(ea2 > threshold) | (eu > threshold)])
+        if progress or bad.size:
+            log.info("table[%s] round %d: %d delta nodes, max |da2| %.2e, max |du/u| %.2e, "
+                     "%d cells to refine", base, level, y.size, ea2.max(), eu.max(), bad.size)
+        if bad.size == 0 or level == MAX_LEVELS:
+            break
+        y_new = mid[bad]
+        un, an = reference_at(y_new)
+        wn, rn = _wr(t, np.exp(y_new), un[at_nodes], an[at_nodes])
+        order = np.argsort(np.concatenate([y, y_new]), kind="stable")
+        y = np.concatenate([y, y_new])[order]
+        w = np.concatenate([w, wn], axis=1)[:, order]
+        r = np.concatenate([r, rn], axis=1)[:, order]
+    m_a2, m_u = float(ea2.max()), float(eu.max())
+    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
+                     SAFETY * m_a2, SAFETY * m_u, "", m_a2, m_u, int(sample.size * tc.size))
+    if not info.certified:
+        log.warning("table[%s]: stated error |da2| <= %.2e, |du/u| <= %.2e exceeds %.0e "
+                    "after %d rounds of refinement", base, info.max_abs_a2_error,
+                    info.max_rel_u_error, TARGET_ERROR, MAX_LEVELS)
+    return replace(table, info=info)
 
 
-def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0):
-    """Max ``|a2 error|`` and max ``|u/u_base - 1|`` at random off-grid (delta, t) points."""
+def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0,
+                  n_t: int = 300, rtol: float = CHECK_RTOL) -> tuple[float, float]:
+    """Max ``|a2 error|`` and max ``|u/u_base - 1|`` at random (delta, t) points.
+
+    ``n_delta`` deltas log-uniform over the table's range and ``n_t`` times log-uniform in
+    ``1 + t`` over ``[0, T_MAX_TABLE]`` (the same times at every delta), against the base
+    solved at ``rtol``: an independent check of the stated bound.
+    """
     rng = np.random.default_rng(seed)
-    deltas = np.exp(rng.uniform(np.log(DELTA_MIN), np.log(delta_max(base)), n_delta))
-    ea2 = eu = 0.0
-    for d in deltas:
-        t = np.sort(np.expm1(rng.uniform(0, np.log1p(T_MAX_TABLE), 300)))
-        u_ref, a2_ref = _base_solve(base, t, d)
-        u, a2 = _evaluate(table, t[None, :], np.array([d]))
-        ea2 = max(ea2, float(np.max(np.abs(a2[0] - a2_ref))))
-        eu = max(eu, float(np.max(np.abs(u[0] / u_ref - 1))))
-    return ea2, eu
+    lo, hi = table.info.delta_range
+    deltas = np.exp(rng.uniform(np.log(lo), np.log(hi), n_delta))
+    t = np.sort(np.expm1(rng.uniform(0, np.log1p(T_MAX_TABLE), n_t)))
+    u_ref, a2_ref = reference(base, t, deltas, rtol=rtol)
+    ea2, eu = _errors(table, t, deltas, u_ref, a2_ref)
+    return float(ea2.max()), float(eu.max())
 
 
 def _arrays(table: _Table) -> dict[str, np.ndarray]:
     info = table.info
-    return {"w": table.w, "r": table.r, "grid": np.array([table.x0, table.hx, table.y0, table.hy]),
-            "errors": np.array([info.max_abs_a2_error, info.max_rel_u_error])}
+    return {"w": table.w, "r": table.r, "grid": np.array([table.x0, table.hx]), "y": table.y,
+            "errors": np.array([info.max_abs_a2_error, info.max_rel_u_error,
+                                info.measured_a2_error, info.measured_u_error,
+                                info.n_checked])}
 
 
 def _from_arrays(a: dict[str, np.ndarray], base: str, path: Path | None) -> _Table:
-    x0, hx, y0, hy = (float(v) for v in a["grid"])
-    ea2, eu = (float(v) for v in a["errors"])
-    info = TableInfo(base, N_T, N_DELTA, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
-                     str(path) if path is not None else "")
-    return _Table(x0, hx, y0, hy, a["w"], a["r"], info)
+    x0, hx = (float(v) for v in a["grid"])
+    ea2, eu, ma2, mu, n_checked = (float(v) for v in a["errors"])
+    y, w, r = a["y"], a["w"], a["r"]
+    if y.ndim != 1 or w.shape != (4, N_T, y.size) or r.shape != w.shape:
+        raise InputError(f"table cache {path}: inconsistent shapes; delete the file")
+    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
+                     str(path) if path is not None else "", ma2, mu, int(n_checked))
+    jmap, inv_hb = _cell_map(y)
+    return _Table(x0, hx, y, jmap, inv_hb, w, r, info)
 
 
 @lru_cache(maxsize=4)
 def load(base: str = "sonine2") -> _Table:
     """The table of ``base``: from the cache (verified), else built and cached when possible."""
-    shape = (4, N_T, N_DELTA)
     arrays, path = cached_arrays(
         f"table-{base}", _provenance(base), lambda: _arrays(build(base, progress=True)),
-        shapes={"w": shape, "r": shape, "grid": (4,), "errors": (2,)},
-        what=f"the {base} table ({N_DELTA} x {N_T} solves)")
+        shapes={"w": (4, N_T, None), "r": (4, N_T, None), "y": (None,), "grid": (2,),
+                "errors": (5,)},
+        what=f"the {base} table ({N_DELTA} x {N_T} nodes before refinement)")
     return _from_arrays(arrays, base, path)
 
 
@@ -241,8 +403,9 @@ def info(base: str = "sonine2") -> TableInfo:
     return load(base).info
 
 
-@njit(cache=True)
-def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
+@njit(cache=True, inline="always")
+def _basis(p, q, hx, hy):  # pragma: no cover - compiled
+    """Cubic Hermite basis at ``p`` (x) and ``q`` (y) in [0, 1]: values and slopes."""
     p2 = p * p
     q2 = q * q
     hp0 = (2 * p - 3) * p2 + 1
@@ -253,6 +416,12 @@ def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
     hq1 = (3 - 2 * q) * q2
     dq0 = (q2 - 2 * q + 1) * q * hy
     dq1 = (q2 - q) * q * hy
+    return hp0, hp1, dp0, dp1, hq0, hq1, dq0, dq1
+
+
+@njit(cache=True)
+def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
+    hp0, hp1, dp0, dp1, hq0, hq1, dq0, dq1 = _basis(p, q, hx, hy)
     return (
         hp0 * (hq0 * F[0, i, j] + hq1 * F[0, i, j + 1] + dq0 * F[2, i, j] + dq1 * F[2, i, j + 1])
         + hp1 * (hq0 * F[0, i + 1, j] + hq1 * F[0, i + 1, j + 1]
@@ -263,24 +432,69 @@ def _hermite(F, i, j, p, q, hx, hy):  # pragma: no cover - compiled
     )
 
 
+@njit(cache=True, inline="always")
+def _hermite2(WR, i, j, p, q, hx, hy):  # pragma: no cover - compiled
+    """:func:`_hermite` of ``w`` and of ``r`` at one point from the interleaved ``WR``."""
+    hp0, hp1, dp0, dp1, hq0, hq1, dq0, dq1 = _basis(p, q, hx, hy)
+    i1 = i + 1
+    j1 = j + 1
+    # weights of (value, d/dx, d/dy, d2/dxdy) at the nodes (i, j), (i, j1), (i1, j), (i1, j1)
+    a0, a1, a2, a3 = hp0 * hq0, dp0 * hq0, hp0 * dq0, dp0 * dq0
+    b0, b1, b2, b3 = hp0 * hq1, dp0 * hq1, hp0 * dq1, dp0 * dq1
+    c0, c1, c2, c3 = hp1 * hq0, dp1 * hq0, hp1 * dq0, dp1 * dq0
+    e0, e1, e2, e3 = hp1 * hq1, dp1 * hq1, hp1 * dq1, dp1 * dq1
+    w = (a0 * WR[i, j, 0] + a1 * WR[i, j, 1] + a2 * WR[i, j, 2] + a3 * WR[i, j, 3]
+         + b0 * WR[i, j1, 0] + b1 * WR[i, j1, 1] + b2 * WR[i, j1, 2] + b3 * WR[i, j1, 3]
+         + c0 * WR[i1, j, 0] + c1 * WR[i1, j, 1] + c2 * WR[i1, j, 2] + c3 * WR[i1, j, 3]
+         + e0 * WR[i1, j1, 0] + e1 * WR[i1, j1, 1] + e2 * WR[i1, j1, 2] + e3 * WR[i1, j1, 3])
+    r = (a0 * WR[i, j, 4] + a1 * WR[i, j, 5] + a2 * WR[i, j, 6] + a3 * WR[i, j, 7]
+         + b0 * WR[i, j1, 4] + b1 * WR[i, j1, 5] + b2 * WR[i, j1, 6] + b3 * WR[i, j1, 7]
+         + c0 * WR[i1, j, 4] + c1 * WR[i1, j, 5] + c2 * WR[i1, j, 6] + c3 * WR[i1, j, 7]
+         + e0 * WR[i1, j1, 4] + e1 * WR[i1, j1, 5] + e2 * WR[i1, j1, 6] + e3 * WR[i1, j1, 7])
+    return w, r
+
+
 @njit(cache=True)
-def _evaluate_kernel(t, delta, x0, hx, y0, hy, W, R, tau0_coef, u, a2):  # pragma: no cover
-    nx = W.shape[1]
-    ny = W.shape[2]
+def _locate(ly, Y, J, inv_hb):  # pragma: no cover - compiled
+    """Cell ``j`` of ``ln delta = ly`` (``Y[j] <= ly < Y[j+1]``, clamped), its ``q`` and width."""
+    ny = Y.shape[0]
+    b = int((ly - Y[0]) * inv_hb)
+    b = min(max(b, 0), J.shape[0] - 1)
+    j = J[b]
+    while j < ny - 2 and ly >= Y[j + 1]:
+        j += 1
+    hy = Y[j + 1] - Y[j]
+    return j, (ly - Y[j]) / hy, hy
+
+
+@njit(cache=True)
+def _curve(t, d, x0, hx, Y, J, inv_hb, WR, tau0_coef, u, a2):  # pragma: no cover
+    """One delta at the times ``t`` (1-D, any order); False if a time is outside the table."""
+    nx = WR.shape[0]
+    j, q, hy = _locate(np.log(d), Y, J, inv_hb)
+    inv_tau0 = d / tau0_coef
+    t_max = np.expm1(x0 + hx * (nx - 1)) * (1.0 + 1e-12)
+    for k in range(t.shape[0]):
+        tk = t[k]
+        if not (tk > 0.0 and tk <= t_max):
+            if tk == 0.0:  # the initial state, exactly
+                u[k] = 1.0
+                a2[k] = 0.0
+                continue
+            return False
+        fx = (np.log1p(tk) - x0) / hx
+        i = min(max(int(fx), 0), nx - 2)
+        p = fx - i
+        w, r = _hermite2(WR, i, j, p, q, hx, hy)
+        u[k] = np.exp(r - (5.0 / 3.0) * np.log1p(tk * inv_tau0))
+        a2[k] = w * d
+    return True
+
+
+@njit(cache=True)
+def _evaluate_kernel(t, delta, x0, hx, Y, J, inv_hb, WR, tau0_coef, u, a2):  # pragma: no cover
     for m in range(t.shape[0]):
-        d = delta[m]
-        fy = (np.log(d) - y0) / hy
-        j = min(max(int(fy), 0), ny - 2)
-        q = fy - j
-        inv_tau0 = d / tau0_coef
-        for k in range(t.shape[1]):
-            fx = (np.log1p(t[m, k]) - x0) / hx
-            i = min(max(int(fx), 0), nx - 2)
-            p = fx - i
-            w = _hermite(W, i, j, p, q, hx, hy)
-            r = _hermite(R, i, j, p, q, hx, hy)
-            u[m, k] = np.exp(r - (5.0 / 3.0) * np.log1p(t[m, k] * inv_tau0))
-            a2[m, k] = w * d
+        _curve(t[m], delta[m], x0, hx, Y, J, inv_hb, WR, tau0_coef, u[m], a2[m])
 
 
 @njit(cache=True)
@@ -308,7 +522,7 @@ def _evaluate(table: _Table, t: np.ndarray, delta: np.ndarray):
         delta = np.ascontiguousarray(delta)
     u = np.empty_like(t)
     a2 = np.empty_like(t)
-    _evaluate_kernel(t, delta, table.x0, table.hx, table.y0, table.hy, table.w, table.r,
+    _evaluate_kernel(t, delta, table.x0, table.hx, table.y, table.jmap, table.inv_hb, table.wr,
                      _TAU0_COEF, u, a2)
     return u, a2
 
@@ -347,11 +561,27 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
     return u, a2
 
 
+def curve(t: np.ndarray, delta: float, base: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fast path of one curve: ``(u, a2)`` at ``t``, or ``None`` if a time is outside.
+
+    ``t`` must be a C-contiguous 1-D float64 array and ``delta`` a float inside the table's
+    delta range (the caller checks both: :func:`granular_dating.kinetics.evolve`); every
+    time is checked (``0 <= t <= T_MAX_TABLE``, not NaN) in the compiled loop itself.  Only
+    the two result arrays are allocated.
+    """
+    tab = load(base)
+    u, a2 = np.empty((2, t.shape[0]))  # one allocation for both results
+    if _curve(t, delta, tab.x0, tab.hx, tab.y, tab.jmap, tab.inv_hb, tab.wr, _TAU0_COEF, u, a2):
+        return u, a2
+    return None
+
+
 def solve(t: np.ndarray, delta: float, base: str = "sonine2"):
     """The table model at sorted times ``t`` (units of tau_c(0)); returns ``(u, a2)``."""
     u, a2 = solve_batch(np.asarray(t, dtype=float)[None, :], np.array([delta]), base=base)
     return u[0], a2[0]
 
 
-__all__ = ["solve", "solve_batch", "load", "build", "info", "cache_dir", "TableInfo",
-           "measure_error", "DELTA_MIN", "DELTA_MAX", "T_MAX_TABLE"]
+__all__ = ["solve", "solve_batch", "curve", "reference", "check_times", "load", "build", "info",
+           "cache_dir", "TableInfo", "measure_error", "DELTA_MIN", "DELTA_MAX", "T_MAX_TABLE",
+           "TARGET_ERROR"]
