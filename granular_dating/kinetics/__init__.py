@@ -265,10 +265,14 @@ def check_model_options(model: str, options: dict[str, Any]) -> ModelSpec:
     option it does not take, or a ``"table"`` base that is not one of :data:`TABLE_BASES`.
 
     ``accelerate`` (a fit's and a scene's ``[model]`` option, :func:`evolve`'s argument) is
-    accepted for every model."""
+    accepted for every model, ``expansion_time`` (an expanding cloud, in units of the fit's
+    time) for the models of :data:`granular_dating.kinetics.expansion.EXPANDING_MODELS`."""
     spec = MODELS[check_choice("model", model, tuple(MODELS))]
     # "accelerate" is the fit's choice of method for any model, not a solver option
-    unknown = sorted(set(options) - set(spec.options) - {"accelerate"})
+    extra = {"accelerate"}
+    if "expansion_time" in options and model in _expansion().EXPANDING_MODELS:
+        extra.add("expansion_time")
+    unknown = sorted(set(options) - set(spec.options) - extra)
     if unknown:
         allowed = ", ".join(spec.options) or "none"
         raise InputError(f"model {model!r} takes no option {unknown[0]!r} (options: {allowed})")
