@@ -26,7 +26,7 @@ def bench(n: int, collisions: float, mode: str, repeats: int = 3) -> dict:
     if mode == "constant":
         args = (0, 0.8, np.ones(2), 0, 42, 0.0)
     else:
-        from granular_dating import restitution
+        from granular_dating.physics import restitution
 
         table, i_lo, shift = dsmc._eps_table(restitution.get("exact"), 0.1, 40.0)
         args = (1, 1.0, table, i_lo, shift, 0.0)  # s_e = 0: fixed volume

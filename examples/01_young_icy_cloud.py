@@ -25,10 +25,11 @@ import numpy as np
 from _common import sampler, setup
 
 import granular_dating as gd
-from granular_dating import demo, plots
+from granular_dating.apps import demo
+from granular_dating.cloud.scene import preset_cloud
+from granular_dating.inference.priors import LogUniform, Uniform
 from granular_dating.observations import from_samples, sample_velocities
-from granular_dating.priors import LogUniform, Uniform
-from granular_dating.scene import preset_cloud
+from granular_dating.outputs import plots
 
 quick, out, numbers = setup("01_young_icy_cloud", __doc__)
 rng = np.random.default_rng(11)

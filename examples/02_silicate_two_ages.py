@@ -35,10 +35,11 @@ import numpy as np  # noqa: E402
 from _common import sampler, setup  # noqa: E402
 
 import granular_dating as gd  # noqa: E402
-from granular_dating import demo, plots  # noqa: E402
+from granular_dating.apps import demo
+from granular_dating.cloud.scene import preset_cloud  # noqa: E402
+from granular_dating.inference.priors import LogUniform, Normal, Uniform  # noqa: E402
 from granular_dating.observations import Observations, sonine_covariance  # noqa: E402
-from granular_dating.priors import LogUniform, Normal, Uniform  # noqa: E402
-from granular_dating.scene import preset_cloud  # noqa: E402
+from granular_dating.outputs import plots
 
 quick, out, numbers = setup("02_silicate_two_ages", __doc__)
 rng = np.random.default_rng(2)

@@ -32,12 +32,13 @@ import numpy as np  # noqa: E402
 from _common import sampler, setup  # noqa: E402
 
 import granular_dating as gd  # noqa: E402
-from granular_dating import demo, plots  # noqa: E402
+from granular_dating.apps import demo
+from granular_dating.cloud.scene import preset_cloud  # noqa: E402
+from granular_dating.inference.likelihood import forward_batch  # noqa: E402
+from granular_dating.inference.priors import LogUniform, Uniform  # noqa: E402
 from granular_dating.kinetics.haff import a2_van_noije_ernst, inverse_haff_time  # noqa: E402
-from granular_dating.likelihood import forward_batch  # noqa: E402
 from granular_dating.observations import Observations  # noqa: E402
-from granular_dating.priors import LogUniform, Uniform  # noqa: E402
-from granular_dating.scene import preset_cloud  # noqa: E402
+from granular_dating.outputs import plots
 
 quick, out, numbers = setup("03_constant_vs_viscoelastic", __doc__)
 rng = np.random.default_rng(3)

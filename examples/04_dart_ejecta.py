@@ -35,7 +35,7 @@ from _common import sampler, setup  # noqa: E402
 from scipy.integrate import quad  # noqa: E402
 
 import granular_dating as gd  # noqa: E402
-from granular_dating import freezeout  # noqa: E402
+from granular_dating.cloud import freezeout  # noqa: E402
 from granular_dating.kinetics.expansion import elastic_collisions_left  # noqa: E402
 
 quick, out, num = setup("04_dart_ejecta", __doc__)

@@ -25,11 +25,11 @@ _LAZY = {
     "evolve": ("granular_dating.kinetics", "evolve"),
     "Evolution": ("granular_dating.kinetics", "Evolution"),
     "available_models": ("granular_dating.kinetics", "available_models"),
-    "Cloud": ("granular_dating.scene", "Cloud"),
-    "Material": ("granular_dating.materials", "Material"),
-    "fit": ("granular_dating.sampling", "fit"),
-    "fit_many": ("granular_dating.sampling", "fit_many"),
-    "Result": ("granular_dating.results", "Result"),
+    "Cloud": ("granular_dating.cloud.scene", "Cloud"),
+    "Material": ("granular_dating.cloud.materials", "Material"),
+    "fit": ("granular_dating.inference.sampling", "fit"),
+    "fit_many": ("granular_dating.inference.sampling", "fit_many"),
+    "Result": ("granular_dating.outputs.results", "Result"),
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]

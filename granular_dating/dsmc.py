@@ -3,7 +3,7 @@
 The gas is spatially homogeneous: only velocities are simulated.  Identical smooth 3-D
 spheres collide with the hard-sphere rate (proportional to the relative speed ``|g|``) and
 lose normal relative velocity according to any restitution law ``eps(x)`` of
-:mod:`granular_dating.restitution` (or a constant ``eps``), with the impact parameter
+:mod:`granular_dating.physics.restitution` (or a constant ``eps``), with the impact parameter
 
     x = delta * g_n^(1/5),        g_n = abs(g . e) in units of sqrt(T0),
 
@@ -87,8 +87,8 @@ import numpy as np
 from numba import njit
 from tqdm.auto import tqdm
 
-from . import restitution as _rest
 from .kinetics.expansion import check_expansion_time
+from .physics import restitution as _rest
 from .validation import InputError, check_array, check_scalar
 
 logger = logging.getLogger(__name__)
@@ -586,7 +586,7 @@ def simulate(
     epsilon : float, optional
         Constant restitution coefficient in (0, 1] (the Haff reference case).
     restitution : str or callable
-        Law ``x -> eps(x)`` for ``delta``: a name of :func:`granular_dating.restitution.get`
+        Law ``x -> eps(x)`` for ``delta``: a name of :func:`granular_dating.physics.restitution.get`
         (``"exact"``, ``"fast"``, ``"series1"``, ``"series2"``) or a vectorised callable.
     seed : int, optional
         Seed; runs are deterministic for a seed (``None``: fresh entropy).

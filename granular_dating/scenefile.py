@@ -20,18 +20,18 @@ import astropy.units as u
 import numpy as np
 
 from . import observations as _observations_mod
-from . import priors as _priors
-from .freezeout import expansion_from_table
-from .kinetics import MODELS
-from .materials import Material
-from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
-from .scene import (
+from .cloud.freezeout import expansion_from_table
+from .cloud.materials import Material
+from .cloud.scene import (
     CLOUD_QUANTITIES,
     check_cloud_values,
     cloud_values,
     material_from_table,
     material_record,
 )
+from .inference import priors as _priors
+from .kinetics import MODELS
+from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
 from .textfile import read_scene_table
 from .validation import InputError, as_unit
 
@@ -42,7 +42,7 @@ TOP_LEVEL: tuple[str, ...] = (
     "name", "description", "material", "cloud", "observations", "priors", "model", "sampler",
 )
 
-#: ``[cloud]`` keys and units: :data:`granular_dating.scene.CLOUD_QUANTITIES`.  The fit uses
+#: ``[cloud]`` keys and units: :data:`granular_dating.cloud.scene.CLOUD_QUANTITIES`.  The fit uses
 #: ``number_density`` (and its error); the others (the packaged scenes carry them,
 #: docs/scenes.md) describe what the fit infers, and are checked like a
 #: :class:`granular_dating.Cloud` (units, validity warnings) and recorded in the summary.
@@ -85,7 +85,7 @@ class SceneConfig:
         The data.
     priors : PriorSet
         Priors of the sampled parameters: the scene's ``[priors]`` merged into the defaults
-        of :func:`granular_dating.priors.default_priors`, in canonical order.
+        of :func:`granular_dating.inference.priors.default_priors`, in canonical order.
     model : str
         ``[model] name`` (default ``"auto"``).
     model_options : dict
@@ -95,18 +95,18 @@ class SceneConfig:
     description : str
         Optional free text.
     grain_material : Material or None
-        The ``[material]`` table interpreted (:func:`granular_dating.scene.material_from_table`:
-        a known preset, known keys).
+        The ``[material]`` table interpreted
+        (:func:`granular_dating.cloud.scene.material_from_table`: a known preset, known keys).
     cloud : dict
-        The checked quantities of ``[cloud]`` (:func:`granular_dating.scene.cloud_values`;
+        The checked quantities of ``[cloud]`` (:func:`granular_dating.cloud.scene.cloud_values`;
         a ``velocity_dispersion`` becomes ``initial_temperature``) and what they imply
         (``delta``, ``tau_c0_s``, ``packing_fraction``, where they can be computed).
     warnings : tuple of str
         Validity warnings of the scene's descriptive values, as :class:`granular_dating.Cloud`
-        gives them (:func:`granular_dating.scene.check_cloud_values`).
+        gives them (:func:`granular_dating.cloud.scene.check_cloud_values`).
     expansion_time : astropy.units.Quantity or None
         ``[cloud] expansion_time`` or ``expansion = {radius, speed}`` (s): the cloud expands
-        (:mod:`granular_dating.freezeout`); None: fixed volume.
+        (:mod:`granular_dating.cloud.freezeout`); None: fixed volume.
     """
 
     name: str

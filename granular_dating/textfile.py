@@ -83,7 +83,7 @@ def read_scene_table(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The tables of a scene file (TOML, UTF-8, at most :data:`MAX_TOML_BYTES` bytes).
 
     The one reader of scene files: :func:`granular_dating.scenefile.load_scene` checks what
-    it returns, :func:`granular_dating.scene.preset_cloud` takes the cloud from it.
+    it returns, :func:`granular_dating.cloud.scene.preset_cloud` takes the cloud from it.
 
     Raises
     ------

@@ -79,7 +79,7 @@ def make_cloud(sc: Scene):
     """The ``Cloud`` of a scene: ``R`` from the target ``delta`` and ``T0``, ``n`` from
     ``tau_c0``."""
     from granular_dating import Cloud
-    from granular_dating.materials import get as get_material
+    from granular_dating.cloud.materials import get as get_material
 
     mat = get_material(sc.material)
     a25_1m = float(mat.A_alpha25(1.0 * u.m).to_value(u.s**0.2 / u.m**0.2))
@@ -94,8 +94,8 @@ def make_cloud(sc: Scene):
 
 def make_task(sc: Scene, seed: int) -> tuple[dict, dict]:
     """``(fit keywords, truth)`` of a scene; the noise is drawn with ``seed``."""
+    from granular_dating.inference.priors import PriorSet
     from granular_dating.observations import Observations
-    from granular_dating.priors import PriorSet
 
     cloud = make_cloud(sc)
     t = np.linspace(0.0, sc.window_d, sc.n_epochs)

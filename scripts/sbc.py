@@ -8,13 +8,13 @@ uniform ranks and 50 % / 90 % central intervals that contain the truth 50 % / 90
 Two setups:
 
 * the narrow priors of :func:`priors` on one clock (the original calibration);
-* ``--default-priors``: the package's *default* priors (:func:`granular_dating.priors.
+* ``--default-priors``: the package's *default* priors (:func:`granular_dating.inference.priors.
   default_priors`: impact time over 1000 windows, ``tau_c0`` over 7 decades, ``delta`` over
   3.5 decades; only ``T0`` gets the fixed prior of :func:`priors`, since its default scales
   with the data), each dataset on a clock shifted by a random offset, alternately table
   observations (``a2``, ``T`` with errors) and raw velocity samples of individual grains
   (:func:`granular_dating.observations.from_samples`).  The fits run through
-  :func:`granular_dating.sampling.fit_many` on a process pool; the numbers of fits that
+  :func:`granular_dating.inference.sampling.fit_many` on a process pool; the numbers of fits that
   converged, that re-seeded stuck walkers and that hit the step cap are recorded.
 
 Usage::
@@ -39,9 +39,9 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
+from granular_dating.inference.priors import LogUniform, PriorSet, Uniform  # noqa: E402
 from granular_dating.kinetics import evolve  # noqa: E402
 from granular_dating.observations import Observations  # noqa: E402
-from granular_dating.priors import LogUniform, PriorSet, Uniform  # noqa: E402
 
 PARAMS = ("impact_time", "delta", "tau_c0", "initial_temperature")
 TIMES = np.array([0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.0])  # days
@@ -94,8 +94,8 @@ def default_prior_dataset(i: int, seed: int) -> tuple[dict, Observations, PriorS
     Even ``i``: table observations (``a2`` error :data:`A2_ERR`, ``T`` error
     :data:`T_REL_ERR`); odd ``i``: :data:`N_GRAINS` raw 3-D velocities per epoch.
     """
+    from granular_dating.inference.priors import default_priors
     from granular_dating.observations import from_samples, sample_velocities
-    from granular_dating.priors import default_priors
 
     rng = np.random.default_rng([seed, i, 1])
     times = TIMES + rng.uniform(-OFFSET_MAX, OFFSET_MAX)
@@ -136,7 +136,7 @@ def _timed_fit(task: dict) -> tuple[object, float]:
     """One fit and its wall time (s); top level, so that process pools can pickle it."""
     import time
 
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     task = dict(task)
     t0 = time.perf_counter()
@@ -187,7 +187,7 @@ def ranks(n: int, *, seed: int = 0, fast: bool = True, workers: int | None = Non
         out = [_timed_fit(t) for t in tasks]
     else:
         with executor:
-            from granular_dating.sampling import fit_many
+            from granular_dating.inference.sampling import fit_many
 
             # fit_many keeps the order (the per-fit times are then not measured)
             results = fit_many(tasks, executor=executor)

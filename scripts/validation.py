@@ -288,7 +288,7 @@ def _slope_exact(delta: float) -> float:
     """Exact da2/dt(0) by quadrature (tests/test_dsmc.py::slope_quadrature)."""
     from scipy.integrate import quad
 
-    from granular_dating import restitution
+    from granular_dating.physics import restitution
 
     f = restitution.get("exact")
     c = math.sqrt(math.pi) / 4

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from granular_dating.inference.priors import LogUniform, PriorSet, Uniform
 from granular_dating.kinetics import evolve
 from granular_dating.observations import Observations
-from granular_dating.priors import LogUniform, PriorSet, Uniform
 
 #: Fast sampler settings for the default suite (convergence thresholds relaxed: the tests
 #: check correctness, not the production stopping rule).

@@ -29,19 +29,19 @@ PACKAGE = ROOT / "granular_dating"
 #: comment naming the deferred cost, with the number of such imports: the counts may only go
 #: down (hoist the import to the top of the module, or name its cost on its line).
 PENDING_DEFERRED: dict[str, int] = {
-    "granular_dating/bench.py": 11,
+    "granular_dating/apps/bench.py": 11,
     "granular_dating/commands/bench.py": 1,
     "granular_dating/commands/forward.py": 2,
     "granular_dating/commands/plot.py": 2,
-    "granular_dating/convergence.py": 1,
-    "granular_dating/fastlike.py": 2,
+    "granular_dating/inference/convergence.py": 1,
+    "granular_dating/inference/fastlike.py": 2,
     "granular_dating/kinetics/auto.py": 6,
     "granular_dating/kinetics/boltzmann.py": 3,
     "granular_dating/kinetics/table.py": 6,
-    "granular_dating/likelihood.py": 7,
-    "granular_dating/modes.py": 3,
-    "granular_dating/plots.py": 6,
-    "granular_dating/sampling.py": 15,
+    "granular_dating/inference/likelihood.py": 7,
+    "granular_dating/inference/modes.py": 3,
+    "granular_dating/outputs/plots.py": 6,
+    "granular_dating/inference/sampling.py": 15,
 }
 
 #: A comment naming the cost of a deferred import, on the import's own line.
@@ -262,9 +262,9 @@ def test_imports_go_down_the_layers():
     up = upward_edges(import_graph())
     assert not up, "imports up the layers:\n" + "\n".join(up)
     # the check can fail: the foundation reaching up to the cloud is caught
-    assert upward_edges({"granular_dating.validation": {"granular_dating.scene"},
-                         "granular_dating.scene": {"granular_dating.validation"}}) == [
-        "granular_dating.validation (layer 0) -> granular_dating.scene (layer 3)"]
+    assert upward_edges({"granular_dating.validation": {"granular_dating.cloud.scene"},
+                         "granular_dating.cloud.scene": {"granular_dating.validation"}}) == [
+        "granular_dating.validation (layer 0) -> granular_dating.cloud.scene (layer 3)"]
     assert layer_of("granular_dating.inference.sampling") == 7
     assert layer_of("granular_dating.kinetics.table") == 2
     assert layer_of("granular_dating.commands.demo") == 9

@@ -1,4 +1,5 @@
-"""The checkpoint (granular_dating.checkpoint): blocks, commit records, one writer, damage.
+"""The checkpoint (granular_dating.inference.checkpoint): blocks, commit records, one writer,
+damage.
 
 The truth is always a fit with the same seed run without interruption (chain,
 log-probabilities, acceptance counts and summary.json identical), the same fit without any
@@ -21,9 +22,9 @@ import h5py
 import numpy as np
 import pytest
 
-from granular_dating import checkpoint as C
 from granular_dating import diskio
 from granular_dating.cli import main as cli_main
+from granular_dating.inference import checkpoint as C
 
 from .test_faults_support import SEED, TINY, chain_record, make_scene, summary_bytes
 
@@ -32,7 +33,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 @pytest.fixture(scope="module")
 def ref(tmp_path_factory):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     d = tmp_path_factory.mktemp("ck_ref")
     scene = make_scene(d / "scene")
@@ -69,14 +70,14 @@ def step_clock(monkeypatch):
 # --------------------------------------------------------------------------- blocks
 def test_a_checkpoint_changes_no_number(ref, tmp_path):
     # the same fit with emcee's in-memory backend (no checkpoint) is the truth
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     r = fit(ref["scene"], seed=SEED, progress=False)
     assert summary_bytes(r, tmp_path / "out") == ref["summary"]
 
 
 def test_steps_are_written_in_blocks(ref, tmp_path, monkeypatch, step_clock):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     blocks = []
     monkeypatch.setattr(C, "_stage", lambda name: blocks.append(step_clock[0])
@@ -89,7 +90,7 @@ def test_steps_are_written_in_blocks(ref, tmp_path, monkeypatch, step_clock):
 
 
 def test_with_the_real_clock_at_most_one_block_a_second(ref, tmp_path, monkeypatch):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     blocks = []
     monkeypatch.setattr(C, "_stage", lambda name: blocks.append(time.monotonic())
@@ -107,7 +108,7 @@ def test_with_the_real_clock_at_most_one_block_a_second(ref, tmp_path, monkeypat
 def test_an_exception_inside_a_block_write_resumes_to_the_reference(ref, tmp_path,
                                                                     monkeypatch, step_clock,
                                                                     stage):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     fired = []
 
@@ -162,7 +163,7 @@ def test_backend_reads_buffered_and_stored_steps_like_emcee(tmp_path):
 
 # --------------------------------------------------------------------------- one writer
 def test_a_second_writer_is_refused_in_the_api(tmp_path):
-    from granular_dating.modes import Mode
+    from granular_dating.inference.modes import Mode
 
     ck = tmp_path / "ck.h5"
     mode = Mode(theta=np.zeros(2), log_post=0.0, cov=np.eye(2), log_laplace=0.0,
@@ -185,7 +186,7 @@ def test_a_second_writer_is_refused_in_the_api(tmp_path):
 
 def test_a_writer_in_another_process_is_refused_until_it_dies(tmp_path):
     ck = tmp_path / "ck.h5"
-    code = ("import sys, time; from granular_dating.checkpoint import WriterLock; "
+    code = ("import sys, time; from granular_dating.inference.checkpoint import WriterLock; "
             f"w = WriterLock({str(ck)!r}); w.acquire(); print('ready', flush=True); "
             "time.sleep(120)")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
@@ -200,7 +201,7 @@ def test_a_writer_in_another_process_is_refused_until_it_dies(tmp_path):
 
 
 def test_a_second_cli_fit_of_the_same_checkpoint_is_refused(ref, tmp_path, capsys):
-    from granular_dating.checkpoint import WriterLock
+    from granular_dating.inference.checkpoint import WriterLock
 
     out = tmp_path / "out"
     out.mkdir()
@@ -262,7 +263,7 @@ def test_required_bytes_bounds_the_real_checkpoint(ref):
 
 
 def test_a_fit_is_refused_up_front_when_the_disk_is_too_small(ref, tmp_path, monkeypatch):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     monkeypatch.setattr(diskio, "_free_bytes", lambda d: (d, 1000))
     ck = tmp_path / "out" / "ck.h5"
@@ -275,7 +276,7 @@ def test_a_fit_is_refused_up_front_when_the_disk_is_too_small(ref, tmp_path, mon
 
 
 def test_the_disk_filling_up_mid_fit_stops_before_the_next_chunk(ref, tmp_path, monkeypatch):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     calls = []
 
@@ -321,7 +322,7 @@ def interrupted(ref, tmp_path_factory):
 @pytest.fixture
 def no_figures(monkeypatch):
     """The CLI saves results without figures (they cost more than these tiny fits)."""
-    from granular_dating.results import Result
+    from granular_dating.outputs.results import Result
 
     save = Result.save
     monkeypatch.setattr(Result, "save", lambda self, *a, **kw: save(self, *a, **{

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from granular_dating import moments
-from granular_dating.constants import C1, C2, r0
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.closure3 import SONINE, nu, solve_full
+from granular_dating.physics import moments
+from granular_dating.physics.constants import C1, C2, r0
 
 pytestmark = pytest.mark.filterwarnings("error")
 

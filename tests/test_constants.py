@@ -4,7 +4,7 @@ from math import gamma, pi, sqrt
 
 import pytest
 
-from granular_dating import constants as c
+from granular_dating.physics import constants as c
 
 
 @pytest.mark.parametrize("name", ["C1", "C2"])

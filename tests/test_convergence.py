@@ -4,7 +4,7 @@ import emcee
 import numpy as np
 import pytest
 
-from granular_dating.convergence import autocorr_time
+from granular_dating.inference.convergence import autocorr_time
 
 
 def _ar1(rho, steps, walkers, ndim, seed):
@@ -34,7 +34,7 @@ def test_ar1_autocorrelation_time():
 def test_average_ranks_equal_scipy_with_ties():
     from scipy.stats import rankdata
 
-    from granular_dating.convergence import _average_ranks
+    from granular_dating.inference.convergence import _average_ranks
 
     x = np.round(np.random.default_rng(0).standard_normal(5000), 1)  # many ties
     np.testing.assert_array_equal(_average_ranks(x), rankdata(x, method="average"))
@@ -45,7 +45,7 @@ def test_bulk_rhat_equals_arviz(draws):
     """Rank-normalised split R-hat of the bulk (Vehtari et al. 2021) as arviz's z_scale."""
     import arviz_stats
 
-    from granular_dating.convergence import rhat_bulk
+    from granular_dating.inference.convergence import rhat_bulk
 
     post = np.swapaxes(_ar1(0.9, draws, 12, 3, seed=4), 0, 1)  # (W, draws, d)
     post[:, :, 1] = np.round(post[:, :, 1], 1)  # ties, as rejected MCMC steps make
@@ -58,8 +58,8 @@ def test_bulk_rhat_equals_arviz(draws):
 def test_diagnose_with_the_previous_check_equals_a_recomputation():
     """Reusing the previous check's tau changes nothing, and a failing bulk R-hat decides
     the check as the full rank R-hat (max of bulk and tail) would."""
-    from granular_dating.convergence import diagnose
-    from granular_dating.sampling import SamplerSettings
+    from granular_dating.inference.convergence import diagnose
+    from granular_dating.inference.sampling import SamplerSettings
 
     s = SamplerSettings(n_tau=5, check_every=100, ess_min=10, tau_rtol=0.5)
     chain = _ar1(0.5, 600, 8, 2, seed=5)

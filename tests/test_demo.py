@@ -1,4 +1,4 @@
-"""``granular-dating demo`` and its campaign (granular_dating.demo)."""
+"""``granular-dating demo`` and its campaign (granular_dating.apps.demo)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from granular_dating import demo, evolve
+from granular_dating import evolve
+from granular_dating.apps import demo
 from granular_dating.cli import main
 from granular_dating.scenefile import load_scene
 

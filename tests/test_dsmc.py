@@ -58,7 +58,7 @@ def test_slope_quadrature_constant_eps_closed_form():
 
 def test_slope_quadrature_reproduces_physics_note():
     # docs/theory.md: untruncated slope at delta = 0.1 is -0.0103 per tau_c(0) (two-term eps)
-    from granular_dating import restitution
+    from granular_dating.physics import restitution
 
     law = restitution.get("series2")
     assert slope_quadrature(lambda s: law(0.1 * s**0.2)) == pytest.approx(-0.0103, abs=5e-5)
@@ -129,7 +129,7 @@ def _measured_slope(n, n_runs, seed, **kw):
     ],
 )
 def test_initial_slope_matches_quadrature(kw, law):
-    from granular_dating import restitution
+    from granular_dating.physics import restitution
 
     if law is None:
         expected = slope_quadrature(lambda s: kw["epsilon"])
@@ -144,7 +144,7 @@ def test_initial_slope_matches_quadrature(kw, law):
 @pytest.mark.slow
 @pytest.mark.parametrize("delta", [0.05, 0.1, 0.15, 0.2, 0.3])
 def test_initial_slope_several_delta_precise(delta):
-    from granular_dating import restitution
+    from granular_dating.physics import restitution
 
     f = restitution.get("exact")
     expected = slope_quadrature(lambda s: f(delta * s**0.2))
@@ -154,7 +154,7 @@ def test_initial_slope_several_delta_precise(delta):
 
 
 def test_table_interpolation_accuracy():
-    from granular_dating import restitution
+    from granular_dating.physics import restitution
 
     law = restitution.get("exact")
     for delta in (0.01, 0.3):

@@ -16,9 +16,10 @@ import astropy.units as u
 import numpy as np
 import pytest
 
-from granular_dating import cli, kinetics, materials
+from granular_dating import cli, kinetics
+from granular_dating.cloud import materials
+from granular_dating.cloud.scene import Cloud
 from granular_dating.observations import SAMPLE_KINDS, estimate_moments, sample_velocities
-from granular_dating.scene import Cloud
 from granular_dating.validation import InputError
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"

@@ -7,11 +7,11 @@ import pickle
 import numpy as np
 import pytest
 
-from granular_dating.fastlike import fused_table
+from granular_dating.inference.fastlike import fused_table
+from granular_dating.inference.likelihood import DataArrays, LogPosterior, make_space
+from granular_dating.inference.priors import LogUniform, Normal, PriorSet, Uniform
 from granular_dating.kinetics import evolve
-from granular_dating.likelihood import DataArrays, LogPosterior, make_space
 from granular_dating.observations import Observations
-from granular_dating.priors import LogUniform, Normal, PriorSet, Uniform
 
 TRUE = {"impact_time": -3.0, "delta": 0.05, "tau_c0": 0.02, "initial_temperature": 5.0}
 
@@ -165,7 +165,7 @@ def test_pickles_without_the_compiled_arrays():
 def test_a_bad_model_option_is_refused_before_the_fit():
     """An unknown table base or option: a clear error from build_logpost (the likelihood
     itself would only see -inf everywhere)."""
-    from granular_dating.sampling import build_logpost
+    from granular_dating.inference.sampling import build_logpost
     from granular_dating.validation import InputError
 
     lp = LogPosterior(make_space(_priors()), DataArrays.from_observations(_obs()), "table",

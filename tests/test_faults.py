@@ -47,7 +47,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "granular_dating"
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The uninterrupted fit: checkpoint chain, summary.json bytes and the Result."""
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     d = tmp_path_factory.mktemp("reference")
     scene = make_scene(d / "scene")
@@ -65,7 +65,7 @@ def _assert_same_chain(got: dict, want: dict) -> None:
 
 
 def _resume(scene: Path, ck: Path):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     return fit(scene, checkpoint=ck, seed=SEED, resume=True, progress=False)
 
@@ -73,7 +73,7 @@ def _resume(scene: Path, ck: Path):
 # --------------------------------------------------------------------------- SIGKILL
 def _stored(ck: Path) -> int:
     """Steps of mode 0 the checkpoint vouches for (its newest intact commit record)."""
-    from granular_dating.checkpoint import BlockBackend
+    from granular_dating.inference.checkpoint import BlockBackend
 
     return BlockBackend(ck, "mode_0", read_only=True).iteration
 
@@ -126,7 +126,7 @@ def test_a_torn_commit_record_falls_back_to_the_previous_block(reference, tmp_pa
     # record 10): refused.
     import h5py
 
-    from granular_dating.checkpoint import CheckpointError
+    from granular_dating.inference.checkpoint import CheckpointError
 
     ck = tmp_path / "checkpoint.h5"
     proc = run_child(["fit", "30", "chain", "KILL", str(reference["scene"]), str(ck),
@@ -268,7 +268,7 @@ def test_resume_without_checkpoint_is_a_clear_error(reference, tmp_path, capsys)
 
 
 def test_resume_refuses_a_checkpoint_of_another_fit(reference, tmp_path):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     ck = tmp_path / "checkpoint.h5"
     shutil.copy(Path(reference["scene"]).parent.parent / "checkpoint.h5", ck)
@@ -320,7 +320,7 @@ def test_failed_write_leaves_a_consistent_pair(reference, tmp_path, monkeypatch)
 
 
 def test_saved_result_loads_back(reference, tmp_path):
-    from granular_dating.results import Result
+    from granular_dating.outputs.results import Result
 
     out = reference["result"].save(tmp_path / "out", figures=False)
     back = Result.load(out)
@@ -350,7 +350,7 @@ class _Bomb:
 
 
 def test_a_pickle_posing_as_results_is_refused(tmp_path):
-    from granular_dating.results import Result
+    from granular_dating.outputs.results import Result
 
     out = tmp_path / "out"
     out.mkdir()

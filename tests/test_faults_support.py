@@ -29,8 +29,8 @@ SEED = 3
 FLUSH_STEPS = 10
 
 #: Where a child may die: after a step is buffered ("step"), or inside the write of the block
-#: holding that step, after its stage of the write (granular_dating.checkpoint._stage): the
-#: walkers written and fsync-ed ("chain"), the commit record ("commit"), emcee's attributes
+#: holding that step, after its stage of the write (granular_dating.inference.checkpoint._stage):
+#: the walkers written and fsync-ed ("chain"), the commit record ("commit"), emcee's attributes
 #: ("attrs").
 KILL_POINTS = ("step", "chain", "commit", "attrs")
 
@@ -61,7 +61,7 @@ def stage(name):
 C.BlockBackend.save_step = save_step
 C._stage = stage
 if mode == "fit":
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
     fit(sys.argv[5], checkpoint=sys.argv[6], seed=int(sys.argv[7]), progress=False)
 else:
     from granular_dating.cli import main

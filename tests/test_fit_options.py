@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from granular_dating.apps.demo import QUICK_SAMPLER
 from granular_dating.cli import main
-from granular_dating.demo import QUICK_SAMPLER
-from granular_dating.results import Result
+from granular_dating.outputs.results import Result
 
 from .test_fit_cli import _scene
 

@@ -1,5 +1,5 @@
-"""What a fit says about itself (granular_dating.fitcheck, results.ResultConverter, the CLI
-table): goodness of fit, prior edges, the warnings list, scene-file checks like Cloud."""
+"""What a fit says about itself (granular_dating.inference.fitcheck, results.ResultConverter, the
+CLI table): goodness of fit, prior edges, the warnings list, scene-file checks like Cloud."""
 
 from __future__ import annotations
 
@@ -11,14 +11,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from granular_dating import fitcheck, kinetics, scenefile
+from granular_dating import kinetics, scenefile
+from granular_dating.cloud.scene import Cloud, ValidityWarning
 from granular_dating.commands.fit import summary_lines
+from granular_dating.inference import fitcheck
+from granular_dating.inference.priors import LogUniform, from_spec
+from granular_dating.inference.sampling import build_logpost, fit, run_fit
 from granular_dating.kinetics import evolve
 from granular_dating.observations import Observations, read_csv
-from granular_dating.priors import LogUniform, from_spec
-from granular_dating.results import build_result
-from granular_dating.sampling import build_logpost, fit, run_fit
-from granular_dating.scene import Cloud, ValidityWarning
+from granular_dating.outputs.results import build_result
 from granular_dating.scenefile import load_scene
 from granular_dating.validation import InputError
 
@@ -248,7 +249,7 @@ def test_a_velocity_unit_for_temperatures_is_refused_clearly(tmp_path):
 
 
 def test_a_cloud_beyond_the_theory_warns_at_construction():
-    from granular_dating.scene import DELTA_VALID_MAX
+    from granular_dating.cloud.scene import DELTA_VALID_MAX
 
     assert DELTA_VALID_MAX == max(m.valid_delta[1] for m in kinetics.MODELS.values())
     with pytest.warns(ValidityWarning, match=rf"delta = 2\.73\d* is outside \(0, "
@@ -313,7 +314,8 @@ def test_p_values_of_whole_fits_are_uniform():
 def test_one_scene_reader(tmp_path):
     """scene.load_scene is the deprecated name of textfile.read_scene_table, which both the
     scene files and the packaged clouds read through (one size limit)."""
-    from granular_dating import scene, textfile
+    from granular_dating import textfile
+    from granular_dating.cloud import scene
 
     p = _write(tmp_path, '[material]\npreset = "glass"\n')
     with pytest.warns(DeprecationWarning, match="read_scene_table"):

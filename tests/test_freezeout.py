@@ -1,4 +1,4 @@
-"""Expanding clouds in units (granular_dating.freezeout, Cloud(expansion_time=)) and the
+"""Expanding clouds in units (granular_dating.cloud.freezeout, Cloud(expansion_time=)) and the
 warnings of a fit whose cloud expands."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import astropy.units as u
 import numpy as np
 import pytest
 
-from granular_dating import freezeout as fo
+from granular_dating.cloud import freezeout as fo
+from granular_dating.cloud.scene import Cloud, cloud_from_table, preset_cloud, scene_path
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.expansion import elastic_freeze_out
-from granular_dating.scene import Cloud, cloud_from_table, preset_cloud, scene_path
 from granular_dating.textfile import read_scene_table
 from granular_dating.validation import InputError
 
@@ -160,7 +160,7 @@ QUICK_FIT = dict(FAST, nwalkers=12, max_steps=60, check_every=30, n_prior_draws=
     pytest.param('expansion_time = "1e4 d"', False, marks=pytest.mark.slow),
 ])
 def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     res = fit(_scene(tmp_path, expansion), seed=2, sampler=QUICK_FIT)
     summary = res.summary()
@@ -179,7 +179,7 @@ def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen
 
 
 def test_fit_of_an_expanding_scene_refuses_a_fixed_volume_model(tmp_path):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     with pytest.raises(InputError, match="cannot fit an expanding cloud"):
         fit(_scene(tmp_path, 'expansion_time = "2 h"', model="linear"), seed=2,
@@ -283,8 +283,8 @@ def test_beyond_the_count_model_the_elastic_bounds_are_used():
 def _expanding_case(t_e_days: float = 30.0):
     """delta = 0.1, tau_c(0) = 1 d, t_e = 30 d: an expanding cloud observed while it still
     collides (about 9 collisions per grain left after the first epoch)."""
+    from granular_dating.inference.priors import LogUniform, PriorSet, Uniform
     from granular_dating.observations import Observations
-    from granular_dating.priors import LogUniform, PriorSet, Uniform
     from granular_dating.scenefile import SceneConfig
 
     truth = {"impact_time": -0.5, "delta": 0.1, "tau_c0": 1.0, "initial_temperature": 4.0}
@@ -316,7 +316,7 @@ def _expanding_case(t_e_days: float = 30.0):
 def test_likelihood_forward_model_with_expansion_is_evolve():
     """The likelihood's batched expanding model (one banded ODE for all walkers) against
     evolve(expansion_time=) walker by walker."""
-    from granular_dating.sampling import build_logpost
+    from granular_dating.inference.sampling import build_logpost
 
     scene, _ = _expanding_case()
     model, opts = fo.fit_model("auto", {}, scene.expansion_time, scene.observations)
@@ -337,7 +337,7 @@ def test_likelihood_forward_model_with_expansion_is_evolve():
 def test_fit_recovers_an_expanding_cloud():
     """Injected expanding cloud (docs/dating.md, Expanding clouds): the truth inside the 90 %
     intervals of impact time, delta and tau_c0, and no frozen warning."""
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     scene, truth = _expanding_case()
     res = fit(scene, seed=3, sampler=dict(FAST, max_steps=400, check_every=100,

@@ -20,8 +20,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from granular_dating import scene as S
 from granular_dating import scenefile as SF
+from granular_dating.cloud import scene as S
 from granular_dating.textfile import read_scene_table
 from granular_dating.validation import InputError
 
@@ -51,7 +51,7 @@ SCENE: list[tuple[str, str, str]] = [
     ("sampler", "nwalkers", "16"),
 ]
 
-#: (table, key, TOML literal) of a valid cloud file (granular_dating/scenes/*.toml).
+#: (table, key, TOML literal) of a valid cloud file (granular_dating/cloud/scenes/*.toml).
 CLOUD: list[tuple[str, str, str]] = [
     ("", "name", '"fuzz cloud"'),
     ("material", "preset", '"water_ice"'),

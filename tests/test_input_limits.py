@@ -104,7 +104,7 @@ def test_scene_file_size_limit_is_exact(tmp_path, monkeypatch):
 @pytest.mark.parametrize("key", ["nwalkers", "max_steps", "max_draws", "n_prior_draws",
                                  "evidence_draws", "n_starts", "check_every"])
 def test_sampler_upper_limits_are_inclusive(key):
-    from granular_dating import sampling as S
+    from granular_dating.inference import sampling as S
 
     top = {"nwalkers": S.MAX_WALKERS, "max_steps": S.MAX_STEPS, "check_every": S.MAX_STEPS,
            "n_starts": S.MAX_STARTS}.get(key, S.MAX_DRAWS)
@@ -115,7 +115,7 @@ def test_sampler_upper_limits_are_inclusive(key):
 
 
 def test_sampler_chain_limit():
-    from granular_dating import sampling as S
+    from granular_dating.inference import sampling as S
 
     assert S.MAX_CHAIN == 10**8
     S.SamplerSettings.from_dict({"nwalkers": 10**4, "max_steps": 10**4})

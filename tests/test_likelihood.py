@@ -1,4 +1,4 @@
-"""The posterior density of a dating fit (granular_dating.likelihood)."""
+"""The posterior density of a dating fit (granular_dating.inference.likelihood)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import pytest
 from scipy import stats
 from scipy.integrate import quad
 
+from granular_dating.inference.likelihood import DataArrays, LogPosterior, make_space
+from granular_dating.inference.priors import LogUniform, Normal, PriorSet, Uniform
 from granular_dating.kinetics import evolve
-from granular_dating.likelihood import DataArrays, LogPosterior, make_space
 from granular_dating.observations import Observations
-from granular_dating.priors import LogUniform, Normal, PriorSet, Uniform
 from granular_dating.validation import InputError
 
 

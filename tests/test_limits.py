@@ -49,9 +49,9 @@ def test_longest_time():
 
 def test_times_beyond_the_model_have_zero_posterior_density():
     # the likelihood refuses (as -inf, not as an error) walkers whose times exceed T_MAX
-    from granular_dating.likelihood import DataArrays, LogPosterior, make_space
+    from granular_dating.inference.likelihood import DataArrays, LogPosterior, make_space
+    from granular_dating.inference.priors import LogUniform, PriorSet, Uniform
     from granular_dating.observations import Observations
-    from granular_dating.priors import LogUniform, PriorSet, Uniform
 
     obs = Observations(time=np.array([0.0, 1e16]), a2=np.array([-0.01, -0.02]),
                        a2_err=np.array([0.01, 0.01]), temperature=np.full(2, np.nan),
@@ -67,7 +67,7 @@ def test_times_beyond_the_model_have_zero_posterior_density():
 
 # --------------------------------------------------------------------------- restitution
 def test_series_x_limit():
-    from granular_dating import restitution as r
+    from granular_dating.physics import restitution as r
 
     assert math.isfinite(r.series(r.SERIES_X_MAX, 2))
     with pytest.raises(InputError, match=r"x must be in \[0, 1e\+150\]"):
@@ -138,14 +138,14 @@ def test_fewest_samples_per_epoch():
 @pytest.mark.parametrize("key,value", [("nwalkers", 10**30), ("max_steps", 10**30),
                                        ("max_draws", 10**12), ("n_prior_draws", 10**12)])
 def test_sampler_settings_upper_limits(key, value):
-    from granular_dating.sampling import SamplerSettings
+    from granular_dating.inference.sampling import SamplerSettings
 
     with pytest.raises(InputError, match=key):
         SamplerSettings.from_dict({key: value})
 
 
 def test_stored_draws_are_capped(tmp_path):
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     scene = make_scene(tmp_path / "s", settings=dict(TINY, max_draws=50))
     r = fit(scene, seed=SEED, progress=False)
@@ -154,7 +154,7 @@ def test_stored_draws_are_capped(tmp_path):
 
 
 def _peak_bytes(scene, ck, steps: int) -> int:
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     tracemalloc.start()
     try:
@@ -171,7 +171,7 @@ def test_peak_memory_does_not_grow_with_the_chain(tmp_path):
     # copies of the chain read back for the diagnostics, so 16x the steps may add at most a
     # few chain sizes (steps * walkers * (d + 1) * 8 bytes) to the peak (measured: 40 -> 640
     # steps of 32 walkers adds 0.85 MiB for a 0.6 MiB chain; docs/limits.md)
-    from granular_dating.sampling import fit
+    from granular_dating.inference.sampling import fit
 
     scene = make_scene(tmp_path / "s")
     fit(scene, seed=SEED, progress=False, sampler=dict(TINY, max_steps=20))  # warm caches
@@ -182,7 +182,7 @@ def test_peak_memory_does_not_grow_with_the_chain(tmp_path):
 
 
 def test_kept_steps_respect_the_cap_and_end_at_the_last_step():
-    from granular_dating.sampling import SamplerSettings, _kept_steps
+    from granular_dating.inference.sampling import SamplerSettings, _kept_steps
     from granular_dating.validation import InputError
 
     for steps, walkers, cap in [(53, 8, 50), (1900, 32, 20000), (10, 8, 1000), (7, 4, 10)]:

@@ -7,9 +7,9 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.special import expi
 
-from granular_dating import constants as c
 from granular_dating import evolve
 from granular_dating.kinetics import linear
+from granular_dating.physics import constants as c
 
 
 def test_scaled_ei_is_continuous_and_exact():

@@ -1,4 +1,4 @@
-"""Tests of granular_dating.materials: sources, calibrations of A, thresholds, units."""
+"""Tests of granular_dating.cloud.materials: sources, calibrations of A, thresholds, units."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from astropy import units as u
 
-from granular_dating import materials as M
-from granular_dating import restitution as r
+from granular_dating.cloud import materials as M
+from granular_dating.physics import restitution as r
 from granular_dating.validation import InputError
 
 

@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from granular_dating import demo
+from granular_dating.apps import demo
+from granular_dating.inference.priors import LogUniform
+from granular_dating.inference.sampling import build_logpost
 from granular_dating.kinetics import MODELS, table
 from granular_dating.kinetics.validity import validity
-from granular_dating.priors import LogUniform
-from granular_dating.sampling import build_logpost
 from granular_dating.validation import InputError
 
 
@@ -107,7 +107,7 @@ def test_valid_delta_comes_from_the_shipped_measurements():
 def test_cloud_warns_only_outside_the_measured_range():
     import warnings
 
-    from granular_dating.scene import ValidityWarning, preset_cloud
+    from granular_dating.cloud.scene import ValidityWarning, preset_cloud
 
     cloud = preset_cloud("icy_impact")  # delta = 0.0546
     with warnings.catch_warnings():
@@ -119,7 +119,7 @@ def test_cloud_warns_only_outside_the_measured_range():
 
 
 def test_a_scene_opts_out_with_accelerate_false(tmp_path):
-    from granular_dating.bench import named_scene
+    from granular_dating.apps.bench import named_scene
     from granular_dating.scenefile import load_scene
 
     path = named_scene(tmp_path)

@@ -1,4 +1,4 @@
-"""Tests of granular_dating.moments against independent truth.
+"""Tests of granular_dating.physics.moments against independent truth.
 
 * the reduced polynomial against exact tensor Gauss-Hermite averages of the kinematics;
 * the whole reduction against Monte Carlo of the original 9-D collision integral;
@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from granular_dating import moments
-from granular_dating.constants import C1, C2, omega0, omega1, r0
+from granular_dating.physics import moments
+from granular_dating.physics.constants import C1, C2, omega0, omega1, r0
 from granular_dating.validation import InputError
 
 SQ = math.sqrt(2 * math.pi)
@@ -265,7 +265,7 @@ def test_exact_initial_slope_of_a2():
 # --------------------------------------------------------------------------- input
 def _has_restitution():
     try:
-        from granular_dating import restitution
+        from granular_dating.physics import restitution
 
         restitution.get("series2")
     except (ImportError, AttributeError):

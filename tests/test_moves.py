@@ -1,4 +1,4 @@
-"""The sampler's ensemble moves sample known targets (granular_dating.moves)."""
+"""The sampler's ensemble moves sample known targets (granular_dating.inference.moves)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import emcee
 import numpy as np
 import pytest
 
-from granular_dating.moves import DEMove, SnookerMove, StretchMove
-from granular_dating.sampling import default_moves
+from granular_dating.inference.moves import DEMove, SnookerMove, StretchMove
+from granular_dating.inference.sampling import default_moves
 
 COV = np.array([[1.0, 0.6, 0.0, 0.0],
                 [0.6, 1.0, 0.0, 0.0],
@@ -72,8 +72,9 @@ def test_snooker_on_coincident_walkers_stays_finite():
 
 
 def test_our_sampler_gives_emcees_chain():
-    """granular_dating.ensemble.EnsembleSampler only changes how the values are collected."""
-    from granular_dating.ensemble import EnsembleSampler
+    """granular_dating.inference.ensemble.EnsembleSampler only changes how the values are
+    collected."""
+    from granular_dating.inference.ensemble import EnsembleSampler
 
     chains = []
     for cls in (EnsembleSampler, emcee.EnsembleSampler):
@@ -86,7 +87,7 @@ def test_our_sampler_gives_emcees_chain():
 
 
 def test_our_sampler_refuses_nan_and_blobs_like_emcee():
-    from granular_dating.ensemble import EnsembleSampler
+    from granular_dating.inference.ensemble import EnsembleSampler
 
     p0 = np.random.default_rng(0).standard_normal((8, 2))
     with pytest.raises(ValueError, match="returned NaN"):

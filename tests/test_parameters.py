@@ -1,7 +1,7 @@
 """One fact in one place: the parameter table and the slow time ``tau_0``.
 
 Truths: the summary's quantities, the priors' parameters and the figures' log axes are the
-entries of :data:`granular_dating.parameters.PARAMETERS`; ``tau_0`` is written once and
+entries of :data:`granular_dating.inference.parameters.PARAMETERS`; ``tau_0`` is written once and
 equals ``5 tau_c(0) / (16 q0 delta)`` evaluated by hand, bit for bit, in every caller.
 """
 
@@ -15,9 +15,11 @@ import numpy as np
 import pytest
 
 import granular_dating
-from granular_dating import derived, likelihood, parameters, plots, priors, results, timescales
-from granular_dating.constants import q0
+from granular_dating.inference import derived, likelihood, parameters, priors
 from granular_dating.kinetics import linear, table
+from granular_dating.outputs import plots, results
+from granular_dating.physics import timescales
+from granular_dating.physics.constants import q0
 
 PACKAGE = Path(granular_dating.__file__).resolve().parent
 

@@ -1,4 +1,5 @@
-"""Figures of a result (granular_dating.plots) and the ``plot`` command, on synthetic results.
+"""Figures of a result (granular_dating.outputs.plots) and the ``plot`` command, on synthetic
+results.
 
 The results are built by hand (no fit): posterior draws with known values, data from the
 closed-form ``"linear"`` model, so that what the figures show can be compared with an
@@ -13,9 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from granular_dating import evolve, plots
+from granular_dating import evolve
 from granular_dating.cli import main
-from granular_dating.results import Result
+from granular_dating.outputs import plots
+from granular_dating.outputs.results import Result
 
 TRUTH = {"impact_time": -5.0, "delta": 0.08, "tau_c0": 1.5, "initial_temperature": 20.0}
 TIMES = np.linspace(0.0, 40.0, 11)

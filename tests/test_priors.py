@@ -11,8 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import integrate, stats
 
-from granular_dating.observations import Observations
-from granular_dating.priors import (
+from granular_dating.inference.priors import (
     LogUniform,
     Normal,
     PriorSet,
@@ -21,6 +20,7 @@ from granular_dating.priors import (
     default_priors,
     from_spec,
 )
+from granular_dating.observations import Observations
 from granular_dating.validation import InputError
 
 CASES = [

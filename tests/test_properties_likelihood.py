@@ -1,4 +1,4 @@
-"""Property-based tests of the posterior density (:mod:`granular_dating.likelihood`).
+"""Property-based tests of the posterior density (:mod:`granular_dating.inference.likelihood`).
 
 For random observations (1-8 epochs, a2 and/or temperature, gaps), random priors and any
 sampling-variable vector (finite, huge, infinite or NaN), ``LogPosterior`` returns a value
@@ -22,10 +22,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy import stats
 
+from granular_dating.inference.likelihood import DataArrays, LogPosterior, make_space
+from granular_dating.inference.priors import LogUniform, PriorSet, Uniform
 from granular_dating.kinetics import T_MAX, evolve
-from granular_dating.likelihood import DataArrays, LogPosterior, make_space
 from granular_dating.observations import Observations
-from granular_dating.priors import LogUniform, PriorSet, Uniform
 
 SCALE = int(os.environ.get("GD_FUZZ_SCALE", "1"))
 MODELS = ["linear", "table"]
@@ -188,8 +188,8 @@ def test_one_refused_walker_does_not_poison_the_batch(model):
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(post=posteriors(), origin=st.booleans(), data=st.data())
 def test_compiled_table_posterior_equals_the_numpy_path(post, origin, data):
-    """The fused kernel (granular_dating.fastlike) against the reference numpy path, for any
-    observations, priors and sampling-variable vectors (prior draws and arbitrary floats)."""
+    """The fused kernel (granular_dating.inference.fastlike) against the reference numpy path, for
+    any observations, priors and sampling-variable vectors (prior draws and arbitrary floats)."""
     _, _, lp = post
     lp = LogPosterior(lp.space.with_origin(origin), lp.data, "table")
     d = lp.space.ndim

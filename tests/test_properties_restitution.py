@@ -1,4 +1,5 @@
-"""Property-based tests of :mod:`granular_dating.restitution` over its whole declared domain.
+"""Property-based tests of :mod:`granular_dating.physics.restitution` over its whole declared
+domain.
 
 Truths: eps(0) = 1 (elastic limit), 0 <= eps <= 1 and monotone decrease of the contact-law
 solution (Schwager & Poeschel, PRE 78, 051304 (2008)), the series of [BP01] eq. (2)
@@ -23,8 +24,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from granular_dating import restitution as r
-from granular_dating.constants import C1, C2
+from granular_dating.physics import restitution as r
+from granular_dating.physics.constants import C1, C2
 from granular_dating.validation import InputError
 
 SCALE = int(os.environ.get("GD_FUZZ_SCALE", "1"))

@@ -1,4 +1,4 @@
-"""Property-based tests of the :class:`~granular_dating.scene.Cloud` conversions.
+"""Property-based tests of the :class:`~granular_dating.cloud.scene.Cloud` conversions.
 
 Over the whole declared domain (any preset material with a dissipative constant, grain
 radius, number density and temperature giving a packing fraction below 0.49) the derived
@@ -22,8 +22,8 @@ from astropy import units as u
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from granular_dating import materials as M
-from granular_dating import scene as S
+from granular_dating.cloud import materials as M
+from granular_dating.cloud import scene as S
 from granular_dating.validation import InputError
 
 from .test_scene import hand_formulas
@@ -39,7 +39,7 @@ radii = log_uniform(1e-7, 1e2)  # m
 temps = log_uniform(1e-12, 1e6)  # m2/s2
 etas = log_uniform(1e-15, 0.489)  # packing fraction
 
-pytestmark = pytest.mark.filterwarnings("ignore::granular_dating.scene.ValidityWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::granular_dating.cloud.scene.ValidityWarning")
 
 
 @settings(max_examples=40 * SCALE, deadline=None,

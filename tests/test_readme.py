@@ -9,7 +9,8 @@ README = Path(__file__).resolve().parent.parent / "README.md"
 
 
 def test_readme_python_snippet_runs(tmp_path, monkeypatch):
-    from granular_dating import demo, results
+    from granular_dating.apps import demo
+    from granular_dating.outputs import results
 
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
     assert len(blocks) == 1

@@ -1,4 +1,4 @@
-"""Tests of granular_dating.restitution against independent truths.
+"""Tests of granular_dating.physics.restitution against independent truths.
 
 Truths used: the closed-form C1, C2 of [BP01] eq. (5) (fitted from direct integration at
 small x), the elastic limit eps(0) = 1, the overdamped large-x limit, tolerance refinement
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from astropy import units as u
 
-from granular_dating import restitution as r
-from granular_dating.constants import C1, C2
+from granular_dating.physics import restitution as r
+from granular_dating.physics.constants import C1, C2
 from granular_dating.validation import InputError
 
 

@@ -1,4 +1,5 @@
-"""The Result: DataTree groups and units, summary.json, save/load (granular_dating.results)."""
+"""The Result: DataTree groups and units, summary.json, save/load
+(granular_dating.outputs.results)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from granular_dating.results import Result
-from granular_dating.sampling import fit
-from granular_dating.scene import grain_diameter_from_tau
+from granular_dating.cloud.scene import grain_diameter_from_tau
+from granular_dating.inference.sampling import fit
+from granular_dating.outputs.results import Result
 from granular_dating.validation import InputError
 
 from ._dating_cases import FAST, small_delta_case
@@ -91,7 +92,7 @@ def test_fixed_number_density_without_error_gives_grain_diameters():
     import astropy.units as u
 
     from granular_dating import fit
-    from granular_dating.scene import grain_diameter_from_tau
+    from granular_dating.cloud.scene import grain_diameter_from_tau
 
     from ._dating_cases import FAST, small_delta_case
 

@@ -1,11 +1,12 @@
-"""Multi-start, ensembles per mode, convergence rules, seeds (granular_dating.sampling)."""
+"""Multi-start, ensembles per mode, convergence rules, seeds
+(granular_dating.inference.sampling)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from granular_dating.sampling import SamplerSettings, diagnose, fit
+from granular_dating.inference.sampling import SamplerSettings, diagnose, fit
 from granular_dating.validation import InputError
 
 from ._dating_cases import (
@@ -85,8 +86,8 @@ def test_same_seed_same_numbers_other_seed_other_numbers():
 
 
 def test_multistart_finds_both_candidate_ages():
-    from granular_dating.likelihood import DataArrays, LogPosterior, make_space
-    from granular_dating.sampling import _prepare, find_modes
+    from granular_dating.inference.likelihood import DataArrays, LogPosterior, make_space
+    from granular_dating.inference.sampling import _prepare, find_modes
 
     obs, priors, truth = bimodal_case()
     _, pri, _ = _prepare(obs, priors, None, None)
@@ -137,7 +138,7 @@ class _Gauss:
 
 def test_mode_evidence_by_importance_sampling_matches_gaussian_integral():
     """Widths 10 and 1e-5 side by side (a broad impact time next to a sharp delta)."""
-    from granular_dating.sampling import mode_log_evidence
+    from granular_dating.inference.sampling import mode_log_evidence
 
     sd = np.array([10.0, 1e-5, 3e-5])
     rng = np.random.default_rng(0)

@@ -1,4 +1,4 @@
-"""Tests of granular_dating.scene: hand calculations, round trips, validity rules, units."""
+"""Tests of granular_dating.cloud.scene: hand calculations, round trips, validity rules, units."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from astropy import units as u
 
-from granular_dating import materials as M
-from granular_dating import scene as S
-from granular_dating.constants import q0
+from granular_dating.cloud import materials as M
+from granular_dating.cloud import scene as S
+from granular_dating.physics.constants import q0
 from granular_dating.validation import InputError
 
 SCENES = {  # name: (material, R [m], n [m^-3], sigma_1D [m/s]) as in the TOML files

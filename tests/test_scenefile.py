@@ -9,8 +9,8 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+from granular_dating.inference.priors import LogUniform, TruncatedNormal, Uniform
 from granular_dating.observations import from_samples, sample_velocities
-from granular_dating.priors import LogUniform, TruncatedNormal, Uniform
 from granular_dating.scenefile import load_scene, read_samples_npz, write_samples_npz
 from granular_dating.validation import InputError
 
@@ -258,7 +258,7 @@ def test_packaged_scene_with_observations_is_a_fit_scene(tmp_path):
     fit scenes once an observation file is named."""
     from importlib import resources
 
-    text = resources.files("granular_dating").joinpath("scenes/icy_impact.toml").read_text()
+    text = resources.files("granular_dating.cloud").joinpath("scenes/icy_impact.toml").read_text()
     (tmp_path / "obs.csv").write_text("time,a2,a2_err\n0,-0.01,0.002\n1,-0.012,0.002\n")
     text += '\n[observations]\nfile = "obs.csv"\ntime_unit = "d"\n'
     (tmp_path / "scene.toml").write_text(text)

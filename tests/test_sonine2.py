@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from granular_dating import constants as c
 from granular_dating import evolve
 from granular_dating.kinetics import linear, sonine2
+from granular_dating.physics import constants as c
 
 
 def seed_form_rhs(t, y, delta):
@@ -124,8 +124,8 @@ def test_linear_theory_is_the_small_delta_limit():
 
 
 def test_tables_equal_the_settled_tables_of_moments():
-    """The model's tables are those settled by quadrature in granular_dating.moments."""
-    from granular_dating import moments
+    """The model's tables are those settled by quadrature in granular_dating.physics.moments."""
+    from granular_dating.physics import moments
 
     A, B = sonine2.coefficient_tables()
     ref = moments.sonine2_tables()
@@ -136,7 +136,7 @@ def test_tables_equal_the_settled_tables_of_moments():
 @pytest.mark.parametrize("a2", [-0.05, 0.0, 0.05])
 def test_truncated_moments_approach_the_quadrature_to_third_order(a2):
     """|mu_sonine2 - mu_quadrature| = O(delta'^3) for the two-term eps (halving delta' -> /8)."""
-    from granular_dating import moments
+    from granular_dating.physics import moments
 
     errs = []
     for dp in (0.02, 0.01):

@@ -14,8 +14,13 @@ import astropy.units as u
 import numpy as np
 import pytest
 
-from granular_dating.convergence import CHAIN_MEDIAN_Z, LP_GAP_MAX, diagnose, stuck_walkers
-from granular_dating.sampling import SamplerSettings, run_ensemble
+from granular_dating.inference.convergence import (
+    CHAIN_MEDIAN_Z,
+    LP_GAP_MAX,
+    diagnose,
+    stuck_walkers,
+)
+from granular_dating.inference.sampling import SamplerSettings, run_ensemble
 
 # ----------------------------------------------------------------------------- the verdict
 
@@ -100,7 +105,7 @@ def _trap_start(seed: int = 0) -> np.ndarray:
 
 
 def _run(backend, settings, repair=True):
-    from granular_dating.sampling import _legacy_state
+    from granular_dating.inference.sampling import _legacy_state
 
     ss = np.random.SeedSequence(7)
     return run_ensemble(_Trap(), _trap_start(), backend, settings, _legacy_state(ss),

@@ -34,7 +34,7 @@ def test_tutorial_notebook_runs(tmp_path, monkeypatch):
     for name in ("impact_time", "delta", "tau_c0", "initial_temperature"):
         assert name in last
     # what it wrote: a scene that the package reads, and the saved posterior
-    from granular_dating.results import Result
+    from granular_dating.outputs.results import Result
     from granular_dating.scenefile import load_scene
 
     scene = load_scene(out / "scene.toml")

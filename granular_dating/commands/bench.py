@@ -39,7 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..bench import run as bench_run
+    from ..apps.bench import run as bench_run
 
     res = bench_run(args.out, quick=args.quick, naive=not args.no_naive,
                     naive_max_steps=args.naive_max_steps,

@@ -1,4 +1,4 @@
-"""``granular-dating demo``: the default impact analysis, end to end (granular_dating.demo)."""
+"""``granular-dating demo``: the default impact analysis, end to end (granular_dating.apps.demo)."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from .. import demo  # deferred: the sampler, seconds; not for --help
+    from ..apps import demo  # deferred: the sampler, seconds; not for --help
 
     out = Path(args.out)
     check_results_dir(out, overwrite=args.force)
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check)")
     lines.append(f"results in {out}/: summary.json, posterior.nc, truth.json, scene.toml, "
                  "observations.csv")
-    from ..plots import FIGURES  # deferred: numpy, not needed to parse the arguments
+    from ..outputs.plots import FIGURES  # deferred: numpy, not needed to parse the arguments
 
     lines.append(f"posterior plot: {out / FIGURES[0]} (also {', '.join(FIGURES[1:])})")
     print("\n".join(lines))

@@ -20,7 +20,7 @@ CHECKPOINT: str = "checkpoint.h5"
 
 def outputs_text() -> str:
     """What a fit writes into its directory, for ``--help`` (the figures: plots.FIGURES)."""
-    from ..plots import FIGURES  # deferred: numpy, not needed to parse the arguments
+    from ..outputs.plots import FIGURES  # deferred: numpy, not needed to parse the arguments
 
     figures = ", ".join(f for f in FIGURES if f != "temperature_fit.png")
     return textwrap.fill(
@@ -70,7 +70,7 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
     fit, and every warning of ``summary.json["warnings"]`` on its own line beginning
     ``warning:``.
     """
-    from ..fitcheck import format_p  # deferred: scipy, astropy, ~3 s; not for --help
+    from ..inference.fitcheck import format_p  # deferred: scipy, astropy, ~3 s; not for --help
 
     s = result.summary()
     opts = json.loads(result.data.attrs.get("model_options", "{}") or "{}")
@@ -185,7 +185,7 @@ def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     settings: dict[str, Any] = {}
     typed: list[str] = []
     if args.quick:
-        from ..demo import QUICK_SAMPLER  # deferred: the demo's numpy and astropy, ~1 s
+        from ..apps.demo import QUICK_SAMPLER  # deferred: the demo's numpy and astropy, ~1 s
 
         settings.update({k: v for k, v in QUICK_SAMPLER.items() if k != "seed"})
         typed.append("--quick")
@@ -201,7 +201,9 @@ def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
             ) -> dict[str, Any]:
     """Check one scene and its results directory; the task of :func:`batch.run_task`."""
-    from ..sampling import SamplerSettings  # deferred: the sampler (scipy, emcee), seconds
+    from ..inference.sampling import (
+        SamplerSettings,  # deferred: the sampler (scipy, emcee), seconds
+    )
     from ..scenefile import load_scene  # deferred: astropy, ~1 s
 
     config = load_scene(scene)
@@ -255,7 +257,7 @@ def batch_dirs(scenes: list[str], out: Path) -> list[Path]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..sampling import run_task  # deferred: the sampler (scipy, emcee), seconds
+    from ..inference.sampling import run_task  # deferred: the sampler (scipy, emcee), seconds
 
     if args.resume and args.force:
         raise InputError("--resume and --force exclude each other")
@@ -297,8 +299,8 @@ def _run_tasks(tasks: list[dict[str, Any]], names: list[str], shown: list[Path],
                failed: dict[str, str], args: argparse.Namespace, out: Path) -> int:
     """Fit the prepared scenes on local processes or a dask cluster, printing each result as
     it ends (failures into ``failed``); the number of scenes fitted."""
-    from ..batch import default_workers  # deferred: multiprocessing, for batches only
-    from ..sampling import iter_fits  # deferred: the sampler (scipy, emcee), seconds
+    from ..inference.batch import default_workers  # deferred: multiprocessing, for batches only
+    from ..inference.sampling import iter_fits  # deferred: the sampler (scipy, emcee), seconds
 
     executor, client, workers = None, None, None
     if args.scheduler is not None:

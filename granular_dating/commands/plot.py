@@ -52,8 +52,8 @@ def read_truths(path: Path) -> dict[str, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..plots import write_all
-    from ..results import Result
+    from ..outputs.plots import write_all
+    from ..outputs.results import Result
 
     src = Path(args.dir)
     if not src.is_dir():

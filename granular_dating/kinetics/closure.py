@@ -7,7 +7,7 @@ of ``tau_c(0)``; docs/theory.md, "The moment equations")
     da2/dt = r0 u^(1/2) (mu2 (1 + a2) - mu4/5),
 
 but with ``mu2``, ``mu4`` the exact collision moments of ``f~ = phi (1 + a2 S2)`` for the
-chosen restitution law (:mod:`granular_dating.moments`: exactly quadratic in ``a2``, all
+chosen restitution law (:mod:`granular_dating.physics.moments`: exactly quadratic in ``a2``, all
 orders in ``delta' = delta (2u)^(1/10)``).  The ``delta'``-dependence of the coefficients is
 tabulated once per law (lazily, cached) as a fitted Chebyshev series in ``r = sqrt(delta')`` of
 ``(mu - mu_elastic) / delta'`` (smooth also for the exact contact law, whose ``eps`` has
@@ -35,8 +35,8 @@ import numpy as np
 from numpy.polynomial import chebyshev
 from scipy.integrate import solve_ivp
 
-from ..constants import r0
-from ..moments import Restitution, coefficients, resolve_restitution
+from ..physics.constants import r0
+from ..physics.moments import Restitution, coefficients, resolve_restitution
 from ..validation import InputError, check_scalar
 
 logger = logging.getLogger(__name__)
@@ -133,7 +133,7 @@ def moment_table(restitution: Restitution = "exact", orders: tuple[int, ...] = (
     Parameters
     ----------
     restitution : str, float or callable
-        As in :func:`granular_dating.moments.resolve_restitution`.  Callables are cached by
+        As in :func:`granular_dating.physics.moments.resolve_restitution`.  Callables are cached by
         identity.
     orders : tuple of int
         Moment orders to tabulate.

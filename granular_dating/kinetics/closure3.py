@@ -11,7 +11,7 @@ of [BP01] eq. (21) for ``p = 4`` and ``p = 6`` are, per ``tau_c(0)``,
 with ``nu_04 = 15/4``, ``nu_24 = 15/4``, ``nu_34 = 0``, ``nu_06 = 105/8``, ``nu_26 = 315/8``,
 ``nu_36 = -105/8`` (computed exactly below) and ``du/dt = -(2/3) B u mu2``,
 ``B = sqrt(2) u^(1/2)/(4 sqrt(pi))``.  ``p = 2`` is an identity.  The collision moments are
-those of :mod:`granular_dating.moments`, exact for this ``f~``: quadratic in ``(a2, a3)``
+those of :mod:`granular_dating.physics.moments`, exact for this ``f~``: quadratic in ``(a2, a3)``
 with all terms (``a2^2``, ``a2 a3``, ``a3^2``) kept, and not expanded in ``delta'``; the
 products ``mu2 <c^p>`` are kept as they are (cubic).  Nothing is linearised.
 
@@ -27,8 +27,8 @@ from fractions import Fraction
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..constants import r0
-from ..moments import Restitution
+from ..physics.constants import r0
+from ..physics.moments import Restitution
 from .closure import DEFAULT_RTOL, check_options, moment_table
 
 logger = logging.getLogger(__name__)

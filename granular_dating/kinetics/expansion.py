@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import cumulative_simpson, solve_ivp
 
-from ..constants import r0
+from ..physics.constants import r0
 from ..validation import InputError, check_scalar
 from . import T_MAX, Evolution, check_inputs, check_model_options, evolve
 from .boltzmann import apply, correction
@@ -81,7 +81,7 @@ def check_expansion_time(value: Any) -> float | None:
     ------
     InputError
         For a Quantity (the forward models are dimensionless; give a time in units to
-        :class:`~granular_dating.scene.Cloud`), a non-number, NaN, infinity or ``<= 0``.
+        :class:`~granular_dating.cloud.scene.Cloud`), a non-number, NaN, infinity or ``<= 0``.
     """
     if value is None:
         return None

@@ -33,8 +33,8 @@ from math import factorial
 import numpy as np
 from scipy.special import expi
 
-from ..constants import h, q0, q1
-from ..timescales import tau_0
+from ..physics.constants import h, q0, q1
+from ..physics.timescales import tau_0
 
 _NODES = 24
 _ASYMPTOTIC_Z = 50.0

@@ -7,13 +7,13 @@ Equations per ``tau_c(0)`` (Brilliantov & Pöschel 2001 [BP01], eqs. (19), (23))
     mu2 = sum_kn A_kn delta'^k a2^n,  mu4 = sum_kn B_kn delta'^k a2^n,  delta' = delta (2u)^(1/10)
 
 The coefficient tables are those of [BP01] eqs. (24), (25) with the signs settled by
-quadrature of the collision integral (``granular_dating.moments``; docs/theory.md item 1):
+quadrature of the collision integral (``granular_dating.physics.moments``; docs/theory.md item 1):
 every second-order coefficient ``A_2n``, ``B_2n`` is negative as printed in magnitude, except
 that the exact evaluation gives ``B_12 = -(567/12500) omega0`` and a positive ``B_22``; it also
 gives two rationals slightly different from the printed ones:
 ``B_21 = -(476973/44000) omega1`` (printed 149054/13750, 4e-7 relative off) and
 ``B_22 = +(4459833/70400000) omega1`` (printed 348424/5500000, 1.3e-6 off).
-``tests/test_sonine2.py`` checks these tables against ``granular_dating.moments``, whose own
+``tests/test_sonine2.py`` checks these tables against ``granular_dating.physics.moments``, whose own
 tests settle every coefficient by fitting the quadrature, so the tables are verified, not
 transcribed.
 
@@ -31,7 +31,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..constants import B01, omega0, omega1, r0
+from ..physics.constants import B01, omega0, omega1, r0
 from ..validation import InputError, check_scalar
 
 _SQRT2PI = float(np.sqrt(2 * np.pi))

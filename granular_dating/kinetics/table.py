@@ -39,7 +39,7 @@ from scipy.interpolate import RectBivariateSpline
 
 from .. import __version__
 from ..cache import cache_dir, cached_arrays
-from ..timescales import tau_0
+from ..physics.timescales import tau_0
 from ..validation import InputError
 from . import TABLE_BASES
 

@@ -46,12 +46,12 @@ from typing import Any
 
 import numpy as np
 
-from .kinetics import MODELS, evolve
+from ..kinetics import MODELS, evolve
+from ..physics.timescales import tau_0
+from ..textfile import MAX_TOML_BYTES, read_scene_table
+from ..validation import InputError, as_quantity, as_temperature, check_array, check_choice
 from .materials import PRESETS, Material
 from .materials import get as get_material
-from .textfile import MAX_TOML_BYTES, read_scene_table
-from .timescales import tau_0
-from .validation import InputError, as_quantity, as_temperature, check_array, check_choice
 
 logger = logging.getLogger(__name__)
 
@@ -272,7 +272,7 @@ class Cloud:
     Parameters
     ----------
     material : str or Material
-        A preset name (:data:`granular_dating.materials.PRESETS`) or a :class:`Material`
+        A preset name (:data:`granular_dating.cloud.materials.PRESETS`) or a :class:`Material`
         with a ``dissipative_constant``.
     grain_radius : Quantity
         Grain radius ``R`` (length).
@@ -283,7 +283,7 @@ class Cloud:
         which case ``T0 = sigma_1D^2``.
     expansion_time : Quantity or dict, optional
         Expansion time ``t_e`` of a homologously expanding cloud (a time), or
-        ``{"radius": R, "speed": v}`` for ``t_e = R/v`` (:mod:`granular_dating.freezeout`);
+        ``{"radius": R, "speed": v}`` for ``t_e = R/v`` (:mod:`granular_dating.cloud.freezeout`);
         ``None`` (default): a cloud of fixed volume.
     warn : bool
         Emit the validity warnings (else read them from :meth:`validity_messages`).
@@ -404,7 +404,7 @@ class Cloud:
         """1-D velocity dispersion ``sqrt(T0)`` (m/s)."""
         return np.sqrt(self.initial_temperature).to("m / s")
 
-    # -- expansion (granular_dating.freezeout; docs/theory.md eqs. (E1)-(E15)) --------------
+    # -- expansion (granular_dating.cloud.freezeout; docs/theory.md eqs. (E1)-(E15)) --------------
     @property
     def collisions_per_grain(self) -> float:
         """Collisions per grain still to come after the impact (``inf``: fixed volume)."""
@@ -518,7 +518,7 @@ def _u() -> Any:
 
 
 # --------------------------------------------------------------------------- scene files
-#: Names of the packaged scenes (``granular_dating/scenes/<name>.toml``).
+#: Names of the packaged scenes (``granular_dating/cloud/scenes/<name>.toml``).
 PRESET_CLOUDS: tuple[str, ...] = ("icy_impact", "asteroid_collision", "debris_disk")
 
 
@@ -698,7 +698,7 @@ def check_cloud_values(material: Material | None, values: dict[str, Any]
 def load_scene(path: str | Path) -> dict[str, Any]:
     """Deprecated: the tables of a scene file; use
     :func:`granular_dating.textfile.read_scene_table`, the one reader of scene files."""
-    warnings.warn("granular_dating.scene.load_scene is deprecated; use "
+    warnings.warn("granular_dating.cloud.scene.load_scene is deprecated; use "
                   "granular_dating.textfile.read_scene_table (or scenefile.load_scene for a "
                   "checked SceneConfig)", DeprecationWarning, stacklevel=2)
     return read_scene_table(path)
@@ -726,7 +726,7 @@ def cloud_from_table(scene: dict[str, Any]) -> Cloud:
 def scene_path(name: str) -> Path:
     """Path of a packaged scene file."""
     check_choice("scene", name, PRESET_CLOUDS)
-    return Path(str(resources.files("granular_dating") / "scenes" / f"{name}.toml"))
+    return Path(str(resources.files("granular_dating.cloud") / "scenes" / f"{name}.toml"))
 
 
 def preset_cloud(name: str) -> Cloud:

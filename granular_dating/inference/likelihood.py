@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from .timescales import tau_0
-from .validation import InputError
+from ..physics.timescales import tau_0
+from ..validation import InputError
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ class ParameterSpace:
     names : tuple of str
         Sampled parameter names, in the order of the columns of ``theta``.
     priors : tuple
-        One :class:`granular_dating.priors.Prior` per name, in the observations' units
+        One :class:`granular_dating.inference.priors.Prior` per name, in the observations' units
         (``time_unit`` for times, ``temperature_unit`` for temperatures).
     log_scale : tuple of bool
         Whether the sampling variable is ``ln x`` (else ``x``).
@@ -220,7 +220,7 @@ def _tau0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
 
 
 def make_space(priors: Any, *, origin: bool = False) -> ParameterSpace:
-    """The :class:`ParameterSpace` of a :class:`granular_dating.priors.PriorSet`.
+    """The :class:`ParameterSpace` of a :class:`granular_dating.inference.priors.PriorSet`.
 
     Only the parameters the likelihood depends on are sampled (``number_density`` is drawn
     from its prior afterwards).  ``impact_time``, ``delta`` and ``tau_c0`` are required.
@@ -272,7 +272,7 @@ def forward_batch(
     u, a2 : ndarray, shape (W, N)
         ``T/T0`` and the Sonine coefficient.
     """
-    from . import kinetics
+    from .. import kinetics
 
     options = dict(options or {})
     tau = np.asarray(tau, dtype=float)
@@ -284,7 +284,7 @@ def forward_batch(
         u, a2 = batch(tau, delta, model=model, **options)
         return np.asarray(u, dtype=float), np.asarray(a2, dtype=float)
     if model == "linear" and not options:
-        from .kinetics.linear import a2_linear, u_linear
+        from ..kinetics.linear import a2_linear, u_linear
 
         return u_linear(tau, delta[:, None]), a2_linear(tau, delta[:, None])
     u = np.empty_like(tau)
@@ -451,7 +451,7 @@ class LogPosterior:
     def log_prob(self, theta: np.ndarray) -> np.ndarray:
         """Vectorised log posterior, ``theta`` of shape ``(W, d)`` -> ``(W,)``.
 
-        The ``"table"`` model runs as one compiled loop (:mod:`granular_dating.fastlike`);
+        The ``"table"`` model runs as one compiled loop (:mod:`granular_dating.inference.fastlike`);
         every other model, and walkers outside the table, take :meth:`log_prob_numpy`.
         """
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
@@ -504,7 +504,7 @@ class LogPosterior:
         tau = (times[None, :] - ti[:, None]) / np.asarray(par["tau_c0"], dtype=float)[:, None]
         tau = np.clip(tau, 0.0, self.t_max)
         if "expansion_time" in self.model_options:  # an expanding cloud (t_e in time_unit)
-            from .kinetics.expansion import forward_expanding  # deferred: scipy.integrate
+            from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
 
             s_e = self.model_options["expansion_time"] / np.asarray(par["tau_c0"], dtype=float)
             u, a2 = forward_expanding(tau, np.asarray(par["delta"], dtype=float), s_e,
@@ -581,7 +581,7 @@ def model_delta_range(model: str, options: dict[str, Any] | None = None
                       ) -> tuple[float, float]:
     """The ``delta`` domain of a forward model (its :class:`ModelSpec`; for ``"table"`` also
     that of its base model, so that a walker outside it is refused alone)."""
-    from .kinetics import MODELS
+    from ..kinetics import MODELS
 
     spec = MODELS.get(model)
     if spec is None:

@@ -1,11 +1,11 @@
 """The parameters of a dating fit, in one table: name, unit kind, label, log scale, meaning.
 
 Every wording of a parameter and every choice of a log scale is read from :data:`PARAMETERS`:
-the priors' labels (:mod:`granular_dating.priors`), the summary and the DataTree attributes
-(:mod:`granular_dating.results`) and the figures' axes (:mod:`granular_dating.plots`).  The
-sampled parameters come first, in the order of the fit; the derived ones follow
-(``docs/dating.md``, "Parameters"; the relations are those of ``docs/theory.md``).
-"""
+the priors' labels (:mod:`granular_dating.inference.priors`), the summary and the DataTree
+attributes (:mod:`granular_dating.outputs.results`) and the figures' axes
+(:mod:`granular_dating.outputs.plots`).  The sampled parameters come first, in the order of the fit;
+the derived ones follow (``docs/dating.md``, "Parameters"; the relations are those of
+``docs/theory.md``). """
 
 from __future__ import annotations
 

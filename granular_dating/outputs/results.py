@@ -1,7 +1,7 @@
 """The result of a dating fit: an arviz DataTree, ``summary.json`` and minimal figures.
 
-:func:`build_result` turns the sampler's output (:class:`granular_dating.sampling.FitRun`) into a
-:class:`Result` through :class:`ResultConverter` (one method per DataTree group, one for the
+:func:`build_result` turns the sampler's output (:class:`granular_dating.inference.sampling.FitRun`)
+into a :class:`Result` through :class:`ResultConverter` (one method per DataTree group, one for the
 summary):
 
 * ``posterior``: the sampled parameters (``impact_time``, ``delta``, ``tau_c0``, and
@@ -38,17 +38,18 @@ from typing import TYPE_CHECKING, Any
 import astropy.units as u
 import numpy as np
 
-from . import __version__, derived, fitcheck
-from .convergence import summary_block
-from .diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
-from .parameters import LABELS, LOG_SCALED
-from .scene import grain_diameter_from_tau
-from .validation import InputError
+from .. import __version__
+from ..cloud.scene import grain_diameter_from_tau
+from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from ..inference import derived, fitcheck
+from ..inference.convergence import summary_block
+from ..inference.parameters import LABELS, LOG_SCALED
+from ..validation import InputError
 
 if TYPE_CHECKING:
-    from .fitrun import FitRun
-    from .observations import Observations
-    from .scenefile import SceneConfig
+    from ..inference.fitrun import FitRun
+    from ..observations import Observations
+    from ..scenefile import SceneConfig
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +102,7 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
 
 
 def _grain_diameter(tau_s: np.ndarray, t0_si: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """The inverse map of :func:`granular_dating.scene.grain_diameter_from_tau`, NaN where no
+    """The inverse map of :func:`granular_dating.cloud.scene.grain_diameter_from_tau`, NaN where no
     gas grain fits (prior draws can be anywhere)."""
     return np.asarray(grain_diameter_from_tau(tau_s, t0_si, n, invalid="nan"), dtype=float)
 
@@ -316,7 +317,7 @@ def _clean(x: Any) -> Any:
 
 
 class ResultConverter:
-    """Turns a :class:`granular_dating.sampling.FitRun` into a :class:`Result`.
+    """Turns a :class:`granular_dating.inference.sampling.FitRun` into a :class:`Result`.
 
     One method per group of the DataTree (:meth:`posterior`, :meth:`sample_stats`,
     :meth:`observed_data`, :meth:`constant_data`, :meth:`posterior_predictive`,
@@ -580,8 +581,9 @@ class ResultConverter:
         return fitcheck.goodness_of_fit(self.run.logpost, self._candidates())
 
     def goodness_of_fit(self) -> dict[str, Any]:
-        """summary.json ``goodness_of_fit`` (:func:`granular_dating.fitcheck.goodness_of_fit`),
-        from the best draws and the mode optima."""
+        """summary.json ``goodness_of_fit``
+        (:func:`granular_dating.inference.fitcheck.goodness_of_fit`), from the best draws and the
+        mode optima."""
         return self._gof
 
     def _candidates(self) -> np.ndarray:
@@ -692,7 +694,7 @@ def _no_gas_note(everywhere: bool) -> str:
 def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
                  number_density: float | None, scene: str = "",
                  scene_config: SceneConfig | None = None) -> Result:
-    """Assemble the :class:`Result` of a :class:`granular_dating.sampling.FitRun`
+    """Assemble the :class:`Result` of a :class:`granular_dating.inference.sampling.FitRun`
     (:class:`ResultConverter`; ``scene_config``: the scene file, if the fit came from one)."""
     return ResultConverter(run, priors, obs, number_density=number_density, scene=scene,
                            scene_config=scene_config).to_result()
@@ -749,7 +751,8 @@ def _posterior_predictive(run: Any, theta: np.ndarray, rng: np.random.Generator
 
 def write_figures(result: Result, out_dir: str | os.PathLike[str], *, n_curves: int = 300,
                   seed: int = 0, truths: dict[str, float] | None = None) -> list[Path]:
-    """Every figure of the result (:func:`granular_dating.plots.write_all`) into ``out_dir``."""
+    """Every figure of the result (:func:`granular_dating.outputs.plots.write_all`) into
+    ``out_dir``."""
     from .plots import write_all  # deferred: matplotlib, ~1.5 s, only for figures
 
     return write_all(result, out_dir, truths=truths, n_curves=n_curves, seed=seed)

@@ -7,7 +7,7 @@ per call of 16 walkers, against ~15 us for the same arithmetic in a compiled loo
 module is that loop: for every walker it maps the sampling variables to physical parameters,
 applies the prior and the support rules, interpolates ``a2`` and ``T/T0`` at the epochs and
 accumulates the Gaussian log likelihood, with the same formulas and in the same order as the
-numpy path of :class:`granular_dating.likelihood.LogPosterior` (which stays the reference:
+numpy path of :class:`granular_dating.inference.likelihood.LogPosterior` (which stays the reference:
 ``tests/test_fastlike.py`` compares the two).
 
 Walkers the table does not cover (``delta`` below its grid, or times beyond ``T_MAX_TABLE``,
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from .kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, _locate, load
+from ..kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, _locate, load
 
 
 @njit(cache=True, error_model="numpy")  # IEEE division (0/0 -> NaN, refused), as numpy
@@ -179,7 +179,7 @@ def fused_table(logpost: Any) -> FusedTable | None:
     The kernel applies to the ``"table"`` model (no option but ``base``), with temperature
     data only when ``initial_temperature`` is sampled.
     """
-    from .kinetics.table import BASES
+    from ..kinetics.table import BASES
     from .priors import Uniform
 
     if logpost.model != "table" or set(logpost.model_options) - {"base"}:

@@ -1,9 +1,9 @@
-"""What a dating fit computed before it becomes a :class:`~granular_dating.results.Result`.
+"""What a dating fit computed before it becomes a :class:`~granular_dating.outputs.results.Result`.
 
-:class:`FitRun` is the hand-over between the sampler (:func:`granular_dating.sampling.run_fit`
-fills it) and the result converter (:func:`granular_dating.results.build_result` reads it), so
-that neither imports the other for it.
-"""
+:class:`FitRun` is the hand-over between the sampler
+(:func:`granular_dating.inference.sampling.run_fit` fills it) and the result converter
+(:func:`granular_dating.outputs.results.build_result` reads it), so that neither imports the other
+for it. """
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ class FitRun:
     @property
     def converged(self) -> bool:
         """The verdict: every sampled mode of probability >= 1 % converged
-        (:func:`granular_dating.convergence.fit_converged`)."""
+        (:func:`granular_dating.inference.convergence.fit_converged`)."""
         return fit_converged(self.diagnostics, self.weights)
 
 

@@ -4,7 +4,7 @@
 normalisation") is the time over which the gas cools and ``a2`` relaxes, ``1/delta`` times the
 initial mean collision time ``tau_c(0)``.  It is used by the forward models (time in units of
 ``tau_c(0)``: ``tau_c0 = 1``), the sampler's time variable, the derived quantities of a fit
-and :class:`granular_dating.scene.Cloud` (astropy Quantities).
+and :class:`granular_dating.cloud.scene.Cloud` (astropy Quantities).
 """
 
 from __future__ import annotations

@@ -22,11 +22,11 @@ import astropy.units as u
 import numpy as np
 from scipy import optimize, stats
 
-from .kinetics import MODELS
+from ..cloud.materials import Material
+from ..cloud.scene import impact_speed_warnings
+from ..kinetics import MODELS
+from ..validation import InputError
 from .likelihood import LogPosterior
-from .materials import Material
-from .scene import impact_speed_warnings
-from .validation import InputError
 
 log = logging.getLogger(__name__)
 
@@ -299,7 +299,7 @@ def validity_warnings(model: str, draws: dict[str, np.ndarray], *,
     * the posterior median of ``delta`` outside the model's ``valid_delta``;
     * with a material, the impact speeds at the posterior median ``T0`` (yield) and at the
       coldest measured temperature (sticking, for the posterior median grain radius):
-      :func:`granular_dating.scene.impact_speed_warnings`.
+      :func:`granular_dating.cloud.scene.impact_speed_warnings`.
 
     ``temperature_si`` and ``coldest_si`` are in m2/s2 (None when not known).
     """

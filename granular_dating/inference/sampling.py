@@ -23,9 +23,9 @@
    estimated by importance sampling with a multivariate Student-t fitted to its samples; the
    modes' probabilities are the normalised evidences, and the reported posterior is the mixture.
 
-The sampler's state is checkpointed to HDF5 as it runs (:mod:`granular_dating.checkpoint`, one
-group per mode, plus the multi-start result), so :func:`fit` with ``resume=True`` continues without
-losing or duplicating samples; the same seed gives the same numbers, interrupted or not.
+The sampler's state is checkpointed to HDF5 as it runs (:mod:`granular_dating.inference.checkpoint`,
+one group per mode, plus the multi-start result), so :func:`fit` with ``resume=True`` continues
+without losing or duplicating samples; the same seed gives the same numbers, interrupted or not.
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..physics.timescales import tau_0
+from ..validation import InputError
 from .batch import as_completed_results
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import (
@@ -52,10 +54,10 @@ from .convergence import (
     diagnose,
     stuck_walkers,
 )
-from .fitrun import FitRun  # re-exported: granular_dating.sampling.FitRun
+from .fitrun import FitRun  # re-exported: granular_dating.inference.sampling.FitRun
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modes import Mode, find_modes, mode_log_evidence
-from .settings import (  # re-exported: granular_dating.sampling.SamplerSettings
+from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
     MAX_CHAIN,
     MAX_DRAWS,
     MAX_STARTS,
@@ -64,28 +66,26 @@ from .settings import (  # re-exported: granular_dating.sampling.SamplerSettings
     TIME_VARIABLES,
     SamplerSettings,
 )
-from .timescales import tau_0
-from .validation import InputError
 
 if TYPE_CHECKING:
-    from .results import Result
+    from ..outputs.results import Result
 
 log = logging.getLogger(__name__)
 
 
 #: Identity of the move mix of :func:`default_moves` (part of a checkpoint's fingerprint, so
-#: that a chain is never continued with other moves).  2: granular_dating.moves (the
+#: that a chain is never continued with other moves).  2: granular_dating.inference.moves (the
 #: corrected snooker move); 1 was emcee 3.1.6's moves.
 MOVES_VERSION: int = 2
 
 
-# Mode finding (granular_dating.modes) and convergence (granular_dating.convergence) are
-# re-exported here: sampling composes them.
+# Mode finding (granular_dating.inference.modes) and convergence
+# (granular_dating.inference.convergence) are re-exported here: sampling composes them.
 
 def default_moves() -> list[tuple[Any, float]]:
     """The move mix: differential evolution, DE snooker and the stretch move.
 
-    The moves of :mod:`granular_dating.moves`: emcee's DE and stretch moves with a
+    The moves of :mod:`granular_dating.inference.moves`: emcee's DE and stretch moves with a
     vectorised acceptance step, and a snooker move written there because emcee's
     ``DESnookerMove`` (3.1.6) does not sample its target.
     """
@@ -94,7 +94,7 @@ def default_moves() -> list[tuple[Any, float]]:
     return [(DEMove(), 0.7), (SnookerMove(), 0.1), (StretchMove(), 0.2)]
 
 
-# Checkpoint: granular_dating.checkpoint (Checkpoint is re-exported here)
+# Checkpoint: granular_dating.inference.checkpoint (Checkpoint is re-exported here)
 
 
 # --------------------------------------------------------------------------------------
@@ -211,7 +211,7 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
     """Run (or continue) one ensemble until converged or ``max_steps``.
 
     At every check that does not stop the run, walkers stuck over the last interval
-    (:func:`granular_dating.convergence.stuck_walkers`) are re-seeded from the good ones
+    (:func:`granular_dating.inference.convergence.stuck_walkers`) are re-seeded from the good ones
     (:func:`_reseed`, generator :func:`_repair_rng`), and the diagnostics use only the chain
     after the last re-seeding.
 
@@ -357,7 +357,7 @@ def resolve_model(model: str, logpost_args: dict[str, Any], tolerance: float | N
     ``logpost_args["accelerate"]`` is false or the table is not accurate enough.
     ``model_info["options"]`` holds the options so chosen (e.g. ``{"base": "sonine2"}``).
     """
-    from .kinetics.auto import resolve
+    from ..kinetics.auto import resolve
 
     name, opts, info = resolve(
         model, dict(logpost_args.get("model_options") or {}),
@@ -444,7 +444,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     prior_delta = pri["delta"].support
     t_window = data.time[-1] - min(pri["impact_time"].support[0], data.time[0])
     tc_lo = max(pri["tau_c0"].support[0], 1e-300)
-    from .kinetics import T_MAX
+    from ..kinetics import T_MAX
 
     t_max = float(min(T_MAX, t_window / tc_lo)) if np.isfinite(t_window) else T_MAX
     model_options = dict(model_options or {})
@@ -460,7 +460,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                                  tolerance)
     # the choice may set options too (e.g. the table's base model); explicit ones win
     model_options = {**dict(info.get("options") or {}), **model_options}
-    from .kinetics import check_model_options
+    from ..kinetics import check_model_options
 
     check_model_options(name, {k: v for k, v in model_options.items() if k != "expansion_time"})
     dlo, dhi = model_delta_range(name, model_options)
@@ -479,7 +479,8 @@ LOG_WIDTH: float = 0.1
 
 
 def sampling_space(logpost: LogPosterior, variables: str, mode: Mode | None = None) -> Any:
-    """The ensembles' :class:`granular_dating.likelihood.ParameterSpace` for ``variables``.
+    """The ensembles' :class:`granular_dating.inference.likelihood.ParameterSpace` for
+    ``variables``.
 
     :data:`TIME_VARIABLES`; logarithms of ages are measured from the first epoch ``t_1``.
     ``"auto"`` (needs ``mode``, plain variables) chooses from the mode's optimum and Laplace
@@ -714,7 +715,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     priors : PriorSet or dict, optional
         Priors of the sampled parameters (``impact_time``, ``delta``, ``tau_c0``,
         ``initial_temperature``, ``number_density``); missing ones take the documented
-        defaults of :func:`granular_dating.priors.default_priors`.
+        defaults of :func:`granular_dating.inference.priors.default_priors`.
     model : str
         Forward model (``"auto"``: the most accurate needed, see ``docs/dating.md``).
     seed : int, optional
@@ -743,15 +744,15 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     Result
         ``.data`` (arviz DataTree), ``.summary()``, ``.save(dir)``.
     """
-    from .results import build_result
+    from ..outputs.results import build_result
 
     obs = observations
     expansion_time = None
     if isinstance(obs, (str, os.PathLike)):
-        from .scenefile import load_scene
+        from ..scenefile import load_scene
 
         obs = load_scene(obs)
-    from .scenefile import SceneConfig  # deferred: the scene-file readers, only for a scene
+    from ..scenefile import SceneConfig  # deferred: the scene-file readers, only for a scene
 
     sc = None
     if isinstance(obs, SceneConfig):
@@ -773,7 +774,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         scene = scene or sc.name
         expansion_time = getattr(sc, "expansion_time", None)
     if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
-        from .freezeout import fit_model  # deferred: astropy + scipy, expanding scenes only
+        from ..cloud.freezeout import fit_model  # deferred: astropy + scipy, expanding scenes only
 
         model, model_options = fit_model(model, model_options, expansion_time, obs)
     if isinstance(sampler, dict) or sampler is None:
@@ -787,7 +788,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
     if expansion_time is not None:  # collisions per grain and freeze-out, and what they mean
-        from .freezeout import fit_report  # deferred: astropy + scipy, expanding scenes only
+        from ..cloud.freezeout import fit_report  # deferred: astropy + scipy, expanding scenes only
 
         run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
         run.model_info.setdefault("warnings", []).extend(msgs)
@@ -795,7 +796,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
 
 
 # --------------------------------------------------------------------------------------
-# Many fits (the executor machinery: granular_dating.batch)
+# Many fits (the executor machinery: granular_dating.inference.batch)
 # --------------------------------------------------------------------------------------
 
 
@@ -860,7 +861,7 @@ def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = Non
         dict of entries added to the result's summary.
     executor : concurrent.futures.Executor, optional
         Where to run them: default local processes
-        (:func:`granular_dating.batch.process_pool`, shut down afterwards); on a cluster
+        (:func:`granular_dating.inference.batch.process_pool`, shut down afterwards); on a cluster
         ``dask.distributed.Client(address).get_executor(pure=False)`` or
         ``mpi4py.futures.MPIPoolExecutor()`` (the caller shuts those down).
     max_workers : int, optional

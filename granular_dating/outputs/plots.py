@@ -1,6 +1,6 @@
 """Figures of a dating result, drawn headless (matplotlib's Agg backend) from a saved result.
 
-:func:`write_all` writes every figure of a :class:`granular_dating.results.Result` into a
+:func:`write_all` writes every figure of a :class:`granular_dating.outputs.results.Result` into a
 directory; ``granular-dating plot DIR`` calls it on a saved result.  The figures:
 
 ``a2_fit.png``
@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from .parameters import LOG_SCALED, SYMBOLS
+from ..inference.parameters import LOG_SCALED, SYMBOLS
 
 log = logging.getLogger(__name__)
 
@@ -161,7 +161,7 @@ def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curve
 
     Returns ``(a2 (n, G), T (n, G) or None, impact times (n,))``; NaN before each impact.
     """
-    from .likelihood import forward_batch
+    from ..inference.likelihood import forward_batch
 
     post = dt["posterior"]
     ti = _draws(dt, "impact_time").ravel()

@@ -20,7 +20,7 @@ one machine, so that every comparison is a ratio of numbers taken side by side:
    through the table against one ``"sonine2"`` solve at ``rtol=1e-10`` at 12 deltas in
    [1e-4, 0.3], with the table's true error; the CLI fit (``granular-dating fit``, a
    subprocess, checkpoint and figures included) against the API fit of the same scene; and
-   the time of :func:`granular_dating.plots.write_all` on its result.
+   the time of :func:`granular_dating.outputs.plots.write_all` on its result.
 
 Results go to ``DIR/performance.json`` and ``DIR/work_precision.png``.
 """
@@ -77,7 +77,7 @@ def _label(model: str, options: dict) -> str:
 def work_precision(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 50,
                    t_max: float = 1e6, min_time: float = 0.5) -> list[dict[str, Any]]:
     """Time per call and max error of every model of :data:`SWEEP` at each delta."""
-    from .kinetics import evolve
+    from ..kinetics import evolve
 
     t = np.logspace(-2, np.log10(t_max), n_times)
     rows = []
@@ -111,7 +111,7 @@ def model_level(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 50,
     a batch of ``batch`` walkers, next to ``kinetics.sonine2.solve`` (default tolerance) on
     the same times, with the table's error against a tight ``sonine2`` solve.
     """
-    from .kinetics import sonine2, table
+    from ..kinetics import sonine2, table
 
     t = np.logspace(-2, np.log10(t_max), n_times)
     rows = []
@@ -147,8 +147,8 @@ def _demo_scene(workdir: Path) -> Path:
 def likelihood_cost(scene: Path, nwalkers: int = 32, min_time: float = 0.5
                     ) -> list[dict[str, Any]]:
     """Seconds per walker-step of the demo posterior for the table and direct ODE models."""
-    from .sampling import build_logpost
-    from .scenefile import load_scene
+    from ..inference.sampling import build_logpost
+    from ..scenefile import load_scene
 
     sc = load_scene(scene)
     rows = []
@@ -196,8 +196,8 @@ def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = 
     the naive fit, minutes long, runs once.  ``"auto"`` runs first in the process and so also
     pays the one-time imports and the loading of compiled kernels.
     """
-    from .sampling import fit
-    from .scenefile import load_scene
+    from ..inference.sampling import fit
+    from ..scenefile import load_scene
 
     sc = load_scene(scene)
     out: dict[str, Any] = {}
@@ -251,7 +251,7 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
     (solved), timed next to each other (best of 5 and of 3 repeats), with the table's true
     error against ``"sonine2"`` at ``rtol=1e-12``.
     """
-    from .kinetics import evolve, sonine2  # deferred: the models load with the package
+    from ..kinetics import evolve, sonine2  # deferred: the models load with the package
 
     deltas = np.geomspace(1e-4, 0.3, 12) if deltas is None else np.asarray(deltas)
     t = np.logspace(-2, np.log10(t_max), n_times)
@@ -277,7 +277,7 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
 def table_errors(base: str = "sonine2", n_delta: int = 24, seed: int = 20261215
                  ) -> dict[str, Any]:
     """The table's stated error against its true error on a fresh random sample."""
-    from .kinetics import table  # deferred: numba kernels, only when measured
+    from ..kinetics import table  # deferred: numba kernels, only when measured
 
     tab = table.load(base)
     ea2, eu = table.measure_error(tab, base, n_delta=n_delta, seed=seed)
@@ -290,8 +290,8 @@ def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
                 delta_low: float = 1e-3) -> Path:
     """A demo-like scene with ``[model] name = model``, ``n_epochs`` epochs over the demo's
     window and the delta prior ``[delta_low, 0.3]`` (data made by ``model``)."""
+    from ..observations import write_csv  # deferred: file writer, only when measured
     from . import demo  # deferred: the demo campaign, only when measured
-    from .observations import write_csv  # deferred: file writer, only when measured
 
     workdir.mkdir(parents=True, exist_ok=True)
     times = np.linspace(0.0, demo.WINDOW, n_epochs)
@@ -310,9 +310,9 @@ def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
 def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, Any]:
     """Wall time of the named-model fit through its table, the table built in an empty
     cache, against the same fit solved directly (``accelerate=False``, step-capped)."""
-    from .kinetics import table  # deferred: numba kernels, only when measured
-    from .sampling import fit  # deferred: the sampler stack, only when measured
-    from .scenefile import load_scene  # deferred: scene reader, only when measured
+    from ..inference.sampling import fit  # deferred: the sampler stack, only when measured
+    from ..kinetics import table  # deferred: numba kernels, only when measured
+    from ..scenefile import load_scene  # deferred: scene reader, only when measured
 
     sc = load_scene(scene)
     out: dict[str, Any] = {}
@@ -355,8 +355,8 @@ def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, A
 def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:
     """The CLI fit (a subprocess: start-up, checkpoint, figures) against the API fit, and the
     time of ``plots.write_all`` on the API result."""
-    from . import plots  # deferred: matplotlib, only when measured
-    from .sampling import fit  # deferred: the sampler stack, only when measured
+    from ..inference.sampling import fit  # deferred: the sampler stack, only when measured
+    from ..outputs import plots  # deferred: matplotlib, only when measured
 
     t0 = time.perf_counter()
     res = fit(scene, progress=False)

@@ -8,7 +8,7 @@ sticking speed at low impact speed).  Every number carries its citation in ``sou
 
 Where ``A`` is not tabulated it is *calibrated*: a measured restitution law ``eps(v)`` of
 the material is matched by the exact viscoelastic ``eps(A alpha^(2/5) v^(1/5))``
-(:func:`granular_dating.restitution.exact`) in the least-squares sense over the measured
+(:func:`granular_dating.physics.restitution.exact`) in the least-squares sense over the measured
 range of speeds (:func:`calibrate_dissipative_constant`).  The calibrations are rerun by the
 tests and must reproduce the stored ``A``.
 
@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .validation import InputError, as_quantity, check_choice, check_scalar
+from ..validation import InputError, as_quantity, check_choice, check_scalar
 
 logger = logging.getLogger(__name__)
 
@@ -120,7 +120,7 @@ class Material:
         ``radius2`` defaults to ``radius`` (identical grains); ``radius2 = inf`` (a Quantity)
         is a massive flat target of the same material (``R_eff = R``, ``m_eff = m``).
         """
-        from .restitution import alpha  # deferred: scipy.integrate, astropy, ~2 s
+        from ..physics.restitution import alpha  # deferred: scipy.integrate, astropy, ~2 s
 
         r1 = as_quantity("grain_radius", radius, "m")
         if radius2 is not None and np.isinf(
@@ -187,7 +187,7 @@ def calibrate_dissipative_constant(
     """Fit ``A`` so that the exact viscoelastic eps matches a measured law ``eps(v)``.
 
     For each speed ``v_i`` the measured ``eps_i`` is inverted, ``x_i = exact^-1(eps_i)``
-    (:func:`granular_dating.restitution.invert_exact`), giving ``A_i = x_i / (alpha^(2/5)
+    (:func:`granular_dating.physics.restitution.invert_exact`), giving ``A_i = x_i / (alpha^(2/5)
     v_i^(1/5))``; then ``A`` minimises ``sum_i (exact(A alpha^(2/5) v_i^(1/5)) - eps_i)^2``
     (bounded scalar minimisation in ``ln A`` between the smallest and largest ``A_i``).
 
@@ -211,7 +211,10 @@ def calibrate_dissipative_constant(
     """
     from scipy.optimize import minimize_scalar  # deferred: scipy.optimize, ~1.5 s
 
-    from .restitution import exact, invert_exact  # deferred: scipy.integrate, astropy, ~2 s
+    from ..physics.restitution import (  # deferred: scipy.integrate, astropy, ~2 s
+        exact,
+        invert_exact,
+    )
 
     mat = Material("calibration", young_modulus, poisson_ratio, density)
     v = np.atleast_1d(as_quantity("speeds", speeds, "m / s").value)

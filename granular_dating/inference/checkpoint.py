@@ -62,14 +62,14 @@ import numpy as np
 from emcee import State, autocorr
 from emcee import __version__ as emcee_version
 
-from .diskio import (  # re-exported: checkpoint.clear_os_error, checkpoint.ensure_free
+from ..diskio import (  # re-exported: checkpoint.clear_os_error, checkpoint.ensure_free
     HDF5_OVERHEAD_BYTES,
     RESULTS_FIXED_BYTES,
     clear_os_error,
     ensure_free,
 )
+from ..validation import InputError
 from .modes import Mode
-from .validation import InputError
 
 log = logging.getLogger(__name__)
 
@@ -335,8 +335,9 @@ class Checkpoint:
         self._lock.release()
 
     def read_meta(self) -> dict[str, Any]:
-        """The stored fingerprint, seed and modes (:class:`granular_dating.sampling.Mode`),
-        verified (:class:`CheckpointError` if they cannot be trusted)."""
+        """The stored fingerprint, seed and modes
+        (:class:`granular_dating.inference.sampling.Mode`), verified (:class:`CheckpointError` if
+        they cannot be trusted)."""
         try:
             with _h5(self.path, "r") as f:
                 a = dict(f.attrs)

@@ -26,8 +26,8 @@ import numpy as np
 from astropy import units as u
 from scipy.optimize import brentq
 
-from .kinetics import evolve
-from .kinetics.expansion import (
+from ..kinetics import evolve
+from ..kinetics.expansion import (
     FIT_MODELS,
     FROZEN_COLLISIONS,
     collision_factor,
@@ -36,7 +36,7 @@ from .kinetics.expansion import (
     elastic_collisions_left,
     elastic_freeze_out,
 )
-from .validation import InputError
+from ..validation import InputError
 
 logger = logging.getLogger(__name__)
 
@@ -174,7 +174,7 @@ def verdict(expansion_time: Any, first_age: Any = 0.0, *, tau_c0: Any = None,
 
 def cloud_verdict(cloud: Any, first_age: Any, threshold: float = FROZEN_COLLISIONS
                   ) -> Verdict:
-    """:func:`verdict` for a :class:`~granular_dating.scene.Cloud` first observed at the age
+    """:func:`verdict` for a :class:`~granular_dating.cloud.scene.Cloud` first observed at the age
     ``first_age`` (a time); a cloud of fixed volume is never frozen."""
     s_e = reduced_expansion_time(cloud)
     s1 = float((_time(first_age, "first_age").to(u.s) / cloud.tau_c0).to_value(u.one))
@@ -186,7 +186,7 @@ def cloud_verdict(cloud: Any, first_age: Any, threshold: float = FROZEN_COLLISIO
 
 # --------------------------------------------------------------------------- a Cloud
 def reduced_expansion_time(cloud: Any) -> float | None:
-    """``t_e / tau_c(0)`` of a :class:`~granular_dating.scene.Cloud` (None: fixed volume)."""
+    """``t_e / tau_c(0)`` of a :class:`~granular_dating.cloud.scene.Cloud` (None: fixed volume)."""
     t_e = getattr(cloud, "expansion_time", None)
     if t_e is None:
         return None

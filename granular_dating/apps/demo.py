@@ -34,16 +34,16 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
-from . import plots
-from .kinetics import MODELS, evolve
-from .observations import Observations, sonine_covariance, write_csv
-from .sampling import fit
-from .scene import preset_cloud
-from .validation import InputError, check_scalar
+from ..cloud.scene import preset_cloud
+from ..inference.sampling import fit
+from ..kinetics import MODELS, evolve
+from ..observations import Observations, sonine_covariance, write_csv
+from ..outputs import plots
+from ..validation import InputError, check_scalar
 
 log = logging.getLogger(__name__)
 
-#: The packaged scene the demo cloud comes from (:func:`granular_dating.scene.preset_cloud`).
+#: The packaged scene the demo cloud comes from (:func:`granular_dating.cloud.scene.preset_cloud`).
 SCENE: str = "icy_impact"
 #: Impact time on the observer's clock (days; the clock's zero is the discovery).
 IMPACT_TIME: float = -3.0
@@ -233,7 +233,7 @@ def scene_text(truth: Truth, *, model: str, model_options: dict[str, Any],
         f"{CADENCE:g} d for {WINDOW:g} d from its discovery.",
         "# Synthetic campaign: forward model + the noise of "
         f"{N_GRAINS:.0e} measured grain velocities per epoch",
-        "# (granular_dating/demo.py); the injected values are in truth.json.",
+        "# (granular_dating/apps/demo.py); the injected values are in truth.json.",
         'name = "Demo: icy ring-particle debris cloud"',
         "",
         "[material]",
@@ -325,7 +325,8 @@ def run(out_dir: str | os.PathLike[str], *, seed: int = SEED, quick: bool = Fals
 
 def write_figures(result: Any, out_dir: str | os.PathLike[str], truth: Truth | None = None
                   ) -> list[Path]:
-    """The figures of the demo (all of :func:`granular_dating.plots.write_all`, with truths)."""
+    """The figures of the demo (all of :func:`granular_dating.outputs.plots.write_all`, with
+    truths)."""
     truths = None if truth is None else {k: v for k, v in truth.to_dict().items()
                                          if isinstance(v, float)}
     return plots.write_all(result, out_dir, truths=truths)

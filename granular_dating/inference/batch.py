@@ -1,13 +1,13 @@
 """Many tasks at once on any ``concurrent.futures.Executor``: the machinery of ``fit_many``.
 
-:func:`granular_dating.sampling.fit_many` (``granular_dating.fit_many``) and
-:func:`granular_dating.sampling.iter_fits` run a list of fits - calibration runs, many clouds,
-many scenes - through :func:`as_completed_results`: on local processes (:func:`process_pool`),
-on a ``dask.distributed`` cluster (``Client(address).get_executor(pure=False)``) or on MPI
-ranks (``mpi4py.futures.MPIPoolExecutor()``).  A task that fails does not stop the others;
-each result (or its exception) is handed back as soon as it is done, which is what
-``granular-dating fit A.toml B.toml ...`` prints from.  See ``docs/dating.md`` ("Batches").
-"""
+:func:`granular_dating.inference.sampling.fit_many` (``granular_dating.fit_many``) and
+:func:`granular_dating.inference.sampling.iter_fits` run a list of fits - calibration runs, many
+clouds, many scenes - through :func:`as_completed_results`: on local processes
+(:func:`process_pool`), on a ``dask.distributed`` cluster
+(``Client(address).get_executor(pure=False)``) or on MPI ranks
+(``mpi4py.futures.MPIPoolExecutor()``).  A task that fails does not stop the others; each result (or
+its exception) is handed back as soon as it is done, which is what
+``granular-dating fit A.toml B.toml ...`` prints from.  See ``docs/dating.md`` ("Batches"). """
 
 from __future__ import annotations
 

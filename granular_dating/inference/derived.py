@@ -6,14 +6,15 @@
 * ``A_alpha25 = delta / T0^(1/10)`` with ``T0`` per unit mass in m^2/s^2, unit (s/m)^(1/5)
   (docs/theory.md, "Objects and normalisation": ``delta = A alpha^(2/5) T0^(1/10)``);
 * the grain diameter comes from the inverse map of the scene module,
-  :func:`granular_dating.scene.grain_diameter_from_tau` (Carnahan-Starling ``g2``, a gas only).
+  :func:`granular_dating.cloud.scene.grain_diameter_from_tau` (Carnahan-Starling ``g2``, a gas
+  only).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import timescales
+from ..physics import timescales
 
 #: Unit string (astropy-parseable) of A alpha^(2/5), i.e. (s/m)^(1/5).
 A_ALPHA25_UNIT: str = "s(1/5) / m(1/5)"

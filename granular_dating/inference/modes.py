@@ -4,7 +4,7 @@ Data from a short window can fit two impact times (``docs/dating.md``); this mod
 every mode before any sampling: prior draws -> bounded L-BFGS-B from the best ones -> optima
 merged into impact-time modes unless the profile posterior between them has a valley ->
 each mode's Laplace evidence; after sampling, :func:`mode_log_evidence` weighs the modes by
-importance sampling.  Used by :mod:`granular_dating.sampling`.
+importance sampling.  Used by :mod:`granular_dating.inference.sampling`.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..validation import InputError
 from .convergence import json_float as _json_float
 from .likelihood import LogPosterior
-from .validation import InputError
 
 if TYPE_CHECKING:
     from .settings import SamplerSettings

@@ -37,9 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from ..validation import InputError, check_array, check_scalar
 from . import restitution as _restitution
 from .constants import omega0, omega1
-from .validation import InputError, check_array, check_scalar
 
 logger = logging.getLogger(__name__)
 
@@ -145,7 +145,7 @@ def resolve_restitution(restitution: Restitution) -> Callable[[np.ndarray], np.n
     Parameters
     ----------
     restitution : str, float or callable
-        A name for :func:`granular_dating.restitution.get` (``"series1"``, ``"series2"``,
+        A name for :func:`granular_dating.physics.restitution.get` (``"series1"``, ``"series2"``,
         ``"exact"``, ``"fast"``), a constant coefficient in ``(0, 1]``, or a callable
         ``x -> eps(x)`` (dimensionless ``x = A alpha^(2/5) v^(1/5)``).
 

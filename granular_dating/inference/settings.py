@@ -1,8 +1,8 @@
 """Settings of the sampler of a dating fit: the scene's ``[sampler]`` table, validated.
 
-:class:`SamplerSettings` is read by the mode finder (:mod:`granular_dating.modes`), the
-convergence rule (:mod:`granular_dating.convergence`) and the sampler
-(:mod:`granular_dating.sampling`, which re-exports it); limits in ``docs/limits.md``.
+:class:`SamplerSettings` is read by the mode finder (:mod:`granular_dating.inference.modes`), the
+convergence rule (:mod:`granular_dating.inference.convergence`) and the sampler
+(:mod:`granular_dating.inference.sampling`, which re-exports it); limits in ``docs/limits.md``.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .validation import InputError, check_scalar
+from ..validation import InputError, check_scalar
 
 #: Most walkers per ensemble (docs/limits.md).
 MAX_WALKERS: int = 10**4
@@ -31,7 +31,7 @@ MAX_STARTS: int = 10**4
 
 
 #: Time variables of the ensembles: ``[sampler] variables`` -> (power-law origin, log age);
-#: ``"auto"`` chooses per mode (:func:`granular_dating.sampling.sampling_space`).
+#: ``"auto"`` chooses per mode (:func:`granular_dating.inference.sampling.sampling_space`).
 TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
     "auto": None, "log_origin": (True, True), "log_age": (False, True),
     "origin": (True, False), "impact": (False, False),
@@ -74,8 +74,9 @@ class SamplerSettings:
     variables : str
         Time variable of the ensembles: ``"auto"`` (default: per mode, the power-law origin
         ``t_i - tau_0`` or the impact time, or their log age,
-        :func:`granular_dating.sampling.sampling_space`), ``"log_origin"``, ``"log_age"``,
-        ``"origin"`` or ``"impact"`` (see :class:`granular_dating.likelihood.ParameterSpace`).
+        :func:`granular_dating.inference.sampling.sampling_space`), ``"log_origin"``, ``"log_age"``,
+        ``"origin"`` or ``"impact"`` (see
+        :class:`granular_dating.inference.likelihood.ParameterSpace`).
     progress : bool
         Show a tqdm progress bar.
     """

@@ -26,11 +26,11 @@ import astropy.units as u
 import numpy as np
 from scipy import special
 
+from ..validation import InputError, as_quantity, as_unit, conversion_error
 from .parameters import LABELS, SAMPLED
-from .validation import InputError, as_quantity, as_unit, conversion_error
 
 if TYPE_CHECKING:
-    from .observations import Observations
+    from ..observations import Observations
 
 #: Canonical order of the sampled parameters.
 PARAMETERS: tuple[str, ...] = SAMPLED

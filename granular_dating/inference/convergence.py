@@ -6,8 +6,8 @@ ESS at least ``ess_min`` for every sampled parameter, no kept draw more than
 :data:`LP_GAP_MAX` nats below the best kept draw, and no walker whose kept median lies
 outside the pooled distribution (:data:`CHAIN_MEDIAN_Z`).  During the run, walkers whose
 log probability stays far below the ensemble's are re-seeded (:func:`stuck_walkers`) and
-everything before the last re-seeding is discarded.  Used by :mod:`granular_dating.sampling`.
-"""
+everything before the last re-seeding is discarded.  Used by
+:mod:`granular_dating.inference.sampling`. """
 
 from __future__ import annotations
 

@@ -4,8 +4,8 @@
 log-probability function returns into floats one walker at a time in Python (looking for
 blobs first), ~25 us per call of 16 walkers, a tenth of a whole step of a fit with the
 table model.  :class:`EnsembleSampler` takes the array as it is when the function is
-vectorised (the fit's :class:`granular_dating.likelihood.LogPosterior`), with emcee's checks
-and error messages; a function that is not vectorised goes to emcee's own method, and blobs
+vectorised (the fit's :class:`granular_dating.inference.likelihood.LogPosterior`), with emcee's
+checks and error messages; a function that is not vectorised goes to emcee's own method, and blobs
 are refused.
 """
 

@@ -1,0 +1,1 @@
+"""End-to-end applications behind CLI commands: the demo and the benchmark."""

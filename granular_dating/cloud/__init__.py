@@ -1,0 +1,1 @@
+"""A dust cloud in physical units: grain materials and the Cloud with its preset scenes."""

@@ -1,0 +1,3 @@
+"""Dating as inference: the parameter table, priors, likelihood, the sampler and its parts, and
+fit().
+"""

@@ -1,0 +1,1 @@
+"""What a fit leaves: the Result (summary.json, the arviz DataTree) and the figures."""
