@@ -1,0 +1,5 @@
+"""Deprecated alias of :mod:`granular_dating.inference.batch` (warns once on import)."""
+
+from granular_dating._deprecated import moved
+
+moved(__name__, "granular_dating.inference.batch")
