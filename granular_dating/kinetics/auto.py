@@ -18,6 +18,7 @@ deviation + physics error.  When none is within, it returns the reference itself
 
 from __future__ import annotations
 
+import importlib
 import logging
 import math
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..validation import InputError, check_scalar
+from . import ACCELERATED, MODELS, check_model_options, evolve, get_solver
 from .validity import validity
 
 log = logging.getLogger(__name__)
@@ -113,10 +115,6 @@ def _finite_or_none(x: float) -> float | None:
 
 
 def _available(model: str) -> bool:
-    import importlib
-
-    from . import MODELS
-
     try:
         importlib.import_module(MODELS[model].target.split(":")[0])
     except ImportError:
@@ -135,10 +133,8 @@ def reference_model() -> str:
 def _deviation(model: str, options: dict, reference: str, lo: float, hi: float,
                t_max: float) -> tuple[float, float]:
     """Max ``|a2 - a2_ref|`` and ``|u/u_ref - 1|`` over a grid in [lo, hi] x [0, t_max]."""
-    from . import evolve
-
     if model == "table" and options.get("base") == reference:
-        from . import table
+        from . import table  # deferred: numba (~0.16 s import) only for the table model
 
         inf = table.info(reference)
         if lo >= table.DELTA_MIN:
@@ -210,8 +206,6 @@ def choose(
 def solve(t: np.ndarray, delta: float, tolerance: float = DEFAULT_TOLERANCE,
           delta_max: float | None = None, rtol: float | None = None):
     """Solve with the model :func:`choose` picks for ``delta`` (or ``[delta, delta_max]``)."""
-    from . import MODELS, get_solver
-
     hi = delta if delta_max is None else max(delta, float(delta_max))
     choice = choose((delta, hi), float(np.max(t, initial=0.0)), tolerance)
     opts = dict(choice.options)
@@ -229,8 +223,6 @@ def physics_error(model: str, delta_range: tuple[float, float]) -> tuple[float, 
     (:mod:`.validity`; it includes the simulation's own noise, ~0.002 in ``a2``); infinite
     where the range was not measured.
     """
-    from . import evolve  # deferred: kinetics imports this module by name
-
     v = validity(model)
     lo, hi = delta_range
     m_a2, m_u = v.error(lo, hi)
@@ -290,8 +282,6 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
         Model name for :func:`granular_dating.kinetics.evolve_batch`, its options, and the
         JSON-ready ``model_info`` (documented in ``docs/dating.md``).
     """
-    from . import ACCELERATED, MODELS, check_model_options  # deferred: package init order
-
     if model != "auto":
         if model not in MODELS:
             raise InputError(f"model must be one of {', '.join(MODELS)}; got {model!r}")

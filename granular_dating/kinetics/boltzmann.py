@@ -36,6 +36,7 @@ model is measured by the table itself.
 
 from __future__ import annotations
 
+import importlib
 import json
 import logging
 from dataclasses import dataclass
@@ -46,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from ..validation import InputError, check_scalar
+from . import MODELS, get_solver
 
 logger = logging.getLogger(__name__)
 
@@ -140,8 +142,6 @@ def solve(t: np.ndarray, delta: float, **options: Any) -> tuple[np.ndarray, np.n
     if unknown:
         raise InputError(f"model 'boltzmann' takes no option {unknown[0]!r} (options: rtol)")
     c = correction()
-    from . import get_solver
-
     base = get_solver(c.base)
     u, a2 = base(np.asarray(t, dtype=float), delta, restitution=c.restitution, **options)
     return np.asarray(u, dtype=float), apply(t, u, a2, delta, c)
@@ -153,10 +153,6 @@ def solve_grid(t: np.ndarray, deltas: np.ndarray, **options: Any
 
     Uses the base closure's ``solve_grid`` (one banded ODE system) when it has one.
     """
-    import importlib
-
-    from . import MODELS
-
     deltas = np.asarray(deltas, dtype=float).reshape(-1)
     if deltas.size and deltas.max() > DELTA_MAX:
         raise InputError(f"delta must be in (0, {DELTA_MAX:g}], got {deltas.max():g}")

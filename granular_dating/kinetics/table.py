@@ -27,10 +27,12 @@ an unwritable cache only costs the rebuild.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import logging
 import math
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +43,7 @@ from .. import __version__
 from ..cache import cache_dir, cached_arrays
 from ..physics.timescales import tau_0
 from ..validation import InputError
-from . import TABLE_BASES
+from . import MODELS, TABLE_BASES, get_solver
 
 log = logging.getLogger(__name__)
 
@@ -150,8 +152,6 @@ def _make(x: np.ndarray, y: np.ndarray, w: np.ndarray, r: np.ndarray, info: Tabl
 
 def delta_max(base: str) -> float:
     """Upper end of the table's delta grid: DELTA_MAX or the base model's own limit."""
-    from . import MODELS
-
     return min(DELTA_MAX, MODELS[base].delta_range[1])
 
 
@@ -168,8 +168,6 @@ def _provenance(base: str) -> dict:
 
 def _base_fingerprint(base: str) -> str:
     """Hash of the data files a base model reads, so that a new calibration rebuilds."""
-    from importlib import resources
-
     h = hashlib.sha256()
     data = resources.files("granular_dating").joinpath("data")
     for name in sorted(_DATA_FILES.get(base, ())):
@@ -197,8 +195,6 @@ def _tau0(delta):
 
 def _base_solve(base: str, t: np.ndarray, delta: float, rtol: float = BASE_RTOL
                 ) -> tuple[np.ndarray, np.ndarray]:
-    from . import MODELS, get_solver
-
     solver = get_solver(base)
     opts = {"rtol": rtol} if "rtol" in MODELS[base].options else {}
     return solver(t, float(delta), **opts)
@@ -213,10 +209,6 @@ def reference(base: str, t: np.ndarray, deltas: np.ndarray, rtol: float = BASE_R
     Uses the base's ``solve_grid(t, deltas, rtol=)`` (all deltas as one ODE system, much
     faster than a loop) when the model module has one, else one solve per delta.
     """
-    import importlib
-
-    from . import MODELS
-
     t = np.asarray(t, dtype=float)
     deltas = np.asarray(deltas, dtype=float).reshape(-1)
     module = importlib.import_module(MODELS[base].target.split(":")[0])
