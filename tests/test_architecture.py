@@ -38,7 +38,6 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/inference/likelihood.py": 7,
     "granular_dating/inference/modes.py": 3,
     "granular_dating/outputs/plots.py": 6,
-    "granular_dating/inference/sampling.py": 15,
 }
 
 #: A comment naming the cost of a deferred import, on the import's own line.

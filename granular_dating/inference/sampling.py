@@ -38,13 +38,22 @@ import math
 import os
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
+import astropy.units as u
+import emcee
 import numpy as np
+from tqdm.auto import tqdm
 
+from ..cloud.freezeout import fit_model
+from ..kinetics import T_MAX, check_model_options
+from ..kinetics.auto import resolve
+from ..outputs.results import build_result
 from ..physics.timescales import tau_0
+from ..scenefile import SceneConfig, load_scene
 from ..validation import InputError
+from . import priors as priors_mod
 from .batch import as_completed_results
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import (
@@ -54,9 +63,11 @@ from .convergence import (
     diagnose,
     stuck_walkers,
 )
+from .ensemble import EnsembleSampler
 from .fitrun import FitRun  # re-exported: granular_dating.inference.sampling.FitRun
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modes import Mode, find_modes, mode_log_evidence
+from .moves import DEMove, SnookerMove, StretchMove
 from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
     MAX_CHAIN,
     MAX_DRAWS,
@@ -89,7 +100,6 @@ def default_moves() -> list[tuple[Any, float]]:
     vectorised acceptance step, and a snooker move written there because emcee's
     ``DESnookerMove`` (3.1.6) does not sample its target.
     """
-    from .moves import DEMove, SnookerMove, StretchMove
 
     return [(DEMove(), 0.7), (SnookerMove(), 0.1), (StretchMove(), 0.2)]
 
@@ -239,11 +249,6 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
     Diagnostics
         Of the final chain (``repaired``: walkers re-seeded; ``start``: the last re-seeding).
     """
-    import emcee
-    from tqdm.auto import tqdm
-
-    from .ensemble import EnsembleSampler
-
     nwalkers, ndim = p0.shape
     every = settings.check_every
     repair_seed = np.random.SeedSequence(0) if repair_seed is None else repair_seed
@@ -298,7 +303,6 @@ def _repair(backend: Any, ndim: int, every: int, last: int,
     """``(state, n)``: the state to continue from after re-seeding the ``n`` stuck walkers of
     the last interval (the backend's last sample with them moved, its random state kept), or
     ``(None, 0)`` when none is stuck."""
-    import emcee  # deferred: emcee (~0.2 s), needed only by a fit
 
     it = backend.iteration
     first = max(it - every, last)
@@ -357,8 +361,6 @@ def resolve_model(model: str, logpost_args: dict[str, Any], tolerance: float | N
     ``logpost_args["accelerate"]`` is false or the table is not accurate enough.
     ``model_info["options"]`` holds the options so chosen (e.g. ``{"base": "sonine2"}``).
     """
-    from ..kinetics.auto import resolve
-
     name, opts, info = resolve(
         model, dict(logpost_args.get("model_options") or {}),
         delta_range=logpost_args["delta_range"], t_max=logpost_args["t_max"],
@@ -373,10 +375,6 @@ def resolve_model(model: str, logpost_args: dict[str, Any], tolerance: float | N
 def _prepare(observations: Any, priors: Any, number_density: Any, number_density_err: Any
              ) -> tuple[Any, dict[str, Any], float | None]:
     """Observations + priors (defaults filled in, converted to the observations' units)."""
-    import astropy.units as u
-
-    from . import priors as priors_mod
-
     obs = observations
     if not hasattr(obs, "time_unit"):
         raise InputError("observations must be an Observations object, a SceneConfig or the "
@@ -444,8 +442,6 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     prior_delta = pri["delta"].support
     t_window = data.time[-1] - min(pri["impact_time"].support[0], data.time[0])
     tc_lo = max(pri["tau_c0"].support[0], 1e-300)
-    from ..kinetics import T_MAX
-
     t_max = float(min(T_MAX, t_window / tc_lo)) if np.isfinite(t_window) else T_MAX
     model_options = dict(model_options or {})
     accelerate = model_options.pop("accelerate", True)
@@ -460,8 +456,6 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                                  tolerance)
     # the choice may set options too (e.g. the table's base model); explicit ones win
     model_options = {**dict(info.get("options") or {}), **model_options}
-    from ..kinetics import check_model_options
-
     check_model_options(name, {k: v for k, v in model_options.items() if k != "expansion_time"})
     dlo, dhi = model_delta_range(name, model_options)
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
@@ -644,8 +638,6 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     if ck is not None:  # refuse early (one mode) if the disk cannot even hold that
         ck.ensure_space(**space_args)
     modes = _modes(logpost, settings, ss_multi, ck, resume, fp, seed, space_args)
-    import emcee
-
     init_seeds, emcee_seeds = ss_init.spawn(len(modes)), ss_emcee.spawn(len(modes))
     sampled = [k for k, m in enumerate(modes) if m.sampled]
     warnings_out: list[str] = []
@@ -744,16 +736,10 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     Result
         ``.data`` (arviz DataTree), ``.summary()``, ``.save(dir)``.
     """
-    from ..outputs.results import build_result
-
     obs = observations
     expansion_time = None
     if isinstance(obs, (str, os.PathLike)):
-        from ..scenefile import load_scene
-
         obs = load_scene(obs)
-    from ..scenefile import SceneConfig  # deferred: the scene-file readers, only for a scene
-
     sc = None
     if isinstance(obs, SceneConfig):
         sc = obs
@@ -774,14 +760,10 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         scene = scene or sc.name
         expansion_time = getattr(sc, "expansion_time", None)
     if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
-        from ..cloud.freezeout import fit_model  # deferred: astropy + scipy, expanding scenes only
-
         model, model_options = fit_model(model, model_options, expansion_time, obs)
     if isinstance(sampler, dict) or sampler is None:
         sampler = SamplerSettings.from_dict(sampler)
     if progress is not None:
-        from dataclasses import replace
-
         sampler = replace(sampler, progress=bool(progress))
     run, pri, obs, nd = run_fit(obs, priors, model=model, model_options=model_options, seed=seed,
                                 settings=sampler, checkpoint=checkpoint, resume=resume,
