@@ -28,8 +28,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import kinetics
 from ..physics.timescales import tau_0
 from ..validation import InputError
+from .priors import LogUniform, Uniform
 
 log = logging.getLogger(__name__)
 
@@ -141,8 +143,6 @@ class ParameterSpace:
         density of the sampling variable is then a constant on ``[a, b]``.  Returns the
         column indices, ``a``, ``b``, the sum of the constants and the other columns.
         """
-        from .priors import LogUniform, Uniform
-
         cols, lows, highs, const, rest = [], [], [], 0.0, []
         for j, (name, prior, is_log) in enumerate(
             zip(self.names, self.priors, self.log_scale, strict=True)
@@ -272,27 +272,13 @@ def forward_batch(
     u, a2 : ndarray, shape (W, N)
         ``T/T0`` and the Sonine coefficient.
     """
-    from .. import kinetics
-
     options = dict(options or {})
     tau = np.asarray(tau, dtype=float)
     delta = np.asarray(delta, dtype=float)
     if tau.shape[0] == 0:
         return np.empty_like(tau), np.empty_like(tau)
-    batch = getattr(kinetics, "evolve_batch", None)
-    if batch is not None:
-        u, a2 = batch(tau, delta, model=model, **options)
-        return np.asarray(u, dtype=float), np.asarray(a2, dtype=float)
-    if model == "linear" and not options:
-        from ..kinetics.linear import a2_linear, u_linear
-
-        return u_linear(tau, delta[:, None]), a2_linear(tau, delta[:, None])
-    u = np.empty_like(tau)
-    a2 = np.empty_like(tau)
-    for w in range(tau.shape[0]):
-        ev = kinetics.evolve(tau[w], float(delta[w]), model=model, **options)
-        u[w], a2[w] = ev.u, ev.a2
-    return u, a2
+    u, a2 = kinetics.evolve_batch(tau, delta, model=model, **options)
+    return np.asarray(u, dtype=float), np.asarray(a2, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -444,7 +430,7 @@ class LogPosterior:
 
     @cached_property
     def _fused(self) -> Any:
-        from .fastlike import fused_table
+        from .fastlike import fused_table  # deferred: numba (~0.16 s), table model only
 
         return fused_table(self)
 
@@ -581,15 +567,13 @@ def model_delta_range(model: str, options: dict[str, Any] | None = None
                       ) -> tuple[float, float]:
     """The ``delta`` domain of a forward model (its :class:`ModelSpec`; for ``"table"`` also
     that of its base model, so that a walker outside it is refused alone)."""
-    from ..kinetics import MODELS
-
-    spec = MODELS.get(model)
+    spec = kinetics.MODELS.get(model)
     if spec is None:
         return (0.0, 0.5)
     lo, hi = spec.delta_range
     base = (options or {}).get("base")
     if model == "table":
-        base_spec = MODELS.get(base or "sonine2")
+        base_spec = kinetics.MODELS.get(base or "sonine2")
         if base_spec is not None:
             lo, hi = max(lo, base_spec.delta_range[0]), min(hi, base_spec.delta_range[1])
     return float(lo), float(hi)
