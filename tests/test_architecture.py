@@ -33,9 +33,6 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/commands/bench.py": 1,
     "granular_dating/commands/forward.py": 2,
     "granular_dating/commands/plot.py": 2,
-    "granular_dating/inference/convergence.py": 1,
-    "granular_dating/inference/fastlike.py": 2,
-    "granular_dating/inference/modes.py": 3,
     "granular_dating/outputs/plots.py": 6,
 }
 

@@ -302,7 +302,7 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
     bulk R-hat (:func:`rhat_bulk`) while it fails; the others are then reported as NaN.
     ``log_prob (steps, W)``, when given, decides the :data:`LP_GAP_MAX` rule.
     """
-    import arviz_stats
+    import arviz_stats  # deferred: arviz_stats (~0.9 s import), only when a chain is diagnosed
 
     total = chain.shape[0]
     start = int(min(max(start, 0), total))

@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ..kinetics.table import _TAU0_COEF, T_MAX_TABLE, _hermite, _locate, load
+from ..kinetics.table import _TAU0_COEF, BASES, T_MAX_TABLE, _hermite, _locate, load
+from .priors import Uniform
 
 
 @njit(cache=True, error_model="numpy")  # IEEE division (0/0 -> NaN, refused), as numpy
@@ -179,9 +180,6 @@ def fused_table(logpost: Any) -> FusedTable | None:
     The kernel applies to the ``"table"`` model (no option but ``base``), with temperature
     data only when ``initial_temperature`` is sampled.
     """
-    from ..kinetics.table import BASES
-    from .priors import Uniform
-
     if logpost.model != "table" or set(logpost.model_options) - {"base"}:
         return None
     if logpost.model_options.get("base", "sonine2") not in BASES:

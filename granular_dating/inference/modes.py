@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.optimize import minimize
+from scipy.special import gammaln, logsumexp
 
 from ..validation import InputError
 from .convergence import json_float as _json_float
@@ -159,8 +161,6 @@ class _Objective:
 
 def _optimise(obj: _Objective, z0: np.ndarray, bounds: list[tuple[float, float]],
               maxiter: int = 300) -> tuple[np.ndarray, float]:
-    from scipy.optimize import minimize
-
     res = minimize(obj.fun_and_grad, z0, jac=True, method="L-BFGS-B", bounds=bounds,
                    options={"maxiter": maxiter})
     return np.asarray(res.x, dtype=float), float(res.fun)
@@ -521,8 +521,6 @@ def mode_log_evidence(logpost: LogPosterior, samples: np.ndarray, n: int,
     log_z, log_z_err : float
         The estimate and its standard error (delta method, ``sd(w) / (sqrt(n) mean(w))``).
     """
-    from scipy.special import gammaln, logsumexp
-
     samples = np.asarray(samples, dtype=float)
     d = samples.shape[1]
     mean = samples.mean(axis=0)
