@@ -33,7 +33,6 @@ PENDING_DEFERRED: dict[str, int] = {
     "granular_dating/commands/bench.py": 1,
     "granular_dating/commands/forward.py": 2,
     "granular_dating/commands/plot.py": 2,
-    "granular_dating/outputs/plots.py": 6,
 }
 
 #: A comment naming the cost of a deferred import, on the import's own line.

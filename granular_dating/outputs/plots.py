@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from ..inference.likelihood import forward_batch
 from ..inference.parameters import LOG_SCALED, SYMBOLS
 
 log = logging.getLogger(__name__)
@@ -70,11 +71,11 @@ TRACE_POINTS: int = 250
 
 
 def _pyplot() -> Any:
-    import matplotlib
+    import matplotlib  # deferred: matplotlib (~0.1 s), only when a figure is drawn
 
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
         matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: pyplot (~0.2 s), after the backend is set
 
     return plt
 
@@ -137,7 +138,7 @@ def _save(fig: Any, path: Path) -> Path:
 
 def _log_y(ax: Any) -> None:
     """Log y axis; plain numbers (not 2.4x10^1) on the ticks when it spans < 2 decades."""
-    from matplotlib.ticker import FuncFormatter
+    from matplotlib.ticker import FuncFormatter  # deferred: matplotlib, figures only
 
     ax.set_yscale("log")
     lo, hi = ax.get_ylim()
@@ -161,8 +162,6 @@ def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curve
 
     Returns ``(a2 (n, G), T (n, G) or None, impact times (n,))``; NaN before each impact.
     """
-    from ..inference.likelihood import forward_batch
-
     post = dt["posterior"]
     ti = _draws(dt, "impact_time").ravel()
     dl = _draws(dt, "delta").ravel()
@@ -632,7 +631,7 @@ def rank_counts(x: np.ndarray, bins: int = 20) -> np.ndarray:
     into ``bins`` equal bins of ``[0, n)``.  For mixed chains every row is flat up to
     multinomial noise.
     """
-    from scipy.stats import rankdata
+    from scipy.stats import rankdata  # deferred: scipy.stats (~0.4 s), rank plots only
 
     x = np.asarray(x, dtype=float)
     r = rankdata(x.ravel()).reshape(x.shape) - 1.0
@@ -646,7 +645,7 @@ def plot_rank(result: Any, *, bins: int = 20, max_chains: int = 32) -> Any:
     Each chain is a step line of counts per rank bin; the grey band is the central 99 %
     range of a bin count for perfectly mixed chains (binomial).
     """
-    from scipy.stats import binom
+    from scipy.stats import binom  # deferred: scipy.stats (~0.4 s), rank plots only
 
     plt = _pyplot()
     dt, s, names, groups, fig, axes = _mode_panels(plt, result, sharex=True)
