@@ -28,12 +28,7 @@ PACKAGE = ROOT / "granular_dating"
 #: Modules (path relative to the repository) that still import inside functions without a
 #: comment naming the deferred cost, with the number of such imports: the counts may only go
 #: down (hoist the import to the top of the module, or name its cost on its line).
-PENDING_DEFERRED: dict[str, int] = {
-    "granular_dating/apps/bench.py": 11,
-    "granular_dating/commands/bench.py": 1,
-    "granular_dating/commands/forward.py": 2,
-    "granular_dating/commands/plot.py": 2,
-}
+PENDING_DEFERRED: dict[str, int] = {}
 
 #: A comment naming the cost of a deferred import, on the import's own line.
 DEFERRED_COMMENT = re.compile(r"#\s*deferred:\s*\S")

@@ -42,6 +42,14 @@ from typing import Any
 
 import numpy as np
 
+from ..inference.sampling import build_logpost, fit
+from ..kinetics import evolve, sonine2, table
+from ..observations import write_csv
+from ..outputs import plots
+from ..scenefile import load_scene
+from . import demo
+from .demo import write_scene
+
 log = logging.getLogger(__name__)
 
 #: (model, options, reference model, reference options) of the work-precision sweep.
@@ -77,8 +85,6 @@ def _label(model: str, options: dict) -> str:
 def work_precision(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 50,
                    t_max: float = 1e6, min_time: float = 0.5) -> list[dict[str, Any]]:
     """Time per call and max error of every model of :data:`SWEEP` at each delta."""
-    from ..kinetics import evolve
-
     t = np.logspace(-2, np.log10(t_max), n_times)
     rows = []
     refs: dict[tuple, Any] = {}
@@ -111,8 +117,6 @@ def model_level(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 50,
     a batch of ``batch`` walkers, next to ``kinetics.sonine2.solve`` (default tolerance) on
     the same times, with the table's error against a tight ``sonine2`` solve.
     """
-    from ..kinetics import sonine2, table
-
     t = np.logspace(-2, np.log10(t_max), n_times)
     rows = []
     for delta in deltas:
@@ -138,8 +142,6 @@ def model_level(deltas: tuple[float, ...] = (0.01, 0.1, 0.3), n_times: int = 50,
 
 
 def _demo_scene(workdir: Path) -> Path:
-    from .demo import write_scene
-
     scene, _ = write_scene(workdir, quick=False)
     return scene
 
@@ -147,9 +149,6 @@ def _demo_scene(workdir: Path) -> Path:
 def likelihood_cost(scene: Path, nwalkers: int = 32, min_time: float = 0.5
                     ) -> list[dict[str, Any]]:
     """Seconds per walker-step of the demo posterior for the table and direct ODE models."""
-    from ..inference.sampling import build_logpost
-    from ..scenefile import load_scene
-
     sc = load_scene(scene)
     rows = []
     for model, opts in (("table", {"base": "sonine2"}), ("table", {"base": "boltzmann"}),
@@ -196,9 +195,6 @@ def fit_speed(scene: Path, *, naive: bool = True, naive_max_steps: int | None = 
     the naive fit, minutes long, runs once.  ``"auto"`` runs first in the process and so also
     pays the one-time imports and the loading of compiled kernels.
     """
-    from ..inference.sampling import fit
-    from ..scenefile import load_scene
-
     sc = load_scene(scene)
     out: dict[str, Any] = {}
     runs = [("auto", {}, None, repeats), ("table", {"base": "sonine2"}, None, repeats)]
@@ -251,8 +247,6 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
     (solved), timed next to each other (best of 5 and of 3 repeats), with the table's true
     error against ``"sonine2"`` at ``rtol=1e-12``.
     """
-    from ..kinetics import evolve, sonine2  # deferred: the models load with the package
-
     deltas = np.geomspace(1e-4, 0.3, 12) if deltas is None else np.asarray(deltas)
     t = np.logspace(-2, np.log10(t_max), n_times)
     rows = []
@@ -277,8 +271,6 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
 def table_errors(base: str = "sonine2", n_delta: int = 24, seed: int = 20261215
                  ) -> dict[str, Any]:
     """The table's stated error against its true error on a fresh random sample."""
-    from ..kinetics import table  # deferred: numba kernels, only when measured
-
     tab = table.load(base)
     ea2, eu = table.measure_error(tab, base, n_delta=n_delta, seed=seed)
     return {"base": base, "stated_a2": tab.info.max_abs_a2_error,
@@ -290,9 +282,6 @@ def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
                 delta_low: float = 1e-3) -> Path:
     """A demo-like scene with ``[model] name = model``, ``n_epochs`` epochs over the demo's
     window and the delta prior ``[delta_low, 0.3]`` (data made by ``model``)."""
-    from ..observations import write_csv  # deferred: file writer, only when measured
-    from . import demo  # deferred: the demo campaign, only when measured
-
     workdir.mkdir(parents=True, exist_ok=True)
     times = np.linspace(0.0, demo.WINDOW, n_epochs)
     obs, truth = demo.campaign(demo.SEED, times=times, base=model)
@@ -310,10 +299,6 @@ def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
 def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, Any]:
     """Wall time of the named-model fit through its table, the table built in an empty
     cache, against the same fit solved directly (``accelerate=False``, step-capped)."""
-    from ..inference.sampling import fit  # deferred: the sampler stack, only when measured
-    from ..kinetics import table  # deferred: numba kernels, only when measured
-    from ..scenefile import load_scene  # deferred: scene reader, only when measured
-
     sc = load_scene(scene)
     out: dict[str, Any] = {}
     old = os.environ.get("GRANULAR_DATING_CACHE")
@@ -355,9 +340,6 @@ def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, A
 def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:
     """The CLI fit (a subprocess: start-up, checkpoint, figures) against the API fit, and the
     time of ``plots.write_all`` on the API result."""
-    from ..inference.sampling import fit  # deferred: the sampler stack, only when measured
-    from ..outputs import plots  # deferred: matplotlib, only when measured
-
     t0 = time.perf_counter()
     res = fit(scene, progress=False)
     api = time.perf_counter() - t0
@@ -393,10 +375,10 @@ def headline(workdir: Path, *, quick: bool = False, direct_max_steps: int | None
 
 def plot_work_precision(rows: list[dict[str, Any]], path: Path) -> None:
     """Time per call against max |a2 error|, one panel per delta."""
-    import matplotlib
+    import matplotlib  # deferred: matplotlib (~0.1 s), only for the figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: pyplot (~0.2 s), only for the figure
 
     deltas = sorted({r["delta"] for r in rows})
     fig, axes = plt.subplots(1, len(deltas), figsize=(4.2 * len(deltas), 3.8), sharey=True)
@@ -478,8 +460,6 @@ def _commit() -> str | None:
 
 
 def _cpus() -> int:
-    import os
-
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 

@@ -7,6 +7,7 @@ import json
 import math
 import sys
 
+from ..kinetics import MODELS, evolve
 from ..validation import InputError
 
 #: The model a fit dates with by default ("auto" chooses the table of this model).
@@ -54,8 +55,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..kinetics import MODELS, evolve
-
     options = {}
     if args.epsilon is not None:
         options["epsilon"] = args.epsilon

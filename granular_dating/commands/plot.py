@@ -52,8 +52,8 @@ def read_truths(path: Path) -> dict[str, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..outputs.plots import write_all
-    from ..outputs.results import Result
+    from ..outputs.plots import write_all  # deferred: plots + results load astropy and scipy
+    from ..outputs.results import Result  # deferred: ~0.8 s, not needed to parse arguments
 
     src = Path(args.dir)
     if not src.is_dir():
