@@ -45,6 +45,7 @@ from ..inference import derived, fitcheck
 from ..inference.convergence import summary_block
 from ..inference.parameters import LABELS, LOG_SCALED
 from ..validation import InputError
+from .plots import write_all
 
 if TYPE_CHECKING:
     from ..inference.fitrun import FitRun
@@ -753,8 +754,6 @@ def write_figures(result: Result, out_dir: str | os.PathLike[str], *, n_curves: 
                   seed: int = 0, truths: dict[str, float] | None = None) -> list[Path]:
     """Every figure of the result (:func:`granular_dating.outputs.plots.write_all`) into
     ``out_dir``."""
-    from .plots import write_all  # deferred: matplotlib, ~1.5 s, only for figures
-
     return write_all(result, out_dir, truths=truths, n_curves=n_curves, seed=seed)
 
 
