@@ -456,7 +456,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                                  tolerance)
     # the choice may set options too (e.g. the table's base model); explicit ones win
     model_options = {**dict(info.get("options") or {}), **model_options}
-    check_model_options(name, {k: v for k, v in model_options.items() if k != "expansion_time"})
+    check_model_options(name, model_options)
     dlo, dhi = model_delta_range(name, model_options)
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
