@@ -39,6 +39,7 @@ import astropy.units as u
 import numpy as np
 
 from .. import __version__
+from ..cache import file_mode
 from ..cloud.scene import grain_diameter_from_tau
 from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from ..inference import derived, fitcheck
@@ -235,9 +236,7 @@ def _atomic_write(path: Path, writer: Any) -> None:
     os.close(fd)
     try:
         writer(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        os.chmod(tmp, file_mode())  # mkstemp creates 0600
         os.replace(tmp, path)
     except OSError as err:
         raise clear_os_error(err, path, "writing") from None
