@@ -101,6 +101,7 @@ class Diagnostics:
     lp_gap: np.ndarray = field(default_factory=lambda: np.zeros(0))
     n_below: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     median_z: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    note: str = ""
 
     def to_json(self) -> dict[str, Any]:
         """JSON-friendly dict."""
@@ -116,6 +117,7 @@ class Diagnostics:
             "unmet": list(self.reasons),
             "repaired_walkers": int(self.repaired),
             "last_repair_step": int(self.start),
+            **({"note": self.note} if self.note else {}),
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -147,6 +149,7 @@ class Diagnostics:
             "n_draws_below": int(np.sum(self.n_below)),
             "max_abs_median_z": float(np.max(np.abs(finite_z))) if finite_z.size else None,
             "unmet": list(self.reasons),
+            **({"note": self.note} if self.note else {}),
             "chains": chains,
         }
 

@@ -138,6 +138,27 @@ def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, 
             out[m] = res
 
 
+@njit(cache=True, error_model="numpy")
+def _log_u_kernel(tau, delta, grid, Y, J, R, tab_limits, out, status):  # pragma: no cover
+    """``ln(T/T0)`` of the table at ``tau`` (units of tau_c(0)) and ``delta``, per walker, as
+    :func:`_kernel` computes it; ``status[m] = 1`` where the table does not cover the point."""
+    nx = R.shape[1]
+    x0, hx, inv_hb, tau0_coef = grid[0], grid[1], grid[2], grid[3]
+    for m in range(tau.shape[0]):
+        t = tau[m]
+        d = delta[m]
+        if not (t >= 0.0 and t <= tab_limits[2] and d >= tab_limits[0] and d <= tab_limits[1]):
+            status[m] = 1
+            out[m] = np.nan
+            continue
+        status[m] = 0
+        j, q, hy = _locate(np.log(d), Y, J, inv_hb)
+        fx = (np.log1p(t) - x0) / hx
+        i = min(max(int(fx), 0), nx - 2)
+        p = fx - i
+        out[m] = _hermite(R, i, j, p, q, hx, hy) - (5.0 / 3.0) * np.log1p(t * d / tau0_coef)
+
+
 class FusedTable:
     """The arrays :func:`_kernel` needs, taken once from a :class:`LogPosterior`.
 
@@ -156,6 +177,17 @@ class FusedTable:
         self.base = base
         self.prior_in_kernel = prior_in_kernel
         self._args = args  # _kernel's arguments after theta, prior flag and lp_in
+
+    def log_u(self, tau: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(ln(T/T0), outside)`` of the table at ``tau`` (tau_c(0)) and ``delta`` (arrays of
+        one shape); ``outside`` marks points the table does not cover (their value NaN)."""
+        tau = np.ascontiguousarray(tau, dtype=float)
+        delta = np.ascontiguousarray(delta, dtype=float)
+        out = np.empty(tau.shape[0])
+        status = np.zeros(tau.shape[0], dtype=np.int8)
+        a = self._args
+        _log_u_kernel(tau, delta, a[13], a[14], a[15], a[17], a[18], out, status)
+        return out, status.astype(bool)
 
     def log_prob(self, logpost: Any, theta: np.ndarray) -> np.ndarray:
         """``logpost.log_prob(theta)`` for ``theta`` of shape ``(W, d)``."""

@@ -39,6 +39,7 @@ import os
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import astropy.units as u
@@ -340,6 +341,7 @@ def _fingerprint(logpost: LogPosterior, priors: dict[str, Any], settings: Sample
         "model_options": logpost.model_options,
         "format": CHECKPOINT_FORMAT,
         "moves": MOVES_VERSION,
+        "clock": "first epoch",  # modes and chains are stored on the first epoch's clock
     }
     h.update(json.dumps(meta, sort_keys=True, default=str).encode())
     return h.hexdigest()
@@ -480,32 +482,232 @@ def sampling_space(logpost: LogPosterior, variables: str, mode: Mode | None = No
     ``"auto"`` (needs ``mode``, plain variables) chooses from the mode's optimum and Laplace
     covariance:
 
-    * the time variable ``x``: the power-law origin ``s = t_i - tau_0`` where the last epoch
-      is at least :data:`LATE_FRACTION` ``tau_0`` after the impact (data that see the
-      power-law cooling fix ``s``, and leave a degeneracy linear in the logarithms),
-      otherwise the impact time ``t_i`` (long before ``tau_0`` the age is a vanishing part
-      of ``t_1 - s``);
-    * its log age ``ln(t_1 - x)`` where the Laplace standard deviation of ``x`` exceeds
-      :data:`LOG_WIDTH` ``(t_1 - x)`` (a posterior spread over decades of age), otherwise
-      ``x`` itself (a narrow posterior is closer to Gaussian in ``x``).
+    * the power-law origin ``s = t_i - tau_0`` where the last epoch is at least
+      :data:`LATE_FRACTION` ``tau_0`` after the impact and the Laplace standard deviation
+      of ``s`` is at most :data:`LOG_WIDTH` ``(t_1 - s)`` (data that see the power-law
+      cooling fix ``s``, and leave a degeneracy linear in the logarithms);
+    * otherwise the impact time ``t_i`` (long before ``tau_0`` the age is a vanishing part
+      of ``t_1 - s``), as its log age ``ln(t_1 - t_i)`` where its Laplace standard
+      deviation exceeds :data:`LOG_WIDTH` ``(t_1 - t_i)`` (a posterior spread over decades
+      of age, which the optimum alone does not place in one regime), else as ``t_i``.
     """
     choice = TIME_VARIABLES[variables]
     t1 = float(logpost.data.time[0])
     if choice is None:
         space = logpost.space
         par = space.to_physical(mode.theta)
+        ti = float(par["impact_time"])
         tau0 = tau_0(float(par["tau_c0"]), float(par["delta"]))
-        late = (float(logpost.data.time[-1]) - float(par["impact_time"])) >= LATE_FRACTION * tau0
-        grad = np.zeros(space.ndim)
-        grad[space.index("impact_time")] = 1.0
-        if late:  # s = t_i - tau_0(ln tau_c0 - ln delta)
-            grad[space.index("tau_c0")] = -tau0
-            grad[space.index("delta")] = tau0
-        x = float(par["impact_time"]) - (tau0 if late else 0.0)
-        sd = math.sqrt(max(float(grad @ mode.cov @ grad), 0.0))
-        choice = (late, bool(sd > LOG_WIDTH * (t1 - x)))
+        late = (float(logpost.data.time[-1]) - ti) >= LATE_FRACTION * tau0
+
+        def sd(grad: np.ndarray) -> float:
+            return math.sqrt(max(float(grad @ mode.cov @ grad), 0.0))
+
+        g_ti = np.zeros(space.ndim)
+        g_ti[space.index("impact_time")] = 1.0
+        g_s = g_ti.copy()  # s = t_i - tau_0(ln tau_c0 - ln delta)
+        g_s[space.index("tau_c0")] = -tau0
+        g_s[space.index("delta")] = tau0
+        if late and not sd(g_s) > LOG_WIDTH * (t1 - (ti - tau0)):
+            choice = (True, False)
+        else:  # a broad posterior: whether it is late at the optimum does not say much
+            choice = (False, bool(sd(g_ti) > LOG_WIDTH * (t1 - ti)))
     origin, log_age = choice
     return logpost.space.with_origin(origin, t1 if log_age else None)
+
+
+@dataclass(frozen=True)
+class EnsemblePosterior:
+    """The posterior in the variables of one mode's ensemble.
+
+    ``base`` is the posterior in the ensemble's time variable (:func:`sampling_space`).  With
+    ``first_temperature`` its ``ln T0`` column holds instead ``ln T(t_1)``, the log of the
+    model temperature at the first epoch ``t_1``: ``ln T0 = ln T(t_1) - ln u(t_1)`` with
+    ``u = T / T0`` of the forward model at ``(t_1 - t_i) / tau_c0`` and ``delta``, which do
+    not depend on this column, so the map is triangular with unit diagonal (unit Jacobian:
+    the density is unchanged).  Measured temperatures fix ``T(t_1)`` to their errors whatever
+    the other parameters, while ``T0`` is tied to them by the cooling before the first
+    epoch, a curved ridge of width ~ the temperature error when the data leave the age,
+    ``delta`` and ``tau_c0`` prior-dominated (``docs/dating.md``).
+
+    ``plain`` is the fit's space (:func:`granular_dating.inference.likelihood.make_space`);
+    :meth:`to_plain` and :meth:`from_plain` map between the two.
+    """
+
+    base: LogPosterior
+    plain: Any
+    first_temperature: bool = False
+
+    @property
+    def space(self) -> Any:
+        """The base posterior's :class:`~granular_dating.inference.likelihood.ParameterSpace`."""
+        return self.base.space
+
+    def restricted(self, impact_range: tuple[float, float]) -> EnsemblePosterior:
+        """The same, restricted to an impact-time interval."""
+        return replace(self, base=self.base.restricted(impact_range))
+
+    def __call__(self, theta: np.ndarray) -> np.ndarray | float:
+        theta = np.asarray(theta, dtype=float)
+        lp = self.log_prob(np.atleast_2d(theta))
+        return float(lp[0]) if theta.ndim == 1 else lp
+
+    def log_prob(self, theta: np.ndarray) -> np.ndarray:
+        """Log posterior of the ensemble's variables ``(W, d)`` -> ``(W,)``."""
+        return self.base.log_prob(self._to_base(np.atleast_2d(np.asarray(theta, dtype=float))))
+
+    def _log_u_first(self, theta: np.ndarray) -> np.ndarray:
+        """``ln u(t_1)`` of the walkers ``theta (W, d)`` of the base variables (the ``T0``
+        column is not used); NaN outside the likelihood's support."""
+        post = self.base
+        lower, upper, ti_lo, ti_hi = self._box
+        par = post.space.to_physical(theta)
+        t1 = float(post.data.time[0])
+        ti, tc, de = par["impact_time"], par["tau_c0"], par["delta"]
+        dlo, dhi = post.delta_range
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            tau1 = (t1 - ti) / tc
+            # the model only where the other columns' priors and the support allow a finite
+            # density (as the log posterior, which never evaluates the model elsewhere)
+            ok = (np.all((theta >= lower) & (theta <= upper), axis=1) & (ti >= ti_lo)
+                  & (ti <= ti_hi) & np.isfinite(tau1) & (tau1 >= 0) & (tau1 <= post.t_max)
+                  & (de > dlo) & (de < dhi) & (tc > 0))
+        out = np.full(theta.shape[0], np.nan)
+        if not np.any(ok):
+            return out
+        idx = np.flatnonzero(ok)
+        fused = post._fused  # the table's compiled path, where the log posterior has one
+        if fused is not None:
+            out[idx], outside = fused.log_u(tau1[idx], de[idx])
+            idx = idx[outside]
+        if idx.size:  # the model itself (the table's fallback, other models)
+            out[idx] = self._log_u_model(ti[idx], tc[idx], de[idx], t1)
+        return out
+
+    def _log_u_model(self, ti: np.ndarray, tc: np.ndarray, de: np.ndarray, t1: float
+                     ) -> np.ndarray:
+        """``ln u(t_1)`` from the forward model (NaN where it refuses a point)."""
+        post = self.base
+        sub = {"impact_time": ti, "tau_c0": tc, "delta": de,
+               "initial_temperature": np.ones(ti.size)}
+        try:
+            vals = post.predict(sub, np.array([t1]))[1][:, 0]
+        except InputError:  # a point the model refuses: the others still count
+            vals = np.full(ti.size, np.nan)
+            for i in range(vals.size):
+                one = {k: v[i:i + 1] for k, v in sub.items()}
+                with contextlib.suppress(InputError):
+                    vals[i] = post.predict(one, np.array([t1]))[1][0, 0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(vals > 0, np.log(np.where(vals > 0, vals, 1.0)), np.nan)
+
+    @cached_property
+    def _box(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """Bounds of the base variables (the ``T0`` column unbounded) and of the impact time
+        (its prior's support, the restriction and the first epoch)."""
+        space = self.base.space
+        b = np.array(space.bounds(), dtype=float)
+        j = space.index("initial_temperature")
+        b[j] = (-np.inf, np.inf)
+        lo, hi = space.priors[space.index("impact_time")].support
+        r_lo, r_hi = self.base.impact_range
+        return (b[:, 0], b[:, 1], max(float(lo), r_lo),
+                min(float(hi), r_hi, float(self.base.data.time[0])))
+
+    def _to_base(self, theta: np.ndarray) -> np.ndarray:
+        if not self.first_temperature:
+            return theta
+        j = self.base.space.index("initial_temperature")
+        out = np.array(theta, dtype=float, copy=True)
+        out[:, j] = theta[:, j] - self._log_u_first(theta)
+        return out
+
+    def to_plain(self, theta: np.ndarray) -> np.ndarray:
+        """The ensemble's variables ``(..., d)`` -> the plain sampling variables."""
+        theta = np.asarray(theta, dtype=float)
+        flat = self._to_base(theta.reshape(-1, theta.shape[-1]))
+        out = self.plain.from_physical(self.base.space.to_physical(flat))
+        return out.reshape(theta.shape)
+
+    def from_plain(self, theta: np.ndarray) -> np.ndarray:
+        """The plain sampling variables ``(..., d)`` -> the ensemble's variables."""
+        theta = np.asarray(theta, dtype=float)
+        flat = self.base.space.from_physical(
+            self.plain.to_physical(theta.reshape(-1, theta.shape[-1])))
+        if self.first_temperature:
+            j = self.base.space.index("initial_temperature")
+            flat[:, j] = flat[:, j] + self._log_u_first(flat)
+        return flat.reshape(theta.shape)
+
+
+def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
+                       ) -> EnsemblePosterior:
+    """The posterior of a mode's ensemble: time variable by :func:`sampling_space`, and
+    ``ln T(t_1)`` in place of ``ln T0`` (``settings.temperature_variable = "first_epoch"``,
+    the default) when ``T0`` is sampled and temperatures are measured."""
+    base = logpost.with_space(sampling_space(logpost, settings.variables, mode))
+    first = (settings.temperature_variable == "first_epoch"
+             and "initial_temperature" in logpost.space.names
+             and bool(np.any(logpost.data.has_temperature)))
+    return EnsemblePosterior(base, logpost.space, first)
+
+
+def _shifted_prior(prior: Any, offset: float) -> Any:
+    """The prior of ``x + offset`` for a location family (uniform, normal, truncated
+    normal), else ``None``."""
+    if isinstance(prior, priors_mod.Uniform):
+        return replace(prior, low=prior.low + offset, high=prior.high + offset)
+    if isinstance(prior, priors_mod.TruncatedNormal):
+        return replace(prior, mu=prior.mu + offset, low=prior.low + offset,
+                       high=prior.high + offset)
+    if isinstance(prior, priors_mod.Normal):
+        return replace(prior, mu=prior.mu + offset)
+    return None
+
+
+def clock_frame(logpost: LogPosterior) -> tuple[LogPosterior, float]:
+    """``(posterior, t_1)``: the same posterior on a clock whose zero is the first epoch.
+
+    The fit works on that clock (epochs ``t - t_1``, the impact-time prior shifted by
+    ``-t_1``), so that a scene whose clock zero is not its first epoch gives the same
+    numbers as one whose zero is, bit for bit where the shifted epochs and prior bounds are
+    the same floating-point numbers (e.g. whole days), and the impact times differ by the
+    offset alone.  An impact-time prior that is not a location family (e.g. log-uniform)
+    keeps the observer's clock (``t_1 = 0`` is returned).
+    """
+    t1 = float(logpost.data.time[0])
+    space = logpost.space
+    j = space.index("impact_time")
+    prior = _shifted_prior(space.priors[j], -t1)
+    if t1 == 0.0 or prior is None:
+        return logpost, 0.0
+    priors = list(space.priors)
+    priors[j] = prior
+    lo, hi = logpost.impact_range
+    return LogPosterior(replace(space, priors=tuple(priors)),
+                        replace(logpost.data, time=logpost.data.time - t1), logpost.model,
+                        dict(logpost.model_options), (lo - t1, hi - t1), logpost.delta_range,
+                        logpost.t_max), t1
+
+
+def _on_clock(modes: list[Mode], chains: list[np.ndarray], column: int, t1: float
+              ) -> tuple[list[Mode], list[np.ndarray]]:
+    """Modes and plain-variable chains moved from the first-epoch clock to the observer's
+    (``t_1`` added to the impact times)."""
+    if t1 == 0.0:
+        return modes, chains
+    out_modes = []
+    for m in modes:
+        theta = m.theta.copy()
+        theta[column] += t1
+        out_modes.append(replace(m, theta=theta, impact_range=(m.impact_range[0] + t1,
+                                                               m.impact_range[1] + t1)))
+    out_chains = []
+    for c in chains:
+        c = c.copy()
+        c[..., column] += t1
+        out_chains.append(c)
+    return out_modes, out_chains
 
 
 def _settings(settings: SamplerSettings | dict[str, Any] | None) -> SamplerSettings:
@@ -560,31 +762,51 @@ class _ModeDraws:
     acceptance: np.ndarray
 
 
-def _sample_mode(logpost: LogPosterior, samp: LogPosterior, mode: Mode, backend: Any,
+def _sample_mode(logpost: LogPosterior, samp: EnsemblePosterior, mode: Mode, backend: Any,
                  settings: SamplerSettings, ss_init: np.random.SeedSequence,
                  ss_emcee: np.random.SeedSequence, label: str) -> _ModeDraws:
-    """One mode's ensemble: walkers from the mode, run to convergence, burn-in discarded,
-    thinned to ``max_draws`` and mapped back to the plain sampling variables.
+    """One mode's ensemble: walkers from the mode, run to convergence (or continued from
+    ``backend``) until ``settings.max_steps``, burn-in discarded, thinned to ``max_draws``
+    and mapped back to the plain sampling variables.
 
     ``logpost`` is the plain posterior (where the mode lives), ``samp`` the same posterior in
     the ensemble's variables.
     """
-    space = logpost.space
     p0_plain = _initial_walkers(logpost.restricted(mode.impact_range), mode,
                                 settings.nwalkers, np.random.default_rng(ss_init))
-    p0 = samp.space.from_physical(space.to_physical(p0_plain))
+    p0 = samp.from_plain(p0_plain)
     diag = run_ensemble(samp.restricted(mode.impact_range), p0, backend, settings,
                         _legacy_state(ss_emcee), label=label, repair_seed=ss_emcee)
-    chain = backend.get_chain()[diag.discard:]
-    lp = backend.get_log_prob()[diag.discard:]
+    return _mode_draws(samp, backend, diag, settings, backend.iteration)
+
+
+def _mode_draws(samp: EnsemblePosterior, backend: Any, diag: Diagnostics,
+                settings: SamplerSettings, steps: int) -> _ModeDraws:
+    """The kept draws of the first ``steps`` steps of ``backend`` after the burn-in of
+    ``diag``, thinned to ``max_draws``, in the plain sampling variables."""
+    chain = backend.get_chain()[diag.discard:steps]
+    lp = backend.get_log_prob()[diag.discard:steps]
     keep = _kept_steps(chain.shape[0], chain.shape[1], settings.max_draws)
     # back to the plain variables (unit Jacobian: the log density is the same)
-    chain = space.from_physical(samp.space.to_physical(chain[keep]))
+    chain = samp.to_plain(chain[keep])
     acc = np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1)
     return _ModeDraws(np.swapaxes(chain, 0, 1), np.swapaxes(lp[keep], 0, 1), diag, acc)
 
 
-def _mode_weights(samps: list[LogPosterior], logpost: LogPosterior, modes: list[Mode],
+def _pilot_draws(samp: EnsemblePosterior, backend: Any, settings: SamplerSettings,
+                 steps: int) -> _ModeDraws:
+    """The draws of a mode's pilot: the first ``steps`` steps of its chain, diagnosed as a
+    chain of that length (a function of the stored chain alone, so that a resumed fit makes
+    the decisions of an uninterrupted one)."""
+    n = min(int(steps), backend.iteration)
+    lp = backend.get_log_prob()[:n]
+    repaired, last = _replay_repairs(lp, samp.space.ndim, settings.check_every, n)
+    diag = diagnose(backend.get_chain()[:n], settings, full=True, start=last, log_prob=lp,
+                    repaired=repaired)
+    return _mode_draws(samp, backend, diag, settings, n)
+
+
+def _mode_weights(samps: list[EnsemblePosterior], logpost: LogPosterior, modes: list[Mode],
                   sampled: list[int], chains: list[np.ndarray], settings: SamplerSettings,
                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(weights, errors, ln Z)`` of the sampled modes (one mode: 1, 0, NaN).
@@ -598,7 +820,7 @@ def _mode_weights(samps: list[LogPosterior], logpost: LogPosterior, modes: list[
     for k, ch, samp in zip(sampled, chains, samps, strict=True):
         flat = ch.reshape(-1, ch.shape[-1])
         lz, r = mode_log_evidence(samp.restricted(modes[k].impact_range),
-                                  samp.space.from_physical(logpost.space.to_physical(flat)),
+                                  samp.from_plain(flat),
                                   settings.evidence_draws, rng)
         logz.append(lz)
         rel.append(r)
@@ -624,14 +846,16 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     per sampled mode (:func:`_sample_mode`); the modes' weights (:func:`_mode_weights`).
     """
     settings = _settings(settings)
-    logpost, info, pri, obs, nd = build_logpost(
+    user_logpost, info, pri, obs, nd = build_logpost(
         observations, priors, model=model, model_options=model_options,
         number_density=number_density, number_density_err=number_density_err,
         tolerance=tolerance)
+    # everything below runs on the clock of the first epoch (clock_frame)
+    logpost, t1 = clock_frame(user_logpost)
     ck = Checkpoint(checkpoint) if checkpoint is not None else None
     seed = _seed(seed, ck, resume)
-    ss_multi, ss_init, ss_emcee, ss_post = np.random.SeedSequence(seed).spawn(4)
-    fp = _fingerprint(logpost, pri, settings, seed, logpost.model)
+    ss_multi, ss_init, ss_emcee, ss_post, ss_pilot = np.random.SeedSequence(seed).spawn(5)
+    fp = _fingerprint(user_logpost, pri, settings, seed, logpost.model)
     space_args = dict(nwalkers=settings.nwalkers, max_steps=settings.max_steps,
                       ndim=logpost.space.ndim, max_draws=settings.max_draws,
                       n_epochs=int(np.asarray(obs.time).size))
@@ -641,20 +865,48 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     init_seeds, emcee_seeds = ss_init.spawn(len(modes)), ss_emcee.spawn(len(modes))
     sampled = [k for k, m in enumerate(modes) if m.sampled]
     warnings_out: list[str] = []
-    draws: list[_ModeDraws] = []
-    samps = [logpost.with_space(sampling_space(logpost, settings.variables, modes[k]))
-             for k in sampled]
-    for k, samp in zip(sampled, samps, strict=True):
-        backend = ck.backend(k) if ck is not None else emcee.backends.Backend()
-        label = f"mode {k + 1}/{len(sampled)}" if len(sampled) > 1 else "sampling"
+    samps = [ensemble_posterior(logpost, settings, modes[k]) for k in sampled]
+    backends = [ck.backend(k) if ck is not None else emcee.backends.Backend() for k in sampled]
+    labels = [f"mode {k + 1}/{len(sampled)}" if len(sampled) > 1 else "sampling" for k in sampled]
+
+    def sample(i: int, st: SamplerSettings) -> _ModeDraws:
+        k, backend = sampled[i], backends[i]
         with ck.writing(backend) if ck is not None else contextlib.nullcontext():
-            md = _sample_mode(logpost, samp, modes[k], backend, settings, init_seeds[k],
-                              emcee_seeds[k], label)
-        diag = md.diagnostics
-        if diag.repaired:
-            msg = (f"mode {k}: {diag.repaired} stuck walker(s) re-seeded during burn-in "
-                   f"(last at step {diag.start}; everything before it discarded)")
-            log.info(msg)
+            return _sample_mode(logpost, samps[i], modes[k], backend, st, init_seeds[k],
+                                emcee_seeds[k], labels[i])
+
+    # the pilot (several modes): every ensemble runs pilot_steps; a mode whose weight from
+    # its pilot draws is below pilot_weight (by two of its errors) is not sampled further
+    stopped: dict[int, float] = {}
+    pilot_draws: list[_ModeDraws] = []
+    pilot = min(int(settings.pilot_steps), int(settings.max_steps))
+    if len(sampled) > 1 and settings.pilot_weight > 0 and pilot > 0:
+        pilot_settings = replace(settings, max_steps=pilot)
+        for i in range(len(sampled)):
+            sample(i, pilot_settings)
+        pilot_draws = [_pilot_draws(samps[i], backends[i], settings, pilot)
+                       for i in range(len(sampled))]
+        w_pilot, e_pilot, _ = _mode_weights(samps, logpost, modes, sampled,
+                                            [md.chain for md in pilot_draws], settings,
+                                            np.random.default_rng(ss_pilot))
+        for i, md in enumerate(pilot_draws):
+            if not md.diagnostics.converged and w_pilot[i] + 2 * e_pilot[i] < \
+                    settings.pilot_weight:
+                stopped[i] = float(w_pilot[i])
+                md.diagnostics.note = (f"not sampled to convergence: weight "
+                                       f"{w_pilot[i]:.2g} < pilot_weight "
+                                       f"{settings.pilot_weight:g} after a pilot of {pilot} "
+                                       "steps")
+        log.info("pilot of %d steps: mode weights %s; not sampled further: %s", pilot,
+                 np.array2string(w_pilot, precision=3),
+                 [sampled[i] for i in stopped] or "none")
+    draws: list[_ModeDraws] = []
+    for i, k in enumerate(sampled):
+        md = pilot_draws[i] if i in stopped else sample(i, settings)
+        if md.diagnostics.repaired:
+            log.info("mode %d: %d stuck walker(s) re-seeded during burn-in (last at step %d; "
+                     "everything before it discarded)", k, md.diagnostics.repaired,
+                     md.diagnostics.start)
         draws.append(md)
     if ck is not None:
         ck.close()  # the writer lock
@@ -662,16 +914,25 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     chains = [md.chain for md in draws]
     weights, errs, logz = _mode_weights(samps, logpost, modes, sampled, chains, settings,
                                         post_rng)
-    for k, md, w in zip(sampled, draws, weights, strict=True):
+    for i, (k, md, w) in enumerate(zip(sampled, draws, weights, strict=True)):
         diag = md.diagnostics
-        if not diag.converged:
+        if i in stopped:
+            verdict = ("does not decide the verdict" if w < VERDICT_WEIGHT
+                       else f"at least {VERDICT_WEIGHT:g}: the fit is not converged")
+            msg = (f"mode {k}: sampled by the pilot only ({diag.steps} steps): probability "
+                   f"{w:.2g} (pilot {stopped[i]:.2g} < pilot_weight {settings.pilot_weight:g}"
+                   f"; {verdict}; its pilot draws enter the mixture at that weight)")
+            log.warning(msg)
+            warnings_out.append(msg)
+        elif not diag.converged:
             minor = (f" (probability {w:.2g} < {VERDICT_WEIGHT:g}: does not decide the verdict)"
                      if w < VERDICT_WEIGHT else "")
             msg = (f"mode {k}: not converged after {diag.steps} steps (max_steps="
                    f"{settings.max_steps}): {'; '.join(diag.reasons)}{minor}")
             log.warning(msg)
             warnings_out.append(msg)
-    run = FitRun(logpost=logpost, modes=modes, chains=chains,
+    modes, chains = _on_clock(modes, chains, logpost.space.index("impact_time"), t1)
+    run = FitRun(logpost=user_logpost, modes=modes, chains=chains,
                  log_prob=[md.log_prob for md in draws],
                  diagnostics=[md.diagnostics for md in draws], weights=weights,
                  weight_errors=errs, log_evidence=logz,

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..validation import InputError, check_scalar
+from .convergence import VERDICT_WEIGHT
 
 #: Most walkers per ensemble (docs/limits.md).
 MAX_WALKERS: int = 10**4
@@ -36,6 +37,10 @@ TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
     "auto": None, "log_origin": (True, True), "log_age": (False, True),
     "origin": (True, False), "impact": (False, False),
 }
+
+
+#: Temperature variables of the ensembles (``[sampler] temperature_variable``).
+TEMPERATURE_VARIABLES: tuple[str, ...] = ("first_epoch", "initial")
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,12 @@ class SamplerSettings:
         below this are reported but not sampled.
     evidence_draws : int
         Importance-sampling draws per mode for its evidence (multimodal fits only).
+    pilot_steps : int
+        Several sampled modes: every ensemble first runs this many steps (the pilot).
+    pilot_weight : float
+        A mode whose weight from its pilot draws, plus two of its errors, is below this
+        (at most, and by default, the verdict's 1 %: such a mode cannot decide it) is not
+        sampled further (0: every mode runs to convergence); ``docs/dating.md``.
     max_draws : int
         At most this many posterior draws are stored (the chains are thinned to fit).
     variables : str
@@ -77,6 +88,11 @@ class SamplerSettings:
         :func:`granular_dating.inference.sampling.sampling_space`), ``"log_origin"``, ``"log_age"``,
         ``"origin"`` or ``"impact"`` (see
         :class:`granular_dating.inference.likelihood.ParameterSpace`).
+    temperature_variable : str
+        Temperature variable of the ensembles when ``T0`` is sampled and temperatures are
+        measured: ``"first_epoch"`` (default), ``ln T(t_1)``, the model temperature at the
+        first epoch (:class:`granular_dating.inference.sampling.EnsemblePosterior`), or
+        ``"initial"``, ``ln T0``.
     progress : bool
         Show a tqdm progress bar.
     """
@@ -93,8 +109,11 @@ class SamplerSettings:
     valley_depth: float = 2.0
     min_mode_weight: float = 1e-4
     evidence_draws: int = 4000
+    pilot_steps: int = 1000
+    pilot_weight: float = 0.01
     max_draws: int = 20000
     variables: str = "auto"
+    temperature_variable: str = "first_epoch"
     progress: bool = True
 
     @classmethod
@@ -120,6 +139,7 @@ class SamplerSettings:
         ints = {"nwalkers": (4, MAX_WALKERS), "max_steps": (1, MAX_STEPS),
                 "check_every": (1, MAX_STEPS), "n_prior_draws": (1, MAX_DRAWS),
                 "n_starts": (1, MAX_STARTS), "evidence_draws": (10, MAX_DRAWS),
+                "pilot_steps": (0, MAX_STEPS),
                 "max_draws": (10, MAX_DRAWS)}
         for name, (low, high) in ints.items():
             v = getattr(self, name)
@@ -139,9 +159,14 @@ class SamplerSettings:
         check_scalar(f"{where}: ess_min", self.ess_min, low=0.0)
         check_scalar(f"{where}: valley_depth", self.valley_depth, low=0.0, low_inclusive=False)
         check_scalar(f"{where}: min_mode_weight", self.min_mode_weight, low=0.0, high=1.0)
+        check_scalar(f"{where}: pilot_weight", self.pilot_weight, low=0.0, high=VERDICT_WEIGHT)
         if self.variables not in TIME_VARIABLES:
             raise InputError(f"{where}: variables must be one of {', '.join(TIME_VARIABLES)}, "
                              f"got {self.variables!r}")
+        if self.temperature_variable not in TEMPERATURE_VARIABLES:
+            raise InputError(f"{where}: temperature_variable must be one of "
+                             f"{', '.join(TEMPERATURE_VARIABLES)}, got "
+                             f"{self.temperature_variable!r}")
         if not isinstance(self.progress, bool):
             raise InputError(f"{where}: progress must be true or false, got {self.progress!r}")
         return self
@@ -159,5 +184,5 @@ class SamplerSettings:
         return d
 
 
-__all__ = ["SamplerSettings", "TIME_VARIABLES", "MAX_WALKERS", "MAX_STEPS", "MAX_CHAIN",
-           "MAX_DRAWS", "MAX_STARTS"]
+__all__ = ["SamplerSettings", "TIME_VARIABLES", "TEMPERATURE_VARIABLES", "MAX_WALKERS",
+           "MAX_STEPS", "MAX_CHAIN", "MAX_DRAWS", "MAX_STARTS"]

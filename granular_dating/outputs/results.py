@@ -570,6 +570,8 @@ class ResultConverter:
                     "diagnostics": dg.to_json(),
                     "acceptance_fraction": float(np.mean(run.acceptance[i])),
                 })
+                if dg.note:  # e.g. a mode sampled by the pilot only (docs/dating.md)
+                    d["note"] = dg.note
             else:
                 d.update({"probability": 0.0, "probability_err": None,
                           "note": "Laplace weight below min_mode_weight: not sampled"})
