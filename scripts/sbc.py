@@ -149,10 +149,13 @@ def fit_stats(results: list, times: list[float], max_steps: int) -> dict:
     conv = [r.summary()["convergence"] for r in results]
     cap = [any(m["steps"] >= max_steps and not m["converged"] for m in c["modes"])
            for c in conv]
+    steps = [sum(m["steps"] for m in c["modes"]) for c in conv]
     return {"fits": len(results), "converged": int(sum(c["converged"] for c in conv)),
             "repaired_fits": int(sum(c["repaired_walkers"] > 0 for c in conv)),
             "repaired_walkers": int(sum(c["repaired_walkers"] for c in conv)),
             "hit_cap": int(sum(cap)),
+            "steps_median": float(np.median(steps)), "steps_max": int(np.max(steps)),
+            "multimodal_fits": int(sum(len(c["modes"]) > 1 for c in conv)),
             "time_median_s": float(np.median(times)) if np.all(np.isfinite(times)) else None,
             "time_max_s": float(np.max(times)) if np.all(np.isfinite(times)) else None}
 
@@ -195,8 +198,9 @@ def ranks(n: int, *, seed: int = 0, fast: bool = True, workers: int | None = Non
     results = [r for r, _ in out]
     if stats is not None:
         cap = int(settings(fast).get("max_steps", 20000))
-        stats.update(fit_stats(results, [t for _, t in out], cap),
-                     wall_s=time.perf_counter() - wall, workers=workers or 1)
+        wall = time.perf_counter() - wall
+        stats.update(fit_stats(results, [t for _, t in out], cap), wall_s=wall,
+                     workers=workers or 1, wall_per_fit_s=wall * (workers or 1) / n)
     r = np.zeros((n, len(PARAMS)), dtype=int)
     cov = np.zeros((n, len(PARAMS), 2), dtype=bool)
     for i, (res, (truth, _, _)) in enumerate(zip(results, data, strict=True)):
@@ -224,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     r, cov, _ = ranks(args.n, seed=args.seed, fast=args.fast, workers=args.workers,
                       default_priors=args.default_priors, stats=stats)
     print(json.dumps(stats))
-    from scipy import stats
+    from scipy.stats import binom, chisquare
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -232,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     table = {}
     for j, p in enumerate(PARAMS):
         h = np.histogram(r[:, j], bins=nb, range=(0, 100))[0]
-        chi2 = stats.chisquare(h).pvalue
+        chi2 = chisquare(h).pvalue
         table[p] = {"coverage50": float(cov[:, j, 0].mean()),
                     "coverage90": float(cov[:, j, 1].mean()), "rank_chi2_p": float(chi2),
                     "histogram": h.tolist()}
@@ -250,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     for ax, (j, p) in zip(axes, enumerate(PARAMS), strict=True):
         ax.hist(r[:, j], bins=nb, range=(0, 100), color="C0", alpha=0.8)
         e = args.n / nb
-        ax.axhspan(*stats.binom(args.n, 1 / nb).ppf([0.005, 0.995]), color="0.8", zorder=0)
+        ax.axhspan(*binom(args.n, 1 / nb).ppf([0.005, 0.995]), color="0.8", zorder=0)
         ax.axhline(e, color="k", lw=0.8)
         ax.set_title(p, fontsize=9)
         ax.set_xlabel("rank of truth (of 99)")
