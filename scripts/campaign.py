@@ -12,6 +12,7 @@ Usage::
 
     python scripts/campaign.py --out campaign_out            # every scene
     python scripts/campaign.py --out campaign_out --only 0 1 # some of them
+    python scripts/campaign.py --out campaign_5 --only 5 --repeat 8  # 8 noise seeds
 
 Writes ``campaign.json`` (per fit and totals) into ``--out`` and prints a table.
 """
@@ -140,7 +141,11 @@ def run_scene(sc: Scene, seed: int) -> dict:
             inside[name] = None
             continue
         inside[name] = bool(p["q05"] <= truth[name] <= p["q95"])
+    ti = truth["impact_time"]
+    truth_mode = [m.get("probability") for m in s["modes"]
+                  if m["impact_time_low"] <= ti < m["impact_time_high"]]
     return {"scene": asdict(sc), "seed": seed, "time_s": wall, "model": s["model"],
+            "truth_mode_probability": truth_mode[0] if truth_mode else None,
             "converged": conv["converged"], "repaired_walkers": conv.get("repaired_walkers", 0),
             "steps": [m["diagnostics"]["steps"] for m in s["modes"] if m["sampled"]],
             "n_draws_below": [m["n_draws_below"] for m in conv.get("modes", [])],
@@ -163,17 +168,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="campaign_out")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--only", type=int, nargs="*", help="indices of the scenes to run")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="noise realisations per scene (seeds seed + i + 1000 r)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     which = args.only if args.only else range(len(SCENES))
     records = []
-    for i in which:
-        rec = run_scene(SCENES[i], args.seed + i)
+    for i, r in ((i, r) for i in which for r in range(args.repeat)):
+        rec = run_scene(SCENES[i], args.seed + i + 1000 * r)
         records.append(rec)
         miss = [k for k, v in rec["inside90"].items() if v is False]
+        p_true = rec["truth_mode_probability"]
         print(f"{SCENES[i].name:36s} {rec['time_s']:6.1f} s  converged {rec['converged']!s:5s}"
               f"  repaired {rec['repaired_walkers']:2d}  steps {rec['steps']}  "
+              f"true mode p {p_true if p_true is None else round(p_true, 3)}  "
               f"outside 90 %: {', '.join(miss) or '-'}", flush=True)
         (out / "campaign.json").write_text(json.dumps(
             {"records": records, "totals": totals(records)}, indent=2, default=float))
