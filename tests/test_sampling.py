@@ -172,3 +172,54 @@ def test_resume_from_checkpoint_continues_without_losing_or_duplicating(tmp_path
     with pytest.raises(InputError, match="no checkpoint"):
         fit(obs, priors, model="linear", seed=2, sampler=st, checkpoint=tmp_path / "x.h5",
             resume=True)
+
+
+def test_settings_validation_of_the_temperature_variable_and_the_pilot():
+    with pytest.raises(InputError, match="temperature_variable"):
+        SamplerSettings.from_dict({"temperature_variable": "T1"})
+    with pytest.raises(InputError, match="pilot_weight"):
+        SamplerSettings.from_dict({"pilot_weight": 0.05})  # above the verdict's 1 %
+    with pytest.raises(InputError, match="pilot_steps"):
+        SamplerSettings.from_dict({"pilot_steps": -1})
+
+
+def _minor_mode_case():
+    """The two candidate ages of :func:`bimodal_case` under a normal impact-time prior
+    (mean -47 d, sd 20 d, truncated to [-200, 0] d) that leaves the early mode ~0.4 %."""
+    from granular_dating.inference.priors import TruncatedNormal
+
+    obs, priors, truth = bimodal_case()
+    prior = TruncatedNormal(-47.0, 20.0, low=-200.0, high=0.0, unit="d", name="impact_time")
+    return obs, priors.with_prior(prior), truth, prior
+
+
+def test_a_mode_below_the_pilot_weight_is_sampled_by_the_pilot_only():
+    """The early mode's weight from its pilot is below 1 %: it stops after the pilot, says
+    so, and keeps its weight (1-D quadrature of the posterior, the independent truth); with
+    ``pilot_weight = 0`` it runs on like the other mode."""
+    obs, priors, truth, prior = _minor_mode_case()
+    st = dict(FAST, max_steps=3000, check_every=100, pilot_steps=200)
+    res = fit(obs, priors, model="linear", seed=3, sampler=st)
+    s = res.summary()
+    modes = [m for m in s["modes"] if m["sampled"]]
+    assert len(modes) == 2
+    early = max(modes, key=lambda m: m["impact_time_median"])
+    late = min(modes, key=lambda m: m["impact_time_median"])
+    grid = np.linspace(-200.0, 0.0, 40001)
+    dens = impact_time_posterior_by_quadrature(obs, truth, grid) * np.exp(prior.logpdf(grid))
+    p_early = dens[grid > early["impact_time_low"]].sum() / dens.sum()
+    assert 1e-3 < p_early < 6e-3
+    assert early["probability"] == pytest.approx(p_early, rel=0.3)
+    assert early["diagnostics"]["steps"] == 200 and not early["converged"]
+    assert "not sampled to convergence" in early["note"]
+    assert late["diagnostics"]["steps"] > 200 and late["converged"]
+    assert s["convergence"]["converged"]  # the early mode cannot decide the verdict
+    assert any("pilot only" in w for w in s["warnings"])
+    # its pilot draws are in the mixture at its weight
+    assert np.mean(res.draws("impact_time") > early["impact_time_low"]) == pytest.approx(
+        early["probability"], abs=2e-3)
+    # no pilot: the early mode is sampled past the pilot's length
+    res0 = fit(obs, priors, model="linear", seed=3, sampler=dict(st, pilot_weight=0.0))
+    early0 = max((m for m in res0.summary()["modes"] if m["sampled"]),
+                 key=lambda m: m["impact_time_median"])
+    assert early0["diagnostics"]["steps"] > 200 and "note" not in early0

@@ -221,15 +221,97 @@ def test_basalt_scene_default_priors_other_seeds(seed):
     _check_basalt(res, cloud)
 
 
-def test_a_clock_whose_zero_is_not_the_first_epoch_gives_the_same_dating(basalt_seed_3):
-    """The same scene with every epoch 50 d earlier: the same ages (to Monte Carlo error),
-    impact times shifted by 50 d, both converged."""
+def test_a_clock_whose_zero_is_not_the_first_epoch_gives_the_same_draws(basalt_seed_3):
+    """The same scene with every epoch 50 d later (whole days: the shifted epochs and prior
+    bounds are exact floating-point numbers), same seed: the impact times differ by exactly
+    the offset, every other parameter is identical bit for bit."""
     a, cloud = basalt_seed_3
-    b, _ = _basalt_fit(3, shift=-50.0)
-    _check_basalt(b, cloud, shift=-50.0)
-    pa, pb = a.summary()["parameters"], b.summary()["parameters"]
-    sd = 0.5 * (pa["age"]["q95"] - pa["age"]["q05"]) / 1.645
-    for q in ("q05", "median", "q95"):
-        assert pb["age"][q] == pytest.approx(pa["age"][q], abs=0.25 * sd)
-        assert pb["impact_time"][q] == pytest.approx(pa["impact_time"][q] - 50.0, abs=0.25 * sd)
-        assert pb["delta"][q] == pytest.approx(pa["delta"][q], rel=0.02)
+    b, _ = _basalt_fit(3, shift=50.0)
+    _check_basalt(b, cloud, shift=50.0)
+    ta, tb = a.draws("impact_time"), b.draws("impact_time")
+    assert ta.shape == tb.shape and ta.size > 1000
+    np.testing.assert_allclose(tb - ta, 50.0, rtol=1e-12, atol=0)
+    for name in ("delta", "tau_c0", "initial_temperature", "age", "A_alpha25"):
+        np.testing.assert_array_equal(a.draws(name), b.draws(name), err_msg=name)
+    sa, sb = a.summary(), b.summary()
+    assert [m["diagnostics"]["steps"] for m in sa["modes"] if m["sampled"]] == \
+        [m["diagnostics"]["steps"] for m in sb["modes"] if m["sampled"]]
+    for ma, mb in zip(sa["modes"], sb["modes"], strict=True):
+        assert mb["impact_time_best"] - ma["impact_time_best"] == pytest.approx(50.0, rel=1e-12)
+
+
+# ----------------------------------------------------- prior-dominated posteriors converge
+
+
+def _sbc_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "sbc.py"
+    spec = importlib.util.spec_from_file_location("sbc_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _sbc_default_prior_posterior(i: int):
+    """Dataset ``i`` of the default-prior SBC (``scripts/sbc.py``) and its posterior."""
+    from granular_dating.inference.sampling import build_logpost
+
+    sbc = _sbc_module()
+    truth, obs, pri = sbc.default_prior_dataset(i, 0)
+    logpost, *_ = build_logpost(obs, {"initial_temperature": pri["initial_temperature"]},
+                                model=sbc.MODEL[0], model_options=dict(sbc.MODEL[1]))
+    return sbc, truth, obs, pri, logpost
+
+
+def test_the_first_epoch_temperature_is_a_unit_jacobian_map_of_the_model():
+    """``ln T(t_1)`` in place of ``ln T0``: the column is the log of the forward model's
+    temperature at the first epoch (``LogPosterior.predict``), the maps round-trip, the
+    density is the plain one (unit Jacobian), and the table's compiled ``ln u`` is the
+    model's."""
+    from granular_dating.inference.sampling import EnsemblePosterior
+
+    _, truth, obs, _, logpost = _sbc_default_prior_posterior(1)
+    space = logpost.space
+    rng = np.random.default_rng(0)
+    centre = space.from_physical({k: np.array(truth[k]) for k in space.names})
+    theta = centre + rng.normal(0.0, [0.3, 0.5, 0.5, 0.05], size=(64, 4)) * [0, 1, 1, 1]
+    theta[:, 0] = truth["impact_time"] - rng.uniform(0, 500, 64)  # ages up to 2700 d
+    t1 = float(obs.time[0])
+    for base_space in (space.with_origin(False, t1), space.with_origin(True, t1),
+                       space.with_origin(False, None)):
+        base = logpost.with_space(base_space)
+        samp = EnsemblePosterior(base, space, True)
+        # the density of the time variable alone (its own Jacobian), in ln T0
+        lp_ref = base.log_prob(base_space.from_physical(space.to_physical(theta)))
+        ok = np.isfinite(lp_ref)
+        assert np.sum(ok) > 40
+        x = samp.from_plain(theta)
+        np.testing.assert_allclose(samp.log_prob(x), lp_ref, rtol=0, atol=1e-8)
+        par = space.to_physical(theta[ok])
+        _, temp = logpost.predict(par, np.array([t1]))
+        j = space.index("initial_temperature")
+        np.testing.assert_allclose(x[ok, j], np.log(temp[:, 0]), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(samp.to_plain(x[ok]), theta[ok], rtol=1e-12, atol=1e-9)
+        # the compiled table path against the forward model itself
+        fast = samp._log_u_first(x[ok])
+        slow = samp._log_u_model(par["impact_time"], par["tau_c0"], par["delta"], t1)
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-9)
+
+
+def test_a_prior_dominated_fit_converges_within_the_cap():
+    """Default-prior SBC dataset 1: 8 epochs over 3 d, 2240 d after the impact, long before
+    the slow time (tau_0 = 2.6e5 d), delta = 6e-4: the data fix T(t_1) and little else.  In
+    ln T0 the sampler did not mix (R-hat 1.09 after 6000 steps, the 20 000-step cap
+    reached); the verdict is the full rule (R-hat < 1.01, ESS >= 1000)."""
+    from granular_dating.inference.sampling import run_fit
+
+    sbc, truth, obs, pri, _ = _sbc_default_prior_posterior(1)
+    run, *_ = run_fit(obs, {"initial_temperature": pri["initial_temperature"]},
+                      model=sbc.MODEL[0], model_options=dict(sbc.MODEL[1]), seed=1,
+                      settings={"progress": False, "max_steps": 8000})
+    assert run.converged, [d.reasons for d in run.diagnostics]
+    d = run.diagnostics[int(np.argmax(run.weights))]
+    assert np.all(d.rhat < 1.01) and np.all(np.minimum(d.ess_bulk, d.ess_tau) >= 1000)
+    assert d.steps <= 8000 and np.max(d.tau) < 100
