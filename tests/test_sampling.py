@@ -193,13 +193,22 @@ def _minor_mode_case():
     return obs, priors.with_prior(prior), truth, prior
 
 
-def test_a_mode_below_the_pilot_weight_is_sampled_by_the_pilot_only():
+PILOT = dict(FAST, max_steps=3000, check_every=100, pilot_steps=200)
+
+
+@pytest.fixture(scope="module")
+def minor_mode_fit():
+    obs, priors, truth, prior = _minor_mode_case()
+    return fit(obs, priors, model="linear", seed=3, sampler=PILOT)
+
+
+def test_a_mode_below_the_pilot_weight_is_sampled_by_the_pilot_only(minor_mode_fit):
     """The early mode's weight from its pilot is below 1 %: it stops after the pilot, says
     so, and keeps its weight (1-D quadrature of the posterior, the independent truth); with
     ``pilot_weight = 0`` it runs on like the other mode."""
     obs, priors, truth, prior = _minor_mode_case()
-    st = dict(FAST, max_steps=3000, check_every=100, pilot_steps=200)
-    res = fit(obs, priors, model="linear", seed=3, sampler=st)
+    st = PILOT
+    res = minor_mode_fit
     s = res.summary()
     modes = [m for m in s["modes"] if m["sampled"]]
     assert len(modes) == 2
@@ -223,3 +232,18 @@ def test_a_mode_below_the_pilot_weight_is_sampled_by_the_pilot_only():
     early0 = max((m for m in res0.summary()["modes"] if m["sampled"]),
                  key=lambda m: m["impact_time_median"])
     assert early0["diagnostics"]["steps"] > 200 and "note" not in early0
+
+
+def test_the_pilot_decides_the_same_when_resumed(minor_mode_fit, tmp_path):
+    """Stopped by the step cap after the pilot, resumed with the full cap: the same modes
+    stopped, the same chains and draws as the uninterrupted fit."""
+    obs, priors, _, _ = _minor_mode_case()
+    ck = tmp_path / "ck.h5"
+    fit(obs, priors, model="linear", seed=3, sampler=dict(PILOT, max_steps=300),
+        checkpoint=ck)
+    res = fit(obs, priors, model="linear", seed=3, sampler=PILOT, checkpoint=ck, resume=True)
+    ref = minor_mode_fit
+    np.testing.assert_array_equal(res.draws("impact_time"), ref.draws("impact_time"))
+    steps = [[m.get("diagnostics", {}).get("steps") for m in r.summary()["modes"]]
+             for r in (res, ref)]
+    assert steps[0] == steps[1]
