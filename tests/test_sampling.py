@@ -177,6 +177,10 @@ def test_resume_from_checkpoint_continues_without_losing_or_duplicating(tmp_path
 def test_settings_validation_of_the_temperature_variable_and_the_pilot():
     with pytest.raises(InputError, match="temperature_variable"):
         SamplerSettings.from_dict({"temperature_variable": "T1"})
+    from granular_dating.inference.convergence import VERDICT_WEIGHT
+    from granular_dating.inference.settings import MAX_PILOT_WEIGHT
+
+    assert MAX_PILOT_WEIGHT == VERDICT_WEIGHT
     with pytest.raises(InputError, match="pilot_weight"):
         SamplerSettings.from_dict({"pilot_weight": 0.05})  # above the verdict's 1 %
     with pytest.raises(InputError, match="pilot_steps"):

@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 
 from ..validation import InputError, check_scalar
-from .convergence import VERDICT_WEIGHT
 
 #: Most walkers per ensemble (docs/limits.md).
 MAX_WALKERS: int = 10**4
@@ -38,6 +37,11 @@ TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
     "origin": (True, False), "impact": (False, False),
 }
 
+
+#: Largest ``pilot_weight``: the verdict's weight
+#: (:data:`granular_dating.inference.convergence.VERDICT_WEIGHT`, equal by test), so that a
+#: mode the pilot stops cannot decide the verdict.
+MAX_PILOT_WEIGHT: float = 0.01
 
 #: Temperature variables of the ensembles (``[sampler] temperature_variable``).
 TEMPERATURE_VARIABLES: tuple[str, ...] = ("first_epoch", "initial")
@@ -110,7 +114,7 @@ class SamplerSettings:
     min_mode_weight: float = 1e-4
     evidence_draws: int = 4000
     pilot_steps: int = 1000
-    pilot_weight: float = 0.01
+    pilot_weight: float = MAX_PILOT_WEIGHT
     max_draws: int = 20000
     variables: str = "auto"
     temperature_variable: str = "first_epoch"
@@ -159,7 +163,8 @@ class SamplerSettings:
         check_scalar(f"{where}: ess_min", self.ess_min, low=0.0)
         check_scalar(f"{where}: valley_depth", self.valley_depth, low=0.0, low_inclusive=False)
         check_scalar(f"{where}: min_mode_weight", self.min_mode_weight, low=0.0, high=1.0)
-        check_scalar(f"{where}: pilot_weight", self.pilot_weight, low=0.0, high=VERDICT_WEIGHT)
+        check_scalar(f"{where}: pilot_weight", self.pilot_weight, low=0.0,
+                     high=MAX_PILOT_WEIGHT)
         if self.variables not in TIME_VARIABLES:
             raise InputError(f"{where}: variables must be one of {', '.join(TIME_VARIABLES)}, "
                              f"got {self.variables!r}")
@@ -184,5 +189,5 @@ class SamplerSettings:
         return d
 
 
-__all__ = ["SamplerSettings", "TIME_VARIABLES", "TEMPERATURE_VARIABLES", "MAX_WALKERS",
-           "MAX_STEPS", "MAX_CHAIN", "MAX_DRAWS", "MAX_STARTS"]
+__all__ = ["SamplerSettings", "TIME_VARIABLES", "TEMPERATURE_VARIABLES", "MAX_PILOT_WEIGHT",
+           "MAX_WALKERS", "MAX_STEPS", "MAX_CHAIN", "MAX_DRAWS", "MAX_STARTS"]
