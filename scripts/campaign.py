@@ -142,8 +142,12 @@ def run_scene(sc: Scene, seed: int) -> dict:
             continue
         inside[name] = bool(p["q05"] <= truth[name] <= p["q95"])
     ti = truth["impact_time"]
+    def bound(v: float | None, default: float) -> float:
+        return default if v is None else float(v)  # an open end is null in summary.json
+
     truth_mode = [m.get("probability") for m in s["modes"]
-                  if m["impact_time_low"] <= ti < m["impact_time_high"]]
+                  if bound(m["impact_time_low"], -np.inf) <= ti
+                  < bound(m["impact_time_high"], np.inf)]
     return {"scene": asdict(sc), "seed": seed, "time_s": wall, "model": s["model"],
             "truth_mode_probability": truth_mode[0] if truth_mode else None,
             "converged": conv["converged"], "repaired_walkers": conv.get("repaired_walkers", 0),
