@@ -469,6 +469,10 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
 #: slow time ``tau_0`` after the impact, else the impact time.
 LATE_FRACTION: float = 0.1
 
+#: ``variables = "auto"``: the power-law origin whatever the width when the first epoch is at
+#: least this many ``tau_0`` after the impact (deep in the power-law cooling).
+DEEP_FRACTION: float = 3.0
+
 #: ``variables = "auto"``: the log age of the time variable when its Laplace standard
 #: deviation exceeds this fraction of its age at the first epoch.
 LOG_WIDTH: float = 0.1
@@ -482,14 +486,17 @@ def sampling_space(logpost: LogPosterior, variables: str, mode: Mode | None = No
     ``"auto"`` (needs ``mode``, plain variables) chooses from the mode's optimum and Laplace
     covariance:
 
-    * the power-law origin ``s = t_i - tau_0`` where the last epoch is at least
-      :data:`LATE_FRACTION` ``tau_0`` after the impact and the Laplace standard deviation
-      of ``s`` is at most :data:`LOG_WIDTH` ``(t_1 - s)`` (data that see the power-law
-      cooling fix ``s``, and leave a degeneracy linear in the logarithms);
+    * the power-law origin ``s = t_i - tau_0`` where the first epoch is at least
+      :data:`DEEP_FRACTION` ``tau_0`` after the impact, or where the last epoch is at least
+      :data:`LATE_FRACTION` ``tau_0`` after it and the Laplace standard deviation of ``s``
+      is at most :data:`LOG_WIDTH` ``(t_1 - s)`` (data that see the power-law cooling fix
+      ``s``, and leave a degeneracy linear in the logarithms);
     * otherwise the impact time ``t_i`` (long before ``tau_0`` the age is a vanishing part
-      of ``t_1 - s``), as its log age ``ln(t_1 - t_i)`` where its Laplace standard
-      deviation exceeds :data:`LOG_WIDTH` ``(t_1 - t_i)`` (a posterior spread over decades
-      of age, which the optimum alone does not place in one regime), else as ``t_i``.
+      of ``t_1 - s``; and for a broad posterior near ``tau_0`` being late at the optimum
+      says little about its bulk);
+    * of that variable ``x``, its log age ``ln(t_1 - x)`` where its Laplace standard
+      deviation exceeds :data:`LOG_WIDTH` ``(t_1 - x)`` (a posterior spread over decades of
+      age), else ``x`` itself.
     """
     choice = TIME_VARIABLES[variables]
     t1 = float(logpost.data.time[0])
@@ -508,9 +515,11 @@ def sampling_space(logpost: LogPosterior, variables: str, mode: Mode | None = No
         g_s = g_ti.copy()  # s = t_i - tau_0(ln tau_c0 - ln delta)
         g_s[space.index("tau_c0")] = -tau0
         g_s[space.index("delta")] = tau0
-        if late and not sd(g_s) > LOG_WIDTH * (t1 - (ti - tau0)):
-            choice = (True, False)
-        else:  # a broad posterior: whether it is late at the optimum does not say much
+        deep = (t1 - ti) >= DEEP_FRACTION * tau0
+        broad_s = sd(g_s) > LOG_WIDTH * (t1 - (ti - tau0))
+        if deep or (late and not broad_s):
+            choice = (True, bool(broad_s))
+        else:  # a broad posterior near tau_0: being late at the optimum says little
             choice = (False, bool(sd(g_ti) > LOG_WIDTH * (t1 - ti)))
     origin, log_age = choice
     return logpost.space.with_origin(origin, t1 if log_age else None)
