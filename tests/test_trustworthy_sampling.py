@@ -8,6 +8,7 @@ forward model.
 
 from __future__ import annotations
 
+import sys
 import warnings
 
 import astropy.units as u
@@ -315,3 +316,48 @@ def test_a_prior_dominated_fit_converges_within_the_cap():
     d = run.diagnostics[int(np.argmax(run.weights))]
     assert np.all(d.rhat < 1.01) and np.all(np.minimum(d.ess_bulk, d.ess_tau) >= 1000)
     assert d.steps <= 8000 and np.max(d.tau) < 100
+
+
+def _campaign_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "campaign.py"
+    spec = importlib.util.spec_from_file_location("campaign_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # its dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_time_variable_follows_the_regime_of_the_mode():
+    """Broad posteriors: deep in the power law (campaign "basalt, 10 d", old-age mode, 24
+    tau_0 after the impact) the log age of the power-law origin; near tau_0 (default-prior SBC
+    dataset 5, 0.9 tau_0, whose bulk lies long before tau_0) the log age of the impact time.
+    Each was measured to hit the step cap in the other variable (docs/dating.md)."""
+    from granular_dating.inference.sampling import (
+        SamplerSettings,
+        build_logpost,
+        clock_frame,
+        find_modes,
+        sampling_space,
+    )
+    from granular_dating.physics.timescales import tau_0
+
+    camp = _campaign_module()
+    task, _ = camp.make_task(camp.SCENES[5], 6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lp_c, *_ = build_logpost(task["observations"], task["priors"], model="auto")
+    _, _, _, _, lp_s = _sbc_default_prior_posterior(5)
+    st = SamplerSettings(progress=False)
+    for lp0, seed, origin in ((lp_c, 6, True), (lp_s, 5, False)):
+        logpost, _ = clock_frame(lp0)
+        modes = find_modes(logpost, st, np.random.default_rng(
+            np.random.SeedSequence(seed).spawn(5)[0]))
+        m = min(modes, key=lambda m: m.theta[0])  # the oldest mode
+        par = logpost.space.to_physical(m.theta)
+        ratio = -float(par["impact_time"]) / tau_0(float(par["tau_c0"]), float(par["delta"]))
+        assert (ratio > 3) == origin, ratio
+        space = sampling_space(logpost, "auto", m)
+        assert space.origin == origin and space.age_from == 0.0
