@@ -27,8 +27,8 @@ _LAZY = {
     "available_models": ("granular_dating.kinetics", "available_models"),
     "Cloud": ("granular_dating.cloud.scene", "Cloud"),
     "Material": ("granular_dating.cloud.materials", "Material"),
-    "fit": ("granular_dating.inference.sampling", "fit"),
-    "fit_many": ("granular_dating.inference.sampling", "fit_many"),
+    "fit": ("granular_dating.fitting", "fit"),
+    "fit_many": ("granular_dating.fitting", "fit_many"),
     "Result": ("granular_dating.outputs.results", "Result"),
 }
 

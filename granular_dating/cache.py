@@ -104,9 +104,10 @@ def file_mode() -> int:
     return 0o666 & ~mask
 
 
-def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> None:
-    """Write a file atomically: ``write(fh)`` into a temporary file next to ``path``, fsync,
-    permissions from the umask (:func:`file_mode`), ``os.replace``.
+def atomic_write_path(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:
+    """Write a file atomically through its name: ``write(tmp)`` writes the temporary file
+    ``tmp`` next to ``path`` (for writers that want a path, such as HDF5), then fsync,
+    permissions from the umask (:func:`file_mode`), ``os.replace`` and fsync of the directory.
 
     Raises
     ------
@@ -116,11 +117,14 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.chmod(tmp, file_mode())  # mkstemp creates 0600
         os.replace(tmp, path)
     except BaseException:
@@ -133,6 +137,23 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None
             os.fsync(dfd)
         finally:
             os.close(dfd)
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> None:
+    """Write a file atomically: ``write(fh)`` into a temporary binary file next to ``path``,
+    then as :func:`atomic_write_path` (fsync, permissions from the umask, ``os.replace``).
+
+    Raises
+    ------
+    OSError
+        The directory cannot be created or written (nothing is left behind).
+    """
+
+    def through_handle(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            write(fh)
+
+    atomic_write_path(path, through_handle)
 
 
 def save_arrays(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarray],

@@ -1,5 +1,6 @@
-"""Deprecated alias of :mod:`granular_dating.inference.sampling` (warns once on import)."""
+"""Deprecated alias of :mod:`granular_dating.fitting` and :mod:`granular_dating.inference.sampling`
+(warns once on import)."""
 
-from granular_dating._deprecated import moved
+from granular_dating._deprecated import split
 
-moved(__name__, "granular_dating.inference.sampling")
+split(__name__, ("granular_dating.fitting", "granular_dating.inference.sampling"))

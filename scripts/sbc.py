@@ -14,7 +14,7 @@ Two setups:
   with the data), each dataset on a clock shifted by a random offset, alternately table
   observations (``a2``, ``T`` with errors) and raw velocity samples of individual grains
   (:func:`granular_dating.observations.from_samples`).  The fits run through
-  :func:`granular_dating.inference.sampling.fit_many` on a process pool; the numbers of fits that
+  :func:`granular_dating.fitting.fit_many` on a process pool; the numbers of fits that
   converged, that re-seeded stuck walkers and that hit the step cap are recorded.
 
 Usage::
@@ -136,7 +136,7 @@ def _timed_fit(task: dict) -> tuple[object, float]:
     """One fit and its wall time (s); top level, so that process pools can pickle it."""
     import time
 
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     task = dict(task)
     t0 = time.perf_counter()
@@ -187,7 +187,7 @@ def ranks(n: int, *, seed: int = 0, fast: bool = True, workers: int | None = Non
         out = [_timed_fit(t) for t in tasks]
     else:
         with executor:
-            from granular_dating.inference.sampling import fit_many
+            from granular_dating.fitting import fit_many
 
             # fit_many keeps the order (the per-fit times are then not measured)
             results = fit_many(tasks, executor=executor)

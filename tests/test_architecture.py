@@ -163,6 +163,34 @@ def test_no_import_cycle():
     assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
 
 
+def package_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The module graph seen from the top: each subpackage of ``granular_dating`` (``physics``,
+    ``inference``, ...) is one node, each module directly in it one node of its own."""
+
+    def top(module: str) -> str:
+        parts = module.split(".")
+        return ".".join(parts[:2])
+
+    out: dict[str, set[str]] = {}
+    for module, targets in graph.items():
+        node = top(module)
+        out.setdefault(node, set()).update(top(t) for t in targets if top(t) != node)
+    for targets in list(out.values()):
+        for t in targets:
+            out.setdefault(t, set())
+    return out
+
+
+def test_subpackages_do_not_depend_on_each_other_both_ways():
+    """No two subpackages (or top-level modules) import each other, even through others:
+    the packages follow the layers as the modules do."""
+    assert find_cycles(package_graph({"g.a.x": {"g.b.y"}, "g.b.y": {"g.b.z"},
+                                      "g.b.z": {"g.a.w"}, "g.a.w": set()})) == [["g.a", "g.b"]]
+    cycles = find_cycles(package_graph(import_graph()))
+    assert not cycles, "packages that depend on each other: " + "; ".join(
+        " <-> ".join(c) for c in cycles)
+
+
 def test_imports_inside_functions_name_their_cost():
     """An import inside a function carries ``# deferred: <cost>`` on its line."""
     known = package_modules()
@@ -201,13 +229,13 @@ LAYERS: dict[str, int] = {
     # 4 inference
     "parameters": 4, "priors": 4, "likelihood": 4, "fastlike": 4, "settings": 4, "modes": 4,
     "convergence": 4, "moves": 4, "ensemble": 4, "checkpoint": 4, "fitrun": 4, "derived": 4,
-    "fitcheck": 4,
+    "fitcheck": 4, "sampling": 4, "batch": 4,
     # 5 scene files (observations, priors and sampler settings from one TOML file)
     "scenefile": 5,
     # 6 outputs
     "results": 6, "plots": 6,
-    # 7 the fit (sampler, Result, many fits)
-    "sampling": 7, "batch": 7,
+    # 7 the fit (a scene or observations in, a Result out; many fits)
+    "fitting": 7,
     # 8 applications
     "demo": 8, "bench": 8,
     # 9 command line
@@ -251,7 +279,8 @@ def test_imports_go_down_the_layers():
     assert upward_edges({"granular_dating.validation": {"granular_dating.cloud.scene"},
                          "granular_dating.cloud.scene": {"granular_dating.validation"}}) == [
         "granular_dating.validation (layer 0) -> granular_dating.cloud.scene (layer 3)"]
-    assert layer_of("granular_dating.inference.sampling") == 7
+    assert layer_of("granular_dating.inference.sampling") == 4
+    assert layer_of("granular_dating.fitting") == 7
     assert layer_of("granular_dating.kinetics.table") == 2
     assert layer_of("granular_dating.commands.demo") == 9
 

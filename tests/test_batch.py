@@ -50,7 +50,7 @@ def _check(results, reference):
 
 
 def test_fit_many_on_a_process_pool(tmp_path, reference):
-    assert granular_dating.fit_many is granular_dating.inference.sampling.fit_many
+    assert granular_dating.fit_many is granular_dating.fitting.fit_many
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver")) as pool:
         results = granular_dating.fit_many(_tasks(tmp_path), executor=pool,
                                            return_exceptions=True)

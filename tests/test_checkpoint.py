@@ -33,7 +33,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 @pytest.fixture(scope="module")
 def ref(tmp_path_factory):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     d = tmp_path_factory.mktemp("ck_ref")
     scene = make_scene(d / "scene")
@@ -70,14 +70,14 @@ def step_clock(monkeypatch):
 # --------------------------------------------------------------------------- blocks
 def test_a_checkpoint_changes_no_number(ref, tmp_path):
     # the same fit with emcee's in-memory backend (no checkpoint) is the truth
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     r = fit(ref["scene"], seed=SEED, progress=False)
     assert summary_bytes(r, tmp_path / "out") == ref["summary"]
 
 
 def test_steps_are_written_in_blocks(ref, tmp_path, monkeypatch, step_clock):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     blocks = []
     monkeypatch.setattr(C, "_stage", lambda name: blocks.append(step_clock[0])
@@ -90,7 +90,7 @@ def test_steps_are_written_in_blocks(ref, tmp_path, monkeypatch, step_clock):
 
 
 def test_with_the_real_clock_at_most_one_block_a_second(ref, tmp_path, monkeypatch):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     blocks = []
     monkeypatch.setattr(C, "_stage", lambda name: blocks.append(time.monotonic())
@@ -108,7 +108,7 @@ def test_with_the_real_clock_at_most_one_block_a_second(ref, tmp_path, monkeypat
 def test_an_exception_inside_a_block_write_resumes_to_the_reference(ref, tmp_path,
                                                                     monkeypatch, step_clock,
                                                                     stage):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     fired = []
 
@@ -263,7 +263,7 @@ def test_required_bytes_bounds_the_real_checkpoint(ref):
 
 
 def test_a_fit_is_refused_up_front_when_the_disk_is_too_small(ref, tmp_path, monkeypatch):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     monkeypatch.setattr(diskio, "_free_bytes", lambda d: (d, 1000))
     ck = tmp_path / "out" / "ck.h5"
@@ -276,7 +276,7 @@ def test_a_fit_is_refused_up_front_when_the_disk_is_too_small(ref, tmp_path, mon
 
 
 def test_the_disk_filling_up_mid_fit_stops_before_the_next_chunk(ref, tmp_path, monkeypatch):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     calls = []
 

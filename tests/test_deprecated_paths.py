@@ -30,7 +30,6 @@ MOVED: dict[str, str] = {
     'granular_dating.priors': 'granular_dating.inference.priors',
     'granular_dating.restitution': 'granular_dating.physics.restitution',
     'granular_dating.results': 'granular_dating.outputs.results',
-    'granular_dating.sampling': 'granular_dating.inference.sampling',
     'granular_dating.scene': 'granular_dating.cloud.scene',
 }
 
@@ -59,3 +58,31 @@ def test_public_names_come_through_the_old_path():
             mod = importlib.import_module(old)
             names = getattr(importlib.import_module(new), "__all__", [])
             assert all(hasattr(mod, n) for n in names), old
+
+
+def test_split_module_warns_once_and_serves_both_parts():
+    """``granular_dating.sampling`` was split into the fit and the sampler."""
+    code = (
+        "import importlib, warnings\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    a = importlib.import_module('granular_dating.sampling')\n"
+        "    importlib.import_module('granular_dating.sampling')\n"
+        "import granular_dating.fitting as f, granular_dating.inference.sampling as s\n"
+        "assert a.fit is f.fit and a.fit_many is f.fit_many\n"
+        "assert a.run_fit is s.run_fit and a.SamplerSettings is s.SamplerSettings\n"
+        "assert set(f.__all__) | set(s.__all__) == set(a.__all__)\n"
+        "try:\n"
+        "    a.no_such_name\n"
+        "except AttributeError as e:\n"
+        "    assert 'no_such_name' in str(e)\n"
+        "else:\n"
+        "    raise AssertionError('unknown name served')\n"
+        "dep = [x for x in w if issubclass(x.category, DeprecationWarning)\n"
+        "       and 'granular_dating.fitting' in str(x.message)]\n"
+        "assert len(dep) == 1, [str(x.message) for x in w]\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+

@@ -23,7 +23,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
 def _fit(scene, **kwargs):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     return fit(scene, progress=False, **kwargs)
 
@@ -59,7 +59,7 @@ def test_seed_from_the_scene_file_is_used(scene, first, tmp_path):
 
 
 def test_seed_none_is_recorded_and_reproducible(tmp_path):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     sc = make_scene(tmp_path / "s", seed=0)
     text = sc.read_text().replace("seed = 0\n", "")
@@ -124,7 +124,7 @@ def test_same_summary_in_another_process(scene, first, tmp_path):
     out = tmp_path / "out"
     env_code = (
         "import sys\n"
-        "from granular_dating.inference.sampling import fit\n"
+        "from granular_dating.fitting import fit\n"
         f"r = fit({str(scene)!r}, seed={SEED}, progress=False)\n"
         f"r.save({str(out)!r}, figures=False)\n"
     )

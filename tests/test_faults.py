@@ -47,7 +47,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "granular_dating"
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The uninterrupted fit: checkpoint chain, summary.json bytes and the Result."""
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     d = tmp_path_factory.mktemp("reference")
     scene = make_scene(d / "scene")
@@ -65,7 +65,7 @@ def _assert_same_chain(got: dict, want: dict) -> None:
 
 
 def _resume(scene: Path, ck: Path):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     return fit(scene, checkpoint=ck, seed=SEED, resume=True, progress=False)
 
@@ -268,7 +268,7 @@ def test_resume_without_checkpoint_is_a_clear_error(reference, tmp_path, capsys)
 
 
 def test_resume_refuses_a_checkpoint_of_another_fit(reference, tmp_path):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     ck = tmp_path / "checkpoint.h5"
     shutil.copy(Path(reference["scene"]).parent.parent / "checkpoint.h5", ck)

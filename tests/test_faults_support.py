@@ -61,7 +61,7 @@ def stage(name):
 C.BlockBackend.save_step = save_step
 C._stage = stage
 if mode == "fit":
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
     fit(sys.argv[5], checkpoint=sys.argv[6], seed=int(sys.argv[7]), progress=False)
 else:
     from granular_dating.cli import main

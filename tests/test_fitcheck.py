@@ -14,9 +14,10 @@ from scipy import stats
 from granular_dating import kinetics, scenefile
 from granular_dating.cloud.scene import Cloud, ValidityWarning
 from granular_dating.commands.fit import summary_lines
+from granular_dating.fitting import fit
 from granular_dating.inference import fitcheck
 from granular_dating.inference.priors import LogUniform, from_spec
-from granular_dating.inference.sampling import build_logpost, fit, run_fit
+from granular_dating.inference.sampling import build_logpost, run_fit
 from granular_dating.kinetics import evolve
 from granular_dating.observations import Observations, read_csv
 from granular_dating.outputs.results import build_result

@@ -160,7 +160,7 @@ QUICK_FIT = dict(FAST, nwalkers=12, max_steps=60, check_every=30, n_prior_draws=
     pytest.param('expansion_time = "1e4 d"', False, marks=pytest.mark.slow),
 ])
 def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     res = fit(_scene(tmp_path, expansion), seed=2, sampler=QUICK_FIT)
     summary = res.summary()
@@ -179,7 +179,7 @@ def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen
 
 
 def test_fit_of_an_expanding_scene_refuses_a_fixed_volume_model(tmp_path):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     with pytest.raises(InputError, match="cannot fit an expanding cloud"):
         fit(_scene(tmp_path, 'expansion_time = "2 h"', model="linear"), seed=2,
@@ -337,7 +337,7 @@ def test_likelihood_forward_model_with_expansion_is_evolve():
 def test_fit_recovers_an_expanding_cloud():
     """Injected expanding cloud (docs/dating.md, Expanding clouds): the truth inside the 90 %
     intervals of impact time, delta and tau_c0, and no frozen warning."""
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     scene, truth = _expanding_case()
     res = fit(scene, seed=3, sampler=dict(FAST, max_steps=400, check_every=100,

@@ -145,7 +145,7 @@ def test_sampler_settings_upper_limits(key, value):
 
 
 def test_stored_draws_are_capped(tmp_path):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     scene = make_scene(tmp_path / "s", settings=dict(TINY, max_draws=50))
     r = fit(scene, seed=SEED, progress=False)
@@ -154,7 +154,7 @@ def test_stored_draws_are_capped(tmp_path):
 
 
 def _peak_bytes(scene, ck, steps: int) -> int:
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     tracemalloc.start()
     try:
@@ -171,7 +171,7 @@ def test_peak_memory_does_not_grow_with_the_chain(tmp_path):
     # copies of the chain read back for the diagnostics, so 16x the steps may add at most a
     # few chain sizes (steps * walkers * (d + 1) * 8 bytes) to the peak (measured: 40 -> 640
     # steps of 32 walkers adds 0.85 MiB for a 0.6 MiB chain; docs/limits.md)
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     scene = make_scene(tmp_path / "s")
     fit(scene, seed=SEED, progress=False, sampler=dict(TINY, max_steps=20))  # warm caches

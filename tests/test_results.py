@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from granular_dating.cloud.scene import grain_diameter_from_tau
-from granular_dating.inference.sampling import fit
+from granular_dating.fitting import fit
 from granular_dating.outputs.results import Result
 from granular_dating.validation import InputError
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from granular_dating.inference.sampling import SamplerSettings, diagnose, fit
+from granular_dating.fitting import fit
+from granular_dating.inference.sampling import SamplerSettings, diagnose
 from granular_dating.validation import InputError
 
 from ._dating_cases import (

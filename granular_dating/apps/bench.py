@@ -42,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from ..inference.sampling import build_logpost, fit
+from ..fitting import fit
+from ..inference.sampling import build_logpost
 from ..kinetics import evolve, sonine2, table
 from ..observations import write_csv
 from ..outputs import plots

@@ -35,7 +35,7 @@ import astropy.units as u
 import numpy as np
 
 from ..cloud.scene import preset_cloud
-from ..inference.sampling import fit
+from ..fitting import fit
 from ..kinetics import MODELS, evolve
 from ..observations import Observations, sonine_covariance, write_csv
 from ..outputs import plots

@@ -257,7 +257,7 @@ def batch_dirs(scenes: list[str], out: Path) -> list[Path]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..inference.sampling import run_task  # deferred: the sampler (scipy, emcee), seconds
+    from ..fitting import run_task  # deferred: the sampler (scipy, emcee), seconds
 
     if args.resume and args.force:
         raise InputError("--resume and --force exclude each other")
@@ -299,8 +299,8 @@ def _run_tasks(tasks: list[dict[str, Any]], names: list[str], shown: list[Path],
                failed: dict[str, str], args: argparse.Namespace, out: Path) -> int:
     """Fit the prepared scenes on local processes or a dask cluster, printing each result as
     it ends (failures into ``failed``); the number of scenes fitted."""
+    from ..fitting import iter_fits  # deferred: the sampler (scipy, emcee), seconds
     from ..inference.batch import default_workers  # deferred: multiprocessing, for batches only
-    from ..inference.sampling import iter_fits  # deferred: the sampler (scipy, emcee), seconds
 
     executor, client, workers = None, None, None
     if args.scheduler is not None:

@@ -1,7 +1,7 @@
 """Many tasks at once on any ``concurrent.futures.Executor``: the machinery of ``fit_many``.
 
-:func:`granular_dating.inference.sampling.fit_many` (``granular_dating.fit_many``) and
-:func:`granular_dating.inference.sampling.iter_fits` run a list of fits - calibration runs, many
+:func:`granular_dating.fitting.fit_many` (``granular_dating.fit_many``) and
+:func:`granular_dating.fitting.iter_fits` run a list of fits - calibration runs, many
 clouds, many scenes - through :func:`as_completed_results`: on local processes
 (:func:`process_pool`), on a ``dask.distributed`` cluster
 (``Client(address).get_executor(pure=False)``) or on MPI ranks

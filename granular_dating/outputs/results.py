@@ -30,7 +30,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -39,7 +38,7 @@ import astropy.units as u
 import numpy as np
 
 from .. import __version__
-from ..cache import file_mode
+from ..cache import atomic_write_path
 from ..cloud.scene import grain_diameter_from_tau
 from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from ..inference import derived, fitcheck
@@ -224,25 +223,16 @@ class Result:
 
 
 def _atomic_write(path: Path, writer: Any) -> None:
-    """``writer(tmp)`` to a temporary file next to ``path``, then ``os.replace`` it there.
+    """``writer(tmp)`` to a temporary file next to ``path``, then into place
+    (:func:`granular_dating.cache.atomic_write_path`: fsync, umask, ``os.replace``).
 
     An ``OSError`` becomes one line naming ``path`` (h5py's messages are long and name the
     temporary file); the temporary file is removed on any failure.
     """
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        atomic_write_path(path, writer)
     except OSError as err:
         raise clear_os_error(err, path, "writing") from None
-    os.close(fd)
-    try:
-        writer(tmp)
-        os.chmod(tmp, file_mode())  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except OSError as err:
-        raise clear_os_error(err, path, "writing") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 # --------------------------------------------------------------------------------------
