@@ -160,8 +160,22 @@ def _check_bounds(prior: Prior, low: float, high: float) -> None:
                          f"high={high:g}")
 
 
+class _Interval:
+    """The support and parameters of a prior on ``[low, high]`` (``Uniform``, ``LogUniform``)."""
+
+    low: float
+    high: float
+
+    @property
+    def support(self) -> tuple[float, float]:
+        return (self.low, self.high)
+
+    def _params(self) -> dict[str, float]:
+        return {"low": self.low, "high": self.high}
+
+
 @dataclass(frozen=True)
-class Uniform(Prior):
+class Uniform(_Interval, Prior):
     """Uniform on ``[low, high]`` (finite, ``low < high``)."""
 
     low: float
@@ -186,16 +200,9 @@ class Uniform(Prior):
         q = self._check_q(q)
         return np.clip(self.low + q * (self.high - self.low), self.low, self.high)
 
-    @property
-    def support(self) -> tuple[float, float]:
-        return (self.low, self.high)
-
-    def _params(self) -> dict[str, float]:
-        return {"low": self.low, "high": self.high}
-
 
 @dataclass(frozen=True)
-class LogUniform(Prior):
+class LogUniform(_Interval, Prior):
     """Log-uniform (density ``1/(x log(high/low))``) on ``[low, high]``, ``0 < low < high``."""
 
     low: float
@@ -222,13 +229,6 @@ class LogUniform(Prior):
         q = self._check_q(q)
         lo, hi = math.log(self.low), math.log(self.high)
         return np.clip(np.exp(lo + q * (hi - lo)), self.low, self.high)
-
-    @property
-    def support(self) -> tuple[float, float]:
-        return (self.low, self.high)
-
-    def _params(self) -> dict[str, float]:
-        return {"low": self.low, "high": self.high}
 
 
 @dataclass(frozen=True)
