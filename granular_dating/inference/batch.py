@@ -25,10 +25,32 @@ def process_pool(max_workers: int | None = None) -> Executor:
     """The default executor: local processes started by a fork server where there is one
     (Python 3.14's default on Linux; forking a process with threads - a tqdm monitor, a dask
     client - can deadlock), else the platform's default.  As with any process pool, a script
-    that uses it must guard its top level with ``if __name__ == "__main__":``."""
+    that uses it must guard its top level with ``if __name__ == "__main__":``.
+
+    The workers log as this process does: where its root logger has a handler (the CLI's
+    ``-v``, or a user's ``logging.basicConfig``), each worker gets one at the same level and
+    format (a started process does not inherit the configuration)."""
     methods = multiprocessing.get_all_start_methods()
     context = multiprocessing.get_context("forkserver" if "forkserver" in methods else None)
-    return ProcessPoolExecutor(max_workers=max_workers, mp_context=context)
+    return ProcessPoolExecutor(max_workers=max_workers, mp_context=context,
+                               initializer=configure_worker_logging,
+                               initargs=log_configuration())
+
+
+def log_configuration() -> tuple[int, str | None]:
+    """``(level, format)`` of this process's root logger; ``format`` is None when the root
+    logger has no handler (then workers are left alone)."""
+    root = logging.getLogger()
+    formats = [h.formatter._fmt for h in root.handlers if h.formatter is not None]
+    if not root.handlers:
+        return root.level, None
+    return root.level, (formats[0] if formats else logging.BASIC_FORMAT)
+
+
+def configure_worker_logging(level: int, fmt: str | None) -> None:
+    """Give a worker process's root logger the handler of :func:`log_configuration`."""
+    if fmt is not None and not logging.getLogger().handlers:
+        logging.basicConfig(level=level, format=fmt)
 
 
 def stop_workers(pool: Any) -> None:
