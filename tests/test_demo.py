@@ -12,6 +12,7 @@ import pytest
 from granular_dating import evolve
 from granular_dating.apps import demo
 from granular_dating.cli import main
+from granular_dating.kinetics import MODELS
 from granular_dating.scenefile import load_scene
 
 
@@ -92,6 +93,13 @@ def test_demo_quick_end_to_end_and_refuses_to_overwrite(tmp_path, capsys):
     assert s["goodness_of_fit"]["p_value"] > 1e-3
     assert sum(ln.startswith("warning: ") for ln in text.splitlines()) == len(s["warnings"])
     assert "goodness of fit: chi2 = " in text
+    # validity is judged for the physics the table serves, whose measured range holds the
+    # demo's delta (the table's default base, sonine2, would warn from delta 0.01 on)
+    physics = s["model_info"]["model"]
+    lo, hi = MODELS[physics].valid_delta
+    inside = lo <= s["parameters"]["delta"]["median"] <= hi
+    assert inside == (not any("validity: the posterior median delta" in w
+                              for w in s["warnings"])), (physics, s["warnings"])
     assert main(["demo", "--out", str(out), "--quick"]) == 1
     err = capsys.readouterr().err
     assert "--force" in err and err.strip().count("\n") == 0

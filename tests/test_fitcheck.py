@@ -348,3 +348,17 @@ def test_whitened_residuals_are_the_likelihood():
         loglike = lp.log_likelihood_physical(lp.space.to_physical(theta))
         np.testing.assert_allclose(np.sum(r * r, axis=1),
                                    -2 * (loglike - lp.data.gauss_terms.const), rtol=1e-10)
+
+
+def test_validity_is_that_of_the_physics_a_table_serves():
+    """A fit through ``table[boltzmann]`` is judged by boltzmann's measured range, not by the
+    range of the table's default base (sonine2, valid only to delta ~ 0.01)."""
+    from granular_dating.kinetics import MODELS
+
+    draws = {"delta": np.full(100, 0.055)}
+    lo, hi = MODELS["boltzmann"].valid_delta
+    assert lo <= 0.055 <= hi and not MODELS["table"].valid_delta[1] >= 0.055
+    assert fitcheck.validity_warnings("table", draws, material=None, temperature_si=None,
+                                      coldest_si=None)  # the method alone would warn
+    assert fitcheck.validity_warnings("boltzmann", draws, material=None, temperature_si=None,
+                                      coldest_si=None) == []

@@ -606,8 +606,8 @@ class ResultConverter:
             out.append(msg)
         for name, edge in self._edges.items():
             out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
-        out += fitcheck.validity_warnings(
-            run.model, self.q, material=self.material, temperature_si=self._t0_si(),
+        out += fitcheck.validity_warnings(  # the physics, not the method (a table's base)
+            (run.model_info or {}).get("model") or run.model, self.q, material=self.material, temperature_si=self._t0_si(),
             coldest_si=self._coldest_si())
         gd = self.q.get("grain_diameter")
         if gd is not None:
