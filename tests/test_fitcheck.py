@@ -362,3 +362,27 @@ def test_validity_is_that_of_the_physics_a_table_serves():
                                       coldest_si=None)  # the method alone would warn
     assert fitcheck.validity_warnings("boltzmann", draws, material=None, temperature_si=None,
                                       coldest_si=None) == []
+
+
+def test_model_error_is_judged_again_over_the_posterior_delta():
+    """After a fit the physics error is that over the delta the posterior holds: never more
+    than over the prior's range, and the warning names the posterior's range."""
+    from granular_dating.kinetics.auto import physics_error
+
+    prior = (1e-3, 0.3)
+    wide_a2, wide_u, _ = physics_error("sonine2", prior)
+    info = {"model": "sonine2", "delta_range": list(prior), "smallest_a2_error": 1e-6,
+            "smallest_temperature_error": 1e-6}
+    delta = np.random.default_rng(0).normal(0.01, 0.001, 4000)
+    record, msgs = fitcheck.posterior_model_error(info, delta)
+    lo, hi = record["delta_range"]
+    assert 0.007 < lo < 0.0085 and 0.0115 < hi < 0.013  # the central 99 % of the draws
+    assert record["physics_error_a2"] <= wide_a2 and record["physics_error_u"] <= wide_u
+    assert len(msgs) == 1 and fitcheck.is_model_error_warning(msgs[0], info)
+    assert f"[{lo:.3g}, {hi:.3g}]" in msgs[0]
+    # data far coarser than the model's error: nothing to say
+    loose = dict(info, smallest_a2_error=1.0, smallest_temperature_error=1.0)
+    assert fitcheck.posterior_model_error(loose, delta)[1] == []
+    # a model without a measured error, or no delta draws: no record
+    assert fitcheck.posterior_model_error(dict(info, model="nonesuch"), delta) == (None, [])
+    assert fitcheck.posterior_model_error(info, np.zeros(0)) == (None, [])

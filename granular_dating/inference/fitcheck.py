@@ -25,6 +25,7 @@ from scipy import optimize, stats
 from ..cloud.materials import Material
 from ..cloud.scene import impact_speed_warnings
 from ..kinetics import MODELS
+from ..kinetics.auto import model_error_prefix, model_error_warnings, physics_error
 from ..validation import InputError
 from .likelihood import LogPosterior
 
@@ -323,6 +324,48 @@ def validity_warnings(model: str, draws: dict[str, np.ndarray], *,
     return msgs
 
 
+#: Central probability of the posterior's ``delta`` range over which the model's physics error
+#: is judged after a fit.
+POSTERIOR_DELTA_RANGE: float = 0.99
+
+
+def posterior_model_error(model_info: dict[str, Any], delta: np.ndarray
+                          ) -> tuple[dict[str, Any] | None, list[str]]:
+    """The model's physics error over the delta the posterior holds, instead of the prior's.
+
+    Before a fit the model is chosen, and its error judged, over the whole prior range of
+    ``delta`` (``model_info["delta_range"]``); a posterior holds a much narrower range, where
+    the error is often far smaller.  This judges it over the central
+    :data:`POSTERIOR_DELTA_RANGE` of the ``delta`` draws.
+
+    Returns ``(record, warnings)``: the record ``{"delta_range", "physics_error_a2",
+    "physics_error_u", "source"}`` (None when the model or the data errors are not known) and
+    the warnings of :func:`granular_dating.kinetics.auto.model_error_warnings` over that range.
+    """
+    physics = model_info.get("model")
+    d = np.asarray(delta, dtype=float)
+    d = d[np.isfinite(d) & (d > 0)]
+    if physics not in MODELS or not d.size or model_info.get("delta_range") is None:
+        return None, []
+    a2_err = model_info.get("smallest_a2_error")
+    u_err = model_info.get("smallest_temperature_error")
+    tail = 0.5 * (1.0 - POSTERIOR_DELTA_RANGE)
+    lo_p, hi_p = (float(x) for x in np.quantile(d, [tail, 1.0 - tail]))
+    lo_prior, hi_prior = (float(x) for x in model_info["delta_range"])
+    rng = (max(lo_p, lo_prior), min(max(hi_p, lo_p), hi_prior))
+    e_a2, e_u, source = physics_error(physics, rng)
+    record = {"delta_range": list(rng), "physics_error_a2": e_a2 if math.isfinite(e_a2) else None,
+              "physics_error_u": e_u if math.isfinite(e_u) else None, "source": source}
+    return record, model_error_warnings(physics, rng, e_a2, e_u, a2_err, u_err)
+
+
+def is_model_error_warning(message: str, model_info: dict[str, Any]) -> bool:
+    """Whether ``message`` is the pre-fit model-error warning of ``model_info``."""
+    physics = model_info.get("model")
+    return bool(physics) and message.startswith(model_error_prefix(str(physics)))
+
+
 __all__ = ["goodness_of_fit", "best_fit", "whitened_residuals", "misfit_warning",
            "format_p", "prior_edges", "prior_edge_warning", "edge_fraction", "validity_warnings",
-           "MISFIT_P", "EDGE_FRACTION", "EDGE_BAND"]
+           "MISFIT_P", "EDGE_FRACTION", "EDGE_BAND", "posterior_model_error",
+           "is_model_error_warning", "POSTERIOR_DELTA_RANGE"]

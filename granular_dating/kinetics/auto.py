@@ -363,20 +363,8 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
         "smallest_a2_error": smallest_a2_error,
         "smallest_temperature_error": smallest_temperature_error,
     })
-    warnings = []
-    worse = []
-    if smallest_a2_error is not None and not p_a2 <= smallest_a2_error / 3:
-        worse.append(f"a2: {_fmt(p_a2)} against the smallest a2 error {smallest_a2_error:.2g}")
-    if smallest_temperature_error is not None and not p_u <= smallest_temperature_error / 3:
-        worse.append(f"T: {_fmt(p_u)} relative against the smallest relative T error "
-                     f"{smallest_temperature_error:.2g}")
-    if worse:
-        warnings.append(
-            f"model {physics}: its error against the Boltzmann equation over delta in "
-            f"[{lo:.3g}, {hi:.3g}] exceeds a third of the smallest data error ("
-            + "; ".join(worse) + "): the posterior can be biased by the model"
-            + (" (the 'boltzmann' model is the most accurate)" if physics != "boltzmann"
-               else ""))
+    warnings = model_error_warnings(physics, (lo, hi), p_a2, p_u, smallest_a2_error,
+                                    smallest_temperature_error)
     info["warnings"] = warnings
     log.info("forward model: %s (%s); physics error |da2| <= %s, |du/u| <= %s (%s)", label,
              info["reason"], _fmt(p_a2), _fmt(p_u), source)
@@ -385,9 +373,36 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
     return name, opts, info
 
 
+def model_error_prefix(physics: str) -> str:
+    """How a warning of :func:`model_error_warnings` for ``physics`` begins."""
+    return f"model {physics}: its error against the Boltzmann equation over delta in "
+
+
+def model_error_warnings(physics: str, delta_range: tuple[float, float], error_a2: float,
+                         error_u: float, smallest_a2_error: float | None,
+                         smallest_temperature_error: float | None) -> list[str]:
+    """A warning when the model's physics error over ``delta_range`` exceeds a third of the
+    smallest data error (``a2`` absolute, ``T`` relative); ``[]`` otherwise."""
+    lo, hi = delta_range
+    worse = []
+    if smallest_a2_error is not None and not error_a2 <= smallest_a2_error / 3:
+        worse.append(f"a2: {_fmt(error_a2)} against the smallest a2 error "
+                     f"{smallest_a2_error:.2g}")
+    if smallest_temperature_error is not None and not error_u <= smallest_temperature_error / 3:
+        worse.append(f"T: {_fmt(error_u)} relative against the smallest relative T error "
+                     f"{smallest_temperature_error:.2g}")
+    if not worse:
+        return []
+    return [model_error_prefix(physics) + f"[{lo:.3g}, {hi:.3g}] exceeds a third of the "
+            "smallest data error (" + "; ".join(worse) + "): the posterior can be biased by "
+            "the model" + (" (the 'boltzmann' model is the most accurate)"
+                           if physics != "boltzmann" else "")]
+
+
 def _fmt(x: float) -> str:
     return f"{x:.2g}" if math.isfinite(x) else "unmeasured"
 
 
 __all__ = ["choose", "Choice", "solve", "resolve", "physics_error", "reference_model",
+           "model_error_warnings", "model_error_prefix",
            "REFERENCES", "COST", "DEFAULT_TOLERANCE"]

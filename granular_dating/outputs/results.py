@@ -598,7 +598,11 @@ class ResultConverter:
         the grain size; each once."""
         run, units = self.run, self.units
         out = list(run.warnings)
-        out += list((run.model_info or {}).get("warnings", []) or [])
+        info = run.model_info or {}
+        checked, model_msgs = self._posterior_model_error
+        out += [w for w in info.get("warnings", []) or []  # judged again on the posterior
+                if checked is None or not fitcheck.is_model_error_warning(w, info)]
+        out += model_msgs
         out += list(self.scene_record.get("warnings", []))
         gof = self.goodness_of_fit()
         msg = fitcheck.misfit_warning(gof, units["impact_time"])
@@ -607,8 +611,8 @@ class ResultConverter:
         for name, edge in self._edges.items():
             out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
         out += fitcheck.validity_warnings(  # the physics, not the method (a table's base)
-            (run.model_info or {}).get("model") or run.model, self.q, material=self.material, temperature_si=self._t0_si(),
-            coldest_si=self._coldest_si())
+            info.get("model") or run.model, self.q, material=self.material,
+            temperature_si=self._t0_si(), coldest_si=self._coldest_si())
         gd = self.q.get("grain_diameter")
         if gd is not None:
             bad = float(np.mean(~np.isfinite(np.asarray(gd, dtype=float))))
@@ -633,6 +637,21 @@ class ResultConverter:
         f = float(u.Unit(self.obs.temperature_unit).to(u.m**2 / u.s**2))
         return float(np.min(d.temperature[d.has_temperature])) * f
 
+    @cached_property
+    def _posterior_model_error(self) -> tuple[dict[str, Any] | None, list[str]]:
+        return fitcheck.posterior_model_error(self.run.model_info or {},
+                                              self.q.get("delta", np.zeros(0)))
+
+    def model_info(self) -> dict[str, Any]:
+        """The model's choice (``run.model_info``) and, under ``"posterior_check"``, its
+        physics error over the delta range the posterior holds
+        (:func:`granular_dating.inference.fitcheck.posterior_model_error`)."""
+        info = dict(self.run.model_info or {})
+        checked, _ = self._posterior_model_error
+        if checked is not None:
+            info["posterior_check"] = checked
+        return info
+
     def summary(self) -> dict[str, Any]:
         """The dict written as ``summary.json`` (design in the module docstring)."""
         if self._summary is not None:
@@ -643,7 +662,7 @@ class ResultConverter:
         summary = {
             "scene": self.scene,
             "model": run.model,
-            "model_info": run.model_info,
+            "model_info": self.model_info(),
             "parameters": self.parameters(),
             "modes": modes_out,
             "multimodal": significant > 1,
