@@ -13,6 +13,7 @@ import pytest
 
 from granular_dating.cloud import freezeout as fo
 from granular_dating.cloud.scene import Cloud, cloud_from_table, preset_cloud, scene_path
+from granular_dating.inference import fitcheck
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.expansion import elastic_freeze_out
 from granular_dating.textfile import read_scene_table
@@ -146,8 +147,12 @@ def _scene(tmp_path, expansion: str, model: str = "auto"):
 
 
 def _warnings(summary: dict) -> list[str]:
-    """summary.json["warnings"], which gathers the model's (``model_info["warnings"]``)."""
-    assert set(summary["model_info"].get("warnings", [])) <= set(summary["warnings"])
+    """summary.json["warnings"], which gathers the model's (``model_info["warnings"]``; its
+    model-error warning is judged again over the posterior's delta, ``posterior_check``)."""
+    info = summary["model_info"]
+    kept = [w for w in info.get("warnings", [])
+            if not ("posterior_check" in info and fitcheck.is_model_error_warning(w, info))]
+    assert set(kept) <= set(summary["warnings"])
     return list(summary["warnings"])
 
 
