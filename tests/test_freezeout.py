@@ -13,6 +13,7 @@ import pytest
 
 from granular_dating.cloud import freezeout as fo
 from granular_dating.cloud.scene import Cloud, cloud_from_table, preset_cloud, scene_path
+from granular_dating.inference import fitcheck
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.expansion import elastic_freeze_out
 from granular_dating.textfile import read_scene_table
@@ -146,8 +147,12 @@ def _scene(tmp_path, expansion: str, model: str = "auto"):
 
 
 def _warnings(summary: dict) -> list[str]:
-    """summary.json["warnings"], which gathers the model's (``model_info["warnings"]``)."""
-    assert set(summary["model_info"].get("warnings", [])) <= set(summary["warnings"])
+    """summary.json["warnings"], which gathers the model's (``model_info["warnings"]``; its
+    model-error warning is judged again over the posterior's delta, ``posterior_check``)."""
+    info = summary["model_info"]
+    kept = [w for w in info.get("warnings", [])
+            if not ("posterior_check" in info and fitcheck.is_model_error_warning(w, info))]
+    assert set(kept) <= set(summary["warnings"])
     return list(summary["warnings"])
 
 
@@ -160,7 +165,7 @@ QUICK_FIT = dict(FAST, nwalkers=12, max_steps=60, check_every=30, n_prior_draws=
     pytest.param('expansion_time = "1e4 d"', False, marks=pytest.mark.slow),
 ])
 def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     res = fit(_scene(tmp_path, expansion), seed=2, sampler=QUICK_FIT)
     summary = res.summary()
@@ -179,7 +184,7 @@ def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen
 
 
 def test_fit_of_an_expanding_scene_refuses_a_fixed_volume_model(tmp_path):
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     with pytest.raises(InputError, match="cannot fit an expanding cloud"):
         fit(_scene(tmp_path, 'expansion_time = "2 h"', model="linear"), seed=2,
@@ -337,7 +342,7 @@ def test_likelihood_forward_model_with_expansion_is_evolve():
 def test_fit_recovers_an_expanding_cloud():
     """Injected expanding cloud (docs/dating.md, Expanding clouds): the truth inside the 90 %
     intervals of impact time, delta and tau_c0, and no frozen warning."""
-    from granular_dating.inference.sampling import fit
+    from granular_dating.fitting import fit
 
     scene, truth = _expanding_case()
     res = fit(scene, seed=3, sampler=dict(FAST, max_steps=400, check_every=100,
