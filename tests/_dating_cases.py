@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
 import numpy as np
 
 from granular_dating.inference.priors import LogUniform, PriorSet, Uniform
@@ -81,3 +86,14 @@ def impact_time_posterior_by_quadrature(obs: Observations, truth: dict, grid: np
         r = (ev.a2[ma] - obs.a2[ma]) / obs.a2_err[ma]
         out[i] = -0.5 * np.sum(r * r)
     return np.exp(out - out.max())
+
+
+def script_module(name: str) -> ModuleType:
+    """The repository's ``scripts/<name>.py`` as a module (registered in ``sys.modules``:
+    its dataclasses look their module up)."""
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod

@@ -2,25 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy import stats
 
-
-def _sbc_module():
-    path = Path(__file__).resolve().parents[1] / "scripts" / "sbc.py"
-    spec = importlib.util.spec_from_file_location("sbc_script", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from ._dating_cases import script_module
 
 
 @pytest.mark.slow
 def test_sbc_30_datasets_ranks_uniform_and_coverage():
-    sbc = _sbc_module()
+    sbc = script_module("sbc")
     ranks, cov, _ = sbc.ranks(30, seed=0, fast=True, workers=2)
     n = ranks.shape[0]
     for j, name in enumerate(sbc.PARAMS):

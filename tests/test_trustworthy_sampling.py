@@ -8,7 +8,6 @@ forward model.
 
 from __future__ import annotations
 
-import sys
 import warnings
 
 import astropy.units as u
@@ -22,6 +21,8 @@ from granular_dating.inference.convergence import (
     stuck_walkers,
 )
 from granular_dating.inference.sampling import SamplerSettings, run_ensemble
+
+from ._dating_cases import script_module
 
 # ----------------------------------------------------------------------------- the verdict
 
@@ -244,22 +245,11 @@ def test_a_clock_whose_zero_is_not_the_first_epoch_gives_the_same_draws(basalt_s
 # ----------------------------------------------------- prior-dominated posteriors converge
 
 
-def _sbc_module():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "sbc.py"
-    spec = importlib.util.spec_from_file_location("sbc_script", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def _sbc_default_prior_posterior(i: int):
     """Dataset ``i`` of the default-prior SBC (``scripts/sbc.py``) and its posterior."""
     from granular_dating.inference.sampling import build_logpost
 
-    sbc = _sbc_module()
+    sbc = script_module("sbc")
     truth, obs, pri = sbc.default_prior_dataset(i, 0)
     logpost, *_ = build_logpost(obs, {"initial_temperature": pri["initial_temperature"]},
                                 model=sbc.MODEL[0], model_options=dict(sbc.MODEL[1]))
@@ -318,18 +308,6 @@ def test_a_prior_dominated_fit_converges_within_the_cap():
     assert d.steps <= 8000 and np.max(d.tau) < 100
 
 
-def _campaign_module():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "campaign.py"
-    spec = importlib.util.spec_from_file_location("campaign_script", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # its dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_the_time_variable_follows_the_regime_of_the_mode():
     """Broad posteriors: deep in the power law (campaign "basalt, 10 d", old-age mode, 24
     tau_0 after the impact) the log age of the power-law origin; near tau_0 (default-prior SBC
@@ -344,7 +322,7 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
     )
     from granular_dating.physics.timescales import tau_0
 
-    camp = _campaign_module()
+    camp = script_module("campaign")
     task, _ = camp.make_task(camp.SCENES[5], 6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
