@@ -644,11 +644,15 @@ def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: M
                        ) -> EnsemblePosterior:
     """The posterior of a mode's ensemble: time variable by :func:`sampling_space`, and
     ``ln T(t_1)`` in place of ``ln T0`` (``settings.temperature_variable = "first_epoch"``,
-    the default) when ``T0`` is sampled and temperatures are measured."""
+    the default) when ``T0`` is sampled, temperatures are measured and the model is the
+    compiled table (where ``u(t_1)`` costs a fraction of the log posterior; a model solved
+    directly would cost a second solve per evaluation, an expanding cloud's a second ODE
+    run)."""
     base = logpost.with_space(sampling_space(logpost, settings.variables, mode))
     first = (settings.temperature_variable == "first_epoch"
              and "initial_temperature" in logpost.space.names
-             and bool(np.any(logpost.data.has_temperature)))
+             and bool(np.any(logpost.data.has_temperature))
+             and logpost._fused is not None)
     return EnsemblePosterior(base, logpost.space, first)
 
 

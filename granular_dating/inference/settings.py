@@ -93,10 +93,11 @@ class SamplerSettings:
         ``"origin"`` or ``"impact"`` (see
         :class:`granular_dating.inference.likelihood.ParameterSpace`).
     temperature_variable : str
-        Temperature variable of the ensembles when ``T0`` is sampled and temperatures are
-        measured: ``"first_epoch"`` (default), ``ln T(t_1)``, the model temperature at the
-        first epoch (:class:`granular_dating.inference.sampling.EnsemblePosterior`), or
-        ``"initial"``, ``ln T0``.
+        Temperature variable of the ensembles when ``T0`` is sampled, temperatures are
+        measured and the model is a table: ``"first_epoch"`` (default), ``ln T(t_1)``, the
+        model temperature at the first epoch
+        (:class:`granular_dating.inference.sampling.EnsemblePosterior`), or ``"initial"``,
+        ``ln T0``.
     progress : bool
         Show a tqdm progress bar.
     """
