@@ -19,11 +19,12 @@ Two setups:
 
 Usage::
 
-    python scripts/sbc.py --n 200 --out docs/figures --workers 2      # the full run
+    python scripts/sbc.py --n 200 --workers 2 --docs                  # the documented run
     python scripts/sbc.py --n 30 --fast                               # the test-suite size
     python scripts/sbc.py --n 60 --default-priors --workers 2 --out sbc_default
 
-Writes ``sbc_ranks.png``, ``sbc_coverage.json`` (and prints a table) into ``--out``.
+Writes ``sbc_ranks.png``, ``sbc_coverage.json`` (and prints a table) into ``--out`` (default
+``sbc-out/``); ``--docs`` writes them into ``docs/figures/`` instead, for ``docs/sbc.md``.
 """
 
 from __future__ import annotations
@@ -220,7 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fast", action="store_true")
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--out", default="docs/figures")
+    ap.add_argument("--out", default="sbc-out", help="output directory (default sbc-out)")
+    ap.add_argument("--docs", action="store_true",
+                    help="write into docs/figures/ (the figures and numbers of docs/sbc.md)")
     ap.add_argument("--default-priors", action="store_true",
                     help="default priors, shifted clocks, table and raw-sample observations")
     args = ap.parse_args(argv)
@@ -230,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps(stats))
     from scipy.stats import binom, chisquare
 
-    out = Path(args.out)
+    out = Path(__file__).resolve().parents[1] / "docs" / "figures" if args.docs else Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     nb = 10
     table = {}
