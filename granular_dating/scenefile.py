@@ -28,6 +28,7 @@ from .cloud.scene import (
     cloud_values,
     material_from_table,
     material_record,
+    scene_law,
 )
 from .inference import priors as _priors
 from .kinetics import MODELS
@@ -107,6 +108,11 @@ class SceneConfig:
     expansion_time : astropy.units.Quantity or None
         ``[cloud] expansion_time`` or ``expansion = {radius, speed}`` (s): the cloud expands
         (:mod:`granular_dating.cloud.freezeout`); None: fixed volume.
+    law : SceneLaw or None
+        ``[material] law`` (:func:`granular_dating.cloud.scene.scene_law`): the restitution law
+        of the scene (``law.law``) and whether the file fixed its scale
+        (``law.scale_given``; False: the fit samples the scale ``law_scale`` in m/s); None:
+        the viscoelastic law with the material's ``A``.
     """
 
     name: str
@@ -124,15 +130,19 @@ class SceneConfig:
     cloud: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     expansion_time: u.Quantity | None = None
+    law: Any = None
 
     def record(self) -> dict[str, Any]:
         """What ``summary.json`` records of the scene: the material, the ``[cloud]`` values
         (with units) and the validity warnings of the scene file."""
         cloud = {k: (f"{v.to_value(CLOUD_QUANTITIES[k]):.10g} {CLOUD_QUANTITIES[k]}"
                      if hasattr(v, "unit") else v) for k, v in self.cloud.items()}
+        material = (None if self.grain_material is None
+                    else material_record(self.grain_material))
+        if material is not None and self.law is not None:
+            material["law"] = self.law.record()
         return {
-            "material": None if self.grain_material is None
-            else material_record(self.grain_material),
+            "material": material,
             "cloud": cloud,
             "warnings": list(self.warnings),
         }
@@ -176,8 +186,11 @@ def load_scene(path: str | Path) -> SceneConfig:
     cloud, n, n_err = _cloud(table.get("cloud", {}), src)
     grain_material = (None if material is None
                       else material_from_table(material, f"{src}: [material]"))
+    law = (None if material is None
+           else scene_law(material, grain_material, f"{src}: [material]"))
     try:
-        implied, checks = check_cloud_values(grain_material, cloud)
+        implied, checks = check_cloud_values(
+            grain_material, cloud, None if law is None or not law.scale_given else law.law)
     except InputError as err:
         raise InputError(f"{src}: [cloud] {err}") from None
     for w in checks:
@@ -203,6 +216,7 @@ def load_scene(path: str | Path) -> SceneConfig:
         cloud={**cloud, **implied},
         warnings=tuple(checks),
         expansion_time=expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src),
+        law=law,
     )
 
 

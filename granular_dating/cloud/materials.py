@@ -16,15 +16,15 @@ Presets (see ``docs/materials.md`` for the discussion):
 
 ``water_ice``
     Polycrystalline ice; ``A`` calibrated on the frost-covered ice law of Bridges, Hatzes &
-    Lin (1984).
+    Lin (1984), which is its measured ``law`` (a power law).
 ``basalt``
     A silicate; ``A`` calibrated on the metre-scale granite spheres of Durda et al. (2011)
-    (granite as the measured proxy of a rocky silicate).
+    (granite as the measured proxy of a rocky silicate); measured ``law`` constant 0.83.
 ``forsterite``
     Mg2SiO4 olivine, elastic constants only (``A`` unknown: supply a calibrated Material).
 ``glass``
     Soda-lime glass (silicate glass, also a proxy of chondrule-like glassy grains); ``A``
-    calibrated on Foerster et al. (1994).
+    calibrated on Foerster et al. (1994); measured ``law`` constant 0.97.
 ``fused_quartz``
     Amorphous SiO2, elastic constants only.
 """
@@ -74,6 +74,11 @@ class Material:
         (plastic yield / fracture, or the end of the measured range); None if unknown.
     surface_energy : Quantity or None
         Surface energy per unit area ``gamma`` (J/m2), for the adhesion (sticking) speed.
+    law : restitution law or None
+        The restitution law as it was measured for this material
+        (:mod:`granular_dating.physics.laws`, with its source and measured speed range), next
+        to the viscoelastic ``A`` calibrated on it; None if none is known.  A
+        :class:`granular_dating.Cloud` uses it with ``law="measured"``.
     """
 
     name: str
@@ -84,8 +89,13 @@ class Material:
     sources: dict[str, str] = field(default_factory=dict)
     yield_speed: Any = None
     surface_energy: Any = None
+    law: Any = None
 
     def __post_init__(self) -> None:
+        if self.law is not None and not (hasattr(self.law, "restitution")
+                                         and hasattr(self.law, "kind")):
+            raise InputError(f"law must be a restitution law (granular_dating.physics.laws) "
+                             f"or None, got {type(self.law).__name__}")
         object.__setattr__(
             self, "young_modulus", as_quantity("young_modulus", self.young_modulus, "Pa")
         )
@@ -321,6 +331,8 @@ def _elastic_from_moduli(bulk_gpa: float, shear_gpa: float) -> tuple[float, floa
 
 
 def _build_presets() -> dict[str, Material]:
+    from ..physics import laws  # deferred: astropy, scipy.interpolate, ~1 s
+
     u = _u()
     y_fo, nu_fo = _elastic_from_moduli(128.6, 81.6)
     y_ba, nu_ba = _elastic_from_moduli(26.7, 22.7)
@@ -342,9 +354,12 @@ def _build_presets() -> dict[str, Material]:
                 "(1984) and Hatzes, Bridges & Lin, MNRAS 231, 1091 (1988) in which the "
                 "calibrating law was measured; faster impacts are extrapolation",
                 "surface_energy": _chokshi_gamma(0.37),
+                "law": "measured law of frost-covered ice on which A is calibrated: "
+                "Bridges, Hatzes & Lin, Nature 309, 333 (1984)",
             },
             yield_speed=0.05 * u.m / u.s,
             surface_energy=0.37 * u.J / u.m**2,
+            law=laws.bridges1984_frost(),
         ),
         Material(
             "basalt",
@@ -362,9 +377,12 @@ def _build_presets() -> dict[str, Material]:
                 "yield_speed": "largest speed (1.5 m/s) of the Durda et al. (2011) "
                 "measurement used for A",
                 "surface_energy": _chokshi_gamma(0.025) + " (value for quartz)",
+                "law": "measured constant restitution of granite on which A is calibrated: "
+                "Durda et al., Icarus 211, 849 (2011)",
             },
             yield_speed=1.5 * u.m / u.s,
             surface_energy=0.025 * u.J / u.m**2,
+            law=laws.durda2011_granite(),
         ),
         Material(
             "forsterite",
@@ -398,9 +416,12 @@ def _build_presets() -> dict[str, Material]:
                 "dissipative_constant": CALIBRATIONS["glass"][4],
                 "yield_speed": "upper end (~2 m/s) of the speeds of Foerster et al. (1994)",
                 "surface_energy": _chokshi_gamma(0.025) + " (value for quartz)",
+                "law": "measured constant restitution on which A is calibrated: Foerster, "
+                "Louge, Chang & Allia, Phys. Fluids 6, 1108 (1994)",
             },
             yield_speed=2.0 * u.m / u.s,
             surface_energy=0.025 * u.J / u.m**2,
+            law=laws.foerster1994_glass(),
         ),
         Material(
             "fused_quartz",

@@ -287,6 +287,12 @@ class Cloud:
         ``None`` (default): a cloud of fixed volume.
     warn : bool
         Emit the validity warnings (else read them from :meth:`validity_messages`).
+    law : restitution law, "measured" or None
+        ``None`` (default): the viscoelastic law with the material's ``A``, exactly as
+        without this argument.  ``"measured"``: the material's measured law
+        (``Material.law``).  A law of :mod:`granular_dating.physics.laws`: that law (then the
+        material needs no ``A`` unless the law is viscoelastic).  :meth:`predict` solves the
+        gas of the law (``docs/theory.md``, "Restitution laws").
 
     Raises
     ------
@@ -307,17 +313,19 @@ class Cloud:
     number_density: Any
     initial_temperature: Any
     expansion_time: Any = None
+    given_law: Any = None
 
     def __init__(
         self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any,
         expansion_time: Any = None,
-        *, warn: bool = True,
+        *, warn: bool = True, law: Any = None,
     ) -> None:
         from .freezeout import as_expansion_time  # deferred: astropy + scipy, 1.6 s
 
         object.__setattr__(self, "expansion_time", as_expansion_time(expansion_time))
         mat = get_material(material)
         object.__setattr__(self, "material", mat)
+        object.__setattr__(self, "given_law", _resolve_law(law, mat))
         object.__setattr__(self, "grain_radius", as_quantity("grain_radius", grain_radius, "m"))
         object.__setattr__(
             self, "number_density", as_quantity("number_density", number_density, "m-3")
@@ -328,17 +336,43 @@ class Cloud:
             if np.ndim(getattr(self, name)) != 0:
                 raise InputError(f"{name} must be a scalar Quantity")
         _check_packing(self.grain_radius, self.number_density)
-        self.A_alpha25  # noqa: B018 - raises early if the material has no A
+        if self.given_law is None:
+            self.A_alpha25  # noqa: B018 - raises early if the material has no A
         if warn:
             for msg in self.validity_messages():
                 warnings.warn(msg, ValidityWarning, stacklevel=2)
 
     def validity_messages(self) -> list[str]:
         """The validity warnings of this cloud at ``T0`` (not emitted): impact speeds
-        (:func:`impact_speed_warnings`) and ``delta`` (:func:`delta_warning`)."""
+        (:func:`impact_speed_warnings`) and ``delta`` (:func:`delta_warning`).
+
+        With a measured law the impact speeds are compared with the law's measured speed
+        range, and the viscoelastic ``delta`` rule does not apply."""
+        if self.given_law is not None and self.given_law.kind != "viscoelastic":
+            return law_speed_warnings(self.given_law, self.material, self.initial_temperature,
+                                      self.grain_radius)
         msgs = impact_speed_warnings(self.material, self.initial_temperature, self.grain_radius)
         msg = delta_warning(self.delta)
         return msgs + ([msg] if msg else [])
+
+    # -- the restitution law -------------------------------------------------------------
+    @property
+    def law(self) -> Any:
+        """The restitution law of the cloud: the given one, or (``law=None``) the viscoelastic
+        law of the material's ``A`` (:class:`granular_dating.physics.laws.Viscoelastic`)."""
+        if self.given_law is not None:
+            return self.given_law
+        from ..physics.laws import Viscoelastic  # deferred: scipy.interpolate, ~0.1 s
+
+        return Viscoelastic.from_material(self.material, self.grain_radius)
+
+    @property
+    def theta0(self) -> float:
+        """``theta0 = sqrt(2 T0) / v_c`` of the cloud's law (NaN for a constant law)."""
+        law = self.law
+        if law.scale is None:
+            return float("nan")
+        return law.theta0(self.initial_temperature)
 
     # -- derived quantities -------------------------------------------------------------
     @property
@@ -358,12 +392,19 @@ class Cloud:
 
     @property
     def A_alpha25(self):
-        """``A alpha^(2/5)`` in (s/m)^(1/5)."""
+        """``A alpha^(2/5)`` in (s/m)^(1/5) (of a given viscoelastic law, else the material's)."""
+        if self.given_law is not None and self.given_law.kind == "viscoelastic":
+            return self.given_law.A_alpha25
         return self.material.A_alpha25(self.grain_radius)
 
     @property
     def delta(self) -> float:
-        """``delta = A alpha^(2/5) T0^(1/10)`` (dimensionless)."""
+        """``delta = A alpha^(2/5) T0^(1/10)`` (dimensionless); for a measured law its
+        ``delta_eff = (sqrt(T0)/v_c)^(1/5)`` (NaN for a constant law)."""
+        if self.given_law is not None:
+            if self.given_law.scale is None:
+                return float("nan")
+            return self.given_law.delta(self.initial_temperature)
         return float((self.A_alpha25 * self.initial_temperature**0.1).decompose().value)
 
     @property
@@ -444,8 +485,11 @@ class Cloud:
         return msgs
 
     def check_model(self, model: str) -> str | None:
-        """Warn if ``delta`` is outside the range where ``model`` was validated."""
+        """Warn if ``delta`` is outside the range where ``model`` was validated (the
+        viscoelastic law; the domain of a measured law is not checked here)."""
         spec = MODELS[check_choice("model", model, tuple(MODELS))]
+        if self.given_law is not None and self.given_law.kind != "viscoelastic":
+            return None
         lo, hi = getattr(spec, "valid_delta", _DEFAULT_VALID_DELTA)
         note = getattr(spec, "error_note", "") or "error not stated"
         d = self.delta
@@ -459,16 +503,18 @@ class Cloud:
         return None
 
     # -- forward model -------------------------------------------------------------------
-    def predict(self, times_since_impact: Any, model: str = "boltzmann", **options: Any):
+    def predict(self, times_since_impact: Any, model: str | None = None, **options: Any):
         """``a2`` and ``T`` at the given times after the impact.
 
         Parameters
         ----------
         times_since_impact : Quantity
             Times (time units, >= 0), any shape.
-        model : str
-            A model of :func:`granular_dating.kinetics.evolve` (default ``"boltzmann"``, the
-            one measured against direct simulation; ``"sonine2"`` is the paper's theory).
+        model : str, optional
+            A model of :func:`granular_dating.kinetics.evolve`.  Default: ``"boltzmann"``
+            (the one measured against direct simulation; ``"sonine2"`` is the paper's theory)
+            for the viscoelastic law, ``"closure3"`` for a measured one-scale law (solved with
+            ``delta_eff`` and the law's restitution), ``"haff"`` for a constant law.
         **options
             Passed to ``evolve`` (e.g. ``rtol=``).
 
@@ -482,19 +528,35 @@ class Cloud:
         from .freezeout import reduced_expansion_time  # deferred: astropy + scipy, 1.6 s
 
         t = as_quantity("times_since_impact", times_since_impact, "s", positive=False)
+        law = self.given_law
+        if model is None:
+            model = ("boltzmann" if law is None or law.kind == "viscoelastic"
+                     else "haff" if law.kind == "constant" else "closure3")
         self.check_model(model)
         tau = (t / self.tau_c0).to_value(u.one)
-        ev = evolve(tau, self.delta, model=model,
-                    expansion_time=reduced_expansion_time(self), **options)
+        if law is None:
+            ev = evolve(tau, self.delta, model=model,
+                        expansion_time=reduced_expansion_time(self), **options)
+        else:
+            ev = evolve(tau, model=model, expansion_time=reduced_expansion_time(self),
+                        law=law, initial_temperature=self.initial_temperature, **options)
         temperature = ev.u * self.initial_temperature
         if np.size(temperature):
-            self.check_impact_speeds(np.min(temperature))
+            if law is not None and law.kind != "viscoelastic":
+                for msg in law_speed_warnings(law, self.material, np.min(temperature),
+                                              self.grain_radius):
+                    warnings.warn(msg, ValidityWarning, stacklevel=2)
+            else:
+                self.check_impact_speeds(np.min(temperature))
         return ev.a2 * u.one, temperature
 
     def summary(self) -> dict[str, Any]:
-        """The derived parameters as a dict of Quantities/floats (for docs and logs)."""
+        """The derived parameters as a dict of Quantities/floats (for docs and logs); with a
+        given law also ``law`` (its record) and ``theta0``."""
         from .freezeout import cloud_summary  # deferred: astropy + scipy, 1.6 s
 
+        if self.given_law is not None:
+            return self._law_summary() | cloud_summary(self)
         return {
             "material": self.material.name,
             "grain_radius": self.grain_radius,
@@ -509,6 +571,79 @@ class Cloud:
             "tau_0": self.tau_0,
             "mean_free_path": self.mean_free_path,
         } | cloud_summary(self)
+
+    def _law_summary(self) -> dict[str, Any]:
+        law = self.given_law
+        out: dict[str, Any] = {
+            "material": self.material.name,
+            "grain_radius": self.grain_radius,
+            "number_density": self.number_density,
+            "initial_temperature": self.initial_temperature,
+            "law": law.record(),
+            "theta0": self.theta0,
+            "delta": self.delta,
+        }
+        if law.kind == "viscoelastic":
+            out["A_alpha25"] = law.A_alpha25
+        out.update({
+            "packing_fraction": self.packing_fraction,
+            "g2": self.g2,
+            "tau_c0": self.tau_c0,
+            "tau_0": self.tau_0,
+            "mean_free_path": self.mean_free_path,
+        })
+        return out
+
+
+def _resolve_law(law: Any, material: Material) -> Any:
+    """``Cloud(law=...)``: None, ``"measured"`` (the material's law) or a law object."""
+    if law is None:
+        return None
+    if isinstance(law, str):
+        if law != "measured":
+            raise InputError(f"law must be None, \"measured\" or a restitution law, got {law!r}")
+        if material.law is None:
+            raise InputError(f"material {material.name!r} has no measured restitution law; "
+                             "give law= a law of granular_dating.physics.laws")
+        return material.law
+    from ..physics.laws import is_law  # deferred: scipy.interpolate, ~0.1 s
+
+    if not is_law(law):
+        raise InputError(f"law must be None, \"measured\" or a restitution law of "
+                         f"granular_dating.physics.laws, got {type(law).__name__}")
+    return law
+
+
+def law_speed_warnings(law: Any, material: Material, temperature: Any,
+                       grain_radius: Any = None) -> list[str]:
+    """Where a measured law is extrapolated at a temperature (m2/s2): the 99th percentile of
+    the collision-weighted impact speed above the law's measured range, or the median below
+    it; and the sticking speed of the material (as :func:`impact_speed_warnings`)."""
+    u = _u()
+    t = as_temperature("temperature", temperature)
+    scale = np.sqrt(2 * t).to(u.m / u.s)
+    median, high = _Q50 * scale, _Q99 * scale
+    msgs = []
+    rng = law.speed_range
+    if rng is not None and np.any(high > rng[1]):
+        v, lim = distinct(np.max(high), rng[1].to(u.m / u.s))
+        msgs.append(f"99th-percentile impact speed {v} exceeds the top {lim} of the speeds "
+                    f"at which the {law.kind} law was measured (extrapolated; source: "
+                    f"{law.source})")
+    if rng is not None and np.any(median < rng[0]):
+        v, lim = distinct(np.min(median), rng[0].to(u.m / u.s))
+        msgs.append(f"median impact speed {v} is below the lowest speed {lim} at which the "
+                    f"{law.kind} law was measured (extrapolated; source: {law.source})")
+    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
+    if stick is not None and np.any(median < stick):
+        v, lim = distinct(np.min(median), stick.to(u.m / u.s))
+        r = as_quantity("grain_radius", grain_radius, "m")
+        msgs.append(
+            f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
+            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
+            f"eq. 21; {material.sources.get('surface_energy', '')})"
+        )
+    return msgs
 
 
 def _u() -> Any:
@@ -538,8 +673,41 @@ MATERIAL_FIELDS: tuple[str, ...] = (
 )
 
 
+def scene_law(table: Any, material: Material | None, where: str = "[material]") -> Any:
+    """The restitution law of a scene's ``[material]`` table, or None (the viscoelastic law).
+
+    ``law = "measured"`` is the material's measured law (``Material.law``; a law with its
+    scale); ``law = {kind = "power", exponent = 0.234, v_c = "0.0077 cm/s"}`` is read by
+    :func:`granular_dating.physics.laws.law_from_table` (without ``v_c`` the scale is to be
+    sampled: ``SceneLaw.scale_given`` is False).
+
+    Returns
+    -------
+    SceneLaw or None
+    """
+    if isinstance(table, str) or not isinstance(table, dict) or "law" not in table:
+        return None
+    from ..physics.laws import SceneLaw, law_from_table  # deferred: scipy.interpolate, ~0.1 s
+
+    value = table["law"]
+    if isinstance(value, str):
+        if value != "measured":
+            raise InputError(f"{where} law: must be \"measured\" or a table like {{kind = "
+                             f"\"power\", exponent = 0.234, v_c = \"0.0077 cm/s\"}}, got "
+                             f"{value!r}")
+        if material is None or material.law is None:
+            name = None if material is None else material.name
+            raise InputError(f"{where} law = \"measured\": material {name!r} has no measured "
+                             "law; give the law as a table")
+        return SceneLaw(material.law, True)
+    return law_from_table(value, f"{where} law")
+
+
 def material_from_table(table: Any, where: str = "[material]") -> Material:
     """A :class:`Material` from a scene's ``[material]`` table (``preset =`` or values).
+
+    A ``law`` key (see :func:`scene_law`) is read by :func:`scene_law`; here it only becomes
+    the material's ``law`` when it is a table with its scale.
 
     Explicit values (strings with units) override the preset's, e.g.
     ``{"preset": "water_ice", "dissipative_constant": "1e-4 s"}``, or give a new material:
@@ -557,10 +725,20 @@ def material_from_table(table: Any, where: str = "[material]") -> Material:
     if not isinstance(table, dict):
         raise InputError(f"{where} must be a table (preset = \"...\" or values), got {table!r}")
     table = dict(table)
-    unknown = sorted(set(table) - set(MATERIAL_FIELDS) - {"preset", "name"})
+    unknown = sorted(set(table) - set(MATERIAL_FIELDS) - {"preset", "name", "law"})
     if unknown:
         raise InputError(f"{where}: unknown key {unknown[0]!r}; allowed: preset, name, "
-                         f"{', '.join(MATERIAL_FIELDS)}")
+                         f"{', '.join(MATERIAL_FIELDS)}, law")
+    if isinstance(table.get("law"), dict):
+        given = scene_law(table, None, where)
+        table.pop("law")
+        mat = material_from_table(table, where)
+        if not given.scale_given:
+            return mat
+        srcs = dict(mat.sources)
+        srcs["law"] = "given in the scene file"
+        return mat.with_values(law=given.law, sources=srcs)
+    table.pop("law", None)
     values = {k: table[k] for k in MATERIAL_FIELDS if k in table}
     try:
         if "preset" in table:
@@ -602,6 +780,8 @@ def material_record(material: Material) -> dict[str, Any]:
         out[k] = None if v is None else (f"{v.value:.10g} {v.unit}" if hasattr(v, "unit")
                                          else float(v))
     out["sources"] = dict(material.sources)
+    if material.law is not None:
+        out["measured_law"] = material.law.record()
     return out
 
 
@@ -661,7 +841,7 @@ def _check_packing(grain_radius: Any, number_density: Any) -> float:
     return eta
 
 
-def check_cloud_values(material: Material | None, values: dict[str, Any]
+def check_cloud_values(material: Material | None, values: dict[str, Any], law: Any = None
                        ) -> tuple[dict[str, Any], list[str]]:
     """The checks of :class:`Cloud` on whatever a scene gives of R, n and T0.
 
@@ -688,6 +868,15 @@ def check_cloud_values(material: Material | None, values: dict[str, Any]
         implied["packing_fraction"] = _check_packing(r, n)
     if material is None or t0 is None:
         return implied, []
+    if law is not None:
+        if r is not None and n is not None:
+            cloud = Cloud(material, r, n, t0, warn=False, law=law)
+            implied.update({"theta0": cloud.theta0, "tau_c0_s":
+                            float(cloud.tau_c0.to_value("s"))})
+            if law.scale is not None:
+                implied["delta_eff"] = cloud.delta
+            return implied, cloud.validity_messages()
+        return implied, law_speed_warnings(law, material, t0, r)
     if r is not None and n is not None and material.dissipative_constant is not None:
         cloud = Cloud(material, r, n, t0, warn=False)
         implied.update({"delta": cloud.delta, "tau_c0_s": float(cloud.tau_c0.to_value("s"))})
@@ -718,9 +907,15 @@ def cloud_from_table(scene: dict[str, Any]) -> Cloud:
         )
     from .freezeout import expansion_from_table  # deferred: astropy + scipy, 1.6 s
 
-    return Cloud(material_from_table(scene["material"]), values["grain_radius"],
+    material = material_from_table(scene["material"])
+    law = scene_law(scene["material"], material)
+    if law is not None and not law.scale_given:
+        raise InputError("[material] law: a cloud needs the law's scale (v_c); only a fit "
+                         "can sample it")
+    return Cloud(material, values["grain_radius"],
                  values["number_density"], values["initial_temperature"],
-                 expansion_time=expansion_from_table(scene["cloud"]))
+                 expansion_time=expansion_from_table(scene["cloud"]),
+                 law=None if law is None else law.law)
 
 
 def scene_path(name: str) -> Path:
@@ -751,6 +946,8 @@ __all__ = [
     "cloud_from_table",
     "material_from_table",
     "material_record",
+    "scene_law",
+    "law_speed_warnings",
     "cloud_values",
     "check_cloud_values",
     "impact_speed_warnings",

@@ -294,6 +294,10 @@ def check_inputs(t: Any, delta: float | None, model: str, options: dict[str, Any
         delta_f = float("nan") if delta is None else check_scalar("delta", delta, low=0.0)
     else:
         lo, hi = spec.delta_range
+        # a measured law's shape (physics.laws) states how far its moments are computed
+        dp_max = getattr(options.get("restitution"), "delta_prime_max", None)
+        if dp_max is not None and "restitution" in spec.options:
+            hi = max(hi, float(dp_max) / 2.0**0.1)
         delta_f = check_scalar("delta", delta, low=lo, high=hi)
     return spec, delta_f, check_array("t", t, low=0.0, high=T_MAX)
 
@@ -322,8 +326,49 @@ def _table_base(model: str, options: dict[str, Any], accelerate: bool) -> str | 
     return None
 
 
-def evolve(t: Any, delta: float | None, model: str = "sonine2",
+#: Models that take any restitution law (``restitution=`` a callable of ``x``).
+LAW_MODELS: tuple[str, ...] = ("closure", "closure3")
+
+
+def law_arguments(law: Any, initial_temperature: Any, model: str, delta: Any,
+                  options: dict[str, Any]) -> tuple[float | None, dict[str, Any], bool]:
+    """``(delta, options, constant)`` that make ``model`` solve the gas of a restitution law.
+
+    For a one-scale law ``delta = delta_eff = (sqrt(T0)/v_c)^(1/5)`` and
+    ``restitution = law.restitution()`` (``docs/theory.md``, "Restitution laws"); the
+    viscoelastic law gives its ``delta`` and keeps every model; a constant law is Haff's gas
+    (``"haff"`` with ``epsilon``, or a closure with the constant coefficient).
+    """
+    from ..physics.laws import Constant, Viscoelastic, is_law  # deferred: scipy.interpolate, ~0.1 s
+
+    if not is_law(law):
+        raise InputError(f"law must be a restitution law of granular_dating.physics.laws, "
+                         f"got {type(law).__name__}")
+    if delta is not None:
+        raise InputError("give either delta or law= (with initial_temperature=), not both")
+    if "restitution" in options or "epsilon" in options:
+        raise InputError("law= sets the restitution; do not give restitution= or epsilon=")
+    if isinstance(law, Constant):
+        if model == "haff":
+            return None, {**options, "epsilon": law.value}, True
+        if model in LAW_MODELS:
+            return 1.0, {**options, "restitution": law.restitution()}, True
+        raise InputError(f"a constant restitution law needs model 'haff' or one of "
+                         f"{', '.join(LAW_MODELS)}, got {model!r}")
+    if initial_temperature is None:
+        raise InputError(f"law= of kind {law.kind!r} needs initial_temperature= (m2/s2)")
+    d = law.delta(initial_temperature)
+    if isinstance(law, Viscoelastic):
+        return d, dict(options), False
+    if model not in LAW_MODELS:
+        raise InputError(f"model {model!r} knows only the viscoelastic law; a {law.kind} law "
+                         f"needs one of {', '.join(LAW_MODELS)}")
+    return d, {**options, "restitution": law.restitution()}, False
+
+
+def evolve(t: Any, delta: float | None = None, model: str = "sonine2",
            expansion_time: float | None = None, accelerate: bool = True,
+           *, law: Any = None, initial_temperature: Any = None,
            **options: Any) -> Evolution:
     """Solve a forward model at the times ``t``.
 
@@ -334,7 +379,15 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
         repeats allowed; a scalar gives 0-d arrays).
     delta : float
         Dissipation parameter ``delta = A alpha^(2/5) T0^(1/10)``, dimensionless, > 0
-        (ignored by ``"haff"``, which may be given ``None``).
+        (ignored by ``"haff"``, which may be given ``None``).  Not given with ``law=``.
+    law : restitution law, optional
+        A law of :mod:`granular_dating.physics.laws`; then ``initial_temperature`` (m2/s2,
+        a Quantity or a float in m2/s2) gives ``delta = law.delta(T0)`` and the model solves
+        that law's gas (:func:`law_arguments`: ``"closure"``/``"closure3"`` for any law,
+        every model for the viscoelastic law, ``"haff"`` too for a constant one).  The
+        returned ``Evolution.delta`` is ``delta_eff`` (NaN for a constant law).
+    initial_temperature : Quantity or float, optional
+        ``T0`` for ``law=``.
     model : str
         One of :func:`available_models`.
     expansion_time : float, optional
@@ -361,6 +414,15 @@ def evolve(t: Any, delta: float | None, model: str = "sonine2",
     InputError
         A ``ValueError`` naming the bad parameter and its valid range.
     """
+    if law is not None:
+        delta, options, constant = law_arguments(law, initial_temperature, model, delta,
+                                                 options)
+        ev = evolve(t, delta, model, expansion_time, accelerate, **options)
+        if constant and delta is not None:
+            object.__setattr__(ev, "delta", float("nan"))
+        return ev
+    if initial_temperature is not None:
+        raise InputError("initial_temperature= is used only with law=")
     if expansion_time is not None:
         return _expansion().evolve_expanding(t, delta, model, expansion_time, **options)
     base = (model if accelerate and not options and model in ACCELERATED
@@ -406,6 +468,8 @@ __all__ = [
     "check_model_options",
     "evolve",
     "evolve_batch",
+    "law_arguments",
+    "LAW_MODELS",
     "Evolution",
     "available_models",
     "MODELS",

@@ -36,7 +36,7 @@ from numpy.polynomial import chebyshev
 from scipy.integrate import solve_ivp
 
 from ..physics.constants import r0
-from ..physics.moments import Restitution, coefficients, resolve_restitution
+from ..physics.moments import Restitution, coefficients, law_limits, resolve_restitution
 from ..validation import InputError, check_scalar
 
 logger = logging.getLogger(__name__)
@@ -102,9 +102,130 @@ class MomentTable:
         return self.elastic[None] + dp[:, None, None, None] * vals
 
 
-@lru_cache(maxsize=16)
-def _cached_table(restitution: Any, orders: tuple[int, ...]) -> MomentTable:
+#: Piecewise table of a measured law (:func:`_law_table`): Chebyshev degree per piece, the
+#: initial number of pieces in ``r = sqrt(delta')``, the relative tolerance checked at points
+#: between the nodes (with an absolute floor ``LAW_TABLE_FLOOR`` times the largest value of
+#: each coefficient), and the narrowest piece.
+LAW_TABLE_DEGREE: int = 20
+LAW_TABLE_PIECES: int = 8
+LAW_TABLE_RTOL: float = 1e-9
+LAW_TABLE_FLOOR: float = 1e-11
+LAW_TABLE_MIN_WIDTH: float = 1e-3
+
+
+@dataclass(frozen=True)
+class LawMomentTable:
+    """Collision-moment coefficients of a measured law, piecewise Chebyshev in ``r = sqrt(delta')``.
+
+    ``mu_p(delta') = elastic[p] + F_p(sqrt(delta'))`` with ``F_p`` a Chebyshev series on each
+    piece ``[edges[i], edges[i+1]]`` (the inelastic part itself: for a law with ``eps(0) < 1``
+    it does not vanish at ``delta' = 0``).  Beyond the last edge the last value is held.
+
+    Attributes
+    ----------
+    orders : tuple of int
+    elastic : ndarray, shape ``(len(orders), 3, 3)``
+    cheb : ndarray, shape ``(n_pieces, LAW_TABLE_DEGREE + 1, len(orders), 3, 3)``
+    edges : ndarray, shape ``(n_pieces + 1,)``, in ``r``
+    delta_prime_max : float
+    """
+
+    orders: tuple[int, ...]
+    elastic: np.ndarray
+    cheb: np.ndarray
+    edges: np.ndarray
+    delta_prime_max: float
+    constant: None = None
+
+    def __call__(self, delta_prime: float) -> np.ndarray:
+        """Coefficient array ``(len(orders), 3, 3)`` at one ``delta'`` (plain float)."""
+        r = math.sqrt(min(max(delta_prime, 0.0), self.delta_prime_max))
+        i = min(max(int(np.searchsorted(self.edges, r, side="right")) - 1, 0),
+                self.cheb.shape[0] - 1)
+        a, b = self.edges[i], self.edges[i + 1]
+        z = min(1.0, max(-1.0, (2.0 * r - a - b) / (b - a)))
+        basis = np.cos(np.arange(self.cheb.shape[1]) * math.acos(z))
+        flat = self.cheb[i].reshape(self.cheb.shape[1], -1)
+        return self.elastic + (basis @ flat).reshape(self.elastic.shape)
+
+    def many(self, delta_prime: np.ndarray) -> np.ndarray:
+        """Coefficient arrays ``(M, len(orders), 3, 3)`` at ``M`` values of ``delta'``."""
+        dp = np.clip(np.asarray(delta_prime, dtype=float).reshape(-1), 0.0,
+                     self.delta_prime_max)
+        r = np.sqrt(dp)
+        i = np.clip(np.searchsorted(self.edges, r, side="right") - 1, 0, self.cheb.shape[0] - 1)
+        a, b = self.edges[i], self.edges[i + 1]
+        z = np.clip((2.0 * r - a - b) / (b - a), -1.0, 1.0)
+        basis = np.cos(np.arange(self.cheb.shape[1])[None, :] * np.arccos(z)[:, None])
+        flat = self.cheb[i].reshape(dp.size, self.cheb.shape[1], -1)
+        vals = np.einsum("mk,mkc->mc", basis, flat).reshape((dp.size,) + self.elastic.shape)
+        return self.elastic[None] + vals
+
+
+def _law_table(eps: Any, orders: tuple[int, ...], dp_max: float) -> LawMomentTable:
+    """Adaptive piecewise Chebyshev table of the inelastic moments of a measured law.
+
+    Each piece interpolates at ``LAW_TABLE_DEGREE + 1`` Chebyshev points; it is accepted when
+    at the midpoints between them the interpolant agrees with the direct quadrature to
+    ``LAW_TABLE_RTOL`` relative (floor ``LAW_TABLE_FLOOR`` times the largest magnitude of
+    that coefficient), else it is halved.
+    """
+    deg = LAW_TABLE_DEGREE
+    n = deg + 1
+    zn = np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    zm = np.cos(np.pi * np.arange(1, n) / n)  # between the nodes
+
+    def inel(r: np.ndarray) -> np.ndarray:
+        c = coefficients(r**2, eps, orders=orders)
+        return np.stack([c.inelastic[p] for p in orders], axis=1).reshape(r.size, -1)
+
+    r_max = math.sqrt(dp_max)
+    scale = np.max(np.abs(inel(np.linspace(0.0, r_max, 65))), axis=0)
+    floor = LAW_TABLE_FLOOR * np.maximum(scale, 1e-300)
+    todo = list(zip(np.linspace(0, r_max, LAW_TABLE_PIECES + 1)[:-1],
+                    np.linspace(0, r_max, LAW_TABLE_PIECES + 1)[1:], strict=True))
+    done: list[tuple[float, float, np.ndarray]] = []
+    worst = 0.0
+    while todo:
+        a, b = todo.pop()
+        half, mid = 0.5 * (b - a), 0.5 * (a + b)
+        coef = chebyshev.chebfit(zn, inel(mid + half * zn), deg)
+        check = inel(mid + half * zm)
+        err = np.abs(chebyshev.chebval(zm, coef).T - check)
+        bad = np.any(err > LAW_TABLE_RTOL * np.abs(check) + floor)
+        if bad and (b - a) > LAW_TABLE_MIN_WIDTH:
+            todo += [(mid, b), (a, mid)]
+            continue
+        if bad:
+            worst = max(worst, float(np.max(err / (np.abs(check) + floor))))
+        done.append((a, b, coef))
+    done.sort(key=lambda item: item[0])
+    if worst:
+        logger.warning("law moment table: %d pieces; tolerance missed by a factor %.3g at "
+                       "the narrowest pieces", len(done), worst / LAW_TABLE_RTOL)
+    edges = np.array([a for a, _, _ in done] + [done[-1][1]])
+    shape = (len(orders), 3, 3)
+    cheb = np.stack([c.reshape((n,) + shape) for _, _, c in done])
+    el = np.stack([coefficients(0.0, eps, orders=orders).elastic[p] for p in orders])
+    logger.debug("built law moment table for %r: %d pieces", eps, len(done))
+    return LawMomentTable(orders, el, cheb, edges, dp_max)
+
+
+def table_delta_prime_max(restitution: Any) -> float:
+    """Largest ``delta'`` the moment table of ``restitution`` covers (a constant: any)."""
     eps = resolve_restitution(restitution)
+    if isinstance(eps, float):
+        return math.inf
+    if hasattr(eps, "delta_prime_max"):
+        return law_limits(eps)[1]
+    return TABLE_DELTA_PRIME_MAX
+
+
+@lru_cache(maxsize=16)
+def _cached_table(restitution: Any, orders: tuple[int, ...]) -> MomentTable | LawMomentTable:
+    eps = resolve_restitution(restitution)
+    if not isinstance(eps, float) and hasattr(eps, "delta_prime_max"):
+        return _law_table(eps, orders, law_limits(eps)[1])
     if isinstance(eps, float):
         c = coefficients(0.0, eps, orders=orders)
         el = np.stack([c.elastic[p] for p in orders])
@@ -134,13 +255,14 @@ def moment_table(restitution: Restitution = "exact", orders: tuple[int, ...] = (
     ----------
     restitution : str, float or callable
         As in :func:`granular_dating.physics.moments.resolve_restitution`.  Callables are cached by
-        identity.
+        identity; the shapes of :mod:`granular_dating.physics.laws` (``law.restitution()``) by
+        value, and they get a :class:`LawMomentTable` over ``[0, delta_prime_max]``.
     orders : tuple of int
         Moment orders to tabulate.
 
     Returns
     -------
-    MomentTable
+    MomentTable or LawMomentTable
     """
     if isinstance(restitution, float | int) and not isinstance(restitution, bool):
         restitution = check_scalar(
@@ -153,10 +275,13 @@ def check_options(delta: float, rtol: Any, restitution: Any) -> tuple[float, flo
     """Validate the common options; return ``(delta_prime_0, rtol)``."""
     rtol_f = check_scalar("rtol", rtol, low=1e-13, high=1e-2)
     dp0 = delta * 2.0**0.1
-    if not isinstance(restitution, float | int) and dp0 > TABLE_DELTA_PRIME_MAX:
+    if isinstance(restitution, float | int):
+        return dp0, rtol_f
+    dp_max = table_delta_prime_max(restitution)
+    if dp0 > dp_max:
         raise InputError(
-            f"delta must be in (0, {TABLE_DELTA_PRIME_MAX / 2**0.1:g}] for model closure, "
-            f"got {delta:g}"
+            f"delta must be in (0, {dp_max / 2**0.1:g}] for model closure with this "
+            f"restitution law, got {delta:g}"
         )
     return dp0, rtol_f
 
@@ -222,4 +347,5 @@ def solve(
     return u, a2
 
 
-__all__ = ["solve", "moment_table", "MomentTable", "DEFAULT_RTOL", "TABLE_DELTA_PRIME_MAX"]
+__all__ = ["solve", "moment_table", "MomentTable", "LawMomentTable", "DEFAULT_RTOL",
+           "TABLE_DELTA_PRIME_MAX", "table_delta_prime_max"]

@@ -40,6 +40,7 @@ import numpy as np
 from ..validation import InputError, check_array, check_scalar
 from . import restitution as _restitution
 from .constants import omega0, omega1
+from .laws import ConstantShape
 
 logger = logging.getLogger(__name__)
 
@@ -59,6 +60,11 @@ X_REACH: float = S_MAX**0.2
 
 #: Gauss-Legendre nodes in ``y = s^(1/5)`` on ``[0, S_MAX^(1/5)]``.
 N_NODES: int = 128
+
+#: Gauss-Legendre nodes per piece when the quadrature is split at the breaks of a law
+#: (``restitution.breaks_x``: where ``eps(x)`` has a kink or changes fast; see
+#: :func:`coefficients`).  Measured against adaptive quadrature in ``tests/test_moments_laws.py``.
+N_NODES_PIECE: int = 128
 
 #: Monomials ``a2^n2 a3^n3`` of the coefficient arrays, index ``[n2, n3]``.
 MONOMIALS: tuple[tuple[int, int], ...] = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
@@ -155,11 +161,94 @@ def resolve_restitution(restitution: Restitution) -> Callable[[np.ndarray], np.n
     """
     if isinstance(restitution, str):
         return _restitution.get(restitution)
+    if isinstance(restitution, ConstantShape):
+        return restitution.value
     if callable(restitution):
         return restitution
     if isinstance(restitution, bool):
         raise InputError("restitution must be a name, a float in (0, 1] or a callable")
     return check_scalar("restitution", restitution, low=0.0, high=1.0, low_inclusive=False)
+
+
+def law_limits(eps: Any) -> tuple[tuple[float, ...], float]:
+    """``(breaks_x, delta_prime_max)`` of a resolved restitution callable.
+
+    A callable may carry ``breaks_x`` (points in ``x`` where ``eps`` has a kink or a fast
+    change: the quadrature is split there) and ``delta_prime_max`` (the largest ``delta'``
+    for which it is computed; the laws of :mod:`granular_dating.physics.laws` do).  Others
+    get no breaks and :data:`DELTA_PRIME_MAX`.
+    """
+    breaks = tuple(float(b) for b in (getattr(eps, "breaks_x", ()) or ()))
+    if any(not (b > 0 and math.isfinite(b)) for b in breaks):
+        raise InputError("restitution.breaks_x must be finite positive x values")
+    dp_max = float(getattr(eps, "delta_prime_max", DELTA_PRIME_MAX))
+    return tuple(sorted(breaks)), dp_max
+
+
+@lru_cache(maxsize=1)
+def _grouped_terms() -> dict[int, tuple[list[tuple[int, int]], np.ndarray]]:
+    """Per order ``p``: the distinct ``(j, k)`` with ``j >= 1`` and a matrix ``C`` of shape
+    ``(n_jk, 3, 3)`` with ``C[i, n2, n3] = -sqrt(2 pi) c^{(p)}_{n2 n3 j k}``."""
+    out: dict[int, tuple[list[tuple[int, int]], np.ndarray]] = {}
+    for p, terms in exact_terms().items():
+        jk = sorted({(j, k) for (_, _, j, k) in terms if j})
+        index = {key: i for i, key in enumerate(jk)}
+        mat = np.zeros((len(jk), 3, 3))
+        for (n2, n3, j, k), c in terms.items():
+            if j:
+                mat[index[(j, k)], n2, n3] += -_SQRT_2PI * float(c)
+        out[p] = (jk, mat)
+    return out
+
+
+@lru_cache(maxsize=4)
+def _legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [-1, 1] (cached: ~30 ms for 128 nodes)."""
+    return np.polynomial.legendre.leggauss(n)
+
+
+def _split_inelastic(
+    eps: Callable[[np.ndarray], np.ndarray],
+    dp: np.ndarray,
+    breaks: tuple[float, ...],
+    orders: tuple[int, ...],
+) -> dict[int, np.ndarray]:
+    """Inelastic coefficients by Gauss-Legendre in ``y`` split at ``y = breaks_x / delta'``.
+
+    Each piece between consecutive breaks (clipped to ``[0, S_MAX^(1/5)]``) gets
+    :data:`N_NODES_PIECE` nodes, so a kink of ``eps`` at a break costs no accuracy.
+    """
+    flat = dp.ravel()
+    y_max = S_MAX**0.2
+    zq, wq = _legendre(N_NODES_PIECE)
+    with np.errstate(divide="ignore"):
+        cuts = np.array(breaks)[None, :] / flat[:, None]
+    cuts = np.clip(np.nan_to_num(cuts, nan=y_max, posinf=y_max), 0.0, y_max)
+    edges = np.concatenate([np.zeros((flat.size, 1)), cuts, np.full((flat.size, 1), y_max)],
+                           axis=1)
+    lo, width = edges[:, :-1], np.diff(edges, axis=1)
+    y = (lo[..., None] + 0.5 * width[..., None] * (zq + 1.0)).reshape(flat.size, -1)
+    wy = (0.5 * width[..., None] * wq).reshape(flat.size, -1)
+    s = y**5
+    base = wy * 5.0 * y**4 * np.exp(-0.5 * s**2)  # ds = 5 y^4 dy
+    w = _one_minus_eps(eps, flat[:, None] * y)
+    out: dict[int, np.ndarray] = {}
+    cache: dict[tuple[int, int], np.ndarray] = {}
+    wpow: dict[int, np.ndarray] = {1: w}
+    spow: dict[int, np.ndarray] = {0: np.ones_like(s)}
+    for p in orders:
+        jk, mat = _grouped_terms()[p]
+        g = np.empty((flat.size, len(jk)))
+        for i, (j, k) in enumerate(jk):
+            if (j, k) not in cache:
+                if j not in wpow:
+                    wpow[j] = w**j
+                if k not in spow:
+                    spow[k] = s**k
+                cache[(j, k)] = np.sum(spow[k] * base * wpow[j], axis=1)
+            g[:, i] = cache[(j, k)]
+        out[p] = np.einsum("mi,iab->mab", g, mat).reshape(dp.shape + (3, 3))
+    return out
 
 
 def _one_minus_eps(eps: Callable[[np.ndarray], np.ndarray], x: np.ndarray) -> np.ndarray:
@@ -237,14 +326,17 @@ def coefficients(
     -------
     Coefficients
     """
-    dp = check_array("delta_prime", delta_prime, low=0.0, high=DELTA_PRIME_MAX)
     for p in orders:
         if p not in ORDERS:
             raise InputError(f"orders must be a subset of {ORDERS}, got {orders!r}")
     eps = resolve_restitution(restitution)
+    breaks, dp_max = ((), DELTA_PRIME_MAX) if isinstance(eps, float) else law_limits(eps)
+    dp = check_array("delta_prime", delta_prime, low=0.0, high=dp_max)
     y, elastic, kernel = _quadrature()
     inel: dict[int, np.ndarray] = {}
-    if isinstance(eps, float):
+    if breaks and not isinstance(eps, float):
+        inel = _split_inelastic(eps, dp, breaks, tuple(orders))
+    elif isinstance(eps, float):
         w = 1.0 - eps
         for p in orders:
             c = np.zeros((3, 3))
