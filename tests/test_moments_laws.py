@@ -177,3 +177,23 @@ def test_viscoelastic_law_through_evolve_is_the_old_path():
     a = evolve(t, law=vis, initial_temperature=T0, model="closure3", accelerate=False)
     b = evolve(t, 0.05, model="closure3", accelerate=False)
     np.testing.assert_array_equal(a.u, b.u)
+
+
+def test_grid_solver_and_expanding_limit_with_a_law():
+    """The banded many-delta solver (tables) and the expanding solver (t_e -> inf) agree with
+    the single fixed-volume solve for a power law."""
+    from granular_dating.kinetics import closure3
+
+    law = L.bridges1984_frost()
+    T0 = (0.3 * u.mm / u.s) ** 2
+    t = np.geomspace(1e-2, 1e4, 15)
+    deltas = np.array([law.delta(T0 * k) for k in (0.5, 2.0)])
+    ug, a2g, _ = closure3.solve_grid(t, deltas, restitution=law.restitution())
+    for i, k in enumerate((0.5, 2.0)):
+        ev = evolve(t, law=law, initial_temperature=T0 * k, model="closure3", rtol=1e-11)
+        np.testing.assert_allclose(ug[:, i], ev.u, rtol=1e-9)
+        np.testing.assert_allclose(a2g[:, i], ev.a2, rtol=0, atol=1e-10)
+    fixed = evolve(t, law=law, initial_temperature=T0, model="closure3")
+    wide = evolve(t, law=law, initial_temperature=T0, model="closure3", expansion_time=1e12)
+    np.testing.assert_allclose(wide.u, fixed.u, rtol=1e-7)
+    np.testing.assert_allclose(wide.a2, fixed.a2, rtol=0, atol=1e-8)

@@ -871,10 +871,9 @@ def check_cloud_values(material: Material | None, values: dict[str, Any], law: A
     if law is not None:
         if r is not None and n is not None:
             cloud = Cloud(material, r, n, t0, warn=False, law=law)
-            implied.update({"theta0": cloud.theta0, "tau_c0_s":
-                            float(cloud.tau_c0.to_value("s"))})
+            implied["tau_c0_s"] = float(cloud.tau_c0.to_value("s"))
             if law.scale is not None:
-                implied["delta_eff"] = cloud.delta
+                implied.update({"theta0": cloud.theta0, "delta_eff": cloud.delta})
             return implied, cloud.validity_messages()
         return implied, law_speed_warnings(law, material, t0, r)
     if r is not None and n is not None and material.dissipative_constant is not None:

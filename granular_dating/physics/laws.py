@@ -534,12 +534,14 @@ class Tabulated(_LawBase):
         object.__setattr__(self, "eps_values", es)
         u = _u()
         self._set_range((vs[0] * u.m / u.s, vs[-1] * u.m / u.s))
+        object.__setattr__(self, "_shape_obj", TabulatedShape(
+            tuple(v / TABULATED_SCALE_M_S for v in vs), es))
 
     def _scale_m_s(self) -> float:
         return TABULATED_SCALE_M_S
 
     def _shape(self) -> TabulatedShape:
-        return TabulatedShape(tuple(v / TABULATED_SCALE_M_S for v in self.v), self.eps_values)
+        return self._shape_obj  # type: ignore[attr-defined]
 
     def shape(self, z: Any) -> np.ndarray:
         return self._shape().shape_z(z)
