@@ -56,7 +56,7 @@ def _reference(p: int, dp: float, eps, breaks) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", list(SHAPES))
-@pytest.mark.parametrize("dp", [0.3, 0.8, 1.0, 1.7, 3.9])
+@pytest.mark.parametrize("dp", [0.3, 0.8, 1.0, 1.7, 4.0])
 def test_moments_of_laws_against_adaptive_quadrature(name, dp):
     eps = SHAPES[name]
     coef = moments.coefficients(dp, eps)

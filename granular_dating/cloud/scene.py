@@ -226,6 +226,18 @@ def distinct(a: Any, b: Any, digits: int = 3) -> tuple[str, str]:
     return sx + suffix, sy + suffix
 
 
+def _sticking_warnings(material: Material, median: Any, grain_radius: Any) -> list[str]:
+    """The warning for a median impact speed (m/s) below the material's sticking speed."""
+    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
+    if stick is None or not np.any(median < stick):
+        return []
+    v, lim = distinct(np.min(median), stick.to(_u().m / _u().s))
+    r = as_quantity("grain_radius", grain_radius, "m")
+    return [f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
+            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
+            f"eq. 21; {material.sources.get('surface_energy', '')})"]
+
+
 def impact_speed_warnings(material: Material, temperature: Any,
                           grain_radius: Any = None) -> list[str]:
     """Where the viscoelastic law fails for ``material`` at a temperature (m2/s2).
@@ -252,16 +264,7 @@ def impact_speed_warnings(material: Material, temperature: Any,
             f"above which the viscoelastic law fails (plastic yield/fracture or untested; "
             f"source: {material.sources.get('yield_speed', 'unknown')})"
         )
-    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
-    if stick is not None and np.any(median < stick):
-        v, lim = distinct(np.min(median), stick.to(u.m / u.s))
-        r = as_quantity("grain_radius", grain_radius, "m")
-        msgs.append(
-            f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
-            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
-            f"eq. 21; {material.sources.get('surface_energy', '')})"
-        )
-    return msgs
+    return msgs + _sticking_warnings(material, median, grain_radius)
 
 
 # --------------------------------------------------------------------------- the cloud
@@ -634,16 +637,7 @@ def law_speed_warnings(law: Any, material: Material, temperature: Any,
         v, lim = distinct(np.min(median), rng[0].to(u.m / u.s))
         msgs.append(f"median impact speed {v} is below the lowest speed {lim} at which the "
                     f"{law.kind} law was measured (extrapolated; source: {law.source})")
-    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
-    if stick is not None and np.any(median < stick):
-        v, lim = distinct(np.min(median), stick.to(u.m / u.s))
-        r = as_quantity("grain_radius", grain_radius, "m")
-        msgs.append(
-            f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
-            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
-            f"eq. 21; {material.sources.get('surface_energy', '')})"
-        )
-    return msgs
+    return msgs + _sticking_warnings(material, median, grain_radius)
 
 
 def _u() -> Any:
