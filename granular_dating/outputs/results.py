@@ -30,7 +30,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -39,7 +38,7 @@ import astropy.units as u
 import numpy as np
 
 from .. import __version__
-from ..cache import file_mode
+from ..cache import atomic_write_path
 from ..cloud.scene import grain_diameter_from_tau
 from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from ..inference import derived, fitcheck
@@ -224,25 +223,16 @@ class Result:
 
 
 def _atomic_write(path: Path, writer: Any) -> None:
-    """``writer(tmp)`` to a temporary file next to ``path``, then ``os.replace`` it there.
+    """``writer(tmp)`` to a temporary file next to ``path``, then into place
+    (:func:`granular_dating.cache.atomic_write_path`: fsync, umask, ``os.replace``).
 
     An ``OSError`` becomes one line naming ``path`` (h5py's messages are long and name the
     temporary file); the temporary file is removed on any failure.
     """
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        atomic_write_path(path, writer)
     except OSError as err:
         raise clear_os_error(err, path, "writing") from None
-    os.close(fd)
-    try:
-        writer(tmp)
-        os.chmod(tmp, file_mode())  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except OSError as err:
-        raise clear_os_error(err, path, "writing") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 # --------------------------------------------------------------------------------------
@@ -608,7 +598,11 @@ class ResultConverter:
         the grain size; each once."""
         run, units = self.run, self.units
         out = list(run.warnings)
-        out += list((run.model_info or {}).get("warnings", []) or [])
+        info = run.model_info or {}
+        checked, model_msgs = self._posterior_model_error
+        out += [w for w in info.get("warnings", []) or []  # judged again on the posterior
+                if checked is None or not fitcheck.is_model_error_warning(w, info)]
+        out += model_msgs
         out += list(self.scene_record.get("warnings", []))
         gof = self.goodness_of_fit()
         msg = fitcheck.misfit_warning(gof, units["impact_time"])
@@ -616,9 +610,9 @@ class ResultConverter:
             out.append(msg)
         for name, edge in self._edges.items():
             out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
-        out += fitcheck.validity_warnings(
-            run.model, self.q, material=self.material, temperature_si=self._t0_si(),
-            coldest_si=self._coldest_si())
+        out += fitcheck.validity_warnings(  # the physics, not the method (a table's base)
+            info.get("model") or run.model, self.q, material=self.material,
+            temperature_si=self._t0_si(), coldest_si=self._coldest_si())
         gd = self.q.get("grain_diameter")
         if gd is not None:
             bad = float(np.mean(~np.isfinite(np.asarray(gd, dtype=float))))
@@ -643,6 +637,21 @@ class ResultConverter:
         f = float(u.Unit(self.obs.temperature_unit).to(u.m**2 / u.s**2))
         return float(np.min(d.temperature[d.has_temperature])) * f
 
+    @cached_property
+    def _posterior_model_error(self) -> tuple[dict[str, Any] | None, list[str]]:
+        return fitcheck.posterior_model_error(self.run.model_info or {},
+                                              self.q.get("delta", np.zeros(0)))
+
+    def model_info(self) -> dict[str, Any]:
+        """The model's choice (``run.model_info``) and, under ``"posterior_check"``, its
+        physics error over the delta range the posterior holds
+        (:func:`granular_dating.inference.fitcheck.posterior_model_error`)."""
+        info = dict(self.run.model_info or {})
+        checked, _ = self._posterior_model_error
+        if checked is not None:
+            info["posterior_check"] = checked
+        return info
+
     def summary(self) -> dict[str, Any]:
         """The dict written as ``summary.json`` (design in the module docstring)."""
         if self._summary is not None:
@@ -653,7 +662,7 @@ class ResultConverter:
         summary = {
             "scene": self.scene,
             "model": run.model,
-            "model_info": run.model_info,
+            "model_info": self.model_info(),
             "parameters": self.parameters(),
             "modes": modes_out,
             "multimodal": significant > 1,
