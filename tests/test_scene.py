@@ -252,3 +252,14 @@ def test_scene_table_overrides_and_errors():
         )
     with pytest.raises(InputError, match="scene"):
         S.preset_cloud("moon")
+
+
+@pytest.mark.parametrize("R, n, T, name", [
+    (2.2e-311, 1.0, 1.0, "grain_radius"),      # mass underflows to 0 kg
+    (9e307, 1.0, 1.0, "grain_radius"),         # 2R overflows
+    (1.0, 2.2e-311, 1.0, "number_density"),    # tau_c(0) = inf
+    (1.0, 0.0625, 9e307, "initial_temperature"),  # 2 T0 overflows
+])
+def test_inputs_beyond_the_float_range_are_refused_naming_them(R, n, T, name):
+    with pytest.raises(InputError, match=name):
+        S.Cloud("water_ice", R * u.m, n / u.m**3, T * u.m**2 / u.s**2)

@@ -58,6 +58,10 @@ logger = logging.getLogger(__name__)
 #: Packing fraction at which hard spheres freeze: a denser "cloud" is not a gas.
 ETA_MAX: float = 0.49
 
+#: Range of the grain radius (m), number density (m-3) and T0 (m2/s2) of a Cloud: far
+#: beyond any cloud, and small enough that the derived quantities stay in the float range.
+CLOUD_SI_RANGE: tuple[float, float] = (1e-100, 1e100)
+
 #: Rayleigh quantiles of the collision-weighted normal impact speed, in units of sqrt(2 T).
 _Q99: float = math.sqrt(-2 * math.log(0.01))
 _Q50: float = math.sqrt(2 * math.log(2))
@@ -338,7 +342,12 @@ class Cloud:
         for name in ("grain_radius", "number_density", "initial_temperature"):
             if np.ndim(getattr(self, name)) != 0:
                 raise InputError(f"{name} must be a scalar Quantity")
+            value = float(getattr(self, name).si.value)
+            if not (CLOUD_SI_RANGE[0] <= value <= CLOUD_SI_RANGE[1]):
+                raise InputError(f"{name} must be in [{CLOUD_SI_RANGE[0]:g}, "
+                                 f"{CLOUD_SI_RANGE[1]:g}] (SI units), got {value:g}")
         _check_packing(self.grain_radius, self.number_density)
+        _check_float_range(self)
         if self.given_law is None:
             self.A_alpha25  # noqa: B018 - raises early if the material has no A
         if warn:
@@ -598,6 +607,20 @@ class Cloud:
         return out
 
 
+def _check_float_range(cloud: Cloud) -> None:
+    """InputError when the grain mass or ``tau_c(0)`` of the inputs leave the float range
+    (e.g. a radius of 1e-311 m has a mass of 0 kg), naming the inputs."""
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        mass = float(cloud.grain_mass.to_value("kg"))
+        tau = float(cloud.tau_c0.to_value("s"))
+    if not (math.isfinite(mass) and mass > 0):
+        raise InputError(f"grain_radius: {cloud.grain_radius:.4g} gives a grain mass of "
+                         f"{mass:g} kg, outside the float range")
+    if not (math.isfinite(tau) and tau > 0):
+        raise InputError(f"grain_radius, number_density and initial_temperature give "
+                         f"tau_c(0) = {tau:g} s, outside the float range")
+
+
 def _resolve_law(law: Any, material: Material) -> Any:
     """``Cloud(law=...)``: None, ``"measured"`` (the material's law) or a law object."""
     if law is None:
@@ -821,13 +844,14 @@ def _exp_text(ln_x: float) -> str:
 def _check_packing(grain_radius: Any, number_density: Any) -> float:
     """The packing fraction of grains of this radius and number density; InputError if it
     is not a gas (>= :data:`ETA_MAX`)."""
-    sigma = 2 * grain_radius.to_value("m")
+    r = grain_radius.to_value("m")
     n = number_density.to_value("m-3")
-    # in logarithms: sigma**3 and n * sigma**3 overflow a float for extreme (refused) inputs
-    ln_eta = math.log(math.pi / 6) + math.log(n) + 3 * math.log(sigma)
+    # in logarithms: 2R, sigma**3 and n * sigma**3 overflow a float for extreme (refused) inputs
+    ln_sigma = math.log(2.0) + math.log(r)
+    ln_eta = math.log(math.pi / 6) + math.log(n) + 3 * ln_sigma
     eta = math.exp(min(ln_eta, 709.0))
     if ln_eta >= math.log(ETA_MAX):
-        n_max = math.exp(math.log(ETA_MAX * 6 / math.pi) - 3 * math.log(sigma))
+        n_max = math.exp(math.log(ETA_MAX * 6 / math.pi) - 3 * ln_sigma)
         raise InputError(
             f"packing fraction {_exp_text(ln_eta)} >= {ETA_MAX}: not a gas (hard spheres freeze at "
             f"0.494); reduce number_density (< {n_max:.4g} m-3) or grain_radius"
@@ -926,6 +950,7 @@ __all__ = [
     "Cloud",
     "ValidityWarning",
     "ETA_MAX",
+    "CLOUD_SI_RANGE",
     "K_MAX",
     "g2_carnahan_starling",
     "tau_c0_from_grain",
