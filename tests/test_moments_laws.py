@@ -166,7 +166,7 @@ def test_law_argument_refusals():
         evolve([1.0], law=law, initial_temperature=1e-8, model="sonine2")
     with pytest.raises(InputError, match="not both"):
         evolve([1.0], 0.1, law=law, initial_temperature=1e-8, model="closure3")
-    with pytest.raises(InputError, match="delta must be in"):  # theta0 ~ 1e5: beyond the tables
+    with pytest.raises(InputError, match=r"theta0 = 9.183e\+04 of the power law is above 1024"):
         evolve([1.0], law=law, initial_temperature=(5 * u.m / u.s) ** 2, model="closure3")
 
 

@@ -339,7 +339,12 @@ def law_arguments(law: Any, initial_temperature: Any, model: str, delta: Any,
     viscoelastic law gives its ``delta`` and keeps every model; a constant law is Haff's gas
     (``"haff"`` with ``epsilon``, or a closure with the constant coefficient).
     """
-    from ..physics.laws import Constant, Viscoelastic, is_law  # deferred: scipy.interpolate, ~0.1 s
+    from ..physics.laws import (  # deferred: scipy.interpolate, ~0.1 s
+        LAW_DELTA_PRIME_MAX,
+        Constant,
+        Viscoelastic,
+        is_law,
+    )
 
     if not is_law(law):
         raise InputError(f"law must be a restitution law of granular_dating.physics.laws, "
@@ -363,6 +368,12 @@ def law_arguments(law: Any, initial_temperature: Any, model: str, delta: Any,
     if model not in LAW_MODELS:
         raise InputError(f"model {model!r} knows only the viscoelastic law; a {law.kind} law "
                          f"needs one of {', '.join(LAW_MODELS)}")
+    d_max = LAW_DELTA_PRIME_MAX / 2.0**0.1
+    if d > d_max:
+        raise InputError(f"theta0 = {law.theta0(initial_temperature):.4g} of the {law.kind} "
+                         f"law is above {2.0**0.5 * d_max**5:.4g}, the largest theta0 "
+                         f"(delta_eff <= {d_max:.4g}) for which its collision moments are "
+                         "computed")
     return d, {**options, "restitution": law.restitution()}, False
 
 
