@@ -61,7 +61,7 @@ TABULATED_SCALE_M_S: float = 1.0
 #: Largest ``delta' = delta_eff (2 T/T0)^(1/10)`` for which the collision moments of the
 #: measured laws (power, exponential, tabulated, constant) are computed and tabulated
 #: (:mod:`granular_dating.physics.moments`, :mod:`granular_dating.kinetics.closure`).
-#: ``delta' = 4`` is ``theta0 = sqrt(2) (4 / 2^(1/10))^5 ~ 1.1e3``; at the thermal speed the
+#: ``delta' = 4`` is ``theta0 = sqrt(2) (4 / 2^(1/10))^5 = 1024``; at the thermal speed the
 #: Bridges ice law is then ``eps ~ 0.2``, far beyond any validated kinetic model, so the
 #: limit refuses nothing a model can describe.
 LAW_DELTA_PRIME_MAX: float = 4.0
