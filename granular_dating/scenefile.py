@@ -20,7 +20,11 @@ import astropy.units as u
 import numpy as np
 
 from . import observations as _observations_mod
-from .cloud.freezeout import expansion_from_table
+from .cloud.freezeout import (
+    check_expansion_prior,
+    check_expansion_prior_spec,
+    expansion_from_table,
+)
 from .cloud.materials import Material
 from .cloud.scene import (
     CLOUD_QUANTITIES,
@@ -106,7 +110,8 @@ class SceneConfig:
         gives them (:func:`granular_dating.cloud.scene.check_cloud_values`).
     expansion_time : astropy.units.Quantity or None
         ``[cloud] expansion_time`` or ``expansion = {radius, speed}`` (s): the cloud expands
-        (:mod:`granular_dating.cloud.freezeout`); None: fixed volume.
+        (:mod:`granular_dating.cloud.freezeout`) with this fixed ``t_e``; None: fixed volume,
+        or ``t_e`` sampled when ``priors`` holds ``expansion_time``.
     """
 
     name: str
@@ -186,6 +191,10 @@ def load_scene(path: str | Path) -> SceneConfig:
     priors = _merge_priors(table.get("priors", {}), obs, n, n_err, src)
     model, options = _model(table.get("model", {}), src)
     sampler = _sampler(table.get("sampler", {}), src)
+    expansion_time = expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src)
+    if expansion_time is not None and "expansion_time" in priors:
+        raise InputError(f"{src}: the expansion time is fixed in [cloud] and sampled in "
+                         "[priors] expansion_time; give one of them")
     log.debug("loaded scene %s: %r, priors:\n%s", src, obs, priors)
     return SceneConfig(
         name=name.strip(),
@@ -202,7 +211,7 @@ def load_scene(path: str | Path) -> SceneConfig:
         grain_material=grain_material,
         cloud={**cloud, **implied},
         warnings=tuple(checks),
-        expansion_time=expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src),
+        expansion_time=expansion_time,
     )
 
 
@@ -395,6 +404,8 @@ def _merge_priors(
             raise InputError(f"{src}: [priors] unknown parameter {key!r}; known: "
                              f"{', '.join(_priors.PARAMETERS)}")
     units = _priors.parameter_units(obs)
+    if "expansion_time" in table:  # a sampled expansion: times with units, t_e > 0
+        check_expansion_prior_spec(table["expansion_time"], f"{src}: [priors] expansion_time")
     explicit = {
         k: _priors.from_spec(k, spec, unit=units[k], where=f"{src}: [priors] {k}")
         for k, spec in table.items()
@@ -404,6 +415,9 @@ def _merge_priors(
         sampled.append("initial_temperature")
     if n_err is not None or "number_density" in explicit:
         sampled.append("number_density")
+    if "expansion_time" in explicit:
+        check_expansion_prior(explicit["expansion_time"], f"{src}: [priors] expansion_time")
+        sampled.append("expansion_time")
     out: dict[str, _priors.Prior] = {}
     for k in sampled:
         if k in explicit:

@@ -36,11 +36,14 @@ from .priors import LogUniform, Uniform
 log = logging.getLogger(__name__)
 
 #: Parameters sampled in log space (positive scale parameters).
-LOG_PARAMETERS: frozenset[str] = frozenset({"delta", "tau_c0", "initial_temperature"})
+LOG_PARAMETERS: frozenset[str] = frozenset({"delta", "tau_c0", "initial_temperature",
+                                            "expansion_time"})
 
 #: Parameters the likelihood knows; ``number_density`` does not enter it (it is a nuisance
-#: parameter for the grain size only and is drawn from its prior, see ``docs/dating.md``).
-LIKELIHOOD_PARAMETERS: tuple[str, ...] = ("impact_time", "delta", "tau_c0", "initial_temperature")
+#: parameter for the grain size only and is drawn from its prior, see ``docs/dating.md``);
+#: ``expansion_time`` (observations' time unit) only for an expanding cloud.
+LIKELIHOOD_PARAMETERS: tuple[str, ...] = ("impact_time", "delta", "tau_c0", "initial_temperature",
+                                          "expansion_time")
 
 _LOG_2PI = float(np.log(2 * np.pi))
 
@@ -489,12 +492,14 @@ class LogPosterior:
         ti = np.asarray(par["impact_time"], dtype=float)
         tau = (times[None, :] - ti[:, None]) / np.asarray(par["tau_c0"], dtype=float)[:, None]
         tau = np.clip(tau, 0.0, self.t_max)
-        if "expansion_time" in self.model_options:  # an expanding cloud (t_e in time_unit)
+        t_e = par.get("expansion_time", self.model_options.get("expansion_time"))
+        if t_e is not None:  # an expanding cloud (t_e sampled or fixed, in time_unit)
             from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
 
-            s_e = self.model_options["expansion_time"] / np.asarray(par["tau_c0"], dtype=float)
-            u, a2 = forward_expanding(tau, np.asarray(par["delta"], dtype=float), s_e,
-                                      self.model, self.model_options)
+            s_e = np.asarray(t_e, dtype=float) / np.asarray(par["tau_c0"], dtype=float)
+            u, a2 = forward_expanding(tau, np.asarray(par["delta"], dtype=float),
+                                      np.broadcast_to(s_e, tau.shape[:1]), self.model,
+                                      self.model_options)
         else:
             u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
                                   self.model_options)

@@ -67,6 +67,9 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               "Granular temperature <v^2>/3 at the impact."),
     Parameter("number_density", "number_density", "number density n", "number density", True,
               True, "Grains per unit volume (a measured input with an error, or fixed)."),
+    Parameter("expansion_time", "time", "expansion time t_e", "t_e", True, True,
+              "Expansion time 1/H(0) of a homologously expanding cloud (radius over edge "
+              "speed at the impact); sampled when it has a prior, else fixed or absent."),
     Parameter("A_alpha25", "A_alpha25", "A alpha^(2/5)", "A alpha^(2/5)", True, False,
               "Material constant of the restitution law, delta / T0^(1/10)."),
     Parameter("grain_diameter", "length", "grain diameter sigma", "grain diameter", True,

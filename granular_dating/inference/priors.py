@@ -542,6 +542,7 @@ def parameter_units(obs: Observations) -> dict[str, u.UnitBase]:
         "tau_c0": obs.time_unit,
         "initial_temperature": obs.temperature_unit,
         "number_density": u.m**-3,
+        "expansion_time": obs.time_unit,
     }
 
 
@@ -592,6 +593,9 @@ def default_prior(
             raise InputError("number_density and number_density_err must convert to "
                              "m-3") from None
         return TruncatedNormal(mu, sigma, low=0.0, unit=u.m**-3, name=name)
+    if name == "expansion_time":
+        raise InputError("no default prior for expansion_time (an expanding cloud): give "
+                         "[priors] expansion_time with a time unit, or [cloud] expansion_time")
     raise InputError(f"unknown parameter {name!r}; known: {', '.join(PARAMETERS)}")
 
 

@@ -432,6 +432,15 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     its table) with the tolerance a fifth of the smallest ``a2`` error unless given;
     ``model_options["accelerate"] = False`` solves a named model directly.
     """
+    sampled_te = priors is not None and "expansion_time" in _names(priors)
+    if sampled_te:  # an expanding cloud whose t_e is sampled
+        from ..cloud.freezeout import check_expansion_prior, fit_model  # deferred: scipy
+
+        if "expansion_time" in (model_options or {}):
+            raise InputError("expansion_time is both fixed (model option, or [cloud] "
+                             "expansion_time) and sampled (a prior); give one of them")
+        check_expansion_prior(priors["expansion_time"])
+        model, model_options = fit_model(model, model_options, None, None)
     obs, pri, nd = _prepare(observations, priors, number_density, number_density_err)
     space = make_space(pri)
     data = DataArrays.from_observations(obs)
@@ -451,12 +460,24 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     t_err = errors["smallest_temperature_error"]
     name, info = resolve_model(model, {"delta_range": tuple(float(x) for x in prior_delta),
                                        "t_max": t_max, "model_options": model_options,
-                                       "accelerate": accelerate, **errors,
+                                       "accelerate": accelerate and not sampled_te, **errors,
                                        "tolerance_u": None if t_err is None else 0.2 * t_err},
                                  tolerance)
     # the choice may set options too (e.g. the table's base model); explicit ones win
     model_options = {**dict(info.get("options") or {}), **model_options}
     check_model_options(name, model_options)
+    if sampled_te:  # the expanding model through its table (over delta, t_e/tau_c0, t)
+        from ..kinetics.expansion_table import fit_method
+
+        use_table, method = fit_method(name, accelerate and not model_options,
+                                       info.get("tolerance_a2"), info.get("tolerance_u"))
+        info.update(method)
+        if info.get("physics_error_a2") is not None:
+            info["error_a2"] = info["physics_error_a2"] + method["numerical_error_a2"]
+        if info.get("physics_error_u") is not None:
+            info["error_u"] = info["physics_error_u"] + method["numerical_error_u"]
+        if use_table:
+            model_options["expansion_table"] = True
     dlo, dhi = model_delta_range(name, model_options)
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)

@@ -65,7 +65,7 @@ PRIOR_DOMINATED_RATIO: float = 0.5
 #: Quantities of summary.json, in order (docs/dating.md), then the extras.
 SUMMARY_PARAMETERS: tuple[str, ...] = (
     "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
-    "age", "tau_0", "number_density",
+    "age", "tau_0", "number_density", "expansion_time",
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
@@ -116,7 +116,7 @@ def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
     return {
         "impact_time": tu, "age": tu, "tau_c0": tu, "tau_0": tu, "delta": "",
         "initial_temperature": Tu, "A_alpha25": derived.A_ALPHA25_UNIT,
-        "grain_diameter": "m", "number_density": "1 / m3",
+        "grain_diameter": "m", "number_density": "1 / m3", "expansion_time": tu,
     }
 
 
@@ -500,7 +500,7 @@ class ResultConverter:
                               "note": _missing_note(n, self.space,
                                                     self.number_density is not None
                                                     or "number_density" in self.priors)})
-                if n not in ("number_density", "tau_0"):
+                if n not in ("number_density", "tau_0", "expansion_time"):
                     params[n] = entry
                 continue
             x = np.asarray(q[n], dtype=float).ravel()
