@@ -47,7 +47,9 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     priors : PriorSet or dict, optional
         Priors of the sampled parameters (``impact_time``, ``delta``, ``tau_c0``,
         ``initial_temperature``, ``number_density``); missing ones take the documented
-        defaults of :func:`granular_dating.inference.priors.default_priors`.
+        defaults of :func:`granular_dating.inference.priors.default_priors`.  A prior on
+        ``expansion_time`` (a time unit, support ``> 0``) fits an expanding cloud whose
+        expansion time is sampled (``docs/dating.md``, *Expanding clouds*).
     model : str
         Forward model (``"auto"``: the most accurate needed, see ``docs/dating.md``).
     seed : int, optional
@@ -109,7 +111,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 settings=sampler, checkpoint=checkpoint, resume=resume,
                                 number_density=number_density,
                                 number_density_err=number_density_err, tolerance=tolerance)
-    if expansion_time is not None:  # collisions per grain and freeze-out, and what they mean
+    if expansion_time is not None or "expansion_time" in run.logpost.space.names:
+        # collisions per grain and freeze-out (t_e fixed, or sampled), and what they mean
         run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
         run.model_info.setdefault("warnings", []).extend(msgs)
     return build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)

@@ -216,3 +216,55 @@ def test_solve_batch_rows_are_single_solves():
         for key in ("u", "a2", "a3", "collisions"):
             np.testing.assert_allclose(b[key][i][order], one[key], rtol=1e-6, atol=1e-10)
     assert b["u"][0, 0] == 1.0 and b["collisions"][0, 0] == 0.0
+
+
+# --------------------------------------------------------------------------- the table
+def test_expansion_table_time_variable():
+    """xi maps [0, inf) onto [0, 1]: ln(1 + s) / ln(1 + 5 s_e) while s << s_e, the frozen end
+    at 1; times_of inverts it."""
+    from granular_dating.kinetics import expansion_table as et
+
+    for s_e in (1e-3, 2.0, 1e4, 1e8):
+        s = np.array([0.0, 1e-4, 0.1, 1.0, 10.0, 1e3, 1e6, 1e12])
+        xi = et.time_variable(s, s_e)
+        assert xi[0] == 0.0 and np.all(np.diff(xi) > 0) and np.all(xi < 1)
+        np.testing.assert_allclose(et.times_of(xi, s_e)[1:], s[1:], rtol=1e-6)
+        assert et.times_of(np.array([1.0]), s_e)[0] == et.S_END
+    early = et.time_variable(np.array([0.5]), 1e8)[0] * math.log1p(5e8)
+    assert early == pytest.approx(math.log1p(0.5), rel=1e-8)
+    np.testing.assert_allclose(et.elastic_count(np.array([1e-6, 1e20]), 30.0),
+                               [1e-6, 10.0], rtol=1e-5)
+
+
+def test_expansion_table_bound_on_a_fresh_sample():
+    """The stated error of the expanding boltzmann table holds on a fresh random sample
+    (inside the box, on its faces and at its corners, at random times and at both ends of
+    the time axis) against single solves at rtol = 1e-10."""
+    from granular_dating.kinetics import expansion_table as et
+
+    info = et.info("boltzmann")
+    assert info.max_abs_a2_error <= 1e-5 and info.max_rel_u_error <= 1e-4
+    assert info.n_checked > 10**5
+    e_a2, e_u = et.measure_error("boltzmann", seed=31, n_inside=8, n_face=1)
+    assert e_a2 <= info.max_abs_a2_error and e_u <= info.max_rel_u_error
+    corners = et._sample_points("boltzmann", np.random.default_rng(0), 1, 1)[-4:]
+    np.testing.assert_allclose(sorted(corners[:, 0]), [1e-4, 1e-4, 0.3, 0.3])
+    np.testing.assert_allclose(sorted(corners[:, 1]), [1e-3, 1e-3, 1e8, 1e8])
+
+
+def test_expansion_table_outside_its_box_is_the_ode():
+    """Rows outside the box (delta < 1e-4, s_e < 1e-3 or > 1e8) are the direct solve, bit
+    for bit; rows inside are the table."""
+    from granular_dating.kinetics import expansion_table as et
+
+    s = np.tile(np.array([0.0, 0.5, 3.0, 40.0, 1e3]), (4, 1))
+    delta = np.array([0.1, 5e-5, 0.1, 0.1])
+    s_e = np.array([30.0, 30.0, 1e-4, 1e9])
+    u, a2 = et.solve_batch(s, delta, s_e)
+    u_d, a2_d = ex.forward_expanding(s[1:], delta[1:], s_e[1:], "boltzmann")
+    assert np.array_equal(u[1:], u_d) and np.array_equal(a2[1:], a2_d)
+    u_t, a2_t = et._evaluate(et.load("boltzmann"), s[:1], delta[:1], s_e[:1])
+    assert np.array_equal(u[:1], u_t) and np.array_equal(a2[:1], a2_t)
+    assert u[0, 0] == 1.0 and a2[0, 0] == 0.0
+    with pytest.raises(InputError, match="expanding table"):
+        et.solve_batch(s, delta, s_e, model="sonine2")

@@ -351,3 +351,195 @@ def test_fit_recovers_an_expanding_cloud():
     assert not [m for m in _warnings(summary) if "expands" in m]
     assert summary["model_info"]["expansion"]["collisions_left_after_first_epoch"][
         "median"] > 1
+
+
+# --------------------------------------------------------------------------- t_e sampled
+def _te_prior(low=3.0, high=300.0):
+    from granular_dating.inference.priors import LogUniform
+
+    return LogUniform(low, high, unit="d", name="expansion_time")
+
+
+def _sampled_case(prior=None):
+    """The injected cloud of :func:`_expanding_case` (t_e = 30 d) with t_e sampled."""
+    from dataclasses import replace
+
+    scene, truth = _expanding_case()
+    priors = scene.priors.with_prior(prior if prior is not None else _te_prior())
+    return replace(scene, priors=priors, expansion_time=None), dict(truth, expansion_time=30.0)
+
+
+def test_expansion_time_parameter_entry():
+    from granular_dating.inference.parameters import LOG_SCALED, PARAMETERS, SAMPLED
+    from granular_dating.inference.priors import parameter_units
+
+    p = PARAMETERS["expansion_time"]
+    assert (p.unit_kind, p.sampled, p.log_scaled) == ("time", True, True)
+    assert "expansion_time" in SAMPLED and "expansion_time" in LOG_SCALED
+    scene, _ = _expanding_case()
+    assert parameter_units(scene.observations)["expansion_time"] == u.d
+
+
+def _prior_scene(tmp_path, prior: str, cloud: str = ""):
+    path = _scene(tmp_path, cloud)
+    text = path.read_text().replace("[model]", f"expansion_time = {prior}\n[model]")
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("prior, match", [
+    ('{ dist = "loguniform", low = 1, high = 100 }', "needs a time with its unit"),
+    ('{ dist = "loguniform", low = "1 d", high = 100 }', "high: needs a time with its unit"),
+    ('{ dist = "uniform", low = "-1 d", high = "3 d" }', "must be > 0"),
+    ('{ dist = "uniform", low = "0 d", high = "3 d" }', "must be > 0"),
+    ('{ dist = "normal", mu = "3 d", sigma = "1 d" }', "must be > 0"),
+    ('{ dist = "loguniform", low = "1 m", high = "3 m" }', "convert"),
+])
+def test_expansion_time_prior_refused(tmp_path, prior, match):
+    from granular_dating.scenefile import load_scene as load_fit_scene
+
+    with pytest.raises(InputError, match=match) as err:
+        load_fit_scene(_prior_scene(tmp_path, prior))
+    assert "expansion_time" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_expansion_time_prior_and_fixed_refused_together(tmp_path):
+    from granular_dating.scenefile import load_scene as load_fit_scene
+
+    prior = '{ dist = "loguniform", low = "1 h", high = "3 d" }'
+    ok = load_fit_scene(_prior_scene(tmp_path, prior))
+    assert ok.expansion_time is None and ok.priors["expansion_time"].support == (
+        pytest.approx(1 / 24), pytest.approx(3.0))
+    with pytest.raises(InputError, match="give one of them"):
+        load_fit_scene(_prior_scene(tmp_path, prior, cloud='expansion_time = "2 h"'))
+
+
+def test_expansion_time_prior_refused_in_the_api():
+    from granular_dating.inference.priors import LogUniform, Normal, Uniform
+    from granular_dating.inference.sampling import build_logpost
+
+    scene, _ = _sampled_case()
+    for bad, match in [(LogUniform(1.0, 10.0, name="expansion_time"), "needs a time unit"),
+                       (Uniform(0.0, 10.0, unit="d", name="expansion_time"), "must be > 0"),
+                       (Normal(10.0, 1.0, unit="d", name="expansion_time"), "must be > 0")]:
+        with pytest.raises(InputError, match=match):
+            build_logpost(scene.observations, scene.priors.with_prior(bad))
+    with pytest.raises(InputError, match="give one of them"):
+        build_logpost(scene.observations, scene.priors, model="boltzmann",
+                      model_options={"expansion_time": 30.0})
+    with pytest.raises(InputError, match="cannot fit an expanding cloud"):
+        build_logpost(scene.observations, scene.priors, model="sonine2")
+
+
+def test_sampled_expansion_time_likelihood():
+    """The likelihood at a sampled t_e: through the expanding table within its stated bound
+    of single solves (evolve), the ODE outside the table's box, and with accelerate = false
+    bit for bit the fixed-t_e likelihood."""
+    from granular_dating.inference.sampling import build_logpost
+    from granular_dating.kinetics import expansion_table
+
+    scene, _ = _sampled_case(_te_prior(1.0, 1e12))
+    logpost, info, *_ = build_logpost(scene.observations, scene.priors)
+    assert logpost.model == "boltzmann" and logpost.model_options == {"expansion_table": True}
+    assert info["method"] == "table" and info["label"] == "expansion_table[boltzmann]"
+    bound = expansion_table.info("boltzmann")
+    assert info["numerical_error_a2"] == bound.max_abs_a2_error
+    par = {"impact_time": np.array([-0.5, -2.0, -0.1, -0.3]),
+           "delta": np.array([0.1, 0.03, 0.25, 0.1]), "tau_c0": np.array([1.0, 0.3, 4.0, 1.0]),
+           "initial_temperature": np.array([4.0] * 4),
+           "expansion_time": np.array([30.0, 5.0, 200.0, 3e8])}  # the last: s_e beyond the box
+    a2, temp = logpost.predict(par)
+    for w in range(4):
+        s = (scene.observations.time - par["impact_time"][w]) / par["tau_c0"][w]
+        ev = evolve(s, par["delta"][w], model="boltzmann",
+                    expansion_time=par["expansion_time"][w] / par["tau_c0"][w])
+        # outside the box: the batched ODE (rtol 1e-9) against a single solve (rtol 1e-8)
+        tol = (1e-8, 1e-6) if w == 3 else (bound.max_abs_a2_error, bound.max_rel_u_error)
+        np.testing.assert_allclose(a2[w], ev.a2, rtol=0, atol=tol[0])
+        np.testing.assert_allclose(temp[w], 4.0 * ev.u, rtol=tol[1])
+    # accelerate = false: the direct path, identical to the fixed-t_e likelihood
+    direct, info_d, *_ = build_logpost(scene.observations, scene.priors,
+                                       model_options={"accelerate": False})
+    assert direct.model_options == {} and info_d["method"] == "direct"
+    fixed_scene, _ = _expanding_case()
+    model, opts = fo.fit_model("auto", {}, fixed_scene.expansion_time, fixed_scene.observations)
+    fixed, info_f, *_ = build_logpost(fixed_scene.observations, fixed_scene.priors, model=model,
+                                      model_options=opts)
+    assert fixed.model_options == {"expansion_time": 30.0} and info_f["method"] == "direct"
+    one = {k: v[:1] for k, v in par.items()}
+    a2_d, t_d = direct.predict(one)
+    a2_f, t_f = fixed.predict({k: v for k, v in one.items() if k != "expansion_time"})
+    assert np.array_equal(a2_d, a2_f) and np.array_equal(t_d, t_f)
+
+
+def _fake_run(t_e: np.ndarray, tau_c0: float = 1.0, impact: float = -0.5):
+    """A fit's run whose posterior draws have the given t_e (d), tau_c0 and impact time."""
+    from types import SimpleNamespace
+
+    from granular_dating.inference.likelihood import DataArrays, make_space
+
+    scene, _ = _sampled_case()
+    space = make_space(scene.priors)
+    n = t_e.size
+    vals = {"impact_time": np.full(n, impact), "delta": np.full(n, 0.1),
+            "tau_c0": np.full(n, tau_c0), "initial_temperature": np.full(n, 4.0),
+            "expansion_time": t_e}
+    theta = space.from_physical(vals)
+    logpost = SimpleNamespace(space=space,
+                              data=DataArrays.from_observations(scene.observations))
+    return SimpleNamespace(logpost=logpost, chains=[theta[None]], model="boltzmann"), scene
+
+
+@pytest.mark.parametrize("frozen_share, verdict", [(0.0, None), (0.3, "may be frozen"),
+                                                   (0.7, "cannot date the impact")])
+def test_frozen_warning_from_the_posterior_probability(frozen_share, verdict):
+    """The share of draws with fewer than 1 collision per grain left after the first epoch
+    (elastic count (s_e/3) D(s1), E12) decides the warning."""
+    n = 100
+    k = int(round(frozen_share * n))
+    t_e = np.concatenate([np.full(k, 0.3), np.full(n - k, 30.0)])  # 0.3 d: 0.03 left; 30 d: 9
+    run, scene = _fake_run(t_e)
+    info, msgs = fo.fit_report(run, scene.observations, None)
+    left_frozen = (0.3 / 3) * (0.3 / (0.5 + 0.3)) ** 3
+    left_free = (30.0 / 3) * (30.0 / 30.5) ** 3
+    assert left_frozen < 1 < left_free
+    assert info["frozen_fraction"] == pytest.approx(k / n)
+    assert info["expansion_time"]["sampled"] is True and info["expansion_time"]["unit"] == "d"
+    assert info["collisions_per_grain"]["q95"] == pytest.approx(10.0)
+    if verdict is None:
+        assert msgs == []
+    else:
+        assert len(msgs) == 1 and verdict in msgs[0] and f"{100 * k // n} %" in msgs[0]
+    assert json.loads(json.dumps(info)) == info
+
+
+SAMPLED_FIT = dict(FAST, nwalkers=24, max_steps=1500, check_every=250, n_prior_draws=300,
+                   n_starts=3, n_tau=5.0, tau_rtol=0.5, rhat_max=1.2, ess_min=50.0,
+                   evidence_draws=500)
+
+
+def test_fit_recovers_a_sampled_expansion_time():
+    """Injected expanding cloud (t_e = 30 d, impact -0.5 d), t_e sampled on [3, 300] d through
+    the expanding table: the truth inside the 90 % intervals of t_e and the impact time, the
+    summary reporting the posteriors of t_e, the collisions per grain and the freeze-out."""
+    from granular_dating.fitting import fit
+
+    scene, truth = _sampled_case()
+    res = fit(scene, seed=4, sampler=SAMPLED_FIT)
+    summary = res.summary()
+    assert summary["model"] == "boltzmann"
+    assert summary["model_info"]["method"] == "table"
+    for name in ("impact_time", "expansion_time"):
+        p = summary["parameters"][name]
+        assert p["unit"] == "d"
+        assert p["q05"] <= truth[name] <= p["q95"], (name, p)
+    info = summary["model_info"]["expansion"]
+    te = info["expansion_time"]
+    assert te["sampled"] and te["unit"] == "d" and te["q05"] <= 30.0 <= te["q95"]
+    assert te["median"] == pytest.approx(summary["parameters"]["expansion_time"]["median"])
+    # elastic total s_e/3 and freeze-out tau_c0 (s_e^(4/3) - s_e) at the truth: 10, 50.6 d
+    assert info["collisions_per_grain"]["q05"] <= 10.0 <= info["collisions_per_grain"]["q95"]
+    assert info["freeze_out_time"]["unit"] == "d"
+    freeze = info["freeze_out_time"]
+    assert freeze["q05"] <= 30.0 ** (4 / 3) - 30.0 <= freeze["q95"]
+    assert not [m for m in _warnings(summary) if "expands" in m]

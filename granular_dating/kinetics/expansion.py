@@ -27,9 +27,9 @@ Speed: one expanding ``closure3`` curve takes 10-25 ms (41 times up to 1e6 ``tau
 :func:`solve_batch` solves many clouds, each with its own ``delta``, ``s_e`` and times, in one
 banded ODE run (measured on the shared 2-core machine: 0.27 s for 32 rows, against 1.1 s for
 32 single solves at the same accuracy); :func:`forward_expanding` is the likelihood's forward
-model for a fit with a fixed ``t_e`` (each walker has its own ``s_e = t_e/tau_c0``).  A
-table over ``(delta, s_e)``, which would make such fits as fast as fixed-volume ones, does
-not exist yet.
+model of an expanding cloud (each walker has its own ``s_e = t_e/tau_c0``): the ODE for a
+fixed ``t_e``, and for a sampled ``t_e`` the certified table over ``(delta, s_e, t)`` of
+:mod:`granular_dating.kinetics.expansion_table` (microseconds per walker).
 
 For a fixed volume, :func:`fixed_volume_collisions` integrates (E11) with ``D = 1`` over a
 dense solution of any model (composite Simpson in ``ln(1 + s)``).

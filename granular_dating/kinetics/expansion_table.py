@@ -5,35 +5,41 @@ An expanding ``closure3`` or ``boltzmann`` cloud depends on two numbers, ``delta
 every fit whose expansion time is sampled: :func:`granular_dating.kinetics.expansion.
 forward_expanding` reads it instead of solving one ODE system per step.
 
-**Variables.**  The time axis is the *elastic collision count* ``N_el = (s_e/3)(1 - D(s))``
-(E12; equal to ``s`` while ``s << s_e`` and bounded by ``s_e/3``), through
+**Variables.**  The time axis is
 
-    xi = ln(1 + N_el) / ln(1 + s_e/3)  in [0, 1],
+    xi = ln(1 + M) / ln(1 + 5 s_e)  in [0, 1],   M = 5 s_e (1 - nu),   nu = D(s)^(1/15),
 
-so that the whole future of the cloud, ``s`` in ``[0, inf)``, maps onto ``[0, 1]``: the early
-relaxation keeps the resolution of ``ln(1 + s)`` and the frozen state after freeze-out is the
-end ``xi = 1`` (solved at ``s = 1e15``, where the right-hand sides are ``1e-28`` of their
-initial value for the largest ``s_e``).  The other axes are ``ln delta`` and ``ln s_e``.  Two
-O(1) smooth quantities are tabulated:
+so that the whole future of the cloud, ``s`` in ``[0, inf)``, maps onto ``[0, 1]``.  While
+``s << s_e``, ``M = s``: the early relaxation keeps the resolution of ``ln(1 + s)``, as in a
+fixed volume.  Late, the solution is analytic in ``nu``: the restitution sees
+``delta' = delta (2 u_c)^(1/10) nu`` (E9 with ``u = D^(2/3) u_c``) and the collision rate per
+``d nu`` is ``s_e nu^14`` times a smooth function (E6-E8 with ``s = s_e (nu^-5 - 1)``), so the
+approach to the frozen state is smooth in ``xi`` (in the collision count ``N`` it would go
+as ``(1 - N/N_max)^(16/15)``, which no polynomial interpolates well).  The end ``xi = 1`` is
+the frozen state (solved at ``s = 1e15``, where ``D^(4/3)`` is ``1e-28`` for the largest
+``s_e``).  The other axes are ``ln delta`` and ``ln s_e``.  Two O(1) smooth quantities are
+tabulated:
 
 * ``w = a2 / delta`` and
 * ``r = ln u_c + (5/3) ln(1 + N_el/tau_0)``, with ``u_c = u / D^(2/3)`` the collisional part of
   the temperature (the drag ``D^(2/3)`` is exact and restored on evaluation) and the
-  Haff-like decay in the collision clock removed.
+  Haff-like decay in the elastic collision count ``N_el = (s_e/3)(1 - D)`` (E12) removed.
 
 **Interpolation** is tensor-product cubic Lagrange (four nodes per axis, one-sided at the
 ends) on uniform grids, compiled (numba): 64 nodes per quantity and point, C0, O(h^4).
 
 **Certification.**  The nodes are solved by the batched solver (one ODE system per delta
-row, :func:`granular_dating.kinetics.expansion.solve_batch`, ``rtol = 1e-10``).  The stated
-error is :data:`SAFETY` times the largest error, against single solves at
-``rtol = 1e-11`` (:func:`~granular_dating.kinetics.expansion.solve_closure`), measured on a
-sample drawn at random inside the box and on its faces and corners (the ends of every axis),
-at every cell midpoint in ``xi`` and at random times; :func:`measure_error` checks the bound
-on an independent sample.  Outside the box (``delta`` or ``s_e`` beyond the grid) the ODE is
-solved directly; nothing is extrapolated.
+row, :func:`granular_dating.kinetics.expansion.solve_batch`, ``rtol = 1e-9``).  The stated
+error is :data:`SAFETY` times the largest error measured on the certification sample: the
+centre of every ``(ln delta, ln s_e)`` cell and the midpoints of the box's edges, where the
+tensor-cubic error peaks, each at every ``xi`` cell midpoint (batched solves,
+:func:`cell_errors`), and random points inside the box and on its faces
+and corners at random times (single solves,
+:func:`~granular_dating.kinetics.expansion.solve_closure`).  :func:`measure_error` checks the
+bound on an independent random sample.  Outside the box (``delta`` or ``s_e`` beyond the
+grid) the ODE is solved directly; nothing is extrapolated.
 
-Tables are built on first use (about a minute on one core) and cached through
+Tables are built on first use (about a minute and a half on one core) and cached through
 :mod:`granular_dating.cache` like the fixed-volume ones (:mod:`granular_dating.kinetics.table`).
 """
 
@@ -65,21 +71,22 @@ DELTA_MAX: float = 0.5
 #: at most) to clouds that keep colliding for ``1e8 tau_c(0)``.
 SE_MIN: float = 1e-3
 SE_MAX: float = 1e8
-#: Nodes per axis: ``xi`` (time), ``ln delta`` (step about 0.25), ``ln s_e`` (about 0.35).
-N_XI: int = 513
+#: Nodes per axis: ``xi`` (time), ``ln delta`` (step about 0.25), ``ln s_e`` (0.25).
+N_XI: int = 257
 N_DELTA: int = 35
-N_SE: int = 73
+N_SE: int = 102
 #: Time of the last node (the frozen state), units of tau_c(0).
 S_END: float = 1e15
 #: Tolerance of the node solves (batched) and of the reference solves (single).
-BASE_RTOL: float = 1e-10
-CHECK_RTOL: float = 1e-11
+BASE_RTOL: float = 1e-9
+CHECK_RTOL: float = 1e-10
 #: Stated error = SAFETY x the largest error measured on the certification sample.
 SAFETY: float = 2.0
-#: Random (delta, s_e) points of the certification sample inside the box, and per face.
-N_CHECK_INSIDE: int = 40
-N_CHECK_FACE: int = 3
-FORMAT: int = 1
+#: Random (delta, s_e) points of the certification sample inside the box, and per face
+#: (single solves, besides every cell centre: :func:`cell_errors`).
+N_CHECK_INSIDE: int = 16
+N_CHECK_FACE: int = 2
+FORMAT: int = 5
 
 
 @dataclass(frozen=True)
@@ -145,14 +152,22 @@ def elastic_count(s: Any, s_e: Any) -> np.ndarray:
     return (s_e / 3.0) * -np.expm1(-3.0 * np.log1p(s / s_e))
 
 
+def time_variable(s: Any, s_e: Any) -> np.ndarray:
+    """``xi`` of the times ``s`` (units of tau_c(0)) at ``s_e`` (module docstring)."""
+    s = np.asarray(s, dtype=float)
+    s_e = np.asarray(s_e, dtype=float)
+    m = 5.0 * s_e * -np.expm1(-np.log1p(s / s_e) / 5.0)
+    return np.log1p(m) / np.log1p(5.0 * s_e)
+
+
 def times_of(xi: np.ndarray, s_e: float) -> np.ndarray:
     """The times ``s`` (units of tau_c(0)) of the ``xi`` nodes at ``s_e`` (``xi = 1``:
     :data:`S_END`)."""
     xi = np.asarray(xi, dtype=float)
-    n = np.expm1(xi * math.log1p(s_e / 3.0))
-    left = np.clip(1.0 - 3.0 * n / s_e, 0.0, 1.0)  # D(s)
-    with np.errstate(divide="ignore"):
-        s = s_e * np.expm1(-np.log(left) / 3.0)
+    m = np.expm1(xi * math.log1p(5.0 * s_e))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ln_nu = np.log1p(-np.minimum(m / (5.0 * s_e), 1.0))  # ln nu, accurate for m << s_e
+        s = s_e * np.expm1(-5.0 * ln_nu)
     s = np.where(xi >= 1.0, S_END, np.minimum(s, S_END))
     s[xi <= 0.0] = 0.0
     return s
@@ -167,8 +182,8 @@ def _wr(model_delta: float, s_e: float, s: np.ndarray, u: np.ndarray, a2: np.nda
 
 
 # --------------------------------------------------------------------------- solves
-def _solve_rows(model: str, s: np.ndarray, delta: np.ndarray, s_e: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _solve_rows(model: str, s: np.ndarray, delta: np.ndarray, s_e: np.ndarray,
+                rtol: float = BASE_RTOL) -> tuple[np.ndarray, np.ndarray]:
     """``(u, a2)`` of the expanding model, rows ``(delta[i], s_e[i])`` at times ``s[i]``,
     by the batched solver (:func:`~granular_dating.kinetics.expansion.solve_batch`)."""
     from .boltzmann import apply, correction
@@ -176,9 +191,9 @@ def _solve_rows(model: str, s: np.ndarray, delta: np.ndarray, s_e: np.ndarray
 
     if model == "boltzmann":
         corr = correction()
-        out = solve_batch(s, delta, s_e, rtol=BASE_RTOL, restitution=corr.restitution)
+        out = solve_batch(s, delta, s_e, rtol=rtol, restitution=corr.restitution)
         return out["u"], apply(out["collisions"], out["u"], out["a2"], delta[:, None], corr)
-    out = solve_batch(s, delta, s_e, rtol=BASE_RTOL)
+    out = solve_batch(s, delta, s_e, rtol=rtol)
     return out["u"], out["a2"]
 
 
@@ -232,13 +247,13 @@ def _kernel(s, delta, s_e, y0, hy, z0, hz, grid, tau0_coef, u, a2):  # pragma: n
         se = s_e[m]
         iy, wy[0], wy[1], wy[2], wy[3] = _stencil((math.log(d) - y0) / hy, ny)
         iz, wz[0], wz[1], wz[2], wz[3] = _stencil((math.log(se) - z0) / hz, nz)
-        big_l = math.log1p(se / 3.0)
+        big_l = math.log1p(5.0 * se)
         inv_tau0 = d / tau0_coef
         for k in range(s.shape[1]):
             sk = s[m, k]
             q = math.log1p(sk / se)
             n_el = (se / 3.0) * -math.expm1(-3.0 * q)
-            xi = math.log1p(n_el) / big_l
+            xi = math.log1p(5.0 * se * -math.expm1(-q / 5.0)) / big_l
             ix, wx[0], wx[1], wx[2], wx[3] = _stencil(xi * (nx - 1), nx)
             w = 0.0
             r = 0.0
@@ -346,6 +361,35 @@ def errors_at(table: _ExpTable, model: str, points: np.ndarray, rng: np.random.G
     return e_a2, e_u, n
 
 
+def cell_errors(table: _ExpTable, model: str, progress: bool = False
+                ) -> tuple[float, float, int]:
+    """Largest ``|da2|`` and ``|du/u|`` of the table at the centre of every ``(ln delta,
+    ln s_e)`` cell and at the midpoints of the box's edges (``delta`` and ``s_e`` at their
+    ends), each at every ``xi`` cell midpoint and both ends (where the tensor-cubic error
+    peaks; corners are nodes), against batched solves at the nodes' tolerance, whose own
+    error (``1e-11`` in ``a2``, ``1e-9`` relative in ``u`` against single solves at
+    ``rtol = 1e-11``) is far below the interpolation's."""
+    y, z, xi = _axes(model)
+    ym = np.concatenate([(y[:-1] + y[1:]) / 2, [y[0], y[-1]]])
+    zm = np.concatenate([(z[:-1] + z[1:]) / 2, [z[0], z[-1]]])
+    xs = np.concatenate([[0.0], (xi[:-1] + xi[1:]) / 2, [1.0]])
+    e_a2 = e_u = 0.0
+    n = 0
+    for i, yv in enumerate(ym):
+        zs = zm if i < ym.size - 2 else zm[:-2]  # on the delta ends: the s_e cell centres
+        s_e = np.exp(zs)
+        d = np.full(zs.size, math.exp(yv))
+        s = np.stack([times_of(xs, se) for se in s_e])
+        u_ref, a2_ref = _solve_rows(model, s, d, s_e)
+        u, a2 = _evaluate(table, s, d, s_e)
+        e_a2 = max(e_a2, float(np.max(np.abs(a2 - a2_ref))))
+        e_u = max(e_u, float(np.max(np.abs(u / u_ref - 1.0))))
+        n += s.size
+        if progress and (i + 1) % 10 == 0:
+            log.info("expanding table[%s]: certified %d/%d delta rows", model, i + 1, ym.size)
+    return e_a2, e_u, n
+
+
 def build(model: str = "boltzmann", *, progress: bool = False, seed: int = 20261215
           ) -> _ExpTable:
     """Solve the nodes and certify the table of ``model`` (uncached); see the module notes."""
@@ -358,8 +402,10 @@ def build(model: str = "boltzmann", *, progress: bool = False, seed: int = 20261
     table = _ExpTable(float(y[0]), float(y[1] - y[0]), float(z[0]), float(z[1] - z[0]),
                       grid, info)
     rng = np.random.default_rng(seed)
-    m_a2, m_u, n = errors_at(table, model, _sample_points(model, rng, N_CHECK_INSIDE,
-                                                          N_CHECK_FACE), rng)
+    c_a2, c_u, n_c = cell_errors(table, model, progress)
+    r_a2, r_u, n_r = errors_at(table, model, _sample_points(model, rng, N_CHECK_INSIDE,
+                                                            N_CHECK_FACE), rng)
+    m_a2, m_u, n = max(c_a2, r_a2), max(c_u, r_u), n_c + n_r
     info = ExpansionTableInfo(model, info.delta_range, info.se_range, SAFETY * m_a2,
                               SAFETY * m_u, m_a2, m_u, n)
     log.info("expanding table[%s]: measured |da2| <= %.2e, |du/u| <= %.2e on %d points",
@@ -435,6 +481,7 @@ __all__ = [
     "measure_error",
     "reference",
     "solve_batch",
+    "time_variable",
     "times_of",
 ]
 
