@@ -176,6 +176,32 @@ def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen
     assert info["expansion_time"] == {"value": 60.0 if frozen else 1e4 * 86400, "unit": "s"}
     assert info["freeze_out_time"]["unit"] == "d" and info["freeze_out_time"]["q05"] >= 0
     assert json.loads(json.dumps(info)) == info  # goes into summary.json as it is
+    if frozen:  # the figures trace the expanding model back (its t_e, not a fixed volume)
+        res.save(tmp_path / "out", force=True)
+        assert (tmp_path / "out" / "a2_fit.png").stat().st_size > 0
+
+
+def test_fit_of_a_scene_with_a_sampled_expansion_time_warns_when_frozen(tmp_path):
+    """[priors] expansion_time in a scene file: t_e sampled (30 s - 5 min, much shorter than
+    tau_c(0) >= 0.01 d), the cloud frozen in every draw; the warning, the posterior of t_e
+    in the summary, the figures written."""
+    from granular_dating.fitting import fit
+
+    path = _prior_scene(tmp_path, '{ dist = "loguniform", low = "30 s", high = "5 min" }')
+    res = fit(path, seed=2, sampler=QUICK_FIT)
+    summary = res.summary()
+    assert summary["model"] == "boltzmann" and summary["model_info"]["method"] == "table"
+    msgs = [m for m in _warnings(summary) if "expands" in m]
+    assert len(msgs) == 1 and "cannot date the impact" in msgs[0]
+    info = summary["model_info"]["expansion"]
+    assert info["frozen_fraction"] == 1.0 and info["expansion_time"]["sampled"] is True
+    te = summary["parameters"]["expansion_time"]
+    assert te["unit"] == "d" and 30 / 86400 <= te["q05"] <= te["q95"] <= 300 / 86400
+    assert info["expansion_time"]["median"] == te["median"]
+    res.save(tmp_path / "out", force=True)
+    assert (tmp_path / "out" / "a2_fit.png").stat().st_size > 0
+    saved = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert saved["parameters"]["expansion_time"]["median"] == te["median"]
 
 
 def test_fit_of_an_expanding_scene_refuses_a_fixed_volume_model(tmp_path):

@@ -255,7 +255,8 @@ def _keys(priors: Any) -> list[str]:
 
 
 def forward_batch(
-    tau: np.ndarray, delta: np.ndarray, model: str, options: dict[str, Any] | None = None
+    tau: np.ndarray, delta: np.ndarray, model: str, options: dict[str, Any] | None = None,
+    s_e: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(u, a2)`` of a forward model for many walkers at once.
 
@@ -269,12 +270,22 @@ def forward_batch(
         A model of :func:`granular_dating.kinetics.evolve`.
     options : dict, optional
         Model options.
+    s_e : float or ndarray, shape (W,), optional
+        Expansion time of each walker in units of its ``tau_c(0)``: an expanding cloud
+        (:func:`granular_dating.kinetics.expansion.forward_expanding`; the option
+        ``expansion_table`` reads its table).  ``None``: a fixed volume.
 
     Returns
     -------
     u, a2 : ndarray, shape (W, N)
         ``T/T0`` and the Sonine coefficient.
     """
+    if s_e is not None:
+        from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
+
+        delta = np.asarray(delta, dtype=float)
+        return forward_expanding(tau, delta, np.broadcast_to(s_e, delta.shape), model,
+                                 options)
     options = dict(options or {})
     tau = np.asarray(tau, dtype=float)
     delta = np.asarray(delta, dtype=float)
@@ -493,16 +504,11 @@ class LogPosterior:
         tau = (times[None, :] - ti[:, None]) / np.asarray(par["tau_c0"], dtype=float)[:, None]
         tau = np.clip(tau, 0.0, self.t_max)
         t_e = par.get("expansion_time", self.model_options.get("expansion_time"))
-        if t_e is not None:  # an expanding cloud (t_e sampled or fixed, in time_unit)
-            from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
-
-            s_e = np.asarray(t_e, dtype=float) / np.asarray(par["tau_c0"], dtype=float)
-            u, a2 = forward_expanding(tau, np.asarray(par["delta"], dtype=float),
-                                      np.broadcast_to(s_e, tau.shape[:1]), self.model,
-                                      self.model_options)
-        else:
-            u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
-                                  self.model_options)
+        # an expanding cloud: t_e (sampled or fixed, in time_unit) over each tau_c0
+        s_e = None if t_e is None else (np.asarray(t_e, dtype=float)
+                                        / np.asarray(par["tau_c0"], dtype=float))
+        u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
+                              self.model_options, s_e=s_e)
         if "initial_temperature" in par:
             temp = u * np.asarray(par["initial_temperature"], dtype=float)[:, None]
         else:

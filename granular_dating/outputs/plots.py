@@ -171,9 +171,13 @@ def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curve
     tau = (grid[None, :] - ti[pick, None]) / tc[pick, None]
     before = tau < 0
     opts = json.loads(dt.attrs.get("model_options", "{}") or "{}")
+    t_e = (_draws(dt, "expansion_time").ravel()[pick] if "expansion_time" in post
+           else opts.get("expansion_time"))  # an expanding cloud: t_e sampled or fixed
+    s_e = None if t_e is None else np.asarray(t_e, dtype=float) / tc[pick]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        u, a2 = forward_batch(np.clip(tau, 0.0, None), dl[pick], summary["model"], opts)
+        u, a2 = forward_batch(np.clip(tau, 0.0, None), dl[pick], summary["model"], opts,
+                              s_e=s_e)
     a2 = np.where(before, np.nan, a2)
     temp = None if t0 is None else np.where(before, np.nan, u * t0[pick, None])
     return a2, temp, ti[pick]
