@@ -12,12 +12,11 @@ Scene -> data -> fit -> plots:
    tau_c(0): the collision rate of the 2-mm grains, which carry the cross-section, with all
    the others; the package's identical grains get the number density with that rate;
 2. the data: temperatures and a2 of the frozen cloud from 3 min to 1 h after the impact;
-3. the fit: a scene file with ``[cloud] expansion_time``; the package fits the expanding
-   model and says in its warnings that the cloud cannot be dated from a2;
+3. the fit: a scene with ``[cloud] expansion_time`` (it warns that a2 cannot date the
+   impact), and one with ``t_e`` sampled over 3 - 30 s (``[priors] expansion_time``);
 4. the plot: collisions per grain still to come and nu/H against time (freeze_out.png).
 
-Run: ``python examples/04_dart_ejecta.py`` (writes to examples/out/04_dart_ejecta/) or
-``--quick``.
+Run: ``python examples/04_dart_ejecta.py`` (writes to examples/out/04_dart_ejecta/), ``--quick``.
 """
 
 from __future__ import annotations
@@ -111,27 +110,38 @@ for t, temp in zip(t_obs, T, strict=True):
                  f"{temp * (1 + 0.03 * rng.standard_normal()):.6g},{0.03 * temp:.6g}")
 (out / "obs.csv").write_text("\n".join(lines) + "\n")
 
-# 3. the fit ----------------------------------------------------------------------------
-(out / "scene.toml").write_text(f"""name = "DART-like ejecta"
+# 3. the fit: t_e fixed, then unknown and sampled over the start of the flow (3 - 30 s) ----
+def scene(cloud: str, prior: str = "") -> str:
+    return f"""name = "DART-like ejecta"
 [cloud]
-expansion_time = "{T0_REF:g} s"
+{cloud}
 [observations]
 file = "obs.csv"
 time_unit = "min"
 temperature_unit = "m2 / s2"
 [priors]
 impact_time = {{ dist = "uniform", low = "-3 min", high = "3 min" }}
+{prior}
 [model]
 name = "auto"
-""")
-# the quick sampler in both modes: the posterior of a frozen cloud's impact time is the
-# prior's, and the expanding model costs one ODE run per step (docs/dating.md)
-result = gd.fit(out / "scene.toml", seed=5, sampler=sampler(True, progress=False))
-summary = result.summary()
+"""
+
+(out / "scene.toml").write_text(scene(f'expansion_time = "{T0_REF:g} s"'))
+(out / "scene_te.toml").write_text(scene("", 'expansion_time = { dist = "loguniform", '
+                                         'low = "3 s", high = "30 s" }'))
+# quick sampler in both modes: a frozen cloud's impact time is the prior's (docs/dating.md)
+summary = gd.fit(out / "scene.toml", seed=5, sampler=sampler(True, progress=False)).summary()
 frozen = [w for w in summary.get("warnings", []) if "cannot date the impact" in w]
 print("the fit says the cloud cannot be dated:", num("fit_frozen", "yes" if frozen else "no",
                                                       "{}"))
-for w in summary.get("warnings", []):
+sampled = gd.fit(out / "scene_te.toml", seed=5, sampler=sampler(True, progress=False)).summary()
+te, exp = sampled["parameters"]["expansion_time"], sampled["model_info"]["expansion"]
+print(f"t_e sampled ({sampled['model_info']['label']}): posterior "
+      f"{num('te_median', te['median'] * 60, '{:.3g}')} s "
+      f"[{num('te_q05', te['q05'] * 60, '{:.3g}')}, {num('te_q95', te['q95'] * 60, '{:.3g}')}] "
+      f"(90 %), probability that fewer than 1 collision per grain is left after 3 min: "
+      f"{num('te_frozen', exp['frozen_fraction'], '{:.2f}')}")
+for w in summary.get("warnings", []) + sampled.get("warnings", []):
     print("warning:", w)
 
 # 4. the plot ---------------------------------------------------------------------------

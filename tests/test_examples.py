@@ -191,6 +191,9 @@ def test_the_prose_claims_of_example_4_hold_for_the_quoted_numbers():
     # delta is beyond the models: the count is the elastic total t_e/(3 tau_c0) (an upper bound)
     assert value("ex4_total") == pytest.approx(value("ex4_s_e") / 3, rel=1e-9)
     assert value("ex4_fit_frozen") == "yes"
+    # t_e sampled over 3 - 30 s: frozen in (nearly) every draw, t_e inside its prior
+    assert value("ex4_te_frozen") >= 0.9
+    assert 3 <= value("ex4_te_q05") < value("ex4_te_median") < value("ex4_te_q95") <= 30
 
 
 @pytest.mark.slow  # its fit runs the expanding model (one banded ODE per step): ~30 CPU-s

@@ -236,19 +236,20 @@ def test_expansion_table_time_variable():
                                [1e-6, 10.0], rtol=1e-5)
 
 
-def test_expansion_table_bound_on_a_fresh_sample():
-    """The stated error of the expanding boltzmann table holds on a fresh random sample
-    (inside the box, on its faces and at its corners, at random times and at both ends of
-    the time axis) against single solves at rtol = 1e-10."""
+@pytest.mark.parametrize("model", ["boltzmann", pytest.param("closure3", marks=pytest.mark.slow)])
+def test_expansion_table_bound_on_a_fresh_sample(model):
+    """The stated error of the expanding table holds on a fresh random sample (inside the
+    box, on its faces and at its corners, at random times and at both ends of the time
+    axis) against single solves at rtol = 1e-10."""
     from granular_dating.kinetics import expansion_table as et
 
-    info = et.info("boltzmann")
+    info = et.info(model)
     assert info.max_abs_a2_error <= 1e-5 and info.max_rel_u_error <= 1e-4
     assert info.n_checked > 10**5
-    e_a2, e_u = et.measure_error("boltzmann", seed=31, n_inside=8, n_face=1)
+    e_a2, e_u = et.measure_error(model, seed=31, n_inside=8, n_face=1)
     assert e_a2 <= info.max_abs_a2_error and e_u <= info.max_rel_u_error
-    corners = et._sample_points("boltzmann", np.random.default_rng(0), 1, 1)[-4:]
-    np.testing.assert_allclose(sorted(corners[:, 0]), [1e-4, 1e-4, 0.3, 0.3])
+    corners = et._sample_points(model, np.random.default_rng(0), 1, 1)[-4:]
+    np.testing.assert_allclose(sorted(corners[:, 0]), [1e-4, 1e-4] + [et.delta_max(model)] * 2)
     np.testing.assert_allclose(sorted(corners[:, 1]), [1e-3, 1e-3, 1e8, 1e8])
 
 
