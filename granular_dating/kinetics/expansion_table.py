@@ -465,11 +465,60 @@ def info(model: str = "boltzmann") -> ExpansionTableInfo:
     return load(model).info
 
 
+
+
+#: Cost per walker-step relative to the fixed-volume table (``kinetics.auto.COST``), measured
+#: side by side (docs/performance.md): the expanding table and the ODE every step.
+COST_TABLE: float = 4.0
+COST_DIRECT: float = 2000.0
+
+
+def fit_method(model: str, accelerate: bool, tolerance_a2: float | None,
+               tolerance_u: float | None) -> tuple[bool, dict[str, Any]]:
+    """Whether a fit of an expanding cloud with a sampled ``t_e`` reads the table, and the
+    entries of its ``model_info`` that say so (``method``, ``label``, ``reason``, the
+    numerical errors and the ``candidates``).
+
+    The table serves when ``accelerate`` and its stated errors are within the fit's
+    tolerances (``None``: no constraint); otherwise the ODE is solved at every step.
+    """
+    from .auto import _candidate
+
+    tol_a2 = math.inf if tolerance_a2 is None else float(tolerance_a2)
+    tol_u = math.inf if tolerance_u is None else float(tolerance_u)
+    direct = {"label": model, "method": "direct", "numerical_error_a2": 0.0,
+              "numerical_error_u": 0.0, "numerical_error_within_tolerance": True}
+    if not accelerate:
+        return False, {**direct, "candidates": [_candidate(f"{model} (expanding)", "direct",
+                                                           0.0, 0.0, COST_DIRECT, True)],
+                       "reason": "accelerate = false: the expanding model is solved directly "
+                                 "(one ODE system per step)"}
+    tab = info(model)
+    e_a2, e_u = tab.max_abs_a2_error, tab.max_rel_u_error
+    ok = e_a2 <= tol_a2 and e_u <= tol_u
+    candidates = [_candidate(f"expansion_table[{model}]", "table", e_a2, e_u, COST_TABLE, ok),
+                  _candidate(f"{model} (expanding)", "direct", 0.0, 0.0, COST_DIRECT, not ok)]
+    if not ok:
+        return False, {**direct, "candidates": candidates, "reason": (
+            f"the expanding table of {model} states |da2| <= {e_a2:.1e}, |du/u| <= {e_u:.1e}, "
+            f"more than the fit's tolerance (|da2| <= {tol_a2:.2g}, |du/u| <= {tol_u:.2g}): "
+            "the expanding model is solved directly")}
+    return True, {"label": f"expansion_table[{model}]", "method": "table",
+                  "numerical_error_a2": e_a2, "numerical_error_u": e_u,
+                  "numerical_error_within_tolerance": True, "candidates": candidates,
+                  "reason": (f"expanding {model} with t_e sampled, through its certified "
+                             f"table over (delta, t_e/tau_c(0), t) (stated error |da2| <= "
+                             f"{e_a2:.1e}, |du/u| <= {e_u:.1e}, within the fit's tolerance "
+                             f"|da2| <= {tol_a2:.2g}); the ODE outside the table's box")}
+
+
 __all__ = [
     "DELTA_MAX",
     "DELTA_MIN",
     "SE_MAX",
     "SE_MIN",
+    "COST_DIRECT",
+    "COST_TABLE",
     "TABLE_MODELS",
     "ExpansionTableInfo",
     "build",
@@ -484,42 +533,3 @@ __all__ = [
     "time_variable",
     "times_of",
 ]
-
-
-def fit_method(model: str, accelerate: bool, tolerance_a2: float | None,
-               tolerance_u: float | None) -> tuple[bool, dict[str, Any]]:
-    """Whether a fit of an expanding cloud with a sampled ``t_e`` reads the table, and the
-    entries of its ``model_info`` that say so (``method``, ``label``, ``reason``, the
-    numerical errors and the ``candidates``).
-
-    The table serves when ``accelerate`` and its stated errors are within the fit's
-    tolerances (``None``: no constraint); otherwise the ODE is solved at every step.
-    """
-    tol_a2 = math.inf if tolerance_a2 is None else float(tolerance_a2)
-    tol_u = math.inf if tolerance_u is None else float(tolerance_u)
-    direct = {"label": model, "method": "direct", "numerical_error_a2": 0.0,
-              "numerical_error_u": 0.0, "numerical_error_within_tolerance": True}
-    cand_direct = {"label": f"{model} (expanding)", "method": "direct",
-                   "numerical_error_a2": 0.0, "numerical_error_u": 0.0}
-    if not accelerate:
-        return False, {**direct, "candidates": [dict(cand_direct, chosen=True)],
-                       "reason": "accelerate = false: the expanding model is solved directly "
-                                 "(one ODE system per step)"}
-    tab = info(model)
-    e_a2, e_u = tab.max_abs_a2_error, tab.max_rel_u_error
-    ok = e_a2 <= tol_a2 and e_u <= tol_u
-    cand_table = {"label": f"expansion_table[{model}]", "method": "table",
-                  "numerical_error_a2": e_a2, "numerical_error_u": e_u, "chosen": ok}
-    candidates = [cand_table, dict(cand_direct, chosen=not ok)]
-    if not ok:
-        return False, {**direct, "candidates": candidates, "reason": (
-            f"the expanding table of {model} states |da2| <= {e_a2:.1e}, |du/u| <= {e_u:.1e}, "
-            f"more than the fit's tolerance (|da2| <= {tol_a2:.2g}, |du/u| <= {tol_u:.2g}): "
-            "the expanding model is solved directly")}
-    return True, {"label": f"expansion_table[{model}]", "method": "table",
-                  "numerical_error_a2": e_a2, "numerical_error_u": e_u,
-                  "numerical_error_within_tolerance": True, "candidates": candidates,
-                  "reason": (f"expanding {model} with t_e sampled, through its certified "
-                             f"table over (delta, t_e/tau_c(0), t) (stated error |da2| <= "
-                             f"{e_a2:.1e}, |du/u| <= {e_u:.1e}, within the fit's tolerance "
-                             f"|da2| <= {tol_a2:.2g}); the ODE outside the table's box")}
