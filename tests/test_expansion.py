@@ -244,7 +244,9 @@ def test_expansion_table_bound_on_a_fresh_sample(model):
     from granular_dating.kinetics import expansion_table as et
 
     info = et.info(model)
-    assert info.max_abs_a2_error <= 1e-5 and info.max_rel_u_error <= 1e-4
+    # closure3's box reaches delta = 0.5, where a2 and its curvature in ln delta are largest
+    assert info.max_abs_a2_error <= (1e-5 if model == "boltzmann" else 5e-5)
+    assert info.max_rel_u_error <= 1e-4
     assert info.n_checked > 10**5
     e_a2, e_u = et.measure_error(model, seed=31, n_inside=8, n_face=1)
     assert e_a2 <= info.max_abs_a2_error and e_u <= info.max_rel_u_error
