@@ -15,6 +15,7 @@ from granular_dating.cloud import freezeout as fo
 from granular_dating.cloud.scene import Cloud, cloud_from_table, preset_cloud, scene_path
 from granular_dating.inference import fitcheck
 from granular_dating.kinetics import evolve
+from granular_dating.kinetics import expansion as ex
 from granular_dating.kinetics.expansion import elastic_freeze_out
 from granular_dating.textfile import read_scene_table
 from granular_dating.validation import InputError
@@ -501,6 +502,10 @@ def test_sampled_expansion_time_likelihood():
     a2_d, t_d = direct.predict(one)
     a2_f, t_f = fixed.predict({k: v for k, v in one.items() if k != "expansion_time"})
     assert np.array_equal(a2_d, a2_f) and np.array_equal(t_d, t_f)
+    # the fixed path is the batched ODE at s_e = t_e / tau_c0, as it always was
+    tau = (scene.observations.time[None, :] + 0.5) / 1.0
+    u_ode, a2_ode = ex.forward_expanding(tau, np.array([0.1]), np.array([30.0]), "boltzmann")
+    assert np.array_equal(a2_f, a2_ode) and np.array_equal(t_f, 4.0 * u_ode)
 
 
 def _fake_run(t_e: np.ndarray, tau_c0: float = 1.0, impact: float = -0.5):

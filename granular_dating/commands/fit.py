@@ -57,7 +57,7 @@ def check_results_dir(out: Path, *, overwrite: bool) -> None:
 
 #: Rows of the results table, in order.
 TABLE_ROWS: tuple[str, ...] = ("impact_time", "age", "delta", "tau_c0", "initial_temperature",
-                               "A_alpha25", "grain_diameter")
+                               "A_alpha25", "grain_diameter", "expansion_time")
 
 
 def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
