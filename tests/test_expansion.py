@@ -252,17 +252,17 @@ def test_expansion_table_bound_on_a_fresh_sample(model):
     assert e_a2 <= info.max_abs_a2_error and e_u <= info.max_rel_u_error
     corners = et._sample_points(model, np.random.default_rng(0), 1, 1)[-4:]
     np.testing.assert_allclose(sorted(corners[:, 0]), [1e-4, 1e-4] + [et.delta_max(model)] * 2)
-    np.testing.assert_allclose(sorted(corners[:, 1]), [1e-3, 1e-3, 1e8, 1e8])
+    np.testing.assert_allclose(sorted(corners[:, 1]), [1e-6, 1e-6, 1e8, 1e8])
 
 
 def test_expansion_table_outside_its_box_is_the_ode():
-    """Rows outside the box (delta < 1e-4, s_e < 1e-3 or > 1e8) are the direct solve, bit
+    """Rows outside the box (delta < 1e-4, s_e < 1e-6 or > 1e8) are the direct solve, bit
     for bit; rows inside are the table."""
     from granular_dating.kinetics import expansion_table as et
 
     s = np.tile(np.array([0.0, 0.5, 3.0, 40.0, 1e3]), (4, 1))
     delta = np.array([0.1, 5e-5, 0.1, 0.1])
-    s_e = np.array([30.0, 30.0, 1e-4, 1e9])
+    s_e = np.array([30.0, 30.0, 1e-7, 1e9])
     u, a2 = et.solve_batch(s, delta, s_e)
     u_d, a2_d = ex.forward_expanding(s[1:], delta[1:], s_e[1:], "boltzmann")
     assert np.array_equal(u[1:], u_d) and np.array_equal(a2[1:], a2_d)

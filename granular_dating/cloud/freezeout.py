@@ -336,8 +336,9 @@ def fit_model(model: str, model_options: dict[str, Any] | None,
     """
     name = "boltzmann" if model == "auto" else model
     if name not in FIT_MODELS:
-        raise InputError(f"model {model!r} cannot fit an expanding cloud ([cloud] expansion); "
-                         f"use one of {', '.join(FIT_MODELS)} or auto")
+        raise InputError(f"model {model!r} cannot fit an expanding cloud ([cloud] expansion "
+                         f"or [priors] expansion_time); use one of {', '.join(FIT_MODELS)} "
+                         "or auto")
     opts = dict(model_options or {})
     if expansion_time is not None:
         opts["expansion_time"] = float(expansion_time.to_value(u.Unit(obs.time_unit)))

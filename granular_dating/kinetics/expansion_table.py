@@ -67,14 +67,15 @@ TABLE_MODELS: tuple[str, ...] = ("closure3", "boltzmann")
 #: Range of ``delta`` of the table (``boltzmann``: up to its own limit 0.3).
 DELTA_MIN: float = 1e-4
 DELTA_MAX: float = 0.5
-#: Range of ``s_e = t_e / tau_c(0)``: from clouds born frozen (``1e-3`` collisions per grain
-#: at most) to clouds that keep colliding for ``1e8 tau_c(0)``.
-SE_MIN: float = 1e-3
+#: Range of ``s_e = t_e / tau_c(0)``: from clouds born frozen (``3e-7`` collisions per grain
+#: at most: the walkers of a frozen cloud's fit stay inside) to clouds that keep colliding
+#: for ``1e8 tau_c(0)``.
+SE_MIN: float = 1e-6
 SE_MAX: float = 1e8
 #: Nodes per axis: ``xi`` (time), ``ln delta`` (step about 0.25), ``ln s_e`` (0.25).
 N_XI: int = 257
 N_DELTA: int = 35
-N_SE: int = 102
+N_SE: int = 130
 #: Time of the last node (the frozen state), units of tau_c(0).
 S_END: float = 1e15
 #: Tolerance of the node solves (batched) and of the reference solves (single).
@@ -86,7 +87,7 @@ SAFETY: float = 2.0
 #: (single solves, besides every cell centre: :func:`cell_errors`).
 N_CHECK_INSIDE: int = 16
 N_CHECK_FACE: int = 2
-FORMAT: int = 5
+FORMAT: int = 6
 
 
 @dataclass(frozen=True)
