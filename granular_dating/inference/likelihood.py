@@ -272,8 +272,9 @@ def forward_batch(
         Model options.
     s_e : float or ndarray, shape (W,), optional
         Expansion time of each walker in units of its ``tau_c(0)``: an expanding cloud
-        (:func:`granular_dating.kinetics.expansion.forward_expanding`; the option
-        ``expansion_table`` reads its table).  ``None``: a fixed volume.
+        (:func:`granular_dating.kinetics.expansion.forward_expanding`, or with the option
+        ``expansion_table`` :func:`granular_dating.kinetics.expansion_table.solve_batch`).
+        ``None``: a fixed volume.
 
     Returns
     -------
@@ -281,11 +282,15 @@ def forward_batch(
         ``T/T0`` and the Sonine coefficient.
     """
     if s_e is not None:
+        delta = np.asarray(delta, dtype=float)
+        s_e = np.broadcast_to(s_e, delta.shape)
+        if (options or {}).get("expansion_table"):
+            from ..kinetics.expansion_table import solve_batch  # deferred: numba kernels
+
+            return solve_batch(tau, delta, s_e, model)
         from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
 
-        delta = np.asarray(delta, dtype=float)
-        return forward_expanding(tau, delta, np.broadcast_to(s_e, delta.shape), model,
-                                 options)
+        return forward_expanding(tau, delta, s_e, model, options)
     options = dict(options or {})
     tau = np.asarray(tau, dtype=float)
     delta = np.asarray(delta, dtype=float)

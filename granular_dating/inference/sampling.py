@@ -458,7 +458,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     model_options = {**dict(info.get("options") or {}), **model_options}
     check_model_options(name, model_options)
     if sampled_te:  # the expanding model through its table (over delta, t_e/tau_c0, t)
-        from ..kinetics.expansion_table import fit_method
+        from ..kinetics.expansion_table import fit_method  # deferred: numba, expanding fits
 
         use_table, method = fit_method(name, accelerate and not model_options,
                                        info.get("tolerance_a2"), info.get("tolerance_u"))

@@ -321,9 +321,8 @@ def forward_expanding(tau: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model
         One of :data:`FIT_MODELS` (``"boltzmann"``: its correction on the ``closure3``
         base, ramped in collisions).
     options : dict, optional
-        ``rtol``, ``restitution`` (``closure3``); ``expansion_table=True`` reads the
-        certified table of :mod:`granular_dating.kinetics.expansion_table` (the ODE outside
-        its box); other keys are ignored.
+        ``rtol``, ``restitution`` (``closure3``); other keys are ignored (the table of a
+        sampled ``t_e`` is :func:`granular_dating.kinetics.expansion_table.solve_batch`).
 
     Raises
     ------
@@ -333,10 +332,6 @@ def forward_expanding(tau: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model
     if model not in FIT_MODELS:
         raise InputError(f"a fit of an expanding cloud needs model in {FIT_MODELS}, got "
                          f"{model!r}")
-    if (options or {}).get("expansion_table"):
-        from .expansion_table import solve_batch as table_batch  # deferred: numba kernels
-
-        return table_batch(tau, delta, s_e, model)
     opts = {k: v for k, v in (options or {}).items() if k in ("rtol", "restitution")}
     try:
         if model == "boltzmann":

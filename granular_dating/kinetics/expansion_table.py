@@ -58,6 +58,12 @@ from .. import __version__
 from ..cache import cached_arrays
 from ..physics.timescales import tau_0
 from ..validation import InputError
+from . import MODELS, evolve
+from .auto import _candidate
+from .boltzmann import apply, correction
+from .expansion import forward_expanding
+from .expansion import solve_batch as ode_batch
+from .table import _base_fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -134,8 +140,6 @@ class _ExpTable:
 
 def delta_max(model: str) -> float:
     """Upper end of the table's delta grid: :data:`DELTA_MAX` or the model's own limit."""
-    from . import MODELS
-
     return min(DELTA_MAX, MODELS[model].delta_range[1])
 
 
@@ -187,14 +191,11 @@ def _solve_rows(model: str, s: np.ndarray, delta: np.ndarray, s_e: np.ndarray,
                 rtol: float = BASE_RTOL) -> tuple[np.ndarray, np.ndarray]:
     """``(u, a2)`` of the expanding model, rows ``(delta[i], s_e[i])`` at times ``s[i]``,
     by the batched solver (:func:`~granular_dating.kinetics.expansion.solve_batch`)."""
-    from .boltzmann import apply, correction
-    from .expansion import solve_batch
-
     if model == "boltzmann":
         corr = correction()
-        out = solve_batch(s, delta, s_e, rtol=rtol, restitution=corr.restitution)
+        out = ode_batch(s, delta, s_e, rtol=rtol, restitution=corr.restitution)
         return out["u"], apply(out["collisions"], out["u"], out["a2"], delta[:, None], corr)
-    out = solve_batch(s, delta, s_e, rtol=rtol)
+    out = ode_batch(s, delta, s_e, rtol=rtol)
     return out["u"], out["a2"]
 
 
@@ -202,8 +203,6 @@ def reference(model: str, s: np.ndarray, delta: float, s_e: float, rtol: float =
               ) -> tuple[np.ndarray, np.ndarray]:
     """``(u, a2)`` of one expanding cloud at sorted distinct times ``s``, solved alone
     (:func:`granular_dating.kinetics.evolve` with ``expansion_time=s_e``) at ``rtol``."""
-    from . import evolve
-
     evo = evolve(np.asarray(s, dtype=float), float(delta), model=model,
                  expansion_time=float(s_e), rtol=rtol, accelerate=False)
     return np.asarray(evo.u), np.asarray(evo.a2)
@@ -315,8 +314,6 @@ def solve_batch(s: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model: str = 
     a2 = np.empty_like(s)
     if np.any(rows):
         u[rows], a2[rows] = _evaluate(table, s[rows], delta[rows], s_e[rows])
-    from .expansion import forward_expanding  # the direct path outside the box
-
     out = ~rows
     u[out], a2[out] = forward_expanding(s[out], delta[out], s_e[out], model)
     return u, a2
@@ -425,8 +422,6 @@ def measure_error(model: str = "boltzmann", *, seed: int = 0, n_inside: int = 12
 
 
 def _provenance(model: str) -> dict:
-    from .table import _base_fingerprint
-
     return {"kind": "expansion-table", "format": FORMAT, "version": __version__,
             "model": model, "data": _base_fingerprint(model),
             "grid": {"n_xi": N_XI, "n_delta": N_DELTA, "n_se": N_SE,
@@ -483,8 +478,6 @@ def fit_method(model: str, accelerate: bool, tolerance_a2: float | None,
     The table serves when ``accelerate`` and its stated errors are within the fit's
     tolerances (``None``: no constraint); otherwise the ODE is solved at every step.
     """
-    from .auto import _candidate
-
     tol_a2 = math.inf if tolerance_a2 is None else float(tolerance_a2)
     tol_u = math.inf if tolerance_u is None else float(tolerance_u)
     direct = {"label": model, "method": "direct", "numerical_error_a2": 0.0,
