@@ -204,6 +204,10 @@ def test_fit_of_a_scene_with_a_sampled_expansion_time_warns_when_frozen(tmp_path
     te = summary["parameters"]["expansion_time"]
     assert te["unit"] == "d" and 30 / 86400 <= te["q05"] <= te["q95"] <= 300 / 86400
     assert info["expansion_time"]["median"] == te["median"]
+    from granular_dating.commands.fit import summary_lines
+
+    row = [line for line in summary_lines(res) if line.strip().startswith("expansion_time")]
+    assert len(row) == 1 and "]  d" in row[0]  # median, 90 % interval, unit (the CLI table)
     res.save(tmp_path / "out", force=True)
     assert (tmp_path / "out" / "a2_fit.png").stat().st_size > 0
     saved = json.loads((tmp_path / "out" / "summary.json").read_text())
