@@ -2,8 +2,9 @@
 
 An expanding ``closure3`` or ``boltzmann`` cloud depends on two numbers, ``delta`` and
 ``s_e = t_e/tau_c(0)`` (``docs/theory.md``, eqs. (E6)-(E9)), so one table per model serves
-every fit whose expansion time is sampled: :func:`granular_dating.kinetics.expansion.
-forward_expanding` reads it instead of solving one ODE system per step.
+every fit whose expansion time is sampled: the likelihood's forward model
+(:func:`granular_dating.inference.likelihood.forward_batch` with the model option
+``expansion_table``) reads it instead of solving one ODE system per step.
 
 **Variables.**  The time axis is
 
@@ -39,7 +40,8 @@ and corners at random times (single solves,
 bound on an independent random sample.  Outside the box (``delta`` or ``s_e`` beyond the
 grid) the ODE is solved directly; nothing is extrapolated.
 
-Tables are built on first use (about a minute and a half on one core) and cached through
+Tables are built on first use (two to five minutes on the shared 2-core machine,
+``docs/performance.md``) and cached through
 :mod:`granular_dating.cache` like the fixed-volume ones (:mod:`granular_dating.kinetics.table`).
 """
 
