@@ -63,8 +63,24 @@ the record times.  The splitting error is therefore zero; the bias is the fixed-
 
 Restitution laws other than a constant are tabulated once per call in bins of ``g_n^2``
 indexed by the bits of the double (1024 log-spaced bins per octave; no power function in the
-loop) and interpolated linearly inside a bin; the table error is below 1e-8 (tested against
-the law itself).
+loop) and interpolated linearly inside a bin; the table error is below 1e-8 for smooth laws
+(tested against the law itself).
+
+Restitution-law objects
+-----------------------
+``simulate(..., law=, initial_temperature=T0)`` runs the gas of any law object of
+:mod:`granular_dating.physics.laws` (``docs/theory.md``, "Restitution laws").  A one-scale law
+``eps = f(v_n / v_c)`` enters only through ``delta_eff = (sqrt(T0) / v_c)^(1/5)`` and
+``x -> f(x^5)`` (``law.delta(T0)``, ``law.restitution()``): with velocities in ``sqrt(T0)``
+the normal speed ``g_n`` has ``z = v_n / v_c = delta_eff^5 g_n``, and the kernel, the table and
+the expansion are the ones above, with ``delta_eff`` any positive number (``theta0 =
+sqrt(2 T0) / v_c = sqrt(2) delta_eff^5``).  The table starts at the last node below which
+the law is exactly constant (a power law is exactly 1 below its kink ``z = 1``; below the
+table the kernel uses its first value), else at ``x = X_FLOOR``, and refuses a law that still
+varies beneath ``X_FLOOR``.  A kink inside a bin is interpolated across: the error there is
+at most ``J h / 8`` in ``eps``, ``J`` the jump of ``d eps / d ln z`` and ``h = 2^-10`` the
+bin's relative width in ``g_n^2`` (``2.9e-5`` for the power law of exponent 0.234, in one bin
+of 1024 per octave).  A constant law runs the ``epsilon=`` path (bit for bit the same numbers).
 
 Performance: the kernel is compiled with numba (one collision is a scattered update of two
 random particles chosen by rejection; vectorised numpy cannot batch that without write
@@ -89,7 +105,7 @@ from tqdm.auto import tqdm
 
 from .kinetics.expansion import check_expansion_time
 from .physics import restitution as _rest
-from .validation import InputError, check_array, check_scalar
+from .validation import InputError, as_temperature, check_array, check_scalar
 
 logger = logging.getLogger(__name__)
 
@@ -101,6 +117,9 @@ TABLE_BITS: int = 10
 
 #: Smallest tabulated x = delta g_n^(1/5); below it eps = 1 to 2e-11.
 X_FLOOR: float = 1e-11
+
+#: Largest ``delta_eff`` accepted with ``law=`` (``theta0 = sqrt(2) delta_eff^5 <= 1.4e15``).
+DELTA_EFF_MAX: float = 1e3
 
 #: Largest number of candidates per kernel call (keeps the progress bar responsive).
 _CHUNK: int = 20_000_000
@@ -394,14 +413,21 @@ def impact_parameter(
 
 
 def _eps_table(
-    law: Callable[[np.ndarray], np.ndarray], delta: float, g_top: float
+    law: Callable[[np.ndarray], np.ndarray],
+    delta: float,
+    g_top: float,
+    *,
+    trim: bool = False,
 ) -> tuple[np.ndarray, int, int]:
     """Tabulate ``eps`` for the kernel, indexed by the bits of ``g_n^2`` (no power in the loop).
 
     Bins are the doubles ``g_n^2`` sharing their top ``TABLE_BITS`` mantissa bits
     (2^TABLE_BITS log-spaced bins per octave); inside a bin ``eps`` is interpolated linearly
     in ``g_n^2``.  The table spans ``x = delta g_n^(1/5)`` from ``X_FLOOR`` (below it
-    ``1 - eps < 2e-11`` and the first value is used) up to ``g_n = g_top``.
+    ``1 - eps < 2e-11`` for the viscoelastic laws, and the first value is used) up to
+    ``g_n = g_top``.  With ``trim`` (law objects) it starts instead at the last node below
+    which ``eps`` is exactly constant, and a law that still varies beneath ``X_FLOOR`` (by
+    more than 1e-10 at ``x = 1e-30``) is refused.
 
     Returns ``(table, i_lo, shift)``: node ``k`` is the double with bits
     ``(i_lo + k) << shift``.
@@ -410,12 +436,26 @@ def _eps_table(
     g2_lo = (X_FLOOR / delta) ** 10
     g2_hi = float(g_top) ** 2
     i_lo = int(np.float64(g2_lo).view(np.int64)) >> shift
-    i_hi = (int(np.float64(g2_hi).view(np.int64)) >> shift) + 2
+    i_hi = max((int(np.float64(g2_hi).view(np.int64)) >> shift) + 2, i_lo + 1)
     idx = np.arange(i_lo, i_hi + 1, dtype=np.int64)
     g2 = (idx << shift).view(np.float64)
     table = np.asarray(law(delta * g2**0.1), dtype=float)
     if table.shape != g2.shape or not np.all(np.isfinite(table)):
         raise InputError("restitution must map an array of x >= 0 to finite eps of same shape")
+    if trim:
+        if np.any(table <= 0.0) or np.any(table > 1.0):
+            raise InputError("law: eps must be in (0, 1] at every speed, got "
+                             f"{table.min():.3g} ... {table.max():.3g}")
+        deep = float(np.asarray(law(np.array([1e-30])), dtype=float)[0])
+        if abs(deep - table[0]) > 1e-10:
+            raise InputError(f"law: eps still varies below x = {X_FLOOR:g} (eps = {deep:.12g} "
+                             f"at x = 1e-30, {table[0]:.12g} at x = {X_FLOOR:g}); the DSMC "
+                             "table cannot hold it")
+        varies = np.flatnonzero(table != table[0])
+        start = int(varies[0]) - 1 if varies.size else table.size - 2
+        if start > 0:
+            table = table[start:]
+            i_lo += start
     return np.ascontiguousarray(table), i_lo, shift
 
 
@@ -427,6 +467,42 @@ def eps_interpolated(table: np.ndarray, i_lo: int, shift: int, delta: float, x: 
     fr = (bits & ((1 << shift) - 1)) / float(1 << shift)
     fr = np.where((bits >> shift) < i_lo, 0.0, fr)
     return table[k] + fr * (table[k + 1] - table[k])
+
+
+def _from_law(
+    law: Any, initial_temperature: Any, delta: Any, epsilon: Any, restitution: Any
+) -> tuple[float | None, float | None, Any, float | None, dict]:
+    """``(epsilon, delta_eff, restitution, theta0, record)`` of a law object for the kernel."""
+    if delta is not None or epsilon is not None:
+        raise InputError("give law= (with initial_temperature=) or one of delta= and "
+                         "epsilon=, not both")
+    if not (isinstance(restitution, str) and restitution == "exact"):
+        raise InputError("restitution= is for delta=; a law= brings its own eps(v)")
+    needed = ("kind", "shape", "restitution", "delta", "theta0", "record")
+    if isinstance(law, type) or not all(hasattr(law, a) for a in needed):
+        raise InputError("law must be a restitution-law object of granular_dating.physics.laws "
+                         f"(Viscoelastic, Constant, PowerLaw, Exponential, Tabulated), got "
+                         f"{law!r}")
+    record = law.record()
+    t0 = None
+    if initial_temperature is not None:
+        t0 = as_temperature("initial_temperature", initial_temperature)
+        if t0.ndim:
+            raise InputError(f"initial_temperature: must be a single quantity, got {t0}")
+        if not t0.value > 0:
+            raise InputError(f"initial_temperature: must be > 0 m2 / s2, got {t0}")
+    if law.kind == "constant":
+        return float(np.asarray(law.shape(np.ones(1)), dtype=float)[0]), None, "exact", None, \
+            record
+    if t0 is None:
+        raise InputError(f"initial_temperature must be given with a {law.kind} law (a "
+                         "Quantity in m2 / s2, or a speed dispersion in m / s): its scale v_c "
+                         "and T0 set delta_eff = (sqrt(T0)/v_c)^(1/5)")
+    delta_eff = float(law.delta(t0))
+    if not (math.isfinite(delta_eff) and 0.0 < delta_eff <= DELTA_EFF_MAX):
+        raise InputError(f"initial_temperature: delta_eff = (sqrt(T0)/v_c)^(1/5) must be in "
+                         f"(0, {DELTA_EFF_MAX:g}] for the DSMC, got {delta_eff:g} (T0 = {t0})")
+    return None, delta_eff, law.restitution(), float(law.theta0(t0)), record
 
 
 def _resolve_law(restitution: str | Callable) -> Callable[[np.ndarray], np.ndarray]:
@@ -460,9 +536,11 @@ class DSMCResult:
         Per-run values, shape ``(n_runs, len(t))``.
     n_particles, n_runs : int
     delta, epsilon : float or None
-        The dissipation parameter, or the constant restitution coefficient.
+        The dissipation parameter (``delta_eff`` of a law object), or the constant
+        restitution coefficient.
     restitution : str
-        Name of the restitution law (``"constant"`` for constant eps).
+        Name of the restitution law (``"constant"`` for constant eps; the law's ``kind``
+        for a law object).
     seed : int or None
     snapshots : ndarray or None
         Velocities in units of ``sqrt(T0)`` (mean velocity removed), shape
@@ -470,6 +548,10 @@ class DSMCResult:
     snapshot_times : ndarray or None
     candidates : int
         Total candidate pairs tested (all runs), for diagnostics.
+    law : dict or None
+        ``law.record()`` of the law object simulated (``law=``), else None.
+    theta0 : float or None
+        ``sqrt(2 T0) / v_c`` of a one-scale law object, else None.
     """
 
     t: np.ndarray
@@ -493,6 +575,8 @@ class DSMCResult:
     snapshot_times: np.ndarray | None = None
     candidates: int = 0
     runs_collisions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    law: dict | None = None
+    theta0: float | None = None
 
     @property
     def collisions_per_particle(self) -> np.ndarray:
@@ -554,6 +638,8 @@ def _assemble(t, ru, ra2, ra3, rc, single_err, proto, candidates, snaps, snap_ti
         snapshot_times=snap_times,
         candidates=candidates,
         runs_collisions=rc,
+        law=proto.law,
+        theta0=proto.theta0,
     )
 
 
@@ -565,6 +651,8 @@ def simulate(
     delta: float | None = None,
     epsilon: float | None = None,
     restitution: str | Callable = "exact",
+    law: Any = None,
+    initial_temperature: Any = None,
     seed: int | None = None,
     n_runs: int = 1,
     snapshot_times: Any = None,
@@ -582,12 +670,21 @@ def simulate(
         duplicates removed; returned sorted).
     delta : float, optional
         Dissipation parameter ``A alpha^(2/5) T0^(1/10)`` in (0, 1] for a velocity-dependent
-        restitution law.  Exactly one of ``delta`` and ``epsilon`` must be given.
+        restitution law.  Exactly one of ``delta``, ``epsilon`` and ``law`` must be given.
     epsilon : float, optional
         Constant restitution coefficient in (0, 1] (the Haff reference case).
     restitution : str or callable
         Law ``x -> eps(x)`` for ``delta``: a name of :func:`granular_dating.physics.restitution.get`
         (``"exact"``, ``"fast"``, ``"series1"``, ``"series2"``) or a vectorised callable.
+    law : law object, optional
+        A restitution law of :mod:`granular_dating.physics.laws` (``Viscoelastic``,
+        ``PowerLaw``, ``Exponential``, ``Tabulated``, ``Constant``).  A one-scale law runs at
+        ``delta_eff = law.delta(initial_temperature)`` with ``law.restitution()`` (module
+        docstring, *Restitution-law objects*); a ``Constant`` law is the ``epsilon=`` path.
+    initial_temperature : Quantity, optional
+        ``T0`` per unit mass (m2 / s2), or the 1-D speed dispersion ``sqrt(T0)`` (m / s);
+        required with a law that has a scale, refused without ``law``.  Velocities and times
+        stay in units of ``sqrt(T0)`` and ``tau_c(0)``.
     seed : int, optional
         Seed; runs are deterministic for a seed (``None``: fresh entropy).
     n_runs : int
@@ -619,20 +716,33 @@ def simulate(
     t_req = np.unique(check_array("times", times, low=0.0, high=1e15).ravel())
     if t_req.size == 0:
         raise InputError("times must contain at least one time >= 0")
+    law_record, theta0, trim = None, None, False
+    if law is not None:
+        epsilon, delta, restitution, theta0, law_record = _from_law(
+            law, initial_temperature, delta, epsilon, restitution
+        )
+        trim = delta is not None
+    elif initial_temperature is not None:
+        raise InputError("initial_temperature is only used with law= (a restitution-law "
+                         "object); delta= and epsilon= are dimensionless")
     if (delta is None) == (epsilon is None):
-        raise InputError("give exactly one of delta= (in (0, 1]) and epsilon= (in (0, 1])")
+        raise InputError("give exactly one of delta= (in (0, 1]), epsilon= (in (0, 1]) and "
+                         "law= (with initial_temperature=)")
     if epsilon is not None:
         eps_c = check_scalar("epsilon", epsilon, low=0.0, high=1.0, low_inclusive=False)
         delta_f = None
         law_name = "constant"
         mode = _MODE_CONSTANT
     else:
-        delta_f = check_scalar("delta", delta, low=0.0, high=1.0, low_inclusive=False)
+        delta_f = check_scalar("delta", delta, low=0.0, high=DELTA_EFF_MAX if trim else 1.0,
+                               low_inclusive=False)
         eps_c = 1.0
         law_name = restitution if isinstance(restitution, str) else getattr(
             restitution, "__name__", "callable"
         )
-        law = _resolve_law(restitution)
+        if law is not None:
+            law_name = str(law.kind)
+        eps_fn = _resolve_law(restitution)
         mode = _MODE_TABLE
     if snapshot_times is not None:
         t_snap = np.unique(check_array("snapshot_times", snapshot_times, low=0.0, high=1e15))
@@ -660,7 +770,9 @@ def simulate(
     if mode == _MODE_TABLE:
         # energy only decreases from 3N/2 (T0 = 1 exactly), so |v_i| <= sqrt(3N) and
         # g_n <= 2 sqrt(3N) at all times: the table always covers every collision
-        table, i_lo, shift = _eps_table(law, delta_f, 2.0 * math.sqrt(3.0 * n) * (1 + 1e-9))
+        table, i_lo, shift = _eps_table(
+            eps_fn, delta_f, 2.0 * math.sqrt(3.0 * n) * (1 + 1e-9), trim=trim
+        )
     else:
         table, i_lo, shift = np.ones(2), 0, 52 - TABLE_BITS
     bar = tqdm(
@@ -713,7 +825,7 @@ def simulate(
         t=t_req, u=ru[0], a2=ra2[0], a3=ra3[0], collisions=rc[0], u_err=ue, a2_err=a2e,
         a3_err=ue, runs_u=ru, runs_a2=ra2, runs_a3=ra3, n_particles=n, n_runs=n_runs,
         delta=delta_f, epsilon=None if epsilon is None else eps_c, restitution=law_name,
-        seed=seed,
+        seed=seed, law=law_record, theta0=theta0,
     )
     return _assemble(
         t_req, ru, ra2, ra3, rc, (ue, a2e), proto, total_cand, snaps,
