@@ -55,8 +55,8 @@ END = "<!-- end: restitution-law families -->"
 
 #: Records (units of tau_c(0)): log-spaced to 1e4, where the viscoelastic validation ends.
 TIMES = np.logspace(-2, 4, 37)
-N_PARTICLES = 50_000
-N_RUNS = 12
+N_PARTICLES = 25_000
+N_RUNS = 24
 MODELS = ("closure3", "closure")
 #: Relative floor of the u error (finite-N bias of T(t)) and a2 floor, as in
 #: scripts/validation.py.
@@ -315,6 +315,8 @@ def section(data: dict, n: int, n_runs: int) -> str:
          "speeds, on one axis for every family.", "",
          f"![law families against DSMC](figures/{FIG_NAME})", ""]
     for entry in data["families"].values():
+        if not entry["cases"]:
+            continue
         var = entry["grid_variable"]
         w += [f"### {entry['label']}", ""]
         w.append(f"Law: `{json.dumps({k: v for k, v in entry['law'].items() if k != 'source'})}`"

@@ -19,7 +19,7 @@ from astropy import units as u
 from scipy.integrate import quad
 
 from granular_dating import dsmc
-from granular_dating.kinetics import closure3, law_validity
+from granular_dating.kinetics import closure3, evolve, law_validity
 from granular_dating.physics import laws
 from granular_dating.validation import InputError
 
@@ -179,6 +179,24 @@ def test_expansion_with_a_law_elastic_limit():
     d = (s_e / (t + s_e)) ** 3
     np.testing.assert_allclose(r.u, d ** (2 / 3), rtol=1e-10)
     assert abs(r.collisions_per_particle[-1] - s_e / 3) < 0.05 * s_e / 3
+
+
+def test_expansion_with_a_law_against_closure3():
+    """theta0 = 1 with expansion: u, a2 and the collision count against the expanding
+    closure3 of the same law (u within 5 sigma + 1e-3, closure3's own u error at this theta0
+    in fixed volume being ~6e-4, docs/validation.md)."""
+    law = laws.bridges1984_frost()
+    t0 = _t0_for(law, 1.0)
+    t = np.array([0.5, 2.0, 8.0, 50.0, 1e4])
+    r = dsmc.simulate(20_000, t, law=law, initial_temperature=t0, seed=7, expansion_time=10.0,
+                      n_runs=4)
+    e = evolve(t, model="closure3", law=law, initial_temperature=t0, expansion_time=10.0)
+    assert np.all(np.abs(r.u - e.u) <= 5 * r.u_err + 1e-3 * e.u), (r.u, e.u)
+    assert np.all(np.abs(r.a2 - e.a2) <= 5 * r.a2_err + 1e-3), (r.a2, e.a2)
+    pairs = e.collisions * 20_000 / 2 * 4
+    assert np.all(np.abs(r.collisions_per_particle - e.collisions) < 5 * e.collisions
+                  / np.sqrt(pairs))
+    assert e.u[-1] < 0.5 and r.collisions_per_particle[-1] < 10.0 / 3  # cooled, frozen out
 
 
 @pytest.mark.parametrize(
