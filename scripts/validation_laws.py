@@ -14,7 +14,7 @@ carries ``eps_T``, the constant restitution with the same initial cooling rate
 one axis.
 
 Stages: ``run`` simulates the cases missing from ``DIR/runs.npz`` (resumable, saved after
-each case); ``compare`` writes ``DIR/summary.json``, ``DIR/section.md`` and
+each case; each case's seed is the CRC-32 of its name, so a rerun gives the same numbers); ``compare`` writes ``DIR/summary.json``, ``DIR/section.md`` and
 ``DIR/validation_laws.png``.  ``--write-data`` (deliberate) also writes the shipped
 measurement ``granular_dating/data/law_validity.json``, the figure
 ``docs/figures/validation_laws.png`` and the *Restitution-law families* section of
@@ -31,6 +31,7 @@ import json
 import logging
 import math
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -76,12 +77,12 @@ def families() -> dict[str, dict]:
         "power": {
             "law": laws.bridges1984_frost(),
             "label": "power law, exponent 0.234 (Bridges et al. 1984)",
-            "grid": (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0, 1000.0),
+            "grid": (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 30.0, 50.0, 100.0, 1000.0),
         },
         "power_0.5": {
             "law": laws.PowerLaw(0.5, vc),
             "label": "power law, exponent 0.5",
-            "grid": (1.0, 2.0, 3.0, 10.0, 30.0, 100.0),
+            "grid": (1.0, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0),
         },
         "exponential": {
             "law": laws.Exponential(0.9, vc),
@@ -120,6 +121,11 @@ def key_of(family: str, x: float) -> str:
     return f"{family}/{x:.6g}"
 
 
+def seed_of(key: str) -> int:
+    """The seed of a case, from its name (a grid can grow without reseeding the others)."""
+    return zlib.crc32(key.encode())
+
+
 log = logging.getLogger("validation_laws")
 
 
@@ -136,16 +142,14 @@ def run(out: Path, n: int, n_runs: int) -> dict:
     path = out / "runs.npz"
     store = _load(path)
     store["t"] = TIMES
-    k = 0
     for family, fam in families().items():
         for x in fam["grid"]:
-            k += 1
             key = key_of(family, x)
             if key + "/a2" in store and store[key + "/a2"].shape == (n_runs, TIMES.size):
                 continue
             law, t0 = case_law(fam, family, x)
             c0 = time.process_time()
-            r = dsmc.simulate(n, TIMES, law=law, initial_temperature=t0, seed=2000 + k,
+            r = dsmc.simulate(n, TIMES, law=law, initial_temperature=t0, seed=seed_of(key),
                               n_runs=n_runs, progress=False)
             for q in ("u", "a2", "a3"):
                 store[f"{key}/{q}"] = getattr(r, "runs_" + q)
@@ -218,7 +222,7 @@ def compare(store: dict) -> tuple[dict, dict]:
             law, t0 = case_law(fam, family, x)
             c = dsmc_case(store, key)
             eps_t = float(x) if family == "constant" else thermal_eps(law, x)
-            row = {"x": float(x), "eps_T": eps_t,
+            row = {"x": float(x), "eps_T": eps_t, "seed": seed_of(key),
                    "delta_eff": None if t0 is None else float(law.delta(t0)),
                    "dsmc_a2_range": [float(c["a2"].min()), float(c["a2"].max())],
                    "dsmc_max_a2_err": float(c["a2_err"].max()),
