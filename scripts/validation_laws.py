@@ -256,7 +256,7 @@ def figure(results: dict, curves: dict, path: Path) -> None:
     import matplotlib.pyplot as plt  # deferred: matplotlib, only for the figure
 
     fams = list(results)
-    fig, axes = plt.subplots(2, 4, figsize=(16, 7.5))
+    fig, axes = plt.subplots(2, 4, figsize=(17, 7.5))
     for ax, family in zip(axes.flat, fams, strict=False):
         entry = results[family]
         for j, row in enumerate(entry["cases"]):
@@ -286,13 +286,13 @@ def figure(results: dict, curves: dict, path: Path) -> None:
                             label=f"{family} {model}" if q == "a2" else None)
         ax.axhline(Z_MAX, color="k", lw=0.8, ls="--")
         ax.set_yscale("log")
-        ax.set_xlabel("eps_T (constant eps with the same initial cooling rate)")
+        ax.set_xlabel("eps_T (constant eps of the same initial cooling)")
         ax.set_ylabel(f"max |z({q})| over t")
         if q == "a2":
             ax.legend(fontsize=6, ncol=2)
     fig.suptitle("DSMC (points) against closure3 (solid) and closure (dotted), per law family")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
@@ -353,11 +353,22 @@ def section(data: dict, n: int, n_runs: int) -> str:
                     f"{d['eps_T_first_outside']:.3f}, max abs a2 error "
                     f"{d['max_abs_a2_error_outside']:.2g})")
             w.append(f"* `{model}`: **within error up to {var} = {d['max_within']:.3g}** "
-                     f"(eps_T = {d['eps_T_at_max_within']:.3f}; max abs a2 error there "
-                     f"{d['max_abs_a2_error_within']:.2g}, max rel u error "
+                     f"(eps_T = {d['eps_T_at_max_within']:.3f}; largest errors inside: abs a2 "
+                     f"{d['max_abs_a2_error_within']:.2g}, rel u "
                      f"{d['max_rel_u_error_within']:.2g}){stop}.")
         w.append("")
     w += ["### One axis for all families", ""]
+    ends = [f"{e['label']}: {_end(e['domain']['closure3'])}"
+            for e in data["families"].values() if e["cases"]]
+    w += ["Where `closure3` stops, in eps_T (last case within error, first outside): "
+          + "; ".join(ends) + ".", "",
+          "A velocity-dependent law relaxes towards weaker dissipation as the gas cools "
+          "(theta falls with sqrt(T)), so its early strong dissipation leaves less of a trace "
+          "than a constant eps of the same eps_T, which never relaxes: compare the constant "
+          "family's end with the others'. Beyond the ends the errors grow with the "
+          "dissipation (tables above; far outside, closure3 falls short of the simulated "
+          "|a2| at its extreme): the breakdown of the truncated Sonine expansion at strong "
+          "dissipation.", ""]
     for model, g in data["eps_T_domain"].items():
         w.append(f"* `{model}` is within the simulation's error in every simulated case with "
                  f"eps_T >= {g['eps_T_min_within']:.3f}; the first case outside (largest "
@@ -369,6 +380,14 @@ def section(data: dict, n: int, n_runs: int) -> str:
           "the all-family domain. It refuses a model that has no law form, and a theta0 "
           "beyond the collision-moment tables.", "", END]
     return "\n".join(w)
+
+
+def _end(d: dict) -> str:
+    """``eps_T`` of the last case within error and of the first outside, as text."""
+    inside = "none" if d["eps_T_at_max_within"] is None else f"{d['eps_T_at_max_within']:.2f}"
+    out = ("beyond the grid" if d["eps_T_first_outside"] is None
+           else f"{d['eps_T_first_outside']:.2f}")
+    return f"{inside} / {out}"
 
 
 def splice(doc: str, text: str) -> str:
