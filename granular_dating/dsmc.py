@@ -80,7 +80,8 @@ table the kernel uses its first value), else at ``x = X_FLOOR``, and refuses a l
 varies beneath ``X_FLOOR``.  A kink inside a bin is interpolated across: the error there is
 at most ``J h / 8`` in ``eps``, ``J`` the jump of ``d eps / d ln z`` and ``h = 2^-10`` the
 bin's relative width in ``g_n^2`` (``2.9e-5`` for the power law of exponent 0.234, in one bin
-of 1024 per octave); elsewhere a power law ``z^-p`` is within ``h^2 p (p + 2) / 32`` (1.6e-8).  A constant law runs the ``epsilon=`` path (bit for bit the same numbers).
+of 1024 per octave); elsewhere a power law ``z^-p`` is within ``h^2 p (p + 2) / 32``
+(1.6e-8).  A constant law runs the ``epsilon=`` path (bit for bit the same numbers).
 
 Performance: the kernel is compiled with numba (one collision is a scattered update of two
 random particles chosen by rejection; vectorised numpy cannot batch that without write

@@ -14,11 +14,11 @@ carries ``eps_T``, the constant restitution with the same initial cooling rate
 one axis.
 
 Stages: ``run`` simulates the cases missing from ``DIR/runs.npz`` (resumable, saved after
-each case; each case's seed is the CRC-32 of its name, so a rerun gives the same numbers); ``compare`` writes ``DIR/summary.json``, ``DIR/section.md`` and
-``DIR/validation_laws.png``.  ``--write-data`` (deliberate) also writes the shipped
-measurement ``granular_dating/data/law_validity.json``, the figure
-``docs/figures/validation_laws.png`` and the *Restitution-law families* section of
-``docs/validation.md``.
+each case; each case's seed is the CRC-32 of its name, so a rerun gives the same numbers);
+``compare`` writes ``DIR/summary.json``, ``DIR/section.md`` and ``DIR/validation_laws.png``.
+``--write-data`` (deliberate) also writes the shipped measurement
+``granular_dating/data/law_validity.json``, the figure ``docs/figures/validation_laws.png``
+and the *Restitution-law families* section of ``docs/validation.md``.
 
 Usage: ``python scripts/validation_laws.py [run|compare|all] [--out DIR] [--write-data]
 [--quick]`` (``all``: about 10 CPU-minutes; ``--quick``: tiny runs, a smoke test).
