@@ -87,6 +87,8 @@ Performance: the kernel is compiled with numba (one collision is a scattered upd
 random particles chosen by rejection; vectorised numpy cannot batch that without write
 conflicts between pairs sharing a particle).  Measured 1.0-1.5e7 collisions per second on one
 core for 2e4-1e5 particles (``benchmarks/bench_dsmc.py``; ~4.5 candidates per collision).
+A law object runs the same kernel (measured 1.2-1.6e7 for the Bridges power law,
+``benchmarks/bench_dsmc.py`` mode ``power``).
 Memory is O(N) (the velocities, and a restitution table of ~2.5 MB).  The random numbers
 come from a xoshiro256** generator whose state is an explicit array, so runs
 are deterministic for a seed and there is no global random state.

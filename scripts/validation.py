@@ -30,6 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
+from granular_dating.kinetics.validity import (
+    A2_FLOOR,
+    U_FLOOR,
+    Z2_MEAN_MAX,
+    Z_MAX,
+    compare_to_simulation,
+)
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "granular_dating" / "data"
 DSMC_FILE = DATA / "boltzmann_dsmc.npz"
@@ -243,13 +251,8 @@ def _fit_base(store: dict, base: str, n_boot: int) -> dict:
 
 # --------------------------------------------------------------------------- render
 MODELS_VISCO = ("sonine2", "linear", "closure", "closure3", "boltzmann")
-#: A model is "within the simulation's error" at a delta if every |z| <= Z_MAX (family-wise
-#: false-alarm ~0.4 % for 61 records) and the mean z^2 <= Z2_MEAN_MAX (catches a systematic
-#: offset of ~1 sigma over the whole curve), for a2 and for u.
-Z_MAX = 4.0
-Z2_MEAN_MAX = 2.0
-U_FLOOR = 2e-4  # relative u tolerance floor (finite-N bias of the simulated T(t))
-A2_FLOOR = 1e-5  # a2 error floor (records before any collision have zero scatter)
+#: The "within the simulation's error" criterion and its floors: one definition, in
+#: granular_dating.kinetics.validity (docs/validation.md).
 
 
 def _model(model: str, t: np.ndarray, delta: float | None, epsilon: float | None = None):
@@ -268,20 +271,7 @@ def _model(model: str, t: np.ndarray, delta: float | None, epsilon: float | None
 
 def compare(u_m, a2_m, c: dict, sel) -> dict:
     """Errors of a model against one DSMC case at the times ``sel``."""
-    da2 = a2_m[sel] - c["a2"][sel]
-    du = u_m[sel] / c["u"][sel] - 1
-    za2 = np.abs(da2) / np.hypot(c["a2_err"][sel], A2_FLOOR)
-    zu = np.abs(du) / np.hypot(c["u_err"][sel] / c["u"][sel], U_FLOOR / Z_MAX)
-    ok = all(z.max() <= Z_MAX and np.mean(z**2) <= Z2_MEAN_MAX for z in (za2, zu))
-    return {
-        "max_abs_a2_error": float(np.max(np.abs(da2))),
-        "max_rel_u_error": float(np.max(np.abs(du))),
-        "max_z_a2": float(za2.max()),
-        "max_z_u": float(zu.max()),
-        "mean_z2_a2": float(np.mean(za2**2)),
-        "mean_z2_u": float(np.mean(zu**2)),
-        "within_error": bool(ok),
-    }
+    return compare_to_simulation(u_m, a2_m, c, sel)
 
 
 def _slope_exact(delta: float) -> float:

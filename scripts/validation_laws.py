@@ -39,12 +39,13 @@ from astropy import units as u
 
 from granular_dating import dsmc
 from granular_dating.kinetics import closure, closure3
-from granular_dating.kinetics.law_validity import (
-    DATA_FILE,
+from granular_dating.kinetics.law_validity import DATA_FILE, domain_summary, thermal_eps
+from granular_dating.kinetics.validity import (
+    A2_FLOOR,
+    U_FLOOR,
     Z2_MEAN_MAX,
     Z_MAX,
-    domain_summary,
-    thermal_eps,
+    compare_to_simulation,
 )
 from granular_dating.physics import laws
 
@@ -59,10 +60,6 @@ TIMES = np.logspace(-2, 4, 37)
 N_PARTICLES = 25_000
 N_RUNS = 24
 MODELS = ("closure3", "closure")
-#: Relative floor of the u error (finite-N bias of T(t)) and a2 floor, as in
-#: scripts/validation.py.
-U_FLOOR = 2e-4
-A2_FLOOR = 1e-5
 
 #: A synthetic table (not a measurement): eps falling from 0.95 to 0.45 over three decades
 #: of speed, the shape of laboratory compilations of ice and silicate impacts.
@@ -189,24 +186,6 @@ def model_curve(model: str, law, t0, family: str, x: float):
     return u_m, a2_m
 
 
-def compare_one(u_m, a2_m, c: dict) -> dict:
-    """Errors of a model against one simulated case (``docs/validation.md`` criterion)."""
-    da2 = a2_m - c["a2"]
-    du = u_m / c["u"] - 1.0
-    za2 = np.abs(da2) / np.hypot(c["a2_err"], A2_FLOOR)
-    zu = np.abs(du) / np.hypot(c["u_err"] / c["u"], U_FLOOR / Z_MAX)
-    ok = all(z.max() <= Z_MAX and np.mean(z**2) <= Z2_MEAN_MAX for z in (za2, zu))
-    return {
-        "max_abs_a2_error": float(np.max(np.abs(da2))),
-        "max_rel_u_error": float(np.max(np.abs(du))),
-        "max_z_a2": float(za2.max()),
-        "max_z_u": float(zu.max()),
-        "mean_z2_a2": float(np.mean(za2**2)),
-        "mean_z2_u": float(np.mean(zu**2)),
-        "within_error": bool(ok),
-    }
-
-
 def compare(store: dict) -> tuple[dict, dict]:
     """Every model on every simulated case; returns ``(results, curves)``."""
     results: dict = {}
@@ -238,7 +217,7 @@ def compare(store: dict) -> tuple[dict, dict]:
                     log.warning("%s %s failed: %s", key, model, exc)
                     continue
                 curves[key][model] = (u_m, a2_m)
-                row["models"][model] = compare_one(u_m, a2_m, c)
+                row["models"][model] = compare_to_simulation(u_m, a2_m, c)
             entry["cases"].append(row)
         results[family] = entry
     return results, curves

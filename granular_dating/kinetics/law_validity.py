@@ -27,15 +27,10 @@ import numpy as np
 
 from ..validation import InputError, check_choice
 from . import closure
-from .validity import validity
+from .validity import Z2_MEAN_MAX, Z_MAX, validity
 
 #: The shipped measurement (written by ``scripts/validation_laws.py --write-data``).
 DATA_FILE: Path = Path(__file__).resolve().parents[1] / "data" / "law_validity.json"
-
-#: The criterion of docs/validation.md: within the simulation's error when, for a2 and u,
-#: every ``|z| <= Z_MAX`` and the mean ``z^2 <= Z2_MEAN_MAX`` over the records.
-Z_MAX: float = 4.0
-Z2_MEAN_MAX: float = 2.0
 
 #: Models with a form for any restitution law (``restitution=law.restitution()``).
 LAW_MODELS: tuple[str, ...] = ("closure3", "closure")

@@ -15,6 +15,20 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
+from typing import Any
+
+import numpy as np
+
+#: The criterion of ``docs/validation.md``: a model is *within the simulation's error* when,
+#: for a2 and for u, every ``|z| <= Z_MAX`` (family-wise false alarm ~0.4 % for 61 records)
+#: and the mean ``z^2 <= Z2_MEAN_MAX`` (catches a systematic offset of ~1 sigma over the
+#: whole curve).  ``z`` is the error over the simulation's standard error, with floors:
+Z_MAX: float = 4.0
+Z2_MEAN_MAX: float = 2.0
+#: relative u tolerance (finite-N bias of the simulated T(t)), entering as ``U_FLOOR / Z_MAX``;
+U_FLOOR: float = 2e-4
+#: a2 error floor (records before any collision have zero scatter).
+A2_FLOOR: float = 1e-5
 
 
 @dataclass(frozen=True)
@@ -58,6 +72,43 @@ class Validity:
         return max(p[0] for p in picked), max(p[1] for p in picked)
 
 
+def compare_to_simulation(u_model: Any, a2_model: Any, sim: dict, sel: Any = slice(None)
+                          ) -> dict:
+    """Errors of a model's ``(u, a2)`` against a simulated case, and whether it is within
+    the simulation's error (the criterion above).
+
+    Parameters
+    ----------
+    u_model, a2_model : ndarray
+        The model at the simulated times.
+    sim : dict
+        ``"u"``, ``"u_err"``, ``"a2"``, ``"a2_err"``: means over independent runs and their
+        standard errors, same shape.
+    sel : index, optional
+        The records compared (e.g. ``t > 0``).
+
+    Returns
+    -------
+    dict
+        ``max_abs_a2_error``, ``max_rel_u_error``, ``max_z_a2``, ``max_z_u``, ``mean_z2_a2``,
+        ``mean_z2_u`` (floats) and ``within_error`` (bool).
+    """
+    da2 = np.asarray(a2_model)[sel] - sim["a2"][sel]
+    du = np.asarray(u_model)[sel] / sim["u"][sel] - 1.0
+    za2 = np.abs(da2) / np.hypot(sim["a2_err"][sel], A2_FLOOR)
+    zu = np.abs(du) / np.hypot(sim["u_err"][sel] / sim["u"][sel], U_FLOOR / Z_MAX)
+    ok = all(z.max() <= Z_MAX and np.mean(z**2) <= Z2_MEAN_MAX for z in (za2, zu))
+    return {
+        "max_abs_a2_error": float(np.max(np.abs(da2))),
+        "max_rel_u_error": float(np.max(np.abs(du))),
+        "max_z_a2": float(za2.max()),
+        "max_z_u": float(zu.max()),
+        "mean_z2_a2": float(np.mean(za2**2)),
+        "mean_z2_u": float(np.mean(zu**2)),
+        "within_error": bool(ok),
+    }
+
+
 @lru_cache(maxsize=1)
 def _load() -> dict:
     try:
@@ -82,4 +133,5 @@ def validity(model: str) -> Validity:
     )
 
 
-__all__ = ["Validity", "validity"]
+__all__ = ["A2_FLOOR", "U_FLOOR", "Z2_MEAN_MAX", "Z_MAX", "Validity", "compare_to_simulation",
+           "validity"]
