@@ -58,6 +58,10 @@ logger = logging.getLogger(__name__)
 #: Packing fraction at which hard spheres freeze: a denser "cloud" is not a gas.
 ETA_MAX: float = 0.49
 
+#: Range of the grain radius (m), number density (m-3) and T0 (m2/s2) of a Cloud: far
+#: beyond any cloud, and small enough that the derived quantities stay in the float range.
+CLOUD_SI_RANGE: tuple[float, float] = (1e-100, 1e100)
+
 #: Rayleigh quantiles of the collision-weighted normal impact speed, in units of sqrt(2 T).
 _Q99: float = math.sqrt(-2 * math.log(0.01))
 _Q50: float = math.sqrt(2 * math.log(2))
@@ -226,6 +230,18 @@ def distinct(a: Any, b: Any, digits: int = 3) -> tuple[str, str]:
     return sx + suffix, sy + suffix
 
 
+def _sticking_warnings(material: Material, median: Any, grain_radius: Any) -> list[str]:
+    """The warning for a median impact speed (m/s) below the material's sticking speed."""
+    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
+    if stick is None or not np.any(median < stick):
+        return []
+    v, lim = distinct(np.min(median), stick.to(_u().m / _u().s))
+    r = as_quantity("grain_radius", grain_radius, "m")
+    return [f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
+            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
+            f"eq. 21; {material.sources.get('surface_energy', '')})"]
+
+
 def impact_speed_warnings(material: Material, temperature: Any,
                           grain_radius: Any = None) -> list[str]:
     """Where the viscoelastic law fails for ``material`` at a temperature (m2/s2).
@@ -252,16 +268,7 @@ def impact_speed_warnings(material: Material, temperature: Any,
             f"above which the viscoelastic law fails (plastic yield/fracture or untested; "
             f"source: {material.sources.get('yield_speed', 'unknown')})"
         )
-    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
-    if stick is not None and np.any(median < stick):
-        v, lim = distinct(np.min(median), stick.to(u.m / u.s))
-        r = as_quantity("grain_radius", grain_radius, "m")
-        msgs.append(
-            f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
-            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
-            f"eq. 21; {material.sources.get('surface_energy', '')})"
-        )
-    return msgs
+    return msgs + _sticking_warnings(material, median, grain_radius)
 
 
 # --------------------------------------------------------------------------- the cloud
@@ -335,7 +342,12 @@ class Cloud:
         for name in ("grain_radius", "number_density", "initial_temperature"):
             if np.ndim(getattr(self, name)) != 0:
                 raise InputError(f"{name} must be a scalar Quantity")
+            value = float(getattr(self, name).si.value)
+            if not (CLOUD_SI_RANGE[0] <= value <= CLOUD_SI_RANGE[1]):
+                raise InputError(f"{name} must be in [{CLOUD_SI_RANGE[0]:g}, "
+                                 f"{CLOUD_SI_RANGE[1]:g}] (SI units), got {value:g}")
         _check_packing(self.grain_radius, self.number_density)
+        _check_float_range(self)
         if self.given_law is None:
             self.A_alpha25  # noqa: B018 - raises early if the material has no A
         if warn:
@@ -595,6 +607,20 @@ class Cloud:
         return out
 
 
+def _check_float_range(cloud: Cloud) -> None:
+    """InputError when the grain mass or ``tau_c(0)`` of the inputs leave the float range
+    (e.g. a radius of 1e-311 m has a mass of 0 kg), naming the inputs."""
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        mass = float(cloud.grain_mass.to_value("kg"))
+        tau = float(cloud.tau_c0.to_value("s"))
+    if not (math.isfinite(mass) and mass > 0):
+        raise InputError(f"grain_radius: {cloud.grain_radius:.4g} gives a grain mass of "
+                         f"{mass:g} kg, outside the float range")
+    if not (math.isfinite(tau) and tau > 0):
+        raise InputError(f"grain_radius, number_density and initial_temperature give "
+                         f"tau_c(0) = {tau:g} s, outside the float range")
+
+
 def _resolve_law(law: Any, material: Material) -> Any:
     """``Cloud(law=...)``: None, ``"measured"`` (the material's law) or a law object."""
     if law is None:
@@ -634,16 +660,7 @@ def law_speed_warnings(law: Any, material: Material, temperature: Any,
         v, lim = distinct(np.min(median), rng[0].to(u.m / u.s))
         msgs.append(f"median impact speed {v} is below the lowest speed {lim} at which the "
                     f"{law.kind} law was measured (extrapolated; source: {law.source})")
-    stick = None if grain_radius is None else material.sticking_speed(grain_radius)
-    if stick is not None and np.any(median < stick):
-        v, lim = distinct(np.min(median), stick.to(u.m / u.s))
-        r = as_quantity("grain_radius", grain_radius, "m")
-        msgs.append(
-            f"median impact speed {v} is below the {material.name} sticking speed {lim} for "
-            f"R = {r:.3g}: adhesion dominates (source: Chokshi et al., ApJ 407, 806 (1993) "
-            f"eq. 21; {material.sources.get('surface_energy', '')})"
-        )
-    return msgs
+    return msgs + _sticking_warnings(material, median, grain_radius)
 
 
 def _u() -> Any:
@@ -827,13 +844,14 @@ def _exp_text(ln_x: float) -> str:
 def _check_packing(grain_radius: Any, number_density: Any) -> float:
     """The packing fraction of grains of this radius and number density; InputError if it
     is not a gas (>= :data:`ETA_MAX`)."""
-    sigma = 2 * grain_radius.to_value("m")
+    r = grain_radius.to_value("m")
     n = number_density.to_value("m-3")
-    # in logarithms: sigma**3 and n * sigma**3 overflow a float for extreme (refused) inputs
-    ln_eta = math.log(math.pi / 6) + math.log(n) + 3 * math.log(sigma)
+    # in logarithms: 2R, sigma**3 and n * sigma**3 overflow a float for extreme (refused) inputs
+    ln_sigma = math.log(2.0) + math.log(r)
+    ln_eta = math.log(math.pi / 6) + math.log(n) + 3 * ln_sigma
     eta = math.exp(min(ln_eta, 709.0))
     if ln_eta >= math.log(ETA_MAX):
-        n_max = math.exp(math.log(ETA_MAX * 6 / math.pi) - 3 * math.log(sigma))
+        n_max = math.exp(math.log(ETA_MAX * 6 / math.pi) - 3 * ln_sigma)
         raise InputError(
             f"packing fraction {_exp_text(ln_eta)} >= {ETA_MAX}: not a gas (hard spheres freeze at "
             f"0.494); reduce number_density (< {n_max:.4g} m-3) or grain_radius"
@@ -871,10 +889,9 @@ def check_cloud_values(material: Material | None, values: dict[str, Any], law: A
     if law is not None:
         if r is not None and n is not None:
             cloud = Cloud(material, r, n, t0, warn=False, law=law)
-            implied.update({"theta0": cloud.theta0, "tau_c0_s":
-                            float(cloud.tau_c0.to_value("s"))})
+            implied["tau_c0_s"] = float(cloud.tau_c0.to_value("s"))
             if law.scale is not None:
-                implied["delta_eff"] = cloud.delta
+                implied.update({"theta0": cloud.theta0, "delta_eff": cloud.delta})
             return implied, cloud.validity_messages()
         return implied, law_speed_warnings(law, material, t0, r)
     if r is not None and n is not None and material.dissipative_constant is not None:
@@ -933,6 +950,7 @@ __all__ = [
     "Cloud",
     "ValidityWarning",
     "ETA_MAX",
+    "CLOUD_SI_RANGE",
     "K_MAX",
     "g2_carnahan_starling",
     "tau_c0_from_grain",

@@ -61,7 +61,7 @@ TABULATED_SCALE_M_S: float = 1.0
 #: Largest ``delta' = delta_eff (2 T/T0)^(1/10)`` for which the collision moments of the
 #: measured laws (power, exponential, tabulated, constant) are computed and tabulated
 #: (:mod:`granular_dating.physics.moments`, :mod:`granular_dating.kinetics.closure`).
-#: ``delta' = 4`` is ``theta0 = sqrt(2) (4 / 2^(1/10))^5 ~ 1.1e3``; at the thermal speed the
+#: ``delta' = 4`` is ``theta0 = sqrt(2) (4 / 2^(1/10))^5 = 1024``; at the thermal speed the
 #: Bridges ice law is then ``eps ~ 0.2``, far beyond any validated kinetic model, so the
 #: limit refuses nothing a model can describe.
 LAW_DELTA_PRIME_MAX: float = 4.0
@@ -534,12 +534,14 @@ class Tabulated(_LawBase):
         object.__setattr__(self, "eps_values", es)
         u = _u()
         self._set_range((vs[0] * u.m / u.s, vs[-1] * u.m / u.s))
+        object.__setattr__(self, "_shape_obj", TabulatedShape(
+            tuple(v / TABULATED_SCALE_M_S for v in vs), es))
 
     def _scale_m_s(self) -> float:
         return TABULATED_SCALE_M_S
 
     def _shape(self) -> TabulatedShape:
-        return TabulatedShape(tuple(v / TABULATED_SCALE_M_S for v in self.v), self.eps_values)
+        return self._shape_obj  # type: ignore[attr-defined]
 
     def shape(self, z: Any) -> np.ndarray:
         return self._shape().shape_z(z)
