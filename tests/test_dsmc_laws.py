@@ -293,3 +293,52 @@ def test_validation_page_quotes_the_data_file():
     text = mod.section(data, data["simulation"]["n_particles"], data["simulation"]["n_runs"])
     assert text in (root / "docs" / "validation.md").read_text()
     assert json.loads(json.dumps(data)) == data  # plain JSON
+
+
+def test_shipped_domains_follow_from_the_shipped_cases():
+    """The domain ends in the data file are what domain_summary makes of its own cases (no
+    hand edit of a limit), and each limit is a simulated grid point."""
+    data = _data()
+    cases = {f: {k: v for k, v in e.items() if k != "domain"}
+             for f, e in data["families"].items()}
+    again = law_validity.domain_summary(cases)
+    assert again["families"] == data["families"]
+    assert again["eps_T_domain"] == data["eps_T_domain"]
+    for entry in data["families"].values():
+        grid = [r["x"] for r in entry["cases"]]
+        for d in entry["domain"].values():
+            assert d["max_within"] is None or d["max_within"] in grid
+
+
+def test_within_error_criterion():
+    """compare_to_simulation: the model equal to the simulation is within; one record 5 sigma
+    off, or every record 1.5 sigma off (mean z^2 = 2.25), is not."""
+    from granular_dating.kinetics.validity import compare_to_simulation
+
+    n = 30
+    sim = {"u": np.full(n, 0.5), "u_err": np.full(n, 1e-3), "a2": np.full(n, -0.02),
+           "a2_err": np.full(n, 1e-3)}
+    assert compare_to_simulation(sim["u"], sim["a2"], sim)["within_error"]
+    spike = sim["a2"].copy()
+    spike[7] += 5e-3
+    r = compare_to_simulation(sim["u"], spike, sim)
+    assert not r["within_error"] and r["max_z_a2"] == pytest.approx(5.0, rel=1e-3)
+    r = compare_to_simulation(sim["u"], sim["a2"] + 1.5e-3, sim)
+    assert not r["within_error"] and r["mean_z2_a2"] == pytest.approx(2.25, rel=1e-3)
+    r = compare_to_simulation(sim["u"], sim["a2"] + 1.0e-3, sim)
+    assert r["within_error"]
+
+
+def test_thermal_eps_limits():
+    """eps_T of a constant law is its eps; a power law is elastic at theta0 -> 0 and tends to
+    its thermal value; a viscoelastic law has eps_T from the delta it maps to."""
+    assert law_validity.thermal_eps(laws.Constant(0.7), 1.0) == 0.7
+    p = laws.PowerLaw(0.234, 1 * u.m / u.s)
+    assert law_validity.thermal_eps(p, 1e-3) == 1.0
+    e = [law_validity.thermal_eps(p, th) for th in (1.0, 10.0, 100.0)]
+    assert e[0] > e[1] > e[2] > 0
+    # far above the kink eps_T^2 = <g^3 z^-2p>/<g^3>: closed form with Gamma functions
+    th, q = 1e4, 0.234
+    k = th / math.sqrt(2.0)
+    expected = math.sqrt(k ** (-2 * q) * 2 ** (-2 * q) * math.gamma(2 - q) / math.gamma(2))
+    assert law_validity.thermal_eps(p, th) == pytest.approx(expected, rel=1e-5)
