@@ -446,8 +446,8 @@ def _eps_table(
     if table.shape != g2.shape or not np.all(np.isfinite(table)):
         raise InputError("restitution must map an array of x >= 0 to finite eps of same shape")
     if trim:
-        if np.any(table <= 0.0) or np.any(table > 1.0):
-            raise InputError("law: eps must be in (0, 1] at every speed, got "
+        if np.any(table < 0.0) or np.any(table > 1.0):  # 0: a law's underflow at high z
+            raise InputError("law: eps must be in [0, 1] at every speed, got "
                              f"{table.min():.3g} ... {table.max():.3g}")
         deep = float(np.asarray(law(np.array([1e-30])), dtype=float)[0])
         if abs(deep - table[0]) > 1e-10:

@@ -223,6 +223,41 @@ def test_law_refusals(kw, word):
         dsmc.simulate(1000, [1.0], **kw)
 
 
+def test_law_table_refusals_and_underflow():
+    """A law with eps > 1, or one that still varies below X_FLOOR, is refused; eps = 0 (an
+    exponential law's underflow far above its scale) is a valid perfectly inelastic
+    collision."""
+
+    class Shaped:
+        kind = "power"
+
+        def __init__(self, f):
+            self.f = f
+
+        def shape(self, z):
+            return self.f(np.asarray(z, dtype=float) ** 0.2)
+
+        def restitution(self):
+            return self.f
+
+        def delta(self, t0):
+            return 1.0
+
+        def theta0(self, t0):
+            return math.sqrt(2.0)
+
+        def record(self):
+            return {"kind": "power"}
+
+    for f, word in ((lambda x: np.full(np.shape(x), 1.2), r"\[0, 1\]"),
+                    (lambda x: 1 - 0.1 * np.asarray(x) ** 0.01, "varies below")):
+        with pytest.raises(InputError, match=word):
+            dsmc.simulate(100, [1.0], law=Shaped(f), initial_temperature=1 * M2S2)
+    law = laws.Exponential(0.9, 1 * u.cm / u.s)
+    r = dsmc.simulate(2000, [1.0, 100.0], law=law, initial_temperature=1e6 * M2S2, seed=1)
+    assert r.theta0 > 1e5 and np.all(np.isfinite(r.a2)) and r.u[-1] < 0.01
+
+
 # ----------------------------------------------------------------------------- domain
 def _data() -> dict:
     data = law_validity.load()
