@@ -324,8 +324,9 @@ def section(data: dict, n: int, n_runs: int) -> str:
         w.append("")
         for model, d in entry["domain"].items():
             if d["max_within"] is None:
-                w.append(f"* `{model}`: not within the simulation's error at the smallest "
-                         f"{var} simulated ({entry['cases'][0]['x']:.3g}).")
+                w.append(f"* `{model}`: not within the simulation's error even at the "
+                         f"weakest dissipation simulated ({var} = "
+                         f"{entry['cases'][0]['x']:.3g}).")
                 continue
             stop = ("" if d["first_outside"] is None else
                     f"; outside from {var} = {d['first_outside']:.3g} (eps_T = "
