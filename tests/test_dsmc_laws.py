@@ -377,3 +377,25 @@ def test_thermal_eps_limits():
     k = th / math.sqrt(2.0)
     expected = math.sqrt(k ** (-2 * q) * 2 ** (-2 * q) * math.gamma(2 - q) / math.gamma(2))
     assert law_validity.thermal_eps(p, th) == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.slow
+def test_validation_laws_script_quick(tmp_path):
+    """The script end to end with tiny runs, into its own directory only (no shipped file)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    before = (root / "granular_dating" / "data" / "law_validity.json").read_bytes()
+    proc = subprocess.run([sys.executable, str(root / "scripts" / "validation_laws.py"), "all",
+                           "--quick", "--out", str(tmp_path)], capture_output=True, text=True,
+                          timeout=900, cwd=root)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert data["simulation"] == {"n_particles": 2000, "n_runs": 3}
+    assert set(data["families"]) == set(_data()["families"])
+    assert set(data["eps_T_domain"]) == set(law_validity.LAW_MODELS)
+    assert all(e["cases"] for e in data["families"].values())
+    assert (tmp_path / "validation_laws.png").stat().st_size > 0
+    assert (root / "granular_dating" / "data" / "law_validity.json").read_bytes() == before
