@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 #: Unit kinds: ``"time"`` is the observer's time unit of the scene (``time_unit``),
 #: ``"temperature"`` a granular temperature per unit mass (m^2/s^2), ``"number_density"``
-#: 1/m^3, ``"length"`` m, ``"A_alpha25"`` (s/m)^(1/5), ``"dimensionless"`` none.
+#: 1/m^3, ``"length"`` m, ``"A_alpha25"`` (s/m)^(1/5), ``"speed"`` m/s, ``"dimensionless"``
+#: none.
 UNIT_KINDS: tuple[str, ...] = ("time", "dimensionless", "temperature", "number_density",
-                               "A_alpha25", "length")
+                               "A_alpha25", "length", "speed")
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,9 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               True, "Grains per unit volume (a measured input with an error, or fixed)."),
     Parameter("A_alpha25", "A_alpha25", "A alpha^(2/5)", "A alpha^(2/5)", True, False,
               "Material constant of the restitution law, delta / T0^(1/10)."),
+    Parameter("law_scale", "speed", "restitution-law speed scale v_c", "v_c", True, False,
+              "Speed scale of a restitution law eps = f(v / v_c), sqrt(T0) / delta^5 "
+              "(delta the law's effective dissipation parameter)."),
     Parameter("grain_diameter", "length", "grain diameter sigma", "grain diameter", True,
               False, "Grain diameter from tau_c(0), n and T0 through the contact value g2."),
     Parameter("age", "time", "age at the last epoch", "age at last epoch", False, False,

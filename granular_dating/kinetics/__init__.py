@@ -133,7 +133,7 @@ MODELS: dict[str, ModelSpec] = {
             "table",
             "granular_dating.kinetics.table:solve",
             "fast interpolation of a precomputed model over (delta, ln t)",
-            options=("base",),
+            options=("base", "law"),
             batched=True,
             physics="sonine2",
         ),

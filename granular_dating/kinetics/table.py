@@ -22,6 +22,13 @@ first use (a few seconds) and cached as ``.npz`` in the user's cache directory
 ``~/.cache/granular_dating``) through :mod:`granular_dating.cache`: each file carries its
 provenance and a checksum, and one that is damaged, altered or of another grid is rebuilt;
 an unwritable cache only costs the rebuild.
+
+A restitution law with a speed scale (:mod:`granular_dating.kinetics.lawshape`; docs/theory.md,
+"Restitution laws") has a table of its own: the base model solved with the law's
+``restitution`` callable, over the law's effective dissipation parameter
+``delta = (sqrt(T0) / v_c)^(1/5)`` on the law's domain, certified the same way and cached under
+the law's shape (its record at unit scale: the scale itself is the table's axis).  Every
+function below takes ``law=`` (``None``: the viscoelastic tables).
 """
 
 from __future__ import annotations
@@ -43,7 +50,7 @@ from .. import __version__
 from ..cache import cache_dir, cached_arrays
 from ..physics.timescales import tau_0
 from ..validation import InputError
-from . import MODELS, TABLE_BASES, get_solver
+from . import MODELS, TABLE_BASES, get_solver, lawshape
 
 log = logging.getLogger(__name__)
 
@@ -155,15 +162,26 @@ def delta_max(base: str) -> float:
     return min(DELTA_MAX, MODELS[base].delta_range[1])
 
 
-def _provenance(base: str) -> dict:
+def delta_range(base: str, law: object = None) -> tuple[float, float]:
+    """The delta grid of a table: ``[DELTA_MIN, delta_max(base)]``, or for a law with a scale
+    its domain in the effective delta (:func:`.lawshape.law_delta_range`)."""
+    if law is None:
+        return (DELTA_MIN, delta_max(base))
+    return lawshape.law_delta_range(law, base)
+
+
+def _provenance(base: str, law: object = None) -> dict:
     """What a cached table of ``base`` holds (checked on every read of the cache)."""
-    return {"kind": "table", "format": FORMAT, "version": __version__, "base": base,
-            "options": {"rtol": BASE_RTOL, "check_rtol": CHECK_RTOL},
-            "data": _base_fingerprint(base),
-            "grid": {"n_t": N_T, "n_delta": N_DELTA, "delta": [DELTA_MIN, delta_max(base)],
-                     "t_max": T_MAX_TABLE},
-            "certification": {"target": TARGET_ERROR, "safety": SAFETY,
-                              "max_levels": MAX_LEVELS}}
+    out = {"kind": "table", "format": FORMAT, "version": __version__, "base": base,
+           "options": {"rtol": BASE_RTOL, "check_rtol": CHECK_RTOL},
+           "data": _base_fingerprint(base),
+           "grid": {"n_t": N_T, "n_delta": N_DELTA, "delta": list(delta_range(base, law)),
+                    "t_max": T_MAX_TABLE},
+           "certification": {"target": TARGET_ERROR, "safety": SAFETY,
+                             "max_levels": MAX_LEVELS}}
+    if law is not None:
+        out["law"] = lawshape.shape_record(law)
+    return out
 
 
 def _base_fingerprint(base: str) -> str:
@@ -193,18 +211,30 @@ def _tau0(delta):
     return tau_0(1.0, delta)
 
 
-def _base_solve(base: str, t: np.ndarray, delta: float, rtol: float = BASE_RTOL
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _law_options(base: str, law: object) -> dict:
+    """The base model's options that make it solve ``law`` (none for the viscoelastic
+    tables)."""
+    if law is None:
+        return {}
+    if "restitution" not in MODELS[base].options:
+        raise InputError(f"base must take a restitution law for a law's table (one of "
+                         f"{', '.join(lawshape.LAW_BASES)}), got {base!r}")
+    return {"restitution": lawshape.restitution_of(law)}
+
+
+def _base_solve(base: str, t: np.ndarray, delta: float, rtol: float = BASE_RTOL,
+                law: object = None) -> tuple[np.ndarray, np.ndarray]:
     solver = get_solver(base)
     opts = {"rtol": rtol} if "rtol" in MODELS[base].options else {}
-    return solver(t, float(delta), **opts)
+    return solver(t, float(delta), **opts, **_law_options(base, law))
 
 
-def reference(base: str, t: np.ndarray, deltas: np.ndarray, rtol: float = BASE_RTOL
-              ) -> tuple[np.ndarray, np.ndarray]:
+def reference(base: str, t: np.ndarray, deltas: np.ndarray, rtol: float = BASE_RTOL,
+              law: object = None) -> tuple[np.ndarray, np.ndarray]:
     """``(u, a2)`` of the base model, shape ``(len(t), len(deltas))``, at tolerance ``rtol``.
 
-    ``t``: sorted distinct times >= 0 (units of tau_c(0)), distinct also in ``ln(1 + t)``.
+    ``t``: sorted distinct times >= 0 (units of tau_c(0)), distinct also in ``ln(1 + t)``;
+    ``law``: a restitution law (its ``restitution`` callable is passed to the base).
 
     Uses the base's ``solve_grid(t, deltas, rtol=)`` (all deltas as one ODE system, much
     faster than a loop) when the model module has one, else one solve per delta.
@@ -214,12 +244,12 @@ def reference(base: str, t: np.ndarray, deltas: np.ndarray, rtol: float = BASE_R
     module = importlib.import_module(MODELS[base].target.split(":")[0])
     grid = getattr(module, "solve_grid", None)
     if grid is not None:
-        out = grid(t, deltas, rtol=rtol)
+        out = grid(t, deltas, rtol=rtol, **_law_options(base, law))
         return np.asarray(out[0]), np.asarray(out[1])
     u = np.empty((t.size, deltas.size))
     a2 = np.empty_like(u)
     for j, d in enumerate(deltas):
-        u[:, j], a2[:, j] = _base_solve(base, t, float(d), rtol)
+        u[:, j], a2[:, j] = _base_solve(base, t, float(d), rtol, law)
     return u, a2
 
 
@@ -266,7 +296,7 @@ def _edge_sweep(y: np.ndarray, n: int = 12) -> np.ndarray:
     return np.exp(np.concatenate([lo, hi]))
 
 
-def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
+def build(base: str = "sonine2", *, progress: bool = False, law: object = None) -> _Table:
     """Solve the base model on the grid, refine and certify it; return the table (uncached).
 
     The nodes are solved at ``BASE_RTOL``.  The certification sample is every cell midpoint
@@ -285,30 +315,33 @@ def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
         Name of the model to tabulate.
     progress : bool
         Log each refinement round at INFO level.
+    law : restitution law, optional
+        Tabulate the base model with this law (over its effective delta, :func:`delta_range`).
     """
     x = np.linspace(0.0, np.log1p(T_MAX_TABLE), N_T)
-    y = np.linspace(np.log(DELTA_MIN), np.log(delta_max(base)), N_DELTA)
+    d_range = delta_range(base, law)
+    y = np.linspace(np.log(d_range[0]), np.log(d_range[1]), N_DELTA)
     t = np.expm1(x)
     t[0] = 0.0
     tc = check_times()
     at_nodes = np.searchsorted(tc, t)
     if not np.allclose(tc[at_nodes], t, rtol=1e-15, atol=0):  # pragma: no cover - by design
         raise RuntimeError("the certification times must include the nodes")
-    u, a2 = reference(base, t, np.exp(y))
+    u, a2 = reference(base, t, np.exp(y), law=law)
     w, r = _wr(t, np.exp(y), u, a2)
     refs: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def reference_at(ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         new = np.array([v for v in ys if float(v) not in refs])
         if new.size:
-            ur, ar = reference(base, tc, np.exp(new), rtol=CHECK_RTOL)
+            ur, ar = reference(base, tc, np.exp(new), rtol=CHECK_RTOL, law=law)
             for k, v in enumerate(new):
                 refs[float(v)] = (ur[:, k], ar[:, k])
         return (np.stack([refs[float(v)][0] for v in ys], axis=1),
                 np.stack([refs[float(v)][1] for v in ys], axis=1))
 
-    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
-                     math.nan, math.nan, "")
+    label = _label(base, law)
+    info = TableInfo(label, N_T, y.size, d_range, T_MAX_TABLE, math.nan, math.nan, "")
     edge_y = np.log(_edge_sweep(y))
     threshold = TARGET_ERROR / (2 * SAFETY)  # the stated bound then has a margin of 2
     for level in range(MAX_LEVELS + 1):
@@ -322,7 +355,7 @@ def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
         bad = np.unique(cell[(ea2 > threshold) | (eu > threshold)])
         if progress or bad.size:
             log.info("table[%s] round %d: %d delta nodes, max |da2| %.2e, max |du/u| %.2e, "
-                     "%d cells to refine", base, level, y.size, ea2.max(), eu.max(), bad.size)
+                     "%d cells to refine", label, level, y.size, ea2.max(), eu.max(), bad.size)
         if bad.size == 0 or level == MAX_LEVELS:
             break
         y_new = mid[bad]
@@ -333,17 +366,18 @@ def build(base: str = "sonine2", *, progress: bool = False) -> _Table:
         w = np.concatenate([w, wn], axis=1)[:, order]
         r = np.concatenate([r, rn], axis=1)[:, order]
     m_a2, m_u = float(ea2.max()), float(eu.max())
-    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE,
+    info = TableInfo(label, N_T, y.size, d_range, T_MAX_TABLE,
                      SAFETY * m_a2, SAFETY * m_u, "", m_a2, m_u, int(sample.size * tc.size))
     if not info.certified:
         log.warning("table[%s]: stated error |da2| <= %.2e, |du/u| <= %.2e exceeds %.0e "
-                    "after %d rounds of refinement", base, info.max_abs_a2_error,
+                    "after %d rounds of refinement", label, info.max_abs_a2_error,
                     info.max_rel_u_error, TARGET_ERROR, MAX_LEVELS)
     return replace(table, info=info)
 
 
 def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0,
-                  n_t: int = 300, rtol: float = CHECK_RTOL) -> tuple[float, float]:
+                  n_t: int = 300, rtol: float = CHECK_RTOL, law: object = None
+                  ) -> tuple[float, float]:
     """Max ``|a2 error|`` and max ``|u/u_base - 1|`` at random (delta, t) points.
 
     ``n_delta`` deltas log-uniform over the table's range and ``n_t`` times log-uniform in
@@ -354,7 +388,7 @@ def measure_error(table: _Table, base: str, *, n_delta: int = 24, seed: int = 0,
     lo, hi = table.info.delta_range
     deltas = np.exp(rng.uniform(np.log(lo), np.log(hi), n_delta))
     t = np.sort(np.expm1(rng.uniform(0, np.log1p(T_MAX_TABLE), n_t)))
-    u_ref, a2_ref = reference(base, t, deltas, rtol=rtol)
+    u_ref, a2_ref = reference(base, t, deltas, rtol=rtol, law=law)
     ea2, eu = _errors(table, t, deltas, u_ref, a2_ref)
     return float(ea2.max()), float(eu.max())
 
@@ -367,32 +401,71 @@ def _arrays(table: _Table) -> dict[str, np.ndarray]:
                                 info.n_checked])}
 
 
-def _from_arrays(a: dict[str, np.ndarray], base: str, path: Path | None) -> _Table:
+def _from_arrays(a: dict[str, np.ndarray], base: str, path: Path | None, law: object = None
+                 ) -> _Table:
     x0, hx = (float(v) for v in a["grid"])
     ea2, eu, ma2, mu, n_checked = (float(v) for v in a["errors"])
     y, w, r = a["y"], a["w"], a["r"]
     if y.ndim != 1 or w.shape != (4, N_T, y.size) or r.shape != w.shape:
         raise InputError(f"table cache {path}: inconsistent shapes; delete the file")
-    info = TableInfo(base, N_T, y.size, (DELTA_MIN, delta_max(base)), T_MAX_TABLE, ea2, eu,
-                     str(path) if path is not None else "", ma2, mu, int(n_checked))
+    info = TableInfo(_label(base, law), N_T, y.size, delta_range(base, law), T_MAX_TABLE, ea2,
+                     eu, str(path) if path is not None else "", ma2, mu, int(n_checked))
     jmap, inv_hb = _cell_map(y)
     return _Table(x0, hx, y, jmap, inv_hb, w, r, info)
 
 
+def _label(base: str, law: object) -> str:
+    """``TableInfo.base``: the base model, with the law's kind for a law's table."""
+    return base if law is None else f"{base}|{lawshape.shape_label(law)}"
+
+
+def load(base: str = "sonine2", law: object = None) -> _Table:
+    """The table of ``base`` (with ``law``, that law's table): from the cache (verified),
+    else built and cached when possible."""
+    if law is None:
+        return _load(base)
+    key = (base, lawshape.shape_key(law))
+    table = _LAW_TABLES.get(key)
+    if table is None:
+        if len(_LAW_TABLES) >= 8:
+            _LAW_TABLES.pop(next(iter(_LAW_TABLES)))
+        table = _LAW_TABLES[key] = _cached(base, law)
+    return table
+
+
+#: Law tables in memory, keyed by (base, law shape): at most 8, the oldest dropped first.
+_LAW_TABLES: dict[tuple[str, str], _Table] = {}
+
+
 @lru_cache(maxsize=4)
-def load(base: str = "sonine2") -> _Table:
-    """The table of ``base``: from the cache (verified), else built and cached when possible."""
+def _load(base: str) -> _Table:
+    return _cached(base, None)
+
+
+def _cached(base: str, law: object) -> _Table:
+    label = _label(base, law)
+    name = f"table-{base}" if law is None else f"lawtable-{base}-{law.kind}"
     arrays, path = cached_arrays(
-        f"table-{base}", _provenance(base), lambda: _arrays(build(base, progress=True)),
+        name, _provenance(base, law),
+        lambda: _arrays(build(base, progress=True, law=law)),
         shapes={"w": (4, N_T, None), "r": (4, N_T, None), "y": (None,), "grid": (2,),
                 "errors": (5,)},
-        what=f"the {base} table ({N_DELTA} x {N_T} nodes before refinement)")
-    return _from_arrays(arrays, base, path)
+        what=f"the {label} table ({N_DELTA} x {N_T} nodes before refinement)")
+    return _from_arrays(arrays, base, path, law)
 
 
-def info(base: str = "sonine2") -> TableInfo:
-    """Provenance and measured error of the table of ``base``."""
-    return load(base).info
+def _clear() -> None:
+    """Forget the tables in memory (the cache files stay)."""
+    _load.cache_clear()
+    _LAW_TABLES.clear()
+
+
+load.cache_clear = _clear  # type: ignore[attr-defined]  # as for an lru_cache
+
+
+def info(base: str = "sonine2", law: object = None) -> TableInfo:
+    """Provenance and measured error of the table of ``base`` (with ``law``: its table)."""
+    return load(base, law).info
 
 
 @njit(cache=True, inline="always")
@@ -519,11 +592,11 @@ def _evaluate(table: _Table, t: np.ndarray, delta: np.ndarray):
     return u, a2
 
 
-def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
+def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2", law: object = None):
     """Vectorised over walkers: ``t`` (W, N) in tau_c(0) (>= 0), ``delta`` (W,).
 
-    Points outside the table (t > T_MAX_TABLE or delta outside [DELTA_MIN, DELTA_MAX]) are
-    solved with the base model itself.
+    Points outside the table (t > T_MAX_TABLE or delta outside [DELTA_MIN, DELTA_MAX], or
+    below a law's domain) are solved with the base model itself (with ``law``).
     """
     if base not in BASES:
         raise InputError(f"base must be one of {', '.join(map(repr, BASES))}; got {base!r}")
@@ -532,12 +605,13 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
     if t.ndim != 2 or delta.shape != (t.shape[0],):
         raise InputError(f"t must have shape (W, N) and delta shape (W,), got {t.shape} and "
                          f"{delta.shape}")
-    table = load(base)
+    table = load(base, law)
     d_lo, d_hi = table.info.delta_range
     code = _coverage(t, delta, d_lo, d_hi, T_MAX_TABLE)  # one compiled pass over the inputs
     if code == 2:
-        raise InputError(f"delta must be at most {d_hi:g} for the table of {base!r} (the "
-                         f"base model's range), got {np.nanmax(delta):g}")
+        raise InputError(f"delta must be at most {d_hi:g} for the table of "
+                         f"{table.info.base!r} (the base model's range), got "
+                         f"{np.nanmax(delta):g}")
     if code == 0:
         return _evaluate(table, t, delta)
     inside = (delta >= d_lo)[:, None] & (t <= T_MAX_TABLE)
@@ -548,7 +622,7 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, base: str = "sonine2"):
         u[rows], a2[rows] = _evaluate(table, t[rows], delta[rows])
     for i in np.flatnonzero(~rows):
         uniq, inv = np.unique(t[i], return_inverse=True)
-        ui, ai = _base_solve(base, uniq, delta[i])
+        ui, ai = _base_solve(base, uniq, delta[i], law=law)
         u[i], a2[i] = ui[inv], ai[inv]
     return u, a2
 
@@ -568,12 +642,13 @@ def curve(t: np.ndarray, delta: float, base: str) -> tuple[np.ndarray, np.ndarra
     return None
 
 
-def solve(t: np.ndarray, delta: float, base: str = "sonine2"):
+def solve(t: np.ndarray, delta: float, base: str = "sonine2", law: object = None):
     """The table model at sorted times ``t`` (units of tau_c(0)); returns ``(u, a2)``."""
-    u, a2 = solve_batch(np.asarray(t, dtype=float)[None, :], np.array([delta]), base=base)
+    u, a2 = solve_batch(np.asarray(t, dtype=float)[None, :], np.array([delta]), base=base,
+                        law=law)
     return u[0], a2[0]
 
 
 __all__ = ["solve", "solve_batch", "curve", "reference", "check_times", "load", "build", "info",
-           "cache_dir", "TableInfo", "measure_error", "DELTA_MIN", "DELTA_MAX", "T_MAX_TABLE",
-           "TARGET_ERROR"]
+           "cache_dir", "TableInfo", "measure_error", "delta_range", "DELTA_MIN", "DELTA_MAX",
+           "T_MAX_TABLE", "TARGET_ERROR"]
