@@ -34,7 +34,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         sampler: SamplerSettings | dict[str, Any] | None = None,
         checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
         number_density: Any = None, number_density_err: Any = None,
-        tolerance: float | None = None, scene: str = "", progress: bool | None = None) -> Result:
+        tolerance: float | None = None, scene: str = "", progress: bool | None = None,
+        law: Any = None, law_scale: str | None = None) -> Result:
     """Date the impact that made a dust cloud: the posterior of its parameters.
 
     Parameters
@@ -70,6 +71,13 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         Name recorded in the summary.
     progress : bool, optional
         Override the progress-bar setting.
+    law : restitution law, optional
+        The grains' restitution law (:mod:`granular_dating.physics.laws`; a scene's
+        ``[material] law``): the gas is solved with it (:mod:`granular_dating.inference.lawfit`,
+        ``docs/dating.md``, "Restitution laws").  ``None``: the viscoelastic gas.
+    law_scale : {"sampled", "fixed"}, optional
+        Whether the law's speed scale ``v_c`` is sampled (reported as ``law_scale``) or the
+        law's own; default sampled when ``priors`` hold ``law_scale`` (or ``v_c``), else fixed.
 
     Returns
     -------
@@ -101,6 +109,9 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         expansion_time = getattr(sc, "expansion_time", None)
     if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
         model, model_options = fit_model(model, model_options, expansion_time, obs)
+    if law is not None or law_scale is not None:  # build_logpost reads them from the options
+        model_options = {**dict(model_options or {}), "law": law,
+                         **({"law_scale": law_scale} if law_scale is not None else {})}
     if isinstance(sampler, dict) or sampler is None:
         sampler = SamplerSettings.from_dict(sampler)
     if progress is not None:

@@ -19,6 +19,9 @@ from ..physics import timescales
 #: Unit string (astropy-parseable) of A alpha^(2/5), i.e. (s/m)^(1/5).
 A_ALPHA25_UNIT: str = "s(1/5) / m(1/5)"
 
+#: Unit string of a restitution law's speed scale ``law_scale`` (m/s).
+LAW_SCALE_UNIT: str = "m / s"
+
 def age(impact_time: np.ndarray, last_epoch: float) -> np.ndarray:
     """Time from the impact to the last epoch (same unit as the inputs)."""
     return float(last_epoch) - np.asarray(impact_time, dtype=float)
@@ -39,4 +42,5 @@ __all__ = [
     "tau_0",
     "a_alpha25",
     "A_ALPHA25_UNIT",
+    "LAW_SCALE_UNIT",
 ]

@@ -43,8 +43,9 @@ def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, 
     Jacobian is added to an in-kernel prior);
     ``box`` = (active, low, high) of a uniform prior on the physical impact time;
     ``support`` = (impact low, impact high, delta low, delta high, t_max);
-    ``grid`` = (x0, hx, 1 / bin width of ``J``, tau0 coefficient), ``Y`` the table's nodes in
-    ln delta and ``J`` its cell map; ``tab_limits`` = (delta min, delta max, t max) of the
+    ``grid`` = (x0, hx, 1 / bin width of ``J``, tau0 coefficient, ``c`` of ``T0 = c delta^10``
+    for a law of fixed scale, else NaN), ``Y`` the table's nodes in ln delta and ``J`` its
+    cell map; ``tab_limits`` = (delta min, delta max, t max) of the
     table.
     """
     nw, nd = theta.shape
@@ -103,7 +104,7 @@ def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, 
         if delta < tab_limits[0] or delta > tab_limits[1] or tau_last > tab_limits[2]:
             status[m] = 1  # outside the table: the numpy path solves (or refuses) it
             continue
-        temp0 = np.exp(theta[m, i_T]) if i_T >= 0 else np.nan
+        temp0 = np.exp(theta[m, i_T]) if i_T >= 0 else grid[4] * delta**10
         j, q, hy = _locate(np.log(delta), Y, J, inv_hb)
         inv_tau0 = delta / tau0_coef
         for k in range(n):
@@ -180,7 +181,7 @@ def fused_table(logpost: Any) -> FusedTable | None:
     The kernel applies to the ``"table"`` model (no option but ``base``), with temperature
     data only when ``initial_temperature`` is sampled.
     """
-    if logpost.model != "table" or set(logpost.model_options) - {"base"}:
+    if logpost.model != "table" or set(logpost.model_options) - {"base", "law"}:
         return None
     if logpost.model_options.get("base", "sonine2") not in BASES:
         return None  # the numpy path refuses it with a clear error
@@ -188,7 +189,8 @@ def fused_table(logpost: Any) -> FusedTable | None:
     names = space.names
     g = logpost.data.gauss_terms
     has_t0 = "initial_temperature" in names
-    if (g.it.size or g.ib.size) and not has_t0:
+    t0_coef = space.law.t0_coefficient if space.law is not None else math.nan
+    if (g.it.size or g.ib.size) and not (has_t0 or math.isfinite(t0_coef)):
         return None
     if tuple(n in names for n in ("impact_time", "delta", "tau_c0")) != (True,) * 3:
         return None
@@ -216,8 +218,8 @@ def fused_table(logpost: Any) -> FusedTable | None:
     mu[g.it] = True
     mu[g.ib] = True
     base = str(logpost.model_options.get("base", "sonine2"))
-    table = load(base)
-    grid = np.array([table.x0, table.hx, table.inv_hb, _TAU0_COEF])
+    table = load(base, logpost.model_options.get("law"))
+    grid = np.array([table.x0, table.hx, table.inv_hb, _TAU0_COEF, t0_coef])
     tab_limits = np.array([table.info.delta_range[0], table.info.delta_range[1], T_MAX_TABLE])
     args = (cols, bool(space.origin), log_age,
             float(space.age_from) if log_age else 0.0, np.asarray(flat, dtype=np.int64),
@@ -226,7 +228,7 @@ def fused_table(logpost: Any) -> FusedTable | None:
             np.ascontiguousarray(d.time, dtype=float), ma, mu, grid, table.y, table.jmap,
             table.w, table.r, tab_limits, g.ia, g.a2, g.inv_a2_err, g.it, g.t, g.inv_t_err,
             g.ib, g.a2_b, g.t_b, g.inv_cov, float(g.const))
-    return FusedTable(base, not rest, args)
+    return FusedTable(base, not rest and not space.joint_prior, args)
 
 
 __all__ = ["FusedTable", "fused_table"]

@@ -33,13 +33,14 @@ import numpy as np
 
 from ..kinetics import lawshape
 from ..validation import InputError
+from . import derived
 from .priors import LogUniform, Prior, from_spec
 
 #: The parameter of a law's speed scale, and the scene-file names of its prior.
 LAW_SCALE: str = "law_scale"
 SCALE_PRIOR_NAMES: tuple[str, ...] = ("law_scale", "v_c")
 #: Unit of ``law_scale``.
-LAW_SCALE_UNIT: str = "m / s"
+LAW_SCALE_UNIT: str = derived.LAW_SCALE_UNIT
 
 #: ``model_options["law_scale"]``: whether the law's scale is sampled or fixed.
 SCALE_CHOICES: tuple[str, ...] = ("sampled", "fixed")
@@ -283,6 +284,127 @@ def is_default(prior: Prior, default: Prior) -> bool:
     return type(prior) is type(default) and prior.to_dict() == default.to_dict()
 
 
+
+
+def fit_priors(setup_: LawSetup, pri: dict[str, Prior], explicit: set[str],
+               scale_prior_: Prior | None, temperature_unit: Any
+               ) -> tuple[dict[str, Prior], LawScale | None]:
+    """The priors of a law's fit and its :class:`LawScale` (``None`` without a scale).
+
+    ``pri``: the fit's priors with the defaults filled in (the observations' units);
+    ``explicit``: the names given by the user (not defaults).  A fixed scale turns the
+    ``T0`` prior into the ``delta`` prior; a law's default ``delta`` prior is its domain
+    (:func:`default_delta_prior`); a log-uniform ``delta`` prior is cut to the domain.
+
+    Raises
+    ------
+    InputError
+        Priors that say the same thing twice (``delta`` and ``T0`` for a fixed scale,
+        ``delta`` and ``law_scale`` for a sampled one), a scale prior without a sampled
+        scale, or a ``delta`` prior outside the law's domain.
+    """
+    if scale_prior_ is not None and setup_.scale != "sampled":
+        raise InputError(f"[priors] law_scale: the {setup_.law.kind} law's scale is "
+                         f"{setup_.scale}, not sampled")
+    if setup_.scale == "none":
+        return dict(pri), None
+    t0_si = float(u.Unit(temperature_unit).to(_SI_TEMPERATURE))
+    scale = law_scale(setup_, t0_si, scale_prior_)
+    out = dict(pri)
+    if setup_.scale == "fixed":
+        if "delta" in explicit and "initial_temperature" in explicit:
+            raise InputError("a law of fixed scale gives T0 from delta (T0 = (v_c delta^5)^2): "
+                             "give a prior on delta or on initial_temperature, not both")
+        t0_prior = out.pop("initial_temperature", None)
+        if t0_prior is not None and "delta" not in explicit:
+            out["delta"] = delta_prior_from_t0(t0_prior, scale.t0_coefficient)
+        elif "delta" not in explicit and setup_.delta_range is not None:
+            out["delta"] = default_delta_prior(setup_)
+    else:
+        if scale_prior_ is not None and "delta" in explicit:
+            raise InputError("give a prior on law_scale or on delta, not both (delta = "
+                             "(sqrt(T0) / v_c)^(1/5))")
+        if "delta" not in explicit and setup_.delta_range is not None:
+            out["delta"] = default_delta_prior(setup_)
+    out["delta"] = _within(out["delta"], setup_.delta_range)
+    return out, scale
+
+
+def _within(prior: Prior, d_range: tuple[float, float] | None) -> Prior:
+    """A log-uniform ``delta`` prior cut to the law's domain (others are left to the
+    likelihood's domain, which refuses the walkers outside)."""
+    if d_range is None:
+        return prior
+    lo, hi = prior.support
+    new_lo, new_hi = max(lo, d_range[0]), min(hi, d_range[1])
+    if not new_lo < new_hi:
+        raise InputError(f"the delta prior [{lo:.4g}, {hi:.4g}] (with a fixed law scale: the "
+                         f"T0 prior mapped to delta) lies outside the law's domain "
+                         f"[{d_range[0]:.4g}, {d_range[1]:.4g}]")
+    if isinstance(prior, LogUniform) and (new_lo, new_hi) != (lo, hi):
+        return LogUniform(new_lo, new_hi, name="delta")
+    return prior
+
+
+def resolve(setup_: LawSetup, *, accelerate: bool, tolerance_a2: float | None,
+            tolerance_u: float | None, delta_range: tuple[float, float]
+            ) -> tuple[str, dict[str, Any], dict[str, Any]]:
+    """The model a law's fit evaluates: its certified table when ``accelerate`` and its
+    stated error is within the tolerances, else the base model solved with the law;
+    ``(name, options, model_info)`` with the keys of
+    :func:`granular_dating.kinetics.auto.resolve` and ``law``."""
+    from ..kinetics import table  # deferred: numba kernels
+
+    tol_a2 = 1e-3 if tolerance_a2 is None else float(tolerance_a2)
+    tol_u = math.inf if tolerance_u is None else float(tolerance_u)
+    name, opts = setup_.model, dict(setup_.options)
+    num_a2 = num_u = 0.0
+    reason = ("accelerate = false: solved directly" if not accelerate
+              else f"model options {sorted(set(opts) - {'restitution'})} given: solved directly")
+    label = f"{setup_.model}|{lawshape.shape_label(setup_.law)}"
+    candidates = []
+    if setup_.table is not None and accelerate:
+        t_info = table.info(setup_.table["base"], setup_.law)
+        e_a2, e_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
+        ok = e_a2 <= tol_a2 and e_u <= tol_u
+        candidates.append({"label": f"table[{label}]", "method": "table",
+                           "deviation_a2": e_a2, "deviation_u": e_u, "chosen": ok})
+        if ok:
+            name, opts = "table", dict(setup_.table)
+            num_a2, num_u = e_a2, e_u
+            reason = (f"{label} through its certified table (stated error |da2| <= "
+                      f"{e_a2:.1e}, |du/u| <= {e_u:.1e}, within the fit's tolerance "
+                      f"|da2| <= {tol_a2:.2g})")
+        else:
+            reason = (f"the table of {label} states |da2| <= {e_a2:.1e}, |du/u| <= "
+                      f"{e_u:.1e}, more than the fit's tolerance: solved directly")
+    candidates.append({"label": label, "method": "direct", "deviation_a2": 0.0,
+                       "deviation_u": 0.0, "chosen": name != "table"})
+    lo, hi = (float(v) for v in delta_range)
+    lo_d, hi_d = setup_.delta_range
+    info: dict[str, Any] = {
+        "requested": setup_.model, "tolerance_a2": tol_a2,
+        "tolerance_u": None if not math.isfinite(tol_u) else tol_u,
+        "reason": reason, "candidates": candidates, "model": setup_.model,
+        "method": "table" if name == "table" else "direct",
+        "label": f"table[{label}]" if name == "table" else label,
+        "options": {k: (lawshape.shape_record(v) if k == "law" else
+                        lawshape.shape_label(setup_.law) if k == "restitution" else v)
+                    for k, v in opts.items()},
+        "numerical_error_a2": num_a2, "numerical_error_u": num_u,
+        "numerical_error_within_tolerance": bool(num_a2 <= tol_a2 and num_u <= tol_u),
+        "physics_error_a2": None, "physics_error_u": None,
+        "physics_error_source": "not measured against direct simulation for this law",
+        "error_a2": None, "error_u": None, "delta_range": [lo, hi],
+        "law": setup_.record(),
+        "warnings": [f"law {setup_.law.kind}: the error of {setup_.model} against direct "
+                     f"simulation is not measured for this law; its domain in delta "
+                     f"[{lo_d:.3g}, {hi_d:.3g}] is provisional (eps at the thermal speed >= "
+                     f"{lawshape.EPS_THERMAL_MIN:g})"],
+    }
+    return name, opts, info
+
+
 __all__ = ["LAW_SCALE", "LAW_SCALE_UNIT", "SCALE_PRIOR_NAMES", "SCALE_CHOICES", "LawScale",
            "DeltaFromT0", "delta_prior_from_t0", "scale_prior", "LawSetup", "setup",
-           "law_scale", "default_delta_prior", "is_default"]
+           "law_scale", "default_delta_prior", "is_default", "fit_priors", "resolve"]

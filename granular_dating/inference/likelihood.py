@@ -22,7 +22,7 @@ vectorised over walkers: ``logpost(theta)`` with ``theta`` of shape ``(W, d)`` r
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any
 
@@ -31,6 +31,7 @@ import numpy as np
 from .. import kinetics
 from ..physics.timescales import tau_0
 from ..validation import InputError
+from .lawfit import LawScale
 from .priors import LogUniform, Uniform
 
 log = logging.getLogger(__name__)
@@ -72,6 +73,10 @@ class ParameterSpace:
         origin) instead of ``x``: scale free over default priors that span 1000 windows,
         and the same for any clock zero.  The prior density carries the Jacobian
         ``|dx / dv| = t_1 - x``.
+    law : LawScale or None
+        The speed scale of a restitution law (:mod:`granular_dating.inference.lawfit`): a
+        fixed scale makes ``initial_temperature`` a function of ``delta`` (not a column); a
+        prior on a sampled scale adds its density of ``ln delta`` given ``T0``.
     """
 
     names: tuple[str, ...]
@@ -79,6 +84,7 @@ class ParameterSpace:
     log_scale: tuple[bool, ...]
     origin: bool = False
     age_from: float | None = None
+    law: LawScale | None = None
 
     @property
     def ndim(self) -> int:
@@ -92,8 +98,13 @@ class ParameterSpace:
     def with_origin(self, origin: bool, age_from: float | None = None) -> ParameterSpace:
         """The same parameters with another choice of time variable (``origin`` and/or the
         log age from ``age_from``)."""
-        return ParameterSpace(self.names, self.priors, self.log_scale, bool(origin),
-                              None if age_from is None else float(age_from))
+        return replace(self, origin=bool(origin),
+                       age_from=None if age_from is None else float(age_from))
+
+    @property
+    def joint_prior(self) -> bool:
+        """Whether the prior has a term beyond the columns' own (a law scale's prior)."""
+        return self.law is not None and self.law.prior is not None
 
     def _log_age_column(self, name: str) -> bool:
         return name == "impact_time" and self.age_from is not None
@@ -115,6 +126,8 @@ class ParameterSpace:
         if self.origin:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 out["impact_time"] = out["impact_time"] + _tau0(out["tau_c0"], out["delta"])
+        if self.law is not None and self.law.fixed is not None:
+            out["initial_temperature"] = self.law.t0(out["delta"])
         return out
 
     def from_physical(self, values: dict[str, Any]) -> np.ndarray:
@@ -177,6 +190,9 @@ class ParameterSpace:
                 lp = np.asarray(self.priors[j].logpdf(par[self.names[j]]), dtype=float)
                 jacobian = self.log_scale[j] or self._log_age_column(self.names[j])
                 total = total + (lp + safe[:, j] if jacobian else lp)
+        if self.joint_prior:
+            par = self.to_physical(safe)
+            total = total + self.law.log_density(par["delta"], par["initial_temperature"])
         total[~fin | ~np.isfinite(total)] = -np.inf
         return total
 
@@ -219,11 +235,14 @@ def _tau0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
     return tau_0(tau_c0, delta)
 
 
-def make_space(priors: Any, *, origin: bool = False) -> ParameterSpace:
+def make_space(priors: Any, *, origin: bool = False, law: LawScale | None = None
+               ) -> ParameterSpace:
     """The :class:`ParameterSpace` of a :class:`granular_dating.inference.priors.PriorSet`.
 
     Only the parameters the likelihood depends on are sampled (``number_density`` is drawn
     from its prior afterwards).  ``impact_time``, ``delta`` and ``tau_c0`` are required.
+    ``law``: the speed scale of a restitution law (``initial_temperature`` is then not a
+    column if the scale is fixed; a prior on a sampled scale needs it as one).
     """
     names = [n for n in LIKELIHOOD_PARAMETERS if n in _keys(priors)]
     for need in ("impact_time", "delta", "tau_c0"):
@@ -235,11 +254,18 @@ def make_space(priors: Any, *, origin: bool = False) -> ParameterSpace:
             f"unknown sampled parameter {unknown[0]!r} in priors (known: "
             f"{', '.join(LIKELIHOOD_PARAMETERS + ('number_density',))})"
         )
+    if law is not None and law.fixed is not None and "initial_temperature" in names:
+        raise InputError("a restitution law of fixed scale gives T0 from delta: no "
+                         "initial_temperature prior (it becomes the delta prior)")
+    if law is not None and law.prior is not None and "initial_temperature" not in names:
+        raise InputError("a prior on the law's scale needs T0 (measured temperatures or an "
+                         "initial_temperature prior): v_c = sqrt(T0) / delta^5")
     return ParameterSpace(
         names=tuple(names),
         priors=tuple(priors[n] for n in names),
         log_scale=tuple(n in LOG_PARAMETERS for n in names),
         origin=origin,
+        law=law,
     )
 
 

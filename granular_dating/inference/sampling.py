@@ -48,6 +48,7 @@ from ..kinetics import T_MAX, check_model_options
 from ..kinetics.auto import resolve
 from ..physics.timescales import tau_0
 from ..validation import InputError
+from . import lawfit
 from . import priors as priors_mod
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import (
@@ -332,6 +333,8 @@ def _fingerprint(logpost: LogPosterior, priors: dict[str, Any], settings: Sample
         "format": CHECKPOINT_FORMAT,
         "moves": MOVES_VERSION,
     }
+    if logpost.space.law is not None:  # a restitution law's scale (and its prior)
+        meta["law_scale"] = repr(logpost.space.law)
     h.update(json.dumps(meta, sort_keys=True, default=str).encode())
     return h.hexdigest()
 
@@ -398,6 +401,34 @@ def _prepare(observations: Any, priors: Any, number_density: Any, number_density
     return obs, out, nd
 
 
+def _scale_prior(priors: Any) -> tuple[Any, Any]:
+    """``(priors without the law scale's, its prior or None)``: ``law_scale`` or ``v_c``."""
+    if priors is None:
+        return None, None
+    names = _names(priors)
+    found = [k for k in lawfit.SCALE_PRIOR_NAMES if k in names]
+    if not found:
+        return priors, None
+    if len(found) > 1:
+        raise InputError("priors: give law_scale or v_c, not both (the same speed scale)")
+    return {k: priors[k] for k in names if k != found[0]}, priors[found[0]]
+
+
+def _explicit(priors: Any, obs: Any, n: Any, n_err: Any) -> set[str]:
+    """The names of the priors given that are not the documented defaults (a scene file
+    fills those in)."""
+    out = set()
+    for k in _names(priors) if priors is not None else []:
+        try:
+            default = priors_mod.default_prior(k, obs, number_density=n, number_density_err=n_err)
+        except (InputError, AttributeError):
+            out.add(k)
+            continue
+        if not lawfit.is_default(priors[k], default):
+            out.add(k)
+    return out
+
+
 def _names(ps: Any) -> list[str]:
     if hasattr(ps, "keys"):
         return list(ps.keys())
@@ -422,9 +453,29 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     The model is resolved here (:func:`resolve_model`: ``"auto"``, or a named model through
     its table) with the tolerance a fifth of the smallest ``a2`` error unless given;
     ``model_options["accelerate"] = False`` solves a named model directly.
+    ``model_options["law"]``: a restitution law (:mod:`granular_dating.inference.lawfit`), its
+    scale ``"sampled"`` or ``"fixed"`` by ``model_options["law_scale"]`` (default: sampled
+    when the priors hold ``law_scale`` or ``v_c``, else fixed).
     """
+    model_options = dict(model_options or {})
+    law = model_options.pop("law", None)
+    law_choice = model_options.pop("law_scale", None)
+    priors, scale_spec = _scale_prior(priors)
+    explicit = _explicit(priors, observations, number_density, number_density_err)
     obs, pri, nd = _prepare(observations, priors, number_density, number_density_err)
-    space = make_space(pri)
+    setup = law_scale = None
+    if law is not None:
+        choice = law_choice or ("sampled" if scale_spec is not None else "fixed")
+        setup = lawfit.setup(law, model, model_options, choice)
+        scale_prior = None if scale_spec is None else lawfit.scale_prior(scale_spec)
+        pri, law_scale = lawfit.fit_priors(setup, pri, explicit, scale_prior,
+                                           obs.temperature_unit)
+        if setup.scale == "none" or setup.law.kind == "viscoelastic":
+            model, model_options = setup.model, dict(setup.options)
+            setup = setup if setup.scale != "none" else None
+    elif law_choice is not None or scale_spec is not None:
+        raise InputError("law_scale (a prior or a choice) given without a restitution law")
+    space = make_space(pri, law=law_scale)
     data = DataArrays.from_observations(obs)
     if not (np.any(data.has_a2) or np.any(data.has_temperature)):
         raise InputError("observations: nothing measured")
@@ -434,21 +485,35 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     t_window = data.time[-1] - min(pri["impact_time"].support[0], data.time[0])
     tc_lo = max(pri["tau_c0"].support[0], 1e-300)
     t_max = float(min(T_MAX, t_window / tc_lo)) if np.isfinite(t_window) else T_MAX
-    model_options = dict(model_options or {})
     accelerate = model_options.pop("accelerate", True)
     if not isinstance(accelerate, bool):
         raise InputError(f"model option accelerate must be true or false, got {accelerate!r}")
     errors = _smallest_errors(data)
     t_err = errors["smallest_temperature_error"]
-    name, info = resolve_model(model, {"delta_range": tuple(float(x) for x in prior_delta),
-                                       "t_max": t_max, "model_options": model_options,
-                                       "accelerate": accelerate, **errors,
-                                       "tolerance_u": None if t_err is None else 0.2 * t_err},
-                                 tolerance)
-    # the choice may set options too (e.g. the table's base model); explicit ones win
-    model_options = {**dict(info.get("options") or {}), **model_options}
+    tol_u = None if t_err is None else 0.2 * t_err
+    if setup is not None and setup.law.kind != "viscoelastic":  # a law of its own
+        name, model_options, info = lawfit.resolve(
+            setup, accelerate=accelerate, tolerance_a2=tolerance, tolerance_u=tol_u,
+            delta_range=prior_delta)
+        info.update(smallest_a2_error=errors["smallest_a2_error"],
+                    smallest_temperature_error=t_err)
+    else:
+        name, info = resolve_model(model, {"delta_range": tuple(float(x) for x in prior_delta),
+                                           "t_max": t_max, "model_options": model_options,
+                                           "accelerate": accelerate, **errors,
+                                           "tolerance_u": tol_u}, tolerance)
+        # the choice may set options too (e.g. the table's base model); explicit ones win
+        model_options = {**dict(info.get("options") or {}), **model_options}
+        if setup is not None:  # the viscoelastic law: today's models, its scale reported
+            info["law"] = setup.record()
+    if setup is not None and setup.scale == "sampled":
+        info["law"]["law_scale_prior"] = (
+            scale_prior.to_dict() if scale_prior is not None else
+            "none of its own: delta log-uniform over the law's domain (docs/dating.md)")
     check_model_options(name, model_options)
     dlo, dhi = model_delta_range(name, model_options)
+    if setup is not None and setup.delta_range is not None:  # the law's domain
+        dlo, dhi = max(dlo, setup.delta_range[0]), min(dhi, setup.delta_range[1])
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
     return logpost, info, pri, obs, nd

@@ -63,8 +63,8 @@ PRIOR_DOMINATED_RATIO: float = 0.5
 
 #: Quantities of summary.json, in order (docs/dating.md), then the extras.
 SUMMARY_PARAMETERS: tuple[str, ...] = (
-    "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
-    "age", "tau_0", "number_density",
+    "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "law_scale",
+    "grain_diameter", "age", "tau_0", "number_density",
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
@@ -88,9 +88,13 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
     out = dict(par)
     out["age"] = derived.age(par["impact_time"], last_epoch)
     out["tau_0"] = derived.tau_0(par["tau_c0"], par["delta"])
+    law = getattr(space, "law", None)
     if "initial_temperature" in par:
         t0_si = par["initial_temperature"] * float(u.Unit(temperature_unit).to(u.m**2 / u.s**2))
-        out["A_alpha25"] = derived.a_alpha25(par["delta"], t0_si)
+        if law is None:  # the viscoelastic gas: delta = A alpha^(2/5) T0^(1/10)
+            out["A_alpha25"] = derived.a_alpha25(par["delta"], t0_si)
+        elif law.fixed is None:  # a law's sampled scale: delta = (sqrt(T0) / v_c)^(1/5)
+            out["law_scale"] = law.v_c(par["delta"], par["initial_temperature"])
         if number_density is not None:
             n = np.broadcast_to(np.asarray(number_density, dtype=float), par["delta"].shape)
             tau_s = par["tau_c0"] * float(u.Unit(time_unit).to(u.s))
@@ -115,7 +119,7 @@ def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
     return {
         "impact_time": tu, "age": tu, "tau_c0": tu, "tau_0": tu, "delta": "",
         "initial_temperature": Tu, "A_alpha25": derived.A_ALPHA25_UNIT,
-        "grain_diameter": "m", "number_density": "1 / m3",
+        "law_scale": derived.LAW_SCALE_UNIT, "grain_diameter": "m", "number_density": "1 / m3",
     }
 
 
@@ -362,6 +366,9 @@ class ResultConverter:
                                                        self.rng)
             self.q = self._quantities(self.theta)
         self.prior_q = self._quantities(self.space.sample_prior(self.rng, 20000))
+        law = getattr(self.space, "law", None)
+        if law is not None and law.prior is not None and "law_scale" in self.prior_q:
+            self.prior_q["law_scale"] = law.prior.sample(self.rng, 20000)  # its own prior
         self._summary: dict[str, Any] | None = None
         self._predictive: dict[str, Any] | None = None
 
@@ -470,7 +477,7 @@ class ResultConverter:
             "seed": int(run.seed),
             "time_unit": units["impact_time"],
             "temperature_unit": units["initial_temperature"],
-            "model_options": json.dumps(run.logpost.model_options),
+            "model_options": json.dumps(run.logpost.model_options, default=_option_json),
             "summary_json": json.dumps(summary),
             "granular_dating_version": __version__,
         })
@@ -490,7 +497,7 @@ class ResultConverter:
                               "note": _missing_note(n, self.space,
                                                     self.number_density is not None
                                                     or "number_density" in self.priors)})
-                if n not in ("number_density", "tau_0"):
+                if n not in ("number_density", "tau_0") and self._reported(n):
                     params[n] = entry
                 continue
             x = np.asarray(q[n], dtype=float).ravel()
@@ -524,6 +531,17 @@ class ResultConverter:
                 entry["note"] = _no_gas_note(finite.size == 0)
             params[n] = entry
         return params
+
+    def _reported(self, n: str) -> bool:
+        """Whether a quantity that has no draws still gets its entry (with a note): the
+        scale of the restitution law (``A_alpha25`` for the viscoelastic gas,
+        ``law_scale`` for a law whose scale is sampled)."""
+        law = getattr(self.space, "law", None)
+        if n == "A_alpha25":
+            return law is None
+        if n == "law_scale":
+            return law is not None and law.fixed is None
+        return True
 
     def modes(self) -> list[dict[str, Any]]:
         """summary.json ``modes``: every mode found, sampled or not."""
@@ -606,9 +624,10 @@ class ResultConverter:
             out.append(msg)
         for name, edge in self._edges.items():
             out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
+        law_fit = "law" in (run.model_info or {})  # its domain: the law's, in model_info
         out += fitcheck.validity_warnings(
-            run.model, self.q, material=self.material, temperature_si=self._t0_si(),
-            coldest_si=self._coldest_si())
+            "" if law_fit else run.model, self.q, material=None if law_fit else self.material,
+            temperature_si=self._t0_si(), coldest_si=self._coldest_si())
         gd = self.q.get("grain_diameter")
         if gd is not None:
             bad = float(np.mean(~np.isfinite(np.asarray(gd, dtype=float))))
@@ -660,6 +679,7 @@ class ResultConverter:
             "version": __version__,
             "goodness_of_fit": self.goodness_of_fit(),
             "material": self.scene_record.get("material"),
+            "law": (run.model_info or {}).get("law"),
             "cloud": self.scene_record.get("cloud"),
             "warnings": self.warnings(),
         }
@@ -670,6 +690,12 @@ class ResultConverter:
         """The :class:`Result`: the summary first, then the DataTree (which holds it)."""
         summary = self.summary()
         return Result(self.to_datatree(), summary)
+
+
+def _option_json(value: Any) -> Any:
+    """A model option that JSON does not know: a restitution law's record, else its repr."""
+    record = getattr(value, "record", None)
+    return record() if callable(record) else repr(value)
 
 
 def _no_gas_note(everywhere: bool) -> str:
@@ -694,6 +720,9 @@ def _missing_note(n: str, space: Any, has_n: bool) -> str:
     if n in ("initial_temperature", "A_alpha25"):
         return ("not available: no temperatures measured and no initial_temperature prior "
                 "given (A_alpha25 = delta / T0^(1/10) needs T0)")
+    if n == "law_scale":
+        return ("not available: no temperatures measured and no initial_temperature prior "
+                "given (v_c = sqrt(T0) / delta^5 needs T0)")
     if n == "grain_diameter":
         if not has_n:
             return "not available: needs the number density ([cloud] number_density)"
