@@ -107,6 +107,11 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                               else number_density_err)
         scene = scene or sc.name
         expansion_time = getattr(sc, "expansion_time", None)
+        scene_law = getattr(sc, "law", None)  # [material] law: the law, and whether its
+        if law is None and scene_law is not None:  # scale was given (else it is sampled)
+            law = getattr(scene_law, "law", scene_law)
+            if law_scale is None and hasattr(scene_law, "scale_given"):
+                law_scale = "fixed" if scene_law.scale_given else "sampled"
     if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
         model, model_options = fit_model(model, model_options, expansion_time, obs)
     if law is not None or law_scale is not None:  # build_logpost reads them from the options

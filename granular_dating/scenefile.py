@@ -29,6 +29,7 @@ from .cloud.scene import (
     material_from_table,
     material_record,
 )
+from .inference import lawfit as _lawfit
 from .inference import priors as _priors
 from .kinetics import MODELS
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
@@ -389,11 +390,14 @@ def _merge_priors(
     n_err: u.Quantity | None,
     src: str,
 ) -> _priors.PriorSet:
-    table = _table(value, "priors", src)
+    table = dict(_table(value, "priors", src))
+    # the speed scale of a restitution law (a sampled one: the fit checks the law's scale)
+    scale = {k: _lawfit.scale_prior(table.pop(k), where=f"{src}: [priors] {k}")
+             for k in _lawfit.SCALE_PRIOR_NAMES if k in table}
     for key in table:
         if key not in _priors.PARAMETERS:
             raise InputError(f"{src}: [priors] unknown parameter {key!r}; known: "
-                             f"{', '.join(_priors.PARAMETERS)}")
+                             f"{', '.join(_priors.PARAMETERS + _lawfit.SCALE_PRIOR_NAMES)}")
     units = _priors.parameter_units(obs)
     explicit = {
         k: _priors.from_spec(k, spec, unit=units[k], where=f"{src}: [priors] {k}")
@@ -417,7 +421,9 @@ def _merge_priors(
     if it.support[1] > obs.time[0]:
         log.warning("%s: [priors] impact_time allows impacts after the first epoch (%g %s); "
                     "such ages are outside the model", src, obs.time[0], obs.time_unit)
-    return _priors.PriorSet(out)
+    if len(scale) > 1:
+        raise InputError(f"{src}: [priors] give law_scale or v_c, not both (the same scale)")
+    return _priors.PriorSet({**out, **scale})
 
 
 def _model(value: Any, src: str) -> tuple[str, dict[str, Any]]:

@@ -37,12 +37,14 @@ EPS_THERMAL_MIN: float = 0.6
 
 def _plain_record(law: Any) -> dict[str, Any]:
     rec = dict(law.record())
-    rec.pop("source", None)
+    for key in ("source", "speed_range"):  # what was measured where: not the gas's physics
+        rec.pop(key, None)
     return rec
 
 
 def shape_record(law: Any) -> dict[str, Any]:
-    """The law's record at the unit scale ``v_c = 1 m/s`` (its shape; no citation)."""
+    """The law's record at the unit scale ``v_c = 1 m/s`` (its shape; no citation, no
+    measured speed range)."""
     import astropy.units as u  # deferred: astropy only with a law
 
     try:
@@ -67,12 +69,15 @@ def restitution_of(law: Any) -> Any:
     return law.restitution()
 
 
-def base_delta_max(base: str) -> float:
-    """Largest delta the base model accepts for a restitution callable."""
+def base_delta_max(base: str, law: Any = None) -> float:
+    """Largest delta the base model accepts for the law's restitution callable: the
+    model's own range, or as far as the law's collision moments are computed
+    (``delta' = delta 2^(1/10)`` at the impact)."""
     from . import MODELS, closure  # deferred: the closure module with its moment tables
 
-    return float(min(MODELS[base].delta_range[1],
-                     closure.TABLE_DELTA_PRIME_MAX / 2.0**0.1))
+    hi = float(min(MODELS[base].delta_range[1], closure.TABLE_DELTA_PRIME_MAX / 2.0**0.1))
+    dp_max = getattr(restitution_of(law), "delta_prime_max", None) if law is not None else None
+    return max(hi, float(dp_max) / 2.0**0.1) if dp_max is not None else hi
 
 
 def thermal_delta_max(law: Any, eps_min: float = EPS_THERMAL_MIN) -> float:
@@ -93,7 +98,7 @@ def law_delta_range(law: Any, base: str = "closure3") -> tuple[float, float]:
     InputError
         If the domain is empty (the law dissipates strongly already at the smallest delta).
     """
-    hi = min(thermal_delta_max(law), base_delta_max(base))
+    hi = min(thermal_delta_max(law), base_delta_max(base, law))
     if not hi > LAW_DELTA_MIN:
         raise InputError(f"law {shape_label(law)}: eps at the thermal speed is below "
                          f"{EPS_THERMAL_MIN:g} already at delta = {LAW_DELTA_MIN:g}: no domain "
