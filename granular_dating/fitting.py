@@ -20,7 +20,10 @@ from concurrent.futures import Executor
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
 from .cloud.freezeout import fit_model, fit_report
+from .inference import lawfit
 from .inference.batch import as_completed_results
 from .inference.sampling import run_fit
 from .inference.settings import SamplerSettings
@@ -128,6 +131,12 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     if expansion_time is not None:  # collisions per grain and freeze-out, and what they mean
         run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
         run.model_info.setdefault("warnings", []).extend(msgs)
+    if law is not None and run.model_info.get("law", {}).get("scale") != "none":
+        base = run.model_info.get("model", run.model)  # the posterior against the law's domain
+        delta = np.concatenate([np.asarray(run.logpost.space.to_physical(c)["delta"]).ravel()
+                                for c in run.chains])
+        run.model_info.setdefault("warnings", []).extend(
+            lawfit.domain_warnings(law, base, delta))
     return build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)
 
 

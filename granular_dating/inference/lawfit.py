@@ -208,6 +208,10 @@ class LawSetup:
         The law's domain in ``delta`` (``None``: the model's own).
     scale : str
         ``"sampled"``, ``"fixed"`` or ``"none"`` (constant law).
+    domain : str
+        How the domain's upper end is known: ``"measured"`` against direct simulation,
+        ``"provisional"`` (:mod:`granular_dating.kinetics.lawshape`), or ``""`` (the model's
+        own domain).
     """
 
     law: Any
@@ -216,11 +220,13 @@ class LawSetup:
     table: dict[str, Any] | None
     delta_range: tuple[float, float] | None
     scale: str
+    domain: str = ""
 
     def record(self) -> dict[str, Any]:
         """The summary's ``law`` entry."""
         out = {"record": self.law.record(), "scale": self.scale,
-               "delta_range": None if self.delta_range is None else list(self.delta_range)}
+               "delta_range": None if self.delta_range is None else list(self.delta_range),
+               "domain": self.domain or None}
         if self.scale == "sampled":
             out["parameter"] = LAW_SCALE
             out["unit"] = LAW_SCALE_UNIT
@@ -258,10 +264,11 @@ def setup(law: Any, model: str, options: dict[str, Any], scale: str) -> LawSetup
     if name not in lawshape.LAW_BASES:
         raise InputError(f"model {model!r} cannot solve a {kind} restitution law; use "
                          f"{' or '.join(map(repr, ('auto',) + lawshape.LAW_BASES))}")
+    lo, hi, how = lawshape.law_domain(law, name)
     d_range = lawshape.law_delta_range(law, name)
     table = {"base": name, "law": law} if not opts else None
     return LawSetup(law, name, {**opts, "restitution": lawshape.restitution_of(law)}, table,
-                    d_range, scale)
+                    d_range, scale, how)
 
 
 def law_scale(setup_: LawSetup, t0_si: float, prior: Prior | None) -> LawScale:
@@ -394,17 +401,39 @@ def resolve(setup_: LawSetup, *, accelerate: bool, tolerance_a2: float | None,
         "numerical_error_a2": num_a2, "numerical_error_u": num_u,
         "numerical_error_within_tolerance": bool(num_a2 <= tol_a2 and num_u <= tol_u),
         "physics_error_a2": None, "physics_error_u": None,
-        "physics_error_source": "not measured against direct simulation for this law",
+        "physics_error_source": (
+            "the law's domain measured against direct simulation (docs/validation.md, "
+            "restitution-law families)" if setup_.domain == "measured" else
+            "not measured against direct simulation for this law"),
         "error_a2": None, "error_u": None, "delta_range": [lo, hi],
         "law": setup_.record(),
-        "warnings": [f"law {setup_.law.kind}: the error of {setup_.model} against direct "
-                     f"simulation is not measured for this law; its domain in delta "
-                     f"[{lo_d:.3g}, {hi_d:.3g}] is provisional (eps at the thermal speed >= "
-                     f"{lawshape.EPS_THERMAL_MIN:g})"],
+        "warnings": [] if setup_.domain == "measured" else [
+            f"law {setup_.law.kind}: {setup_.model} was not measured against direct "
+            f"simulation for this law; its domain delta in [{lo_d:.3g}, {hi_d:.3g}] is "
+            f"provisional (thermal restitution eps_T >= {lawshape.EPS_THERMAL_MIN:g})"],
     }
     return name, opts, info
 
 
+def domain_warnings(law: Any, model: str, delta: np.ndarray) -> list[str]:
+    """The posterior against the law's measured domain: the warning of
+    :func:`granular_dating.kinetics.law_validity.check_law_domain` at the posterior median
+    ``theta0 = sqrt(2) delta^5`` (none inside it, or for the viscoelastic law's own models)."""
+    from ..kinetics import law_validity  # deferred: the shipped measurement
+
+    d = np.asarray(delta, dtype=float)
+    d = d[np.isfinite(d)]
+    if not d.size or model not in law_validity.LAW_MODELS:
+        return []
+    theta0 = math.sqrt(2.0) * float(np.median(d)) ** 5
+    try:
+        msg = law_validity.check_law_domain(law, theta0, model)
+    except InputError as err:
+        msg = str(err)
+    return [] if msg is None else [f"validity: {msg}"]
+
+
 __all__ = ["LAW_SCALE", "LAW_SCALE_UNIT", "SCALE_PRIOR_NAMES", "SCALE_CHOICES", "LawScale",
            "DeltaFromT0", "delta_prior_from_t0", "scale_prior", "LawSetup", "setup",
-           "law_scale", "default_delta_prior", "is_default", "fit_priors", "resolve"]
+           "law_scale", "default_delta_prior", "is_default", "fit_priors", "resolve",
+           "domain_warnings"]

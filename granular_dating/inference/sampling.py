@@ -463,13 +463,14 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     priors, scale_spec = _scale_prior(priors)
     explicit = _explicit(priors, observations, number_density, number_density_err)
     obs, pri, nd = _prepare(observations, priors, number_density, number_density_err)
-    setup = law_scale = None
+    setup = law_scale = law_record = None
     if law is not None:
         choice = law_choice or ("sampled" if scale_spec is not None else "fixed")
         setup = lawfit.setup(law, model, model_options, choice)
         scale_prior = None if scale_spec is None else lawfit.scale_prior(scale_spec)
         pri, law_scale = lawfit.fit_priors(setup, pri, explicit, scale_prior,
                                            obs.temperature_unit)
+        law_record = setup.record()
         if setup.scale == "none" or setup.law.kind == "viscoelastic":
             model, model_options = setup.model, dict(setup.options)
             setup = setup if setup.scale != "none" else None
@@ -504,8 +505,8 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                                            "tolerance_u": tol_u}, tolerance)
         # the choice may set options too (e.g. the table's base model); explicit ones win
         model_options = {**dict(info.get("options") or {}), **model_options}
-        if setup is not None:  # the viscoelastic law: today's models, its scale reported
-            info["law"] = setup.record()
+        if law_record is not None:  # a viscoelastic or constant law: today's models
+            info["law"] = law_record
     if setup is not None and setup.scale == "sampled":
         info["law"]["law_scale_prior"] = (
             scale_prior.to_dict() if scale_prior is not None else

@@ -7,11 +7,14 @@ A law's table (:mod:`granular_dating.kinetics.table`) is therefore keyed by the 
 (its record at the unit scale ``v_c = 1 m/s``, :func:`shape_record`) and spans the law's
 domain in ``delta`` (:func:`law_delta_range`).
 
-The domain is provisional until it is measured against direct simulation: from
-:data:`LAW_DELTA_MIN` up to the ``delta`` where ``eps`` at the thermal speed
-``theta0 = sqrt(2 T0) / v_c = sqrt(2) delta^5`` falls to :data:`EPS_THERMAL_MIN` (strong
-dissipation, where the Sonine expansion breaks down: Brilliantov & Pöschel, EPL 75, 188
-(2006)), and never beyond what the base model accepts.
+The domain runs from :data:`LAW_DELTA_MIN` up to the largest ``delta`` where the base model
+was measured against direct simulation to hold for the law
+(:func:`granular_dating.kinetics.law_validity.check_law_domain` at
+``theta0 = sqrt(2 T0) / v_c = sqrt(2) delta^5``, docs/validation.md), and never beyond what the
+base model accepts.  Without a shipped measurement it is provisional: up to where the law's
+thermal restitution ``eps_T`` (:func:`granular_dating.kinetics.law_validity.thermal_eps`) falls
+to :data:`EPS_THERMAL_MIN` (strong dissipation, where the Sonine expansion breaks down:
+Brilliantov & Pöschel, EPL 75, 188 (2006)).
 """
 
 from __future__ import annotations
@@ -31,8 +34,11 @@ LAW_BASES: tuple[str, ...] = ("closure", "closure3")
 #: for a law that is elastic below its scale, and the base model is solved directly).
 LAW_DELTA_MIN: float = 0.02
 
-#: Provisional upper end of a law's domain: ``eps`` at the thermal speed ``theta0`` at least this.
+#: Provisional upper end of a law's domain (no shipped measurement): ``eps_T`` at least this.
 EPS_THERMAL_MIN: float = 0.6
+
+#: Nodes in ``ln delta`` on which the domain's upper end is located.
+DOMAIN_NODES: int = 241
 
 
 def _plain_record(law: Any) -> dict[str, Any]:
@@ -80,14 +86,47 @@ def base_delta_max(base: str, law: Any = None) -> float:
     return max(hi, float(dp_max) / 2.0**0.1) if dp_max is not None else hi
 
 
-def thermal_delta_max(law: Any, eps_min: float = EPS_THERMAL_MIN) -> float:
-    """The delta where ``eps(theta0 = sqrt(2) delta^5)`` first falls below ``eps_min``
-    (``inf`` if it never does on ``delta <= 10``)."""
-    d = np.geomspace(1e-3, 10.0, 4001)
-    eps = np.asarray(law.shape(math.sqrt(2.0) * d**5), dtype=float)
-    below = np.flatnonzero(eps < eps_min)
-    return float(d[below[0] - 1]) if below.size and below[0] > 0 else (
-        float(d[0]) if below.size else math.inf)
+def _theta0(delta: float) -> float:
+    return math.sqrt(2.0) * delta**5
+
+
+def domain_delta_max(law: Any, base: str, hi: float) -> tuple[float, str]:
+    """The largest ``delta <= hi`` up to which ``base`` holds for ``law``, and how it is
+    known: ``"measured"`` (every node below it inside the measured domain) or
+    ``"provisional"`` (no measurement shipped: ``eps_T >= EPS_THERMAL_MIN``)."""
+    from . import law_validity  # deferred: the shipped measurement
+
+    nodes = np.geomspace(LAW_DELTA_MIN, hi, DOMAIN_NODES)
+    if law_validity.load():
+        last = LAW_DELTA_MIN
+        for d in nodes:
+            try:
+                if law_validity.check_law_domain(law, _theta0(float(d)), base) is not None:
+                    break
+            except InputError:
+                break
+            last = float(d)
+        return last, "measured"
+    last = LAW_DELTA_MIN
+    for d in nodes:
+        if law_validity.thermal_eps(law, _theta0(float(d))) < EPS_THERMAL_MIN:
+            break
+        last = float(d)
+    return last, "provisional"
+
+
+#: Domains found, by (law shape, base).
+_DOMAINS: dict[tuple[str, str], tuple[float, float, str]] = {}
+
+
+def law_domain(law: Any, base: str = "closure3") -> tuple[float, float, str]:
+    """``(low, high, how)``: the law's domain in the effective delta and whether its upper
+    end was ``"measured"`` or is ``"provisional"`` (module docstring); cached per shape."""
+    key = (shape_key(law), base)
+    if key not in _DOMAINS:
+        hi, how = domain_delta_max(law, base, base_delta_max(base, law))
+        _DOMAINS[key] = (LAW_DELTA_MIN, hi, how)
+    return _DOMAINS[key]
 
 
 def law_delta_range(law: Any, base: str = "closure3") -> tuple[float, float]:
@@ -98,14 +137,13 @@ def law_delta_range(law: Any, base: str = "closure3") -> tuple[float, float]:
     InputError
         If the domain is empty (the law dissipates strongly already at the smallest delta).
     """
-    hi = min(thermal_delta_max(law), base_delta_max(base, law))
-    if not hi > LAW_DELTA_MIN:
-        raise InputError(f"law {shape_label(law)}: eps at the thermal speed is below "
-                         f"{EPS_THERMAL_MIN:g} already at delta = {LAW_DELTA_MIN:g}: no domain "
-                         "where the kinetic models hold")
-    return (LAW_DELTA_MIN, float(hi))
+    lo, hi, _ = law_domain(law, base)
+    if not hi > lo:
+        raise InputError(f"law {shape_label(law)}: {base} does not hold for it even at "
+                         f"delta = {lo:g} (theta0 = {_theta0(lo):.3g}): no domain to fit in")
+    return (lo, float(hi))
 
 
 __all__ = ["LAW_BASES", "LAW_DELTA_MIN", "EPS_THERMAL_MIN", "shape_record", "shape_key",
-           "shape_label", "restitution_of", "law_delta_range", "thermal_delta_max",
+           "shape_label", "restitution_of", "law_delta_range", "law_domain", "domain_delta_max",
            "base_delta_max"]

@@ -624,7 +624,9 @@ class ResultConverter:
             out.append(msg)
         for name, edge in self._edges.items():
             out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
-        law_fit = "law" in (run.model_info or {})  # its domain: the law's, in model_info
+        # a law of its own (not the viscoelastic or a constant one): its domain is checked
+        # by the fit against the law's measurement (model_info warnings)
+        law_fit = bool(((run.model_info or {}).get("law") or {}).get("domain"))
         out += fitcheck.validity_warnings(
             "" if law_fit else run.model, self.q, material=None if law_fit else self.material,
             temperature_si=self._t0_si(), coldest_si=self._coldest_si())
