@@ -226,8 +226,9 @@ def test_the_scale_prior_enters_as_the_density_of_ln_delta_given_t0():
     inside = w > 0
     assert np.all((vc[inside] >= 1e-4 * (1 - 1e-12)) & (vc[inside] <= 1e-3 * (1 + 1e-12)))
     # importance-weighted quantiles of ln v_c: uniform on [ln 1e-4, ln 1e-3] (the box of
-    # (ln delta, ln T0) holds that whole band of v_c at every T0 in its middle)
-    core = inside & (ln_t > np.log(1e-2)) & (ln_t < np.log(1e2))
+    # (ln delta, ln T0) holds that whole band of v_c at every T0 in [1e-2, 1]: there
+    # -5 ln delta = ln v_c - ln sqrt(T0 t0_si) spans [-2.3, 2.3], inside [-3.5, 19.6])
+    core = inside & (ln_t > np.log(1e-2)) & (ln_t < np.log(1.0))
     x = np.log(vc[core])
     order = np.argsort(x)
     cdf = np.cumsum(w[core][order]) / np.sum(w[core])
