@@ -131,7 +131,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     if expansion_time is not None:  # collisions per grain and freeze-out, and what they mean
         run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
         run.model_info.setdefault("warnings", []).extend(msgs)
-    if law is not None and run.model_info.get("law", {}).get("scale") != "none":
+    if (run.model_info.get("law") or {}).get("domain") == "measured":
         base = run.model_info.get("model", run.model)  # the posterior against the law's domain
         delta = np.concatenate([np.asarray(run.logpost.space.to_physical(c)["delta"]).ravel()
                                 for c in run.chains])

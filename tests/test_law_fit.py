@@ -31,8 +31,12 @@ BRIDGES = laws.bridges1984_frost()
 #: A power-law cloud: sqrt(T0) = 2.6 v_c, so delta_eff = 2.6^(1/5) = 1.21 and eps at the
 #: thermal speed theta0 = sqrt(2) 2.6 is 0.74 (inside the law's domain).
 T0_MM2 = (2.6 * 0.077) ** 2  # mm2/s2 (v_c = 0.077 mm/s)
-TRUTH = {"impact_time": -2.0, "tau_c0": 1.5}
-SAMPLER = dict(FAST, nwalkers=24, max_steps=1200, check_every=300)
+TRUTH = {"impact_time": -0.5, "tau_c0": 1.5}
+SAMPLER = dict(FAST, nwalkers=32, max_steps=2000, check_every=500)
+#: The impact within 4 tau_c(0) before the first epoch: early in the cooling a strongly
+#: dissipative gas ages like Haff's (an earlier impact is a hotter start), and the default
+#: prior over 1000 windows would make the fast chains wander.
+IMPACT_PRIOR = Uniform(-6.0, 0.0, unit="d")
 
 
 def _delta_eff(law, t0_mm2: float = T0_MM2) -> float:
@@ -43,7 +47,7 @@ def law_cloud(law=BRIDGES, *, n_grains: float = 1e6, seed: int = 1, t0_mm2: floa
               times: np.ndarray | None = None) -> Observations:
     """Observations of a cloud of ``law`` (closure3 with the law's restitution callable at
     delta_eff), with the noise of ``n_grains`` measured velocities per epoch."""
-    t = np.arange(0.0, 30.1, 2.0) if times is None else times
+    t = np.arange(0.0, 20.1, 1.0) if times is None else times
     tau = (t - TRUTH["impact_time"]) / TRUTH["tau_c0"]
     ev = evolve(tau, _delta_eff(law, t0_mm2), "closure3", restitution=law.restitution())
     temp = ev.u * t0_mm2
@@ -64,14 +68,16 @@ def _covers(summary: dict, name: str, truth: float) -> None:
 def sampled_fit():
     """A power-law cloud fitted with its scale sampled (a log-uniform prior over a decade)."""
     vc = BRIDGES.scale.to_value(u.m / u.s)
-    priors = {"law_scale": LogUniform(vc / 4, vc * 4, unit="m / s")}
+    priors = {"law_scale": LogUniform(vc / 4, vc * 4, unit="m / s"),
+              "impact_time": IMPACT_PRIOR}
     return fit(law_cloud(), priors, law=BRIDGES, seed=4, sampler=SAMPLER)
 
 
 @pytest.fixture(scope="module")
 def fixed_fit():
     """The same cloud fitted with the law's measured scale."""
-    return fit(law_cloud(), law=BRIDGES, seed=4, sampler=SAMPLER)
+    return fit(law_cloud(), {"impact_time": IMPACT_PRIOR}, law=BRIDGES, seed=4,
+               sampler=SAMPLER)
 
 
 def test_power_law_posterior_covers_the_injected_impact_time_and_scale(sampled_fit):
@@ -81,9 +87,10 @@ def test_power_law_posterior_covers_the_injected_impact_time_and_scale(sampled_f
     _covers(s, "law_scale", BRIDGES.scale.to_value(u.m / u.s))
     _covers(s, "delta", _delta_eff(BRIDGES))
     _covers(s, "initial_temperature", T0_MM2)
-    # the posterior is informative: narrower than the prior's decade on each side
+    # the scale is measured (where the cooling stops): 90 % within a few per cent, against
+    # the prior's factor 16
     p = s["parameters"]["law_scale"]
-    assert p["q95"] / p["q05"] < 16 ** 0.9
+    assert p["q95"] / p["q05"] < 1.1
 
 
 def test_summary_reports_the_law_record_and_the_scale_with_its_unit(sampled_fit):

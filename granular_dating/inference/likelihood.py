@@ -217,9 +217,30 @@ class ParameterSpace:
         return out
 
     def sample_prior(self, rng: np.random.Generator, size: int) -> np.ndarray:
-        """``size`` independent prior draws in sampling variables, shape ``(size, d)``."""
+        """``size`` independent prior draws in sampling variables, shape ``(size, d)``.
+
+        With a prior on a law's scale, ``delta`` is drawn through it: ``v_c`` from its prior,
+        ``delta = (sqrt(T0) / v_c)^(1/5)``, kept where inside the ``delta`` prior's support
+        (the joint prior of :meth:`log_prior`; after 20 rounds the rest from the ``delta``
+        prior itself).
+        """
         cols = {name: np.asarray(p.sample(rng, size), dtype=float)
                 for name, p in zip(self.names, self.priors, strict=True)}
+        if self.joint_prior:
+            lo, hi = self.priors[self.index("delta")].support
+            todo = np.arange(size)
+            for _ in range(20):
+                vc = np.asarray(self.law.prior.sample(rng, todo.size), dtype=float)
+                t0 = np.asarray(self.priors[self.index("initial_temperature")].sample(
+                    rng, todo.size), dtype=float)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    d = (np.sqrt(t0 * self.law.t0_si) / vc) ** 0.2
+                ok = (d >= lo) & (d <= hi)
+                cols["delta"][todo[ok]] = d[ok]
+                cols["initial_temperature"][todo[ok]] = t0[ok]
+                todo = todo[~ok]
+                if not todo.size:
+                    break
         return self.from_physical(cols)
 
     def prior_quantiles(self, q: np.ndarray) -> np.ndarray:

@@ -366,9 +366,6 @@ class ResultConverter:
                                                        self.rng)
             self.q = self._quantities(self.theta)
         self.prior_q = self._quantities(self.space.sample_prior(self.rng, 20000))
-        law = getattr(self.space, "law", None)
-        if law is not None and law.prior is not None and "law_scale" in self.prior_q:
-            self.prior_q["law_scale"] = law.prior.sample(self.rng, 20000)  # its own prior
         self._summary: dict[str, Any] | None = None
         self._predictive: dict[str, Any] | None = None
 
