@@ -3,8 +3,10 @@
 Scene -> data -> fits -> plots:
 
 1. the scene: the debris of a gentle collision among icy ring particles - frost-covered
-   water-ice grains of radius 2.5 cm (the size the ``water_ice`` preset was calibrated at),
-   5 per m^3, a velocity dispersion of 0.2 mm/s.  Their restitution is the law Bridges,
+   water-ice grains of radius 5 cm (two of them collide with the radius of curvature 2.5 cm
+   at which the ``water_ice`` preset was calibrated), 1 per m^3, a velocity dispersion of
+   0.2 mm/s (below the sticking speed of smooth ice spheres of that size, as the cloud warns:
+   frost is what the measurement describes).  Their restitution is the law Bridges,
    Hatzes & Lin (Nature 309, 333 (1984)) measured on frost-covered ice,
    ``eps = (v / 0.0077 cm/s)^(-0.234)``: ``sqrt(T0) = 2.6 v_c``, so the gas's effective
    dissipation parameter is ``delta_eff = 2.6^(1/5) = 1.21`` (docs/theory.md, "Restitution
@@ -42,7 +44,7 @@ from granular_dating.physics import laws  # noqa: E402
 quick, out, num = setup("05_ice_ring_laws", __doc__)
 
 # 1. the scene --------------------------------------------------------------------------
-RADIUS, DENSITY, SIGMA = 2.5 * u.cm, 5.0 / u.m**3, 0.2 * u.mm / u.s
+RADIUS, DENSITY, SIGMA = 5.0 * u.cm, 1.0 / u.m**3, 0.2 * u.mm / u.s
 measured = laws.bridges1984_frost()
 material = get_material("water_ice")
 stand_in = laws.Viscoelastic.from_material(material, RADIUS)
@@ -72,7 +74,7 @@ print(f"{times.size} epochs; T falls to {num('T_end', temp[-1] / T0, '{:.2f}')} 
       f"{num('a2_max', np.max(np.abs(ev.a2)), '{:.3f}')}")
 
 # 3. the fits ---------------------------------------------------------------------------
-fits = {}
+fits, spread = {}, {}
 for key, law in (("law", measured), ("visco", stand_in)):
     res = fit(obs, law=law, seed=7, sampler=sampler(quick, progress=False))
     s = res.summary()
@@ -87,13 +89,13 @@ for key, law in (("law", measured), ("visco", stand_in)):
           f"{num(f'{key}_T0_q95', t['q95'])}] (truth {T0:.3g}); misfit p = "
           f"{num(f'{key}_p', s['goodness_of_fit']['p_value'], '{:.2g}')}; converged "
           f"{num(f'{key}_converged', 'yes' if s['convergence']['converged'] else 'no', '{}')}")
-    fits[key + "_sd"] = sd
+    spread[key] = sd
     for w in s["warnings"]:
         print(f"  warning: {w}")
 law_s, visco_s = (fits[k].summary()["parameters"] for k in ("law", "visco"))
 bias = visco_s["impact_time"]["median"] - IMPACT
 print(f"the stand-in dates the impact {num('bias_days', bias, '{:+.2f}')} d off, "
-      f"{num('bias_sd', bias / fits['visco_sd'], '{:+.1f}')} of its own posterior standard "
+      f"{num('bias_sd', bias / spread['visco'], '{:+.1f}')} of its own posterior standard "
       f"deviations, an age {num('age_ratio', visco_s['age']['median'] / (times[-1] - IMPACT))} "
       f"times the true one; T0 {num('T0_ratio', visco_s['initial_temperature']['median'] / T0)} "
       f"times the true one (the measured law: impact "

@@ -25,7 +25,7 @@ when it is within the fit's tolerance; a viscoelastic law is today's models and 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 import astropy.units as u
@@ -34,7 +34,7 @@ import numpy as np
 from ..kinetics import lawshape
 from ..validation import InputError
 from . import derived
-from .priors import LogUniform, Prior, from_spec
+from .priors import DELTA_RANGE, LogUniform, Prior, from_spec
 
 #: The parameter of a law's speed scale, and the scene-file names of its prior.
 LAW_SCALE: str = "law_scale"
@@ -171,7 +171,7 @@ def scale_prior(spec: Any, where: str = "[priors] law_scale") -> Prior:
     prior = spec if isinstance(spec, Prior) else from_spec(LAW_SCALE, spec, unit=LAW_SCALE_UNIT,
                                                            where=where)
     try:
-        prior = prior.in_unit(LAW_SCALE_UNIT)
+        prior = replace(prior.in_unit(LAW_SCALE_UNIT), name=LAW_SCALE, label="")
     except InputError:
         raise InputError(f"{where}: must be a speed (m/s), got unit {prior.unit}") from None
     if not prior.support[0] >= 0:
@@ -256,8 +256,8 @@ def setup(law: Any, model: str, options: dict[str, Any], scale: str) -> LawSetup
     if scale == "sampled" and not bool(getattr(law, "free_scale", False)):
         raise InputError(f"the {kind} law has a fixed scale: it cannot be sampled "
                          "(no [priors] law_scale, no law_scale = 'sampled')")
-    if kind == "viscoelastic":
-        return LawSetup(law, model, opts, None, None, scale)
+    if kind == "viscoelastic":  # today's models, on today's default delta range
+        return LawSetup(law, model, opts, None, DELTA_RANGE, scale)
     if "restitution" in opts:
         raise InputError("model option restitution clashes with the law: give one of them")
     name = "closure3" if model == "auto" else model
@@ -333,7 +333,8 @@ def fit_priors(setup_: LawSetup, pri: dict[str, Prior], explicit: set[str],
                              "(sqrt(T0) / v_c)^(1/5))")
         if "delta" not in explicit and setup_.delta_range is not None:
             out["delta"] = default_delta_prior(setup_)
-    out["delta"] = _within(out["delta"], setup_.delta_range)
+    if "delta" not in explicit or setup_.law.kind != "viscoelastic":  # (a law's domain
+        out["delta"] = _within(out["delta"], setup_.delta_range)  # bounds its likelihood)
     return out, scale
 
 

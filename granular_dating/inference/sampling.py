@@ -513,7 +513,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
             "none of its own: delta log-uniform over the law's domain (docs/dating.md)")
     check_model_options(name, model_options)
     dlo, dhi = model_delta_range(name, model_options)
-    if setup is not None and setup.delta_range is not None:  # the law's domain (its table's)
+    if setup is not None and setup.law.kind != "viscoelastic":  # the law's domain (its table's)
         dlo, dhi = setup.delta_range
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
