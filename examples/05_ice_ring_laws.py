@@ -1,15 +1,15 @@
 """Example 5: icy ring debris dated with the measured ice law and with its viscoelastic stand-in.
 
-Scene -> data -> fits -> plots:
+Scene -> data -> fit -> plots (two fits):
 
 1. the scene: the debris of a gentle collision among icy ring particles - frost-covered
    water-ice grains of radius 5 cm (two of them collide with the radius of curvature 2.5 cm
    at which the ``water_ice`` preset was calibrated), 1 per m^3, a velocity dispersion of
-   0.2 mm/s (below the sticking speed of smooth ice spheres of that size, as the cloud warns:
-   frost is what the measurement describes).  Their restitution is the law Bridges,
+   0.12 mm/s (below the sticking speed of smooth ice spheres of that size, as the cloud
+   warns: frost is what the measurement describes).  Their restitution is the law Bridges,
    Hatzes & Lin (Nature 309, 333 (1984)) measured on frost-covered ice,
-   ``eps = (v / 0.0077 cm/s)^(-0.234)``: ``sqrt(T0) = 2.6 v_c``, so the gas's effective
-   dissipation parameter is ``delta_eff = 2.6^(1/5) = 1.21`` (docs/theory.md, "Restitution
+   ``eps = (v / 0.0077 cm/s)^(-0.234)``: ``sqrt(T0) = 1.56 v_c``, so the gas's effective
+   dissipation parameter is ``delta_eff = 1.56^(1/5) = 1.09`` (docs/theory.md, "Restitution
    laws").  The viscoelastic stand-in is the ``water_ice`` preset's law, whose ``A`` was
    calibrated on the same measurement (0.05-2 cm/s; docs/materials.md);
 2. the data: the cloud made with the measured law (``closure3``), observed every 2 d for
@@ -44,7 +44,7 @@ from granular_dating.physics import laws  # noqa: E402
 quick, out, num = setup("05_ice_ring_laws", __doc__)
 
 # 1. the scene --------------------------------------------------------------------------
-RADIUS, DENSITY, SIGMA = 5.0 * u.cm, 1.0 / u.m**3, 0.2 * u.mm / u.s
+RADIUS, DENSITY, SIGMA = 5.0 * u.cm, 1.0 / u.m**3, 0.12 * u.mm / u.s
 measured = laws.bridges1984_frost()
 material = get_material("water_ice")
 stand_in = laws.Viscoelastic.from_material(material, RADIUS)

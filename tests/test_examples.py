@@ -206,3 +206,33 @@ def test_quick_example_4_reports_what_the_page_quotes(tmp_path):
         if key != "ex4_fit_frozen":  # the cloud's numbers do not depend on the sampler
             assert entry["text"] == QUOTED[key]["text"], key
     assert re.search(r"warning: the scene's cloud expands .* cannot date the impact", stdout)
+
+
+def test_the_prose_claims_of_example_5_hold_for_the_quoted_numbers():
+    # the measured law dates its own cloud: the truth (-2 d, T0) inside its 90 % intervals
+    assert value("ex5_law_impact_q05") <= -2.0 <= value("ex5_law_impact_q95")
+    assert value("ex5_law_T0_q05") <= value("ex5_T0") <= value("ex5_law_T0_q95")
+    assert value("ex5_law_p") > 0.01
+    # the stand-in: dated too early, T0 too high, far outside its own intervals, misfit
+    assert value("ex5_bias_days") < 0 and value("ex5_bias_sd") < -3
+    assert value("ex5_visco_impact_q95") < -2.0
+    assert value("ex5_T0_ratio") > 1 and value("ex5_visco_T0_q05") > value("ex5_T0")
+    assert value("ex5_visco_p") < 1e-3
+    # both gases inside their models' delta ranges
+    assert value("ex5_delta_stand_in") < 0.3 and 1.0 < value("ex5_delta_eff") < 1.3
+
+
+@pytest.mark.slow  # two fits, one of them building the law's table on a fresh cache (~20 s)
+def test_quick_example_5_reports_what_the_page_quotes(tmp_path):
+    proc = docs_figures("--quick", "--only", "5", "--docs", str(tmp_path / "docs"),
+                        "--out", str(tmp_path / "out"))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads((tmp_path / "out" / "05_ice_ring_laws" / "numbers.json").read_text())
+    stdout = (tmp_path / "out" / "05_ice_ring_laws" / "stdout.txt").read_text()
+    assert set(report["numbers"]) == {k for k in QUOTED if k.startswith("ex5_")}
+    for key, entry in report["numbers"].items():
+        assert entry["text"] in stdout, key
+    for key in ("tau_c0", "T0", "delta_eff", "delta_stand_in", "T_end", "a2_max"):
+        assert report["numbers"][f"ex5_{key}"]["text"] == QUOTED[f"ex5_{key}"]["text"], key
+    assert {p.name for p in (tmp_path / "docs").glob("example_5_*.png")} == {
+        "example_5_laws.png", "example_5_fits.png"}
