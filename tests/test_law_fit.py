@@ -105,6 +105,12 @@ def test_summary_reports_the_law_record_and_the_scale_with_its_unit(sampled_fit)
     assert s["law"]["law_scale_prior"]["dist"] == "loguniform"
     assert sampled_fit.data["posterior"]["law_scale"].attrs["unit"] == entry["unit"]
     assert s["model_info"]["label"].startswith("table[closure3|power")
+    from granular_dating.commands.fit import summary_lines
+
+    lines = summary_lines(sampled_fit)  # what the command line prints
+    assert any(ln.startswith("  law power (exponent = 0.234") and ln.endswith("scale sampled")
+               for ln in lines)
+    assert any(ln.split()[:1] == ["law_scale"] and ln.rstrip().endswith("m / s") for ln in lines)
 
 
 def test_a_fixed_scale_fit_has_one_parameter_fewer_and_covers_the_truth(fixed_fit, sampled_fit):

@@ -57,7 +57,7 @@ def check_results_dir(out: Path, *, overwrite: bool) -> None:
 
 #: Rows of the results table, in order.
 TABLE_ROWS: tuple[str, ...] = ("impact_time", "age", "delta", "tau_c0", "initial_temperature",
-                               "A_alpha25", "grain_diameter")
+                               "A_alpha25", "law_scale", "grain_diameter")
 
 
 def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
@@ -74,13 +74,21 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
 
     s = result.summary()
     opts = json.loads(result.data.attrs.get("model_options", "{}") or "{}")
+    opts = {k: v for k, v in opts.items() if k not in ("law", "restitution")}  # law: below
     model = s["model"] + ("[" + ", ".join(f"{k}={v}" for k, v in opts.items()) + "]"
                           if opts else "")
     head = f"model {model}, seed {s['seed']}, converged {s['convergence']['converged']}"
     if elapsed is not None:
         head += f", {elapsed:.0f} s"
     truth_col = f"  {'truth':>10s}" if truth is not None else ""
-    lines = [head, f"  {'':20s} {'median':>10s}  {'90 % interval':>24s}{truth_col}  unit"]
+    lines = [head]
+    law = s.get("law")
+    if law:  # the restitution law: its record (without the citation) and its scale
+        rec = {k: v for k, v in law["record"].items() if k not in ("kind", "source")}
+        lines.append(f"  law {law['record']['kind']} ("
+                     + ", ".join(f"{k} = {v}" for k, v in rec.items())
+                     + f"), scale {law['scale']}")
+    lines.append(f"  {'':20s} {'median':>10s}  {'90 % interval':>24s}{truth_col}  unit")
     for name in TABLE_ROWS:
         e = s["parameters"].get(name)
         if not e:
