@@ -3,11 +3,12 @@
 Run: ``.venv/bin/python benchmarks/bench_law_fit.py [--seed 2026]``.  Both fits are of the
 demo's size (``granular-dating demo``: its epochs, its noise model of 1e6 grains per epoch,
 its sampler settings): the demo campaign itself (viscoelastic, ``"auto"``), and the same
-epochs of a cloud with the frost-ice power law of Bridges, Hatzes & Lin (1984), fitted with
-that law (fixed scale, through the law's table), once more with its scale sampled.  The
-tables are loaded (built if missing) before the clock starts; their build time is reported
-apart.  Prints one JSON line: wall and CPU seconds of each fit, and their ratios to the
-viscoelastic fit.
+epochs of a cloud with the frost-ice power law of Bridges, Hatzes & Lin (1984)
+(``sqrt(T0) = 1.5 v_c``), fitted with that law (fixed scale, through the law's table), once
+more with its scale sampled.  The tables are loaded (built if missing) before the clock
+starts; their build time is reported apart.  Prints one JSON line: wall and CPU seconds of
+each fit, its sampler steps and the wall time per step (the cost of the likelihood, apart
+from how many steps the posterior needs), and their ratios to the viscoelastic fit.
 """
 
 from __future__ import annotations
@@ -29,10 +30,10 @@ from granular_dating.physics import laws
 
 def power_law_campaign(seed: int) -> Observations:
     """The demo's epochs and noise model for a cloud of the frost-ice law
-    (``sqrt(T0) = 2.6 v_c``, ``tau_c(0) = 3 d``, impact 3 d before the first epoch)."""
+    (``sqrt(T0) = 1.5 v_c``, ``tau_c(0) = 3 d``, impact 3 d before the first epoch)."""
     law = laws.bridges1984_frost()
     t = demo.epochs()
-    t0 = (2.6 * 0.077) ** 2  # mm2/s2
+    t0 = (1.5 * 0.077) ** 2  # mm2/s2
     ev = evolve((t + 3.0) / 3.0, law.delta(t0 * u.mm**2 / u.s**2), "closure3",
                 restitution=law.restitution())
     temp = ev.u * t0
@@ -72,12 +73,14 @@ def main() -> None:
     for name, fn in runs.items():
         res, wall, cpu = _timed(fn)
         s = res.summary()
-        out[name] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+        steps = sum(m["steps"] for m in s["convergence"]["modes"])
+        out[name] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "steps": steps,
+                     "ms_per_step": round(1e3 * wall / max(steps, 1), 3),
                      "model": s["model_info"]["label"],
                      "converged": bool(s["convergence"]["converged"])}
-    base = out["viscoelastic"]["wall_s"]
     for name in ("power_fixed", "power_sampled"):
-        out[name]["ratio_to_viscoelastic"] = round(out[name]["wall_s"] / base, 2)
+        for key in ("wall_s", "ms_per_step"):
+            out[name][f"{key}_ratio"] = round(out[name][key] / out["viscoelastic"][key], 2)
     print(json.dumps(out))
 
 
