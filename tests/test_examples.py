@@ -153,18 +153,26 @@ def test_quick_example_3_agrees_with_the_quoted_full_run(quick_runs):
         <= value("ex3_V_visco_q95")
 
 
-@pytest.mark.slow
-def test_quick_example_2_reports_what_the_page_quotes(tmp_path):
-    proc = docs_figures("--quick", "--only", "2", "--docs", str(tmp_path / "docs"),
+def quick_report(tmp_path: Path, n: int, name: str) -> tuple[dict, str]:
+    """Example ``n`` (``name``) in quick mode through the script: its ``numbers.json`` and
+    stdout, once checked that it reports the keys the page quotes, prints every text it
+    reports and makes the figures the page shows."""
+    proc = docs_figures("--quick", "--only", str(n), "--docs", str(tmp_path / "docs"),
                         "--out", str(tmp_path / "out"))
     assert proc.returncode == 0, proc.stderr[-3000:]
-    report = json.loads((tmp_path / "out" / "02_silicate_two_ages" / "numbers.json").read_text())
-    stdout = (tmp_path / "out" / "02_silicate_two_ages" / "stdout.txt").read_text()
-    assert set(report["numbers"]) == {k for k in QUOTED if k.startswith("ex2_")}
+    report = json.loads((tmp_path / "out" / name / "numbers.json").read_text())
+    stdout = (tmp_path / "out" / name / "stdout.txt").read_text()
+    assert set(report["numbers"]) == {k for k in QUOTED if k.startswith(f"ex{n}_")}
     for key, entry in report["numbers"].items():
         assert entry["text"] in stdout, key
-    assert {p.name for p in (tmp_path / "docs").glob("example_2_*.png")} == \
-        {p.name for p in FIGURES.glob("example_2_*.png")}
+    assert {p.name for p in (tmp_path / "docs").glob(f"example_{n}_*.png")} == \
+        {p.name for p in FIGURES.glob(f"example_{n}_*.png")}
+    return report, stdout
+
+
+@pytest.mark.slow
+def test_quick_example_2_reports_what_the_page_quotes(tmp_path):
+    quick_report(tmp_path, 2, "02_silicate_two_ages")
 
 
 @pytest.mark.slow
@@ -224,15 +232,7 @@ def test_the_prose_claims_of_example_5_hold_for_the_quoted_numbers():
 
 @pytest.mark.slow  # two fits, one of them building the law's table on a fresh cache (~20 s)
 def test_quick_example_5_reports_what_the_page_quotes(tmp_path):
-    proc = docs_figures("--quick", "--only", "5", "--docs", str(tmp_path / "docs"),
-                        "--out", str(tmp_path / "out"))
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    report = json.loads((tmp_path / "out" / "05_ice_ring_laws" / "numbers.json").read_text())
-    stdout = (tmp_path / "out" / "05_ice_ring_laws" / "stdout.txt").read_text()
-    assert set(report["numbers"]) == {k for k in QUOTED if k.startswith("ex5_")}
-    for key, entry in report["numbers"].items():
-        assert entry["text"] in stdout, key
+    report, _ = quick_report(tmp_path, 5, "05_ice_ring_laws")
     for key in ("tau_c0", "T0", "delta_eff", "delta_stand_in", "T_end", "a2_max"):
+        # the cloud and its data do not depend on the sampler
         assert report["numbers"][f"ex5_{key}"]["text"] == QUOTED[f"ex5_{key}"]["text"], key
-    assert {p.name for p in (tmp_path / "docs").glob("example_5_*.png")} == {
-        "example_5_laws.png", "example_5_fits.png"}
