@@ -80,12 +80,15 @@ table the kernel uses its first value), else at ``x = X_FLOOR``, and refuses a l
 varies beneath ``X_FLOOR``.  A kink inside a bin is interpolated across: the error there is
 at most ``J h / 8`` in ``eps``, ``J`` the jump of ``d eps / d ln z`` and ``h = 2^-10`` the
 bin's relative width in ``g_n^2`` (``2.9e-5`` for the power law of exponent 0.234, in one bin
-of 1024 per octave); elsewhere a power law ``z^-p`` is within ``h^2 p (p + 2) / 32`` (1.6e-8).  A constant law runs the ``epsilon=`` path (bit for bit the same numbers).
+of 1024 per octave); elsewhere a power law ``z^-p`` is within ``h^2 p (p + 2) / 32``
+(1.6e-8).  A constant law runs the ``epsilon=`` path (bit for bit the same numbers).
 
 Performance: the kernel is compiled with numba (one collision is a scattered update of two
 random particles chosen by rejection; vectorised numpy cannot batch that without write
 conflicts between pairs sharing a particle).  Measured 1.0-1.5e7 collisions per second on one
 core for 2e4-1e5 particles (``benchmarks/bench_dsmc.py``; ~4.5 candidates per collision).
+A law object runs the same kernel (measured 1.2-1.6e7 for the Bridges power law,
+``benchmarks/bench_dsmc.py`` mode ``power``).
 Memory is O(N) (the velocities, and a restitution table of ~2.5 MB).  The random numbers
 come from a xoshiro256** generator whose state is an explicit array, so runs
 are deterministic for a seed and there is no global random state.

@@ -14,11 +14,11 @@ carries ``eps_T``, the constant restitution with the same initial cooling rate
 one axis.
 
 Stages: ``run`` simulates the cases missing from ``DIR/runs.npz`` (resumable, saved after
-each case); ``compare`` writes ``DIR/summary.json``, ``DIR/section.md`` and
-``DIR/validation_laws.png``.  ``--write-data`` (deliberate) also writes the shipped
-measurement ``granular_dating/data/law_validity.json``, the figure
-``docs/figures/validation_laws.png`` and the *Restitution-law families* section of
-``docs/validation.md``.
+each case; each case's seed is the CRC-32 of its name, so a rerun gives the same numbers);
+``compare`` writes ``DIR/summary.json``, ``DIR/section.md`` and ``DIR/validation_laws.png``.
+``--write-data`` (deliberate) also writes the shipped measurement
+``granular_dating/data/law_validity.json``, the figure ``docs/figures/validation_laws.png``
+and the *Restitution-law families* section of ``docs/validation.md``.
 
 Usage: ``python scripts/validation_laws.py [run|compare|all] [--out DIR] [--write-data]
 [--quick]`` (``all``: about 10 CPU-minutes; ``--quick``: tiny runs, a smoke test).
@@ -31,6 +31,7 @@ import json
 import logging
 import math
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -38,12 +39,13 @@ from astropy import units as u
 
 from granular_dating import dsmc
 from granular_dating.kinetics import closure, closure3
-from granular_dating.kinetics.law_validity import (
-    DATA_FILE,
+from granular_dating.kinetics.law_validity import DATA_FILE, domain_summary, thermal_eps
+from granular_dating.kinetics.validity import (
+    A2_FLOOR,
+    U_FLOOR,
     Z2_MEAN_MAX,
     Z_MAX,
-    domain_summary,
-    thermal_eps,
+    compare_to_simulation,
 )
 from granular_dating.physics import laws
 
@@ -58,10 +60,6 @@ TIMES = np.logspace(-2, 4, 37)
 N_PARTICLES = 25_000
 N_RUNS = 24
 MODELS = ("closure3", "closure")
-#: Relative floor of the u error (finite-N bias of T(t)) and a2 floor, as in
-#: scripts/validation.py.
-U_FLOOR = 2e-4
-A2_FLOOR = 1e-5
 
 #: A synthetic table (not a measurement): eps falling from 0.95 to 0.45 over three decades
 #: of speed, the shape of laboratory compilations of ice and silicate impacts.
@@ -76,12 +74,12 @@ def families() -> dict[str, dict]:
         "power": {
             "law": laws.bridges1984_frost(),
             "label": "power law, exponent 0.234 (Bridges et al. 1984)",
-            "grid": (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0, 1000.0),
+            "grid": (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 30.0, 50.0, 100.0, 1000.0),
         },
         "power_0.5": {
             "law": laws.PowerLaw(0.5, vc),
             "label": "power law, exponent 0.5",
-            "grid": (1.0, 2.0, 3.0, 10.0, 30.0, 100.0),
+            "grid": (1.0, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0),
         },
         "exponential": {
             "law": laws.Exponential(0.9, vc),
@@ -120,6 +118,11 @@ def key_of(family: str, x: float) -> str:
     return f"{family}/{x:.6g}"
 
 
+def seed_of(key: str) -> int:
+    """The seed of a case, from its name (a grid can grow without reseeding the others)."""
+    return zlib.crc32(key.encode())
+
+
 log = logging.getLogger("validation_laws")
 
 
@@ -136,16 +139,14 @@ def run(out: Path, n: int, n_runs: int) -> dict:
     path = out / "runs.npz"
     store = _load(path)
     store["t"] = TIMES
-    k = 0
     for family, fam in families().items():
         for x in fam["grid"]:
-            k += 1
             key = key_of(family, x)
             if key + "/a2" in store and store[key + "/a2"].shape == (n_runs, TIMES.size):
                 continue
             law, t0 = case_law(fam, family, x)
             c0 = time.process_time()
-            r = dsmc.simulate(n, TIMES, law=law, initial_temperature=t0, seed=2000 + k,
+            r = dsmc.simulate(n, TIMES, law=law, initial_temperature=t0, seed=seed_of(key),
                               n_runs=n_runs, progress=False)
             for q in ("u", "a2", "a3"):
                 store[f"{key}/{q}"] = getattr(r, "runs_" + q)
@@ -185,24 +186,6 @@ def model_curve(model: str, law, t0, family: str, x: float):
     return u_m, a2_m
 
 
-def compare_one(u_m, a2_m, c: dict) -> dict:
-    """Errors of a model against one simulated case (``docs/validation.md`` criterion)."""
-    da2 = a2_m - c["a2"]
-    du = u_m / c["u"] - 1.0
-    za2 = np.abs(da2) / np.hypot(c["a2_err"], A2_FLOOR)
-    zu = np.abs(du) / np.hypot(c["u_err"] / c["u"], U_FLOOR / Z_MAX)
-    ok = all(z.max() <= Z_MAX and np.mean(z**2) <= Z2_MEAN_MAX for z in (za2, zu))
-    return {
-        "max_abs_a2_error": float(np.max(np.abs(da2))),
-        "max_rel_u_error": float(np.max(np.abs(du))),
-        "max_z_a2": float(za2.max()),
-        "max_z_u": float(zu.max()),
-        "mean_z2_a2": float(np.mean(za2**2)),
-        "mean_z2_u": float(np.mean(zu**2)),
-        "within_error": bool(ok),
-    }
-
-
 def compare(store: dict) -> tuple[dict, dict]:
     """Every model on every simulated case; returns ``(results, curves)``."""
     results: dict = {}
@@ -218,7 +201,7 @@ def compare(store: dict) -> tuple[dict, dict]:
             law, t0 = case_law(fam, family, x)
             c = dsmc_case(store, key)
             eps_t = float(x) if family == "constant" else thermal_eps(law, x)
-            row = {"x": float(x), "eps_T": eps_t,
+            row = {"x": float(x), "eps_T": eps_t, "seed": seed_of(key),
                    "delta_eff": None if t0 is None else float(law.delta(t0)),
                    "dsmc_a2_range": [float(c["a2"].min()), float(c["a2"].max())],
                    "dsmc_max_a2_err": float(c["a2_err"].max()),
@@ -234,7 +217,7 @@ def compare(store: dict) -> tuple[dict, dict]:
                     log.warning("%s %s failed: %s", key, model, exc)
                     continue
                 curves[key][model] = (u_m, a2_m)
-                row["models"][model] = compare_one(u_m, a2_m, c)
+                row["models"][model] = compare_to_simulation(u_m, a2_m, c)
             entry["cases"].append(row)
         results[family] = entry
     return results, curves
@@ -252,7 +235,7 @@ def figure(results: dict, curves: dict, path: Path) -> None:
     import matplotlib.pyplot as plt  # deferred: matplotlib, only for the figure
 
     fams = list(results)
-    fig, axes = plt.subplots(2, 4, figsize=(16, 7.5))
+    fig, axes = plt.subplots(2, 4, figsize=(17, 7.5))
     for ax, family in zip(axes.flat, fams, strict=False):
         entry = results[family]
         for j, row in enumerate(entry["cases"]):
@@ -282,13 +265,13 @@ def figure(results: dict, curves: dict, path: Path) -> None:
                             label=f"{family} {model}" if q == "a2" else None)
         ax.axhline(Z_MAX, color="k", lw=0.8, ls="--")
         ax.set_yscale("log")
-        ax.set_xlabel("eps_T (constant eps with the same initial cooling rate)")
+        ax.set_xlabel("eps_T (constant eps of the same initial cooling)")
         ax.set_ylabel(f"max |z({q})| over t")
         if q == "a2":
             ax.legend(fontsize=6, ncol=2)
     fig.suptitle("DSMC (points) against closure3 (solid) and closure (dotted), per law family")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
@@ -349,11 +332,22 @@ def section(data: dict, n: int, n_runs: int) -> str:
                     f"{d['eps_T_first_outside']:.3f}, max abs a2 error "
                     f"{d['max_abs_a2_error_outside']:.2g})")
             w.append(f"* `{model}`: **within error up to {var} = {d['max_within']:.3g}** "
-                     f"(eps_T = {d['eps_T_at_max_within']:.3f}; max abs a2 error there "
-                     f"{d['max_abs_a2_error_within']:.2g}, max rel u error "
+                     f"(eps_T = {d['eps_T_at_max_within']:.3f}; largest errors inside: abs a2 "
+                     f"{d['max_abs_a2_error_within']:.2g}, rel u "
                      f"{d['max_rel_u_error_within']:.2g}){stop}.")
         w.append("")
     w += ["### One axis for all families", ""]
+    ends = [f"{e['label']}: {_end(e['domain']['closure3'])}"
+            for e in data["families"].values() if e["cases"]]
+    w += ["Where `closure3` stops, in eps_T (last case within error, first outside): "
+          + "; ".join(ends) + ".", "",
+          "A velocity-dependent law relaxes towards weaker dissipation as the gas cools "
+          "(theta falls with sqrt(T)), so its early strong dissipation leaves less of a trace "
+          "than a constant eps of the same eps_T, which never relaxes: compare the constant "
+          "family's end with the others'. Beyond the ends the errors grow with the "
+          "dissipation (tables above; far outside, closure3 falls short of the simulated "
+          "|a2| at its extreme): the breakdown of the truncated Sonine expansion at strong "
+          "dissipation.", ""]
     for model, g in data["eps_T_domain"].items():
         w.append(f"* `{model}` is within the simulation's error in every simulated case with "
                  f"eps_T >= {g['eps_T_min_within']:.3f}; the first case outside (largest "
@@ -365,6 +359,14 @@ def section(data: dict, n: int, n_runs: int) -> str:
           "the all-family domain. It refuses a model that has no law form, and a theta0 "
           "beyond the collision-moment tables.", "", END]
     return "\n".join(w)
+
+
+def _end(d: dict) -> str:
+    """``eps_T`` of the last case within error and of the first outside, as text."""
+    inside = "none" if d["eps_T_at_max_within"] is None else f"{d['eps_T_at_max_within']:.2f}"
+    out = ("beyond the grid" if d["eps_T_first_outside"] is None
+           else f"{d['eps_T_first_outside']:.2f}")
+    return f"{inside} / {out}"
 
 
 def splice(doc: str, text: str) -> str:
