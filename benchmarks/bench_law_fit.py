@@ -17,15 +17,19 @@ import argparse
 import json
 import time
 
-import astropy.units as u
-import numpy as np
+from granular_dating.cli import single_threaded_blas
 
-from granular_dating.apps import demo
-from granular_dating.fitting import fit
-from granular_dating.inference.priors import LogUniform
-from granular_dating.kinetics import evolve, table
-from granular_dating.observations import Observations, sonine_covariance
-from granular_dating.physics import laws
+single_threaded_blas()  # as the command line runs fits: set before numpy loads
+
+import astropy.units as u  # noqa: E402
+import numpy as np  # noqa: E402
+
+from granular_dating.apps import demo  # noqa: E402
+from granular_dating.fitting import fit  # noqa: E402
+from granular_dating.inference.priors import LogUniform  # noqa: E402
+from granular_dating.kinetics import evolve, table  # noqa: E402
+from granular_dating.observations import Observations, sonine_covariance  # noqa: E402
+from granular_dating.physics import laws  # noqa: E402
 
 
 def power_law_campaign(seed: int) -> Observations:
