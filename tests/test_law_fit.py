@@ -302,3 +302,26 @@ v_c = { dist = "loguniform", low = "0.02 mm / s", high = "0.3 mm / s" }
         (tmp_path / "bad.toml").write_text((tmp_path / "scene.toml").read_text().replace(
             '"0.02 mm / s"', '"0.02 s"').replace('"0.3 mm / s"', '"0.3 s"'))
         load_scene(tmp_path / "bad.toml")
+
+
+@pytest.mark.parametrize("scale", ["fixed", "sampled"])
+def test_the_compiled_likelihood_of_a_law_fit_is_the_numpy_one(scale):
+    """The compiled kernel (T0 from delta for a fixed scale; the scale prior's density
+    applied by numpy) against the reference numpy path, at draws around the truth."""
+    from granular_dating.inference.sampling import build_logpost
+
+    vc = BRIDGES.scale.to_value(u.m / u.s)
+    priors = {"impact_time": IMPACT_PRIOR}
+    if scale == "sampled":
+        priors["law_scale"] = LogUniform(vc / 4, vc * 4, unit="m / s")
+    logpost, info, *_ = build_logpost(law_cloud(), priors, model_options={"law": BRIDGES})
+    assert logpost.model == "table" and logpost._fused is not None
+    assert logpost._fused.prior_in_kernel == (scale == "fixed")
+    truth = {"impact_time": TRUTH["impact_time"], "delta": _delta_eff(BRIDGES),
+             "tau_c0": TRUTH["tau_c0"], "initial_temperature": T0_MM2}
+    centre = logpost.space.from_physical({k: truth[k] for k in logpost.space.names})
+    rng = np.random.default_rng(9)
+    theta = centre + 0.02 * rng.standard_normal((64, centre.size))
+    fast, ref = logpost.log_prob(theta), logpost.log_prob_numpy(theta)
+    assert np.sum(np.isfinite(ref)) > 50
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
