@@ -325,3 +325,24 @@ def test_the_compiled_likelihood_of_a_law_fit_is_the_numpy_one(scale):
     fast, ref = logpost.log_prob(theta), logpost.log_prob_numpy(theta)
     assert np.sum(np.isfinite(ref)) > 50
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
+
+
+def test_a_fixed_scale_turns_the_t0_prior_into_the_delta_prior():
+    """T0 = c delta^10: a log-uniform T0 prior is a log-uniform delta prior, any other is
+    carried with its Jacobian (density integrates to 1; quantiles map onto T0's)."""
+    from scipy.integrate import quad
+
+    from granular_dating.inference.priors import TruncatedNormal
+
+    c = 3.0
+    lu = lawfit.delta_prior_from_t0(LogUniform(0.01, 10.0), c)
+    assert isinstance(lu, LogUniform)
+    assert lu.support == pytest.approx(((0.01 / c) ** 0.1, (10.0 / c) ** 0.1), rel=1e-14)
+    base = TruncatedNormal(2.0, 0.5, low=0.5, high=4.0)
+    p = lawfit.delta_prior_from_t0(base, c)
+    lo, hi = p.support
+    total, _ = quad(lambda d: float(np.exp(p.logpdf(d))), lo, hi, limit=200)
+    assert total == pytest.approx(1.0, abs=1e-8)
+    q = np.array([0.05, 0.3, 0.5, 0.9])
+    np.testing.assert_allclose(c * p.ppf(q) ** 10, base.ppf(q), rtol=1e-12)
+    assert p.logpdf(0.5 * lo) == -np.inf

@@ -25,7 +25,7 @@ when it is within the fit's tolerance; a viscoelastic law is today's models and 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import astropy.units as u
@@ -110,7 +110,6 @@ class DeltaFromT0(Prior):
     name: str = "delta"
     label: str = ""
     dist: ClassVar[str] = "from_initial_temperature"
-    _unused: float = field(default=0.0, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self._init_common()
@@ -264,7 +263,7 @@ def setup(law: Any, model: str, options: dict[str, Any], scale: str) -> LawSetup
     if name not in lawshape.LAW_BASES:
         raise InputError(f"model {model!r} cannot solve a {kind} restitution law; use "
                          f"{' or '.join(map(repr, ('auto',) + lawshape.LAW_BASES))}")
-    lo, hi, how = lawshape.law_domain(law, name)
+    how = lawshape.law_domain(law, name)[2]
     d_range = lawshape.law_delta_range(law, name)
     table = {"base": name, "law": law} if not opts else None
     return LawSetup(law, name, {**opts, "restitution": lawshape.restitution_of(law)}, table,
@@ -289,8 +288,6 @@ def default_delta_prior(setup_: LawSetup) -> Prior:
 def is_default(prior: Prior, default: Prior) -> bool:
     """Whether ``prior`` is the documented default (a scene file fills it in)."""
     return type(prior) is type(default) and prior.to_dict() == default.to_dict()
-
-
 
 
 def fit_priors(setup_: LawSetup, pri: dict[str, Prior], explicit: set[str],
