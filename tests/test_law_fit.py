@@ -96,7 +96,7 @@ def test_power_law_posterior_covers_the_injected_impact_time_and_scale(sampled_f
 
 def test_summary_reports_the_law_record_and_the_scale_with_its_unit(sampled_fit):
     s = sampled_fit.summary()
-    assert s["law"]["record"] == BRIDGES.record()
+    assert s["law"]["record"] == {**BRIDGES.record(), "v_c": "sampled"}
     assert s["law"]["scale"] == "sampled" and s["law"]["parameter"] == "law_scale"
     entry = s["parameters"]["law_scale"]
     assert u.Unit(entry["unit"]) == u.m / u.s
@@ -108,8 +108,8 @@ def test_summary_reports_the_law_record_and_the_scale_with_its_unit(sampled_fit)
     from granular_dating.commands.fit import summary_lines
 
     lines = summary_lines(sampled_fit)  # what the command line prints
-    assert any(ln.startswith("  law power (exponent = 0.234") and ln.endswith("scale sampled")
-               for ln in lines)
+    assert any(ln.startswith("  law power (exponent = 0.234") and "v_c = sampled" in ln
+               and ln.endswith("scale sampled") for ln in lines)
     assert any(ln.split()[:1] == ["law_scale"] and ln.rstrip().endswith("m / s") for ln in lines)
 
 
@@ -118,6 +118,7 @@ def test_a_fixed_scale_fit_has_one_parameter_fewer_and_covers_the_truth(fixed_fi
     assert len(s["sampled_parameters"]) == len(sampled_fit.summary()["sampled_parameters"]) - 1
     assert "initial_temperature" not in s["sampled_parameters"]
     assert s["law"]["scale"] == "fixed" and "law_scale" not in s["parameters"]
+    assert s["law"]["record"] == BRIDGES.record()  # with its measured v_c
     _covers(s, "impact_time", TRUTH["impact_time"])
     _covers(s, "initial_temperature", T0_MM2)  # derived: T0 = (v_c delta^5)^2
     t0 = fixed_fit.draws("initial_temperature")

@@ -222,8 +222,13 @@ class LawSetup:
     domain: str = ""
 
     def record(self) -> dict[str, Any]:
-        """The summary's ``law`` entry."""
-        out = {"record": self.law.record(), "scale": self.scale,
+        """The summary's ``law`` entry (a sampled scale is recorded as ``v_c = "sampled"``,
+        as a scene file's law without its scale: the law's own is a placeholder)."""
+        rec = dict(self.law.record())
+        if self.scale == "sampled":
+            rec["v_c"] = "sampled"
+            rec.pop("A_alpha25", None)
+        out = {"record": rec, "scale": self.scale,
                "delta_range": None if self.delta_range is None else list(self.delta_range),
                "domain": self.domain or None}
         if self.scale == "sampled":
