@@ -223,6 +223,41 @@ def test_law_refusals(kw, word):
         dsmc.simulate(1000, [1.0], **kw)
 
 
+def test_law_table_refusals_and_underflow():
+    """A law with eps > 1, or one that still varies below X_FLOOR, is refused; eps = 0 (an
+    exponential law's underflow far above its scale) is a valid perfectly inelastic
+    collision."""
+
+    class Shaped:
+        kind = "power"
+
+        def __init__(self, f):
+            self.f = f
+
+        def shape(self, z):
+            return self.f(np.asarray(z, dtype=float) ** 0.2)
+
+        def restitution(self):
+            return self.f
+
+        def delta(self, t0):
+            return 1.0
+
+        def theta0(self, t0):
+            return math.sqrt(2.0)
+
+        def record(self):
+            return {"kind": "power"}
+
+    for f, word in ((lambda x: np.full(np.shape(x), 1.2), r"\[0, 1\]"),
+                    (lambda x: 1 - 0.1 * np.asarray(x) ** 0.01, "varies below")):
+        with pytest.raises(InputError, match=word):
+            dsmc.simulate(100, [1.0], law=Shaped(f), initial_temperature=1 * M2S2)
+    law = laws.Exponential(0.9, 1 * u.cm / u.s)
+    r = dsmc.simulate(2000, [1.0, 100.0], law=law, initial_temperature=1e6 * M2S2, seed=1)
+    assert r.theta0 > 1e5 and np.all(np.isfinite(r.a2)) and r.u[-1] < 0.01
+
+
 # ----------------------------------------------------------------------------- domain
 def _data() -> dict:
     data = law_validity.load()
@@ -293,3 +328,74 @@ def test_validation_page_quotes_the_data_file():
     text = mod.section(data, data["simulation"]["n_particles"], data["simulation"]["n_runs"])
     assert text in (root / "docs" / "validation.md").read_text()
     assert json.loads(json.dumps(data)) == data  # plain JSON
+
+
+def test_shipped_domains_follow_from_the_shipped_cases():
+    """The domain ends in the data file are what domain_summary makes of its own cases (no
+    hand edit of a limit), and each limit is a simulated grid point."""
+    data = _data()
+    cases = {f: {k: v for k, v in e.items() if k != "domain"}
+             for f, e in data["families"].items()}
+    again = law_validity.domain_summary(cases)
+    assert again["families"] == data["families"]
+    assert again["eps_T_domain"] == data["eps_T_domain"]
+    for entry in data["families"].values():
+        grid = [r["x"] for r in entry["cases"]]
+        for d in entry["domain"].values():
+            assert d["max_within"] is None or d["max_within"] in grid
+
+
+def test_within_error_criterion():
+    """compare_to_simulation: the model equal to the simulation is within; one record 5 sigma
+    off, or every record 1.5 sigma off (mean z^2 = 2.25), is not."""
+    from granular_dating.kinetics.validity import compare_to_simulation
+
+    n = 30
+    sim = {"u": np.full(n, 0.5), "u_err": np.full(n, 1e-3), "a2": np.full(n, -0.02),
+           "a2_err": np.full(n, 1e-3)}
+    assert compare_to_simulation(sim["u"], sim["a2"], sim)["within_error"]
+    spike = sim["a2"].copy()
+    spike[7] += 5e-3
+    r = compare_to_simulation(sim["u"], spike, sim)
+    assert not r["within_error"] and r["max_z_a2"] == pytest.approx(5.0, rel=1e-3)
+    r = compare_to_simulation(sim["u"], sim["a2"] + 1.5e-3, sim)
+    assert not r["within_error"] and r["mean_z2_a2"] == pytest.approx(2.25, rel=1e-3)
+    r = compare_to_simulation(sim["u"], sim["a2"] + 1.0e-3, sim)
+    assert r["within_error"]
+
+
+def test_thermal_eps_limits():
+    """eps_T of a constant law is its eps; a power law is elastic at theta0 -> 0 and tends to
+    its thermal value; a viscoelastic law has eps_T from the delta it maps to."""
+    assert law_validity.thermal_eps(laws.Constant(0.7), 1.0) == 0.7
+    p = laws.PowerLaw(0.234, 1 * u.m / u.s)
+    assert law_validity.thermal_eps(p, 1e-3) == 1.0
+    e = [law_validity.thermal_eps(p, th) for th in (1.0, 10.0, 100.0)]
+    assert e[0] > e[1] > e[2] > 0
+    # far above the kink eps_T^2 = <g^3 z^-2p>/<g^3>: closed form with Gamma functions
+    th, q = 1e4, 0.234
+    k = th / math.sqrt(2.0)
+    expected = math.sqrt(k ** (-2 * q) * 2 ** (-2 * q) * math.gamma(2 - q) / math.gamma(2))
+    assert law_validity.thermal_eps(p, th) == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.slow
+def test_validation_laws_script_quick(tmp_path):
+    """The script end to end with tiny runs, into its own directory only (no shipped file)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    before = (root / "granular_dating" / "data" / "law_validity.json").read_bytes()
+    proc = subprocess.run([sys.executable, str(root / "scripts" / "validation_laws.py"), "all",
+                           "--quick", "--out", str(tmp_path)], capture_output=True, text=True,
+                          timeout=900, cwd=root)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert data["simulation"] == {"n_particles": 2000, "n_runs": 3}
+    assert set(data["families"]) == set(_data()["families"])
+    assert set(data["eps_T_domain"]) == set(law_validity.LAW_MODELS)
+    assert all(e["cases"] for e in data["families"].values())
+    assert (tmp_path / "validation_laws.png").stat().st_size > 0
+    assert (root / "granular_dating" / "data" / "law_validity.json").read_bytes() == before
