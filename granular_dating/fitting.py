@@ -20,7 +20,10 @@ from concurrent.futures import Executor
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
 from .cloud.freezeout import fit_model, fit_report
+from .inference import lawfit
 from .inference.batch import as_completed_results
 from .inference.sampling import run_fit
 from .inference.settings import SamplerSettings
@@ -34,7 +37,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         sampler: SamplerSettings | dict[str, Any] | None = None,
         checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
         number_density: Any = None, number_density_err: Any = None,
-        tolerance: float | None = None, scene: str = "", progress: bool | None = None) -> Result:
+        tolerance: float | None = None, scene: str = "", progress: bool | None = None,
+        law: Any = None, law_scale: str | None = None) -> Result:
     """Date the impact that made a dust cloud: the posterior of its parameters.
 
     Parameters
@@ -72,6 +76,13 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         Name recorded in the summary.
     progress : bool, optional
         Override the progress-bar setting.
+    law : restitution law, optional
+        The grains' restitution law (:mod:`granular_dating.physics.laws`; a scene's
+        ``[material] law``): the gas is solved with it (:mod:`granular_dating.inference.lawfit`,
+        ``docs/dating.md``, "Restitution laws").  ``None``: the viscoelastic gas.
+    law_scale : {"sampled", "fixed"}, optional
+        Whether the law's speed scale ``v_c`` is sampled (reported as ``law_scale``) or the
+        law's own; default sampled when ``priors`` hold ``law_scale`` (or ``v_c``), else fixed.
 
     Returns
     -------
@@ -101,8 +112,16 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                               else number_density_err)
         scene = scene or sc.name
         expansion_time = getattr(sc, "expansion_time", None)
+        scene_law = getattr(sc, "law", None)  # [material] law: the law, and whether its
+        if law is None and scene_law is not None:  # scale was given (else it is sampled)
+            law = getattr(scene_law, "law", scene_law)
+            if law_scale is None and hasattr(scene_law, "scale_given"):
+                law_scale = "fixed" if scene_law.scale_given else "sampled"
     if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
         model, model_options = fit_model(model, model_options, expansion_time, obs)
+    if law is not None or law_scale is not None:  # build_logpost reads them from the options
+        model_options = {**dict(model_options or {}), "law": law,
+                         **({"law_scale": law_scale} if law_scale is not None else {})}
     if isinstance(sampler, dict) or sampler is None:
         sampler = SamplerSettings.from_dict(sampler)
     if progress is not None:
@@ -115,6 +134,12 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         # collisions per grain and freeze-out (t_e fixed, or sampled), and what they mean
         run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
         run.model_info.setdefault("warnings", []).extend(msgs)
+    if (run.model_info.get("law") or {}).get("domain") == "measured":
+        base = run.model_info.get("model", run.model)  # the posterior against the law's domain
+        delta = np.concatenate([np.asarray(run.logpost.space.to_physical(c)["delta"]).ravel()
+                                for c in run.chains])
+        run.model_info.setdefault("warnings", []).extend(
+            lawfit.domain_warnings(law, base, delta))
     return build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)
 
 

@@ -63,8 +63,8 @@ PRIOR_DOMINATED_RATIO: float = 0.5
 
 #: Quantities of summary.json, in order (docs/dating.md), then the extras.
 SUMMARY_PARAMETERS: tuple[str, ...] = (
-    "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "grain_diameter",
-    "age", "tau_0", "number_density", "expansion_time",
+    "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "law_scale",
+    "grain_diameter", "age", "tau_0", "number_density", "expansion_time",
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
@@ -88,9 +88,13 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
     out = dict(par)
     out["age"] = derived.age(par["impact_time"], last_epoch)
     out["tau_0"] = derived.tau_0(par["tau_c0"], par["delta"])
+    law = getattr(space, "law", None)
     if "initial_temperature" in par:
         t0_si = par["initial_temperature"] * float(u.Unit(temperature_unit).to(u.m**2 / u.s**2))
-        out["A_alpha25"] = derived.a_alpha25(par["delta"], t0_si)
+        if law is None:  # the viscoelastic gas: delta = A alpha^(2/5) T0^(1/10)
+            out["A_alpha25"] = derived.a_alpha25(par["delta"], t0_si)
+        elif law.fixed is None:  # a law's sampled scale: delta = (sqrt(T0) / v_c)^(1/5)
+            out["law_scale"] = law.v_c(par["delta"], par["initial_temperature"])
         if number_density is not None:
             n = np.broadcast_to(np.asarray(number_density, dtype=float), par["delta"].shape)
             tau_s = par["tau_c0"] * float(u.Unit(time_unit).to(u.s))
@@ -115,7 +119,8 @@ def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
     return {
         "impact_time": tu, "age": tu, "tau_c0": tu, "tau_0": tu, "delta": "",
         "initial_temperature": Tu, "A_alpha25": derived.A_ALPHA25_UNIT,
-        "grain_diameter": "m", "number_density": "1 / m3", "expansion_time": tu,
+        "law_scale": derived.LAW_SCALE_UNIT, "grain_diameter": "m", "number_density": "1 / m3",
+        "expansion_time": tu,
     }
 
 
@@ -470,7 +475,7 @@ class ResultConverter:
             "seed": int(run.seed),
             "time_unit": units["impact_time"],
             "temperature_unit": units["initial_temperature"],
-            "model_options": json.dumps(run.logpost.model_options),
+            "model_options": json.dumps(run.logpost.model_options, default=_option_json),
             "summary_json": json.dumps(summary),
             "granular_dating_version": __version__,
         })
@@ -490,7 +495,7 @@ class ResultConverter:
                               "note": _missing_note(n, self.space,
                                                     self.number_density is not None
                                                     or "number_density" in self.priors)})
-                if n not in ("number_density", "tau_0", "expansion_time"):
+                if n not in ("number_density", "tau_0", "expansion_time") and self._reported(n):
                     params[n] = entry
                 continue
             x = np.asarray(q[n], dtype=float).ravel()
@@ -524,6 +529,17 @@ class ResultConverter:
                 entry["note"] = _no_gas_note(finite.size == 0)
             params[n] = entry
         return params
+
+    def _reported(self, n: str) -> bool:
+        """Whether a quantity that has no draws still gets its entry (with a note): the
+        scale of the restitution law (``A_alpha25`` for the viscoelastic gas,
+        ``law_scale`` for a law whose scale is sampled)."""
+        law = getattr(self.space, "law", None)
+        if n == "A_alpha25":
+            return law is None
+        if n == "law_scale":
+            return law is not None and law.fixed is None
+        return True
 
     def modes(self) -> list[dict[str, Any]]:
         """summary.json ``modes``: every mode found, sampled or not."""
@@ -612,8 +628,12 @@ class ResultConverter:
             out.append(msg)
         for name, edge in self._edges.items():
             out.append(fitcheck.prior_edge_warning(name, edge, units[name]))
+        # a law of its own (not the viscoelastic or a constant one): its domain is checked
+        # by the fit against the law's measurement (model_info warnings)
+        law_fit = bool((info.get("law") or {}).get("domain"))
         out += fitcheck.validity_warnings(  # the physics, not the method (a table's base)
-            info.get("model") or run.model, self.q, material=self.material,
+            "" if law_fit else (info.get("model") or run.model), self.q,
+            material=None if law_fit else self.material,
             temperature_si=self._t0_si(), coldest_si=self._coldest_si())
         gd = self.q.get("grain_diameter")
         if gd is not None:
@@ -641,8 +661,10 @@ class ResultConverter:
 
     @cached_property
     def _posterior_model_error(self) -> tuple[dict[str, Any] | None, list[str]]:
-        return fitcheck.posterior_model_error(self.run.model_info or {},
-                                              self.q.get("delta", np.zeros(0)))
+        info = self.run.model_info or {}
+        if (info.get("law") or {}).get("domain"):  # a law of its own: the viscoelastic
+            return None, []  # validity does not apply (the fit checks the law's domain)
+        return fitcheck.posterior_model_error(info, self.q.get("delta", np.zeros(0)))
 
     def model_info(self) -> dict[str, Any]:
         """The model's choice (``run.model_info``) and, under ``"posterior_check"``, its
@@ -681,6 +703,7 @@ class ResultConverter:
             "version": __version__,
             "goodness_of_fit": self.goodness_of_fit(),
             "material": self.scene_record.get("material"),
+            "law": (run.model_info or {}).get("law"),
             "cloud": self.scene_record.get("cloud"),
             "warnings": self.warnings(),
         }
@@ -691,6 +714,12 @@ class ResultConverter:
         """The :class:`Result`: the summary first, then the DataTree (which holds it)."""
         summary = self.summary()
         return Result(self.to_datatree(), summary)
+
+
+def _option_json(value: Any) -> Any:
+    """A model option that JSON does not know: a restitution law's record, else its repr."""
+    record = getattr(value, "record", None)
+    return record() if callable(record) else repr(value)
 
 
 def _no_gas_note(everywhere: bool) -> str:
@@ -715,6 +744,9 @@ def _missing_note(n: str, space: Any, has_n: bool) -> str:
     if n in ("initial_temperature", "A_alpha25"):
         return ("not available: no temperatures measured and no initial_temperature prior "
                 "given (A_alpha25 = delta / T0^(1/10) needs T0)")
+    if n == "law_scale":
+        return ("not available: no temperatures measured and no initial_temperature prior "
+                "given (v_c = sqrt(T0) / delta^5 needs T0)")
     if n == "grain_diameter":
         if not has_n:
             return "not available: needs the number density ([cloud] number_density)"
