@@ -270,15 +270,26 @@ def test_rank_lines_are_the_rank_counts_of_each_chain():
         assert seg[0, 0] == 0 and seg[-1, 0] == 10
 
 
+def _corner_panels(fig) -> dict:
+    """The corner plot's panels by (row, column)."""
+    out = {}
+    for ax in fig.axes:
+        tag, i, j = ax.get_label().split()
+        assert tag == "corner"
+        out[int(i), int(j)] = ax
+    return out
+
+
 def test_corner_marginals_cover_the_posterior_and_the_truth():
     res = unimodal_result(spread=0.05)
     names = plots.corner_names(res.summary(), res.data)
     truths = dict(TRUTH, impact_time=-4.5)  # a truth off the posterior's centre
     fig = plots.plot_corner(res, truths=truths)
     k = len(names)
-    assert len(fig.axes) == k * k
+    panels = _corner_panels(fig)
+    assert sorted(panels) == [(i, j) for i in range(k) for j in range(i + 1)]  # lower triangle
     for i, name in enumerate(names):
-        ax = fig.axes[i * k + i]
+        ax = panels[i, i]
         x = res.data["posterior"][name].values.ravel()
         t = truths.get(name)
         if name in plots._LOG:
@@ -290,10 +301,67 @@ def test_corner_marginals_cover_the_posterior_and_the_truth():
         assert hi - lo < 3 * np.ptp(x), name  # not squashed by a wide range
         if t is not None:
             assert lo <= t <= hi, name
-        # the bottom row is labelled with the unit
-    for j, name in enumerate(names):
+        # the dashed lines are the 5, 50 and 95 % quantiles of the draws
+        (dashed,) = [c for c in _collections(ax) if c.get_linestyle()[0][1] is not None]
+        np.testing.assert_allclose(sorted(seg[0, 0] for seg in dashed.get_segments()),
+                                   np.quantile(x, [0.05, 0.5, 0.95]), rtol=0, atol=1e-12)
+        # the histogram holds every draw inside the range
+        (stairs,) = [p for p in ax.patches if hasattr(p, "get_data")]
+        assert stairs.get_data().values.sum() == np.sum((x >= lo) & (x <= hi)), name
+    for j, name in enumerate(names):  # the bottom row is labelled with the unit
         assert plots.axis_label(name, res.summary(), log10=name in plots._LOG) == \
-            fig.axes[(k - 1) * k + j].get_xlabel()
+            panels[k - 1, j].get_xlabel()
+    for (i, j), ax in panels.items():  # every panel of a column (row) has that column's range
+        assert ax.get_xlim() == panels[j, j].get_xlim()
+        if i != j:
+            assert ax.get_ylim() == panels[i, i].get_xlim()
+
+
+def test_density_levels_enclose_the_asked_fraction():
+    rng = np.random.default_rng(4)
+    counts = rng.poisson(50.0 * np.exp(-np.linspace(-3, 3, 41) ** 2 / 2))[:, None] * \
+        np.ones((1, 7), dtype=int)
+    for p in (0.1, 0.393, 0.865, 0.99):
+        (lv,) = plots.density_levels(counts, [p])
+        inside = counts[counts >= lv].sum() / counts.sum()
+        assert inside >= p  # enough draws ...
+        assert counts[counts > lv].sum() / counts.sum() < p  # ... and no more bins than needed
+    assert np.all(np.isinf(plots.density_levels(np.zeros((3, 3)), [0.5])))
+
+
+def test_corner_regions_of_a_gaussian_have_the_gaussian_areas():
+    """The shaded 39 % and 86 % regions of independent Gaussian draws are the ellipses of
+    Mahalanobis radius 1 and 2: areas pi sx sy and 4 pi sx sy (1 - exp(-r^2/2) = 0.39, 0.86)."""
+    spread = 0.02
+    res = unimodal_result(spread=spread, chains=8, draws=5000)
+    names = ["impact_time", "delta"]  # independent: sx = spread d, sy = spread / ln 10
+    fig = plots.plot_corner(res, names=names, max_points=40_000, bins=40)
+    ax = _corner_panels(fig)[1, 0]
+    (img,) = ax.get_images()
+    counts = np.asarray(img.get_array())
+    x0, x1, y0, y1 = img.get_extent()
+    cell = (x1 - x0) / counts.shape[1] * (y1 - y0) / counts.shape[0]
+    bounds = img.norm.boundaries  # [-1, 0.5, level 86 %, level 39 %, inf]
+    sx, sy = spread, spread / np.log(10)
+    for level, r in ((bounds[3], 1.0), (bounds[2], 2.0)):
+        area = np.sum(counts >= level) * cell
+        assert abs(area / (np.pi * r * r * sx * sy) - 1) < 0.12, (r, area)
+    # the shades are ordered: darker inside
+    assert np.all(np.diff(img.cmap(np.arange(4))[:, 3]) > 0)
+
+
+def test_column_quantiles_equal_numpys_nanquantile():
+    rng = np.random.default_rng(7)
+    y = rng.standard_normal((301, 60))
+    y[rng.random(y.shape) < 0.3] = np.nan
+    y[:, 3] = np.nan  # an empty column
+    y[:-1, 4] = np.nan  # a column of one value
+    q = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0]
+    with pytest.warns(RuntimeWarning):
+        expect = np.nanquantile(y, q, axis=0)
+    got = plots.column_quantiles(y, q)
+    assert np.array_equal(np.isnan(got), np.isnan(expect))
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-14)
 
 
 def test_fit_figure_reuses_the_given_curves():

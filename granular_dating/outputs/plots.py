@@ -15,8 +15,9 @@ directory; ``granular-dating plot DIR`` calls it on a saved result.  The figures
     and marked with its median, 90 % interval and probability; the truth when known.
 ``corner.png``
     One- and two-dimensional marginals of the sampled parameters and the derived
-    ``A alpha^(2/5)`` and grain diameter (log10 axes for positive quantities), with truths,
-    drawn by the ``corner`` package (Foreman-Mackey 2016, JOSS 1, 24).
+    ``A alpha^(2/5)`` and grain diameter (log10 axes for positive quantities), with truths:
+    the lower triangle of a pair plot (Foreman-Mackey 2016, JOSS 1, 24), each 2-D panel one
+    image of a histogram shaded by its 39 % and 86 % highest-density regions.
 ``trace.png``, ``rank.png``
     Per-chain traces and rank histograms (Vehtari et al. 2021, Bayesian Anal. 16, 667:
     every chain's ranks are uniform when the chains mix) of each sampled parameter, per mode.
@@ -26,8 +27,10 @@ only, so they work on a result read back with :meth:`Result.load`.  The domain f
 (``a2_fit``, ``temperature_fit``, ``impact_time``) are drawn here; ``docs/cli.md`` (the
 ``plot`` command) says which library draws which figure, and why.  :func:`write_all` evaluates
 the posterior's model curves once for both fit figures, reduces long chains to their
-envelope for the trace (at most :data:`TRACE_POINTS` points per chain, :func:`decimate`)
-and rasterises the scatter of the corner plot.
+envelope for the trace (at most :data:`TRACE_POINTS` points per chain, :func:`decimate`),
+draws each 2-D panel of the corner plot as one image, puts at most about
+:data:`TICK_BINS` ticks on a linear axis and lays the figures out with fixed margins: the six
+figures of the demo take about 1.5 s (``docs/performance.md``).
 """
 
 from __future__ import annotations
@@ -61,8 +64,11 @@ _LOG = LOG_SCALED
 _MODE_COLORS = ("C0", "C1", "C2", "C4", "C5", "C6", "C8", "C9")
 _TRUTH = {"color": "C3", "lw": 1.2, "ls": "--"}
 DPI: int = 100
+#: zlib level of the PNG files (1: about 10-30 % larger files than the default 6, written in
+#: half the time).
+PNG_COMPRESSION: int = 1
 #: At most this many points per chain in the trace plot (longer chains are thinned evenly).
-TRACE_POINTS: int = 250
+TRACE_POINTS: int = 150
 
 
 # --------------------------------------------------------------------------------------
@@ -127,13 +133,37 @@ def _save(fig: Any, path: Path) -> Path:
     plt = _pyplot()
     tmp = path.with_name(f".{path.name}.tmp")
     try:
-        fig.savefig(tmp, dpi=DPI, format="png")
+        fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESSION})
         os.replace(tmp, path)
     finally:
         plt.close(fig)
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def _margins(fig: Any, *, left: float, right: float, bottom: float, top: float,
+             hspace: float = 0.2, wspace: float = 0.2) -> None:
+    """Fixed margins in inches (instead of ``tight_layout``, which lays every text out once
+    more before the figure is drawn)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1.0 - right / w, bottom=bottom / h,
+                        top=1.0 - top / h, hspace=hspace, wspace=wspace)
+
+
+#: At most about this many intervals between the major ticks of a linear axis (matplotlib's
+#: default fits ~9 on a wide axis; each tick is an object drawn with its label).
+TICK_BINS: int = 5
+
+
+def _fewer_ticks(fig: Any, nbins: int = TICK_BINS) -> None:
+    """Linear axes of ``fig`` with matplotlib's automatic ticks get at most ``nbins + 1``."""
+    from matplotlib.ticker import AutoLocator, MaxNLocator  # deferred: matplotlib, drawn only
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() == "linear" and type(axis.get_major_locator()) is AutoLocator:
+                axis.set_major_locator(MaxNLocator(nbins, steps=[1, 2, 2.5, 5, 10]))
 
 
 def _log_y(ax: Any) -> None:
@@ -179,16 +209,38 @@ def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curve
     return a2, temp, ti[pick]
 
 
-def _band(ax: Any, x: np.ndarray, y: np.ndarray, color: str, label: str) -> None:
-    """50 % and 90 % bands and the median of curves ``y (n, G)``.
+def column_quantiles(y: np.ndarray, q: Sequence[float]) -> np.ndarray:
+    """Quantiles ``q`` of each column of ``y (n, G)``, NaNs ignored (NaN for an all-NaN column).
+
+    The same numbers as ``np.nanquantile(y, q, axis=0)`` (linear interpolation between
+    order statistics), from one sort of the whole array instead of one per column.
+
+    Returns
+    -------
+    ndarray
+        ``(len(q), G)``.
+    """
+    ys = np.sort(np.asarray(y, dtype=float), axis=0)  # NaNs sort last
+    n = np.sum(~np.isnan(ys), axis=0)
+    pos = np.asarray(q, dtype=float)[:, None] * np.maximum(n - 1, 0)[None, :]
+    lo = np.floor(pos).astype(np.intp)
+    hi = np.minimum(lo + 1, np.maximum(n - 1, 0)[None, :])
+    a, b = np.take_along_axis(ys, lo, axis=0), np.take_along_axis(ys, hi, axis=0)
+    with np.errstate(invalid="ignore"):
+        out = a + (b - a) * (pos - lo)
+    out[:, n == 0] = np.nan
+    return out
+
+
+def _band(ax: Any, x: np.ndarray, y: np.ndarray, q: np.ndarray, color: str, label: str
+          ) -> None:
+    """50 % and 90 % bands and the median of curves ``y (n, G)``, whose 5, 25, 50, 75 and
+    95 % quantiles are ``q (5, G)``.
 
     Drawn only where at least half of the curves exist (after their impact), so that the
     band near the impact is not a mixture of a few early curves.
     """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        q = np.nanquantile(y, [0.05, 0.25, 0.5, 0.75, 0.95], axis=0)
-    q[:, np.mean(np.isfinite(y), axis=0) < 0.5] = np.nan
+    q = np.where(np.mean(np.isfinite(y), axis=0) < 0.5, np.nan, q)
     ax.fill_between(x, q[0], q[4], color=color, alpha=0.18, lw=0, label=f"{label}: 90 %")
     ax.fill_between(x, q[1], q[3], color=color, alpha=0.35, lw=0, label=f"{label}: 50 %")
     ax.plot(x, q[2], color=color, lw=1.2, label=f"{label}: median")
@@ -290,7 +342,8 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
     # single draws, each traced back to its own impact (one collection: cheap to draw)
     ax.add_collection(LineCollection([np.column_stack([grid, c]) for c in curves[:40]],
                                      colors="C0", linewidths=0.3, alpha=0.35))
-    _band(ax, grid, curves, "C0", "model")
+    qc = column_quantiles(curves, [0.05, 0.25, 0.5, 0.75, 0.95])
+    _band(ax, grid, curves, qc, "C0", "model")
     if t_obs.size:
         ax.errorbar(t_obs, y, yerr=e, fmt="o", ms=3, color="k", lw=0.8, label="observed")
     ax.axvspan(time_all[0], time_all[-1], color="0.85", alpha=0.5, lw=0,
@@ -319,18 +372,14 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
         else None
     if pp is not None:
         rep = np.asarray(pp, dtype=float).reshape(-1, pp.shape[-1])
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            q = np.nanquantile(rep, [0.05, 0.25, 0.75, 0.95], axis=0)
+        q = column_quantiles(rep, [0.05, 0.25, 0.75, 0.95])
         ok = np.all(np.isfinite(q), axis=0)
         ax3.fill_between(time_all[ok], q[0][ok], q[3][ok], color="C2", alpha=0.2, lw=0,
                          label="posterior predictive: 90 %")
         ax3.fill_between(time_all[ok], q[1][ok], q[2][ok], color="C2", alpha=0.4, lw=0,
                          label="posterior predictive: 50 %")
     win = (grid >= time_all[0]) & (grid <= time_all[-1])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        med = np.nanmedian(curves, axis=0)
+    med = qc[2]
     ax3.plot(grid[win], med[win], color="C0", lw=1.0, label="model: median")
     if t_obs.size:
         ax3.errorbar(t_obs, y, yerr=e, fmt="o", ms=3, color="k", lw=0.8, label="observed")
@@ -350,6 +399,7 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
     ax4.set_xlabel(f"observer time [{tu}]")
     ax4.set_ylabel("residual [sigma]", fontsize=8)
     fig.subplots_adjust(left=0.12, right=0.97, top=0.93, bottom=0.06)
+    _fewer_ticks(fig)
     return fig
 
 
@@ -461,7 +511,11 @@ def plot_impact_time(result: Any, *, truths: Mapping[str, float] | None = None) 
     if p.get("prior_dominated"):
         axt.set_title("the impact time is prior-dominated: the data do not date this cloud",
                       fontsize=9, color="C3")
-    fig.tight_layout()
+    _margins(fig, left=0.6, right=0.25, bottom=0.1, top=1.0 if not log_age else 0.55,
+             hspace=0.35)
+    box = axt.get_position()  # the table spans the figure's width
+    axt.set_position((0.02, box.y0, 0.96, box.height))
+    _fewer_ticks(fig)
     return fig
 
 
@@ -475,23 +529,41 @@ def corner_names(summary: Mapping[str, Any], dt: Any) -> list[str]:
     return names
 
 
-def plot_corner(result: Any, *, truths: Mapping[str, float] | None = None,
-                names: Sequence[str] | None = None, max_points: int = 20000, bins: int = 40,
-                seed: int = 0) -> Any:
-    """Corner plot (the ``corner`` package): marginals and 2-D densities at 39 % and 86 %.
+#: Probability enclosed by the shaded regions of the corner plot's 2-D panels: the 1- and
+#: 2-sigma regions of a 2-D Gaussian, ``1 - exp(-r^2 / 2)`` at ``r = 1, 2``.
+CORNER_LEVELS: tuple[float, float] = (1.0 - math.exp(-0.5), 1.0 - math.exp(-2.0))
 
-    The 39 % and 86 % contours are the 1- and 2-sigma regions of a 2-D Gaussian; the dashed
-    lines of the marginals are the 5, 50 and 95 % quantiles.  Positive quantities are on
-    log10 axes; truths (when given) are red lines.  At most ``max_points`` draws
-    (chosen with ``seed``) make the figure; the scatter of the draws is rasterised.
+
+def density_levels(counts: np.ndarray, probabilities: Sequence[float]) -> np.ndarray:
+    """Count thresholds of the highest-density regions of a histogram.
+
+    The region ``counts >= level`` of each returned level is the smallest set of bins that
+    holds at least the given fraction of the draws (ties at the threshold all included).
+
+    Parameters
+    ----------
+    counts : ndarray
+        Histogram counts (any shape).
+    probabilities : sequence of float
+        Fractions in (0, 1].
+
+    Returns
+    -------
+    ndarray
+        One threshold per probability, in the order given.
     """
-    _pyplot()
-    import corner  # deferred: corner imports arviz (~1 s cold)
+    flat = np.sort(np.asarray(counts, dtype=float).ravel())[::-1]
+    cum = np.cumsum(flat)
+    if cum.size == 0 or cum[-1] <= 0:
+        return np.full(len(probabilities), np.inf)
+    idx = np.searchsorted(cum, np.asarray(probabilities, dtype=float) * cum[-1])
+    return flat[np.minimum(idx, flat.size - 1)]
 
+
+def _corner_data(result: Any, names: Sequence[str], truths: Mapping[str, float],
+                 max_points: int, seed: int) -> tuple[np.ndarray, list[float | None]]:
+    """Draws ``(n, k)`` of the corner plot's quantities (log10 of positive ones) and truths."""
     dt = result.data
-    s = result.summary()
-    truths = dict(truths or {})
-    names = list(names) if names is not None else corner_names(s, dt)
     rng = np.random.default_rng(seed)
     n_all = _draws(dt, names[0]).size
     sub = rng.choice(n_all, size=min(max_points, n_all), replace=False)
@@ -506,31 +578,99 @@ def plot_corner(result: Any, *, truths: Mapping[str, float] | None = None,
         cols.append(x)
         tv.append(t if t is not None and np.isfinite(t) else None)
     data = np.column_stack(cols)
-    data = data[np.all(np.isfinite(data), axis=1)]
+    return data[np.all(np.isfinite(data), axis=1)], tv
+
+
+def _corner_limits(data: np.ndarray, tv: Sequence[float | None]) -> list[tuple[float, float]]:
+    """Axis range of each column: its central 99.6 % and the truth, padded by 5 %."""
     lims = []
-    for i in range(len(names)):
+    for i, t in enumerate(tv):
         lo, hi = np.quantile(data[:, i], [0.002, 0.998]) if data.size else (0.0, 1.0)
-        if tv[i] is not None:
-            lo, hi = min(lo, tv[i]), max(hi, tv[i])
+        if t is not None:
+            lo, hi = min(lo, t), max(hi, t)
         pad = 0.05 * (hi - lo) if hi > lo else 0.5
-        lims.append((lo - pad, hi + pad))
+        lims.append((float(lo - pad), float(hi + pad)))
+    return lims
+
+
+def plot_corner(result: Any, *, truths: Mapping[str, float] | None = None,
+                names: Sequence[str] | None = None, max_points: int = 20000, bins: int = 40,
+                seed: int = 0) -> Any:
+    """Corner plot: 1-D marginals and 2-D highest-density regions at 39 % and 86 %.
+
+    Only the lower triangle is drawn.  Each diagonal panel is the histogram of one quantity
+    with dashed lines at its 5, 50 and 95 % quantiles; each panel below it is one image of
+    the 2-D histogram of two quantities, shaded by region: the highest-density region
+    holding 39 % of the draws (darkest), 86 % (the 1- and 2-sigma regions of a 2-D
+    Gaussian, :data:`CORNER_LEVELS`, :func:`density_levels`), and any other bin holding a
+    draw (lightest), interpolated bilinearly between bin centres.  Positive quantities are
+    on log10 axes; truths (when given) are red lines.  At most ``max_points`` draws (chosen
+    with ``seed``) make the figure.  The panel of row ``i`` and column ``j`` (the
+    quantities ``names[i]`` against ``names[j]``) has the artist label ``"corner i j"``.
+    """
+    plt = _pyplot()
+    from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgba  # deferred: matplotlib
+    from matplotlib.ticker import MaxNLocator  # deferred: matplotlib, drawn only
+
+    dt = result.data
+    s = result.summary()
+    truths = dict(truths or {})
+    names = list(names) if names is not None else corner_names(s, dt)
+    data, tv = _corner_data(result, names, truths, max_points, seed)
+    lims = _corner_limits(data, tv)
     k = len(names)
-    size = max(1.7, min(2.4, 14.0 / k))
-    fig = _pyplot().figure(figsize=(size * k + 0.6, size * k + 0.6))
-    corner.corner(
-        data, fig=fig, bins=bins, range=lims, color="C0", truths=tv,
-        truth_color=_TRUTH["color"], quantiles=[0.05, 0.5, 0.95],
-        levels=(1.0 - math.exp(-0.5), 1.0 - math.exp(-2.0)), fill_contours=True,
-        plot_density=False, max_n_ticks=4, label_kwargs={"fontsize": 7},
-        labels=[axis_label(n, s, log10=n in _LOG) for n in names],
-        hist_kwargs={"histtype": "stepfilled", "alpha": 0.6},
-        data_kwargs={"alpha": 0.15, "ms": 1.0})  # corner rasterises them
-    for ax in fig.axes:
-        ax.tick_params(labelsize=6)
-    title = f"{s.get('scene') or 'fit'}: posterior (dashed: 5/50/95 %"
+    size = max(1.6, min(2.1, 12.0 / k))
+    fig = plt.figure(figsize=(size * k + 0.6, size * k + 0.6))
+    gs = fig.add_gridspec(k, k, left=0.09, bottom=0.08, right=0.98, top=0.95, wspace=0.06,
+                          hspace=0.06)
+    shades = ListedColormap([(0.0, 0.0, 0.0, 0.0), to_rgba("C0", 0.18), to_rgba("C0", 0.45),
+                             to_rgba("C0", 0.85)])
+    truth = {"color": _TRUTH["color"], "lw": 1.0}
+    for i in range(k):
+        for j in range(i + 1):
+            ax = fig.add_subplot(gs[i, j])
+            ax.set_label(f"corner {i} {j}")
+            ax.set_xlim(*lims[j])
+            if i == k - 1:
+                ax.xaxis.set_major_locator(MaxNLocator(4))
+            if i == j:
+                counts, edges = np.histogram(data[:, i], bins=bins, range=lims[i])
+                ax.stairs(counts, edges, fill=True, color="C0", alpha=0.6)
+                ax.vlines(np.quantile(data[:, i], [0.05, 0.5, 0.95]) if data.size else [],
+                          0.0, 1.0, transform=ax.get_xaxis_transform(), colors="C0",
+                          linestyles="--", lw=1.0)
+                ax.set_ylim(0.0, 1.1 * max(1, counts.max(initial=0)))
+            else:
+                counts, xe, ye = np.histogram2d(data[:, j], data[:, i], bins=bins,
+                                                range=(lims[j], lims[i]))
+                lv = density_levels(counts, CORNER_LEVELS[::-1])  # 86 %, then 39 %
+                bounds = np.unique(np.concatenate([[-1.0, 0.5], lv, [np.inf]]))
+                if bounds.size != 5:  # degenerate (one bin, or levels tied): plain regions
+                    bounds = np.array([-1.0, 0.5, lv[0], max(lv[1], lv[0]) + 1e-9, np.inf])
+                ax.imshow(counts.T, origin="lower", extent=(*lims[j], *lims[i]), aspect="auto",
+                          cmap=shades, norm=BoundaryNorm(bounds, 4), interpolation="bilinear",
+                          interpolation_stage="data", rasterized=True)
+                ax.set_ylim(*lims[i])
+                if j == 0:
+                    ax.yaxis.set_major_locator(MaxNLocator(4))
+                if tv[i] is not None:
+                    ax.axhline(tv[i], **truth)
+            if tv[j] is not None:
+                ax.axvline(tv[j], **truth)
+            # ticks on the outer edges only: the panels of a column (row) share its range
+            if i == k - 1:
+                ax.set_xlabel(axis_label(names[j], s, log10=names[j] in _LOG), fontsize=7)
+            else:
+                ax.set_xticks([])
+            if j == 0 and i > 0:
+                ax.set_ylabel(axis_label(names[i], s, log10=names[i] in _LOG), fontsize=7)
+            else:
+                ax.set_yticks([])
+            ax.tick_params(labelsize=6)
+    title = f"{s.get('scene') or 'fit'}: posterior (shaded: 39 % and 86 % regions; dashed: " \
+        "5/50/95 %"
     title += "; red: truth)" if truths else ")"
     fig.suptitle(title, fontsize=10)
-    fig.subplots_adjust(left=0.09, bottom=0.08, right=0.98, top=0.95, wspace=0.06, hspace=0.06)
     return fig
 
 
@@ -620,7 +760,8 @@ def plot_trace(result: Any, *, max_chains: int = 32, max_points: int | None = No
                  + (f"; each block's min and max, {max_points} points per walker)" if thinned
                     else ")"),
                  fontsize=10)
-    fig.tight_layout()
+    _margins(fig, left=0.85, right=0.2, bottom=0.5, top=0.7, hspace=0.15, wspace=0.22)
+    _fewer_ticks(fig)
     return fig
 
 
@@ -669,7 +810,8 @@ def plot_rank(result: Any, *, bins: int = 20, max_chains: int = 32) -> Any:
                                fontsize=7)
     fig.suptitle(f"{s.get('scene') or 'fit'}: rank plots (flat inside the grey band = mixed)",
                  fontsize=10)
-    fig.tight_layout()
+    _margins(fig, left=0.85, right=0.2, bottom=0.5, top=0.45, hspace=0.15, wspace=0.22)
+    _fewer_ticks(fig)
     return fig
 
 
