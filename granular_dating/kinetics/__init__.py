@@ -306,10 +306,15 @@ def _evolution(t: np.ndarray, u: np.ndarray, a2: np.ndarray, model: str, delta: 
     """An :class:`Evolution` without the frozen dataclass's per-field ``__setattr__`` (the
     fast path: ~0.2 us instead of ~2 us); equal to ``Evolution(t, u, a2, model, delta,
     method=method)``."""
-    ev = object.__new__(Evolution)
-    ev.__dict__.update(t=t, u=u, a2=a2, model=model, delta=delta, options={},
-                       expansion_time=None, _collisions=None, method=method)
+    ev = _NEW(Evolution)
+    _SETATTR(ev, "__dict__", {"t": t, "u": u, "a2": a2, "model": model, "delta": delta,
+                              "options": {}, "expansion_time": None, "_collisions": None,
+                              "method": method})
     return ev
+
+
+_NEW = object.__new__
+_SETATTR = object.__setattr__
 
 
 def _table_base(model: str, options: dict[str, Any], accelerate: bool) -> str | None:

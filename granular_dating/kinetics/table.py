@@ -484,6 +484,13 @@ def _curve(t, d, x0, hx, Y, J, inv_hb, WR, tau0_coef, u, a2):  # pragma: no cove
 
 
 @njit(cache=True)
+def _curve_into(t, d, x0, hx, Y, J, inv_hb, WR, tau0_coef, out):  # pragma: no cover
+    """:func:`_curve` into the rows of ``out (2, len(t))``: one new array crosses the call
+    (numba's dispatcher types each array argument, a fresh one or a view costing ~1 us)."""
+    return _curve(t, d, x0, hx, Y, J, inv_hb, WR, tau0_coef, out[0], out[1])
+
+
+@njit(cache=True)
 def _evaluate_kernel(t, delta, x0, hx, Y, J, inv_hb, WR, tau0_coef, u, a2):  # pragma: no cover
     for m in range(t.shape[0]):
         _curve(t[m], delta[m], x0, hx, Y, J, inv_hb, WR, tau0_coef, u[m], a2[m])
@@ -562,9 +569,10 @@ def curve(t: np.ndarray, delta: float, base: str) -> tuple[np.ndarray, np.ndarra
     the two result arrays are allocated.
     """
     tab = load(base)
-    u, a2 = np.empty((2, t.shape[0]))  # one allocation for both results
-    if _curve(t, delta, tab.x0, tab.hx, tab.y, tab.jmap, tab.inv_hb, tab.wr, _TAU0_COEF, u, a2):
-        return u, a2
+    out = np.empty((2, t.shape[0]))  # one allocation for both results
+    if _curve_into(t, delta, tab.x0, tab.hx, tab.y, tab.jmap, tab.inv_hb, tab.wr, _TAU0_COEF,
+                   out):
+        return out[0], out[1]
     return None
 
 
