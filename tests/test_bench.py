@@ -26,3 +26,29 @@ def test_bench_quick_writes_work_precision_and_likelihood_costs(tmp_path, capsys
     assert level["table_per_curve_in_batch_s"] < level["sonine2_solve_s"]
     costs = {r["model"]: r["seconds_per_walker_step"] for r in res["likelihood"]}
     assert costs["table[base=sonine2]"] < costs["sonine2"]
+
+
+def test_figure_times_cover_every_written_figure(tmp_path):
+    """The bench's figure time: write_all's own per-figure clocks, one per file written, and
+    the parts inside the whole (both measured by the same clocks)."""
+    from granular_dating.apps.bench import figure_times
+
+    from .test_plots import unimodal_result
+
+    ft = figure_times(unimodal_result(), tmp_path / "figs")
+    written = sorted(p.name for p in (tmp_path / "figs").glob("*.png"))
+    assert ft["n_figures"] == len(written) == 6
+    each = ft["each"]
+    assert sorted(k for k in each if k.endswith(".png")) == written
+    total = ft["write_all_first"]
+    for key in ("wall_s", "cpu_s"):
+        parts = sum(t[key] for t in each.values())
+        assert 0 < parts <= total[key] + 1e-6, key
+
+
+def test_process_clock_counts_the_child(tmp_path):
+    """A subprocess's CPU time comes from the operating system's accounting of the child."""
+    from granular_dating.apps.bench import _process
+
+    out = _process(["-c", "import sys; sys.exit(3)"])
+    assert out["returncode"] == 3 and out["wall_s"] > 0 and out["cpu_s"] > 0

@@ -296,26 +296,58 @@ def named_scene(workdir: Path, *, model: str = "sonine2", n_epochs: int = 12,
     return workdir / "scene.toml"
 
 
+def _clocks() -> tuple[float, float, float]:
+    """Wall, this process's CPU and its finished children's CPU (seconds)."""
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.perf_counter(), time.process_time(), ch.ru_utime + ch.ru_stime
+
+
+def _since(start: tuple[float, float, float]) -> dict[str, float]:
+    """``{"wall_s", "cpu_s"}`` since ``start`` (:func:`_clocks`); CPU of this process and of
+    the children that finished meanwhile."""
+    now = _clocks()
+    return {"wall_s": now[0] - start[0], "cpu_s": (now[1] - start[1]) + (now[2] - start[2])}
+
+
+def _load() -> float | None:
+    """The machine's 1-minute load average (how many processes shared its cores)."""
+    try:
+        return os.getloadavg()[0]
+    except OSError:  # pragma: no cover - platform without it
+        return None
+
+
 def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, Any]:
-    """Wall time of the named-model fit through its table, the table built in an empty
-    cache, against the same fit solved directly (``accelerate=False``, step-capped)."""
+    """The named-model fit through its table, the table built in an empty cache, against the
+    same fit solved directly (``accelerate=False``, step-capped).
+
+    The accelerated fit is timed in two stages, wall and CPU each: the table's build (and
+    its write to the cache), then the fit with the table in memory; the sum is the fit a user
+    runs first.  CPU time is what a quiet machine's wall time would be (one thread); the wall
+    time of a shared machine is longer by its load (``load_average``).
+    """
     sc = load_scene(scene)
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"load_average": _load()}
     old = os.environ.get("GRANULAR_DATING_CACHE")
+    base = sc.model or "sonine2"
     with tempfile.TemporaryDirectory() as cache:
         os.environ["GRANULAR_DATING_CACHE"] = cache
         table.load.cache_clear()
         try:
-            t0, c0 = time.perf_counter(), time.process_time()
+            start = _clocks()
+            table.load(base)
+            out["table_build"] = _since(start)
+            start = _clocks()
             res = fit(sc, progress=False)
-            out["accelerated_s"] = time.perf_counter() - t0
-            out["accelerated_cpu_s"] = time.process_time() - c0
+            out["fit_with_table"] = _since(start)
         finally:
             if old is None:
                 os.environ.pop("GRANULAR_DATING_CACHE", None)
             else:
                 os.environ["GRANULAR_DATING_CACHE"] = old
             table.load.cache_clear()
+    out["accelerated_s"] = out["table_build"]["wall_s"] + out["fit_with_table"]["wall_s"]
+    out["accelerated_cpu_s"] = out["table_build"]["cpu_s"] + out["fit_with_table"]["cpu_s"]
     summ = res.summary()
     out["model_info"] = {k: summ["model_info"].get(k) for k in ("label", "method", "reason")}
     out["accelerated_steps"] = [m.get("diagnostics", {}).get("steps")
@@ -324,38 +356,71 @@ def named_fit(scene: Path, *, direct_max_steps: int | None = 300) -> dict[str, A
     sampler.pop("seed", None)
     if direct_max_steps is not None:
         sampler["max_steps"] = direct_max_steps
-    t0, c0 = time.perf_counter(), time.process_time()
+    start = _clocks()
     slow = fit(sc, model_options={"accelerate": False}, sampler=sampler, progress=False)
-    out["direct_s"] = time.perf_counter() - t0
-    out["direct_cpu_s"] = time.process_time() - c0
+    direct = _since(start)
+    out["direct_s"], out["direct_cpu_s"] = direct["wall_s"], direct["cpu_s"]
     out["direct_max_steps"] = direct_max_steps
     out["direct_is_lower_bound"] = direct_max_steps is not None
     out["direct_method"] = slow.summary()["model_info"].get("method")
-    log.info("named-model fit: table %.1f s (build included), direct %.1f s%s",
-             out["accelerated_s"], out["direct_s"],
+    log.info("named-model fit: table %.1f s (%.1f s CPU; build included), direct %.1f s%s",
+             out["accelerated_s"], out["accelerated_cpu_s"], out["direct_s"],
              f" (capped at {direct_max_steps} steps)" if direct_max_steps else "")
     return out
 
 
-def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:
-    """The CLI fit (a subprocess: start-up, checkpoint, figures) against the API fit, and the
-    time of ``plots.write_all`` on the API result."""
-    t0 = time.perf_counter()
-    res = fit(scene, progress=False)
-    api = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    plots.write_all(res, workdir / "figures")
-    figs = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "granular_dating.cli", "fit", str(scene),
-                           "--out", str(workdir / "cli"), "--no-progress"],
-                          capture_output=True, text=True, check=False)
-    cli = time.perf_counter() - t0
+def _process(argv: list[str]) -> dict[str, Any]:
+    """Run a Python subprocess (this interpreter); its wall and CPU time and exit code."""
+    start = _clocks()
+    proc = subprocess.run([sys.executable, *argv], capture_output=True, text=True, check=False)
+    out = _since(start)
+    out["returncode"] = proc.returncode
     if proc.returncode != 0:
-        log.warning("bench: the CLI fit failed: %s", proc.stderr.strip()[-500:])
-    log.info("CLI fit %.1f s, API fit %.1f s (x%.1f); figures %.1f s", cli, api, cli / api, figs)
-    return {"cli_s": cli, "api_s": api, "ratio": cli / api, "figures_s": figs,
-            "cli_returncode": proc.returncode}
+        log.warning("bench: %s failed: %s", " ".join(argv[:4]), proc.stderr.strip()[-500:])
+    return out
+
+
+def figure_times(result: Any, out_dir: Path, truths: dict | None = None) -> dict[str, Any]:
+    """CPU and wall time of :func:`plots.write_all`, its first call in the process (which
+    also imports matplotlib), with the time of each figure in that call."""
+    each: dict[str, dict[str, float]] = {}
+    start = _clocks()
+    written = plots.write_all(result, out_dir, truths=truths, timings=each)
+    return {"write_all_first": _since(start), "n_figures": len(written), "each": each}
+
+
+def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:
+    """The CLI fit (a subprocess) against the API fit, decomposed, with the figures' time.
+
+    Side by side, wall and CPU each: the API fit in this process (warm: imports done, compiled
+    kernels loaded); the same fit in a fresh process through the API (``python -c``: process
+    start, imports and the first fit's one-time loads); ``granular-dating fit --help`` (the
+    CLI's start-up); the CLI fit without figures (plus its checkpoint and the saved result)
+    and with them; and :func:`figure_times` on the API result.
+    """
+    truth_path = scene.parent / "truth.json"
+    truths = json.loads(truth_path.read_text()) if truth_path.is_file() else None
+    out: dict[str, Any] = {"load_average": _load()}
+    start = _clocks()
+    res = fit(scene, progress=False)
+    out["api"] = _since(start)
+    out["figures"] = figure_times(res, workdir / "figures", truths)
+    code = f"from granular_dating import fit; fit({str(scene)!r}, progress=False)"
+    out["api_process"] = _process(["-c", code])
+    out["cli_help"] = _process(["-m", "granular_dating.cli", "fit", "--help"])
+    cli = ["-m", "granular_dating.cli", "fit", str(scene), "--no-progress", "--force"]
+    out["cli_no_figures"] = _process([*cli, "--out", str(workdir / "cli-nofig"), "--no-figures"])
+    out["cli"] = _process([*cli, "--out", str(workdir / "cli")])
+    # the flat figures the summary line prints
+    out["cli_s"], out["api_s"] = out["cli"]["wall_s"], out["api"]["wall_s"]
+    out["ratio"] = out["cli_s"] / out["api_s"]
+    out["cpu_ratio"] = out["cli"]["cpu_s"] / out["api"]["cpu_s"]
+    out["figures_s"] = out["figures"]["write_all_first"]["wall_s"]
+    out["figures_cpu_s"] = out["figures"]["write_all_first"]["cpu_s"]
+    out["cli_returncode"] = out["cli"]["returncode"]
+    log.info("CLI fit %.1f s, API fit %.1f s (x%.1f); figures %.1f s", out["cli_s"],
+             out["api_s"], out["ratio"], out["figures_s"])
+    return out
 
 
 def headline(workdir: Path, *, quick: bool = False, direct_max_steps: int | None = 300

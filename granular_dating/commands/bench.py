@@ -51,6 +51,10 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _num(x: float | None) -> str:
+    return "?" if x is None else f"{x:.1f}"
+
+
 def summary_lines(res: dict) -> list[str]:
     """The figures of a bench run, one per line (each measured in that run)."""
     lines = []
@@ -59,10 +63,13 @@ def summary_lines(res: dict) -> list[str]:
     if nf:
         cap = (f"capped at {nf['direct_max_steps']} steps: a lower bound"
                if nf.get("direct_is_lower_bound") else "uncapped")
+        tb, fw = nf.get("table_build", {}), nf.get("fit_with_table", {})
         lines.append(f"named-model fit (sonine2, 12 epochs): {nf['accelerated_s']:.1f} s "
-                     f"({nf['accelerated_cpu_s']:.1f} s CPU) through its table (build "
-                     f"included), {nf['direct_s']:.1f} s ({nf['direct_cpu_s']:.1f} s CPU) solved "
-                     f"directly ({cap})")
+                     f"({nf['accelerated_cpu_s']:.1f} s CPU) through its table, build included "
+                     f"(build {tb.get('wall_s', 0):.1f} s / {tb.get('cpu_s', 0):.1f} s CPU, fit "
+                     f"{fw.get('wall_s', 0):.1f} s / {fw.get('cpu_s', 0):.1f} s CPU; load "
+                     f"average {_num(nf.get('load_average'))}); {nf['direct_s']:.1f} s "
+                     f"({nf['direct_cpu_s']:.1f} s CPU) solved directly ({cap})")
     rows = head.get("one_curve", [])
     if rows:
         ratios = [r["ratio"] for r in rows]
@@ -80,7 +87,19 @@ def summary_lines(res: dict) -> list[str]:
     cv = head.get("cli_vs_api")
     if cv:
         lines.append(f"demo fit: CLI {cv['cli_s']:.1f} s, API {cv['api_s']:.1f} s (CLI/API "
-                     f"{cv['ratio']:.1f}x); figures (plots.write_all) {cv['figures_s']:.1f} s")
+                     f"{cv['ratio']:.1f}x wall, {cv.get('cpu_ratio', float('nan')):.1f}x CPU; "
+                     f"load average {_num(cv.get('load_average'))})")
+        if "cli_help" in cv:
+            parts = [("API fit in this process", cv["api"]),
+                     ("API fit in a fresh process", cv["api_process"]),
+                     ("CLI start-up (fit --help)", cv["cli_help"]),
+                     ("CLI fit --no-figures", cv["cli_no_figures"]),
+                     ("CLI fit", cv["cli"])]
+            lines.append("  CLI vs API, wall / CPU: " + "; ".join(
+                f"{name} {t['wall_s']:.1f} / {t['cpu_s']:.1f} s" for name, t in parts))
+        lines.append(f"figures (plots.write_all, {cv.get('figures', {}).get('n_figures', 6)} "
+                     f"PNGs, first call in the process): {cv['figures_s']:.2f} s "
+                     f"({cv.get('figures_cpu_s', float('nan')):.2f} s CPU)")
     for row in res.get("model_level", []):
         lines.append(f"table vs one sonine2 solve (model level), delta={row['delta']:g}: "
                      f"{row['speedup_one_curve']:.0f}x (one curve), {row['speedup_batch']:.0f}x "

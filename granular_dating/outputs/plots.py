@@ -39,6 +39,7 @@ import json
 import logging
 import math
 import os
+import time
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -129,7 +130,9 @@ def _sampled_modes(summary: Mapping[str, Any], min_p: float = 0.0
             and m.get("impact_time_median") is not None]
 
 
-def _save(fig: Any, path: Path) -> Path:
+def save_figure(fig: Any, path: Path) -> Path:
+    """Write ``fig`` as a PNG at :data:`DPI` (atomically: a temporary file, then renamed) and
+    close it."""
     plt = _pyplot()
     tmp = path.with_name(f".{path.name}.tmp")
     try:
@@ -821,8 +824,8 @@ def plot_rank(result: Any, *, bins: int = 20, max_chains: int = 32) -> Any:
 
 
 def write_all(result: Any, out_dir: str | os.PathLike[str], *,
-              truths: Mapping[str, float] | None = None, n_curves: int = 300, seed: int = 0
-              ) -> list[Path]:
+              truths: Mapping[str, float] | None = None, n_curves: int = 300, seed: int = 0,
+              timings: dict[str, dict[str, float]] | None = None) -> list[Path]:
     """Write every figure of :data:`FIGURES` that applies to ``result`` into ``out_dir``.
 
     Parameters
@@ -838,6 +841,9 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
         Posterior draws behind the model bands.
     seed : int
         Seed of the choice of draws (figures are deterministic).
+    timings : dict, optional
+        Filled with ``{file name: {"wall_s": ..., "cpu_s": ...}}`` of each figure drawn and
+        written (``"model curves"``: the posterior's model curves of both fit figures).
 
     Returns
     -------
@@ -846,19 +852,34 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    curves = fit_curves(result, n_curves, seed)  # the model once, for both fit figures
-    written = [_save(plot_fit(result, "a2", truths=truths, curves=curves), out / "a2_fit.png")]
-    if curves[2] is not None:
-        written.append(_save(plot_fit(result, "temperature", truths=truths, curves=curves),
-                             out / "temperature_fit.png"))
-    written.append(_save(plot_impact_time(result, truths=truths), out / "impact_time.png"))
-    written.append(_save(plot_corner(result, truths=truths, seed=seed), out / "corner.png"))
-    written.append(_save(plot_trace(result), out / "trace.png"))
-    written.append(_save(plot_rank(result), out / "rank.png"))
+    times = {} if timings is None else timings
+
+    def timed(name: str, make: Any) -> Any:
+        w, c = time.perf_counter(), time.process_time()
+        value = make()
+        times[name] = {"wall_s": time.perf_counter() - w, "cpu_s": time.process_time() - c}
+        return value
+
+    # the model once, for both fit figures
+    curves = timed("model curves", lambda: fit_curves(result, n_curves, seed))
+    makers: dict[str, Any] = {
+        "a2_fit.png": lambda: plot_fit(result, "a2", truths=truths, curves=curves),
+        "temperature_fit.png": lambda: plot_fit(result, "temperature", truths=truths,
+                                                curves=curves),
+        "impact_time.png": lambda: plot_impact_time(result, truths=truths),
+        "corner.png": lambda: plot_corner(result, truths=truths, seed=seed),
+        "trace.png": lambda: plot_trace(result),
+        "rank.png": lambda: plot_rank(result),
+    }
+    if curves[2] is None:
+        del makers["temperature_fit.png"]
+    written = [timed(name, lambda n=name, m=make: save_figure(m(), out / n))
+               for name, make in makers.items()]
     log.info("wrote %d figures to %s", len(written), out)
     return written
 
 
-__all__ = ["write_all", "fit_curves", "plot_fit", "plot_impact_time", "plot_corner",
+__all__ = ["write_all", "save_figure", "column_quantiles", "density_levels", "fit_curves",
+           "plot_fit", "plot_impact_time", "plot_corner",
            "plot_trace", "plot_rank", "rank_counts", "decimate", "axis_label", "corner_names",
            "FIGURES", "LABELS"]
