@@ -35,6 +35,7 @@ figures of the demo take about 1.5 s (``docs/performance.md``).
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import math
@@ -69,7 +70,7 @@ DPI: int = 100
 #: half the time).
 PNG_COMPRESSION: int = 1
 #: At most this many points per chain in the trace plot (longer chains are thinned evenly).
-TRACE_POINTS: int = 150
+TRACE_POINTS: int = 250
 
 
 # --------------------------------------------------------------------------------------
@@ -873,8 +874,15 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
     }
     if curves[2] is None:
         del makers["temperature_fit.png"]
-    written = [timed(name, lambda n=name, m=make: save_figure(m(), out / n))
-               for name, make in makers.items()]
+    # the objects that exist before the figures (after a fit: the sampler's and arviz's) are
+    # kept out of the cyclic garbage collector's passes while drawing: a full pass over them
+    # cost ~0.2 s, and the figures' own garbage is new
+    gc.freeze()
+    try:
+        written = [timed(name, lambda n=name, m=make: save_figure(m(), out / n))
+                   for name, make in makers.items()]
+    finally:
+        gc.unfreeze()
     log.info("wrote %d figures to %s", len(written), out)
     return written
 
