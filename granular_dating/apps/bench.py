@@ -19,8 +19,12 @@ one machine, so that every comparison is a ratio of numbers taken side by side:
    (``accelerate = false``, step-capped: a lower bound); one ``evolve()`` curve of 50 times
    through the table against one ``"sonine2"`` solve at ``rtol=1e-10`` at 12 deltas in
    [1e-4, 0.3], with the table's true error; the CLI fit (``granular-dating fit``, a
-   subprocess, checkpoint and figures included) against the API fit of the same scene; and
-   the time of :func:`granular_dating.outputs.plots.write_all` on its result.
+   subprocess, checkpoint and figures included) against the API fit of the same scene,
+   decomposed (:func:`cli_vs_api`); and the time of
+   :func:`granular_dating.outputs.plots.write_all` on its result, per figure.  Every one is
+   given in wall and in CPU time (``time.process_time`` and the children's ``getrusage``)
+   with the machine's load average: on a shared machine the wall time is longer by the load,
+   the CPU time is what one quiet core would take.
 
 Results go to ``DIR/performance.json`` and ``DIR/work_precision.png``.
 """
@@ -393,18 +397,20 @@ def figure_times(result: Any, out_dir: Path, truths: dict | None = None) -> dict
 def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:
     """The CLI fit (a subprocess) against the API fit, decomposed, with the figures' time.
 
-    Side by side, wall and CPU each: the API fit in this process (warm: imports done, compiled
-    kernels loaded); the same fit in a fresh process through the API (``python -c``: process
-    start, imports and the first fit's one-time loads); ``granular-dating fit --help`` (the
-    CLI's start-up); the CLI fit without figures (plus its checkpoint and the saved result)
-    and with them; and :func:`figure_times` on the API result.
+    Side by side, wall and CPU each: the API fit in this process (its second run: imports
+    done, compiled kernels loaded; the first is ``api_first``); the same fit in a fresh
+    process through the API (``python -c``: process start, imports and the first fit's
+    one-time loads); ``granular-dating fit --help`` (the CLI's start-up); the CLI fit without
+    figures (plus its checkpoint and the saved result) and with them; and
+    :func:`figure_times` on the API result.
     """
     truth_path = scene.parent / "truth.json"
     truths = json.loads(truth_path.read_text()) if truth_path.is_file() else None
     out: dict[str, Any] = {"load_average": _load()}
-    start = _clocks()
-    res = fit(scene, progress=False)
-    out["api"] = _since(start)
+    for key in ("api_first", "api"):  # the second: warm, as a user's second fit
+        start = _clocks()
+        res = fit(scene, progress=False)
+        out[key] = _since(start)
     out["figures"] = figure_times(res, workdir / "figures", truths)
     code = f"from granular_dating import fit; fit({str(scene)!r}, progress=False)"
     out["api_process"] = _process(["-c", code])

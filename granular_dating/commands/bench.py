@@ -90,7 +90,8 @@ def summary_lines(res: dict) -> list[str]:
                      f"{cv['ratio']:.1f}x wall, {cv.get('cpu_ratio', float('nan')):.1f}x CPU; "
                      f"load average {_num(cv.get('load_average'))})")
         if "cli_help" in cv:
-            parts = [("API fit in this process", cv["api"]),
+            parts = [("API fit, second in this process", cv["api"]),
+                     ("first in this process", cv.get("api_first", cv["api"])),
                      ("API fit in a fresh process", cv["api_process"]),
                      ("CLI start-up (fit --help)", cv["cli_help"]),
                      ("CLI fit --no-figures", cv["cli_no_figures"]),
