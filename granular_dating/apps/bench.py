@@ -387,11 +387,14 @@ def _process(argv: list[str]) -> dict[str, Any]:
 
 def figure_times(result: Any, out_dir: Path, truths: dict | None = None) -> dict[str, Any]:
     """CPU and wall time of :func:`plots.write_all`, its first call in the process (which
-    also imports matplotlib), with the time of each figure in that call."""
+    imports matplotlib unless something did before: ``pyplot_imported_before``), with the
+    time of each figure in that call."""
     each: dict[str, dict[str, float]] = {}
+    loaded = "matplotlib.pyplot" in sys.modules  # else its import is in the time
     start = _clocks()
     written = plots.write_all(result, out_dir, truths=truths, timings=each)
-    return {"write_all_first": _since(start), "n_figures": len(written), "each": each}
+    return {"write_all_first": _since(start), "n_figures": len(written), "each": each,
+            "pyplot_imported_before": loaded}
 
 
 def cli_vs_api(scene: Path, workdir: Path) -> dict[str, Any]:

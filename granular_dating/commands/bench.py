@@ -98,9 +98,16 @@ def summary_lines(res: dict) -> list[str]:
                      ("CLI fit", cv["cli"])]
             lines.append("  CLI vs API, wall / CPU: " + "; ".join(
                 f"{name} {t['wall_s']:.1f} / {t['cpu_s']:.1f} s" for name, t in parts))
-        lines.append(f"figures (plots.write_all, {cv.get('figures', {}).get('n_figures', 6)} "
-                     f"PNGs, first call in the process): {cv['figures_s']:.2f} s "
-                     f"({cv.get('figures_cpu_s', float('nan')):.2f} s CPU)")
+        figs = cv.get("figures", {})
+        before = ", matplotlib imported before" if figs.get("pyplot_imported_before") else ""
+        line = (f"figures (plots.write_all, {figs.get('n_figures', 6)} PNGs, first call in the "
+                f"process{before}): {cv['figures_s']:.2f} s "
+                f"({cv.get('figures_cpu_s', float('nan')):.2f} s CPU)")
+        if "cli_no_figures" in cv:
+            line += (f"; in the CLI (fit minus fit --no-figures, matplotlib's import included): "
+                     f"{cv['cli']['wall_s'] - cv['cli_no_figures']['wall_s']:.2f} s "
+                     f"({cv['cli']['cpu_s'] - cv['cli_no_figures']['cpu_s']:.2f} s CPU)")
+        lines.append(line)
     for row in res.get("model_level", []):
         lines.append(f"table vs one sonine2 solve (model level), delta={row['delta']:g}: "
                      f"{row['speedup_one_curve']:.0f}x (one curve), {row['speedup_batch']:.0f}x "
