@@ -30,7 +30,8 @@ the posterior's model curves once for both fit figures, reduces long chains to t
 envelope for the trace (at most :data:`TRACE_POINTS` points per chain, :func:`decimate`),
 draws each 2-D panel of the corner plot as one image, puts at most about
 :data:`TICK_BINS` ticks on a linear axis and lays the figures out with fixed margins: the six
-figures of the demo take about 1.5 s (``docs/performance.md``).
+figures of the demo take about 1.3 s of CPU time once matplotlib is imported
+(``docs/performance.md``).
 """
 
 from __future__ import annotations
