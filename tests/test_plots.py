@@ -373,3 +373,48 @@ def test_fit_figure_reuses_the_given_curves():
     # the single draws: the one line collection of 25 curves (the error bars are another)
     (single,) = [c for c in _collections(fig.axes[0]) if len(c.get_segments()) == 25]
     assert np.allclose(np.concatenate(single.get_segments())[:, 1], 0.123)
+
+
+def test_write_all_leaves_the_garbage_collector_as_it_found_it(tmp_path, monkeypatch):
+    import gc
+
+    res = unimodal_result()
+    before = gc.get_freeze_count()
+    plots.write_all(res, tmp_path, n_curves=20)
+    assert gc.isenabled() and gc.get_freeze_count() == before
+    # and when drawing fails, too
+
+    def broken(result):
+        raise RuntimeError("drawing failed")
+
+    monkeypatch.setattr(plots, "plot_trace", broken)
+    with pytest.raises(RuntimeError, match="drawing failed"):
+        plots.write_all(res, tmp_path, n_curves=20)
+    assert gc.isenabled() and gc.get_freeze_count() == before
+    # objects the caller froze stay frozen
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        with pytest.raises(RuntimeError, match="drawing failed"):
+            plots.write_all(res, tmp_path, n_curves=20)
+        assert gc.get_freeze_count() > frozen // 2  # not unfrozen (some may be freed)
+    finally:
+        gc.unfreeze()
+
+
+@pytest.mark.parametrize("maker", ["fit_a2", "impact", "trace", "rank"])
+def test_linear_axes_carry_few_ticks(maker):
+    """At most TICK_BINS + 1 major ticks inside the view of every linear axis (each tick is
+    drawn as objects of its own)."""
+    res = unimodal_result()
+    fig = {"fit_a2": lambda: plots.plot_fit(res, "a2", n_curves=20),
+           "impact": lambda: plots.plot_impact_time(res),
+           "trace": lambda: plots.plot_trace(res), "rank": lambda: plots.plot_rank(res)}[maker]()
+    fig.canvas.draw()
+    for ax in fig.axes:
+        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            if axis.get_scale() != "linear":
+                continue
+            locs = axis.get_majorticklocs()
+            inside = locs[(locs >= min(lo, hi)) & (locs <= max(lo, hi))]
+            assert inside.size <= plots.TICK_BINS + 1, (maker, inside)

@@ -878,12 +878,15 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
     # the objects that exist before the figures (after a fit: the sampler's and arviz's) are
     # kept out of the cyclic garbage collector's passes while drawing: a full pass over them
     # cost ~0.2 s, and the figures' own garbage is new
-    gc.freeze()
+    freeze = gc.get_freeze_count() == 0  # objects the caller froze stay frozen
+    if freeze:
+        gc.freeze()
     try:
         written = [timed(name, lambda n=name, m=make: save_figure(m(), out / n))
                    for name, make in makers.items()]
     finally:
-        gc.unfreeze()
+        if freeze:
+            gc.unfreeze()
     log.info("wrote %d figures to %s", len(written), out)
     return written
 
