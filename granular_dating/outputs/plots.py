@@ -49,7 +49,6 @@ from typing import Any
 
 import numpy as np
 
-from ..inference.likelihood import forward_batch
 from ..inference.parameters import LOG_SCALED, SYMBOLS
 
 log = logging.getLogger(__name__)
@@ -197,6 +196,9 @@ def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curve
 
     Returns ``(a2 (n, G), T (n, G) or None, impact times (n,))``; NaN before each impact.
     """
+    # the command line's parser imports this module (for the figures' names) at every start
+    from ..inference.likelihood import forward_batch  # deferred: scipy, astropy (~0.5 s)
+
     post = dt["posterior"]
     ti = _draws(dt, "impact_time").ravel()
     dl = _draws(dt, "delta").ravel()
