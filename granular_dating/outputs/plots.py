@@ -434,9 +434,14 @@ def _impact_hist(ax: Any, dt: Any, s: Mapping[str, Any], truths: Mapping[str, fl
         m = labels.get(k)
         p = m.get("probability") if m else None
         names.append(f"mode {k + 1}" + (f": p = {p:.3g}" if p is not None else ""))
-    weights = [np.full(d.size, 1.0 / (x.size * _bin_width(bins, x))) for d in data]
-    ax.hist(data, bins=bins, weights=weights, stacked=True, color=colors, label=names,
-            histtype="stepfilled", alpha=0.75)
+    # stacked by mode, one filled step patch each (cheaper to draw than ax.hist's polygons)
+    edges = np.asarray(bins, dtype=float)
+    scale = 1.0 / (x.size * _bin_width(bins, x))
+    base: Any = 0.0
+    for d, color, name in zip(data, colors, names, strict=True):
+        top = base + np.histogram(d, bins=edges)[0] * scale
+        ax.stairs(top, edges, baseline=base, fill=True, color=color, alpha=0.75, label=name)
+        base = top
     for k in ids:
         m = labels.get(k)
         if not m or m["probability"] < MARK_MODES_ABOVE:
