@@ -20,7 +20,11 @@ import astropy.units as u
 import numpy as np
 
 from . import observations as _observations_mod
-from .cloud.freezeout import expansion_from_table
+from .cloud.freezeout import (
+    check_expansion_prior,
+    check_expansion_prior_spec,
+    expansion_from_table,
+)
 from .cloud.materials import Material
 from .cloud.scene import (
     CLOUD_QUANTITIES,
@@ -28,6 +32,7 @@ from .cloud.scene import (
     cloud_values,
     material_from_table,
     material_record,
+    scene_law,
 )
 from .inference import priors as _priors
 from .kinetics import MODELS
@@ -106,7 +111,13 @@ class SceneConfig:
         gives them (:func:`granular_dating.cloud.scene.check_cloud_values`).
     expansion_time : astropy.units.Quantity or None
         ``[cloud] expansion_time`` or ``expansion = {radius, speed}`` (s): the cloud expands
-        (:mod:`granular_dating.cloud.freezeout`); None: fixed volume.
+        (:mod:`granular_dating.cloud.freezeout`) with this fixed ``t_e``; None: fixed volume,
+        or ``t_e`` sampled when ``priors`` holds ``expansion_time``.
+    law : SceneLaw or None
+        ``[material] law`` (:func:`granular_dating.cloud.scene.scene_law`): the restitution law
+        of the scene (``law.law``) and whether the file fixed its scale
+        (``law.scale_given``; False: the fit samples the scale ``law_scale`` in m/s); None:
+        the viscoelastic law with the material's ``A``.
     """
 
     name: str
@@ -124,15 +135,19 @@ class SceneConfig:
     cloud: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     expansion_time: u.Quantity | None = None
+    law: Any = None
 
     def record(self) -> dict[str, Any]:
         """What ``summary.json`` records of the scene: the material, the ``[cloud]`` values
         (with units) and the validity warnings of the scene file."""
         cloud = {k: (f"{v.to_value(CLOUD_QUANTITIES[k]):.10g} {CLOUD_QUANTITIES[k]}"
                      if hasattr(v, "unit") else v) for k, v in self.cloud.items()}
+        material = (None if self.grain_material is None
+                    else material_record(self.grain_material))
+        if material is not None and self.law is not None:
+            material["law"] = self.law.record()
         return {
-            "material": None if self.grain_material is None
-            else material_record(self.grain_material),
+            "material": material,
             "cloud": cloud,
             "warnings": list(self.warnings),
         }
@@ -176,8 +191,11 @@ def load_scene(path: str | Path) -> SceneConfig:
     cloud, n, n_err = _cloud(table.get("cloud", {}), src)
     grain_material = (None if material is None
                       else material_from_table(material, f"{src}: [material]"))
+    law = (None if material is None
+           else scene_law(material, grain_material, f"{src}: [material]"))
     try:
-        implied, checks = check_cloud_values(grain_material, cloud)
+        implied, checks = check_cloud_values(
+            grain_material, cloud, None if law is None or not law.scale_given else law.law)
     except InputError as err:
         raise InputError(f"{src}: [cloud] {err}") from None
     for w in checks:
@@ -186,6 +204,10 @@ def load_scene(path: str | Path) -> SceneConfig:
     priors = _merge_priors(table.get("priors", {}), obs, n, n_err, src)
     model, options = _model(table.get("model", {}), src)
     sampler = _sampler(table.get("sampler", {}), src)
+    expansion_time = expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src)
+    if expansion_time is not None and "expansion_time" in priors:
+        raise InputError(f"{src}: the expansion time is fixed in [cloud] and sampled in "
+                         "[priors] expansion_time; give one of them")
     log.debug("loaded scene %s: %r, priors:\n%s", src, obs, priors)
     return SceneConfig(
         name=name.strip(),
@@ -202,7 +224,8 @@ def load_scene(path: str | Path) -> SceneConfig:
         grain_material=grain_material,
         cloud={**cloud, **implied},
         warnings=tuple(checks),
-        expansion_time=expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src),
+        expansion_time=expansion_time,
+        law=law,
     )
 
 
@@ -395,6 +418,8 @@ def _merge_priors(
             raise InputError(f"{src}: [priors] unknown parameter {key!r}; known: "
                              f"{', '.join(_priors.PARAMETERS)}")
     units = _priors.parameter_units(obs)
+    if "expansion_time" in table:  # a sampled expansion: times with units, t_e > 0
+        check_expansion_prior_spec(table["expansion_time"], f"{src}: [priors] expansion_time")
     explicit = {
         k: _priors.from_spec(k, spec, unit=units[k], where=f"{src}: [priors] {k}")
         for k, spec in table.items()
@@ -404,6 +429,9 @@ def _merge_priors(
         sampled.append("initial_temperature")
     if n_err is not None or "number_density" in explicit:
         sampled.append("number_density")
+    if "expansion_time" in explicit:
+        check_expansion_prior(explicit["expansion_time"], f"{src}: [priors] expansion_time")
+        sampled.append("expansion_time")
     out: dict[str, _priors.Prior] = {}
     for k in sampled:
         if k in explicit:

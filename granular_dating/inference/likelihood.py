@@ -36,11 +36,14 @@ from .priors import LogUniform, Uniform
 log = logging.getLogger(__name__)
 
 #: Parameters sampled in log space (positive scale parameters).
-LOG_PARAMETERS: frozenset[str] = frozenset({"delta", "tau_c0", "initial_temperature"})
+LOG_PARAMETERS: frozenset[str] = frozenset({"delta", "tau_c0", "initial_temperature",
+                                            "expansion_time"})
 
 #: Parameters the likelihood knows; ``number_density`` does not enter it (it is a nuisance
-#: parameter for the grain size only and is drawn from its prior, see ``docs/dating.md``).
-LIKELIHOOD_PARAMETERS: tuple[str, ...] = ("impact_time", "delta", "tau_c0", "initial_temperature")
+#: parameter for the grain size only and is drawn from its prior, see ``docs/dating.md``);
+#: ``expansion_time`` (observations' time unit) only for an expanding cloud.
+LIKELIHOOD_PARAMETERS: tuple[str, ...] = ("impact_time", "delta", "tau_c0", "initial_temperature",
+                                          "expansion_time")
 
 _LOG_2PI = float(np.log(2 * np.pi))
 
@@ -252,7 +255,8 @@ def _keys(priors: Any) -> list[str]:
 
 
 def forward_batch(
-    tau: np.ndarray, delta: np.ndarray, model: str, options: dict[str, Any] | None = None
+    tau: np.ndarray, delta: np.ndarray, model: str, options: dict[str, Any] | None = None,
+    s_e: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(u, a2)`` of a forward model for many walkers at once.
 
@@ -266,12 +270,27 @@ def forward_batch(
         A model of :func:`granular_dating.kinetics.evolve`.
     options : dict, optional
         Model options.
+    s_e : float or ndarray, shape (W,), optional
+        Expansion time of each walker in units of its ``tau_c(0)``: an expanding cloud
+        (:func:`granular_dating.kinetics.expansion.forward_expanding`, or with the option
+        ``expansion_table`` :func:`granular_dating.kinetics.expansion_table.solve_batch`).
+        ``None``: a fixed volume.
 
     Returns
     -------
     u, a2 : ndarray, shape (W, N)
         ``T/T0`` and the Sonine coefficient.
     """
+    if s_e is not None:
+        delta = np.asarray(delta, dtype=float)
+        s_e = np.broadcast_to(s_e, delta.shape)
+        if (options or {}).get("expansion_table"):
+            from ..kinetics.expansion_table import solve_batch  # deferred: numba kernels
+
+            return solve_batch(tau, delta, s_e, model)
+        from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
+
+        return forward_expanding(tau, delta, s_e, model, options)
     options = dict(options or {})
     tau = np.asarray(tau, dtype=float)
     delta = np.asarray(delta, dtype=float)
@@ -489,15 +508,12 @@ class LogPosterior:
         ti = np.asarray(par["impact_time"], dtype=float)
         tau = (times[None, :] - ti[:, None]) / np.asarray(par["tau_c0"], dtype=float)[:, None]
         tau = np.clip(tau, 0.0, self.t_max)
-        if "expansion_time" in self.model_options:  # an expanding cloud (t_e in time_unit)
-            from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
-
-            s_e = self.model_options["expansion_time"] / np.asarray(par["tau_c0"], dtype=float)
-            u, a2 = forward_expanding(tau, np.asarray(par["delta"], dtype=float), s_e,
-                                      self.model, self.model_options)
-        else:
-            u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
-                                  self.model_options)
+        t_e = par.get("expansion_time", self.model_options.get("expansion_time"))
+        # an expanding cloud: t_e (sampled or fixed, in time_unit) over each tau_c0
+        s_e = None if t_e is None else (np.asarray(t_e, dtype=float)
+                                        / np.asarray(par["tau_c0"], dtype=float))
+        u, a2 = forward_batch(tau, np.asarray(par["delta"], dtype=float), self.model,
+                              self.model_options, s_e=s_e)
         if "initial_temperature" in par:
             temp = u * np.asarray(par["initial_temperature"], dtype=float)[:, None]
         else:
