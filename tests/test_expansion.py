@@ -236,7 +236,8 @@ def test_expansion_table_time_variable():
                                [1e-6, 10.0], rtol=1e-5)
 
 
-@pytest.mark.parametrize("model", ["boltzmann", pytest.param("closure3", marks=pytest.mark.slow)])
+@pytest.mark.slow  # builds the production tables: a minute each on a fresh cache
+@pytest.mark.parametrize("model", ["boltzmann", "closure3"])
 def test_expansion_table_bound_on_a_fresh_sample(model):
     """The stated error of the expanding table holds on a fresh random sample (inside the
     box, on its faces and at its corners, at random times and at both ends of the time
@@ -255,10 +256,24 @@ def test_expansion_table_bound_on_a_fresh_sample(model):
     np.testing.assert_allclose(sorted(corners[:, 1]), [1e-6, 1e-6, 1e8, 1e8])
 
 
-def test_expansion_table_outside_its_box_is_the_ode():
+def test_a_coarse_expansion_table_states_a_true_bound(coarse_expansion_table):
+    """The build and its certification on a coarse grid: the stated error (twice the largest
+    measured on every cell centre and edge midpoint) holds on fresh random samples, faces and
+    corners included, against single solves at rtol = 1e-10; and it is larger than the
+    production grid's, as a coarser grid must be."""
+    et = coarse_expansion_table
+    info = et.info("boltzmann")
+    assert info.n_checked > 1000
+    assert 1e-5 < info.max_abs_a2_error < 0.05 and info.max_rel_u_error < 0.2
+    for seed in (5, 6):
+        e_a2, e_u = et.measure_error("boltzmann", seed=seed, n_inside=3, n_face=1)
+        assert e_a2 <= info.max_abs_a2_error and e_u <= info.max_rel_u_error
+
+
+def test_expansion_table_outside_its_box_is_the_ode(coarse_expansion_table):
     """Rows outside the box (delta < 1e-4, s_e < 1e-6 or > 1e8) are the direct solve, bit
-    for bit; rows inside are the table."""
-    from granular_dating.kinetics import expansion_table as et
+    for bit; rows inside are the table (here the coarse one: the box is the same)."""
+    et = coarse_expansion_table
 
     s = np.tile(np.array([0.0, 0.5, 3.0, 40.0, 1e3]), (4, 1))
     delta = np.array([0.1, 5e-5, 0.1, 0.1])

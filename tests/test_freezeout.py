@@ -187,6 +187,7 @@ def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen
         assert (tmp_path / "out" / "a2_fit.png").stat().st_size > 0
 
 
+@pytest.mark.slow  # the production expanding table: a minute to build on a fresh cache
 def test_fit_of_a_scene_with_a_sampled_expansion_time_warns_when_frozen(tmp_path):
     """[priors] expansion_time in a scene file: t_e sampled (30 s - 5 min, much shorter than
     tau_c(0) >= 0.01 d), the cloud frozen in every draw; the warning, the posterior of t_e
@@ -467,6 +468,7 @@ def test_expansion_time_prior_refused_in_the_api():
         build_logpost(scene.observations, scene.priors, model="sonine2")
 
 
+@pytest.mark.slow  # the production expanding table: a minute to build on a fresh cache
 def test_sampled_expansion_time_likelihood():
     """The likelihood at a sampled t_e: through the expanding table within its stated bound
     of single solves (evolve), the ODE outside the table's box, and with accelerate = false
@@ -558,6 +560,7 @@ SAMPLED_FIT = dict(FAST, nwalkers=24, max_steps=1500, check_every=250, n_prior_d
                    evidence_draws=500)
 
 
+@pytest.mark.slow  # the production expanding table: a minute to build on a fresh cache
 def test_fit_recovers_a_sampled_expansion_time():
     """Injected expanding cloud (t_e = 30 d, impact -0.5 d), t_e sampled on [3, 300] d through
     the expanding table: the truth inside the 90 % intervals of t_e and the impact time, the
