@@ -206,3 +206,27 @@ def test_cloud_from_table_with_a_law():
     scene["material"]["law"] = {"kind": "power", "exponent": 0.3}
     with pytest.raises(InputError, match="needs the law's scale"):
         cloud_from_table(scene)
+
+
+def test_a_cloud_beyond_the_measured_domain_of_its_law_warns():
+    """Cloud(law=) enforces the domain measured against direct simulation: inside it (theta0
+    ~ 1 for the Bridges power law) no domain warning, far outside (theta0 ~ 90, the shipped
+    limit is 10) a ValidityWarning naming theta0; both agree with check_law_domain."""
+    import warnings
+
+    import astropy.units as u
+
+    from granular_dating.cloud.scene import Cloud
+    from granular_dating.kinetics.law_validity import check_law_domain
+    from granular_dating.physics.laws import PowerLaw
+
+    law = PowerLaw(0.234, 0.0077 * u.cm / u.s)
+    for speed, outside in ((0.05, False), (5.0, True)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            cloud = Cloud("water_ice", grain_radius=0.05 * u.m, number_density=1e-2 / u.m**3,
+                          initial_temperature=speed * u.mm / u.s, law=law)
+        domain = [str(w.message) for w in caught if "outside the domain" in str(w.message)]
+        assert bool(domain) == outside == (check_law_domain(law, cloud.theta0) is not None)
+        if outside:
+            assert len(domain) == 1 and f"theta0 = {cloud.theta0:.3g}" in domain[0]

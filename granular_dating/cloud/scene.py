@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from ..kinetics import MODELS, evolve
+from ..kinetics.law_validity import check_law_domain
 from ..physics.timescales import tau_0
 from ..textfile import MAX_TOML_BYTES, read_scene_table
 from ..validation import InputError, as_quantity, as_temperature, check_array, check_choice
@@ -359,10 +360,15 @@ class Cloud:
         (:func:`impact_speed_warnings`) and ``delta`` (:func:`delta_warning`).
 
         With a measured law the impact speeds are compared with the law's measured speed
-        range, and the viscoelastic ``delta`` rule does not apply."""
+        range, ``theta0`` with the domain where closure3 was measured against direct
+        simulation (:func:`granular_dating.kinetics.law_validity.check_law_domain`), and the
+        viscoelastic ``delta`` rule does not apply."""
         if self.given_law is not None and self.given_law.kind != "viscoelastic":
-            return law_speed_warnings(self.given_law, self.material, self.initial_temperature,
+            msgs = law_speed_warnings(self.given_law, self.material, self.initial_temperature,
                                       self.grain_radius)
+            theta0 = None if self.given_law.scale is None else self.theta0
+            domain = check_law_domain(self.given_law, theta0, "closure3")
+            return msgs + ([domain] if domain else [])
         msgs = impact_speed_warnings(self.material, self.initial_temperature, self.grain_radius)
         msg = delta_warning(self.delta)
         return msgs + ([msg] if msg else [])
