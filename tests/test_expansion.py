@@ -93,7 +93,7 @@ def test_freeze_out_leaves_one_third_collision():
     assert ex.elastic_freeze_out(0.5) == 0.0
 
 
-@pytest.mark.parametrize("model", ["closure", "closure3"])
+@pytest.mark.parametrize("model", [pytest.param("closure", marks=pytest.mark.slow), "closure3"])
 def test_constant_eps_collapse(model):
     """Constant eps: a2 against collisions is the fixed-volume curve, and
     u = D^(2/3) u_fixed(N) (E14)."""
@@ -260,7 +260,9 @@ def test_a_coarse_expansion_table_states_a_true_bound(coarse_expansion_table):
     """The build and its certification on a coarse grid: the stated error (twice the largest
     measured on every cell centre and edge midpoint) holds on fresh random samples, faces and
     corners included, against single solves at rtol = 1e-10; and it is larger than the
-    production grid's, as a coarser grid must be."""
+    production grid's, as a coarser grid must be.  Rows outside the box (delta < 1e-4,
+    s_e < 1e-6 or > 1e8) are the direct solve, bit for bit; rows inside are the table (the
+    box is the production one)."""
     et = coarse_expansion_table
     info = et.info("boltzmann")
     assert info.n_checked > 1000
@@ -268,13 +270,6 @@ def test_a_coarse_expansion_table_states_a_true_bound(coarse_expansion_table):
     for seed in (5, 6):
         e_a2, e_u = et.measure_error("boltzmann", seed=seed, n_inside=3, n_face=1)
         assert e_a2 <= info.max_abs_a2_error and e_u <= info.max_rel_u_error
-
-
-def test_expansion_table_outside_its_box_is_the_ode(coarse_expansion_table):
-    """Rows outside the box (delta < 1e-4, s_e < 1e-6 or > 1e8) are the direct solve, bit
-    for bit; rows inside are the table (here the coarse one: the box is the same)."""
-    et = coarse_expansion_table
-
     s = np.tile(np.array([0.0, 0.5, 3.0, 40.0, 1e3]), (4, 1))
     delta = np.array([0.1, 5e-5, 0.1, 0.1])
     s_e = np.array([30.0, 30.0, 1e-7, 1e9])
