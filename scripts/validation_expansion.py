@@ -30,6 +30,7 @@ import numpy as np  # noqa: E402
 
 from granular_dating import dsmc  # noqa: E402
 from granular_dating.kinetics import evolve  # noqa: E402
+from granular_dating.kinetics.validity import splice_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "validation.md"
@@ -185,9 +186,7 @@ def section(rows: list[dict], col: dict, n: int, runs_n: int, fig_name: str) -> 
 
 def splice(doc: str, text: str) -> str:
     """Replace (or append) the expanding-clouds section of ``docs/validation.md``."""
-    if BEGIN in doc and END in doc:
-        return doc[:doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
-    return doc.rstrip("\n") + "\n\n" + text + "\n"
+    return splice_section(doc, text, BEGIN, END)
 
 
 def main() -> None:

@@ -46,6 +46,7 @@ from granular_dating.kinetics.validity import (
     Z2_MEAN_MAX,
     Z_MAX,
     compare_to_simulation,
+    splice_section,
 )
 from granular_dating.physics import laws
 
@@ -372,9 +373,7 @@ def _end(d: dict) -> str:
 
 def splice(doc: str, text: str) -> str:
     """Replace (or append) the law-families section of ``docs/validation.md``."""
-    if BEGIN in doc and END in doc:
-        return doc[:doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
-    return doc.rstrip("\n") + "\n\n" + text + "\n"
+    return splice_section(doc, text, BEGIN, END)
 
 
 def main() -> None:

@@ -133,5 +133,14 @@ def validity(model: str) -> Validity:
     )
 
 
+def splice_section(doc: str, text: str, begin: str, end: str) -> str:
+    """``doc`` with its section from the marker ``begin`` to ``end`` replaced by ``text``
+    (which carries both markers), or ``text`` appended when ``doc`` has no such section: how
+    the validation scripts rewrite their own part of ``docs/validation.md``."""
+    if begin in doc and end in doc:
+        return doc[:doc.index(begin)] + text + doc[doc.index(end) + len(end):]
+    return doc.rstrip("\n") + "\n\n" + text + "\n"
+
+
 __all__ = ["A2_FLOOR", "U_FLOOR", "Z2_MEAN_MAX", "Z_MAX", "Validity", "compare_to_simulation",
-           "validity"]
+           "validity", "splice_section"]
