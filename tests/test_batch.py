@@ -128,21 +128,31 @@ def test_cli_batch_fits_each_scene_into_its_directory(tmp_path, capsys, engine, 
 
 def test_cli_batch_workers_log_with_the_verbosity_of_the_command(tmp_path):
     """``-v`` reaches the worker processes: their sampler's INFO lines appear (in a batch the
-    fits run only in the workers), and without ``-v`` they do not."""
+    fits run only in the workers); a process whose root logger has no handler leaves its
+    workers alone."""
+    import logging
     import subprocess
     import sys
 
+    from granular_dating.inference import batch
+
     a, b, _ = _batch_scenes(tmp_path)
-    common = [sys.executable, "-m", "granular_dating.cli"]
-    args = ["fit", str(a), str(b), "--max-steps", "100", "--no-figures", "--workers", "2"]
-    loud = subprocess.run([*common, "-v", *args, "--out", str(tmp_path / "loud")],
+    args = ["-v", "fit", str(a), str(b), "--max-steps", "100", "--no-figures", "--workers", "2",
+            "--out", str(tmp_path / "loud")]
+    loud = subprocess.run([sys.executable, "-m", "granular_dating.cli", *args],
                           capture_output=True, text=True, timeout=300)
     assert loud.returncode == 0, loud.stderr[-2000:]
     assert loud.stderr.count("INFO granular_dating.inference.modes: multi-start") == 2
-    quiet = subprocess.run([*common, *args, "--out", str(tmp_path / "quiet")],
-                           capture_output=True, text=True, timeout=300)
-    assert quiet.returncode == 0, quiet.stderr[-2000:]
-    assert "INFO granular_dating" not in quiet.stderr
+    root = logging.getLogger()
+    saved = root.handlers[:]
+    try:
+        root.handlers.clear()
+        level, fmt = batch.log_configuration()
+        assert fmt is None
+        batch.configure_worker_logging(level, fmt)
+        assert root.handlers == []
+    finally:
+        root.handlers[:] = saved
 
 
 def test_cli_batch_refuses_two_scenes_of_the_same_name(tmp_path, capsys):

@@ -162,7 +162,9 @@ QUICK_FIT = dict(FAST, nwalkers=12, max_steps=60, check_every=30, n_prior_draws=
 
 
 @pytest.mark.parametrize("expansion, frozen", [
-    ('expansion = { radius = "60 m", speed = "1 m / s" }', True),  # t_e = 60 s << tau_c(0)
+    pytest.param('expansion = { radius = "60 m", speed = "1 m / s" }', True,  # t_e = 60 s
+                 marks=pytest.mark.slow),  # an ODE solve per step (the default suite keeps
+    # the warning's rule: test_frozen_warning_from_the_posterior_probability)
     pytest.param('expansion_time = "1e4 d"', False, marks=pytest.mark.slow),
 ])
 def test_fit_of_an_expanding_scene_warns_when_frozen(tmp_path, expansion, frozen):
