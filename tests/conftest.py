@@ -2,11 +2,10 @@
 
 import os
 
+import pytest
+
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
-
-
-import pytest  # noqa: E402
 
 
 @pytest.fixture

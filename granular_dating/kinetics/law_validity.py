@@ -16,10 +16,8 @@ where the model cannot run at all.
 
 from __future__ import annotations
 
-import json
 import math
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +25,7 @@ import numpy as np
 
 from ..validation import InputError, check_choice
 from . import closure
-from .validity import Z2_MEAN_MAX, Z_MAX, validity
+from .validity import Z2_MEAN_MAX, Z_MAX, shipped_json, validity
 
 #: The shipped measurement (written by ``scripts/validation_laws.py --write-data``).
 DATA_FILE: Path = Path(__file__).resolve().parents[1] / "data" / "law_validity.json"
@@ -140,11 +138,7 @@ def domain_summary(results: dict) -> dict:
 @lru_cache(maxsize=1)
 def load() -> dict:
     """The shipped measurement (``{}`` when the file is missing)."""
-    try:
-        text = resources.files("granular_dating").joinpath("data/law_validity.json").read_text()
-    except (FileNotFoundError, OSError):
-        return {}
-    return json.loads(text)
+    return shipped_json("law_validity.json")
 
 
 def _same_shape(law: Any, ref: dict) -> bool:

@@ -109,13 +109,18 @@ def compare_to_simulation(u_model: Any, a2_model: Any, sim: dict, sel: Any = sli
     }
 
 
-@lru_cache(maxsize=1)
-def _load() -> dict:
+def shipped_json(name: str) -> dict:
+    """The measurement file ``granular_dating/data/<name>`` (``{}`` when it is missing)."""
     try:
-        text = resources.files("granular_dating").joinpath("data/validity.json").read_text()
+        text = resources.files("granular_dating").joinpath(f"data/{name}").read_text()
     except (FileNotFoundError, OSError):
         return {}
     return json.loads(text)
+
+
+@lru_cache(maxsize=1)
+def _load() -> dict:
+    return shipped_json("validity.json")
 
 
 def validity(model: str) -> Validity:
@@ -143,4 +148,4 @@ def splice_section(doc: str, text: str, begin: str, end: str) -> str:
 
 
 __all__ = ["A2_FLOOR", "U_FLOOR", "Z2_MEAN_MAX", "Z_MAX", "Validity", "compare_to_simulation",
-           "validity", "splice_section"]
+           "validity", "splice_section", "shipped_json"]
