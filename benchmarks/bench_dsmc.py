@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from granular_dating import dsmc
+from granular_dating.simulation import monodisperse as dsmc
 
 #: Modes that tabulate a law object (the rest: ``"constant"``, ``"exact"``).
 LAW_MODES: tuple[str, ...] = ("power", "exponential")

@@ -3,7 +3,7 @@
 Three stages (each reads what the previous one wrote, so regeneration is cheap):
 
 ``run``
-    DSMC (:func:`granular_dating.dsmc.simulate`, exact contact law) for every delta of the
+    DSMC (:func:`granular_dating.simulation.simulate`, exact contact law) for every delta of the
     grid and for constant eps = 0.9, 0.8; ``n_particles x n_runs`` >= 1e6 particle
     equivalents per point.  Writes ``granular_dating/data/boltzmann_dsmc.npz`` after each
     case (partial results are usable).  ~10-20 min on one free core.
@@ -80,7 +80,7 @@ def key_of(delta: float | None = None, epsilon: float | None = None) -> str:
 
 def run(n_particles: int = N_PARTICLES, n_runs: int = N_RUNS, times=TIMES) -> None:
     """Run the DSMC cases missing from the data file (resumable)."""
-    from granular_dating import dsmc
+    from granular_dating.simulation import monodisperse as dsmc
 
     store = _load_runs()
     store["t"] = np.asarray(times)
@@ -466,7 +466,7 @@ def _page(store: dict, results: dict, curves: dict) -> None:
     w("## What is simulated")
     w("")
     n_eq = {d: case(store, key_of(d))["n_equiv"] for d in curves}
-    w(f"Direct simulation Monte Carlo (`granular_dating.dsmc.simulate`) of the spatially "
+    w(f"Direct simulation Monte Carlo (`granular_dating.simulation.simulate`) of the spatially "
       f"homogeneous Boltzmann equation for smooth viscoelastic spheres with the *exact* "
       f"contact-law restitution `eps(x)` (`restitution.exact`), initially Maxwellian, for "
       f"delta in {list(DELTAS)} and, for the reference case, constant eps in "
@@ -479,7 +479,7 @@ def _page(store: dict, results: dict, curves: dict) -> None:
       "exactly 0, T0 and 0 (`dsmc.maxwellian_sample`), as in the models, so that early "
       "records are not offset by the initial sampling noise.")
     w("")
-    w("The scheme (module docstring of `granular_dating/dsmc.py`): event-by-event thinning "
+    w("The scheme (module docstring of `granular_dating/simulation/monodisperse.py`): event-by-event thinning "
       "of a majorant of the hard-sphere kernel (Bird's NTC with a strict bound "
       "`g_max = 2 max|v|`, equivalently Nanbu-Babovsky with a majorant); no time step, no "
       "acceptance bias; remaining bias O(1/N) (molecular chaos of the finite Kac system), "

@@ -3,7 +3,7 @@
 For each family of :mod:`granular_dating.physics.laws` (power law with the Bridges exponent
 0.234 and with 0.5, exponential, a tabulated law, the viscoelastic law beyond the delta of
 ``scripts/validation.py``, and constant eps) the script simulates the gas by DSMC
-(:func:`granular_dating.dsmc.simulate` with ``law=``, ``initial_temperature=``) on a grid in
+(:func:`granular_dating.simulation.simulate` with ``law=``, ``initial_temperature=``) on a grid in
 ``theta0 = sqrt(2 T0) / v_c`` (constant eps: a grid in eps), and compares ``closure3`` and
 ``closure`` run with ``restitution=law.restitution()`` at ``delta_eff = law.delta(T0)``
 (``docs/theory.md``, "Restitution laws") with the simulation, with the criterion of
@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 from astropy import units as u
 
-from granular_dating import dsmc
+from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.kinetics import closure, closure3
 from granular_dating.kinetics.law_validity import DATA_FILE, domain_summary, thermal_eps
 from granular_dating.kinetics.validity import (

@@ -223,7 +223,7 @@ LAYERS: dict[str, int] = {
     # 1 physics
     "constants": 1, "timescales": 1, "restitution": 1, "moments": 1, "laws": 1,
     # 2 forward models
-    "kinetics": 2, "dsmc": 2,
+    "kinetics": 2, "simulation": 2,
     # 3 the cloud and the observations
     "materials": 3, "scene": 3, "observations": 3, "freezeout": 3,
     # 4 inference
@@ -247,7 +247,7 @@ _SUBPACKAGES = ("physics", "cloud", "inference", "outputs", "apps")
 
 def layer_of(module: str) -> int | None:
     parts = [p for p in module.split(".") if p not in _SUBPACKAGES]
-    for pkg in ("kinetics", "commands"):
+    for pkg in ("kinetics", "commands", "simulation"):
         if pkg in parts:
             return LAYERS[pkg]
     return LAYERS.get(parts[-1]) if module != "granular_dating" else 0
@@ -255,8 +255,7 @@ def layer_of(module: str) -> int | None:
 
 def test_every_module_has_a_layer():
     """A new module is placed in a layer (``LAYERS``) before it can be checked."""
-    missing = [m for m in package_modules() if layer_of(m) is None
-               and not m.endswith("_deprecated")]
+    missing = [m for m in package_modules() if layer_of(m) is None]
     assert not missing, f"add to LAYERS (docs/architecture.md, Layers): {missing}"
 
 

@@ -11,7 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from granular_dating import dsmc, evolve
+from granular_dating import evolve
+from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.kinetics import boltzmann
 from granular_dating.validation import InputError
 

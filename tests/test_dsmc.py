@@ -1,4 +1,4 @@
-"""Tests of the DSMC of the homogeneous Boltzmann equation (granular_dating.dsmc).
+"""Tests of the DSMC of the homogeneous Boltzmann equation (granular_dating.simulation.monodisperse).
 
 Every check compares with independent truth: the hard-sphere collision frequency
 4 sqrt(pi) g2 sigma^2 n sqrt(T0) (= 1 per tau_c(0)), Haff's law, and the initial slope
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from granular_dating import dsmc
+from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.validation import InputError
 
 RATE_C = math.sqrt(math.pi) / 4.0

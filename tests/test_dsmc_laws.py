@@ -18,7 +18,7 @@ import pytest
 from astropy import units as u
 from scipy.integrate import quad
 
-from granular_dating import dsmc
+from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.kinetics import closure3, evolve, law_validity
 from granular_dating.physics import laws
 from granular_dating.validation import InputError

@@ -254,7 +254,7 @@ def test_the_scale_prior_enters_as_the_density_of_ln_delta_given_t0():
 
 @pytest.mark.slow
 def test_fit_of_a_power_law_cloud_made_by_direct_simulation_covers_its_impact_time():
-    from granular_dating import dsmc
+    from granular_dating.simulation import monodisperse as dsmc
 
     t = np.arange(0.0, 30.1, 2.0)
     tau = (t - TRUTH["impact_time"]) / TRUTH["tau_c0"]

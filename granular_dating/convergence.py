@@ -1,5 +1,0 @@
-"""Deprecated alias of :mod:`granular_dating.inference.convergence` (warns once on import)."""
-
-from granular_dating._deprecated import moved
-
-moved(__name__, "granular_dating.inference.convergence")
