@@ -479,8 +479,9 @@ def _page(store: dict, results: dict, curves: dict) -> None:
       "exactly 0, T0 and 0 (`dsmc.maxwellian_sample`), as in the models, so that early "
       "records are not offset by the initial sampling noise.")
     w("")
-    w("The scheme (module docstring of `granular_dating/simulation/monodisperse.py`): event-by-event thinning "
-      "of a majorant of the hard-sphere kernel (Bird's NTC with a strict bound "
+    w("The scheme (module docstring of `granular_dating/simulation/monodisperse.py`): "
+      "event-by-event thinning of a majorant of the hard-sphere kernel (Bird's NTC with a "
+      "strict bound "
       "`g_max = 2 max|v|`, equivalently Nanbu-Babovsky with a majorant); no time step, no "
       "acceptance bias; remaining bias O(1/N) (molecular chaos of the finite Kac system), "
       "far below the statistical errors here.")

@@ -37,7 +37,6 @@ from pathlib import Path
 import numpy as np
 from astropy import units as u
 
-from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.kinetics import closure, closure3
 from granular_dating.kinetics.law_validity import DATA_FILE, domain_summary, thermal_eps
 from granular_dating.kinetics.validity import (
@@ -49,6 +48,7 @@ from granular_dating.kinetics.validity import (
     splice_section,
 )
 from granular_dating.physics import laws
+from granular_dating.simulation import monodisperse as dsmc
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "validation.md"

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from granular_dating import evolve
-from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.kinetics import boltzmann
+from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.validation import InputError
 
 

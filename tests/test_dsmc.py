@@ -1,4 +1,4 @@
-"""Tests of the DSMC of the homogeneous Boltzmann equation (granular_dating.simulation.monodisperse).
+"""Tests of the DSMC of the homogeneous Boltzmann equation (granular_dating.simulation).
 
 Every check compares with independent truth: the hard-sphere collision frequency
 4 sqrt(pi) g2 sigma^2 n sqrt(T0) (= 1 per tau_c(0)), Haff's law, and the initial slope

@@ -1,4 +1,4 @@
-"""DSMC of an expanding cloud (granular_dating.simulation.monodisperse, expansion_time=) against exact limits and
+"""DSMC of an expanding cloud (granular_dating.simulation, expansion_time=) against exact limits and
 the expanding closures (docs/theory.md, eqs. (E1)-(E15))."""
 
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.kinetics import evolve
+from granular_dating.simulation import monodisperse as dsmc
 from granular_dating.validation import InputError
 
 
