@@ -73,6 +73,7 @@ SCENES: tuple[Scene, ...] = (
     Scene("glass, 60 d, user delta prior", "glass", 0.1, 0.2, 2.0, 3.0, 60.0, 21, 0.0,
           {"delta": {"dist": "loguniform", "low": 0.05, "high": 0.3}}),
     Scene("water_ice, 5 d, clock +3 d", "water_ice", 0.5, 0.12, 0.1, 0.2, 5.0, 26, 3.0),
+    Scene("basalt boulders, 11 d late, defaults", "basalt", 0.09, 0.045, 3.0, 11.0, 90.0, 31),
 )
 
 
@@ -121,12 +122,15 @@ def make_task(sc: Scene, seed: int) -> tuple[dict, dict]:
             "progress": False}, truth
 
 
-def run_scene(sc: Scene, seed: int) -> dict:
-    """Fit one scene; the record of :data:`CHECKED` truths, verdict, repairs and time."""
+def run_scene(sc: Scene, seed: int, sampler: dict | None = None) -> dict:
+    """Fit one scene; the record of :data:`CHECKED` truths, verdict, repairs and time.
+    ``sampler``: sampler settings of the fit (default: the package's)."""
     from granular_dating import fit
 
     task, truth = make_task(sc, seed)
     obs = task.pop("observations")
+    if sampler:
+        task["sampler"] = sampler
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -174,13 +178,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", type=int, nargs="*", help="indices of the scenes to run")
     ap.add_argument("--repeat", type=int, default=1,
                     help="noise realisations per scene (seeds seed + i + 1000 r)")
+    ap.add_argument("--variables", default=None,
+                    help="[sampler] variables of every fit (default: the package's)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     which = args.only if args.only else range(len(SCENES))
     records = []
     for i, r in ((i, r) for i in which for r in range(args.repeat)):
-        rec = run_scene(SCENES[i], args.seed + i + 1000 * r)
+        rec = run_scene(SCENES[i], args.seed + i + 1000 * r,
+                        {"variables": args.variables} if args.variables else None)
         records.append(rec)
         miss = [k for k, v in rec["inside90"].items() if v is False]
         p_true = rec["truth_mode_probability"]

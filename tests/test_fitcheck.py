@@ -97,10 +97,23 @@ def test_a_misfit_is_flagged_in_summary_and_cli(misfit):
     (3.0 + np.random.default_rng(4).standard_normal(20000), False),         # 3 sigma inside
     (2.0 + np.random.default_rng(5).standard_normal(20000), False),
 ])
-def test_edge_fraction_rule(draws, flagged):
-    """The rule of docs/dating.md: >= 5 % of the draws within a tenth of the 90 % width."""
+def test_edge_density_rule(draws, flagged):
+    """The rule of docs/dating.md: the density at the bound at least half the mean density
+    over the central 90 %."""
     x = draws[draws > 0]
-    assert (fitcheck.edge_fraction(x, 0.0) >= fitcheck.EDGE_FRACTION) is flagged
+    assert (fitcheck.edge_density(x, 0.0) >= fitcheck.EDGE_DENSITY) is flagged
+
+
+def test_a_long_tail_that_ends_before_the_bound_does_not_pile_up():
+    """A posterior whose tail reaches far but whose density at the bound is zero (an impact
+    time 8 d or more before the first epoch, spread over a century) is not at the bound;
+    the band of a tenth of the 90 % width would have counted 9 % of its draws near it."""
+    x = -(8.0 + np.random.default_rng(6).exponential(40.0, 20000))
+    q05, q95 = np.quantile(x, [0.05, 0.95])
+    assert np.mean(np.abs(x) <= 0.1 * (q95 - q05)) > 0.05  # the old rule would warn
+    assert fitcheck.edge_density(x, 0.0) == 0.0
+    # the same tail moved to touch the bound piles up
+    assert fitcheck.edge_density(x + 8.0, 0.0) >= fitcheck.EDGE_DENSITY
 
 
 @pytest.fixture(scope="module")

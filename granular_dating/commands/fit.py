@@ -67,7 +67,8 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
     A header line (model with its options, seed, convergence, time), one row per quantity
     (median, 90 % interval, the injected value when ``truth`` is given, unit, flags), a row
     saying why a quantity is not available, the goodness of fit, the modes of a multimodal
-    fit, and every warning of ``summary.json["warnings"]`` on its own line beginning
+    fit, the dating verdict on a line beginning ``dating:``, and every warning of
+    ``summary.json["warnings"]`` on its own line beginning
     ``warning:``.
     """
     from ..inference.fitcheck import format_p  # deferred: scipy, astropy, ~3 s; not for --help
@@ -118,6 +119,9 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
                 lines.append(f"    p = {m['probability']:.3f}: impact "
                              f"{m['impact_time_median']:.4g} [{m['impact_time_q05']:.4g}, "
                              f"{m['impact_time_q95']:.4g}] {s['time_unit']}")
+    dating = s.get("dating")
+    if dating:
+        lines.append(f"dating: {dating['statement']}")
     warnings = s.get("warnings", s["convergence"]["warnings"])
     lines += [f"warning: {w}" for w in warnings]
     return lines

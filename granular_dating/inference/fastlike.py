@@ -160,6 +160,87 @@ def _log_u_kernel(tau, delta, grid, Y, J, R, tab_limits, out, status):  # pragma
         out[m] = _hermite(R, i, j, p, q, hx, hy) - (5.0 / 3.0) * np.log1p(t * d / tau0_coef)
 
 
+@njit(cache=True, inline="always")
+def _log_u_at(x, R, j, q, hy, x0, hx, k):  # pragma: no cover - compiled
+    """The table's ``ln(T/T0)`` at ``x = ln(1 + tau)`` in the delta cell ``(j, q, hy)``
+    (``k = delta / tau0 coefficient``)."""
+    nx = R.shape[1]
+    fx = (x - x0) / hx
+    i = min(max(int(fx), 0), nx - 2)
+    return _hermite(R, i, j, fx - i, q, hx, hy) - (5.0 / 3.0) * np.log1p(np.expm1(x) * k)
+
+
+@njit(cache=True, inline="always")
+def _dlog_u_dx(x, h, R, j, q, hy, x0, hx, k):  # pragma: no cover - compiled
+    """Central difference of :func:`_log_u_at` in ``x`` with step ``h``."""
+    return (_log_u_at(x + h, R, j, q, hy, x0, hx, k)
+            - _log_u_at(x - h, R, j, q, hy, x0, hx, k)) / (2.0 * h)
+
+
+@njit(cache=True, error_model="numpy")
+def _invert_log_u_kernel(target, delta, grid, Y, J, R, tab_limits, tau, slope,
+                         status):  # pragma: no cover - compiled
+    """The time ``tau`` (units of tau_c(0)) at which the table's ``ln(T/T0)`` equals
+    ``target <= 0`` for ``delta``, and the slope ``d ln(T/T0) / d tau`` there, per point.
+
+    ``ln u`` falls monotonically with ``tau``: a bracketed Newton iteration in
+    ``x = ln(1 + tau)`` (bisection where a Newton step leaves the bracket) converges to a
+    relative ``1e-12`` in ``x``.  ``status[m] = 1`` where the table does not cover the point
+    (``delta`` outside its grid, or ``target`` below ``ln u`` at the table's last time): the
+    caller decides.
+    """
+    nx = R.shape[1]
+    x0, hx, inv_hb, tau0_coef = grid[0], grid[1], grid[2], grid[3]
+    x_hi_tab = min(x0 + hx * (nx - 1), np.log1p(tab_limits[2]))
+    for m in range(target.shape[0]):
+        d = delta[m]
+        g = target[m]
+        tau[m] = np.nan
+        slope[m] = np.nan
+        if not (d >= tab_limits[0] and d <= tab_limits[1] and g <= 0.0):
+            status[m] = 1
+            continue
+        status[m] = 0
+        j, q, hy = _locate(np.log(d), Y, J, inv_hb)
+        k = d / tau0_coef
+
+        if g == 0.0:  # the impact itself: a one-sided slope
+            tau[m] = 0.0
+            slope[m] = (_log_u_at(1e-7, R, j, q, hy, x0, hx, k)
+                        - _log_u_at(0.0, R, j, q, hy, x0, hx, k)) / 1e-7
+            continue
+        lo = 0.0
+        hi = x_hi_tab
+        if _log_u_at(hi, R, j, q, hy, x0, hx, k) > g:
+            status[m] = 1  # cooler than the table's last time
+            continue
+        # start from the power law u = (1 + k tau)^(-5/3) of the late cooling
+        x = np.log1p(np.expm1(-0.6 * g) / k)
+        if not (x > lo and x < hi):
+            x = 0.5 * (lo + hi)
+        for _ in range(200):
+            fx = _log_u_at(x, R, j, q, hy, x0, hx, k) - g
+            if fx > 0.0:
+                lo = x
+            else:
+                hi = x
+            h = 1e-7 * (1.0 + x)
+            dfx = _dlog_u_dx(x, h, R, j, q, hy, x0, hx, k)
+            step = fx / dfx if dfx < 0.0 else np.nan
+            xn = x - step
+            if not (xn > lo and xn < hi):
+                xn = 0.5 * (lo + hi)
+            if abs(xn - x) <= 1e-12 * x or hi - lo <= 1e-15 * (1.0 + x):
+                x = xn
+                break
+            x = xn
+        t = np.expm1(x)
+        h = 1e-7 * (1.0 + x)
+        dfdx = _dlog_u_dx(x, h, R, j, q, hy, x0, hx, k)
+        tau[m] = t
+        slope[m] = dfdx / (1.0 + t)  # d ln u / d tau = (d ln u / dx) / (1 + tau)
+
+
 class FusedTable:
     """The arrays :func:`_kernel` needs, taken once from a :class:`LogPosterior`.
 
@@ -189,6 +270,21 @@ class FusedTable:
         a = self._args
         _log_u_kernel(tau, delta, a[13], a[14], a[15], a[17], a[18], out, status)
         return out, status.astype(bool)
+
+    def invert_log_u(self, target: np.ndarray, delta: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(tau, slope, outside)``: the time (tau_c(0)) at which ``ln(T/T0)`` of the table
+        equals ``target`` (<= 0) for ``delta``, the slope ``d ln(T/T0) / d tau`` there, and the
+        points the table does not cover (their values NaN)."""
+        target = np.ascontiguousarray(target, dtype=float)
+        delta = np.ascontiguousarray(delta, dtype=float)
+        tau = np.empty(target.shape[0])
+        slope = np.empty(target.shape[0])
+        status = np.zeros(target.shape[0], dtype=np.int8)
+        a = self._args
+        _invert_log_u_kernel(target, delta, a[13], a[14], a[15], a[17], a[18], tau, slope,
+                             status)
+        return tau, slope, status.astype(bool)
 
     def log_prob(self, logpost: Any, theta: np.ndarray) -> np.ndarray:
         """``logpost.log_prob(theta)`` for ``theta`` of shape ``(W, d)``."""

@@ -34,10 +34,12 @@ log = logging.getLogger(__name__)
 #: Below this p-value the data are a misfit: the model cannot make them (a warning).
 MISFIT_P: float = 1e-3
 
-#: A posterior piles up against a prior bound when at least this fraction of its draws lie
-#: within ``EDGE_BAND`` times its 90 % width (sampling scale) of the bound.
-EDGE_FRACTION: float = 0.05
-EDGE_BAND: float = 0.1
+#: A posterior piles up against a prior bound when its density at the bound is at least
+#: ``EDGE_DENSITY`` times its mean density over its central 90 % (``0.9 / (q95 - q05)``), the
+#: density at the bound measured over the band within ``EDGE_BAND`` times its 90 % width
+#: (sampling scale) of the bound.
+EDGE_DENSITY: float = 0.5
+EDGE_BAND: float = 0.02
 
 #: Best posterior draws (by log likelihood) whose chi2 is evaluated before the polish.
 N_CANDIDATES: int = 32
@@ -224,9 +226,11 @@ def misfit_warning(gof: dict[str, Any], time_unit: str) -> str | None:
 # --------------------------------------------------------------------------------------
 
 
-def edge_fraction(x: np.ndarray, bound: float) -> float:
-    """Fraction of the draws ``x`` within ``EDGE_BAND`` times their 90 % width of
-    ``bound`` (NaN if the draws have no width)."""
+def edge_density(x: np.ndarray, bound: float) -> float:
+    """The density of the draws ``x`` at ``bound``, relative to their mean density over their
+    central 90 %: the fraction within ``EDGE_BAND`` times their 90 % width of the bound over
+    ``0.9 EDGE_BAND`` (NaN if the draws have no width).  A long tail that ends before the bound
+    has density 0 there, however far it reaches."""
     x = np.asarray(x, dtype=float).ravel()
     x = x[np.isfinite(x)]
     if x.size < 2:
@@ -235,7 +239,7 @@ def edge_fraction(x: np.ndarray, bound: float) -> float:
     band = EDGE_BAND * (q95 - q05)
     if not band > 0:
         return math.nan
-    return float(np.mean(np.abs(x - bound) <= band))
+    return float(np.mean(np.abs(x - bound) <= band)) / (0.9 * EDGE_BAND)
 
 
 def prior_edges(logpost: LogPosterior, draws: dict[str, np.ndarray]
@@ -243,16 +247,16 @@ def prior_edges(logpost: LogPosterior, draws: dict[str, np.ndarray]
     """The sampled parameters whose posterior piles up against a bound of the prior.
 
     In the sampling scale of each parameter (``ln`` for ``delta``, ``tau_c0``, ``T0``), a
-    posterior piles up against a finite bound when at least :data:`EDGE_FRACTION` of its
-    draws lie within :data:`EDGE_BAND` times its 90 % width of the bound, i.e. its density
-    at the bound is at least about half its mean density over its central 90 %.  The impact
-    time's upper bound is the first epoch where that is lower than the prior's.
+    posterior piles up against a finite bound when its density there is at least
+    :data:`EDGE_DENSITY` times its mean density over its central 90 % (:func:`edge_density`).
+    The impact time's upper bound is the first epoch where that is lower than the prior's.
 
     Returns
     -------
     dict
         ``{name: {"side": "lower" | "upper", "bound": value (prior's unit),
-        "fraction": f}}`` for each parameter that piles up (the side with more draws).
+        "density": r}}`` for each parameter that piles up (the side of higher density; ``r``
+        relative to the mean density over the central 90 %).
     """
     out: dict[str, dict[str, float]] = {}
     space = logpost.space
@@ -269,12 +273,12 @@ def prior_edges(logpost: LogPosterior, draws: dict[str, np.ndarray]
         for side, b in (("lower", lo), ("upper", hi)):
             if not math.isfinite(b) or (log_scale and not b > 0):
                 continue
-            f = edge_fraction(x, math.log(b) if log_scale else b)
-            if f >= EDGE_FRACTION:
-                found.append((f, side, b))
+            r = edge_density(x, math.log(b) if log_scale else b)
+            if r >= EDGE_DENSITY:
+                found.append((r, side, b))
         if found:
-            f, side, b = max(found)
-            out[name] = {"side": side, "bound": b, "fraction": f}
+            r, side, b = max(found)
+            out[name] = {"side": side, "bound": b, "density": r}
     return out
 
 
@@ -282,8 +286,8 @@ def prior_edge_warning(name: str, edge: dict[str, float], unit: str) -> str:
     """The warning for a posterior piling up against a prior bound."""
     bound = f"{edge['bound']:.6g} {unit}".rstrip()
     return (f"prior edge: {name} piles up against the {edge['side']} bound {bound} of its "
-            f"prior ({100 * edge['fraction']:.0f} % of the draws within a tenth of the "
-            "posterior's 90 % width of it): the bound, not the data, decides this parameter; "
+            f"prior (posterior density there {edge['density']:.2g} times its mean over the "
+            "central 90 %): the bound, not the data, decides this parameter; "
             "widen the prior or check the model")
 
 
@@ -366,6 +370,6 @@ def is_model_error_warning(message: str, model_info: dict[str, Any]) -> bool:
 
 
 __all__ = ["goodness_of_fit", "best_fit", "whitened_residuals", "misfit_warning",
-           "format_p", "prior_edges", "prior_edge_warning", "edge_fraction", "validity_warnings",
-           "MISFIT_P", "EDGE_FRACTION", "EDGE_BAND", "posterior_model_error",
+           "format_p", "prior_edges", "prior_edge_warning", "edge_density", "validity_warnings",
+           "MISFIT_P", "EDGE_DENSITY", "EDGE_BAND", "posterior_model_error",
            "is_model_error_warning", "POSTERIOR_DELTA_RANGE"]

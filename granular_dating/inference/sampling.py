@@ -64,6 +64,7 @@ from .fitrun import FitRun  # re-exported: granular_dating.inference.sampling.Fi
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modes import Mode, find_modes, mode_log_evidence
 from .moves import DEMove, SnookerMove, StretchMove
+from .ridge import RidgeMap
 from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
     MAX_CHAIN,
     MAX_DRAWS,
@@ -630,6 +631,7 @@ class EnsemblePosterior:
     base: LogPosterior
     plain: Any
     first_temperature: bool = False
+    ridge: RidgeMap | None = None
 
     @property
     def space(self) -> Any:
@@ -647,7 +649,25 @@ class EnsemblePosterior:
 
     def log_prob(self, theta: np.ndarray) -> np.ndarray:
         """Log posterior of the ensemble's variables ``(W, d)`` -> ``(W,)``."""
-        return self.base.log_prob(self._to_base(np.atleast_2d(np.asarray(theta, dtype=float))))
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        if self.ridge is None:
+            return self.base.log_prob(self._to_base(theta))
+        plain, logj = self.ridge.to_plain(theta)
+        out = np.full(theta.shape[0], -np.inf)
+        ok = np.isfinite(logj)
+        if np.any(ok):
+            lp = self.base.log_prob(plain[ok]) + logj[ok]
+            out[ok] = np.where(np.isfinite(lp), lp, -np.inf)
+        return out
+
+    def log_jacobian(self, theta: np.ndarray) -> np.ndarray:
+        """``ln |d plain / d theta|`` of the ensemble's variables ``(..., d)`` (0 but for the
+        ridge variables): the ensemble's log density minus the plain one."""
+        theta = np.asarray(theta, dtype=float)
+        if self.ridge is None:
+            return np.zeros(theta.shape[:-1])
+        flat = theta.reshape(-1, theta.shape[-1])
+        return self.ridge.to_plain(flat)[1].reshape(theta.shape[:-1])
 
     def _log_u_first(self, theta: np.ndarray) -> np.ndarray:
         """``ln u(t_1)`` of the walkers ``theta (W, d)`` of the base variables (the ``T0``
@@ -708,6 +728,8 @@ class EnsemblePosterior:
                 min(float(hi), r_hi, float(self.base.data.time[0])))
 
     def _to_base(self, theta: np.ndarray) -> np.ndarray:
+        if self.ridge is not None:
+            return self.ridge.to_plain(theta)[0]
         if not self.first_temperature:
             return theta
         j = self.base.space.index("initial_temperature")
@@ -727,10 +749,20 @@ class EnsemblePosterior:
         theta = np.asarray(theta, dtype=float)
         flat = self.base.space.from_physical(
             self.plain.to_physical(theta.reshape(-1, theta.shape[-1])))
-        if self.first_temperature:
+        if self.ridge is not None:
+            flat = self.ridge.from_plain(flat)
+        elif self.first_temperature:
             j = self.base.space.index("initial_temperature")
             flat[:, j] = flat[:, j] + self._log_u_first(flat)
         return flat.reshape(theta.shape)
+
+
+def ridge_applies(logpost: LogPosterior) -> bool:
+    """Whether the ridge variables (:mod:`granular_dating.inference.ridge`) can serve
+    ``logpost``: the compiled table of a fixed-volume cloud, in plain variables."""
+    space = logpost.space
+    return (logpost._fused is not None and not space.origin and space.age_from is None
+            and "expansion_time" not in space.names)
 
 
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
@@ -741,6 +773,10 @@ def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: M
     compiled table (where ``u(t_1)`` costs a fraction of the log posterior; a model solved
     directly would cost a second solve per evaluation, an expanding cloud's a second ODE
     run)."""
+    if settings.variables == "ridge" and ridge_applies(logpost):
+        return EnsemblePosterior(logpost, logpost.space,
+                                 ridge=RidgeMap(logpost.space, float(logpost.data.time[0]),
+                                                logpost._fused))
     base = logpost.with_space(sampling_space(logpost, settings.variables, mode))
     first = (settings.temperature_variable == "first_epoch"
              and "initial_temperature" in logpost.space.names
@@ -884,10 +920,11 @@ def _mode_draws(samp: EnsemblePosterior, backend: Any, diag: Diagnostics,
     chain = backend.get_chain()[diag.discard:steps]
     lp = backend.get_log_prob()[diag.discard:steps]
     keep = _kept_steps(chain.shape[0], chain.shape[1], settings.max_draws)
-    # back to the plain variables (unit Jacobian: the log density is the same)
+    # back to the plain variables and their density (the ensemble's minus its Jacobian)
+    lp = lp[keep] - samp.log_jacobian(chain[keep])
     chain = samp.to_plain(chain[keep])
     acc = np.asarray(backend.accepted, dtype=float) / max(backend.iteration, 1)
-    return _ModeDraws(np.swapaxes(chain, 0, 1), np.swapaxes(lp[keep], 0, 1), diag, acc)
+    return _ModeDraws(np.swapaxes(chain, 0, 1), np.swapaxes(lp, 0, 1), diag, acc)
 
 
 def _pilot_draws(samp: EnsemblePosterior, backend: Any, settings: SamplerSettings,

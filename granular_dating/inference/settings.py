@@ -34,7 +34,7 @@ MAX_STARTS: int = 10**4
 #: ``"auto"`` chooses per mode (:func:`granular_dating.inference.sampling.sampling_space`).
 TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
     "auto": None, "log_origin": (True, True), "log_age": (False, True),
-    "origin": (True, False), "impact": (False, False),
+    "origin": (True, False), "impact": (False, False), "ridge": (False, False),
 }
 
 

@@ -43,6 +43,7 @@ from ..cloud.scene import grain_diameter_from_tau
 from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from ..inference import derived, fitcheck
 from ..inference.convergence import summary_block
+from ..inference.dating import dating_verdict
 from ..inference.parameters import LABELS, LOG_SCALED
 from ..validation import InputError
 from .plots import write_all
@@ -676,6 +677,15 @@ class ResultConverter:
             info["posterior_check"] = checked
         return info
 
+    def dating(self) -> dict[str, Any]:
+        """Whether the data dated the impact
+        (:func:`granular_dating.inference.dating.dating_verdict`)."""
+        d = self.data
+        return dating_verdict(self.theta.reshape(-1, self.theta.shape[-1]),
+                              np.asarray(self.q["impact_time"]).ravel(), self.space,
+                              float(d.time[0]), time_unit=self.units["impact_time"],
+                              has_temperature=bool(np.any(d.has_temperature)))
+
     def summary(self) -> dict[str, Any]:
         """The dict written as ``summary.json`` (design in the module docstring)."""
         if self._summary is not None:
@@ -692,6 +702,7 @@ class ResultConverter:
             "multimodal": significant > 1,
             "convergence": summary_block(run.diagnostics, run.settings, run.warnings,
                                          run.weights),
+            "dating": self.dating(),
             "seed": int(run.seed),
             "n_draws": int(self.lp.size),
             "n_epochs": int(self.data.time.size),

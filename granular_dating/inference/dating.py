@@ -1,0 +1,191 @@
+"""Whether a fit dated the impact: which ends of the impact-time interval the data set.
+
+A posterior interval of the impact time has two ends: the earliest plausible impact (its
+5 % quantile) and the latest (its 95 % quantile).  An end is *set by the data* when moving
+the prior bounds does not move it; it is *set by a prior* when the posterior piles up
+against a bound of some parameter's prior and that parameter is tied to the impact time (the
+ridge of a cloud that has forgotten its initial temperature: ``docs/dating.md``, "Dating
+verdict").
+
+The test (:func:`end_shifts`): for every finite bound of every sampled parameter, the prior
+is truncated inward by :data:`TRUNCATION` times the posterior's 90 % width of that parameter
+(in its sampling scale: ``ln`` for the positive scales), which is exact for the draws (the
+truncated posterior is the posterior restricted to the rest); the interval's end is set by
+that prior if it then moves by more than :data:`SHIFT` of the interval's width.  A posterior
+far from every bound loses no draw and moves by nothing; one that piles up against a bound
+of a parameter uncorrelated with the impact loses draws but does not move.  The first epoch
+bounds the impact time by what the data are (the cloud exists then), not by a prior.
+
+The verdict: ``"dated"`` (both ends set by the data), ``"bounded"`` (one end set by a
+prior: a one-sided 95 % bound on the age), ``"undated"`` (neither).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+#: Inward truncation of a prior bound, as a fraction of the posterior's 90 % width of that
+#: parameter (in its sampling scale).
+TRUNCATION: float = 0.1
+
+#: An end of the impact-time interval is set by a prior if a truncation moves it by more than
+#: this fraction of the interval's 90 % width.
+SHIFT: float = 0.05
+
+#: Fewer draws than this fraction removed by a truncation cannot move an end (Monte Carlo
+#: noise of a quantile, not a dependence on the prior).
+MIN_REMOVED: float = 0.005
+
+#: What would close an open end, by the parameter whose prior sets it.
+_FIX_T0 = ("a grain radius and number density ([cloud] grain_radius, number_density, with "
+           "their errors, and the material's A) fix T0 and the collision time, and with them "
+           "the age")
+REMEDIES: dict[str, str] = {
+    "initial_temperature": _FIX_T0,
+    "tau_c0": _FIX_T0,
+    "delta": _FIX_T0,
+    "impact_time": "an independent bound on the impact time (a narrower impact_time "
+    "prior) or an earlier first epoch",
+    "number_density": "a measured number density with a smaller error",
+    "grain_radius": "a measured grain radius with a smaller error",
+    "expansion_time": "a measured expansion time ([cloud] expansion_time or expansion)",
+    "law_scale": "a measured speed scale of the restitution law",
+}
+
+
+def _quantiles(x: np.ndarray) -> tuple[float, float]:
+    q05, q95 = np.quantile(x, [0.05, 0.95])
+    return float(q05), float(q95)
+
+
+def end_shifts(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: float
+               ) -> list[dict[str, Any]]:
+    """How far each prior bound moves the impact-time interval's ends.
+
+    Parameters
+    ----------
+    theta : ndarray (n, d)
+        Posterior draws in the plain sampling variables of ``space``.
+    impact : ndarray (n,)
+        The same draws' impact times (any clock; only differences matter).
+    space : ParameterSpace
+        The fit's sampled parameters and priors.
+    first_epoch : float
+        The first epoch on the clock of ``theta``'s impact-time column.
+
+    Returns
+    -------
+    list of dict
+        One per finite bound: ``parameter``, ``side`` ("lower"/"upper"), ``bound`` (prior's
+        unit), ``removed`` (fraction of draws), ``early``/``late`` (shift of the 5 % / 95 %
+        quantile over the interval's width, signed).
+    """
+    q05, q95 = _quantiles(impact)
+    width = q95 - q05
+    out: list[dict[str, Any]] = []
+    if not width > 0:
+        return out
+    for j, (name, prior) in enumerate(zip(space.names, space.priors, strict=True)):
+        lo, hi = (float(v) for v in prior.support)
+        col = theta[:, j]
+        log_scale = bool(space.log_scale[j])
+        if name == "impact_time" and space.age_from is None and not space.origin:
+            hi = hi if hi < first_epoch else math.inf  # the first epoch is the data's bound
+        c05, c95 = np.quantile(col, [0.05, 0.95])
+        cut = TRUNCATION * float(c95 - c05)
+        if not cut > 0:
+            continue
+        for side, b in (("lower", lo), ("upper", hi)):
+            if not math.isfinite(b) or (log_scale and not b > 0):
+                continue
+            bs = math.log(b) if log_scale else b
+            keep = col >= bs + cut if side == "lower" else col <= bs - cut
+            removed = 1.0 - float(np.mean(keep))
+            if removed < MIN_REMOVED or keep.sum() < 20:
+                continue
+            n05, n95 = _quantiles(impact[keep])
+            out.append({"parameter": name, "side": side, "bound": b, "removed": removed,
+                        "early": (n05 - q05) / width, "late": (n95 - q95) / width})
+    return out
+
+
+def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: float,
+                   *, time_unit: str = "", has_temperature: bool = True) -> dict[str, Any]:
+    """The dating block of ``summary.json``: verdict, statement and what decides it.
+
+    Parameters
+    ----------
+    theta, space, first_epoch
+        As :func:`end_shifts` (``impact`` on the clock of ``theta``).
+    impact : ndarray (n,)
+        Impact-time draws on the clock of ``theta``.
+    time_unit : str
+        Unit of the impact time, for the statement.
+    has_temperature : bool
+        Whether temperatures were measured (without them T0 has no scale).
+
+    Returns
+    -------
+    dict
+        ``verdict`` ("dated" | "bounded" | "undated"), ``statement`` (one sentence),
+        ``interval`` (5 % and 95 % quantiles of the impact time), ``age_interval`` (ages
+        before the first epoch), ``set_by_prior`` (``{"early": [...], "late": [...]}``: the
+        priors that set each end), ``criterion`` (the thresholds).
+    """
+    impact = np.asarray(impact, dtype=float).ravel()
+    theta = np.asarray(theta, dtype=float).reshape(impact.size, -1)
+    ok = np.isfinite(impact) & np.all(np.isfinite(theta), axis=1)
+    impact, theta = impact[ok], theta[ok]
+    q05, q95 = _quantiles(impact)
+    shifts = end_shifts(theta, impact, space, first_epoch)
+    early = [s for s in shifts if abs(s["early"]) > SHIFT]
+    late = [s for s in shifts if abs(s["late"]) > SHIFT]
+    unit = f" {time_unit}" if time_unit else ""
+    age_min, age_max = first_epoch - q95, first_epoch - q05
+
+    def decided(items: list[dict[str, Any]]) -> str:
+        return ", ".join(f"the {s['side']} bound {s['bound']:.4g} of {s['parameter']}"
+                         for s in sorted(items, key=lambda s: -abs(s["early"] + s["late"])))
+
+    def remedy(items: list[dict[str, Any]]) -> str:
+        names = list(dict.fromkeys(s["parameter"] for s in items))
+        parts = [REMEDIES.get(n, f"a tighter constraint on {n}") for n in names]
+        if not has_temperature and "measured temperatures" not in " ".join(parts):
+            parts.append("measured temperatures give T0 a scale")
+        return "; ".join(dict.fromkeys(parts))
+
+    if not early and not late:
+        verdict = "dated"
+        statement = (f"dated: the impact happened {age_min:.4g} to {age_max:.4g}{unit} before "
+                     "the first epoch (90 %), both ends set by the data")
+    elif early and not late:
+        verdict = "bounded"
+        statement = (f"bounded: the impact happened at least {age_min:.4g}{unit} before the "
+                     f"first epoch (95 %); how much earlier is decided by {decided(early)}, "
+                     f"not by the data; {remedy(early)}")
+    elif late and not early:
+        verdict = "bounded"
+        statement = (f"bounded: the impact happened at most {age_max:.4g}{unit} before the "
+                     f"first epoch (95 %); how much later is decided by {decided(late)}, not "
+                     f"by the data; {remedy(late)}")
+    else:
+        verdict = "undated"
+        statement = (f"undated: the impact-time interval ({age_min:.4g} to {age_max:.4g}"
+                     f"{unit} before the first epoch) is decided by {decided(early + late)}, "
+                     f"not by the data; {remedy(early + late)}")
+
+    def record(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        return [{"parameter": s["parameter"], "side": s["side"], "bound": s["bound"],
+                 "removed": s["removed"], "shift": s["early"] if s in early else s["late"]}
+                for s in items]
+
+    return {"verdict": verdict, "statement": statement, "interval": [q05, q95],
+            "age_interval": [age_min, age_max],
+            "set_by_prior": {"early": record(early), "late": record(late)},
+            "criterion": {"truncation": TRUNCATION, "shift": SHIFT}}
+
+
+__all__ = ["dating_verdict", "end_shifts", "TRUNCATION", "SHIFT", "REMEDIES"]
