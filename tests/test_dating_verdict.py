@@ -1,0 +1,99 @@
+"""The dating verdict (granular_dating.inference.dating): which ends of the impact-time interval
+the data set, tested both ways on draws whose dependence on the priors is known by construction,
+and end to end on a cloud that has forgotten its initial temperature."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from granular_dating.inference.dating import SHIFT, dating_verdict, end_shifts
+from granular_dating.inference.likelihood import ParameterSpace
+from granular_dating.inference.priors import LogUniform, Uniform
+
+
+def _space() -> ParameterSpace:
+    return ParameterSpace(
+        names=("impact_time", "delta", "tau_c0", "initial_temperature"),
+        priors=(Uniform(-1000.0, 0.0), LogUniform(1e-3, 0.3), LogUniform(1e-3, 1e3),
+                LogUniform(1e-3, 1e5)),
+        log_scale=(False, True, True, True))
+
+
+def _draws(n: int, seed: int, *, ridge: bool = False,
+           edge_uncorrelated: bool = False) -> np.ndarray:
+    """Posterior draws (n, 4) in plain sampling variables.
+
+    Default: a well dated posterior, every parameter far from its prior bounds.  ``ridge``:
+    ``ln T0`` fills its prior up to the upper bound and the impact time follows it (the older
+    the hotter), so the early end of the interval is the T0 bound's.  ``edge_uncorrelated``: ``ln T0`` piles up against its bound but the impact time does not
+    depend on it.
+    """
+    rng = np.random.default_rng(seed)
+    th = np.empty((n, 4))
+    th[:, 1] = np.log(0.05) + 0.02 * rng.standard_normal(n)
+    th[:, 2] = np.log(3.0) + 0.02 * rng.standard_normal(n)
+    if ridge or edge_uncorrelated:
+        lt = np.log(1e5) - rng.exponential(3.0, n)   # piles up against T0 <= 1e5
+        th[:, 3] = lt
+    else:
+        th[:, 3] = np.log(0.09) + 0.05 * rng.standard_normal(n)
+    if ridge:
+        th[:, 0] = -11.0 - 10.0 * (th[:, 3] - np.log(1e5) + 6.0).clip(0) \
+            - 0.5 * rng.standard_normal(n)
+    else:
+        th[:, 0] = -11.0 + 1.5 * rng.standard_normal(n)
+    return th
+
+
+def test_a_posterior_far_from_every_bound_is_dated():
+    th = _draws(20000, 1)
+    v = dating_verdict(th, th[:, 0], _space(), 0.0, time_unit="d")
+    assert v["verdict"] == "dated"
+    assert v["statement"].startswith("dated: the impact happened")
+    assert end_shifts(th, th[:, 0], _space(), 0.0) == []  # no draw near any bound
+
+
+def test_a_ridge_to_the_temperature_bound_is_bounded_and_names_the_prior():
+    th = _draws(20000, 2, ridge=True)
+    v = dating_verdict(th, th[:, 0], _space(), 0.0, time_unit="d")
+    assert v["verdict"] == "bounded"
+    (early,) = v["set_by_prior"]["early"]
+    assert (early["parameter"], early["side"]) == ("initial_temperature", "upper")
+    assert abs(early["shift"]) > SHIFT
+    assert v["set_by_prior"]["late"] == []
+    q95 = np.quantile(th[:, 0], 0.95)
+    assert f"at least {-q95:.4g} d before the first epoch" in v["statement"]
+    assert "grain radius and number density" in v["statement"]
+
+
+def test_a_bound_of_a_parameter_the_impact_does_not_depend_on_sets_no_end():
+    """T0 piles up against its bound (draws are removed by the truncation), but the impact
+    time is independent of it: the verdict stays dated."""
+    th = _draws(20000, 3, edge_uncorrelated=True)
+    shifts = end_shifts(th, th[:, 0], _space(), 0.0)
+    assert any(s["parameter"] == "initial_temperature" and s["removed"] > 0.01 for s in shifts)
+    assert dating_verdict(th, th[:, 0], _space(), 0.0)["verdict"] == "dated"
+
+
+def test_both_ends_at_prior_bounds_is_undated():
+    """An impact time that fills its whole prior: both ends are the prior's."""
+    rng = np.random.default_rng(4)
+    th = _draws(20000, 4)
+    space = ParameterSpace(names=_space().names,
+                           priors=(Uniform(-1000.0, -100.0),) + _space().priors[1:],
+                           log_scale=_space().log_scale)
+    th[:, 0] = rng.uniform(-1000.0, -100.0, th.shape[0])
+    v = dating_verdict(th, th[:, 0], space, 0.0, time_unit="d")
+    assert v["verdict"] == "undated"
+    assert {s["parameter"] for s in v["set_by_prior"]["early"] + v["set_by_prior"]["late"]} \
+        == {"impact_time"}
+
+
+def test_the_first_epoch_is_the_datas_bound_not_a_prior():
+    """A posterior that piles up against the first epoch (a very young cloud) is dated at its
+    late end by the data: the cloud exists at the first epoch."""
+    rng = np.random.default_rng(5)
+    th = _draws(20000, 5)
+    th[:, 0] = -rng.exponential(2.0, th.shape[0])
+    assert dating_verdict(th, th[:, 0], _space(), 0.0)["verdict"] == "dated"

@@ -1,0 +1,100 @@
+"""The ridge variables of the sampler (granular_dating.inference.ridge): the inverse of the
+table's cooling curve, the map and its exact Jacobian against finite differences, and the
+density they give against the plain posterior."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from granular_dating.inference.ridge import RidgeMap
+from granular_dating.inference.sampling import (
+    EnsemblePosterior,
+    build_logpost,
+    clock_frame,
+    ridge_applies,
+)
+from granular_dating.observations import Observations
+
+
+@pytest.fixture(scope="module")
+def logpost():
+    """A late cooling cloud (a2 and T over 90 d), fitted with the default model and priors."""
+    t = np.linspace(0.0, 90.0, 31)
+    obs = Observations(time=t, a2=np.full(t.size, -0.012), a2_err=np.full(t.size, 1e-3),
+                       temperature=0.05 * (1 + t / 60.0) ** -1.7,
+                       temperature_err=np.full(t.size, 5e-4), time_unit="d",
+                       temperature_unit="m2 / s2")
+    lp, *_ = build_logpost(obs, None, model="auto")
+    lp, _ = clock_frame(lp)
+    assert lp.model == "table" and ridge_applies(lp)
+    return lp
+
+
+@pytest.fixture(scope="module")
+def draws(logpost):
+    """Plain points of finite posterior density (prior draws)."""
+    th = logpost.space.sample_prior(np.random.default_rng(3), 4000)
+    return th[np.isfinite(logpost.log_prob(th))][:300]
+
+
+def test_the_inverse_of_the_cooling_curve(logpost):
+    fused = logpost._fused
+    rng = np.random.default_rng(1)
+    delta = rng.uniform(0.005, 0.3, 200)
+    tau = 10 ** rng.uniform(-2, 9, 200)
+    log_u, outside = fused.log_u(tau, delta)
+    assert not outside.any()
+    back, slope, out2 = fused.invert_log_u(log_u, delta)
+    assert not out2.any()
+    np.testing.assert_allclose(back, tau, rtol=1e-9)
+    h = 1e-6 * tau
+    up, _ = fused.log_u(tau + h, delta)
+    dn, _ = fused.log_u(tau - h, delta)
+    np.testing.assert_allclose(slope, (up - dn) / (2 * h), rtol=1e-5)
+    assert np.all(slope < 0)
+    # a state cooler than the table reaches, or a positive log u, is not inverted
+    _, _, flag = fused.invert_log_u(np.array([-1e4, 0.5]), np.array([0.1, 0.1]))
+    assert flag.all()
+
+
+def test_the_map_round_trips(logpost, draws):
+    rm = RidgeMap(logpost.space, float(logpost.data.time[0]), logpost._fused)
+    new = rm.from_plain(draws)
+    assert np.all(np.isfinite(new))
+    assert np.all(new[:, 0] >= 0)  # rho = ln(T0 / T(t_1)) >= 0: the gas has cooled
+    back, logj = rm.to_plain(new)
+    assert np.all(np.isfinite(logj))
+    scale = 1.0 + np.abs(draws)
+    assert np.max(np.abs(back - draws) / scale) < 1e-8
+
+
+def test_the_jacobian_is_exact(logpost, draws):
+    """ln |det d plain / d ridge| against a central finite-difference determinant."""
+    rm = RidgeMap(logpost.space, float(logpost.data.time[0]), logpost._fused)
+    new = rm.from_plain(draws[:12])
+    _, logj = rm.to_plain(new)
+    for x, lj in zip(new, logj, strict=True):
+        d = x.size
+        jac = np.empty((d, d))
+        for j in range(d):
+            h = 1e-6 * max(1.0, abs(x[j]))
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] -= h
+            jac[:, j] = (rm.to_plain(xp[None])[0][0] - rm.to_plain(xm[None])[0][0]) / (2 * h)
+        assert np.log(abs(np.linalg.det(jac))) == pytest.approx(lj, abs=1e-4)
+
+
+def test_the_density_is_the_plain_one_times_the_jacobian(logpost, draws):
+    rm = RidgeMap(logpost.space, float(logpost.data.time[0]), logpost._fused)
+    ens = EnsemblePosterior(logpost, logpost.space, ridge=rm)
+    new = ens.from_plain(draws)
+    got = ens.log_prob(new) - ens.log_jacobian(new)
+    want = logpost.log_prob(draws)
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+    np.testing.assert_allclose(ens.to_plain(new), draws, rtol=1e-8, atol=1e-8)
+    # outside the map's domain (rho < 0: a gas hotter than at the impact) the density is 0
+    bad = new[:3].copy()
+    bad[:, 0] = -1.0
+    assert np.all(ens.log_prob(bad) == -np.inf)
