@@ -59,6 +59,11 @@ class Scene:
     n_epochs: int
     offset_d: float = 0.0
     priors: dict = field(default_factory=dict)
+    #: What is measured: "moments" (a2 and T), "a2" (a2 only), "los" (line-of-sight
+    #: velocity samples, ``samples`` grains per epoch) or "law" (a2 and T of a cloud of the
+    #: material's measured restitution law, fitted with that law at its fixed scale).
+    data: str = "moments"
+    samples: int = 0
 
 
 SCENES: tuple[Scene, ...] = (
@@ -73,25 +78,38 @@ SCENES: tuple[Scene, ...] = (
     Scene("glass, 60 d, user delta prior", "glass", 0.1, 0.2, 2.0, 3.0, 60.0, 21, 0.0,
           {"delta": {"dist": "loguniform", "low": 0.05, "high": 0.3}}),
     Scene("water_ice, 5 d, clock +3 d", "water_ice", 0.5, 0.12, 0.1, 0.2, 5.0, 26, 3.0),
+    # ridge scenes: late windows with no number density, a cloud that has forgotten its T0
     Scene("basalt boulders, 11 d late, defaults", "basalt", 0.09, 0.045, 3.0, 11.0, 90.0, 31),
+    Scene("ice ring debris, 20 d late", "water_ice", 0.004, 0.08, 1.0, 20.0, 60.0, 25),
+    Scene("fast basalt cloud, 2 d late", "basalt", 0.5, 0.12, 0.3, 2.0, 20.0, 21),
+    Scene("basalt, a2 only, delta 0.18", "basalt", 0.09, 0.18, 3.0, 11.0, 90.0, 31,
+          data="a2"),
+    Scene("basalt, line of sight, 20 000 grains", "basalt", 0.09, 0.045, 3.0, 5.0, 90.0, 16,
+          data="los", samples=20000),
+    Scene("ice, measured law, fixed scale", "water_ice", 7e-8, 0.0, 1.0, 3.0, 30.0, 16,
+          data="law"),
 )
 
 
 def make_cloud(sc: Scene):
     """The ``Cloud`` of a scene: ``R`` from the target ``delta`` and ``T0``, ``n`` from
-    ``tau_c0``."""
+    ``tau_c0`` (a ``"law"`` scene: the material's measured law, 1 m grains)."""
     from granular_dating import Cloud
     from granular_dating.cloud.materials import get as get_material
 
     mat = get_material(sc.material)
-    a25_1m = float(mat.A_alpha25(1.0 * u.m).to_value(u.s**0.2 / u.m**0.2))
-    radius = a25_1m * sc.t0**0.1 / sc.delta  # delta = A alpha^(2/5) T0^(1/10), A alpha ~ 1/R
     t0 = sc.t0 * u.m**2 / u.s**2
+    law = "measured" if sc.data == "law" else None
+    if law:
+        radius = 1.0
+    else:
+        a25_1m = float(mat.A_alpha25(1.0 * u.m).to_value(u.s**0.2 / u.m**0.2))
+        radius = a25_1m * sc.t0**0.1 / sc.delta  # delta = A alpha^(2/5) T0^(1/10), ~ 1/R
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ref = Cloud(mat, radius * u.m, 1e-9 / u.m**3, t0)
+        ref = Cloud(mat, radius * u.m, 1e-9 / u.m**3, t0, law=law)
         n = 1e-9 * ref.tau_c0.to_value(u.d) / sc.tau_c0_d
-        return Cloud(mat, radius * u.m, n / u.m**3, t0)
+        return Cloud(mat, radius * u.m, n / u.m**3, t0, law=law)
 
 
 def make_task(sc: Scene, seed: int) -> tuple[dict, dict]:
@@ -108,18 +126,31 @@ def make_task(sc: Scene, seed: int) -> tuple[dict, dict]:
     temp = temp.to_value(u.m**2 / u.s**2)
     rng = np.random.default_rng(seed)
     te = 0.01 * temp
-    obs = Observations(time=t + sc.offset_d, a2=a2 + 1e-3 * rng.standard_normal(t.size),
-                       a2_err=np.full(t.size, 1e-3),
-                       temperature=temp + te * rng.standard_normal(t.size),
-                       temperature_err=te, time_unit="d", temperature_unit="m2 / s2")
+    if sc.data == "los":
+        from granular_dating.observations import from_samples, sample_velocities
+
+        samples = [sample_velocities(sc.samples, float(a), float(tk), "los", rng)
+                   for a, tk in zip(a2, temp, strict=True)]
+        obs = from_samples(t + sc.offset_d, samples, kind="los", time_unit="d",
+                           velocity_unit="m / s", temperature_unit="m2 / s2")
+    else:
+        nan = np.full(t.size, np.nan)  # a2 only: no temperature measured
+        measured_t = {"temperature": nan, "temperature_err": nan} if sc.data == "a2" else {
+            "temperature": temp + te * rng.standard_normal(t.size), "temperature_err": te}
+        obs = Observations(time=t + sc.offset_d, a2=a2 + 1e-3 * rng.standard_normal(t.size),
+                           a2_err=np.full(t.size, 1e-3), time_unit="d",
+                           temperature_unit="m2 / s2", **measured_t)
     t0 = float(cloud.initial_temperature.to_value(u.m**2 / u.s**2))
     truth = {"impact_time": sc.offset_d - sc.age_first_d, "delta": cloud.delta,
              "tau_c0": float(cloud.tau_c0.to_value(u.d)), "initial_temperature": t0,
              "A_alpha25": float(cloud.A_alpha25.to_value(u.s**0.2 / u.m**0.2))}
     priors = (PriorSet.from_dict(sc.priors, units={"impact_time": "d", "delta": ""})
               if sc.priors else None)
-    return {"observations": obs, "priors": priors, "model": "auto", "seed": seed,
-            "progress": False}, truth
+    task = {"observations": obs, "priors": priors, "model": "auto", "seed": seed,
+            "progress": False}
+    if sc.data == "law":
+        task.update(law=cloud.law, law_scale="fixed")
+    return task, truth
 
 
 def run_scene(sc: Scene, seed: int, sampler: dict | None = None) -> dict:
@@ -158,14 +189,17 @@ def run_scene(sc: Scene, seed: int, sampler: dict | None = None) -> dict:
             "steps": [m["diagnostics"]["steps"] for m in s["modes"] if m["sampled"]],
             "n_draws_below": [m["n_draws_below"] for m in conv.get("modes", [])],
             "probabilities": [m.get("probability") for m in s["modes"] if m["sampled"]],
-            "truth": truth, "inside90": inside, "warnings": conv["warnings"]}
+            "truth": truth, "inside90": inside, "warnings": conv["warnings"],
+            "dating": (s.get("dating") or {}).get("verdict")}
 
 
 def totals(records: list[dict]) -> dict:
     """Fits, converged, walkers re-seeded, truths inside their 90 % intervals, times."""
     checks = [v for r in records for v in r["inside90"].values() if v is not None]
     times = [r["time_s"] for r in records]
+    verdicts = [str(r.get("dating")) for r in records]
     return {"fits": len(records), "converged": sum(r["converged"] for r in records),
+            "verdicts": {v: verdicts.count(v) for v in sorted(set(verdicts))},
             "repaired_walkers": sum(r["repaired_walkers"] for r in records),
             "truths_checked": len(checks), "truths_inside90": int(sum(checks)),
             "time_median_s": float(np.median(times)), "time_max_s": float(np.max(times))}
@@ -194,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{SCENES[i].name:36s} {rec['time_s']:6.1f} s  converged {rec['converged']!s:5s}"
               f"  repaired {rec['repaired_walkers']:2d}  steps {rec['steps']}  "
               f"true mode p {p_true if p_true is None else round(p_true, 3)}  "
+              f"{rec['dating']}  "
               f"outside 90 %: {', '.join(miss) or '-'}", flush=True)
         (out / "campaign.json").write_text(json.dumps(
             {"records": records, "totals": totals(records)}, indent=2, default=float))
