@@ -36,7 +36,7 @@ KILL_POINTS = ("step", "chain", "commit", "attrs")
 
 CHILD = r"""
 import os, signal, sys
-from granular_dating import checkpoint as C
+from granular_dating.inference import checkpoint as C
 
 mode, kill_at, point, sig = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 signum = {"KILL": signal.SIGKILL, "INT": signal.SIGINT, "TERM": signal.SIGTERM}[sig]
