@@ -11,6 +11,8 @@ from granular_dating.inference.dating import SHIFT, dating_verdict, end_shifts
 from granular_dating.inference.likelihood import ParameterSpace
 from granular_dating.inference.priors import LogUniform, Uniform
 
+from ._dating_cases import script_module
+
 
 def _space() -> ParameterSpace:
     return ParameterSpace(
@@ -26,8 +28,9 @@ def _draws(n: int, seed: int, *, ridge: bool = False,
 
     Default: a well dated posterior, every parameter far from its prior bounds.  ``ridge``:
     ``ln T0`` fills its prior up to the upper bound and the impact time follows it (the older
-    the hotter), so the early end of the interval is the T0 bound's.  ``edge_uncorrelated``: ``ln T0`` piles up against its bound but the impact time does not
-    depend on it.
+    the hotter), so the early end of the interval is the T0 bound's.
+    ``edge_uncorrelated``: ``ln T0`` piles up against its bound but the impact time does
+    not depend on it.
     """
     rng = np.random.default_rng(seed)
     th = np.empty((n, 4))
@@ -97,3 +100,28 @@ def test_the_first_epoch_is_the_datas_bound_not_a_prior():
     th = _draws(20000, 5)
     th[:, 0] = -rng.exponential(2.0, th.shape[0])
     assert dating_verdict(th, th[:, 0], _space(), 0.0)["verdict"] == "dated"
+
+
+@pytest.mark.slow
+def test_a_late_cloud_without_its_size_converges_and_is_bounded():
+    """The basalt boulders seen 11 d after the impact, fitted with the default priors and
+    sampler: a ridge from the data's T0 to the prior's; the fit converges with no walker
+    left behind and says the impact is bounded, naming what would date it."""
+    import warnings
+
+    from granular_dating import fit
+
+    campaign = script_module("campaign")
+    scene = next(s for s in campaign.SCENES if s.name.startswith("basalt boulders"))
+    task, truth = campaign.make_task(scene, 5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = fit(task.pop("observations"), **task).summary()
+    assert s["convergence"]["converged"]
+    assert s["convergence"].get("repaired_walkers", 0) == 0
+    d = s["dating"]
+    assert d["verdict"] in ("bounded", "undated")
+    assert d["set_by_prior"]["early"]
+    assert "grain radius and number density" in d["statement"]
+    lo, hi = d["interval"]
+    assert lo < truth["impact_time"] - 5.0  # the interval reaches far back along the ridge

@@ -62,7 +62,9 @@ def test_the_map_round_trips(logpost, draws):
     rm = RidgeMap(logpost.space, float(logpost.data.time[0]), logpost._fused)
     new = rm.from_plain(draws)
     assert np.all(np.isfinite(new))
-    assert np.all(new[:, 0] >= 0)  # rho = ln(T0 / T(t_1)) >= 0: the gas has cooled
+    # the impact column holds ln T(t_1), the T0 column ln T0: rho = ln(T0 / T(t_1)) >= 0
+    assert np.all(new[:, 3] - new[:, 0] >= 0)
+    np.testing.assert_array_equal(new[:, [1, 3]], draws[:, [1, 3]])  # ln delta, ln T0 kept
     back, logj = rm.to_plain(new)
     assert np.all(np.isfinite(logj))
     scale = 1.0 + np.abs(draws)
@@ -96,5 +98,5 @@ def test_the_density_is_the_plain_one_times_the_jacobian(logpost, draws):
     np.testing.assert_allclose(ens.to_plain(new), draws, rtol=1e-8, atol=1e-8)
     # outside the map's domain (rho < 0: a gas hotter than at the impact) the density is 0
     bad = new[:3].copy()
-    bad[:, 0] = -1.0
+    bad[:, 0] = bad[:, 3] + 1.0
     assert np.all(ens.log_prob(bad) == -np.inf)

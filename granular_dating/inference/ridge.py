@@ -1,29 +1,36 @@
 """Sampling variables along the ridge of a cloud that has forgotten its initial temperature.
 
 Late in the cooling the window's ``a2(t)`` and ``T(t)`` are fixed by the state of the gas at
-the first epoch ``t_1`` (its temperature, its collision time and its running dissipation),
-while the initial temperature ``T0`` and with it the age are left to a one-dimensional ridge:
-a hotter, younger-looking gas with shorter collision times cools into the same state at
-``t_1`` (``docs/dating.md``, "Sampling variables").  In the plain variables
-``(t_i, ln delta, ln tau_c0, ln T0)`` that ridge is long and curved; in
+the first epoch ``t_1`` (its temperature, its cooling rate and its running dissipation), while
+the initial temperature ``T0`` and with it the age are left to a one-dimensional ridge: a
+hotter, older gas with shorter collision times cools into the same state at ``t_1``
+(``docs/dating.md``, "Ridge variables").  In the plain variables
+``(t_i, ln delta, ln tau_c0, ln T0)`` that ridge is long and curved.  With the cooling before
+the first epoch and the cooling rate there,
 
-    rho     = ln(T0 / T(t_1)) = -ln u(tau_1; delta),  tau_1 = (t_1 - t_i) / tau_c0
-    ln d_1  = ln delta - rho / 10     (the running delta' at t_1 is delta (2 u_1)^(1/10))
-    ln c_1  = ln tau_c0 + rho / 2     (the collision time at t_1, tau_c0 / sqrt(u_1))
-    ln T_1  = ln T0 - rho             (the temperature at t_1)
+    rho = ln(T0 / T(t_1)) = -ln u(tau_1; delta),    tau_1 = (t_1 - t_i) / tau_c0,
+    k_1 = |d ln T / dt|(t_1) = |d ln u / d tau|(tau_1; delta) / tau_c0,
 
-the data fix the last three and the ridge runs along ``rho``.  The inverse map solves
-``ln u(tau_1; delta) = -rho`` for ``tau_1`` (``u`` falls monotonically; the compiled table
-does it, :meth:`granular_dating.inference.fastlike.FusedTable.invert_log_u`), then
-``t_i = t_1 - tau_c0 tau_1``.  The Jacobian of the map to the plain variables is
+the ridge variables replace two columns:
 
-    |d(t_i, ln delta, ln tau_c0, ln T0) / d(rho, ln d_1, ln c_1, ln T_1)|
-        = tau_c0 / |d ln u / d tau|
+    impact time -> ln T_1 = ln T0 - rho   (the temperature at t_1; ``rho`` itself when T0 is
+                                           not sampled)
+    ln tau_c0   -> ln k_1                 (the cooling rate at t_1, per unit of time)
 
-(the three logarithms are shifted by multiples of ``rho``, so the determinant is the
-derivative of ``t_i`` along ``rho`` at fixed ``delta``, ``tau_c0``), and the density of the new
-variables is the plain density times it.  Other columns (a law's scale, the grain radius)
-pass through unchanged.
+and keep ``ln delta`` and ``ln T0``, whose prior bounds stay walls along the axes.  The data
+fix ``ln T_1``, ``ln k_1`` and the running dissipation ``ln delta - rho / 10``, all linear in
+these variables, and the ridge runs along ``ln T0`` (along ``rho`` without ``T0``).  The
+inverse map solves ``ln u(tau_1; delta) = -rho`` for ``tau_1`` (``u`` falls monotonically;
+the compiled table does it and gives the slope there,
+:meth:`granular_dating.inference.fastlike.FusedTable.invert_log_u`), then
+``tau_c0 = |d ln u / d tau| / k_1`` and ``t_i = t_1 - tau_c0 tau_1``: explicit, no search in
+two dimensions.  The Jacobian of the map to the plain variables is exactly
+
+    |d(t_i, ln delta, ln tau_c0, ln T0) / d(ridge variables)| = tau_c0 / |d ln u / d tau|
+
+at ``tau_1`` (the derivative of the slope cancels from the determinant), and the density of
+the ridge variables is the plain density times it.  Other columns (a law's scale, the grain
+radius) pass through unchanged.
 """
 
 from __future__ import annotations
@@ -32,9 +39,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-#: Shifts of the columns ``(ln delta, ln tau_c0, ln T0)`` per unit of ``rho``.
-_SHIFT: dict[str, float] = {"delta": 0.1, "tau_c0": -0.5, "initial_temperature": 1.0}
 
 
 @dataclass(frozen=True)
@@ -56,57 +60,59 @@ class RidgeMap:
     fused: Any
 
     @property
-    def _cols(self) -> tuple[int, dict[int, float]]:
+    def _t0_column(self) -> int | None:
         names = self.space.names
-        shifts = {names.index(n): s for n, s in _SHIFT.items() if n in names}
-        return names.index("impact_time"), shifts
+        return names.index("initial_temperature") if "initial_temperature" in names else None
 
     def to_plain(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ridge variables ``(W, d)`` -> ``(plain variables (W, d), ln |Jacobian| (W,))``;
         rows the map cannot take (``rho < 0``, outside the table) are NaN with ``-inf``."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        i_t, shifts = self._cols
-        rho = theta[:, i_t]
+        space = self.space
+        i_t, i_d, i_c, i_T = (space.index("impact_time"), space.index("delta"),
+                              space.index("tau_c0"), self._t0_column)
+        rho = theta[:, i_t] if i_T is None else theta[:, i_T] - theta[:, i_t]
         out = np.array(theta, dtype=float, copy=True)
-        for j, s in shifts.items():
-            out[:, j] = theta[:, j] + s * rho
-        i_d = self.space.index("delta")
-        i_c = self.space.index("tau_c0")
         logj = np.full(theta.shape[0], -np.inf)
         ok = np.all(np.isfinite(theta), axis=1) & (rho >= 0.0)
         if np.any(ok):
-            with np.errstate(over="ignore"):
-                delta = np.exp(out[ok, i_d])
-            tau, slope, outside = self.fused.invert_log_u(-rho[ok], delta)
-            good = ~outside & (slope < 0.0) & np.isfinite(tau)
             idx = np.flatnonzero(ok)
+            with np.errstate(over="ignore"):
+                delta = np.exp(theta[idx, i_d])
+            tau, slope, outside = self.fused.invert_log_u(-rho[idx], delta)
+            good = ~outside & (slope < 0.0) & np.isfinite(tau)
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                tc = np.exp(out[idx, i_c])
-                out[idx, i_t] = np.where(good, self.t1 - tc * tau, np.nan)
-                logj[idx] = np.where(good, out[idx, i_c] - np.log(-slope), -np.inf)
-        bad = ~np.isfinite(logj)
-        out[bad] = np.nan
+                ln_tc = np.log(-slope) - theta[idx, i_c]  # tau_c0 = |d ln u/d tau| / rate
+                out[idx, i_c] = ln_tc
+                out[idx, i_t] = np.where(good, self.t1 - np.exp(ln_tc) * tau, np.nan)
+                logj[idx] = np.where(good, ln_tc - np.log(-slope), -np.inf)
+        out[~np.isfinite(logj)] = np.nan
         return out, logj
 
     def from_plain(self, theta: np.ndarray) -> np.ndarray:
         """Plain variables ``(W, d)`` -> ridge variables (NaN rows where the table does not
         cover the point or the impact is after the first epoch)."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        i_t, shifts = self._cols
-        i_d = self.space.index("delta")
-        i_c = self.space.index("tau_c0")
+        space = self.space
+        i_t, i_d, i_c, i_T = (space.index("impact_time"), space.index("delta"),
+                              space.index("tau_c0"), self._t0_column)
         with np.errstate(over="ignore", invalid="ignore"):
             tau1 = (self.t1 - theta[:, i_t]) / np.exp(theta[:, i_c])
             delta = np.exp(theta[:, i_d])
         ok = np.isfinite(tau1) & (tau1 >= 0.0) & np.isfinite(delta)
         rho = np.full(theta.shape[0], np.nan)
+        rate = np.full(theta.shape[0], np.nan)
         if np.any(ok):
             log_u, outside = self.fused.log_u(tau1[ok], delta[ok])
-            rho[ok] = np.where(outside, np.nan, -log_u)
+            log_u = np.where(outside, np.nan, log_u)
+            _, slope, out2 = self.fused.invert_log_u(log_u, delta[ok])
+            rho[ok] = np.where(out2, np.nan, -log_u)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                rate[ok] = np.log(-slope) - theta[ok, i_c]
         out = np.array(theta, dtype=float, copy=True)
-        out[:, i_t] = rho
-        for j, s in shifts.items():
-            out[:, j] = theta[:, j] - s * rho
+        out[:, i_t] = rho if i_T is None else theta[:, i_T] - rho
+        out[:, i_c] = rate
+        out[~np.isfinite(rho) | ~np.isfinite(rate)] = np.nan
         return out
 
 

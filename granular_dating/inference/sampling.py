@@ -767,13 +767,20 @@ def ridge_applies(logpost: LogPosterior) -> bool:
 
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
                        ) -> EnsemblePosterior:
-    """The posterior of a mode's ensemble: time variable by :func:`sampling_space`, and
-    ``ln T(t_1)`` in place of ``ln T0`` (``settings.temperature_variable = "first_epoch"``,
-    the default) when ``T0`` is sampled, temperatures are measured and the model is the
-    compiled table (where ``u(t_1)`` costs a fraction of the log posterior; a model solved
-    directly would cost a second solve per evaluation, an expanding cloud's a second ODE
-    run)."""
-    if settings.variables == "ridge" and ridge_applies(logpost):
+    """The posterior of a mode's ensemble.
+
+    The ridge variables (:mod:`granular_dating.inference.ridge`) with ``variables = "ridge"``,
+    or with ``"auto"`` (the default) when ``T0`` is sampled and temperatures are measured,
+    wherever they apply (:func:`ridge_applies`: the compiled table of a fixed-volume cloud).
+    Otherwise the time variable by :func:`sampling_space`, and ``ln T(t_1)`` in place of
+    ``ln T0`` (``settings.temperature_variable = "first_epoch"``, the default) when ``T0`` is
+    sampled, temperatures are measured and the model is the compiled table (where ``u(t_1)``
+    costs a fraction of the log posterior; a model solved directly would cost a second solve
+    per evaluation, an expanding cloud's a second ODE run)."""
+    ridge = settings.variables == "ridge" or (settings.variables == "auto"
+                                              and "initial_temperature" in logpost.space.names
+                                              and bool(np.any(logpost.data.has_temperature)))
+    if ridge and ridge_applies(logpost):
         return EnsemblePosterior(logpost, logpost.space,
                                  ridge=RidgeMap(logpost.space, float(logpost.data.time[0]),
                                                 logpost._fused))

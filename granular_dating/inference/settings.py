@@ -33,7 +33,7 @@ MAX_STARTS: int = 10**4
 #: Time variables of the ensembles: ``[sampler] variables`` -> (power-law origin, log age);
 #: ``"auto"`` chooses per mode (:func:`granular_dating.inference.sampling.sampling_space`).
 TIME_VARIABLES: dict[str, tuple[bool, bool] | None] = {
-    "auto": None, "log_origin": (True, True), "log_age": (False, True),
+    "auto": None, "auto_plain": None, "log_origin": (True, True), "log_age": (False, True),
     "origin": (True, False), "impact": (False, False), "ridge": (False, False),
 }
 
