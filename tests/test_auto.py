@@ -53,3 +53,20 @@ def test_bad_delta_ranges_are_named(bad):
 def test_bad_tolerance_is_named():
     with pytest.raises(InputError, match="tolerance_a2"):
         auto.choose((0.01, 0.1), tolerance_a2=0.0)
+
+
+def test_a_delta_range_below_the_table_grid_has_the_deviation_measured_there():
+    # below table.DELTA_MIN the table solves with its base model itself: the deviation
+    # auto reports must be the one measured between the two there (zero), not the table's
+    lo, hi = 0.2 * table.DELTA_MIN, 0.5 * table.DELTA_MIN
+    c = auto.choose((lo, hi), 1e3, tolerance_a2=1e-15, tolerance_u=1e-15)
+    label, dev_a2, dev_u, _ = c.considered[0]
+    assert label == "table[boltzmann]" and c.model == "table"
+    t = np.concatenate([[0.0], np.geomspace(1e-2, 1e3, 20)])
+    measured_a2 = measured_u = 0.0
+    for d in (lo, hi):
+        tab, ref = evolve(t, d, "table", base="boltzmann"), evolve(t, d, "boltzmann")
+        measured_a2 = max(measured_a2, float(np.max(np.abs(tab.a2 - ref.a2))))
+        measured_u = max(measured_u, float(np.max(np.abs(tab.u / ref.u - 1))))
+    assert dev_a2 == pytest.approx(measured_a2, abs=1e-15)
+    assert dev_u == pytest.approx(measured_u, abs=1e-15)

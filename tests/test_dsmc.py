@@ -238,6 +238,13 @@ def test_snapshots_and_combine():
     assert c.n_runs == 2
     assert c.a2[1] == pytest.approx((r.a2[1] + r2.a2[1]) / 2)
     assert c.a2_err[1] == pytest.approx(abs(r.a2[1] - r2.a2[1]) / 2)
+    # one run: its own sampling errors (u = <v^2>/3 over n grains: var = u^2 ((1 + a2) 5/3 - 1)
+    # / n), no a3 error; combining it alone is refused by name
+    assert r.u_err[1] == pytest.approx(
+        r.u[1] * math.sqrt(((1 + r.a2[1]) * 5 / 3 - 1) / 3000), rel=0.1)
+    assert np.all(np.isnan(r.a3_err)) and np.all(np.isfinite(c.a3_err))
+    with pytest.raises(InputError, match="results must hold at least 2 runs"):
+        dsmc.combine([r])
 
 
 @pytest.mark.parametrize(

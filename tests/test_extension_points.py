@@ -65,9 +65,12 @@ def test_every_material_makes_a_cloud_with_the_hand_delta(name):
 def test_every_sample_kind_recovers_the_injected_temperature(kind, ncomp):
     v = sample_velocities(20000, -0.02, 2.0, kind, rng=1)
     assert v.shape == ((20000,) if ncomp == 1 else (20000, ncomp))
-    T, a2, cov = estimate_moments(v, kind)
-    assert abs(T - 2.0) < 5 * math.sqrt(cov[0, 0])
-    assert abs(a2 + 0.02) < 5 * math.sqrt(cov[1, 1])
+    T, a2, cov = estimate_moments(v, kind)  # cov is ordered [a2, T]
+    assert abs(T - 2.0) < 5 * math.sqrt(cov[1, 1])
+    assert abs(a2 + 0.02) < 5 * math.sqrt(cov[0, 0])
+    # T = <|w|^2>/d: var = T^2 ((1 + a2) (d + 2)/d - 1) / n, with <|w|^4> = d (d+2) T^2 (1+a2)
+    var_t = 2.0**2 * ((1 - 0.02) * (ncomp + 2) / ncomp - 1) / 20000
+    assert cov[1, 1] == pytest.approx(var_t, rel=0.15)
 
 
 @pytest.mark.parametrize("name", cli.COMMANDS)

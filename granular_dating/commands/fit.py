@@ -208,7 +208,8 @@ def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
 def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
             ) -> dict[str, Any]:
-    """Check one scene and its results directory; the task of :func:`batch.run_task`."""
+    """Check one scene and its results directory; the task of
+    :func:`granular_dating.fitting.run_task`."""
     from ..inference.sampling import (
         SamplerSettings,  # deferred: the sampler (scipy, emcee), seconds
     )

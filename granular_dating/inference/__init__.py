@@ -1,3 +1,3 @@
-"""Dating as inference: the parameter table, priors, likelihood, the sampler and its parts, and
-fit().
+"""Dating as inference: the parameter table, priors, the likelihood, the sampler and its parts
+(modes, moves, convergence, checkpoint, batches); :func:`granular_dating.fitting.fit` drives them.
 """

@@ -336,7 +336,7 @@ class Checkpoint:
 
     def read_meta(self) -> dict[str, Any]:
         """The stored fingerprint, seed and modes
-        (:class:`granular_dating.inference.sampling.Mode`), verified (:class:`CheckpointError` if
+        (:class:`granular_dating.inference.modes.Mode`), verified (:class:`CheckpointError` if
         they cannot be trusted)."""
         try:
             with _h5(self.path, "r") as f:

@@ -136,10 +136,10 @@ def _deviation(model: str, options: dict, reference: str, lo: float, hi: float,
     if model == "table" and options.get("base") == reference:
         from . import table  # deferred: numba (~0.16 s import) only for the table model
 
+        if hi < table.DELTA_MIN:  # wholly below the grid: the table solves the base itself
+            return 0.0, 0.0
         inf = table.info(reference)
-        if lo >= table.DELTA_MIN:
-            return inf.max_abs_a2_error, inf.max_rel_u_error
-        return inf.max_abs_a2_error, inf.max_rel_u_error  # below the grid: the base itself
+        return inf.max_abs_a2_error, inf.max_rel_u_error
     deltas = np.unique(np.geomspace(lo, hi, 7)) if hi > lo else np.array([lo])
     t = np.concatenate([[0.0], np.geomspace(1e-2, max(t_max, 1e-2), 40)])
     e_a2 = e_u = 0.0

@@ -1,6 +1,6 @@
 """The result of a dating fit: an arviz DataTree, ``summary.json`` and minimal figures.
 
-:func:`build_result` turns the sampler's output (:class:`granular_dating.inference.sampling.FitRun`)
+:func:`build_result` turns the sampler's output (:class:`granular_dating.inference.fitrun.FitRun`)
 into a :class:`Result` through :class:`ResultConverter` (one method per DataTree group, one for the
 summary):
 
@@ -312,7 +312,7 @@ def _clean(x: Any) -> Any:
 
 
 class ResultConverter:
-    """Turns a :class:`granular_dating.inference.sampling.FitRun` into a :class:`Result`.
+    """Turns a :class:`granular_dating.inference.fitrun.FitRun` into a :class:`Result`.
 
     One method per group of the DataTree (:meth:`posterior`, :meth:`sample_stats`,
     :meth:`observed_data`, :meth:`constant_data`, :meth:`posterior_predictive`,
@@ -734,7 +734,7 @@ def _no_gas_note(everywhere: bool) -> str:
 def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
                  number_density: float | None, scene: str = "",
                  scene_config: SceneConfig | None = None) -> Result:
-    """Assemble the :class:`Result` of a :class:`granular_dating.inference.sampling.FitRun`
+    """Assemble the :class:`Result` of a :class:`granular_dating.inference.fitrun.FitRun`
     (:class:`ResultConverter`; ``scene_config``: the scene file, if the fit came from one)."""
     return ResultConverter(run, priors, obs, number_density=number_density, scene=scene,
                            scene_config=scene_config).to_result()

@@ -590,10 +590,14 @@ class DSMCResult:
 def combine(results: Sequence[DSMCResult]) -> DSMCResult:
     """Merge results of independent runs with the same times and parameters.
 
-    Errors come from the scatter of all runs (needs at least two).
+    Errors come from the scatter of all runs (needs at least two runs in all).
     """
     if not results:
         raise InputError("results must be a non-empty sequence of DSMCResult")
+    n_runs = sum(r.n_runs for r in results)
+    if n_runs < 2:
+        raise InputError(f"results must hold at least 2 runs in all to combine, got {n_runs} "
+                         "(one run carries its own sampling errors)")
     first = results[0]
     for r in results[1:]:
         if r.t.shape != first.t.shape or not np.allclose(r.t, first.t):
@@ -604,12 +608,11 @@ def combine(results: Sequence[DSMCResult]) -> DSMCResult:
     ra2 = np.concatenate([r.runs_a2 for r in results])
     ra3 = np.concatenate([r.runs_a3 for r in results])
     rc = np.concatenate([r.runs_collisions for r in results])
-    return _assemble(
-        first.t, ru, ra2, ra3, rc, None, first, sum(r.candidates for r in results), None
-    )
+    return _assemble(first.t, ru, ra2, ra3, rc, first, sum(r.candidates for r in results), None)
 
 
-def _assemble(t, ru, ra2, ra3, rc, single_err, proto, candidates, snaps, snap_times=None):
+def _assemble(t, ru, ra2, ra3, rc, proto, candidates, snaps, snap_times=None):
+    """The result of ``n_runs`` runs: errors from their scatter, or for one run ``proto``'s."""
     n_runs = ru.shape[0]
     if n_runs > 1:
         k = math.sqrt(n_runs)
@@ -617,8 +620,7 @@ def _assemble(t, ru, ra2, ra3, rc, single_err, proto, candidates, snaps, snap_ti
         a2_err = ra2.std(axis=0, ddof=1) / k
         a3_err = ra3.std(axis=0, ddof=1) / k
     else:
-        u_err, a2_err = single_err
-        a3_err = np.full_like(u_err, np.nan)
+        u_err, a2_err, a3_err = proto.u_err, proto.a2_err, proto.a3_err
     return DSMCResult(
         t=t,
         u=ru.mean(axis=0),
@@ -826,13 +828,13 @@ def simulate(
         bar.close()
     proto = DSMCResult(
         t=t_req, u=ru[0], a2=ra2[0], a3=ra3[0], collisions=rc[0], u_err=ue, a2_err=a2e,
-        a3_err=ue, runs_u=ru, runs_a2=ra2, runs_a3=ra3, n_particles=n, n_runs=n_runs,
+        a3_err=np.full_like(ue, np.nan), runs_u=ru, runs_a2=ra2, runs_a3=ra3, n_particles=n,
+        n_runs=n_runs,
         delta=delta_f, epsilon=None if epsilon is None else eps_c, restitution=law_name,
         seed=seed, law=law_record, theta0=theta0,
     )
     return _assemble(
-        t_req, ru, ra2, ra3, rc, (ue, a2e), proto, total_cand, snaps,
-        t_snap if t_snap.size else None,
+        t_req, ru, ra2, ra3, rc, proto, total_cand, snaps, t_snap if t_snap.size else None,
     )
 
 
