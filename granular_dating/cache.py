@@ -10,9 +10,12 @@ version), stored as one ``.npz`` file whose name carries a hash of the provenanc
   does not open, whose provenance is not the one asked for, whose checksum does not match or
   whose arrays have other shapes than expected is treated as missing: a warning is logged and
   the arrays are built again and written over it.  Nothing is read with pickle.
-* **Atomic writes** (:func:`atomic_write`): a temporary file in the same directory, flushed
-  to the disk (``fsync``), then moved into place with ``os.replace``; a reader sees the old
-  file or the new one, never half of one, and a crash leaves at most a stray ``*.tmp``.
+* **Atomic writes** (:func:`atomic_write`, :func:`atomic_write_path`; every file the package
+  writes goes through them: cache files, checkpoints, results, figures): a temporary file in
+  the same directory, flushed to the disk (``fsync``), then moved into place with
+  ``os.replace``; a reader sees the old file or the new one, never half of one, and a crash
+  leaves at most a stray ``.<name>.*.tmp``.
+* **Non-finite floats in JSON** (:func:`json_float`): ``null``, or ``"inf"``/``"-inf"``.
 * **Shared directories.**  Files get the permissions the process's umask gives a new file
   (``0o666 & ~umask``, e.g. ``0o664`` under umask 002), so a group can share one cache
   directory.  Builders of the same file take an advisory lock (``flock`` of
@@ -33,6 +36,7 @@ import fcntl
 import hashlib
 import json
 import logging
+import math
 import os
 import tempfile
 import time
@@ -102,6 +106,31 @@ def file_mode() -> int:
     mask = os.umask(0o022)  # no other portable way to read it
     os.umask(mask)
     return 0o666 & ~mask
+
+
+def json_float(x: float, *, infinities: bool = False) -> float | str | None:
+    """A float for JSON, which has no NaN and no infinity (the package's one way to write one).
+
+    Parameters
+    ----------
+    x : float
+        The number.
+    infinities : bool
+        Write an infinity as the string ``"inf"`` or ``"-inf"`` (``float()`` reads it back)
+        instead of ``None``.
+
+    Returns
+    -------
+    float, str or None
+        ``float(x)`` when finite; ``None`` (JSON ``null``) for NaN, and for an infinity unless
+        ``infinities``.
+    """
+    x = float(x)
+    if math.isfinite(x):
+        return x
+    if infinities and not math.isnan(x):
+        return "inf" if x > 0 else "-inf"
+    return None
 
 
 def atomic_write_path(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:

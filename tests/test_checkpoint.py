@@ -519,3 +519,27 @@ def test_random_damage_anywhere_is_refused_or_changes_nothing(interrupted, tmp_p
                                                         strict=True))
         outcomes["same"] += 1
     assert outcomes["refused"] > 0, outcomes  # the damage was real
+
+
+def test_a_failed_metadata_write_keeps_the_old_checkpoint_and_leaves_no_temporary_file(
+        tmp_path, monkeypatch):
+    from granular_dating.inference.modes import Mode
+
+    ck = tmp_path / "ck.h5"
+    mode = Mode(theta=np.zeros(2), log_post=0.0, cov=np.eye(2), log_laplace=0.0,
+                impact_range=(-np.inf, np.inf), sampled=True)
+    first = C.Checkpoint(ck)
+    first.write_meta("0" * 64, 1, [mode])
+    first.close()
+    back = C.Checkpoint(ck).read_meta()["modes"][0]
+    assert back.impact_range == (-np.inf, np.inf)  # infinities survive the JSON
+
+    def full_disk(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(C, "_meta_sha", full_disk)  # fails inside the temporary file
+    with pytest.raises(OSError, match=rf"No space left on device \(writing the checkpoint {ck}"):
+        C.Checkpoint(ck).write_meta("1" * 64, 2, [mode])
+    monkeypatch.undo()
+    assert C.Checkpoint(ck).read_meta()["seed"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == ["ck.h5"]

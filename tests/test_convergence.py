@@ -1,10 +1,13 @@
 """Convergence diagnostics against emcee's own estimator and analytic autocorrelation times."""
 
+import json
+import math
+
 import emcee
 import numpy as np
 import pytest
 
-from granular_dating.inference.convergence import autocorr_time
+from granular_dating.inference.convergence import Diagnostics, autocorr_time
 
 
 def _ar1(rho, steps, walkers, ndim, seed):
@@ -74,3 +77,19 @@ def test_diagnose_with_the_previous_check_equals_a_recomputation():
     assert np.max(a.rhat) <= np.max(full.rhat) + 1e-12
     good = _ar1(0.5, 600, 8, 2, seed=6)
     assert diagnose(good, s, full=False).converged == diagnose(good, s, full=True).converged
+
+
+@pytest.mark.parametrize(("value", "written"), [(math.nan, None), (math.inf, "inf"),
+                                                 (-math.inf, "-inf"), (0.25, 0.25)])
+def test_a_diagnostic_writes_nan_as_null_and_keeps_the_sign_of_an_infinity(value, written):
+    d = Diagnostics(steps=10, tau=np.ones(2), tau_change=value, discard=0, rhat=np.ones(2),
+                    ess_bulk=np.ones(2), ess_tau=np.ones(2), converged=False,
+                    lp_gap=np.array([value]), n_below=np.zeros(1, dtype=int),
+                    median_z=np.array([[value, 0.0]]))
+    assert d.to_json()["tau_change"] == written
+    chain = d.to_dict()["chains"][0]
+    assert chain["lp_gap"] == written and d.to_dict()["lp_gap_max"] == written
+    assert chain["median_z"] == [written if written == 0.25 else None, 0.0]
+    text = json.dumps(d.to_dict(), allow_nan=False)  # strict JSON
+    back = json.loads(text)["chains"][0]["lp_gap"]
+    assert (back is None) if math.isnan(value) else float(back) == value

@@ -236,7 +236,7 @@ def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
         task["sampler"] = SamplerSettings.from_dict(raw, where=f"{scene}: [sampler] with {typed}")
         task["summary"] = {"sampler_overrides": {"options": typed, "settings": overrides}}
     out.mkdir(parents=True, exist_ok=True)
-    for stale in out.glob(f"{CHECKPOINT}.tmp"):
+    for stale in out.glob(f".{CHECKPOINT}.*.tmp"):  # of an atomic write that was killed
         stale.unlink()
     return task
 

@@ -62,6 +62,7 @@ import numpy as np
 from emcee import State, autocorr
 from emcee import __version__ as emcee_version
 
+from ..cache import atomic_write_path
 from ..diskio import (  # re-exported: checkpoint.clear_os_error, checkpoint.ensure_free
     HDF5_OVERHEAD_BYTES,
     RESULTS_FIXED_BYTES,
@@ -369,11 +370,9 @@ class Checkpoint:
     def write_meta(self, fingerprint: str, seed: int, modes: list[Any]) -> None:
         """Start a new checkpoint file (replacing any old one atomically); takes the lock."""
         self.lock()
-        tmp = self.path.with_name(self.path.name + ".tmp")
         modes_json = json.dumps([m.to_json() for m in modes])
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            ensure_free(self.path.parent, 65536, f"the checkpoint {self.path}")
+
+        def write(tmp: str) -> None:
             with _h5(tmp, "w") as f:
                 f.attrs["granular_dating_format"] = CHECKPOINT_FORMAT
                 f.attrs["granular_dating_fingerprint"] = fingerprint
@@ -381,11 +380,12 @@ class Checkpoint:
                 f.attrs["modes"] = modes_json
                 f.attrs["granular_dating_meta_sha256"] = _meta_sha(
                     CHECKPOINT_FORMAT, fingerprint, int(seed), modes_json)
-                _fsync(f)
-            os.replace(tmp, self.path)
+
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            ensure_free(self.path.parent, 65536, f"the checkpoint {self.path}")
+            atomic_write_path(self.path, write)
         except OSError as err:
-            if tmp.exists():
-                tmp.unlink()
             raise clear_os_error(err, self.path, "writing the checkpoint") from None
 
     def steps_done(self, k: int) -> int:

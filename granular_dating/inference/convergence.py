@@ -19,6 +19,8 @@ import numpy as np
 import scipy.fft
 from scipy.special import ndtri
 
+from ..cache import json_float
+
 if TYPE_CHECKING:
     from .settings import SamplerSettings
 
@@ -55,12 +57,6 @@ def fit_converged(diagnostics: list[Diagnostics], weights: Any = None) -> bool:
 # --------------------------------------------------------------------------------------
 # Convergence
 # --------------------------------------------------------------------------------------
-
-
-def json_float(x: float) -> float | str:
-    """A float for JSON: infinities as the strings ``"inf"``/``"-inf"``."""
-    x = float(x)
-    return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")
 
 
 @dataclass
@@ -108,7 +104,7 @@ class Diagnostics:
         return {
             "steps": self.steps,
             "tau": self.tau.tolist(),
-            "tau_change": json_float(self.tau_change),
+            "tau_change": json_float(self.tau_change, infinities=True),
             "discard": self.discard,
             "r_hat": self.rhat.tolist(),
             "ess_bulk": self.ess_bulk.tolist(),
@@ -133,9 +129,9 @@ class Diagnostics:
         for w in range(self.lp_gap.size):
             chains.append({
                 "chain": w,
-                "lp_gap": json_float(self.lp_gap[w]),
+                "lp_gap": json_float(self.lp_gap[w], infinities=True),
                 "n_draws_below": int(self.n_below[w]),
-                "median_z": [json_float(v) if np.isfinite(v) else None for v in z[w]]
+                "median_z": [json_float(v) for v in z[w]]
                 if z.shape[0] > w else [],
             })
         finite_z = z[np.isfinite(z)] if z.size else z
@@ -145,7 +141,8 @@ class Diagnostics:
             "discard": int(self.discard),
             "repaired_walkers": int(self.repaired),
             "last_repair_step": int(self.start),
-            "lp_gap_max": json_float(np.max(self.lp_gap)) if self.lp_gap.size else None,
+            "lp_gap_max": (json_float(np.max(self.lp_gap), infinities=True)
+                           if self.lp_gap.size else None),
             "n_draws_below": int(np.sum(self.n_below)),
             "max_abs_median_z": float(np.max(np.abs(finite_z))) if finite_z.size else None,
             "unmet": list(self.reasons),
@@ -416,5 +413,5 @@ def summary_block(diagnostics: list[Diagnostics], settings: SamplerSettings,
 
 
 __all__ = ["CHAIN_MEDIAN_Z", "LP_GAP_MAX", "VERDICT_WEIGHT", "Diagnostics", "autocorr_time",
-           "burn_in", "diagnose", "fit_converged", "json_float", "median_scores", "rhat_bulk",
+           "burn_in", "diagnose", "fit_converged", "median_scores", "rhat_bulk",
            "stuck_threshold", "stuck_walkers", "summary_block"]

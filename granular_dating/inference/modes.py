@@ -18,8 +18,8 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.special import gammaln, logsumexp
 
+from ..cache import json_float
 from ..validation import InputError
-from .convergence import json_float as _json_float
 from .likelihood import LogPosterior
 
 if TYPE_CHECKING:
@@ -67,7 +67,7 @@ class Mode:
             "log_post": self.log_post,
             "cov": self.cov.tolist(),
             "log_laplace": self.log_laplace,
-            "impact_range": [_json_float(x) for x in self.impact_range],
+            "impact_range": [json_float(x, infinities=True) for x in self.impact_range],
             "sampled": self.sampled,
         }
 
@@ -79,7 +79,7 @@ class Mode:
             log_post=float(d["log_post"]),
             cov=np.asarray(d["cov"], dtype=float),
             log_laplace=float(d["log_laplace"]),
-            impact_range=tuple(float(x) for x in d["impact_range"]),
+            impact_range=tuple(math.nan if x is None else float(x) for x in d["impact_range"]),
             sampled=bool(d["sampled"]),
         )
 

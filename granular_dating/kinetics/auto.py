@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..cache import json_float
 from ..validation import InputError, check_scalar
 from . import ACCELERATED, MODELS, check_model_options, evolve, get_solver
 from .validity import validity
@@ -100,18 +101,14 @@ class Choice:
             "model": self.model,
             "label": self.label,
             "options": dict(self.options),
-            "error_a2": _finite_or_none(self.error_a2),
-            "error_u": _finite_or_none(self.error_u),
+            "error_a2": json_float(self.error_a2),
+            "error_u": json_float(self.error_u),
             "deviation_within_tolerance": self.deviation_within_tolerance,
             "reference": self.reference,
-            "physics_error_a2": _finite_or_none(self.physics_a2),
-            "physics_error_u": _finite_or_none(self.physics_u),
+            "physics_error_a2": json_float(self.physics_a2),
+            "physics_error_u": json_float(self.physics_u),
             "reference_stated_bound": dict(self.stated_bound),
         }
-
-
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 def _available(model: str) -> bool:
@@ -240,8 +237,8 @@ def physics_error(model: str, delta_range: tuple[float, float]) -> tuple[float, 
 def _candidate(label: str, method: str, dev_a2: float, dev_u: float, cost: float,
                chosen: bool) -> dict:
     return {"label": label, "method": method,
-            "numerical_error_a2": _finite_or_none(dev_a2),
-            "numerical_error_u": _finite_or_none(dev_u),
+            "numerical_error_a2": json_float(dev_a2),
+            "numerical_error_u": json_float(dev_u),
             "relative_cost": cost, "chosen": chosen}
 
 
@@ -290,7 +287,7 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
     tol_u = math.inf if tolerance_u is None else float(tolerance_u)
     lo, hi = (float(delta_range[0]), float(delta_range[1]))
     info: dict = {"requested": model, "tolerance_a2": tol_a2,
-                  "tolerance_u": _finite_or_none(tol_u)}
+                  "tolerance_u": json_float(tol_u)}
     if model == "auto":
         choice = choose((lo, hi), t_max, tol_a2, tolerance_u)
         name, opts = choice.model, dict(choice.options)
@@ -356,9 +353,9 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
         "options": dict(opts),
         "numerical_error_a2": num_a2, "numerical_error_u": num_u,
         "numerical_error_within_tolerance": bool(num_a2 <= tol_a2 and num_u <= tol_u),
-        "physics_error_a2": _finite_or_none(p_a2), "physics_error_u": _finite_or_none(p_u),
+        "physics_error_a2": json_float(p_a2), "physics_error_u": json_float(p_u),
         "physics_error_source": source,
-        "error_a2": _finite_or_none(p_a2 + num_a2), "error_u": _finite_or_none(p_u + num_u),
+        "error_a2": json_float(p_a2 + num_a2), "error_u": json_float(p_u + num_u),
         "delta_range": [lo, hi],
         "smallest_a2_error": smallest_a2_error,
         "smallest_temperature_error": smallest_temperature_error,

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from ..cache import atomic_write_path
 from ..inference.parameters import LOG_SCALED, SYMBOLS
 
 log = logging.getLogger(__name__)
@@ -132,17 +133,14 @@ def _sampled_modes(summary: Mapping[str, Any], min_p: float = 0.0
 
 
 def save_figure(fig: Any, path: Path) -> Path:
-    """Write ``fig`` as a PNG at :data:`DPI` (atomically: a temporary file, then renamed) and
-    close it."""
+    """Write ``fig`` as a PNG at :data:`DPI` (atomically:
+    :func:`granular_dating.cache.atomic_write_path`) and close it."""
     plt = _pyplot()
-    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESSION})
-        os.replace(tmp, path)
+        atomic_write_path(path, lambda tmp: fig.savefig(
+            tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESSION}))
     finally:
         plt.close(fig)
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

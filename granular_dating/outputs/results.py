@@ -38,7 +38,7 @@ import astropy.units as u
 import numpy as np
 
 from .. import __version__
-from ..cache import atomic_write_path
+from ..cache import atomic_write_path, json_float
 from ..cloud.scene import grain_diameter_from_tau
 from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
 from ..inference import derived, fitcheck
@@ -297,7 +297,7 @@ def _width(x: np.ndarray, positive: bool) -> float:
 
 def _clean(x: Any) -> Any:
     if isinstance(x, float):
-        return x if math.isfinite(x) else None
+        return json_float(x)
     if isinstance(x, dict):
         return {k: _clean(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
