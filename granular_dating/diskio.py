@@ -21,6 +21,11 @@ log = logging.getLogger(__name__)
 #: chunks takes ~70 KiB).
 HDF5_OVERHEAD_BYTES: int = 128 * 1024
 
+#: The two files of a saved result (besides its figures): the arviz DataTree and the summary
+#: (``docs/formats.md``).
+POSTERIOR_FILE: str = "posterior.nc"
+SUMMARY_FILE: str = "summary.json"
+
 #: Figures and summary.json of a saved result (bytes; three PNGs of ~60-200 KiB).
 RESULTS_FIXED_BYTES: int = 1 << 20
 

@@ -10,14 +10,19 @@ modules that still have unexplained ones are listed in :data:`PENDING_DEFERRED` 
 count, which may only go down.
 
 References: code, docs and scripts cite the project's own files (``docs/theory.md``,
-``docs/formats.md``, tests) and the paper's printed equation numbers, never files outside the
-repository, issue numbers or LaTeX labels.
+``docs/formats.md``, tests) and the paper's printed equation numbers.  Guarded by kind, not by
+name: a path or document name that is neither in the tree nor a file the code writes, a path
+that leaves the repository (``../``), an issue or ticket number, a LaTeX label, a dotted name
+``granular_dating.x.y`` that does not resolve to where it is defined.
 """
 
 from __future__ import annotations
 
 import ast
+import importlib
+import inspect
 import re
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -304,9 +309,9 @@ BP01_LABELS = ("restdef", "epsC1C2", "collint", "veldis", "deftemp1", "Soninexp"
 
 #: (what, pattern) of references a reader of the repository cannot follow.
 FORBIDDEN: tuple[tuple[str, re.Pattern[str]], ...] = (
-    ("a file outside the repository", re.compile(r"physics\.md|design\.md|shared/")),
-    ("development history", re.compile(r"\bissues? #?\d|\bthe brief\b|\bbrief's\b",
-                                        re.IGNORECASE)),
+    # ``issue 12``, ``#12``, ``PR 7``: a tracker the repository does not hold (an upstream
+    # project's thread is cited with its name, ``dfm/emcee pull request 531``)
+    ("an issue or ticket number", re.compile(r"\b(?i:issues?) #?\d|(?<![\w&/])#\d+\b|\bPR ?#?\d")),
     # ``eq. (mu2A)``, ``eqs. (24), (mu4A)``: a parenthesised equation reference that is not a
     # number (``(24)``, ``(24a)``, ``(C.3)`` are numbers)
     ("a LaTeX label in eq. parentheses",
@@ -344,11 +349,12 @@ def offending_lines(text: str) -> list[tuple[int, str, str]]:
 
 
 @pytest.mark.parametrize(("line", "bad"), [
-    ("see physics.md item 3", True),
-    ("the format of design.md", True),
-    ("cite ``../shared/x``", True),
     ("fixed in issue 5", True),
-    ("as the brief says", True),
+    ("see Issue #5", True),
+    ("the walkers of #12", True),
+    ("as PR 7 did", True),
+    ("the DE move of dfm/emcee pull request 531", False),
+    ("the colour #1f77b4", False),
     ("[BP01] eq. (mu2A)", True),
     ("[BP01] eqs. (24), (mu4A)", True),
     ("[BP01] eq. genseteq2", True),
@@ -367,13 +373,152 @@ def test_reference_patterns(line, bad):
 
 
 def test_no_reference_outside_the_repository():
-    """No physics.md/design.md, issue numbers, "the brief" or LaTeX equation labels."""
+    """No issue or ticket numbers and no LaTeX equation labels."""
     found = []
     for path in _text_files():
         if path == Path(__file__).resolve():
             continue
         for line, what, match in offending_lines(path.read_text(errors="replace")):
             found.append(f"{path.relative_to(ROOT)}:{line}: {what}: {match!r}")
+    assert not found, "\n".join(found)
+
+
+#: Anything written like a file: ``docs/theory.md``, ``../x/y.tex``, ``table.py``, ``a.json``.
+PATH_LIKE = re.compile(r"(?<![\w/.:@-])((?:\.\.?/)*(?:[\w.-]+/)*[\w-][\w.-]*"
+                       r"\.(?:md|rst|tex|bib|pdf|py|toml|json|npz|csv|txt|ipynb|sh))(?![\w/])")
+
+#: A document: a bare name of one of these must be a file of the tree.
+DOCUMENT = re.compile(r"^[\w-]+\.(?:md|rst|tex|bib|pdf)$")
+
+#: A file name in a string literal of the code: a file the code writes or reads.
+NAME_LITERAL = re.compile(r"[\"']([\w-][\w.-]*\.\w+)[\"']")
+
+
+@cache
+def tree_files() -> tuple[frozenset[str], frozenset[str]]:
+    """Paths of the tree (relative to the root) and the file names the code writes/reads."""
+    skip = {".git", ".venv", "__pycache__", "_build", ".pytest_cache"}
+    paths = frozenset(p.relative_to(ROOT).as_posix() for p in ROOT.rglob("*")
+                      if p.is_file() and not skip & set(p.relative_to(ROOT).parts))
+    written = frozenset(n for p in paths if p.endswith(".py")
+                        for n in NAME_LITERAL.findall((ROOT / p).read_text(errors="replace")))
+    return paths, written
+
+
+def unfollowable_paths(text: str, here: Path, paths: frozenset[str] = frozenset(),
+                       written: frozenset[str] = frozenset()) -> list[str]:
+    """Paths in ``text`` (a line of a file in ``here``) that a reader cannot open: ``../``
+    out of the repository or to nothing, a path that is not in the tree (from the root, from
+    ``here`` or as the tail of a path of the tree) and whose name is no file the code writes,
+    a bare document name that is no file of the tree.  Placeholders (``NN_name.py``) and
+    globs are not paths."""
+    out = []
+    names = {p.rsplit("/", 1)[-1] for p in paths}
+    for cited in PATH_LIKE.findall(text):
+        if PLACEHOLDER.search(cited) or "*" in cited:
+            continue
+        if cited.startswith("../"):
+            target = (here / cited).resolve()
+            if not (target.is_relative_to(ROOT) and target.exists()):
+                out.append(cited)
+            continue
+        rel = cited.removeprefix("./")
+        if "/" in rel:
+            found = ((ROOT / rel).exists() or (here / rel).exists()
+                     or any(p.endswith("/" + rel) for p in paths))
+            if not found and rel.rsplit("/", 1)[-1] not in written:
+                out.append(cited)
+        elif DOCUMENT.match(rel) and rel not in names and rel not in written:
+            out.append(cited)
+    return out
+
+
+@pytest.mark.parametrize(("line", "bad"), [
+    ("the derivation of notes/derivation.md, item 3", True),
+    ("cite ``../notes/x.tex``", True),
+    ("as written in derivation.md", True),
+    ("see ../../elsewhere/a.py", True),
+    ("docs/theory.md and kinetics/table.py", False),
+    ("the tables of data/validity.json", False),
+    ("README.md, theory.md", False),
+    ("results in out/summary.json", False),
+    ("from docutils.parsers.rst import Directive", False),
+    ("run examples/NN_name.py", False),
+])
+def test_path_patterns(line, bad):
+    """The path check catches each kind of unfollowable path and passes the tree's files."""
+    paths, written = tree_files()
+    assert "docs/theory.md" in paths and "summary.json" in written
+    assert bool(unfollowable_paths(line, ROOT / "docs", paths, written)) == bad
+
+
+def test_every_path_can_be_followed():
+    """Every path and document name in code, docs and scripts is a file of the tree or one
+    the code writes."""
+    paths, written = tree_files()
+    found = []
+    for path in _text_files():
+        if path == Path(__file__).resolve():
+            continue
+        for i, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            for cited in unfollowable_paths(line, path.parent, paths, written):
+                found.append(f"{path.relative_to(ROOT)}:{i}: {cited}")
+    assert not found, "\n".join(found)
+
+
+#: A dotted name of the package: ``granular_dating.inference.modes.Mode``.
+DOTTED = re.compile(r"(?<![\w.])granular_dating(?:\.\w+)+")
+
+
+@cache
+def dotted_problem(ref: str) -> str | None:
+    """Why ``ref`` does not name what it says (``None`` if it does): the longest importable
+    module prefix, then attributes; a class or function named through a module (not a
+    package) must be defined in that module."""
+    parts = ref.split(".")
+    k = len(parts)
+    while k > 1:
+        try:
+            obj = importlib.import_module(".".join(parts[:k]))
+            break
+        except ImportError:
+            k -= 1
+    else:
+        obj = importlib.import_module(parts[0])
+    for i, attr in enumerate(parts[k:]):
+        owner = obj
+        if not hasattr(owner, attr):
+            return f"no {attr!r} in {'.'.join(parts[:k + i])}"
+        obj = getattr(owner, attr)
+        if (inspect.ismodule(owner) and not hasattr(owner, "__path__")
+                and (inspect.isclass(obj) or inspect.isfunction(obj))
+                and obj.__module__ != owner.__name__):
+            return f"{attr} is defined in {obj.__module__}"
+    return None
+
+
+def test_dotted_name_check_can_fail():
+    assert dotted_problem("granular_dating.inference.modes.Mode") is None
+    assert dotted_problem("granular_dating.inference.sampling.Mode") == (
+        "Mode is defined in granular_dating.inference.modes")
+    assert dotted_problem("granular_dating.inference.nothing.x") == (
+        "no 'nothing' in granular_dating.inference")
+
+
+def test_dotted_names_resolve_where_they_are_defined():
+    """``granular_dating.x.y.Z`` in code, docs, scripts and tests names a module, or an
+    attribute where it is defined (a re-export is marked ``re-exported`` on its line)."""
+    found = []
+    for path in sorted(set(_text_files() + sorted((ROOT / "tests").glob("*.py")))):
+        if path == Path(__file__).resolve():
+            continue
+        for i, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            if "re-exported" in line:
+                continue
+            for ref in DOTTED.findall(line):
+                why = dotted_problem(ref)
+                if why:
+                    found.append(f"{path.relative_to(ROOT)}:{i}: {ref}: {why}")
     assert not found, "\n".join(found)
 
 

@@ -59,3 +59,13 @@ def test_relations_between_constants():
 def test_h_equals_twelve_fifths_q0():
     """docs/theory.md item 4: the linear theory's prefactor 12/5 is h/q0 exactly."""
     assert c.h == pytest.approx(12 * c.q0 / 5, rel=1e-14)
+
+
+def test_the_collision_factor_and_the_unit_of_a_alpha25():
+    # docs/theory.md, "The moment equations": B tau_c(0) / u^(1/2) = sqrt(2) / (4 sqrt(pi)),
+    # and (4/3) B = r0 u^(1/2); bit for bit, as the solvers used to write it
+    assert c.b0 == sqrt(2) / (4 * sqrt(pi))
+    assert 4 / 3 * c.b0 == pytest.approx(c.r0, rel=1e-15)
+    import astropy.units as u
+
+    assert u.Unit(c.A_ALPHA25_UNIT) == (u.s / u.m) ** 0.2

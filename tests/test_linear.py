@@ -26,7 +26,7 @@ def test_a2_solves_its_ode(delta):
     """a2 = -(12/5) y with y' = 1/z - y, y(z0) = 0 (integrated independently)."""
     t = np.array([1e-3, 0.5, 3.0, 40.0, 1e3, 1e6])
     z0 = 1 / (c.q0 * delta)
-    z = z0 * (1 + t / linear.tau0(delta)) ** (1 / 6)
+    z = z0 * (1 + t / (5 / (16 * c.q0 * delta))) ** (1 / 6)
     sol = solve_ivp(lambda s, y: 1 / s - y, (z0, z[-1]), [0.0], t_eval=z, rtol=1e-12, atol=1e-15,
                     method="DOP853")
     np.testing.assert_allclose(linear.a2_linear(t, delta), -2.4 * sol.y[0], rtol=1e-8)
@@ -56,10 +56,10 @@ def test_short_time_limit(delta):
 
 def test_long_time_limits():
     delta = 0.01
-    t = linear.tau0(delta) * np.array([1e6, 1e9])
+    t = (5 / (16 * c.q0 * delta)) * np.array([1e6, 1e9])
     np.testing.assert_allclose(linear.a2_linear(t, delta), linear.a2_long_time(t, delta), rtol=2e-3)
     u = linear.u_linear(t, delta)
-    leading = (1 + t / linear.tau0(delta)) ** (-5 / 3)
+    leading = (1 + t / (5 / (16 * c.q0 * delta))) ** (-5 / 3)
     # the delta correction is there (docs/theory.md item 3) and matches the corrected law
     corr = (u - leading) / leading
     expected = (linear.u_long_time(t, delta) - leading) / leading

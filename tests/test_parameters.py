@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import granular_dating
-from granular_dating.inference import derived, likelihood, parameters, priors
-from granular_dating.kinetics import linear, table
+from granular_dating.inference import likelihood, parameters, priors
+from granular_dating.kinetics import table
 from granular_dating.outputs import plots, results
 from granular_dating.physics import timescales
 from granular_dating.physics.constants import q0
@@ -61,15 +61,48 @@ def test_tau_0_is_written_once():
     assert _formula_sites() == [Path(timescales.__file__).resolve()]
 
 
+#: Module-level functions that only hand their arguments on to ``timescales.tau_0`` and may
+#: only go (callers import :func:`granular_dating.physics.timescales.tau_0` itself).
+PENDING_TAU0_ALIASES: set[str] = {"inference/likelihood.py:_tau0"}
+
+
+def _tau0_aliases() -> set[str]:
+    found = set()
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.parse(path.read_text()).body:
+            if not isinstance(node, ast.FunctionDef) or path.name == "timescales.py":
+                continue
+            body = [s for s in node.body if not (isinstance(s, ast.Expr)
+                                                 and isinstance(s.value, ast.Constant))]
+            if (len(body) == 1 and isinstance(body[0], ast.Return)
+                    and isinstance(body[0].value, ast.Call)
+                    and ast.unparse(body[0].value.func).split(".")[-1] == "tau_0"):
+                found.add(f"{path.relative_to(PACKAGE).as_posix()}:{node.name}")
+    return found
+
+
+def test_tau_0_has_no_aliases():
+    assert _tau0_aliases() <= PENDING_TAU0_ALIASES
+
+
 def test_every_caller_gives_the_same_bits():
     d = np.geomspace(1e-8, 0.5, 513)
     tc = np.geomspace(1e-4, 1e4, 513)
     by_hand = 5.0 * tc / (16.0 * q0 * d)
     np.testing.assert_array_equal(timescales.tau_0(tc, d), by_hand)
-    np.testing.assert_array_equal(derived.tau_0(tc, d), by_hand)
     np.testing.assert_array_equal(likelihood._tau0(tc, d), by_hand)
-    np.testing.assert_array_equal(linear.tau0(d), 5.0 / (16.0 * q0 * d))
-    np.testing.assert_array_equal(table._tau0(d), 5.0 / (16.0 * q0 * d))
     assert table._TAU0_COEF == 5.0 / (16.0 * q0)
+    q = results.quantities(_Space(), np.stack([-tc, tc, d], axis=-1), last_epoch=0.0,
+                           time_unit="d", temperature_unit="m2 / s2", number_density=None)
+    np.testing.assert_array_equal(q["tau_0"], by_hand)  # the summary's derived tau_0
+
+
+class _Space:
+    """The sampling space of a fit reduced to what ``results.quantities`` reads."""
+
+    law = None
+
+    def to_physical(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+        return {"impact_time": theta[:, 0], "tau_c0": theta[:, 1], "delta": theta[:, 2]}
     q = timescales.tau_0(2.5 * u.s, 0.05)
     assert q.unit == u.s and q.value == 5.0 * 2.5 / (16.0 * q0 * 0.05)

@@ -71,7 +71,7 @@ def test_steady_state_and_relaxation_rate_at_small_delta():
 def test_late_time_power_law():
     """a2 -> -h delta (t/tau_0)^(-1/6) for t >> tau_0 ([BP01] eq. (32))."""
     delta = 1e-3
-    tau0 = linear.tau0(delta)
+    tau0 = 5 / (16 * c.q0 * delta)  # [BP01] eq. (28)
     t = tau0 * np.array([1e4, 1e6])
     a2 = evolve(t, delta, "sonine2", rtol=1e-10).a2
     np.testing.assert_allclose(a2, linear.a2_long_time(t, delta), rtol=1e-2)

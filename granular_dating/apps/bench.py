@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from ..fitting import fit
+from ..inference.priors import DELTA_RANGE
 from ..inference.sampling import build_logpost
 from ..kinetics import evolve, sonine2, table
 from ..observations import write_csv
@@ -252,7 +253,7 @@ def one_curve(deltas: np.ndarray | None = None, n_times: int = 50, t_max: float 
     (solved), timed next to each other (best of 5 and of 3 repeats), with the table's true
     error against ``"sonine2"`` at ``rtol=1e-12``.
     """
-    deltas = np.geomspace(1e-4, 0.3, 12) if deltas is None else np.asarray(deltas)
+    deltas = np.geomspace(*DELTA_RANGE, 12) if deltas is None else np.asarray(deltas)
     t = np.logspace(-2, np.log10(t_max), n_times)
     rows = []
     for delta in (float(d) for d in deltas):
@@ -437,7 +438,7 @@ def headline(workdir: Path, *, quick: bool = False, direct_max_steps: int | None
              ) -> dict[str, Any]:
     """The four headline figures of the performance page, measured in one run."""
     out: dict[str, Any] = {
-        "one_curve": one_curve(np.geomspace(1e-4, 0.3, 3 if quick else 12),
+        "one_curve": one_curve(np.geomspace(*DELTA_RANGE, 3 if quick else 12),
                                min_time=0.05 if quick else 0.3),
         "table_error": table_errors(n_delta=4 if quick else 24),
     }

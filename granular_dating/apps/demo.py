@@ -39,6 +39,7 @@ from ..fitting import fit
 from ..kinetics import MODELS, evolve
 from ..observations import Observations, sonine_covariance, write_csv
 from ..outputs import plots
+from ..physics.constants import A_ALPHA25_UNIT
 from ..validation import InputError, check_scalar
 
 log = logging.getLogger(__name__)
@@ -121,7 +122,7 @@ class Truth:
         """JSON-ready dict (with units)."""
         d = dict(self.__dict__)
         d["units"] = {"impact_time": TIME_UNIT, "tau_c0": TIME_UNIT, "age": TIME_UNIT,
-                      "initial_temperature": TEMPERATURE_UNIT, "A_alpha25": "s(1/5) / m(1/5)",
+                      "initial_temperature": TEMPERATURE_UNIT, "A_alpha25": A_ALPHA25_UNIT,
                       "grain_diameter": "m", "number_density": "1 / m3", "delta": ""}
         return d
 
@@ -206,7 +207,7 @@ def campaign(seed: int = SEED, *, impact_time: float = IMPACT_TIME,
     truth = Truth(
         impact_time=float(impact_time), delta=float(cloud.delta), tau_c0=tc,
         initial_temperature=t0,
-        A_alpha25=float(cloud.A_alpha25.to_value(u.Unit("s(1/5) / m(1/5)"))),
+        A_alpha25=float(cloud.A_alpha25.to_value(u.Unit(A_ALPHA25_UNIT))),
         grain_diameter=float(cloud.grain_diameter.to_value(u.m)),
         number_density=float(cloud.number_density.to_value(u.m**-3)),
         age=float(t_obs[-1] - impact_time), model=base,

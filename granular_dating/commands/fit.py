@@ -10,11 +10,12 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from ..diskio import POSTERIOR_FILE, SUMMARY_FILE
 from ..validation import InputError
 from . import error_line
 
 #: Files of a results directory (an existing one is not overwritten without --force).
-OUTPUTS: tuple[str, ...] = ("posterior.nc", "summary.json")
+OUTPUTS: tuple[str, ...] = (POSTERIOR_FILE, SUMMARY_FILE)
 CHECKPOINT: str = "checkpoint.h5"
 
 

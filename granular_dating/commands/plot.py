@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ..diskio import POSTERIOR_FILE, SUMMARY_FILE
 from ..validation import InputError
 
 EXAMPLE = """examples:
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     src = Path(args.dir)
     if not src.is_dir():
         raise InputError(f"{src} is not a directory")
-    missing = [n for n in ("posterior.nc", "summary.json") if not (src / n).is_file()]
+    missing = [n for n in (POSTERIOR_FILE, SUMMARY_FILE) if not (src / n).is_file()]
     if missing:
         raise InputError(f"{src} is not a results directory: missing {', '.join(missing)}")
     if args.curves < 2:

@@ -1,8 +1,8 @@
 """Quantities derived from the sampled parameters of a dating fit (plain floats, vectorised).
 
 * ``age``: time from the impact to the last epoch, ``t_last - t_i`` (observer's time unit);
-* ``tau_0 = 5 tau_c(0) / (16 q0 delta)``: the slow time of the theory ([BP01]
-  eq. (28)), same unit as ``tau_c(0)``;
+* ``tau_0 = 5 tau_c(0) / (16 q0 delta)``, the slow time of the theory, is
+  :func:`granular_dating.physics.timescales.tau_0`;
 * ``A_alpha25 = delta / T0^(1/10)`` with ``T0`` per unit mass in m^2/s^2, unit (s/m)^(1/5)
   (docs/theory.md, "Objects and normalisation": ``delta = A alpha^(2/5) T0^(1/10)``);
 * the grain diameter comes from the inverse map of the scene module,
@@ -14,10 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics import timescales
-
-#: Unit string (astropy-parseable) of A alpha^(2/5), i.e. (s/m)^(1/5).
-A_ALPHA25_UNIT: str = "s(1/5) / m(1/5)"
+from ..physics.constants import A_ALPHA25_UNIT  # the unit of a_alpha25
 
 #: Unit string of a restitution law's speed scale ``law_scale`` (m/s).
 LAW_SCALE_UNIT: str = "m / s"
@@ -27,11 +24,6 @@ def age(impact_time: np.ndarray, last_epoch: float) -> np.ndarray:
     return float(last_epoch) - np.asarray(impact_time, dtype=float)
 
 
-def tau_0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """Slow time ``5 tau_c(0) / (16 q0 delta)`` in the unit of ``tau_c0``."""
-    return timescales.tau_0(np.asarray(tau_c0, dtype=float), np.asarray(delta, dtype=float))
-
-
 def a_alpha25(delta: np.ndarray, t0_m2s2: np.ndarray) -> np.ndarray:
     """``A alpha^(2/5) = delta / T0^(1/10)`` in (s/m)^(1/5); ``T0`` per unit mass in m^2/s^2."""
     return np.asarray(delta, dtype=float) / np.asarray(t0_m2s2, dtype=float) ** 0.1
@@ -39,7 +31,6 @@ def a_alpha25(delta: np.ndarray, t0_m2s2: np.ndarray) -> np.ndarray:
 
 __all__ = [
     "age",
-    "tau_0",
     "a_alpha25",
     "A_ALPHA25_UNIT",
     "LAW_SCALE_UNIT",

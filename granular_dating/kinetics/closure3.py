@@ -27,7 +27,7 @@ from fractions import Fraction
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..physics.constants import r0
+from ..physics.constants import b0
 from ..physics.moments import Restitution
 from .closure import DEFAULT_RTOL, check_options, moment_table
 
@@ -53,6 +53,17 @@ def maxwell_moment(m: int) -> Fraction:
 def nu(k: int, p: int) -> Fraction:
     """``nu_kp = Int phi(c) c^p S_k(c^2) dc`` ([BP01] eq. (22)), exact, for even ``p``."""
     return sum((c * maxwell_moment(p // 2 + i) for i, c in SONINE[k].items()), Fraction(0))
+
+
+def moment_poly[A: (float, np.ndarray)](c: np.ndarray, a2: A, a3: A) -> A:
+    """A collision moment ``mu_p`` to second order in ``a2`` and ``a3``: ``c[i, j]`` is the
+    coefficient of ``a2^i a3^j`` (``c00 + a2 (c10 + a2 c20 + a3 c11) + a3 (c01 + a3 c02)``).
+
+    ``c`` has shape ``(3, 3)`` for one state, or ``(3, 3, M)`` for ``M`` states with ``a2``,
+    ``a3`` of shape ``(M,)`` (the tables of :func:`.closure.moment_table` give ``c`` per ``p``;
+    the terms are added in this one order, so every solver gets the same bits).
+    """
+    return c[0, 0] + a2 * (c[1, 0] + a2 * c[2, 0] + a3 * c[1, 1]) + a3 * (c[0, 1] + a3 * c[0, 2])
 
 
 def solve_full(
@@ -86,17 +97,11 @@ def solve_full(
     a_scale = 0.3 if table.cheb is None else 0.5 * dp0
     n04, n24, n34 = (float(nu(k, 4)) for k in (0, 2, 3))
     n06, n26, n36 = (float(nu(k, 6)) for k in (0, 2, 3))
-    b0 = 0.75 * r0  # B / u^(1/2) per tau_c(0)
-
-    def poly(c: np.ndarray, a2: float, a3: float) -> float:
-        return (
-            c[0, 0] + a2 * (c[1, 0] + a2 * c[2, 0] + a3 * c[1, 1]) + a3 * (c[0, 1] + a3 * c[0, 2])
-        )
 
     def rhs(tau: float, y: np.ndarray) -> list[float]:
         lnu, a2, a3 = y
         c = table(dp0 * math.exp(0.1 * lnu))
-        m2, m4, m6 = poly(c[0], a2, a3), poly(c[1], a2, a3), poly(c[2], a2, a3)
+        m2, m4, m6 = (moment_poly(c[k], a2, a3) for k in range(3))
         g = math.exp(tau) * b0 * math.sqrt(math.exp(lnu))  # (1 + t) B
         c4 = n04 + a2 * n24 + a3 * n34
         c6 = n06 + a2 * n26 + a3 * n36
@@ -160,18 +165,13 @@ def solve_grid(
     a_scale = 0.3 if table.cheb is None else 0.5 * dp0
     n04, n24, n34 = (float(nu(k, 4)) for k in (0, 2, 3))
     n06, n26, n36 = (float(nu(k, 6)) for k in (0, 2, 3))
-    b0 = 0.75 * r0
     m = deltas.size
-
-    def poly(c: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> np.ndarray:
-        return (c[:, 0, 0] + a2 * (c[:, 1, 0] + a2 * c[:, 2, 0] + a3 * c[:, 1, 1])
-                + a3 * (c[:, 0, 1] + a3 * c[:, 0, 2]))
 
     def rhs(tau: float, y: np.ndarray) -> np.ndarray:
         y = y.reshape(m, 3)
         lnu, a2, a3 = y[:, 0], y[:, 1], y[:, 2]
-        c = table.many(dp0 * np.exp(0.1 * lnu))
-        m2, m4, m6 = (poly(c[:, k], a2, a3) for k in range(3))
+        c = np.moveaxis(table.many(dp0 * np.exp(0.1 * lnu)), 0, -1)  # (3, 3, 3, M)
+        m2, m4, m6 = (moment_poly(c[k], a2, a3) for k in range(3))
         g = math.exp(tau) * b0 * np.exp(0.5 * lnu)
         c4 = n04 + a2 * n24 + a3 * n34
         c6 = n06 + a2 * n26 + a3 * n36
@@ -210,4 +210,4 @@ def solve(
     return u, a2
 
 
-__all__ = ["solve", "solve_full", "solve_grid", "nu", "maxwell_moment", "SONINE"]
+__all__ = ["solve", "solve_full", "solve_grid", "nu", "moment_poly", "maxwell_moment", "SONINE"]

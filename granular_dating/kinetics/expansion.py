@@ -44,12 +44,12 @@ from typing import Any
 import numpy as np
 from scipy.integrate import cumulative_simpson, solve_ivp
 
-from ..physics.constants import r0
+from ..physics.constants import b0, r0
 from ..validation import InputError, check_scalar
 from . import T_MAX, Evolution, check_inputs, check_model_options, evolve
 from .boltzmann import apply, correction
 from .closure import check_options, moment_table
-from .closure3 import nu
+from .closure3 import moment_poly, nu
 from .haff import a2_van_noije_ernst, inverse_haff_time
 
 logger = logging.getLogger("granular_dating.kinetics.expansion")
@@ -155,16 +155,11 @@ def _collisional_rates(model: str, delta: float, restitution: Any):
         table = moment_table(restitution, (2, 4, 6))
         n04, n24, n34 = (float(nu(k, 4)) for k in (0, 2, 3))
         n06, n26, n36 = (float(nu(k, 6)) for k in (0, 2, 3))
-        b0 = 0.75 * r0
-
-        def poly(c: np.ndarray, a2: float, a3: float) -> float:
-            return (c[0, 0] + a2 * (c[1, 0] + a2 * c[2, 0] + a3 * c[1, 1])
-                    + a3 * (c[0, 1] + a3 * c[0, 2]))
 
         def rates(u: float, a: np.ndarray):
             a2, a3 = a
             c = table(dp0 * u**0.1)
-            m2, m4, m6 = poly(c[0], a2, a3), poly(c[1], a2, a3), poly(c[2], a2, a3)
+            m2, m4, m6 = (moment_poly(c[k], a2, a3) for k in range(3))
             g = b0 * math.sqrt(u)
             c4 = n04 + a2 * n24 + a3 * n34
             c6 = n06 + a2 * n26 + a3 * n36
@@ -259,12 +254,7 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, s_e: np.ndarray, *, rtol: floa
     table = moment_table(restitution, (2, 4, 6))
     n04, n24, n34 = (float(nu(k, 4)) for k in (0, 2, 3))
     n06, n26, n36 = (float(nu(k, 6)) for k in (0, 2, 3))
-    b0 = 0.75 * r0
     a_scale = 0.3 * np.ones(w) if table.cheb is None else 0.5 * dp0
-
-    def poly(c: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> np.ndarray:
-        return (c[:, 0, 0] + a2 * (c[:, 1, 0] + a2 * c[:, 2, 0] + a3 * c[:, 1, 1])
-                + a3 * (c[:, 0, 1] + a3 * c[:, 0, 2]))
 
     def rhs(tau: float, y: np.ndarray) -> np.ndarray:
         y = y.reshape(w, 4)
@@ -272,8 +262,8 @@ def solve_batch(t: np.ndarray, delta: np.ndarray, s_e: np.ndarray, *, rtol: floa
         lam = s_e / (s + s_e)
         u = np.exp(y[:, 0]) * lam * lam
         a2, a3 = y[:, 1], y[:, 2]
-        c = table.many(dp0 * u**0.1)
-        m2, m4, m6 = (poly(c[:, k], a2, a3) for k in range(3))
+        c = np.moveaxis(table.many(dp0 * u**0.1), 0, -1)  # (3, 3, 3, W)
+        m2, m4, m6 = (moment_poly(c[k], a2, a3) for k in range(3))
         g = b0 * np.sqrt(u)
         c4 = n04 + a2 * n24 + a3 * n34
         c6 = n06 + a2 * n26 + a3 * n36

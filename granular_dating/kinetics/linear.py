@@ -118,14 +118,9 @@ def _moment_integral(z0: np.ndarray, dz: np.ndarray) -> np.ndarray:
     return out
 
 
-def tau0(delta: np.ndarray | float) -> np.ndarray:
-    """Slow time ``tau_0 = 5/(16 q0 delta)`` in units of tau_c(0) ([BP01] eq. (28))."""
-    return tau_0(1.0, np.asarray(delta, dtype=float))
-
-
 def _z(t: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``x = t/tau_0``, ``z0 = 1/(q0 delta)`` and ``z_t - z0`` without cancellation."""
-    x = t / tau0(delta)
+    x = t / tau_0(1.0, np.asarray(delta, dtype=float))
     z0 = np.broadcast_to(1.0 / (q0 * delta), x.shape)
     dz = z0 * np.expm1(np.log1p(x) / 6)
     return x, z0, dz
@@ -153,12 +148,13 @@ def a2_short_time(t: np.ndarray, delta: np.ndarray | float) -> np.ndarray:
 
 def a2_long_time(t: np.ndarray, delta: np.ndarray | float) -> np.ndarray:
     """``-h delta (t/tau_0)^(-1/6)``, the limit t >> tau_0 ([BP01] eq. (32))."""
-    return -h * np.asarray(delta) * (np.asarray(t, dtype=float) / tau0(delta)) ** (-1 / 6)
+    x = np.asarray(t, dtype=float) / tau_0(1.0, np.asarray(delta, dtype=float))
+    return -h * np.asarray(delta) * x ** (-1 / 6)
 
 
 def u_long_time(t: np.ndarray, delta: np.ndarray | float) -> np.ndarray:
     """Late-time temperature with the factor delta restored (docs/theory.md, item 3)."""
-    x = np.asarray(t, dtype=float) / tau0(delta)
+    x = np.asarray(t, dtype=float) / tau_0(1.0, np.asarray(delta, dtype=float))
     return (1 + x) ** (-5 / 3) + np.asarray(delta) * (12 * h / 25 + 2 * q1) * x ** (-11 / 6)
 
 
@@ -182,5 +178,4 @@ __all__ = [
     "a2_long_time",
     "u_long_time",
     "scaled_ei",
-    "tau0",
 ]

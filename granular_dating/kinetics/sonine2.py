@@ -31,11 +31,10 @@ from functools import lru_cache
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..physics.constants import B01, omega0, omega1, r0
+from ..physics.constants import B01, b0, omega0, omega1, r0
 from ..validation import InputError, check_scalar
 
 _SQRT2PI = float(np.sqrt(2 * np.pi))
-_B = float(np.sqrt(2) / (4 * np.sqrt(np.pi)))  # B / u^(1/2), per tau_c(0)
 _K = 2 ** (1 / 10)  # delta' = delta * _K * u^(1/10)
 
 DEFAULT_RTOL = 1e-8
@@ -97,7 +96,7 @@ def rhs(t: float, u: float, a2: float, delta: float) -> tuple[float, float]:
     """du/dt and da2/dt per tau_c(0) in the plain variables (for tests and the docs)."""
     dp = delta * _K * u**0.1
     mu2, mu4 = moments(dp, a2)
-    du = -(2 / 3) * _B * u**1.5 * mu2
+    du = -(2 / 3) * b0 * u**1.5 * mu2
     da2 = r0 * u**0.5 * (mu2 * (1 + a2) - mu4 / 5)
     return float(du), float(da2)
 
@@ -140,11 +139,11 @@ class _System:
 
     def fun(self, s: float, y: np.ndarray) -> np.ndarray:
         e, G, mu2, _, _, H, _, _ = self._parts(s, y)
-        return np.array([-e * (2 / 3) * _B * G * mu2, e * r0 * G * H / self.delta])
+        return np.array([-e * (2 / 3) * b0 * G * mu2, e * r0 * G * H / self.delta])
 
     def jac(self, s: float, y: np.ndarray) -> np.ndarray:
         e, G, mu2, mu2_y, mu2_a, H, H_y, H_a = self._parts(s, y)
-        c1 = -e * (2 / 3) * _B * G
+        c1 = -e * (2 / 3) * b0 * G
         c2 = e * r0 * G
         return np.array(
             [

@@ -207,10 +207,6 @@ _DATA_FILES: dict[str, tuple[str, ...]] = {
 _TAU0_COEF: float = tau_0(1.0, 1.0)
 
 
-def _tau0(delta):
-    return tau_0(1.0, delta)
-
-
 def _law_options(base: str, law: object) -> dict:
     """The base model's options that make it solve ``law`` (none for the viscoelastic
     tables)."""
@@ -265,7 +261,7 @@ def _hermite_data(x: np.ndarray, y: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 def _wr(t: np.ndarray, deltas: np.ndarray, u: np.ndarray, a2: np.ndarray):
     """The interpolated quantities ``w = a2/delta`` and ``r`` from ``(u, a2)`` on a grid."""
-    return a2 / deltas, np.log(u) + (5 / 3) * np.log1p(t[:, None] / _tau0(deltas))
+    return a2 / deltas, np.log(u) + (5 / 3) * np.log1p(t[:, None] / tau_0(1.0, deltas))
 
 
 def _errors(table: _Table, t: np.ndarray, deltas: np.ndarray, u_ref: np.ndarray,

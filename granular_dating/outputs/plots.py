@@ -51,6 +51,7 @@ import numpy as np
 
 from ..cache import atomic_write_path
 from ..inference.parameters import LOG_SCALED, SYMBOLS
+from ..physics.constants import A_ALPHA25_UNIT
 
 log = logging.getLogger(__name__)
 
@@ -93,7 +94,7 @@ def _unit(summary: Mapping[str, Any], name: str) -> str:
     p = summary.get("parameters", {}).get(name) or {}
     unit = p.get("unit")
     if unit is None:
-        unit = {"A_alpha25": "s(1/5) / m(1/5)", "grain_diameter": "m",
+        unit = {"A_alpha25": A_ALPHA25_UNIT, "grain_diameter": "m",
                 "number_density": "1 / m3"}.get(name, "")
     return str(unit)
 

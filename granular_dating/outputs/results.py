@@ -40,10 +40,18 @@ import numpy as np
 from .. import __version__
 from ..cache import atomic_write_path, json_float
 from ..cloud.scene import grain_diameter_from_tau
-from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from ..diskio import (
+    HDF5_OVERHEAD_BYTES,
+    POSTERIOR_FILE,
+    RESULTS_FIXED_BYTES,
+    SUMMARY_FILE,
+    clear_os_error,
+    ensure_free,
+)
 from ..inference import derived, fitcheck
 from ..inference.convergence import summary_block
 from ..inference.parameters import LABELS, LOG_SCALED
+from ..physics.timescales import tau_0
 from ..validation import InputError
 from .plots import write_all
 
@@ -87,7 +95,7 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
     par = space.to_physical(theta)
     out = dict(par)
     out["age"] = derived.age(par["impact_time"], last_epoch)
-    out["tau_0"] = derived.tau_0(par["tau_c0"], par["delta"])
+    out["tau_0"] = tau_0(np.asarray(par["tau_c0"], float), np.asarray(par["delta"], float))
     law = getattr(space, "law", None)
     if "initial_temperature" in par:
         t0_si = par["initial_temperature"] * float(u.Unit(temperature_unit).to(u.m**2 / u.s**2))
@@ -190,15 +198,15 @@ class Result:
         """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        for name in ("posterior.nc", "summary.json"):
+        for name in (POSTERIOR_FILE, SUMMARY_FILE):
             if (out / name).exists() and not force:
                 raise InputError(f"{out / name} exists; use force=True (--force) to overwrite")
-        ensure_free(out, self._bytes_estimate(figures), f"the results {out / 'posterior.nc'}")
-        _atomic_write(out / "posterior.nc",
+        ensure_free(out, self._bytes_estimate(figures), f"the results {out / POSTERIOR_FILE}")
+        _atomic_write(out / POSTERIOR_FILE,
                       lambda p: self.data.to_netcdf(p, engine="h5netcdf"))
         if figures:
             write_figures(self, out)
-        _atomic_write(out / "summary.json",
+        _atomic_write(out / SUMMARY_FILE,
                       lambda p: Path(p).write_text(json.dumps(self._summary, indent=2) + "\n"))
         return out
 
@@ -215,8 +223,8 @@ class Result:
         import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
 
         out = Path(out_dir)
-        data = xr.open_datatree(out / "posterior.nc", engine="h5netcdf").load()
-        summary = json.loads((out / "summary.json").read_text())
+        data = xr.open_datatree(out / POSTERIOR_FILE, engine="h5netcdf").load()
+        summary = json.loads((out / SUMMARY_FILE).read_text())
         return cls(data, summary)
 
     def __repr__(self) -> str:

@@ -31,6 +31,10 @@ q1: float = 2 ** (1 / 10) * omega1 / omega0
 #: r0 = 2 / (3 sqrt(2 pi)): prefactor of da2/dt per tau_c(0) ([BP01] eq. (27)).
 r0: float = 2 / (3 * sqrt(2 * pi))
 
+#: b0 = B tau_c(0) / u^(1/2) = sqrt(2) / (4 sqrt(pi)) = (3/4) r0: the collision factor of
+#: du/dt = -(2/3) B u mu2 per tau_c(0) (docs/theory.md, "The moment equations").
+b0: float = 0.75 * r0
+
 #: B_01 = 4 sqrt(2 pi): elastic part of mu_4, [BP01] eq. (25).
 B01: float = 4 * sqrt(2 * pi)
 
@@ -51,4 +55,9 @@ PRINTED: dict[str, float] = {
     "h": 0.415964,
 }
 
-__all__ = ["C1", "C2", "omega0", "omega1", "q0", "q1", "r0", "B01", "h", "PRINTED"]
+#: Unit (astropy string) of ``A alpha^(2/5) = delta / T0^(1/10)``, i.e. (s/m)^(1/5)
+#: (docs/theory.md, "Objects and normalisation").
+A_ALPHA25_UNIT: str = "s(1/5) / m(1/5)"
+
+__all__ = ["C1", "C2", "omega0", "omega1", "q0", "q1", "r0", "b0", "B01", "h", "PRINTED",
+           "A_ALPHA25_UNIT"]

@@ -49,6 +49,7 @@ from scipy.interpolate import PchipInterpolator
 
 from ..validation import InputError, as_quantity, as_temperature, check_scalar
 from . import restitution as _restitution
+from .constants import A_ALPHA25_UNIT
 
 logger = logging.getLogger(__name__)
 
@@ -362,7 +363,7 @@ class Viscoelastic(_LawBase):
         return replace(self, A_alpha25=vc ** -0.2 * (u.s / u.m) ** 0.2)
 
     def record(self) -> dict[str, Any]:
-        return self._record_common({"A_alpha25": _fmt(self.a25, "s(1/5) / m(1/5)"),
+        return self._record_common({"A_alpha25": _fmt(self.a25, A_ALPHA25_UNIT),
                                     "v_c": _fmt(self._scale_m_s(), "m / s")})
 
 
