@@ -114,7 +114,7 @@ def check_choice(name: str, value: Any, choices: list[str] | tuple[str, ...]) ->
 def _units() -> Any:
     """``astropy.units``, imported on first use: it costs ~0.3 s, and the kinetics and the
     sampler, which import this module, need no units."""
-    from astropy import units as u  # deferred: astropy.units, ~0.8 s; kinetics need none
+    from astropy import units as u  # deferred: astropy.units, 0.7 s; kinetics need none
 
     return u
 

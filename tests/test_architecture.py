@@ -396,12 +396,15 @@ NAME_LITERAL = re.compile(r"[\"']([\w-][\w.-]*\.\w+)[\"']")
 
 @cache
 def tree_files() -> tuple[frozenset[str], frozenset[str]]:
-    """Paths of the tree (relative to the root) and the file names the code writes/reads."""
+    """Paths of the tree (relative to the root, and every tail of one: ``kinetics/table.py``)
+    and the file names the code writes or reads."""
     skip = {".git", ".venv", "__pycache__", "_build", ".pytest_cache"}
-    paths = frozenset(p.relative_to(ROOT).as_posix() for p in ROOT.rglob("*")
-                      if p.is_file() and not skip & set(p.relative_to(ROOT).parts))
-    written = frozenset(n for p in paths if p.endswith(".py")
-                        for n in NAME_LITERAL.findall((ROOT / p).read_text(errors="replace")))
+    files = [p.relative_to(ROOT).parts for p in ROOT.rglob("*")
+             if p.is_file() and not skip & set(p.relative_to(ROOT).parts)]
+    paths = frozenset("/".join(parts[i:]) for parts in files for i in range(len(parts)))
+    written = frozenset(n for parts in files if parts[-1].endswith(".py")
+                        for n in NAME_LITERAL.findall(ROOT.joinpath(*parts).read_text(
+                            errors="replace")))
     return paths, written
 
 
@@ -413,7 +416,6 @@ def unfollowable_paths(text: str, here: Path, paths: frozenset[str] = frozenset(
     a bare document name that is no file of the tree.  Placeholders (``NN_name.py``) and
     globs are not paths."""
     out = []
-    names = {p.rsplit("/", 1)[-1] for p in paths}
     for cited in PATH_LIKE.findall(text):
         if PLACEHOLDER.search(cited) or "*" in cited:
             continue
@@ -424,11 +426,10 @@ def unfollowable_paths(text: str, here: Path, paths: frozenset[str] = frozenset(
             continue
         rel = cited.removeprefix("./")
         if "/" in rel:
-            found = ((ROOT / rel).exists() or (here / rel).exists()
-                     or any(p.endswith("/" + rel) for p in paths))
+            found = rel in paths or (here / rel).exists()
             if not found and rel.rsplit("/", 1)[-1] not in written:
                 out.append(cited)
-        elif DOCUMENT.match(rel) and rel not in names and rel not in written:
+        elif DOCUMENT.match(rel) and rel not in paths and rel not in written:
             out.append(cited)
     return out
 
@@ -555,3 +556,55 @@ def test_every_cited_file_exists():
                 if not (ROOT / cited).exists():
                     missing.append(f"{path.relative_to(ROOT)}:{i}: {cited}")
     assert not missing, "\n".join(missing)
+
+
+# --------------------------------------------------------------------------------------
+# One fact in one place
+# --------------------------------------------------------------------------------------
+
+#: fact -> (how it is recognised in code, the one module that writes it): a string literal
+#: equal to it, or an expression whose source matches the pattern.
+FACTS: dict[str, tuple[str | re.Pattern[str], str]] = {
+    "the unit of A alpha^(2/5)": ("s(1/5) / m(1/5)", "physics/constants.py"),
+    "the name of the summary file": ("summary.json", "diskio.py"),
+    "the name of the posterior file": ("posterior.nc", "diskio.py"),
+    "the collision factor b0 = (3/4) r0 = sqrt(2) / (4 sqrt(pi))":
+        (re.compile(r"^0\.75 \* r0$|sqrt\(2\) / \(4 \*"), "physics/constants.py"),
+    "the moment polynomial mu_p(a2, a3)": (re.compile(r"a3 \* \(c\[(?:\.\.\., |:, )?0, 1\]"),
+                                           "physics/moments.py"),
+}
+
+
+def fact_sites(sources: dict[str, str]) -> dict[str, set[str]]:
+    """The files (keys of ``sources``) whose code writes each fact of :data:`FACTS`."""
+    sites: dict[str, set[str]] = {fact: set() for fact in FACTS}
+    for name, source in sources.items():
+        for node in ast.walk(ast.parse(source)):
+            for fact, (sign, _) in FACTS.items():
+                if isinstance(sign, str):
+                    hit = isinstance(node, ast.Constant) and node.value == sign
+                else:
+                    hit = isinstance(node, ast.BinOp) and bool(sign.search(ast.unparse(node)))
+                if hit:
+                    sites[fact].add(name)
+    return sites
+
+
+def test_the_fact_finder_finds_a_copy():
+    """The check can fail: a second unit string, file name, constant or polynomial is found."""
+    copy = ('U = "s(1/5) / m(1/5)"\nF = out / "summary.json"\nb = 0.75 * r0\n'
+            'B = float(np.sqrt(2) / (4 * np.sqrt(np.pi)))\n'
+            'm = c[0, 0] + a2 * c[1, 0] + a3 * (c[0, 1] + a3 * c[0, 2])\n')
+    found = fact_sites({"copy.py": copy, "clean.py": '"""s(1/5) / m(1/5), summary.json"""'})
+    assert {f for f, where in found.items() if where == {"copy.py"}} == set(FACTS) - {
+        "the name of the posterior file"}
+
+
+def test_facts_are_written_once():
+    """Each fact of :data:`FACTS` is written in its one module; the others import it."""
+    sources = {p.relative_to(PACKAGE).as_posix(): p.read_text()
+               for p in sorted(PACKAGE.rglob("*.py"))}
+    sites = fact_sites(sources)
+    wrong = {fact: sorted(where) for fact, where in sites.items()
+             if where != {FACTS[fact][1]}}
+    assert not wrong, f"written elsewhere than in its one module: {wrong}"

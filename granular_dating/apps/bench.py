@@ -451,10 +451,10 @@ def headline(workdir: Path, *, quick: bool = False, direct_max_steps: int | None
 
 def plot_work_precision(rows: list[dict[str, Any]], path: Path) -> None:
     """Time per call against max |a2 error|, one panel per delta."""
-    import matplotlib  # deferred: matplotlib (~0.1 s), only for the figure
+    import matplotlib  # deferred: matplotlib, 0.5 s, only for the figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # deferred: pyplot (~0.2 s), only for the figure
+    import matplotlib.pyplot as plt  # deferred: matplotlib.pyplot, 2.0 s, only for the figure
 
     deltas = sorted({r["delta"] for r in rows})
     fig, axes = plt.subplots(1, len(deltas), figsize=(4.2 * len(deltas), 3.8), sharey=True)

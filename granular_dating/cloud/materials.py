@@ -46,7 +46,7 @@ logger = logging.getLogger(__name__)
 
 
 def _u():
-    from astropy import units as u  # deferred: astropy.units, ~0.8 s
+    from astropy import units as u  # deferred: astropy.units, 0.7 s
 
     return u
 
@@ -130,7 +130,7 @@ class Material:
         ``radius2`` defaults to ``radius`` (identical grains); ``radius2 = inf`` (a Quantity)
         is a massive flat target of the same material (``R_eff = R``, ``m_eff = m``).
         """
-        from ..physics.restitution import alpha  # deferred: scipy.integrate, astropy, ~2 s
+        from ..physics.restitution import alpha  # deferred: physics.restitution, 3.0 s
 
         r1 = as_quantity("grain_radius", radius, "m")
         if radius2 is not None and np.isinf(
@@ -219,9 +219,9 @@ def calibrate_dissipative_constant(
     (Quantity, float)
         ``A`` in seconds, and the rms of ``exact - eps_measured`` at the fitted ``A``.
     """
-    from scipy.optimize import minimize_scalar  # deferred: scipy.optimize, ~1.5 s
+    from scipy.optimize import minimize_scalar  # deferred: scipy.optimize, 1.5 s
 
-    from ..physics.restitution import (  # deferred: scipy.integrate, astropy, ~2 s
+    from ..physics.restitution import (  # deferred: physics.restitution, 3.0 s
         exact,
         invert_exact,
     )
@@ -331,7 +331,7 @@ def _elastic_from_moduli(bulk_gpa: float, shear_gpa: float) -> tuple[float, floa
 
 
 def _build_presets() -> dict[str, Material]:
-    from ..physics import laws  # deferred: astropy, scipy.interpolate, ~1 s
+    from ..physics import laws  # deferred: physics.laws, 3.4 s
 
     u = _u()
     y_fo, nu_fo = _elastic_from_moduli(128.6, 81.6)

@@ -189,7 +189,7 @@ def invert(delta: Any, tau_c0: Any, T0: Any, number_density: Any) -> tuple[Any, 
     (Quantity, Quantity)
         ``A alpha^(2/5)`` in (s/m)^(1/5) and the grain diameter ``sigma`` in m.
     """
-    from astropy import units as u  # deferred: astropy.units, ~0.8 s
+    from astropy import units as u  # deferred: astropy.units, 0.7 s
 
     d = check_array("delta", delta, low=0.0, low_inclusive=False)
     tau = as_quantity("tau_c0", tau_c0, "s").value
@@ -328,7 +328,7 @@ class Cloud:
         expansion_time: Any = None,
         *, warn: bool = True, law: Any = None,
     ) -> None:
-        from .freezeout import as_expansion_time  # deferred: astropy + scipy, 1.6 s
+        from .freezeout import as_expansion_time  # deferred: cloud.freezeout, 3.9 s
 
         object.__setattr__(self, "expansion_time", as_expansion_time(expansion_time))
         mat = get_material(material)
@@ -380,7 +380,7 @@ class Cloud:
         law of the material's ``A`` (:class:`granular_dating.physics.laws.Viscoelastic`)."""
         if self.given_law is not None:
             return self.given_law
-        from ..physics.laws import Viscoelastic  # deferred: scipy.interpolate, ~0.1 s
+        from ..physics.laws import Viscoelastic  # deferred: physics.laws, 3.4 s
 
         return Viscoelastic.from_material(self.material, self.grain_radius)
 
@@ -428,7 +428,7 @@ class Cloud:
     @property
     def packing_fraction(self):
         """``eta = pi n sigma^3 / 6`` (dimensionless Quantity)."""
-        from astropy import units as u  # deferred: astropy.units, ~0.8 s
+        from astropy import units as u  # deferred: astropy.units, 0.7 s
 
         return (math.pi * self.number_density * self.grain_diameter**3 / 6).to(u.one)
 
@@ -467,14 +467,14 @@ class Cloud:
     @property
     def collisions_per_grain(self) -> float:
         """Collisions per grain still to come after the impact (``inf``: fixed volume)."""
-        from .freezeout import cloud_collisions  # deferred: astropy + scipy, 1.6 s
+        from .freezeout import cloud_collisions  # deferred: cloud.freezeout, 3.9 s
 
         return cloud_collisions(self)
 
     @property
     def freeze_out_time(self):
         """Time after the impact when the collision rate falls below ``H`` (s)."""
-        from .freezeout import cloud_freeze_out  # deferred: astropy + scipy, 1.6 s
+        from .freezeout import cloud_freeze_out  # deferred: cloud.freezeout, 3.9 s
 
         return cloud_freeze_out(self)
 
@@ -541,9 +541,9 @@ class Cloud:
         (Quantity, Quantity)
             ``a2`` (dimensionless) and ``T`` per unit mass (m2/s2), shaped like the times.
         """
-        from astropy import units as u  # deferred: astropy.units, ~0.8 s
+        from astropy import units as u  # deferred: astropy.units, 0.7 s
 
-        from .freezeout import reduced_expansion_time  # deferred: astropy + scipy, 1.6 s
+        from .freezeout import reduced_expansion_time  # deferred: cloud.freezeout, 3.9 s
 
         t = as_quantity("times_since_impact", times_since_impact, "s", positive=False)
         law = self.given_law
@@ -571,7 +571,7 @@ class Cloud:
     def summary(self) -> dict[str, Any]:
         """The derived parameters as a dict of Quantities/floats (for docs and logs); with a
         given law also ``law`` (its record) and ``theta0``."""
-        from .freezeout import cloud_summary  # deferred: astropy + scipy, 1.6 s
+        from .freezeout import cloud_summary  # deferred: cloud.freezeout, 3.9 s
 
         if self.given_law is not None:
             return self._law_summary() | cloud_summary(self)
@@ -638,7 +638,7 @@ def _resolve_law(law: Any, material: Material) -> Any:
             raise InputError(f"material {material.name!r} has no measured restitution law; "
                              "give law= a law of granular_dating.physics.laws")
         return material.law
-    from ..physics.laws import is_law  # deferred: scipy.interpolate, ~0.1 s
+    from ..physics.laws import is_law  # deferred: physics.laws, 3.4 s
 
     if not is_law(law):
         raise InputError(f"law must be None, \"measured\" or a restitution law of "
@@ -670,7 +670,7 @@ def law_speed_warnings(law: Any, material: Material, temperature: Any,
 
 
 def _u() -> Any:
-    from astropy import units as u  # deferred: astropy.units, ~0.8 s
+    from astropy import units as u  # deferred: astropy.units, 0.7 s
 
     return u
 
@@ -710,7 +710,7 @@ def scene_law(table: Any, material: Material | None, where: str = "[material]") 
     """
     if isinstance(table, str) or not isinstance(table, dict) or "law" not in table:
         return None
-    from ..physics.laws import SceneLaw, law_from_table  # deferred: scipy.interpolate, ~0.1 s
+    from ..physics.laws import SceneLaw, law_from_table  # deferred: physics.laws, 3.4 s
 
     value = table["law"]
     if isinstance(value, str):
@@ -823,7 +823,7 @@ def cloud_values(cloud: Any, where: str = "[cloud]") -> dict[str, Any]:
     """
     if not isinstance(cloud, dict):
         raise InputError(f"{where} must be a table, got {cloud!r}")
-    from .freezeout import EXPANSION_KEYS  # deferred: astropy + scipy, 1.6 s
+    from .freezeout import EXPANSION_KEYS  # deferred: cloud.freezeout, 3.9 s
 
     for key in cloud:  # the expansion keys are read by freezeout.expansion_from_table
         if key not in CLOUD_QUANTITIES and key not in EXPANSION_KEYS:
@@ -928,7 +928,7 @@ def cloud_from_table(scene: dict[str, Any]) -> Cloud:
         raise InputError(
             "[cloud] needs exactly one of initial_temperature (m2/s2) or velocity_dispersion (m/s)"
         )
-    from .freezeout import expansion_from_table  # deferred: astropy + scipy, 1.6 s
+    from .freezeout import expansion_from_table  # deferred: cloud.freezeout, 3.9 s
 
     material = material_from_table(scene["material"])
     law = scene_law(scene["material"], material)

@@ -39,7 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..apps.bench import run as bench_run  # deferred: the fit stack (~1.3 s), bench only
+    from ..apps.bench import run as bench_run  # deferred: apps.bench, 8.9 s, bench only
 
     res = bench_run(args.out, quick=args.quick, naive=not args.no_naive,
                     naive_max_steps=args.naive_max_steps,

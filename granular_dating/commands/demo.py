@@ -46,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..apps import demo  # deferred: the sampler, seconds; not for --help
+    from ..apps import demo  # deferred: apps.demo, 8.6 s; not for --help
 
     out = Path(args.out)
     check_results_dir(out, overwrite=args.force)
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         lines.append("  (--quick: tiny sampler, relaxed convergence criteria: a pipeline check)")
     lines.append(f"results in {out}/: summary.json, posterior.nc, truth.json, scene.toml, "
                  "observations.csv")
-    from ..outputs.plots import FIGURES  # deferred: numpy, not needed to parse the arguments
+    from ..outputs.plots import FIGURES  # deferred: outputs.plots, 0.2 s, not to parse arguments
 
     lines.append(f"posterior plot: {out / FIGURES[0]} (also {', '.join(FIGURES[1:])})")
     print("\n".join(lines))

@@ -21,7 +21,7 @@ CHECKPOINT: str = "checkpoint.h5"
 
 def outputs_text() -> str:
     """What a fit writes into its directory, for ``--help`` (the figures: plots.FIGURES)."""
-    from ..outputs.plots import FIGURES  # deferred: numpy, not needed to parse the arguments
+    from ..outputs.plots import FIGURES  # deferred: outputs.plots, 0.2 s, not to parse arguments
 
     figures = ", ".join(f for f in FIGURES if f != "temperature_fit.png")
     return textwrap.fill(
@@ -71,7 +71,7 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
     fit, and every warning of ``summary.json["warnings"]`` on its own line beginning
     ``warning:``.
     """
-    from ..inference.fitcheck import format_p  # deferred: scipy, astropy, ~3 s; not for --help
+    from ..inference.fitcheck import format_p  # deferred: inference.fitcheck, 6.6 s; not for --help
 
     s = result.summary()
     opts = json.loads(result.data.attrs.get("model_options", "{}") or "{}")
@@ -194,7 +194,7 @@ def sampler_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     settings: dict[str, Any] = {}
     typed: list[str] = []
     if args.quick:
-        from ..apps.demo import QUICK_SAMPLER  # deferred: the demo's numpy and astropy, ~1 s
+        from ..apps.demo import QUICK_SAMPLER  # deferred: apps.demo, 8.6 s
 
         settings.update({k: v for k, v in QUICK_SAMPLER.items() if k != "seed"})
         typed.append("--quick")
@@ -212,9 +212,9 @@ def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
     """Check one scene and its results directory; the task of
     :func:`granular_dating.fitting.run_task`."""
     from ..inference.sampling import (
-        SamplerSettings,  # deferred: the sampler (scipy, emcee), seconds
+        SamplerSettings,  # deferred: inference.sampling, 5.8 s
     )
-    from ..scenefile import load_scene  # deferred: astropy, ~1 s
+    from ..scenefile import load_scene  # deferred: scenefile, 4.5 s
 
     config = load_scene(scene)
     resume = args.resume
@@ -267,7 +267,7 @@ def batch_dirs(scenes: list[str], out: Path) -> list[Path]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..fitting import run_task  # deferred: the sampler (scipy, emcee), seconds
+    from ..fitting import run_task  # deferred: fitting (the sampler), 8.5 s
 
     if args.resume and args.force:
         raise InputError("--resume and --force exclude each other")
@@ -309,13 +309,13 @@ def _run_tasks(tasks: list[dict[str, Any]], names: list[str], shown: list[Path],
                failed: dict[str, str], args: argparse.Namespace, out: Path) -> int:
     """Fit the prepared scenes on local processes or a dask cluster, printing each result as
     it ends (failures into ``failed``); the number of scenes fitted."""
-    from ..fitting import iter_fits  # deferred: the sampler (scipy, emcee), seconds
-    from ..inference.batch import default_workers  # deferred: multiprocessing, for batches only
+    from ..fitting import iter_fits  # deferred: fitting (the sampler), 8.5 s
+    from ..inference.batch import default_workers  # deferred: inference.batch, 0.3 s, batches only
 
     executor, client, workers = None, None, None
     if args.scheduler is not None:
         try:
-            from dask.distributed import Client  # deferred: dask, an optional extra, ~1 s
+            from dask.distributed import Client  # deferred: dask.distributed, 2.5 s, optional
         except ImportError:
             raise InputError("--scheduler needs dask.distributed: pip install "
                              "'granular_dating[distributed]'") from None

@@ -53,8 +53,8 @@ def read_truths(path: Path) -> dict[str, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..outputs.plots import write_all  # deferred: plots + results load astropy and scipy
-    from ..outputs.results import Result  # deferred: ~0.8 s, not needed to parse arguments
+    from ..outputs.plots import write_all  # deferred: outputs.plots, 0.2 s
+    from ..outputs.results import Result  # deferred: outputs.results, 6.5 s, not to parse arguments
 
     src = Path(args.dir)
     if not src.is_dir():

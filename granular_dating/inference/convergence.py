@@ -235,7 +235,7 @@ def stuck_threshold(ndim: int) -> float:
     whose *best* value over a whole check interval stays that far below the ensemble's
     median is not exploring the posterior.
     """
-    from scipy.stats import chi2  # deferred: scipy.stats (~0.3 s), needed only by a fit
+    from scipy.stats import chi2  # deferred: scipy.stats, 3.4 s, needed only by a fit
 
     return 0.5 * float(chi2.isf(STUCK_TAIL, max(int(ndim), 1)))
 
@@ -302,7 +302,7 @@ def diagnose(chain: np.ndarray, settings: SamplerSettings, check_every: int | No
     bulk R-hat (:func:`rhat_bulk`) while it fails; the others are then reported as NaN.
     ``log_prob (steps, W)``, when given, decides the :data:`LP_GAP_MAX` rule.
     """
-    import arviz_stats  # deferred: arviz_stats (~0.9 s import), only when a chain is diagnosed
+    import arviz_stats  # deferred: arviz_stats, 8.1 s, only when a chain is diagnosed
 
     total = chain.shape[0]
     start = int(min(max(start, 0), total))

@@ -363,7 +363,7 @@ def resolve(setup_: LawSetup, *, accelerate: bool, tolerance_a2: float | None,
     stated error is within the tolerances, else the base model solved with the law;
     ``(name, options, model_info)`` with the keys of
     :func:`granular_dating.kinetics.auto.resolve` and ``law``."""
-    from ..kinetics import table  # deferred: numba kernels
+    from ..kinetics import table  # deferred: kinetics.table, 3.1 s
 
     tol_a2 = 1e-3 if tolerance_a2 is None else float(tolerance_a2)
     tol_u = math.inf if tolerance_u is None else float(tolerance_u)
@@ -422,7 +422,7 @@ def domain_warnings(law: Any, model: str, delta: np.ndarray) -> list[str]:
     """The posterior against the law's measured domain: the warning of
     :func:`granular_dating.kinetics.law_validity.check_law_domain` at the posterior median
     ``theta0 = sqrt(2) delta^5`` (none inside it, or for the viscoelastic law's own models)."""
-    from ..kinetics import law_validity  # deferred: the shipped measurement
+    from ..kinetics import law_validity  # deferred: law_validity, 3.7 s, shipped data
 
     d = np.asarray(delta, dtype=float)
     d = d[np.isfinite(d)]

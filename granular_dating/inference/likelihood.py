@@ -332,10 +332,10 @@ def forward_batch(
         delta = np.asarray(delta, dtype=float)
         s_e = np.broadcast_to(s_e, delta.shape)
         if (options or {}).get("expansion_table"):
-            from ..kinetics.expansion_table import solve_batch  # deferred: numba kernels
+            from ..kinetics.expansion_table import solve_batch  # deferred: expansion_table, 3.4 s
 
             return solve_batch(tau, delta, s_e, model)
-        from ..kinetics.expansion import forward_expanding  # deferred: scipy.integrate
+        from ..kinetics.expansion import forward_expanding  # deferred: kinetics.expansion, 3.6 s
 
         return forward_expanding(tau, delta, s_e, model, options)
     options = dict(options or {})
@@ -496,7 +496,7 @@ class LogPosterior:
 
     @cached_property
     def _fused(self) -> Any:
-        from .fastlike import fused_table  # deferred: numba (~0.16 s), table model only
+        from .fastlike import fused_table  # deferred: inference.fastlike, 3.8 s, table model only
 
         return fused_table(self)
 

@@ -109,7 +109,7 @@ def default_moves() -> list[tuple[Any, float]]:
 #: quantile of chi2_d (9.2 nats for d = 4), where a draw of the Laplace Gaussian lies.
 def init_window(ndim: int) -> float:
     """Largest drop below the optimum (nats) of an initial walker: ``chi2_d.ppf(0.999) / 2``."""
-    from scipy.stats import chi2  # deferred: scipy.stats (~0.3 s), needed only by a fit
+    from scipy.stats import chi2  # deferred: scipy.stats, 3.4 s, needed only by a fit
 
     return 0.5 * float(chi2.ppf(0.999, max(int(ndim), 1)))
 
@@ -466,7 +466,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     explicit = _explicit(priors, observations, number_density, number_density_err)
     sampled_te = priors is not None and "expansion_time" in _names(priors)
     if sampled_te:  # an expanding cloud whose t_e is sampled
-        from ..cloud.freezeout import check_expansion_prior, fit_model  # deferred: scipy
+        from ..cloud.freezeout import check_expansion_prior, fit_model  # deferred: freezeout, 3.9 s
 
         if "expansion_time" in model_options:
             raise InputError("expansion_time is both fixed (model option, or [cloud] "
@@ -530,7 +530,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
             "none of its own: delta log-uniform over the law's domain (docs/dating.md)")
     check_model_options(name, model_options)
     if sampled_te:  # the expanding model through its table (over delta, t_e/tau_c0, t)
-        from ..kinetics.expansion_table import fit_method  # deferred: numba, expanding fits
+        from ..kinetics.expansion_table import fit_method  # deferred: expansion_table, 3.4 s
 
         use_table, method = fit_method(name, accelerate and not model_options,
                                        info.get("tolerance_a2"), info.get("tolerance_u"))

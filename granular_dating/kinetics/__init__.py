@@ -344,7 +344,7 @@ def law_arguments(law: Any, initial_temperature: Any, model: str, delta: Any,
     viscoelastic law gives its ``delta`` and keeps every model; a constant law is Haff's gas
     (``"haff"`` with ``epsilon``, or a closure with the constant coefficient).
     """
-    from ..physics.laws import (  # deferred: scipy.interpolate, ~0.1 s
+    from ..physics.laws import (  # deferred: physics.laws, 3.4 s
         LAW_DELTA_PRIME_MAX,
         Constant,
         Viscoelastic,

@@ -131,7 +131,7 @@ def _deviation(model: str, options: dict, reference: str, lo: float, hi: float,
                t_max: float) -> tuple[float, float]:
     """Max ``|a2 - a2_ref|`` and ``|u/u_ref - 1|`` over a grid in [lo, hi] x [0, t_max]."""
     if model == "table" and options.get("base") == reference:
-        from . import table  # deferred: numba (~0.16 s import) only for the table model
+        from . import table  # deferred: kinetics.table, 3.1 s, only for the table model
 
         if hi < table.DELTA_MIN:  # wholly below the grid: the table solves the base itself
             return 0.0, 0.0
@@ -311,7 +311,7 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
         num_a2 = num_u = 0.0
         candidates = []
         if model == "table":
-            from . import table  # deferred: numba kernels, when a table is used
+            from . import table  # deferred: kinetics.table, 3.1 s, when a table is used
 
             t_info = table.info(physics)
             num_a2, num_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
@@ -319,7 +319,7 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
                                          COST["table"], True))
             info["reason"] = "the table was requested"
         elif model in ACCELERATED and accelerate and not options:
-            from . import table  # deferred: numba kernels, when a table is used
+            from . import table  # deferred: kinetics.table, 3.1 s, when a table is used
 
             t_info = table.info(model)
             e_a2, e_u = t_info.max_abs_a2_error, t_info.max_rel_u_error

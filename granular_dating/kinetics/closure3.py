@@ -28,7 +28,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..physics.constants import b0
-from ..physics.moments import Restitution
+from ..physics.moments import Restitution, moment_poly
 from .closure import DEFAULT_RTOL, check_options, moment_table
 
 logger = logging.getLogger(__name__)
@@ -53,17 +53,6 @@ def maxwell_moment(m: int) -> Fraction:
 def nu(k: int, p: int) -> Fraction:
     """``nu_kp = Int phi(c) c^p S_k(c^2) dc`` ([BP01] eq. (22)), exact, for even ``p``."""
     return sum((c * maxwell_moment(p // 2 + i) for i, c in SONINE[k].items()), Fraction(0))
-
-
-def moment_poly[A: (float, np.ndarray)](c: np.ndarray, a2: A, a3: A) -> A:
-    """A collision moment ``mu_p`` to second order in ``a2`` and ``a3``: ``c[i, j]`` is the
-    coefficient of ``a2^i a3^j`` (``c00 + a2 (c10 + a2 c20 + a3 c11) + a3 (c01 + a3 c02)``).
-
-    ``c`` has shape ``(3, 3)`` for one state, or ``(3, 3, M)`` for ``M`` states with ``a2``,
-    ``a3`` of shape ``(M,)`` (the tables of :func:`.closure.moment_table` give ``c`` per ``p``;
-    the terms are added in this one order, so every solver gets the same bits).
-    """
-    return c[0, 0] + a2 * (c[1, 0] + a2 * c[2, 0] + a3 * c[1, 1]) + a3 * (c[0, 1] + a3 * c[0, 2])
 
 
 def solve_full(
@@ -210,4 +199,4 @@ def solve(
     return u, a2
 
 
-__all__ = ["solve", "solve_full", "solve_grid", "nu", "moment_poly", "maxwell_moment", "SONINE"]
+__all__ = ["solve", "solve_full", "solve_grid", "nu", "maxwell_moment", "SONINE"]

@@ -45,11 +45,12 @@ import numpy as np
 from scipy.integrate import cumulative_simpson, solve_ivp
 
 from ..physics.constants import b0, r0
+from ..physics.moments import moment_poly
 from ..validation import InputError, check_scalar
 from . import T_MAX, Evolution, check_inputs, check_model_options, evolve
 from .boltzmann import apply, correction
 from .closure import check_options, moment_table
-from .closure3 import moment_poly, nu
+from .closure3 import nu
 from .haff import a2_van_noije_ernst, inverse_haff_time
 
 logger = logging.getLogger("granular_dating.kinetics.expansion")

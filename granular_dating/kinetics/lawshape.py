@@ -51,7 +51,7 @@ def _plain_record(law: Any) -> dict[str, Any]:
 def shape_record(law: Any) -> dict[str, Any]:
     """The law's record at the unit scale ``v_c = 1 m/s`` (its shape; no citation, no
     measured speed range)."""
-    import astropy.units as u  # deferred: astropy only with a law
+    import astropy.units as u  # deferred: astropy.units, 0.7 s, only with a law
 
     try:
         unit = law.with_scale(1.0 * u.m / u.s)
@@ -79,7 +79,7 @@ def base_delta_max(base: str, law: Any = None) -> float:
     """Largest delta the base model accepts for the law's restitution callable: the
     model's own range, or as far as the law's collision moments are computed
     (``delta' = delta 2^(1/10)`` at the impact)."""
-    from . import MODELS, closure  # deferred: the closure module with its moment tables
+    from . import MODELS, closure  # deferred: kinetics.closure, 3.8 s, with its moment tables
 
     hi = float(min(MODELS[base].delta_range[1], closure.TABLE_DELTA_PRIME_MAX / 2.0**0.1))
     dp_max = getattr(restitution_of(law), "delta_prime_max", None) if law is not None else None
@@ -94,7 +94,7 @@ def domain_delta_max(law: Any, base: str, hi: float) -> tuple[float, str]:
     """The largest ``delta <= hi`` up to which ``base`` holds for ``law``, and how it is
     known: ``"measured"`` (every node below it inside the measured domain) or
     ``"provisional"`` (no measurement shipped: ``eps_T >= EPS_THERMAL_MIN``)."""
-    from . import law_validity  # deferred: the shipped measurement
+    from . import law_validity  # deferred: kinetics.law_validity, 3.7 s, the shipped measurement
 
     nodes = np.geomspace(LAW_DELTA_MIN, hi, DOMAIN_NODES)
     if law_validity.load():

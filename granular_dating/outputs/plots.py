@@ -81,11 +81,11 @@ TRACE_POINTS: int = 250
 
 
 def _pyplot() -> Any:
-    import matplotlib  # deferred: matplotlib (~0.1 s), only when a figure is drawn
+    import matplotlib  # deferred: matplotlib, 0.5 s, only when a figure is drawn
 
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
         matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt  # deferred: pyplot (~0.2 s), after the backend is set
+    import matplotlib.pyplot as plt  # deferred: matplotlib.pyplot, 2.0 s, after the backend is set
 
     return plt
 
@@ -161,7 +161,7 @@ TICK_BINS: int = 5
 
 def _fewer_ticks(fig: Any, nbins: int = TICK_BINS) -> None:
     """Linear axes of ``fig`` with matplotlib's automatic ticks get at most ``nbins + 1``."""
-    from matplotlib.ticker import AutoLocator, MaxNLocator  # deferred: matplotlib, drawn only
+    from matplotlib.ticker import AutoLocator, MaxNLocator  # deferred: matplotlib, 0.5 s
 
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
@@ -171,7 +171,7 @@ def _fewer_ticks(fig: Any, nbins: int = TICK_BINS) -> None:
 
 def _log_y(ax: Any) -> None:
     """Log y axis; plain numbers (not 2.4x10^1) on the ticks when it spans < 2 decades."""
-    from matplotlib.ticker import FuncFormatter  # deferred: matplotlib, figures only
+    from matplotlib.ticker import FuncFormatter  # deferred: matplotlib, 0.5 s, figures only
 
     ax.set_yscale("log")
     lo, hi = ax.get_ylim()
@@ -196,7 +196,7 @@ def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curve
     Returns ``(a2 (n, G), T (n, G) or None, impact times (n,))``; NaN before each impact.
     """
     # the command line's parser imports this module (for the figures' names) at every start
-    from ..inference.likelihood import forward_batch  # deferred: scipy, astropy (~0.5 s)
+    from ..inference.likelihood import forward_batch  # deferred: inference.likelihood, 2.7 s
 
     post = dt["posterior"]
     ti = _draws(dt, "impact_time").ravel()
@@ -331,7 +331,7 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.collections import LineCollection  # deferred: matplotlib, drawn only
+    from matplotlib.collections import LineCollection  # deferred: matplotlib, 0.5 s, drawn only
 
     plt = _pyplot()
     dt = result.data
@@ -624,8 +624,12 @@ def plot_corner(result: Any, *, truths: Mapping[str, float] | None = None,
     quantities ``names[i]`` against ``names[j]``) has the artist label ``"corner i j"``.
     """
     plt = _pyplot()
-    from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgba  # deferred: matplotlib
-    from matplotlib.ticker import MaxNLocator  # deferred: matplotlib, drawn only
+    from matplotlib.colors import (  # deferred: matplotlib, 0.5 s
+        BoundaryNorm,
+        ListedColormap,
+        to_rgba,
+    )
+    from matplotlib.ticker import MaxNLocator  # deferred: matplotlib, 0.5 s, drawn only
 
     dt = result.data
     s = result.summary()
@@ -710,8 +714,8 @@ def _decades(x: np.ndarray) -> float:
 def _chain_lines(ax: Any, x: np.ndarray, y: np.ndarray) -> None:
     """One line per chain (rows of ``y`` over ``x``, both ``(chains, n)`` or ``x (n,)``) as one
     collection, a colour each."""
-    from matplotlib.collections import LineCollection  # deferred: matplotlib, drawn only
-    from matplotlib.colors import to_rgba_array  # deferred: matplotlib, drawn only
+    from matplotlib.collections import LineCollection  # deferred: matplotlib, 0.5 s, drawn only
+    from matplotlib.colors import to_rgba_array  # deferred: matplotlib, 0.5 s, drawn only
 
     cycle = to_rgba_array(_pyplot().rcParams["axes.prop_cycle"].by_key()["color"])
     colors = cycle[np.arange(y.shape[0]) % len(cycle)]
@@ -787,7 +791,7 @@ def rank_counts(x: np.ndarray, bins: int = 20) -> np.ndarray:
     into ``bins`` equal bins of ``[0, n)``.  For mixed chains every row is flat up to
     multinomial noise.
     """
-    from scipy.stats import rankdata  # deferred: scipy.stats (~0.4 s), rank plots only
+    from scipy.stats import rankdata  # deferred: scipy.stats, 3.4 s, rank plots only
 
     x = np.asarray(x, dtype=float)
     r = rankdata(x.ravel()).reshape(x.shape) - 1.0
@@ -801,7 +805,7 @@ def plot_rank(result: Any, *, bins: int = 20, max_chains: int = 32) -> Any:
     Each chain is a step line of counts per rank bin; the grey band is the central 99 %
     range of a bin count for perfectly mixed chains (binomial).
     """
-    from scipy.stats import binom  # deferred: scipy.stats (~0.4 s), rank plots only
+    from scipy.stats import binom  # deferred: scipy.stats, 3.4 s, rank plots only
 
     plt = _pyplot()
     dt, s, names, groups, fig, axes = _mode_panels(plt, result, sharex=True)

@@ -220,7 +220,7 @@ class Result:
     @classmethod
     def load(cls, out_dir: str | os.PathLike[str]) -> Result:
         """Read a saved result back."""
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         out = Path(out_dir)
         data = xr.open_datatree(out / POSTERIOR_FILE, engine="h5netcdf").load()
@@ -280,7 +280,7 @@ def _mixture(chains: list[np.ndarray], lps: list[np.ndarray], weights: np.ndarra
 
 
 def _rhat_ess(x: np.ndarray) -> tuple[float, float]:
-    import arviz_stats  # deferred: arviz_stats, ~2 s, only when a result is built
+    import arviz_stats  # deferred: arviz_stats, 8.1 s, only when a result is built
 
     x = np.asarray(x, dtype=float)
     if x.shape[1] < 4 or not np.all(np.isfinite(x)):
@@ -415,7 +415,7 @@ class ResultConverter:
     def posterior_predictive(self) -> Any:
         """Replicated data (model + noise) for up to :data:`MAX_PREDICTIVE` draws
         (xarray Dataset over ``chain``, ``draw`` (a subset), ``epoch``)."""
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         pp = self._replicates()
         coords = {"chain": np.arange(self.theta.shape[0]), "draw": pp["draw"],
@@ -435,7 +435,7 @@ class ResultConverter:
 
     def mode_groups(self) -> dict[str, Any]:
         """``mode_k``: each sampled mode's own chains, for a multimodal fit (else empty)."""
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         if len(self.run.chains) < 2:
             return {}
@@ -454,8 +454,8 @@ class ResultConverter:
     def to_datatree(self) -> Any:
         """The arviz DataTree of every group, with ``unit``/``label`` attrs and the summary
         in the root attrs."""
-        import arviz_base  # deferred: arviz_base, ~1.5 s, only when a result is built
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import arviz_base  # deferred: arviz_base, 2.9 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         run, units = self.run, self.units
         summary = self.summary()

@@ -293,16 +293,22 @@ class Coefficients:
         return evaluate_polynomial(self.mu[p], a2, a3)
 
 
+def moment_poly[A: (float, np.ndarray)](c: np.ndarray, a2: A, a3: A) -> A:
+    """A collision moment ``mu_p`` to second order in ``a2`` and ``a3`` (the one place of the
+    polynomial): ``c[n2, n3]`` is the coefficient of ``a2^n2 a3^n3``,
+    ``c00 + a2 (c10 + a2 c20 + a3 c11) + a3 (c01 + a3 c02)``.
+
+    ``c`` has shape ``(3, 3)`` for one state (plain floats, the solvers' hot loops), or
+    ``(3, 3, ...)`` with ``a2``, ``a3`` broadcasting against the trailing axes; the terms are
+    added in this one order, so every caller gets the same bits.
+    """
+    return c[0, 0] + a2 * (c[1, 0] + a2 * c[2, 0] + a3 * c[1, 1]) + a3 * (c[0, 1] + a3 * c[0, 2])
+
+
 def evaluate_polynomial(coef: np.ndarray, a2: Any = 0.0, a3: Any = 0.0) -> np.ndarray:
     """Evaluate ``sum coef[..., n2, n3] a2^n2 a3^n3`` (plain floats, broadcasting)."""
-    a2 = np.asarray(a2, dtype=float)
-    a3 = np.asarray(a3, dtype=float)
-    c = coef
-    return (
-        c[..., 0, 0]
-        + a2 * (c[..., 1, 0] + a2 * c[..., 2, 0] + a3 * c[..., 1, 1])
-        + a3 * (c[..., 0, 1] + a3 * c[..., 0, 2])
-    )
+    c = np.moveaxis(np.asarray(coef), (-2, -1), (0, 1))
+    return moment_poly(c, np.asarray(a2, dtype=float), np.asarray(a3, dtype=float))
 
 
 def coefficients(
@@ -445,6 +451,7 @@ __all__ = [
     "ORDERS",
     "coefficients",
     "evaluate_polynomial",
+    "moment_poly",
     "exact_terms",
     "gaussian_moment",
     "mu2",
