@@ -90,7 +90,8 @@ def solve_full(
     def rhs(tau: float, y: np.ndarray) -> list[float]:
         lnu, a2, a3 = y
         c = table(dp0 * math.exp(0.1 * lnu))
-        m2, m4, m6 = (moment_poly(c[k], a2, a3) for k in range(3))
+        m2, m4, m6 = (moment_poly(c[0], a2, a3), moment_poly(c[1], a2, a3),
+                      moment_poly(c[2], a2, a3))
         g = math.exp(tau) * b0 * math.sqrt(math.exp(lnu))  # (1 + t) B
         c4 = n04 + a2 * n24 + a3 * n34
         c6 = n06 + a2 * n26 + a3 * n36

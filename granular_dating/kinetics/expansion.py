@@ -160,7 +160,8 @@ def _collisional_rates(model: str, delta: float, restitution: Any):
         def rates(u: float, a: np.ndarray):
             a2, a3 = a
             c = table(dp0 * u**0.1)
-            m2, m4, m6 = (moment_poly(c[k], a2, a3) for k in range(3))
+            m2, m4, m6 = (moment_poly(c[0], a2, a3), moment_poly(c[1], a2, a3),
+                          moment_poly(c[2], a2, a3))
             g = b0 * math.sqrt(u)
             c4 = n04 + a2 * n24 + a3 * n34
             c6 = n06 + a2 * n26 + a3 * n36
