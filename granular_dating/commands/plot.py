@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ..diskio import POSTERIOR_FILE, SUMMARY_FILE
 from ..validation import InputError
 
 EXAMPLE = """examples:
@@ -52,13 +53,13 @@ def read_truths(path: Path) -> dict[str, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command."""
-    from ..outputs.plots import write_all  # deferred: plots + results load astropy and scipy
-    from ..outputs.results import Result  # deferred: ~0.8 s, not needed to parse arguments
+    from ..outputs.plots import write_all  # deferred: outputs.plots, 0.2 s
+    from ..outputs.results import Result  # deferred: outputs.results, 6.5 s, not to parse arguments
 
     src = Path(args.dir)
     if not src.is_dir():
         raise InputError(f"{src} is not a directory")
-    missing = [n for n in ("posterior.nc", "summary.json") if not (src / n).is_file()]
+    missing = [n for n in (POSTERIOR_FILE, SUMMARY_FILE) if not (src / n).is_file()]
     if missing:
         raise InputError(f"{src} is not a results directory: missing {', '.join(missing)}")
     if args.curves < 2:

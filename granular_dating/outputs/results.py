@@ -1,6 +1,6 @@
 """The result of a dating fit: an arviz DataTree, ``summary.json`` and minimal figures.
 
-:func:`build_result` turns the sampler's output (:class:`granular_dating.inference.sampling.FitRun`)
+:func:`build_result` turns the sampler's output (:class:`granular_dating.inference.fitrun.FitRun`)
 into a :class:`Result` through :class:`ResultConverter` (one method per DataTree group, one for the
 summary):
 
@@ -38,13 +38,21 @@ import astropy.units as u
 import numpy as np
 
 from .. import __version__
-from ..cache import atomic_write_path
+from ..cache import atomic_write_path, json_float
 from ..cloud.scene import grain_diameter_from_tau
-from ..diskio import HDF5_OVERHEAD_BYTES, RESULTS_FIXED_BYTES, clear_os_error, ensure_free
+from ..diskio import (
+    HDF5_OVERHEAD_BYTES,
+    POSTERIOR_FILE,
+    RESULTS_FIXED_BYTES,
+    SUMMARY_FILE,
+    clear_os_error,
+    ensure_free,
+)
 from ..inference import derived, fitcheck
 from ..inference.convergence import summary_block
 from ..inference.dating import dating_verdict
 from ..inference.parameters import LABELS, LOG_SCALED
+from ..physics.timescales import tau_0
 from ..validation import InputError
 from .plots import write_all
 
@@ -88,7 +96,7 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
     par = space.to_physical(theta)
     out = dict(par)
     out["age"] = derived.age(par["impact_time"], last_epoch)
-    out["tau_0"] = derived.tau_0(par["tau_c0"], par["delta"])
+    out["tau_0"] = tau_0(np.asarray(par["tau_c0"], float), np.asarray(par["delta"], float))
     law = getattr(space, "law", None)
     if "initial_temperature" in par:
         t0_si = par["initial_temperature"] * float(u.Unit(temperature_unit).to(u.m**2 / u.s**2))
@@ -191,15 +199,15 @@ class Result:
         """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        for name in ("posterior.nc", "summary.json"):
+        for name in (POSTERIOR_FILE, SUMMARY_FILE):
             if (out / name).exists() and not force:
                 raise InputError(f"{out / name} exists; use force=True (--force) to overwrite")
-        ensure_free(out, self._bytes_estimate(figures), f"the results {out / 'posterior.nc'}")
-        _atomic_write(out / "posterior.nc",
+        ensure_free(out, self._bytes_estimate(figures), f"the results {out / POSTERIOR_FILE}")
+        _atomic_write(out / POSTERIOR_FILE,
                       lambda p: self.data.to_netcdf(p, engine="h5netcdf"))
         if figures:
             write_figures(self, out)
-        _atomic_write(out / "summary.json",
+        _atomic_write(out / SUMMARY_FILE,
                       lambda p: Path(p).write_text(json.dumps(self._summary, indent=2) + "\n"))
         return out
 
@@ -213,11 +221,11 @@ class Result:
     @classmethod
     def load(cls, out_dir: str | os.PathLike[str]) -> Result:
         """Read a saved result back."""
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         out = Path(out_dir)
-        data = xr.open_datatree(out / "posterior.nc", engine="h5netcdf").load()
-        summary = json.loads((out / "summary.json").read_text())
+        data = xr.open_datatree(out / POSTERIOR_FILE, engine="h5netcdf").load()
+        summary = json.loads((out / SUMMARY_FILE).read_text())
         return cls(data, summary)
 
     def __repr__(self) -> str:
@@ -273,7 +281,7 @@ def _mixture(chains: list[np.ndarray], lps: list[np.ndarray], weights: np.ndarra
 
 
 def _rhat_ess(x: np.ndarray) -> tuple[float, float]:
-    import arviz_stats  # deferred: arviz_stats, ~2 s, only when a result is built
+    import arviz_stats  # deferred: arviz_stats, 8.1 s, only when a result is built
 
     x = np.asarray(x, dtype=float)
     if x.shape[1] < 4 or not np.all(np.isfinite(x)):
@@ -298,7 +306,7 @@ def _width(x: np.ndarray, positive: bool) -> float:
 
 def _clean(x: Any) -> Any:
     if isinstance(x, float):
-        return x if math.isfinite(x) else None
+        return json_float(x)
     if isinstance(x, dict):
         return {k: _clean(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -313,7 +321,7 @@ def _clean(x: Any) -> Any:
 
 
 class ResultConverter:
-    """Turns a :class:`granular_dating.inference.sampling.FitRun` into a :class:`Result`.
+    """Turns a :class:`granular_dating.inference.fitrun.FitRun` into a :class:`Result`.
 
     One method per group of the DataTree (:meth:`posterior`, :meth:`sample_stats`,
     :meth:`observed_data`, :meth:`constant_data`, :meth:`posterior_predictive`,
@@ -408,7 +416,7 @@ class ResultConverter:
     def posterior_predictive(self) -> Any:
         """Replicated data (model + noise) for up to :data:`MAX_PREDICTIVE` draws
         (xarray Dataset over ``chain``, ``draw`` (a subset), ``epoch``)."""
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         pp = self._replicates()
         coords = {"chain": np.arange(self.theta.shape[0]), "draw": pp["draw"],
@@ -428,7 +436,7 @@ class ResultConverter:
 
     def mode_groups(self) -> dict[str, Any]:
         """``mode_k``: each sampled mode's own chains, for a multimodal fit (else empty)."""
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         if len(self.run.chains) < 2:
             return {}
@@ -447,8 +455,8 @@ class ResultConverter:
     def to_datatree(self) -> Any:
         """The arviz DataTree of every group, with ``unit``/``label`` attrs and the summary
         in the root attrs."""
-        import arviz_base  # deferred: arviz_base, ~1.5 s, only when a result is built
-        import xarray as xr  # deferred: xarray, ~1.5 s, only when a result is built
+        import arviz_base  # deferred: arviz_base, 2.9 s, only when a result is built
+        import xarray as xr  # deferred: xarray, 2.8 s, only when a result is built
 
         run, units = self.run, self.units
         summary = self.summary()
@@ -745,7 +753,7 @@ def _no_gas_note(everywhere: bool) -> str:
 def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
                  number_density: float | None, scene: str = "",
                  scene_config: SceneConfig | None = None) -> Result:
-    """Assemble the :class:`Result` of a :class:`granular_dating.inference.sampling.FitRun`
+    """Assemble the :class:`Result` of a :class:`granular_dating.inference.fitrun.FitRun`
     (:class:`ResultConverter`; ``scene_config``: the scene file, if the fit came from one)."""
     return ResultConverter(run, priors, obs, number_density=number_density, scene=scene,
                            scene_config=scene_config).to_result()
