@@ -233,7 +233,7 @@ LAYERS: dict[str, int] = {
     # 5 scene files (observations, priors and sampler settings from one TOML file)
     "scenefile": 5,
     # 6 outputs
-    "results": 6, "plots": 6,
+    "results": 6, "plots": 6, "options": 6,
     # 7 the fit (a scene or observations in, a Result out; many fits)
     "fitting": 7,
     # 8 applications

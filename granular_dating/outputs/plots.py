@@ -37,7 +37,6 @@ figures of the demo take about 1.3 s of CPU time once matplotlib is imported
 from __future__ import annotations
 
 import gc
-import json
 import logging
 import math
 import os
@@ -207,7 +206,9 @@ def _model_curves(dt: Any, summary: Mapping[str, Any], grid: np.ndarray, n_curve
     pick = rng.choice(ti.size, size=min(n_curves, ti.size), replace=False)
     tau = (grid[None, :] - ti[pick, None]) / tc[pick, None]
     before = tau < 0
-    opts = json.loads(dt.attrs.get("model_options", "{}") or "{}")
+    from . import options  # deferred: astropy and scipy of the laws (~1 s), figures only
+
+    opts = options.decode(dt.attrs.get("model_options"))  # the law rebuilt from its record
     t_e = (_draws(dt, "expansion_time").ravel()[pick] if "expansion_time" in post
            else opts.get("expansion_time"))  # an expanding cloud: t_e sampled or fixed
     s_e = None if t_e is None else np.asarray(t_e, dtype=float) / tc[pick]
@@ -416,9 +417,11 @@ def plot_fit(result: Any, quantity: str = "a2", *, truths: Mapping[str, float] |
 
 def _model_name(s: Mapping[str, Any], dt: Any) -> str:
     name = str(s.get("model", "?"))
-    opts = json.loads(dt.attrs.get("model_options", "{}") or "{}")
+    from . import options  # deferred: astropy and scipy of the laws (~1 s), figures only
+
+    opts = options.decode(dt.attrs.get("model_options"))
     if opts:
-        name += "[" + ", ".join(f"{k}={v}" for k, v in opts.items()) + "]"
+        name += "[" + options.label(opts) + "]"
     return name
 
 

@@ -45,6 +45,7 @@ from ..inference import derived, fitcheck
 from ..inference.convergence import summary_block
 from ..inference.parameters import LABELS, LOG_SCALED
 from ..validation import InputError
+from . import options
 from .plots import write_all
 
 if TYPE_CHECKING:
@@ -475,7 +476,7 @@ class ResultConverter:
             "seed": int(run.seed),
             "time_unit": units["impact_time"],
             "temperature_unit": units["initial_temperature"],
-            "model_options": json.dumps(run.logpost.model_options, default=_option_json),
+            "model_options": options.encode(run.logpost.model_options),
             "summary_json": json.dumps(summary),
             "granular_dating_version": __version__,
         })
@@ -714,12 +715,6 @@ class ResultConverter:
         """The :class:`Result`: the summary first, then the DataTree (which holds it)."""
         summary = self.summary()
         return Result(self.to_datatree(), summary)
-
-
-def _option_json(value: Any) -> Any:
-    """A model option that JSON does not know: a restitution law's record, else its repr."""
-    record = getattr(value, "record", None)
-    return record() if callable(record) else repr(value)
 
 
 def _no_gas_note(everywhere: bool) -> str:
