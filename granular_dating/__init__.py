@@ -11,7 +11,8 @@ Public entry points (imported lazily, so ``import granular_dating`` does no work
 * :func:`evolve` - forward models of ``a2(t)`` and ``T(t)/T0``;
 * :class:`Cloud` - a dust cloud in physical units;
 * :func:`fit` - Bayesian dating of observations;
-* :func:`fit_many` - many fits on any ``concurrent.futures.Executor``.
+* :func:`fit_many` - many fits on any ``concurrent.futures.Executor``;
+* :class:`FitWarning` - the category of the warnings a fit emits (a ``UserWarning``).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ _LAZY = {
     "fit": ("granular_dating.fitting", "fit"),
     "fit_many": ("granular_dating.fitting", "fit_many"),
     "Result": ("granular_dating.outputs.results", "Result"),
+    "FitWarning": ("granular_dating.validation", "FitWarning"),
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]

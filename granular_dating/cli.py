@@ -13,9 +13,11 @@ import logging
 import os
 import re
 import sys
+import warnings
 
 from . import __version__
 from .commands import error_line
+from .validation import FitWarning
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = ("demo", "fit", "forward", "plot", "bench")
@@ -86,7 +88,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.run(args) or 0)
+        with warnings.catch_warnings():  # a command prints a fit's warnings with its results
+            warnings.simplefilter("ignore", FitWarning)
+            return int(args.run(args) or 0)
     except KeyboardInterrupt:
         hint = getattr(args, "interrupt_hint", None)
         extra = f"; {hint(args)}" if hint is not None else ""

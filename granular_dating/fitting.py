@@ -15,6 +15,7 @@ so that neither of those packages imports the other.
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Executor
 from dataclasses import replace
@@ -29,7 +30,7 @@ from .inference.sampling import run_fit
 from .inference.settings import SamplerSettings
 from .outputs.results import Result, build_result
 from .scenefile import SceneConfig, load_scene
-from .validation import InputError
+from .validation import FitWarning, InputError
 
 
 def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int | None = None,
@@ -88,6 +89,12 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     -------
     Result
         ``.data`` (arviz DataTree), ``.summary()``, ``.save(dir)``.
+
+    Warns
+    -----
+    FitWarning
+        Each warning of ``summary()["warnings"]`` (convergence, misfit, prior edge,
+        validity, model error, ...), once, when the fit ends.
     """
     obs = observations
     expansion_time = None
@@ -140,7 +147,16 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
                                 for c in run.chains])
         run.model_info.setdefault("warnings", []).extend(
             lawfit.domain_warnings(law, base, delta))
-    return build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)
+    result = build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)
+    emit_warnings(result)
+    return result
+
+
+def emit_warnings(result: Result, prefix: str = "", stacklevel: int = 3) -> None:
+    """Each warning of ``result.summary()["warnings"]`` as a :class:`FitWarning` (by default
+    attributed to the caller of :func:`fit`)."""
+    for message in result.summary().get("warnings") or []:
+        warnings.warn(f"{prefix}{message}", FitWarning, stacklevel=stacklevel)
 
 
 # --------------------------------------------------------------------------------------
@@ -168,7 +184,9 @@ def run_task(task: dict[str, Any]) -> Result:
     out = kwargs.pop("out", None)
     extra = kwargs.pop("summary", None)
     figures = bool(kwargs.pop("figures", True))
-    result = fit(obs, **kwargs)
+    with warnings.catch_warnings():  # they are in the summary; a worker has no one to tell
+        warnings.simplefilter("ignore", FitWarning)
+        result = fit(obs, **kwargs)
     if extra:
         result.annotate(**extra)
     if out is not None:
@@ -222,11 +240,20 @@ def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = Non
     -------
     list of Result
         In the order of ``tasks``.
+
+    Warns
+    -----
+    FitWarning
+        The warnings of each fit (its ``summary()["warnings"]``), ``"task I: "`` before each,
+        in the order of ``tasks`` once all have ended.
     """
     tasks = list(tasks)
     results: list[Any] = [None] * len(tasks)
     for i, res in iter_fits(tasks, executor=executor, max_workers=max_workers):
         results[i] = res
+    for i, res in enumerate(results):
+        if isinstance(res, Result):
+            emit_warnings(res, prefix=f"task {i}: ", stacklevel=3)
     if not return_exceptions:
         for res in results:
             if isinstance(res, BaseException):
@@ -234,4 +261,4 @@ def fit_many(tasks: Iterable[dict[str, Any]], *, executor: Executor | None = Non
     return results
 
 
-__all__ = ["fit", "fit_many", "iter_fits", "run_task"]
+__all__ = ["fit", "fit_many", "iter_fits", "run_task", "emit_warnings"]

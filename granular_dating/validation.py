@@ -17,6 +17,17 @@ class InputError(ValueError):
     """Bad user input.  The message names the parameter and the valid range."""
 
 
+class FitWarning(UserWarning):
+    """A warning about a fit's result (``granular_dating.FitWarning``): not converged, a
+    misfit, a parameter at its prior's edge, a model used outside its validity, a model
+    error that may bias the posterior, a cloud frozen by its expansion, ...
+
+    :func:`granular_dating.fit` emits each warning of ``Result.summary()["warnings"]`` once
+    as a ``FitWarning`` when the fit ends; filter them the usual way, e.g.
+    ``warnings.simplefilter("ignore", granular_dating.FitWarning)``.
+    """
+
+
 def check_scalar(
     name: str,
     value: Any,
@@ -285,6 +296,6 @@ def as_temperature(name: str, value: Any) -> Any:
     return as_quantity(name, value, "m2 / s2")
 
 
-__all__ = ["InputError", "as_quantity", "as_unit", "as_temperature", "to_plain", "unit_kind",
-           "conversion_error",
+__all__ = ["InputError", "FitWarning", "as_quantity", "as_unit", "as_temperature", "to_plain",
+           "unit_kind", "conversion_error",
            "number_to_float", "check_scalar", "check_array", "check_choice", "describe_range"]

@@ -221,11 +221,16 @@ class Result:
         return cls(data, summary)
 
     def __repr__(self) -> str:
+        """The model, the impact time, the modes, the convergence verdict, the dating
+        verdict (when the summary has one) and the number of warnings."""
         s = self._summary
         p = s["parameters"]["impact_time"]
+        dating = (s.get("dating") or {}).get("verdict")
         return (f"Result(model={s['model']!r}, impact_time median {p['median']:.6g} "
                 f"[{p['q05']:.6g}, {p['q95']:.6g}] {p['unit']}, modes={len(s['modes'])}, "
-                f"converged={s['convergence']['converged']})")
+                f"converged={s['convergence']['converged']}"
+                + (f", dating={dating!r}" if dating is not None else "")
+                + f", warnings={len(s.get('warnings') or [])})")
 
 
 def _atomic_write(path: Path, writer: Any) -> None:
