@@ -34,7 +34,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import astropy.units as u
 import numpy as np
@@ -494,10 +494,85 @@ def _moment_estimates(m2: np.ndarray, m4: np.ndarray, d: int) -> tuple[np.ndarra
     return d / (d + 2.0) * m4 / m2**2 - 1.0, m2 / d
 
 
+class MomentEstimate(NamedTuple):
+    """What :func:`estimate_moments` returns: the values in the order of their covariance.
+
+    Attributes
+    ----------
+    a2 : float
+        Sonine coefficient (dimensionless).
+    temperature : float
+        Granular temperature per unit mass, in (velocity unit)^2.
+    cov : numpy.ndarray
+        2x2 covariance of ``(a2, temperature)``, in that order (the order of
+        :attr:`Observations.cov` and :func:`sonine_covariance`).
+    """
+
+    a2: float
+    temperature: float
+    cov: np.ndarray
+
+
+def _error_variances(velocity_errors: Any, n: int, d: int, where: str) -> np.ndarray:
+    """The velocity errors as the variances ``s^2`` of shape ``(n, d)``: one number for every
+    grain and component, one per grain ``(n,)``, or one per grain and component ``(n, d)``."""
+    try:
+        s = np.array(velocity_errors, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}velocity_errors must be numbers (one-sigma errors per "
+                         "velocity component)") from None
+    if d == 1 and s.shape == (n, 1):
+        s = s[:, 0]
+    if s.ndim == 0:
+        s = np.full((n, d), float(s))
+    elif s.shape == (n,):
+        s = np.repeat(s[:, None], d, axis=1)
+    elif s.shape != (n, d):
+        want = "(n,)" if d == 1 else f"(n,) or (n, {d})"
+        raise InputError(f"{where}velocity_errors: need one number, or one per grain {want} "
+                         f"with n = {n}, got shape {s.shape}")
+    if not np.all(np.isfinite(s)) or np.any(s < 0):
+        raise InputError(f"{where}velocity_errors must be finite and >= 0")
+    return s * s
+
+
+def _deconvolved_powers(w: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per grain, the unbiased estimates of ``|v|^2`` and ``|v|^4`` from a measured ``w = v +
+    e`` with Gaussian errors ``e`` of variances ``s2`` (shape ``(n, d)``, per component),
+    independent of ``v``.
+
+    With ``S = sum_k s_k^2``: ``E[|w|^2 | v] = |v|^2 + S`` and ``E[|w|^4 | v] = |v|^4 +
+    2 S |v|^2 + 4 sum_k s_k^2 v_k^2 + S^2 + 2 sum_k s_k^4`` (``E[e_k^2] = s_k^2``,
+    ``E[e_k^4] = 3 s_k^4``, odd moments 0), hence ``|w|^2 - S`` and ``|w|^4 - 2 S |w|^2 -
+    4 sum_k s_k^2 w_k^2 + S^2 + 2 sum_k s_k^4``.
+    """
+    S = s2.sum(axis=1)
+    r2 = np.sum(w * w, axis=1)
+    q4 = r2 * r2 - 2.0 * S * r2 - 4.0 * np.sum(s2 * w * w, axis=1) + S * S \
+        + 2.0 * np.sum(s2 * s2, axis=1)
+    return r2 - S, q4
+
+
+def _error_sums(w: np.ndarray, s2: np.ndarray, D: np.ndarray, dd: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`_deconvolved_powers` subtracts, summed over the grains ``j != i`` with
+    their values centred by the delete-one mean (``w_j - D_i``), for every ``i``: the
+    delete-one counterpart of the estimator's power sums (exact, O(n))."""
+    S = s2.sum(axis=1)
+    K = S * S + 2.0 * np.sum(s2 * s2, axis=1)
+    r2 = np.sum(w * w, axis=1)
+    Q, SW, S_tot = float(S @ r2), S @ w, float(S.sum())
+    A, B, C = np.sum(s2 * w * w, axis=0), np.sum(s2 * w, axis=0), s2.sum(axis=0)
+    # sum_{j != i} S_j |w_j - D_i|^2 and sum_{j != i} sum_k s_jk^2 (w_jk - D_ik)^2
+    t2 = (Q - S * r2) - 2.0 * (D @ SW - S * np.sum(D * w, axis=1)) + (S_tot - S) * dd
+    t3 = np.sum((A - s2 * w * w) - 2.0 * D * (B - s2 * w) + D * D * (C - s2), axis=1)
+    return S_tot - S, 2.0 * t2 + 4.0 * t3 - (float(K.sum()) - K)
+
+
 def estimate_moments(
-    samples: Any, kind: str = "3d", *, errors: str = "jackknife"
-) -> tuple[float, float, np.ndarray]:
-    """Estimate ``T`` and ``a2`` of one epoch from raw grain velocities, with covariance.
+    samples: Any, kind: str = "3d", *, errors: str = "jackknife", velocity_errors: Any = None
+) -> MomentEstimate:
+    """Estimate ``a2`` and ``T`` of one epoch from raw grain velocities, with covariance.
 
     The bulk velocity (sample mean of each component) is removed first; with ``w`` the
     velocities relative to it and ``d`` components per grain,
@@ -506,6 +581,15 @@ def estimate_moments(
     The plug-in estimates are bias-corrected to O(1/n) by the delete-one jackknife,
     evaluated exactly in O(n) from power sums (no resampling); the corrected ``T`` equals
     the unbiased variance ``sum |w|^2 / (d (n - 1))``.
+
+    With ``velocity_errors`` (one-sigma Gaussian errors of the measured components,
+    independent of the velocities) the moments are deconvolved grain by grain before the
+    jackknife: ``|w|^2 - S`` and ``|w|^4 - 2 S |w|^2 - 4 sum_k s_k^2 w_k^2 + S^2 +
+    2 sum_k s_k^4`` (``S = sum_k s_k^2``; for equal errors ``s`` in all components:
+    ``|w|^2 - d s^2`` and ``|w|^4 - 2(d+2) s^2 |w|^2 + d(d+2) s^4``, in 1-D
+    ``w^4 - 6 s^2 w^2 + 3 s^4``) are unbiased for ``|v|^2`` and ``|v|^4`` whatever the
+    errors of the other grains (docs/formats.md).  The jackknife covariance then includes
+    the errors' own scatter.
 
     Parameters
     ----------
@@ -526,28 +610,40 @@ def estimate_moments(
         estimated ``a2`` and ``T``
         (:func:`sonine_covariance`); exact for that family but it fixes the 6th and 8th
         moments by assumption (for ``a2 < 0`` a variance of ``a2`` 1.8 times smaller than a
-        Maxwellian's at ``a2 = -0.05``, 3 times at -0.1), so use it only when the shape is known.
+        Maxwellian's at ``a2 = -0.05``, 3 times at -0.1), so use it only when the shape is
+        known; not with ``velocity_errors``.
+    velocity_errors : float or array_like, optional
+        One-sigma errors of the velocity components, in the unit of ``samples``, ``>= 0``:
+        one number for every grain, one per grain (shape ``(n,)``, the same in each
+        component) or one per grain and component (the shape of ``samples``).
 
     Returns
     -------
-    T : float
-        Granular temperature per unit mass, in (velocity unit)^2.
-    a2 : float
-        Sonine coefficient (dimensionless).
-    cov : numpy.ndarray
-        2x2 covariance of the estimates in the order ``[a2, T]`` (the order of
+    MomentEstimate
+        ``(a2, temperature, cov)``: ``a2`` (dimensionless), ``T`` per unit mass in
+        (velocity unit)^2, and the 2x2 covariance in the order ``[a2, T]`` (the order of
         :attr:`Observations.cov`).
+
+    Raises
+    ------
+    InputError
+        Bad samples or errors; errors whose variance leaves no dispersion (``T <= 0``).
 
     Notes
     -----
     The estimator's bias and error bars are tested on samples from :func:`sample_velocities`
-    (pulls over repeated draws).  Below ~200 grains per epoch the distribution of the
-    kurtosis estimate is visibly skewed, so a Gaussian likelihood built from ``cov`` is rough.
+    (pulls over repeated draws; with injected heteroscedastic errors for the deconvolution).
+    Below ~200 grains per epoch the distribution of the kurtosis estimate is visibly skewed,
+    so a Gaussian likelihood built from ``cov`` is rough.
     """
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
     errors = check_choice("errors", errors, ("jackknife", "sonine"))
     v = _components(samples, kind)
     n, d = v.shape
+    s2 = None if velocity_errors is None else _error_variances(velocity_errors, n, d, "")
+    if s2 is not None and errors == "sonine":
+        raise InputError("errors='sonine' does not model velocity errors; use "
+                         "errors='jackknife' with velocity_errors")
     if n < FEW_SAMPLES:
         log.info("only %d grains in an epoch: the Gaussian error model of a2 is rough", n)
     # centre and scale (the estimates are scale-covariant; scaling keeps power sums O(1))
@@ -560,16 +656,15 @@ def estimate_moments(
     P2, P4 = r2.sum(), (r2 * r2).sum()
     M = w.T @ w                    # sum w w^T
     V = (r2[:, None] * w).sum(0)   # sum |w|^2 w
-    a2_full, T_full = _moment_estimates(np.array(P2 / n), np.array(P4 / n), d)
     # delete-one sums, exactly: the mean without grain i moves by D_i = -w_i / (n - 1), and
     # sum_{j != i} |w_j - D_i|^k expands into the power sums above minus grain i's terms
     N = n - 1
     D = -w / N
     dd = np.sum(D * D, axis=1)
     wD = np.sum(w * D, axis=1)
-    s2 = (P2 - r2) + 2 * wD + N * dd
+    s2_i = (P2 - r2) + 2 * wD + N * dd
     DMD = np.einsum("ij,jk,ik->i", D, M, D) - wD**2
-    s4 = (
+    s4_i = (
         (P4 - r2 * r2)
         + N * dd * dd
         + 4 * DMD
@@ -577,7 +672,19 @@ def estimate_moments(
         - 4 * (D @ V - r2 * wD)
         + 4 * dd * wD
     )
-    a2_i, T_i = _moment_estimates(s2 / N, s4 / N, d)
+    if s2 is not None:  # the errors' share of every sum (deconvolution)
+        s2 = s2 / scale**2
+        q2, q4 = _deconvolved_powers(w, s2)
+        e2_i, e4_i = _error_sums(w, s2, D, dd)
+        measured = P2 / n * scale**2
+        P2, P4, s2_i, s4_i = q2.sum(), q4.sum(), s2_i - e2_i, s4_i - e4_i
+        if not (P2 > 0 and np.all(s2_i > 0)):
+            noise = measured - P2 / n * scale**2
+            raise InputError(f"velocity_errors: their variance (on average {noise:.4g} per "
+                             f"grain, summed over the components) leaves no dispersion of "
+                             f"the velocities <|w|^2> = {measured:.4g}: T and a2 are undefined")
+    a2_full, T_full = _moment_estimates(np.array(P2 / n), np.array(P4 / n), d)
+    a2_i, T_i = _moment_estimates(s2_i / N, s4_i / N, d)
     theta_i = np.stack([a2_i, T_i], axis=1)
     mean_i = theta_i.mean(axis=0)
     theta = n * np.array([a2_full, T_full]) - N * mean_i
@@ -589,7 +696,7 @@ def estimate_moments(
     theta[1] *= scale**2
     cov[1, :] *= scale**2
     cov[:, 1] *= scale**2
-    return float(theta[1]), float(theta[0]), cov
+    return MomentEstimate(float(theta[0]), float(theta[1]), cov)
 
 
 def from_samples(
@@ -602,6 +709,7 @@ def from_samples(
     temperature_unit: str | u.UnitBase | None = None,
     source: str = "",
     errors: str = "jackknife",
+    velocity_errors: Any = None,
 ) -> Observations:
     """Observations from raw velocity samples of individual grains, one array per epoch.
 
@@ -625,12 +733,21 @@ def from_samples(
         Label for messages (e.g. the file the samples came from).
     errors : {"jackknife", "sonine"}
         Error model of :func:`estimate_moments`.
+    velocity_errors : array_like or Quantity, optional
+        One-sigma Gaussian errors of the measured velocity components (in
+        ``velocity_unit`` or Quantities), deconvolved from the moments
+        (:func:`estimate_moments`): one number per epoch (an array of shape ``(E,)``), or a
+        sequence with one entry per epoch (same order as ``times``), each one number for
+        the epoch's grains or an array per grain, shape ``(n_i,)`` (the same in every
+        component) or the shape of the epoch's samples (per grain and component).
 
     Returns
     -------
     Observations
         ``a2``, ``temperature`` and errors at every epoch, with ``cov`` (order ``[a2, T]``)
-        from :func:`estimate_moments`.
+        from :func:`estimate_moments`; ``n_samples`` and ``sample_kind`` are set without
+        ``velocity_errors`` only (:func:`sonine_covariance` does not describe deconvolved
+        estimates).
     """
     where = f"{source}: " if source else ""
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
@@ -656,6 +773,7 @@ def from_samples(
         k = int(np.flatnonzero(np.diff(t[order]) == 0)[0])
         raise InputError(f"{where}times: duplicate epoch {t[order][k]:g}")
     n = t.size
+    epoch_errors = _epoch_errors(velocity_errors, n, vu, where)
     a2 = np.empty(n)
     T = np.empty(n)
     cov = np.empty((n, 2, 2))
@@ -664,7 +782,8 @@ def from_samples(
     for k, i in enumerate(order):
         vi = to_plain(f"{where}samples[{i}]", samples[i], vu)
         try:
-            T_k, a2_k, c = estimate_moments(vi, kind, errors=errors)
+            a2_k, T_k, c = estimate_moments(vi, kind, errors=errors,
+                                            velocity_errors=epoch_errors[i])
         except InputError as err:
             raise InputError(f"{where}epoch {i} (time {t[i]:g}): {err}") from None
         a2[k], T[k] = a2_k, T_k * factor
@@ -683,9 +802,28 @@ def from_samples(
         temperature_unit=Tu,
         source=source,
         cov=cov,
-        n_samples=counts,
-        sample_kind=kind,
+        n_samples=counts if velocity_errors is None else None,
+        sample_kind=kind if velocity_errors is None else None,
     )
+
+
+def _epoch_errors(velocity_errors: Any, n_epochs: int, vu: u.UnitBase, where: str
+                  ) -> list[Any]:
+    """``velocity_errors`` of :func:`from_samples` as one entry per epoch (plain numbers in
+    ``vu``; ``None`` each without errors)."""
+    if velocity_errors is None:
+        return [None] * n_epochs
+    if isinstance(velocity_errors, u.Quantity | np.ndarray) and np.ndim(velocity_errors) == 1:
+        entries = list(velocity_errors)  # one number per epoch
+    elif isinstance(velocity_errors, list | tuple):
+        entries = list(velocity_errors)
+    else:
+        raise InputError(f"{where}velocity_errors must be one number per epoch (shape "
+                         f"({n_epochs},)) or a list with one entry per epoch")
+    if len(entries) != n_epochs:
+        raise InputError(f"{where}velocity_errors must have one entry per epoch: {n_epochs} "
+                         f"times but {len(entries)} entries")
+    return [to_plain(f"{where}velocity_errors[{i}]", e, vu) for i, e in enumerate(entries)]
 
 
 __all__ = [
@@ -694,6 +832,7 @@ __all__ = [
     "write_csv",
     "from_samples",
     "estimate_moments",
+    "MomentEstimate",
     "sonine_covariance",
     "sample_velocities",
     "speed_cdf",

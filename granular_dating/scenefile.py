@@ -63,6 +63,8 @@ KNOWN_MODELS: tuple[str, ...] = tuple(MODELS)
 
 #: Arrays of a raw-samples ``.npz`` file.
 NPZ_ARRAYS: tuple[str, ...] = ("time", "velocity", "epoch")
+#: Optional array of a raw-samples ``.npz`` file: the one-sigma errors of the velocities.
+NPZ_OPTIONAL: tuple[str, ...] = ("velocity_error",)
 
 #: Most grains (rows of ``velocity``) in a raw-samples ``.npz`` file, all epochs together
 #: (2.4 GB of 3-D float64 velocities); docs/limits.md.  The epochs are limited by
@@ -325,9 +327,12 @@ def read_samples_npz(
     Layout (``docs/formats.md``): ``time`` shape ``(E,)``, the epochs; ``velocity`` shape
     ``(N, 3)`` (``kind="3d"``), ``(N, 2)`` (``"2d"``) or ``(N,)`` (``"los"``), the
     velocities of all grains; ``epoch`` shape ``(N,)`` integers in ``[0, E)``, the epoch
-    of each grain.  No other arrays; no pickled objects.  At most
-    ``observations.MAX_EPOCHS`` epochs and :data:`MAX_NPZ_GRAINS` grains, checked from the
-    array headers before anything is loaded (docs/limits.md).
+    of each grain; optionally ``velocity_error``, the one-sigma errors of the velocity
+    components (``velocity_unit``), deconvolved from the moments
+    (:func:`granular_dating.observations.from_samples`): shape ``(N,)`` per grain, the shape
+    of ``velocity`` per grain and component, or ``(E,)`` per epoch.  No other arrays; no
+    pickled objects.  At most ``observations.MAX_EPOCHS`` epochs and :data:`MAX_NPZ_GRAINS`
+    grains, checked from the array headers before anything is loaded (docs/limits.md).
     """
     path = Path(path)
     src = str(path)
@@ -337,15 +342,18 @@ def read_samples_npz(
             raise ValueError("a single array, not an .npz archive")
         with npz:
             for k in npz.files:
-                if k not in NPZ_ARRAYS:
+                if k not in NPZ_ARRAYS + NPZ_OPTIONAL:
                     raise InputError(f"{src}: unknown array {k!r}; expected "
-                                     f"{', '.join(NPZ_ARRAYS)}")
+                                     f"{', '.join(NPZ_ARRAYS)} (and optionally "
+                                     f"{', '.join(NPZ_OPTIONAL)})")
             for k in NPZ_ARRAYS:
                 if k not in npz.files:
                     raise InputError(f"{src}: missing array {k!r} (need "
                                      f"{', '.join(NPZ_ARRAYS)})")
-            _check_npz_shapes({k: _npz_shape(npz, k) for k in NPZ_ARRAYS}, src)
-            arrays = {k: npz[k] for k in NPZ_ARRAYS}
+            present = NPZ_ARRAYS + tuple(k for k in NPZ_OPTIONAL if k in npz.files)
+            shapes = {k: _npz_shape(npz, k) for k in present}
+            _check_npz_shapes(shapes, src)
+            arrays = {k: npz[k] for k in present}
     except InputError:
         raise
     except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as err:
@@ -361,9 +369,26 @@ def read_samples_npz(
     if e.size and (e.min() < 0 or e.max() >= t.size):
         raise InputError(f"{src}: array 'epoch' must hold indices in [0, {t.size})")
     samples = [v[e == i] for i in range(t.size)]
+    errors = _npz_errors(arrays.get("velocity_error"), v, e, t.size, src)
     return from_samples(t, samples, kind=kind, time_unit=time_unit,
                         velocity_unit=velocity_unit, temperature_unit=temperature_unit,
-                        source=src)
+                        source=src, velocity_errors=errors)
+
+
+def _npz_errors(err: np.ndarray | None, v: np.ndarray, e: np.ndarray, n_epochs: int,
+                src: str) -> Any:
+    """The ``velocity_error`` array of a samples file as ``from_samples`` takes it."""
+    if err is None:
+        return None
+    if err.dtype.kind not in "fiu":
+        raise InputError(f"{src}: array 'velocity_error' must be numeric")
+    if err.shape == (n_epochs,) and err.shape != v.shape[:1]:
+        return np.asarray(err, dtype=float)  # one per epoch
+    if err.shape in (v.shape, v.shape[:1]):
+        return [err[e == i] for i in range(n_epochs)]  # per grain (and component)
+    raise InputError(f"{src}: array 'velocity_error' has shape {err.shape}; need the shape "
+                     f"of 'velocity' {v.shape}, one per grain ({v.shape[0]},) or one per "
+                     f"epoch ({n_epochs},)")
 
 
 def _npz_shape(npz: Any, key: str) -> tuple[int, ...]:
@@ -385,7 +410,7 @@ def _check_npz_shapes(shapes: Mapping[str, tuple[int, ...]], src: str) -> None:
     if n_t > max_epochs:
         raise InputError(f"{src}: array 'time' has {n_t} epochs; the number of epochs must be "
                          f"in [1, {max_epochs}] (MAX_EPOCHS, docs/limits.md)")
-    for k in ("velocity", "epoch"):
+    for k in ("velocity", "epoch") + tuple(k for k in NPZ_OPTIONAL if k in shapes):
         sh = shapes[k]
         rows = sh[0] if sh else 1
         if rows > MAX_NPZ_GRAINS or len(sh) > 2 or (len(sh) == 2 and sh[1] > 3):
@@ -394,15 +419,20 @@ def _check_npz_shapes(shapes: Mapping[str, tuple[int, ...]], src: str) -> None:
                              "components")
 
 
-def write_samples_npz(path: str | Path, times: Any, samples: list[Any]) -> Path:
+def write_samples_npz(path: str | Path, times: Any, samples: list[Any],
+                      velocity_errors: Any = None) -> Path:
     """Write raw velocity samples (one array per epoch) in the layout of
-    :func:`read_samples_npz`.  Returns the path."""
+    :func:`read_samples_npz`; ``velocity_errors``: the array ``velocity_error`` as that
+    layout has it (per grain in the order of the concatenated samples, or per epoch).
+    Returns the path."""
     path = Path(path)
     t = np.asarray(times, dtype=float)
     v = np.concatenate([np.asarray(s, dtype=float) for s in samples], axis=0)
     e = np.concatenate([np.full(len(s), i, dtype=np.int64) for i, s in enumerate(samples)])
+    extra = {} if velocity_errors is None else {
+        "velocity_error": np.asarray(velocity_errors, dtype=float)}
     with path.open("wb") as fh:
-        np.savez(fh, time=t, velocity=v, epoch=e)
+        np.savez(fh, time=t, velocity=v, epoch=e, **extra)
     return path
 
 

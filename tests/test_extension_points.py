@@ -65,9 +65,9 @@ def test_every_material_makes_a_cloud_with_the_hand_delta(name):
 def test_every_sample_kind_recovers_the_injected_temperature(kind, ncomp):
     v = sample_velocities(20000, -0.02, 2.0, kind, rng=1)
     assert v.shape == ((20000,) if ncomp == 1 else (20000, ncomp))
-    T, a2, cov = estimate_moments(v, kind)
-    assert abs(T - 2.0) < 5 * math.sqrt(cov[0, 0])
-    assert abs(a2 + 0.02) < 5 * math.sqrt(cov[1, 1])
+    a2, T, cov = estimate_moments(v, kind)  # cov in the same order, [a2, T]
+    assert abs(T - 2.0) < 5 * math.sqrt(cov[1, 1])
+    assert abs(a2 + 0.02) < 5 * math.sqrt(cov[0, 0])
 
 
 @pytest.mark.parametrize("name", cli.COMMANDS)

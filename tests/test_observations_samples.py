@@ -153,7 +153,7 @@ def test_jackknife_closed_form_equals_brute_force(kind):
     jk = n * full - (n - 1) * loo.mean(0)
     dev = loo - loo.mean(0)
     cov = (n - 1) / n * dev.T @ dev
-    T, a2, c = estimate_moments(v, kind)
+    a2, T, c = estimate_moments(v, kind)
     assert a2 == pytest.approx(jk[0], rel=1e-10)
     assert T == pytest.approx(jk[1], rel=1e-10)
     np.testing.assert_allclose(c, cov, rtol=1e-8, atol=1e-14)
@@ -171,7 +171,7 @@ def test_bias_correction_on_gaussian_samples():
     v = rng.standard_normal((reps, n))
     w = v - v.mean(1, keepdims=True)
     plug = (np.mean(w**4, 1) / np.mean(w**2, 1) ** 2 - 3) / 3
-    jk = np.array([estimate_moments(row, "los")[1] for row in v])
+    jk = np.array([estimate_moments(row, "los").a2 for row in v])
     se = plug.std() / math.sqrt(reps)
     assert plug.mean() == pytest.approx(-2 / (n + 1), abs=4 * se)  # sanity of the truth
     assert abs(jk.mean()) < 0.3 * 2 / (n + 1)
@@ -183,7 +183,7 @@ def _pulls(kind, a2, T, n, reps, seed, errors="jackknife"):
     err = np.empty((reps, 2))
     for r in range(reps):
         v = sample_velocities(n, a2, T, kind, rng)
-        T_hat, a2_hat, c = estimate_moments(v, kind, errors=errors)
+        a2_hat, T_hat, c = estimate_moments(v, kind, errors=errors)
         est[r] = a2_hat, T_hat
         err[r] = np.sqrt(np.diag(c))
     return est, err
