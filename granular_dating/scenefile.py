@@ -179,7 +179,16 @@ def load_scene(path: str | Path) -> SceneConfig:
     """
     path = Path(path)
     src = str(path)
-    table = read_scene_table(path)
+    try:
+        table = read_scene_table(path)
+    except InputError as err:
+        if "not a valid TOML file" in str(err) and _looks_like_csv(path):
+            raise InputError(
+                f"{src}: a CSV file of observations, not a scene file (TOML): read it with "
+                f"granular_dating.observations.read_csv({src!r}, time_unit=..., "
+                "temperature_unit=...) and fit the Observations, or name it in a scene's "
+                "[observations] file = ... (docs/formats.md)") from None
+        raise
     for key in table:
         if key not in TOP_LEVEL:
             raise InputError(f"{src}: unknown top-level key {key!r}; allowed: "
@@ -307,6 +316,22 @@ def _observations(value: Any, scene: Path) -> Observations:
     temperature_unit = Tu if "temperature_unit" in obs else None
     return read_samples_npz(data, kind=kind, time_unit=tu, velocity_unit=vu,
                             temperature_unit=temperature_unit)
+
+
+def _looks_like_csv(path: Path) -> bool:
+    """A ``.csv`` file, or one whose first line that is not a comment is a CSV header
+    beginning with ``time`` (the observations CSV, docs/formats.md)."""
+    if path.suffix.lower() == ".csv":
+        return True
+    try:
+        with path.open(encoding="utf-8", errors="replace") as fh:
+            for _, line in zip(range(50), fh, strict=False):
+                text = line.strip()
+                if text and not text.startswith("#"):
+                    return text.lstrip("\ufeff").split(",")[0].strip() == "time"
+    except OSError:
+        return False
+    return False
 
 
 def _short(text: str, limit: int = 120) -> str:

@@ -8,6 +8,7 @@ silent NaN or a traceback from deep inside scipy.
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -166,6 +167,22 @@ def conversion_error(name: str, unit: Any, target: Any) -> InputError:
                       f"{unit_kind(target)}){_hint(unit, target)}")
 
 
+#: Common spellings of units that astropy does not parse, and the unit meant (suggested in
+#: the error message: ``'days' is not a unit astropy understands (did you mean 'd'?)``).
+UNIT_SPELLINGS: dict[str, str] = {
+    "days": "d", "hrs": "h", "hours": "h", "secs": "s", "sec": "s", "seconds": "s",
+    "yrs": "yr", "years": "yr", "mins": "min", "minutes": "min", "weeks": "wk",
+}
+
+
+def unit_hint(text: str) -> str:
+    """``" (did you mean 'd'?)"`` for a unit string (or quantity string) with a common
+    spelling astropy does not parse (:data:`UNIT_SPELLINGS`), else ``""``."""
+    fixed = re.sub(r"[A-Za-z]+", lambda m: UNIT_SPELLINGS.get(m.group(0).lower(), m.group(0)),
+                   text)
+    return f" (did you mean {fixed.strip()!r}?)" if fixed != text else ""
+
+
 def as_unit(name: str, value: Any, physical: Any) -> Any:
     """``value`` (a unit string or astropy unit) as a unit that converts to ``physical``.
 
@@ -190,7 +207,8 @@ def as_unit(name: str, value: Any, physical: Any) -> Any:
     try:
         unit = u.Unit(value)
     except (ValueError, TypeError):
-        raise InputError(f"{name}: {value!r} is not a unit astropy understands") from None
+        raise InputError(f"{name}: {value!r} is not a unit astropy understands"
+                         f"{unit_hint(value)}") from None
     if physical is None:
         return unit
     physical = u.Unit(physical)
@@ -242,8 +260,9 @@ def as_quantity(
         try:
             value = u.Quantity(value)
         except (TypeError, ValueError):
-            raise InputError(f"{name}: {raw!r} is not a quantity astropy understands (e.g. "
-                             f"{example})") from None
+            hint = unit_hint(raw)
+            raise InputError(f"{name}: {raw!r} is not a quantity astropy understands"
+                             + (hint or f" (e.g. {example})")) from None
     elif bare and isinstance(value, int | float | np.integer | np.floating):
         value = u.Quantity(number_to_float(value, name), target)
     if not convert and isinstance(value, u.Quantity):
@@ -297,5 +316,5 @@ def as_temperature(name: str, value: Any) -> Any:
 
 
 __all__ = ["InputError", "FitWarning", "as_quantity", "as_unit", "as_temperature", "to_plain",
-           "unit_kind", "conversion_error",
+           "unit_kind", "conversion_error", "unit_hint", "UNIT_SPELLINGS",
            "number_to_float", "check_scalar", "check_array", "check_choice", "describe_range"]

@@ -220,6 +220,7 @@ def test_imports_inside_functions_name_their_cost():
 LAYERS: dict[str, int] = {
     # 0 foundation (and the package's lazy facade, which imports nothing at module level)
     "granular_dating": 0, "validation": 0, "textfile": 0, "diskio": 0, "cache": 0,
+    "progress": 0,
     # 1 physics
     "constants": 1, "timescales": 1, "restitution": 1, "moments": 1, "laws": 1,
     # 2 forward models

@@ -30,6 +30,14 @@ def test_tutorial_notebook_runs(tmp_path, monkeypatch):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type == "error"]
     assert not errors, errors
+    # a clean progress display (widgets with ipywidgets, none without): no TqdmWarning and
+    # no text bar redrawn as dozens of stream outputs
+    streams = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
+               if o.output_type == "stream"]
+    text = "".join(o.get("text", "") for o in streams)
+    assert "TqdmWarning" not in text and "IProgress" not in text, text[:500]
+    bars = [o for o in streams if "%|" in o.get("text", "") or "it/s]" in o.get("text", "")]
+    assert not bars and len(streams) <= 6, [o.get("text", "")[:80] for o in streams]
     last = nb.cells[-1].outputs[-1]["data"]["text/plain"]
     for name in ("impact_time", "delta", "tau_c0", "initial_temperature"):
         assert name in last

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 import textwrap
+import time
 import traceback
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,8 @@ def outputs_text() -> str:
     return textwrap.fill(
         f"outputs in DIR: {OUTPUTS[0]} (arviz DataTree), {OUTPUTS[1]}, the figures {figures} "
         f"(and temperature_fit.png when temperatures are fitted), {CHECKPOINT} (the "
-        f"sampler's state; --resume) and {CHECKPOINT}.lock (held while a fit writes it).",
+        f"sampler's state; --resume) and, while a fit writes it, {CHECKPOINT}.lock (removed "
+        "when the fit ends; one left by a killed fit is stale and taken over).",
         width=90)
 
 
@@ -240,10 +242,11 @@ def prepare(scene: str, out: Path, args: argparse.Namespace, *, batch: bool
     return task
 
 
-def result_lines(result: Any, out: Path, *, figures: bool = True) -> list[str]:
-    """The lines ``fit`` prints about one result: :func:`summary_lines`, the sampler
-    overrides, where the results are."""
-    lines = summary_lines(result)
+def result_lines(result: Any, out: Path, *, figures: bool = True,
+                 elapsed: float | None = None) -> list[str]:
+    """The lines ``fit`` prints about one result: :func:`summary_lines` (with the wall time
+    ``elapsed`` in s, when given), the sampler overrides, where the results are."""
+    lines = summary_lines(result, elapsed=elapsed)
     overrides = result.summary().get("sampler_overrides")
     if overrides:
         lines.append(f"  sampler settings overridden by {overrides['options']}")
@@ -270,16 +273,19 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and args.force:
         raise InputError("--resume and --force exclude each other")
     out = Path(args.out)
+    start = time.perf_counter()
     if len(args.scene) == 1 and args.workers is None and args.scheduler is None:
         task = prepare(args.scene[0], out, args, batch=False)
         result = run_task({**task, "progress": False if args.no_progress else None})
-        print("\n".join(result_lines(result, out, figures=not args.no_figures)))
+        print("\n".join(result_lines(result, out, figures=not args.no_figures,
+                                     elapsed=time.perf_counter() - start)))
         return 0
-    return run_batch(args, out)
+    return run_batch(args, out, start)
 
 
-def run_batch(args: argparse.Namespace, out: Path) -> int:
-    """Several scenes (or one on --workers/--scheduler): DIR/NAME each, failures reported."""
+def run_batch(args: argparse.Namespace, out: Path, start: float | None = None) -> int:
+    """Several scenes (or one on --workers/--scheduler): DIR/NAME each, failures reported;
+    the wall time since ``start`` (``time.perf_counter``) at the end."""
 
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a directory")
@@ -298,8 +304,10 @@ def run_batch(args: argparse.Namespace, out: Path) -> int:
     done = 0
     if tasks:
         done = _run_tasks(tasks, names, shown, failed, args, out)
+    took = "" if start is None else f"; wall time {time.perf_counter() - start:.0f} s"
     print(f"fitted {done} of {len(scenes)} scenes into {out}/"
-          + (f"; failed: {', '.join(s for s in scenes if s in failed)}" if failed else ""))
+          + (f"; failed: {', '.join(s for s in scenes if s in failed)}" if failed else "")
+          + took)
     return 1 if failed else 0
 
 

@@ -25,8 +25,9 @@ per mode); :meth:`Checkpoint.backend` is the emcee backend of one mode
   fingerprint, seed, modes) against their own checksum.  Anything wrong is one line,
   :class:`CheckpointError` (an ``InputError``), naming the file and offering ``--force``:
   never a traceback, never a silent restart.
-* **One writer.**  A writer holds an exclusive ``flock`` of ``<checkpoint>.lock`` (released
-  when it closes or its process dies); a second writer of the same checkpoint, in this or
+* **One writer.**  A writer holds an exclusive ``flock`` of ``<checkpoint>.lock`` (released,
+  and the file removed, when it closes; released when its process dies, which leaves a
+  stale file that the next writer takes over); a second writer of the same checkpoint, in this or
   another process, is refused.  Readers take no lock: h5py is opened with
   ``locking=False`` so that ``h5ls``, a monitoring script or ``granular-dating plot`` may
   hold the file open while the fit writes.
@@ -196,7 +197,26 @@ class WriterLock:
         return self._fd is not None
 
     def acquire(self) -> None:
-        """Take the lock, or raise :class:`CheckpointError` naming the other writer."""
+        """Take the lock, or raise :class:`CheckpointError` naming the other writer.
+
+        A lock file left by a writer that died holds no ``flock`` (it died with the
+        process) and is taken over.  A releasing writer removes its lock file while it
+        still holds it (:meth:`release`); a lock taken on a file that was removed meanwhile
+        would exclude nobody, so it is dropped and taken again on the file now there."""
+        for _ in range(8):
+            self._acquire_once()
+            if self._fd is None or self._is_current():
+                return
+            self.release_descriptor()
+
+    def _is_current(self) -> bool:
+        """Whether the lock file at ``lock_path`` is the one this object holds."""
+        try:
+            return os.fstat(self._fd).st_ino == os.stat(self.lock_path).st_ino  # type: ignore[arg-type]
+        except OSError:
+            return False
+
+    def _acquire_once(self) -> None:
         if self._fd is not None:
             return
         try:
@@ -227,7 +247,15 @@ class WriterLock:
         self._finalizer = weakref.finalize(self, os.close, fd)
 
     def release(self) -> None:
-        """Release the lock (idempotent)."""
+        """Release the lock and remove its file (idempotent): the file is removed while the
+        lock is still held, so no other writer holds a lock on it (:meth:`acquire`)."""
+        if self._fd is not None and self._is_current():
+            with contextlib.suppress(OSError):
+                os.unlink(self.lock_path)
+        self.release_descriptor()
+
+    def release_descriptor(self) -> None:
+        """Release the lock, leaving its file."""
         if self._finalizer is not None:
             self._finalizer()  # closes the descriptor, which releases the flock
         self._fd = None

@@ -43,11 +43,11 @@ from typing import Any
 import astropy.units as u
 import emcee
 import numpy as np
-from tqdm.auto import tqdm
 
 from ..kinetics import T_MAX, check_model_options
 from ..kinetics.auto import resolve
 from ..physics.timescales import tau_0
+from ..progress import progress_bar as tqdm
 from ..validation import InputError
 from . import lawfit
 from . import priors as priors_mod
