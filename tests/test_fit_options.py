@@ -75,7 +75,8 @@ def test_help_lists_every_file_a_fit_writes(quick_fit, capsys):
     text = capsys.readouterr().out
     listed = set(re.findall(r"\w+(?:\.(?:png|nc|json|h5|lock))+", text.split("outputs in DIR:")[1]))
     written = {p.name for p in out.iterdir()}
-    assert listed == written
+    # the checkpoint's lock file is listed too: it exists while the fit writes, not after
+    assert listed == written | {"checkpoint.h5.lock"} and "checkpoint.h5.lock" not in written
 
 
 def test_overrides_are_checked_with_a_clear_message(tmp_path, capsys):
