@@ -111,8 +111,8 @@ class Observations:
         measured; set by :func:`from_samples`.
     n_samples : numpy.ndarray or None
         Number of grains per epoch behind ``a2`` and ``T`` (integers >= 10), when they were
-        estimated from raw samples (:func:`from_samples`); lets a likelihood evaluate the
-        error model at the model's ``a2`` (:func:`sonine_covariance`).
+        estimated from raw samples without velocity errors (:func:`from_samples`); lets a
+        likelihood evaluate the error model at the model's ``a2`` (:func:`sonine_covariance`).
     sample_kind : str or None
         ``"3d"``, ``"2d"`` or ``"los"``: what the raw samples were (with ``n_samples``).
     """

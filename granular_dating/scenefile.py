@@ -184,7 +184,7 @@ def load_scene(path: str | Path) -> SceneConfig:
     except InputError as err:
         if "not a valid TOML file" in str(err) and _looks_like_csv(path):
             raise InputError(
-                f"{src}: a CSV file of observations, not a scene file (TOML): read it with "
+                f"{src}: not a valid TOML file but a CSV file of observations: read it with "
                 f"granular_dating.observations.read_csv({src!r}, time_unit=..., "
                 "temperature_unit=...) and fit the Observations, or name it in a scene's "
                 "[observations] file = ... (docs/formats.md)") from None

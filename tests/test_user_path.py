@@ -59,15 +59,16 @@ def test_fitting_a_csv_says_how_to_read_it(tmp_path):
     txt = tmp_path / "good.txt"  # not named .csv, but its header is the observations'
     txt.write_text(csv.read_text())
     for path in (csv, txt):
-        with pytest.raises(InputError, match=r"a CSV file of observations, not a scene file "
-                                             r"\(TOML\): read it with granular_dating\."
+        with pytest.raises(InputError, match=r"not a valid TOML file but a CSV file of "
+                                             r"observations: read it with granular_dating\."
                                              r"observations\.read_csv\(") as exc:
             gd.fit(path)
         assert "\n" not in str(exc.value)
     bad = tmp_path / "bad.toml"
     bad.write_text("name = \n")
-    with pytest.raises(InputError, match="not a valid TOML file"):  # a broken scene stays one
+    with pytest.raises(InputError, match="not a valid TOML file") as exc:  # a broken scene
         gd.fit(bad)
+    assert "CSV" not in str(exc.value)
 
 
 # ---------------------------------------------------------------- the checkpoint's lock file
