@@ -11,7 +11,8 @@ one-sigma errors; ``NaN`` marks "not measured at this epoch".  It is made
 
 :func:`sample_velocities` draws grain velocities whose distribution is
 ``phi(c) (1 + a2 S2(c^2))`` (exactly for ``a2 >= 0``; see its notes for ``a2 < 0``), for
-tests and synthetic observations.
+tests and synthetic observations; it and :func:`sonine_covariance` live in
+:mod:`granular_dating.velocities` and are re-exported here.
 
 Moment relations (docs/theory.md, "Objects and normalisation"; ``c = v / sqrt(2 T)``,
 ``<c^2> = 3/2``): for
@@ -26,7 +27,6 @@ with ``d`` the number of components and ``m_k`` the central moments of ``|v|``.
 from __future__ import annotations
 
 import csv
-import functools
 import io
 import logging
 import math
@@ -34,22 +34,27 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import astropy.units as u
 import numpy as np
-from scipy import optimize, special
 
 from .textfile import read_text
-from .validation import InputError, as_unit, check_choice, check_scalar, to_plain
+from .validation import InputError, as_unit, check_choice, to_plain
+from .velocities import (  # the synthetic samples and the estimator's exact error, re-exported
+    SAMPLE_KINDS,
+    _sonine_cov_exact,
+    clipped_a2,
+    clipped_x_moments,
+    sample_velocities,
+    sonine_covariance,
+    speed_cdf,
+)
 
 log = logging.getLogger(__name__)
 
 #: Columns a CSV observation file may have (``time`` is required).
 CSV_COLUMNS: tuple[str, ...] = ("time", "a2", "a2_err", "temperature", "temperature_err")
-
-#: ``kind=`` values of raw velocity samples and their number of velocity components.
-SAMPLE_KINDS: dict[str, int] = {"3d": 3, "2d": 2, "los": 1}
 
 #: Fewest grains per epoch :func:`estimate_moments` accepts.
 MIN_SAMPLES: int = 10
@@ -106,8 +111,8 @@ class Observations:
         measured; set by :func:`from_samples`.
     n_samples : numpy.ndarray or None
         Number of grains per epoch behind ``a2`` and ``T`` (integers >= 10), when they were
-        estimated from raw samples (:func:`from_samples`); lets a likelihood evaluate the
-        error model at the model's ``a2`` (:func:`sonine_covariance`).
+        estimated from raw samples without velocity errors (:func:`from_samples`); lets a
+        likelihood evaluate the error model at the model's ``a2`` (:func:`sonine_covariance`).
     sample_kind : str or None
         ``"3d"``, ``"2d"`` or ``"los"``: what the raw samples were (with ``n_samples``).
     """
@@ -489,10 +494,85 @@ def _moment_estimates(m2: np.ndarray, m4: np.ndarray, d: int) -> tuple[np.ndarra
     return d / (d + 2.0) * m4 / m2**2 - 1.0, m2 / d
 
 
+class MomentEstimate(NamedTuple):
+    """What :func:`estimate_moments` returns: the values in the order of their covariance.
+
+    Attributes
+    ----------
+    a2 : float
+        Sonine coefficient (dimensionless).
+    temperature : float
+        Granular temperature per unit mass, in (velocity unit)^2.
+    cov : numpy.ndarray
+        2x2 covariance of ``(a2, temperature)``, in that order (the order of
+        :attr:`Observations.cov` and :func:`sonine_covariance`).
+    """
+
+    a2: float
+    temperature: float
+    cov: np.ndarray
+
+
+def _error_variances(velocity_errors: Any, n: int, d: int, where: str) -> np.ndarray:
+    """The velocity errors as the variances ``s^2`` of shape ``(n, d)``: one number for every
+    grain and component, one per grain ``(n,)``, or one per grain and component ``(n, d)``."""
+    try:
+        s = np.array(velocity_errors, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}velocity_errors must be numbers (one-sigma errors per "
+                         "velocity component)") from None
+    if d == 1 and s.shape == (n, 1):
+        s = s[:, 0]
+    if s.ndim == 0:
+        s = np.full((n, d), float(s))
+    elif s.shape == (n,):
+        s = np.repeat(s[:, None], d, axis=1)
+    elif s.shape != (n, d):
+        want = "(n,)" if d == 1 else f"(n,) or (n, {d})"
+        raise InputError(f"{where}velocity_errors: need one number, or one per grain {want} "
+                         f"with n = {n}, got shape {s.shape}")
+    if not np.all(np.isfinite(s)) or np.any(s < 0):
+        raise InputError(f"{where}velocity_errors must be finite and >= 0")
+    return s * s
+
+
+def _deconvolved_powers(w: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per grain, the unbiased estimates of ``|v|^2`` and ``|v|^4`` from a measured ``w = v +
+    e`` with Gaussian errors ``e`` of variances ``s2`` (shape ``(n, d)``, per component),
+    independent of ``v``.
+
+    With ``S = sum_k s_k^2``: ``E[|w|^2 | v] = |v|^2 + S`` and ``E[|w|^4 | v] = |v|^4 +
+    2 S |v|^2 + 4 sum_k s_k^2 v_k^2 + S^2 + 2 sum_k s_k^4`` (``E[e_k^2] = s_k^2``,
+    ``E[e_k^4] = 3 s_k^4``, odd moments 0), hence ``|w|^2 - S`` and ``|w|^4 - 2 S |w|^2 -
+    4 sum_k s_k^2 w_k^2 + S^2 + 2 sum_k s_k^4``.
+    """
+    S = s2.sum(axis=1)
+    r2 = np.sum(w * w, axis=1)
+    q4 = r2 * r2 - 2.0 * S * r2 - 4.0 * np.sum(s2 * w * w, axis=1) + S * S \
+        + 2.0 * np.sum(s2 * s2, axis=1)
+    return r2 - S, q4
+
+
+def _error_sums(w: np.ndarray, s2: np.ndarray, D: np.ndarray, dd: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`_deconvolved_powers` subtracts, summed over the grains ``j != i`` with
+    their values centred by the delete-one mean (``w_j - D_i``), for every ``i``: the
+    delete-one counterpart of the estimator's power sums (exact, O(n))."""
+    S = s2.sum(axis=1)
+    K = S * S + 2.0 * np.sum(s2 * s2, axis=1)
+    r2 = np.sum(w * w, axis=1)
+    Q, SW, S_tot = float(S @ r2), S @ w, float(S.sum())
+    A, B, C = np.sum(s2 * w * w, axis=0), np.sum(s2 * w, axis=0), s2.sum(axis=0)
+    # sum_{j != i} S_j |w_j - D_i|^2 and sum_{j != i} sum_k s_jk^2 (w_jk - D_ik)^2
+    t2 = (Q - S * r2) - 2.0 * (D @ SW - S * np.sum(D * w, axis=1)) + (S_tot - S) * dd
+    t3 = np.sum((A - s2 * w * w) - 2.0 * D * (B - s2 * w) + D * D * (C - s2), axis=1)
+    return S_tot - S, 2.0 * t2 + 4.0 * t3 - (float(K.sum()) - K)
+
+
 def estimate_moments(
-    samples: Any, kind: str = "3d", *, errors: str = "jackknife"
-) -> tuple[float, float, np.ndarray]:
-    """Estimate ``T`` and ``a2`` of one epoch from raw grain velocities, with covariance.
+    samples: Any, kind: str = "3d", *, errors: str = "jackknife", velocity_errors: Any = None
+) -> MomentEstimate:
+    """Estimate ``a2`` and ``T`` of one epoch from raw grain velocities, with covariance.
 
     The bulk velocity (sample mean of each component) is removed first; with ``w`` the
     velocities relative to it and ``d`` components per grain,
@@ -501,6 +581,15 @@ def estimate_moments(
     The plug-in estimates are bias-corrected to O(1/n) by the delete-one jackknife,
     evaluated exactly in O(n) from power sums (no resampling); the corrected ``T`` equals
     the unbiased variance ``sum |w|^2 / (d (n - 1))``.
+
+    With ``velocity_errors`` (one-sigma Gaussian errors of the measured components,
+    independent of the velocities) the moments are deconvolved grain by grain before the
+    jackknife: ``|w|^2 - S`` and ``|w|^4 - 2 S |w|^2 - 4 sum_k s_k^2 w_k^2 + S^2 +
+    2 sum_k s_k^4`` (``S = sum_k s_k^2``; for equal errors ``s`` in all components:
+    ``|w|^2 - d s^2`` and ``|w|^4 - 2(d+2) s^2 |w|^2 + d(d+2) s^4``, in 1-D
+    ``w^4 - 6 s^2 w^2 + 3 s^4``) are unbiased for ``|v|^2`` and ``|v|^4`` whatever the
+    errors of the other grains (docs/formats.md).  The jackknife covariance then includes
+    the errors' own scatter.
 
     Parameters
     ----------
@@ -521,28 +610,40 @@ def estimate_moments(
         estimated ``a2`` and ``T``
         (:func:`sonine_covariance`); exact for that family but it fixes the 6th and 8th
         moments by assumption (for ``a2 < 0`` a variance of ``a2`` 1.8 times smaller than a
-        Maxwellian's at ``a2 = -0.05``, 3 times at -0.1), so use it only when the shape is known.
+        Maxwellian's at ``a2 = -0.05``, 3 times at -0.1), so use it only when the shape is
+        known; not with ``velocity_errors``.
+    velocity_errors : float or array_like, optional
+        One-sigma errors of the velocity components, in the unit of ``samples``, ``>= 0``:
+        one number for every grain, one per grain (shape ``(n,)``, the same in each
+        component) or one per grain and component (the shape of ``samples``).
 
     Returns
     -------
-    T : float
-        Granular temperature per unit mass, in (velocity unit)^2.
-    a2 : float
-        Sonine coefficient (dimensionless).
-    cov : numpy.ndarray
-        2x2 covariance of the estimates in the order ``[a2, T]`` (the order of
+    MomentEstimate
+        ``(a2, temperature, cov)``: ``a2`` (dimensionless), ``T`` per unit mass in
+        (velocity unit)^2, and the 2x2 covariance in the order ``[a2, T]`` (the order of
         :attr:`Observations.cov`).
+
+    Raises
+    ------
+    InputError
+        Bad samples or errors; errors whose variance leaves no dispersion (``T <= 0``).
 
     Notes
     -----
     The estimator's bias and error bars are tested on samples from :func:`sample_velocities`
-    (pulls over repeated draws).  Below ~200 grains per epoch the distribution of the
-    kurtosis estimate is visibly skewed, so a Gaussian likelihood built from ``cov`` is rough.
+    (pulls over repeated draws; with injected heteroscedastic errors for the deconvolution).
+    Below ~200 grains per epoch the distribution of the kurtosis estimate is visibly skewed,
+    so a Gaussian likelihood built from ``cov`` is rough.
     """
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
     errors = check_choice("errors", errors, ("jackknife", "sonine"))
     v = _components(samples, kind)
     n, d = v.shape
+    s2 = None if velocity_errors is None else _error_variances(velocity_errors, n, d, "")
+    if s2 is not None and errors == "sonine":
+        raise InputError("errors='sonine' does not model velocity errors; use "
+                         "errors='jackknife' with velocity_errors")
     if n < FEW_SAMPLES:
         log.info("only %d grains in an epoch: the Gaussian error model of a2 is rough", n)
     # centre and scale (the estimates are scale-covariant; scaling keeps power sums O(1))
@@ -555,16 +656,15 @@ def estimate_moments(
     P2, P4 = r2.sum(), (r2 * r2).sum()
     M = w.T @ w                    # sum w w^T
     V = (r2[:, None] * w).sum(0)   # sum |w|^2 w
-    a2_full, T_full = _moment_estimates(np.array(P2 / n), np.array(P4 / n), d)
     # delete-one sums, exactly: the mean without grain i moves by D_i = -w_i / (n - 1), and
     # sum_{j != i} |w_j - D_i|^k expands into the power sums above minus grain i's terms
     N = n - 1
     D = -w / N
     dd = np.sum(D * D, axis=1)
     wD = np.sum(w * D, axis=1)
-    s2 = (P2 - r2) + 2 * wD + N * dd
+    s2_i = (P2 - r2) + 2 * wD + N * dd
     DMD = np.einsum("ij,jk,ik->i", D, M, D) - wD**2
-    s4 = (
+    s4_i = (
         (P4 - r2 * r2)
         + N * dd * dd
         + 4 * DMD
@@ -572,7 +672,19 @@ def estimate_moments(
         - 4 * (D @ V - r2 * wD)
         + 4 * dd * wD
     )
-    a2_i, T_i = _moment_estimates(s2 / N, s4 / N, d)
+    if s2 is not None:  # the errors' share of every sum (deconvolution)
+        s2 = s2 / scale**2
+        q2, q4 = _deconvolved_powers(w, s2)
+        e2_i, e4_i = _error_sums(w, s2, D, dd)
+        measured = P2 / n * scale**2
+        P2, P4, s2_i, s4_i = q2.sum(), q4.sum(), s2_i - e2_i, s4_i - e4_i
+        if not (P2 > 0 and np.all(s2_i > 0)):
+            noise = measured - P2 / n * scale**2
+            raise InputError(f"velocity_errors: their variance (on average {noise:.4g} per "
+                             f"grain, summed over the components) leaves no dispersion of "
+                             f"the velocities <|w|^2> = {measured:.4g}: T and a2 are undefined")
+    a2_full, T_full = _moment_estimates(np.array(P2 / n), np.array(P4 / n), d)
+    a2_i, T_i = _moment_estimates(s2_i / N, s4_i / N, d)
     theta_i = np.stack([a2_i, T_i], axis=1)
     mean_i = theta_i.mean(axis=0)
     theta = n * np.array([a2_full, T_full]) - N * mean_i
@@ -584,97 +696,7 @@ def estimate_moments(
     theta[1] *= scale**2
     cov[1, :] *= scale**2
     cov[:, 1] *= scale**2
-    return float(theta[1]), float(theta[0]), cov
-
-
-def _sonine_cov_exact(a2: float, T: float, n: int, kind: str = "3d") -> np.ndarray:
-    """Covariance of the ``(a2, T)`` estimates of :func:`estimate_moments` for ``n`` grains
-    drawn by :func:`sample_velocities` with these ``a2`` and ``T`` (delta method, order 1/n).
-
-    That is ``phi (1 + a2 S2)`` itself for ``a2 >= 0``, its moment-matched positive part
-    for ``a2 < 0`` (``phi (1 + a2 S2)`` has no 8th moment worth the name there: it is
-    negative in the tail that dominates it).  With ``x = c^2`` and ``p`` the fraction of
-    ``|c|^2`` in the ``d`` observed components (``p = 1`` in 3-D; ``cos^2`` of an isotropic
-    direction, Beta(1/2, 1), for the line of sight; Beta(1, 1/2) for two components),
-    ``E[|w|^(2k)] = (2 T)^k E[x^k] E[p^k]``, ``k <= 4``.  ``a2`` is clipped to the range
-    of :func:`sample_velocities`, [-0.2, 0.8].
-
-    Returns
-    -------
-    numpy.ndarray
-        2x2 covariance, order ``[a2, T]``, T in the unit of ``T``.
-    """
-    d = SAMPLE_KINDS[check_choice("kind", kind, tuple(SAMPLE_KINDS))]
-    a2 = min(max(float(a2), A2_SAMPLE_RANGE[0]), A2_SAMPLE_RANGE[1])
-    k = np.arange(5)
-    ex = _matched_x_moments(a2, 4)
-    if d == 3:
-        ep = np.ones(5)
-    else:  # p ~ Beta(alpha, beta): E[p^k] = poch(alpha, k) / poch(alpha + beta, k)
-        alpha, beta = (0.5, 1.0) if d == 1 else (1.0, 0.5)
-        ep = special.poch(alpha, k) / special.poch(alpha + beta, k)
-    m = (2.0 * T) ** k * ex * ep          # E[|w|^(2k)], k = 0..4
-    sigma = np.array([[m[2] - m[1] ** 2, m[3] - m[1] * m[2]],
-                      [m[3] - m[1] * m[2], m[4] - m[2] ** 2]])
-    c = d / (d + 2.0)
-    grad = np.array([[-2.0 * c * m[2] / m[1] ** 3, c / m[1] ** 2],   # a2
-                     [1.0 / d, 0.0]])                               # T
-    return grad @ sigma @ grad.T / n
-
-
-@functools.lru_cache(maxsize=8)
-def _cov_table(kind: str) -> tuple[np.ndarray, np.ndarray]:
-    """``n * cov`` at ``T = 1`` on a grid of ``a2`` (memoised pure function)."""
-    grid = np.linspace(A2_SAMPLE_RANGE[0], A2_SAMPLE_RANGE[1], 1001)
-    table = np.array([_sonine_cov_exact(a, 1.0, 1, kind) for a in grid])
-    grid.setflags(write=False)
-    table.setflags(write=False)
-    return grid, table
-
-
-def sonine_covariance(a2: Any, T: Any, n: Any, kind: str = "3d") -> np.ndarray:
-    """Covariance of the ``(a2, T)`` estimates of :func:`estimate_moments` for ``n`` grains
-    drawn by :func:`sample_velocities` with these ``a2`` and ``T`` (delta method, order 1/n).
-
-    Vectorised (arrays broadcast; result shape ``(..., 2, 2)``), for a likelihood that
-    evaluates the error model at the *model's* ``a2`` and ``T`` rather than at the noisy
-    estimates (which correlates each error bar with its value).  Interpolated from a table
-    of the exact expression (relative accuracy ~1e-6); ``a2`` is clipped to [-0.2, 0.8].
-
-    That density is ``phi (1 + a2 S2)`` itself for ``a2 >= 0`` and its moment-matched
-    positive part for ``a2 < 0`` (``phi (1 + a2 S2)`` is negative in the tail that
-    dominates the 8th moment there).  With ``x = c^2`` and ``p`` the fraction of ``|c|^2``
-    in the ``d`` observed components (``p = 1`` in 3-D; ``cos^2`` of an isotropic
-    direction, Beta(1/2, 1), for the line of sight; Beta(1, 1/2) for two components),
-    ``E[|w|^(2k)] = (2 T)^k E[x^k] E[p^k]``, ``k <= 4``, and the covariance follows from
-    the gradient of ``(a2, T)`` in ``(<|w|^2>, <|w|^4>)``.
-
-    Parameters
-    ----------
-    a2 : array_like
-        Sonine coefficient.
-    T : array_like
-        Temperature per unit mass (any unit; the result's T entries are in that unit).
-    n : array_like
-        Number of grains.
-    kind : {"3d", "2d", "los"}
-        What was measured per grain.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape ``(..., 2, 2)``, order ``[a2, T]``.
-    """
-    kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
-    a2, T, n = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (a2, T, n)))
-    grid, table = _cov_table(kind)
-    x = np.clip(a2, grid[0], grid[-1])
-    f = np.stack([np.interp(x, grid, table[:, i, j]) for i in range(2) for j in range(2)],
-                 axis=-1).reshape(*x.shape, 2, 2)
-    f[..., 0, 1] *= T
-    f[..., 1, 0] *= T
-    f[..., 1, 1] *= T * T
-    return f / n[..., None, None]
+    return MomentEstimate(float(theta[0]), float(theta[1]), cov)
 
 
 def from_samples(
@@ -687,6 +709,7 @@ def from_samples(
     temperature_unit: str | u.UnitBase | None = None,
     source: str = "",
     errors: str = "jackknife",
+    velocity_errors: Any = None,
 ) -> Observations:
     """Observations from raw velocity samples of individual grains, one array per epoch.
 
@@ -710,12 +733,21 @@ def from_samples(
         Label for messages (e.g. the file the samples came from).
     errors : {"jackknife", "sonine"}
         Error model of :func:`estimate_moments`.
+    velocity_errors : array_like or Quantity, optional
+        One-sigma Gaussian errors of the measured velocity components (in
+        ``velocity_unit`` or Quantities), deconvolved from the moments
+        (:func:`estimate_moments`): one number per epoch (an array of shape ``(E,)``), or a
+        sequence with one entry per epoch (same order as ``times``), each one number for
+        the epoch's grains or an array per grain, shape ``(n_i,)`` (the same in every
+        component) or the shape of the epoch's samples (per grain and component).
 
     Returns
     -------
     Observations
         ``a2``, ``temperature`` and errors at every epoch, with ``cov`` (order ``[a2, T]``)
-        from :func:`estimate_moments`.
+        from :func:`estimate_moments`; ``n_samples`` and ``sample_kind`` are set without
+        ``velocity_errors`` only (:func:`sonine_covariance` does not describe deconvolved
+        estimates).
     """
     where = f"{source}: " if source else ""
     kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
@@ -741,6 +773,7 @@ def from_samples(
         k = int(np.flatnonzero(np.diff(t[order]) == 0)[0])
         raise InputError(f"{where}times: duplicate epoch {t[order][k]:g}")
     n = t.size
+    epoch_errors = _epoch_errors(velocity_errors, n, vu, where)
     a2 = np.empty(n)
     T = np.empty(n)
     cov = np.empty((n, 2, 2))
@@ -749,7 +782,8 @@ def from_samples(
     for k, i in enumerate(order):
         vi = to_plain(f"{where}samples[{i}]", samples[i], vu)
         try:
-            T_k, a2_k, c = estimate_moments(vi, kind, errors=errors)
+            a2_k, T_k, c = estimate_moments(vi, kind, errors=errors,
+                                            velocity_errors=epoch_errors[i])
         except InputError as err:
             raise InputError(f"{where}epoch {i} (time {t[i]:g}): {err}") from None
         a2[k], T[k] = a2_k, T_k * factor
@@ -768,182 +802,28 @@ def from_samples(
         temperature_unit=Tu,
         source=source,
         cov=cov,
-        n_samples=counts,
-        sample_kind=kind,
+        n_samples=counts if velocity_errors is None else None,
+        sample_kind=kind if velocity_errors is None else None,
     )
 
 
-# --------------------------------------------------------------------------------------
-# Synthetic samples from phi (1 + a2 S2)
-# --------------------------------------------------------------------------------------
-
-# The density of x = c^2 under f = phi (1 + a2 S2) in 3-D is g_{3/2}(x) (1 + a2 S2(x)), with
-# g_s the Gamma(s) density; S2 is the Laguerre polynomial L_2^{(1/2)}, and x g_{3/2} =
-# (3/2) g_{5/2}, x^2 g_{3/2} = (15/4) g_{7/2}, so it is the signed mixture
-# (1 + 15 a2/8) g_{3/2} - (15 a2/4) g_{5/2} + (15 a2/8) g_{7/2}.
-_SHAPES = np.array([1.5, 2.5, 3.5])
-
-
-def _mixture_weights(a2: float) -> np.ndarray:
-    return np.array([1.0 + 15.0 * a2 / 8.0, -15.0 * a2 / 4.0, 15.0 * a2 / 8.0])
-
-
-def _sonine_root(a2: float) -> float:
-    """Where ``1 + a2 S2(x)`` turns negative (largest root), ``inf`` if it never does."""
-    if a2 >= 0:
-        return math.inf
-    # x^2 - 5x + 15/4 + 2/a2 = 0
-    return (5.0 + math.sqrt(10.0 - 8.0 / a2)) / 2.0
-
-
-def clipped_x_moments(b: float, kmax: int = 2) -> np.ndarray:
-    """Moments ``E[x^k]``, k = 0..kmax, of ``max(0, g_{3/2}(x)(1 + b S2(x)))`` (unnormalised).
-
-    ``x = c^2``; exact (regularised incomplete gamma functions).  For ``b >= 0`` the density
-    is positive and ``E[1] = 1``, ``E[x] = 3/2``, ``E[x^2] = (15/4)(1 + b)``.
-    Valid for ``-8/15 < b <= 4/5`` (positive at ``x = 0``).
-    """
-    X = _sonine_root(b)
-    w = _mixture_weights(b)
-    out = np.empty(kmax + 1)
-    for k in range(kmax + 1):
-        # int_0^X x^k g_s(x) dx = Gamma(s + k)/Gamma(s) P(s + k, X)
-        ratio = special.poch(_SHAPES, k)
-        P = np.ones(3) if math.isinf(X) else special.gammainc(_SHAPES + k, X)
-        out[k] = float(np.sum(w * ratio * P))
-    return out
-
-
-def clipped_a2(b: float) -> float:
-    """Moment ``a2 = (3/5) <c^4>/<c^2>^2 - 1`` of ``max(0, phi (1 + b S2))`` (3-D)."""
-    m = clipped_x_moments(b)
-    return 0.6 * m[2] * m[0] / m[1] ** 2 - 1.0
-
-
-#: Lowest Sonine coefficient for which the clipped density can be moment-matched.
-_B_MIN = -8.0 / 15.0 + 1e-9
-A2_SAMPLE_RANGE: tuple[float, float] = (-0.2, 0.8)
-
-
-def _matched_b(a2: float) -> float:
-    """The ``b <= 0`` whose clipped density ``max(0, phi (1 + b S2))`` has moment a2."""
-    if a2 >= 0:
-        return a2
-    return float(optimize.brentq(lambda b: clipped_a2(b) - a2, _B_MIN, 0.0, xtol=1e-14,
-                                 rtol=1e-13))
-
-
-def _matched_x_moments(a2: float, kmax: int) -> np.ndarray:
-    """Normalised ``E[x^k]``, k = 0..kmax, of ``x = c^2`` under the density that
-    :func:`sample_velocities` draws for ``a2`` (moment-matched for ``a2 < 0``; then the
-    draw's ``x`` is rescaled so that ``E[x] = 3/2``)."""
-    b = _matched_b(a2)
-    m = clipped_x_moments(b, kmax)
-    m = m / m[0]
-    scale = 1.5 / m[1]
-    return m * scale ** np.arange(kmax + 1)
-
-
-def sample_velocities(
-    n: int,
-    a2: float,
-    T: float = 1.0,
-    kind: str = "3d",
-    rng: np.random.Generator | int | None = None,
-    *,
-    match_moments: bool = True,
-) -> np.ndarray:
-    """Draw grain velocities from ``f(v) ∝ phi(c) (1 + a2 S2(c^2))``, ``c = v / sqrt(2 T)``.
-
-    The squared reduced speed ``x = c^2`` has the density ``g_{3/2}(x) (1 + a2 S2(x))``,
-    a signed mixture of Gamma(3/2), Gamma(5/2) and Gamma(7/2) densities; it is drawn by
-    rejection against the mixture of their positive parts (a sum of Maxwellian-type
-    envelopes; a plain Maxwellian cannot bound it since ``S2`` grows like ``x^2``).
-    Directions are isotropic.  The acceptance rate is ``1 / (1 + 15 |a2| / 4)``.
-
-    For ``a2 >= 0`` (up to 4/5) the density is positive and the draw is exact.  For
-    ``a2 < 0`` it is negative for ``c^2 > x+ = (5 + sqrt(10 - 8/a2))/2`` (``x+ = 12.6`` at
-    ``a2 = -0.02``): no sampler can draw it.  Then the positive part
-    ``max(0, phi (1 + b S2))`` is drawn, with ``b`` chosen (``match_moments=True``, default)
-    so that its moments are exactly ``<v^2> = 3 T`` and ``(3/5)<v^4>/<v^2>^2 - 1 = a2``,
-    the quantities the model predicts and the estimator measures.  With
-    ``match_moments=False`` the positive part with ``b = a2`` is drawn as it is (its moment
-    ``a2`` is then ``clipped_a2(a2)``, e.g. -0.0464 for -0.05, and ``<v^2> != 3T``).
-
-    Parameters
-    ----------
-    n : int
-        Number of grains (>= 1).
-    a2 : float
-        Sonine coefficient, in [-0.2, 0.8] (``match_moments``) or (-8/15, 0.8].
-    T : float
-        Granular temperature per unit mass ``<v^2>/3``, in (velocity unit)^2; velocities are
-        returned in the matching velocity unit.
-    kind : {"3d", "2d", "los"}
-        Return full vectors ``(n, 3)``, two Cartesian components ``(n, 2)`` or one
-        (line of sight) ``(n,)``.
-    rng : numpy.random.Generator, int or None
-        Random generator or seed.
-    match_moments : bool
-        See above (only matters for ``a2 < 0``).
-
-    Returns
-    -------
-    numpy.ndarray
-        Velocities.
-    """
-    n = int(check_scalar("n", n, low=1))
-    lo, hi = A2_SAMPLE_RANGE if match_moments else (-8.0 / 15.0, 0.8)
-    a2 = check_scalar("a2", a2, low=lo, high=hi, low_inclusive=match_moments)
-    T = check_scalar("T", T, low=0.0, low_inclusive=False)
-    kind = check_choice("kind", kind, tuple(SAMPLE_KINDS))
-    rng = np.random.default_rng(rng)
-    b = _matched_b(a2) if match_moments else a2
-    T_draw = T
-    if match_moments and b < 0:
-        m = clipped_x_moments(b, 1)
-        T_draw = T * 1.5 / (m[1] / m[0])  # so that <v^2> = 2 T_draw <x> = 3 T
-    x = _draw_x(n, b, rng)
-    speed = np.sqrt(2.0 * T_draw * x)
-    d = SAMPLE_KINDS[kind]
-    direction = rng.standard_normal((n, 3))
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    v = speed[:, None] * direction[:, :d]
-    return v[:, 0] if d == 1 else v
-
-
-def _draw_x(n: int, b: float, rng: np.random.Generator) -> np.ndarray:
-    """``n`` draws of ``x = c^2`` from ``max(0, g_{3/2}(x)(1 + b S2(x)))`` by rejection."""
-    w = _mixture_weights(b)
-    wp = np.clip(w, 0.0, None)
-    total = wp.sum()
-    gam = special.gamma(_SHAPES)
-    out = np.empty(n)
-    filled = 0
-    while filled < n:
-        m = int((n - filled) * total * 1.1) + 16
-        comp = rng.choice(3, size=m, p=wp / total)
-        x = rng.gamma(_SHAPES[comp])
-        # ratio target/envelope: the common factor x^(1/2) e^(-x) cancels
-        powers = x[:, None] ** (_SHAPES - 1.5)[None, :] / gam[None, :]
-        ratio = np.clip(powers @ w, 0.0, None) / (powers @ wp)
-        keep = x[rng.random(m) < ratio]
-        take = min(keep.size, n - filled)
-        out[filled:filled + take] = keep[:take]
-        filled += take
-    return out
-
-
-def speed_cdf(x: Any, a2: float) -> np.ndarray:
-    """CDF of ``x = c^2`` under ``phi (1 + a2 S2)`` for ``0 <= a2 <= 4/5`` (exact).
-
-    ``P(c^2 <= x) = sum_k w_k P(s_k, x)`` with the mixture weights of
-    :func:`sample_velocities`; used to test the sampler.
-    """
-    a2 = check_scalar("a2", a2, low=0.0, high=0.8)
-    x = np.asarray(x, dtype=float)
-    w = _mixture_weights(a2)
-    return np.sum(w * special.gammainc(_SHAPES, x[..., None]), axis=-1)
+def _epoch_errors(velocity_errors: Any, n_epochs: int, vu: u.UnitBase, where: str
+                  ) -> list[Any]:
+    """``velocity_errors`` of :func:`from_samples` as one entry per epoch (plain numbers in
+    ``vu``; ``None`` each without errors)."""
+    if velocity_errors is None:
+        return [None] * n_epochs
+    if isinstance(velocity_errors, u.Quantity | np.ndarray) and np.ndim(velocity_errors) == 1:
+        entries = list(velocity_errors)  # one number per epoch
+    elif isinstance(velocity_errors, list | tuple):
+        entries = list(velocity_errors)
+    else:
+        raise InputError(f"{where}velocity_errors must be one number per epoch (shape "
+                         f"({n_epochs},)) or a list with one entry per epoch")
+    if len(entries) != n_epochs:
+        raise InputError(f"{where}velocity_errors must have one entry per epoch: {n_epochs} "
+                         f"times but {len(entries)} entries")
+    return [to_plain(f"{where}velocity_errors[{i}]", e, vu) for i, e in enumerate(entries)]
 
 
 __all__ = [
@@ -952,6 +832,7 @@ __all__ = [
     "write_csv",
     "from_samples",
     "estimate_moments",
+    "MomentEstimate",
     "sonine_covariance",
     "sample_velocities",
     "speed_cdf",

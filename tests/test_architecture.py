@@ -225,20 +225,21 @@ def test_imports_inside_functions_name_their_cost():
 LAYERS: dict[str, int] = {
     # 0 foundation (and the package's lazy facade, which imports nothing at module level)
     "granular_dating": 0, "validation": 0, "textfile": 0, "diskio": 0, "cache": 0,
+    "progress": 0,
     # 1 physics
     "constants": 1, "timescales": 1, "restitution": 1, "moments": 1, "laws": 1,
     # 2 forward models
     "kinetics": 2, "simulation": 2,
     # 3 the cloud and the observations
-    "materials": 3, "scene": 3, "observations": 3, "freezeout": 3,
+    "materials": 3, "scene": 3, "observations": 3, "velocities": 3, "freezeout": 3,
     # 4 inference
     "parameters": 4, "priors": 4, "likelihood": 4, "fastlike": 4, "settings": 4, "modes": 4,
     "convergence": 4, "moves": 4, "ensemble": 4, "checkpoint": 4, "fitrun": 4, "derived": 4,
-    "fitcheck": 4, "sampling": 4, "batch": 4, "lawfit": 4,
+    "fitcheck": 4, "sampling": 4, "batch": 4, "lawfit": 4, "ridge": 4, "dating": 4,
     # 5 scene files (observations, priors and sampler settings from one TOML file)
     "scenefile": 5,
     # 6 outputs
-    "results": 6, "plots": 6,
+    "results": 6, "plots": 6, "options": 6,
     # 7 the fit (a scene or observations in, a Result out; many fits)
     "fitting": 7,
     # 8 applications

@@ -54,6 +54,7 @@ from ..inference.dating import dating_verdict
 from ..inference.parameters import LABELS, LOG_SCALED
 from ..physics.timescales import tau_0
 from ..validation import InputError
+from . import options
 from .plots import write_all
 
 if TYPE_CHECKING:
@@ -229,11 +230,16 @@ class Result:
         return cls(data, summary)
 
     def __repr__(self) -> str:
+        """The model, the impact time, the modes, the convergence verdict, the dating
+        verdict (when the summary has one) and the number of warnings."""
         s = self._summary
         p = s["parameters"]["impact_time"]
+        dating = (s.get("dating") or {}).get("verdict")
         return (f"Result(model={s['model']!r}, impact_time median {p['median']:.6g} "
                 f"[{p['q05']:.6g}, {p['q95']:.6g}] {p['unit']}, modes={len(s['modes'])}, "
-                f"converged={s['convergence']['converged']})")
+                f"converged={s['convergence']['converged']}"
+                + (f", dating={dating!r}" if dating is not None else "")
+                + f", warnings={len(s.get('warnings') or [])})")
 
 
 def _atomic_write(path: Path, writer: Any) -> None:
@@ -484,7 +490,7 @@ class ResultConverter:
             "seed": int(run.seed),
             "time_unit": units["impact_time"],
             "temperature_unit": units["initial_temperature"],
-            "model_options": json.dumps(run.logpost.model_options, default=_option_json),
+            "model_options": options.encode(run.logpost.model_options),
             "summary_json": json.dumps(summary),
             "granular_dating_version": __version__,
         })
@@ -733,12 +739,6 @@ class ResultConverter:
         """The :class:`Result`: the summary first, then the DataTree (which holds it)."""
         summary = self.summary()
         return Result(self.to_datatree(), summary)
-
-
-def _option_json(value: Any) -> Any:
-    """A model option that JSON does not know: a restitution law's record, else its repr."""
-    record = getattr(value, "record", None)
-    return record() if callable(record) else repr(value)
 
 
 def _no_gas_note(everywhere: bool) -> str:
