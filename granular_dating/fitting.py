@@ -38,7 +38,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
         number_density: Any = None, number_density_err: Any = None,
         tolerance: float | None = None, scene: str = "", progress: bool | None = None,
-        law: Any = None, law_scale: str | None = None) -> Result:
+        law: Any = None, law_scale: str | None = None, model_error: str | None = None
+        ) -> Result:
     """Date the impact that made a dust cloud: the posterior of its parameters.
 
     Parameters
@@ -83,6 +84,12 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     law_scale : {"sampled", "fixed"}, optional
         Whether the law's speed scale ``v_c`` is sampled (reported as ``law_scale``) or the
         law's own; default sampled when ``priors`` hold ``law_scale`` (or ``v_c``), else fixed.
+    model_error : {"ignore", "include"}, optional
+        Whether the forward model's stated error against the Boltzmann equation, a function
+        of ``(delta, t)``, enters the likelihood as a correlated systematic (``"include"``,
+        ``docs/dating.md``, "The model's error") or not (``"ignore"``); default a scene's
+        ``[model] model_error``, else ``"ignore"``.  Recorded in
+        ``summary.json["model_info"]["model_error"]``.
 
     Returns
     -------
@@ -117,6 +124,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
             law = getattr(scene_law, "law", scene_law)
             if law_scale is None and hasattr(scene_law, "scale_given"):
                 law_scale = "fixed" if scene_law.scale_given else "sampled"
+    if model_error is not None:  # the likelihood's choice, carried with the model's options
+        model_options = {**dict(model_options or {}), "model_error": model_error}
     if expansion_time is not None:  # an expanding cloud: t_e in the observations' time unit
         model, model_options = fit_model(model, model_options, expansion_time, obs)
     if law is not None or law_scale is not None:  # build_logpost reads them from the options

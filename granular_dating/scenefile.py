@@ -36,6 +36,7 @@ from .cloud.scene import (
 )
 from .inference import lawfit as _lawfit
 from .inference import priors as _priors
+from .inference.modelerror import check_choice as check_model_error
 from .kinetics import MODELS
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
 from .textfile import read_scene_table
@@ -95,7 +96,9 @@ class SceneConfig:
     model : str
         ``[model] name`` (default ``"auto"``).
     model_options : dict
-        The other keys of ``[model]`` (options of the forward model).
+        The other keys of ``[model]`` (options of the forward model; ``model_error``,
+        ``"ignore"`` or ``"include"``, is the likelihood's: whether the model's stated error
+        enters it, ``docs/dating.md``).
     sampler : dict
         The raw ``[sampler]`` table (``seed``, ``nwalkers``, ``max_steps``, ...).
     description : str
@@ -462,6 +465,8 @@ def _model(value: Any, src: str) -> tuple[str, dict[str, Any]]:
     if not isinstance(name, str) or name not in KNOWN_MODELS:
         raise InputError(f"{src}: [model] name: unknown model {name!r}; known: "
                          f"{', '.join(sorted(KNOWN_MODELS))}")
+    if "model_error" in model:  # "ignore" | "include": the likelihood's, not the model's
+        check_model_error(model["model_error"], f"{src}: [model] model_error")
     return name, model
 
 

@@ -35,7 +35,7 @@ from .priors import Uniform
 def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, flat_lo, flat_hi,
             prior_const, box, support, time, need_a2, need_u, grid, Y, J, W, R, tab_limits,
             ia, a2_ia, inv_a2_err, it, t_it, inv_t_err, ib, a2_b, t_b, inv_cov, g_const,
-            out, status):  # pragma: no cover - compiled
+            me_on, me_par, me_grid, me_tab, out, status):  # pragma: no cover - compiled
     """Log posterior of every walker; ``status[m] = 1`` where the numpy path must take over.
 
     ``cols`` = column of (impact time or origin, ln delta, ln tau_c0, ln T0 or -1);
@@ -46,7 +46,9 @@ def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, 
     ``grid`` = (x0, hx, 1 / bin width of ``J``, tau0 coefficient, ``c`` of ``T0 = c delta^10``
     for a law of fixed scale, else NaN), ``Y`` the table's nodes in ln delta and ``J`` its
     cell map; ``tab_limits`` = (delta min, delta max, t max) of the
-    table.
+    table; ``me_on``: the model's error enters as a correlated systematic
+    (:mod:`granular_dating.inference.modelerror`), ``me_par = (a2_rel, K)``, ``me_grid`` its
+    delta nodes and ``me_tab`` the (a2_abs, u_rel) rows at them.
     """
     nw, nd = theta.shape
     n = time.shape[0]
@@ -132,11 +134,73 @@ def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, 
             chi2 += (inv_cov[s, 0, 0] * ra * ra + 2.0 * inv_cov[s, 0, 1] * ra * rt
                      + inv_cov[s, 1, 1] * rt * rt)
         ll = g_const - 0.5 * chi2
+        if me_on:
+            ll += _model_error_term(delta, a2m, tm, ia, a2_ia, inv_a2_err, it, t_it, inv_t_err,
+                                    ib, a2_b, t_b, inv_cov, me_par, me_grid, me_tab)
         if not np.isfinite(ll):
             continue
         res = lp + ll
         if np.isfinite(res):
             out[m] = res
+
+
+@njit(cache=True, error_model="numpy")
+def _interp(x, xp, fp):  # pragma: no cover - compiled
+    """``np.interp(x, xp, fp)`` for one point (constant beyond the ends)."""
+    k = xp.shape[0]
+    if x <= xp[0]:
+        return fp[0]
+    if x >= xp[k - 1]:
+        return fp[k - 1]
+    j = 0
+    while xp[j + 1] < x:
+        j += 1
+    w = (x - xp[j]) / (xp[j + 1] - xp[j])
+    return fp[j] + w * (fp[j + 1] - fp[j])
+
+
+@njit(cache=True, error_model="numpy")
+def _model_error_term(delta, a2m, tm, ia, a2_ia, inv_a2_err, it, t_it, inv_t_err, ib, a2_b, t_b,
+                      inv_cov, me_par, me_grid, me_tab):  # pragma: no cover - compiled
+    """``0.5 v^T M^-1 v - 0.5 ln det M`` of one walker: the fully correlated model error
+    marginalised (the sums of :func:`granular_dating.inference.modelerror.correction`)."""
+    a2_rel = me_par[0]
+    a_abs = _interp(delta, me_grid, me_tab[0])
+    u_rel = _interp(delta, me_grid, me_tab[1])
+    va = 0.0
+    vu = 0.0
+    maa = 0.0
+    muu = 0.0
+    mau = 0.0
+    for s in range(ia.shape[0]):
+        k = ia[s]
+        sa = a2_rel * abs(a2m[k]) + a_abs
+        w = inv_a2_err[s] * inv_a2_err[s]
+        va += sa * (a2m[k] - a2_ia[s]) * w
+        maa += sa * sa * w
+    for s in range(it.shape[0]):
+        k = it[s]
+        st = u_rel * abs(tm[k])
+        w = inv_t_err[s] * inv_t_err[s]
+        vu += st * (tm[k] - t_it[s]) * w
+        muu += st * st * w
+    for s in range(ib.shape[0]):
+        k = ib[s]
+        sa = a2_rel * abs(a2m[k]) + a_abs
+        st = u_rel * abs(tm[k])
+        ra = a2m[k] - a2_b[s]
+        rt = tm[k] - t_b[s]
+        p00, p01, p11 = inv_cov[s, 0, 0], inv_cov[s, 0, 1], inv_cov[s, 1, 1]
+        va += sa * (p00 * ra + p01 * rt)
+        vu += st * (p01 * ra + p11 * rt)
+        maa += sa * sa * p00
+        muu += st * st * p11
+        mau += sa * st * p01
+    m00 = 1.0 + maa
+    m11 = 1.0 + muu
+    det = m00 * m11 - mau * mau
+    quad = (m11 * va * va - 2.0 * mau * va * vu + m00 * vu * vu) / det
+    return 0.5 * quad - 0.5 * np.log(det)
 
 
 @njit(cache=True, error_model="numpy")
@@ -207,6 +271,14 @@ class FusedTable:
 _EMPTY = np.empty(0)
 
 
+def _model_error_args(me: Any) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's ``(me_on, me_par, me_grid, me_tab)`` of a data set's model error."""
+    if me is None:
+        return False, np.zeros(2), np.zeros(1), np.zeros((2, 1))
+    par, grid, tab = me.arrays()
+    return True, par, grid, tab
+
+
 def fused_table(logpost: Any) -> FusedTable | None:
     """The compiled log posterior of ``logpost``, or ``None`` where only numpy applies.
 
@@ -259,7 +331,7 @@ def fused_table(logpost: Any) -> FusedTable | None:
             np.array([lo, hi, dlo, dhi, logpost.t_max], dtype=float),
             np.ascontiguousarray(d.time, dtype=float), ma, mu, grid, table.y, table.jmap,
             table.w, table.r, tab_limits, g.ia, g.a2, g.inv_a2_err, g.it, g.t, g.inv_t_err,
-            g.ib, g.a2_b, g.t_b, g.inv_cov, float(g.const))
+            g.ib, g.a2_b, g.t_b, g.inv_cov, float(g.const), *_model_error_args(d.model_error))
     return FusedTable(base, not rest and not space.joint_prior, args)
 
 

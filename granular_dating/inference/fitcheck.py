@@ -66,6 +66,9 @@ def whitened_residuals(logpost: LogPosterior, theta: np.ndarray) -> np.ndarray:
 
     Single measurements are divided by their errors; a measured ``(a2, T)`` pair with a
     covariance ``C`` is whitened by the Cholesky factor ``L`` of ``C^-1`` (``r = L^T d``).
+    With the model's error in the likelihood (``model_error = "include"``) the residuals are
+    whitened by the full covariance ``D + S S^T`` (:mod:`granular_dating.inference.modelerror`),
+    so that ``chi2`` is the quadratic form of the likelihood that was sampled.
     """
     g = logpost.data.gauss_terms
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
@@ -75,15 +78,36 @@ def whitened_residuals(logpost: LogPosterior, theta: np.ndarray) -> np.ndarray:
             a2m, tm = logpost.predict(par)
     except InputError:
         return np.full((theta.shape[0], g.ia.size + g.it.size + 2 * g.ib.size), np.nan)
-    parts = [(a2m[:, g.ia] - g.a2) * g.inv_a2_err, (tm[:, g.it] - g.t) * g.inv_t_err]
-    if g.ib.size:
-        ra, rt = a2m[:, g.ib] - g.a2_b, tm[:, g.ib] - g.t_b
-        chol = np.linalg.cholesky(g.inv_cov)  # inv = L L^T, r^T inv r = |L^T r|^2
-        parts.append(chol[:, 0, 0] * ra + chol[:, 1, 0] * rt)
-        parts.append(chol[:, 1, 1] * rt)
-    out = np.concatenate(parts, axis=1)
+    out = _whiten(g, a2m[:, g.ia] - g.a2, tm[:, g.it] - g.t, a2m[:, g.ib] - g.a2_b,
+                  tm[:, g.ib] - g.t_b)
+    me = logpost.data.model_error
+    if me is not None:
+        with np.errstate(all="ignore"):
+            sa, st = me.envelopes(par["delta"], a2m, tm)
+            zero = np.zeros_like(sa)
+            u_a = _whiten(g, sa[:, g.ia], zero[:, g.it], sa[:, g.ib], zero[:, g.ib])
+            u_t = _whiten(g, zero[:, g.ia], st[:, g.it], zero[:, g.ib], st[:, g.ib])
+            ok = np.all(np.isfinite(out) & np.isfinite(u_a) & np.isfinite(u_t), axis=1)
+            u_mat = np.stack([np.where(ok[:, None], u_a, 0.0),
+                              np.where(ok[:, None], u_t, 0.0)], axis=2)
+            cov = np.eye(out.shape[1]) + u_mat @ np.swapaxes(u_mat, 1, 2)
+            chol = np.linalg.cholesky(cov)
+            z = np.linalg.solve(chol, np.where(ok[:, None], out, 0.0)[..., None])[..., 0]
+        out = np.where(ok[:, None], z, np.nan)
     out[~np.isfinite(out)] = np.nan
     return out
+
+
+def _whiten(g: Any, ra: np.ndarray, rt: np.ndarray, ra_b: np.ndarray, rt_b: np.ndarray
+            ) -> np.ndarray:
+    """Residual parts (single a2, single T, pairs) divided by the data's errors (a pair's
+    by the Cholesky factor of its inverse covariance), concatenated: ``(W, n_data)``."""
+    parts = [ra * g.inv_a2_err, rt * g.inv_t_err]
+    if g.ib.size:
+        chol = np.linalg.cholesky(g.inv_cov)  # inv = L L^T, r^T inv r = |L^T r|^2
+        parts.append(chol[:, 0, 0] * ra_b + chol[:, 1, 0] * rt_b)
+        parts.append(chol[:, 1, 1] * rt_b)
+    return np.concatenate(parts, axis=1)
 
 
 def _chi2(res: np.ndarray) -> np.ndarray:
@@ -340,7 +364,9 @@ def posterior_model_error(model_info: dict[str, Any], delta: np.ndarray
 
     Returns ``(record, warnings)``: the record ``{"delta_range", "physics_error_a2",
     "physics_error_u", "source"}`` (None when the model or the data errors are not known) and
-    the warnings of :func:`granular_dating.kinetics.auto.model_error_warnings` over that range.
+    the warnings of :func:`granular_dating.kinetics.auto.model_error_warnings` over that range;
+    none when the likelihood carries the model's error (``model_info["model_error"]["mode"]
+    == "include"``: the posterior is then widened by it instead of biased).
     """
     physics = model_info.get("model")
     d = np.asarray(delta, dtype=float)
@@ -356,6 +382,8 @@ def posterior_model_error(model_info: dict[str, Any], delta: np.ndarray
     e_a2, e_u, source = physics_error(physics, rng)
     record = {"delta_range": list(rng), "physics_error_a2": e_a2 if math.isfinite(e_a2) else None,
               "physics_error_u": e_u if math.isfinite(e_u) else None, "source": source}
+    if (model_info.get("model_error") or {}).get("mode") == "include":
+        return record, []
     return record, model_error_warnings(physics, rng, e_a2, e_u, a2_err, u_err)
 
 

@@ -32,6 +32,7 @@ from .. import kinetics
 from ..physics.timescales import tau_0
 from ..validation import InputError
 from .lawfit import LawScale
+from .modelerror import ModelError, correction
 from .priors import LogUniform, Uniform
 
 log = logging.getLogger(__name__)
@@ -361,6 +362,10 @@ class DataArrays:
         Measured ``T`` and its error in ``temperature_unit`` (NaN where not measured).
     cov : ndarray (N, 2, 2) or None
         Covariance of ``(a2, T)`` per epoch (overrides the errors where both are measured).
+    model_error : ModelError or None
+        The forward model's error, a correlated systematic of the residuals
+        (:mod:`granular_dating.inference.modelerror`, ``model_error = "include"``); None:
+        the data's errors alone.
     """
 
     time: np.ndarray
@@ -369,6 +374,7 @@ class DataArrays:
     temperature: np.ndarray
     temperature_err: np.ndarray
     cov: np.ndarray | None = None
+    model_error: ModelError | None = None
 
     @classmethod
     def from_observations(cls, obs: Any) -> DataArrays:
@@ -591,26 +597,39 @@ class LogPosterior:
                     a2m, tm = self.predict(one)
                 except InputError:
                     continue
-                out[i] = self._gauss(a2m, tm)[0]
+                out[i] = self._gauss(a2m, tm, one["delta"])[0]
             return out
-        out[good] = self._gauss(a2m, tm)
+        out[good] = self._gauss(a2m, tm, sub["delta"])
         return out
 
-    def _gauss(self, a2m: np.ndarray, tm: np.ndarray) -> np.ndarray:
+    def _gauss(self, a2m: np.ndarray, tm: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """Gaussian log likelihood of model ``a2``, ``T`` (W, N) of walkers' ``delta`` (W,),
+        with the model's error as a correlated systematic when the data carry one
+        (:mod:`granular_dating.inference.modelerror`)."""
         g = self.data.gauss_terms
         total = np.full(a2m.shape[0], g.const)
+        ra, rt = a2m[:, g.ia] - g.a2, tm[:, g.it] - g.t
         if g.ia.size:
-            r = (a2m[:, g.ia] - g.a2) * g.inv_a2_err
+            r = ra * g.inv_a2_err
             total -= 0.5 * np.einsum("ij,ij->i", r, r)
         if g.it.size:
-            r = (tm[:, g.it] - g.t) * g.inv_t_err
+            r = rt * g.inv_t_err
             total -= 0.5 * np.einsum("ij,ij->i", r, r)
         if g.ib.size:
-            ra = a2m[:, g.ib] - g.a2_b
-            rt = tm[:, g.ib] - g.t_b
+            ra_b = a2m[:, g.ib] - g.a2_b
+            rt_b = tm[:, g.ib] - g.t_b
             inv = g.inv_cov
-            chi2 = inv[:, 0, 0] * ra * ra + 2 * inv[:, 0, 1] * ra * rt + inv[:, 1, 1] * rt * rt
+            chi2 = (inv[:, 0, 0] * ra_b * ra_b + 2 * inv[:, 0, 1] * ra_b * rt_b
+                    + inv[:, 1, 1] * rt_b * rt_b)
             total -= 0.5 * np.sum(chi2, axis=1)
+        me = self.data.model_error
+        if me is not None:
+            with np.errstate(invalid="ignore"):
+                sa, st = me.envelopes(np.asarray(delta, dtype=float), a2m, tm)
+            pair = None if not g.ib.size else (ra_b, rt_b, sa[:, g.ib], st[:, g.ib], g.inv_cov)
+            quad, logdet = correction(ra, sa[:, g.ia], g.inv_a2_err**2, rt, st[:, g.it],
+                                      g.inv_t_err**2, pair)
+            total += 0.5 * quad - 0.5 * logdet
         total[~np.isfinite(total)] = -np.inf
         return total
 

@@ -62,6 +62,8 @@ from .convergence import (
 from .ensemble import EnsembleSampler
 from .fitrun import FitRun  # re-exported: granular_dating.inference.sampling.FitRun
 from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
+from .modelerror import check_choice as check_model_error
+from .modelerror import with_model_error
 from .modes import Mode, find_modes, mode_log_evidence
 from .moves import DEMove, SnookerMove, StretchMove
 from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
@@ -325,6 +327,8 @@ def _fingerprint(logpost: LogPosterior, priors: dict[str, Any], settings: Sample
         h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
     if d.cov is not None:
         h.update(np.ascontiguousarray(d.cov, dtype=float).tobytes())
+    if d.model_error is not None:  # the likelihood's model-error term
+        h.update(json.dumps(d.model_error.record(), sort_keys=True).encode())
     meta = {
         "priors": {k: _prior_dict(p) for k, p in priors.items()},
         "settings": settings.fingerprint_dict(),
@@ -462,6 +466,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     model_options = dict(model_options or {})
     law = model_options.pop("law", None)
     law_choice = model_options.pop("law_scale", None)
+    error_choice = check_model_error(model_options.pop("model_error", None))
     priors, scale_spec = _scale_prior(priors)
     explicit = _explicit(priors, observations, number_density, number_density_err)
     sampled_te = priors is not None and "expansion_time" in _names(priors)
@@ -544,6 +549,9 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     dlo, dhi = model_delta_range(name, model_options)
     if setup is not None and setup.law.kind != "viscoelastic":  # the law's domain (its table's)
         dlo, dhi = setup.delta_range
+    data, info["model_error"] = with_model_error(data, info, error_choice,
+                                                 law_of_its_own=setup is not None
+                                                 and setup.law.kind != "viscoelastic")
     logpost = LogPosterior(space, data, name, dict(model_options or {}),
                            delta_range=(dlo, dhi), t_max=T_MAX)
     return logpost, info, pri, obs, nd

@@ -396,7 +396,9 @@ def model_error_warnings(physics: str, delta_range: tuple[float, float], error_a
     return [model_error_prefix(physics) + f"[{lo:.3g}, {hi:.3g}] exceeds a third of the "
             "smallest data error (" + "; ".join(worse) + "): the posterior can be biased by "
             "the model" + (" (the 'boltzmann' model is the most accurate)"
-                           if physics != "boltzmann" else "")]
+                           if physics != "boltzmann" else "")
+            + "; to carry the model's error in the likelihood, set [model] model_error = "
+            "\"include\" (fit(..., model_error=\"include\"), docs/dating.md)"]
 
 
 def _fmt(x: float) -> str:

@@ -1,0 +1,395 @@
+"""High-statistics DSMC of the fixed-volume viscoelastic gas: the models at the noise floor.
+
+The campaign of ``scripts/validation.py`` (20 runs of 50 000 grains per delta) measures a2 to
+~1e-3 per record, as large as the stated error of ``boltzmann``; this one is built for a
+noise of about 1e-4 in a2 and 3e-5 in u per record (``docs/validation.md``, *Noise floor*).
+Exact contact law, records 0.01 ... 1e4 tau_c(0) (the 61 log-spaced records of the
+fixed-volume validation), independent runs spawned from recorded seeds.
+
+Stages (everything goes to ``--out DIR``, default ``out/validation_floor``):
+
+``budget``
+    Measures the collision rate and the collisions per grain up to 1e4 tau_c(0) at every
+    delta of the grid (one run of ``--n`` grains each), takes the single-grain scatter of
+    a2 and u per record from the shipped campaign (``granular_dating/data/boltzmann_dsmc.npz``)
+    and writes the CPU budget of the full campaign (``budget.json``).
+``run``
+    Simulates ``--runs`` runs of ``--n`` grains for every ``--deltas``, in chunks of
+    ``--chunk`` runs (resumable: a case's chunks already in ``floor_dsmc.npz`` are kept).
+    Every third run (run index ``r % 3 == 2``) is *held out*: no fit of a correction may
+    read it (:func:`split`); the file says which.  Provenance (git commit, seeds, N, runs,
+    CPU time, whether the campaign is reduced) goes to ``provenance.json``.
+``compare``
+    Deviations of ``boltzmann`` and ``closure3`` (solved directly) from the runs' means,
+    with z-scores (statistical errors only, and with the u floor of docs/validation.md), on
+    the held-out runs and on all runs, and whether the stated bound of ``boltzmann`` holds on
+    the held-out runs (``report.json``, ``section.md``).
+
+``--write-data`` copies the runs and their provenance into ``granular_dating/data``
+(``boltzmann_floor.npz``, ``boltzmann_floor.json``); ``--docs`` splices ``section.md`` into
+``docs/validation.md``.  Neither is the default.
+
+Usage::
+
+    python scripts/validation_floor.py budget
+    python scripts/validation_floor.py run --deltas 0.05 0.1 0.3 --runs 150 --reduced
+    python scripts/validation_floor.py compare [--docs] [--write-data]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import platform
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from granular_dating.kinetics.validity import (
+    U_FLOOR,
+    Z_MAX,
+    splice_section,
+    validity,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "granular_dating" / "data"
+SHIPPED_RUNS = DATA / "boltzmann_dsmc.npz"
+DOC = ROOT / "docs" / "validation.md"
+BEGIN = "<!-- begin: noise floor (scripts/validation_floor.py) -->"
+END = "<!-- end: noise floor -->"
+
+#: The delta grid of the full campaign (the fixed-volume validation's, up to 0.3).
+DELTAS = (0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+TIMES = np.concatenate([[0.0], np.logspace(-2, 4, 61)])
+N_PARTICLES = 100_000
+#: Target noise per record: absolute in a2, relative in u.
+TARGET_A2 = 1e-4
+TARGET_U = 3e-5
+#: Held-out runs: run index r with r % HOLDOUT_EVERY == HOLDOUT_EVERY - 1.
+HOLDOUT_EVERY = 3
+SEED_BASE = 260_000
+MODELS = ("boltzmann", "closure3")
+
+log = logging.getLogger("validation_floor")
+
+
+def split(n_runs: int) -> np.ndarray:
+    """Mask of the held-out runs among ``n_runs`` (every third run, by index)."""
+    return np.arange(n_runs) % HOLDOUT_EVERY == HOLDOUT_EVERY - 1
+
+
+def key_of(delta: float) -> str:
+    """Name of a case in the runs file: ``d0.1``."""
+    return f"d{delta:g}"
+
+
+def git_commit() -> dict:
+    """The commit the campaign ran from and whether the work tree differed from it."""
+    def git(*args: str) -> str:
+        try:
+            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                                  check=True).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return ""
+    return {"commit": git("rev-parse", "HEAD") or None,
+            "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+
+
+# --------------------------------------------------------------------------- budget
+def single_grain_scatter(path: Path = SHIPPED_RUNS) -> dict:
+    """Scatter of one run's a2 and u/u, times sqrt(N), per record, from a runs file.
+
+    The standard deviation over independent runs of ``N`` grains times ``sqrt(N)``: the
+    noise of one grain-equivalent; ``N_total = (scatter / target)^2`` grains reach a target.
+    """
+    out = {}
+    with np.load(path) as z:
+        t = z["t"]
+        sel = t > 0
+        for d in DELTAS:
+            k = key_of(d)
+            if k + "_a2" not in z.files:
+                continue
+            n = int(z[k + "_n"])
+            a2, u = z[k + "_a2"][:, sel], z[k + "_u"][:, sel]
+            s_a2 = a2.std(axis=0, ddof=1) * math.sqrt(n)
+            s_u = (u.std(axis=0, ddof=1) / u.mean(axis=0)) * math.sqrt(n)
+            out[d] = {"a2_median": float(np.median(s_a2)), "a2_p90": float(np.quantile(s_a2, .9)),
+                      "u_median": float(np.median(s_u)), "u_p90": float(np.quantile(s_u, .9)),
+                      "runs": int(a2.shape[0]), "n": n}
+    return out
+
+
+def budget(out: Path, n: int) -> dict:
+    """Measure collision rates and collisions per grain; estimate the full campaign's CPU."""
+    from granular_dating.simulation import monodisperse as dsmc
+
+    dsmc.simulate(2000, [1.0], delta=0.1, seed=1)  # compile outside the timing
+    scatter = single_grain_scatter()
+    rows = []
+    for k, d in enumerate(DELTAS):
+        c0 = time.process_time()
+        r = dsmc.simulate(n, TIMES, delta=d, seed=SEED_BASE - 1 - k, progress=False)
+        cpu = time.process_time() - c0
+        coll = float(r.collisions[-1])
+        cpg = 2.0 * coll / n
+        s = scatter[d]
+        # grains needed per record: typical (median) and nearly every (90th percentile)
+        need_a2 = (s["a2_p90"] / TARGET_A2) ** 2
+        need_u = (s["u_p90"] / TARGET_U) ** 2
+        need = max(need_a2, need_u)
+        runs = math.ceil(need / n)
+        cpu_case = runs * cpu
+        rows.append({"delta": d, "collisions_per_grain_1e4": cpg, "cpu_per_run_s": cpu,
+                     "collisions_per_cpu_s": coll / cpu, "scatter": s,
+                     "grains_for_a2": need_a2, "grains_for_u": need_u, "runs": runs,
+                     "cpu_h": cpu_case / 3600.0})
+        log.info("delta %g: %.4g collisions per grain, %.3g coll/CPU-s, %d runs of %d for "
+                 "the targets, %.2f CPU-h", d, cpg, coll / cpu, runs, n, cpu_case / 3600)
+    res = {"n_particles": n, "target_a2": TARGET_A2, "target_u": TARGET_U, "cases": rows,
+           "total_cpu_h": sum(r["cpu_h"] for r in rows),
+           "machine": platform.processor() or platform.machine(),
+           "note": "one run per delta timed with time.process_time on a shared 2-core machine; "
+                   "scatter from the shipped 20-run campaign (90th percentile over records)"}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "budget.json").write_text(json.dumps(res, indent=2) + "\n")
+    log.info("full campaign: %.1f CPU-h", res["total_cpu_h"])
+    return res
+
+
+# --------------------------------------------------------------------------- run
+def _load(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _save(path: Path, store: dict) -> None:
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **store)
+    tmp.replace(path)
+
+
+def run(out: Path, deltas: list[float], n: int, n_runs: int, chunk: int, reduced: bool) -> None:
+    """Simulate the cases in chunks of ``chunk`` runs (resumable), with provenance."""
+    from granular_dating.simulation import monodisperse as dsmc
+
+    out.mkdir(parents=True, exist_ok=True)
+    path, prov_path = out / "floor_dsmc.npz", out / "provenance.json"
+    store = _load(path)
+    prov = json.loads(prov_path.read_text()) if prov_path.exists() else {"cases": {}}
+    prov.update({"git": git_commit(), "restitution": "exact", "times": "0 and 61 log-spaced "
+                 "records 0.01 ... 1e4 tau_c(0)", "reduced": bool(reduced),
+                 "holdout": f"run index r % {HOLDOUT_EVERY} == {HOLDOUT_EVERY - 1}",
+                 "seeding": "simulate(seed=s, n_runs=chunk) per chunk: runs spawned from "
+                            "numpy SeedSequence(s)"})
+    store["t"] = TIMES
+    for d in deltas:
+        k = key_of(d)
+        if k + "_n" in store and int(store[k + "_n"]) != n:
+            raise SystemExit(f"{k}: the file holds runs of {int(store[k + '_n'])} grains, not {n}")
+        case = prov["cases"].setdefault(k, {"delta": d, "n_particles": n, "seeds": [],
+                                            "runs_per_seed": [], "cpu_s": 0.0})
+        have = store[k + "_a2"].shape[0] if k + "_a2" in store else 0
+        while have < n_runs:
+            m = min(chunk, n_runs - have)
+            seed = SEED_BASE + 1000 * int(round(d * 1000)) + len(case["seeds"])
+            c0 = time.process_time()
+            r = dsmc.simulate(n, TIMES, delta=d, restitution="exact", seed=seed, n_runs=m,
+                              progress=False)
+            cpu = time.process_time() - c0
+            for q, arr in (("u", r.runs_u), ("a2", r.runs_a2), ("a3", r.runs_a3),
+                           ("coll", r.runs_collisions)):
+                store[f"{k}_{q}"] = (np.concatenate([store[f"{k}_{q}"], arr])
+                                     if f"{k}_{q}" in store else arr)
+            store[k + "_n"] = np.array(n)
+            have += m
+            store[k + "_holdout"] = split(have)
+            case["seeds"].append(seed)
+            case["runs_per_seed"].append(m)
+            case["cpu_s"] += cpu
+            case["runs"] = have
+            case["collisions"] = float(np.sum(store[k + "_coll"][:, -1]))
+            _save(path, store)
+            prov_path.write_text(json.dumps(prov, indent=2) + "\n")
+            log.info("%s: %d/%d runs, chunk %.0f CPU-s (%.3g collisions per CPU-s)", k, have,
+                     n_runs, cpu, float(np.sum(r.runs_collisions[:, -1])) / cpu)
+
+
+# --------------------------------------------------------------------------- compare
+def moments(store: dict, k: str, mask: np.ndarray | None = None) -> dict:
+    """Means and standard errors over the selected runs of one case."""
+    out = {}
+    for q in ("u", "a2"):
+        runs = store[f"{k}_{q}"] if mask is None else store[f"{k}_{q}"][mask]
+        out[q] = runs.mean(axis=0)
+        out[q + "_err"] = runs.std(axis=0, ddof=1) / math.sqrt(runs.shape[0])
+    out["runs"] = int((store[k + "_a2"] if mask is None else store[k + "_a2"][mask]).shape[0])
+    return out
+
+
+def deviations(model: str, delta: float, t: np.ndarray, sim: dict) -> dict:
+    """Errors of ``model`` against ``sim`` at ``t > 0`` with z-scores."""
+    from granular_dating import evolve
+
+    ev = evolve(t, delta, model=model, accelerate=False)
+    sel = t > 0
+    da2 = ev.a2[sel] - sim["a2"][sel]
+    du = ev.u[sel] / sim["u"][sel] - 1.0
+    e_a2 = sim["a2_err"][sel]
+    e_u = sim["u_err"][sel] / sim["u"][sel]
+    z_a2, z_u = np.abs(da2) / e_a2, np.abs(du) / e_u
+    z_u_floor = np.abs(du) / np.hypot(e_u, U_FLOOR / Z_MAX)
+    rec = {"max_abs_a2_error": float(np.max(np.abs(da2))),
+           "max_rel_u_error": float(np.max(np.abs(du))),
+           "t_of_max_a2": float(t[sel][np.argmax(np.abs(da2))]),
+           "t_of_max_u": float(t[sel][np.argmax(np.abs(du))]),
+           "max_z_a2": float(z_a2.max()), "max_z_u": float(z_u.max()),
+           "mean_z2_a2": float(np.mean(z_a2**2)), "mean_z2_u": float(np.mean(z_u**2)),
+           "max_z_u_with_floor": float(z_u_floor.max()),
+           "median_a2_noise": float(np.median(e_a2)), "median_u_noise": float(np.median(e_u))}
+    bound = validity(model).stated_bound
+    if bound:
+        ok_a2 = np.abs(da2) <= bound["a2_rel"] * np.abs(ev.a2[sel]) + bound["a2_abs"]
+        ok_u = np.abs(du) <= bound["u_rel"]
+        rec["stated_bound_holds"] = bool(ok_a2.all() and ok_u.all())
+        rec["fraction_within_bound"] = [float(ok_a2.mean()), float(ok_u.mean())]
+    return rec
+
+
+def compare(out: Path) -> dict:
+    """Deviations of the models on the held-out runs and on all runs of every case."""
+    store = _load(out / "floor_dsmc.npz")
+    prov_path = out / "provenance.json"
+    prov = json.loads(prov_path.read_text()) if prov_path.exists() else {}
+    t = store["t"]
+    report: dict = {"reduced": prov.get("reduced"), "cases": {}}
+    for k in sorted((x[:-3] for x in store if x.endswith("_a2")), key=lambda s: float(s[1:])):
+        d = float(k[1:])
+        hold = store[k + "_holdout"]
+        entry = {"delta": d, "n_particles": int(store[k + "_n"]), "runs": int(hold.size),
+                 "held_out_runs": int(hold.sum())}
+        for part, mask in (("held_out", hold), ("all", None)):
+            sim = moments(store, k, mask)
+            entry[part] = {m: deviations(m, d, t, sim) for m in MODELS}
+        report["cases"][k] = entry
+        for m in MODELS:
+            a, h = entry["all"][m], entry["held_out"][m]
+            log.info("%s %s: all runs |da2| %.2e (z %.1f), |du/u| %.2e (z %.1f); held out "
+                     "|da2| %.2e (z %.1f), |du/u| %.2e (z %.1f)", k, m, a["max_abs_a2_error"],
+                     a["max_z_a2"], a["max_rel_u_error"], a["max_z_u"], h["max_abs_a2_error"],
+                     h["max_z_a2"], h["max_rel_u_error"], h["max_z_u"])
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out / "section.md").write_text(section(report, prov, _budget_or_none(out)))
+    return report
+
+
+def _budget_or_none(out: Path) -> dict | None:
+    p = out / "budget.json"
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+def section(report: dict, prov: dict, bud: dict | None) -> str:
+    """The *Noise floor* section of docs/validation.md."""
+    lines = [BEGIN, "", "## Noise floor: the models against a high-statistics campaign", "",
+             "*Generated by `scripts/validation_floor.py compare --docs`.* Exact contact law, "
+             "records 0.01 ... 1e4 tau_c(0) (61 log-spaced), independent runs from recorded "
+             "seeds; every third run is held out from any fit of a correction. Target noise "
+             f"per record: {TARGET_A2:g} in a2, {TARGET_U:g} in u/u.", ""]
+    if bud:
+        lines += ["### CPU budget of the full campaign", "",
+                  f"Measured with one run of {bud['n_particles']} grains per delta "
+                  "(`time.process_time`, shared 2-core machine); single-grain scatter "
+                  "(std over runs times sqrt(N), 90th percentile over the records) from the "
+                  "shipped 20-run campaign. Grains per delta = max over a2 and u of "
+                  "(scatter / target)^2.", "",
+                  "| delta | collisions per grain to 1e4 | collisions per CPU-s | scatter a2 "
+                  "| scatter u/u | grains for a2 | grains for u | runs | CPU-h |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for r in bud["cases"]:
+            s = r["scatter"]
+            lines.append(f"| {r['delta']:g} | {r['collisions_per_grain_1e4']:.4g} | "
+                         f"{r['collisions_per_cpu_s']:.3g} | {s['a2_p90']:.2f} | "
+                         f"{s['u_p90']:.2f} | {r['grains_for_a2']:.2g} | "
+                         f"{r['grains_for_u']:.2g} | {r['runs']} | {r['cpu_h']:.2f} |")
+        lines += ["", f"**Total: about {bud['total_cpu_h']:.0f} CPU-hours** "
+                  f"({bud['total_cpu_h'] / 2:.0f} h on both cores of a free 2-core machine). "
+                  "The temperature target dominates at delta >= 0.05 (the run-to-run scatter "
+                  "of the accumulated energy loss grows with delta), the a2 target at small "
+                  "delta, where each grain collides most often.", ""]
+    reduced = report.get("reduced")
+    cases = report["cases"]
+    lines += ["### Deviations" + (" (REDUCED campaign)" if reduced else ""), ""]
+    if reduced:
+        runs = ", ".join(f"delta = {c['delta']:g}: {c['runs']} runs of {c['n_particles']}"
+                         for c in cases.values())
+        lines += [f"**This is a reduced campaign** ({runs}), not the full one budgeted above: "
+                  "its noise per record is larger than the targets (the `noise` columns), "
+                  "and only these deltas are covered.", ""]
+    git = prov.get("git", {})
+    cpu = sum(c.get("cpu_s", 0.0) for c in prov.get("cases", {}).values())
+    lines += [f"Provenance: commit `{git.get('commit')}`"
+              f"{' (work tree modified)' if git.get('dirty') else ''}, "
+              f"{cpu / 60:.0f} CPU-minutes; seeds per case in the provenance file.", "",
+              "z: deviation over the standard error of the mean over the runs (statistical "
+              "only; `z(u) floor` adds the finite-N floor of the table above). Stated bound: "
+              "the fraction of records where `boltzmann` is within its stated bound "
+              "(a2, u).", "",
+              "| delta | runs | model | max abs a2 error | max rel u error | max z(a2) | "
+              "max z(u) | z(u) floor | mean z2 (a2, u) | noise a2, u | within stated bound |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for part, label in (("held_out", "held out"), ("all", "all")):
+        for c in cases.values():
+            for m, r in c[part].items():
+                runs = c["held_out_runs"] if part == "held_out" else c["runs"]
+                fr = r.get("fraction_within_bound")
+                lines.append(
+                    f"| {c['delta']:g} | {runs} ({label}) | {m} | {r['max_abs_a2_error']:.2g} | "
+                    f"{r['max_rel_u_error']:.2g} | {r['max_z_a2']:.1f} | {r['max_z_u']:.1f} | "
+                    f"{r['max_z_u_with_floor']:.1f} | {r['mean_z2_a2']:.1f}, "
+                    f"{r['mean_z2_u']:.1f} | {r['median_a2_noise']:.1e}, "
+                    f"{r['median_u_noise']:.1e} | "
+                    + (f"{100 * fr[0]:.0f} %, {100 * fr[1]:.0f} %" if fr else "-") + " |")
+    lines += ["", END, ""]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("stage", choices=["budget", "run", "compare"])
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "validation_floor")
+    ap.add_argument("--deltas", type=float, nargs="+", default=list(DELTAS))
+    ap.add_argument("--n", type=int, default=N_PARTICLES, help="grains per run")
+    ap.add_argument("--runs", type=int, default=None,
+                    help="runs per delta (default: the budget's, else 400)")
+    ap.add_argument("--chunk", type=int, default=30, help="runs per saved chunk")
+    ap.add_argument("--reduced", action="store_true",
+                    help="mark the campaign as reduced (fewer runs or deltas than budgeted)")
+    ap.add_argument("--docs", action="store_true", help="splice section.md into the docs")
+    ap.add_argument("--write-data", action="store_true",
+                    help="ship the runs and provenance in granular_dating/data")
+    a = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    if a.stage == "budget":
+        budget(a.out, a.n)
+    elif a.stage == "run":
+        run(a.out, a.deltas, a.n, a.runs or 400, a.chunk, a.reduced)
+    else:
+        compare(a.out)
+        if a.docs:
+            DOC.write_text(splice_section(DOC.read_text(), (a.out / "section.md").read_text()
+                                          .rstrip("\n"), BEGIN, END))
+        if a.write_data:
+            shutil.copy(a.out / "floor_dsmc.npz", DATA / "boltzmann_floor.npz")
+            shutil.copy(a.out / "provenance.json", DATA / "boltzmann_floor.json")
+
+
+if __name__ == "__main__":
+    main()
