@@ -306,3 +306,36 @@ def test_goodness_of_fit_uses_the_full_covariance(cov):
         s = np.array(s_rows)
         r = np.array(rows)
         assert chi2[w] == pytest.approx(float(r @ np.linalg.solve(c + s @ s.T, r)), rel=1e-9)
+
+
+def test_scene_file_model_error(tmp_path):
+    """``[model] model_error`` reaches the likelihood; a bad value is one clear error."""
+    from granular_dating.scenefile import load_scene
+
+    from .test_scenefile import SCENE, _scene
+
+    sc = load_scene(_scene(tmp_path, SCENE.replace('name = "auto" ',
+                                                   'model_error = "include"\nname = "auto" ')))
+    assert sc.model_options == {"model_error": "include"}
+    lp, info, *_ = build_logpost(sc.observations, sc.priors, model=sc.model,
+                                 model_options=sc.model_options)
+    assert info["model_error"]["mode"] == "include" and lp.data.model_error is not None
+    with pytest.raises(InputError, match=r"\[model\] model_error must be one of 'ignore', "
+                                         r"'include', got 'yes'"):
+        load_scene(_scene(tmp_path, SCENE.replace('name = "auto" ',
+                                                  'model_error = "yes"\nname = "auto" '),
+                          sub="bad"))
+
+
+@pytest.mark.slow
+def test_fit_records_model_error_in_the_summary():
+    from granular_dating.fitting import fit
+
+    obs = _obs(cov=False)
+    sampler = {"nwalkers": 16, "max_steps": 200, "check_every": 100, "n_prior_draws": 100,
+               "n_starts": 2, "progress": False}
+    res = fit(obs, _priors(), model="boltzmann", seed=2, sampler=sampler,
+              model_error="include")
+    info = res.summary()["model_info"]
+    assert info["model_error"]["mode"] == "include"
+    assert not any(w.startswith("model boltzmann:") for w in res.summary()["warnings"])

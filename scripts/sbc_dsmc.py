@@ -1,0 +1,150 @@
+"""Coverage of the dating fit on observations made by direct simulation, with and without the
+model's error in the likelihood (``model_error = "ignore"`` / ``"include"``).
+
+The observations of ``scripts/sbc.py`` (epochs, a2 error 1e-3, T error 2 %) but made from
+the mean of a high-statistics DSMC campaign (``scripts/validation_floor.py``: exact contact
+law, no Sonine model involved) instead of a forward model: ``delta`` is one of the simulated
+values, the other parameters are drawn from the prior of ``scripts/sbc.py`` (``delta``'s
+widened to 0.01 ... 0.3), the simulated ``a2(t)``, ``u(t)`` are interpolated to the epochs
+(cubic in ``ln t``; their own noise is far below the data errors) and Gaussian noise of the
+stated errors is added.  Every data set is fitted twice, with the same seed, once ignoring
+and once including the model's error, with the short sampler budget of ``sbc.py --fast``.
+
+The coverage of the 50 % and 90 % central intervals of the impact time and ``delta`` is
+written to ``--out`` (``coverage.json``).  It is a coverage check at fixed ``delta`` (the
+truth is not drawn from the ``delta`` prior), so only the impact time's ranks are an SBC in
+the strict sense.
+
+Usage::
+
+    python scripts/sbc_dsmc.py --runs out/validation_floor/floor_dsmc.npz --n 12
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import numpy as np  # noqa: E402
+from scipy.interpolate import CubicSpline  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import sbc  # noqa: E402
+
+from granular_dating.inference.priors import LogUniform, PriorSet  # noqa: E402
+from granular_dating.observations import Observations  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PARAMS = ("impact_time", "delta")
+
+
+def priors() -> PriorSet:
+    """The prior of ``scripts/sbc.py`` with ``delta`` up to 0.3."""
+    p = dict(sbc.priors().items())
+    p["delta"] = LogUniform(0.01, 0.3, unit="", name="delta")
+    return PriorSet(p)
+
+
+def curves(path: Path) -> dict[float, tuple[CubicSpline, CubicSpline]]:
+    """``delta -> (a2(ln t), ln u(ln t))`` splines of the campaign's means over all runs."""
+    out = {}
+    with np.load(path) as z:
+        t = z["t"]
+        sel = t > 0
+        for k in (f for f in z.files if f.endswith("_a2")):
+            d = float(k[1:-3])
+            a2 = z[k].mean(axis=0)
+            u = z[k[:-3] + "_u"].mean(axis=0)
+            out[d] = (CubicSpline(np.log(t[sel]), a2[sel]),
+                      CubicSpline(np.log(t[sel]), np.log(u[sel])))
+    return out
+
+
+def _at(spl: tuple[CubicSpline, CubicSpline], tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(a2, u)`` at ``tau`` (tau_c(0)); below the first record linear from (0, 1)."""
+    a2s, lus = spl
+    t0 = float(np.exp(a2s.x[0]))
+    lt = np.log(np.maximum(tau, t0))
+    a2, u = a2s(lt), np.exp(lus(lt))
+    early = tau < t0
+    a2[early] *= tau[early] / t0
+    u[early] = 1.0 + (u[early] - 1.0) * tau[early] / t0
+    return a2, u
+
+
+def dataset(i: int, seed: int, delta: float, spl) -> tuple[dict, Observations]:
+    """Truth (``delta`` fixed, the rest from the prior) and observations from the DSMC."""
+    rng = np.random.default_rng([seed, i])
+    truth = {k: float(p.sample(rng)) for k, p in priors().items() if k != "delta"}
+    truth["delta"] = delta
+    tau = (sbc.TIMES - truth["impact_time"]) / truth["tau_c0"]
+    a2, u = _at(spl, tau)
+    temp = u * truth["initial_temperature"]
+    te = sbc.T_REL_ERR * temp
+    n = sbc.TIMES.size
+    obs = Observations(time=sbc.TIMES, a2=a2 + sbc.A2_ERR * rng.standard_normal(n),
+                       a2_err=np.full(n, sbc.A2_ERR),
+                       temperature=temp + te * rng.standard_normal(n), temperature_err=te,
+                       time_unit="d", temperature_unit="m2 / s2")
+    return truth, obs
+
+
+def run(path: Path, n: int, seed: int, deltas: list[float] | None) -> dict:
+    """Fit every data set with and without the model's error; coverage per choice."""
+    from granular_dating.fitting import fit
+
+    spl = curves(path)
+    use = sorted(spl) if deltas is None else deltas
+    data = [(d, *dataset(i, seed, d, spl[d])) for d in use for i in range(n)]
+    out: dict = {"runs_file": str(path), "deltas": use, "per_delta": n,
+                 "sampler": sbc.settings(True), "choices": {}}
+    for choice in ("ignore", "include"):
+        hits = {p: np.zeros((len(data), 2), bool) for p in PARAMS}
+        quant = {p: [] for p in PARAMS}
+        c0, warned = time.process_time(), 0
+        for j, (_d, truth, obs) in enumerate(data):
+            res = fit(obs, priors(), model=sbc.MODEL[0], model_options=dict(sbc.MODEL[1]),
+                      seed=seed + j, sampler=sbc.settings(True), model_error=choice)
+            warned += any(w.startswith("model ") for w in res.summary()["warnings"])
+            for p in PARAMS:
+                x = res.draws(p)
+                q = np.quantile(x, [0.25, 0.75, 0.05, 0.95])
+                hits[p][j] = (q[0] <= truth[p] <= q[1], q[2] <= truth[p] <= q[3])
+                quant[p].append(float(np.mean(x < truth[p])))
+        out["choices"][choice] = {
+            "cpu_s": time.process_time() - c0, "fits_with_model_warning": warned,
+            "coverage": {p: {"50": float(hits[p][:, 0].mean()), "90": float(hits[p][:, 1].mean()),
+                             "by_delta": {f"{d:g}": [float(hits[p][[k for k, x in
+                                                                      enumerate(data)
+                                                                      if x[0] == d], m].mean())
+                                                     for m in (0, 1)] for d in use}}
+                         for p in PARAMS},
+            "posterior_quantile_of_truth": quant}
+        print(choice, json.dumps(out["choices"][choice]["coverage"]), flush=True)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=Path, default=ROOT / "out" / "validation_floor" /
+                    "floor_dsmc.npz", help="runs file of scripts/validation_floor.py")
+    ap.add_argument("--n", type=int, default=12, help="data sets per delta")
+    ap.add_argument("--deltas", type=float, nargs="*", default=None)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "sbc_dsmc")
+    a = ap.parse_args(argv)
+    res = run(a.runs, a.n, a.seed, a.deltas)
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "coverage.json").write_text(json.dumps(res, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
