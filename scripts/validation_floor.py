@@ -257,10 +257,15 @@ def deviations(model: str, delta: float, t: np.ndarray, sim: dict) -> dict:
            "median_a2_noise": float(np.median(e_a2)), "median_u_noise": float(np.median(e_u))}
     bound = validity(model).stated_bound
     if bound:
-        ok_a2 = np.abs(da2) <= bound["a2_rel"] * np.abs(ev.a2[sel]) + bound["a2_abs"]
-        ok_u = np.abs(du) <= bound["u_rel"]
-        rec["stated_bound_holds"] = bool(ok_a2.all() and ok_u.all())
+        b_a2 = bound["a2_rel"] * np.abs(ev.a2[sel]) + bound["a2_abs"]
+        ok_a2, ok_u = np.abs(da2) <= b_a2, np.abs(du) <= bound["u_rel"]
+        # a deviation beyond the bound by more than Z_MAX of its noise violates it (the
+        # family-wise criterion of docs/validation.md); within the noise it is not resolved
+        ex_a2 = float(np.max((np.abs(da2) - b_a2) / e_a2))
+        ex_u = float(np.max((np.abs(du) - bound["u_rel"]) / e_u))
         rec["fraction_within_bound"] = [float(ok_a2.mean()), float(ok_u.mean())]
+        rec["bound_excess_z"] = [ex_a2, ex_u]
+        rec["stated_bound_holds"] = bool(max(ex_a2, ex_u) <= Z_MAX)
     return rec
 
 
@@ -323,7 +328,11 @@ def section(report: dict, prov: dict, bud: dict | None) -> str:
                   f"({bud['total_cpu_h'] / 2:.0f} h on both cores of a free 2-core machine). "
                   "The temperature target dominates at delta >= 0.05 (the run-to-run scatter "
                   "of the accumulated energy loss grows with delta), the a2 target at small "
-                  "delta, where each grain collides most often.", ""]
+                  "delta, where each grain collides most often. At a noise of 3e-5 in u the "
+                  "O(1/N) bias of the finite Kac system (docs/validation.md, *What is "
+                  "simulated*) must be measured too, not assumed: a quarter of the runs again "
+                  "at N/4 grains (bias four times larger) adds about a quarter to the budget.",
+                  ""]
     reduced = report.get("reduced")
     cases = report["cases"]
     lines += ["### Deviations" + (" (REDUCED campaign)" if reduced else ""), ""]
@@ -339,12 +348,14 @@ def section(report: dict, prov: dict, bud: dict | None) -> str:
               f"{' (work tree modified)' if git.get('dirty') else ''}, "
               f"{cpu / 60:.0f} CPU-minutes; seeds per case in the provenance file.", "",
               "z: deviation over the standard error of the mean over the runs (statistical "
-              "only; `z(u) floor` adds the finite-N floor of the table above). Stated bound: "
-              "the fraction of records where `boltzmann` is within its stated bound "
-              "(a2, u).", "",
+              "only; `z(u) floor` adds the finite-N floor of the table above). Stated bound of "
+              "`boltzmann`: the fraction of records within it (a2, u), and the largest excess "
+              "over it in units of the noise, `(|dev| - bound) / sigma`; the bound is violated "
+              f"where that exceeds {Z_MAX:g}.", "",
               "| delta | runs | model | max abs a2 error | max rel u error | max z(a2) | "
-              "max z(u) | z(u) floor | mean z2 (a2, u) | noise a2, u | within stated bound |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "max z(u) | z(u) floor | mean z2 (a2, u) | noise a2, u | within stated bound | "
+              "excess z (a2, u) |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for part, label in (("held_out", "held out"), ("all", "all")):
         for c in cases.values():
             for m, r in c[part].items():
@@ -356,7 +367,9 @@ def section(report: dict, prov: dict, bud: dict | None) -> str:
                     f"{r['max_z_u_with_floor']:.1f} | {r['mean_z2_a2']:.1f}, "
                     f"{r['mean_z2_u']:.1f} | {r['median_a2_noise']:.1e}, "
                     f"{r['median_u_noise']:.1e} | "
-                    + (f"{100 * fr[0]:.0f} %, {100 * fr[1]:.0f} %" if fr else "-") + " |")
+                    + (f"{100 * fr[0]:.0f} %, {100 * fr[1]:.0f} % | "
+                       f"{r['bound_excess_z'][0]:.1f}, {r['bound_excess_z'][1]:.1f}" if fr
+                       else "- | -") + " |")
     lines += ["", END, ""]
     return "\n".join(lines)
 
