@@ -200,6 +200,9 @@ def test_build_logpost_records_the_choice():
     assert info["model_error"]["mode"] == "include" and info["model_error"]["model"] == "boltzmann"
     lp0, info0, *_ = build_logpost(obs, _priors(), model="boltzmann")
     assert lp0.data.model_error is None and info0["model_error"] == {"mode": "ignore"}
+    # a2 errors of 1e-3 against the stated 9e-4: warned when ignored, not when included
+    assert any(w.startswith("model boltzmann:") for w in info0["warnings"])
+    assert not any(w.startswith("model boltzmann:") for w in info["warnings"])
     with pytest.raises(InputError, match="model_error"):
         build_logpost(obs, _priors(), model="boltzmann", model_options={"model_error": 1})
 

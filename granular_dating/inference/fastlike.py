@@ -10,6 +10,10 @@ accumulates the Gaussian log likelihood, with the same formulas and in the same 
 numpy path of :class:`granular_dating.inference.likelihood.LogPosterior` (which stays the reference:
 ``tests/test_fastlike.py`` compares the two).
 
+With the model's error in the likelihood (``model_error = "include"``) the kernel adds the
+marginalised correlated systematic of :mod:`granular_dating.inference.modelerror` (five sums
+per walker, :func:`_model_error_term`), as the numpy path does.
+
 Walkers the table does not cover (``delta`` below its grid, or times beyond ``T_MAX_TABLE``,
 where the table falls back to its ODE) are flagged by the kernel and evaluated by the numpy
 path, so the result never depends on an extrapolation.

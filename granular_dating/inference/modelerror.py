@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ..kinetics.auto import model_error_prefix
 from ..kinetics.validity import validity
 from ..validation import InputError
 
@@ -138,7 +139,8 @@ def with_model_error(data: Any, info: dict[str, Any], choice: str, *,
                      law_of_its_own: bool = False) -> tuple[Any, dict[str, Any]]:
     """``(data, record)``: the likelihood's data with the model's error when ``choice`` is
     ``"include"``, and the ``model_info["model_error"]`` record (``{"mode": "ignore"}``
-    otherwise)."""
+    otherwise).  With ``"include"`` the pre-fit model-bias warning is dropped from
+    ``info["warnings"]``."""
     if check_choice(choice) == "ignore":
         return data, {"mode": "ignore"}
     if law_of_its_own:
@@ -146,6 +148,9 @@ def with_model_error(data: Any, info: dict[str, Any], choice: str, *,
                          "restitution law, whose models are measured against direct "
                          "simulation; not with a restitution law of its own")
     me = from_model_info(info)
+    # the model-bias warning is answered: the likelihood now carries the model's error
+    prefix = model_error_prefix(me.model)
+    info["warnings"] = [w for w in info.get("warnings", []) or [] if not w.startswith(prefix)]
     return replace(data, model_error=me), me.record()
 
 
