@@ -651,10 +651,12 @@ def _page(store: dict, results: dict, curves: dict) -> None:
     w("")
     DOC.parent.mkdir(parents=True, exist_ok=True)
     old = DOC.read_text() if DOC.exists() else ""
-    # kept: the sections written by scripts/validation_expansion.py and validation_laws.py
+    # kept: the sections written by scripts/validation_expansion.py, validation_laws.py and
+    # validation_floor.py
     for begin, end in (("<!-- begin: expanding clouds", "<!-- end: expanding clouds -->"),
                        ("<!-- begin: restitution-law families",
-                        "<!-- end: restitution-law families -->")):
+                        "<!-- end: restitution-law families -->"),
+                       ("<!-- begin: noise floor", "<!-- end: noise floor -->")):
         if begin in old and end in old:
             lines += ["", old[old.index(begin):old.index(end) + len(end)]]
     DOC.write_text("\n".join(lines) + "\n")

@@ -25,9 +25,9 @@ Stages (everything goes to ``--out DIR``, default ``out/validation_floor``):
     the held-out runs and on all runs, and whether the stated bound of ``boltzmann`` holds on
     the held-out runs (``report.json``, ``section.md``).
 
-``--write-data`` copies the runs and their provenance into ``granular_dating/data``
-(``boltzmann_floor.npz``, ``boltzmann_floor.json``); ``--docs`` splices ``section.md`` into
-``docs/validation.md``.  Neither is the default.
+``--write-data`` copies the runs into ``granular_dating/data/boltzmann_floor.npz`` and their
+provenance, the budget and the comparison into ``boltzmann_floor.json``; ``--docs`` splices
+``section.md`` into ``docs/validation.md``.  Neither is the default.
 
 Usage::
 
@@ -370,8 +370,34 @@ def section(report: dict, prov: dict, bud: dict | None) -> str:
                     + (f"{100 * fr[0]:.0f} %, {100 * fr[1]:.0f} % | "
                        f"{r['bound_excess_z'][0]:.1f}, {r['bound_excess_z'][1]:.1f}" if fr
                        else "- | -") + " |")
-    lines += ["", END, ""]
+    lines += ["", *_verdict(cases), "", END, ""]
     return "\n".join(lines)
+
+
+def _verdict(cases: dict) -> list[str]:
+    """What the comparison resolves, in one paragraph per model."""
+    out = []
+    for m in MODELS:
+        rows = [(c["delta"], c["all"][m]) for c in cases.values()]
+        za = max(r["max_z_a2"] for _, r in rows)
+        zu = max(r["max_z_u"] for _, r in rows)
+        ea = max(r["max_abs_a2_error"] for _, r in rows)
+        eu = max(r["max_rel_u_error"] for _, r in rows)
+        na = max(r["median_a2_noise"] for _, r in rows)
+        nu = max(r["median_u_noise"] for _, r in rows)
+        resolved = [f"{q} at delta = {d:g} (max z {r[k]:.1f})" for d, r in rows
+                    for q, k in (("a2", "max_z_a2"), ("u", "max_z_u")) if r[k] > Z_MAX]
+        out.append(f"* `{m}` over all runs: max |da2| = {ea:.2g} (max z {za:.1f}), max |du/u| = "
+                   f"{eu:.2g} (max z {zu:.1f}), at a noise of up to {na:.1e} in a2 and "
+                   f"{nu:.1e} in u/u per record; " + (
+                       "deviations resolved beyond the noise (|z| > " + f"{Z_MAX:g}): "
+                       + "; ".join(resolved) if resolved else
+                       f"no deviation is resolved beyond the noise (|z| <= {Z_MAX:g}): the "
+                       f"model's error is below about {Z_MAX:g} sigma, i.e. "
+                       f"{Z_MAX * na:.1g} in a2 and {Z_MAX * nu:.1g} in u/u, here."))
+    out += ["", "A correction is refitted only on a campaign that resolves a deviation; this "
+            "one leaves the `boltzmann` correction and its stated bound as they are."]
+    return out
 
 
 def main() -> None:
@@ -401,7 +427,10 @@ def main() -> None:
                                           .rstrip("\n"), BEGIN, END))
         if a.write_data:
             shutil.copy(a.out / "floor_dsmc.npz", DATA / "boltzmann_floor.npz")
-            shutil.copy(a.out / "provenance.json", DATA / "boltzmann_floor.json")
+            shipped = {"provenance": json.loads((a.out / "provenance.json").read_text()),
+                       "budget": _budget_or_none(a.out),
+                       "report": json.loads((a.out / "report.json").read_text())}
+            (DATA / "boltzmann_floor.json").write_text(json.dumps(shipped, indent=1) + "\n")
 
 
 if __name__ == "__main__":
