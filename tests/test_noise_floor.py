@@ -8,7 +8,6 @@ import math
 from importlib import resources
 
 import numpy as np
-import pytest
 
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.validity import Z_MAX, validity
