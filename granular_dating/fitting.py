@@ -38,7 +38,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
         number_density: Any = None, number_density_err: Any = None,
         tolerance: float | None = None, scene: str = "", progress: bool | None = None,
-        law: Any = None, law_scale: str | None = None) -> Result:
+        law: Any = None, law_scale: str | None = None, material: Any = None,
+        grain_radius: Any = None, grain_radius_err: Any = None, A_err: Any = None) -> Result:
     """Date the impact that made a dust cloud: the posterior of its parameters.
 
     Parameters
@@ -111,6 +112,10 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         number_density_err = (sc.number_density_err if number_density_err is None
                               else number_density_err)
         scene = scene or sc.name
+        material = sc.grain_material if material is None else material
+        if grain_radius is None and sc.cloud.get("grain_radius_err") is not None:
+            grain_radius, grain_radius_err = (sc.cloud["grain_radius"],
+                                              sc.cloud["grain_radius_err"])
         expansion_time = getattr(sc, "expansion_time", None)
         scene_law = getattr(sc, "law", None)  # [material] law: the law, and whether its
         if law is None and scene_law is not None:  # scale was given (else it is sampled)
@@ -122,6 +127,7 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     if law is not None or law_scale is not None:  # build_logpost reads them from the options
         model_options = {**dict(model_options or {}), "law": law,
                          **({"law_scale": law_scale} if law_scale is not None else {})}
+    knowledge = _knowledge(material, grain_radius, grain_radius_err, A_err)
     if isinstance(sampler, dict) or sampler is None:
         sampler = SamplerSettings.from_dict(sampler)
     if progress is not None:
@@ -129,7 +135,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
     run, pri, obs, nd = run_fit(obs, priors, model=model, model_options=model_options, seed=seed,
                                 settings=sampler, checkpoint=checkpoint, resume=resume,
                                 number_density=number_density,
-                                number_density_err=number_density_err, tolerance=tolerance)
+                                number_density_err=number_density_err, tolerance=tolerance,
+                                knowledge=knowledge)
     if expansion_time is not None or "expansion_time" in run.logpost.space.names:
         # collisions per grain and freeze-out (t_e fixed, or sampled), and what they mean
         run.model_info["expansion"], msgs = fit_report(run, obs, expansion_time)
@@ -141,6 +148,28 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         run.model_info.setdefault("warnings", []).extend(
             lawfit.domain_warnings(law, base, delta))
     return build_result(run, pri, obs, number_density=nd, scene=scene, scene_config=sc)
+
+
+def _knowledge(material: Any, grain_radius: Any, grain_radius_err: Any, A_err: Any
+               ) -> dict[str, Any] | None:
+    """What the user knows of the grains, for the fit (``None``: no grain radius given)."""
+    if grain_radius is None:
+        if grain_radius_err is not None:
+            raise InputError("grain_radius_err given without grain_radius")
+        if A_err is not None:
+            raise InputError("A_err enters the fit with a grain radius (grain_radius and "
+                             "grain_radius_err); without one delta is sampled as it is")
+        return None
+    if grain_radius_err is None:
+        raise InputError("grain_radius enters the fit with its error: give grain_radius_err "
+                         "too (m)")
+    if material is None:
+        raise InputError("grain_radius enters the fit with the grains' material: give "
+                         "material= (e.g. 'basalt') or a scene's [material]")
+    from .cloud.materials import get as get_material  # deferred: the presets
+
+    return {"material": get_material(material), "grain_radius": grain_radius,
+            "grain_radius_err": grain_radius_err, "A_err": A_err}
 
 
 # --------------------------------------------------------------------------------------

@@ -49,7 +49,8 @@ TOP_LEVEL: tuple[str, ...] = (
 )
 
 #: ``[cloud]`` keys and units: :data:`granular_dating.cloud.scene.CLOUD_QUANTITIES`.  The fit uses
-#: ``number_density`` (and its error); the others (the packaged scenes carry them,
+#: ``number_density`` (and its error) and, with its error ``grain_radius_err``, the
+#: ``grain_radius`` (docs/dating.md, "What the user knows"); the others (the packaged scenes carry them,
 #: docs/scenes.md) describe what the fit infers, and are checked like a
 #: :class:`granular_dating.Cloud` (units, validity warnings) and recorded in the summary.
 
@@ -258,6 +259,8 @@ def _cloud(value: Any, src: str
     n, n_err = cloud.get("number_density"), cloud.get("number_density_err")
     if n_err is not None and n is None:
         raise InputError(f"{src}: [cloud] number_density_err given without number_density")
+    if "grain_radius_err" in cloud and "grain_radius" not in cloud:
+        raise InputError(f"{src}: [cloud] grain_radius_err given without grain_radius")
     return cloud, n, n_err
 
 

@@ -67,6 +67,10 @@ class Material:
         Mass density of a grain (kg/m3).
     dissipative_constant : Quantity or None
         The viscoelastic time constant ``A`` (s); None if unknown.
+    dissipative_constant_err : Quantity or None
+        One-sigma uncertainty of ``A`` (s; ``A_err`` in scene files); None if unknown.  For
+        the calibrated presets it is derived from the calibration
+        (:func:`dissipative_constant_error`) and its derivation is in ``sources``.
     sources : dict
         Field name -> citation string.
     yield_speed : Quantity or None
@@ -87,6 +91,7 @@ class Material:
     density: Any
     dissipative_constant: Any = None
     sources: dict[str, str] = field(default_factory=dict)
+    dissipative_constant_err: Any = None
     yield_speed: Any = None
     surface_energy: Any = None
     law: Any = None
@@ -111,12 +116,18 @@ class Material:
         object.__setattr__(self, "density", as_quantity("density", self.density, "kg / m3"))
         for name, unit, positive in (
             ("dissipative_constant", "s", False),
+            ("dissipative_constant_err", "s", True),
             ("yield_speed", "m / s", True),
             ("surface_energy", "J / m2", False),
         ):
             val = getattr(self, name)
             if val is not None:
                 object.__setattr__(self, name, as_quantity(name, val, unit, positive=positive))
+
+    @property
+    def A_err(self) -> Any:
+        """One-sigma uncertainty of ``A`` (s), alias of ``dissipative_constant_err``."""
+        return self.dissipative_constant_err
 
     # -- derived ------------------------------------------------------------------
     def grain_mass(self, radius: Any):
@@ -316,6 +327,100 @@ _CALIBRATED_A: dict[str, float] = {
 }
 
 
+#: The stated one-sigma error of each calibrating measurement of eps (0: none stated), and
+#: where it is stated; :func:`dissipative_constant_error` propagates it to ``A``.
+CALIBRATION_ERRORS: dict[str, tuple[float, str]] = {
+    "water_ice": (0.0, "Bridges et al. (1984) give the law without an error"),
+    "basalt": (0.06, "eps = 0.83 +- 0.06, Durda et al. (2011)"),
+    "glass": (0.01, "eps = 0.97 +- 0.01, Foerster et al. (1994)"),
+}
+
+
+def dissipative_constant_error(name: str) -> tuple[float, float, float]:
+    """One-sigma relative error of a calibrated preset's ``A``, from its calibration.
+
+    Two parts, added in quadrature in ``ln A``:
+
+    * the measurement: the calibration (:data:`CALIBRATIONS`) rerun with the measured eps
+      shifted by its stated error (:data:`CALIBRATION_ERRORS`) up and down, half the
+      difference of ``ln A``;
+    * the scatter of the pointwise ``A_i = exact^-1(eps_i) / (alpha^(2/5) v_i^(1/5))`` over
+      the calibration speeds (sample standard deviation of ``ln A_i``): how far the
+      viscoelastic form is from the measured law across its range.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`CALIBRATIONS`.
+
+    Returns
+    -------
+    (float, float, float)
+        ``sigma_ln_A`` (total), its measurement part, its scatter part (dimensionless).
+    """
+    from ..physics.restitution import invert_exact  # deferred: scipy.integrate, astropy
+
+    check_choice("material", name, tuple(CALIBRATIONS))
+    law, speeds, radius, radius2, _ = CALIBRATIONS[name]
+    base = get(name)
+    u = _u()
+    r2 = None if radius2 is None else radius2 * u.m
+    v = np.asarray(speeds, dtype=float)
+    eps_err = CALIBRATION_ERRORS[name][0]
+    measured = 0.0
+    if eps_err > 0:
+        a_shift = [calibrate_dissipative_constant(
+            lambda x, s=s: law(x) + s * eps_err, v * u.m / u.s, base.young_modulus,
+            base.poisson_ratio, base.density, radius * u.m, r2)[0].to_value(u.s)
+            for s in (1.0, -1.0)]
+        measured = 0.5 * abs(math.log(a_shift[0] / a_shift[1]))
+    a25 = base.alpha(radius * u.m, r2).value ** 0.4
+    ln_ai = np.log(invert_exact(np.asarray(law(v), dtype=float)) / (a25 * v**0.2))
+    scatter = float(np.std(ln_ai, ddof=1)) if v.size > 1 else 0.0
+    return math.hypot(measured, scatter), measured, scatter
+
+
+#: Stored ``sigma_ln_A`` of :func:`dissipative_constant_error` (the tests recompute them);
+#: a preset's ``A_err`` is ``A sigma_ln_A``.
+_CALIBRATED_LN_A_ERR: dict[str, float] = {
+    "water_ice": 0.198383,
+    "basalt": 0.438749,
+    "glass": 0.379668,
+}
+
+
+def _a_err_source(name: str, measured: float, scatter: float) -> str:
+    """The source string of a preset's ``A_err``: how it was obtained."""
+    what, where = CALIBRATION_ERRORS[name][0], CALIBRATION_ERRORS[name][1]
+    stated = (f"the stated error of the calibrating measurement ({where}) propagated through "
+              f"the calibration ({measured:.3g} in ln A)" if what > 0 else
+              f"no measurement error ({where})")
+    return (f"1-sigma A_err = A x {_CALIBRATED_LN_A_ERR[name]:.3g}: {stated}, in quadrature "
+            f"with the scatter of the pointwise calibrated A over the calibration speeds "
+            f"({scatter:.3g} in ln A; dissipative_constant_error)")
+
+
+#: ``(measurement, scatter)`` parts of :data:`_CALIBRATED_LN_A_ERR` (for the sources).
+_LN_A_ERR_PARTS: dict[str, tuple[float, float]] = {
+    "water_ice": (0.0, 0.198383),
+    "basalt": (0.419936, 0.127102),
+    "glass": (0.353454, 0.138629),
+}
+
+
+def _calibrated(name: str) -> dict[str, Any]:
+    """``dissipative_constant``, its error and their sources for a calibrated preset."""
+    u = _u()
+    a = _CALIBRATED_A[name]
+    return {"dissipative_constant": a * u.s,
+            "dissipative_constant_err": a * _CALIBRATED_LN_A_ERR[name] * u.s}
+
+
+def _calibrated_sources(name: str) -> dict[str, str]:
+    return {"dissipative_constant": CALIBRATIONS[name][4],
+            "dissipative_constant_err": _a_err_source(name, *_LN_A_ERR_PARTS[name])}
+
+
 def _chokshi_gamma(value_j_m2: float) -> str:
     return (
         f"gamma = {value_j_m2:g} J/m2 as tabulated by Chokshi, Tielens & Hollenbach, "
@@ -342,14 +447,13 @@ def _build_presets() -> dict[str, Material]:
             9.33 * u.GPa,
             0.325,
             917.0 * u.kg / u.m**3,
-            _CALIBRATED_A["water_ice"] * u.s,
             sources={
                 "young_modulus": "polycrystalline ice at -16 C, Gammon, Kiefte, Clouter & "
                 "Denner, J. Glaciol. 29, 433 (1983); also Petrenko & Whitworth, Physics of "
                 "Ice (OUP 1999), ch. 3",
                 "poisson_ratio": "same as young_modulus (Gammon et al. 1983)",
                 "density": "ice Ih near 0 C, Petrenko & Whitworth (1999), ch. 1",
-                "dissipative_constant": CALIBRATIONS["water_ice"][4],
+                **_calibrated_sources("water_ice"),
                 "yield_speed": "upper end (~5 cm/s) of the low-speed range of Bridges et al. "
                 "(1984) and Hatzes, Bridges & Lin, MNRAS 231, 1091 (1988) in which the "
                 "calibrating law was measured; faster impacts are extrapolation",
@@ -360,20 +464,20 @@ def _build_presets() -> dict[str, Material]:
             yield_speed=0.05 * u.m / u.s,
             surface_energy=0.37 * u.J / u.m**2,
             law=laws.bridges1984_frost(),
+            **_calibrated("water_ice"),
         ),
         Material(
             "basalt",
             y_ba * u.GPa,
             nu_ba,
             2700.0 * u.kg / u.m**3,
-            _CALIBRATED_A["basalt"] * u.s,
             sources={
                 "young_modulus": "from the bulk modulus 26.7 GPa and shear modulus 22.7 GPa of "
                 "basalt, Benz & Asphaug, Icarus 142, 5 (1999), Table II "
                 "(Y = 9 K G/(3K + G))",
                 "poisson_ratio": "from the same moduli, nu = (3K - 2G)/(2(3K + G))",
                 "density": "Benz & Asphaug (1999), Table II",
-                "dissipative_constant": CALIBRATIONS["basalt"][4],
+                **_calibrated_sources("basalt"),
                 "yield_speed": "largest speed (1.5 m/s) of the Durda et al. (2011) "
                 "measurement used for A",
                 "surface_energy": _chokshi_gamma(0.025) + " (value for quartz)",
@@ -383,6 +487,7 @@ def _build_presets() -> dict[str, Material]:
             yield_speed=1.5 * u.m / u.s,
             surface_energy=0.025 * u.J / u.m**2,
             law=laws.durda2011_granite(),
+            **_calibrated("basalt"),
         ),
         Material(
             "forsterite",
@@ -407,13 +512,12 @@ def _build_presets() -> dict[str, Material]:
             70.0 * u.GPa,
             0.22,
             2500.0 * u.kg / u.m**3,
-            _CALIBRATED_A["glass"] * u.s,
             sources={
                 "young_modulus": "soda-lime silicate glass, typical value, J. E. Shelby, "
                 "Introduction to Glass Science and Technology (RSC, 2nd ed. 2005), ch. 8",
                 "poisson_ratio": "Shelby (2005), typical soda-lime value",
                 "density": "Shelby (2005), typical soda-lime value",
-                "dissipative_constant": CALIBRATIONS["glass"][4],
+                **_calibrated_sources("glass"),
                 "yield_speed": "upper end (~2 m/s) of the speeds of Foerster et al. (1994)",
                 "surface_energy": _chokshi_gamma(0.025) + " (value for quartz)",
                 "law": "measured constant restitution on which A is calibrated: Foerster, "
@@ -422,6 +526,7 @@ def _build_presets() -> dict[str, Material]:
             yield_speed=2.0 * u.m / u.s,
             surface_energy=0.025 * u.J / u.m**2,
             law=laws.foerster1994_glass(),
+            **_calibrated("glass"),
         ),
         Material(
             "fused_quartz",
@@ -467,6 +572,8 @@ __all__ = [
     "get",
     "calibrate_dissipative_constant",
     "CALIBRATIONS",
+    "CALIBRATION_ERRORS",
+    "dissipative_constant_error",
     "bridges1984_ice",
     "durda2011_granite",
     "foerster1994_glass",

@@ -683,6 +683,7 @@ PRESET_CLOUDS: tuple[str, ...] = ("icy_impact", "asteroid_collision", "debris_di
 #: Quantities of a ``[cloud]`` table and their units (bare numbers are taken in them).
 CLOUD_QUANTITIES: dict[str, str] = {
     "grain_radius": "m",
+    "grain_radius_err": "m",
     "number_density": "m-3",
     "number_density_err": "m-3",
     "velocity_dispersion": "m / s",
@@ -691,9 +692,13 @@ CLOUD_QUANTITIES: dict[str, str] = {
 
 #: Keys of a ``[material]`` table besides ``preset`` and ``name``.
 MATERIAL_FIELDS: tuple[str, ...] = (
-    "young_modulus", "poisson_ratio", "density", "dissipative_constant", "yield_speed",
-    "surface_energy",
+    "young_modulus", "poisson_ratio", "density", "dissipative_constant",
+    "dissipative_constant_err", "yield_speed", "surface_energy",
 )
+
+#: Short names a scene's ``[material]`` table may use for a field.
+MATERIAL_ALIASES: dict[str, str] = {"A": "dissipative_constant",
+                                    "A_err": "dissipative_constant_err"}
 
 
 def scene_law(table: Any, material: Material | None, where: str = "[material]") -> Any:
@@ -748,10 +753,16 @@ def material_from_table(table: Any, where: str = "[material]") -> Material:
     if not isinstance(table, dict):
         raise InputError(f"{where} must be a table (preset = \"...\" or values), got {table!r}")
     table = dict(table)
-    unknown = sorted(set(table) - set(MATERIAL_FIELDS) - {"preset", "name", "law"})
+    unknown = sorted(set(table) - set(MATERIAL_FIELDS) - set(MATERIAL_ALIASES)
+                     - {"preset", "name", "law"})
     if unknown:
         raise InputError(f"{where}: unknown key {unknown[0]!r}; allowed: preset, name, "
-                         f"{', '.join(MATERIAL_FIELDS)}, law")
+                         f"{', '.join(MATERIAL_FIELDS)}, {', '.join(MATERIAL_ALIASES)}, law")
+    for short, full in MATERIAL_ALIASES.items():
+        if short in table:
+            if full in table:
+                raise InputError(f"{where}: give {short} or {full}, not both")
+            table[full] = table.pop(short)
     if isinstance(table.get("law"), dict):
         given = scene_law(table, None, where)
         table.pop("law")

@@ -31,6 +31,7 @@ import numpy as np
 from .. import kinetics
 from ..physics.timescales import tau_0
 from ..validation import InputError
+from .known import GrainKnowledge, sample_joint
 from .lawfit import LawScale
 from .priors import LogUniform, Uniform
 
@@ -38,7 +39,7 @@ log = logging.getLogger(__name__)
 
 #: Parameters sampled in log space (positive scale parameters).
 LOG_PARAMETERS: frozenset[str] = frozenset({"delta", "tau_c0", "initial_temperature",
-                                            "expansion_time"})
+                                            "expansion_time", "grain_radius"})
 
 #: Parameters the likelihood knows; ``number_density`` does not enter it (it is a nuisance
 #: parameter for the grain size only and is drawn from its prior, see ``docs/dating.md``);
@@ -80,6 +81,11 @@ class ParameterSpace:
         The speed scale of a restitution law (:mod:`granular_dating.inference.lawfit`): a
         fixed scale makes ``initial_temperature`` a function of ``delta`` (not a column); a
         prior on a sampled scale adds its density of ``ln delta`` given ``T0``.
+    known : GrainKnowledge or None
+        What the user knows of the grains (:mod:`granular_dating.inference.known`): the
+        ``grain_radius`` column (``ln R``) is sampled and ``(ln delta, ln tau_c0)`` get the
+        joint density of ``A`` and ``n`` at each ``(T0, R)``; their own priors are then
+        their supports only.
     """
 
     names: tuple[str, ...]
@@ -88,6 +94,7 @@ class ParameterSpace:
     origin: bool = False
     age_from: float | None = None
     law: LawScale | None = None
+    known: GrainKnowledge | None = None
 
     @property
     def ndim(self) -> int:
@@ -106,8 +113,9 @@ class ParameterSpace:
 
     @property
     def joint_prior(self) -> bool:
-        """Whether the prior has a term beyond the columns' own (a law scale's prior)."""
-        return self.law is not None and self.law.prior is not None
+        """Whether the prior has a term beyond the columns' own (a law scale's prior, or the
+        grains' known radius, density and ``A``)."""
+        return (self.law is not None and self.law.prior is not None) or self.known is not None
 
     def _log_age_column(self, name: str) -> bool:
         return name == "impact_time" and self.age_from is not None
@@ -195,7 +203,12 @@ class ParameterSpace:
                 total = total + (lp + safe[:, j] if jacobian else lp)
         if self.joint_prior:
             par = self.to_physical(safe)
-            total = total + self.law.log_density(par["delta"], par["initial_temperature"])
+            if self.known is not None:
+                total = total + self.known.log_density(par["delta"], par["tau_c0"],
+                                                       par["initial_temperature"],
+                                                       par["grain_radius"])
+            else:
+                total = total + self.law.log_density(par["delta"], par["initial_temperature"])
         total[~fin | ~np.isfinite(total)] = -np.inf
         return total
 
@@ -229,6 +242,10 @@ class ParameterSpace:
         """
         cols = {name: np.asarray(p.sample(rng, size), dtype=float)
                 for name, p in zip(self.names, self.priors, strict=True)}
+        if self.known is not None:  # delta and tau_c0 from A and n at each T0 and R
+            sample_joint(self.known, cols, {n: self.priors[self.index(n)].support
+                                            for n in ("delta", "tau_c0")}, rng)
+            return self.from_physical(cols)
         if self.joint_prior:
             lo, hi = self.priors[self.index("delta")].support
             todo = np.arange(size)
@@ -259,20 +276,25 @@ def _tau0(tau_c0: np.ndarray, delta: np.ndarray) -> np.ndarray:
     return tau_0(tau_c0, delta)
 
 
-def make_space(priors: Any, *, origin: bool = False, law: LawScale | None = None
-               ) -> ParameterSpace:
+def make_space(priors: Any, *, origin: bool = False, law: LawScale | None = None,
+               known: GrainKnowledge | None = None) -> ParameterSpace:
     """The :class:`ParameterSpace` of a :class:`granular_dating.inference.priors.PriorSet`.
 
     Only the parameters the likelihood depends on are sampled (``number_density`` is drawn
     from its prior afterwards).  ``impact_time``, ``delta`` and ``tau_c0`` are required.
     ``law``: the speed scale of a restitution law (``initial_temperature`` is then not a
     column if the scale is fixed; a prior on a sampled scale needs it as one).
+    ``known``: the grains' radius, density and ``A`` (:mod:`granular_dating.inference.known`;
+    adds the ``grain_radius`` column after the others, from ``priors["grain_radius"]``).
     """
     names = [n for n in LIKELIHOOD_PARAMETERS if n in _keys(priors)]
+    if known is not None:
+        names.append("grain_radius")
     for need in ("impact_time", "delta", "tau_c0"):
         if need not in names:
             raise InputError(f"priors must include {need!r} (got {sorted(_keys(priors))})")
-    unknown = sorted(set(_keys(priors)) - set(LIKELIHOOD_PARAMETERS) - {"number_density"})
+    unknown = sorted(set(_keys(priors)) - set(LIKELIHOOD_PARAMETERS) - {"number_density"}
+                     - ({"grain_radius", "dissipative_constant"} if known is not None else set()))
     if unknown:
         raise InputError(
             f"unknown sampled parameter {unknown[0]!r} in priors (known: "
@@ -290,6 +312,7 @@ def make_space(priors: Any, *, origin: bool = False, law: LawScale | None = None
         log_scale=tuple(n in LOG_PARAMETERS for n in names),
         origin=origin,
         law=law,
+        known=known,
     )
 
 

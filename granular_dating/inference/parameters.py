@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 #: Unit kinds: ``"time"`` is the observer's time unit of the scene (``time_unit``),
 #: ``"temperature"`` a granular temperature per unit mass (m^2/s^2), ``"number_density"``
-#: 1/m^3, ``"length"`` m, ``"A_alpha25"`` (s/m)^(1/5), ``"speed"`` m/s, ``"dimensionless"``
-#: none.
+#: 1/m^3, ``"length"`` m, ``"A_alpha25"`` (s/m)^(1/5), ``"speed"`` m/s, ``"seconds"`` s
+#: (a material constant, not the observer's clock), ``"dimensionless"`` none.
 UNIT_KINDS: tuple[str, ...] = ("time", "dimensionless", "temperature", "number_density",
-                               "A_alpha25", "length", "speed")
+                               "A_alpha25", "length", "speed", "seconds")
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,12 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("expansion_time", "time", "expansion time t_e", "t_e", True, True,
               "Expansion time 1/H(0) of a homologously expanding cloud (radius over edge "
               "speed at the impact); sampled when it has a prior, else fixed or absent."),
+    Parameter("grain_radius", "length", "grain radius R", "R", True, False,
+              "Radius of the grains; sampled (ln R) when it is given with its error, else "
+              "descriptive (docs/dating.md, \"What the user knows\")."),
+    Parameter("dissipative_constant", "seconds", "dissipative constant A", "A", True, False,
+              "Viscoelastic time constant A of the material, delta R / (k T0^(1/10)) when "
+              "the grain radius is given (alpha(R)^(2/5) = k / R)."),
     Parameter("A_alpha25", "A_alpha25", "A alpha^(2/5)", "A alpha^(2/5)", True, False,
               "Material constant of the restitution law, delta / T0^(1/10)."),
     Parameter("law_scale", "speed", "restitution-law speed scale v_c", "v_c", True, False,

@@ -49,7 +49,7 @@ from ..kinetics import T_MAX, check_model_options
 from ..kinetics.auto import resolve
 from ..physics.timescales import tau_0
 from ..validation import InputError
-from . import lawfit
+from . import known, lawfit
 from . import priors as priors_mod
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import (
@@ -448,7 +448,8 @@ def _smallest_errors(data: DataArrays) -> dict[str, float | None]:
 
 def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                   model_options: dict[str, Any] | None = None, number_density: Any = None,
-                  number_density_err: Any = None, tolerance: float | None = None
+                  number_density_err: Any = None, tolerance: float | None = None,
+                  knowledge: dict[str, Any] | None = None
                   ) -> tuple[LogPosterior, dict[str, Any], dict[str, Any], Any, float | None]:
     """The posterior of a fit: ``(logpost, model_info, priors, observations, n)``.
 
@@ -458,6 +459,8 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     ``model_options["law"]``: a restitution law (:mod:`granular_dating.inference.lawfit`), its
     scale ``"sampled"`` or ``"fixed"`` by ``model_options["law_scale"]`` (default: sampled
     when the priors hold ``law_scale`` or ``v_c``, else fixed).
+    ``knowledge``: the grains' material, radius and errors
+    (:func:`granular_dating.inference.known.fit_knowledge`).
     """
     model_options = dict(model_options or {})
     law = model_options.pop("law", None)
@@ -493,7 +496,13 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                          f"restitution law only, not with the {setup.law.kind} law (its "
                          f"expanding model is not built); give [cloud] a fixed volume or "
                          f"drop [material] law")
-    space = make_space(pri, law=law_scale)
+    grains = None
+    if knowledge is not None:  # the grains' radius, density and A: a joint prior
+        if law is not None and getattr(law, "kind", "") != "viscoelastic":
+            raise InputError("a grain radius enters the fit with the viscoelastic law only "
+                             "(delta = A alpha^(2/5) T0^(1/10)); drop [material] law")
+        pri, grains = known.fit_knowledge(knowledge, pri, explicit, obs, nd)
+    space = make_space(pri, law=law_scale, known=grains)
     data = DataArrays.from_observations(obs)
     if not (np.any(data.has_a2) or np.any(data.has_temperature)):
         raise InputError("observations: nothing measured")
@@ -524,6 +533,8 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
         model_options = {**dict(info.get("options") or {}), **model_options}
         if law_record is not None:  # a viscoelastic or constant law: today's models
             info["law"] = law_record
+    if grains is not None:
+        info["grain"] = grains.record
     if setup is not None and setup.scale == "sampled":
         info["law"]["law_scale_prior"] = (
             scale_prior.to_dict() if scale_prior is not None else
@@ -935,7 +946,8 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
             settings: SamplerSettings | dict[str, Any] | None = None,
             checkpoint: str | os.PathLike[str] | None = None, resume: bool = False,
             number_density: Any = None, number_density_err: Any = None,
-            tolerance: float | None = None) -> tuple[FitRun, dict[str, Any], Any, float | None]:
+            tolerance: float | None = None, knowledge: dict[str, Any] | None = None
+            ) -> tuple[FitRun, dict[str, Any], Any, float | None]:
     """The numerical part of :func:`granular_dating.fitting.fit`.
 
     Returns ``(run, priors, observations, n)``.
@@ -948,7 +960,7 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     user_logpost, info, pri, obs, nd = build_logpost(
         observations, priors, model=model, model_options=model_options,
         number_density=number_density, number_density_err=number_density_err,
-        tolerance=tolerance)
+        tolerance=tolerance, knowledge=knowledge)
     # everything below runs on the clock of the first epoch (clock_frame)
     logpost, t1 = clock_frame(user_logpost)
     ck = Checkpoint(checkpoint) if checkpoint is not None else None

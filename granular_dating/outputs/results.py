@@ -64,7 +64,8 @@ PRIOR_DOMINATED_RATIO: float = 0.5
 #: Quantities of summary.json, in order (docs/dating.md), then the extras.
 SUMMARY_PARAMETERS: tuple[str, ...] = (
     "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "law_scale",
-    "grain_diameter", "age", "tau_0", "number_density", "expansion_time",
+    "grain_diameter", "age", "tau_0", "number_density", "expansion_time", "grain_radius",
+    "dissipative_constant",
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
@@ -95,7 +96,10 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
             out["A_alpha25"] = derived.a_alpha25(par["delta"], t0_si)
         elif law.fixed is None:  # a law's sampled scale: delta = (sqrt(T0) / v_c)^(1/5)
             out["law_scale"] = law.v_c(par["delta"], par["initial_temperature"])
-        if number_density is not None:
+        known = getattr(space, "known", None)  # the grains' radius given: n and A from it
+        if known is not None:
+            out.update(known.quantities(par))
+        elif number_density is not None:
             n = np.broadcast_to(np.asarray(number_density, dtype=float), par["delta"].shape)
             tau_s = par["tau_c0"] * float(u.Unit(time_unit).to(u.s))
             out["number_density"] = np.array(n, dtype=float)
@@ -120,7 +124,7 @@ def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
         "impact_time": tu, "age": tu, "tau_c0": tu, "tau_0": tu, "delta": "",
         "initial_temperature": Tu, "A_alpha25": derived.A_ALPHA25_UNIT,
         "law_scale": derived.LAW_SCALE_UNIT, "grain_diameter": "m", "number_density": "1 / m3",
-        "expansion_time": tu,
+        "expansion_time": tu, "grain_radius": "m", "dissipative_constant": "s",
     }
 
 
@@ -495,7 +499,8 @@ class ResultConverter:
                               "note": _missing_note(n, self.space,
                                                     self.number_density is not None
                                                     or "number_density" in self.priors)})
-                if n not in ("number_density", "tau_0", "expansion_time") and self._reported(n):
+                if n not in ("number_density", "tau_0", "expansion_time", "grain_radius",
+                             "dissipative_constant") and self._reported(n):
                     params[n] = entry
                 continue
             x = np.asarray(q[n], dtype=float).ravel()
@@ -707,6 +712,8 @@ class ResultConverter:
             "cloud": self.scene_record.get("cloud"),
             "warnings": self.warnings(),
         }
+        if (run.model_info or {}).get("grain") is not None:  # what was given, what inferred
+            summary["grain"] = run.model_info["grain"]
         self._summary = _clean(summary)
         return self._summary
 
