@@ -50,8 +50,8 @@ TOP_LEVEL: tuple[str, ...] = (
 
 #: ``[cloud]`` keys and units: :data:`granular_dating.cloud.scene.CLOUD_QUANTITIES`.  The fit uses
 #: ``number_density`` (and its error) and, with its error ``grain_radius_err``, the
-#: ``grain_radius`` (docs/dating.md, "What the user knows"); the others (the packaged scenes carry them,
-#: docs/scenes.md) describe what the fit infers, and are checked like a
+#: ``grain_radius`` (docs/dating.md, "What the user knows"); the others (the packaged
+#: scenes carry them, docs/scenes.md) describe what the fit infers, and are checked like a
 #: :class:`granular_dating.Cloud` (units, validity warnings) and recorded in the summary.
 
 #: Keys of ``[observations]``.

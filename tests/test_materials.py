@@ -115,3 +115,32 @@ def test_bad_input():
     # strings with units are accepted
     m = M.Material("x", "9 GPa", 0.3, "0.9 g / cm3", "1e-4 s")
     assert m.density.to_value(u.kg / u.m**3) == pytest.approx(900)
+
+
+@pytest.mark.parametrize("name", sorted(M.CALIBRATIONS))
+def test_a_err_is_rederived_from_the_calibration(name):
+    """Each calibrated preset's A_err is A times the rerun error of its calibration (the
+    stated measurement error propagated, in quadrature with the pointwise scatter)."""
+    total, measured, scatter = M.dissipative_constant_error(name)
+    m = M.get(name)
+    a = m.dissipative_constant.to_value(u.s)
+    assert m.A_err.to_value(u.s) == pytest.approx(a * total, rel=1e-5)
+    assert total == pytest.approx(np.hypot(measured, scatter))
+    assert (measured > 0) == (M.CALIBRATION_ERRORS[name][0] > 0)
+    assert f"{total:.3g}" in m.sources["dissipative_constant_err"]
+
+
+def test_a_err_of_basalt_propagates_durda_error():
+    """eps = 0.83 +- 0.06 propagated by hand: A from the inverted exact eps at 0.77 and 0.89."""
+    from granular_dating.physics.restitution import invert_exact
+
+    _, measured, _ = M.dissipative_constant_error("basalt")
+    x_hi, x_lo = invert_exact(np.array([0.77, 0.89]))  # A is proportional to x at each speed
+    assert measured == pytest.approx(0.5 * np.log(x_hi / x_lo), rel=0.05)
+
+
+def test_materials_without_a_have_no_a_err():
+    assert M.get("forsterite").A_err is None
+    with pytest.raises(InputError, match="dissipative_constant_err"):
+        M.Material("x", 1 * u.GPa, 0.3, 1000 * u.kg / u.m**3, 1e-4 * u.s,
+                   dissipative_constant_err=-1e-5 * u.s)

@@ -265,3 +265,35 @@ def test_packaged_scene_with_observations_is_a_fit_scene(tmp_path):
     sc = load_scene(tmp_path / "scene.toml")
     assert sc.model == "auto"
     assert sc.number_density is not None and sc.observations.time.size == 2
+
+
+def test_grain_radius_and_a_err_are_read(tmp_path):
+    text = SCENE.replace('number_density_err = "10 m-3"   # optional',
+                         'number_density_err = "10 m-3"\ngrain_radius = "2 cm"\n'
+                         'grain_radius_err = "1 mm"').replace(
+        'preset = "water_ice"            # or explicit values with units, e.g. young_modulus '
+        '= "9 GPa"', 'preset = "water_ice"\nA_err = "3e-5 s"')
+    s = load_scene(_scene(tmp_path, text))
+    assert s.cloud["grain_radius"].to_value(u.m) == pytest.approx(0.02)
+    assert s.cloud["grain_radius_err"].to_value(u.m) == pytest.approx(1e-3)
+    assert s.grain_material.A_err.to_value(u.s) == pytest.approx(3e-5)
+    assert s.record()["material"]["dissipative_constant_err"] == "3e-05 s"
+    assert "grain_radius_err" in s.record()["cloud"]
+
+
+def test_grain_radius_err_needs_the_radius(tmp_path):
+    text = SCENE.replace('number_density_err = "10 m-3"   # optional',
+                         'grain_radius_err = "1 mm"')
+    with pytest.raises(InputError, match="grain_radius_err given without grain_radius"):
+        load_scene(_scene(tmp_path, text))
+
+
+def test_a_given_without_its_error_drops_the_preset_error(tmp_path):
+    text = SCENE.replace('preset = "water_ice"            # or explicit values with units, '
+                         'e.g. young_modulus = "9 GPa"', 'preset = "water_ice"\nA = "2e-4 s"')
+    s = load_scene(_scene(tmp_path, text))
+    assert s.grain_material.dissipative_constant.to_value(u.s) == pytest.approx(2e-4)
+    assert s.grain_material.A_err is None
+    text = text.replace('A = "2e-4 s"', 'A = "2e-4 s"\ndissipative_constant = "2e-4 s"')
+    with pytest.raises(InputError, match="give A or dissipative_constant, not both"):
+        load_scene(_scene(tmp_path, text))

@@ -787,6 +787,10 @@ def material_from_table(table: Any, where: str = "[material]") -> Material:
             if values:
                 srcs = dict(mat.sources)
                 srcs.update({k: "given in the scene file" for k in values})
+                if "dissipative_constant" in values and "dissipative_constant_err" not in values:
+                    values["dissipative_constant_err"] = None  # the preset's was for its A
+                    srcs["dissipative_constant_err"] = ("none: A given in the scene file "
+                                                        "without A_err")
                 mat = mat.with_values(**values, sources=srcs)
             return mat
         missing = [k for k in ("young_modulus", "poisson_ratio", "density") if k not in table]
