@@ -237,3 +237,37 @@ def test_ridge_scene_with_radius_density_and_a_is_dated_around_the_truth():
         "initial_temperature": "inferred"}
     assert grain["dissipative_constant"]["error"] == pytest.approx(
         BASALT.A_err.to_value(u.s))
+
+
+@pytest.mark.slow
+def test_a_scene_with_grain_radius_err_samples_the_radius(tmp_path):
+    """[cloud] grain_radius with grain_radius_err and [material] A_err reach the fit: the
+    radius is a column, A's prior has the scene's error (a short run: the wiring only)."""
+    from granular_dating import fit
+    from granular_dating.observations import write_csv
+
+    write_csv(_ridge_obs(seed=4), tmp_path / "obs.csv")
+    (tmp_path / "scene.toml").write_text(
+        '[material]\npreset = "basalt"\nA_err = "2e-5 s"\n'
+        '[cloud]\ngrain_radius = "1.5 m"\ngrain_radius_err = "0.075 m"\n'
+        'number_density = "2e-7 m-3"\nnumber_density_err = "1e-8 m-3"\n'
+        '[observations]\nfile = "obs.csv"\ntime_unit = "d"\n'
+        '[sampler]\nseed = 2\nnwalkers = 16\nmax_steps = 200\nn_prior_draws = 200\n'
+        'n_starts = 4\n')
+    res = fit(tmp_path / "scene.toml", progress=False)
+    s = res.summary()
+    assert s["sampled_parameters"] == ["impact_time", "delta", "tau_c0",
+                                       "initial_temperature", "grain_radius"]
+    assert s["grain"]["dissipative_constant"]["error"] == pytest.approx(2e-5)
+    assert s["grain"]["dissipative_constant"]["source"] == "given in the scene file"
+    assert s["material"]["dissipative_constant_err"] == "2e-05 s"
+    assert s["parameters"]["grain_radius"]["median"] == pytest.approx(1.5, rel=0.2)
+
+
+def test_a_radius_without_its_error_is_refused_by_fit():
+    from granular_dating import fit
+
+    with pytest.raises(InputError, match="grain_radius_err"):
+        fit(_ridge_obs(seed=2), material="basalt", grain_radius=1.5 * u.m)
+    with pytest.raises(InputError, match="material"):
+        fit(_ridge_obs(seed=2), grain_radius=1.5 * u.m, grain_radius_err=0.1 * u.m)
