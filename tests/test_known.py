@@ -224,6 +224,9 @@ def test_ridge_scene_with_radius_density_and_a_is_dated_around_the_truth():
     ti = p["impact_time"]
     assert ti["q05"] <= -11.0 <= ti["q95"]
     assert ti["q05"] > -200.0  # the impact prior reaches -90 000 d
+    # a large share of the draws inside the chi2 interval of R, n and A exact
+    t = res.draws("impact_time")
+    assert np.mean((t >= -16.7) & (t <= -9.1)) > 0.3
     a0 = float(BASALT.dissipative_constant.to_value(u.s))
     for name, truth in (("grain_radius", 1.5), ("number_density", 2e-7),
                         ("dissipative_constant", a0), ("delta", 0.04525), ("tau_c0", 3.023)):
@@ -262,6 +265,8 @@ def test_a_scene_with_grain_radius_err_samples_the_radius(tmp_path):
     assert s["grain"]["dissipative_constant"]["source"] == "given in the scene file"
     assert s["material"]["dissipative_constant_err"] == "2e-05 s"
     assert s["parameters"]["grain_radius"]["median"] == pytest.approx(1.5, rel=0.2)
+    res.save(tmp_path / "out")  # the figures draw the radius's column too
+    assert (tmp_path / "out" / "corner.png").is_file()
 
 
 def test_a_radius_without_its_error_is_refused_by_fit():
