@@ -224,7 +224,8 @@ def test_ridge_scene_with_radius_density_and_a_is_dated_around_the_truth():
     ti = p["impact_time"]
     assert ti["q05"] <= -11.0 <= ti["q95"]
     assert ti["q05"] > -200.0  # the impact prior reaches -90 000 d
-    # a large share of the draws inside the chi2 interval of R, n and A exact
+    # a large share of the draws in a window about the truth as wide as the chi2 region of
+    # R, n and A exact (docs/dating.md, "What the user knows")
     t = res.draws("impact_time")
     assert np.mean((t >= -16.7) & (t <= -9.1)) > 0.3
     a0 = float(BASALT.dissipative_constant.to_value(u.s))
