@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import astropy.units as u
 import numpy as np
@@ -265,6 +266,7 @@ def test_a_scene_with_grain_radius_err_samples_the_radius(tmp_path):
     assert s["grain"]["dissipative_constant"]["error"] == pytest.approx(2e-5)
     assert s["grain"]["dissipative_constant"]["source"] == "given in the scene file"
     assert s["material"]["dissipative_constant_err"] == "2e-05 s"
+    assert s["grain"]["material"] == s["material"]
     assert s["parameters"]["grain_radius"]["median"] == pytest.approx(1.5, rel=0.2)
     res.save(tmp_path / "out")  # the figures draw the radius's column too
     assert (tmp_path / "out" / "corner.png").is_file()
@@ -277,3 +279,27 @@ def test_a_radius_without_its_error_is_refused_by_fit():
         fit(_ridge_obs(seed=2), material="basalt", grain_radius=1.5 * u.m)
     with pytest.raises(InputError, match="material"):
         fit(_ridge_obs(seed=2), grain_radius=1.5 * u.m, grain_radius_err=0.1 * u.m)
+
+
+def test_the_compiled_posterior_takes_the_joint_prior_from_numpy():
+    """With the radius the table's compiled log posterior adds the joint prior computed by
+    numpy (prior_in_kernel False) and equals the reference numpy posterior."""
+    lp, *_ = build_logpost(_ridge_obs(seed=2), number_density=2e-7 / u.m**3,
+                           number_density_err=1e-8 / u.m**3, knowledge=_fit_knowledge())
+    fused = lp._fused
+    assert lp.model == "table" and fused is not None and not fused.prior_in_kernel
+    rng = np.random.default_rng(5)
+    theta = lp.space.sample_prior(rng, 400)
+    theta[:, 0] = rng.uniform(-60.0, -1.0, theta.shape[0])  # impacts near the window
+    got, ref = lp.log_prob(theta), lp.log_prob_numpy(theta)
+    fin = np.isfinite(ref)
+    assert fin.sum() > 100
+    np.testing.assert_array_equal(np.isfinite(got), fin)
+    np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-10, atol=1e-8)
+    # and the joint prior is in it: the posterior minus the columns' own priors
+    base = replace(lp.space, known=None)
+    diff = lp.space.log_prior(theta[fin]) - base.log_prior(theta[fin])
+    par = lp.space.to_physical(theta[fin])
+    np.testing.assert_allclose(diff, lp.space.known.log_density(
+        par["delta"], par["tau_c0"], par["initial_temperature"], par["grain_radius"]),
+        rtol=1e-12)

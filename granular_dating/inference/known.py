@@ -41,7 +41,7 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
-from ..cloud.scene import ETA_MAX, g2_carnahan_starling
+from ..cloud.scene import ETA_MAX, g2_carnahan_starling, material_record
 from ..validation import InputError
 from .priors import LogUniform, Prior, TruncatedNormal
 
@@ -290,7 +290,7 @@ def fit_knowledge(knowledge: dict[str, Any], priors: dict[str, Any], explicit: s
     pri["dissipative_constant"] = TruncatedNormal(a, a_err, low=0.0, unit=u.s,
                                                   name="dissipative_constant")
     record: dict[str, Any] = {
-        "material": material.name,
+        "material": material_record(material),  # its values, A_err and their sources
         "grain_radius": _given(r, r_err, "m", pri["grain_radius"]),
         "dissipative_constant": _given(a, a_err, "s", pri["dissipative_constant"],
                                        material.sources.get("dissipative_constant_err", "")
