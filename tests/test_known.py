@@ -303,3 +303,11 @@ def test_the_compiled_posterior_takes_the_joint_prior_from_numpy():
     np.testing.assert_allclose(diff, lp.space.known.log_density(
         par["delta"], par["tau_c0"], par["initial_temperature"], par["grain_radius"]),
         rtol=1e-12)
+
+
+def test_a_restitution_law_with_a_radius_is_refused():
+    from granular_dating.physics import laws
+
+    with pytest.raises(InputError, match="drop \\[material\\] law"):
+        build_logpost(_ridge_obs(seed=2), model_options={"law": laws.durda2011_granite()},
+                      knowledge=_fit_knowledge())

@@ -498,9 +498,10 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                          f"drop [material] law")
     grains = None
     if knowledge is not None:  # the grains' radius, density and A: a joint prior
-        if law is not None and getattr(law, "kind", "") != "viscoelastic":
-            raise InputError("a grain radius enters the fit with the viscoelastic law only "
-                             "(delta = A alpha^(2/5) T0^(1/10)); drop [material] law")
+        if law is not None:
+            raise InputError("a grain radius enters the fit with the material's A and the "
+                             "viscoelastic law (delta = A alpha^(2/5) T0^(1/10)); drop "
+                             "[material] law")
         pri, grains = known.fit_knowledge(knowledge, pri, explicit, obs, nd)
     space = make_space(pri, law=law_scale, known=grains)
     data = DataArrays.from_observations(obs)
