@@ -110,6 +110,9 @@ logger = logging.getLogger(__name__)
 #: Largest number of size classes.
 K_MAX: int = 32
 
+#: Fewest grains of a class (the exact-moment Maxwellian sample needs a few).
+MIN_CLASS: int = 16
+
 #: Tolerance on ``sum(fractions) == 1``.
 FRACTION_SUM_TOL: float = 1e-9
 
@@ -348,15 +351,17 @@ def _check_classes(radii, fractions, initial_temperatures):
 
 
 def _class_counts(n: int, x: np.ndarray) -> np.ndarray:
-    """Grains per class: largest-remainder rounding of ``n x`` (sums to ``n``), each >= 2."""
+    """Grains per class: largest-remainder rounding of ``n x`` (sums to ``n``), each
+    >= :data:`MIN_CLASS`."""
     raw = n * x
     counts = np.floor(raw).astype(np.int64)
     rest = n - int(counts.sum())
     counts[np.argsort(-(raw - counts), kind="stable")[:rest]] += 1
-    if counts.min() < 2:
+    if counts.min() < MIN_CLASS:
         k = int(np.argmin(counts))
         raise InputError(f"n_particles: class {k} (fraction {x[k]:g}) gets {counts[k]} grains; "
-                         f"every class needs >= 2 (n_particles >= {math.ceil(2 / x[k])})")
+                         f"every class needs >= {MIN_CLASS} (n_particles >= "
+                         f"{math.ceil(MIN_CLASS / x[k])})")
     return counts
 
 
@@ -466,7 +471,7 @@ def simulate_mixture(
     ----------
     n_particles : int
         Number of simulated grains per run (all classes), in [2, 1e8]; every class gets
-        ``round(n_particles * fractions[k]) >= 2`` grains (largest-remainder rounding).
+        ``round(n_particles * fractions[k]) >= 16`` grains (largest-remainder rounding).
     times : array_like
         Record times in units of ``tau_c(0)`` (the mixture's mean collision time per grain at
         ``t = 0``), >= 0; returned sorted without duplicates.
