@@ -83,8 +83,14 @@ collisional clock ``theta = int lambda^4 dt`` and the velocity scale ``lambda = 
 are the same, the restitution is looked up at the physical normal speed
 ``lambda(theta) c_ab g_n`` and temperatures are rescaled by ``lambda^2`` at the record times.
 
-Performance: one kernel (numba) for every law, ``benchmarks/bench_dsmc_mixture.py`` measures
-the collision rate against the monodisperse kernel in one run.
+Performance: one kernel (numba, :mod:`granular_dating.simulation.mixture_kernel`) for every
+law; the candidates are drawn eight ahead and their velocity rows prefetched, and pending ones
+are redrawn whenever the majorant changes (so each is a draw from the majorant in force).
+``benchmarks/bench_dsmc_mixture.py`` measures the collision rate against the monodisperse
+kernel in one run: at ``N = 1e5`` 1.0-1.1 times the monodisperse rate for ``K = 1`` and
+0.8-0.9 times for ``K = 2-5``; at ``N = 2e4`` (all velocities in cache) 0.74 and 0.55-0.6
+(``docs/mixtures.md``).  Restitution tables are shared by runs of one law and ``delta`` (the
+last four are cached).
 """
 
 from __future__ import annotations
