@@ -1,0 +1,484 @@
+"""Kinetic model of a mixture of grain sizes: per-class temperatures ``T_k(t)`` and ``a2_k(t)``.
+
+``K`` classes of one material (masses ``m_k ~ R_k^3``), number fractions ``x_k``, all
+Maxwellian at one temperature ``T0`` at ``t = 0`` (``T_k = m_k <|v - <v>_k|^2>/3``).  Each
+class is a Sonine-corrected Maxwellian ``f_k = Maxwellian_k (1 + a2_k S2(c_k^2))`` (model
+``"closure"``) or a Maxwellian (``"maxwell"``, ``a2_k = 0``).  The moment equations
+(``docs/mixtures.md``), with time in units of ``tau_c(0)``, the mean collision time per grain
+of the mixture at ``t = 0``, are
+
+    d ln T_i/dt = sum_j nu~_ij M2_ij / (3 theta_ij),
+    d a2_i/dt   = sum_j nu~_ij M4_ij / (15 theta_ij^2) - 2 (1 + a2_i) d ln T_i/dt,
+    dN_i/dt     = sum_j nu~_ij M0_ij,
+
+with ``theta_ij = s_i/(s_i + s_j)``, ``s_k = T_k/m_k``, ``nu~_ij = x_j (R_i + R_j)^2
+sqrt(s_i + s_j) / Z`` (``Z`` makes the mean rate 1 at ``t = 0``) and the exact pair moments
+``M_P`` of :mod:`granular_dating.physics.mixture_moments` (bilinear in ``a2_i, a2_j``, exact in
+``eps``).  The restitution of a pair is ``eps(delta'_ij s^(1/5))`` at the normal relative speed
+``sqrt(s_i + s_j) s`` with
+
+    delta'_ij = delta (alpha_ij/alpha_00)^(2/5) ((s_i + s_j) m_0/T0)^(1/10),
+    alpha_ij ~ sqrt(R_i R_j/(R_i + R_j)) / (m_i m_j/(m_i + m_j)),
+
+the viscoelastic pair scaling (for any one-scale law: ``v_c`` of a pair scales as
+``(alpha_00/alpha_ij)^2``).  For one class the model is the monodisperse ``"closure"``.
+
+The speed integrals are tabulated once per law as piecewise Chebyshev series in
+``sqrt(delta')`` (checked against direct quadrature at points between the nodes); the ODE is
+solved in ``ln(1 + t)`` with LSODA.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import chebyshev
+from scipy.integrate import solve_ivp
+
+from ..physics import mixture_moments as mm
+from ..physics.laws import Constant, Viscoelastic, is_law
+from ..physics.moments import DELTA_PRIME_MAX, law_limits, resolve_restitution
+from ..validation import InputError, check_array, check_choice, check_scalar
+
+logger = logging.getLogger(__name__)
+
+#: Names accepted by ``evolve_mixture(model=...)``.
+MIXTURE_MODELS: tuple[str, ...] = ("closure", "maxwell")
+
+#: Largest time (units of tau_c(0)).
+T_MAX: float = 1e15
+
+#: Default relative tolerance of the ODE solver.
+DEFAULT_RTOL: float = 1e-8
+
+#: Piecewise Chebyshev table of the speed integrals: degree per piece, initial pieces in
+#: ``r = sqrt(delta')``, relative tolerance at the points between the nodes (absolute floor
+#: ``TABLE_FLOOR`` times each integral's largest magnitude), narrowest piece.
+TABLE_DEGREE: int = 20
+TABLE_PIECES: int = 8
+TABLE_RTOL: float = 1e-10
+TABLE_FLOOR: float = 1e-12
+TABLE_MIN_WIDTH: float = 1e-3
+
+
+# ----------------------------------------------------------------------------- tables
+@dataclass(frozen=True)
+class SpeedTable:
+    """The inelastic speed integrals ``I_jk(delta')`` (``j >= 1``) of one law.
+
+    ``I_jk = scale(delta') * F_jk(sqrt(delta'))`` with ``scale = delta'`` for laws with
+    ``eps(0) = 1`` (the integrals vanish like ``delta'``) and 1 otherwise; ``F`` piecewise
+    Chebyshev on ``[edges[i], edges[i+1]]`` in ``r``; ``constant`` for constant ``eps``.
+    """
+
+    jk: np.ndarray
+    cheb: np.ndarray | None
+    edges: np.ndarray | None
+    divide: bool
+    delta_prime_max: float
+    constant: np.ndarray | None = None
+
+    def many(self, delta_prime: np.ndarray) -> np.ndarray:
+        """``I_jk`` at ``M`` values of ``delta'``: shape ``(M, n_jk)``."""
+        dp = np.asarray(delta_prime, dtype=float).reshape(-1)
+        if self.constant is not None:
+            return np.broadcast_to(self.constant, (dp.size, self.constant.size))
+        dp = np.clip(dp, 0.0, self.delta_prime_max)
+        r = np.sqrt(dp)
+        i = np.clip(np.searchsorted(self.edges, r, side="right") - 1, 0, self.cheb.shape[0] - 1)
+        a, b = self.edges[i], self.edges[i + 1]
+        z = np.clip((2.0 * r - a - b) / (b - a), -1.0, 1.0)
+        basis = np.cos(np.arange(self.cheb.shape[1])[None, :] * np.arccos(z)[:, None])
+        vals = np.einsum("mk,mkc->mc", basis, self.cheb[i])
+        return vals * dp[:, None] if self.divide else vals
+
+
+def _build_table(eps: Any, dp_max: float) -> SpeedTable:
+    """Adaptive piecewise Chebyshev table of the speed integrals (halving bad pieces)."""
+    jk = mm.all_jk()
+    if isinstance(eps, float):
+        return SpeedTable(jk, None, None, False, math.inf,
+                          constant=mm.speed_integrals(0.0, eps, jk))
+    divide = abs(1.0 - float(np.asarray(eps(np.zeros(1)))[0])) < 1e-12
+    deg, n = TABLE_DEGREE, TABLE_DEGREE + 1
+    zn = np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    zm = np.cos(np.pi * np.arange(1, n) / n)
+
+    def values(r: np.ndarray) -> np.ndarray:
+        v = mm.speed_integrals(r**2, eps, jk)
+        if divide:
+            v = v / np.maximum(r**2, 1e-300)[:, None]
+        return v
+
+    r_max = math.sqrt(dp_max)
+    grid = np.linspace(1e-4, r_max, 65)
+    floor = TABLE_FLOOR * np.maximum(np.max(np.abs(values(grid)), axis=0), 1e-300)
+    cuts = np.linspace(0.0, r_max, TABLE_PIECES + 1)
+    todo = list(zip(cuts[:-1], cuts[1:], strict=True))
+    done: list[tuple[float, float, np.ndarray]] = []
+    while todo:
+        a, b = todo.pop()
+        half, mid = 0.5 * (b - a), 0.5 * (a + b)
+        coef = chebyshev.chebfit(zn, values(mid + half * zn), deg)
+        check = values(mid + half * zm)
+        err = np.abs(chebyshev.chebval(zm, coef).T - check)
+        if np.any(err > TABLE_RTOL * np.abs(check) + floor) and (b - a) > TABLE_MIN_WIDTH:
+            todo += [(mid, b), (a, mid)]
+            continue
+        done.append((a, b, coef))
+    done.sort(key=lambda item: item[0])
+    edges = np.array([a for a, _, _ in done] + [done[-1][1]])
+    cheb = np.stack([c for _, _, c in done])  # (pieces, n, n_jk)
+    logger.debug("mixture speed table: %d pieces", len(done))
+    return SpeedTable(jk, cheb, edges, divide, dp_max)
+
+
+@lru_cache(maxsize=16)
+def speed_table(restitution: Any) -> SpeedTable:
+    """The cached :class:`SpeedTable` of a restitution law (``"exact"``, a float, a shape)."""
+    eps = resolve_restitution(restitution)
+    dp_max = math.inf if isinstance(eps, float) else law_limits(eps)[1]
+    if not math.isfinite(dp_max):
+        dp_max = DELTA_PRIME_MAX
+    return _build_table(eps, dp_max)
+
+
+# ----------------------------------------------------------------------------- set-up
+@dataclass(frozen=True)
+class MixtureSetup:
+    """Everything about a mixture that does not change in time (plain floats).
+
+    Attributes
+    ----------
+    radii, fractions, masses : ndarray, shape (K,)
+        Radii and masses relative to class 0, number fractions (sum 1).
+    delta : float
+        ``delta`` of class 0 with itself at ``T0`` (``delta_eff`` of a one-scale law).
+    restitution : str, float or callable
+        The law ``eps(x)`` of the pair ``(0, 0)``.
+    rate : ndarray, shape (K, K)
+        ``x_j (R_i + R_j)^2 / Z``: times ``sqrt(s_i + s_j)`` (in ``T0/m_0``) the collision
+        frequency of a grain ``i`` with class ``j`` in units of ``1/tau_c(0)``.
+    dscale : ndarray, shape (K, K)
+        ``delta (alpha_ij/alpha_00)^(2/5)``: times ``(s_i + s_j)^(1/10)`` it is ``delta'_ij``.
+    mu : ndarray, shape (K, K)
+        ``m_j/(m_i + m_j)``.
+    """
+
+    radii: np.ndarray
+    fractions: np.ndarray
+    masses: np.ndarray
+    delta: float
+    restitution: Any
+    rate: np.ndarray
+    dscale: np.ndarray
+    mu: np.ndarray
+
+    @property
+    def K(self) -> int:
+        return int(self.radii.size)
+
+    def delta_prime(self, u: np.ndarray) -> np.ndarray:
+        """``delta'_ij`` (K, K) at the reduced temperatures ``u_k = T_k/T0``."""
+        s = np.asarray(u, dtype=float) / self.masses
+        return self.dscale * (s[:, None] + s[None, :]) ** 0.1
+
+
+def make_setup(delta: float, radii: Any, fractions: Any, restitution: Any) -> MixtureSetup:
+    """Check the mixture's parameters and build its :class:`MixtureSetup`."""
+    r = check_array("radii", radii, low=0.0)
+    x = check_array("fractions", fractions, low=0.0)
+    if r.ndim != 1 or r.size < 1:
+        raise InputError("radii must be a 1-D sequence of at least one positive radius")
+    if x.shape != r.shape:
+        raise InputError(f"fractions must have one value per radius ({r.size}), got {x.size}")
+    if np.any(r <= 0):
+        raise InputError("radii must be > 0 (relative to class 0)")
+    if not np.sum(x) > 0:
+        raise InputError("fractions must be >= 0 with a positive sum")
+    if abs(float(np.sum(x)) - 1.0) > 1e-6:
+        raise InputError(f"fractions must sum to 1 (number fractions), got {np.sum(x):.8g}")
+    r = r / r[0]
+    x = x / np.sum(x)
+    m = r**3
+    sig = r[:, None] + r[None, :]
+    s0 = 1.0 / m[:, None] + 1.0 / m[None, :]
+    z = float(np.sum(x[:, None] * x[None, :] * sig**2 * np.sqrt(s0)))
+    rate = x[None, :] * sig**2 / z
+    r_eff = r[:, None] * r[None, :] / sig
+    m_eff = m[:, None] * m[None, :] / (m[:, None] + m[None, :])
+    alpha = np.sqrt(r_eff) / m_eff
+    dscale = delta * (alpha / alpha[0, 0]) ** 0.4
+    mu = m[None, :] / (m[:, None] + m[None, :])
+    return MixtureSetup(r, x, m, delta, restitution, rate, dscale, mu)
+
+
+# ----------------------------------------------------------------------------- right-hand side
+@dataclass(frozen=True)
+class _Order:
+    """One order ``P`` prepared for all ordered pairs."""
+
+    cols: np.ndarray  # columns of the combined (j, k) list
+    coef_t: np.ndarray  # (n_jk, n_mono)
+    na: np.ndarray
+    nb: np.ndarray
+    ip: np.ndarray
+    iq: np.ndarray
+    mu_pow: np.ndarray  # (K*K, n_mono)
+
+
+@dataclass
+class _Rhs:
+    setup: MixtureSetup
+    sonine: bool
+    table: SpeedTable
+    orders: dict[int, _Order] = field(default_factory=dict)
+    elastic: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        terms = mm.pair_terms()
+        inel = [tuple(v) for v in self.table.jk.tolist()]
+        el = sorted({tuple(v) for t in terms.values() for v in t.jk.tolist() if v[0] == 0})
+        combined = inel + el
+        self.elastic = np.array([mm.gaussian_moment(k) for _, k in el])
+        mu = self.setup.mu.reshape(-1)
+        for order, t in terms.items():
+            keep = np.ones(len(t.monomials), bool)
+            if not self.sonine:
+                keep = (t.monomials[:, 0] == 0) & (t.monomials[:, 1] == 0)
+            mono = t.monomials[keep]
+            self.orders[order] = _Order(
+                cols=np.array([combined.index(tuple(v)) for v in t.jk.tolist()]),
+                coef_t=t.coef[keep].T.copy(),
+                na=mono[:, 0], nb=mono[:, 1], ip=mono[:, 2], iq=mono[:, 3],
+                mu_pow=mu[:, None] ** mono[None, :, 4],
+            )
+
+    def moments(self, u: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+        """``theta`` (K, K) and ``M_P`` (K, K) for ``P = 0, 2, 4``."""
+        st = self.setup
+        K = st.K
+        s = u / st.masses
+        S = s[:, None] + s[None, :]
+        theta = s[:, None] / S
+        dp = st.dscale * S**0.1
+        ints = np.concatenate(
+            [self.table.many(dp.reshape(-1)), np.broadcast_to(self.elastic, (K * K,
+                                                                              self.elastic.size))],
+            axis=1)
+        p = np.sqrt(theta).reshape(-1)
+        q = np.sqrt(theta.T).reshape(-1)
+        ai = np.repeat(a2, K)
+        aj = np.tile(a2, K)
+        out = {}
+        for order, o in self.orders.items():
+            mono = o.mu_pow * p[:, None] ** o.ip * q[:, None] ** o.iq
+            if self.sonine:
+                mono = mono * ai[:, None] ** o.na * aj[:, None] ** o.nb
+            out[order] = np.sum(mono * (ints[:, o.cols] @ o.coef_t), axis=1).reshape(K, K)
+        return theta, out
+
+    def rates(self, u: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(d ln u/dt, d a2/dt, dN/dt)`` per class, in units of ``1/tau_c(0)``."""
+        theta, m = self.moments(u, a2)
+        s = u / self.setup.masses
+        nu = self.setup.rate * np.sqrt(s[:, None] + s[None, :])
+        dlnu = np.sum(nu * m[2] / (3.0 * theta), axis=1)
+        da2 = np.sum(nu * m[4] / (15.0 * theta**2), axis=1) - 2.0 * (1.0 + a2) * dlnu
+        return dlnu, da2, np.sum(nu * m[0], axis=1)
+
+
+# ----------------------------------------------------------------------------- solve
+@dataclass(frozen=True)
+class MixtureEvolution:
+    """The solution of :func:`evolve_mixture`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Times in units of ``tau_c(0)``.
+    u : ndarray, shape (K, n)
+        ``T_k/T0`` (partial temperatures, ``T_k = m_k <|v - <v>_k|^2>/3``).
+    a2 : ndarray, shape (K, n)
+        Sonine coefficients of the classes (zero for ``"maxwell"``).
+    collisions : ndarray, shape (n,)
+        Cumulative collisions per grain, averaged over the mixture (number weighted).
+    collisions_by_class : ndarray, shape (K, n)
+        Cumulative collisions per grain of each class.
+    radii, fractions, masses : ndarray, shape (K,)
+        Relative to class 0; number fractions.
+    delta : float
+        ``delta`` of class 0 with itself at ``T0`` (NaN for a constant law).
+    model : str
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    a2: np.ndarray
+    collisions: np.ndarray
+    collisions_by_class: np.ndarray
+    radii: np.ndarray
+    fractions: np.ndarray
+    masses: np.ndarray
+    delta: float
+    model: str
+
+    @property
+    def ratio(self) -> np.ndarray:
+        """``T_k/T_0`` (K, n): the temperatures relative to class 0."""
+        return self.u / self.u[0]
+
+    @property
+    def dispersion(self) -> np.ndarray:
+        """``T_k/(m_k T0)`` (K, n): the velocity variance per component in ``T0/m_0``."""
+        return self.u / self.masses[:, None]
+
+
+def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure", *,
+          rtol: float = DEFAULT_RTOL, initial_u: Any = None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate the mixture's moment equations.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sorted distinct times ``>= 0`` (units of ``tau_c(0)``, the mean collision time of the
+        mixture with every class at ``T0``).
+    setup : MixtureSetup
+    model : str
+        ``"closure"`` or ``"maxwell"``.
+    rtol : float
+        Relative tolerance of LSODA.
+    initial_u : array_like, optional
+        ``T_k(0)/T0`` (default all 1; the time unit stays that of all classes at ``T0``).
+
+    Returns
+    -------
+    u, a2, collisions : ndarray, shape (K, n) each
+    """
+    K = setup.K
+    sonine = check_choice("model", model, MIXTURE_MODELS) == "closure"
+    rhs_obj = _Rhs(setup, sonine, speed_table(setup.restitution))
+    u0 = np.ones(K) if initial_u is None else check_array("initial_u", initial_u, low=0.0)
+    if u0.shape != (K,) or np.any(u0 <= 0):
+        raise InputError(f"initial_u must hold {K} positive values")
+    dp0 = float(np.max(setup.delta_prime(u0)))
+    if dp0 > rhs_obj.table.delta_prime_max:
+        raise InputError(f"delta must give delta'_ij <= {rhs_obj.table.delta_prime_max:g} for "
+                         f"every pair at T0 (largest {dp0:.4g} here); lower delta")
+    a2_scale = max(float(np.max(setup.dscale)), 1e-3)
+
+    def rhs(tau: float, y: np.ndarray) -> np.ndarray:
+        u = np.exp(y[:K])
+        a2 = y[K:2 * K] if sonine else np.zeros(K)
+        dlnu, da2, dn = rhs_obj.rates(u, a2)
+        g = math.exp(tau)
+        parts = [dlnu, da2, dn] if sonine else [dlnu, dn]
+        return g * np.concatenate(parts)
+
+    tau = np.log1p(t)
+    n_state = 3 * K if sonine else 2 * K
+    y0 = np.concatenate([np.log(u0), np.zeros(n_state - K)])
+    out = np.tile(y0[:, None], (1, t.size))
+    pos = tau > 0
+    if np.any(pos):
+        atol = np.full(n_state, rtol * 1e-3)
+        if sonine:
+            atol[K:2 * K] *= a2_scale
+        sol = solve_ivp(rhs, (0.0, float(tau[-1])), y0, method="LSODA", t_eval=tau[pos],
+                        rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"mixture ODE failed: {sol.message}")
+        out[:, pos] = sol.y
+    u = np.exp(out[:K])
+    a2 = out[K:2 * K] if sonine else np.zeros_like(u)
+    return u, a2, out[-K:]
+
+
+def _law_restitution(law: Any, delta: Any, initial_temperature: Any) -> tuple[float, Any]:
+    """``(delta, restitution)`` of a law of :mod:`granular_dating.physics.laws`."""
+    if not is_law(law):
+        raise InputError(f"law must be a restitution law of granular_dating.physics.laws, "
+                         f"got {type(law).__name__}")
+    if isinstance(law, Constant):
+        return float("nan"), law.value
+    if initial_temperature is not None:
+        if delta is not None:
+            raise InputError("give either delta or initial_temperature= with law=, not both")
+        delta = law.delta(initial_temperature)
+    if delta is None:
+        raise InputError(f"law= of kind {law.kind!r} needs delta (its delta_eff for class 0 "
+                         "at T0) or initial_temperature= (m2/s2, class 0)")
+    shape = "exact" if isinstance(law, Viscoelastic) else law.restitution()
+    return check_scalar("delta", delta, low=0.0, low_inclusive=False), shape
+
+
+def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
+                   model: str = "closure", law: Any = None, *,
+                   initial_temperature: Any = None, rtol: float = DEFAULT_RTOL
+                   ) -> MixtureEvolution:
+    """Free cooling of a mixture of grain sizes: ``T_k(t)/T0`` and ``a2_k(t)`` per class.
+
+    Parameters
+    ----------
+    t : array_like
+        Times since the impact in units of ``tau_c(0)``, the mean collision time per grain of
+        the mixture at ``t = 0`` (all classes Maxwellian at ``T0``); ``>= 0``, any order.
+    delta : float
+        ``delta = A alpha_00^(2/5) (T0/m_0)^(1/10)`` of class 0 with itself at ``T0``
+        (dimensionless, > 0).  With a one-scale ``law``, its ``delta_eff`` for class 0
+        (or give ``initial_temperature``); ignored (may be ``None``) for a constant law.
+    radii : array_like, shape (K,)
+        Grain radii; divided by ``radii[0]`` (only ratios matter).  Masses scale as ``R^3``.
+    fractions : array_like, shape (K,)
+        Number fractions (>= 0, sum 1).
+    model : str
+        ``"closure"``: Sonine-corrected Maxwellian classes (``a2_k``); ``"maxwell"``:
+        Maxwellian classes (``a2_k = 0``).
+    law : restitution law, optional
+        A law of :mod:`granular_dating.physics.laws` (default: the exact viscoelastic contact
+        law), with the pair scaling of the viscoelastic law (``v_c`` of a pair scaled by
+        ``(alpha_00/alpha_ij)^2``).
+    initial_temperature : Quantity or float, optional
+        ``T0/m_0`` of class 0 (m2/s2) for a one-scale ``law``: then ``delta = law.delta(T0)``.
+    rtol : float
+        Relative tolerance of the ODE solver.
+
+    Returns
+    -------
+    MixtureEvolution
+        ``.t``, ``.u`` (K, n), ``.a2`` (K, n), ``.collisions`` (n,).
+
+    Raises
+    ------
+    InputError
+        Bad input, naming the parameter and its range.
+    """
+    model = check_choice("model", model, MIXTURE_MODELS)
+    if law is None:
+        if initial_temperature is not None:
+            raise InputError("initial_temperature= is used only with law=")
+        d = check_scalar("delta", delta, low=0.0, low_inclusive=False)
+        restitution: Any = "exact"
+    else:
+        d, restitution = _law_restitution(law, delta, initial_temperature)
+    setup = make_setup(1.0 if math.isnan(d) else d, radii, fractions, restitution)
+    rtol_f = check_scalar("rtol", rtol, low=1e-13, high=1e-2)
+    t_arr = check_array("t", t, low=0.0, high=T_MAX)
+    uniq, inverse = np.unique(t_arr.ravel(), return_inverse=True)
+    u, a2, n = solve(uniq, setup, model, rtol=rtol_f)
+    shape = (setup.K,) + t_arr.shape
+    u, a2, n = (v[:, inverse].reshape(shape) for v in (u, a2, n))
+    mean_n = np.tensordot(setup.fractions, n, axes=1)
+    return MixtureEvolution(t=t_arr, u=u, a2=a2, collisions=mean_n, collisions_by_class=n,
+                            radii=setup.radii, fractions=setup.fractions, masses=setup.masses,
+                            delta=d, model=model)
+
+
+__all__ = ["MIXTURE_MODELS", "MixtureEvolution", "MixtureSetup", "SpeedTable", "evolve_mixture",
+           "make_setup", "solve", "speed_table"]
