@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -44,6 +44,7 @@ from ..physics import mixture_moments as mm
 from ..physics.laws import Constant, Viscoelastic, is_law
 from ..physics.moments import DELTA_PRIME_MAX, law_limits, resolve_restitution
 from ..validation import InputError, check_array, check_choice, check_scalar
+from . import mixture_kernel as _kernel
 
 logger = logging.getLogger(__name__)
 
@@ -219,78 +220,45 @@ def make_setup(delta: float, radii: Any, fractions: Any, restitution: Any) -> Mi
 
 
 # ----------------------------------------------------------------------------- right-hand side
-@dataclass(frozen=True)
-class _Order:
-    """One order ``P`` prepared for all ordered pairs."""
-
-    cols: np.ndarray  # columns of the combined (j, k) list
-    coef_t: np.ndarray  # (n_jk, n_mono)
-    na: np.ndarray
-    nb: np.ndarray
-    ip: np.ndarray
-    iq: np.ndarray
-    mu_pow: np.ndarray  # (K*K, n_mono)
-
-
-@dataclass
 class _Rhs:
-    setup: MixtureSetup
-    sonine: bool
-    table: SpeedTable
-    orders: dict[int, _Order] = field(default_factory=dict)
-    elastic: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The moment equations of one mixture, evaluated by :func:`.mixture_kernel.rates`."""
 
-    def __post_init__(self) -> None:
+    def __init__(self, setup: MixtureSetup, sonine: bool, table: SpeedTable) -> None:
+        self.setup, self.sonine, self.table = setup, sonine, table
         terms = mm.pair_terms()
-        inel = [tuple(v) for v in self.table.jk.tolist()]
+        inel = [tuple(v) for v in table.jk.tolist()]
         el = sorted({tuple(v) for t in terms.values() for v in t.jk.tolist() if v[0] == 0})
         combined = inel + el
         self.elastic = np.array([mm.gaussian_moment(k) for _, k in el])
-        mu = self.setup.mu.reshape(-1)
-        for order, t in terms.items():
-            keep = np.ones(len(t.monomials), bool)
-            if not self.sonine:
-                keep = (t.monomials[:, 0] == 0) & (t.monomials[:, 1] == 0)
-            mono = t.monomials[keep]
-            self.orders[order] = _Order(
-                cols=np.array([combined.index(tuple(v)) for v in t.jk.tolist()]),
-                coef_t=t.coef[keep].T.copy(),
-                na=mono[:, 0], nb=mono[:, 1], ip=mono[:, 2], iq=mono[:, 3],
-                mu_pow=mu[:, None] ** mono[None, :, 4],
-            )
+        orders, exps, ptr, cols, coefs = [], [], [0], [], []
+        for index, (_, t) in enumerate(sorted(terms.items())):
+            col_of = np.array([combined.index(tuple(v)) for v in t.jk.tolist()])
+            for row, mono in zip(t.coef, t.monomials, strict=True):
+                nz = np.nonzero(row)[0]
+                orders.append(index)
+                exps.append(mono)
+                cols.extend(col_of[nz].tolist())
+                coefs.extend(row[nz].tolist())
+                ptr.append(len(cols))
+        self.mono = (np.array(orders, dtype=np.int64), np.array(exps, dtype=np.int64),
+                     np.array(ptr, dtype=np.int64), np.array(cols, dtype=np.int64),
+                     np.array(coefs))
+        if table.constant is not None:
+            self.tab = (np.zeros((1, 1, table.jk.shape[0])), np.array([0.0, 1.0]), False,
+                        math.inf, np.asarray(table.constant, dtype=float).reshape(-1))
+        else:
+            self.tab = (table.cheb, table.edges, table.divide, table.delta_prime_max,
+                        np.zeros(0))
+        self.moments = np.zeros((3, setup.K, setup.K))
 
-    def moments(self, u: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, dict[int, np.ndarray]]:
-        """``theta`` (K, K) and ``M_P`` (K, K) for ``P = 0, 2, 4``."""
+    def rates(self, u: np.ndarray, a2: np.ndarray) -> np.ndarray:
+        """``(d ln u_i/dt, d a2_i/dt, dN_i/dt)`` stacked (3K), in units of ``1/tau_c(0)``;
+        :attr:`moments` then holds ``M_0, M_2, M_4`` of every ordered pair."""
         st = self.setup
-        K = st.K
-        s = u / st.masses
-        S = s[:, None] + s[None, :]
-        theta = s[:, None] / S
-        dp = st.dscale * S**0.1
-        ints = np.concatenate(
-            [self.table.many(dp.reshape(-1)), np.broadcast_to(self.elastic, (K * K,
-                                                                              self.elastic.size))],
-            axis=1)
-        p = np.sqrt(theta).reshape(-1)
-        q = np.sqrt(theta.T).reshape(-1)
-        ai = np.repeat(a2, K)
-        aj = np.tile(a2, K)
-        out = {}
-        for order, o in self.orders.items():
-            mono = o.mu_pow * p[:, None] ** o.ip * q[:, None] ** o.iq
-            if self.sonine:
-                mono = mono * ai[:, None] ** o.na * aj[:, None] ** o.nb
-            out[order] = np.sum(mono * (ints[:, o.cols] @ o.coef_t), axis=1).reshape(K, K)
-        return theta, out
-
-    def rates(self, u: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(d ln u/dt, d a2/dt, dN/dt)`` per class, in units of ``1/tau_c(0)``."""
-        theta, m = self.moments(u, a2)
-        s = u / self.setup.masses
-        nu = self.setup.rate * np.sqrt(s[:, None] + s[None, :])
-        dlnu = np.sum(nu * m[2] / (3.0 * theta), axis=1)
-        da2 = np.sum(nu * m[4] / (15.0 * theta**2), axis=1) - 2.0 * (1.0 + a2) * dlnu
-        return dlnu, da2, np.sum(nu * m[0], axis=1)
+        return _kernel.rates(np.ascontiguousarray(u, dtype=float),
+                             np.ascontiguousarray(a2, dtype=float), self.sonine, st.masses,
+                             st.rate, st.dscale, st.mu, *self.tab, self.elastic, *self.mono,
+                             self.moments)
 
 
 # ----------------------------------------------------------------------------- solve
@@ -376,10 +344,8 @@ def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure", *,
     def rhs(tau: float, y: np.ndarray) -> np.ndarray:
         u = np.exp(y[:K])
         a2 = y[K:2 * K] if sonine else np.zeros(K)
-        dlnu, da2, dn = rhs_obj.rates(u, a2)
-        g = math.exp(tau)
-        parts = [dlnu, da2, dn] if sonine else [dlnu, dn]
-        return g * np.concatenate(parts)
+        r = rhs_obj.rates(u, a2) * math.exp(tau)
+        return r if sonine else np.concatenate([r[:K], r[2 * K:]])
 
     tau = np.log1p(t)
     n_state = 3 * K if sonine else 2 * K
