@@ -222,6 +222,7 @@ LAYERS: dict[str, int] = {
     "granular_dating": 0, "validation": 0, "textfile": 0, "diskio": 0, "cache": 0,
     # 1 physics
     "constants": 1, "timescales": 1, "restitution": 1, "moments": 1, "laws": 1,
+    "mixture_moments": 1,
     # 2 forward models
     "kinetics": 2, "simulation": 2,
     # 3 the cloud and the observations

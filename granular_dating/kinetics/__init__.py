@@ -474,6 +474,24 @@ def evolve(t: Any, delta: float | None = None, model: str = "sonine2",
     return Evolution(t=t_arr, u=u, a2=a2, model=model, delta=delta_f, options=dict(options))
 
 
+def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
+                   model: str = "closure", law: Any = None, **options: Any):
+    """Free cooling of a mixture of grain sizes: ``T_k(t)/T0``, ``a2_k(t)`` per class.
+
+    See :func:`granular_dating.kinetics.mixture.evolve_mixture` (loaded on first use: its
+    kernel is compiled with numba): ``t`` in units of the mixture's mean collision time at
+    ``t = 0``, ``delta`` of class 0 with itself at ``T0``, ``radii`` relative to class 0,
+    number ``fractions``, ``model`` ``"closure"`` (Sonine ``a2_k``) or ``"maxwell"``.
+
+    Returns
+    -------
+    MixtureEvolution
+        ``.t``, ``.u`` (K, n) = ``T_k/T0``, ``.a2`` (K, n), ``.collisions`` (n,).
+    """
+    mixture = importlib.import_module(f"{__name__}.mixture")
+    return mixture.evolve_mixture(t, delta, radii, fractions, model, law, **options)
+
+
 #: Per base, on first use: the table's delta range and ``table.curve`` (the fast path).
 _FAST: dict[str, tuple[float, float, Any]] = {}
 
@@ -484,6 +502,7 @@ __all__ = [
     "check_model_options",
     "evolve",
     "evolve_batch",
+    "evolve_mixture",
     "law_arguments",
     "LAW_MODELS",
     "Evolution",

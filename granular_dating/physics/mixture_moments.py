@@ -20,7 +20,7 @@ integrals are exact and
 from ``scripts/derive_mixture_moments.py``) make ``M_P`` exactly bilinear in ``(a_i, a_j)``
 and exact in ``eps``: nothing is expanded in ``delta'``.  For one class (``p = q``,
 ``mu = 1/2``) ``M_2 = -mu_2/(2 sqrt(2 pi))`` and ``M_4`` that of
-:mod:`granular_dating.physics.moments` (tests/test_mixture_moments.py).
+:mod:`granular_dating.physics.moments` (tests/test_mixture.py).
 """
 
 from __future__ import annotations
