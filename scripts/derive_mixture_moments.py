@@ -1,12 +1,13 @@
 """Derive the pair collision moments of a mixture of Sonine-corrected Maxwellian classes.
 
-Development tool (pure Python, exact rationals; ~10 s).  Writes
+Development tool (pure Python, exact rationals; a few CPU minutes).  Writes
 ``granular_dating/data/mixture_moments_coefficients.npz``::
 
     python scripts/derive_mixture_moments.py granular_dating/data/mixture_moments_coefficients.npz
 
 Reduction (``docs/mixtures.md``).  Classes ``i``, ``j`` have velocity variances ``s_i``, ``s_j``
-per component and ``f_k = Maxwellian_k (1 + a_k S2(c_k^2))``, ``c_k^2 = v_k^2 / (2 s_k)``.  With
+per component and ``f_k = Maxwellian_k (1 + a_k S2(c_k^2) + b_k S3(c_k^2))`` (``a = a2``,
+``b = a3``), ``c_k^2 = v_k^2 / (2 s_k)``.  With
 ``S = s_i + s_j``, ``p = sqrt(s_i/S)``, ``q = sqrt(s_j/S)`` (``p^2 + q^2 = 1``), two independent
 standard normal vectors ``G`` (centre of mass) and ``h`` (relative velocity) give
 
@@ -21,18 +22,18 @@ frequency) and
 
     M[psi] = Int_0^inf ds s exp(-s^2/2) < F_i F_j Delta psi >_{G, hx, hy},
 
-for ``psi = 1`` (``Delta psi -> 1``: the collision-rate factor), ``|v_i|^2 / S`` and
-``|v_i|^4 / S^2``.  The Gaussian averages are exact; what is left is
+for ``psi = 1`` (``Delta psi -> 1``: the collision-rate factor) and ``|v_i|^P / S^(P/2)``,
+``P = 2, 4, 6``.  The Gaussian averages are exact; what is left is
 
-    M_P = sum c a_i^na a_j^nb p^ip q^iq mu^im Int_0^inf s^k exp(-s^2/2) w^j ds.
+    M_P = sum c a_i^na a_j^nb b_i^ma b_j^mb p^ip q^iq mu^im Int_0^inf s^k exp(-s^2/2) w^j ds.
 """
 
 import sys
 from fractions import Fraction
 
-# variables: Gx Gy Gz hx hy s w p q mu ai aj
-NV = 12
-GX, GY, GZ, HX, HY, S, W, P, Q, MU, AI, AJ = range(NV)
+# variables: Gx Gy Gz hx hy s w p q mu ai aj bi bj  (a = a2, b = a3 of classes i, j)
+NV = 14
+GX, GY, GZ, HX, HY, S, W, P, Q, MU, AI, AJ, BI, BJ = range(NV)
 
 
 def var(i, c=1):
@@ -87,6 +88,29 @@ def gauss_avg(poly):
     return {m: c for m, c in out.items() if c}
 
 
+def mul_avg(a, b):
+    """``gauss_avg(mul(a, b))`` without forming the product: only pairs of monomials whose
+    Gaussian exponents add up to even powers contribute (grouped by parity)."""
+    def groups(poly):
+        out = {}
+        for m, c in poly.items():
+            out.setdefault(tuple(e % 2 for e in m[:5]), []).append((m, c))
+        return out
+
+    gb = groups(b)
+    out = {}
+    for parity, terms_a in groups(a).items():
+        for mb, cb in gb.get(parity, ()):
+            for ma, ca in terms_a:
+                m = tuple(x + y for x, y in zip(ma, mb, strict=True))
+                wgt = 1
+                for i in range(5):
+                    wgt *= dfact(m[i])
+                key = m[5:]
+                out[key] = out.get(key, 0) + ca * cb * wgt
+    return {m: c for m, c in out.items() if c}
+
+
 def main():
     q, p, s, w, mu = var(Q), var(P), var(S), var(W), var(MU)
     h = [var(HX), var(HY), scale(s, -1)]
@@ -100,8 +124,13 @@ def main():
         return add(scale(mul(x, x), Fraction(1, 2)), scale(x, Fraction(-5, 2)),
                    const(Fraction(15, 8)))
 
-    Fi = add(const(1), mul(var(AI), S2(ci2)))
-    Fj = add(const(1), mul(var(AJ), S2(cj2)))
+    def S3(x):
+        x2 = mul(x, x)
+        return add(scale(mul(x2, x), Fraction(-1, 6)), scale(x2, Fraction(7, 4)),
+                   scale(x, Fraction(-35, 8)), const(Fraction(35, 16)))
+
+    Fi = add(const(1), mul(var(AI), S2(ci2)), mul(var(BI), S3(ci2)))
+    Fj = add(const(1), mul(var(AJ), S2(cj2)), mul(var(BJ), S3(cj2)))
     FF = mul(Fi, Fj)
     vi = [mul(p, x) for x in Li]
     vi2 = add(*[mul(x, x) for x in vi])
@@ -112,19 +141,22 @@ def main():
         0: const(1),
         2: add(vi2_new, scale(vi2, -1)),
         4: add(mul(vi2_new, vi2_new), scale(mul(vi2, vi2), -1)),
+        6: add(mul(mul(vi2_new, vi2_new), vi2_new), scale(mul(mul(vi2, vi2), vi2), -1)),
     }
     rows = []
     for P_, d in deltas.items():
-        avg = gauss_avg(mul(FF, d))
-        for (sp, wp, pp, qp, mp, na, nb), c in sorted(avg.items()):
-            rows.append((P_, na, nb, pp, qp, mp, wp, sp + 1, c.numerator, c.denominator))
+        avg = mul_avg(FF, d)
+        for (sp, wp, pp, qp, mp, na, nb, ma, mb), c in sorted(avg.items()):
+            rows.append((P_, na, nb, ma, mb, pp, qp, mp, wp, sp + 1, c.numerator,
+                         c.denominator))
         print(f"# P={P_}: {sum(1 for r in rows if r[0] == P_)} terms", file=sys.stderr)
     if len(sys.argv) > 1:
         import numpy as np
 
         arr = np.array(rows, dtype=np.int64)
-        assert all(int(a) == b for a, b in zip(arr[:, 8], (r[8] for r in rows), strict=True))
-        names = ("order", "na", "nb", "ip", "iq", "imu", "j", "k", "numerator", "denominator")
+        assert all(int(a) == b for a, b in zip(arr[:, -2], (r[-2] for r in rows), strict=True))
+        names = ("order", "na", "nb", "ma", "mb", "ip", "iq", "imu", "j", "k", "numerator",
+                 "denominator")
         np.savez(sys.argv[1], **{n: arr[:, i] for i, n in enumerate(names)})
         print(f"# wrote {len(rows)} terms to {sys.argv[1]}", file=sys.stderr)
 

@@ -31,15 +31,19 @@ SQRT_2PI = math.sqrt(2.0 * math.pi)
 @pytest.mark.parametrize("dp", [0.0, 0.05, 0.3, 1.0])
 def test_one_class_pair_moments_are_the_monodisperse_moments(dp):
     """For p = q, mu = 1/2: M2 = -mu2/(2 sqrt(2 pi)), M4 = -mu4/(2 sqrt(2 pi)) (docs/moments.md)
-    and M0 the collision factor (E10) of docs/theory.md with a3 = 0."""
-    for a in (0.0, 0.12, -0.07):
-        m0, m2, m4 = (mm.pair_moment(p, dp, a, a, 0.5, 0.5) for p in (0, 2, 4))
-        assert m2 == pytest.approx(-moments.mu2(dp, a) / (2 * SQRT_2PI), rel=1e-11, abs=1e-14)
-        assert m4 == pytest.approx(-moments.mu4(dp, a) / (2 * SQRT_2PI), rel=1e-11, abs=1e-14)
-        assert m0 == pytest.approx(1 - a / 16 - 15 / 1024 * a * a, rel=1e-13)
+    and M6 likewise, and M0 the collision factor (E10) of docs/theory.md."""
+    for a, b in ((0.0, 0.0), (0.12, 0.0), (-0.07, 0.0), (0.05, 0.03), (-0.02, -0.04)):
+        m0, m2, m4, m6 = (mm.pair_moment(p, dp, a, a, 0.5, 0.5, a3_i=b, a3_j=b)
+                          for p in (0, 2, 4, 6))
+        for got, mono in ((m2, moments.mu2), (m4, moments.mu4), (m6, moments.mu6)):
+            want = -mono(dp, a, a3=b) / (2 * SQRT_2PI)
+            assert got == pytest.approx(want, rel=1e-11, abs=1e-14)
+        rho = (1 - a / 16 - b / 64 - 15 / 1024 * a * a - 35 / 2048 * a * b
+               - 105 / 16384 * b * b)
+        assert m0 == pytest.approx(rho, rel=1e-13)
 
 
-def _hermite_average(order, s, w, p, q, mu, ai, aj, n=10):
+def _hermite_average(order, s, w, p, q, mu, ai, aj, bi, bj, n=12):
     """< F_i F_j Delta psi > over G ~ N(0, I_3), (hx, hy) ~ N(0, I_2) by tensor Gauss-Hermite
     (exact for these polynomials), at fixed s and w = 1 - eps."""
     x, wt = np.polynomial.hermite_e.hermegauss(n)
@@ -60,12 +64,16 @@ def _hermite_average(order, s, w, p, q, mu, ai, aj, n=10):
     def s2(c):
         return c * c / 2 - 5 * c / 2 + 15 / 8
 
-    ff = (1 + ai * s2(ci2)) * (1 + aj * s2(cj2))
+    def s3(c):
+        return -(c**3) / 6 + 7 * c * c / 4 - 35 * c / 8 + 35 / 16
+
+    ff = (1 + ai * s2(ci2) + bi * s3(ci2)) * (1 + aj * s2(cj2) + bj * s3(cj2))
     vi = [p * v for v in li]
     v2 = sum(v * v for v in vi)
     vz_new = vi[2] + mu * (2 - w) * s
     v2_new = vi[0] ** 2 + vi[1] ** 2 + vz_new**2
-    delta = {0: np.ones_like(v2), 2: v2_new - v2, 4: v2_new**2 - v2**2}[order]
+    delta = {0: np.ones_like(v2), 2: v2_new - v2, 4: v2_new**2 - v2**2,
+             6: v2_new**3 - v2**3}[order]
     return float(np.sum(weight * ff * delta))
 
 
@@ -75,23 +83,24 @@ def test_stored_reduction_against_gauss_hermite():
     for _ in range(6):
         s, w = rng.uniform(0.2, 3.0), rng.uniform(0.0, 0.8)
         th, mu = rng.uniform(0.05, 0.95), rng.uniform(0.02, 0.98)
-        ai, aj = rng.uniform(-0.2, 0.2, 2)
+        ai, aj, bi, bj = rng.uniform(-0.2, 0.2, 4)
         p, q = math.sqrt(th), math.sqrt(1 - th)
         for order in mm.ORDERS:
             t = mm.pair_terms()[order]
             # Int s^k e^(-s^2/2) w^j ds -> the integrand per unit Rayleigh weight s e^(-s^2/2)
             point = np.array([s ** (k - 1) * w**j for j, k in t.jk])
-            got = float(mm.evaluate(order, ai, aj, p, q, mu, point))
-            want = _hermite_average(order, s, w, p, q, mu, ai, aj)
+            got = float(mm.evaluate(order, ai, aj, p, q, mu, point, bi, bj))
+            want = _hermite_average(order, s, w, p, q, mu, ai, aj, bi, bj)
             assert got == pytest.approx(want, rel=1e-10, abs=1e-12), (order, s, w, th, mu)
 
 
-def _sample_class(rng, n, var, a2):
+def _sample_class(rng, n, var, a2, a3):
     """Velocities of a Maxwellian class (variance ``var`` per component) and the Sonine
-    weights ``1 + a2 S2(c^2)``."""
+    weights ``1 + a2 S2(c^2) + a3 S3(c^2)``."""
     v = rng.normal(0.0, math.sqrt(var), (n, 3))
-    c2 = np.sum(v * v, axis=1) / (2 * var)
-    return v, 1 + a2 * (c2 * c2 / 2 - 5 * c2 / 2 + 15 / 8)
+    c = np.sum(v * v, axis=1) / (2 * var)
+    return v, (1 + a2 * (c * c / 2 - 5 * c / 2 + 15 / 8)
+               + a3 * (-(c**3) / 6 + 7 * c * c / 4 - 35 * c / 8 + 35 / 16))
 
 
 @pytest.mark.parametrize("law", ["exact", 0.7])
@@ -100,10 +109,10 @@ def test_pair_moments_against_monte_carlo_collisions(law):
     mixture and eps at the normal relative speed, against the reduced 1-D quadrature."""
     rng = np.random.default_rng(5)
     n = 1_000_000
-    s_i, s_j, mu, ai, aj, dp = 0.3, 0.7, 0.2, 0.15, -0.1, 0.45
+    s_i, s_j, mu, ai, aj, bi, bj, dp = 0.3, 0.7, 0.2, 0.15, -0.1, 0.04, -0.03, 0.45
     S = s_i + s_j
-    vi, fi = _sample_class(rng, n, s_i, ai)
-    vj, fj = _sample_class(rng, n, s_j, aj)
+    vi, fi = _sample_class(rng, n, s_i, ai, bi)
+    vj, fj = _sample_class(rng, n, s_j, aj, bj)
     e = rng.normal(size=(n, 3))
     e /= np.linalg.norm(e, axis=1)[:, None]
     gn = np.sum((vi - vj) * e, axis=1)
@@ -115,10 +124,11 @@ def test_pair_moments_against_monte_carlo_collisions(law):
     v2, v2n = np.sum(vi * vi, axis=1), np.sum(vi_new * vi_new, axis=1)
     # d<psi>/dt / nu_ij = 4 pi E[F_i F_j Theta |g.e| Delta psi] / sqrt(8 pi S)
     base = fi * fj * approach * speed * 4 * math.pi / math.sqrt(8 * math.pi * S)
-    for order, dpsi in ((0, np.ones(n)), (2, (v2n - v2) / S), (4, (v2n**2 - v2**2) / S**2)):
+    for order, dpsi in ((0, np.ones(n)), (2, (v2n - v2) / S), (4, (v2n**2 - v2**2) / S**2),
+                        (6, (v2n**3 - v2**3) / S**3)):
         sample = base * dpsi
         mc, err = sample.mean(), sample.std() / math.sqrt(n)
-        want = float(mm.pair_moment(order, dp, ai, aj, s_i / S, mu, law))
+        want = float(mm.pair_moment(order, dp, ai, aj, s_i / S, mu, law, bi, bj))
         assert abs(mc - want) < 4.5 * err, (order, mc, want, err)
 
 
@@ -135,11 +145,12 @@ def test_table_against_direct_quadrature():
 
 
 # ----------------------------------------------------------------------------- one class
-@pytest.mark.parametrize("delta", [0.05, 0.3])
-def test_one_class_is_the_monodisperse_closure(delta):
+@pytest.mark.parametrize(("delta", "model"), [(0.05, "closure"), (0.3, "closure"),
+                                               (0.1, "closure3"), (0.3, "closure3")])
+def test_one_class_is_the_monodisperse_closure(delta, model):
     t = np.array([0.0, 0.3, 1.0, 5.0, 30.0, 300.0, 1e4, 1e7])
-    mixt = evolve_mixture(t, delta, [1.0], [1.0])
-    mono = evolve(t, delta, "closure", accelerate=False)
+    mixt = evolve_mixture(t, delta, [1.0], [1.0], model=model)
+    mono = evolve(t, delta, model, accelerate=False)
     assert mixt.u.shape == (1, t.size)
     np.testing.assert_allclose(mixt.u[0], mono.u, rtol=5e-7)
     np.testing.assert_allclose(mixt.a2[0], mono.a2, rtol=0, atol=1e-9)
@@ -189,7 +200,7 @@ def _maxwell_rates(u, masses, radii, x, eps):
     return np.sum(dv2, axis=1) / (3 * s)
 
 
-@pytest.mark.parametrize("model", ["maxwell", "closure"])
+@pytest.mark.parametrize("model", ["maxwell", "closure", "closure3"])
 def test_elastic_mixture_relaxes_to_equipartition(model):
     radii = np.array([1.0, 2.5])
     x = np.array([0.6, 0.4])
@@ -197,7 +208,7 @@ def test_elastic_mixture_relaxes_to_equipartition(model):
     u0 = np.array([1.0, 3.0])
     h = 1e-5
     t = np.array([0.0, h, 2 * h, 1.0, 400.0, 4000.0])
-    u, a2, _ = mix.solve(t, setup, model, initial_u=u0, rtol=1e-10)
+    u, a2, _, _ = mix.solve(t, setup, model, initial_u=u0, rtol=1e-10)
     slope = (4 * u[:, 1] - u[:, 2] - 3 * u[:, 0]) / (2 * h)
     want = u0 * _maxwell_rates(u0, setup.masses, radii, x, 1.0)
     # the textbook form: dT_1/dt = (4/3) nu_12 m_1 m_2/(m_1 + m_2)^2 (T_2 - T_1)
@@ -205,7 +216,7 @@ def test_elastic_mixture_relaxes_to_equipartition(model):
     energy = x @ u
     np.testing.assert_allclose(energy, x @ u0, rtol=1e-8)
     np.testing.assert_allclose(u[:, -1], x @ u0, rtol=1e-7)
-    if model == "closure":
+    if model != "maxwell":
         assert np.max(np.abs(a2[:, 3])) > 1e-4  # the transient
         assert np.max(np.abs(a2[:, -1])) < 1e-7
 
@@ -240,7 +251,7 @@ def test_constant_restitution_gives_the_garzo_dufty_ratio(radii, x, eps):
     np.testing.assert_allclose(ev.u[1] / ev.u[0], want, rtol=1e-6)
     # and the closure's own rates at the start are the closed form
     setup = mix.make_setup(1.0, radii, x, eps)
-    rates = mix._Rhs(setup, False, mix.speed_table(eps)).rates(np.ones(2), np.zeros(2))
+    rates = mix._Rhs(setup, 0, mix.speed_table(eps)).rates(np.ones(2), np.zeros(2))
     np.testing.assert_allclose(rates[:2], _maxwell_rates(np.ones(2), radii**3, radii, x, eps),
                                rtol=1e-12)
 

@@ -48,8 +48,9 @@ from . import mixture_kernel as _kernel
 
 logger = logging.getLogger(__name__)
 
-#: Names accepted by ``evolve_mixture(model=...)``.
-MIXTURE_MODELS: tuple[str, ...] = ("closure", "maxwell")
+#: Names accepted by ``evolve_mixture(model=...)`` and their Sonine level (0: Maxwellian
+#: classes, 1: ``a2_k``, 2: ``a2_k`` and ``a3_k``).
+MIXTURE_MODELS: dict[str, int] = {"closure": 1, "closure3": 2, "maxwell": 0}
 
 #: Largest time (units of tau_c(0)).
 T_MAX: float = 1e15
@@ -223,17 +224,21 @@ def make_setup(delta: float, radii: Any, fractions: Any, restitution: Any) -> Mi
 class _Rhs:
     """The moment equations of one mixture, evaluated by :func:`.mixture_kernel.rates`."""
 
-    def __init__(self, setup: MixtureSetup, sonine: bool, table: SpeedTable) -> None:
-        self.setup, self.sonine, self.table = setup, sonine, table
+    def __init__(self, setup: MixtureSetup, level: int, table: SpeedTable) -> None:
+        self.setup, self.level, self.table = setup, level, table
         terms = mm.pair_terms()
         inel = [tuple(v) for v in table.jk.tolist()]
         el = sorted({tuple(v) for t in terms.values() for v in t.jk.tolist() if v[0] == 0})
         combined = inel + el
         self.elastic = np.array([mm.gaussian_moment(k) for _, k in el])
         orders, exps, ptr, cols, coefs = [], [], [0], [], []
-        for index, (_, t) in enumerate(sorted(terms.items())):
+        for index, (order, t) in enumerate(sorted(terms.items())):
+            if level < 2 and order == 6:
+                continue
             col_of = np.array([combined.index(tuple(v)) for v in t.jk.tolist()])
             for row, mono in zip(t.coef, t.monomials, strict=True):
+                if (level == 0 and np.any(mono[:4])) or (level == 1 and np.any(mono[2:4])):
+                    continue
                 nz = np.nonzero(row)[0]
                 orders.append(index)
                 exps.append(mono)
@@ -249,14 +254,16 @@ class _Rhs:
         else:
             self.tab = (table.cheb, table.edges, table.divide, table.delta_prime_max,
                         np.zeros(0))
-        self.moments = np.zeros((3, setup.K, setup.K))
+        self.moments = np.zeros((4, setup.K, setup.K))
 
-    def rates(self, u: np.ndarray, a2: np.ndarray) -> np.ndarray:
-        """``(d ln u_i/dt, d a2_i/dt, dN_i/dt)`` stacked (3K), in units of ``1/tau_c(0)``;
-        :attr:`moments` then holds ``M_0, M_2, M_4`` of every ordered pair."""
+    def rates(self, u: np.ndarray, a2: np.ndarray, a3: np.ndarray | None = None) -> np.ndarray:
+        """``(d ln u_i/dt, d a2_i/dt, d a3_i/dt, dN_i/dt)`` stacked (4K), in units of
+        ``1/tau_c(0)``; :attr:`moments` then holds ``M_0, M_2, M_4, M_6`` of every pair."""
         st = self.setup
+        a3 = np.zeros(st.K) if a3 is None else a3
         return _kernel.rates(np.ascontiguousarray(u, dtype=float),
-                             np.ascontiguousarray(a2, dtype=float), self.sonine, st.masses,
+                             np.ascontiguousarray(a2, dtype=float),
+                             np.ascontiguousarray(a3, dtype=float), self.level, st.masses,
                              st.rate, st.dscale, st.mu, *self.tab, self.elastic, *self.mono,
                              self.moments)
 
@@ -274,6 +281,8 @@ class MixtureEvolution:
         ``T_k/T0`` (partial temperatures, ``T_k = m_k <|v - <v>_k|^2>/3``).
     a2 : ndarray, shape (K, n)
         Sonine coefficients of the classes (zero for ``"maxwell"``).
+    a3 : ndarray, shape (K, n)
+        Third Sonine coefficients (``"closure3"``; zero otherwise).
     collisions : ndarray, shape (n,)
         Cumulative collisions per grain, averaged over the mixture (number weighted).
     collisions_by_class : ndarray, shape (K, n)
@@ -288,6 +297,7 @@ class MixtureEvolution:
     t: np.ndarray
     u: np.ndarray
     a2: np.ndarray
+    a3: np.ndarray
     collisions: np.ndarray
     collisions_by_class: np.ndarray
     radii: np.ndarray
@@ -309,7 +319,7 @@ class MixtureEvolution:
 
 def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure", *,
           rtol: float = DEFAULT_RTOL, initial_u: Any = None
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Integrate the mixture's moment equations.
 
     Parameters
@@ -319,7 +329,7 @@ def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure", *,
         mixture with every class at ``T0``).
     setup : MixtureSetup
     model : str
-        ``"closure"`` or ``"maxwell"``.
+        One of :data:`MIXTURE_MODELS`.
     rtol : float
         Relative tolerance of LSODA.
     initial_u : array_like, optional
@@ -327,11 +337,11 @@ def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure", *,
 
     Returns
     -------
-    u, a2, collisions : ndarray, shape (K, n) each
+    u, a2, a3, collisions : ndarray, shape (K, n) each
     """
     K = setup.K
-    sonine = check_choice("model", model, MIXTURE_MODELS) == "closure"
-    rhs_obj = _Rhs(setup, sonine, speed_table(setup.restitution))
+    level = MIXTURE_MODELS[check_choice("model", model, tuple(MIXTURE_MODELS))]
+    rhs_obj = _Rhs(setup, level, speed_table(setup.restitution))
     u0 = np.ones(K) if initial_u is None else check_array("initial_u", initial_u, low=0.0)
     if u0.shape != (K,) or np.any(u0 <= 0):
         raise InputError(f"initial_u must hold {K} positive values")
@@ -340,30 +350,33 @@ def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure", *,
         raise InputError(f"delta must give delta'_ij <= {rhs_obj.table.delta_prime_max:g} for "
                          f"every pair at T0 (largest {dp0:.4g} here); lower delta")
     a2_scale = max(float(np.max(setup.dscale)), 1e-3)
+    # state blocks: ln u, then a2 (level >= 1), a3 (level 2), then the collision counts
+    blocks = [0] + ([1] if level >= 1 else []) + ([2] if level == 2 else []) + [3]
+    keep = np.concatenate([np.arange(b * K, (b + 1) * K) for b in blocks])
+    zeros = np.zeros(K)
 
     def rhs(tau: float, y: np.ndarray) -> np.ndarray:
-        u = np.exp(y[:K])
-        a2 = y[K:2 * K] if sonine else np.zeros(K)
-        r = rhs_obj.rates(u, a2) * math.exp(tau)
-        return r if sonine else np.concatenate([r[:K], r[2 * K:]])
+        a2 = y[K:2 * K] if level >= 1 else zeros
+        a3 = y[2 * K:3 * K] if level == 2 else zeros
+        return rhs_obj.rates(np.exp(y[:K]), a2, a3)[keep] * math.exp(tau)
 
     tau = np.log1p(t)
-    n_state = 3 * K if sonine else 2 * K
+    n_state = len(blocks) * K
     y0 = np.concatenate([np.log(u0), np.zeros(n_state - K)])
     out = np.tile(y0[:, None], (1, t.size))
     pos = tau > 0
     if np.any(pos):
         atol = np.full(n_state, rtol * 1e-3)
-        if sonine:
-            atol[K:2 * K] *= a2_scale
+        atol[K:n_state - K] *= a2_scale
         sol = solve_ivp(rhs, (0.0, float(tau[-1])), y0, method="LSODA", t_eval=tau[pos],
                         rtol=rtol, atol=atol)
         if not sol.success:
             raise RuntimeError(f"mixture ODE failed: {sol.message}")
         out[:, pos] = sol.y
     u = np.exp(out[:K])
-    a2 = out[K:2 * K] if sonine else np.zeros_like(u)
-    return u, a2, out[-K:]
+    a2 = out[K:2 * K] if level >= 1 else np.zeros_like(u)
+    a3 = out[2 * K:3 * K] if level == 2 else np.zeros_like(u)
+    return u, a2, a3, out[-K:]
 
 
 def _law_restitution(law: Any, delta: Any, initial_temperature: Any) -> tuple[float, Any]:
@@ -404,8 +417,8 @@ def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
     fractions : array_like, shape (K,)
         Number fractions (>= 0, sum 1).
     model : str
-        ``"closure"``: Sonine-corrected Maxwellian classes (``a2_k``); ``"maxwell"``:
-        Maxwellian classes (``a2_k = 0``).
+        ``"closure"``: Sonine-corrected Maxwellian classes (``a2_k``); ``"closure3"``: with
+        ``a2_k`` and ``a3_k``; ``"maxwell"``: Maxwellian classes (``a2_k = 0``).
     law : restitution law, optional
         A law of :mod:`granular_dating.physics.laws` (default: the exact viscoelastic contact
         law), with the pair scaling of the viscoelastic law (``v_c`` of a pair scaled by
@@ -425,7 +438,7 @@ def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
     InputError
         Bad input, naming the parameter and its range.
     """
-    model = check_choice("model", model, MIXTURE_MODELS)
+    model = check_choice("model", model, tuple(MIXTURE_MODELS))
     if law is None:
         if initial_temperature is not None:
             raise InputError("initial_temperature= is used only with law=")
@@ -437,11 +450,12 @@ def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
     rtol_f = check_scalar("rtol", rtol, low=1e-13, high=1e-2)
     t_arr = check_array("t", t, low=0.0, high=T_MAX)
     uniq, inverse = np.unique(t_arr.ravel(), return_inverse=True)
-    u, a2, n = solve(uniq, setup, model, rtol=rtol_f)
+    u, a2, a3, n = solve(uniq, setup, model, rtol=rtol_f)
     shape = (setup.K,) + t_arr.shape
-    u, a2, n = (v[:, inverse].reshape(shape) for v in (u, a2, n))
+    u, a2, a3, n = (v[:, inverse].reshape(shape) for v in (u, a2, a3, n))
     mean_n = np.tensordot(setup.fractions, n, axes=1)
-    return MixtureEvolution(t=t_arr, u=u, a2=a2, collisions=mean_n, collisions_by_class=n,
+    return MixtureEvolution(t=t_arr, u=u, a2=a2, a3=a3, collisions=mean_n,
+                            collisions_by_class=n,
                             radii=setup.radii, fractions=setup.fractions, masses=setup.masses,
                             delta=d, model=model)
 

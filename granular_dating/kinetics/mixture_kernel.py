@@ -1,9 +1,10 @@
 """Compiled right-hand side of the mixture's moment equations (:mod:`.mixture`).
 
-One call evaluates, for every ordered pair of classes, the speed integrals ``I_jk(delta'_ij)``
-from the piecewise Chebyshev table, the pair moments ``M_0, M_2, M_4`` from the sparse exact
-reduction of :mod:`granular_dating.physics.mixture_moments`, and the rates of ``ln u_i``,
-``a2_i`` and the collision counts.  Plain floats only; compiled by numba on first use (cached).
+One call evaluates, for every ordered pair of classes, the speed integrals
+``I_jk(delta'_ij)`` from the piecewise Chebyshev table, the pair moments ``M_0 ... M_6`` from
+the sparse exact reduction of :mod:`granular_dating.physics.mixture_moments`, and the rates
+of ``ln u_i``, ``a2_i``, ``a3_i`` and the collision counts.  Plain floats only; compiled by
+numba on first use (cached).
 """
 
 from __future__ import annotations
@@ -55,24 +56,31 @@ def _integrals(dp: float, cheb: np.ndarray, edges: np.ndarray, divide: bool, dp_
 
 
 @njit(cache=True)
-def rates(u: np.ndarray, a2: np.ndarray, sonine: bool, masses: np.ndarray,
+def rates(u: np.ndarray, a2: np.ndarray, a3: np.ndarray, level: int, masses: np.ndarray,
           rate: np.ndarray, dscale: np.ndarray, mu: np.ndarray,
           cheb: np.ndarray, edges: np.ndarray, divide: bool, dp_max: float,
           constant: np.ndarray, elastic: np.ndarray,
           m_order: np.ndarray, m_exp: np.ndarray, m_ptr: np.ndarray, m_col: np.ndarray,
           m_coef: np.ndarray, moments: np.ndarray) -> np.ndarray:
-    """``(d ln u_i/dt, d a2_i/dt, dN_i/dt)`` stacked (3K), in units of ``1/tau_c(0)``.
+    """``(d ln u_i/dt, d a2_i/dt, d a3_i/dt, dN_i/dt)`` stacked (4K), units ``1/tau_c(0)``.
 
-    ``m_*`` describe the monomials ``a_i^na a_j^nb p^ip q^iq mu^im`` (exponents ``m_exp``,
-    order index ``m_order`` in 0, 1, 2 for ``P = 0, 2, 4``) with their sparse rows
-    ``m_ptr``/``m_col``/``m_coef`` over the integral columns.  ``moments`` (3, K, K) receives
-    ``M_0, M_2, M_4``.
+    ``level`` 0: Maxwellian classes; 1: ``a2``; 2: ``a2`` and ``a3`` (the caller passes only
+    the monomials of its level; ``level`` selects the equations).  ``m_*`` describe the
+    monomials ``a2_i^na a2_j^nb a3_i^ma a3_j^mb p^ip q^iq mu^im`` (exponents ``m_exp`` in that
+    order, order index ``m_order`` 0..3 for ``P = 0, 2, 4, 6``) with their sparse rows
+    ``m_ptr``/``m_col``/``m_coef`` over the integral columns.  ``moments`` (4, K, K) receives
+    ``M_0, M_2, M_4, M_6``.
     """
     K = u.size
     n_cols = cheb.shape[2] + elastic.size
     ints = np.empty(n_cols)
     s = u / masses
-    out = np.zeros(3 * K)
+    out = np.zeros(4 * K)
+    acc = np.zeros(4)
+    n_pow = m_exp[:, 4:].max() + 1
+    ppow = np.ones(n_pow)
+    qpow = np.ones(n_pow)
+    mpow = np.ones(n_pow)
     for i in range(K):
         for j in range(K):
             S = s[i] + s[j]
@@ -81,36 +89,36 @@ def rates(u: np.ndarray, a2: np.ndarray, sonine: bool, masses: np.ndarray,
             q = math.sqrt(s[j] / S)
             _integrals(dscale[i, j] * S**0.1, cheb, edges, divide, dp_max, constant, elastic,
                        ints)
-            acc0 = 0.0
-            acc2 = 0.0
-            acc4 = 0.0
+            for e in range(1, n_pow):
+                ppow[e] = ppow[e - 1] * p
+                qpow[e] = qpow[e - 1] * q
+                mpow[e] = mpow[e - 1] * mu[i, j]
+            acc[:] = 0.0
             for m in range(m_order.size):
-                na = m_exp[m, 0]
-                nb = m_exp[m, 1]
-                if not sonine and (na or nb):
-                    continue
                 val = 0.0
                 for e in range(m_ptr[m], m_ptr[m + 1]):
                     val += m_coef[e] * ints[m_col[e]]
-                val *= p ** m_exp[m, 2] * q ** m_exp[m, 3] * mu[i, j] ** m_exp[m, 4]
-                if na:
-                    val *= a2[i]
-                if nb:
-                    val *= a2[j]
-                o = m_order[m]
-                if o == 0:
-                    acc0 += val
-                elif o == 1:
-                    acc2 += val
-                else:
-                    acc4 += val
-            moments[0, i, j] = acc0
-            moments[1, i, j] = acc2
-            moments[2, i, j] = acc4
+                val *= ppow[m_exp[m, 4]] * qpow[m_exp[m, 5]] * mpow[m_exp[m, 6]]
+                if m_exp[m, 0]:
+                    val *= a2[i] ** m_exp[m, 0]
+                if m_exp[m, 1]:
+                    val *= a2[j] ** m_exp[m, 1]
+                if m_exp[m, 2]:
+                    val *= a3[i] ** m_exp[m, 2]
+                if m_exp[m, 3]:
+                    val *= a3[j] ** m_exp[m, 3]
+                acc[m_order[m]] += val
+            for o in range(4):
+                moments[o, i, j] = acc[o]
             nu = rate[i, j] * math.sqrt(S)
-            out[i] += nu * acc2 / (3.0 * theta)
-            out[K + i] += nu * acc4 / (15.0 * theta * theta)
-            out[2 * K + i] += nu * acc0
+            out[i] += nu * acc[1] / (3.0 * theta)
+            out[K + i] += nu * acc[2] / (15.0 * theta * theta)
+            out[2 * K + i] += nu * acc[3] / (105.0 * theta * theta * theta)
+            out[3 * K + i] += nu * acc[0]
     for i in range(K):
-        out[K + i] -= 2.0 * (1.0 + a2[i]) * out[i]
+        dlnu = out[i]
+        da2 = out[K + i] - 2.0 * (1.0 + a2[i]) * dlnu
+        out[K + i] = da2
+        # <v^6> = 105 s^3 (1 + 3 a2 - a3)
+        out[2 * K + i] = 3.0 * da2 - out[2 * K + i] + 3.0 * (1.0 + 3.0 * a2[i] - a3[i]) * dlnu
     return out

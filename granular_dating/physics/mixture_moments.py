@@ -2,25 +2,28 @@
 
 Classes ``i`` and ``j`` of a mixture (masses ``m_i``, ``m_j``) have velocity variances
 ``s_i = T_i/m_i``, ``s_j = T_j/m_j`` per component and distributions
-``f_k = Maxwellian_k (1 + a_k S2(c_k^2))``, ``c_k^2 = v_k^2/(2 s_k)``.  Per grain of class
-``i``, collisions with class ``j`` change ``<psi(v_i)>`` at the rate ``nu_ij M_P`` with
-``nu_ij = n_j sigma_ij^2 sqrt(8 pi S)``, ``S = s_i + s_j`` (the Maxwellian collision frequency) and
+``f_k = Maxwellian_k (1 + a2_k S2(c_k^2) + a3_k S3(c_k^2))``, ``c_k^2 = v_k^2/(2 s_k)``.
+Per grain of class ``i``, collisions with class ``j`` change ``<psi(v_i)>`` at the rate
+``nu_ij M_P``, ``nu_ij = n_j sigma_ij^2 sqrt(8 pi S)``, ``S = s_i + s_j`` (the Maxwellian
+collision frequency), with
 
     M_0 = collision-rate factor (1 for Maxwellians),
-    M_2 = <Delta |v_i|^2> / S,      M_4 = <Delta |v_i|^4> / S^2.
+    M_P = <Delta |v_i|^P> / S^(P/2)   (P = 2, 4, 6).
 
 With the centre-of-mass and relative velocities whitened (``docs/mixtures.md``) the Gaussian
 integrals are exact and
 
-    M_P = sum c a_i^na a_j^nb p^ip q^iq mu^im Int_0^inf s^k exp(-s^2/2) w(delta' s^(1/5))^j ds,
+    M_P = sum c a2_i^na a2_j^nb a3_i^ma a3_j^mb p^ip q^iq mu^im
+              Int_0^inf s^k exp(-s^2/2) w(delta' s^(1/5))^j ds,
 
 ``p = sqrt(s_i/S)``, ``q = sqrt(s_j/S)``, ``mu = m_j/(m_i + m_j)``, ``w = 1 - eps`` and
 ``delta' s^(1/5)`` the restitution argument ``x`` at the normal relative speed
 ``sqrt(S) s``.  The rational ``c`` (``granular_dating/data/mixture_moments_coefficients.npz``,
-from ``scripts/derive_mixture_moments.py``) make ``M_P`` exactly bilinear in ``(a_i, a_j)``
-and exact in ``eps``: nothing is expanded in ``delta'``.  For one class (``p = q``,
-``mu = 1/2``) ``M_2 = -mu_2/(2 sqrt(2 pi))`` and ``M_4`` that of
-:mod:`granular_dating.physics.moments` (tests/test_mixture.py).
+from ``scripts/derive_mixture_moments.py``) make ``M_P`` exact in the Sonine coefficients
+(those of each class enter linearly, the pair's bilinearly) and in ``eps``: nothing is
+expanded in ``delta'``.  For one class (``p = q``, ``mu = 1/2``)
+``M_P = -mu_P/(2 sqrt(2 pi))`` with the ``mu_P`` of :mod:`granular_dating.physics.moments`
+(tests/test_mixture.py).
 """
 
 from __future__ import annotations
@@ -42,8 +45,11 @@ from .moments import (
     resolve_restitution,
 )
 
-#: Orders ``P`` of the pair moments: 0 (collision rate), 2 (energy), 4 (fourth moment).
-ORDERS: tuple[int, ...] = (0, 2, 4)
+#: Orders ``P`` of the pair moments: 0 (collision rate), 2 (energy), 4, 6 (higher moments).
+ORDERS: tuple[int, ...] = (0, 2, 4, 6)
+
+#: Exponent columns of a monomial: ``a2_i^na a2_j^nb a3_i^ma a3_j^mb p^ip q^iq mu^im``.
+EXPONENTS: tuple[str, ...] = ("na", "nb", "ma", "mb", "ip", "iq", "imu")
 
 
 @dataclass(frozen=True)
@@ -52,8 +58,8 @@ class PairTerms:
 
     Attributes
     ----------
-    monomials : ndarray, shape (n_mono, 5)
-        Exponents ``(na, nb, ip, iq, im)`` of ``a_i, a_j, p, q, mu``.
+    monomials : ndarray, shape (n_mono, 7)
+        Exponents (:data:`EXPONENTS`) of ``a2_i, a2_j, a3_i, a3_j, p, q, mu``.
     jk : ndarray, shape (n_jk, 2)
         The ``(j, k)`` of the speed integrals, elastic ``j = 0`` included.
     coef : ndarray, shape (n_mono, n_jk)
@@ -74,7 +80,7 @@ def pair_terms() -> dict[int, PairTerms]:
     out: dict[int, PairTerms] = {}
     for order in ORDERS:
         sel = cols["order"] == order
-        mono = np.stack([cols[n][sel] for n in ("na", "nb", "ip", "iq", "imu")], axis=1)
+        mono = np.stack([cols[n][sel] for n in EXPONENTS], axis=1)
         jk = np.stack([cols["j"][sel], cols["k"][sel]], axis=1)
         mono_u, mi = np.unique(mono, axis=0, return_inverse=True)
         jk_u, ji = np.unique(jk, axis=0, return_inverse=True)
@@ -158,20 +164,22 @@ def speed_integrals(delta_prime: Any, restitution: Restitution, jk: np.ndarray) 
 
 
 def evaluate(order: int, a_i: Any, a_j: Any, p: Any, q: Any, mu: Any,
-             integrals: np.ndarray) -> np.ndarray:
+             integrals: np.ndarray, b_i: Any = 0.0, b_j: Any = 0.0) -> np.ndarray:
     """``M_P`` from the speed integrals of the order's ``jk`` (broadcasting the scalars).
 
     Parameters
     ----------
     order : int
-        0, 2 or 4.
+        0, 2, 4 or 6.
     a_i, a_j, p, q, mu : array_like
-        Sonine coefficients, ``sqrt(s_i/S)``, ``sqrt(s_j/S)``, ``m_j/(m_i + m_j)``.
+        ``a2`` of the classes, ``sqrt(s_i/S)``, ``sqrt(s_j/S)``, ``m_j/(m_i + m_j)``.
     integrals : ndarray, shape ``B + (n_jk,)``
         ``I_jk`` at the ``jk`` of ``pair_terms()[order]``.
+    b_i, b_j : array_like
+        ``a3`` of the classes.
     """
     t = pair_terms()[order]
-    args = [np.asarray(v, dtype=float)[..., None] for v in (a_i, a_j, p, q, mu)]
+    args = [np.asarray(v, dtype=float)[..., None] for v in (a_i, a_j, b_i, b_j, p, q, mu)]
     mono = np.ones(np.broadcast_shapes(*(a.shape for a in args)))
     for col, a in enumerate(args):
         mono = mono * a ** t.monomials[:, col]
@@ -180,13 +188,14 @@ def evaluate(order: int, a_i: Any, a_j: Any, p: Any, q: Any, mu: Any,
 
 def pair_moment(order: int, delta_prime: Any, a_i: Any = 0.0, a_j: Any = 0.0,
                 theta_i: Any = 0.5, mu: Any = 0.5,
-                restitution: Restitution = "exact") -> np.ndarray:
+                restitution: Restitution = "exact", a3_i: Any = 0.0,
+                a3_j: Any = 0.0) -> np.ndarray:
     """``M_P`` of a pair by direct quadrature (the reference the tables are checked against).
 
     Parameters
     ----------
     order : int
-        0, 2 or 4.
+        0, 2, 4 or 6.
     delta_prime : array_like
         ``delta'_ij``: the restitution argument is ``x = delta' s^(1/5)`` at the normal relative
         speed ``sqrt(S) s``.
@@ -198,6 +207,8 @@ def pair_moment(order: int, delta_prime: Any, a_i: Any = 0.0, a_j: Any = 0.0,
         ``m_j/(m_i + m_j)`` in ``(0, 1)``.
     restitution : str, float or callable
         The law ``eps(x)``.
+    a3_i, a3_j : array_like
+        Third Sonine coefficients of the two classes.
     """
     if order not in ORDERS:
         raise InputError(f"order must be one of {ORDERS}, got {order!r}")
@@ -205,7 +216,7 @@ def pair_moment(order: int, delta_prime: Any, a_i: Any = 0.0, a_j: Any = 0.0,
     if np.any((th <= 0) | (th >= 1)):
         raise InputError("theta_i must be in (0, 1)")
     ints = speed_integrals(delta_prime, restitution, pair_terms()[order].jk)
-    return evaluate(order, a_i, a_j, np.sqrt(th), np.sqrt(1.0 - th), mu, ints)
+    return evaluate(order, a_i, a_j, np.sqrt(th), np.sqrt(1.0 - th), mu, ints, a3_i, a3_j)
 
 
 __all__ = ["ORDERS", "PairTerms", "all_jk", "evaluate", "pair_moment", "pair_terms",
