@@ -6,7 +6,7 @@ Two steps (the DSMC is the expensive one, ~1-2 CPU minutes per case at the defau
     python scripts/validation_mixture.py compare DIR
 
 ``run`` needs :mod:`granular_dating.simulation.mixture` (the mixture DSMC) and writes
-``DIR/CASE.npz``; ``compare`` solves both models of ``evolve_mixture`` at the same times and
+``DIR/CASE.npz``; ``compare`` solves the models of ``evolve_mixture`` at the same times and
 prints, per case and class, the deviations in ``T_k/T0``, ``T_k/T_0`` and ``a2_k`` with the
 simulation's standard errors (Markdown table).
 """
@@ -60,7 +60,7 @@ def compare(directory: pathlib.Path) -> None:
     for path in sorted(directory.glob("*.npz")):
         d = np.load(path)
         t, fr = d["t"], d["fractions"]  # the simulated fractions (integer counts)
-        for model in ("closure", "maxwell"):
+        for model in ("closure3", "closure", "maxwell"):
             ev = evolve_mixture(t, float(d["delta"]), d["radii"], fr / fr.sum(), model=model)
             for k in range(ev.u.shape[0]):
                 du = np.abs(ev.u[k] / d["u"][k] - 1)

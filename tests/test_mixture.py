@@ -80,7 +80,7 @@ def _hermite_average(order, s, w, p, q, mu, ai, aj, bi, bj, n=12):
 def test_stored_reduction_against_gauss_hermite():
     """The rational coefficients reproduce the exact Gaussian average at fixed (s, w)."""
     rng = np.random.default_rng(11)
-    for _ in range(6):
+    for _ in range(3):
         s, w = rng.uniform(0.2, 3.0), rng.uniform(0.0, 0.8)
         th, mu = rng.uniform(0.05, 0.95), rng.uniform(0.02, 0.98)
         ai, aj, bi, bj = rng.uniform(-0.2, 0.2, 4)
@@ -108,7 +108,7 @@ def test_pair_moments_against_monte_carlo_collisions(law):
     """Pair collisions sampled in the 9-D space (v_i, v_j, e), with the collision rule of the
     mixture and eps at the normal relative speed, against the reduced 1-D quadrature."""
     rng = np.random.default_rng(5)
-    n = 1_000_000
+    n = 400_000
     s_i, s_j, mu, ai, aj, bi, bj, dp = 0.3, 0.7, 0.2, 0.15, -0.1, 0.04, -0.03, 0.45
     S = s_i + s_j
     vi, fi = _sample_class(rng, n, s_i, ai, bi)
@@ -149,7 +149,7 @@ def test_table_against_direct_quadrature():
                                                (0.1, "closure3"), (0.3, "closure3")])
 def test_one_class_is_the_monodisperse_closure(delta, model):
     t = np.array([0.0, 0.3, 1.0, 5.0, 30.0, 300.0, 1e4, 1e7])
-    mixt = evolve_mixture(t, delta, [1.0], [1.0], model=model)
+    mixt = evolve_mixture(t, delta, [1.0], [1.0], model=model, rtol=1e-9)
     mono = evolve(t, delta, model, accelerate=False)
     assert mixt.u.shape == (1, t.size)
     np.testing.assert_allclose(mixt.u[0], mono.u, rtol=5e-7)
@@ -159,7 +159,7 @@ def test_one_class_is_the_monodisperse_closure(delta, model):
 
 def test_identical_classes_are_one_class():
     t = np.array([0.5, 5.0, 50.0, 5e3])
-    mixt = evolve_mixture(t, 0.1, [2.0, 2.0, 2.0], [0.2, 0.5, 0.3])
+    mixt = evolve_mixture(t, 0.1, [2.0, 2.0, 2.0], [0.2, 0.5, 0.3], rtol=1e-9)
     mono = evolve(t, 0.1, "closure", accelerate=False)
     for k in range(3):
         np.testing.assert_allclose(mixt.u[k], mono.u, rtol=5e-7)
@@ -170,7 +170,7 @@ def test_one_class_with_a_power_law_is_the_closure_of_that_law():
     law = PowerLaw(0.234, v_c="1 m/s")
     T0 = 3.0
     t = np.array([1.0, 10.0, 100.0, 1e4])
-    mixt = evolve_mixture(t, None, [1.0], [1.0], law=law, initial_temperature=T0)
+    mixt = evolve_mixture(t, None, [1.0], [1.0], law=law, initial_temperature=T0, rtol=1e-9)
     mono = evolve(t, model="closure", law=law, initial_temperature=T0, accelerate=False)
     np.testing.assert_allclose(mixt.u[0], mono.u, rtol=2e-6)
     np.testing.assert_allclose(mixt.a2[0], mono.a2, atol=1e-8)

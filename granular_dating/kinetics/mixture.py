@@ -56,7 +56,7 @@ MIXTURE_MODELS: dict[str, int] = {"closure": 1, "closure3": 2, "maxwell": 0}
 T_MAX: float = 1e15
 
 #: Default relative tolerance of the ODE solver.
-DEFAULT_RTOL: float = 1e-8
+DEFAULT_RTOL: float = 1e-7
 
 #: Piecewise Chebyshev table of the speed integrals: degree per piece, initial pieces in
 #: ``r = sqrt(delta')``, relative tolerance at the points between the nodes (absolute floor

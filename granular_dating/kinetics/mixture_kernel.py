@@ -99,14 +99,15 @@ def rates(u: np.ndarray, a2: np.ndarray, a3: np.ndarray, level: int, masses: np.
                 for e in range(m_ptr[m], m_ptr[m + 1]):
                     val += m_coef[e] * ints[m_col[e]]
                 val *= ppow[m_exp[m, 4]] * qpow[m_exp[m, 5]] * mpow[m_exp[m, 6]]
+                # each class's Sonine coefficients enter linearly (exponents 0 or 1)
                 if m_exp[m, 0]:
-                    val *= a2[i] ** m_exp[m, 0]
+                    val *= a2[i]
                 if m_exp[m, 1]:
-                    val *= a2[j] ** m_exp[m, 1]
+                    val *= a2[j]
                 if m_exp[m, 2]:
-                    val *= a3[i] ** m_exp[m, 2]
+                    val *= a3[i]
                 if m_exp[m, 3]:
-                    val *= a3[j] ** m_exp[m, 3]
+                    val *= a3[j]
                 acc[m_order[m]] += val
             for o in range(4):
                 moments[o, i, j] = acc[o]
