@@ -33,6 +33,9 @@ CASES: dict[str, tuple[list[float], list[float], float]] = {
     "C_R14_d0.3": ([1, 4], [0.9, 0.1], 0.3),
     "D_R124_q3.5_d0.3": ([1, 2, 4], list(np.array([1, 2, 4.0]) ** -3.5
                                          / np.sum(np.array([1, 2, 4.0]) ** -3.5)), 0.3),
+    # the independent check of the stated error (not used to set it)
+    "E_R1248_q3_d0.2": ([1, 2, 4, 8], list(np.array([1, 2, 4, 8.0]) ** -2.0
+                                           / np.sum(np.array([1, 2, 4, 8.0]) ** -2.0)), 0.2),
 }
 
 
@@ -53,23 +56,27 @@ def run(case: str, n: int, runs: int, out: pathlib.Path) -> None:
              counts=res.counts, delta=d, n=n, runs=runs, cpu=time.process_time() - t0)
 
 
+def _worst(dev: np.ndarray, err: np.ndarray) -> str:
+    """``max |dev|`` over the times and the largest ``|dev|/err`` (z-score)."""
+    z = np.abs(dev) / np.maximum(err, 1e-12)
+    return f"{np.max(np.abs(dev)):.4f} ({np.max(z):.1f})"
+
+
 def compare(directory: pathlib.Path) -> None:
-    print("| case | class | model | max dT_k/T_k | max d(T_k/T_0) | max da2_k | "
-          "DSMC errors (T, ratio, a2) |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| case | class | model | T_k/T0: max rel. dev. (z) | T_k/T_0: max rel. dev. (z) | "
+          "a2_k: max abs. dev. (z) |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for path in sorted(directory.glob("*.npz")):
         d = np.load(path)
         t, fr = d["t"], d["fractions"]  # the simulated fractions (integer counts)
         for model in ("closure3", "closure", "maxwell"):
             ev = evolve_mixture(t, float(d["delta"]), d["radii"], fr / fr.sum(), model=model)
             for k in range(ev.u.shape[0]):
-                du = np.abs(ev.u[k] / d["u"][k] - 1)
-                dr = np.abs(ev.ratio[k] / d["ratio"][k] - 1) if k else np.zeros_like(du)
-                da = np.abs(ev.a2[k] - d["a2"][k])
-                err = (np.max(d["u_err"][k] / d["u"][k]), np.max(d["ratio_err"][k]),
-                       np.max(d["a2_err"][k]))
-                print(f"| {path.stem} | {k} | {model} | {du.max():.4f} | {dr.max():.4f} | "
-                      f"{da.max():.4f} | {err[0]:.4f}, {err[1]:.4f}, {err[2]:.4f} |")
+                du = _worst(ev.u[k] / d["u"][k] - 1, d["u_err"][k] / d["u"][k])
+                dr = (_worst(ev.ratio[k] / d["ratio"][k] - 1, d["ratio_err"][k] / d["ratio"][k])
+                      if k else "-")
+                da = _worst(ev.a2[k] - d["a2"][k], d["a2_err"][k])
+                print(f"| {path.stem} | {k} | {model} | {du} | {dr} | {da} |")
 
 
 def main() -> None:

@@ -475,13 +475,14 @@ def evolve(t: Any, delta: float | None = None, model: str = "sonine2",
 
 
 def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
-                   model: str = "closure", law: Any = None, **options: Any):
+                   model: str = "closure3", law: Any = None, **options: Any):
     """Free cooling of a mixture of grain sizes: ``T_k(t)/T0``, ``a2_k(t)`` per class.
 
     See :func:`granular_dating.kinetics.mixture.evolve_mixture` (loaded on first use: its
     kernel is compiled with numba): ``t`` in units of the mixture's mean collision time at
     ``t = 0``, ``delta`` of class 0 with itself at ``T0``, ``radii`` relative to class 0,
-    number ``fractions``, ``model`` ``"closure"`` (Sonine ``a2_k``) or ``"maxwell"``.
+    number ``fractions``, ``model`` ``"closure3"`` (Sonine ``a2_k``, ``a3_k``), ``"closure"``
+    (``a2_k``) or ``"maxwell"``.
 
     Returns
     -------

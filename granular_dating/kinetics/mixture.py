@@ -3,7 +3,8 @@
 ``K`` classes of one material (masses ``m_k ~ R_k^3``), number fractions ``x_k``, all
 Maxwellian at one temperature ``T0`` at ``t = 0`` (``T_k = m_k <|v - <v>_k|^2>/3``).  Each
 class is a Sonine-corrected Maxwellian ``f_k = Maxwellian_k (1 + a2_k S2(c_k^2))`` (model
-``"closure"``) or a Maxwellian (``"maxwell"``, ``a2_k = 0``).  The moment equations
+``"closure"``), with also ``a3_k S3`` (``"closure3"``), or a Maxwellian (``"maxwell"``,
+``a2_k = 0``).  The moment equations
 (``docs/mixtures.md``), with time in units of ``tau_c(0)``, the mean collision time per grain
 of the mixture at ``t = 0``, are
 
@@ -13,19 +14,22 @@ of the mixture at ``t = 0``, are
 
 with ``theta_ij = s_i/(s_i + s_j)``, ``s_k = T_k/m_k``, ``nu~_ij = x_j (R_i + R_j)^2
 sqrt(s_i + s_j) / Z`` (``Z`` makes the mean rate 1 at ``t = 0``) and the exact pair moments
-``M_P`` of :mod:`granular_dating.physics.mixture_moments` (bilinear in ``a2_i, a2_j``, exact in
-``eps``).  The restitution of a pair is ``eps(delta'_ij s^(1/5))`` at the normal relative speed
-``sqrt(s_i + s_j) s`` with
+``M_P`` of :mod:`granular_dating.physics.mixture_moments` (exact in the Sonine coefficients
+and in ``eps``).  The restitution of a pair is ``eps(delta'_ij s^(1/5))`` at the normal
+relative speed ``sqrt(s_i + s_j) s`` with
 
     delta'_ij = delta (alpha_ij/alpha_00)^(2/5) ((s_i + s_j) m_0/T0)^(1/10),
     alpha_ij ~ sqrt(R_i R_j/(R_i + R_j)) / (m_i m_j/(m_i + m_j)),
 
 the viscoelastic pair scaling (for any one-scale law: ``v_c`` of a pair scales as
-``(alpha_00/alpha_ij)^2``).  For one class the model is the monodisperse ``"closure"``.
+``(alpha_00/alpha_ij)^2``).  For one class the models are the monodisperse ``"closure"`` and
+``"closure3"``.
 
 The speed integrals are tabulated once per law as piecewise Chebyshev series in
 ``sqrt(delta')`` (checked against direct quadrature at points between the nodes); the ODE is
-solved in ``ln(1 + t)`` with LSODA.
+solved in ``ln(1 + t)`` with LSODA.  Model ``"closure3"`` adds ``a3_k`` (``<v^6>_k =
+105 s_k^3 (1 + 3 a2_k - a3_k)``) and is the one measured to agree with direct simulation
+(``docs/mixtures.md``).
 """
 
 from __future__ import annotations
@@ -221,33 +225,52 @@ def make_setup(delta: float, radii: Any, fractions: Any, restitution: Any) -> Mi
 
 
 # ----------------------------------------------------------------------------- right-hand side
+@lru_cache(maxsize=4)
+def _structure(level: int) -> tuple[np.ndarray, ...]:
+    """The sparse reduction for one Sonine ``level``, with the powers of ``mu`` kept apart.
+
+    Returns ``(order, exponents, ptr, cols, coef, elastic)``: monomial ``m`` (order index
+    ``order[m]``, exponents of ``a2_i, a2_j, a3_i, a3_j, p, q``) has the entries
+    ``ptr[m]:ptr[m+1]`` over the integral columns ``cols`` (the table's ``(j, k)``, then the
+    elastic ones, values ``elastic``) with ``coef[e, im]`` multiplying ``mu^im``.
+    """
+    terms = mm.pair_terms()
+    inel = [tuple(v) for v in mm.all_jk().tolist()]
+    el = sorted({tuple(v) for t in terms.values() for v in t.jk.tolist() if v[0] == 0})
+    combined = {jk: c for c, jk in enumerate(inel + el)}
+    n_im = 1 + max(int(t.monomials[:, 6].max()) for t in terms.values())
+    merged: dict[tuple[int, ...], dict[int, np.ndarray]] = {}
+    for index, (order, t) in enumerate(sorted(terms.items())):
+        if level < 2 and order == 6:
+            continue
+        col_of = [combined[tuple(v)] for v in t.jk.tolist()]
+        for row, mono in zip(t.coef, t.monomials, strict=True):
+            if (level == 0 and np.any(mono[:4])) or (level == 1 and np.any(mono[2:4])):
+                continue
+            entry = merged.setdefault((index, *mono[:6].tolist()), {})
+            for c in np.nonzero(row)[0]:
+                entry.setdefault(col_of[c], np.zeros(n_im))[mono[6]] += row[c]
+    orders, exps, ptr, cols, coefs = [], [], [0], [], []
+    for key, entry in merged.items():
+        orders.append(key[0])
+        exps.append(key[1:])
+        for c, v in sorted(entry.items()):
+            cols.append(c)
+            coefs.append(v)
+        ptr.append(len(cols))
+    return (np.array(orders, dtype=np.int64), np.array(exps, dtype=np.int64),
+            np.array(ptr, dtype=np.int64), np.array(cols, dtype=np.int64), np.array(coefs),
+            np.array([mm.gaussian_moment(k) for _, k in el]))
+
+
 class _Rhs:
     """The moment equations of one mixture, evaluated by :func:`.mixture_kernel.rates`."""
 
     def __init__(self, setup: MixtureSetup, level: int, table: SpeedTable) -> None:
         self.setup, self.level, self.table = setup, level, table
-        terms = mm.pair_terms()
-        inel = [tuple(v) for v in table.jk.tolist()]
-        el = sorted({tuple(v) for t in terms.values() for v in t.jk.tolist() if v[0] == 0})
-        combined = inel + el
-        self.elastic = np.array([mm.gaussian_moment(k) for _, k in el])
-        orders, exps, ptr, cols, coefs = [], [], [0], [], []
-        for index, (order, t) in enumerate(sorted(terms.items())):
-            if level < 2 and order == 6:
-                continue
-            col_of = np.array([combined.index(tuple(v)) for v in t.jk.tolist()])
-            for row, mono in zip(t.coef, t.monomials, strict=True):
-                if (level == 0 and np.any(mono[:4])) or (level == 1 and np.any(mono[2:4])):
-                    continue
-                nz = np.nonzero(row)[0]
-                orders.append(index)
-                exps.append(mono)
-                cols.extend(col_of[nz].tolist())
-                coefs.extend(row[nz].tolist())
-                ptr.append(len(cols))
-        self.mono = (np.array(orders, dtype=np.int64), np.array(exps, dtype=np.int64),
-                     np.array(ptr, dtype=np.int64), np.array(cols, dtype=np.int64),
-                     np.array(coefs))
+        order, exps, ptr, cols, coef, self.elastic = _structure(level)
+        mu_pow = setup.mu.reshape(-1)[:, None] ** np.arange(coef.shape[1])[None, :]
+        self.mono = (order, exps, ptr, cols, np.ascontiguousarray(mu_pow @ coef.T))
         if table.constant is not None:
             self.tab = (np.zeros((1, 1, table.jk.shape[0])), np.array([0.0, 1.0]), False,
                         math.inf, np.asarray(table.constant, dtype=float).reshape(-1))
@@ -264,7 +287,7 @@ class _Rhs:
         return _kernel.rates(np.ascontiguousarray(u, dtype=float),
                              np.ascontiguousarray(a2, dtype=float),
                              np.ascontiguousarray(a3, dtype=float), self.level, st.masses,
-                             st.rate, st.dscale, st.mu, *self.tab, self.elastic, *self.mono,
+                             st.rate, st.dscale, *self.tab, self.elastic, *self.mono,
                              self.moments)
 
 
@@ -317,7 +340,7 @@ class MixtureEvolution:
         return self.u / self.masses[:, None]
 
 
-def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure", *,
+def solve(t: np.ndarray, setup: MixtureSetup, model: str = "closure3", *,
           rtol: float = DEFAULT_RTOL, initial_u: Any = None
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Integrate the mixture's moment equations.
@@ -398,7 +421,7 @@ def _law_restitution(law: Any, delta: Any, initial_temperature: Any) -> tuple[fl
 
 
 def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
-                   model: str = "closure", law: Any = None, *,
+                   model: str = "closure3", law: Any = None, *,
                    initial_temperature: Any = None, rtol: float = DEFAULT_RTOL
                    ) -> MixtureEvolution:
     """Free cooling of a mixture of grain sizes: ``T_k(t)/T0`` and ``a2_k(t)`` per class.
@@ -417,8 +440,9 @@ def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
     fractions : array_like, shape (K,)
         Number fractions (>= 0, sum 1).
     model : str
-        ``"closure"``: Sonine-corrected Maxwellian classes (``a2_k``); ``"closure3"``: with
-        ``a2_k`` and ``a3_k``; ``"maxwell"``: Maxwellian classes (``a2_k = 0``).
+        ``"closure3"`` (default): Sonine-corrected Maxwellian classes with ``a2_k`` and
+        ``a3_k``; ``"closure"``: ``a2_k`` only; ``"maxwell"``: Maxwellian classes
+        (``a2_k = 0``).  Measured against the mixture DSMC in ``docs/mixtures.md``.
     law : restitution law, optional
         A law of :mod:`granular_dating.physics.laws` (default: the exact viscoelastic contact
         law), with the pair scaling of the viscoelastic law (``v_c`` of a pair scaled by

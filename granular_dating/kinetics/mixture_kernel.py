@@ -57,7 +57,7 @@ def _integrals(dp: float, cheb: np.ndarray, edges: np.ndarray, divide: bool, dp_
 
 @njit(cache=True)
 def rates(u: np.ndarray, a2: np.ndarray, a3: np.ndarray, level: int, masses: np.ndarray,
-          rate: np.ndarray, dscale: np.ndarray, mu: np.ndarray,
+          rate: np.ndarray, dscale: np.ndarray,
           cheb: np.ndarray, edges: np.ndarray, divide: bool, dp_max: float,
           constant: np.ndarray, elastic: np.ndarray,
           m_order: np.ndarray, m_exp: np.ndarray, m_ptr: np.ndarray, m_col: np.ndarray,
@@ -66,9 +66,10 @@ def rates(u: np.ndarray, a2: np.ndarray, a3: np.ndarray, level: int, masses: np.
 
     ``level`` 0: Maxwellian classes; 1: ``a2``; 2: ``a2`` and ``a3`` (the caller passes only
     the monomials of its level; ``level`` selects the equations).  ``m_*`` describe the
-    monomials ``a2_i^na a2_j^nb a3_i^ma a3_j^mb p^ip q^iq mu^im`` (exponents ``m_exp`` in that
+    monomials ``a2_i^na a2_j^nb a3_i^ma a3_j^mb p^ip q^iq`` (exponents ``m_exp`` in that
     order, order index ``m_order`` 0..3 for ``P = 0, 2, 4, 6``) with their sparse rows
-    ``m_ptr``/``m_col``/``m_coef`` over the integral columns.  ``moments`` (4, K, K) receives
+    ``m_ptr``/``m_col`` over the integral columns and the values ``m_coef[i K + j]`` of the
+    pair (the powers of ``mu_ij`` summed in).  ``moments`` (4, K, K) receives
     ``M_0, M_2, M_4, M_6``.
     """
     K = u.size
@@ -80,7 +81,6 @@ def rates(u: np.ndarray, a2: np.ndarray, a3: np.ndarray, level: int, masses: np.
     n_pow = m_exp[:, 4:].max() + 1
     ppow = np.ones(n_pow)
     qpow = np.ones(n_pow)
-    mpow = np.ones(n_pow)
     for i in range(K):
         for j in range(K):
             S = s[i] + s[j]
@@ -92,13 +92,13 @@ def rates(u: np.ndarray, a2: np.ndarray, a3: np.ndarray, level: int, masses: np.
             for e in range(1, n_pow):
                 ppow[e] = ppow[e - 1] * p
                 qpow[e] = qpow[e - 1] * q
-                mpow[e] = mpow[e - 1] * mu[i, j]
+            pair = i * K + j
             acc[:] = 0.0
             for m in range(m_order.size):
                 val = 0.0
                 for e in range(m_ptr[m], m_ptr[m + 1]):
-                    val += m_coef[e] * ints[m_col[e]]
-                val *= ppow[m_exp[m, 4]] * qpow[m_exp[m, 5]] * mpow[m_exp[m, 6]]
+                    val += m_coef[pair, e] * ints[m_col[e]]
+                val *= ppow[m_exp[m, 4]] * qpow[m_exp[m, 5]]
                 # each class's Sonine coefficients enter linearly (exponents 0 or 1)
                 if m_exp[m, 0]:
                     val *= a2[i]
