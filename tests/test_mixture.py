@@ -159,7 +159,7 @@ def test_one_class_is_the_monodisperse_closure(delta, model):
 
 def test_identical_classes_are_one_class():
     t = np.array([0.5, 5.0, 50.0, 5e3])
-    mixt = evolve_mixture(t, 0.1, [2.0, 2.0, 2.0], [0.2, 0.5, 0.3], rtol=1e-9)
+    mixt = evolve_mixture(t, 0.1, [2.0, 2.0, 2.0], [0.2, 0.5, 0.3], model="closure", rtol=1e-9)
     mono = evolve(t, 0.1, "closure", accelerate=False)
     for k in range(3):
         np.testing.assert_allclose(mixt.u[k], mono.u, rtol=5e-7)
@@ -170,7 +170,8 @@ def test_one_class_with_a_power_law_is_the_closure_of_that_law():
     law = PowerLaw(0.234, v_c="1 m/s")
     T0 = 3.0
     t = np.array([1.0, 10.0, 100.0, 1e4])
-    mixt = evolve_mixture(t, None, [1.0], [1.0], law=law, initial_temperature=T0, rtol=1e-9)
+    mixt = evolve_mixture(t, None, [1.0], [1.0], model="closure", law=law, initial_temperature=T0,
+                          rtol=1e-9)
     mono = evolve(t, model="closure", law=law, initial_temperature=T0, accelerate=False)
     np.testing.assert_allclose(mixt.u[0], mono.u, rtol=2e-6)
     np.testing.assert_allclose(mixt.a2[0], mono.a2, atol=1e-8)
@@ -259,7 +260,7 @@ def test_constant_restitution_gives_the_garzo_dufty_ratio(radii, x, eps):
 def test_maxwell_model_has_no_a2_and_differs_from_the_closure():
     t = np.array([5.0, 45.0])
     m = evolve_mixture(t, 0.1, [1, 2], [0.5, 0.5], model="maxwell")
-    c = evolve_mixture(t, 0.1, [1, 2], [0.5, 0.5])
+    c = evolve_mixture(t, 0.1, [1, 2], [0.5, 0.5], model="closure")
     assert np.all(m.a2 == 0)
     assert np.all(c.a2[0] < -0.02)
     assert 0.003 < abs(m.ratio[1, 1] / c.ratio[1, 1] - 1) < 0.03
