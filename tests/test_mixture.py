@@ -5,12 +5,14 @@ or several identical classes); exact tensor Gauss-Hermite averages of the pair i
 stored reduction); Monte Carlo sampling of pair collisions (the whole reduction, restitution
 included); the closed-form energy transfer between Maxwellian classes (the elastic relaxation to
 equipartition and its initial rate; the homogeneous-cooling temperature ratio of Garzó & Dufty,
-PRE 60, 5706 (1999), for constant restitution).
+PRE 60, 5706 (1999), for constant restitution); the mixture DSMC (shipped measurements,
+``granular_dating/data/mixture_dsmc.npz``, docs/mixtures.md) for the stated error.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -291,3 +293,38 @@ def test_bad_input_is_one_clear_error(kwargs, match):
     with pytest.raises(InputError, match=match):
         evolve_mixture(args["t"], args["delta"], args["radii"], args["fractions"],
                        model=args.get("model", "closure"))
+
+
+# ----------------------------------------------------------------------------- direct simulation
+#: The stated error of ``"closure3"`` against the mixture DSMC (docs/mixtures.md): relative in
+#: ``T_k/T0`` and ``T_k/T_0``, absolute in ``a2_k``, plus three standard errors of the
+#: simulation.  Set on the cases A-D, checked on the independent case E.
+BOUND_T, BOUND_A2, N_SIGMA = 0.003, 0.003, 3.0
+
+
+def _dsmc_cases():
+    path = Path(mix.__file__).parent.parent / "data" / "mixture_dsmc.npz"
+    with np.load(path) as data:
+        names = sorted({k.split("__")[0] for k in data.files})
+        return {c: {k.split("__")[1]: data[k] for k in data.files if k.startswith(c + "__")}
+                for c in names}
+
+
+def _worst_excess(case, model):
+    """Largest deviation over (times, classes) in units of the stated bound (<= 1: within)."""
+    d = case
+    ev = evolve_mixture(d["t"], float(d["delta"]), d["radii"], d["fractions"], model=model)
+    du = np.abs(ev.u / d["u"] - 1) / (BOUND_T + N_SIGMA * d["u_err"] / d["u"])
+    dr = np.abs(ev.ratio / d["ratio"] - 1) / (BOUND_T + N_SIGMA * d["ratio_err"] / d["ratio"])
+    da = np.abs(ev.a2 - d["a2"]) / (BOUND_A2 + N_SIGMA * d["a2_err"])
+    return max(du.max(), dr[1:].max(), da.max())
+
+
+def test_closure3_is_within_its_stated_error_of_the_direct_simulation():
+    cases = _dsmc_cases()
+    assert len(cases) >= 5
+    for name, case in cases.items():
+        assert _worst_excess(case, "closure3") <= 1.0, name
+    # the bound discriminates: the Maxwellian theory and the a2-only closure leave it
+    assert max(_worst_excess(c, "maxwell") for c in cases.values()) > 2.0
+    assert max(_worst_excess(c, "closure") for c in cases.values()) > 1.0
