@@ -157,7 +157,7 @@ def main():
         assert all(int(a) == b for a, b in zip(arr[:, -2], (r[-2] for r in rows), strict=True))
         names = ("order", "na", "nb", "ma", "mb", "ip", "iq", "imu", "j", "k", "numerator",
                  "denominator")
-        np.savez(sys.argv[1], **{n: arr[:, i] for i, n in enumerate(names)})
+        np.savez_compressed(sys.argv[1], **{n: arr[:, i] for i, n in enumerate(names)})
         print(f"# wrote {len(rows)} terms to {sys.argv[1]}", file=sys.stderr)
 
 
