@@ -314,6 +314,8 @@ def _worst_excess(case, model):
     """Largest deviation over (times, classes) in units of the stated bound (<= 1: within)."""
     d = case
     ev = evolve_mixture(d["t"], float(d["delta"]), d["radii"], d["fractions"], model=model)
+    if model == "closure3":  # collisions per grain (mixture average) too
+        np.testing.assert_allclose(ev.collisions, d["collisions"], rtol=5e-3)
     du = np.abs(ev.u / d["u"] - 1) / (BOUND_T + N_SIGMA * d["u_err"] / d["u"])
     dr = np.abs(ev.ratio / d["ratio"] - 1) / (BOUND_T + N_SIGMA * d["ratio_err"] / d["ratio"])
     da = np.abs(ev.a2 - d["a2"]) / (BOUND_A2 + N_SIGMA * d["a2_err"])
