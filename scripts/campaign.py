@@ -134,12 +134,12 @@ def make_task(sc: Scene, seed: int) -> tuple[dict, dict]:
         obs = from_samples(t + sc.offset_d, samples, kind="los", time_unit="d",
                            velocity_unit="m / s", temperature_unit="m2 / s2")
     else:
+        a2_obs = a2 + 1e-3 * rng.standard_normal(t.size)  # a2's noise first, then T's
         nan = np.full(t.size, np.nan)  # a2 only: no temperature measured
         measured_t = {"temperature": nan, "temperature_err": nan} if sc.data == "a2" else {
             "temperature": temp + te * rng.standard_normal(t.size), "temperature_err": te}
-        obs = Observations(time=t + sc.offset_d, a2=a2 + 1e-3 * rng.standard_normal(t.size),
-                           a2_err=np.full(t.size, 1e-3), time_unit="d",
-                           temperature_unit="m2 / s2", **measured_t)
+        obs = Observations(time=t + sc.offset_d, a2=a2_obs, a2_err=np.full(t.size, 1e-3),
+                           time_unit="d", temperature_unit="m2 / s2", **measured_t)
     t0 = float(cloud.initial_temperature.to_value(u.m**2 / u.s**2))
     truth = {"impact_time": sc.offset_d - sc.age_first_d, "delta": cloud.delta,
              "tau_c0": float(cloud.tau_c0.to_value(u.d)), "initial_temperature": t0,

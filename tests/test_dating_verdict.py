@@ -67,7 +67,10 @@ def test_a_ridge_to_the_temperature_bound_is_bounded_and_names_the_prior():
     assert v["set_by_prior"]["late"] == []
     q95 = np.quantile(th[:, 0], 0.95)
     assert f"at least {-q95:.4g} d before the first epoch" in v["statement"]
-    assert "grain radius and number density" in v["statement"]
+    assert "initial_temperature prior" in v["statement"]
+    # an unconverged fit says its verdict is provisional
+    assert dating_verdict(th, th[:, 0], _space(), 0.0, converged=False)["statement"].startswith(
+        "provisional")
 
 
 def test_a_bound_of_a_parameter_the_impact_does_not_depend_on_sets_no_end():
@@ -122,6 +125,6 @@ def test_a_late_cloud_without_its_size_converges_and_is_bounded():
     d = s["dating"]
     assert d["verdict"] in ("bounded", "undated")
     assert d["set_by_prior"]["early"]
-    assert "grain radius and number density" in d["statement"]
+    assert "initial_temperature prior" in d["statement"]
     lo, hi = d["interval"]
     assert lo < truth["impact_time"] - 5.0  # the interval reaches far back along the ridge

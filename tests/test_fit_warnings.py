@@ -82,8 +82,10 @@ def test_repr_shows_the_verdicts_and_the_number_of_warnings(warned):
     s = res.summary()
     text = repr(res)
     assert "converged=False" in text and f"warnings={len(s['warnings'])})" in text
-    assert "dating=" not in text  # no dating block in this summary
-    # a summary with a dating block: its verdict is shown too
+    assert f"dating='{s['dating']['verdict']}'" in text  # the fit's dating verdict
+    # without a dating block (an older summary) the repr leaves it out
+    old = Result(res.data, {k: v for k, v in s.items() if k != "dating"} | {"warnings": []})
+    assert "dating=" not in repr(old) and repr(old).endswith("warnings=0)")
     dated = Result(res.data, {**s, "dating": {"verdict": "bounded"}, "warnings": []})
     assert "dating='bounded'" in repr(dated) and repr(dated).endswith("warnings=0)")
 

@@ -226,15 +226,18 @@ def test_basalt_scene_default_priors_other_seeds(seed):
 def test_a_clock_whose_zero_is_not_the_first_epoch_gives_the_same_draws(basalt_seed_3):
     """The same scene with every epoch 50 d later (whole days: the shifted epochs and prior
     bounds are exact floating-point numbers), same seed: the impact times differ by exactly
-    the offset, every other parameter is identical bit for bit."""
+    the offset, every sampled parameter is identical bit for bit, and the age (the last
+    epoch minus the shifted impact time) to the rounding of that shift."""
     a, cloud = basalt_seed_3
     b, _ = _basalt_fit(3, shift=50.0)
     _check_basalt(b, cloud, shift=50.0)
     ta, tb = a.draws("impact_time"), b.draws("impact_time")
     assert ta.shape == tb.shape and ta.size > 1000
     np.testing.assert_allclose(tb - ta, 50.0, rtol=1e-12, atol=0)
-    for name in ("delta", "tau_c0", "initial_temperature", "age", "A_alpha25"):
+    for name in ("delta", "tau_c0", "initial_temperature", "A_alpha25"):
         np.testing.assert_array_equal(a.draws(name), b.draws(name), err_msg=name)
+    np.testing.assert_allclose(a.draws("age"), b.draws("age"), rtol=0,
+                               atol=4 * np.spacing(50.0 + np.max(np.abs(ta))))
     sa, sb = a.summary(), b.summary()
     assert [m["diagnostics"]["steps"] for m in sa["modes"] if m["sampled"]] == \
         [m["diagnostics"]["steps"] for m in sb["modes"] if m["sampled"]]

@@ -12,7 +12,7 @@ model with noise** (not from a direct simulation, which would not fit in the dem
 the true ``a2(t)`` and ``T(t)`` come from the most accurate installed base model
 (:func:`demo_model`), and the noise is Gaussian with the standard deviations that
 ``N_GRAINS`` grain velocities drawn from ``phi (1 + a2 S2)`` give to the moment estimators
-(:func:`granular_dating.observations.sonine_covariance`, the delta-method covariance, exact
+(:func:`granular_dating.velocities.sonine_covariance`, the delta-method covariance, exact
 to ``O(1/N)``; its ``a2``-``T`` correlation, about -0.03, is neglected).  The campaign is
 deterministic for a seed.
 

@@ -40,9 +40,11 @@ SHIFT: float = 0.05
 MIN_REMOVED: float = 0.005
 
 #: What would close an open end, by the parameter whose prior sets it.
-_FIX_T0 = ("a grain radius and number density ([cloud] grain_radius, number_density, with "
-           "their errors, and the material's A) fix T0 and the collision time, and with them "
-           "the age")
+_FIX_T0 = ("a bound on the initial temperature (an initial_temperature prior, e.g. from the "
+           "ejection speeds of the impact) or epochs earlier in the cooling; a grain radius "
+           "and number density ([cloud] grain_radius, number_density, with their errors) "
+           "narrow T0 only while the window still sees the early cooling, since a hotter, "
+           "older cloud of the same grains looks the same late")
 REMEDIES: dict[str, str] = {
     "initial_temperature": _FIX_T0,
     "tau_c0": _FIX_T0,
@@ -113,7 +115,8 @@ def end_shifts(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: f
 
 
 def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: float,
-                   *, time_unit: str = "", has_temperature: bool = True) -> dict[str, Any]:
+                   *, time_unit: str = "", has_temperature: bool = True,
+                   converged: bool = True) -> dict[str, Any]:
     """The dating block of ``summary.json``: verdict, statement and what decides it.
 
     Parameters
@@ -126,6 +129,8 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
         Unit of the impact time, for the statement.
     has_temperature : bool
         Whether temperatures were measured (without them T0 has no scale).
+    converged : bool
+        Whether the sampler converged; if not, the statement says the verdict is provisional.
 
     Returns
     -------
@@ -133,7 +138,7 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
         ``verdict`` ("dated" | "bounded" | "undated"), ``statement`` (one sentence),
         ``interval`` (5 % and 95 % quantiles of the impact time), ``age_interval`` (ages
         before the first epoch), ``set_by_prior`` (``{"early": [...], "late": [...]}``: the
-        priors that set each end), ``criterion`` (the thresholds).
+        priors that set each end), ``criterion`` (the thresholds), ``converged``.
     """
     impact = np.asarray(impact, dtype=float).ravel()
     theta = np.asarray(theta, dtype=float).reshape(impact.size, -1)
@@ -182,7 +187,11 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
                  "removed": s["removed"], "shift": s["early"] if s in early else s["late"]}
                 for s in items]
 
+    if not converged:
+        statement = ("provisional, the sampler did not converge (see the warnings): "
+                     + statement)
     return {"verdict": verdict, "statement": statement, "interval": [q05, q95],
+            "converged": bool(converged),
             "age_interval": [age_min, age_max],
             "set_by_prior": {"early": record(early), "late": record(late)},
             "criterion": {"truncation": TRUNCATION, "shift": SHIFT}}

@@ -15,7 +15,7 @@ dimensionless ones of the kinetic theory (docs/theory.md, "Objects and normalisa
 The sampler keeps its columns (impact time, ``ln delta``, ``ln tau_c0``, ``ln T0``) and adds
 ``ln R`` (``grain_radius``); ``(ln delta, ln tau_c0)`` get the *joint* prior density of
 :meth:`GrainKnowledge.log_density`, the densities of ``A`` and ``n`` carried through the exact
-change of variables at fixed ``(T0, R)``:
+change of variables at fixed ``(T0, R)``::
 
     p(ln delta, ln tau_c0 | T0, R) = p_A(A) |dA / d ln delta| p_n(n) |dn / d ln tau_c0|,
 

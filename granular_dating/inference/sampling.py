@@ -785,25 +785,47 @@ def ridge_applies(logpost: LogPosterior) -> bool:
             and "expansion_time" not in space.names)
 
 
+#: ``variables = "auto"``: the ridge variables where the gas at the mode's optimum has cooled
+#: by at least this much in ``ln T`` before the first epoch (``rho``; a gas that has hardly
+#: cooled has no ridge, and ``ln T0 - ln T(t_1)`` would be a difference of near-equal columns).
+RIDGE_MIN_COOLING: float = 0.1
+
+
+def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
+    """``variables = "auto"``: temperatures are measured, ``T0`` is sampled or follows from
+    ``delta`` (a law of fixed scale), and at the mode's optimum the gas has cooled by at least
+    :data:`RIDGE_MIN_COOLING` before the first epoch, with the optimum inside the map's
+    domain."""
+    space = logpost.space
+    law_t0 = space.law is not None and space.law.fixed is not None
+    if not (bool(np.any(logpost.data.has_temperature))
+            and ("initial_temperature" in space.names or law_t0)):
+        return False
+    new = ridge.from_plain(mode.theta[None, :])
+    if not np.all(np.isfinite(new)) or not np.isfinite(ridge.to_plain(new)[1][0]):
+        return False
+    i_t = space.index("impact_time")
+    rho = (float(new[0, i_t]) if "initial_temperature" not in space.names
+           else float(new[0, space.index("initial_temperature")] - new[0, i_t]))
+    return rho >= RIDGE_MIN_COOLING
+
+
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
                        ) -> EnsemblePosterior:
     """The posterior of a mode's ensemble.
 
     The ridge variables (:mod:`granular_dating.inference.ridge`) with ``variables = "ridge"``,
-    or with ``"auto"`` (the default) when ``T0`` is sampled and temperatures are measured,
-    wherever they apply (:func:`ridge_applies`: the compiled table of a fixed-volume cloud).
+    or with ``"auto"`` (the default) where they suit the mode (:func:`_ridge_suits`), wherever
+    they apply (:func:`ridge_applies`: the compiled table of a fixed-volume cloud).
     Otherwise the time variable by :func:`sampling_space`, and ``ln T(t_1)`` in place of
     ``ln T0`` (``settings.temperature_variable = "first_epoch"``, the default) when ``T0`` is
     sampled, temperatures are measured and the model is the compiled table (where ``u(t_1)``
     costs a fraction of the log posterior; a model solved directly would cost a second solve
     per evaluation, an expanding cloud's a second ODE run)."""
-    ridge = settings.variables == "ridge" or (settings.variables == "auto"
-                                              and "initial_temperature" in logpost.space.names
-                                              and bool(np.any(logpost.data.has_temperature)))
-    if ridge and ridge_applies(logpost):
-        return EnsemblePosterior(logpost, logpost.space,
-                                 ridge=RidgeMap(logpost.space, float(logpost.data.time[0]),
-                                                logpost._fused))
+    if settings.variables in ("ridge", "auto") and ridge_applies(logpost):
+        ridge = RidgeMap(logpost.space, float(logpost.data.time[0]), logpost._fused)
+        if settings.variables == "ridge" or _ridge_suits(logpost, ridge, mode):
+            return EnsemblePosterior(logpost, logpost.space, ridge=ridge)
     base = logpost.with_space(sampling_space(logpost, settings.variables, mode))
     first = (settings.temperature_variable == "first_epoch"
              and "initial_temperature" in logpost.space.names

@@ -49,7 +49,7 @@ from ..diskio import (
     ensure_free,
 )
 from ..inference import derived, fitcheck
-from ..inference.convergence import summary_block
+from ..inference.convergence import fit_converged, summary_block
 from ..inference.dating import dating_verdict
 from ..inference.parameters import LABELS, LOG_SCALED
 from ..physics.timescales import tau_0
@@ -703,7 +703,8 @@ class ResultConverter:
         return dating_verdict(self.theta.reshape(-1, self.theta.shape[-1]),
                               np.asarray(self.q["impact_time"]).ravel(), self.space,
                               float(d.time[0]), time_unit=self.units["impact_time"],
-                              has_temperature=bool(np.any(d.has_temperature)))
+                              has_temperature=bool(np.any(d.has_temperature)),
+                              converged=fit_converged(self.run.diagnostics, self.run.weights))
 
     def summary(self) -> dict[str, Any]:
         """The dict written as ``summary.json`` (design in the module docstring)."""
