@@ -37,12 +37,11 @@ import numpy as np
 
 from ..validation import InputError
 from .moments import (
-    N_NODES_PIECE,
-    S_MAX,
     Restitution,
     gaussian_moment,
     law_limits,
     resolve_restitution,
+    split_nodes,
 )
 
 #: Orders ``P`` of the pair moments: 0 (collision rate), 2 (energy), 4, 6 (higher moments).
@@ -97,11 +96,6 @@ def all_jk() -> np.ndarray:
     return np.array(sorted(keys), dtype=int)
 
 
-@lru_cache(maxsize=4)
-def _legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.polynomial.legendre.leggauss(n)
-
-
 def _one_minus_eps(eps: Any, x: np.ndarray) -> np.ndarray:
     val = np.asarray(eps(x), dtype=float)
     if val.shape != x.shape:
@@ -142,18 +136,7 @@ def speed_integrals(delta_prime: Any, restitution: Restitution, jk: np.ndarray) 
             out[:, i] = gaussian_moment(int(k)) * (1.0 - eps) ** int(j)
         return out.reshape(dp.shape + (len(jk),))
     breaks, _ = law_limits(eps)
-    y_max = S_MAX**0.2
-    zq, wq = _legendre(N_NODES_PIECE)
-    with np.errstate(divide="ignore"):
-        cuts = np.array(breaks, dtype=float)[None, :] / flat[:, None]
-    cuts = np.clip(np.nan_to_num(cuts, nan=y_max, posinf=y_max), 0.0, y_max)
-    edges = np.concatenate([np.zeros((flat.size, 1)), cuts, np.full((flat.size, 1), y_max)],
-                           axis=1)
-    lo, width = edges[:, :-1], np.diff(edges, axis=1)
-    y = (lo[..., None] + 0.5 * width[..., None] * (zq + 1.0)).reshape(flat.size, -1)
-    wy = (0.5 * width[..., None] * wq).reshape(flat.size, -1)
-    s = y**5
-    base = wy * 5.0 * y**4 * np.exp(-0.5 * s**2)
+    y, s, base = split_nodes(flat, breaks)
     w = _one_minus_eps(eps, flat[:, None] * y)
     for i, (j, k) in enumerate(jk):
         if j == 0:

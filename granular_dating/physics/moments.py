@@ -207,6 +207,29 @@ def _legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.polynomial.legendre.leggauss(n)
 
 
+def split_nodes(flat: np.ndarray, breaks: tuple[float, ...]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes in ``y = s^(1/5)`` split at ``y = breaks / delta'``, per ``delta'``.
+
+    Each piece between consecutive breaks (clipped to ``[0, S_MAX^(1/5)]``) gets
+    :data:`N_NODES_PIECE` nodes.  Returns ``(y, s = y^5, base)`` of shape ``(n, nodes)`` with
+    ``base`` the weights of ``s``'s Gaussian measure, ``w_y 5 y^4 exp(-s^2/2)`` (``ds = 5 y^4
+    dy``), for the ``n`` values ``flat`` of ``delta'``.
+    """
+    y_max = S_MAX**0.2
+    zq, wq = _legendre(N_NODES_PIECE)
+    with np.errstate(divide="ignore"):
+        cuts = np.array(breaks, dtype=float)[None, :] / flat[:, None]
+    cuts = np.clip(np.nan_to_num(cuts, nan=y_max, posinf=y_max), 0.0, y_max)
+    edges = np.concatenate([np.zeros((flat.size, 1)), cuts, np.full((flat.size, 1), y_max)],
+                           axis=1)
+    lo, width = edges[:, :-1], np.diff(edges, axis=1)
+    y = (lo[..., None] + 0.5 * width[..., None] * (zq + 1.0)).reshape(flat.size, -1)
+    wy = (0.5 * width[..., None] * wq).reshape(flat.size, -1)
+    s = y**5
+    return y, s, wy * 5.0 * y**4 * np.exp(-0.5 * s**2)
+
+
 def _split_inelastic(
     eps: Callable[[np.ndarray], np.ndarray],
     dp: np.ndarray,
@@ -219,18 +242,7 @@ def _split_inelastic(
     :data:`N_NODES_PIECE` nodes, so a kink of ``eps`` at a break costs no accuracy.
     """
     flat = dp.ravel()
-    y_max = S_MAX**0.2
-    zq, wq = _legendre(N_NODES_PIECE)
-    with np.errstate(divide="ignore"):
-        cuts = np.array(breaks)[None, :] / flat[:, None]
-    cuts = np.clip(np.nan_to_num(cuts, nan=y_max, posinf=y_max), 0.0, y_max)
-    edges = np.concatenate([np.zeros((flat.size, 1)), cuts, np.full((flat.size, 1), y_max)],
-                           axis=1)
-    lo, width = edges[:, :-1], np.diff(edges, axis=1)
-    y = (lo[..., None] + 0.5 * width[..., None] * (zq + 1.0)).reshape(flat.size, -1)
-    wy = (0.5 * width[..., None] * wq).reshape(flat.size, -1)
-    s = y**5
-    base = wy * 5.0 * y**4 * np.exp(-0.5 * s**2)  # ds = 5 y^4 dy
+    y, s, base = split_nodes(flat, breaks)
     w = _one_minus_eps(eps, flat[:, None] * y)
     out: dict[int, np.ndarray] = {}
     cache: dict[tuple[int, int], np.ndarray] = {}
