@@ -178,7 +178,7 @@ _SLOW = pytest.mark.slow
 @pytest.mark.parametrize("kind, scale", [
     ("power", "fixed"), pytest.param("power", "sampled", marks=_SLOW),
     pytest.param("exponential", "fixed", marks=_SLOW), ("exponential", "sampled"),
-    ("tabulated", "fixed"),
+    pytest.param("tabulated", "fixed", marks=_SLOW),
 ])
 def test_law_scene(tmp_path, kind, scale):
     out, s = fit_cli(write_law_scene(tmp_path, kind, scale=scale))
