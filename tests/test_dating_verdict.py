@@ -37,12 +37,12 @@ def _draws(n: int, seed: int, *, ridge: bool = False,
     th[:, 1] = np.log(0.05) + 0.02 * rng.standard_normal(n)
     th[:, 2] = np.log(3.0) + 0.02 * rng.standard_normal(n)
     if ridge or edge_uncorrelated:
-        lt = np.log(1e5) - rng.exponential(3.0, n)   # piles up against T0 <= 1e5
+        lt = np.log(1e5) - rng.exponential(1.0, n)   # piles up against T0 <= 1e5
         th[:, 3] = lt
     else:
         th[:, 3] = np.log(0.09) + 0.05 * rng.standard_normal(n)
     if ridge:
-        th[:, 0] = -11.0 - 10.0 * (th[:, 3] - np.log(1e5) + 6.0).clip(0) \
+        th[:, 0] = -11.0 - 10.0 * (th[:, 3] - np.log(1e5) + 2.0).clip(0) \
             - 0.5 * rng.standard_normal(n)
     else:
         th[:, 0] = -11.0 + 1.5 * rng.standard_normal(n)
@@ -71,6 +71,24 @@ def test_a_ridge_to_the_temperature_bound_is_bounded_and_names_the_prior():
     # an unconverged fit says its verdict is provisional
     assert dating_verdict(th, th[:, 0], _space(), 0.0, converged=False)["statement"].startswith(
         "provisional")
+
+
+def test_a_prior_dominated_parameter_the_impact_follows_decides_both_ends():
+    """ln T0 fills most of its prior with no pile-up at a bound, and the impact time follows
+    it (a cloud that has forgotten T0): where the interval lies is the prior's density's
+    choice, so neither end is the data's."""
+    rng = np.random.default_rng(7)
+    th = _draws(20000, 7)
+    th[:, 3] = rng.uniform(np.log(1e-2), np.log(1e4), th.shape[0])
+    th[:, 0] = -11.0 - 2.0 * (th[:, 3] - np.log(1e-2)) - 0.5 * rng.standard_normal(th.shape[0])
+    assert end_shifts(th, th[:, 0], _space(), 0.0) == []  # no draw near a bound
+    v = dating_verdict(th, th[:, 0], _space(), 0.0, time_unit="d")
+    assert v["verdict"] == "undated"
+    assert v["set_by_prior"]["early"][0]["prior_dominated"]
+    assert "the prior of initial_temperature" in v["statement"]
+    # the same impact times with T0 narrow (data-dominated, same correlation): dated
+    th[:, 3] = np.log(1.0) + 0.05 * (th[:, 3] - th[:, 3].mean())
+    assert dating_verdict(th, th[:, 0], _space(), 0.0)["verdict"] == "dated"
 
 
 def test_a_bound_of_a_parameter_the_impact_does_not_depend_on_sets_no_end():

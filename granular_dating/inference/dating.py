@@ -16,6 +16,12 @@ far from every bound loses no draw and moves by nothing; one that piles up again
 of a parameter uncorrelated with the impact loses draws but does not move.  The first epoch
 bounds the impact time by what the data are (the cloud exists then), not by a prior.
 
+A second test (:func:`prior_dominated_splits`) catches what no bound shows: a parameter whose
+posterior fills its prior and on which the impact time depends decides the impact time by its
+prior's density, even where no draw piles up against a bound.  An end is also set by a prior
+when the two halves of such a parameter's draws (split at its median) put that end more than
+:data:`SPLIT_SHIFT` of the interval's width apart.
+
 The verdict: ``"dated"`` (both ends set by the data), ``"bounded"`` (one end set by a
 prior: a one-sided 95 % bound on the age), ``"undated"`` (neither).
 """
@@ -38,6 +44,15 @@ SHIFT: float = 0.05
 #: Fewer draws than this fraction removed by a truncation cannot move an end (Monte Carlo
 #: noise of a quantile, not a dependence on the prior).
 MIN_REMOVED: float = 0.005
+
+#: A sampled parameter is prior-dominated when its posterior 90 % width (sampling scale) is
+#: more than this fraction of its prior's (the summary's ``prior_dominated`` rule).
+PRIOR_DOMINATED: float = 0.5
+
+#: An end of the impact-time interval is decided by a prior-dominated parameter when the
+#: draws below and above that parameter's posterior median put it this fraction of the
+#: interval's width apart.
+SPLIT_SHIFT: float = 0.25
 
 #: What would close an open end, by the parameter whose prior sets it.
 _FIX_T0 = ("a bound on the initial temperature (an initial_temperature prior, e.g. from the "
@@ -114,6 +129,51 @@ def end_shifts(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: f
     return out
 
 
+def prior_dominated_splits(theta: np.ndarray, impact: np.ndarray, space: Any
+                           ) -> list[dict[str, Any]]:
+    """How far the impact-time interval's ends lie apart in the two halves of each
+    prior-dominated parameter.
+
+    A parameter whose posterior fills its prior (:data:`PRIOR_DOMINATED`) is decided by its
+    prior; if the impact time depends on it, so is the impact time, even where no draw piles
+    up against a bound (a cloud that has forgotten ``T0`` maps decades of ``T0`` onto a few
+    days of age near the power-law origin, with the prior's density, not the data, deciding
+    where along them the interval lies).  The draws are split at the parameter's posterior
+    median and the 5 % and 95 % quantiles of the impact time compared between the halves.
+
+    Returns
+    -------
+    list of dict
+        One per prior-dominated parameter: ``parameter``, ``width_ratio`` (posterior over
+        prior 90 % width), ``early``/``late`` (the halves' difference of the 5 % / 95 %
+        quantile over the whole interval's width, upper half minus lower).
+    """
+    q05, q95 = _quantiles(impact)
+    width = q95 - q05
+    out: list[dict[str, Any]] = []
+    if not width > 0:
+        return out
+    pq = space.prior_quantiles(np.array([0.05, 0.95]))
+    for j, name in enumerate(space.names):
+        if name == "impact_time":
+            continue
+        col = theta[:, j]
+        prior_width = float(pq[1, j] - pq[0, j])
+        if not (np.isfinite(prior_width) and prior_width > 0):
+            continue
+        c05, c50, c95 = np.quantile(col, [0.05, 0.5, 0.95])
+        ratio = float(c95 - c05) / prior_width
+        if ratio <= PRIOR_DOMINATED:
+            continue
+        lower, upper = impact[col <= c50], impact[col > c50]
+        if lower.size < 20 or upper.size < 20:
+            continue
+        (l05, l95), (u05, u95) = _quantiles(lower), _quantiles(upper)
+        out.append({"parameter": name, "width_ratio": ratio,
+                    "early": (u05 - l05) / width, "late": (u95 - l95) / width})
+    return out
+
+
 def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: float,
                    *, time_unit: str = "", has_temperature: bool = True,
                    converged: bool = True) -> dict[str, Any]:
@@ -146,14 +206,20 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
     impact, theta = impact[ok], theta[ok]
     q05, q95 = _quantiles(impact)
     shifts = end_shifts(theta, impact, space, first_epoch)
-    early = [s for s in shifts if abs(s["early"]) > SHIFT]
-    late = [s for s in shifts if abs(s["late"]) > SHIFT]
+    splits = prior_dominated_splits(theta, impact, space)
+    early = ([s for s in shifts if abs(s["early"]) > SHIFT]
+             + [s for s in splits if abs(s["early"]) > SPLIT_SHIFT])
+    late = ([s for s in shifts if abs(s["late"]) > SHIFT]
+            + [s for s in splits if abs(s["late"]) > SPLIT_SHIFT])
     unit = f" {time_unit}" if time_unit else ""
     age_min, age_max = first_epoch - q95, first_epoch - q05
 
     def decided(items: list[dict[str, Any]]) -> str:
-        return ", ".join(f"the {s['side']} bound {s['bound']:.4g} of {s['parameter']}"
-                         for s in sorted(items, key=lambda s: -abs(s["early"] + s["late"])))
+        said = [f"the {s['side']} bound {s['bound']:.4g} of {s['parameter']}" if "side" in s
+                else f"the prior of {s['parameter']} (its posterior fills "
+                f"{100 * min(s['width_ratio'], 1.0):.0f} % of the prior's 90 % width)"
+                for s in sorted(items, key=lambda s: -abs(s["early"] + s["late"]))]
+        return ", ".join(dict.fromkeys(said))
 
     def remedy(items: list[dict[str, Any]]) -> str:
         names = list(dict.fromkeys(s["parameter"] for s in items))
@@ -182,10 +248,11 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
                      f"{unit} before the first epoch) is decided by {decided(early + late)}, "
                      f"not by the data; {remedy(early + late)}")
 
-    def record(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        return [{"parameter": s["parameter"], "side": s["side"], "bound": s["bound"],
-                 "removed": s["removed"], "shift": s["early"] if s in early else s["late"]}
-                for s in items]
+    def record(items: list[dict[str, Any]], end: str) -> list[dict[str, Any]]:
+        return [({"parameter": s["parameter"], "side": s["side"], "bound": s["bound"],
+                  "removed": s["removed"]} if "side" in s else
+                 {"parameter": s["parameter"], "prior_dominated": True,
+                  "width_ratio": s["width_ratio"]}) | {"shift": s[end]} for s in items]
 
     if not converged:
         statement = ("provisional, the sampler did not converge (see the warnings): "
@@ -193,8 +260,10 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
     return {"verdict": verdict, "statement": statement, "interval": [q05, q95],
             "converged": bool(converged),
             "age_interval": [age_min, age_max],
-            "set_by_prior": {"early": record(early), "late": record(late)},
-            "criterion": {"truncation": TRUNCATION, "shift": SHIFT}}
+            "set_by_prior": {"early": record(early, "early"), "late": record(late, "late")},
+            "criterion": {"truncation": TRUNCATION, "shift": SHIFT,
+                          "prior_dominated": PRIOR_DOMINATED, "split_shift": SPLIT_SHIFT}}
 
 
-__all__ = ["dating_verdict", "end_shifts", "TRUNCATION", "SHIFT", "REMEDIES"]
+__all__ = ["dating_verdict", "end_shifts", "prior_dominated_splits", "TRUNCATION", "SHIFT",
+           "PRIOR_DOMINATED", "SPLIT_SHIFT", "REMEDIES"]
