@@ -127,7 +127,8 @@ def test_the_first_epoch_is_the_datas_bound_not_a_prior():
 def test_a_late_cloud_without_its_size_converges_and_is_bounded():
     """The basalt boulders seen 11 d after the impact, fitted with the default priors and
     sampler: a ridge from the data's T0 to the prior's; the fit converges with no walker
-    left behind and says the impact is bounded, naming what would date it."""
+    left behind and says the impact is not dated (bounded or undated: the T0 prior decides
+    where along the ridge the interval lies), naming what would date it."""
     import warnings
 
     from granular_dating import fit
@@ -142,7 +143,8 @@ def test_a_late_cloud_without_its_size_converges_and_is_bounded():
     assert s["convergence"].get("repaired_walkers", 0) == 0
     d = s["dating"]
     assert d["verdict"] in ("bounded", "undated")
-    assert d["set_by_prior"]["early"]
+    deciding = d["set_by_prior"]["early"] + d["set_by_prior"]["late"]
+    assert any(e["parameter"] == "initial_temperature" for e in deciding)
     assert "initial_temperature prior" in d["statement"]
     lo, hi = d["interval"]
     assert lo < truth["impact_time"] - 5.0  # the interval reaches far back along the ridge
