@@ -141,13 +141,16 @@ def _support_box(logpost: LogPosterior) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _initial_walkers(logpost: LogPosterior, mode: Mode, nwalkers: int,
-                     rng: np.random.Generator) -> np.ndarray:
+                     rng: np.random.Generator, samp: EnsemblePosterior | None = None
+                     ) -> np.ndarray:
     """Walkers from the mode itself: its optimum and Laplace covariance, clipped to the support.
 
     Draws of ``N(theta, s^2 cov)`` (``s = 1, 1/2, 1/4, ...``), clipped to the support, are
-    kept when their log posterior is within :func:`init_window` nats of the optimum's;
-    a Laplace covariance that is too broad (a non-Gaussian mode) is thus narrowed until the
-    walkers start in the mode, never in its far tails.  Never prior draws.
+    kept when their log posterior is within :func:`init_window` nats of the optimum's (and,
+    given the ensemble's posterior ``samp``, finite in its variables: the ridge variables'
+    domain is the table's); a Laplace covariance that is too broad (a non-Gaussian mode) is
+    thus narrowed until the walkers start in the mode, never in its far tails.  Never prior
+    draws.
     """
     d = mode.theta.size
     lower, upper = _support_box(logpost)
@@ -159,7 +162,10 @@ def _initial_walkers(logpost: LogPosterior, mode: Mode, nwalkers: int,
                                         method="eigh")
         draws = np.clip(draws, lower, upper)
         lp = logpost.log_prob(draws)
-        out.extend(draws[np.isfinite(lp) & (lp >= floor)])
+        ok = np.isfinite(lp) & (lp >= floor)
+        if samp is not None and samp.ridge is not None and np.any(ok):
+            ok[ok] = np.isfinite(samp.log_prob(samp.from_plain(draws[ok])))
+        out.extend(draws[ok])
         if len(out) >= nwalkers:
             return np.array(out[:nwalkers])
         scale *= 0.5
@@ -955,7 +961,8 @@ def _sample_mode(logpost: LogPosterior, samp: EnsemblePosterior, mode: Mode, bac
     the ensemble's variables.
     """
     p0_plain = _initial_walkers(logpost.restricted(mode.impact_range), mode,
-                                settings.nwalkers, np.random.default_rng(ss_init))
+                                settings.nwalkers, np.random.default_rng(ss_init),
+                                samp.restricted(mode.impact_range))
     p0 = samp.from_plain(p0_plain)
     diag = run_ensemble(samp.restricted(mode.impact_range), p0, backend, settings,
                         _legacy_state(ss_emcee), label=label, repair_seed=ss_emcee)
