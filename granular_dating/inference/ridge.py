@@ -64,14 +64,20 @@ class RidgeMap:
         names = self.space.names
         return names.index("initial_temperature") if "initial_temperature" in names else None
 
+    def rho(self, theta: np.ndarray) -> np.ndarray:
+        """``rho = ln(T0 / T(t_1))``, the cooling before the first epoch, of ridge variables
+        ``(W, d)``."""
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        i_t, i_T = self.space.index("impact_time"), self._t0_column
+        return theta[:, i_t] if i_T is None else theta[:, i_T] - theta[:, i_t]
+
     def to_plain(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ridge variables ``(W, d)`` -> ``(plain variables (W, d), ln |Jacobian| (W,))``;
         rows the map cannot take (``rho < 0``, outside the table) are NaN with ``-inf``."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         space = self.space
-        i_t, i_d, i_c, i_T = (space.index("impact_time"), space.index("delta"),
-                              space.index("tau_c0"), self._t0_column)
-        rho = theta[:, i_t] if i_T is None else theta[:, i_T] - theta[:, i_t]
+        i_t, i_d, i_c = space.index("impact_time"), space.index("delta"), space.index("tau_c0")
+        rho = self.rho(theta)
         out = np.array(theta, dtype=float, copy=True)
         logj = np.full(theta.shape[0], -np.inf)
         ok = np.all(np.isfinite(theta), axis=1) & (rho >= 0.0)

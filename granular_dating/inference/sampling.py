@@ -810,10 +810,7 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     new = ridge.from_plain(mode.theta[None, :])
     if not np.all(np.isfinite(new)) or not np.isfinite(ridge.to_plain(new)[1][0]):
         return False
-    i_t = space.index("impact_time")
-    rho = (float(new[0, i_t]) if "initial_temperature" not in space.names
-           else float(new[0, space.index("initial_temperature")] - new[0, i_t]))
-    return rho >= RIDGE_MIN_COOLING
+    return float(ridge.rho(new)[0]) >= RIDGE_MIN_COOLING
 
 
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
