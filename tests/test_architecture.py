@@ -233,6 +233,7 @@ LAYERS: dict[str, int] = {
     "kinetics": 2, "simulation": 2,
     # 3 the cloud and the observations
     "materials": 3, "scene": 3, "observations": 3, "velocities": 3, "freezeout": 3,
+    "sizes": 3,
     # 4 inference
     "parameters": 4, "priors": 4, "likelihood": 4, "fastlike": 4, "settings": 4, "modes": 4,
     "convergence": 4, "moves": 4, "ensemble": 4, "checkpoint": 4, "fitrun": 4, "derived": 4,

@@ -46,13 +46,14 @@ from typing import Any
 
 import numpy as np
 
-from ..kinetics import MODELS, evolve
+from ..kinetics import MODELS, evolve, evolve_mixture
 from ..kinetics.law_validity import check_law_domain
 from ..physics.timescales import tau_0
 from ..textfile import MAX_TOML_BYTES, read_scene_table
 from ..validation import InputError, as_quantity, as_temperature, check_array, check_choice
 from .materials import PRESETS, Material
 from .materials import get as get_material
+from .sizes import as_size_classes
 
 logger = logging.getLogger(__name__)
 
@@ -200,6 +201,79 @@ def invert(delta: Any, tau_c0: Any, T0: Any, number_density: Any) -> tuple[Any, 
     return a25, sigma
 
 
+# --------------------------------------------------------------------------- mixtures
+def _pair_sum(radius_m: np.ndarray, fraction: np.ndarray, t0_m2s2: Any) -> np.ndarray:
+    """``sum_ij x_i x_j pi sigma_ij^2 sqrt(8 S_ij/pi)`` (m^3/s), vectorised over ``T0``."""
+    r = radius_m / radius_m[0]
+    s = (1.0 / r**3)  # s_k / (T0/m_0)
+    sig = radius_m[:, None] + radius_m[None, :]
+    S = s[:, None] + s[None, :]
+    c = float(np.sum(fraction[:, None] * fraction[None, :] * math.pi * sig**2
+                     * np.sqrt(8 * S / math.pi)))
+    return c * np.sqrt(np.asarray(t0_m2s2, dtype=float))
+
+
+def mixture_packing_fraction(radius_m: np.ndarray, fraction: np.ndarray, n_m3: Any) -> Any:
+    """Total packing fraction ``sum_k n x_k (4/3) pi R_k^3`` (dimensionless)."""
+    v = float(np.sum(fraction * 4.0 / 3.0 * math.pi * radius_m**3))
+    return np.asarray(n_m3, dtype=float) * v
+
+
+def mixture_tau_c0(radius_m: np.ndarray, fraction: np.ndarray, n_m3: Any, t0_m2s2: Any
+                   ) -> Any:
+    """The mixture's ``tau_c(0)`` in s (plain floats, SI):
+    ``1/tau_c(0) = g2 sum_ij x_i n_j pi sigma_ij^2 sqrt(8 S_ij/pi)`` with ``n_j = x_j n``,
+    ``sigma_ij = R_i + R_j``, ``S_ij = T0/m_i + T0/m_j`` (all classes at one ``T0`` at the
+    impact, ``docs/mixtures.md``) and ``g2`` of the total packing fraction
+    (:func:`mixture_packing_fraction`; one factor for all pairs: for one class this is
+    :func:`tau_c0_from_grain`, and 1 in the dilute limit of the mixture model).
+
+    Parameters
+    ----------
+    radius_m : ndarray (K,)
+        Class radii (m), class 0 first.
+    fraction : ndarray (K,)
+        Number fractions.
+    n_m3 : float or ndarray
+        Total number density (m^-3).
+    t0_m2s2 : float or ndarray
+        ``T0/m_0``, class 0's initial temperature per unit mass (m2/s2).
+    """
+    n = np.asarray(n_m3, dtype=float)
+    g2 = g2_carnahan_starling(mixture_packing_fraction(radius_m, fraction, n))
+    return 1.0 / (g2 * n * _pair_sum(radius_m, fraction, t0_m2s2))
+
+
+def number_density_from_tau(radius_m: np.ndarray, fraction: np.ndarray, tau_c0_s: Any,
+                            t0_m2s2: Any) -> Any:
+    """The total number density (m^-3) whose mixture ``tau_c(0)`` is ``tau_c0_s``: the
+    inverse of :func:`mixture_tau_c0` (vectorised; NaN where no gas, ``eta >= 0.49``, fits).
+
+    ``eta g2(eta) = k`` with ``k = V / (tau_c0 P)`` (``V`` the mean grain volume, ``P`` the
+    pair sum) is strictly increasing in ``eta``; Newton in ``ln eta`` from the dilute root.
+    """
+    tau = np.asarray(tau_c0_s, dtype=float)
+    vol = float(np.sum(fraction * 4.0 / 3.0 * math.pi * radius_m**3))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        k = vol / (tau * _pair_sum(radius_m, fraction, t0_m2s2))
+        kmax = ETA_MAX * float(g2_carnahan_starling(ETA_MAX))
+        bad = ~(np.isfinite(k) & (k > 0) & (k < kmax))
+        kk = np.where(bad, 0.5 * kmax, k)
+        y = np.log(np.minimum(kk, ETA_MAX))
+        for _ in range(60):
+            eta = np.exp(y)
+            g = y + np.log(g2_carnahan_starling(eta)) - np.log(kk)
+            dg = 1.0 + eta * (-1.0 / (2.0 - eta) + 3.0 / (1.0 - eta))
+            step = g / dg
+            y = y - step
+            if np.all(np.abs(step) < 1e-14):
+                break
+        n = np.exp(y) / vol
+    n = np.where(bad, np.nan, n)
+    return float(n) if n.ndim == 0 else n
+
+
+
 # --------------------------------------------------------------------------- validity
 #: Largest ``delta`` at which any kinetic model of :mod:`granular_dating.kinetics` is valid
 #: (the largest of their ``valid_delta``; the expansion in ``delta``, docs/theory.md).
@@ -300,7 +374,20 @@ class Cloud:
         without this argument.  ``"measured"``: the material's measured law
         (``Material.law``).  A law of :mod:`granular_dating.physics.laws`: that law (then the
         material needs no ``A`` unless the law is viscoelastic).  :meth:`predict` solves the
-        gas of the law (``docs/theory.md``, "Restitution laws").
+        gas of the law (``docs/theory.md``, "Restitution laws").  The only law of a
+        polydisperse cloud is the viscoelastic one (``law=None``).
+    size_classes : dict or SizeClasses, optional
+        A polydisperse cloud: ``{"grain_radius": [...], "number_fraction": [...]}``
+        (:func:`granular_dating.cloud.sizes.size_classes`); then ``grain_radius`` is not
+        given, and :attr:`grain_radius` is the smallest class's radius.
+    size_distribution : dict, optional
+        A polydisperse cloud from a power law, ``{"kind": "power", "q": 3.5, "r_min": ...,
+        "r_max": ..., "classes": 5}`` binned into classes by the rule of
+        :mod:`granular_dating.cloud.sizes`.  For a polydisperse cloud ``initial_temperature``
+        is ``T0/m_0`` of class 0 (all classes start at one ``T_k = m_k <v^2>/3``),
+        ``delta`` is class 0's with itself, ``tau_c0`` the mixture's
+        (:func:`mixture_tau_c0`), and :meth:`predict` returns per-class values
+        (``docs/mixtures.md``, *Polydisperse clouds*); no expansion, no other law.
 
     Raises
     ------
@@ -322,14 +409,33 @@ class Cloud:
     initial_temperature: Any
     expansion_time: Any = None
     given_law: Any = None
+    sizes: Any = None
 
     def __init__(
-        self, material: Any, grain_radius: Any, number_density: Any, initial_temperature: Any,
-        expansion_time: Any = None,
-        *, warn: bool = True, law: Any = None,
+        self, material: Any, grain_radius: Any = None, number_density: Any = None,
+        initial_temperature: Any = None, expansion_time: Any = None,
+        *, warn: bool = True, law: Any = None, size_classes: Any = None,
+        size_distribution: Any = None,
     ) -> None:
         from .freezeout import as_expansion_time  # deferred: cloud.freezeout, 3.9 s
 
+        for name, value in (("number_density", number_density),
+                            ("initial_temperature", initial_temperature)):
+            if value is None:
+                raise InputError(f"Cloud needs {name}")
+        if size_classes is not None or size_distribution is not None:
+            sizes = as_size_classes(size_classes, size_distribution)
+            if grain_radius is not None:
+                raise InputError("give grain_radius (identical grains) or size_classes / "
+                                 "size_distribution (a polydisperse cloud), not both")
+            if law is not None or expansion_time is not None:
+                raise InputError("a polydisperse cloud has the viscoelastic law and a fixed "
+                                 "volume (no law=, no expansion_time=): its expanding and "
+                                 "law models are not built")
+            object.__setattr__(self, "sizes", sizes)
+            grain_radius = sizes.radius[0]
+        elif grain_radius is None:
+            raise InputError("Cloud needs grain_radius (or size_classes / size_distribution)")
         object.__setattr__(self, "expansion_time", as_expansion_time(expansion_time))
         mat = get_material(material)
         object.__setattr__(self, "material", mat)
@@ -347,7 +453,10 @@ class Cloud:
             if not (CLOUD_SI_RANGE[0] <= value <= CLOUD_SI_RANGE[1]):
                 raise InputError(f"{name} must be in [{CLOUD_SI_RANGE[0]:g}, "
                                  f"{CLOUD_SI_RANGE[1]:g}] (SI units), got {value:g}")
-        _check_packing(self.grain_radius, self.number_density)
+        if self.sizes is None:
+            _check_packing(self.grain_radius, self.number_density)
+        else:
+            _check_mixture_packing(self.sizes, self.number_density)
         _check_float_range(self)
         if self.given_law is None:
             self.A_alpha25  # noqa: B018 - raises early if the material has no A
@@ -426,10 +535,19 @@ class Cloud:
         return float((self.A_alpha25 * self.initial_temperature**0.1).decompose().value)
 
     @property
+    def polydisperse(self) -> bool:
+        """Whether the cloud has size classes (:attr:`sizes`)."""
+        return self.sizes is not None
+
+    @property
     def packing_fraction(self):
-        """``eta = pi n sigma^3 / 6`` (dimensionless Quantity)."""
+        """``eta = pi n sigma^3 / 6`` (dimensionless Quantity); of all classes for a
+        polydisperse cloud (:func:`mixture_packing_fraction`)."""
         from astropy import units as u  # deferred: astropy.units, 0.7 s
 
+        if self.sizes is not None:
+            return float(mixture_packing_fraction(self.sizes.radius_m, self.sizes.fraction,
+                                                  self.number_density.to_value("m-3"))) * u.one
         return (math.pi * self.number_density * self.grain_diameter**3 / 6).to(u.one)
 
     @property
@@ -439,7 +557,12 @@ class Cloud:
 
     @property
     def tau_c0(self):
-        """Initial mean collision time ``tau_c(0)`` (s)."""
+        """Initial mean collision time ``tau_c(0)`` (s); the mixture's per grain for a
+        polydisperse cloud (:func:`mixture_tau_c0`)."""
+        if self.sizes is not None:
+            return float(mixture_tau_c0(
+                self.sizes.radius_m, self.sizes.fraction, self.number_density.to_value("m-3"),
+                self.initial_temperature.to_value("m2 / s2"))) * _u().s
         return tau_c0_from_grain(
             self.grain_diameter.to_value("m"),
             self.initial_temperature.to_value("m2 / s2"),
@@ -453,7 +576,10 @@ class Cloud:
 
     @property
     def mean_free_path(self):
-        """``1/(sqrt(2) pi sigma^2 n g2)`` (m)."""
+        """``1/(sqrt(2) pi sigma^2 n g2)`` (m); identical grains only."""
+        if self.sizes is not None:
+            raise InputError("mean_free_path is defined for identical grains; a polydisperse "
+                             "cloud has tau_c0 (the mixture's mean collision time)")
         return (
             1 / (math.sqrt(2) * math.pi * self.grain_diameter**2 * self.number_density * self.g2)
         ).to("m")
@@ -546,6 +672,8 @@ class Cloud:
         from .freezeout import reduced_expansion_time  # deferred: cloud.freezeout, 3.9 s
 
         t = as_quantity("times_since_impact", times_since_impact, "s", positive=False)
+        if self.sizes is not None:
+            return self._predict_mixture(t, model, **options)
         law = self.given_law
         if model is None:
             model = ("boltzmann" if law is None or law.kind == "viscoelastic"
@@ -568,6 +696,25 @@ class Cloud:
                 self.check_impact_speeds(np.min(temperature))
         return ev.a2 * u.one, temperature
 
+    def _predict_mixture(self, t: Any, model: str | None, **options: Any):
+        """:meth:`predict` of a polydisperse cloud: per class, shape ``(K, *t.shape)``."""
+        from astropy import units as u  # deferred: astropy.units, 0.7 s
+
+        model = "closure3" if model is None else model
+        d = self.delta
+        msg = delta_warning(d)
+        if msg:
+            warnings.warn(msg, ValidityWarning, stacklevel=3)
+        tau = np.asarray((t / self.tau_c0).to_value(u.one), dtype=float)
+        ev = evolve_mixture(tau.ravel(), d, self.sizes.relative_radius, self.sizes.fraction,
+                            model=model, **options)
+        shape = (self.sizes.K,) + tau.shape
+        per_mass = (1.0 / self.sizes.relative_radius**3)[:, None]  # (T0/m_k)/(T0/m_0)
+        temperature = (ev.u * per_mass).reshape(shape) * self.initial_temperature
+        if np.size(temperature):
+            self.check_impact_speeds(np.min(temperature[0]))
+        return ev.a2.reshape(shape) * u.one, temperature
+
     def summary(self) -> dict[str, Any]:
         """The derived parameters as a dict of Quantities/floats (for docs and logs); with a
         given law also ``law`` (its record) and ``theta0``."""
@@ -575,6 +722,13 @@ class Cloud:
 
         if self.given_law is not None:
             return self._law_summary() | cloud_summary(self)
+        if self.sizes is not None:
+            return {"material": self.material.name, **self.sizes.record(),
+                    "number_density": self.number_density,
+                    "initial_temperature": self.initial_temperature,
+                    "A_alpha25": self.A_alpha25, "delta": self.delta,
+                    "packing_fraction": self.packing_fraction, "g2": self.g2,
+                    "tau_c0": self.tau_c0, "tau_0": self.tau_0}
         return {
             "material": self.material.name,
             "grain_radius": self.grain_radius,
@@ -611,6 +765,18 @@ class Cloud:
             "mean_free_path": self.mean_free_path,
         })
         return out
+
+
+def _check_mixture_packing(sizes: Any, number_density: Any) -> float:
+    """The total packing fraction of size classes; InputError if it is not a gas."""
+    n = float(number_density.to_value("m-3"))
+    with np.errstate(over="ignore"):
+        eta = float(mixture_packing_fraction(sizes.radius_m, sizes.fraction, n))
+    if not eta < ETA_MAX:
+        vol = eta / n if n > 0 else float("inf")
+        raise InputError(f"packing fraction {eta:.4g} >= {ETA_MAX} of the size classes: not a "
+                         f"gas; reduce number_density (< {ETA_MAX / vol:.4g} m-3)")
+    return eta
 
 
 def _check_float_range(cloud: Cloud) -> None:
@@ -978,6 +1144,9 @@ __all__ = [
     "grain_diameter_from_tau",
     "A_alpha25_from_delta",
     "invert",
+    "mixture_tau_c0",
+    "mixture_packing_fraction",
+    "number_density_from_tau",
     "PRESET_CLOUDS",
     "preset_cloud",
     "load_scene",
