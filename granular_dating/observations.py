@@ -367,6 +367,9 @@ def _check_header(columns: list[str], src: str, line: int) -> None:
                 hint = " (the delimiter must be a comma)"
             elif col == "":
                 hint = " (empty column name; trailing comma?)"
+            elif col == "grain_radius":
+                hint = (" (per size class: a scene with [observations] radius_unit, or "
+                        "granular_dating.class_observations.read_class_csv)")
             raise InputError(f"{where}: unknown column {col!r}{hint}; known columns: "
                              f"{', '.join(CSV_COLUMNS)}")
     if "time" not in seen:

@@ -20,6 +20,12 @@ import astropy.units as u
 import numpy as np
 
 from . import observations as _observations_mod
+from .class_observations import (
+    ClassObservations,
+    csv_has_radius,
+    from_class_samples,
+    read_class_csv,
+)
 from .cloud.freezeout import (
     check_expansion_prior,
     check_expansion_prior_spec,
@@ -28,12 +34,14 @@ from .cloud.freezeout import (
 from .cloud.materials import Material
 from .cloud.scene import (
     CLOUD_QUANTITIES,
+    Cloud,
     check_cloud_values,
     cloud_values,
     material_from_table,
     material_record,
     scene_law,
 )
+from .cloud.sizes import as_size_classes
 from .inference import lawfit as _lawfit
 from .inference import priors as _priors
 from .inference.modelerror import check_choice as check_model_error
@@ -57,8 +65,12 @@ TOP_LEVEL: tuple[str, ...] = (
 
 #: Keys of ``[observations]``.
 OBSERVATION_KEYS: tuple[str, ...] = (
-    "file", "samples", "time_unit", "temperature_unit", "velocity_unit", "kind",
+    "file", "samples", "time_unit", "temperature_unit", "velocity_unit", "kind", "radius_unit",
 )
+
+#: Keys of ``[cloud]`` that describe a polydisperse cloud's size classes
+#: (:func:`granular_dating.cloud.sizes.as_size_classes`).
+SIZE_KEYS: tuple[str, ...] = ("size_classes", "size_distribution")
 
 #: Model names a scene may give: those of :data:`granular_dating.kinetics.MODELS`.
 KNOWN_MODELS: tuple[str, ...] = tuple(MODELS)
@@ -66,7 +78,7 @@ KNOWN_MODELS: tuple[str, ...] = tuple(MODELS)
 #: Arrays of a raw-samples ``.npz`` file.
 NPZ_ARRAYS: tuple[str, ...] = ("time", "velocity", "epoch")
 #: Optional array of a raw-samples ``.npz`` file: the one-sigma errors of the velocities.
-NPZ_OPTIONAL: tuple[str, ...] = ("velocity_error",)
+NPZ_OPTIONAL: tuple[str, ...] = ("velocity_error", "radius")
 
 #: Most grains (rows of ``velocity``) in a raw-samples ``.npz`` file, all epochs together
 #: (2.4 GB of 3-D float64 velocities); docs/limits.md.  The epochs are limited by
@@ -91,8 +103,9 @@ class SceneConfig:
         ``[cloud] number_density`` in m-3.
     number_density_err : astropy.units.Quantity or None
         Its one-sigma error in m-3 (then the number density is a sampled parameter).
-    observations : Observations
-        The data.
+    observations : Observations or ClassObservations
+        The data (per size class when the CSV has a ``grain_radius`` column or the raw
+        samples a ``radius`` array: :mod:`granular_dating.class_observations`).
     priors : PriorSet
         Priors of the sampled parameters: the scene's ``[priors]`` merged into the defaults
         of :func:`granular_dating.inference.priors.default_priors`, in canonical order.
@@ -125,6 +138,9 @@ class SceneConfig:
         of the scene (``law.law``) and whether the file fixed its scale
         (``law.scale_given``; False: the fit samples the scale ``law_scale`` in m/s); None:
         the viscoelastic law with the material's ``A``.
+    sizes : SizeClasses or None
+        ``[cloud] size_classes`` or ``size_distribution``: a polydisperse cloud
+        (:mod:`granular_dating.cloud.sizes`); None: identical grains.
     """
 
     name: str
@@ -143,6 +159,7 @@ class SceneConfig:
     warnings: tuple[str, ...] = ()
     expansion_time: u.Quantity | None = None
     law: Any = None
+    sizes: Any = None
 
     def record(self) -> dict[str, Any]:
         """What ``summary.json`` records of the scene: the material, the ``[cloud]`` values
@@ -153,6 +170,8 @@ class SceneConfig:
                     else material_record(self.grain_material))
         if material is not None and self.law is not None:
             material["law"] = self.law.record()
+        if self.sizes is not None:
+            cloud["sizes"] = self.sizes.record()
         return {
             "material": material,
             "cloud": cloud,
@@ -204,7 +223,10 @@ def load_scene(path: str | Path) -> SceneConfig:
     if not isinstance(description, str):
         raise InputError(f"{src}: description must be a string")
     material = _material(table.get("material"), src)
-    cloud, n, n_err = _cloud(table.get("cloud", {}), src)
+    cloud_table = _table(table.get("cloud", {}), "cloud", src)
+    sizes = _sizes(cloud_table, src)
+    cloud_table = {k: v for k, v in cloud_table.items() if k not in SIZE_KEYS}
+    cloud, n, n_err = _cloud(cloud_table, src)
     grain_material = (None if material is None
                       else material_from_table(material, f"{src}: [material]"))
     law = (None if material is None
@@ -214,13 +236,19 @@ def load_scene(path: str | Path) -> SceneConfig:
             grain_material, cloud, None if law is None or not law.scale_given else law.law)
     except InputError as err:
         raise InputError(f"{src}: [cloud] {err}") from None
+    if sizes is not None:
+        implied, checks = _polydisperse_checks(grain_material, cloud, sizes, law, src)
+    obs, msgs = _observations(table.get("observations"), path, sizes)
+    checks = list(checks) + msgs
     for w in checks:
         log.warning("%s: %s", src, w)
-    obs = _observations(table.get("observations"), path)
     priors = _merge_priors(table.get("priors", {}), obs, n, n_err, src)
     model, options = _model(table.get("model", {}), src)
     sampler = _sampler(table.get("sampler", {}), src)
-    expansion_time = expansion_from_table(_table(table.get("cloud", {}), "cloud", src), src)
+    expansion_time = expansion_from_table(cloud_table, src)
+    if sizes is not None and expansion_time is not None:
+        raise InputError(f"{src}: [cloud] a polydisperse cloud has a fixed volume (its "
+                         "expanding model is not built); drop expansion_time")
     if expansion_time is not None and "expansion_time" in priors:
         raise InputError(f"{src}: the expansion time is fixed in [cloud] and sampled in "
                          "[priors] expansion_time; give one of them")
@@ -242,7 +270,42 @@ def load_scene(path: str | Path) -> SceneConfig:
         warnings=tuple(checks),
         expansion_time=expansion_time,
         law=law,
+        sizes=sizes,
     )
+
+
+def _sizes(cloud: Mapping[str, Any], src: str) -> Any:
+    """The size classes of ``[cloud]`` (``size_classes`` or ``size_distribution``), or None."""
+    given = {k: cloud[k] for k in SIZE_KEYS if k in cloud}
+    if not given:
+        return None
+    if "grain_radius" in cloud:
+        raise InputError(f"{src}: [cloud] give grain_radius (identical grains) or "
+                         f"{' / '.join(SIZE_KEYS)} (size classes), not both")
+    try:
+        return as_size_classes(given.get("size_classes"), given.get("size_distribution"))
+    except InputError as err:
+        raise InputError(f"{src}: [cloud] {err}") from None
+
+
+def _polydisperse_checks(material: Material | None, cloud: dict[str, Any], sizes: Any,
+                         law: Any, src: str) -> tuple[dict[str, Any], list[str]]:
+    """What a polydisperse ``[cloud]`` implies (``delta``, ``tau_c0_s``,
+    ``packing_fraction``, where they can be computed) and its validity warnings, as a
+    :class:`granular_dating.Cloud` of its size classes gives them."""
+    if law is not None:
+        raise InputError(f"{src}: [material] law: a polydisperse cloud has the viscoelastic "
+                         "law (the mixture model of other laws is not fitted); drop law")
+    n, t0 = cloud.get("number_density"), cloud.get("initial_temperature")
+    if material is None or n is None or t0 is None or material.dissipative_constant is None:
+        return {}, []
+    try:
+        c = Cloud(material, number_density=n, initial_temperature=t0, size_classes=sizes,
+                  warn=False)
+    except InputError as err:
+        raise InputError(f"{src}: [cloud] {err}") from None
+    return ({"delta": c.delta, "tau_c0_s": float(c.tau_c0.to_value("s")),
+             "packing_fraction": float(c.packing_fraction.value)}, c.validity_messages())
 
 
 def _table(value: Any, key: str, src: str) -> dict[str, Any]:
@@ -278,7 +341,18 @@ def _cloud(value: Any, src: str
     return cloud, n, n_err
 
 
-def _observations(value: Any, scene: Path) -> Observations:
+#: The warning of raw samples without sizes for a polydisperse cloud.
+NO_SIZES_WARNING: str = (
+    "raw samples of a polydisperse cloud without grain radii: the speeds of a mixture of "
+    "masses are a scale mixture of Gaussians (kurtosis Var(T/m)/Mean(T/m)^2, far above any "
+    "Sonine a2), so a2 and T of all grains together are not those of any class; the fit "
+    "treats them as identical grains and its dates are wrong. Give a radius per grain "
+    "(array 'radius' in the samples file) to bin them into the size classes")
+
+
+def _observations(value: Any, scene: Path, sizes: Any = None
+                  ) -> tuple[Observations | ClassObservations, list[str]]:
+    """The observations of ``[observations]`` and their warnings."""
     src = str(scene)
     if value is None:
         raise InputError(f"{src}: missing table [observations] (file = \"...csv\" and "
@@ -307,11 +381,20 @@ def _observations(value: Any, scene: Path) -> Observations:
     if not found:
         raise InputError(f"{where} {key}: {str(data)!r} not found (paths are relative to the "
                          "scene file)")
+    ru = (None if "radius_unit" not in obs
+          else as_unit(f"{where} radius_unit", obs["radius_unit"], u.m))
     if has_file:
         for k in ("velocity_unit", "kind"):
             if k in obs:
                 raise InputError(f"{where} {k}: only used with 'samples' (raw velocities)")
-        return read_csv(data, time_unit=tu, temperature_unit=Tu)
+        if csv_has_radius(data):
+            if ru is None:
+                raise InputError(f"{where}: the CSV has a grain_radius column; give "
+                                 "radius_unit (e.g. \"m\")")
+            return read_class_csv(data, time_unit=tu, temperature_unit=Tu, radius_unit=ru), []
+        if ru is not None:
+            raise InputError(f"{where} radius_unit: the CSV has no grain_radius column")
+        return read_csv(data, time_unit=tu, temperature_unit=Tu), []
     if "velocity_unit" not in obs:
         raise InputError(f"{where}: missing key 'velocity_unit' (needed with 'samples')")
     vu = as_unit(f"{where} velocity_unit", obs["velocity_unit"], u.m / u.s)
@@ -320,8 +403,12 @@ def _observations(value: Any, scene: Path) -> Observations:
         raise InputError(f"{where} kind: must be one of {', '.join(map(repr, SAMPLE_KINDS))}, "
                          f"got {kind!r}")
     temperature_unit = Tu if "temperature_unit" in obs else None
-    return read_samples_npz(data, kind=kind, time_unit=tu, velocity_unit=vu,
-                            temperature_unit=temperature_unit)
+    out = read_samples_npz(data, kind=kind, time_unit=tu, velocity_unit=vu,
+                           temperature_unit=temperature_unit, radius_unit=ru,
+                           class_radius=sizes)
+    msgs = [NO_SIZES_WARNING] if sizes is not None and sizes.K > 1 and isinstance(
+        out, Observations) else []
+    return out, msgs
 
 
 def _looks_like_csv(path: Path) -> bool:
@@ -352,7 +439,9 @@ def read_samples_npz(
     time_unit: str | u.UnitBase,
     velocity_unit: str | u.UnitBase,
     temperature_unit: str | u.UnitBase | None = None,
-) -> Observations:
+    radius_unit: Any = None,
+    class_radius: Any = None,
+) -> Observations | ClassObservations:
     """Observations from an ``.npz`` file of raw grain velocities.
 
     Layout (``docs/formats.md``): ``time`` shape ``(E,)``, the epochs; ``velocity`` shape
@@ -364,6 +453,10 @@ def read_samples_npz(
     of ``velocity`` per grain and component, or ``(E,)`` per epoch.  No other arrays; no
     pickled objects.  At most ``observations.MAX_EPOCHS`` epochs and :data:`MAX_NPZ_GRAINS`
     grains, checked from the array headers before anything is loaded (docs/limits.md).
+    With the optional array ``radius`` (``(N,)``, the radius of each grain in
+    ``radius_unit``) the grains are binned into the size classes ``class_radius`` (a
+    :class:`granular_dating.cloud.sizes.SizeClasses`) and the result is per class
+    (:func:`granular_dating.class_observations.from_class_samples`).
     """
     path = Path(path)
     src = str(path)
@@ -401,6 +494,23 @@ def read_samples_npz(
         raise InputError(f"{src}: array 'epoch' must hold indices in [0, {t.size})")
     samples = [v[e == i] for i in range(t.size)]
     errors = _npz_errors(arrays.get("velocity_error"), v, e, t.size, src)
+    if "radius" in arrays:
+        r = arrays["radius"]
+        if r.shape != e.shape or r.dtype.kind not in "fiu":
+            raise InputError(f"{src}: array 'radius' must hold one radius per grain "
+                             f"({e.size}), got shape {r.shape}")
+        if radius_unit is None or class_radius is None:
+            raise InputError(f"{src}: array 'radius' needs [observations] radius_unit and "
+                             "[cloud] size_classes or size_distribution (the classes to bin "
+                             "the grains into)")
+        if errors is not None and not isinstance(errors, list):
+            errors = [np.asarray(errors[i]) for i in range(t.size)]
+        cr = class_radius.radius.to_value(radius_unit)
+        return from_class_samples(t, samples, [r[e == i] for i in range(t.size)],
+                                  class_radius=cr, kind=kind, time_unit=time_unit,
+                                  velocity_unit=velocity_unit, radius_unit=radius_unit,
+                                  temperature_unit=temperature_unit, source=src,
+                                  velocity_errors=errors)
     return from_samples(t, samples, kind=kind, time_unit=time_unit,
                         velocity_unit=velocity_unit, temperature_unit=temperature_unit,
                         source=src, velocity_errors=errors)
@@ -492,7 +602,9 @@ def _merge_priors(
     sampled = ["impact_time", "delta", "tau_c0"]
     if obs.has_temperature or "initial_temperature" in explicit:
         sampled.append("initial_temperature")
-    if n_err is not None or "number_density" in explicit:
+    if isinstance(obs, ClassObservations):  # a polydisperse fit: q of the size classes
+        sampled.append("size_index")
+    elif n_err is not None or "number_density" in explicit:
         sampled.append("number_density")
     if "expansion_time" in explicit:
         check_expansion_prior(explicit["expansion_time"], f"{src}: [priors] expansion_time")

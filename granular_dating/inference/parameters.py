@@ -71,6 +71,9 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("expansion_time", "time", "expansion time t_e", "t_e", True, True,
               "Expansion time 1/H(0) of a homologously expanding cloud (radius over edge "
               "speed at the impact); sampled when it has a prior, else fixed or absent."),
+    Parameter("size_index", "dimensionless", "size-distribution index q", "q", False, True,
+              "Index of the differential size distribution dN/dR ~ R^-q that sets the "
+              "number fractions of a polydisperse cloud's classes (docs/mixtures.md)."),
     Parameter("grain_radius", "length", "grain radius R", "R", True, False,
               "Radius of the grains; sampled (ln R) when it is given with its error, else "
               "descriptive (docs/dating.md, \"What the user knows\")."),

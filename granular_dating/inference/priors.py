@@ -38,6 +38,9 @@ PARAMETERS: tuple[str, ...] = SAMPLED
 #: Default prior ranges (see :func:`default_priors`).
 IMPACT_WINDOWS_BEFORE: float = 1000.0
 DELTA_RANGE: tuple[float, float] = (1e-4, 0.3)
+#: Default prior of the size index ``q`` of a polydisperse fit (``dN/dR ~ R^-q``): uniform on
+#: this range (the DART ejecta have q = 2.7 - 4.2, Kim & Jewitt 2023; docs/mixtures.md).
+Q_PRIOR_RANGE: tuple[float, float] = (2.0, 5.0)
 TAU_C0_WINDOWS: tuple[float, float] = (1e-5, 1e2)
 T0_OVER_TMAX: tuple[float, float] = (0.5, 1e6)
 
@@ -543,6 +546,7 @@ def parameter_units(obs: Observations) -> dict[str, u.UnitBase]:
         "initial_temperature": obs.temperature_unit,
         "number_density": u.m**-3,
         "expansion_time": obs.time_unit,
+        "size_index": u.dimensionless_unscaled,
     }
 
 
@@ -593,6 +597,8 @@ def default_prior(
             raise InputError("number_density and number_density_err must convert to "
                              "m-3") from None
         return TruncatedNormal(mu, sigma, low=0.0, unit=u.m**-3, name=name)
+    if name == "size_index":
+        return Uniform(*Q_PRIOR_RANGE, unit=units[name], name=name)
     if name == "expansion_time":
         raise InputError("no default prior for expansion_time (an expanding cloud): give "
                          "[priors] expansion_time with a time unit, or [cloud] expansion_time")

@@ -49,7 +49,7 @@ from ..kinetics.auto import resolve
 from ..physics.timescales import tau_0
 from ..progress import progress_bar as tqdm
 from ..validation import InputError
-from . import known, lawfit
+from . import known, lawfit, mixturefit
 from . import priors as priors_mod
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
 from .convergence import (
@@ -869,10 +869,11 @@ def clock_frame(logpost: LogPosterior) -> tuple[LogPosterior, float]:
     priors = list(space.priors)
     priors[j] = prior
     lo, hi = logpost.impact_range
-    return LogPosterior(replace(space, priors=tuple(priors)),
-                        replace(logpost.data, time=logpost.data.time - t1), logpost.model,
-                        dict(logpost.model_options), (lo - t1, hi - t1), logpost.delta_range,
-                        logpost.t_max), t1
+    # replace: the same class of posterior (a polydisperse one keeps its rows and table)
+    return replace(logpost, space=replace(space, priors=tuple(priors)),
+                   data=replace(logpost.data, time=logpost.data.time - t1),
+                   model_options=dict(logpost.model_options),
+                   impact_range=(lo - t1, hi - t1)), t1
 
 
 def _on_clock(modes: list[Mode], chains: list[np.ndarray], column: int, t1: float
@@ -1036,7 +1037,10 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     per sampled mode (:func:`_sample_mode`); the modes' weights (:func:`_mode_weights`).
     """
     settings = _settings(settings)
-    user_logpost, info, pri, obs, nd = build_logpost(
+    # a polydisperse cloud (per-class observations): its own posterior, the same sampler
+    build = mixturefit.build_logpost if mixturefit.is_polydisperse(observations) \
+        else build_logpost
+    user_logpost, info, pri, obs, nd = build(
         observations, priors, model=model, model_options=model_options,
         number_density=number_density, number_density_err=number_density_err,
         tolerance=tolerance, knowledge=knowledge)

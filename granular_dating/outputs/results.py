@@ -75,7 +75,7 @@ PRIOR_DOMINATED_RATIO: float = 0.5
 SUMMARY_PARAMETERS: tuple[str, ...] = (
     "impact_time", "delta", "tau_c0", "initial_temperature", "A_alpha25", "law_scale",
     "grain_diameter", "age", "tau_0", "number_density", "expansion_time", "grain_radius",
-    "dissipative_constant",
+    "dissipative_constant", "size_index",
 )
 
 #: Quantities summarised on a log scale (positive) for the prior-dominance test.
@@ -107,7 +107,10 @@ def quantities(space: Any, theta: np.ndarray, *, last_epoch: float, time_unit: A
         elif law.fixed is None:  # a law's sampled scale: delta = (sqrt(T0) / v_c)^(1/5)
             out["law_scale"] = law.v_c(par["delta"], par["initial_temperature"])
         known = getattr(space, "known", None)  # the grains' radius given: n and A from it
-        if known is not None:
+        derive = getattr(space, "derived_quantities", None)  # a polydisperse cloud's n
+        if derive is not None:
+            out.update(derive(par))
+        elif known is not None:
             out.update(known.quantities(par))
         elif number_density is not None:
             n = np.broadcast_to(np.asarray(number_density, dtype=float), par["delta"].shape)
@@ -135,6 +138,7 @@ def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
         "initial_temperature": Tu, "A_alpha25": derived.A_ALPHA25_UNIT,
         "law_scale": derived.LAW_SCALE_UNIT, "grain_diameter": "m", "number_density": "1 / m3",
         "expansion_time": tu, "grain_radius": "m", "dissipative_constant": "s",
+        "size_index": "",
     }
 
 
@@ -515,7 +519,7 @@ class ResultConverter:
                                                     self.number_density is not None
                                                     or "number_density" in self.priors)})
                 if n not in ("number_density", "tau_0", "expansion_time", "grain_radius",
-                             "dissipative_constant") and self._reported(n):
+                             "dissipative_constant", "size_index") and self._reported(n):
                     params[n] = entry
                 continue
             x = np.asarray(q[n], dtype=float).ravel()

@@ -1,0 +1,332 @@
+"""The posterior of a polydisperse cloud's dating fit (``docs/mixtures.md``, *The fit*).
+
+Data: per size class ``k`` (radius ``R_k``, class 0 the smallest) and epoch ``t_j``, the
+measured ``T_k/m_k`` (velocity dispersion squared per component) and/or ``a2_k``
+(:class:`granular_dating.class_observations.ClassObservations`).  Parameters:
+
+* ``impact_time``, ``tau_c0`` (the mixture's mean collision time per grain at the impact,
+  :func:`granular_dating.cloud.scene.mixture_tau_c0`), ``delta`` (``delta_00``, class 0 with
+  itself at ``T0``) and ``initial_temperature`` (``T0/m_0`` of class 0, m2/s2-like), as the
+  monodisperse fit samples them (log variables but for the impact time);
+* the size distribution: ``size_index`` ``q`` (``dN/dR ~ R^-q``), the number fractions of
+  the observed classes by the binning rule of
+  :func:`granular_dating.cloud.sizes.power_law_fractions` (default,
+  ``model_options["size"] = "power"``), or fixed fractions (``model_options["fractions"]``,
+  ``size = "fixed"``).
+
+The model of a row ``(t_j, k)``: ``T_k/m_k = T0 (R_0/R_k)^3 u_k(s)`` and ``a2_k(s)`` at
+``s = (t_j - t_i)/tau_c0``, ``u_k`` and ``a2_k`` of model ``"closure3"`` through the table of
+:mod:`granular_dating.kinetics.mixture_table` (one per set of radii).  The likelihood is the
+package's Gaussian one (:class:`granular_dating.inference.likelihood.LogPosterior`) over the
+rows; the sampler, its convergence verdicts and the ``Result`` are the monodisperse fit's.
+``A alpha^(2/5)`` follows as ``delta / T0^(1/10)`` (of the class-0 pair) and, with a number
+density, nothing else: the grain sizes are the observed classes' (``number_density`` is
+derived from ``tau_c0`` instead, :func:`granular_dating.cloud.scene.number_density_from_tau`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import Any
+
+import astropy.units as u
+import numpy as np
+
+from ..class_observations import ClassObservations
+from ..cloud.scene import number_density_from_tau
+from ..cloud.sizes import power_law_fractions
+from ..kinetics.mixture_table import H_LN_DELTA, S_MAX, MixtureTable, _grid, build_table
+from ..validation import InputError
+from . import priors as priors_mod
+from .likelihood import DataArrays, LogPosterior, ParameterSpace
+
+log = logging.getLogger(__name__)
+
+#: Name of the forward model of a polydisperse fit (recorded as the run's model).
+MODEL_NAME: str = "mixture_table"
+
+#: The default priors: ``delta`` the monodisperse fit's (log-uniform on
+#: ``priors.DELTA_RANGE``), ``q`` uniform on ``priors.Q_PRIOR_RANGE``; a prior given by the
+#: user sets the table's range (within ``DELTA_LIMITS`` and ``Q_LIMITS``).
+Q_PRIOR_RANGE = priors_mod.Q_PRIOR_RANGE
+
+#: Widest ``delta`` range of a polydisperse fit.
+DELTA_LIMITS: tuple[float, float] = (1e-4, 0.3)
+
+#: Widest ``q`` range of the table.
+Q_LIMITS: tuple[float, float] = (0.0, 8.0)
+
+#: Spacing of the table's ``q`` nodes.
+H_Q: float = 0.3
+
+#: The table of the process's current fit (:attr:`MixtureLogPosterior.table`).
+_TABLES: dict[tuple, MixtureTable] = {}
+
+#: Model options of a polydisperse fit.
+OPTIONS: tuple[str, ...] = ("size", "fractions")
+
+
+def is_polydisperse(observations: Any) -> bool:
+    """Whether ``observations`` are per size class (or a scene whose observations are)."""
+    obs = getattr(observations, "observations", observations)
+    return isinstance(obs, ClassObservations)
+
+
+@dataclass(frozen=True)
+class MixtureSpace(ParameterSpace):
+    """The :class:`~granular_dating.inference.likelihood.ParameterSpace` of a polydisperse
+    fit, with the observed classes (for the derived quantities of the result)."""
+
+    radius_m: tuple[float, ...] = ()
+    fixed_fractions: tuple[float, ...] | None = None
+    time_to_s: float = 1.0
+    temperature_to_si: float = 1.0
+
+    def fractions(self, q: np.ndarray | None) -> np.ndarray:
+        """Number fractions ``(W, K)`` of walkers' ``q`` (or the fixed ones)."""
+        if self.fixed_fractions is not None:
+            return np.array(self.fixed_fractions)[None, :]
+        r = np.array(self.radius_m)
+        return np.array([power_law_fractions(r, float(x)) if math.isfinite(x)
+                         else np.full(r.size, np.nan) for x in np.ravel(q)])
+
+    def derived_quantities(self, par: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``number_density`` (m-3) from ``tau_c0`` and ``T0`` of every draw."""
+        if "initial_temperature" not in par:
+            return {}
+        tau = np.asarray(par["tau_c0"], dtype=float) * self.time_to_s
+        t0 = np.asarray(par["initial_temperature"], dtype=float) * self.temperature_to_si
+        r = np.array(self.radius_m)
+        shape = tau.shape
+        if self.fixed_fractions is not None:
+            n = number_density_from_tau(r, np.array(self.fixed_fractions), tau.ravel(),
+                                        t0.ravel())
+        else:
+            q = np.asarray(par["size_index"], dtype=float).ravel()
+            n = np.array([number_density_from_tau(r, f, a, b) for f, a, b in
+                          zip(self.fractions(q), tau.ravel(), t0.ravel(), strict=True)])
+        return {"number_density": np.asarray(n, dtype=float).reshape(shape)}
+
+
+@dataclass(frozen=True)
+class MixtureLogPosterior(LogPosterior):
+    """The log posterior of a polydisperse fit: the monodisperse one over the rows
+    ``(epoch, class)`` of the data (``data.time`` repeats an epoch once per class), with the
+    mixture table as its forward model.
+
+    Extra fields: ``klass`` (the class of each row), ``radii`` (relative to class 0),
+    ``table_args`` (what :func:`granular_dating.kinetics.mixture_table.build_table` needs).
+    """
+
+    klass: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    radii: tuple[float, ...] = ()
+    table_args: dict[str, Any] = field(default_factory=dict)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        state.pop("table", None)  # read back from the disk cache on demand
+        return state
+
+    @cached_property
+    def _fused(self) -> Any:
+        return None
+
+    @cached_property
+    def table(self) -> MixtureTable:
+        """The mixture table of the fit's radii and size family (cached on disk, and kept
+        in memory for the process: the restricted copies of the posterior share it)."""
+        a = self.table_args
+        key = (self.radii, tuple(np.asarray(a["p_nodes"]).tolist()),
+               np.asarray(a["fractions"]).tobytes(), tuple(a["delta_range"]),
+               a.get("h_ln_delta", H_LN_DELTA))
+        if key not in _TABLES:
+            _TABLES.clear()  # one table at a time (a few MB)
+            _TABLES[key] = build_table(np.array(self.radii), a["p_nodes"], a["fractions"],
+                                       a["delta_range"],
+                                       h_ln_delta=a.get("h_ln_delta", H_LN_DELTA))
+        return _TABLES[key]
+
+    def restricted(self, impact_range: tuple[float, float]) -> MixtureLogPosterior:
+        """The same density restricted to an impact-time interval."""
+        return replace(self, impact_range=(float(impact_range[0]), float(impact_range[1])))
+
+    def with_space(self, space: ParameterSpace) -> MixtureLogPosterior:
+        """The same density in other sampling variables."""
+        return replace(self, space=space)
+
+    def predict_rows(self, par: dict[str, np.ndarray], times: np.ndarray, klass: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Model ``a2_k`` and ``T_k/m_k`` (``temperature_unit``) of rows ``(times, klass)``
+        for walkers ``par`` (arrays (W,)): each ``(W, R)``.  Times before the impact give the
+        values at the impact."""
+        ti = np.asarray(par["impact_time"], dtype=float)
+        tc = np.asarray(par["tau_c0"], dtype=float)
+        tau = np.clip((np.asarray(times, dtype=float)[None, :] - ti[:, None]) / tc[:, None],
+                      0.0, S_MAX)
+        q = par.get("size_index")
+        u_, a2 = self.table.evaluate(tau, np.asarray(klass, dtype=np.int64),
+                                     np.asarray(par["delta"], dtype=float),
+                                     None if q is None else np.asarray(q, dtype=float))
+        per_mass = np.array(self.radii, dtype=float)[np.asarray(klass)] ** -3.0
+        if "initial_temperature" in par:
+            temp = u_ * per_mass[None, :] * np.asarray(par["initial_temperature"],
+                                                       dtype=float)[:, None]
+        else:
+            temp = np.full_like(u_, np.nan)
+        return a2, temp
+
+    def predict(self, par: dict[str, np.ndarray], times: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Model ``a2`` and ``T/m`` at the data's rows (default), or at ``times`` for
+        class 0 (the smallest grains; :meth:`predict_rows` for any class)."""
+        if times is None:
+            return self.predict_rows(par, self.data.time, self.klass)
+        times = np.asarray(times, dtype=float)
+        return self.predict_rows(par, times, np.zeros(times.size, dtype=np.int64))
+
+
+def _rows_data(obs: ClassObservations) -> tuple[DataArrays, np.ndarray]:
+    rows = obs.rows()
+    cov = rows["cov"]
+    if cov is not None:
+        both = np.isfinite(rows["a2"]) & np.isfinite(rows["temperature"])
+        cov = np.where(both[:, None, None], cov, np.nan)
+    return DataArrays(time=rows["time"], a2=rows["a2"], a2_err=rows["a2_err"],
+                      temperature=rows["temperature"],
+                      temperature_err=rows["temperature_err"], cov=cov), rows["klass"]
+
+
+def _options(model: str, model_options: dict[str, Any] | None, K: int
+             ) -> tuple[str, np.ndarray | None]:
+    opts = dict(model_options or {})
+    unknown = sorted(set(opts) - set(OPTIONS) - {"model_error", "accelerate"})
+    if unknown:
+        raise InputError(f"a polydisperse fit: unknown model option {unknown[0]!r}; allowed: "
+                         f"{', '.join(OPTIONS)}")
+    if opts.get("model_error") not in (None, "ignore"):
+        raise InputError("a polydisperse fit: model_error = \"include\" is not built for the "
+                         "mixture model (its stated error is in docs/mixtures.md)")
+    if model not in ("auto", "closure3", MODEL_NAME):
+        raise InputError(f"a polydisperse fit uses the mixture model closure3 (through its "
+                         f"table); model {model!r} is for identical grains")
+    fractions = opts.get("fractions")
+    size = opts.get("size", "fixed" if fractions is not None else "power")
+    if size not in ("power", "fixed"):
+        raise InputError(f"model option size must be \"power\" (sample q) or \"fixed\" "
+                         f"(given fractions), got {size!r}")
+    if size == "fixed":
+        if fractions is None:
+            raise InputError("model option size = \"fixed\" needs fractions = [...] (one per "
+                             "observed class)")
+        x = np.asarray(fractions, dtype=float)
+        if x.shape != (K,) or not np.all(np.isfinite(x) & (x > 0)) or abs(x.sum() - 1) > 1e-6:
+            raise InputError(f"model option fractions: {K} number fractions > 0 summing to 1 "
+                             f"(one per observed class, smallest first), got {fractions!r}")
+        return size, x / x.sum()
+    if fractions is not None:
+        raise InputError("model option fractions is used only with size = \"fixed\"")
+    return size, None
+
+
+def _support(prior: Any, limits: tuple[float, float], name: str) -> tuple[float, float]:
+    lo, hi = (float(v) for v in prior.support)
+    if lo < limits[0] or hi > limits[1]:
+        raise InputError(f"a polydisperse fit: the {name} prior's support [{lo:g}, {hi:g}] "
+                         f"must lie within [{limits[0]:g}, {limits[1]:g}] (the mixture "
+                         f"table's range)")
+    return lo, hi
+
+
+def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
+                  model_options: dict[str, Any] | None = None, number_density: Any = None,
+                  number_density_err: Any = None, tolerance: float | None = None,
+                  knowledge: dict[str, Any] | None = None
+                  ) -> tuple[MixtureLogPosterior, dict[str, Any], dict[str, Any], Any, None]:
+    """The posterior of a polydisperse fit: ``(logpost, model_info, priors, observations,
+    None)`` in the form of :func:`granular_dating.inference.sampling.build_logpost`."""
+    obs = observations
+    if not isinstance(obs, ClassObservations):
+        raise InputError("a polydisperse fit needs ClassObservations")
+    if knowledge is not None:
+        raise InputError("a polydisperse fit takes the grain radii from the observed classes; "
+                         "drop grain_radius_err (and the material's A error)")
+    if number_density is not None or number_density_err is not None:
+        log.info("a polydisperse fit derives the number density from tau_c0 and the classes; "
+                 "the given number density is not used")
+    size, fixed = _options(model, model_options, obs.K)
+    if not obs.has_temperature:
+        raise InputError("a polydisperse fit needs the classes' temperatures (T_k/m_k): "
+                         "a2_k alone do not fix the temperature ratios that date the cloud")
+    given = {} if priors is None else {k: priors[k] for k in priors}
+    wanted = ["impact_time", "delta", "tau_c0", "initial_temperature"]
+    if size == "power":
+        wanted.append("size_index")
+    elif "size_index" in given and given["size_index"].to_dict() == priors_mod.default_prior(
+            "size_index", obs).to_dict():
+        given.pop("size_index")  # the default a scene fills in; the fractions are fixed
+    unknown = sorted(set(given) - set(wanted))
+    if unknown:
+        why = (" (the number density is derived from tau_c0 and the classes: drop "
+               "number_density_err)" if unknown[0] == "number_density" else "")
+        raise InputError(f"a polydisperse fit: prior on {unknown[0]!r} not used{why}; "
+                         f"parameters: {', '.join(wanted)}")
+    units = priors_mod.parameter_units(obs)
+    pri: dict[str, Any] = {}
+    for k in wanted:
+        if k in given:
+            p = given[k]
+            pri[k] = p.in_unit(units[k]) if k in units else p
+        else:
+            pri[k] = priors_mod.default_prior(k, obs)
+    dlo, dhi = _support(pri["delta"], DELTA_LIMITS, "delta")
+    radii_m = obs.radius_m
+    rel = radii_m / radii_m[0]
+    if size == "power":
+        qlo, qhi = _support(pri["size_index"], Q_LIMITS, "size_index")
+        p_nodes = _grid(qlo, qhi, H_Q)
+        p_nodes = p_nodes[(p_nodes >= Q_LIMITS[0] - 1) & (p_nodes <= Q_LIMITS[1] + 1)]
+        fractions = np.array([power_law_fractions(rel, max(q, 0.0)) for q in p_nodes])
+    else:
+        p_nodes = np.zeros(1)
+        fractions = fixed[None, :]
+    names = tuple(wanted)
+    space = MixtureSpace(
+        names=names, priors=tuple(pri[n] for n in names),
+        log_scale=tuple(n in ("delta", "tau_c0", "initial_temperature") for n in names),
+        radius_m=tuple(float(r) for r in radii_m),
+        fixed_fractions=None if fixed is None else tuple(float(x) for x in fixed),
+        time_to_s=float(u.Unit(obs.time_unit).to(u.s)),
+        temperature_to_si=float(u.Unit(obs.temperature_unit).to(u.m**2 / u.s**2)))
+    data, klass = _rows_data(obs)
+    table_args = {"p_nodes": p_nodes, "fractions": fractions, "delta_range": (dlo, dhi)}
+    record = {"size": size} | ({} if fixed is None else {"fractions": [float(x) for x in fixed]})
+    logpost = MixtureLogPosterior(space, data, MODEL_NAME, record, delta_range=(dlo, dhi),
+                                  t_max=S_MAX, klass=klass, radii=tuple(float(r) for r in rel),
+                                  table_args=table_args)
+    logpost.table  # noqa: B018 - built (or read) before the sampler starts
+    info = {
+        "model": "closure3",
+        "method": "mixture table (docs/mixtures.md, The fit)",
+        "polydisperse": {
+            "grain_radius": [f"{r:.10g} {obs.radius_unit}" for r in obs.radius],
+            "size": size,
+            "fractions": None if fixed is None else [float(x) for x in fixed],
+            "size_rule": "x_k ~ integral of R^-q over log bins centred on the classes "
+                         "(granular_dating.cloud.sizes.power_law_fractions)",
+            "t_max_tau_c0": S_MAX,
+        },
+        "delta_range": [dlo, dhi],
+        "smallest_temperature_error": float(np.nanmin(
+            obs.temperature_err / obs.temperature)) if obs.has_temperature else None,
+        "smallest_a2_error": float(np.nanmin(obs.a2_err)) if obs.has_a2 else None,
+        "model_error": {"mode": "ignore"},
+        "warnings": [],
+    }
+    return logpost, info, pri, obs, None
+
+
+__all__ = ["MixtureLogPosterior", "MixtureSpace", "build_logpost", "is_polydisperse",
+           "MODEL_NAME", "Q_PRIOR_RANGE"]

@@ -1,0 +1,221 @@
+"""A table of the mixture model for fits: ``ln u_k`` and ``a2_k`` over ``(ln delta, p, ln(1+t))``.
+
+A fit evaluates the mixture model (:func:`granular_dating.kinetics.evolve_mixture`, model
+``"closure3"``, 45 ms - 0.4 s per solve) at every walker's ``delta`` and size distribution.
+For fixed class radii the model depends on ``delta``, the number fractions and the time
+``t`` (units of ``tau_c(0)``); the fractions of a fit are a one-parameter family
+``x(p)`` (the power-law index ``q`` of :func:`granular_dating.cloud.sizes.power_law_fractions`,
+or a single fixed vector).  This module tabulates the solution once per radii and family on
+a uniform grid in ``ln delta`` and ``p`` and in ``x = ln(1 + t)``, cached on disk
+(:func:`granular_dating.cache.cached_arrays`), and interpolates it with 4-point Lagrange
+(cubic) weights along each axis, vectorised over walkers.  Its error against direct solves,
+at points between the nodes, is stated in ``docs/mixtures.md`` (*The fit's table*) and checked
+by ``tests/test_mixture_fit.py``.
+
+:func:`mixture_forward` is the solve each node calls: ``(u, a2)`` of shape ``(K, n)`` for
+sorted times ``t``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..cache import cached_arrays, digest
+from ..progress import progress_bar as tqdm
+from ..validation import InputError
+from .mixture import evolve_mixture
+
+log = logging.getLogger(__name__)
+
+#: Version of the table's layout and rule (part of its cache key).
+TABLE_VERSION: int = 1
+
+#: Largest time of the table, in ``tau_c(0)`` (beyond: outside the fit's support).
+S_MAX: float = 1e5
+
+#: Nodes in ``x = ln(1 + t)`` on ``[0, ln(1 + S_MAX)]``.
+N_X: int = 321
+
+#: Default spacing of the ``ln delta`` nodes and of the ``p`` nodes.
+H_LN_DELTA: float = 0.2
+H_P: float = 0.25
+
+
+def mixture_forward(t: Any, delta: float, radii: Any, fractions: Any
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)``, each ``(K, n)``: ``T_k/T0`` and ``a2_k`` of model ``"closure3"`` at the
+    sorted times ``t`` (units of ``tau_c(0)``), plain floats (the solve of one node)."""
+    ev = evolve_mixture(np.asarray(t, dtype=float), float(delta), radii, fractions,
+                        model="closure3")
+    return np.asarray(ev.u, dtype=float), np.asarray(ev.a2, dtype=float)
+
+
+def _grid(lo: float, hi: float, h: float) -> np.ndarray:
+    """Uniform nodes covering ``[lo, hi]`` with spacing at most ``h``, one node of margin
+    on each side (the 4-point stencil stays inside)."""
+    n = max(2, math.ceil((hi - lo) / h))
+    step = (hi - lo) / n
+    return lo + step * np.arange(-1, n + 2)
+
+
+@dataclass(frozen=True)
+class MixtureTable:
+    """The tabulated mixture model of one set of radii and one family of fractions.
+
+    Attributes
+    ----------
+    ln_delta : ndarray (nd,)
+        Uniform nodes in ``ln delta`` (with one node of margin on each side of the range).
+    p : ndarray (np,)
+        Uniform nodes of the family's parameter (``q``), or one node (fixed fractions).
+    x_max : float
+        ``ln(1 + S_MAX)``; the ``x`` nodes are ``linspace(0, x_max, N_X)``.
+    ln_u, a2 : ndarray (nd, np, K, nx)
+        ``ln(T_k/T0)`` and ``a2_k`` at the nodes.
+    """
+
+    ln_delta: np.ndarray
+    p: np.ndarray
+    x_max: float
+    ln_u: np.ndarray
+    a2: np.ndarray
+
+    @property
+    def K(self) -> int:
+        """Number of classes."""
+        return int(self.ln_u.shape[2])
+
+    @property
+    def delta_range(self) -> tuple[float, float]:
+        """``delta`` range of the table (inside the margin nodes)."""
+        return float(np.exp(self.ln_delta[1])), float(np.exp(self.ln_delta[-2]))
+
+    @property
+    def p_range(self) -> tuple[float, float]:
+        """Range of the parameter ``p`` (a single value for fixed fractions)."""
+        if self.p.size == 1:
+            return float(self.p[0]), float(self.p[0])
+        return float(self.p[1]), float(self.p[-2])
+
+    def curves(self, delta: np.ndarray, p: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """``ln u`` and ``a2`` on the ``x`` nodes for walkers ``(W,)``: each ``(W, K, nx)``.
+
+        ``delta`` and ``p`` must be inside the table's ranges (not checked here)."""
+        wd, i0 = _weights(np.log(np.asarray(delta, dtype=float)), self.ln_delta)
+        if self.p.size == 1:
+            lu = np.einsum("wi,wikx->wkx", wd, self.ln_u[i0[:, None] + np.arange(4), 0])
+            a2 = np.einsum("wi,wikx->wkx", wd, self.a2[i0[:, None] + np.arange(4), 0])
+            return lu, a2
+        wp, j0 = _weights(np.asarray(p, dtype=float), self.p)
+        ii = i0[:, None, None] + np.arange(4)[None, :, None]
+        jj = j0[:, None, None] + np.arange(4)[None, None, :]
+        w = wd[:, :, None] * wp[:, None, :]
+        lu = np.einsum("wij,wijkx->wkx", w, self.ln_u[ii, jj])
+        a2 = np.einsum("wij,wijkx->wkx", w, self.a2[ii, jj])
+        return lu, a2
+
+    def evaluate(self, tau: np.ndarray, klass: np.ndarray, delta: np.ndarray,
+                 p: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``u`` and ``a2`` of rows ``(W, R)``: times ``tau`` (``tau_c(0)``, in
+        ``[0, S_MAX]``) of the classes ``klass (R,)`` for walkers ``delta (W,)``, ``p (W,)``
+        (inside the table's ranges; not checked here).  Tensor-product 4-point Lagrange
+        interpolation: 4 x 4 x 4 nodes per row (4 x 4 for fixed fractions)."""
+        tau = np.asarray(tau, dtype=float)
+        W, R = tau.shape
+        nx = self.ln_u.shape[-1]
+        grid_x = np.linspace(0.0, self.x_max, nx)
+        wx, k0 = _weights(np.log1p(tau).ravel(), grid_x)
+        wx, k0 = wx.reshape(W, R, 4), k0.reshape(W, R)
+        wd, i0 = _weights(np.log(np.asarray(delta, dtype=float)), self.ln_delta)
+        four = np.arange(4)
+        ii = (i0[:, None] + four)[:, None, :, None, None]           # (W, 1, 4, 1, 1)
+        kk = (k0[:, :, None] + four)[:, :, None, None, :]           # (W, R, 1, 1, 4)
+        cls = np.asarray(klass, dtype=np.int64)[None, :, None, None, None]
+        if self.p.size == 1:
+            jj = np.zeros((1, 1, 1, 1, 1), dtype=np.int64)
+            w = wd[:, None, :, None, None] * wx[:, :, None, None, :]
+        else:
+            wp, j0 = _weights(np.asarray(p, dtype=float), self.p)
+            jj = (j0[:, None] + four)[:, None, None, :, None]       # (W, 1, 1, 4, 1)
+            w = (wd[:, None, :, None, None] * wp[:, None, None, :, None]
+                 * wx[:, :, None, None, :])
+        _, n_p, K, _ = self.ln_u.shape
+        flat = (((ii * n_p + jj) * K + cls) * nx + kk).reshape(W, R, -1)  # one gather
+        w = np.broadcast_to(w, flat.shape[:2] + w.shape[2:]).reshape(W, R, -1)
+        lu = np.einsum("wrn,wrn->wr", w, self.ln_u.reshape(-1)[flat])
+        a2 = np.einsum("wrn,wrn->wr", w, self.a2.reshape(-1)[flat])
+        return np.exp(lu), a2
+
+
+def _weights(v: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """4-point Lagrange weights ``(n, 4)`` and first stencil indices ``(n,)`` of values ``v``
+    on uniform ``nodes`` (the stencil is the two nodes each side, clamped inside)."""
+    h = nodes[1] - nodes[0]
+    z = (np.asarray(v, dtype=float) - nodes[0]) / h
+    i0 = np.clip(np.floor(z).astype(np.int64) - 1, 0, nodes.size - 4)
+    s = z - i0  # in [1, 2] inside; the stencil nodes are at 0, 1, 2, 3
+    w = np.stack([-(s - 1) * (s - 2) * (s - 3) / 6, s * (s - 2) * (s - 3) / 2,
+                  -s * (s - 1) * (s - 3) / 2, s * (s - 1) * (s - 2) / 6], axis=-1)
+    return w, i0
+
+
+def build_table(radii: Any, p_nodes: Any, fractions: Any, delta_range: tuple[float, float],
+                *, h_ln_delta: float = H_LN_DELTA, progress: bool = False) -> MixtureTable:
+    """The table of radii ``radii (K,)`` (relative to class 0) and fractions
+    ``fractions (np, K)`` at the uniform parameter nodes ``p_nodes (np,)``, for ``delta`` in
+    ``delta_range``: built (one solve per node) or read from the cache.
+
+    Parameters
+    ----------
+    radii : array_like (K,)
+        Class radii, increasing, relative to class 0 (``radii[0] = 1``).
+    p_nodes : array_like (np,)
+        Uniform nodes of the family's parameter, with one node of margin each side (or a
+        single node: fixed fractions).
+    fractions : array_like (np, K)
+        The number fractions at each node.
+    delta_range : (float, float)
+        ``delta`` of the fits (class 0 with itself); the nodes cover it with a margin.
+    """
+    r = np.asarray(radii, dtype=float)
+    pn = np.atleast_1d(np.asarray(p_nodes, dtype=float))
+    fr = np.atleast_2d(np.asarray(fractions, dtype=float))
+    if fr.shape != (pn.size, r.size):
+        raise InputError(f"fractions must have shape ({pn.size}, {r.size}), got {fr.shape}")
+    lo, hi = (float(v) for v in delta_range)
+    if not (0 < lo < hi):
+        raise InputError(f"delta_range must be 0 < lo < hi, got {delta_range}")
+    ln_d = _grid(math.log(lo), math.log(hi), h_ln_delta)
+    x_max = math.log1p(S_MAX)
+    t = np.expm1(np.linspace(0.0, x_max, N_X))
+    t[-1] = S_MAX
+    provenance = {"version": TABLE_VERSION, "model": "closure3", "radii": r.tolist(),
+                  "p": pn.tolist(), "fractions": digest({"f": fr}), "ln_delta": ln_d.tolist(),
+                  "n_x": N_X, "s_max": S_MAX}
+
+    def build() -> dict[str, np.ndarray]:
+        K = r.size
+        lu = np.empty((ln_d.size, pn.size, K, N_X))
+        a2 = np.empty_like(lu)
+        nodes = [(i, j) for i in range(ln_d.size) for j in range(pn.size)]
+        log.info("mixture table: %d solves (K = %d)", len(nodes), K)
+        for i, j in tqdm(nodes, desc="mixture table", disable=not progress):
+            u, a = mixture_forward(t, math.exp(ln_d[i]), r, fr[j])
+            lu[i, j] = np.log(u)
+            a2[i, j] = a
+        return {"ln_u": lu, "a2": a2}
+
+    arrays, _ = cached_arrays("mixture-table", provenance, build,
+                              shapes={"ln_u": (ln_d.size, pn.size, r.size, N_X),
+                                      "a2": (ln_d.size, pn.size, r.size, N_X)},
+                              what="mixture table")
+    return MixtureTable(ln_d, pn, x_max, np.asarray(arrays["ln_u"]), np.asarray(arrays["a2"]))
+
+
+__all__ = ["MixtureTable", "build_table", "mixture_forward", "S_MAX", "N_X", "TABLE_VERSION"]

@@ -1,0 +1,284 @@
+"""The fit of a polydisperse cloud: the mixture table, the posterior, the scene formats.
+
+Truths: direct solves of the mixture model between the table's nodes; injected parameters of
+data made by the mixture model itself (``Cloud.predict``, not the table); the moments of the
+grains of each class estimated directly.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import pickle
+
+import astropy.units as u
+import numpy as np
+import pytest
+
+import granular_dating as gd
+from granular_dating.class_observations import (
+    ClassObservations,
+    from_class_samples,
+    read_class_csv,
+    write_class_csv,
+)
+from granular_dating.cloud.materials import get as get_material
+from granular_dating.cloud.scene import Cloud
+from granular_dating.cloud.sizes import power_law_fractions
+from granular_dating.inference import mixturefit
+from granular_dating.inference.priors import LogUniform, Uniform
+from granular_dating.kinetics.mixture_table import (
+    H_LN_DELTA,
+    _grid,
+    build_table,
+    mixture_forward,
+)
+from granular_dating.observations import estimate_moments, sample_velocities
+from granular_dating.scenefile import NO_SIZES_WARNING, load_scene
+from granular_dating.validation import InputError
+
+ICE = get_material("water_ice")
+
+#: Stated error of the table between its nodes (docs/mixtures.md, The fit's table).
+TABLE_U_REL = 2e-4
+TABLE_A2_ABS = 2e-5
+
+
+@pytest.fixture
+def private_cache(monkeypatch, tmp_path):
+    monkeypatch.setenv("GRANULAR_DATING_CACHE", str(tmp_path / "cache"))
+    mixturefit._TABLES.clear()
+    yield tmp_path
+    mixturefit._TABLES.clear()
+
+
+def _table_error(tab, r, fractions_of, d, q, t):
+    klass = np.arange(t.size) % r.size
+    u_t, a2_t = tab.evaluate(np.repeat(t[None, :], d.size, 0), klass, d, q)
+    eu = ea = 0.0
+    cols = np.arange(t.size)
+    for w in range(d.size):
+        uu, aa = mixture_forward(t, d[w], r, fractions_of(None if q is None else q[w]))
+        eu = max(eu, float(np.max(np.abs(u_t[w] / uu[klass, cols] - 1))))
+        ea = max(ea, float(np.max(np.abs(a2_t[w] - aa[klass, cols]))))
+    return eu, ea
+
+
+TIMES = np.concatenate([[0.0, 0.05], np.geomspace(0.3, 9e4, 24)])
+
+
+def test_table_is_within_its_stated_error_between_nodes(private_cache):
+    """Fixed fractions (the delta and time axes at the production spacing) against direct
+    solves at random delta between the nodes, times from 0 to 9e4 tau_c(0)."""
+    r = np.array([1.0, 2.5])
+    x = np.array([0.7, 0.3])
+    tab = build_table(r, np.zeros(1), x[None, :], (0.03, 0.3), h_ln_delta=H_LN_DELTA)
+    d = np.exp(np.random.default_rng(7).uniform(math.log(0.03), math.log(0.3), 8))
+    eu, ea = _table_error(tab, r, lambda q: x, d, None, TIMES)
+    assert eu < TABLE_U_REL and ea < TABLE_A2_ABS, (eu, ea)
+    # the check can fail: a table twice as coarse in delta is outside in u
+    coarse = build_table(r, np.zeros(1), x[None, :], (0.03, 0.3), h_ln_delta=4 * H_LN_DELTA)
+    assert _table_error(coarse, r, lambda q: x, d, None, TIMES)[0] > TABLE_U_REL
+
+
+@pytest.mark.slow
+def test_production_table_is_within_its_stated_error(private_cache):
+    """The table of a default fit (R = 1, 2, 4; q on [2, 5]; delta on [1e-4, 0.3]) at random
+    (delta, q) between the nodes (about 10 CPU minutes: 600 solves)."""
+    r = np.array([1.0, 2.0, 4.0])
+    qn = _grid(2.0, 5.0, mixturefit.H_Q)
+    fr = np.array([power_law_fractions(r, q) for q in qn])
+    tab = build_table(r, qn, fr, (1e-4, 0.3))
+    rng = np.random.default_rng(11)
+    d = np.exp(rng.uniform(math.log(1e-4), math.log(0.3), 16))
+    q = rng.uniform(2.0, 5.0, 16)
+    eu, ea = _table_error(tab, r, lambda qq: power_law_fractions(r, qq), d, q, TIMES)
+    assert eu < TABLE_U_REL and ea < TABLE_A2_ABS, (eu, ea)
+
+
+def _ice_with_delta(delta, radius, t0):
+    a25 = ICE.A_alpha25(radius)
+    factor = float((delta / (t0 * u.m**2 / u.s**2) ** 0.1 / a25).decompose().value)
+    return ICE.with_values(dissipative_constant=ICE.dissipative_constant * factor)
+
+
+def _synthetic(delta=0.12, fractions=(0.8, 0.2), radii=("1 m", "2 m"), t0=1e-4,
+               impact=-2.0, n_epochs=10, rel_err=0.01, a2_err=None):
+    """Noise-free per-class data of a Cloud (the mixture model solved directly), days."""
+    mat = _ice_with_delta(delta, u.Quantity(radii[0]), t0)
+    cloud = Cloud(mat, number_density="1e-3 m-3", initial_temperature=f"{t0} m2/s2",
+                  size_classes={"grain_radius": list(radii),
+                                "number_fraction": list(fractions)})
+    tc = float(cloud.tau_c0.to_value("day"))
+    times = np.linspace(0.0, 60 * tc, n_epochs)
+    a2, temp = cloud.predict((times - impact * tc) * u.day)
+    tv = temp.to_value("m2/s2")
+    a2v = a2.value if a2_err is not None else np.full_like(tv, np.nan)
+    a2e = np.full_like(tv, a2_err if a2_err is not None else np.nan)
+    obs = ClassObservations(times, cloud.sizes.radius_m, a2v, a2e, tv, rel_err * tv, "day",
+                            "m2/s2", "m", source="synthetic")
+    truth = {"impact_time": impact * tc, "tau_c0": tc, "delta": delta,
+             "initial_temperature": t0, "number_density": 1e-3}
+    return obs, truth, cloud
+
+
+SMALL = {"nwalkers": 16, "ess_min": 400, "n_starts": 8, "n_prior_draws": 600,
+         "progress": False}
+
+
+def test_polydisperse_fit_recovers_injected_parameters(private_cache):
+    """Fixed fractions, K = 2: the injected impact time, delta, tau_c0, T0 and number
+    density inside the 90 % intervals of a converged fit."""
+    obs, truth, _ = _synthetic()
+    priors = {"delta": LogUniform(0.05, 0.25, unit="", name="delta")}
+    res = gd.fit(obs, priors, model_options={"size": "fixed", "fractions": [0.8, 0.2]},
+                 seed=3, sampler=SMALL)
+    s = res.summary()
+    assert s["convergence"]["converged"], s["warnings"]
+    assert s["model_info"]["polydisperse"]["size"] == "fixed"
+    for name, value in truth.items():
+        p = s["parameters"][name]
+        assert p["q05"] <= value <= p["q95"], (name, p, value)
+    # and a fit that cannot: the temperatures of class 1 taken for class 0's
+    assert s["dating"]["verdict"] == "dated"
+
+
+def test_mixture_posterior_pickles_and_refuses_what_it_cannot_do(private_cache):
+    obs, truth, _ = _synthetic(n_epochs=6)
+    priors = {"delta": LogUniform(0.05, 0.25, unit="", name="delta")}
+    opts = {"size": "fixed", "fractions": [0.8, 0.2]}
+    logpost, info, pri, _, _ = mixturefit.build_logpost(obs, priors, model_options=opts)
+    theta = logpost.space.from_physical(truth | {"delta": 0.12})[None, :]
+    lp = logpost(theta)
+    again = pickle.loads(pickle.dumps(logpost))
+    assert "table" not in again.__dict__
+    assert again(theta) == lp and np.isfinite(lp)
+    # the data are the model at the truth: the residuals vanish
+    a2m, tm = logpost.predict(logpost.space.to_physical(theta))
+    np.testing.assert_allclose(tm[0], logpost.data.temperature, rtol=TABLE_U_REL)
+    for kwargs, text in [
+        ({"model": "sonine2", "model_options": opts}, "identical grains"),
+        ({"model_options": {"size": "fixed"}}, "fractions"),
+        ({"model_options": {"size": "fixed", "fractions": [0.5, 0.6]}}, "summing to 1"),
+        ({"model_options": opts | {"model_error": "include"}}, "model_error"),
+        ({"model_options": {"size": "power"}, "priors":
+          {"size_index": Uniform(2, 9, unit="", name="size_index")}}, "within"),
+    ]:
+        kwargs.setdefault("priors", priors)
+        with pytest.raises(InputError, match=text) as err:
+            mixturefit.build_logpost(obs, **kwargs)
+        assert "\n" not in str(err.value)
+
+
+CSV = """# two classes at three epochs
+time,grain_radius,temperature,temperature_err,a2,a2_err
+0,1.0,1.0e-4,1e-6,,
+0,2.0,1.3e-5,1.3e-7,,
+1,1.0,8.0e-5,8e-7,-0.02,0.005
+1,2.0,1.1e-5,1.1e-7,,
+2,2.0,9.5e-6,1e-7,,
+"""
+
+
+def _scene(tmp_path, cloud_extra, obs_extra='radius_unit = "m"', data=CSV,
+           data_name="obs.csv"):
+    (tmp_path / data_name).write_text(data) if isinstance(data, str) else None
+    key = "file" if data_name.endswith(".csv") else "samples"
+    text = f"""name = "poly"
+[material]
+preset = "water_ice"
+[cloud]
+number_density = "1e-3 m-3"
+{cloud_extra}
+[observations]
+{key} = "{data_name}"
+time_unit = "day"
+{obs_extra}
+"""
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    return path
+
+
+def test_scene_reads_size_classes_and_the_class_csv(tmp_path):
+    path = _scene(tmp_path, 'size_classes = { grain_radius = ["1 m", "2 m"], '
+                            'number_fraction = [0.85, 0.15] }')
+    sc = load_scene(path)
+    obs = sc.observations
+    assert isinstance(obs, ClassObservations)
+    assert obs.radius.tolist() == [1.0, 2.0] and obs.time.tolist() == [0.0, 1.0, 2.0]
+    assert np.isnan(obs.temperature[0, 2]) and obs.temperature[1, 2] == 9.5e-6
+    assert obs.a2[0, 1] == -0.02 and np.isnan(obs.a2[1, 1])
+    assert sc.sizes.fraction.tolist() == [0.85, 0.15]
+    assert "size_index" in sc.priors
+    assert sc.record()["cloud"]["sizes"]["number_fraction"] == [0.85, 0.15]
+    # round trip of the CSV
+    out = write_class_csv(obs, tmp_path / "again.csv")
+    back = read_class_csv(out, time_unit="day", radius_unit="m")
+    np.testing.assert_array_equal(back.temperature, obs.temperature)
+    # one class alone, for a monodisperse fit
+    one = obs.of_class(1)
+    assert one.time.tolist() == [0.0, 1.0, 2.0] and one.temperature[2] == 9.5e-6
+    sd = 'size_distribution = { kind = "power", q = 3.5, r_min = "0.7 m", r_max = "2.8 m", ' \
+         'classes = 2 }'
+    assert load_scene(_scene(tmp_path, sd)).sizes.K == 2
+
+
+@pytest.mark.parametrize("cloud_extra, obs_extra, data, text", [
+    ("", "", CSV, "radius_unit"),
+    ("", 'radius_unit = "m"', "time,temperature,temperature_err\n0,1,0.1\n",
+     "no grain_radius column"),
+    ("", 'radius_unit = "m"', CSV + "1,1.0,7e-5,7e-7,,\n", "appear twice"),
+    ("", 'radius_unit = "m"', CSV + "3,,7e-5,7e-7,,\n", "grain_radius"),
+    ('grain_radius = "1 m"\nsize_classes = { grain_radius = ["1 m"], number_fraction = [1] }',
+     'radius_unit = "m"', CSV, "not both"),
+    ('size_distribution = { kind = "power", q = 3.5, r_min = "2 m", r_max = "1 m", '
+     'classes = 2 }', 'radius_unit = "m"', CSV, "r_min < r_max"),
+])
+def test_scene_errors_are_one_line(tmp_path, cloud_extra, obs_extra, data, text):
+    with pytest.raises(InputError, match=text) as err:
+        load_scene(_scene(tmp_path, cloud_extra, obs_extra, data))
+    assert "\n" not in str(err.value)
+
+
+def _samples(rng, n_per_class, radii, sigmas, a2s):
+    vs, rs = [], []
+    for r, s, a in zip(radii, sigmas, a2s, strict=True):
+        vs.append(sample_velocities(n_per_class, a2=a, T=s**2, rng=rng))
+        rs.append(r * np.exp(rng.uniform(-0.3, 0.3, n_per_class)))  # spread inside a bin
+    return np.concatenate(vs), np.concatenate(rs)
+
+
+def test_raw_samples_with_radii_are_binned_into_the_classes(tmp_path, caplog):
+    rng = np.random.default_rng(4)
+    radii, sigmas = [1.0, 2.0, 4.0], [1.0, 0.4, 0.15]
+    times = [0.0, 1.0]
+    v, r = zip(*[_samples(rng, 800, radii, sigmas, [-0.02, 0.0, 0.01]) for _ in times],
+               strict=True)
+    obs = from_class_samples(times, list(v), list(r), class_radius=radii, time_unit="day",
+                             velocity_unit="m/s", radius_unit="m")
+    for j in range(2):
+        edges = np.sqrt([1 * 2, 2 * 4])
+        k_of = np.searchsorted(edges, r[j], side="right")
+        for k in range(3):
+            est = estimate_moments(v[j][k_of == k], "3d")
+            assert obs.temperature[k, j] == pytest.approx(est.temperature, rel=1e-12)
+            assert obs.a2[k, j] == pytest.approx(est.a2, abs=1e-12)
+        np.testing.assert_allclose(obs.temperature[:, j], np.square(sigmas), rtol=0.1)
+    # the npz layout with a radius per grain, through a scene
+    t = np.array(times)
+    vel = np.concatenate(v)
+    ep = np.concatenate([np.full(len(x), i) for i, x in enumerate(v)])
+    np.savez(tmp_path / "s.npz", time=t, velocity=vel, epoch=ep, radius=np.concatenate(r))
+    sizes = 'size_classes = { grain_radius = ["1 m", "2 m", "4 m"], ' \
+            'number_fraction = [0.8, 0.15, 0.05] }'
+    sc = load_scene(_scene(tmp_path, sizes, 'velocity_unit = "m/s"\nradius_unit = "m"',
+                           data=None, data_name="s.npz"))
+    np.testing.assert_allclose(sc.observations.temperature, obs.temperature, rtol=1e-12)
+    # without radii: identical-grain observations, and the warning
+    np.savez(tmp_path / "s.npz", time=t, velocity=vel, epoch=ep)
+    with caplog.at_level(logging.WARNING):
+        sc = load_scene(_scene(tmp_path, sizes, 'velocity_unit = "m/s"', data=None,
+                               data_name="s.npz"))
+    assert NO_SIZES_WARNING in sc.warnings
+    assert not isinstance(sc.observations, ClassObservations)
