@@ -34,8 +34,10 @@ def test_labels_and_log_scales_are_read_from_the_table():
     assert priors.LABELS is parameters.LABELS and results.LABELS is parameters.LABELS
     assert plots.LABELS is parameters.SYMBOLS
     assert results._POSITIVE is parameters.LOG_SCALED and plots._LOG is parameters.LOG_SCALED
-    # log-scaled quantities are the positive ones: everything but the two clock readings
-    assert parameters.LOG_SCALED == set(parameters.PARAMETERS) - {"impact_time", "age"}
+    # log-scaled quantities are the positive ones: everything but the two clock readings and
+    # the size index q of a polydisperse cloud (an exponent, of either sign in principle)
+    assert parameters.LOG_SCALED == set(parameters.PARAMETERS) - {"impact_time", "age",
+                                                                   "size_index"}
     assert priors.from_spec("tau_c0", {"dist": "loguniform", "low": 1, "high": 2}).label == (
         parameters.PARAMETERS["tau_c0"].label)
 
