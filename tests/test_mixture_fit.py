@@ -160,7 +160,7 @@ def test_mixture_posterior_pickles_and_refuses_what_it_cannot_do(private_cache):
         ({"model": "sonine2", "model_options": opts}, "identical grains"),
         ({"model_options": {"size": "fixed"}}, "fractions"),
         ({"model_options": {"size": "fixed", "fractions": [0.5, 0.6]}}, "summing to 1"),
-        ({"model_options": opts | {"model_error": "include"}}, "model_error"),
+        ({"model_options": opts | {"model_error": "both"}}, "model_error"),
         ({"model_options": {"size": "power"}, "priors":
           {"size_index": Uniform(2, 9, unit="", name="size_index")}}, "within"),
     ]:
@@ -282,3 +282,58 @@ def test_raw_samples_with_radii_are_binned_into_the_classes(tmp_path, caplog):
                                data_name="s.npz"))
     assert NO_SIZES_WARNING in sc.warnings
     assert not isinstance(sc.observations, ClassObservations)
+
+
+@pytest.mark.slow
+def test_a_cloud_made_by_the_mixture_dsmc_is_dated():
+    """Three classes (R = 1, 2, 4, numbers ~ R^-2.5: q = 3.5), delta_00 = 0.15, simulated by
+    the mixture DSMC (2e5 grains; T_k/m_k to 1 %, a2_k to 0.005, plus the simulation's own
+    error): a converged fit whose 95 % intervals hold the impact time, delta, tau_c0, T0 and
+    q (scripts/sbc_mixture.py, the priors of its SBC; about 2 CPU minutes)."""
+    from ._dating_cases import script_module
+
+    sbc = script_module("sbc_mixture")
+    truth = {"impact_time": -0.4, "delta": 0.15, "tau_c0": 0.05,
+             "initial_temperature": 1e-4, "size_index": 3.5}
+    obs = sbc.dsmc_observations(truth, seed=6)
+    res = gd.fit(obs, sbc.priors(), seed=7, sampler={"progress": False})
+    s = res.summary()
+    assert s["convergence"]["converged"], s["warnings"]
+    assert s["dating"]["verdict"] == "dated"
+    for name, value in truth.items():
+        lo, hi = np.quantile(res.draws(name), [0.025, 0.975])
+        assert lo <= value <= hi, (name, lo, hi, value)
+
+
+def test_the_model_error_of_each_class_is_the_dense_gaussian(private_cache):
+    """``model_error = "include"``: the log likelihood equals the Gaussian with covariance
+    ``D + sum_k s_k s_k^T`` (one systematic per class and quantity), by dense algebra."""
+    obs, truth, _ = _synthetic(n_epochs=5, a2_err=0.004)
+    priors = {"delta": LogUniform(0.05, 0.25, unit="", name="delta")}
+    opts = {"size": "fixed", "fractions": [0.8, 0.2]}
+    inc, *_ = mixturefit.build_logpost(obs, priors, model_options=opts)
+    ign, *_ = mixturefit.build_logpost(obs, priors, model_options=opts | {
+        "model_error": "ignore"})
+    assert inc.class_error == (mixturefit.U_REL, mixturefit.A2_ABS) and ign.class_error is None
+    rng = np.random.default_rng(2)
+    base = inc.space.from_physical(truth)
+    theta = base + rng.normal(0, 0.01, (4, base.size))
+    par = inc.space.to_physical(theta)
+    a2m, tm = inc.predict(par)
+    d = inc.data
+    got = inc.log_likelihood_physical(par)
+    for w in range(theta.shape[0]):
+        total = 0.0
+        for model, data, err, is_t in ((tm[w], d.temperature, d.temperature_err, True),
+                                       (a2m[w], d.a2, d.a2_err, False)):
+            ok = np.isfinite(data)
+            r = (model - data)[ok]
+            cov = np.diag(err[ok] ** 2)
+            for k in range(2):
+                s = np.where(inc.klass[ok] == k, 1.0, 0.0)
+                s *= mixturefit.U_REL * np.abs(model[ok]) if is_t else mixturefit.A2_ABS
+                cov += np.outer(s, s)
+            total += -0.5 * (r @ np.linalg.solve(cov, r) + np.linalg.slogdet(cov)[1]
+                             + r.size * math.log(2 * math.pi))
+        assert got[w] == pytest.approx(total, rel=1e-10, abs=1e-8)
+    assert np.all(ign.log_likelihood_physical(par) != got)

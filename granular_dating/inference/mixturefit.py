@@ -66,7 +66,16 @@ H_Q: float = 0.3
 _TABLES: dict[tuple, MixtureTable] = {}
 
 #: Model options of a polydisperse fit.
-OPTIONS: tuple[str, ...] = ("size", "fractions")
+OPTIONS: tuple[str, ...] = ("size", "fractions", "model_error")
+
+#: The mixture model's error against the direct simulation as the likelihood takes it
+#: (``model_error = "include"``, the default of a polydisperse fit): a systematic of each
+#: class of relative size ``U_REL`` in ``T_k/m_k`` and absolute ``A2_ABS`` in ``a2_k``.
+#: From docs/mixtures.md (closure3 against the mixture DSMC, K <= 4, delta <= 0.3): the
+#: largest deviations of ``T_k/T0`` are 0.14 - 1.28 %, 0.7 % for three classes at
+#: delta = 0.15 (case B), and of ``a2_k`` 0.0024 - 0.0153, 0.0037 in case B.
+U_REL: float = 0.007
+A2_ABS: float = 0.004
 
 
 def is_polydisperse(observations: Any) -> bool:
@@ -124,6 +133,7 @@ class MixtureLogPosterior(LogPosterior):
     klass: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     radii: tuple[float, ...] = ()
     table_args: dict[str, Any] = field(default_factory=dict)
+    class_error: tuple[float, float] | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         state = super().__getstate__()
@@ -178,6 +188,35 @@ class MixtureLogPosterior(LogPosterior):
             temp = np.full_like(u_, np.nan)
         return a2, temp
 
+    def _gauss(self, a2m: np.ndarray, tm: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """The Gaussian log likelihood of the rows, with (``class_error``) the model's error
+        as one fully correlated systematic per class and quantity, marginalised: the truth
+        is ``model + b_k s`` with ``b_k ~ N(0, 1)`` for the rows of class ``k``,
+        ``s = u_rel T_model`` for ``T_k/m_k`` and ``s = a2_abs`` for ``a2_k``.  The classes'
+        row blocks are disjoint and the data's errors independent, so each block is a
+        Sherman-Morrison update: ``+ v_k^2/(2 M_k) - ln(M_k)/2``, ``v_k = sum s r / e^2``,
+        ``M_k = 1 + sum s^2 / e^2`` over the block's rows."""
+        total = super()._gauss(a2m, tm, delta)
+        if self.class_error is None:
+            return total
+        u_rel, a2_abs = self.class_error
+        g = self.data.gauss_terms
+        K = len(self.radii)
+        for idx, model, data, inv_err, scale in (
+                (g.it, tm, g.t, g.inv_t_err, None), (g.ia, a2m, g.a2, g.inv_a2_err, a2_abs)):
+            if not idx.size:
+                continue
+            r = model[:, idx] - data
+            sd = u_rel * np.abs(model[:, idx]) if scale is None else np.full(r.shape, scale)
+            w = inv_err**2
+            onehot = np.eye(K)[self.klass[idx]]  # (rows, K)
+            v = (sd * r * w) @ onehot
+            m = 1.0 + (sd * sd * w) @ onehot
+            with np.errstate(invalid="ignore", divide="ignore"):
+                total = total + 0.5 * np.sum(v * v / m, axis=1) - 0.5 * np.sum(np.log(m), axis=1)
+        total[~np.isfinite(total)] = -np.inf
+        return total
+
     def predict(self, par: dict[str, np.ndarray], times: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray]:
         """Model ``a2`` and ``T/m`` at the data's rows (default), or at ``times`` for
@@ -200,15 +239,12 @@ def _rows_data(obs: ClassObservations) -> tuple[DataArrays, np.ndarray]:
 
 
 def _options(model: str, model_options: dict[str, Any] | None, K: int
-             ) -> tuple[str, np.ndarray | None]:
+             ) -> tuple[str, np.ndarray | None, str]:
     opts = dict(model_options or {})
-    unknown = sorted(set(opts) - set(OPTIONS) - {"model_error", "accelerate"})
+    unknown = sorted(set(opts) - set(OPTIONS) - {"accelerate"})
     if unknown:
         raise InputError(f"a polydisperse fit: unknown model option {unknown[0]!r}; allowed: "
                          f"{', '.join(OPTIONS)}")
-    if opts.get("model_error") not in (None, "ignore"):
-        raise InputError("a polydisperse fit: model_error = \"include\" is not built for the "
-                         "mixture model (its stated error is in docs/mixtures.md)")
     if model not in ("auto", "closure3", MODEL_NAME):
         raise InputError(f"a polydisperse fit uses the mixture model closure3 (through its "
                          f"table); model {model!r} is for identical grains")
@@ -225,10 +261,19 @@ def _options(model: str, model_options: dict[str, Any] | None, K: int
         if x.shape != (K,) or not np.all(np.isfinite(x) & (x > 0)) or abs(x.sum() - 1) > 1e-6:
             raise InputError(f"model option fractions: {K} number fractions > 0 summing to 1 "
                              f"(one per observed class, smallest first), got {fractions!r}")
-        return size, x / x.sum()
+        return size, x / x.sum(), _error_choice(opts)
     if fractions is not None:
         raise InputError("model option fractions is used only with size = \"fixed\"")
-    return size, None
+    return size, None, _error_choice(opts)
+
+
+def _error_choice(opts: dict[str, Any]) -> str:
+    choice = opts.get("model_error")
+    if choice is None:
+        return "include"
+    if choice not in ("include", "ignore"):
+        raise InputError(f"model_error must be \"include\" or \"ignore\", got {choice!r}")
+    return choice
 
 
 def _support(prior: Any, limits: tuple[float, float], name: str) -> tuple[float, float]:
@@ -256,12 +301,17 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     if number_density is not None or number_density_err is not None:
         log.info("a polydisperse fit derives the number density from tau_c0 and the classes; "
                  "the given number density is not used")
-    size, fixed = _options(model, model_options, obs.K)
-    if not obs.has_temperature:
-        raise InputError("a polydisperse fit needs the classes' temperatures (T_k/m_k): "
-                         "a2_k alone do not fix the temperature ratios that date the cloud")
+    size, fixed, error_choice = _options(model, model_options, obs.K)
+    notes = []
+    if error_choice == "include" and obs.cov is not None:
+        notes.append("model error: a polydisperse fit of raw samples does not include the "
+                     "mixture model's error (0.7 % in T_k, 0.004 in a2_k, docs/mixtures.md); "
+                     "with data errors near those the posterior is too narrow")
+        error_choice = "ignore"
     given = {} if priors is None else {k: priors[k] for k in priors}
-    wanted = ["impact_time", "delta", "tau_c0", "initial_temperature"]
+    wanted = ["impact_time", "delta", "tau_c0"]
+    if obs.has_temperature or "initial_temperature" in given:  # as the monodisperse fit
+        wanted.append("initial_temperature")
     if size == "power":
         wanted.append("size_index")
     elif "size_index" in given and given["size_index"].to_dict() == priors_mod.default_prior(
@@ -302,10 +352,13 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
         temperature_to_si=float(u.Unit(obs.temperature_unit).to(u.m**2 / u.s**2)))
     data, klass = _rows_data(obs)
     table_args = {"p_nodes": p_nodes, "fractions": fractions, "delta_range": (dlo, dhi)}
-    record = {"size": size} | ({} if fixed is None else {"fractions": [float(x) for x in fixed]})
+    record = {"size": size, "model_error": error_choice} | (
+        {} if fixed is None else {"fractions": [float(x) for x in fixed]})
     logpost = MixtureLogPosterior(space, data, MODEL_NAME, record, delta_range=(dlo, dhi),
                                   t_max=S_MAX, klass=klass, radii=tuple(float(r) for r in rel),
-                                  table_args=table_args)
+                                  table_args=table_args,
+                                  class_error=(U_REL, A2_ABS) if error_choice == "include"
+                                  else None)
     logpost.table  # noqa: B018 - built (or read) before the sampler starts
     info = {
         "model": "closure3",
@@ -322,8 +375,10 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
         "smallest_temperature_error": float(np.nanmin(
             obs.temperature_err / obs.temperature)) if obs.has_temperature else None,
         "smallest_a2_error": float(np.nanmin(obs.a2_err)) if obs.has_a2 else None,
-        "model_error": {"mode": "ignore"},
-        "warnings": [],
+        "model_error": ({"mode": "include", "per_class": True, "u_rel": U_REL, "a2_abs": A2_ABS,
+                         "source": "docs/mixtures.md (closure3 against the mixture DSMC)"}
+                        if error_choice == "include" else {"mode": "ignore"}),
+        "warnings": notes,
     }
     return logpost, info, pri, obs, None
 
