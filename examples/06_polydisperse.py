@@ -7,7 +7,7 @@ Scene -> data -> fit -> plots:
    all classes at one temperature T_k at the impact (the small grains at T0/m_0 =
    1e-4 m2/s2 per unit mass), tau_c(0) = 0.05 d, impact 0.4 d before the first epoch;
 2. the data: the direct simulation of the mixture (``granular_dating.simulation.simulate_mixture``,
-   200 000 grains, exact contact law) observed at 12 epochs over 3 d: each class's velocity
+   2 000 000 grains, exact contact law) observed at 12 epochs over 3 d: each class's velocity
    dispersion squared T_k/m_k to 1 % and its a2_k to 0.005 (plus the simulation's own
    sampling error);
 3. the fits, side by side:
@@ -37,6 +37,7 @@ import granular_dating as gd  # noqa: E402
 from granular_dating.class_observations import ClassObservations  # noqa: E402
 from granular_dating.cloud.sizes import power_law_fractions  # noqa: E402
 from granular_dating.inference.priors import LogUniform, Uniform  # noqa: E402
+from granular_dating.kinetics import evolve_mixture  # noqa: E402
 from granular_dating.simulation import simulate_mixture  # noqa: E402
 
 quick, out, numbers = setup("06_polydisperse", __doc__)
@@ -49,7 +50,7 @@ x = power_law_fractions(R, Q)
 times = np.linspace(0.0, 3.0, 12)  # d
 
 # 2. the data ---------------------------------------------------------------------------
-sim = simulate_mixture(200_000, (times - IMPACT) / TAU_C0, radii=R, fractions=x,
+sim = simulate_mixture(2_000_000, (times - IMPACT) / TAU_C0, radii=R, fractions=x,
                        delta=DELTA, seed=6, progress=False)
 per_mass = T0 / R[:, None] ** 3  # T_k/m_k at the impact
 T = sim.u * per_mass
@@ -104,21 +105,20 @@ print(f"converged: {converged}; fits that did not converge: "
 
 # 4. the plots --------------------------------------------------------------------------
 res = fits["T_k and a2_k"]
-lp = res.run.logpost
-grid = np.linspace(-0.3, 3.0, 200)
-par = {k: np.median(res.draws(k))[None] for k in lp.space.names}
+med = {k: float(np.median(res.draws(k))) for k in ("impact_time", "tau_c0", "delta",
+                                                    "size_index")}
+grid = np.linspace(0.0, 3.0, 200)
+ev = evolve_mixture((grid - med["impact_time"]) / med["tau_c0"], med["delta"], R,
+                    power_law_fractions(R, med["size_index"]))  # the posterior median model
 fig, ax = plt.subplots(figsize=(6, 3.6))
 for k in (1, 2):
-    _, tk = lp.predict_rows(par, grid, np.full(grid.size, k))
-    _, t0 = lp.predict_rows(par, grid, np.zeros(grid.size, dtype=int))
+    ax.plot(grid, ev.u[k] / ev.u[0], color=f"C{k}", label=f"fit, R = {R[k]:g} m")
     m_ratio = (R[k] / R[0]) ** 3  # T_k/T_0 = (T_k/m_k)/(T_0/m_0) * m_k/m_0
-    ax.plot(grid, tk[0] / t0[0] * m_ratio, color=f"C{k}", label=f"fit, R = {R[k]:g} m")
     r_obs = T_obs[k] / T_obs[0] * m_ratio
     r_err = r_obs * np.hypot(t_err[k] / T_obs[k], t_err[0] / T_obs[0])
     ax.errorbar(times, r_obs, r_err, fmt="o", ms=3, color=f"C{k}")
 ax.axhline(1.0, color="0.6", lw=0.8)
-ax.axvline(IMPACT, color="C3", ls="--", lw=0.8, label="impact")
-ax.set_xlabel("time [d]")
+ax.set_xlabel("time [d] (impact at -0.4 d)")
 ax.set_ylabel("T_k / T_0 (R = 1 m)")
 ax.legend(fontsize=8)
 fig.tight_layout()

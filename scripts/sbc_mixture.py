@@ -42,7 +42,7 @@ from granular_dating.inference.priors import LogUniform, PriorSet, Uniform  # no
 PARAMS = ("impact_time", "delta", "tau_c0", "initial_temperature", "size_index")
 RADII_M = np.array([1.0, 2.0, 4.0])
 TIMES = np.linspace(0.0, 3.0, 12)  # days
-N_PARTICLES = 200_000
+N_PARTICLES = 2_000_000
 T_REL_ERR = 0.01
 A2_ERR = 0.005
 

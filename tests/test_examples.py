@@ -239,3 +239,14 @@ def test_quick_example_5_reports_what_the_page_quotes(tmp_path):
     for key in ("tau_c0", "T0", "delta_eff", "delta_stand_in", "T_end", "a2_max"):
         # the cloud and its data do not depend on the sampler
         assert report["numbers"][f"ex5_{key}"]["text"] == QUOTED[f"ex5_{key}"]["text"], key
+
+
+def test_the_prose_claims_of_example_6_hold_for_the_quoted_numbers():
+    # the temperature ratios date the impact (truth -0.4 d) and q (truth 3.5); a2 alone
+    # cannot (an interval of most of the 3 d prior); the monodisperse fit of class 0 misses
+    assert value("ex6_both_covered") == "yes"
+    assert value("ex6_both_width") < 0.2 < 2.0 < value("ex6_a2_width")
+    assert value("ex6_q_q05") <= 3.5 <= value("ex6_q_q95")
+    assert value("ex6_mono_covered") == "no" and value("ex6_mono_q95") < -0.4
+    assert value("ex6_ratio_max") > value("ex6_ratio_first") > 1.0
+    assert value("ex6_n_unconverged") == 0

@@ -287,7 +287,7 @@ def test_raw_samples_with_radii_are_binned_into_the_classes(tmp_path, caplog):
 @pytest.mark.slow
 def test_a_cloud_made_by_the_mixture_dsmc_is_dated():
     """Three classes (R = 1, 2, 4, numbers ~ R^-2.5: q = 3.5), delta_00 = 0.15, simulated by
-    the mixture DSMC (2e5 grains; T_k/m_k to 1 %, a2_k to 0.005, plus the simulation's own
+    the mixture DSMC (2e6 grains; T_k/m_k to 1 %, a2_k to 0.005, plus the simulation's own
     error): a converged fit whose 95 % intervals hold the impact time, delta, tau_c0, T0 and
     q (scripts/sbc_mixture.py, the priors of its SBC; about 2 CPU minutes)."""
     from ._dating_cases import script_module

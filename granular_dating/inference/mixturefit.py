@@ -361,7 +361,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                                   else None)
     logpost.table  # noqa: B018 - built (or read) before the sampler starts
     info = {
-        "model": "closure3",
+        "model": "closure3 (mixture)",  # not the monodisperse closure3 of kinetics.MODELS
         "method": "mixture table (docs/mixtures.md, The fit)",
         "polydisperse": {
             "grain_radius": [f"{r:.10g} {obs.radius_unit}" for r in obs.radius],
