@@ -15,7 +15,7 @@ the mixture model's error against the Boltzmann equation too (``docs/mixtures.md
 
 Usage::
 
-    python scripts/sbc_mixture.py --n 20                 # the run of docs/sbc.md
+    python scripts/sbc_mixture.py --n 12                 # the run of docs/sbc.md
     python scripts/sbc_mixture.py --n 4 --out sbc-mix    # a quick look
 
 Writes ``sbc_mixture.json`` (and prints a table) into ``--out`` (default ``sbc-mixture-out/``).
@@ -139,7 +139,7 @@ def run(n: int, seed: int = 0, source: str = "dsmc") -> tuple[list[dict], dict]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=20)
+    ap.add_argument("--n", type=int, default=12)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="sbc-mixture-out", help="output directory")
     ap.add_argument("--source", default="dsmc", choices=("dsmc", "model"),

@@ -250,3 +250,8 @@ def test_the_prose_claims_of_example_6_hold_for_the_quoted_numbers():
     assert value("ex6_mono_covered") == "no" and value("ex6_mono_q95") < -0.4
     assert value("ex6_ratio_max") > value("ex6_ratio_first") > 1.0
     assert value("ex6_n_unconverged") == 0
+
+
+@pytest.mark.slow
+def test_quick_example_6_reports_what_the_page_quotes(tmp_path):
+    quick_report(tmp_path, 6, "06_polydisperse")

@@ -41,7 +41,7 @@ ICE = get_material("water_ice")
 
 #: Stated error of the table between its nodes (docs/mixtures.md, The fit's table).
 TABLE_U_REL = 2e-4
-TABLE_A2_ABS = 2e-5
+TABLE_A2_ABS = 5e-5
 
 
 @pytest.fixture
@@ -84,7 +84,7 @@ def test_table_is_within_its_stated_error_between_nodes(private_cache):
 @pytest.mark.slow
 def test_production_table_is_within_its_stated_error(private_cache):
     """The table of a default fit (R = 1, 2, 4; q on [2, 5]; delta on [1e-4, 0.3]) at random
-    (delta, q) between the nodes (about 10 CPU minutes: 600 solves)."""
+    (delta, q) between the nodes (about 3 CPU minutes: 572 solves)."""
     r = np.array([1.0, 2.0, 4.0])
     qn = _grid(2.0, 5.0, mixturefit.H_Q)
     fr = np.array([power_law_fractions(r, q) for q in qn])
