@@ -60,7 +60,14 @@ def check_results_dir(out: Path, *, overwrite: bool) -> None:
 
 #: Rows of the results table, in order.
 TABLE_ROWS: tuple[str, ...] = ("impact_time", "age", "delta", "tau_c0", "initial_temperature",
-                               "A_alpha25", "law_scale", "grain_diameter", "expansion_time")
+                               "A_alpha25", "law_scale", "grain_diameter", "expansion_time",
+                               "size_index")
+
+#: Rows of a polydisperse fit's table (its grain sizes are the observed classes': the
+#: number density is derived instead, docs/mixtures.md).
+POLYDISPERSE_ROWS: tuple[str, ...] = ("impact_time", "age", "delta", "tau_c0",
+                                      "initial_temperature", "A_alpha25", "size_index",
+                                      "number_density")
 
 
 def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
@@ -93,7 +100,8 @@ def summary_lines(result: Any, *, truth: dict[str, Any] | None = None,
                      + ", ".join(f"{k} = {v}" for k, v in rec.items())
                      + f"), scale {law['scale']}")
     lines.append(f"  {'':20s} {'median':>10s}  {'90 % interval':>24s}{truth_col}  unit")
-    for name in TABLE_ROWS:
+    rows = POLYDISPERSE_ROWS if "polydisperse" in (s.get("model_info") or {}) else TABLE_ROWS
+    for name in rows:
         e = s["parameters"].get(name)
         if not e:
             continue

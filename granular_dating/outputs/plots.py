@@ -879,8 +879,12 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
         times[name] = {"wall_s": time.perf_counter() - w, "cpu_s": time.process_time() - c}
         return value
 
+    # a polydisperse fit: its rows are (epoch, class) pairs; the per-class fit figures are
+    # not drawn (examples/06_polydisperse.py draws the temperature ratios)
+    polydisperse = "polydisperse" in (result.summary().get("model_info") or {})
     # the model once, for both fit figures
-    curves = timed("model curves", lambda: fit_curves(result, n_curves, seed))
+    curves = (None, None, None) if polydisperse else timed(
+        "model curves", lambda: fit_curves(result, n_curves, seed))
     makers: dict[str, Any] = {
         "a2_fit.png": lambda: plot_fit(result, "a2", truths=truths, curves=curves),
         "temperature_fit.png": lambda: plot_fit(result, "temperature", truths=truths,
@@ -892,6 +896,9 @@ def write_all(result: Any, out_dir: str | os.PathLike[str], *,
     }
     if curves[2] is None:
         del makers["temperature_fit.png"]
+    if polydisperse:
+        del makers["a2_fit.png"]
+        log.info("a polydisperse fit: no a2_fit.png / temperature_fit.png (docs/mixtures.md)")
     # the objects that exist before the figures (after a fit: the sampler's and arviz's) are
     # kept out of the cyclic garbage collector's passes while drawing: a full pass over them
     # cost ~0.2 s, and the figures' own garbage is new

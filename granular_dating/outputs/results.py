@@ -772,6 +772,9 @@ def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
 
 
 def _missing_note(n: str, space: Any, has_n: bool) -> str:
+    if n == "grain_diameter" and hasattr(space, "derived_quantities"):
+        return ("not a parameter of a polydisperse fit: the grain sizes are the observed "
+                "classes' (model_info polydisperse); the number density is derived instead")
     if n in ("initial_temperature", "A_alpha25"):
         return ("not available: no temperatures measured and no initial_temperature prior "
                 "given (A_alpha25 = delta / T0^(1/10) needs T0)")
