@@ -81,3 +81,35 @@ def test_every_command_is_wired_and_documented(name):
         cli.build_parser().parse_args([name, "--help"])
     assert done.value.code == 0
     assert f"## `granular-dating {name}`" in (DOCS / "cli.md").read_text()
+
+
+def test_a_new_cheap_model_in_the_registry_is_tried_by_auto(monkeypatch):
+    """``auto`` reads its candidates, costs and references from ``ModelSpec``: a model added
+    to the registry with a cost below the reference's is tried, and chosen when it is the
+    cheapest within the tolerance (here: the reference itself under another name, so its
+    deviation is exactly 0)."""
+    from granular_dating.kinetics import auto
+
+    ref = auto.reference_model()
+    spec = kinetics.MODELS[ref]
+    twin = kinetics.ModelSpec("twin", spec.target, "the reference under another name",
+                              options=spec.options, delta_range=spec.delta_range, cost=0.5)
+    monkeypatch.setitem(kinetics.MODELS, "twin", twin)
+    monkeypatch.setitem(auto.COST, "twin", 0.5)
+    names = [m for m, _ in auto._candidates(ref)]
+    assert names[0] == "twin" and "linear" in names
+    choice = auto.choose((0.01, 0.05), 100.0, tolerance_a2=1e-12)
+    assert choice.model == "twin" and choice.considered[0][1:3] == (0.0, 0.0)
+
+
+def test_registry_facts_agree_with_the_models():
+    """Every table base is a model a table can be built on, every law model takes a
+    restitution, and the references are ranked without ties."""
+    from granular_dating.kinetics import auto, table
+
+    assert set(table.BASES) == set(kinetics.TABLE_BASES)
+    for name in kinetics.LAW_MODELS:
+        assert "restitution" in kinetics.MODELS[name].options
+    ranks = [kinetics.MODELS[n].reference_rank for n in auto.REFERENCES]
+    assert ranks == sorted(set(ranks))
+    assert all(n in auto.COST for n in auto.REFERENCES)

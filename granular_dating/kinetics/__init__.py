@@ -24,8 +24,6 @@ T_MAX: float = 1e15
 #: validated on a narrower range, see ``docs/validation.md``).
 DELTA_MIN: float = 1e-12
 DELTA_MAX: float = 0.5
-#: Models a ``"table"`` can be built from (``kinetics.table.BASES``).
-TABLE_BASES: tuple[str, ...] = ("sonine2", "closure", "closure3", "boltzmann", "linear")
 
 
 @dataclass(frozen=True)
@@ -59,6 +57,16 @@ class ModelSpec:
     #: The model whose physics this one has, for its measured validity ("" = itself):
     #: ``"table"`` that of its default base, ``"auto"`` that of the most accurate model.
     physics: str = ""
+    #: Whether a certified ``"table"`` can be built on this model (:data:`TABLE_BASES`).
+    table_base: bool = False
+    #: Whether the solver takes any restitution law (``restitution=``, :data:`LAW_MODELS`).
+    accepts_law: bool = False
+    #: Rank among the reference models of ``"auto"``, 0 the most accurate (``None``: never
+    #: a reference; :data:`granular_dating.kinetics.auto.REFERENCES`).
+    reference_rank: int | None = None
+    #: Relative cost per call on 50 times, the table 1 (``benchmarks/bench_models.py``;
+    #: ``None``: not a candidate of ``"auto"``).
+    cost: float | None = None
 
     @property
     def validity(self):
@@ -100,6 +108,8 @@ MODELS: dict[str, ModelSpec] = {
             "granular_dating.kinetics.linear:solve",
             "closed-form theory linear in delta ([BP01] eq. (30), corrected)",
             batched=True,
+            table_base=True,
+            cost=20.0,
         ),
         ModelSpec(
             "sonine2",
@@ -109,18 +119,29 @@ MODELS: dict[str, ModelSpec] = {
             # beyond 0.3 the truncated theory leaves the regime of a distribution
             # (a2 reaches 1.08 at delta = 0.5); [BP01] studies delta <= 0.2
             delta_range=(DELTA_MIN, 0.3),
+            table_base=True,
+            reference_rank=3,
+            cost=500.0,
         ),
         ModelSpec(
             "closure",
             "granular_dating.kinetics.closure:solve",
             "a2 closure with collision moments not expanded in delta' (quadrature)",
             options=("rtol", "restitution"),
+            table_base=True,
+            accepts_law=True,
+            reference_rank=2,
+            cost=500.0,
         ),
         ModelSpec(
             "closure3",
             "granular_dating.kinetics.closure3:solve",
             "a2 + a3 closure with untruncated collision moments",
             options=("rtol", "restitution"),
+            table_base=True,
+            accepts_law=True,
+            reference_rank=1,
+            cost=1500.0,
         ),
         ModelSpec(
             "boltzmann",
@@ -128,6 +149,9 @@ MODELS: dict[str, ModelSpec] = {
             "model measured against direct simulation of the Boltzmann equation",
             options=("rtol",),
             delta_range=(DELTA_MIN, 0.3),  # the simulations end at 0.3
+            table_base=True,
+            reference_rank=0,
+            cost=500.0,
         ),
         ModelSpec(
             "table",
@@ -136,6 +160,7 @@ MODELS: dict[str, ModelSpec] = {
             options=("base", "law"),
             batched=True,
             physics="sonine2",
+            cost=1.0,
         ),
         ModelSpec(
             "auto",
@@ -146,6 +171,14 @@ MODELS: dict[str, ModelSpec] = {
         ),
     )
 }
+
+#: Models a ``"table"`` can be built from (``kinetics.table.BASES``): ``ModelSpec.table_base``.
+TABLE_BASES: tuple[str, ...] = tuple(n for n, spec in MODELS.items() if spec.table_base)
+#: Models that take any restitution law (``restitution=`` a callable of ``x``), most
+#: accurate first: ``ModelSpec.accepts_law``.
+LAW_MODELS: tuple[str, ...] = tuple(sorted(
+    (n for n, spec in MODELS.items() if spec.accepts_law),
+    key=lambda n: (MODELS[n].reference_rank is None, MODELS[n].reference_rank or 0)))
 
 
 @dataclass(frozen=True)
@@ -329,10 +362,6 @@ def _table_base(model: str, options: dict[str, Any], accelerate: bool) -> str | 
     if accelerate and not options and model in ACCELERATED:
         return model
     return None
-
-
-#: Models that take any restitution law (``restitution=`` a callable of ``x``).
-LAW_MODELS: tuple[str, ...] = ("closure", "closure3")
 
 
 def law_arguments(law: Any, initial_temperature: Any, model: str, delta: Any,

@@ -32,18 +32,15 @@ from .validity import validity
 
 log = logging.getLogger(__name__)
 
-#: Relative cost per call on 50 times (benchmarks/bench_models.py; the table is 1).
-COST: dict[str, float] = {
-    "table": 1.0,
-    "linear": 20.0,
-    "sonine2": 500.0,
-    "closure": 500.0,
-    "closure3": 1500.0,
-    "boltzmann": 500.0,
-}
+#: Relative cost per call on 50 times (benchmarks/bench_models.py; the table is 1):
+#: ``ModelSpec.cost``.
+COST: dict[str, float] = {n: s.cost for n, s in MODELS.items() if s.cost is not None}
 
-#: Reference models, most accurate first (the first installed one is used).
-REFERENCES: tuple[str, ...] = ("boltzmann", "closure3", "closure", "sonine2")
+#: Reference models, most accurate first (the first installed one is used):
+#: ``ModelSpec.reference_rank``.
+REFERENCES: tuple[str, ...] = tuple(sorted(
+    (n for n, s in MODELS.items() if s.reference_rank is not None),
+    key=lambda n: MODELS[n].reference_rank))
 
 DEFAULT_TOLERANCE: float = 1e-3
 
@@ -142,10 +139,21 @@ def _deviation(model: str, options: dict, reference: str, lo: float, hi: float,
     e_a2 = e_u = 0.0
     for d in deltas:
         a = evolve(t, d, model, **options)
-        b = evolve(t, d, reference)
+        b = evolve(t, d, reference, accelerate=False)  # the reference itself, not its table
         e_a2 = max(e_a2, float(np.max(np.abs(a.a2 - b.a2))))
         e_u = max(e_u, float(np.max(np.abs(a.u / b.u - 1))))
     return e_a2, e_u
+
+
+def _candidates(reference: str) -> list[tuple[str, dict]]:
+    """What :func:`choose` tries, cheapest first: the table on the reference, then every
+    model of the registry with a cost below the reference's that needs no option."""
+    ref_cost = COST.get(reference, math.inf)
+    direct = [(n, {}) for n, s in MODELS.items()
+              if n not in ("table", reference) and s.cost is not None and s.cost < ref_cost
+              and not s.needs]
+    table = [("table", {"base": reference})] if MODELS[reference].table_base else []
+    return sorted(table + direct, key=lambda c: COST[c[0]])
 
 
 def choose(
@@ -183,9 +191,9 @@ def choose(
     ref_validity = validity(ref)
     phys_a2, phys_u = ref_validity.error(lo, hi)
     bound = ref_validity.stated_bound
-    candidates = [("table", {"base": ref}), ("linear", {})]
+    candidates = _candidates(ref)
     considered = []
-    for model, options in sorted(candidates, key=lambda c: COST.get(c[0], 1e3)):
+    for model, options in candidates:
         dev_a2, dev_u = _deviation(model, options, ref, lo, hi, t_max)
         label = f"{model}[{options['base']}]" if "base" in options else model
         considered.append((label, dev_a2, dev_u, COST.get(model, 1e3)))
@@ -242,6 +250,76 @@ def _candidate(label: str, method: str, dev_a2: float, dev_u: float, cost: float
             "relative_cost": cost, "chosen": chosen}
 
 
+def _resolve_auto(info: dict, delta_range: tuple[float, float], t_max: float, tol_a2: float,
+                  tolerance_u: float | None) -> tuple[str, dict, str, float, float]:
+    """:func:`resolve` for ``"auto"``: :func:`choose`, recorded in ``info``; returns
+    ``(name, options, physics, numerical_error_a2, numerical_error_u)``."""
+    lo, hi = delta_range
+    choice = choose((lo, hi), t_max, tol_a2, tolerance_u)
+    name, opts = choice.model, dict(choice.options)
+    physics = choice.reference
+    num_a2 = choice.error_a2 - choice.physics_a2 if math.isfinite(choice.error_a2) else 0.0
+    num_u = choice.error_u - choice.physics_u if math.isfinite(choice.error_u) else 0.0
+    info["reference"] = choice.reference
+    info["reference_stated_bound"] = dict(choice.stated_bound)
+    info["candidates"] = [_candidate(lab, "table" if lab.startswith("table") else "direct",
+                                     da, du, cost, lab == choice.label)
+                          for lab, da, du, cost in choice.considered]
+    info["reason"] = (
+        f"the cheapest candidate whose numerical error against the most accurate model "
+        f"({choice.reference}) is within the fit's tolerance (|da2| <= {tol_a2:.2g})"
+        if choice.model == "table" or choice.model != choice.reference else
+        f"no cheaper candidate is within the fit's tolerance (|da2| <= {tol_a2:.2g}): "
+        f"{choice.reference} is solved directly")
+    return name, opts, physics, num_a2, num_u
+
+
+def _resolve_named(info: dict, model: str, options: dict, tol_a2: float, tol_u: float,
+                   accelerate: bool) -> tuple[str, dict, str, float, float]:
+    """:func:`resolve` for a named model: through its certified table when it may, recorded
+    in ``info``; returns ``(name, options, physics, numerical_error_a2, numerical_error_u)``."""
+    name, opts = model, dict(options)
+    physics = opts.get("base", "sonine2") if model == "table" else model
+    num_a2 = num_u = 0.0
+    candidates = []
+    if model == "table":
+        from . import table  # deferred: kinetics.table, 3.1 s, when a table is used
+
+        t_info = table.info(physics)
+        num_a2, num_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
+        candidates.append(_candidate(f"table[{physics}]", "table", num_a2, num_u,
+                                     COST["table"], True))
+        info["reason"] = "the table was requested"
+    elif model in ACCELERATED and accelerate and not options:
+        from . import table  # deferred: kinetics.table, 3.1 s, when a table is used
+
+        t_info = table.info(model)
+        e_a2, e_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
+        ok = e_a2 <= tol_a2 and e_u <= tol_u
+        candidates.append(_candidate(f"table[{model}]", "table", e_a2, e_u, COST["table"],
+                                     ok))
+        candidates.append(_candidate(model, "direct", 0.0, 0.0, COST.get(model, 1e3),
+                                     not ok))
+        if ok:
+            name, opts = "table", {"base": model}
+            num_a2, num_u = e_a2, e_u
+            info["reason"] = (f"{model} through its certified table (stated error "
+                              f"|da2| <= {e_a2:.1e}, |du/u| <= {e_u:.1e}, within the "
+                              f"fit's tolerance |da2| <= {tol_a2:.2g})")
+        else:
+            info["reason"] = (f"the table of {model} states |da2| <= {e_a2:.1e}, "
+                              f"|du/u| <= {e_u:.1e}, more than the fit's tolerance "
+                              f"(|da2| <= {tol_a2:.2g}): {model} is solved directly")
+    else:
+        candidates.append(_candidate(model, "direct", 0.0, 0.0, COST.get(model, 1e3), True))
+        info["reason"] = (
+            "accelerate = false: solved directly" if model in ACCELERATED and not accelerate
+            else f"model options {sorted(options)} given: solved directly"
+            if model in ACCELERATED else f"{model} has no table: solved directly")
+    info["candidates"] = candidates
+    return name, opts, physics, num_a2, num_u
+
+
 def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_max: float,
             tolerance_a2: float | None, tolerance_u: float | None = None,
             accelerate: bool = True, smallest_a2_error: float | None = None,
@@ -289,62 +367,11 @@ def resolve(model: str, options: dict, *, delta_range: tuple[float, float], t_ma
     info: dict = {"requested": model, "tolerance_a2": tol_a2,
                   "tolerance_u": json_float(tol_u)}
     if model == "auto":
-        choice = choose((lo, hi), t_max, tol_a2, tolerance_u)
-        name, opts = choice.model, dict(choice.options)
-        physics = choice.reference
-        num_a2 = choice.error_a2 - choice.physics_a2 if math.isfinite(choice.error_a2) else 0.0
-        num_u = choice.error_u - choice.physics_u if math.isfinite(choice.error_u) else 0.0
-        info["reference"] = choice.reference
-        info["reference_stated_bound"] = dict(choice.stated_bound)
-        info["candidates"] = [_candidate(lab, "table" if lab.startswith("table") else "direct",
-                                         da, du, cost, lab == choice.label)
-                              for lab, da, du, cost in choice.considered]
-        info["reason"] = (
-            f"the cheapest candidate whose numerical error against the most accurate model "
-            f"({choice.reference}) is within the fit's tolerance (|da2| <= {tol_a2:.2g})"
-            if choice.model == "table" or choice.model != choice.reference else
-            f"no cheaper candidate is within the fit's tolerance (|da2| <= {tol_a2:.2g}): "
-            f"{choice.reference} is solved directly")
+        name, opts, physics, num_a2, num_u = _resolve_auto(info, (lo, hi), t_max, tol_a2,
+                                                           tolerance_u)
     else:
-        name, opts = model, dict(options)
-        physics = opts.get("base", "sonine2") if model == "table" else model
-        num_a2 = num_u = 0.0
-        candidates = []
-        if model == "table":
-            from . import table  # deferred: kinetics.table, 3.1 s, when a table is used
-
-            t_info = table.info(physics)
-            num_a2, num_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
-            candidates.append(_candidate(f"table[{physics}]", "table", num_a2, num_u,
-                                         COST["table"], True))
-            info["reason"] = "the table was requested"
-        elif model in ACCELERATED and accelerate and not options:
-            from . import table  # deferred: kinetics.table, 3.1 s, when a table is used
-
-            t_info = table.info(model)
-            e_a2, e_u = t_info.max_abs_a2_error, t_info.max_rel_u_error
-            ok = e_a2 <= tol_a2 and e_u <= tol_u
-            candidates.append(_candidate(f"table[{model}]", "table", e_a2, e_u, COST["table"],
-                                         ok))
-            candidates.append(_candidate(model, "direct", 0.0, 0.0, COST.get(model, 1e3),
-                                         not ok))
-            if ok:
-                name, opts = "table", {"base": model}
-                num_a2, num_u = e_a2, e_u
-                info["reason"] = (f"{model} through its certified table (stated error "
-                                  f"|da2| <= {e_a2:.1e}, |du/u| <= {e_u:.1e}, within the "
-                                  f"fit's tolerance |da2| <= {tol_a2:.2g})")
-            else:
-                info["reason"] = (f"the table of {model} states |da2| <= {e_a2:.1e}, "
-                                  f"|du/u| <= {e_u:.1e}, more than the fit's tolerance "
-                                  f"(|da2| <= {tol_a2:.2g}): {model} is solved directly")
-        else:
-            candidates.append(_candidate(model, "direct", 0.0, 0.0, COST.get(model, 1e3), True))
-            info["reason"] = (
-                "accelerate = false: solved directly" if model in ACCELERATED and not accelerate
-                else f"model options {sorted(options)} given: solved directly"
-                if model in ACCELERATED else f"{model} has no table: solved directly")
-        info["candidates"] = candidates
+        name, opts, physics, num_a2, num_u = _resolve_named(info, model, options, tol_a2,
+                                                            tol_u, accelerate)
     p_a2, p_u, source = physics_error(physics, (lo, hi)) if physics in MODELS else (
         math.inf, math.inf, "not measured")
     label = f"table[{opts['base']}]" if name == "table" else name

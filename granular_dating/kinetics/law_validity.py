@@ -24,14 +24,13 @@ from typing import Any
 import numpy as np
 
 from ..validation import InputError, check_choice
-from . import closure
+from . import LAW_MODELS, closure
 from .validity import Z2_MEAN_MAX, Z_MAX, shipped_json, validity
 
 #: The shipped measurement (written by ``scripts/validation_laws.py --write-data``).
 DATA_FILE: Path = Path(__file__).resolve().parents[1] / "data" / "law_validity.json"
 
 #: Models with a form for any restitution law (``restitution=law.restitution()``).
-LAW_MODELS: tuple[str, ...] = ("closure3", "closure")
 
 #: Relative tolerance of a shape parameter for a law to count as the simulated one.
 _SAME_SHAPE_RTOL: float = 1e-9
