@@ -712,15 +712,83 @@ def simulate(
     DSMCResult
         With arrays ``t``, ``u``, ``a2``, ``a3``, ``collisions``, ``u_err``, ``a2_err``, ...
     """
+    n, n_runs = _check_counts(n_particles, n_runs)
+    t_req = np.unique(check_array("times", times, low=0.0, high=1e15).ravel())
+    if t_req.size == 0:
+        raise InputError("times must contain at least one time >= 0")
+    rule = _collision_rule(delta, epsilon, restitution, law, initial_temperature, n)
+    if snapshot_times is not None:
+        t_snap = np.unique(check_array("snapshot_times", snapshot_times, low=0.0, high=1e15))
+    else:
+        t_snap = np.zeros(0)
+    clock = _Clock.of(np.union1d(t_req, t_snap), check_expansion_time(expansion_time))
+    nt = t_req.size
+    ru = np.empty((n_runs, nt))
+    ra2 = np.empty((n_runs, nt))
+    ra3 = np.empty((n_runs, nt))
+    rc = np.empty((n_runs, nt))
+    ue = np.empty(nt)
+    a2e = np.empty(nt)
+    snaps = np.empty((n_runs, t_snap.size, n, 3)) if t_snap.size else None
+    total_cand = 0
+    bar = tqdm(
+        total=n_runs * clock.schedule.size,
+        desc="dsmc",
+        unit="record",
+        disable=progress is False,
+        delay=2.0 if progress is None else 0.0,
+        leave=False,
+    )
+    try:
+        for run, child in enumerate(np.random.SeedSequence(seed).spawn(n_runs)):
+            out = (ru[run], ra2[run], ra3[run], rc[run])
+            errors = (ue, a2e) if run == 0 else None
+            total_cand += _one_run(n, child, rule, clock, t_req, t_snap, out, errors,
+                                   None if snaps is None else snaps[run], bar, run)
+    finally:
+        bar.close()
+    proto = DSMCResult(
+        t=t_req, u=ru[0], a2=ra2[0], a3=ra3[0], collisions=rc[0], u_err=ue, a2_err=a2e,
+        a3_err=np.full_like(ue, np.nan), runs_u=ru, runs_a2=ra2, runs_a3=ra3, n_particles=n,
+        n_runs=n_runs,
+        delta=rule.delta, epsilon=rule.epsilon, restitution=rule.name,
+        seed=seed, law=rule.law_record, theta0=rule.theta0,
+    )
+    return _assemble(
+        t_req, ru, ra2, ra3, rc, proto, total_cand, snaps, t_snap if t_snap.size else None,
+    )
+
+
+def _check_counts(n_particles: Any, n_runs: Any) -> tuple[int, int]:
+    """``(n_particles, n_runs)`` as integers, or :class:`InputError` naming the range."""
     if isinstance(n_particles, bool) or not isinstance(n_particles, (int, np.integer)):
         raise InputError(f"n_particles must be an integer in [2, 1e8], got {n_particles!r}")
     n = int(check_scalar("n_particles", n_particles, low=2, high=1e8))
     if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)):
         raise InputError(f"n_runs must be an integer in [1, 10000], got {n_runs!r}")
-    n_runs = int(check_scalar("n_runs", n_runs, low=1, high=10000))
-    t_req = np.unique(check_array("times", times, low=0.0, high=1e15).ravel())
-    if t_req.size == 0:
-        raise InputError("times must contain at least one time >= 0")
+    return n, int(check_scalar("n_runs", n_runs, low=1, high=10000))
+
+
+@dataclass(frozen=True)
+class _Rule:
+    """The collision rule of a run: constant ``eps_c`` or the tabulated law of ``delta``."""
+
+    mode: int
+    eps_c: float
+    delta: float | None
+    epsilon: float | None
+    name: str
+    table: np.ndarray
+    i_lo: int
+    shift: int
+    theta0: float | None = None
+    law_record: dict | None = None
+
+
+def _collision_rule(delta: Any, epsilon: Any, restitution: Any, law: Any,
+                    initial_temperature: Any, n: int) -> _Rule:
+    """The checked restitution of :func:`simulate` (exactly one of ``delta``, ``epsilon``,
+    ``law``), with its restitution table for ``n`` particles."""
     law_record, theta0, trim = None, None, False
     if law is not None:
         epsilon, delta, restitution, theta0, law_record = _from_law(
@@ -735,108 +803,82 @@ def simulate(
                          "law= (with initial_temperature=)")
     if epsilon is not None:
         eps_c = check_scalar("epsilon", epsilon, low=0.0, high=1.0, low_inclusive=False)
-        delta_f = None
-        law_name = "constant"
-        mode = _MODE_CONSTANT
-    else:
-        delta_f = check_scalar("delta", delta, low=0.0, high=DELTA_EFF_MAX if trim else 1.0,
-                               low_inclusive=False)
-        eps_c = 1.0
-        law_name = restitution if isinstance(restitution, str) else getattr(
-            restitution, "__name__", "callable"
-        )
-        if law is not None:
-            law_name = str(law.kind)
-        eps_fn = _resolve_law(restitution)
-        mode = _MODE_TABLE
-    if snapshot_times is not None:
-        t_snap = np.unique(check_array("snapshot_times", snapshot_times, low=0.0, high=1e15))
-    else:
-        t_snap = np.zeros(0)
-    schedule = np.union1d(t_req, t_snap)
-    s_e = check_expansion_time(expansion_time)
-    if s_e is None:
-        clock, scale, s_e_kernel = schedule, np.ones(schedule.size), 0.0
-    else:  # collisional clock theta(s) and velocity scale lambda(s) (module docstring)
-        clock = (s_e / 3.0) * -np.expm1(3.0 * np.log1p(-schedule / (schedule + s_e)))
-        scale = s_e / (schedule + s_e)
-        s_e_kernel = s_e
-    ss = np.random.SeedSequence(seed)
-    children = ss.spawn(n_runs)
-    nt = t_req.size
-    ru = np.empty((n_runs, nt))
-    ra2 = np.empty((n_runs, nt))
-    ra3 = np.empty((n_runs, nt))
-    rc = np.empty((n_runs, nt))
-    ue = np.empty(nt)
-    a2e = np.empty(nt)
-    snaps = np.empty((n_runs, t_snap.size, n, 3)) if t_snap.size else None
-    total_cand = 0
-    if mode == _MODE_TABLE:
-        # energy only decreases from 3N/2 (T0 = 1 exactly), so |v_i| <= sqrt(3N) and
-        # g_n <= 2 sqrt(3N) at all times: the table always covers every collision
-        table, i_lo, shift = _eps_table(
-            eps_fn, delta_f, 2.0 * math.sqrt(3.0 * n) * (1 + 1e-9), trim=trim
-        )
-    else:
-        table, i_lo, shift = np.ones(2), 0, 52 - TABLE_BITS
-    bar = tqdm(
-        total=n_runs * schedule.size,
-        desc="dsmc",
-        unit="record",
-        disable=progress is False,
-        delay=2.0 if progress is None else 0.0,
-        leave=False,
+        return _Rule(_MODE_CONSTANT, eps_c, None, eps_c, "constant", np.ones(2), 0,
+                     52 - TABLE_BITS, theta0, law_record)
+    delta_f = check_scalar("delta", delta, low=0.0, high=DELTA_EFF_MAX if trim else 1.0,
+                           low_inclusive=False)
+    name = restitution if isinstance(restitution, str) else getattr(
+        restitution, "__name__", "callable"
     )
-    try:
-        for run, child in enumerate(children):
-            v = maxwellian_sample(n, np.random.Generator(np.random.PCG64(child)))
-            rng = child.spawn(1)[0].generate_state(4, dtype=np.uint64)
-            t_now = 0.0
-            ncoll = 0
-            clamped = 0
-            k_out = 0
-            k_snap = 0
-            for k_sched, t_target in enumerate(schedule):
-                while True:
-                    t_now, acc, cand, clp = _advance(
-                        v, t_now, float(clock[k_sched]), _CHUNK, rng, mode, eps_c, table,
-                        i_lo, shift, s_e_kernel,
-                    )
-                    ncoll += acc
-                    total_cand += cand
-                    clamped += clp
-                    if cand < _CHUNK:
-                        break
-                if k_out < nt and t_req[k_out] == t_target:
-                    p = _power_sums(v)
-                    u, a2, a3, u_err, a2_err = moments_from_power_sums(p, n)
-                    u, u_err = u * scale[k_sched] ** 2, u_err * scale[k_sched] ** 2
-                    ru[run, k_out], ra2[run, k_out], ra3[run, k_out] = u, a2, a3
-                    rc[run, k_out] = ncoll
-                    if run == 0:
-                        ue[k_out], a2e[k_out] = u_err, a2_err
-                    k_out += 1
-                if k_snap < t_snap.size and t_snap[k_snap] == t_target:
-                    snaps[run, k_snap] = (v - v.mean(axis=0)) * scale[k_sched]
-                    k_snap += 1
-                bar.update(1)
-            if clamped:
-                logger.warning("dsmc: %d collisions beyond the restitution table", clamped)
-            logger.debug("dsmc run %d: %d collisions", run, ncoll)
-    finally:
-        bar.close()
-    proto = DSMCResult(
-        t=t_req, u=ru[0], a2=ra2[0], a3=ra3[0], collisions=rc[0], u_err=ue, a2_err=a2e,
-        a3_err=np.full_like(ue, np.nan), runs_u=ru, runs_a2=ra2, runs_a3=ra3, n_particles=n,
-        n_runs=n_runs,
-        delta=delta_f, epsilon=None if epsilon is None else eps_c, restitution=law_name,
-        seed=seed, law=law_record, theta0=theta0,
+    if law is not None:
+        name = str(law.kind)
+    # energy only decreases from 3N/2 (T0 = 1 exactly), so |v_i| <= sqrt(3N) and
+    # g_n <= 2 sqrt(3N) at all times: the table always covers every collision
+    table, i_lo, shift = _eps_table(
+        _resolve_law(restitution), delta_f, 2.0 * math.sqrt(3.0 * n) * (1 + 1e-9), trim=trim
     )
-    return _assemble(
-        t_req, ru, ra2, ra3, rc, proto, total_cand, snaps, t_snap if t_snap.size else None,
-    )
+    return _Rule(_MODE_TABLE, 1.0, delta_f, None, name, table, i_lo, shift, theta0,
+                 law_record)
 
+
+@dataclass(frozen=True)
+class _Clock:
+    """Record times ``schedule`` (tau_c(0)), the collisional clock of each and the velocity
+    scale there (``1`` and the same times at a fixed volume; module docstring, *Expansion*)."""
+
+    schedule: np.ndarray
+    clock: np.ndarray
+    scale: np.ndarray
+    expansion: float
+
+    @classmethod
+    def of(cls, schedule: np.ndarray, s_e: float | None) -> _Clock:
+        if s_e is None:
+            return cls(schedule, schedule, np.ones(schedule.size), 0.0)
+        clock = (s_e / 3.0) * -np.expm1(3.0 * np.log1p(-schedule / (schedule + s_e)))
+        return cls(schedule, clock, s_e / (schedule + s_e), s_e)
+
+
+def _one_run(n: int, child: np.random.SeedSequence, rule: _Rule, clock: _Clock,
+             t_req: np.ndarray, t_snap: np.ndarray, out: tuple[np.ndarray, ...],
+             errors: tuple[np.ndarray, np.ndarray] | None, snaps: np.ndarray | None,
+             bar: Any, run: int) -> int:
+    """One run of :func:`simulate` from its seed: fills ``out = (u, a2, a3, collisions)`` at
+    ``t_req``, the error estimates ``errors = (u_err, a2_err)`` when given, the velocities at
+    ``t_snap``; returns the number of candidate pairs tried."""
+    ru, ra2, ra3, rc = out
+    v = maxwellian_sample(n, np.random.Generator(np.random.PCG64(child)))
+    rng = child.spawn(1)[0].generate_state(4, dtype=np.uint64)
+    t_now = 0.0
+    ncoll = total_cand = clamped = k_out = k_snap = 0
+    nt = t_req.size
+    for k_sched, t_target in enumerate(clock.schedule):
+        while True:
+            t_now, acc, cand, clp = _advance(
+                v, t_now, float(clock.clock[k_sched]), _CHUNK, rng, rule.mode, rule.eps_c,
+                rule.table, rule.i_lo, rule.shift, clock.expansion,
+            )
+            ncoll += acc
+            total_cand += cand
+            clamped += clp
+            if cand < _CHUNK:
+                break
+        scale = clock.scale[k_sched]
+        if k_out < nt and t_req[k_out] == t_target:
+            u, a2, a3, u_err, a2_err = moments_from_power_sums(_power_sums(v), n)
+            ru[k_out], ra2[k_out], ra3[k_out] = u * scale**2, a2, a3
+            rc[k_out] = ncoll
+            if errors is not None:
+                errors[0][k_out], errors[1][k_out] = u_err * scale**2, a2_err
+            k_out += 1
+        if k_snap < t_snap.size and t_snap[k_snap] == t_target:
+            snaps[k_snap] = (v - v.mean(axis=0)) * scale
+            k_snap += 1
+        bar.update(1)
+    if clamped:
+        logger.warning("dsmc: %d collisions beyond the restitution table", clamped)
+    logger.debug("dsmc run %d: %d collisions", run, ncoll)
+    return total_cand
 
 __all__ = [
     "simulate",
