@@ -106,3 +106,22 @@ class _Space:
         return {"impact_time": theta[:, 0], "tau_c0": theta[:, 1], "delta": theta[:, 2]}
     q = timescales.tau_0(2.5 * u.s, 0.05)
     assert q.unit == u.s and q.value == 5.0 * 2.5 / (16.0 * q0 * 0.05)
+
+
+def test_every_parameter_has_its_unit_from_one_table():
+    """``unit_of`` gives every parameter a unit of its kind's physical type, with the scene's
+    time and temperature units where the kind follows the scene."""
+    import astropy.units as u
+
+    from granular_dating.inference.parameters import PARAMETERS, unit_of, units_of
+
+    types = {"time": "time", "temperature": u.Unit("m2 / s2").physical_type,
+             "number_density": u.Unit("1 / m3").physical_type, "length": "length",
+             "speed": "speed", "seconds": "time", "dimensionless": "dimensionless",
+             "A_alpha25": u.Unit("s(1/5) / m(1/5)").physical_type}
+    units = units_of("h", "mm2 / s2")
+    assert set(units) == set(PARAMETERS)
+    for name, p in PARAMETERS.items():
+        assert u.Unit(units[name]).physical_type == types[p.unit_kind], name
+    assert units["impact_time"] == "h" and units["initial_temperature"] == "mm2 / s2"
+    assert unit_of("tau_c0") == "d" and unit_of("dissipative_constant") == "s"

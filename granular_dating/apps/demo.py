@@ -36,6 +36,7 @@ import numpy as np
 
 from ..cloud.scene import preset_cloud
 from ..fitting import fit
+from ..inference.parameters import unit_of
 from ..kinetics import MODELS, evolve
 from ..observations import Observations, sonine_covariance, write_csv
 from ..outputs import plots
@@ -121,9 +122,9 @@ class Truth:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (with units)."""
         d = dict(self.__dict__)
-        d["units"] = {"impact_time": TIME_UNIT, "tau_c0": TIME_UNIT, "age": TIME_UNIT,
-                      "initial_temperature": TEMPERATURE_UNIT, "A_alpha25": A_ALPHA25_UNIT,
-                      "grain_diameter": "m", "number_density": "1 / m3", "delta": ""}
+        d["units"] = {n: unit_of(n, TIME_UNIT, TEMPERATURE_UNIT) for n in (
+            "impact_time", "tau_c0", "age", "initial_temperature", "A_alpha25",
+            "grain_diameter", "number_density", "delta")}
         return d
 
 

@@ -43,14 +43,14 @@ import numpy as np
 
 from ..cloud.scene import ETA_MAX, g2_carnahan_starling, material_record
 from ..validation import InputError
+from .parameters import unit_of
 from .priors import LogUniform, Prior, TruncatedNormal
 
 #: Parameters the grain knowledge adds (``grain_radius`` a column, the others derived).
 GRAIN_PARAMETERS: tuple[str, ...] = ("grain_radius", "number_density", "dissipative_constant")
 
 #: Units of :data:`GRAIN_PARAMETERS`.
-GRAIN_UNITS: dict[str, str] = {"grain_radius": "m", "number_density": "1 / m3",
-                               "dissipative_constant": "s"}
+GRAIN_UNITS: dict[str, str] = {n: unit_of(n) for n in GRAIN_PARAMETERS}
 
 #: Support (m^-3) of the default log-uniform prior of ``n`` when it is not given: wide
 #: enough that the ``tau_c0`` prior's support, not this one, bounds it.

@@ -10,6 +10,11 @@ the derived ones follow (``docs/dating.md``, "Parameters"; the relations are tho
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+import astropy.units as u
+
+from ..physics.constants import A_ALPHA25_UNIT
 
 #: Unit kinds: ``"time"`` is the observer's time unit of the scene (``time_unit``),
 #: ``"temperature"`` a granular temperature per unit mass (m^2/s^2), ``"number_density"``
@@ -17,6 +22,13 @@ from dataclasses import dataclass
 #: (a material constant, not the observer's clock), ``"dimensionless"`` none.
 UNIT_KINDS: tuple[str, ...] = ("time", "dimensionless", "temperature", "number_density",
                                "A_alpha25", "length", "speed", "seconds")
+
+#: The unit (astropy string) of each unit kind; ``"time"`` and ``"temperature"`` are the
+#: scene's ``time_unit`` and ``temperature_unit`` (:func:`unit_of`), these their defaults.
+KIND_UNITS: dict[str, str] = {
+    "time": "d", "dimensionless": "", "temperature": "m2 / s2", "number_density": "1 / m3",
+    "A_alpha25": A_ALPHA25_UNIT, "length": "m", "speed": "m / s", "seconds": "s",
+}
 
 
 @dataclass(frozen=True)
@@ -90,6 +102,21 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               "Slow time 5 tau_c(0) / (16 q0 delta) of the theory."),
 )}
 
+def unit_of(name: str, time_unit: Any = None, temperature_unit: Any = None) -> str:
+    """The unit string of parameter ``name``: that of its unit kind, with the scene's
+    ``time_unit`` and ``temperature_unit`` (astropy units or strings) for those kinds."""
+    kind = PARAMETERS[name].unit_kind
+    scene = {"time": time_unit, "temperature": temperature_unit}.get(kind)
+    if scene is None:
+        return KIND_UNITS[kind]
+    return u.Unit(scene).to_string()
+
+
+def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
+    """``name -> unit string`` of every parameter (:func:`unit_of`)."""
+    return {n: unit_of(n, time_unit, temperature_unit) for n in PARAMETERS}
+
+
 #: ``name -> label`` (tables, priors, summary).
 LABELS: dict[str, str] = {n: p.label for n, p in PARAMETERS.items()}
 
@@ -103,4 +130,4 @@ LOG_SCALED: frozenset[str] = frozenset(n for n, p in PARAMETERS.items() if p.log
 SAMPLED: tuple[str, ...] = tuple(n for n, p in PARAMETERS.items() if p.sampled)
 
 __all__ = ["Parameter", "PARAMETERS", "LABELS", "SYMBOLS", "LOG_SCALED", "SAMPLED",
-           "UNIT_KINDS"]
+           "UNIT_KINDS", "KIND_UNITS", "unit_of", "units_of"]

@@ -49,8 +49,7 @@ from typing import Any
 import numpy as np
 
 from ..cache import atomic_write_path
-from ..inference.parameters import LOG_SCALED, SYMBOLS
-from ..physics.constants import A_ALPHA25_UNIT
+from ..inference.parameters import KIND_UNITS, LOG_SCALED, PARAMETERS, SYMBOLS
 
 log = logging.getLogger(__name__)
 
@@ -92,9 +91,9 @@ def _pyplot() -> Any:
 def _unit(summary: Mapping[str, Any], name: str) -> str:
     p = summary.get("parameters", {}).get(name) or {}
     unit = p.get("unit")
-    if unit is None:
-        unit = {"A_alpha25": A_ALPHA25_UNIT, "grain_diameter": "m",
-                "number_density": "1 / m3"}.get(name, "")
+    if unit is None:  # a summary without the parameter: its fixed unit, if it has one
+        kind = PARAMETERS[name].unit_kind if name in PARAMETERS else "dimensionless"
+        unit = "" if kind in ("time", "temperature") else KIND_UNITS[kind]
     return str(unit)
 
 

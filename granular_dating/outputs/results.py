@@ -51,7 +51,7 @@ from ..diskio import (
 from ..inference import derived, fitcheck
 from ..inference.convergence import fit_converged, summary_block
 from ..inference.dating import dating_verdict
-from ..inference.parameters import LABELS, LOG_SCALED
+from ..inference.parameters import LABELS, LOG_SCALED, units_of
 from ..physics.timescales import tau_0
 from ..validation import InputError
 from . import options
@@ -124,18 +124,6 @@ def _grain_diameter(tau_s: np.ndarray, t0_si: np.ndarray, n: np.ndarray) -> np.n
     """The inverse map of :func:`granular_dating.cloud.scene.grain_diameter_from_tau`, NaN where no
     gas grain fits (prior draws can be anywhere)."""
     return np.asarray(grain_diameter_from_tau(tau_s, t0_si, n, invalid="nan"), dtype=float)
-
-
-def units_of(time_unit: Any, temperature_unit: Any) -> dict[str, str]:
-    """Unit strings (astropy-parseable) of every quantity."""
-    tu = u.Unit(time_unit).to_string()
-    Tu = u.Unit(temperature_unit).to_string()
-    return {
-        "impact_time": tu, "age": tu, "tau_c0": tu, "tau_0": tu, "delta": "",
-        "initial_temperature": Tu, "A_alpha25": derived.A_ALPHA25_UNIT,
-        "law_scale": derived.LAW_SCALE_UNIT, "grain_diameter": "m", "number_density": "1 / m3",
-        "expansion_time": tu, "grain_radius": "m", "dissipative_constant": "s",
-    }
 
 
 # --------------------------------------------------------------------------------------
