@@ -36,7 +36,7 @@ from ..kinetics.expansion import (
     elastic_collisions_left,
     elastic_freeze_out,
 )
-from ..validation import InputError
+from ..validation import InputError, as_quantity
 
 logger = logging.getLogger(__name__)
 
@@ -50,32 +50,15 @@ COUNT_DELTA_MAX: float = 0.5
 EXPANSION_KEYS: tuple[str, ...] = ("expansion_time", "expansion")
 
 
-def _time(value: Any, where: str) -> u.Quantity:
-    if isinstance(value, str):
-        try:
-            value = u.Quantity(value)
-        except (TypeError, ValueError):
-            raise InputError(f"{where}: {value!r} is not a quantity astropy understands") \
-                from None
-    if not isinstance(value, u.Quantity):
-        raise InputError(f"{where} must be a time Quantity (e.g. '30 s'), got {value!r}")
-    return value
-
-
-def _positive(q: u.Quantity, unit: str, where: str) -> u.Quantity:
-    try:
-        q = q.to(unit)
-    except u.UnitConversionError:
-        raise InputError(f"{where}: unit {q.unit} does not convert to {unit}") from None
-    if q.ndim or not np.isfinite(q.value) or not q.value > 0:
-        raise InputError(f"{where} must be a single finite quantity > 0, got {q}")
-    return q
+def _positive(value: Any, unit: str, where: str) -> u.Quantity:
+    """A single finite quantity > 0 in ``unit`` (:func:`granular_dating.validation.as_quantity`)."""
+    return as_quantity(where, value, unit, positive=True, scalar=True)
 
 
 def expansion_time_from(radius: Any, speed: Any) -> u.Quantity:
     """``t_e = R / v`` (s) of a cloud of radius ``R`` whose edge moves at ``v`` (E1)."""
-    r = _positive(_time(radius, "expansion radius"), "m", "expansion radius")
-    v = _positive(_time(speed, "expansion speed"), "m / s", "expansion speed")
+    r = _positive(radius, "m", "expansion radius")
+    v = _positive(speed, "m / s", "expansion speed")
     return (r / v).to(u.s)
 
 
@@ -96,7 +79,7 @@ def as_expansion_time(value: Any, where: str = "expansion_time") -> u.Quantity |
             raise InputError(f"{where} = {{radius = ..., speed = ...}} needs exactly the keys "
                              f"radius and speed, got {sorted(keys)}")
         return expansion_time_from(value["radius"], value["speed"])
-    return _positive(_time(value, where), "s", where)
+    return _positive(value, "s", where)
 
 
 def expansion_from_table(cloud: Mapping[str, Any], src: str = "scene") -> u.Quantity | None:
@@ -154,9 +137,10 @@ def verdict(expansion_time: Any, first_age: Any = 0.0, *, tau_c0: Any = None,
         Collisions per grain below which the cloud is frozen.
     """
     if tau_c0 is not None:
-        tau = _positive(_time(tau_c0, "tau_c0"), "s", "tau_c0")
+        tau = _positive(tau_c0, "s", "tau_c0")
         expansion_time = float((as_expansion_time(expansion_time) / tau).to_value(u.one))
-        first_age = float((_time(first_age, "first_age").to(u.s) / tau).to_value(u.one))
+        first_age = float((as_quantity("first_age", first_age, "s", positive=None, scalar=True)
+                           / tau).to_value(u.one))
     left = collisions_left(first_age, expansion_time, delta=delta,
                            **({} if delta is None else {"model": COUNT_MODEL}))
     frozen = left < threshold
@@ -177,7 +161,8 @@ def cloud_verdict(cloud: Any, first_age: Any, threshold: float = FROZEN_COLLISIO
     """:func:`verdict` for a :class:`~granular_dating.cloud.scene.Cloud` first observed at the age
     ``first_age`` (a time); a cloud of fixed volume is never frozen."""
     s_e = reduced_expansion_time(cloud)
-    s1 = float((_time(first_age, "first_age").to(u.s) / cloud.tau_c0).to_value(u.one))
+    s1 = float((as_quantity("first_age", first_age, "s", positive=None, scalar=True)
+                / cloud.tau_c0).to_value(u.one))
     if s_e is None:
         return Verdict(math.inf, s1, math.inf, False, float(threshold),
                        "fixed volume: the grains keep colliding")
@@ -210,7 +195,7 @@ def cloud_collisions(cloud: Any, after: Any = None) -> float:
     s_e = reduced_expansion_time(cloud)
     if s_e is None:
         return math.inf
-    s1 = 0.0 if after is None else float((_positive(_time(after, "after"), "s", "after")
+    s1 = 0.0 if after is None else float((_positive(after, "s", "after")
                                            / cloud.tau_c0).to_value(u.one))
     return _model_left(s1, s_e, _count_delta(cloud))
 

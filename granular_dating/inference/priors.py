@@ -586,12 +586,9 @@ def default_prior(
         if number_density is None or number_density_err is None:
             raise InputError("no default prior for number_density without [cloud] "
                              "number_density and number_density_err")
-        try:
-            mu = float(u.Quantity(number_density).to_value(u.m**-3))
-            sigma = float(u.Quantity(number_density_err).to_value(u.m**-3))
-        except u.UnitConversionError:
-            raise InputError("number_density and number_density_err must convert to "
-                             "m-3") from None
+        mu = float(as_quantity("number_density", number_density, "1 / m3", scalar=True).value)
+        sigma = float(as_quantity("number_density_err", number_density_err, "1 / m3",
+                                  scalar=True).value)
         return TruncatedNormal(mu, sigma, low=0.0, unit=u.m**-3, name=name)
     if name == "expansion_time":
         raise InputError("no default prior for expansion_time (an expanding cloud): give "

@@ -40,7 +40,6 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
 
-import astropy.units as u
 import emcee
 import numpy as np
 
@@ -48,7 +47,7 @@ from ..kinetics import T_MAX, check_model_options
 from ..kinetics.auto import resolve
 from ..physics.timescales import tau_0
 from ..progress import progress_bar as tqdm
-from ..validation import InputError
+from ..validation import InputError, as_quantity
 from . import known, lawfit
 from . import priors as priors_mod
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint
@@ -406,11 +405,7 @@ def _prepare(observations: Any, priors: Any, number_density: Any, number_density
         out[k] = p.in_unit(units[k])
     nd = None
     if number_density is not None:
-        try:
-            nd = float(u.Quantity(number_density).to_value(u.m**-3))
-        except (u.UnitConversionError, TypeError, ValueError):
-            raise InputError(f"number_density must be a number density (m-3), got "
-                             f"{number_density!r}") from None
+        nd = float(as_quantity("number_density", number_density, "1 / m3", scalar=True).value)
     return obs, out, nd
 
 
