@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from .cloud.freezeout import fit_model, fit_report
 from .inference import lawfit
 from .inference.batch import as_completed_results
+from .inference.expansionfit import fit_model, fit_report
 from .inference.sampling import run_fit
 from .inference.settings import SamplerSettings
 from .outputs.results import Result, build_result

@@ -20,11 +20,7 @@ import astropy.units as u
 import numpy as np
 
 from . import observations as _observations_mod
-from .cloud.freezeout import (
-    check_expansion_prior,
-    check_expansion_prior_spec,
-    expansion_from_table,
-)
+from .cloud.freezeout import expansion_from_table
 from .cloud.materials import Material
 from .cloud.scene import (
     CLOUD_QUANTITIES,
@@ -36,6 +32,7 @@ from .cloud.scene import (
 )
 from .inference import lawfit as _lawfit
 from .inference import priors as _priors
+from .inference.expansionfit import check_expansion_prior, check_expansion_prior_spec
 from .inference.modelerror import check_choice as check_model_error
 from .kinetics import MODELS
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv

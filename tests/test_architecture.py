@@ -237,7 +237,7 @@ LAYERS: dict[str, int] = {
     "parameters": 4, "priors": 4, "likelihood": 4, "fastlike": 4, "settings": 4, "modes": 4,
     "convergence": 4, "moves": 4, "ensemble": 4, "checkpoint": 4, "fitrun": 4, "derived": 4,
     "fitcheck": 4, "sampling": 4, "batch": 4, "lawfit": 4, "ridge": 4, "dating": 4,
-    "modelerror": 4, "known": 4,
+    "modelerror": 4, "known": 4, "expansionfit": 4,
     # 5 scene files (observations, priors and sampler settings from one TOML file)
     "scenefile": 5,
     # 6 outputs

@@ -13,7 +13,7 @@ import pytest
 
 from granular_dating.cloud import freezeout as fo
 from granular_dating.cloud.scene import Cloud, cloud_from_table, preset_cloud, scene_path
-from granular_dating.inference import fitcheck
+from granular_dating.inference import expansionfit, fitcheck
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics import expansion as ex
 from granular_dating.kinetics.expansion import elastic_freeze_out
@@ -358,7 +358,7 @@ def test_likelihood_forward_model_with_expansion_is_evolve():
     from granular_dating.inference.sampling import build_logpost
 
     scene, _ = _expanding_case()
-    model, opts = fo.fit_model("auto", {}, scene.expansion_time, scene.observations)
+    model, opts = expansionfit.fit_model("auto", {}, scene.expansion_time, scene.observations)
     logpost, *_ = build_logpost(scene.observations, scene.priors, model=model,
                                 model_options=opts)
     par = {"impact_time": np.array([-0.5, -2.0, -0.1]), "delta": np.array([0.1, 0.03, 0.25]),
@@ -502,7 +502,8 @@ def test_sampled_expansion_time_likelihood():
                                        model_options={"accelerate": False})
     assert direct.model_options == {} and info_d["method"] == "direct"
     fixed_scene, _ = _expanding_case()
-    model, opts = fo.fit_model("auto", {}, fixed_scene.expansion_time, fixed_scene.observations)
+    model, opts = expansionfit.fit_model("auto", {}, fixed_scene.expansion_time,
+                                         fixed_scene.observations)
     fixed, info_f, *_ = build_logpost(fixed_scene.observations, fixed_scene.priors, model=model,
                                       model_options=opts)
     assert fixed.model_options == {"expansion_time": 30.0} and info_f["method"] == "direct"
@@ -543,7 +544,7 @@ def test_frozen_warning_from_the_posterior_probability(frozen_share, verdict):
     k = int(round(frozen_share * n))
     t_e = np.concatenate([np.full(k, 0.3), np.full(n - k, 30.0)])  # 0.3 d: 0.03 left; 30 d: 9
     run, scene = _fake_run(t_e)
-    info, msgs = fo.fit_report(run, scene.observations, None)
+    info, msgs = expansionfit.fit_report(run, scene.observations, None)
     left_frozen = (0.3 / 3) * (0.3 / (0.5 + 0.3)) ** 3
     left_free = (30.0 / 3) * (30.0 / 30.5) ** 3
     assert left_frozen < 1 < left_free
