@@ -26,11 +26,7 @@ from .class_observations import (
     from_class_samples,
     read_class_csv,
 )
-from .cloud.freezeout import (
-    check_expansion_prior,
-    check_expansion_prior_spec,
-    expansion_from_table,
-)
+from .cloud.freezeout import expansion_from_table
 from .cloud.materials import Material
 from .cloud.scene import (
     CLOUD_QUANTITIES,
@@ -44,6 +40,7 @@ from .cloud.scene import (
 from .cloud.sizes import as_size_classes
 from .inference import lawfit as _lawfit
 from .inference import priors as _priors
+from .inference.expansionfit import check_expansion_prior, check_expansion_prior_spec
 from .inference.modelerror import check_choice as check_model_error
 from .kinetics import MODELS
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
