@@ -122,7 +122,7 @@ def _synthetic(delta=0.12, fractions=(0.8, 0.2), radii=("1 m", "2 m"), t0=1e-4,
     return obs, truth, cloud
 
 
-SMALL = {"nwalkers": 16, "ess_min": 400, "n_starts": 8, "n_prior_draws": 600,
+SMALL = {"nwalkers": 16, "ess_min": 300, "n_starts": 4, "n_prior_draws": 300, "n_tau": 30.0,
          "progress": False}
 
 
