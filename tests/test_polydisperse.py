@@ -154,3 +154,22 @@ def test_polydisperse_cloud_refuses_what_it_cannot_model():
                       size_classes=sizes)
     with pytest.raises(InputError, match="identical grains"):
         cloud.mean_free_path  # noqa: B018
+
+
+def test_vectorised_fractions_and_number_density_are_the_scalar_ones():
+    from granular_dating.cloud.sizes import power_law_fractions_many
+
+    r = np.array([1.0, 2.0, 5.0])
+    q = np.array([0.0, 1.0, 2.5, 3.5, 4.5, np.nan])
+    many = power_law_fractions_many(r, q)
+    for qi, row in zip(q[:-1], many[:-1], strict=True):
+        np.testing.assert_allclose(row, power_law_fractions(r, qi), rtol=1e-13)
+    assert np.all(np.isnan(many[-1]))
+    tau = np.array([3e4, 1e5, 2e6, 5e6, 1e7])
+    t0 = np.array([1e-4, 2e-4, 3e-4, 4e-4, 5e-4])
+    rm = 0.01 * r
+    n = number_density_from_tau(rm, many[:-1], tau, t0)
+    for i in range(5):
+        assert n[i] == pytest.approx(number_density_from_tau(rm, many[i], tau[i], t0[i]),
+                                     rel=1e-12)
+        assert mixture_tau_c0(rm, many[i], n[i], t0[i]) == pytest.approx(tau[i], rel=1e-10)

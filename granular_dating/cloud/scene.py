@@ -203,20 +203,26 @@ def invert(delta: Any, tau_c0: Any, T0: Any, number_density: Any) -> tuple[Any, 
 
 # --------------------------------------------------------------------------- mixtures
 def _pair_sum(radius_m: np.ndarray, fraction: np.ndarray, t0_m2s2: Any) -> np.ndarray:
-    """``sum_ij x_i x_j pi sigma_ij^2 sqrt(8 S_ij/pi)`` (m^3/s), vectorised over ``T0``."""
+    """``sum_ij x_i x_j pi sigma_ij^2 sqrt(8 S_ij/pi)`` (m^3/s), vectorised over ``T0``
+    and over fractions of shape ``(..., K)``."""
     r = radius_m / radius_m[0]
     s = (1.0 / r**3)  # s_k / (T0/m_0)
     sig = radius_m[:, None] + radius_m[None, :]
     S = s[:, None] + s[None, :]
-    c = float(np.sum(fraction[:, None] * fraction[None, :] * math.pi * sig**2
-                     * np.sqrt(8 * S / math.pi)))
+    a = math.pi * sig**2 * np.sqrt(8 * S / math.pi)
+    x = np.asarray(fraction, dtype=float)
+    c = np.einsum("...i,...j,ij->...", x, x, a)
     return c * np.sqrt(np.asarray(t0_m2s2, dtype=float))
+
+
+def _mean_volume(radius_m: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """``sum_k x_k (4/3) pi R_k^3`` (m^3), over fractions of shape ``(..., K)``."""
+    return np.asarray(fraction, dtype=float) @ (4.0 / 3.0 * math.pi * radius_m**3)
 
 
 def mixture_packing_fraction(radius_m: np.ndarray, fraction: np.ndarray, n_m3: Any) -> Any:
     """Total packing fraction ``sum_k n x_k (4/3) pi R_k^3`` (dimensionless)."""
-    v = float(np.sum(fraction * 4.0 / 3.0 * math.pi * radius_m**3))
-    return np.asarray(n_m3, dtype=float) * v
+    return np.asarray(n_m3, dtype=float) * _mean_volume(radius_m, fraction)
 
 
 def mixture_tau_c0(radius_m: np.ndarray, fraction: np.ndarray, n_m3: Any, t0_m2s2: Any
@@ -251,9 +257,10 @@ def number_density_from_tau(radius_m: np.ndarray, fraction: np.ndarray, tau_c0_s
 
     ``eta g2(eta) = k`` with ``k = V / (tau_c0 P)`` (``V`` the mean grain volume, ``P`` the
     pair sum) is strictly increasing in ``eta``; Newton in ``ln eta`` from the dilute root.
+    ``fraction`` may be ``(K,)`` or one row per value, ``(..., K)``.
     """
     tau = np.asarray(tau_c0_s, dtype=float)
-    vol = float(np.sum(fraction * 4.0 / 3.0 * math.pi * radius_m**3))
+    vol = _mean_volume(radius_m, fraction)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         k = vol / (tau * _pair_sum(radius_m, fraction, t0_m2s2))
         kmax = ETA_MAX * float(g2_carnahan_starling(ETA_MAX))

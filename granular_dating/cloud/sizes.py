@@ -92,19 +92,22 @@ class SizeClasses:
         return out
 
 
-def _bin_fractions(ln_edges: np.ndarray, q: float) -> np.ndarray:
-    """Normalised integrals of ``R^-q`` over the bins of log edges ``ln_edges`` (K + 1)."""
+def _bin_fractions(ln_edges: np.ndarray, q: Any) -> np.ndarray:
+    """Normalised integrals of ``R^-q`` over the bins of log edges ``ln_edges`` (K + 1):
+    shape ``(K,)``, or ``(*q.shape, K)`` for an array of ``q``."""
     a, b = ln_edges[:-1], ln_edges[1:]
-    p = 1.0 - q
-    if abs(p) < 1e-12:
-        w = np.log(b - a)  # int dR/R = ln(e_{k+1}/e_k)
-    else:
-        # int_{e_a}^{e_b} R^-q dR = (e_b^p - e_a^p)/p, in logarithms (no overflow)
-        hi, lo = (b, a) if p > 0 else (a, b)
-        w = p * hi + np.log1p(-np.exp(-abs(p) * (b - a))) - math.log(abs(p))
-    w = w - np.max(w)
+    qq = np.asarray(q, dtype=float)[..., None]
+    p = 1.0 - qq
+    small = np.abs(p) < 1e-12
+    ps = np.where(small, 1.0, p)
+    # int_{e_a}^{e_b} R^-q dR = (e_b^p - e_a^p)/p, in logarithms (no overflow);
+    # int dR/R = ln(e_{k+1}/e_k) for q = 1
+    hi = np.where(ps > 0, b, a)
+    w = np.where(small, np.log(b - a),
+                 ps * hi + np.log1p(-np.exp(-np.abs(ps) * (b - a))) - np.log(np.abs(ps)))
+    w = w - np.max(w, axis=-1, keepdims=True)
     x = np.exp(w)
-    return x / x.sum()
+    return x / x.sum(axis=-1, keepdims=True)
 
 
 def power_law_fractions(radii: Any, q: Any) -> np.ndarray:
@@ -130,10 +133,26 @@ def power_law_fractions(radii: Any, q: Any) -> np.ndarray:
         return np.ones(1)
     if np.any(np.diff(r) <= 0):
         raise InputError("radii must be strictly increasing")
+    return _bin_fractions(_class_edges(r), qq)
+
+
+def _class_edges(r: np.ndarray) -> np.ndarray:
+    """Log bin edges of classes at radii ``r`` (K >= 2): geometric midpoints, mirrored."""
     ln_r = np.log(r)
     mid = 0.5 * (ln_r[1:] + ln_r[:-1])
-    edges = np.concatenate([[2 * ln_r[0] - mid[0]], mid, [2 * ln_r[-1] - mid[-1]]])
-    return _bin_fractions(edges, qq)
+    return np.concatenate([[2 * ln_r[0] - mid[0]], mid, [2 * ln_r[-1] - mid[-1]]])
+
+
+def power_law_fractions_many(radii: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """:func:`power_law_fractions` for an array of ``q`` (plain floats, no checks; NaN rows
+    for non-finite ``q``): shape ``(*q.shape, K)``."""
+    r = np.asarray(radii, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if r.size == 1:
+        return np.ones(q.shape + (1,))
+    with np.errstate(invalid="ignore"):
+        x = _bin_fractions(_class_edges(r), np.where(np.isfinite(q), q, 3.0))
+    return np.where(np.isfinite(q)[..., None], x, np.nan)
 
 
 def power_law_classes(q: Any, r_min: Any, r_max: Any, classes: Any) -> SizeClasses:

@@ -27,7 +27,6 @@ derived from ``tau_c0`` instead, :func:`granular_dating.cloud.scene.number_densi
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any
@@ -37,7 +36,7 @@ import numpy as np
 
 from ..class_observations import ClassObservations
 from ..cloud.scene import number_density_from_tau
-from ..cloud.sizes import power_law_fractions
+from ..cloud.sizes import power_law_fractions, power_law_fractions_many
 from ..kinetics.mixture_table import H_LN_DELTA, S_MAX, MixtureTable, _grid, build_table
 from ..validation import InputError
 from . import priors as priors_mod
@@ -98,9 +97,7 @@ class MixtureSpace(ParameterSpace):
         """Number fractions ``(W, K)`` of walkers' ``q`` (or the fixed ones)."""
         if self.fixed_fractions is not None:
             return np.array(self.fixed_fractions)[None, :]
-        r = np.array(self.radius_m)
-        return np.array([power_law_fractions(r, float(x)) if math.isfinite(x)
-                         else np.full(r.size, np.nan) for x in np.ravel(q)])
+        return power_law_fractions_many(np.array(self.radius_m), np.ravel(q))
 
     def derived_quantities(self, par: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``number_density`` (m-3) from ``tau_c0`` and ``T0`` of every draw."""
@@ -115,8 +112,7 @@ class MixtureSpace(ParameterSpace):
                                         t0.ravel())
         else:
             q = np.asarray(par["size_index"], dtype=float).ravel()
-            n = np.array([number_density_from_tau(r, f, a, b) for f, a, b in
-                          zip(self.fractions(q), tau.ravel(), t0.ravel(), strict=True)])
+            n = number_density_from_tau(r, self.fractions(q), tau.ravel(), t0.ravel())
         return {"number_density": np.asarray(n, dtype=float).reshape(shape)}
 
 
