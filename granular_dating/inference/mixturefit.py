@@ -338,6 +338,11 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     else:
         p_nodes = np.zeros(1)
         fractions = fixed[None, :]
+    if obs.K > 4 or rel[-1] > 8:
+        notes.append(f"validity: {obs.K} classes with a size ratio of {rel[-1]:.3g}: the "
+                     "mixture model's error was measured against the direct simulation for "
+                     "at most 4 classes and size ratios to 8 (docs/mixtures.md); beyond, "
+                     "its included error is not stated")
     names = tuple(wanted)
     space = MixtureSpace(
         names=names, priors=tuple(pri[n] for n in names),
