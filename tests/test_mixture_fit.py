@@ -44,11 +44,14 @@ TABLE_U_REL = 2e-4
 TABLE_A2_ABS = 5e-5
 
 
-@pytest.fixture
-def private_cache(monkeypatch, tmp_path):
-    monkeypatch.setenv("GRANULAR_DATING_CACHE", str(tmp_path / "cache"))
-    mixturefit._TABLES.clear()
-    yield tmp_path
+@pytest.fixture(scope="module")
+def private_cache(tmp_path_factory):
+    """One private cache for the module's tables (built here, shared by its tests)."""
+    path = tmp_path_factory.mktemp("mixture-cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("GRANULAR_DATING_CACHE", str(path))
+        mixturefit._TABLES.clear()
+        yield path
     mixturefit._TABLES.clear()
 
 
