@@ -484,5 +484,30 @@ def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
                             delta=d, model=model)
 
 
+def mixture_forward(t: np.ndarray, delta: float, radii: Any, fractions: Any,
+                    law: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """Hot-loop forward model of a fit: ``T_k/T0`` and ``a2_k`` of ``"closure3"``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Sorted times ``>= 0`` in units of ``tau_c(0)``.
+    delta : float
+        ``delta`` of class 0 with itself at ``T0``.
+    radii, fractions : array_like, shape (K,)
+        Radii relative to class 0 and number fractions (sum 1).
+    law : restitution law, optional
+
+    Returns
+    -------
+    u, a2 : ndarray, shape (K, n)
+    """
+    t_arr = check_array("t", t, low=0.0, high=T_MAX)
+    if t_arr.ndim != 1 or np.any(np.diff(t_arr) < 0):
+        raise InputError("t must be a 1-D array of times sorted in increasing order")
+    ev = evolve_mixture(t_arr, delta, radii, fractions, "closure3", law)
+    return ev.u, ev.a2
+
+
 __all__ = ["MIXTURE_MODELS", "MixtureEvolution", "MixtureSetup", "SpeedTable", "evolve_mixture",
-           "make_setup", "solve", "speed_table"]
+           "make_setup", "mixture_forward", "solve", "speed_table"]
