@@ -484,29 +484,268 @@ def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
                             delta=d, model=model)
 
 
-def mixture_forward(t: np.ndarray, delta: float, radii: Any, fractions: Any,
-                    law: Any = None) -> tuple[np.ndarray, np.ndarray]:
-    """Hot-loop forward model of a fit: ``T_k/T0`` and ``a2_k`` of ``"closure3"``.
+# ----------------------------------------------------------------------------- fast path
+#: The pair tables of :func:`mixture_forward`: every ordered pair's moments ``M_P`` (P = 0, 2,
+#: 4, 6) split into the nine products of ``(1, a2_i, a3_i) x (1, a2_j, a3_j)`` (in which they
+#: are exactly bilinear), each a tensor Chebyshev series in ``x = ln(u_i/u_j)`` (pieces of
+#: width ``FAST_WX`` on ``[-FAST_XMAX, FAST_XMAX]``) and ``r = sqrt(delta'_ij)`` (pieces of
+#: width ``FAST_WR``), of degrees ``FAST_NX - 1`` and ``FAST_NR - 1``.  Pieces are built when
+#: an integration first needs them and kept (per radii and law).
+FAST_NX: int = 8
+FAST_NR: int = 8
+FAST_WX: float = 0.5
+FAST_WR: float = 0.1
+FAST_XMAX: float = 20.0
+
+
+def _cheb_inverse(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Chebyshev points of the first kind ``z_k`` (n) and ``M`` with ``c = M f(z)``."""
+    z = np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    m = (2.0 / n) * np.cos(np.outer(np.arange(n), np.arccos(z)))
+    m[0] *= 0.5
+    return z, m
+
+
+@lru_cache(maxsize=8)
+def _order_parts(restitution: Any) -> tuple[tuple[np.ndarray, ...], ...]:
+    """Per order: ``(monomial exponents, combo index, coef (n_mono, n_jk), jk columns)``."""
+    table = speed_table(restitution)
+    col_of = {tuple(v): c for c, v in enumerate(table.jk.tolist())}
+    parts = []
+    for order in mm.ORDERS:
+        t = mm.pair_terms()[order]
+        combo = (3 * np.where(t.monomials[:, 0] > 0, 1, np.where(t.monomials[:, 2] > 0, 2, 0))
+                 + np.where(t.monomials[:, 1] > 0, 1, np.where(t.monomials[:, 3] > 0, 2, 0)))
+        # column in the table (>= 0) or elastic Gaussian moment (-1, value in 'elastic')
+        cols = np.array([col_of.get(tuple(v), -1) for v in t.jk.tolist()])
+        elastic = np.array([mm.gaussian_moment(int(k)) if j == 0 else 0.0
+                            for j, k in t.jk.tolist()])
+        parts.append((t.monomials, combo, t.coef, cols, elastic))
+    return tuple(parts)
+
+
+class PairTables:
+    """The lazily built pair tables of one mixture's radii and law (see :data:`FAST_NX`)."""
+
+    def __init__(self, radii: np.ndarray, restitution: Any) -> None:
+        self.restitution = restitution
+        self.table = speed_table(restitution)
+        m = radii**3
+        K = radii.size
+        self.K = K
+        self.lnm = np.log(m[:, None] / m[None, :]).reshape(-1)
+        self.mu = (m[None, :] / (m[:, None] + m[None, :])).reshape(-1)
+        self.r_max = (math.sqrt(self.table.delta_prime_max)
+                      if math.isfinite(self.table.delta_prime_max) else FAST_WR)
+        self.nx_pieces = int(round(2 * FAST_XMAX / FAST_WX))
+        self.nr_pieces = max(1, int(math.ceil(self.r_max / FAST_WR - 1e-9)))
+        r_eff = radii[:, None] * radii[None, :] / (radii[:, None] + radii[None, :])
+        alpha = np.sqrt(r_eff) / (m[:, None] * m[None, :] / (m[:, None] + m[None, :]))
+        #: ``(alpha_ij/alpha_00)^(2/5)``: times ``delta`` the ``dscale`` of :class:`MixtureSetup`
+        self.alpha_ratio = (alpha / alpha[0, 0]) ** 0.4
+        self.index = np.full((K * K, self.nx_pieces, self.nr_pieces), -1, dtype=np.int64)
+        self.coef = np.zeros((16, 2, FAST_NR, 36 * FAST_NX))
+        self.n_used = 0
+        self._zx, self._mx = _cheb_inverse(FAST_NX)
+        self._zr, self._mr = _cheb_inverse(FAST_NR)
+
+    def _values(self, pair: int, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """The exact ``G[P, c]`` of one ordered pair on a grid, split as ``G = G_el(x) +
+        d G_in(x, r)``: shape (2, 4, 9, len(x), len(r)), ``[0]`` the inelastic part ``G_in``
+        (``d = delta'`` for laws with ``eps(0) = 1``, else 1), ``[1]`` the elastic ``G_el``."""
+        theta = 1.0 / (1.0 + np.exp(-(x - self.lnm[pair])))
+        p, q = np.sqrt(theta), np.sqrt(1.0 - theta)
+        dp = r**2
+        ints = self.table.many(dp)  # (n_r, n_jk)
+        if self.table.divide:
+            ints = ints / dp[:, None]
+        out = np.zeros((2, 4, 9, x.size, r.size))
+        for o, (mono, combo, coef, cols, elastic) in enumerate(_order_parts(self.restitution)):
+            inel = np.where(cols[None, :] >= 0, ints[:, np.maximum(cols, 0)], 0.0)
+            b_in = inel @ coef.T  # (n_r, n_mono)
+            b_el = elastic @ coef.T  # (n_mono,)
+            f = (p[:, None] ** mono[None, :, 4] * q[:, None] ** mono[None, :, 5]
+                 * self.mu[pair] ** mono[None, :, 6])  # (n_x, n_mono)
+            for c in range(9):
+                sel = combo == c
+                if np.any(sel):
+                    out[0, o, c] = f[:, sel] @ b_in[:, sel].T
+                    out[1, o, c] = (f[:, sel] @ b_el[sel])[:, None]
+        return out
+
+    def build(self, pair: int, ix: int, ir: int) -> None:
+        """Build the piece ``(ix, ir)`` of ``pair`` (no-op if it exists or is off the grid)."""
+        if not (0 <= ix < self.nx_pieces and 0 <= ir < self.nr_pieces):
+            return
+        if self.index[pair, ix, ir] >= 0:
+            return
+        x0 = -FAST_XMAX + ix * FAST_WX
+        r0 = ir * FAST_WR
+        x = x0 + 0.5 * FAST_WX * (1.0 + self._zx)
+        r = r0 + 0.5 * FAST_WR * (1.0 + self._zr)
+        vals = self._values(pair, x, r)
+        coef = np.einsum("ak,eocki,bi->eboca", self._mx, vals, self._mr)
+        if self.n_used == self.coef.shape[0]:
+            self.coef = np.concatenate([self.coef, np.zeros_like(self.coef)])
+        self.coef[self.n_used] = coef.reshape(2, FAST_NR, 36 * FAST_NX)
+        self.index[pair, ix, ir] = self.n_used
+        self.n_used += 1
+
+    def build_around(self, pair: int, ix: int, ir: int) -> None:
+        """Build the piece ``(ix, ir)`` of ``pair`` and its neighbours."""
+        for dx in (0, -1, 1):
+            for dr in (0, -1, 1):
+                self.build(pair, ix + dx, ir + dr)
+
+
+#: Tolerances of :func:`mixture_forward`'s integrator (relative, on ``ln u``, ``a2``, ``a3``
+#: and the collision counts; absolute floor ``FAST_ATOL`` on ``a2`` and ``a3``), first step
+#: and largest step in ``ln(1 + t)``.  Its stated error (``docs/mixtures.md``) is checked by
+#: ``tests/test_mixture_fast.py``.
+FAST_RTOL: float = 1e-5
+FAST_ATOL: float = 1e-6
+FAST_H0: float = 1e-2
+FAST_HMAX: float = 1.0
+FAST_MAX_STEPS: int = 20000
+
+_PAIR_TABLES: dict[tuple[Any, tuple[float, ...]], PairTables] = {}
+
+
+def pair_tables(radii: np.ndarray, restitution: Any = "exact") -> PairTables:
+    """The cached :class:`PairTables` of relative ``radii`` and a law (at most 32 kept)."""
+    key = (restitution, tuple(float(r) for r in radii))
+    tab = _PAIR_TABLES.get(key)
+    if tab is None:
+        if len(_PAIR_TABLES) >= 32:
+            _PAIR_TABLES.pop(next(iter(_PAIR_TABLES)))
+        tab = _PAIR_TABLES[key] = PairTables(np.asarray(radii, dtype=float), restitution)
+    return tab
+
+
+def _fast_inputs(t: Any, delta: Any, radii: Any, fractions: Any
+                 ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """Checked plain-float inputs of :func:`mixture_forward` (one-line :class:`InputError`)."""
+    t_arr = np.asarray(t, dtype=float)
+    r = np.asarray(radii, dtype=float)
+    x = np.asarray(fractions, dtype=float)
+    if t_arr.ndim != 1 or not np.all(np.isfinite(t_arr)) or (t_arr.size and (
+            t_arr[0] < 0 or t_arr[-1] > T_MAX)):
+        raise InputError(f"t must be a 1-D array of finite times in [0, {T_MAX:g}] tau_c(0)")
+    if t_arr.size > 1 and np.any(t_arr[1:] < t_arr[:-1]):
+        raise InputError("t must be sorted in increasing order")
+    if r.ndim != 1 or r.size < 1 or not np.all(np.isfinite(r)) or np.any(r <= 0):
+        raise InputError("radii must be a 1-D sequence of finite radii > 0 (relative to class 0)")
+    if x.shape != r.shape or not np.all(np.isfinite(x)) or np.any(x < 0):
+        raise InputError(f"fractions must be {r.size} finite number fractions >= 0 (one per "
+                         "radius)")
+    if abs(float(np.sum(x)) - 1.0) > 1e-6:
+        raise InputError(f"fractions must sum to 1 (number fractions), got {np.sum(x):.8g}")
+    return t_arr, delta, r / r[0], x / np.sum(x)
+
+
+def mixture_forward(t: Any, delta: float | None, radii: Any, fractions: Any, law: Any = None,
+                    *, initial_temperature: Any = None, collisions: bool = False
+                    ) -> tuple[np.ndarray, ...]:
+    """Hot-loop forward model of a fit: ``T_k/T0`` and ``a2_k`` of ``"closure3"``, fast.
+
+    The model of :func:`evolve_mixture` (``model="closure3"``) integrated by a compiled
+    L-stable Rosenbrock method (order 4, embedded order 3) in ``ln(1 + t)``, the pair moments
+    read from per-pair tensor Chebyshev tables (:class:`PairTables`, built once per radii and
+    law as the integrations need them).  Stated error against ``evolve_mixture(...,
+    rtol=1e-10)``: ``docs/mixtures.md`` (checked by ``tests/test_mixture_fast.py``).
 
     Parameters
     ----------
     t : ndarray, shape (n,)
-        Sorted times ``>= 0`` in units of ``tau_c(0)``.
+        Sorted times ``>= 0`` since the impact, in units of ``tau_c(0)`` (as
+        :func:`evolve_mixture`).
     delta : float
-        ``delta`` of class 0 with itself at ``T0``.
-    radii, fractions : array_like, shape (K,)
-        Radii relative to class 0 and number fractions (sum 1).
+        ``delta`` of class 0 with itself at ``T0`` (dimensionless, > 0); with a one-scale
+        ``law`` its ``delta_eff`` (or give ``initial_temperature``); ignored for a constant law.
+    radii : array_like, shape (K,)
+        Grain radii (divided by ``radii[0]``); masses scale as ``R^3``.
+    fractions : array_like, shape (K,)
+        Number fractions (>= 0, sum 1).
     law : restitution law, optional
+        As :func:`evolve_mixture` (default: the exact viscoelastic law).
+    initial_temperature : Quantity or float, optional
+        ``T0/m_0`` of class 0 (m2/s2) for a one-scale ``law``.
+    collisions : bool
+        Also return the mean number of collisions per grain (number weighted), shape (n,).
 
     Returns
     -------
     u, a2 : ndarray, shape (K, n)
+        ``T_k/T0`` and ``a2_k``; then ``collisions`` (n,) if asked.
+
+    Raises
+    ------
+    InputError
+        Bad input, naming the parameter and its range.
     """
-    t_arr = check_array("t", t, low=0.0, high=T_MAX)
-    if t_arr.ndim != 1 or np.any(np.diff(t_arr) < 0):
-        raise InputError("t must be a 1-D array of times sorted in increasing order")
-    ev = evolve_mixture(t_arr, delta, radii, fractions, "closure3", law)
-    return ev.u, ev.a2
+    t_arr, delta, r, x = _fast_inputs(t, delta, radii, fractions)
+    if law is None:
+        if initial_temperature is not None:
+            raise InputError("initial_temperature= is used only with law=")
+        restitution: Any = "exact"
+        try:
+            d = float(delta)
+        except (TypeError, ValueError):
+            raise InputError(f"delta must be a real number > 0, got {delta!r}") from None
+        if not (d > 0 and math.isfinite(d)):
+            raise InputError(f"delta must be a finite number > 0, got {d!r}")
+    else:
+        d, restitution = _law_restitution(law, delta, initial_temperature)
+    tab = pair_tables(r, restitution)
+    K = r.size
+    m = r**3
+    sig = r[:, None] + r[None, :]
+    s0 = 1.0 / m[:, None] + 1.0 / m[None, :]
+    rate = x[None, :] * sig**2 / float(np.sum(x[:, None] * x[None, :] * sig**2 * np.sqrt(s0)))
+    if tab.table.constant is not None:
+        dscale = np.zeros((K, K))
+    else:
+        dscale = d * tab.alpha_ratio
+        dp0 = float(np.max(dscale * s0**0.1))
+        if dp0 > tab.table.delta_prime_max:
+            raise InputError(f"delta must give delta'_ij <= {tab.table.delta_prime_max:g} for "
+                             f"every pair at T0 (largest {dp0:.4g} here); lower delta")
+    n = t_arr.size
+    out = np.empty((n, 4 * K))
+    counts = np.zeros(3, dtype=np.int64)
+    tau = np.log1p(t_arr)
+    y0 = np.zeros(4 * K)
+    atol = np.full(4 * K, FAST_RTOL)
+    atol[K:3 * K] = FAST_ATOL
+    g_base = np.zeros((K * K, 4, 9))
+    g_work = np.zeros((K * K, 4, 9))
+    need = np.zeros(3, dtype=np.int64)
+    scratch = (np.empty(FAST_NX), np.empty(FAST_NR), np.empty(36 * FAST_NX), np.empty(4))
+    while True:
+        args = (K, m, rate, dscale, tab.table.delta_prime_max, tab.table.divide, tab.coef,
+                tab.index,
+                (FAST_XMAX, FAST_WX, FAST_WR), g_base, g_work, need, *scratch)
+        status = _kernel.rosenbrock(_kernel.rhs_tables, args, y0, tau, 3 * K, FAST_RTOL, atol,
+                                    FAST_H0, FAST_HMAX, FAST_MAX_STEPS, out, counts)
+        if status != _kernel.MISSING_PIECE:
+            break
+        tab.build_around(int(need[0]), int(need[1]), int(need[2]))
+    if status != _kernel.OK:
+        logger.warning("mixture_forward: the fast integration stopped (status %d: %s); "
+                       "solving with evolve_mixture instead", status,
+                       _FAST_STATUS.get(status, "?"))
+        ev = evolve_mixture(t_arr, d if law is not None else delta, r, x, "closure3", law)
+        return (ev.u, ev.a2, ev.collisions) if collisions else (ev.u, ev.a2)
+    u = np.exp(out[:, :K].T)
+    a2 = np.ascontiguousarray(out[:, K:2 * K].T)
+    if collisions:
+        return u, a2, out[:, 3 * K:] @ x
+    return u, a2
+
+
+_FAST_STATUS = {_kernel.TOO_MANY_STEPS: "too many steps", _kernel.STEP_UNDERFLOW:
+                "step size underflow", _kernel.OUT_OF_DOMAIN:
+                "a temperature ratio outside the pair tables"}
 
 
 __all__ = ["MIXTURE_MODELS", "MixtureEvolution", "MixtureSetup", "SpeedTable", "evolve_mixture",

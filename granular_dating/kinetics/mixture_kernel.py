@@ -123,3 +123,388 @@ def rates(u: np.ndarray, a2: np.ndarray, a3: np.ndarray, level: int, masses: np.
         # <v^6> = 105 s^3 (1 + 3 a2 - a3)
         out[2 * K + i] = 3.0 * da2 - out[2 * K + i] + 3.0 * (1.0 + 3.0 * a2[i] - a3[i]) * dlnu
     return out
+
+
+# ----------------------------------------------------------------------------- integrator
+#: Parameters of the 4-stage, order-4 L-stable Rosenbrock method with an embedded order-3
+#: error estimate (Shampine's parameters of the Kaps-Rentrop scheme, ACM TOMS 8, 93 (1982)).
+_GAM = 0.5
+_A21, _A31, _A32 = 2.0, 48.0 / 25.0, 6.0 / 25.0
+_C21, _C31, _C32 = -8.0, 372.0 / 25.0, 12.0 / 5.0
+_C41, _C42, _C43 = -112.0 / 125.0, -54.0 / 125.0, -2.0 / 5.0
+_B1, _B2, _B3, _B4 = 19.0 / 9.0, 0.5, 25.0 / 108.0, 125.0 / 108.0
+_E1, _E2, _E3, _E4 = 17.0 / 54.0, 7.0 / 36.0, 0.0, 125.0 / 108.0
+_C1X, _C2X, _C3X, _C4X = 0.5, -1.5, 121.0 / 50.0, 29.0 / 250.0
+_A2X, _A3X = 1.0, 0.6
+
+#: Status codes of :func:`rosenbrock` (the last two are returned by the right-hand side).
+OK, TOO_MANY_STEPS, STEP_UNDERFLOW, MISSING_PIECE, OUT_OF_DOMAIN = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def _lu(a: np.ndarray, piv: np.ndarray) -> None:
+    """In-place LU decomposition with partial pivoting of the square ``a``."""
+    n = a.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        d = a[k, k]
+        if d == 0.0:
+            d = 1e-300
+            a[k, k] = d
+        for i in range(k + 1, n):
+            f = a[i, k] / d
+            a[i, k] = f
+            for j in range(k + 1, n):
+                a[i, j] -= f * a[k, j]
+
+
+@njit(cache=True)
+def _lu_solve(a: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
+    """Solve ``a x = b`` in place with the factors of :func:`_lu`."""
+    n = a.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= a[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= a[i, j] * b[j]
+        b[i] = s / a[i, i]
+
+
+@njit(cache=True)
+def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: float,
+               atol: np.ndarray, h0: float, h_max: float, max_steps: int, out: np.ndarray,
+               counts: np.ndarray) -> int:
+    """Integrate ``dy/dtau = fn(tau, y)`` from ``tau = 0`` through the sorted ``tau_out``.
+
+    ``fn(tau, y, args, dydt, col) -> int`` fills ``dydt`` and returns 0, or a status
+    (:data:`MISSING_PIECE`, :data:`OUT_OF_DOMAIN`) that stops the integration.  ``col = -1``
+    is a new state; ``col = c >= 0`` tells ``fn`` that ``y`` differs from the last ``col = -1``
+    state only in component ``c`` (the Jacobian's differences: ``fn`` may reuse work).  The
+    explicit time dependence must be ``dydt ~ exp(tau)`` (``d f/d tau = f``: an ODE in
+    ``tau = ln(1 + t)`` of an autonomous one in ``t``).  Jacobian by forward differences over
+    the first ``n_jac`` components (the others must not enter ``fn``).  Step control on
+    ``max_i |err_i|/(atol_i + rtol |y_i|)``; outputs between steps by cubic Hermite
+    interpolation, the last one landed on.  Fills ``out`` (n_out, n) and ``counts = (steps,
+    rejected, evaluations)``; returns a status code.
+    """
+    n = y0.size
+    y = y0.copy()
+    ysav = np.empty(n)
+    dysav = np.empty(n)
+    dyold = np.empty(n)
+    dydx = np.empty(n)
+    ftmp = np.empty(n)
+    yp = np.empty(n)
+    g1 = np.empty(n)
+    g2 = np.empty(n)
+    g3 = np.empty(n)
+    g4 = np.empty(n)
+    jac = np.zeros((n, n))
+    a = np.empty((n, n))
+    piv = np.empty(n, dtype=np.int64)
+    n_out = tau_out.size
+    tau = 0.0
+    h = h0
+    k_out = 0
+    counts[0] = 0
+    counts[1] = 0
+    counts[2] = 0
+    while k_out < n_out and tau_out[k_out] <= 0.0:
+        out[k_out, :] = y
+        k_out += 1
+    if k_out == n_out:
+        return OK
+    status = fn(tau, y, args, dysav, -1)
+    if status:
+        return status
+    nfev = 1
+    steps = 0
+    rejected = 0
+    while k_out < n_out:
+        if steps >= max_steps:
+            status = TOO_MANY_STEPS
+            break
+        h = min(h, h_max)
+        # Jacobian by forward differences
+        for c in range(n_jac):
+            for i in range(n):
+                yp[i] = y[i]
+            dc = 1e-7 * max(1.0, abs(y[c]))
+            yp[c] += dc
+            status = fn(tau, yp, args, ftmp, c)
+            if status:
+                break
+            nfev += 1
+            for i in range(n):
+                jac[i, c] = (ftmp[i] - dysav[i]) / dc
+        if status:
+            break
+        jnorm = 0.0
+        for i in range(n):
+            row = 0.0
+            for c in range(n_jac):
+                row += abs(jac[i, c])
+            jnorm = max(jnorm, row)
+        # land on the next output when the step is stiff (h |J| > 2: the Hermite
+        # interpolant's end derivatives carry the step's error times |J|) or it is the last
+        target = tau_out[k_out]
+        land = False
+        h_natural = h
+        if tau + h >= target * (1.0 - 1e-14) and (h * jnorm > 2.0 or k_out == n_out - 1):
+            h = target - tau
+            land = True
+        for i in range(n):
+            ysav[i] = y[i]
+        errmax = 0.0
+        while True:
+            for i in range(n):
+                for j in range(n):
+                    a[i, j] = -jac[i, j]
+                a[i, i] += 1.0 / (_GAM * h)
+            _lu(a, piv)
+            # d f/d tau = f for these equations
+            for i in range(n):
+                g1[i] = dysav[i] + h * _C1X * dysav[i]
+            _lu_solve(a, piv, g1)
+            for i in range(n):
+                y[i] = ysav[i] + _A21 * g1[i]
+            bad = fn(tau + _A2X * h, y, args, dydx, -1)
+            nfev += 1
+            if not bad:
+                for i in range(n):
+                    g2[i] = dydx[i] + h * _C2X * dysav[i] + _C21 * g1[i] / h
+                _lu_solve(a, piv, g2)
+                for i in range(n):
+                    y[i] = ysav[i] + _A31 * g1[i] + _A32 * g2[i]
+                bad = fn(tau + _A3X * h, y, args, dydx, -1)
+                nfev += 1
+            if bad == MISSING_PIECE:
+                status = bad
+                break
+            errmax = 0.0
+            if not bad:
+                for i in range(n):
+                    g3[i] = dydx[i] + h * _C3X * dysav[i] + (_C31 * g1[i] + _C32 * g2[i]) / h
+                _lu_solve(a, piv, g3)
+                for i in range(n):
+                    g4[i] = (dydx[i] + h * _C4X * dysav[i]
+                             + (_C41 * g1[i] + _C42 * g2[i] + _C43 * g3[i]) / h)
+                _lu_solve(a, piv, g4)
+                for i in range(n):
+                    y[i] = ysav[i] + _B1 * g1[i] + _B2 * g2[i] + _B3 * g3[i] + _B4 * g4[i]
+                    err = _E1 * g1[i] + _E2 * g2[i] + _E3 * g3[i] + _E4 * g4[i]
+                    sc = abs(err) / (atol[i] + rtol * max(abs(y[i]), abs(ysav[i])))
+                    if not sc <= errmax:  # also catches NaN
+                        errmax = sc
+            else:
+                errmax = math.inf
+            if errmax <= 1.0:
+                # the state at the end of the step must be evaluable too
+                for i in range(n):
+                    dyold[i] = dysav[i]
+                bad = fn(tau + h, y, args, dysav, -1)
+                nfev += 1
+                if bad == MISSING_PIECE:
+                    status = bad
+                    break
+                if not bad:
+                    break
+                for i in range(n):
+                    dysav[i] = dyold[i]
+                errmax = math.inf
+            rejected += 1
+            land = False
+            h_new = 0.9 * h * errmax ** (-1.0 / 3.0) if math.isfinite(errmax) else 0.25 * h
+            h = max(h_new, 0.25 * h)
+            if h < 1e-10:
+                status = STEP_UNDERFLOW
+                break
+        if status:
+            break
+        steps += 1
+        t_new = target if land else tau + h
+        # outputs inside (tau, t_new]: cubic Hermite on (ysav, dyold) - (y, dysav)
+        hh = t_new - tau
+        while k_out < n_out and tau_out[k_out] <= t_new:
+            th = (tau_out[k_out] - tau) / hh
+            if land or th >= 1.0:
+                for i in range(n):
+                    out[k_out, i] = y[i]
+            else:
+                h00 = (1.0 + 2.0 * th) * (1.0 - th) ** 2
+                h10 = th * (1.0 - th) ** 2
+                h01 = th * th * (3.0 - 2.0 * th)
+                h11 = th * th * (th - 1.0)
+                for i in range(n):
+                    out[k_out, i] = (h00 * ysav[i] + h10 * hh * dyold[i] + h01 * y[i]
+                                     + h11 * hh * dysav[i])
+            k_out += 1
+        tau = t_new
+        h = 0.9 * h * errmax ** -0.25 if errmax > 0.1296 else 1.5 * h
+        if land:
+            h = max(h, h_natural)
+    counts[0] = steps
+    counts[1] = rejected
+    counts[2] = nfev
+    return status
+
+
+@njit(cache=True)
+def rhs_exact(tau: float, y: np.ndarray, args, dydt: np.ndarray, col: int) -> int:
+    """``d y/d ln(1+t)`` of the state ``(ln u, a2, a3, N)`` with the exact kernel :func:`rates`.
+
+    ``args = (K, masses, rate, dscale, cheb, edges, divide, dp_max, constant, elastic,
+    m_order, m_exp, m_ptr, m_col, m_coef, moments)`` (``"closure3"``).
+    """
+    (K, masses, rate, dscale, cheb, edges, divide, dp_max, constant, elastic,
+     m_order, m_exp, m_ptr, m_col, m_coef, moments) = args
+    u = np.exp(y[:K])
+    r = rates(u, y[K:2 * K].copy(), y[2 * K:3 * K].copy(), 2, masses, rate, dscale, cheb,
+              edges, divide, dp_max, constant, elastic, m_order, m_exp, m_ptr, m_col, m_coef,
+              moments)
+    e = math.exp(tau)
+    for i in range(4 * K):
+        dydt[i] = r[i] * e
+    return 0
+
+
+@njit(cache=True, fastmath=True)
+def _pair_tables(i: int, j: int, K: int, y: np.ndarray, masses: np.ndarray,
+                 dscale: np.ndarray, dp_max: float, divide: bool, coef: np.ndarray,
+                 index: np.ndarray,
+                 xmax: float, wx: float, wr: float, g: np.ndarray, need: np.ndarray,
+                 tx: np.ndarray, tr: np.ndarray, h: np.ndarray) -> int:
+    """Fill ``g`` (4, 9) with the tabulated ``G[P, c]`` of the ordered pair ``(i, j)``."""
+    pair = i * K + j
+    fx = (y[i] - y[j] + xmax) / wx
+    if not (fx >= 0.0 and fx < index.shape[1]):
+        return OUT_OF_DOMAIN
+    ix = int(fx)
+    S = math.exp(y[i]) / masses[i] + math.exp(y[j]) / masses[j]
+    dp = min(max(dscale[i, j] * S**0.1, 0.0), dp_max)
+    fr = math.sqrt(dp) / wr
+    ir = min(int(fr), index.shape[2] - 1)
+    slot = index[pair, ix, ir]
+    if slot < 0:
+        need[0] = pair
+        need[1] = ix
+        need[2] = ir
+        return MISSING_PIECE
+    zx = 2.0 * (fx - ix) - 1.0
+    zr = min(1.0, 2.0 * (fr - ir) - 1.0)
+    nx = tx.size
+    nr = tr.size
+    tx[0] = 1.0
+    tr[0] = 1.0
+    if nx > 1:
+        tx[1] = zx
+    if nr > 1:
+        tr[1] = zr
+    for k in range(2, nx):
+        tx[k] = 2.0 * zx * tx[k - 1] - tx[k - 2]
+    for k in range(2, nr):
+        tr[k] = 2.0 * zr * tr[k - 1] - tr[k - 2]
+    scale = dp if divide else 1.0
+    # coef[slot, 0, kb, row]: the inelastic part, row = (9 P + c) nx + ka (contiguous for
+    # each kb); coef[slot, 1, 0, row]: the elastic part (no r dependence)
+    n_row = 36 * nx
+    for row in range(n_row):
+        h[row] = 0.0
+    for kb in range(nr):
+        w = tr[kb]
+        for row in range(n_row):
+            h[row] += coef[slot, 0, kb, row] * w
+    for oc in range(36):
+        base = oc * nx
+        acc = 0.0
+        el = 0.0
+        for ka in range(nx):
+            acc += h[base + ka] * tx[ka]
+            el += coef[slot, 1, 0, base + ka] * tx[ka]
+        g[oc // 9, oc % 9] = el + scale * acc
+    return 0
+
+
+@njit(cache=True)
+def rhs_tables(tau: float, y: np.ndarray, args, dydt: np.ndarray, col: int) -> int:
+    """``d y/d ln(1+t)`` of the state ``(ln u, a2, a3, N)`` of ``"closure3"`` from the pair
+    tables of :class:`granular_dating.kinetics.mixture.PairTables`.
+
+    ``args = (K, masses, rate, dscale, dp_max, divide, coef, index, geometry, g_base, g_work,
+    need, tx, tr, h, m)`` with ``geometry = (xmax, wx, wr)``; ``g_base``/``g_work``
+    (K*K, 4, 9) hold the pairs' ``G[P, c]`` of the last new state and of the current
+    difference (``col``); ``need`` receives ``(pair, ix, ir)`` of a missing piece; ``tx``,
+    ``tr``, ``h``, ``m`` are scratch.
+    """
+    (K, masses, rate, dscale, dp_max, divide, coef, index, geometry, g_base, g_work, need,
+     tx, tr, h, m) = args
+    xmax, wx, wr = geometry
+    for i in range(K):
+        for j in range(K):
+            if col < 0:
+                status = _pair_tables(i, j, K, y, masses, dscale, dp_max, divide, coef, index,
+                                      xmax, wx, wr, g_base[i * K + j], need, tx, tr, h)
+                if status:
+                    return status
+            elif col < K and (i == col or j == col):
+                status = _pair_tables(i, j, K, y, masses, dscale, dp_max, divide, coef, index,
+                                      xmax, wx, wr, g_work[i * K + j], need, tx, tr, h)
+                if status:
+                    return status
+    for i in range(4 * K):
+        dydt[i] = 0.0
+    for i in range(K):
+        si = math.exp(y[i]) / masses[i]
+        ai = y[K + i]
+        bi = y[2 * K + i]
+        for j in range(K):
+            sj = math.exp(y[j]) / masses[j]
+            aj = y[K + j]
+            bj = y[2 * K + j]
+            pair = i * K + j
+            g = g_work[pair] if (0 <= col < K and (i == col or j == col)) else g_base[pair]
+            S = si + sj
+            theta = si / S
+            for o in range(4):
+                m[o] = (g[o, 0] + aj * g[o, 1] + bj * g[o, 2]
+                        + ai * (g[o, 3] + aj * g[o, 4] + bj * g[o, 5])
+                        + bi * (g[o, 6] + aj * g[o, 7] + bj * g[o, 8]))
+            nu = rate[i, j] * math.sqrt(S)
+            dydt[i] += nu * m[1] / (3.0 * theta)
+            dydt[K + i] += nu * m[2] / (15.0 * theta * theta)
+            dydt[2 * K + i] += nu * m[3] / (105.0 * theta * theta * theta)
+            dydt[3 * K + i] += nu * m[0]
+    e = math.exp(tau)
+    for i in range(K):
+        a2 = y[K + i]
+        a3 = y[2 * K + i]
+        dlnu = dydt[i]
+        da2 = dydt[K + i] - 2.0 * (1.0 + a2) * dlnu
+        # <v^6> = 105 s^3 (1 + 3 a2 - a3)
+        da3 = 3.0 * da2 - dydt[2 * K + i] + 3.0 * (1.0 + 3.0 * a2 - a3) * dlnu
+        dydt[i] = dlnu * e
+        dydt[K + i] = da2 * e
+        dydt[2 * K + i] = da3 * e
+        dydt[3 * K + i] *= e
+    return 0
