@@ -683,7 +683,11 @@ def mixture_forward(t: Any, delta: float | None, radii: Any, fractions: Any, law
     InputError
         Bad input, naming the parameter and its range.
     """
-    t_arr, delta, r, x = _fast_inputs(t, delta, radii, fractions)
+    t_arr = np.asarray(t, dtype=float)
+    r = np.asarray(radii, dtype=float)
+    x = np.asarray(fractions, dtype=float)
+    if t_arr.ndim != 1 or r.ndim != 1 or r.size < 1 or x.shape != r.shape or not r[0] > 0:
+        _fast_inputs(t, delta, radii, fractions)  # raises the InputError that names it
     if law is None:
         if initial_temperature is not None:
             raise InputError("initial_temperature= is used only with law=")
@@ -696,51 +700,32 @@ def mixture_forward(t: Any, delta: float | None, radii: Any, fractions: Any, law
             raise InputError(f"delta must be a finite number > 0, got {d!r}")
     else:
         d, restitution = _law_restitution(law, delta, initial_temperature)
-    tab = pair_tables(r, restitution)
-    K = r.size
-    m = r**3
-    sig = r[:, None] + r[None, :]
-    s0 = 1.0 / m[:, None] + 1.0 / m[None, :]
-    rate = x[None, :] * sig**2 / float(np.sum(x[:, None] * x[None, :] * sig**2 * np.sqrt(s0)))
-    if tab.table.constant is not None:
-        dscale = np.zeros((K, K))
-    else:
-        dscale = d * tab.alpha_ratio
-        dp0 = float(np.max(dscale * s0**0.1))
-        if dp0 > tab.table.delta_prime_max:
-            raise InputError(f"delta must give delta'_ij <= {tab.table.delta_prime_max:g} for "
-                             f"every pair at T0 (largest {dp0:.4g} here); lower delta")
-    n = t_arr.size
-    out = np.empty((n, 4 * K))
-    counts = np.zeros(3, dtype=np.int64)
-    tau = np.log1p(t_arr)
-    y0 = np.zeros(4 * K)
-    atol = np.full(4 * K, FAST_RTOL)
-    atol[K:3 * K] = FAST_ATOL
-    g_base = np.zeros((K * K, 4, 9))
-    g_work = np.zeros((K * K, 4, 9))
-    need = np.zeros(3, dtype=np.int64)
-    scratch = (np.empty(FAST_NX), np.empty(FAST_NR), np.empty(36 * FAST_NX), np.empty(4))
+    key = (restitution, tuple((r / r[0]).tolist()))
+    tab = _PAIR_TABLES.get(key)
+    if tab is None:
+        tab = pair_tables(r / r[0], restitution)
+    constant = tab.table.constant is not None
     while True:
-        args = (K, m, rate, dscale, tab.table.delta_prime_max, tab.table.divide, tab.coef,
-                tab.index,
-                (FAST_XMAX, FAST_WX, FAST_WR), g_base, g_work, need, *scratch)
-        status = _kernel.rosenbrock(_kernel.rhs_tables, args, y0, tau, 3 * K, FAST_RTOL, atol,
-                                    FAST_H0, FAST_HMAX, FAST_MAX_STEPS, out, counts)
+        status, u, a2, n_coll, counts, need = _kernel.forward(
+            t_arr, d, r, x, tab.alpha_ratio, constant, tab.table.delta_prime_max,
+            tab.table.divide, tab.coef, tab.index, FAST_XMAX, FAST_WX, FAST_WR, FAST_RTOL,
+            FAST_ATOL, FAST_H0, FAST_HMAX, FAST_MAX_STEPS, T_MAX, FAST_NX, FAST_NR)
         if status != _kernel.MISSING_PIECE:
             break
         tab.build_around(int(need[0]), int(need[1]), int(need[2]))
+    if status < 0:
+        _fast_inputs(t, delta, radii, fractions)  # raises the InputError that names it
+        raise InputError(f"delta must give delta'_ij <= {tab.table.delta_prime_max:g} for "
+                         "every pair at T0 (the pairs of the smallest grains have the "
+                         f"largest); lower delta (got {d:g})")
     if status != _kernel.OK:
         logger.warning("mixture_forward: the fast integration stopped (status %d: %s); "
                        "solving with evolve_mixture instead", status,
                        _FAST_STATUS.get(status, "?"))
-        ev = evolve_mixture(t_arr, d if law is not None else delta, r, x, "closure3", law)
+        ev = evolve_mixture(t_arr, delta, r, x, "closure3", law,
+                            initial_temperature=initial_temperature)
         return (ev.u, ev.a2, ev.collisions) if collisions else (ev.u, ev.a2)
-    u = np.exp(out[:, :K].T)
-    a2 = np.ascontiguousarray(out[:, K:2 * K].T)
-    if collisions:
-        return u, a2, out[:, 3 * K:] @ x
-    return u, a2
+    return (u, a2, n_coll) if collisions else (u, a2)
 
 
 _FAST_STATUS = {_kernel.TOO_MANY_STEPS: "too many steps", _kernel.STEP_UNDERFLOW:

@@ -192,20 +192,23 @@ def _lu_solve(a: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: float,
+def rosenbrock(args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: float,
                atol: np.ndarray, h0: float, h_max: float, max_steps: int, out: np.ndarray,
                counts: np.ndarray) -> int:
-    """Integrate ``dy/dtau = fn(tau, y)`` from ``tau = 0`` through the sorted ``tau_out``.
+    """Integrate ``dy/dtau = f(tau, y)`` from ``tau = 0`` through the sorted ``tau_out``.
 
-    ``fn(tau, y, args, dydt, col) -> int`` fills ``dydt`` and returns 0, or a status
-    (:data:`MISSING_PIECE`, :data:`OUT_OF_DOMAIN`) that stops the integration.  ``col = -1``
-    is a new state; ``col = c >= 0`` tells ``fn`` that ``y`` differs from the last ``col = -1``
-    state only in component ``c`` (the Jacobian's differences: ``fn`` may reuse work).  The
-    explicit time dependence must be ``dydt ~ exp(tau)`` (``d f/d tau = f``: an ODE in
-    ``tau = ln(1 + t)`` of an autonomous one in ``t``).  Jacobian by forward differences over
-    the first ``n_jac`` components (the others must not enter ``fn``).  Step control on
-    ``max_i |err_i|/(atol_i + rtol |y_i|)``; outputs between steps by cubic Hermite
-    interpolation, the last one landed on.  Fills ``out`` (n_out, n) and ``counts = (steps,
+    ``f`` is :func:`rhs_tables` (called by name: numba cannot cache a function that takes
+    another one as an argument): ``f(tau, y, args, dydt, col) -> int`` fills ``dydt`` and
+    returns 0, or a status (:data:`MISSING_PIECE`, :data:`OUT_OF_DOMAIN`) that stops the
+    integration.  ``col = -1`` is a new state; ``col = c >= 0`` says that ``y`` differs from
+    the last ``col = -1`` state only in component ``c`` (the Jacobian's differences: ``f``
+    reuses the pairs that do not involve it).  The explicit time dependence is
+    ``dydt ~ exp(tau)`` (``d f/d tau = f``: an autonomous ODE in ``t`` written in
+    ``tau = ln(1 + t)``).  Jacobian by forward differences over the first ``n_jac``
+    components (the others do not enter ``f``).  Step control on
+    ``max_i |err_i|/(atol_i + rtol |y_i|)``.  Outputs between steps by cubic Hermite
+    interpolation where the step is not stiff (``h |J| <= 2``); otherwise, and for the last
+    output, the step lands on the output.  Fills ``out`` (n_out, n) and ``counts = (steps,
     rejected, evaluations)``; returns a status code.
     """
     n = y0.size
@@ -235,7 +238,7 @@ def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: 
         k_out += 1
     if k_out == n_out:
         return OK
-    status = fn(tau, y, args, dysav, -1)
+    status = rhs_tables(tau, y, args, dysav, -1)
     if status:
         return status
     nfev = 1
@@ -252,7 +255,7 @@ def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: 
                 yp[i] = y[i]
             dc = 1e-7 * max(1.0, abs(y[c]))
             yp[c] += dc
-            status = fn(tau, yp, args, ftmp, c)
+            status = rhs_tables(tau, yp, args, ftmp, c)
             if status:
                 break
             nfev += 1
@@ -289,7 +292,7 @@ def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: 
             _lu_solve(a, piv, g1)
             for i in range(n):
                 y[i] = ysav[i] + _A21 * g1[i]
-            bad = fn(tau + _A2X * h, y, args, dydx, -1)
+            bad = rhs_tables(tau + _A2X * h, y, args, dydx, -1)
             nfev += 1
             if not bad:
                 for i in range(n):
@@ -297,7 +300,7 @@ def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: 
                 _lu_solve(a, piv, g2)
                 for i in range(n):
                     y[i] = ysav[i] + _A31 * g1[i] + _A32 * g2[i]
-                bad = fn(tau + _A3X * h, y, args, dydx, -1)
+                bad = rhs_tables(tau + _A3X * h, y, args, dydx, -1)
                 nfev += 1
             if bad == MISSING_PIECE:
                 status = bad
@@ -323,7 +326,7 @@ def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: 
                 # the state at the end of the step must be evaluable too
                 for i in range(n):
                     dyold[i] = dysav[i]
-                bad = fn(tau + h, y, args, dysav, -1)
+                bad = rhs_tables(tau + h, y, args, dysav, -1)
                 nfev += 1
                 if bad == MISSING_PIECE:
                     status = bad
@@ -368,25 +371,6 @@ def rosenbrock(fn, args, y0: np.ndarray, tau_out: np.ndarray, n_jac: int, rtol: 
     counts[1] = rejected
     counts[2] = nfev
     return status
-
-
-@njit(cache=True)
-def rhs_exact(tau: float, y: np.ndarray, args, dydt: np.ndarray, col: int) -> int:
-    """``d y/d ln(1+t)`` of the state ``(ln u, a2, a3, N)`` with the exact kernel :func:`rates`.
-
-    ``args = (K, masses, rate, dscale, cheb, edges, divide, dp_max, constant, elastic,
-    m_order, m_exp, m_ptr, m_col, m_coef, moments)`` (``"closure3"``).
-    """
-    (K, masses, rate, dscale, cheb, edges, divide, dp_max, constant, elastic,
-     m_order, m_exp, m_ptr, m_col, m_coef, moments) = args
-    u = np.exp(y[:K])
-    r = rates(u, y[K:2 * K].copy(), y[2 * K:3 * K].copy(), 2, masses, rate, dscale, cheb,
-              edges, divide, dp_max, constant, elastic, m_order, m_exp, m_ptr, m_col, m_coef,
-              moments)
-    e = math.exp(tau)
-    for i in range(4 * K):
-        dydt[i] = r[i] * e
-    return 0
 
 
 @njit(cache=True, fastmath=True)
@@ -508,3 +492,79 @@ def rhs_tables(tau: float, y: np.ndarray, args, dydt: np.ndarray, col: int) -> i
         dydt[2 * K + i] = da3 * e
         dydt[3 * K + i] *= e
     return 0
+
+
+#: Input checks of :func:`forward` (negative status codes).
+BAD_T, BAD_RADII, BAD_FRACTIONS, BAD_DELTA = -1, -2, -3, -4
+
+
+@njit(cache=True)
+def forward(t: np.ndarray, delta: float, radii: np.ndarray, fractions: np.ndarray,
+            alpha_ratio: np.ndarray, constant_law: bool, dp_max: float, divide: bool,
+            coef: np.ndarray, index: np.ndarray, xmax: float, wx: float, wr: float,
+            rtol: float, atol_a: float, h0: float, h_max: float, max_steps: int,
+            t_max: float, nx: int, nr: int):
+    """``"closure3"`` of a mixture at the sorted times ``t`` (units of ``tau_c(0)``), from
+    the pair tables: the whole of :func:`granular_dating.kinetics.mixture.mixture_forward`
+    after its cached set-up.
+
+    Returns ``(status, u (K, n), a2 (K, n), collisions (n,), counts (3,), need (3,))``;
+    ``status`` is 0, a status of :func:`rosenbrock`, or a negative input code
+    (:data:`BAD_T`, :data:`BAD_RADII`, :data:`BAD_FRACTIONS`, :data:`BAD_DELTA`).
+    """
+    K = radii.size
+    n = t.size
+    u = np.empty((K, n))
+    a2 = np.empty((K, n))
+    coll = np.zeros(n)
+    counts = np.zeros(3, dtype=np.int64)
+    need = np.zeros(3, dtype=np.int64)
+    for k in range(n):
+        if not (t[k] >= 0.0 and t[k] <= t_max) or (k and t[k] < t[k - 1]):
+            return BAD_T, u, a2, coll, counts, need
+    total = 0.0
+    for k in range(K):
+        if not (radii[k] > 0.0 and radii[k] < math.inf):
+            return BAD_RADII, u, a2, coll, counts, need
+        if not (fractions[k] >= 0.0 and fractions[k] < math.inf):
+            return BAD_FRACTIONS, u, a2, coll, counts, need
+        total += fractions[k]
+    if not abs(total - 1.0) <= 1e-6:
+        return BAD_FRACTIONS, u, a2, coll, counts, need
+    r = radii / radii[0]
+    x = fractions / total
+    m = r**3
+    z = 0.0
+    for i in range(K):
+        for j in range(K):
+            z += x[i] * x[j] * (r[i] + r[j]) ** 2 * math.sqrt(1.0 / m[i] + 1.0 / m[j])
+    rate = np.empty((K, K))
+    dscale = np.zeros((K, K))
+    for i in range(K):
+        for j in range(K):
+            rate[i, j] = x[j] * (r[i] + r[j]) ** 2 / z
+            if not constant_law:
+                dscale[i, j] = delta * alpha_ratio[i, j]
+                if dscale[i, j] * (1.0 / m[i] + 1.0 / m[j]) ** 0.1 > dp_max:
+                    return BAD_DELTA, u, a2, coll, counts, need
+    args = (K, m, rate, dscale, dp_max, divide, coef, index, (xmax, wx, wr),
+            np.zeros((K * K, 4, 9)), np.zeros((K * K, 4, 9)), need, np.empty(nx),
+            np.empty(nr), np.empty(36 * nx), np.empty(4))
+    tau = np.empty(n)
+    for k in range(n):
+        tau[k] = math.log1p(t[k])
+    y0 = np.zeros(4 * K)
+    atol = np.full(4 * K, rtol)
+    for i in range(K, 3 * K):
+        atol[i] = atol_a
+    out = np.empty((n, 4 * K))
+    status = rosenbrock(args, y0, tau, 3 * K, rtol, atol, h0, h_max, max_steps,
+                        out, counts)
+    if status:
+        return status, u, a2, coll, counts, need
+    for k in range(n):
+        for i in range(K):
+            u[i, k] = math.exp(out[k, i])
+            a2[i, k] = out[k, K + i]
+            coll[k] += x[i] * out[k, 3 * K + i]
+    return OK, u, a2, coll, counts, need
