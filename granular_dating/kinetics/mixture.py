@@ -602,11 +602,15 @@ class PairTables:
 #: and the collision counts; absolute floor ``FAST_ATOL`` on ``a2`` and ``a3``), first step
 #: and largest step in ``ln(1 + t)``.  Its stated error (``docs/mixtures.md``) is checked by
 #: ``tests/test_mixture_fast.py``.
-FAST_RTOL: float = 1e-5
-FAST_ATOL: float = 1e-6
+FAST_RTOL: float = 3e-6
+FAST_ATOL: float = 3e-7
 FAST_H0: float = 1e-2
 FAST_HMAX: float = 1.0
 FAST_MAX_STEPS: int = 20000
+#: Laws :func:`mixture_forward` refuses: ``eps`` with a kink (``min(1, (v/v_c)^-p)``, PCHIP
+#: nodes) makes the speed integrals too rough for its tables in ``sqrt(delta')`` (1.2 % in
+#: ``u`` measured for the power law, ``tests/test_mixture_fast.py``).
+FAST_REFUSED_LAWS: tuple[str, ...] = ("power", "tabulated")
 
 _PAIR_TABLES: dict[tuple[Any, tuple[float, ...]], PairTables] = {}
 
@@ -667,7 +671,9 @@ def mixture_forward(t: Any, delta: float | None, radii: Any, fractions: Any, law
     fractions : array_like, shape (K,)
         Number fractions (>= 0, sum 1).
     law : restitution law, optional
-        As :func:`evolve_mixture` (default: the exact viscoelastic law).
+        As :func:`evolve_mixture` (default: the exact viscoelastic law): a viscoelastic,
+        constant or exponential law; the laws with a kink (:data:`FAST_REFUSED_LAWS`) are
+        refused (use :func:`evolve_mixture`).
     initial_temperature : Quantity or float, optional
         ``T0/m_0`` of class 0 (m2/s2) for a one-scale ``law``.
     collisions : bool
@@ -699,10 +705,15 @@ def mixture_forward(t: Any, delta: float | None, radii: Any, fractions: Any, law
         if not (d > 0 and math.isfinite(d)):
             raise InputError(f"delta must be a finite number > 0, got {d!r}")
     else:
+        if is_law(law) and law.kind in FAST_REFUSED_LAWS:
+            raise InputError(f"law of kind {law.kind!r}: mixture_forward takes the "
+                             f"viscoelastic, constant and exponential laws only (its tables "
+                             f"would miss the kink of eps by ~1 %); use evolve_mixture")
         d, restitution = _law_restitution(law, delta, initial_temperature)
     key = (restitution, tuple((r / r[0]).tolist()))
     tab = _PAIR_TABLES.get(key)
-    if tab is None:
+    if tab is None:  # new radii: check everything once before building their tables
+        _fast_inputs(t, delta, radii, fractions)
         tab = pair_tables(r / r[0], restitution)
     constant = tab.table.constant is not None
     while True:
