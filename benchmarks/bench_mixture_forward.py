@@ -85,7 +85,8 @@ REF_RTOL: float = 1e-8
 def errors(case: dict, ref_rtol: float = REF_RTOL) -> dict:
     """Largest deviations of ``mixture_forward`` from ``evolve_mixture(rtol=ref_rtol)``."""
     r, x, d = case["radii"], case["fractions"], case["delta"]
-    u, a2, n = mix.mixture_forward(TIMES, d, r, x, collisions=True)
+    u, a2 = mix.mixture_forward(TIMES, d, r, x)  # as a fit calls it
+    _, _, n = mix.mixture_forward(TIMES, d, r, x, collisions=True)
     ref = mix.evolve_mixture(TIMES, d, r, x, "closure3", rtol=ref_rtol)
     return {"max_rel_u": float(np.max(np.abs(u / ref.u - 1.0))),
             "max_abs_a2": float(np.max(np.abs(a2 - ref.a2))),

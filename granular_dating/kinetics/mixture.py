@@ -720,7 +720,8 @@ def mixture_forward(t: Any, delta: float | None, radii: Any, fractions: Any, law
         status, u, a2, n_coll, counts, need = _kernel.forward(
             t_arr, d, r, x, tab.alpha_ratio, constant, tab.table.delta_prime_max,
             tab.table.divide, tab.coef, tab.index, FAST_XMAX, FAST_WX, FAST_WR, FAST_RTOL,
-            FAST_ATOL, FAST_H0, FAST_HMAX, FAST_MAX_STEPS, T_MAX, FAST_NX, FAST_NR)
+            FAST_ATOL, FAST_H0, FAST_HMAX, FAST_MAX_STEPS, T_MAX, FAST_NX, FAST_NR,
+            bool(collisions))
         if status != _kernel.MISSING_PIECE:
             break
         tab.build_around(int(need[0]), int(need[1]), int(need[2]))

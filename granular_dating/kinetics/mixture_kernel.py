@@ -378,8 +378,9 @@ def _pair_tables(i: int, j: int, K: int, y: np.ndarray, masses: np.ndarray,
                  dscale: np.ndarray, dp_max: float, divide: bool, coef: np.ndarray,
                  index: np.ndarray,
                  xmax: float, wx: float, wr: float, g: np.ndarray, need: np.ndarray,
-                 tx: np.ndarray, tr: np.ndarray, h: np.ndarray) -> int:
-    """Fill ``g`` (4, 9) with the tabulated ``G[P, c]`` of the ordered pair ``(i, j)``."""
+                 tx: np.ndarray, tr: np.ndarray, h: np.ndarray, first: int) -> int:
+    """Fill ``g`` (4, 9) with the tabulated ``G[P, c]`` of the ordered pair ``(i, j)``, from
+    the order index ``first`` on (1: skip ``M_0``, which only counts the collisions)."""
     pair = i * K + j
     fx = (y[i] - y[j] + xmax) / wx
     if not (fx >= 0.0 and fx < index.shape[1]):
@@ -413,13 +414,14 @@ def _pair_tables(i: int, j: int, K: int, y: np.ndarray, masses: np.ndarray,
     # coef[slot, 0, kb, row]: the inelastic part, row = (9 P + c) nx + ka (contiguous for
     # each kb); coef[slot, 1, 0, row]: the elastic part (no r dependence)
     n_row = 36 * nx
-    for row in range(n_row):
+    row0 = 9 * nx * first
+    for row in range(row0, n_row):
         h[row] = 0.0
     for kb in range(nr):
         w = tr[kb]
-        for row in range(n_row):
+        for row in range(row0, n_row):
             h[row] += coef[slot, 0, kb, row] * w
-    for oc in range(36):
+    for oc in range(9 * first, 36):
         base = oc * nx
         acc = 0.0
         el = 0.0
@@ -436,24 +438,27 @@ def rhs_tables(tau: float, y: np.ndarray, args, dydt: np.ndarray, col: int) -> i
     tables of :class:`granular_dating.kinetics.mixture.PairTables`.
 
     ``args = (K, masses, rate, dscale, dp_max, divide, coef, index, geometry, g_base, g_work,
-    need, tx, tr, h, m)`` with ``geometry = (xmax, wx, wr)``; ``g_base``/``g_work``
+    need, tx, tr, h, m, first)`` with ``geometry = (xmax, wx, wr)``; ``g_base``/``g_work``
     (K*K, 4, 9) hold the pairs' ``G[P, c]`` of the last new state and of the current
     difference (``col``); ``need`` receives ``(pair, ix, ir)`` of a missing piece; ``tx``,
-    ``tr``, ``h``, ``m`` are scratch.
+    ``tr``, ``h``, ``m`` are scratch; ``first = 1`` skips ``M_0`` (the collision counts stay
+    0), ``first = 0`` counts them.
     """
     (K, masses, rate, dscale, dp_max, divide, coef, index, geometry, g_base, g_work, need,
-     tx, tr, h, m) = args
+     tx, tr, h, m, first) = args
     xmax, wx, wr = geometry
     for i in range(K):
         for j in range(K):
             if col < 0:
                 status = _pair_tables(i, j, K, y, masses, dscale, dp_max, divide, coef, index,
-                                      xmax, wx, wr, g_base[i * K + j], need, tx, tr, h)
+                                      xmax, wx, wr, g_base[i * K + j], need, tx, tr, h,
+                                      first)
                 if status:
                     return status
             elif col < K and (i == col or j == col):
                 status = _pair_tables(i, j, K, y, masses, dscale, dp_max, divide, coef, index,
-                                      xmax, wx, wr, g_work[i * K + j], need, tx, tr, h)
+                                      xmax, wx, wr, g_work[i * K + j], need, tx, tr, h,
+                                      first)
                 if status:
                     return status
     for i in range(4 * K):
@@ -503,11 +508,12 @@ def forward(t: np.ndarray, delta: float, radii: np.ndarray, fractions: np.ndarra
             alpha_ratio: np.ndarray, constant_law: bool, dp_max: float, divide: bool,
             coef: np.ndarray, index: np.ndarray, xmax: float, wx: float, wr: float,
             rtol: float, atol_a: float, h0: float, h_max: float, max_steps: int,
-            t_max: float, nx: int, nr: int):
+            t_max: float, nx: int, nr: int, collisions: bool):
     """``"closure3"`` of a mixture at the sorted times ``t`` (units of ``tau_c(0)``), from
     the pair tables: the whole of :func:`granular_dating.kinetics.mixture.mixture_forward`
     after its cached set-up.
 
+    ``collisions``: also integrate the collision counts (else they are returned as 0).
     Returns ``(status, u (K, n), a2 (K, n), collisions (n,), counts (3,), need (3,))``;
     ``status`` is 0, a status of :func:`rosenbrock`, or a negative input code
     (:data:`BAD_T`, :data:`BAD_RADII`, :data:`BAD_FRACTIONS`, :data:`BAD_DELTA`).
@@ -549,7 +555,7 @@ def forward(t: np.ndarray, delta: float, radii: np.ndarray, fractions: np.ndarra
                     return BAD_DELTA, u, a2, coll, counts, need
     args = (K, m, rate, dscale, dp_max, divide, coef, index, (xmax, wx, wr),
             np.zeros((K * K, 4, 9)), np.zeros((K * K, 4, 9)), need, np.empty(nx),
-            np.empty(nr), np.empty(36 * nx), np.empty(4))
+            np.empty(nr), np.empty(36 * nx), np.empty(4), 0 if collisions else 1)
     tau = np.empty(n)
     for k in range(n):
         tau[k] = math.log1p(t[k])
