@@ -134,12 +134,13 @@ def test_pair_tables_against_direct_quadrature():
             ix = int((x + mix.FAST_XMAX) // mix.FAST_WX)
             ir = int(r // mix.FAST_WR)
             tab.build(pair, ix, ir)
-            coef = tab.coef[tab.index[pair, ix, ir]].reshape(2, mix.FAST_NR, 4, 9, mix.FAST_NX)
+            coef = tab.coef[tab.index[pair, ix, ir]].reshape(mix.FAST_NR + 1, 4, 9,
+                                                              mix.FAST_NX)
             zx = 2 * (x + mix.FAST_XMAX - ix * mix.FAST_WX) / mix.FAST_WX - 1
             zr = 2 * (r - ir * mix.FAST_WR) / mix.FAST_WR - 1
             tx, tr = cheb(zx, mix.FAST_NX - 1)[0], cheb(zr, mix.FAST_NR - 1)[0]
-            g = (np.einsum("bpca,a,b->pc", coef[0], tx, tr) * r**2
-                 + np.einsum("pca,a->pc", coef[1, 0], tx))
+            g = (np.einsum("bpca,a,b->pc", coef[:-1], tx, tr) * r**2
+                 + np.einsum("pca,a->pc", coef[-1], tx))
             theta = 1.0 / (1.0 + math.exp(-(x - tab.lnm[pair])))
             mu = tab.mu[pair]
             for o, order in enumerate(mm.ORDERS):

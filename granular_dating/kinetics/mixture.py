@@ -544,7 +544,7 @@ class PairTables:
         #: ``(alpha_ij/alpha_00)^(2/5)``: times ``delta`` the ``dscale`` of :class:`MixtureSetup`
         self.alpha_ratio = (alpha / alpha[0, 0]) ** 0.4
         self.index = np.full((K * K, self.nx_pieces, self.nr_pieces), -1, dtype=np.int64)
-        self.coef = np.zeros((16, 2, FAST_NR, 36 * FAST_NX))
+        self.coef = np.zeros((16, FAST_NR + 1, 36 * FAST_NX))
         self.n_used = 0
         self._zx, self._mx = _cheb_inverse(FAST_NX)
         self._zr, self._mr = _cheb_inverse(FAST_NR)
@@ -587,7 +587,10 @@ class PairTables:
         coef = np.einsum("ak,eocki,bi->eboca", self._mx, vals, self._mr)
         if self.n_used == self.coef.shape[0]:
             self.coef = np.concatenate([self.coef, np.zeros_like(self.coef)])
-        self.coef[self.n_used] = coef.reshape(2, FAST_NR, 36 * FAST_NX)
+        coef = coef.reshape(2, FAST_NR, 36 * FAST_NX)
+        # rows 0..NR-1: the inelastic part per r degree; row NR: the elastic part (degree 0)
+        self.coef[self.n_used, :FAST_NR] = coef[0]
+        self.coef[self.n_used, FAST_NR] = coef[1, 0]
         self.index[pair, ix, ir] = self.n_used
         self.n_used += 1
 

@@ -411,8 +411,8 @@ def _pair_tables(i: int, j: int, K: int, y: np.ndarray, masses: np.ndarray,
     for k in range(2, nr):
         tr[k] = 2.0 * zr * tr[k - 1] - tr[k - 2]
     scale = dp if divide else 1.0
-    # coef[slot, 0, kb, row]: the inelastic part, row = (9 P + c) nx + ka (contiguous for
-    # each kb); coef[slot, 1, 0, row]: the elastic part (no r dependence)
+    # coef[slot, kb, row] (kb < nr): the inelastic part, row = (9 P + c) nx + ka (contiguous
+    # for each kb); coef[slot, nr, row]: the elastic part (no r dependence)
     n_row = 36 * nx
     row0 = 9 * nx * first
     for row in range(row0, n_row):
@@ -420,14 +420,14 @@ def _pair_tables(i: int, j: int, K: int, y: np.ndarray, masses: np.ndarray,
     for kb in range(nr):
         w = tr[kb]
         for row in range(row0, n_row):
-            h[row] += coef[slot, 0, kb, row] * w
+            h[row] += coef[slot, kb, row] * w
     for oc in range(9 * first, 36):
         base = oc * nx
         acc = 0.0
         el = 0.0
         for ka in range(nx):
             acc += h[base + ka] * tx[ka]
-            el += coef[slot, 1, 0, base + ka] * tx[ka]
+            el += coef[slot, nr, base + ka] * tx[ka]
         g[oc // 9, oc % 9] = el + scale * acc
     return 0
 
