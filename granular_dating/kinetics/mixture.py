@@ -491,9 +491,9 @@ def evolve_mixture(t: Any, delta: float | None, radii: Any, fractions: Any,
 #: width ``FAST_WX`` on ``[-FAST_XMAX, FAST_XMAX]``) and ``r = sqrt(delta'_ij)`` (pieces of
 #: width ``FAST_WR``), of degrees ``FAST_NX - 1`` and ``FAST_NR - 1``.  Pieces are built when
 #: an integration first needs them and kept (per radii and law).
-FAST_NX: int = 8
-FAST_NR: int = 8
-FAST_WX: float = 0.5
+FAST_NX: int = 6
+FAST_NR: int = 6
+FAST_WX: float = 0.25
 FAST_WR: float = 0.1
 FAST_XMAX: float = 20.0
 
