@@ -476,7 +476,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     explicit = _explicit(priors, observations, number_density, number_density_err)
     sampled_te = priors is not None and "expansion_time" in _names(priors)
     if sampled_te:  # an expanding cloud whose t_e is sampled
-        from .expansionfit import check_expansion_prior, fit_model  # deferred: kinetics.expansion, 1.4 s
+        from .expansionfit import check_expansion_prior, fit_model  # deferred: expansion, 1.4 s
 
         if "expansion_time" in model_options:
             raise InputError("expansion_time is both fixed (model option, or [cloud] "
