@@ -4,7 +4,8 @@ years, default and user priors, clocks whose zero is not the first epoch.
 Each scene is made with the package's own forward model (``Cloud.predict``, the
 ``"boltzmann"`` model) and Gaussian noise (``a2`` error 1e-3, ``T`` error 1 %), then fitted
 as a user would: ``granular_dating.fit`` with ``model="auto"`` and the default sampler
-settings.  Recorded per fit: wall time, the verdict, walkers re-seeded, steps, and whether the
+settings.  Recorded per fit: wall and CPU time, the verdict, walkers re-seeded, steps, the worst
+R-hat, ESS and autocorrelation time per mode, and whether the
 truths of ``impact_time``, ``delta``, ``tau_c0``, ``initial_temperature`` and ``A_alpha25``
 fall inside the posterior's 90 % intervals.
 
@@ -162,11 +163,11 @@ def run_scene(sc: Scene, seed: int, sampler: dict | None = None) -> dict:
     obs = task.pop("observations")
     if sampler:
         task["sampler"] = sampler
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = fit(obs, **task)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     s = res.summary()
     conv = s["convergence"]
     inside = {}
@@ -183,26 +184,44 @@ def run_scene(sc: Scene, seed: int, sampler: dict | None = None) -> dict:
     truth_mode = [m.get("probability") for m in s["modes"]
                   if bound(m["impact_time_low"], -np.inf) <= ti
                   < bound(m["impact_time_high"], np.inf)]
-    return {"scene": asdict(sc), "seed": seed, "time_s": wall, "model": s["model"],
+    return {"scene": asdict(sc), "seed": seed, "time_s": wall, "cpu_s": cpu, "model": s["model"],
             "truth_mode_probability": truth_mode[0] if truth_mode else None,
             "converged": conv["converged"], "repaired_walkers": conv.get("repaired_walkers", 0),
             "steps": [m["diagnostics"]["steps"] for m in s["modes"] if m["sampled"]],
+            "r_hat": [_worst(m["diagnostics"].get("r_hat"), max) for m in s["modes"]
+                      if m["sampled"]],
+            "ess": [_worst(m["diagnostics"].get("ess_bulk"), min) for m in s["modes"]
+                    if m["sampled"]],
+            "tau": [_worst(m["diagnostics"].get("tau"), max) for m in s["modes"]
+                    if m["sampled"]],
             "n_draws_below": [m["n_draws_below"] for m in conv.get("modes", [])],
             "probabilities": [m.get("probability") for m in s["modes"] if m["sampled"]],
             "truth": truth, "inside90": inside, "warnings": conv["warnings"],
             "dating": (s.get("dating") or {}).get("verdict")}
 
 
+def _worst(values: list | None, pick) -> float | None:
+    """The worst of a mode's per-parameter diagnostics (``max`` or ``min``), NaN-free."""
+    vals = [float(v) for v in values or [] if v is not None and np.isfinite(v)]
+    return pick(vals) if vals else None
+
+
 def totals(records: list[dict]) -> dict:
     """Fits, converged, walkers re-seeded, truths inside their 90 % intervals, times."""
     checks = [v for r in records for v in r["inside90"].values() if v is not None]
     times = [r["time_s"] for r in records]
+    cpus = [r.get("cpu_s", np.nan) for r in records]
     verdicts = [str(r.get("dating")) for r in records]
     return {"fits": len(records), "converged": sum(r["converged"] for r in records),
             "verdicts": {v: verdicts.count(v) for v in sorted(set(verdicts))},
             "repaired_walkers": sum(r["repaired_walkers"] for r in records),
             "truths_checked": len(checks), "truths_inside90": int(sum(checks)),
-            "time_median_s": float(np.median(times)), "time_max_s": float(np.max(times))}
+            "time_median_s": float(np.median(times)), "time_max_s": float(np.max(times)),
+            "cpu_median_s": float(np.median(cpus)), "cpu_max_s": float(np.max(cpus))}
+
+
+def _fmt(values: list, digits: int = 3) -> str:
+    return "[" + ", ".join("-" if v is None else f"{v:.{digits}f}" for v in values) + "]"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -225,8 +244,10 @@ def main(argv: list[str] | None = None) -> int:
         records.append(rec)
         miss = [k for k, v in rec["inside90"].items() if v is False]
         p_true = rec["truth_mode_probability"]
-        print(f"{SCENES[i].name:36s} {rec['time_s']:6.1f} s  converged {rec['converged']!s:5s}"
+        print(f"{SCENES[i].name:36s} {rec['time_s']:6.1f} s (cpu {rec['cpu_s']:5.1f} s)  "
+              f"converged {rec['converged']!s:5s}"
               f"  repaired {rec['repaired_walkers']:2d}  steps {rec['steps']}  "
+              f"R-hat {_fmt(rec['r_hat'])}  ESS {_fmt(rec['ess'], 0)}  "
               f"true mode p {p_true if p_true is None else round(p_true, 3)}  "
               f"{rec['dating']}  "
               f"outside 90 %: {', '.join(miss) or '-'}", flush=True)

@@ -98,3 +98,85 @@ def test_our_sampler_refuses_nan_and_blobs_like_emcee():
                         ).compute_log_prob(p0)
     with pytest.raises(ValueError, match="NaN"):
         EnsembleSampler(8, 2, _log_gauss, vectorize=True).compute_log_prob(p0 * np.nan)
+
+
+# A sharp peak on a long plateau along one coordinate, the shape of a ridge posterior whose
+# far end the prior's volume keeps open (docs/dating.md, "Ridge variables"): x is the ridge
+# coordinate, 80 % in N(0, 0.02^2) and 20 % uniform on [0.5, 10.5]; y follows it along the
+# ridge (y = 0.1 x + N(0, 0.02^2)); z is independent, N(0, 0.05^2).
+PEAK_SD, PLATEAU, PLATEAU_MASS = 0.02, (0.5, 10.5), 0.2
+
+
+def _log_peak_plateau(th: np.ndarray) -> np.ndarray:
+    x, y, z = th[:, 0], th[:, 1], th[:, 2]
+    peak = (1 - PLATEAU_MASS) * np.exp(-0.5 * (x / PEAK_SD) ** 2) / (PEAK_SD * np.sqrt(2 * np.pi))
+    inside = (x >= PLATEAU[0]) & (x <= PLATEAU[1])
+    flat = np.where(inside, PLATEAU_MASS / (PLATEAU[1] - PLATEAU[0]), 0.0)
+    with np.errstate(divide="ignore"):
+        return (np.log(peak + flat) - 0.5 * ((y - 0.1 * x) / 0.02) ** 2
+                - 0.5 * (z / 0.05) ** 2)
+
+
+def _run_peak_plateau(moves, steps: int, seed: int) -> np.ndarray:
+    from granular_dating.inference.ensemble import EnsembleSampler
+
+    rng = np.random.default_rng(seed)
+    x = PEAK_SD * rng.standard_normal(32)
+    x[:4] = rng.uniform(*PLATEAU, 4)  # a few walkers on the plateau (a jump needs them)
+    p0 = np.column_stack([x, 0.1 * x + 0.02 * rng.standard_normal(32),
+                          0.05 * rng.standard_normal(32)])
+    s = EnsembleSampler(32, 3, _log_peak_plateau, vectorize=True, moves=moves)
+    s.run_mcmc(emcee.State(p0, random_state=np.random.RandomState(seed).get_state()), steps)
+    return s.get_chain()
+
+
+def _ridge_mix(weight: float = 0.2):
+    from granular_dating.inference.moves import RidgeJumpMove
+
+    return [(DEMove(), 0.7 - weight), (SnookerMove(), 0.1), (StretchMove(), 0.2),
+            (RidgeJumpMove(0), weight)]
+
+
+def test_the_ridge_jump_samples_a_peak_on_a_plateau():
+    """With the ridge jump in the mix, the ensemble moves between the peak and the plateau
+    in tens of steps and puts the plateau's 20 % there (binomial-like error ~1 % for ~1000
+    effective draws); without it, over the same steps, some walkers never leave the peak and
+    others stay on the plateau (500 peak widths long)."""
+    chain = _run_peak_plateau(_ridge_mix(), 2500, seed=4)[500:]
+    on_plateau = chain[:, :, 0] > 0.25
+    assert abs(on_plateau.mean() - PLATEAU_MASS) < 0.04
+    # each walker visits both parts: mixing, not one walker parked on the plateau
+    share = on_plateau.mean(axis=0)
+    assert np.all((share > 0.03) & (share < 0.6))
+    # the shear carries y along the ridge: its conditional spread stays the target's
+    resid = chain[:, :, 1] - 0.1 * chain[:, :, 0]
+    assert np.std(resid) == pytest.approx(0.02, rel=0.1)
+    assert np.std(chain[:, :, 2]) == pytest.approx(0.05, rel=0.1)
+    tau = emcee.autocorr.integrated_time(on_plateau[:, :, None].astype(float), quiet=True)
+    assert tau[0] < 60
+    plain = _run_peak_plateau(default_moves(), 2500, seed=4)[500:]
+    share_plain = (plain[:, :, 0] > 0.25).mean(axis=0)
+    assert share_plain.min() < 0.01 and share_plain.max() > 0.7  # walkers parked in a part
+
+
+def test_the_ridge_jump_keeps_a_gaussian():
+    """The Hastings factor of the jump is exact: on a correlated Gaussian, the mix's
+    covariance and mean chi2 are those of the target."""
+    from granular_dating.inference.moves import RidgeJumpMove
+
+    mix = [(DEMove(), 0.4), (SnookerMove(), 0.1), (StretchMove(), 0.2), (RidgeJumpMove(2), 0.3)]
+    draws = _run(mix, 3000, seed=6)
+    white = draws @ np.linalg.inv(np.linalg.cholesky(COV)).T
+    np.testing.assert_allclose(np.cov(white.T), np.eye(4), atol=0.08)
+    chi2 = np.einsum("ij,jk,ik->i", draws, PREC, draws)
+    assert abs(chi2.mean() - 4.0) < 0.08
+
+
+def test_the_ridge_jump_on_coincident_walkers_stays_put():
+    from granular_dating.inference.moves import RidgeJumpMove
+
+    move = RidgeJumpMove(1)
+    s = np.zeros((4, 3))
+    q, f = move.get_proposal(s, [np.ones((4, 3))], np.random.RandomState(0))
+    np.testing.assert_array_equal(q, s)
+    np.testing.assert_array_equal(f, 0.0)

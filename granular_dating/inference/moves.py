@@ -111,4 +111,70 @@ class SnookerMove(VectorisedAcceptance):
         return q, np.where(line, (ndim - 1.0) * log_ratio, 0.0)
 
 
-__all__ = ["DEMove", "SnookerMove", "StretchMove", "VectorisedAcceptance"]
+class RidgeJumpMove(VectorisedAcceptance):
+    """Jumps along a ridge coordinate drawn from the other walkers' values of it.
+
+    For a posterior that is a sharp peak on a long plateau along one coordinate (the ridge
+    coordinate: ``ln T0`` of the ridge variables, :mod:`granular_dating.inference.ridge`),
+    differential-evolution steps scale with the differences between walkers, which are
+    tiny inside the peak: a walker on the plateau comes back to the peak, and one in the peak
+    leaves it, only by luck (autocorrelation times of hundreds of steps).  This move proposes
+    the ridge coordinate afresh, independently of the walker's own value, from a Gaussian
+    kernel density ``q`` of the complementary walkers' values of it (the red-blue split keeps
+    ``q`` fixed while a set moves), and carries the other coordinates along the ridge by a
+    shear fitted to the complement (the least-squares slopes ``b`` of each coordinate on the
+    ridge coordinate):
+
+        ``y ~ q``,   ``x' = x + (y - x_c) b``   (``b_c = 1``),
+
+    accepted with probability ``min(1, p(x') q(x_c) / (p(x) q(y)))``: the shear has unit
+    Jacobian and its reverse, from ``x'`` with ``y' = x_c``, returns ``x``, so the move
+    satisfies detailed balance for any fixed complement (a Metropolis-Hastings independence
+    proposal in the ridge coordinate).  The kernel's bandwidth is Silverman's robust rule
+    ``0.9 min(sd, IQR / 1.34) m^(-1/5)`` over the ``m`` complementary walkers, so it resolves
+    a peak that holds most walkers.
+
+    Parameters
+    ----------
+    column : int
+        The ridge coordinate's column.
+    """
+
+    def __init__(self, column: int, neighbours: int = 2, **kwargs) -> None:
+        self.column = int(column)
+        self.neighbours = int(neighbours)
+        kwargs.setdefault("nsplits", 2)
+        super().__init__(**kwargs)
+
+    def get_proposal(self, s: np.ndarray, c: list[np.ndarray], random: np.random.RandomState
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Proposals for the walkers ``s`` (n, d) from the complementary sets ``c``."""
+        comp = np.concatenate(c, axis=0)
+        j = self.column
+        v = comp[:, j]
+        m = v.size
+        sd = float(np.std(v))
+        q25, q75 = np.percentile(v, [25.0, 75.0])
+        spread = min(sd, float(q75 - q25) / 1.34) or sd
+        n = s.shape[0]
+        if not (np.isfinite(spread) and spread > 0):  # all at one value: no move
+            return s.copy(), np.zeros(n)
+        gap = np.sort(np.abs(v[:, None] - v[None, :]), axis=1)[:, min(self.neighbours, m - 1)]
+        h = np.maximum(0.9 * spread * m ** -0.2, gap)  # each kernel at least its k-NN gap
+        centred = comp - comp.mean(axis=0)
+        b = centred.T @ centred[:, j] / float(centred[:, j] @ centred[:, j])
+        b[j] = 1.0
+        k = random.randint(m, size=n)
+        y = v[k] + h[k] * random.randn(n)
+        q = s + (y - s[:, j])[:, None] * b[None, :]
+
+        def log_q(z: np.ndarray) -> np.ndarray:
+            r = (z[:, None] - v[None, :]) / h[None, :]
+            e = -0.5 * r**2 - np.log(h)[None, :]
+            top = np.max(e, axis=1)
+            return top + np.log(np.sum(np.exp(e - top[:, None]), axis=1))
+
+        return q, log_q(s[:, j]) - log_q(y)
+
+
+__all__ = ["DEMove", "RidgeJumpMove", "SnookerMove", "StretchMove", "VectorisedAcceptance"]

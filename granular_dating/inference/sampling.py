@@ -65,7 +65,7 @@ from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modelerror import check_choice as check_model_error
 from .modelerror import with_model_error
 from .modes import Mode, find_modes, mode_log_evidence
-from .moves import DEMove, SnookerMove, StretchMove
+from .moves import DEMove, RidgeJumpMove, SnookerMove, StretchMove
 from .ridge import RidgeMap
 from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
     MAX_CHAIN,
@@ -82,8 +82,13 @@ log = logging.getLogger(__name__)
 
 #: Identity of the move mix of :func:`default_moves` (part of a checkpoint's fingerprint, so
 #: that a chain is never continued with other moves).  2: granular_dating.inference.moves (the
-#: corrected snooker move); 1 was emcee 3.1.6's moves.
-MOVES_VERSION: int = 2
+#: corrected snooker move); 1 was emcee 3.1.6's moves; 3: the ridge jump in the mix of the
+#: ridge variables (:func:`ensemble_moves`).
+MOVES_VERSION: int = 3
+
+#: Share of :class:`~granular_dating.inference.moves.RidgeJumpMove` in the move mix of an
+#: ensemble in the ridge variables (taken from the differential-evolution share).
+RIDGE_JUMP_WEIGHT: float = float(os.environ.get("GD_RIDGE_JUMP", "0.1"))
 
 
 # Mode finding (granular_dating.inference.modes) and convergence
@@ -98,6 +103,23 @@ def default_moves() -> list[tuple[Any, float]]:
     """
 
     return [(DEMove(), 0.7), (SnookerMove(), 0.1), (StretchMove(), 0.2)]
+
+
+def ensemble_moves(posterior: Any) -> list[tuple[Any, float]]:
+    """The move mix of an ensemble sampling ``posterior``: :func:`default_moves`, and for the
+    ridge variables (an :class:`EnsemblePosterior` with a ridge map) a share
+    :data:`RIDGE_JUMP_WEIGHT` of :class:`~granular_dating.inference.moves.RidgeJumpMove`
+    along the ridge coordinate (``ln T0``; the impact column, ``rho``, without ``T0``) in
+    place of as much differential evolution."""
+    moves = default_moves()
+    ridge = getattr(posterior, "ridge", None)
+    if ridge is None or RIDGE_JUMP_WEIGHT <= 0:
+        return moves
+    names = posterior.space.names
+    col = names.index("initial_temperature" if "initial_temperature" in names
+                      else "impact_time")
+    (de, w_de), *rest = moves
+    return [(de, w_de - RIDGE_JUMP_WEIGHT), *rest, (RidgeJumpMove(col), RIDGE_JUMP_WEIGHT)]
 
 
 # Checkpoint: granular_dating.inference.checkpoint (Checkpoint is re-exported here)
@@ -258,7 +280,7 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
     if fresh:
         backend.reset(nwalkers, ndim)
     sampler = EnsembleSampler(nwalkers, ndim, logpost.log_prob, vectorize=True,
-                              moves=default_moves(), backend=backend)
+                              moves=ensemble_moves(logpost), backend=backend)
     state = emcee.State(p0, random_state=random_state) if fresh else None
     diag = None
     it = backend.iteration
