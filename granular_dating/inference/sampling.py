@@ -88,7 +88,7 @@ MOVES_VERSION: int = 3
 
 #: Share of :class:`~granular_dating.inference.moves.RidgeJumpMove` in the move mix of an
 #: ensemble in the ridge variables (taken from the differential-evolution share).
-RIDGE_JUMP_WEIGHT: float = float(os.environ.get("GD_RIDGE_JUMP", "0.1"))
+RIDGE_JUMP_WEIGHT: float = float(os.environ.get("GD_RIDGE_JUMP", "0.2"))
 
 
 # Mode finding (granular_dating.inference.modes) and convergence
