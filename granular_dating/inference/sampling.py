@@ -819,11 +819,33 @@ def ridge_applies(logpost: LogPosterior) -> bool:
 RIDGE_MIN_COOLING: float = 0.1
 
 
+#: ``variables = "auto"``: the ridge variables also where the gas at the optimum has cooled
+#: less than :data:`RIDGE_MIN_COOLING` but the mode's Laplace standard deviation of ``rho`` is
+#: at least this fraction of ``rho`` (the data leave open how much it cooled: the mode runs
+#: onto the ridge).
+RIDGE_BROAD: float = 0.5
+
+
+def _rho_sd(ridge: RidgeMap, mode: Mode) -> float:
+    """The Laplace standard deviation of ``rho`` in the mode (its gradient in the plain
+    variables by central differences, steps a thousandth of each column's Laplace width);
+    NaN where a step leaves the map's domain."""
+    theta = mode.theta
+    sd = np.sqrt(np.clip(np.diag(mode.cov), 0.0, None))
+    h = 1e-3 * np.where(sd > 0, sd, 1e-6 * (1.0 + np.abs(theta)))
+    steps = np.concatenate([theta + np.diag(h), theta - np.diag(h)])
+    rho = ridge.rho(ridge.from_plain(steps))
+    grad = (rho[:theta.size] - rho[theta.size:]) / (2.0 * h)
+    var = float(grad @ mode.cov @ grad)
+    return math.sqrt(var) if np.isfinite(var) and var >= 0 else math.nan
+
+
 def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     """``variables = "auto"``: temperatures are measured, ``T0`` is sampled or follows from
-    ``delta`` (a law of fixed scale), and at the mode's optimum the gas has cooled by at least
-    :data:`RIDGE_MIN_COOLING` before the first epoch, with the optimum inside the map's
-    domain."""
+    ``delta`` (a law of fixed scale), the mode's optimum is inside the map's domain, and
+    there the gas has cooled by at least :data:`RIDGE_MIN_COOLING` before the first epoch,
+    or by less with a Laplace standard deviation of ``rho`` of at least :data:`RIDGE_BROAD`
+    times its value."""
     space = logpost.space
     law_t0 = space.law is not None and space.law.fixed is not None
     if not (bool(np.any(logpost.data.has_temperature))
@@ -832,7 +854,8 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     new = ridge.from_plain(mode.theta[None, :])
     if not np.all(np.isfinite(new)) or not np.isfinite(ridge.to_plain(new)[1][0]):
         return False
-    return float(ridge.rho(new)[0]) >= RIDGE_MIN_COOLING
+    rho = float(ridge.rho(new)[0])
+    return rho >= RIDGE_MIN_COOLING or _rho_sd(ridge, mode) >= RIDGE_BROAD * rho
 
 
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
