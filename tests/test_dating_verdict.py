@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from granular_dating.inference import dating
 from granular_dating.inference.dating import SHIFT, dating_verdict, end_shifts
 from granular_dating.inference.likelihood import ParameterSpace
 from granular_dating.inference.priors import LogUniform, Uniform
@@ -98,6 +99,38 @@ def test_a_bound_of_a_parameter_the_impact_does_not_depend_on_sets_no_end():
     shifts = end_shifts(th, th[:, 0], _space(), 0.0)
     assert any(s["parameter"] == "initial_temperature" and s["removed"] > 0.01 for s in shifts)
     assert dating_verdict(th, th[:, 0], _space(), 0.0)["verdict"] == "dated"
+
+
+def test_a_sharp_peak_on_a_plateau_to_the_temperature_bound_is_bounded(monkeypatch):
+    """The shape of a late cloud whose window still sees its transient (docs/dating.md, "What
+    the user knows"): 80 % of the draws in a sharp peak at the data's T0 (0.09, ln width 0.02,
+    twenty widths above the prior's lower bound 0.04), 20 % on a plateau of T0 up to the
+    prior's upper bound, the impact older the hotter.  The young end is the data's (the peak),
+    the old end the T0 prior's: "bounded", naming the upper bound of T0.  A truncation by a
+    tenth of the 90 % width of ln T0 (long: the plateau) would cut through the peak at the
+    lower bound and move the young end: it is halved until it is a sliver."""
+    rng = np.random.default_rng(11)
+    n = 20000
+    space = ParameterSpace(names=_space().names,
+                           priors=_space().priors[:3] + (LogUniform(0.04, 1e5),),
+                           log_scale=_space().log_scale)
+    th = _draws(n, 11)
+    peak = rng.random(n) < 0.8
+    lt = np.where(peak, np.log(0.09) + 0.02 * rng.standard_normal(n),
+                  rng.uniform(np.log(0.3), np.log(1e5), n))
+    th[:, 3] = lt
+    th[:, 0] = np.where(peak, -11.0 + 1.5 * rng.standard_normal(n),
+                        -30.0 - 9.0 * (lt - np.log(0.3)) + 1.5 * rng.standard_normal(n))
+    v = dating_verdict(th, th[:, 0], space, 0.0, time_unit="d")
+    assert v["verdict"] == "bounded"
+    assert v["set_by_prior"]["late"] == []
+    early = {(s["parameter"], s.get("side")) for s in v["set_by_prior"]["early"]}
+    assert ("initial_temperature", "upper") in early
+    assert "upper bound 1e+05 of initial_temperature" in v["statement"]
+    # without the halving, the cut through the peak at the lower bound takes the young end
+    monkeypatch.setattr(dating, "MAX_REMOVED", 1.0)
+    late = dating_verdict(th, th[:, 0], space, 0.0)["set_by_prior"]["late"]
+    assert ("initial_temperature", "lower") in {(s["parameter"], s.get("side")) for s in late}
 
 
 def test_both_ends_at_prior_bounds_is_undated():

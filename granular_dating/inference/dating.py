@@ -9,9 +9,10 @@ verdict").
 
 The test (:func:`end_shifts`): for every finite bound of every sampled parameter, the prior
 is truncated inward by :data:`TRUNCATION` times the posterior's 90 % width of that parameter
-(in its sampling scale: ``ln`` for the positive scales), which is exact for the draws (the
-truncated posterior is the posterior restricted to the rest); the interval's end is set by
-that prior if it then moves by more than :data:`SHIFT` of the interval's width.  A posterior
+(in its sampling scale: ``ln`` for the positive scales; halved until it removes at most
+:data:`MAX_REMOVED` of the draws), which is exact for the draws (the truncated posterior is
+the posterior restricted to the rest); the interval's end is set by that prior if it then
+moves by more than :data:`SHIFT` of the interval's width.  A posterior
 far from every bound loses no draw and moves by nothing; one that piles up against a bound
 of a parameter uncorrelated with the impact loses draws but does not move.  The first epoch
 bounds the impact time by what the data are (the cloud exists then), not by a prior.
@@ -44,6 +45,12 @@ SHIFT: float = 0.05
 #: Fewer draws than this fraction removed by a truncation cannot move an end (Monte Carlo
 #: noise of a quantile, not a dependence on the prior).
 MIN_REMOVED: float = 0.005
+
+#: A truncation is a sliver of the posterior: one that removes more than this fraction of
+#: the draws is halved until it removes at most this (a sharp peak that holds most of the
+#: draws, far from a bound, on a plateau that makes the 90 % width long, is not piled up
+#: against that bound).
+MAX_REMOVED: float = 0.5
 
 #: A sampled parameter is prior-dominated when its posterior 90 % width (sampling scale) is
 #: more than this fraction of its prior's (the summary's ``prior_dominated`` rule).
@@ -119,8 +126,13 @@ def end_shifts(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: f
             if not math.isfinite(b) or (log_scale and not b > 0):
                 continue
             bs = math.log(b) if log_scale else b
-            keep = col >= bs + cut if side == "lower" else col <= bs - cut
-            removed = 1.0 - float(np.mean(keep))
+            c = cut
+            for _ in range(60):
+                keep = col >= bs + c if side == "lower" else col <= bs - c
+                removed = 1.0 - float(np.mean(keep))
+                if removed <= MAX_REMOVED:
+                    break
+                c *= 0.5
             if removed < MIN_REMOVED or keep.sum() < 20:
                 continue
             n05, n95 = _quantiles(impact[keep])
@@ -262,8 +274,9 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
             "age_interval": [age_min, age_max],
             "set_by_prior": {"early": record(early, "early"), "late": record(late, "late")},
             "criterion": {"truncation": TRUNCATION, "shift": SHIFT,
+                          "max_removed": MAX_REMOVED,
                           "prior_dominated": PRIOR_DOMINATED, "split_shift": SPLIT_SHIFT}}
 
 
 __all__ = ["dating_verdict", "end_shifts", "prior_dominated_splits", "TRUNCATION", "SHIFT",
-           "PRIOR_DOMINATED", "SPLIT_SHIFT", "REMEDIES"]
+           "MAX_REMOVED", "PRIOR_DOMINATED", "SPLIT_SHIFT", "REMEDIES"]
