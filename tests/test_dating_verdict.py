@@ -126,7 +126,8 @@ def test_a_sharp_peak_on_a_plateau_to_the_temperature_bound_is_bounded(monkeypat
     assert v["set_by_prior"]["late"] == []
     early = {(s["parameter"], s.get("side")) for s in v["set_by_prior"]["early"]}
     assert ("initial_temperature", "upper") in early
-    assert "upper bound 1e+05 of initial_temperature" in v["statement"]
+    assert "upper bound 1e+05" in v["statement"] and "initial_temperature" in v["statement"]
+    assert all(s["bound"] == 1e5 for s in v["set_by_prior"]["early"])
     # without the halving, the cut through the peak at the lower bound takes the young end
     monkeypatch.setattr(dating, "MAX_REMOVED", 1.0)
     late = dating_verdict(th, th[:, 0], space, 0.0)["set_by_prior"]["late"]

@@ -157,8 +157,9 @@ def prior_dominated_splits(theta: np.ndarray, impact: np.ndarray, space: Any
     -------
     list of dict
         One per prior-dominated parameter: ``parameter``, ``width_ratio`` (posterior over
-        prior 90 % width), ``early``/``late`` (the halves' difference of the 5 % / 95 %
-        quantile over the whole interval's width, upper half minus lower).
+        prior 90 % width), ``low``/``high`` (its prior's support), ``early``/``late`` (the
+        halves' difference of the 5 % / 95 % quantile over the whole interval's width, upper
+        half minus lower).
     """
     q05, q95 = _quantiles(impact)
     width = q95 - q05
@@ -181,9 +182,17 @@ def prior_dominated_splits(theta: np.ndarray, impact: np.ndarray, space: Any
         if lower.size < 20 or upper.size < 20:
             continue
         (l05, l95), (u05, u95) = _quantiles(lower), _quantiles(upper)
-        out.append({"parameter": name, "width_ratio": ratio,
+        lo, hi = (float(v) for v in space.priors[j].support)
+        out.append({"parameter": name, "width_ratio": ratio, "low": lo, "high": hi,
                     "early": (u05 - l05) / width, "late": (u95 - l95) / width})
     return out
+
+
+def _open_bound(split: dict[str, Any], upper_moves_out: bool) -> tuple[str, float]:
+    """``(side, bound)`` of a prior-dominated parameter's prior that decides an end: its upper
+    bound when the draws above its median move that end out of the interval, else its lower
+    bound."""
+    return ("upper", split["high"]) if upper_moves_out else ("lower", split["low"])
 
 
 def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: float,
@@ -219,17 +228,22 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
     q05, q95 = _quantiles(impact)
     shifts = end_shifts(theta, impact, space, first_epoch)
     splits = prior_dominated_splits(theta, impact, space)
+    # a prior-dominated parameter decides an end through the bound of its prior on the side
+    # where the end moves out (the early end earlier, the late end later)
     early = ([s for s in shifts if abs(s["early"]) > SHIFT]
-             + [s for s in splits if abs(s["early"]) > SPLIT_SHIFT])
+             + [s | {"open_bound": _open_bound(s, s["early"] < 0)} for s in splits
+                if abs(s["early"]) > SPLIT_SHIFT])
     late = ([s for s in shifts if abs(s["late"]) > SHIFT]
-            + [s for s in splits if abs(s["late"]) > SPLIT_SHIFT])
+            + [s | {"open_bound": _open_bound(s, s["late"] > 0)} for s in splits
+               if abs(s["late"]) > SPLIT_SHIFT])
     unit = f" {time_unit}" if time_unit else ""
     age_min, age_max = first_epoch - q95, first_epoch - q05
 
     def decided(items: list[dict[str, Any]]) -> str:
         said = [f"the {s['side']} bound {s['bound']:.4g} of {s['parameter']}" if "side" in s
                 else f"the prior of {s['parameter']} (its posterior fills "
-                f"{100 * min(s['width_ratio'], 1.0):.0f} % of the prior's 90 % width)"
+                f"{100 * min(s['width_ratio'], 1.0):.0f} % of the prior's 90 % width; "
+                f"its {s['open_bound'][0]} bound {s['open_bound'][1]:.4g})"
                 for s in sorted(items, key=lambda s: -abs(s["early"] + s["late"]))]
         return ", ".join(dict.fromkeys(said))
 
@@ -264,7 +278,8 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
         return [({"parameter": s["parameter"], "side": s["side"], "bound": s["bound"],
                   "removed": s["removed"]} if "side" in s else
                  {"parameter": s["parameter"], "prior_dominated": True,
-                  "width_ratio": s["width_ratio"]}) | {"shift": s[end]} for s in items]
+                  "width_ratio": s["width_ratio"], "side": s["open_bound"][0],
+                  "bound": s["open_bound"][1]}) | {"shift": s[end]} for s in items]
 
     if not converged:
         statement = ("provisional, the sampler did not converge (see the warnings): "
