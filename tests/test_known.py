@@ -245,6 +245,38 @@ def test_ridge_scene_with_radius_density_and_a_is_dated_around_the_truth():
 
 
 @pytest.mark.slow
+def test_the_known_radius_ridge_converges_and_is_bounded_by_the_t0_prior():
+    """R and n given to 5 %, A with its preset error (docs/dating.md, "What the user knows",
+    the table's second row), default sampler: converged within the default cap with no
+    walker re-seeded or lagging, and the verdict is "bounded": the young end is the data's,
+    the old end the upper bound of the T0 prior (at fixed A, n and R, tau_0 ~ T0^(-3/5) and
+    a hotter, older cloud of the same grains looks the same late), named in the statement;
+    the one-sided bound holds the injected age of 11 d."""
+    from granular_dating import fit
+    from granular_dating.inference.sampling import MAX_STEPS
+
+    res = fit(_ridge_obs(seed=1), seed=3, progress=False, material="basalt",
+              grain_radius=1.5 * u.m, grain_radius_err=0.075 * u.m,
+              number_density=2e-7 / u.m**3, number_density_err=1e-8 / u.m**3)
+    s = res.summary()
+    conv = s["convergence"]
+    assert conv["converged"], conv["warnings"]
+    assert conv["repaired_walkers"] == 0
+    assert all(m["n_draws_below"] == 0 and m["max_abs_median_z"] <= 2.576
+               for m in conv["modes"])
+    assert all(m["diagnostics"]["steps"] < MAX_STEPS for m in s["modes"] if m["sampled"])
+    d = s["dating"]
+    assert d["verdict"] == "bounded"
+    assert d["set_by_prior"]["late"] == []
+    t0_high = u.Quantity(s["priors"]["initial_temperature"]["high"]).to_value(u.m**2 / u.s**2)
+    early = [e for e in d["set_by_prior"]["early"] if e["parameter"] == "initial_temperature"]
+    assert early and all(e["side"] == "upper" for e in early)
+    assert all(e["bound"] == pytest.approx(t0_high) for e in early)
+    assert "initial_temperature" in d["statement"] and "upper bound" in d["statement"]
+    assert d["age_interval"][0] < 11.0  # "at least X before the first epoch" holds the truth
+
+
+@pytest.mark.slow
 def test_a_scene_with_grain_radius_err_samples_the_radius(tmp_path):
     """[cloud] grain_radius with grain_radius_err and [material] A_err reach the fit: the
     radius is a column, A's prior has the scene's error (a short run: the wiring only)."""

@@ -100,3 +100,70 @@ def test_the_density_is_the_plain_one_times_the_jacobian(logpost, draws):
     bad = new[:3].copy()
     bad[:, 0] = bad[:, 3] + 1.0
     assert np.all(ens.log_prob(bad) == -np.inf)
+
+
+def _campaign_fit(monkeypatch, prefix: str, seed: int):
+    """A scene of ``scripts/campaign.py`` fitted with the default sampler; the result and the
+    posteriors its ensembles sampled."""
+    import warnings
+
+    from granular_dating import fit
+    from granular_dating.inference import sampling
+
+    from ._dating_cases import script_module
+
+    campaign = script_module("campaign")
+    scene = next(s for s in campaign.SCENES if s.name.startswith(prefix))
+    task, _ = campaign.make_task(scene, seed)
+    obs = task.pop("observations")
+    used = []
+    run = sampling.run_ensemble
+
+    def recording(post, *args, **kwargs):
+        used.append(post)
+        return run(post, *args, **kwargs)
+
+    monkeypatch.setattr(sampling, "run_ensemble", recording)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return fit(obs, **task), used
+
+
+def _assert_converged_clean(res, used):
+    from granular_dating.inference.moves import RidgeJumpMove
+    from granular_dating.inference.sampling import MAX_STEPS, ensemble_moves
+
+    s = res.summary()
+    conv = s["convergence"]
+    assert used and all(p.ridge is not None for p in used)  # the ridge variables
+    assert all(any(isinstance(m, RidgeJumpMove) for m, _ in ensemble_moves(p)) for p in used)
+    assert conv["converged"], conv["warnings"]
+    assert conv["repaired_walkers"] == 0  # no walker was stuck
+    for m in conv["modes"]:
+        assert m["n_draws_below"] == 0  # the 40-nat rule
+        assert m["max_abs_median_z"] <= 2.576  # every walker's median inside the pooled 99 %
+    assert all(m["diagnostics"]["steps"] < MAX_STEPS for m in s["modes"] if m["sampled"])
+
+
+def test_a_ridge_fit_converges_with_no_stuck_walker(monkeypatch):
+    """The fast basalt cloud of scripts/campaign.py (impact 2 d before the first epoch, T0
+    prior-dominated) with the default sampler: the ridge variables and their jump move,
+    converged within the cap, no walker re-seeded, none lagging (the 40-nat rule and the
+    walker medians)."""
+    res, used = _campaign_fit(monkeypatch, "fast basalt cloud", 71)
+    _assert_converged_clean(res, used)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("prefix", "seed"), [("basalt, 90 d, clock -50 d", 62),
+                                              ("basalt boulders", 69),
+                                              ("basalt, line of sight", 1073)])
+def test_a_sharp_peak_on_a_plateau_converges_within_the_cap(monkeypatch, prefix, seed):
+    """The campaign fits that stopped at the 20 000-step cap before the ridge jump
+    (docs/sbc.md, "Ridge scenes"): a sharp peak at the data's T0 on a plateau of hotter,
+    older clouds up to the T0 prior's bound (autocorrelation times 400-700 steps).  Each now
+    converges within the default cap with no walker re-seeded or lagging; the line-of-sight
+    scene's young mode, where the gas at the optimum has hardly cooled but the data leave
+    open how much, takes the ridge variables too."""
+    res, used = _campaign_fit(monkeypatch, prefix, seed)
+    _assert_converged_clean(res, used)
