@@ -87,8 +87,9 @@ log = logging.getLogger(__name__)
 MOVES_VERSION: int = 3
 
 #: Share of :class:`~granular_dating.inference.moves.RidgeJumpMove` in the move mix of an
-#: ensemble in the ridge variables (taken from the differential-evolution share).
-RIDGE_JUMP_WEIGHT: float = float(os.environ.get("GD_RIDGE_JUMP", "0.2"))
+#: ensemble in the ridge variables (taken from the differential-evolution share; measured
+#: against 0.1 and 0.3 in docs/dating.md, "Ridge variables").
+RIDGE_JUMP_WEIGHT: float = 0.2
 
 
 # Mode finding (granular_dating.inference.modes) and convergence
