@@ -12,7 +12,8 @@ which turns its output into a ``Result``).  The steps, documented in ``docs/dati
 2. **Sampling.**  One ``emcee`` ensemble per mode, restricted to its impact-time interval (an
    ensemble sampler mixes poorly between well separated modes, so it is not asked to), started
    from the mode (Laplace draws within reach of the optimum), in log-age variables
-   (:func:`sampling_space`), with a mix of differential-evolution, snooker and stretch moves,
+   (:func:`sampling_space`, or the ridge variables), with a mix of differential-evolution,
+   snooker and stretch moves (and, in the ridge variables, a jump along the ridge),
    run in chunks; at each check, stuck walkers are re-seeded from good ones and the chain
    before is discarded; until converged: more than ``n_tau`` autocorrelation times, the
    autocorrelation estimate stable to ``tau_rtol``, rank-normalised split R-hat below
