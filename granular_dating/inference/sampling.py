@@ -823,8 +823,10 @@ RIDGE_MIN_COOLING: float = 0.1
 
 #: ``variables = "auto"``: the ridge variables also where the gas at the optimum has cooled
 #: less than :data:`RIDGE_MIN_COOLING` but the mode's Laplace standard deviation of ``rho`` is
-#: at least this fraction of ``rho`` (the data leave open how much it cooled: the mode runs
-#: onto the ridge).
+#: at least this fraction of ``rho`` and ``rho`` plus it reaches :data:`RIDGE_MIN_COOLING`
+#: (the data leave open how much it cooled, and one standard deviation takes the mode onto
+#: the ridge; a gas that has not cooled at all, ``rho`` ~ 1e-11 with a standard deviation of
+#: 1e-10, keeps the plain variables).
 RIDGE_BROAD: float = 0.5
 
 
@@ -847,7 +849,7 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     ``delta`` (a law of fixed scale), the mode's optimum is inside the map's domain, and
     there the gas has cooled by at least :data:`RIDGE_MIN_COOLING` before the first epoch,
     or by less with a Laplace standard deviation of ``rho`` of at least :data:`RIDGE_BROAD`
-    times its value."""
+    times its value and reaching :data:`RIDGE_MIN_COOLING` within one standard deviation."""
     space = logpost.space
     law_t0 = space.law is not None and space.law.fixed is not None
     if not (bool(np.any(logpost.data.has_temperature))
@@ -857,7 +859,10 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     if not np.all(np.isfinite(new)) or not np.isfinite(ridge.to_plain(new)[1][0]):
         return False
     rho = float(ridge.rho(new)[0])
-    return rho >= RIDGE_MIN_COOLING or _rho_sd(ridge, mode) >= RIDGE_BROAD * rho
+    if rho >= RIDGE_MIN_COOLING:
+        return True
+    sd = _rho_sd(ridge, mode)
+    return sd >= RIDGE_BROAD * rho and rho + sd >= RIDGE_MIN_COOLING
 
 
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
