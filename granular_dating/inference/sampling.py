@@ -12,7 +12,8 @@ which turns its output into a ``Result``).  The steps, documented in ``docs/dati
 2. **Sampling.**  One ``emcee`` ensemble per mode, restricted to its impact-time interval (an
    ensemble sampler mixes poorly between well separated modes, so it is not asked to), started
    from the mode (Laplace draws within reach of the optimum), in log-age variables
-   (:func:`sampling_space`), with a mix of differential-evolution, snooker and stretch moves,
+   (:func:`sampling_space`, or the ridge variables), with a mix of differential-evolution,
+   snooker and stretch moves (and, in the ridge variables, a jump along the ridge),
    run in chunks; at each check, stuck walkers are re-seeded from good ones and the chain
    before is discarded; until converged: more than ``n_tau`` autocorrelation times, the
    autocorrelation estimate stable to ``tau_rtol``, rank-normalised split R-hat below
@@ -64,7 +65,7 @@ from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modelerror import check_choice as check_model_error
 from .modelerror import with_model_error
 from .modes import Mode, find_modes, mode_log_evidence
-from .moves import DEMove, SnookerMove, StretchMove
+from .moves import DEMove, RidgeJumpMove, SnookerMove, StretchMove
 from .ridge import RidgeMap
 from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
     MAX_CHAIN,
@@ -81,8 +82,14 @@ log = logging.getLogger(__name__)
 
 #: Identity of the move mix of :func:`default_moves` (part of a checkpoint's fingerprint, so
 #: that a chain is never continued with other moves).  2: granular_dating.inference.moves (the
-#: corrected snooker move); 1 was emcee 3.1.6's moves.
-MOVES_VERSION: int = 2
+#: corrected snooker move); 1 was emcee 3.1.6's moves; 3: the ridge jump in the mix of the
+#: ridge variables (:func:`ensemble_moves`).
+MOVES_VERSION: int = 3
+
+#: Share of :class:`~granular_dating.inference.moves.RidgeJumpMove` in the move mix of an
+#: ensemble in the ridge variables (taken from the differential-evolution share; measured
+#: against 0.1 and 0.3 in docs/dating.md, "Ridge variables").
+RIDGE_JUMP_WEIGHT: float = 0.2
 
 
 # Mode finding (granular_dating.inference.modes) and convergence
@@ -97,6 +104,23 @@ def default_moves() -> list[tuple[Any, float]]:
     """
 
     return [(DEMove(), 0.7), (SnookerMove(), 0.1), (StretchMove(), 0.2)]
+
+
+def ensemble_moves(posterior: Any) -> list[tuple[Any, float]]:
+    """The move mix of an ensemble sampling ``posterior``: :func:`default_moves`, and for the
+    ridge variables (an :class:`EnsemblePosterior` with a ridge map) a share
+    :data:`RIDGE_JUMP_WEIGHT` of :class:`~granular_dating.inference.moves.RidgeJumpMove`
+    along the ridge coordinate (``ln T0``; the impact column, ``rho``, without ``T0``) in
+    place of as much differential evolution."""
+    moves = default_moves()
+    ridge = getattr(posterior, "ridge", None)
+    if ridge is None or RIDGE_JUMP_WEIGHT <= 0:
+        return moves
+    names = posterior.space.names
+    col = names.index("initial_temperature" if "initial_temperature" in names
+                      else "impact_time")
+    (de, w_de), *rest = moves
+    return [(de, w_de - RIDGE_JUMP_WEIGHT), *rest, (RidgeJumpMove(col), RIDGE_JUMP_WEIGHT)]
 
 
 # Checkpoint: granular_dating.inference.checkpoint (Checkpoint is re-exported here)
@@ -257,7 +281,7 @@ def run_ensemble(logpost: LogPosterior, p0: np.ndarray, backend: Any, settings: 
     if fresh:
         backend.reset(nwalkers, ndim)
     sampler = EnsembleSampler(nwalkers, ndim, logpost.log_prob, vectorize=True,
-                              moves=default_moves(), backend=backend)
+                              moves=ensemble_moves(logpost), backend=backend)
     state = emcee.State(p0, random_state=random_state) if fresh else None
     diag = None
     it = backend.iteration
@@ -792,11 +816,35 @@ def ridge_applies(logpost: LogPosterior) -> bool:
 RIDGE_MIN_COOLING: float = 0.1
 
 
+#: ``variables = "auto"``: the ridge variables also where the gas at the optimum has cooled
+#: less than :data:`RIDGE_MIN_COOLING` but the mode's Laplace standard deviation of ``rho`` is
+#: at least this fraction of ``rho`` and ``rho`` plus it reaches :data:`RIDGE_MIN_COOLING`
+#: (the data leave open how much it cooled, and one standard deviation takes the mode onto
+#: the ridge; a gas that has not cooled at all, ``rho`` ~ 1e-11 with a standard deviation of
+#: 1e-10, keeps the plain variables).
+RIDGE_BROAD: float = 0.5
+
+
+def _rho_sd(ridge: RidgeMap, mode: Mode) -> float:
+    """The Laplace standard deviation of ``rho`` in the mode (its gradient in the plain
+    variables by central differences, steps a thousandth of each column's Laplace width);
+    NaN where a step leaves the map's domain."""
+    theta = mode.theta
+    sd = np.sqrt(np.clip(np.diag(mode.cov), 0.0, None))
+    h = 1e-3 * np.where(sd > 0, sd, 1e-6 * (1.0 + np.abs(theta)))
+    steps = np.concatenate([theta + np.diag(h), theta - np.diag(h)])
+    rho = ridge.rho(ridge.from_plain(steps))
+    grad = (rho[:theta.size] - rho[theta.size:]) / (2.0 * h)
+    var = float(grad @ mode.cov @ grad)
+    return math.sqrt(var) if np.isfinite(var) and var >= 0 else math.nan
+
+
 def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     """``variables = "auto"``: temperatures are measured, ``T0`` is sampled or follows from
-    ``delta`` (a law of fixed scale), and at the mode's optimum the gas has cooled by at least
-    :data:`RIDGE_MIN_COOLING` before the first epoch, with the optimum inside the map's
-    domain."""
+    ``delta`` (a law of fixed scale), the mode's optimum is inside the map's domain, and
+    there the gas has cooled by at least :data:`RIDGE_MIN_COOLING` before the first epoch,
+    or by less with a Laplace standard deviation of ``rho`` of at least :data:`RIDGE_BROAD`
+    times its value and reaching :data:`RIDGE_MIN_COOLING` within one standard deviation."""
     space = logpost.space
     law_t0 = space.law is not None and space.law.fixed is not None
     if not (bool(np.any(logpost.data.has_temperature))
@@ -805,7 +853,11 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     new = ridge.from_plain(mode.theta[None, :])
     if not np.all(np.isfinite(new)) or not np.isfinite(ridge.to_plain(new)[1][0]):
         return False
-    return float(ridge.rho(new)[0]) >= RIDGE_MIN_COOLING
+    rho = float(ridge.rho(new)[0])
+    if rho >= RIDGE_MIN_COOLING:
+        return True
+    sd = _rho_sd(ridge, mode)
+    return sd >= RIDGE_BROAD * rho and rho + sd >= RIDGE_MIN_COOLING
 
 
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
