@@ -27,21 +27,18 @@ from granular_dating.cloud.scene import Cloud
 from granular_dating.cloud.sizes import power_law_fractions
 from granular_dating.inference import mixturefit
 from granular_dating.inference.priors import LogUniform, Uniform
-from granular_dating.kinetics.mixture_table import (
-    H_LN_DELTA,
-    _grid,
-    build_table,
-    mixture_forward,
-)
+from granular_dating.kinetics import evolve_mixture
+from granular_dating.kinetics.mixture_table import H_LN_DELTA, _grid, build_table
 from granular_dating.observations import estimate_moments, sample_velocities
 from granular_dating.scenefile import NO_SIZES_WARNING, load_scene
 from granular_dating.validation import InputError
 
 ICE = get_material("water_ice")
 
-#: Stated error of the table between its nodes (docs/mixtures.md, The fit's table).
-TABLE_U_REL = 2e-4
-TABLE_A2_ABS = 5e-5
+#: Stated error of the table between its nodes against evolve_mixture (docs/mixtures.md,
+#: The fit's table): its interpolation and the error of the compiled mixture_forward.
+TABLE_U_REL = 3e-4
+TABLE_A2_ABS = 6e-5
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +58,8 @@ def _table_error(tab, r, fractions_of, d, q, t):
     eu = ea = 0.0
     cols = np.arange(t.size)
     for w in range(d.size):
-        uu, aa = mixture_forward(t, d[w], r, fractions_of(None if q is None else q[w]))
+        ev = evolve_mixture(t, d[w], r, fractions_of(None if q is None else q[w]))
+        uu, aa = ev.u, ev.a2
         eu = max(eu, float(np.max(np.abs(u_t[w] / uu[klass, cols] - 1))))
         ea = max(ea, float(np.max(np.abs(a2_t[w] - aa[klass, cols]))))
     return eu, ea

@@ -1,7 +1,8 @@
 """A table of the mixture model for fits: ``ln u_k`` and ``a2_k`` over ``(ln delta, p, ln(1+t))``.
 
 A fit evaluates the mixture model (:func:`granular_dating.kinetics.evolve_mixture`, model
-``"closure3"``, 45 ms - 0.4 s per solve) at every walker's ``delta`` and size distribution.
+``"closure3"``, 45 ms - 0.4 s per solve; compiled, ``mixture_forward``, 1-50 ms) at every
+walker's ``delta`` and size distribution.
 For fixed class radii the model depends on ``delta``, the number fractions and the time
 ``t`` (units of ``tau_c(0)``); the fractions of a fit are a one-parameter family
 ``x(p)`` (the power-law index ``q`` of :func:`granular_dating.cloud.sizes.power_law_fractions`,
@@ -12,8 +13,9 @@ a uniform grid in ``ln delta`` and ``p`` and in ``x = ln(1 + t)``, cached on dis
 at points between the nodes, is stated in ``docs/mixtures.md`` (*The fit's table*) and checked
 by ``tests/test_mixture_fit.py``.
 
-:func:`mixture_forward` is the solve each node calls: ``(u, a2)`` of shape ``(K, n)`` for
-sorted times ``t``.
+:func:`granular_dating.kinetics.mixture.mixture_forward` (the compiled ``"closure3"``,
+within 1e-4 in ``u_k`` and 1e-5 in ``a2_k`` of ``evolve_mixture``) is the solve each node
+calls: ``(u, a2)`` of shape ``(K, n)`` for sorted times ``t``.
 """
 
 from __future__ import annotations
@@ -28,12 +30,13 @@ import numpy as np
 from ..cache import cached_arrays, digest
 from ..progress import progress_bar as tqdm
 from ..validation import InputError
-from .mixture import evolve_mixture
+from .mixture import mixture_forward  # the compiled closure3 (docs/mixtures.md)
 
 log = logging.getLogger(__name__)
 
-#: Version of the table's layout and rule (part of its cache key).
-TABLE_VERSION: int = 1
+#: Version of the table's layout and rule (part of its cache key); 2: the nodes solved by
+#: the compiled ``mixture_forward`` (1: by ``evolve_mixture``).
+TABLE_VERSION: int = 2
 
 #: Largest time of the table, in ``tau_c(0)`` (beyond: outside the fit's support).
 S_MAX: float = 1e5
@@ -44,15 +47,6 @@ N_X: int = 321
 #: Default spacing of the ``ln delta`` nodes and of the ``p`` nodes.
 H_LN_DELTA: float = 0.2
 H_P: float = 0.25
-
-
-def mixture_forward(t: Any, delta: float, radii: Any, fractions: Any
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """``(u, a2)``, each ``(K, n)``: ``T_k/T0`` and ``a2_k`` of model ``"closure3"`` at the
-    sorted times ``t`` (units of ``tau_c(0)``), plain floats (the solve of one node)."""
-    ev = evolve_mixture(np.asarray(t, dtype=float), float(delta), radii, fractions,
-                        model="closure3")
-    return np.asarray(ev.u, dtype=float), np.asarray(ev.a2, dtype=float)
 
 
 def _grid(lo: float, hi: float, h: float) -> np.ndarray:
@@ -195,7 +189,8 @@ def build_table(radii: Any, p_nodes: Any, fractions: Any, delta_range: tuple[flo
     x_max = math.log1p(S_MAX)
     t = np.expm1(np.linspace(0.0, x_max, N_X))
     t[-1] = S_MAX
-    provenance = {"version": TABLE_VERSION, "model": "closure3", "radii": r.tolist(),
+    provenance = {"version": TABLE_VERSION, "model": "closure3 (mixture_forward)",
+                  "radii": r.tolist(),
                   "p": pn.tolist(), "fractions": digest({"f": fr}), "ln_delta": ln_d.tolist(),
                   "n_x": N_X, "s_max": S_MAX}
 
@@ -206,7 +201,7 @@ def build_table(radii: Any, p_nodes: Any, fractions: Any, delta_range: tuple[flo
         nodes = [(i, j) for i in range(ln_d.size) for j in range(pn.size)]
         log.info("mixture table: %d solves (K = %d)", len(nodes), K)
         for i, j in tqdm(nodes, desc="mixture table", disable=not progress):
-            u, a = mixture_forward(t, math.exp(ln_d[i]), r, fr[j])
+            u, a = mixture_forward(t, math.exp(ln_d[i]), r, fr[j])[:2]
             lu[i, j] = np.log(u)
             a2[i, j] = a
         return {"ln_u": lu, "a2": a2}
