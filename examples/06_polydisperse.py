@@ -20,7 +20,7 @@ Scene -> data -> fit -> plots:
    impact-time posteriors of the three fits (ratios.png, impact.png).
 
 Run: ``python examples/06_polydisperse.py`` (a few minutes; the first run also builds the
-mixture table of the fit, about a minute, cached; writes into examples/out/06_polydisperse/)
+mixture table of the fit, a few seconds, cached; writes into examples/out/06_polydisperse/)
 or ``--quick``.
 """
 
