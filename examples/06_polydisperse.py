@@ -34,10 +34,10 @@ import numpy as np  # noqa: E402
 from _common import sampler, setup  # noqa: E402
 
 import granular_dating as gd  # noqa: E402
-from granular_dating.class_observations import ClassObservations  # noqa: E402
 from granular_dating.cloud.sizes import power_law_fractions  # noqa: E402
 from granular_dating.inference.priors import LogUniform, Uniform  # noqa: E402
 from granular_dating.kinetics import evolve_mixture  # noqa: E402
+from granular_dating.observations.classes import ClassObservations  # noqa: E402
 from granular_dating.simulation import simulate_mixture  # noqa: E402
 
 quick, out, numbers = setup("06_polydisperse", __doc__)

@@ -31,7 +31,7 @@ _LAZY = {
     "fit": ("granular_dating.fitting", "fit"),
     "fit_many": ("granular_dating.fitting", "fit_many"),
     "Result": ("granular_dating.outputs.results", "Result"),
-    "FitWarning": ("granular_dating.validation", "FitWarning"),
+    "FitWarning": ("granular_dating.base.validation", "FitWarning"),
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]

@@ -16,8 +16,8 @@ import sys
 import warnings
 
 from . import __version__
+from .base.validation import FitWarning
 from .commands import error_line
-from .validation import FitWarning
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = ("demo", "fit", "forward", "plot", "bench")

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .base.validation import FitWarning, InputError
 from .inference import lawfit
 from .inference.batch import as_completed_results
 from .inference.expansionfit import fit_model, fit_report
@@ -30,7 +31,6 @@ from .inference.sampling import run_fit
 from .inference.settings import SamplerSettings
 from .outputs.results import Result, build_result
 from .scenefile import SceneConfig, load_scene
-from .validation import FitWarning, InputError
 
 
 def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int | None = None,

@@ -19,13 +19,8 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
-from . import observations as _observations_mod
-from .class_observations import (
-    ClassObservations,
-    csv_has_radius,
-    from_class_samples,
-    read_class_csv,
-)
+from .base.textfile import read_scene_table
+from .base.validation import InputError, as_unit
 from .cloud.freezeout import expansion_from_table
 from .cloud.materials import Material
 from .cloud.scene import (
@@ -44,8 +39,13 @@ from .inference.expansionfit import check_expansion_prior, check_expansion_prior
 from .inference.modelerror import check_choice as check_model_error
 from .kinetics import MODELS
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
-from .textfile import read_scene_table
-from .validation import InputError, as_unit
+from .observations import data as _observations_data
+from .observations.classes import (
+    ClassObservations,
+    csv_has_radius,
+    from_class_samples,
+    read_class_csv,
+)
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +102,7 @@ class SceneConfig:
         Its one-sigma error in m-3 (then the number density is a sampled parameter).
     observations : Observations or ClassObservations
         The data (per size class when the CSV has a ``grain_radius`` column or the raw
-        samples a ``radius`` array: :mod:`granular_dating.class_observations`).
+        samples a ``radius`` array: :mod:`granular_dating.observations.classes`).
     priors : PriorSet
         Priors of the sampled parameters: the scene's ``[priors]`` merged into the defaults
         of :func:`granular_dating.inference.priors.default_priors`, in canonical order.
@@ -453,7 +453,7 @@ def read_samples_npz(
     With the optional array ``radius`` (``(N,)``, the radius of each grain in
     ``radius_unit``) the grains are binned into the size classes ``class_radius`` (a
     :class:`granular_dating.cloud.sizes.SizeClasses`) and the result is per class
-    (:func:`granular_dating.class_observations.from_class_samples`).
+    (:func:`granular_dating.observations.classes.from_class_samples`).
     """
     path = Path(path)
     src = str(path)
@@ -543,7 +543,7 @@ def _npz_shape(npz: Any, key: str) -> tuple[int, ...]:
 
 def _check_npz_shapes(shapes: Mapping[str, tuple[int, ...]], src: str) -> None:
     """Refuse arrays beyond the size limits before they are loaded (docs/limits.md)."""
-    max_epochs = _observations_mod.MAX_EPOCHS
+    max_epochs = _observations_data.MAX_EPOCHS
     n_t = int(np.prod(shapes["time"]))
     if n_t > max_epochs:
         raise InputError(f"{src}: array 'time' has {n_t} epochs; the number of epochs must be "

@@ -35,9 +35,9 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from granular_dating.class_observations import ClassObservations  # noqa: E402
 from granular_dating.cloud.sizes import power_law_fractions  # noqa: E402
 from granular_dating.inference.priors import LogUniform, PriorSet, Uniform  # noqa: E402
+from granular_dating.observations.classes import ClassObservations  # noqa: E402
 
 PARAMS = ("impact_time", "delta", "tau_c0", "initial_temperature", "size_index")
 RADII_M = np.array([1.0, 2.0, 4.0])

@@ -224,7 +224,7 @@ def test_imports_inside_functions_name_their_cost():
 #: package.  A module imports only from its own layer or the ones below.
 LAYERS: dict[str, int] = {
     # 0 foundation (and the package's lazy facade, which imports nothing at module level)
-    "granular_dating": 0, "validation": 0, "textfile": 0, "diskio": 0, "cache": 0,
+    "granular_dating": 0, "base": 0, "validation": 0, "textfile": 0, "diskio": 0, "cache": 0,
     "progress": 0,
     # 1 physics
     "constants": 1, "timescales": 1, "restitution": 1, "moments": 1, "laws": 1,
@@ -232,8 +232,8 @@ LAYERS: dict[str, int] = {
     # 2 forward models
     "kinetics": 2, "simulation": 2,
     # 3 the cloud and the observations
-    "materials": 3, "scene": 3, "observations": 3, "velocities": 3, "freezeout": 3,
-    "sizes": 3, "class_observations": 3,
+    "materials": 3, "scene": 3, "observations": 3, "freezeout": 3,
+    "sizes": 3,
     # 4 inference
     "parameters": 4, "priors": 4, "likelihood": 4, "fastlike": 4, "settings": 4, "modes": 4,
     "convergence": 4, "moves": 4, "ensemble": 4, "checkpoint": 4, "fitrun": 4, "derived": 4,
@@ -256,7 +256,7 @@ _SUBPACKAGES = ("physics", "cloud", "inference", "outputs", "apps")
 
 def layer_of(module: str) -> int | None:
     parts = [p for p in module.split(".") if p not in _SUBPACKAGES]
-    for pkg in ("kinetics", "commands", "simulation"):
+    for pkg in ("kinetics", "commands", "simulation", "base", "observations"):
         if pkg in parts:
             return LAYERS[pkg]
     return LAYERS.get(parts[-1]) if module != "granular_dating" else 0
@@ -284,9 +284,9 @@ def test_imports_go_down_the_layers():
     up = upward_edges(import_graph())
     assert not up, "imports up the layers:\n" + "\n".join(up)
     # the check can fail: the foundation reaching up to the cloud is caught
-    assert upward_edges({"granular_dating.validation": {"granular_dating.cloud.scene"},
-                         "granular_dating.cloud.scene": {"granular_dating.validation"}}) == [
-        "granular_dating.validation (layer 0) -> granular_dating.cloud.scene (layer 3)"]
+    assert upward_edges({"granular_dating.base.validation": {"granular_dating.cloud.scene"},
+                         "granular_dating.cloud.scene": {"granular_dating.base.validation"}}) == [
+        "granular_dating.base.validation (layer 0) -> granular_dating.cloud.scene (layer 3)"]
     assert layer_of("granular_dating.inference.sampling") == 4
     assert layer_of("granular_dating.fitting") == 7
     assert layer_of("granular_dating.kinetics.table") == 2
@@ -570,8 +570,8 @@ def test_every_cited_file_exists():
 #: equal to it, or an expression whose source matches the pattern.
 FACTS: dict[str, tuple[str | re.Pattern[str], str]] = {
     "the unit of A alpha^(2/5)": ("s(1/5) / m(1/5)", "physics/constants.py"),
-    "the name of the summary file": ("summary.json", "diskio.py"),
-    "the name of the posterior file": ("posterior.nc", "diskio.py"),
+    "the name of the summary file": ("summary.json", "base/diskio.py"),
+    "the name of the posterior file": ("posterior.nc", "base/diskio.py"),
     "the collision factor b0 = (3/4) r0 = sqrt(2) / (4 sqrt(pi))":
         (re.compile(r"^0\.75 \* r0$|sqrt\(2\) / \(4 \*"), "physics/constants.py"),
     "the moment polynomial mu_p(a2, a3)": (re.compile(r"a3 \* \(c\[(?:\.\.\., |:, )?0, 1\]"),

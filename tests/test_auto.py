@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from granular_dating import evolve
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import auto, table
-from granular_dating.validation import InputError
 
 
 def test_reference_is_the_most_accurate_installed_model():

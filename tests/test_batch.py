@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import granular_dating
+from granular_dating.base.validation import InputError
 from granular_dating.cli import main
-from granular_dating.validation import InputError
 
 from ._dating_cases import FAST, small_delta_case
 from .test_fit_cli import _scene

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from granular_dating import evolve
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import boltzmann
 from granular_dating.simulation import monodisperse as dsmc
-from granular_dating.validation import InputError
 
 
 def test_correction_file_is_sane():

@@ -1,4 +1,4 @@
-"""The verified on-disk cache (granular_dating.cache) and the table cache built on it.
+"""The verified on-disk cache (granular_dating.base.cache) and the table cache built on it.
 
 Truth: a fresh build of the same table in memory (``table.build``, never cached), compared
 bit for bit; file modes against the umask set by the test; the number of builds against the
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from granular_dating import cache as C
+from granular_dating.base import cache as C
 from granular_dating.kinetics import table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,16 +125,16 @@ def test_a_damaged_cache_file_is_rebuilt_with_the_same_numbers(small, tmp_path, 
     _load()
     f = _file(tmp_path)
     DAMAGE[case](f)
-    with caplog.at_level(logging.WARNING, logger="granular_dating.cache"):
+    with caplog.at_level(logging.WARNING, logger="granular_dating.base.cache"):
         got = _load()
     _same(got, small)
     assert "rebuilding it" in caplog.text and str(f) in caplog.text
-    records = [r for r in caplog.records if r.name == "granular_dating.cache"]
+    records = [r for r in caplog.records if r.name == "granular_dating.base.cache"]
     assert len(records) == 1 and "\n" not in records[0].getMessage()
     # rebuilt in place (atomically: no temporaries), and good from now on
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == [f.name, f.name + ".lock"]
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="granular_dating.cache"):
+    with caplog.at_level(logging.WARNING, logger="granular_dating.base.cache"):
         _same(_load(), small)
     assert caplog.text == ""
 
@@ -163,7 +163,7 @@ def test_an_unreadable_cache_file_is_rebuilt(small, tmp_path, monkeypatch, caplo
         return real(path, *args, **kwargs)
 
     monkeypatch.setattr(C.np, "load", denied)
-    with caplog.at_level(logging.WARNING, logger="granular_dating.cache"):
+    with caplog.at_level(logging.WARNING, logger="granular_dating.base.cache"):
         got = _load()
     _same(got, small)
     assert "Permission denied" in caplog.text and "rebuilding it" in caplog.text
@@ -183,7 +183,7 @@ def test_an_unwritable_cache_directory_keeps_the_table_in_memory(small, tmp_path
     blocker = tmp_path / "file"
     blocker.write_text("x")
     monkeypatch.setenv("GRANULAR_DATING_CACHE", str(blocker / "cache"))  # under a regular file
-    with caplog.at_level(logging.WARNING, logger="granular_dating.cache"):
+    with caplog.at_level(logging.WARNING, logger="granular_dating.base.cache"):
         got = _load()
     _same(got, small)
     assert got.info.path == "" and "kept in memory" in caplog.text

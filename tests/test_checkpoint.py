@@ -22,7 +22,7 @@ import h5py
 import numpy as np
 import pytest
 
-from granular_dating import diskio
+from granular_dating.base import diskio
 from granular_dating.cli import main as cli_main
 from granular_dating.inference import checkpoint as C
 

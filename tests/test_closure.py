@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from numpy.polynomial import chebyshev
 
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.closure import TABLE_DELTA_PRIME_MAX, moment_table
 from granular_dating.physics import moments
 from granular_dating.physics.constants import C1, C2, h, q0, r0
-from granular_dating.validation import InputError
 
 pytestmark = pytest.mark.filterwarnings("error")
 

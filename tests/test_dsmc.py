@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from granular_dating.base.validation import InputError
 from granular_dating.simulation import monodisperse as dsmc
-from granular_dating.validation import InputError
 
 RATE_C = math.sqrt(math.pi) / 4.0
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import evolve
 from granular_dating.simulation import monodisperse as dsmc
-from granular_dating.validation import InputError
 
 
 def _count_sd(per_particle: np.ndarray, n: int, runs: int = 1) -> np.ndarray:

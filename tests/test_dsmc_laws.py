@@ -18,10 +18,10 @@ import pytest
 from astropy import units as u
 from scipy.integrate import quad
 
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import closure3, evolve, law_validity
 from granular_dating.physics import laws
 from granular_dating.simulation import monodisperse as dsmc
-from granular_dating.validation import InputError
 
 RATE_C = math.sqrt(math.pi) / 4.0
 M2S2 = u.m**2 / u.s**2

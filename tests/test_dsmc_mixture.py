@@ -28,6 +28,7 @@ from astropy import units as u
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+from granular_dating.base.validation import InputError
 from granular_dating.physics import laws, restitution
 from granular_dating.simulation import (
     combine_mixtures,
@@ -35,7 +36,6 @@ from granular_dating.simulation import (
     simulate,
     simulate_mixture,
 )
-from granular_dating.validation import InputError
 
 
 # --------------------------------------------------------------------------- theory

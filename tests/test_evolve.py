@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from granular_dating import evolve
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import evolve_batch
-from granular_dating.validation import InputError
 
 
 def test_unsorted_repeated_and_shaped_times():

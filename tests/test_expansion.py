@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics import expansion as ex
 from granular_dating.kinetics.boltzmann import error_bound
 from granular_dating.kinetics.closure3 import solve as closure3_solve
 from granular_dating.kinetics.haff import a2_van_noije_ernst, inverse_haff_time
-from granular_dating.validation import InputError
 
 T = np.concatenate([[0.0], np.logspace(-2, 4, 25)])
 

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from granular_dating import cli, kinetics
+from granular_dating.base.validation import InputError
 from granular_dating.cloud import materials
 from granular_dating.cloud.scene import Cloud
 from granular_dating.observations import SAMPLE_KINDS, estimate_moments, sample_velocities
-from granular_dating.validation import InputError
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 

@@ -165,8 +165,8 @@ def test_pickles_without_the_compiled_arrays():
 def test_a_bad_model_option_is_refused_before_the_fit():
     """An unknown table base or option: a clear error from build_logpost (the likelihood
     itself would only see -inf everywhere)."""
+    from granular_dating.base.validation import InputError
     from granular_dating.inference.sampling import build_logpost
-    from granular_dating.validation import InputError
 
     lp = LogPosterior(make_space(_priors()), DataArrays.from_observations(_obs()), "table",
                       {"base": "nonsense"}, delta_range=(0.0, 0.3))

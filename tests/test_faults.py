@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.cli import main as cli_main
-from granular_dating.validation import InputError
 
 from .test_faults_support import (
     FLUSH_STEPS,

@@ -101,7 +101,7 @@ def test_missing_scene_file_is_one_line(tmp_path):
 
 def test_fit_of_a_missing_path_is_an_input_error_naming_it(tmp_path):
     from granular_dating import fit
-    from granular_dating.validation import InputError
+    from granular_dating.base.validation import InputError
 
     with pytest.raises(InputError, match=re.escape(str(tmp_path / "my_scene.toml"))) as exc:
         fit(tmp_path / "my_scene.toml")
@@ -120,7 +120,7 @@ def test_progress_bar_at_the_step_cap_says_so(tmp_path, capsys):
 
 
 def test_annotate_adds_entries_and_refuses_to_replace(quick_fit):
-    from granular_dating.validation import InputError
+    from granular_dating.base.validation import InputError
 
     res = Result.load(quick_fit[0])
     res.annotate(campaign={"observer": "tests", "n": np.int64(3)})

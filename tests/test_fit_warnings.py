@@ -49,7 +49,7 @@ def warned():
 def test_fit_warning_is_a_user_warning_exported_at_the_top_level():
     assert issubclass(gd.FitWarning, UserWarning)
     assert "FitWarning" in gd.__all__ and "FitWarning" in dir(gd)
-    from granular_dating.validation import FitWarning
+    from granular_dating.base.validation import FitWarning
 
     assert gd.FitWarning is FitWarning
 

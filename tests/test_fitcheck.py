@@ -12,6 +12,7 @@ import pytest
 from scipy import stats
 
 from granular_dating import kinetics, scenefile
+from granular_dating.base.validation import InputError
 from granular_dating.cloud.scene import Cloud, ValidityWarning
 from granular_dating.commands.fit import summary_lines
 from granular_dating.fitting import fit
@@ -22,7 +23,6 @@ from granular_dating.kinetics import evolve
 from granular_dating.observations import Observations, read_csv
 from granular_dating.outputs.results import build_result
 from granular_dating.scenefile import load_scene
-from granular_dating.validation import InputError
 
 from ._dating_cases import FAST, simulate, small_delta_case
 
@@ -328,7 +328,7 @@ def test_p_values_of_whole_fits_are_uniform():
 def test_one_scene_reader(tmp_path):
     """scene.load_scene is the deprecated name of textfile.read_scene_table, which both the
     scene files and the packaged clouds read through (one size limit)."""
-    from granular_dating import textfile
+    from granular_dating.base import textfile
     from granular_dating.cloud import scene
 
     p = _write(tmp_path, '[material]\npreset = "glass"\n')

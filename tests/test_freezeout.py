@@ -11,14 +11,14 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+from granular_dating.base.textfile import read_scene_table
+from granular_dating.base.validation import InputError
 from granular_dating.cloud import freezeout as fo
 from granular_dating.cloud.scene import Cloud, cloud_from_table, preset_cloud, scene_path
 from granular_dating.inference import expansionfit, fitcheck
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics import expansion as ex
 from granular_dating.kinetics.expansion import elastic_freeze_out
-from granular_dating.textfile import read_scene_table
-from granular_dating.validation import InputError
 
 from ._dating_cases import FAST, small_delta_case
 

@@ -22,8 +22,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from granular_dating.base.validation import InputError
 from granular_dating.observations import read_csv
-from granular_dating.validation import InputError
 
 SCALE = int(os.environ.get("GD_FUZZ_SCALE", "1"))
 

@@ -1,5 +1,5 @@
 """Fuzzing of the TOML readers: scene files (:func:`granular_dating.scenefile.load_scene`)
-and cloud files (:func:`granular_dating.textfile.read_scene_table` + ``cloud_from_table``).
+and cloud files (:func:`granular_dating.base.textfile.read_scene_table` + ``cloud_from_table``).
 
 Malformed input - truncated files, random bytes, UTF-16, a byte-order mark, huge numbers,
 NaN/inf, wrong types (arrays, tables, dates, booleans) for any key, missing tables, deep
@@ -21,9 +21,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from granular_dating import scenefile as SF
+from granular_dating.base.textfile import read_scene_table
+from granular_dating.base.validation import InputError
 from granular_dating.cloud import scene as S
-from granular_dating.textfile import read_scene_table
-from granular_dating.validation import InputError
 
 SCALE = int(os.environ.get("GD_FUZZ_SCALE", "1"))
 

@@ -14,8 +14,9 @@ from hypothesis import strategies as st
 
 from granular_dating import observations as O
 from granular_dating import scenefile as SF
-from granular_dating import textfile
-from granular_dating.validation import InputError
+from granular_dating.base import textfile
+from granular_dating.base.validation import InputError
+from granular_dating.observations.data import _NUMBER
 
 #: The number syntax of docs/formats.md as the original (backtracking) pattern wrote it: the
 #: reference the linear-time pattern must agree with.
@@ -25,8 +26,8 @@ _REFERENCE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 @settings(max_examples=400, deadline=None)
 @given(st.text(alphabet="0123456789+-.eE x", max_size=12))
 def test_number_pattern_agrees_with_the_reference(s):
-    assert bool(O._NUMBER.fullmatch(s)) == bool(_REFERENCE.match(s) and not s.endswith("\n"))
-    if O._NUMBER.fullmatch(s):
+    assert bool(_NUMBER.fullmatch(s)) == bool(_REFERENCE.match(s) and not s.endswith("\n"))
+    if _NUMBER.fullmatch(s):
         float(s)  # and everything it accepts is a Python float literal
 
 
@@ -34,7 +35,7 @@ def test_number_pattern_agrees_with_the_reference(s):
                                   "1" * 65000 + "e+" + "1" * 65000 + "x"])
 def test_longest_non_numbers_are_refused_in_linear_time(cell):
     start = time.perf_counter()
-    assert O._NUMBER.fullmatch(cell) is None
+    assert _NUMBER.fullmatch(cell) is None
     assert time.perf_counter() - start < 0.05
 
 
@@ -51,7 +52,7 @@ def test_npz_limits_are_checked_before_loading(tmp_path, monkeypatch):
     with pytest.raises(InputError, match=r"'velocity' has shape \(60, 3\); at most 59 grains"):
         SF.read_samples_npz(p, time_unit="yr", velocity_unit="m/s")
     monkeypatch.setattr(SF, "MAX_NPZ_GRAINS", 10**8)
-    monkeypatch.setattr(O, "MAX_EPOCHS", 2)
+    monkeypatch.setattr(O.data, "MAX_EPOCHS", 2)
     with pytest.raises(InputError, match=r"3 epochs; the number of epochs must be in \[1, 2\]"):
         SF.read_samples_npz(p, time_unit="yr", velocity_unit="m/s")
 
@@ -65,7 +66,7 @@ def test_a_single_npy_array_is_not_an_npz(tmp_path):
 
 
 def test_from_samples_refuses_too_many_epochs_first(monkeypatch):
-    monkeypatch.setattr(O, "MAX_EPOCHS", 3)
+    monkeypatch.setattr(O.data, "MAX_EPOCHS", 3)
     v = [O.sample_velocities(20, 0.0, rng=i) for i in range(4)]
     with pytest.raises(InputError, match=r"4 epochs; the number of epochs must be in \[1, 3\]"):
         O.from_samples([1.0, 2.0, 3.0, 4.0], v, time_unit="yr", velocity_unit="m/s")

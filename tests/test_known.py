@@ -16,13 +16,13 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.cloud import materials
 from granular_dating.cloud.scene import Cloud, tau_c0_from_grain
 from granular_dating.inference import known
 from granular_dating.inference.priors import TruncatedNormal, Uniform
 from granular_dating.inference.sampling import build_logpost
 from granular_dating.observations import Observations
-from granular_dating.validation import InputError
 
 BASALT = materials.get("basalt")
 

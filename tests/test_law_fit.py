@@ -15,6 +15,7 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.fitting import fit
 from granular_dating.inference import lawfit, parameters
 from granular_dating.inference.priors import LogUniform, Uniform
@@ -22,7 +23,6 @@ from granular_dating.kinetics import evolve, lawshape, table
 from granular_dating.observations import Observations, sonine_covariance
 from granular_dating.physics import laws
 from granular_dating.physics.restitution import exact
-from granular_dating.validation import InputError
 
 from ._dating_cases import FAST
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from astropy import units as u
 
+from granular_dating.base.validation import InputError
 from granular_dating.physics import laws as L
 from granular_dating.physics import restitution
-from granular_dating.validation import InputError
 
 CM_S = u.cm / u.s
 

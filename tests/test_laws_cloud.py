@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from astropy import units as u
 
+from granular_dating.base.validation import InputError
 from granular_dating.cloud.materials import get
 from granular_dating.cloud.scene import Cloud, ValidityWarning, cloud_from_table
 from granular_dating.kinetics import evolve
 from granular_dating.physics import laws as L
 from granular_dating.scenefile import load_scene
-from granular_dating.validation import InputError
 
 pytestmark = pytest.mark.filterwarnings("ignore::granular_dating.cloud.scene.ValidityWarning")
 

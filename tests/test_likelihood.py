@@ -9,11 +9,11 @@ import pytest
 from scipy import stats
 from scipy.integrate import quad
 
+from granular_dating.base.validation import InputError
 from granular_dating.inference.likelihood import DataArrays, LogPosterior, make_space
 from granular_dating.inference.priors import LogUniform, Normal, PriorSet, Uniform
 from granular_dating.kinetics import evolve
 from granular_dating.observations import Observations
-from granular_dating.validation import InputError
 
 
 def _obs(cov: bool = False) -> Observations:

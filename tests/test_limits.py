@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from granular_dating import evolve
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import DELTA_MAX, DELTA_MIN, MODELS, T_MAX
-from granular_dating.validation import InputError
 
 from .test_faults_support import SEED, TINY, make_scene
 
@@ -77,7 +77,7 @@ def test_series_x_limit():
 # --------------------------------------------------------------------------- file sizes
 def test_scene_toml_size_limit(tmp_path):
     from granular_dating import scenefile as SF
-    from granular_dating.textfile import MAX_TOML_BYTES, read_scene_table
+    from granular_dating.base.textfile import MAX_TOML_BYTES, read_scene_table
 
     p = tmp_path / "big.toml"
     p.write_bytes(b"# " + b"x" * MAX_TOML_BYTES + b"\n")
@@ -90,7 +90,7 @@ def test_scene_toml_size_limit(tmp_path):
 def test_csv_size_limit(tmp_path, monkeypatch):
     from granular_dating import observations as O
 
-    monkeypatch.setattr(O, "MAX_CSV_BYTES", 1000)
+    monkeypatch.setattr(O.data, "MAX_CSV_BYTES", 1000)
     p = tmp_path / "big.csv"
     p.write_text("time,a2,a2_err\n" + "".join(f"{i},0.0,0.01\n" for i in range(200)))
     with pytest.raises(InputError, match="larger than"):
@@ -110,7 +110,7 @@ def test_most_epochs(monkeypatch):
     from granular_dating import observations as O
 
     assert O.MAX_EPOCHS == 10_000
-    monkeypatch.setattr(O, "MAX_EPOCHS", 50)
+    monkeypatch.setattr(O.data, "MAX_EPOCHS", 50)
     assert _obs(50).n_epochs == 50
     with pytest.raises(InputError, match="epochs"):
         _obs(51)
@@ -120,7 +120,7 @@ def test_most_samples_per_epoch(monkeypatch):
     from granular_dating import observations as O
 
     assert O.MAX_SAMPLES_PER_EPOCH == 10**7
-    monkeypatch.setattr(O, "MAX_SAMPLES_PER_EPOCH", 100)
+    monkeypatch.setattr(O.data, "MAX_SAMPLES_PER_EPOCH", 100)
     v = O.sample_velocities(101, 0.0, kind="los", rng=1)
     with pytest.raises(InputError, match="grains"):
         O.from_samples([1.0], [v], kind="los", time_unit="yr", velocity_unit="m/s")
@@ -182,8 +182,8 @@ def test_peak_memory_does_not_grow_with_the_chain(tmp_path):
 
 
 def test_kept_steps_respect_the_cap_and_end_at_the_last_step():
+    from granular_dating.base.validation import InputError
     from granular_dating.inference.sampling import SamplerSettings, _kept_steps
-    from granular_dating.validation import InputError
 
     for steps, walkers, cap in [(53, 8, 50), (1900, 32, 20000), (10, 8, 1000), (7, 4, 10)]:
         keep = _kept_steps(steps, walkers, cap)

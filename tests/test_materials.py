@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from astropy import units as u
 
+from granular_dating.base.validation import InputError
 from granular_dating.cloud import materials as M
 from granular_dating.physics import restitution as r
-from granular_dating.validation import InputError
 
 
 def test_every_preset_value_has_a_source():

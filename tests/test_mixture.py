@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import evolve, evolve_mixture
 from granular_dating.kinetics import mixture as mix
 from granular_dating.physics import mixture_moments as mm
 from granular_dating.physics import moments
 from granular_dating.physics.laws import Constant, PowerLaw, Viscoelastic
 from granular_dating.physics.restitution import exact
-from granular_dating.validation import InputError
 
 SQRT_2PI = math.sqrt(2.0 * math.pi)
 

@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import evolve_mixture
 from granular_dating.kinetics import mixture as mix
 from granular_dating.kinetics.mixture import mixture_forward
 from granular_dating.physics import mixture_moments as mm
 from granular_dating.physics.laws import Constant, Exponential, PowerLaw, Viscoelastic
-from granular_dating.validation import InputError
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import bench_mixture_forward as bench  # noqa: E402

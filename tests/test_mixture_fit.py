@@ -16,12 +16,7 @@ import numpy as np
 import pytest
 
 import granular_dating as gd
-from granular_dating.class_observations import (
-    ClassObservations,
-    from_class_samples,
-    read_class_csv,
-    write_class_csv,
-)
+from granular_dating.base.validation import InputError
 from granular_dating.cloud.materials import get as get_material
 from granular_dating.cloud.scene import Cloud
 from granular_dating.cloud.sizes import power_law_fractions
@@ -30,8 +25,13 @@ from granular_dating.inference.priors import LogUniform, Uniform
 from granular_dating.kinetics import evolve_mixture
 from granular_dating.kinetics.mixture_table import H_LN_DELTA, _grid, build_table
 from granular_dating.observations import estimate_moments, sample_velocities
+from granular_dating.observations.classes import (
+    ClassObservations,
+    from_class_samples,
+    read_class_csv,
+    write_class_csv,
+)
 from granular_dating.scenefile import NO_SIZES_WARNING, load_scene
-from granular_dating.validation import InputError
 
 ICE = get_material("water_ice")
 

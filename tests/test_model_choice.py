@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from granular_dating.apps import demo
+from granular_dating.base.validation import InputError
 from granular_dating.inference.priors import LogUniform
 from granular_dating.inference.sampling import build_logpost
 from granular_dating.kinetics import MODELS, table
 from granular_dating.kinetics.validity import validity
-from granular_dating.validation import InputError
 
 
 @pytest.fixture(scope="module")

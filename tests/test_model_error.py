@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from granular_dating.base.validation import InputError
 from granular_dating.inference import fitcheck
 from granular_dating.inference.likelihood import DataArrays, LogPosterior, make_space
 from granular_dating.inference.modelerror import (
@@ -23,7 +24,6 @@ from granular_dating.kinetics import evolve
 from granular_dating.kinetics.auto import resolve
 from granular_dating.kinetics.validity import validity
 from granular_dating.observations import Observations
-from granular_dating.validation import InputError
 
 TRUE = {"impact_time": -3.0, "delta": 0.05, "tau_c0": 0.02, "initial_temperature": 5.0}
 #: An envelope with every part non-zero and varying over delta (not a model's: the math).

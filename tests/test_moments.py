@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from granular_dating.base.validation import InputError
 from granular_dating.physics import moments
 from granular_dating.physics.constants import C1, C2, omega0, omega1, r0
-from granular_dating.validation import InputError
 
 SQ = math.sqrt(2 * math.pi)
 

@@ -15,12 +15,12 @@ import pytest
 from astropy import units as u
 from scipy.integrate import IntegrationWarning, quad
 
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import evolve
 from granular_dating.kinetics.closure import moment_table
 from granular_dating.kinetics.haff import a2_van_noije_ernst
 from granular_dating.physics import laws as L
 from granular_dating.physics import moments
-from granular_dating.validation import InputError
 
 SQ = math.sqrt(2 * math.pi)
 CM_S = u.cm / u.s

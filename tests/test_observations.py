@@ -9,13 +9,13 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.observations import (
     Observations,
     from_samples,
     read_csv,
     write_csv,
 )
-from granular_dating.validation import InputError
 
 GOOD = """# a comment
 time,a2,a2_err,temperature,temperature_err

@@ -13,16 +13,16 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize, stats
 
+from granular_dating.base.validation import InputError
 from granular_dating.observations import (
-    _moment_estimates,
-    _sonine_cov_exact,
     clipped_a2,
     estimate_moments,
     sample_velocities,
     sonine_covariance,
     speed_cdf,
 )
-from granular_dating.validation import InputError
+from granular_dating.observations.samples import _moment_estimates
+from granular_dating.observations.velocities import _sonine_cov_exact
 
 
 def S2(x):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from granular_dating.base.validation import InputError
 from granular_dating.cloud.materials import get as get_material
 from granular_dating.cloud.scene import (
     Cloud,
@@ -23,7 +24,6 @@ from granular_dating.cloud.scene import (
     tau_c0_from_grain,
 )
 from granular_dating.cloud.sizes import power_law_classes, power_law_fractions
-from granular_dating.validation import InputError
 
 ICE = get_material("water_ice")
 

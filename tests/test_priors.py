@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import integrate, stats
 
+from granular_dating.base.validation import InputError
 from granular_dating.inference.priors import (
     LogUniform,
     Normal,
@@ -21,7 +22,6 @@ from granular_dating.inference.priors import (
     from_spec,
 )
 from granular_dating.observations import Observations
-from granular_dating.validation import InputError
 
 CASES = [
     (Uniform(-3.0, 5.0, unit="yr", name="impact_time"), stats.uniform(-3, 8)),

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from granular_dating import evolve
+from granular_dating.base.validation import InputError
 from granular_dating.kinetics import T_MAX
-from granular_dating.validation import InputError
 
 FAST_MODELS = ["linear", "table", "haff"]
 #: scripts/fuzz.py raises this to run >= 10^4 cases in all.

@@ -24,9 +24,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from granular_dating.base.validation import InputError
 from granular_dating.physics import restitution as r
 from granular_dating.physics.constants import C1, C2
-from granular_dating.validation import InputError
 
 SCALE = int(os.environ.get("GD_FUZZ_SCALE", "1"))
 

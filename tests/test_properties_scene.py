@@ -22,9 +22,9 @@ from astropy import units as u
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from granular_dating.base.validation import InputError
 from granular_dating.cloud import materials as M
 from granular_dating.cloud import scene as S
-from granular_dating.validation import InputError
 
 from .test_scene import hand_formulas
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from astropy import units as u
 
+from granular_dating.base.validation import InputError
 from granular_dating.physics import restitution as r
 from granular_dating.physics.constants import C1, C2
-from granular_dating.validation import InputError
 
 
 # ----------------------------------------------------------------- series

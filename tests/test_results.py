@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.cloud.scene import grain_diameter_from_tau
 from granular_dating.fitting import fit
 from granular_dating.outputs.results import Result
-from granular_dating.validation import InputError
 
 from ._dating_cases import FAST, small_delta_case
 

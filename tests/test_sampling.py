@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.fitting import fit
 from granular_dating.inference.sampling import SamplerSettings, diagnose
-from granular_dating.validation import InputError
 
 from ._dating_cases import (
     FAST,

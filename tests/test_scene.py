@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from astropy import units as u
 
+from granular_dating.base.validation import InputError
 from granular_dating.cloud import materials as M
 from granular_dating.cloud import scene as S
 from granular_dating.physics.constants import q0
-from granular_dating.validation import InputError
 
 SCENES = {  # name: (material, R [m], n [m^-3], sigma_1D [m/s]) as in the TOML files
     "icy_impact": ("water_ice", 0.5, 1e-4, 5e-3),

@@ -9,10 +9,10 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.inference.priors import LogUniform, TruncatedNormal, Uniform
 from granular_dating.observations import from_samples, sample_velocities
 from granular_dating.scenefile import load_scene, read_samples_npz, write_samples_npz
-from granular_dating.validation import InputError
 
 CSV = """time,a2,a2_err,temperature,temperature_err
 1.0,-0.010,0.002,5.0,0.1

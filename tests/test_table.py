@@ -137,7 +137,7 @@ def test_grid_solver_of_sonine2_equals_single_solves():
 
 
 def test_evolve_fast_path_is_the_table_and_checks_its_input():
-    from granular_dating.validation import InputError
+    from granular_dating.base.validation import InputError
 
     t = np.logspace(-2, 6, 50)
     ev = evolve(t, 0.1, "sonine2")

@@ -15,10 +15,10 @@ import astropy.units as u
 import pytest
 
 import granular_dating as gd
+from granular_dating.base.validation import UNIT_SPELLINGS, InputError, as_quantity, as_unit
 from granular_dating.cli import main
 from granular_dating.inference.checkpoint import CheckpointError, WriterLock
 from granular_dating.scenefile import load_scene
-from granular_dating.validation import UNIT_SPELLINGS, InputError, as_quantity, as_unit
 
 from .test_fit_cli import _scene
 
@@ -130,7 +130,7 @@ def test_a_cli_fit_leaves_no_lock_file_and_prints_its_wall_time(tmp_path, capsys
 def test_progress_bars_in_a_terminal_and_in_a_notebook(monkeypatch):
     from tqdm.std import tqdm as text_bar
 
-    from granular_dating import progress
+    from granular_dating.base import progress
 
     assert not progress.in_jupyter_kernel()  # pytest is no kernel
     with progress.progress_bar(total=3, disable=True) as bar:

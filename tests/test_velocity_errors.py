@@ -16,16 +16,15 @@ import astropy.units as u
 import numpy as np
 import pytest
 
+from granular_dating.base.validation import InputError
 from granular_dating.observations import (
     SAMPLE_KINDS,
-    _deconvolved_powers,
-    _moment_estimates,
     estimate_moments,
     from_samples,
     sample_velocities,
 )
+from granular_dating.observations.samples import _deconvolved_powers, _moment_estimates
 from granular_dating.scenefile import load_scene, write_samples_npz
-from granular_dating.validation import InputError
 
 
 @pytest.mark.parametrize("d", [1, 2, 3])

@@ -12,9 +12,9 @@ model with noise** (not from a direct simulation, which would not fit in the dem
 the true ``a2(t)`` and ``T(t)`` come from the most accurate installed base model
 (:func:`demo_model`), and the noise is Gaussian with the standard deviations that
 ``N_GRAINS`` grain velocities drawn from ``phi (1 + a2 S2)`` give to the moment estimators
-(:func:`granular_dating.velocities.sonine_covariance`, the delta-method covariance, exact
-to ``O(1/N)``; its ``a2``-``T`` correlation, about -0.03, is neglected).  The campaign is
-deterministic for a seed.
+(:func:`granular_dating.observations.velocities.sonine_covariance`, the delta-method
+covariance, exact to ``O(1/N)``; its ``a2``-``T`` correlation, about -0.03, is neglected).
+The campaign is deterministic for a seed.
 
 :func:`write_scene` writes the campaign as an ordinary scene (``scene.toml`` +
 ``observations.csv``) plus ``truth.json``, so ``granular-dating fit DIR/scene.toml`` repeats
@@ -34,6 +34,7 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
+from ..base.validation import InputError, check_scalar
 from ..cloud.scene import preset_cloud
 from ..fitting import fit
 from ..inference.parameters import unit_of
@@ -41,7 +42,6 @@ from ..kinetics import MODELS, evolve
 from ..observations import Observations, sonine_covariance, write_csv
 from ..outputs import plots
 from ..physics.constants import A_ALPHA25_UNIT
-from ..validation import InputError, check_scalar
 
 log = logging.getLogger(__name__)
 

@@ -25,6 +25,7 @@ from typing import Any
 from astropy import units as u
 from scipy.optimize import brentq
 
+from ..base.validation import InputError, as_quantity
 from ..kinetics import evolve
 from ..kinetics.expansion import (
     FROZEN_COLLISIONS,
@@ -33,7 +34,6 @@ from ..kinetics.expansion import (
     elastic_collisions_left,
     elastic_freeze_out,
 )
-from ..validation import InputError, as_quantity
 
 logger = logging.getLogger(__name__)
 
@@ -48,7 +48,8 @@ EXPANSION_KEYS: tuple[str, ...] = ("expansion_time", "expansion")
 
 
 def _positive(value: Any, unit: str, where: str) -> u.Quantity:
-    """A single finite quantity > 0 in ``unit`` (:func:`granular_dating.validation.as_quantity`)."""
+    """A single finite quantity > 0 in ``unit``
+    (:func:`granular_dating.base.validation.as_quantity`)."""
     return as_quantity(where, value, unit, positive=True, scalar=True)
 
 

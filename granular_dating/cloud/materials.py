@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, as_quantity, check_choice, check_scalar
+from ..base.validation import InputError, as_quantity, check_choice, check_scalar
 
 logger = logging.getLogger(__name__)
 

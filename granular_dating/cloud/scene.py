@@ -18,7 +18,7 @@ and ``sigma`` from ``delta``, ``tau_c(0)``, ``T0`` and ``n``.  Uniqueness: with
 positive, strictly increasing functions on [0, 1), so ``F`` is strictly increasing from 0 to
 infinity and the root is unique.  It is a *gas* (``eta < ETA_MAX = 0.49``, the freezing
 point of hard spheres) only if ``k < F(0.49) = 3.5364...``; otherwise no dilute solution exists
-and an :class:`~granular_dating.validation.InputError` says so.
+and an :class:`~granular_dating.base.validation.InputError` says so.
 
 Validity rules (:class:`ValidityWarning` unless stated):
 
@@ -46,11 +46,11 @@ from typing import Any
 
 import numpy as np
 
+from ..base.textfile import MAX_TOML_BYTES, read_scene_table
+from ..base.validation import InputError, as_quantity, as_temperature, check_array, check_choice
 from ..kinetics import MODELS, evolve, evolve_mixture
 from ..kinetics.law_validity import check_law_domain
 from ..physics.timescales import tau_0
-from ..textfile import MAX_TOML_BYTES, read_scene_table
-from ..validation import InputError, as_quantity, as_temperature, check_array, check_choice
 from .materials import PRESETS, Material
 from .materials import get as get_material
 from .sizes import as_size_classes
@@ -1097,9 +1097,9 @@ def check_cloud_values(material: Material | None, values: dict[str, Any], law: A
 
 def load_scene(path: str | Path) -> dict[str, Any]:
     """Deprecated: the tables of a scene file; use
-    :func:`granular_dating.textfile.read_scene_table`, the one reader of scene files."""
+    :func:`granular_dating.base.textfile.read_scene_table`, the one reader of scene files."""
     warnings.warn("granular_dating.cloud.scene.load_scene is deprecated; use "
-                  "granular_dating.textfile.read_scene_table (or scenefile.load_scene for a "
+                  "granular_dating.base.textfile.read_scene_table (or scenefile.load_scene for a "
                   "checked SceneConfig)", DeprecationWarning, stacklevel=2)
     return read_scene_table(path)
 

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, as_quantity, check_array, check_scalar
+from ..base.validation import InputError, as_quantity, check_array, check_scalar
 
 #: Largest number of size classes (the mixture model's cost grows as ``K^2``).
 MAX_CLASSES: int = 8

@@ -11,8 +11,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from ..diskio import POSTERIOR_FILE, SUMMARY_FILE
-from ..validation import InputError
+from ..base.diskio import POSTERIOR_FILE, SUMMARY_FILE
+from ..base.validation import InputError
 from . import error_line
 
 #: Files of a results directory (an existing one is not overwritten without --force).

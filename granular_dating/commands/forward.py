@@ -7,8 +7,8 @@ import json
 import math
 import sys
 
+from ..base.validation import InputError
 from ..kinetics import MODELS, evolve
-from ..validation import InputError
 
 #: The model a fit dates with by default ("auto" chooses the table of this model).
 DEFAULT_MODEL = "boltzmann"

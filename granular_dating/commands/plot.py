@@ -6,8 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from ..diskio import POSTERIOR_FILE, SUMMARY_FILE
-from ..validation import InputError
+from ..base.diskio import POSTERIOR_FILE, SUMMARY_FILE
+from ..base.validation import InputError
 
 EXAMPLE = """examples:
   granular-dating plot demo-out                   # redraw demo-out/*.png

@@ -63,14 +63,14 @@ import numpy as np
 from emcee import State, autocorr
 from emcee import __version__ as emcee_version
 
-from ..cache import atomic_write_path
-from ..diskio import (  # re-exported: checkpoint.clear_os_error, checkpoint.ensure_free
+from ..base.cache import atomic_write_path
+from ..base.diskio import (  # re-exported: checkpoint.clear_os_error, checkpoint.ensure_free
     HDF5_OVERHEAD_BYTES,
     RESULTS_FIXED_BYTES,
     clear_os_error,
     ensure_free,
 )
-from ..validation import InputError
+from ..base.validation import InputError
 from .modes import Mode
 
 log = logging.getLogger(__name__)

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.fft
 from scipy.special import ndtri
 
-from ..cache import json_float
+from ..base.cache import json_float
 
 if TYPE_CHECKING:
     from .settings import SamplerSettings

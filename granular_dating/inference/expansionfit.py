@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 from astropy import units as u
 
+from ..base.validation import InputError
 from ..kinetics.expansion import FIT_MODELS, FROZEN_COLLISIONS, dilution
-from ..validation import InputError
 
 #: Keys of a prior's scene-file entry that hold values of the parameter.
 _PRIOR_VALUE_KEYS: tuple[str, ...] = ("low", "high", "mu", "sigma")

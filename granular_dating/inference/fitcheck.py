@@ -22,11 +22,11 @@ import astropy.units as u
 import numpy as np
 from scipy import optimize, stats
 
+from ..base.validation import InputError
 from ..cloud.materials import Material
 from ..cloud.scene import impact_speed_warnings
 from ..kinetics import MODELS
 from ..kinetics.auto import model_error_prefix, model_error_warnings, physics_error
-from ..validation import InputError
 from .likelihood import LogPosterior
 
 log = logging.getLogger(__name__)

@@ -41,8 +41,8 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
+from ..base.validation import InputError
 from ..cloud.scene import ETA_MAX, g2_carnahan_starling, material_record
-from ..validation import InputError
 from .parameters import unit_of
 from .priors import LogUniform, Prior, TruncatedNormal
 

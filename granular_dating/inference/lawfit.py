@@ -31,8 +31,8 @@ from typing import Any, ClassVar
 import astropy.units as u
 import numpy as np
 
+from ..base.validation import InputError
 from ..kinetics import lawshape
-from ..validation import InputError
 from . import derived
 from .priors import DELTA_RANGE, LogUniform, Prior, from_spec
 

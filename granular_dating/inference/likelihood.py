@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from .. import kinetics
+from ..base.validation import InputError
 from ..physics.timescales import tau_0
-from ..validation import InputError
 from .known import GrainKnowledge, sample_joint
 from .lawfit import LawScale
 from .modelerror import ModelError, correction

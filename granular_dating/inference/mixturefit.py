@@ -2,7 +2,7 @@
 
 Data: per size class ``k`` (radius ``R_k``, class 0 the smallest) and epoch ``t_j``, the
 measured ``T_k/m_k`` (velocity dispersion squared per component) and/or ``a2_k``
-(:class:`granular_dating.class_observations.ClassObservations`).  Parameters:
+(:class:`granular_dating.observations.classes.ClassObservations`).  Parameters:
 
 * ``impact_time``, ``tau_c0`` (the mixture's mean collision time per grain at the impact,
   :func:`granular_dating.cloud.scene.mixture_tau_c0`), ``delta`` (``delta_00``, class 0 with
@@ -34,11 +34,11 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
-from ..class_observations import ClassObservations
+from ..base.validation import InputError
 from ..cloud.scene import number_density_from_tau
 from ..cloud.sizes import power_law_fractions, power_law_fractions_many
 from ..kinetics.mixture_table import H_LN_DELTA, S_MAX, MixtureTable, _grid, build_table
-from ..validation import InputError
+from ..observations.classes import ClassObservations
 from . import priors as priors_mod
 from .likelihood import DataArrays, LogPosterior, ParameterSpace
 

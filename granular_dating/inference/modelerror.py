@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from ..base.validation import InputError
 from ..kinetics.auto import model_error_prefix
 from ..kinetics.validity import validity
-from ..validation import InputError
 
 #: Values of ``[model] model_error`` / ``fit(..., model_error=)``.
 MODEL_ERROR_CHOICES: tuple[str, ...] = ("ignore", "include")

@@ -18,8 +18,8 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.special import gammaln, logsumexp
 
-from ..cache import json_float
-from ..validation import InputError
+from ..base.cache import json_float
+from ..base.validation import InputError
 from .likelihood import LogPosterior
 
 if TYPE_CHECKING:

@@ -26,7 +26,7 @@ import astropy.units as u
 import numpy as np
 from scipy import special
 
-from ..validation import InputError, as_quantity, as_unit, conversion_error
+from ..base.validation import InputError, as_quantity, as_unit, conversion_error
 from .parameters import LABELS, SAMPLED
 
 if TYPE_CHECKING:

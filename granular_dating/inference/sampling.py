@@ -44,11 +44,11 @@ from typing import Any
 import emcee
 import numpy as np
 
+from ..base.progress import progress_bar as tqdm
+from ..base.validation import InputError, as_quantity
 from ..kinetics import T_MAX, check_model_options
 from ..kinetics.auto import resolve
 from ..physics.timescales import tau_0
-from ..progress import progress_bar as tqdm
-from ..validation import InputError, as_quantity
 from . import known, lawfit, mixturefit
 from . import priors as priors_mod
 from .checkpoint import CHECKPOINT_FORMAT, Checkpoint

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, check_scalar
+from ..base.validation import InputError, check_scalar
 
 #: Most walkers per ensemble (docs/limits.md).
 MAX_WALKERS: int = 10**4

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, check_array, check_choice, check_scalar
+from ..base.validation import InputError, check_array, check_choice, check_scalar
 from .validity import validity as _measured_validity
 
 #: Largest time (units of tau_c(0)) any model accepts.

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cache import json_float
-from ..validation import InputError, check_scalar
+from ..base.cache import json_float
+from ..base.validation import InputError, check_scalar
 from . import ACCELERATED, MODELS, check_model_options, evolve, get_solver
 from .validity import validity
 

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, check_scalar
+from ..base.validation import InputError, check_scalar
 from . import MODELS, get_solver
 
 logger = logging.getLogger(__name__)

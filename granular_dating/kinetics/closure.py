@@ -35,9 +35,9 @@ import numpy as np
 from numpy.polynomial import chebyshev
 from scipy.integrate import solve_ivp
 
+from ..base.validation import InputError, check_scalar
 from ..physics.constants import r0
 from ..physics.moments import Restitution, coefficients, law_limits, resolve_restitution
-from ..validation import InputError, check_scalar
 
 logger = logging.getLogger(__name__)
 

@@ -21,7 +21,7 @@ Models that can expand: ``"closure"``, ``"closure3"``, ``"boltzmann"`` (the ``cl
 base with its measured correction, whose transient ramp is taken in collisions, ``N``, instead
 of ``s``; the two agree in a fixed volume while ``u ~ 1``) and ``"haff"`` (constant
 restitution, closed form E15).  The others refuse ``expansion_time`` with an
-:class:`~granular_dating.validation.InputError`.
+:class:`~granular_dating.base.validation.InputError`.
 
 Speed: one expanding ``closure3`` curve takes 10-25 ms (41 times up to 1e6 ``tau_c(0)``);
 :func:`solve_batch` solves many clouds, each with its own ``delta``, ``s_e`` and times, in one
@@ -44,9 +44,9 @@ from typing import Any
 import numpy as np
 from scipy.integrate import cumulative_simpson, solve_ivp
 
+from ..base.validation import InputError, check_scalar
 from ..physics.constants import b0, r0
 from ..physics.moments import moment_poly
-from ..validation import InputError, check_scalar
 from . import T_MAX, Evolution, check_inputs, check_model_options, evolve
 from .boltzmann import apply, correction
 from .closure import check_options, moment_table

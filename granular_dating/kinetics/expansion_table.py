@@ -42,7 +42,8 @@ grid) the ODE is solved directly; nothing is extrapolated.
 
 Tables are built on first use (two to five minutes on the shared 2-core machine,
 ``docs/performance.md``) and cached through
-:mod:`granular_dating.cache` like the fixed-volume ones (:mod:`granular_dating.kinetics.table`).
+:mod:`granular_dating.base.cache` like the fixed-volume ones
+(:mod:`granular_dating.kinetics.table`).
 """
 
 from __future__ import annotations
@@ -57,9 +58,9 @@ import numpy as np
 from numba import njit
 
 from .. import __version__
-from ..cache import cached_arrays
+from ..base.cache import cached_arrays
+from ..base.validation import InputError
 from ..physics.timescales import tau_0
-from ..validation import InputError
 from . import MODELS, evolve
 from .auto import _candidate
 from .boltzmann import apply, correction

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import check_scalar
+from ..base.validation import check_scalar
 
 
 def a2_van_noije_ernst(epsilon: float) -> float:

@@ -10,7 +10,7 @@ on one axis, ``eps_T`` (:func:`thermal_eps`): the constant restitution with the 
 cooling rate, i.e. the strength of the dissipation at thermal speeds.
 
 :func:`check_law_domain` is what the cloud and the fit call: ``None`` inside the measured
-domain, a one-line warning outside it, and an :class:`~granular_dating.validation.InputError`
+domain, a one-line warning outside it, and an :class:`~granular_dating.base.validation.InputError`
 where the model cannot run at all.
 """
 
@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, check_choice
+from ..base.validation import InputError, check_choice
 from . import LAW_MODELS, closure
 from .validity import Z2_MEAN_MAX, Z_MAX, shipped_json, validity
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError
+from ..base.validation import InputError
 
 #: Models that solve any restitution law (``restitution=`` option) and can be tabulated.
 LAW_BASES: tuple[str, ...] = ("closure", "closure3")

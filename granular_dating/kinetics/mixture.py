@@ -44,10 +44,10 @@ import numpy as np
 from numpy.polynomial import chebyshev
 from scipy.integrate import solve_ivp
 
+from ..base.validation import InputError, check_array, check_choice, check_scalar
 from ..physics import mixture_moments as mm
 from ..physics.laws import Constant, Viscoelastic, is_law
 from ..physics.moments import DELTA_PRIME_MAX, law_limits, resolve_restitution
-from ..validation import InputError, check_array, check_choice, check_scalar
 from . import mixture_kernel as _kernel
 
 logger = logging.getLogger(__name__)

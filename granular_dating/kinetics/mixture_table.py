@@ -8,7 +8,7 @@ For fixed class radii the model depends on ``delta``, the number fractions and t
 ``x(p)`` (the power-law index ``q`` of :func:`granular_dating.cloud.sizes.power_law_fractions`,
 or a single fixed vector).  This module tabulates the solution once per radii and family on
 a uniform grid in ``ln delta`` and ``p`` and in ``x = ln(1 + t)``, cached on disk
-(:func:`granular_dating.cache.cached_arrays`), and interpolates it with 4-point Lagrange
+(:func:`granular_dating.base.cache.cached_arrays`), and interpolates it with 4-point Lagrange
 (cubic) weights along each axis, vectorised over walkers.  Its error against direct solves,
 at points between the nodes, is stated in ``docs/mixtures.md`` (*The fit's table*) and checked
 by ``tests/test_mixture_fit.py``.
@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from ..cache import cached_arrays, digest
-from ..progress import progress_bar as tqdm
-from ..validation import InputError
+from ..base.cache import cached_arrays, digest
+from ..base.progress import progress_bar as tqdm
+from ..base.validation import InputError
 from .mixture import mixture_forward  # the compiled closure3 (docs/mixtures.md)
 
 log = logging.getLogger(__name__)

@@ -31,8 +31,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..base.validation import InputError, check_scalar
 from ..physics.constants import B01, b0, omega0, omega1, r0
-from ..validation import InputError, check_scalar
 
 _SQRT2PI = float(np.sqrt(2 * np.pi))
 _K = 2 ** (1 / 10)  # delta' = delta * _K * u^(1/10)

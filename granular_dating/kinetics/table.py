@@ -19,7 +19,7 @@ The table covers ``delta`` in ``[DELTA_MIN, DELTA_MAX]`` and ``t`` in ``[0, T_MA
 outside it the base model is solved directly (never extrapolated).  Tables are built on
 first use (a few seconds) and cached as ``.npz`` in the user's cache directory
 (``$GRANULAR_DATING_CACHE``, else ``$XDG_CACHE_HOME/granular_dating``, else
-``~/.cache/granular_dating``) through :mod:`granular_dating.cache`: each file carries its
+``~/.cache/granular_dating``) through :mod:`granular_dating.base.cache`: each file carries its
 provenance and a checksum, and one that is damaged, altered or of another grid is rebuilt;
 an unwritable cache only costs the rebuild.
 
@@ -47,9 +47,9 @@ from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
 from .. import __version__
-from ..cache import cache_dir, cached_arrays
+from ..base.cache import cache_dir, cached_arrays
+from ..base.validation import InputError
 from ..physics.timescales import tau_0
-from ..validation import InputError
 from . import MODELS, TABLE_BASES, get_solver, lawshape
 
 log = logging.getLogger(__name__)

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cache import atomic_write_path
+from ..base.cache import atomic_write_path
 from ..inference.parameters import KIND_UNITS, LOG_SCALED, PARAMETERS, SYMBOLS
 
 log = logging.getLogger(__name__)
@@ -133,7 +133,7 @@ def _sampled_modes(summary: Mapping[str, Any], min_p: float = 0.0
 
 def save_figure(fig: Any, path: Path) -> Path:
     """Write ``fig`` as a PNG at :data:`DPI` (atomically:
-    :func:`granular_dating.cache.atomic_write_path`) and close it."""
+    :func:`granular_dating.base.cache.atomic_write_path`) and close it."""
     plt = _pyplot()
     try:
         atomic_write_path(path, lambda tmp: fig.savefig(

@@ -38,9 +38,8 @@ import astropy.units as u
 import numpy as np
 
 from .. import __version__
-from ..cache import atomic_write_path, json_float
-from ..cloud.scene import grain_diameter_from_tau
-from ..diskio import (
+from ..base.cache import atomic_write_path, json_float
+from ..base.diskio import (
     HDF5_OVERHEAD_BYTES,
     POSTERIOR_FILE,
     RESULTS_FIXED_BYTES,
@@ -48,12 +47,13 @@ from ..diskio import (
     clear_os_error,
     ensure_free,
 )
+from ..base.validation import InputError
+from ..cloud.scene import grain_diameter_from_tau
 from ..inference import derived, fitcheck
 from ..inference.convergence import fit_converged, summary_block
 from ..inference.dating import dating_verdict
 from ..inference.parameters import LABELS, LOG_SCALED, units_of
 from ..physics.timescales import tau_0
-from ..validation import InputError
 from . import options
 from .plots import write_all
 
@@ -239,7 +239,7 @@ class Result:
 
 def _atomic_write(path: Path, writer: Any) -> None:
     """``writer(tmp)`` to a temporary file next to ``path``, then into place
-    (:func:`granular_dating.cache.atomic_write_path`: fsync, umask, ``os.replace``).
+    (:func:`granular_dating.base.cache.atomic_write_path`: fsync, umask, ``os.replace``).
 
     An ``OSError`` becomes one line naming ``path`` (h5py's messages are long and name the
     temporary file); the temporary file is removed on any failure.

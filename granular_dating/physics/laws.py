@@ -31,7 +31,7 @@ Laws
 
 Plain floats in the hot path (``shape``, ``restitution()``), astropy Quantities at the edge
 (``eps(v)``, ``scale``, ``delta(T0)``).  Bad laws are refused with one-line
-:class:`~granular_dating.validation.InputError` messages naming the parameter and the range.
+:class:`~granular_dating.base.validation.InputError` messages naming the parameter and the range.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ import numpy as np
 from astropy import units as _units
 from scipy.interpolate import PchipInterpolator
 
-from ..validation import InputError, as_quantity, as_temperature, check_scalar
+from ..base.validation import InputError, as_quantity, as_temperature, check_scalar
 from . import restitution as _restitution
 from .constants import A_ALPHA25_UNIT
 

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError
+from ..base.validation import InputError
 from .moments import (
     Restitution,
     gaussian_moment,

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, check_array, check_scalar
+from ..base.validation import InputError, check_array, check_scalar
 from . import restitution as _restitution
 from .constants import omega0, omega1
 from .laws import ConstantShape

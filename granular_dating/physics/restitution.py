@@ -64,7 +64,7 @@ from numpy.polynomial import chebyshev
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, least_squares
 
-from ..validation import InputError, as_quantity, check_array, check_choice, check_scalar
+from ..base.validation import InputError, as_quantity, check_array, check_choice, check_scalar
 from .constants import C1, C2
 
 logger = logging.getLogger(__name__)

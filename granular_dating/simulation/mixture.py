@@ -105,11 +105,11 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from granular_dating.base.validation import InputError, check_array, check_scalar
 from granular_dating.kinetics.expansion import check_expansion_time
 from granular_dating.simulation import monodisperse as _mono
 from granular_dating.simulation.mixture_kernel import _advance_mixture
 from granular_dating.simulation.monodisperse import _power_sums
-from granular_dating.validation import InputError, check_array, check_scalar
 
 logger = logging.getLogger(__name__)
 

@@ -105,10 +105,10 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from granular_dating.base.progress import progress_bar as tqdm
+from granular_dating.base.validation import InputError, as_temperature, check_array, check_scalar
 from granular_dating.kinetics.expansion import check_expansion_time
 from granular_dating.physics import restitution as _rest
-from granular_dating.progress import progress_bar as tqdm
-from granular_dating.validation import InputError, as_temperature, check_array, check_scalar
 
 logger = logging.getLogger(__name__)
 

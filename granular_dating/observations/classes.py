@@ -27,20 +27,18 @@ from typing import Any
 import astropy.units as u
 import numpy as np
 
-from .cloud.sizes import MAX_CLASSES
-from .observations import (
+from ..base.textfile import read_text
+from ..base.validation import InputError, as_unit, check_choice
+from ..cloud.sizes import MAX_CLASSES
+from . import data as _data
+from .data import (
     CSV_COLUMNS,
-    MAX_CSV_BYTES,
-    MAX_EPOCHS,
-    MIN_SAMPLES,
     Observations,
     _check_row,
     _csv_rows,
     _parse_cell,
-    estimate_moments,
 )
-from .textfile import read_text
-from .validation import InputError, as_unit, check_choice
+from .samples import estimate_moments
 
 log = logging.getLogger(__name__)
 
@@ -96,8 +94,8 @@ class ClassObservations:
                            as_unit(f"{where}radius_unit", self.radius_unit, u.m))
         t = np.array(self.time, dtype=float)
         r = np.array(self.radius, dtype=float)
-        if t.ndim != 1 or not 1 <= t.size <= MAX_EPOCHS or not np.all(np.isfinite(t)):
-            raise InputError(f"{where}time must be 1 to {MAX_EPOCHS} finite epochs")
+        if t.ndim != 1 or not 1 <= t.size <= _data.MAX_EPOCHS or not np.all(np.isfinite(t)):
+            raise InputError(f"{where}time must be 1 to {_data.MAX_EPOCHS} finite epochs")
         if t.size > 1 and not np.all(np.diff(t) > 0):
             raise InputError(f"{where}time must be strictly increasing")
         if r.ndim != 1 or not 1 <= r.size <= MAX_CLASSES:
@@ -210,7 +208,8 @@ class ClassObservations:
 def csv_has_radius(path: str | Path) -> bool:
     """Whether an observations CSV has a ``grain_radius`` column (its header)."""
     path = Path(path)
-    text = read_text(path, max_bytes=MAX_CSV_BYTES, src=str(path), what="an observations file")
+    text = read_text(path, max_bytes=_data.MAX_CSV_BYTES, src=str(path),
+                     what="an observations file")
     rows = _csv_rows(text, str(path))
     return bool(rows) and "grain_radius" in [h.strip().lower() for h in rows[0][1]]
 
@@ -236,7 +235,7 @@ def read_class_csv(path: str | Path, *, time_unit: Any, radius_unit: Any,
     tu = as_unit(f"{src}: time_unit", time_unit, u.s)
     Tu = as_unit(f"{src}: temperature_unit", temperature_unit, u.m**2 / u.s**2)
     ru = as_unit(f"{src}: radius_unit", radius_unit, u.m)
-    text = read_text(path, max_bytes=MAX_CSV_BYTES, src=src, what="an observations file")
+    text = read_text(path, max_bytes=_data.MAX_CSV_BYTES, src=src, what="an observations file")
     rows = _csv_rows(text, src)
     if not rows:
         raise InputError(f"{src}: no header row (the file is empty or only comments)")
@@ -384,10 +383,10 @@ def from_class_samples(times: Any, samples: Sequence[Any], radii: Sequence[Any],
         errs = None if velocity_errors is None else np.asarray(velocity_errors[j], dtype=float)
         for k in range(cr.size):
             sel = k_of == k
-            if int(sel.sum()) < MIN_SAMPLES:
+            if int(sel.sum()) < _data.MIN_SAMPLES:
                 if sel.any():
                     log.info("epoch %d, class %d: %d grains (< %d): not measured", j, k,
-                             int(sel.sum()), MIN_SAMPLES)
+                             int(sel.sum()), _data.MIN_SAMPLES)
                 continue
             e = None
             if errs is not None:

@@ -2,7 +2,7 @@
 
 One place for what the scene files and observation files all need, so that each reader
 refuses an oversized, non-UTF-8 or malformed file with the same kind of one-line
-:class:`~granular_dating.validation.InputError` naming the file (and the line where known).
+:class:`~granular_dating.base.validation.InputError` naming the file (and the line where known).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize, special
 
-from .validation import check_choice, check_scalar
+from ..base.validation import check_choice, check_scalar
 
 #: ``kind=`` values of raw velocity samples and their number of velocity components.
 SAMPLE_KINDS: dict[str, int] = {"3d": 3, "2d": 2, "los": 1}
