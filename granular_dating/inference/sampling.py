@@ -476,6 +476,53 @@ def _smallest_errors(data: DataArrays) -> dict[str, float | None]:
             "smallest_temperature_error": float(np.min(rel_t)) if rel_t.size else None}
 
 
+def _law_step(law: Any, law_choice: Any, scale_spec: Any, model: str,
+              model_options: dict[str, Any], pri: dict[str, Any], explicit: set[str],
+              obs: Any, sampled_te: bool) -> tuple[Any, dict[str, Any], Any, Any, Any, str,
+                                                   dict[str, Any]]:
+    """A restitution law's part of :func:`build_logpost`: ``(setup, priors, law_scale,
+    law_record, scale_prior, model, model_options)`` (``setup`` ``None`` without a law of
+    its own: a viscoelastic or constant law is today's models)."""
+    setup = law_scale = law_record = scale_prior = None
+    if law is not None:
+        choice = law_choice or ("sampled" if scale_spec is not None else "fixed")
+        setup = lawfit.setup(law, model, model_options, choice)
+        scale_prior = None if scale_spec is None else lawfit.scale_prior(scale_spec)
+        pri, law_scale = lawfit.fit_priors(setup, pri, explicit, scale_prior,
+                                           obs.temperature_unit)
+        law_record = setup.record()
+        if setup.scale == "none" or setup.law.kind == "viscoelastic":
+            model, model_options = setup.model, dict(setup.options)
+            setup = setup if setup.scale != "none" else None
+    elif law_choice is not None or scale_spec is not None:
+        raise InputError("law_scale (a prior or a choice) given without a restitution law")
+    if setup is not None and setup.law.kind != "viscoelastic" and (
+            sampled_te or "expansion_time" in model_options):
+        raise InputError(f"an expanding cloud is dated with the viscoelastic or a constant "
+                         f"restitution law only, not with the {setup.law.kind} law (its "
+                         f"expanding model is not built); give [cloud] a fixed volume or "
+                         f"drop [material] law")
+    return setup, pri, law_scale, law_record, scale_prior, model, model_options
+
+
+def _expanding_method(info: dict[str, Any], name: str, model_options: dict[str, Any],
+                      accelerate: bool) -> None:
+    """An expanding model with ``t_e`` sampled: through its table (over ``delta``,
+    ``t_e/tau_c0``, ``t``) when it may; its error in ``info`` (updated in place, as is
+    ``model_options``)."""
+    from ..kinetics.expansion_table import fit_method  # deferred: expansion_table, 3.4 s
+
+    use_table, method = fit_method(name, accelerate and not model_options,
+                                   info.get("tolerance_a2"), info.get("tolerance_u"))
+    info.update(method)
+    if info.get("physics_error_a2") is not None:
+        info["error_a2"] = info["physics_error_a2"] + method["numerical_error_a2"]
+    if info.get("physics_error_u") is not None:
+        info["error_u"] = info["physics_error_u"] + method["numerical_error_u"]
+    if use_table:
+        model_options["expansion_table"] = True
+
+
 def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                   model_options: dict[str, Any] | None = None, number_density: Any = None,
                   number_density_err: Any = None, tolerance: float | None = None,
@@ -508,25 +555,8 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
         check_expansion_prior(priors["expansion_time"])
         model, model_options = fit_model(model, model_options, None, None)
     obs, pri, nd = _prepare(observations, priors, number_density, number_density_err)
-    setup = law_scale = law_record = None
-    if law is not None:
-        choice = law_choice or ("sampled" if scale_spec is not None else "fixed")
-        setup = lawfit.setup(law, model, model_options, choice)
-        scale_prior = None if scale_spec is None else lawfit.scale_prior(scale_spec)
-        pri, law_scale = lawfit.fit_priors(setup, pri, explicit, scale_prior,
-                                           obs.temperature_unit)
-        law_record = setup.record()
-        if setup.scale == "none" or setup.law.kind == "viscoelastic":
-            model, model_options = setup.model, dict(setup.options)
-            setup = setup if setup.scale != "none" else None
-    elif law_choice is not None or scale_spec is not None:
-        raise InputError("law_scale (a prior or a choice) given without a restitution law")
-    if setup is not None and setup.law.kind != "viscoelastic" and (
-            sampled_te or "expansion_time" in model_options):
-        raise InputError(f"an expanding cloud is dated with the viscoelastic or a constant "
-                         f"restitution law only, not with the {setup.law.kind} law (its "
-                         f"expanding model is not built); give [cloud] a fixed volume or "
-                         f"drop [material] law")
+    setup, pri, law_scale, law_record, scale_prior, model, model_options = _law_step(
+        law, law_choice, scale_spec, model, model_options, pri, explicit, obs, sampled_te)
     grains = None
     if knowledge is not None:  # the grains' radius, density and A: a joint prior
         if law is not None:
@@ -573,17 +603,7 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
             "none of its own: delta log-uniform over the law's domain (docs/dating.md)")
     check_model_options(name, model_options)
     if sampled_te:  # the expanding model through its table (over delta, t_e/tau_c0, t)
-        from ..kinetics.expansion_table import fit_method  # deferred: expansion_table, 3.4 s
-
-        use_table, method = fit_method(name, accelerate and not model_options,
-                                       info.get("tolerance_a2"), info.get("tolerance_u"))
-        info.update(method)
-        if info.get("physics_error_a2") is not None:
-            info["error_a2"] = info["physics_error_a2"] + method["numerical_error_a2"]
-        if info.get("physics_error_u") is not None:
-            info["error_u"] = info["physics_error_u"] + method["numerical_error_u"]
-        if use_table:
-            model_options["expansion_table"] = True
+        _expanding_method(info, name, model_options, accelerate)
     dlo, dhi = model_delta_range(name, model_options)
     if setup is not None and setup.law.kind != "viscoelastic":  # the law's domain (its table's)
         dlo, dhi = setup.delta_range
@@ -1068,6 +1088,65 @@ def _mode_weights(samps: list[EnsemblePosterior], logpost: LogPosterior, modes: 
     return weights, errs, logz
 
 
+def _pilot(sample: Any, samps: list[EnsemblePosterior], backends: list[Any],
+           logpost: LogPosterior, modes: list[Mode], sampled: list[int],
+           settings: SamplerSettings, ss_pilot: np.random.SeedSequence
+           ) -> tuple[dict[int, float], list[_ModeDraws]]:
+    """The pilot of a fit of several modes: every ensemble runs ``pilot_steps`` (``sample(i,
+    settings)``); a mode whose weight from its pilot draws is below ``pilot_weight`` (by two
+    of its errors) is not sampled further.  Returns the pilot weight of each stopped mode
+    (``{i: weight}``) and the pilot draws (``[]`` without a pilot)."""
+    stopped: dict[int, float] = {}
+    pilot_draws: list[_ModeDraws] = []
+    pilot = min(int(settings.pilot_steps), int(settings.max_steps))
+    if len(sampled) > 1 and settings.pilot_weight > 0 and pilot > 0:
+        pilot_settings = replace(settings, max_steps=pilot)
+        for i in range(len(sampled)):
+            sample(i, pilot_settings)
+        pilot_draws = [_pilot_draws(samps[i], backends[i], settings, pilot)
+                       for i in range(len(sampled))]
+        w_pilot, e_pilot, _ = _mode_weights(samps, logpost, modes, sampled,
+                                            [md.chain for md in pilot_draws], settings,
+                                            np.random.default_rng(ss_pilot))
+        for i, md in enumerate(pilot_draws):
+            if not md.diagnostics.converged and w_pilot[i] + 2 * e_pilot[i] < \
+                    settings.pilot_weight:
+                stopped[i] = float(w_pilot[i])
+                md.diagnostics.note = (f"not sampled to convergence: weight "
+                                       f"{w_pilot[i]:.2g} < pilot_weight "
+                                       f"{settings.pilot_weight:g} after a pilot of {pilot} "
+                                       "steps")
+        log.info("pilot of %d steps: mode weights %s; not sampled further: %s", pilot,
+                 np.array2string(w_pilot, precision=3),
+                 [sampled[i] for i in stopped] or "none")
+    return stopped, pilot_draws
+
+
+def _mode_warnings(sampled: list[int], draws: list[_ModeDraws], weights: np.ndarray,
+                   stopped: dict[int, float], settings: SamplerSettings) -> list[str]:
+    """The sampler's warning of each mode sampled by the pilot only or not converged (also
+    logged)."""
+    warnings_out: list[str] = []
+    for i, (k, md, w) in enumerate(zip(sampled, draws, weights, strict=True)):
+        diag = md.diagnostics
+        if i in stopped:
+            verdict = ("does not decide the verdict" if w < VERDICT_WEIGHT
+                       else f"at least {VERDICT_WEIGHT:g}: the fit is not converged")
+            msg = (f"mode {k}: sampled by the pilot only ({diag.steps} steps): probability "
+                   f"{w:.2g} (pilot {stopped[i]:.2g} < pilot_weight {settings.pilot_weight:g}"
+                   f"; {verdict}; its pilot draws enter the mixture at that weight)")
+            log.warning(msg)
+            warnings_out.append(msg)
+        elif not diag.converged:
+            minor = (f" (probability {w:.2g} < {VERDICT_WEIGHT:g}: does not decide the verdict)"
+                     if w < VERDICT_WEIGHT else "")
+            msg = (f"mode {k}: not converged after {diag.steps} steps (max_steps="
+                   f"{settings.max_steps}): {'; '.join(diag.reasons)}{minor}")
+            log.warning(msg)
+            warnings_out.append(msg)
+    return warnings_out
+
+
 def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
             model_options: dict[str, Any] | None = None, seed: int | None = None,
             settings: SamplerSettings | dict[str, Any] | None = None,
@@ -1105,7 +1184,6 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     modes = _modes(logpost, settings, ss_multi, ck, resume, fp, seed, space_args)
     init_seeds, emcee_seeds = ss_init.spawn(len(modes)), ss_emcee.spawn(len(modes))
     sampled = [k for k, m in enumerate(modes) if m.sampled]
-    warnings_out: list[str] = []
     samps = [ensemble_posterior(logpost, settings, modes[k]) for k in sampled]
     backends = [ck.backend(k) if ck is not None else emcee.backends.Backend() for k in sampled]
     labels = [f"mode {k + 1}/{len(sampled)}" if len(sampled) > 1 else "sampling" for k in sampled]
@@ -1116,31 +1194,8 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
             return _sample_mode(logpost, samps[i], modes[k], backend, st, init_seeds[k],
                                 emcee_seeds[k], labels[i])
 
-    # the pilot (several modes): every ensemble runs pilot_steps; a mode whose weight from
-    # its pilot draws is below pilot_weight (by two of its errors) is not sampled further
-    stopped: dict[int, float] = {}
-    pilot_draws: list[_ModeDraws] = []
-    pilot = min(int(settings.pilot_steps), int(settings.max_steps))
-    if len(sampled) > 1 and settings.pilot_weight > 0 and pilot > 0:
-        pilot_settings = replace(settings, max_steps=pilot)
-        for i in range(len(sampled)):
-            sample(i, pilot_settings)
-        pilot_draws = [_pilot_draws(samps[i], backends[i], settings, pilot)
-                       for i in range(len(sampled))]
-        w_pilot, e_pilot, _ = _mode_weights(samps, logpost, modes, sampled,
-                                            [md.chain for md in pilot_draws], settings,
-                                            np.random.default_rng(ss_pilot))
-        for i, md in enumerate(pilot_draws):
-            if not md.diagnostics.converged and w_pilot[i] + 2 * e_pilot[i] < \
-                    settings.pilot_weight:
-                stopped[i] = float(w_pilot[i])
-                md.diagnostics.note = (f"not sampled to convergence: weight "
-                                       f"{w_pilot[i]:.2g} < pilot_weight "
-                                       f"{settings.pilot_weight:g} after a pilot of {pilot} "
-                                       "steps")
-        log.info("pilot of %d steps: mode weights %s; not sampled further: %s", pilot,
-                 np.array2string(w_pilot, precision=3),
-                 [sampled[i] for i in stopped] or "none")
+    stopped, pilot_draws = _pilot(sample, samps, backends, logpost, modes, sampled, settings,
+                                  ss_pilot)
     draws: list[_ModeDraws] = []
     for i, k in enumerate(sampled):
         md = pilot_draws[i] if i in stopped else sample(i, settings)
@@ -1155,23 +1210,7 @@ def run_fit(observations: Any, priors: Any = None, *, model: str = "auto",
     chains = [md.chain for md in draws]
     weights, errs, logz = _mode_weights(samps, logpost, modes, sampled, chains, settings,
                                         post_rng)
-    for i, (k, md, w) in enumerate(zip(sampled, draws, weights, strict=True)):
-        diag = md.diagnostics
-        if i in stopped:
-            verdict = ("does not decide the verdict" if w < VERDICT_WEIGHT
-                       else f"at least {VERDICT_WEIGHT:g}: the fit is not converged")
-            msg = (f"mode {k}: sampled by the pilot only ({diag.steps} steps): probability "
-                   f"{w:.2g} (pilot {stopped[i]:.2g} < pilot_weight {settings.pilot_weight:g}"
-                   f"; {verdict}; its pilot draws enter the mixture at that weight)")
-            log.warning(msg)
-            warnings_out.append(msg)
-        elif not diag.converged:
-            minor = (f" (probability {w:.2g} < {VERDICT_WEIGHT:g}: does not decide the verdict)"
-                     if w < VERDICT_WEIGHT else "")
-            msg = (f"mode {k}: not converged after {diag.steps} steps (max_steps="
-                   f"{settings.max_steps}): {'; '.join(diag.reasons)}{minor}")
-            log.warning(msg)
-            warnings_out.append(msg)
+    warnings_out = _mode_warnings(sampled, draws, weights, stopped, settings)
     modes, chains = _on_clock(modes, chains, logpost.space.index("impact_time"), t1)
     run = FitRun(logpost=user_logpost, modes=modes, chains=chains,
                  log_prob=[md.log_prob for md in draws],
