@@ -36,6 +36,12 @@ CASES: dict[str, tuple[list[float], list[float], float]] = {
     # the independent check of the stated error (not used to set it)
     "E_R1248_q3_d0.2": ([1, 2, 4, 8], list(np.array([1, 2, 4, 8.0]) ** -2.0
                                            / np.sum(np.array([1, 2, 4, 8.0]) ** -2.0)), 0.2),
+    # the edges of the domain a fit needs: five log-spaced classes to a size ratio of 10
+    # (numbers of log-spaced bins of q = 2.5, x_k ~ R_k^(1 - q)), and two classes 1 and 10
+    "F_K5_R1-10_q2.5_d0.1": (list(np.geomspace(1.0, 10.0, 5)),
+                             list(np.geomspace(1.0, 10.0, 5) ** -1.5
+                                  / np.sum(np.geomspace(1.0, 10.0, 5) ** -1.5)), 0.1),
+    "G_R1_10_d0.3": ([1, 10], [0.97, 0.03], 0.3),
 }
 
 
