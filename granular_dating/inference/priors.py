@@ -49,7 +49,7 @@ _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 def _unit(unit: Any) -> u.UnitBase:
-    """A prior's unit (None: dimensionless), through :func:`validation.as_unit`."""
+    """A prior's unit (None: dimensionless), through :func:`base.validation.as_unit`."""
     if unit is None:
         return u.dimensionless_unscaled
     return as_unit("prior unit", unit, None)
@@ -350,7 +350,7 @@ DISTRIBUTIONS: dict[str, tuple[type[Prior], tuple[str, ...], tuple[str, ...]]] =
 
 def _parse_value(value: Any, key: str, where: str) -> u.Quantity:
     """A scene-file value: a quantity string, a Quantity, or a bare number (returned
-    dimensionless, read later in the parameter's unit); :func:`validation.as_quantity`."""
+    dimensionless, read later in the parameter's unit); :func:`base.validation.as_quantity`."""
     return as_quantity(f"{where}.{key}", value, u.dimensionless_unscaled, positive=None,
                        allow_inf=True, bare=True, scalar=True, convert=False)
 
