@@ -381,37 +381,16 @@ def _check_epsilon(epsilon, k: int) -> np.ndarray:
     return e
 
 
-def _check_counts(n_particles, n_runs):
-    if isinstance(n_particles, bool) or not isinstance(n_particles, (int, np.integer)):
-        raise InputError(f"n_particles must be an integer in [2, 1e8], got {n_particles!r}")
-    n = int(check_scalar("n_particles", n_particles, low=2, high=1e8))
-    if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)):
-        raise InputError(f"n_runs must be an integer in [1, 10000], got {n_runs!r}")
-    return n, int(check_scalar("n_runs", n_runs, low=1, high=10000))
-
-
 def _restitution_setup(delta, epsilon, law, initial_temperature, restitution, k):
     """``(mode, eps_matrix, delta, eps_fn, law_name, trim, theta0, record)``."""
-    record, theta0, trim = None, None, False
-    if law is not None:
-        epsilon, delta, restitution, theta0, record = _mono._from_law(
-            law, initial_temperature, delta, epsilon, restitution)
-        trim = delta is not None
-    elif initial_temperature is not None:
-        raise InputError("initial_temperature is only used with law= (a restitution-law "
-                         "object); delta= and epsilon= are dimensionless")
-    if (delta is None) == (epsilon is None):
-        raise InputError("give exactly one of delta= (in (0, 1]), epsilon= (in (0, 1]) and "
-                         "law= (with initial_temperature=)")
+    epsilon, delta, restitution, theta0, record, trim = _mono.law_inputs(
+        delta, epsilon, restitution, law, initial_temperature)
     if epsilon is not None:
         return (_MODE_CONSTANT, _check_epsilon(epsilon, k), None, None, "constant", False,
                 None, record)
     d = check_scalar("delta", delta, low=0.0, high=_mono.DELTA_EFF_MAX if trim else 1.0,
                      low_inclusive=False)
-    name = restitution if isinstance(restitution, str) else getattr(
-        restitution, "__name__", "callable")
-    if law is not None:
-        name = str(law.kind)
+    name = _mono.law_name(restitution, law)
     return (_MODE_TABLE, np.ones((k, k)), d, _mono._resolve_law(restitution), name, trim,
             theta0, record)
 
@@ -520,7 +499,7 @@ def simulate_mixture(
         ``t``, ``u`` (= ``T``, shape (K, n)), ``a2``, ``ratio``, ``collisions``,
         ``class_collisions`` and their errors.
     """
-    n, n_runs = _check_counts(n_particles, n_runs)
+    n, n_runs = _mono._check_counts(n_particles, n_runs)
     radii, x, temps = _check_classes(radii, fractions, initial_temperatures)
     k = radii.size
     counts = _class_counts(n, x)

@@ -785,10 +785,12 @@ class _Rule:
     law_record: dict | None = None
 
 
-def _collision_rule(delta: Any, epsilon: Any, restitution: Any, law: Any,
-                    initial_temperature: Any, n: int) -> _Rule:
-    """The checked restitution of :func:`simulate` (exactly one of ``delta``, ``epsilon``,
-    ``law``), with its restitution table for ``n`` particles."""
+def law_inputs(delta: Any, epsilon: Any, restitution: Any, law: Any,
+               initial_temperature: Any) -> tuple[Any, Any, Any, float | None, dict | None,
+                                                  bool]:
+    """The restitution inputs of a simulation, checked: exactly one of ``delta``,
+    ``epsilon`` and ``law`` (a law resolved to the other two by its shape); returns
+    ``(epsilon, delta, restitution, theta0, law_record, trim)``."""
     law_record, theta0, trim = None, None, False
     if law is not None:
         epsilon, delta, restitution, theta0, law_record = _from_law(
@@ -801,17 +803,31 @@ def _collision_rule(delta: Any, epsilon: Any, restitution: Any, law: Any,
     if (delta is None) == (epsilon is None):
         raise InputError("give exactly one of delta= (in (0, 1]), epsilon= (in (0, 1]) and "
                          "law= (with initial_temperature=)")
+    return epsilon, delta, restitution, theta0, law_record, trim
+
+
+def law_name(restitution: Any, law: Any) -> str:
+    """The name a result records for its restitution: the law's kind, else the named or
+    callable restitution's name."""
+    if law is not None:
+        return str(law.kind)
+    return restitution if isinstance(restitution, str) else getattr(
+        restitution, "__name__", "callable")
+
+
+def _collision_rule(delta: Any, epsilon: Any, restitution: Any, law: Any,
+                    initial_temperature: Any, n: int) -> _Rule:
+    """The checked restitution of :func:`simulate` (exactly one of ``delta``, ``epsilon``,
+    ``law``), with its restitution table for ``n`` particles."""
+    epsilon, delta, restitution, theta0, law_record, trim = law_inputs(
+        delta, epsilon, restitution, law, initial_temperature)
     if epsilon is not None:
         eps_c = check_scalar("epsilon", epsilon, low=0.0, high=1.0, low_inclusive=False)
         return _Rule(_MODE_CONSTANT, eps_c, None, eps_c, "constant", np.ones(2), 0,
                      52 - TABLE_BITS, theta0, law_record)
     delta_f = check_scalar("delta", delta, low=0.0, high=DELTA_EFF_MAX if trim else 1.0,
                            low_inclusive=False)
-    name = restitution if isinstance(restitution, str) else getattr(
-        restitution, "__name__", "callable"
-    )
-    if law is not None:
-        name = str(law.kind)
+    name = law_name(restitution, law)
     # energy only decreases from 3N/2 (T0 = 1 exactly), so |v_i| <= sqrt(3N) and
     # g_n <= 2 sqrt(3N) at all times: the table always covers every collision
     table, i_lo, shift = _eps_table(
