@@ -338,3 +338,32 @@ def test_the_model_error_of_each_class_is_the_dense_gaussian(private_cache):
                              + r.size * math.log(2 * math.pi))
         assert got[w] == pytest.approx(total, rel=1e-10, abs=1e-8)
     assert np.all(ign.log_likelihood_physical(par) != got)
+
+
+def test_a_polydisperse_ensemble_jumps_along_ln_t0(private_cache):
+    """The ensembles of a polydisperse fit that samples T0 carry the ridge jump along the
+    ``initial_temperature`` column, with or without ``a2`` data, in place of as much
+    differential evolution; an ensemble of another posterior in the plain variables keeps
+    the default mix."""
+    from types import SimpleNamespace
+
+    from granular_dating.inference.moves import RidgeJumpMove
+    from granular_dating.inference.sampling import (
+        RIDGE_JUMP_WEIGHT,
+        default_moves,
+        ensemble_moves,
+    )
+
+    opts = {"size": "fixed", "fractions": [0.8, 0.2]}
+    priors = {"delta": LogUniform(0.05, 0.25, unit="", name="delta")}
+    for a2_err, jumps in ((None, True), (2e-3, True)):
+        obs, _, _ = _synthetic(n_epochs=6, a2_err=a2_err)
+        logpost, *_ = mixturefit.build_logpost(obs, priors, model_options=opts)
+        moves = ensemble_moves(SimpleNamespace(base=logpost, space=logpost.space, ridge=None))
+        jump = [m for m, _ in moves if isinstance(m, RidgeJumpMove)]
+        assert bool(jump) == jumps
+        assert jump[0].column == logpost.space.names.index("initial_temperature")
+        assert sum(w for _, w in moves) == pytest.approx(sum(w for _, w in default_moves()))
+        assert dict((type(m), w) for m, w in moves)[RidgeJumpMove] == RIDGE_JUMP_WEIGHT
+    plain = SimpleNamespace(base=object(), space=logpost.space, ridge=None)
+    assert not any(isinstance(m, RidgeJumpMove) for m, _ in ensemble_moves(plain))

@@ -83,8 +83,8 @@ log = logging.getLogger(__name__)
 #: Identity of the move mix of :func:`default_moves` (part of a checkpoint's fingerprint, so
 #: that a chain is never continued with other moves).  2: granular_dating.inference.moves (the
 #: corrected snooker move); 1 was emcee 3.1.6's moves; 3: the ridge jump in the mix of the
-#: ridge variables (:func:`ensemble_moves`).
-MOVES_VERSION: int = 3
+#: ridge variables (:func:`ensemble_moves`); 4: and in that of a polydisperse fit.
+MOVES_VERSION: int = 4
 
 #: Share of :class:`~granular_dating.inference.moves.RidgeJumpMove` in the move mix of an
 #: ensemble in the ridge variables (taken from the differential-evolution share; measured
@@ -108,15 +108,19 @@ def default_moves() -> list[tuple[Any, float]]:
 
 def ensemble_moves(posterior: Any) -> list[tuple[Any, float]]:
     """The move mix of an ensemble sampling ``posterior``: :func:`default_moves`, and for the
-    ridge variables (an :class:`EnsemblePosterior` with a ridge map) a share
+    ridge variables (an :class:`EnsemblePosterior` with a ridge map) and a polydisperse fit
+    that samples ``T0`` a share
     :data:`RIDGE_JUMP_WEIGHT` of :class:`~granular_dating.inference.moves.RidgeJumpMove`
     along the ridge coordinate (``ln T0``; the impact column, ``rho``, without ``T0``) in
     place of as much differential evolution."""
     moves = default_moves()
     ridge = getattr(posterior, "ridge", None)
-    if ridge is None or RIDGE_JUMP_WEIGHT <= 0:
-        return moves
     names = posterior.space.names
+    # a polydisperse fit samples T0 in its plain variables: the same jump along ln T0
+    polydisperse = isinstance(getattr(posterior, "base", None),
+                              mixturefit.MixtureLogPosterior) and "initial_temperature" in names
+    if (ridge is None and not polydisperse) or RIDGE_JUMP_WEIGHT <= 0:
+        return moves
     col = names.index("initial_temperature" if "initial_temperature" in names
                       else "impact_time")
     (de, w_de), *rest = moves
