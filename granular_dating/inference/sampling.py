@@ -115,12 +115,13 @@ def ensemble_moves(posterior: Any) -> list[tuple[Any, float]]:
     place of as much differential evolution."""
     moves = default_moves()
     ridge = getattr(posterior, "ridge", None)
-    names = posterior.space.names
     # a polydisperse fit samples T0 in its plain variables: the same jump along ln T0
     polydisperse = isinstance(getattr(posterior, "base", None),
-                              mixturefit.MixtureLogPosterior) and "initial_temperature" in names
+                              mixturefit.MixtureLogPosterior) \
+        and "initial_temperature" in posterior.space.names
     if (ridge is None and not polydisperse) or RIDGE_JUMP_WEIGHT <= 0:
         return moves
+    names = posterior.space.names
     col = names.index("initial_temperature" if "initial_temperature" in names
                       else "impact_time")
     (de, w_de), *rest = moves
