@@ -111,7 +111,14 @@ def mul_avg(a, b):
     return {m: c for m, c in out.items() if c}
 
 
-def main():
+def main(argv: list[str] | None = None):
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Derive the pair collision moments of a mixture "
+                                 "of Sonine-corrected Maxwellian classes (exact rationals).")
+    ap.add_argument("out", nargs="?", help="the .npz file to write (default: print the "
+                    "term counts only)")
+    out = ap.parse_args(argv).out
     q, p, s, w, mu = var(Q), var(P), var(S), var(W), var(MU)
     h = [var(HX), var(HY), scale(s, -1)]
     G = [var(GX), var(GY), var(GZ)]
@@ -150,15 +157,15 @@ def main():
             rows.append((P_, na, nb, ma, mb, pp, qp, mp, wp, sp + 1, c.numerator,
                          c.denominator))
         print(f"# P={P_}: {sum(1 for r in rows if r[0] == P_)} terms", file=sys.stderr)
-    if len(sys.argv) > 1:
+    if out is not None:
         import numpy as np
 
         arr = np.array(rows, dtype=np.int64)
         assert all(int(a) == b for a, b in zip(arr[:, -2], (r[-2] for r in rows), strict=True))
         names = ("order", "na", "nb", "ma", "mb", "ip", "iq", "imu", "j", "k", "numerator",
                  "denominator")
-        np.savez_compressed(sys.argv[1], **{n: arr[:, i] for i, n in enumerate(names)})
-        print(f"# wrote {len(rows)} terms to {sys.argv[1]}", file=sys.stderr)
+        np.savez_compressed(out, **{n: arr[:, i] for i, n in enumerate(names)})
+        print(f"# wrote {len(rows)} terms to {out}", file=sys.stderr)
 
 
 if __name__ == "__main__":
