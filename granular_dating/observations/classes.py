@@ -37,6 +37,7 @@ from .data import (
     _check_row,
     _csv_rows,
     _parse_cell,
+    check_measured,
 )
 from .samples import estimate_moments
 
@@ -114,14 +115,7 @@ class ClassObservations:
             if np.any(np.isinf(a)):
                 raise InputError(f"{where}{name} must be finite or NaN (not measured)")
             arrays[name] = a
-        for value, err in (("a2", "a2_err"), ("temperature", "temperature_err")):
-            v, e = arrays[value], arrays[err]
-            if np.any(np.isnan(v) != np.isnan(e)):
-                raise InputError(f"{where}{value} and {err} must be measured together")
-            if np.any(e[~np.isnan(e)] <= 0):
-                raise InputError(f"{where}{err} must be > 0 where {value} is measured")
-        if np.any(arrays["temperature"][~np.isnan(arrays["temperature"])] <= 0):
-            raise InputError(f"{where}temperature must be > 0 where measured")
+        check_measured(arrays, where)
         empty = np.all(np.isnan(arrays["a2"]) & np.isnan(arrays["temperature"]), axis=1)
         if np.any(empty):
             k = int(np.flatnonzero(empty)[0])

@@ -132,16 +132,8 @@ class Observations:
             if np.any(np.isinf(arr)):
                 raise InputError(f"{where}{name} must be finite or NaN (not measured)")
             arrays[name] = arr
-        for value, err in (("a2", "a2_err"), ("temperature", "temperature_err")):
-            v, e = arrays[value], arrays[err]
-            if np.any(np.isnan(v) != np.isnan(e)):
-                i = int(np.flatnonzero(np.isnan(v) != np.isnan(e))[0])
-                raise InputError(f"{where}{value} and {err} must be measured together; "
-                                 f"epoch {i} has only one of them")
-            if np.any(e[~np.isnan(e)] <= 0):
-                raise InputError(f"{where}{err} must be > 0 where {value} is measured")
-        if np.any(arrays["temperature"][~np.isnan(arrays["temperature"])] <= 0):
-            raise InputError(f"{where}temperature must be > 0 where measured")
+        check_measured(arrays, where, lambda bad: f"; epoch {int(np.flatnonzero(bad)[0])} "
+                       "has only one of them")
         if np.all(np.isnan(arrays["a2"])) and np.all(np.isnan(arrays["temperature"])):
             raise InputError(f"{where}no usable data: neither a2 nor temperature is measured "
                              "at any epoch")
@@ -209,6 +201,23 @@ class Observations:
         return (f"Observations({self.n_epochs} epochs, {int(ma.sum())} with a2, "
                 f"{int(mt.sum())} with T, time in {self.time_unit}, "
                 f"T in {self.temperature_unit}, source={self.source!r})")
+
+
+def check_measured(arrays: dict[str, np.ndarray], where: str,
+                   locate: Any = None) -> None:
+    """Refuse a value without its error (or the reverse), an error ``<= 0`` where its value is
+    measured, and a temperature ``<= 0``; ``NaN`` is "not measured".  ``locate(bad)`` (a
+    boolean mask of the unpaired entries) ends the message of an unpaired one."""
+    for value, err in (("a2", "a2_err"), ("temperature", "temperature_err")):
+        v, e = arrays[value], arrays[err]
+        bad = np.isnan(v) != np.isnan(e)
+        if np.any(bad):
+            raise InputError(f"{where}{value} and {err} must be measured together"
+                             + ("" if locate is None else locate(bad)))
+        if np.any(e[~np.isnan(e)] <= 0):
+            raise InputError(f"{where}{err} must be > 0 where {value} is measured")
+    if np.any(arrays["temperature"][~np.isnan(arrays["temperature"])] <= 0):
+        raise InputError(f"{where}temperature must be > 0 where measured")
 
 
 def _float_vector(value: Any, unit: u.UnitBase, name: str, where: str) -> np.ndarray:
