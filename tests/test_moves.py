@@ -180,3 +180,78 @@ def test_the_ridge_jump_on_coincident_walkers_stays_put():
     q, f = move.get_proposal(s, [np.ones((4, 3))], np.random.RandomState(0))
     np.testing.assert_array_equal(q, s)
     np.testing.assert_array_equal(f, 0.0)
+
+
+# Two branches of a late window in the ridge variables (docs/dating.md, "Ridge variables"):
+# a = ln T_1 ~ N(0, 0.05^2); the cooling rho = c - a with ln rho ~ N(-1.5, 0.8^2); a third
+# column follows ln rho (z = 0.5 ln rho + N(0, 0.1^2)).  In c = ln T0 the young end
+# (rho ~ 0.05) is far thinner than the old one.
+LN_RHO_MEAN, LN_RHO_SD = -1.5, 0.8
+
+
+def _log_cooling(th: np.ndarray) -> np.ndarray:
+    a, c, z = th[:, 0], th[:, 1], th[:, 2]
+    rho = c - a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        y = np.log(rho)
+        lp = (-0.5 * (a / 0.05) ** 2 - 0.5 * ((y - LN_RHO_MEAN) / LN_RHO_SD) ** 2 - y
+              - 0.5 * ((z - 0.5 * y) / 0.1) ** 2)
+    return np.where(rho > 0, lp, -np.inf)
+
+
+def _run_cooling(moves, steps: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    y = LN_RHO_MEAN + LN_RHO_SD * rng.standard_normal(32)
+    a = 0.05 * rng.standard_normal(32)
+    p0 = np.column_stack([a, a + np.exp(y), 0.5 * y + 0.1 * rng.standard_normal(32)])
+    sampler = emcee.EnsembleSampler(32, 3, _log_cooling, vectorize=True, moves=moves)
+    sampler.run_mcmc(emcee.State(p0, random_state=np.random.RandomState(seed).get_state()),
+                     steps)
+    return sampler.get_chain(discard=steps // 5).reshape(-1, 3)
+
+
+def test_the_cooling_jump_samples_its_target():
+    """The Hastings factor of the cooling jump (with the change of variables to ln rho) is
+    exact: ln rho has its target mean and spread, and the sheared column its conditional
+    mean.  Without the term ``ln rho' - ln rho`` the mean of ln rho is off by ~0.6."""
+    from granular_dating.inference.moves import CoolingJumpMove
+
+    mix = [(DEMove(), 0.3), (StretchMove(), 0.2), (CoolingJumpMove(0, 1), 0.5)]
+    d = _run_cooling(mix, 4000, seed=8)
+    y = np.log(d[:, 1] - d[:, 0])
+    assert abs(y.mean() - LN_RHO_MEAN) < 0.06
+    assert abs(y.std() - LN_RHO_SD) < 0.05
+    assert abs(np.mean(d[:, 2] - 0.5 * y)) < 0.01
+    assert abs(d[:, 0].std() - 0.05) < 0.005
+
+
+def test_the_cooling_jump_mixes_the_young_and_the_old_end():
+    """Along ln T0 a walker crosses between rho ~ 0.02 and rho ~ 1 slowly; the jump makes the
+    autocorrelation of ln rho several times shorter."""
+    from granular_dating.inference.convergence import autocorr_time
+    from granular_dating.inference.moves import CoolingJumpMove
+
+    def tau(moves):
+        rng = np.random.default_rng(3)
+        y = LN_RHO_MEAN + LN_RHO_SD * rng.standard_normal(32)
+        a = 0.05 * rng.standard_normal(32)
+        p0 = np.column_stack([a, a + np.exp(y), 0.5 * y + 0.1 * rng.standard_normal(32)])
+        s = emcee.EnsembleSampler(32, 3, _log_cooling, vectorize=True, moves=moves)
+        s.run_mcmc(emcee.State(p0, random_state=np.random.RandomState(3).get_state()), 3000)
+        ch = s.get_chain(discard=500)
+        return float(autocorr_time(np.log(ch[..., 1:2] - ch[..., 0:1]))[0])
+
+    plain = tau(default_moves())
+    jump = tau([(DEMove(), 0.4), (SnookerMove(), 0.1), (StretchMove(), 0.2),
+                (CoolingJumpMove(0, 1), 0.3)])
+    assert jump < plain / 3
+
+
+def test_the_cooling_jump_without_a_positive_cooling_stays_put():
+    from granular_dating.inference.moves import CoolingJumpMove
+
+    s = np.array([[0.0, 1.0, 0.0], [0.0, 1.5, 0.1]])
+    comp = np.array([[0.0, 1.0, 0.0], [1.0, 0.5, 0.0], [0.0, 2.0, 0.0]])  # one rho < 0
+    q, f = CoolingJumpMove(0, 1).get_proposal(s, [comp], np.random.RandomState(0))
+    np.testing.assert_array_equal(q, s)
+    np.testing.assert_array_equal(f, 0.0)

@@ -102,10 +102,11 @@ def test_the_density_is_the_plain_one_times_the_jacobian(logpost, draws):
     assert np.all(ens.log_prob(bad) == -np.inf)
 
 
-def _campaign_fit(monkeypatch, prefix: str, seed: int):
-    """A scene of ``scripts/campaign.py`` fitted with the default sampler; the result and the
-    posteriors its ensembles sampled."""
+def _campaign_fit(monkeypatch, prefix: str, seed: int, **scene_changes):
+    """A scene of ``scripts/campaign.py`` (its fields changed by ``scene_changes``) fitted
+    with the default sampler; the result and the posteriors its ensembles sampled."""
     import warnings
+    from dataclasses import replace
 
     from granular_dating import fit
     from granular_dating.inference import sampling
@@ -113,7 +114,8 @@ def _campaign_fit(monkeypatch, prefix: str, seed: int):
     from ._dating_cases import script_module
 
     campaign = script_module("campaign")
-    scene = next(s for s in campaign.SCENES if s.name.startswith(prefix))
+    scene = replace(next(s for s in campaign.SCENES if s.name.startswith(prefix)),
+                    **scene_changes)
     task, _ = campaign.make_task(scene, seed)
     obs = task.pop("observations")
     used = []
@@ -167,3 +169,61 @@ def test_a_sharp_peak_on_a_plateau_converges_within_the_cap(monkeypatch, prefix,
     open how much, takes the ridge variables too."""
     res, used = _campaign_fit(monkeypatch, prefix, seed)
     _assert_converged_clean(res, used)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [2, 3])
+def test_the_line_of_sight_with_400_000_grains_converges(monkeypatch, seed):
+    """The line of sight with 400 000 grains per epoch, noise seeds 2 and 3: the optimum is a
+    young cloud whose ridge is open (:func:`sampling._ridge_open`); in the plain variables
+    each stopped at the cap (tau_max 818, R-hat 1.075 for seed 2), in the ridge variables each
+    converges inside it with no walker re-seeded or lagging."""
+    res, used = _campaign_fit(monkeypatch, "basalt, line of sight", seed, samples=400_000)
+    _assert_converged_clean(res, used)
+
+
+def _modes(prefix: str, seed: int, **scene_changes):
+    """The clock-framed posterior of a campaign scene, its ridge map and the multi-start's
+    modes (default settings)."""
+    from dataclasses import replace
+
+    from granular_dating.inference.modes import find_modes
+    from granular_dating.inference.settings import SamplerSettings
+
+    from ._dating_cases import script_module
+
+    campaign = script_module("campaign")
+    scene = replace(next(s for s in campaign.SCENES if s.name.startswith(prefix)),
+                    **scene_changes)
+    task, _ = campaign.make_task(scene, seed)
+    lp, *_ = build_logpost(task.pop("observations"), task.get("priors"), model="auto")
+    lp, _ = clock_frame(lp)
+    # the fit's own multi-start seed (run_fit: the first of five spawned from the seed)
+    ss_multi = np.random.SeedSequence(task["seed"]).spawn(5)[0]
+    modes = find_modes(lp, SamplerSettings(), np.random.default_rng(ss_multi))
+    return lp, RidgeMap(lp.space, float(lp.data.time[0]), lp._fused), modes
+
+
+def test_auto_takes_the_ridge_variables_where_the_ridge_is_open():
+    """The line of sight with 400 000 grains per epoch (noise seed 2, docs/sbc.md): the
+    optimum is a young cloud (rho ~ 0.05, Laplace sd ~ 0.02), so the cooling and the width
+    rules keep the plain variables, in which the fit stopped at the cap (tau 818); the
+    posterior four units of ln T0 up the ridge is within 6 nats of the optimum, so the open
+    ridge takes the ridge variables.  A young mode whose ridge closes (water ice over 30 d,
+    12 nats down) keeps the plain ones."""
+    from granular_dating.inference import sampling
+
+    lp, ridge, modes = _modes("basalt, line of sight", 2, samples=400_000)
+    mode = max(modes, key=lambda m: m.log_laplace)
+    new = ridge.from_plain(mode.theta[None, :])
+    rho, sd = float(ridge.rho(new)[0]), sampling._rho_sd(ridge, mode)
+    assert rho < sampling.RIDGE_MIN_COOLING and rho + sd < sampling.RIDGE_MIN_COOLING
+    assert sampling._ridge_open(lp, ridge, mode, new)
+    assert sampling._ridge_suits(lp, ridge, mode)
+
+    lp, ridge, modes = _modes("water_ice, 30 d", 64)
+    rhos = [float(ridge.rho(ridge.from_plain(m.theta[None, :]))[0]) for m in modes]
+    young = [m for m, r in zip(modes, rhos, strict=True) if r < sampling.RIDGE_MIN_COOLING]
+    assert young, rhos
+    for m in young:
+        assert not sampling._ridge_open(lp, ridge, m, ridge.from_plain(m.theta[None, :]))

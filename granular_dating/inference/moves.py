@@ -7,7 +7,10 @@ with the others as the complement):
   instead of a Python loop over the walkers (same rule; ~0.15 ms less per step of 32
   walkers, which is a fifth of a whole step of a fit with the table model);
 * :class:`DEMove`, :class:`StretchMove` - emcee's moves with that acceptance step;
-* :class:`SnookerMove` - the snooker update, written here (below).
+* :class:`SnookerMove` - the snooker update, written here (below);
+* :class:`RidgeJumpMove` - an independence jump along one coordinate of a ridge posterior;
+* :class:`CoolingJumpMove` - the same jump along the log of the cooling before the first
+  epoch, a function of two columns of the ridge variables.
 
 The fit mixes emcee's differential-evolution and stretch moves with the *snooker* update of
 ter Braak & Vrugt (2008, Statistics and Computing 18, 435).  emcee 3.1.6 (the
@@ -152,29 +155,97 @@ class RidgeJumpMove(VectorisedAcceptance):
         comp = np.concatenate(c, axis=0)
         j = self.column
         v = comp[:, j]
-        m = v.size
-        sd = float(np.std(v))
-        q25, q75 = np.percentile(v, [25.0, 75.0])
-        spread = min(sd, float(q75 - q25) / 1.34) or sd
         n = s.shape[0]
-        if not (np.isfinite(spread) and spread > 0):  # all at one value: no move
+        h = kernel_widths(v, self.neighbours)
+        if h is None:  # all at one value: no move
             return s.copy(), np.zeros(n)
-        gap = np.sort(np.abs(v[:, None] - v[None, :]), axis=1)[:, min(self.neighbours, m - 1)]
-        h = np.maximum(0.9 * spread * m ** -0.2, gap)  # each kernel at least its k-NN gap
-        centred = comp - comp.mean(axis=0)
-        b = centred.T @ centred[:, j] / float(centred[:, j] @ centred[:, j])
+        b = shear(comp, v)
         b[j] = 1.0
-        k = random.randint(m, size=n)
+        k = random.randint(v.size, size=n)
         y = v[k] + h[k] * random.randn(n)
         q = s + (y - s[:, j])[:, None] * b[None, :]
-
-        def log_q(z: np.ndarray) -> np.ndarray:
-            r = (z[:, None] - v[None, :]) / h[None, :]
-            e = -0.5 * r**2 - np.log(h)[None, :]
-            top = np.max(e, axis=1)
-            return top + np.log(np.sum(np.exp(e - top[:, None]), axis=1))
-
-        return q, log_q(s[:, j]) - log_q(y)
+        return q, log_kde(s[:, j], v, h) - log_kde(y, v, h)
 
 
-__all__ = ["DEMove", "RidgeJumpMove", "SnookerMove", "StretchMove", "VectorisedAcceptance"]
+class CoolingJumpMove(VectorisedAcceptance):
+    """Jumps along the log of the cooling before the first epoch, ``ln rho``.
+
+    In the ridge variables (:mod:`granular_dating.inference.ridge`) the impact column holds
+    ``ln T_1`` and the ``T0`` column ``ln T0``, so ``rho = ln T0 - ln T_1`` is a difference
+    of two columns.  A late window whose data allow both a young, hardly cooled cloud
+    (``rho`` ~ 0.05, ``ln T0`` fixed to 0.01 by ``ln T_1``) at large ``delta`` and an older
+    one (``rho`` ~ 0.4 with a wide ``ln T0``) has a posterior made of two such branches; in
+    ``ln T0`` the young branch is a hundred times thinner than the old one, in ``ln rho``
+    they are alike.  This move is :class:`RidgeJumpMove` in the coordinate ``y = ln rho``:
+    ``y`` is proposed from a kernel density of the complementary walkers' values, ``ln T_1``
+    stays, ``ln T0 = ln T_1 + exp(y)``, and the other columns follow by the shear fitted to
+    the complement.  In ``(others, y)`` the move is the ridge jump; the change of variables
+    from ``ln T0`` to ``y`` adds ``y' - y`` (``ln rho' - ln rho``) to the Hastings factor.
+
+    Parameters
+    ----------
+    temperature_column, initial_column : int
+        The columns of ``ln T_1`` (the ridge variables' impact column) and of ``ln T0``.
+    neighbours : int
+        As for :class:`RidgeJumpMove`.
+    """
+
+    def __init__(self, temperature_column: int, initial_column: int, neighbours: int = 2,
+                 **kwargs) -> None:
+        self.a, self.c = int(temperature_column), int(initial_column)
+        self.neighbours = int(neighbours)
+        kwargs.setdefault("nsplits", 2)
+        super().__init__(**kwargs)
+
+    def get_proposal(self, s: np.ndarray, c: list[np.ndarray], random: np.random.RandomState
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Proposals for the walkers ``s`` (n, d) from the complementary sets ``c``."""
+        comp = np.concatenate(c, axis=0)
+        n = s.shape[0]
+        rc, rs = comp[:, self.c] - comp[:, self.a], s[:, self.c] - s[:, self.a]
+        if not (np.all(rc > 0) and np.all(rs > 0)):  # no log of the cooling: no move
+            return s.copy(), np.zeros(n)
+        v, ys = np.log(rc), np.log(rs)
+        h = kernel_widths(v, self.neighbours)
+        if h is None:
+            return s.copy(), np.zeros(n)
+        b = shear(comp, v)
+        b[self.a] = b[self.c] = 0.0
+        k = random.randint(v.size, size=n)
+        y = v[k] + h[k] * random.randn(n)
+        q = s + (y - ys)[:, None] * b[None, :]
+        q[:, self.c] = s[:, self.a] + np.exp(y)
+        return q, log_kde(ys, v, h) - log_kde(y, v, h) + (y - ys)
+
+
+def kernel_widths(v: np.ndarray, neighbours: int) -> np.ndarray | None:
+    """Per-kernel widths of a Gaussian kernel density of the values ``v`` (m,): Silverman's
+    robust rule ``0.9 min(sd, IQR / 1.34) m^(-1/5)``, each at least the distance to its
+    ``neighbours``-th nearest value; ``None`` when the values do not spread."""
+    m = v.size
+    sd = float(np.std(v))
+    q25, q75 = np.percentile(v, [25.0, 75.0])
+    spread = min(sd, float(q75 - q25) / 1.34) or sd
+    if not (np.isfinite(spread) and spread > 0):
+        return None
+    gap = np.sort(np.abs(v[:, None] - v[None, :]), axis=1)[:, min(neighbours, m - 1)]
+    return np.maximum(0.9 * spread * m ** -0.2, gap)
+
+
+def shear(comp: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Least-squares slopes (d,) of each column of ``comp`` (m, d) on the coordinate ``v``."""
+    centred = comp - comp.mean(axis=0)
+    vc = v - v.mean()
+    return centred.T @ vc / float(vc @ vc)
+
+
+def log_kde(z: np.ndarray, v: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Log density (up to a constant) at ``z`` (n,) of the kernels ``N(v_k, h_k^2)``."""
+    r = (z[:, None] - v[None, :]) / h[None, :]
+    e = -0.5 * r**2 - np.log(h)[None, :]
+    top = np.max(e, axis=1)
+    return top + np.log(np.sum(np.exp(e - top[:, None]), axis=1))
+
+
+__all__ = ["CoolingJumpMove", "DEMove", "RidgeJumpMove", "SnookerMove", "StretchMove",
+           "VectorisedAcceptance"]

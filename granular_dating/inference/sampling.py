@@ -65,7 +65,7 @@ from .likelihood import DataArrays, LogPosterior, make_space, model_delta_range
 from .modelerror import check_choice as check_model_error
 from .modelerror import with_model_error
 from .modes import Mode, find_modes, mode_log_evidence
-from .moves import DEMove, RidgeJumpMove, SnookerMove, StretchMove
+from .moves import CoolingJumpMove, DEMove, RidgeJumpMove, SnookerMove, StretchMove
 from .ridge import RidgeMap
 from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
     MAX_CHAIN,
@@ -83,13 +83,21 @@ log = logging.getLogger(__name__)
 #: Identity of the move mix of :func:`default_moves` (part of a checkpoint's fingerprint, so
 #: that a chain is never continued with other moves).  2: granular_dating.inference.moves (the
 #: corrected snooker move); 1 was emcee 3.1.6's moves; 3: the ridge jump in the mix of the
-#: ridge variables (:func:`ensemble_moves`); 4: and in that of a polydisperse fit.
-MOVES_VERSION: int = 4
+#: ridge variables (:func:`ensemble_moves`); 4: and in that of a polydisperse fit; 5: the
+#: cooling jump beside the ridge jump in the ridge variables with ``T0``.
+MOVES_VERSION: int = 5
 
 #: Share of :class:`~granular_dating.inference.moves.RidgeJumpMove` in the move mix of an
 #: ensemble in the ridge variables (taken from the differential-evolution share; measured
 #: against 0.1 and 0.3 in docs/dating.md, "Ridge variables").
 RIDGE_JUMP_WEIGHT: float = 0.2
+
+#: Shares of the ridge jump and of
+#: :class:`~granular_dating.inference.moves.CoolingJumpMove` in the mix of an ensemble in the
+#: ridge variables that samples ``T0`` (docs/dating.md, "Ridge variables": together they
+#: replace 0.3 of differential evolution; measured against the ridge jump alone on the
+#: default-prior SBC, and against 0.1/0.2 on its two fits that still cap).
+RIDGE_T0_JUMP_WEIGHTS: tuple[float, float] = (0.15, 0.15)
 
 
 # Mode finding (granular_dating.inference.modes) and convergence
@@ -107,25 +115,36 @@ def default_moves() -> list[tuple[Any, float]]:
 
 
 def ensemble_moves(posterior: Any) -> list[tuple[Any, float]]:
-    """The move mix of an ensemble sampling ``posterior``: :func:`default_moves`, and for the
-    ridge variables (an :class:`EnsemblePosterior` with a ridge map) and a polydisperse fit
-    that samples ``T0`` a share
-    :data:`RIDGE_JUMP_WEIGHT` of :class:`~granular_dating.inference.moves.RidgeJumpMove`
-    along the ridge coordinate (``ln T0``; the impact column, ``rho``, without ``T0``) in
-    place of as much differential evolution."""
+    """The move mix of an ensemble sampling ``posterior``: :func:`default_moves`, and jumps in
+    place of as much differential evolution:
+
+    * ridge variables with ``T0`` sampled: :data:`RIDGE_T0_JUMP_WEIGHTS` of
+      :class:`~granular_dating.inference.moves.RidgeJumpMove` along ``ln T0`` and of
+      :class:`~granular_dating.inference.moves.CoolingJumpMove` along ``ln rho``;
+    * ridge variables without ``T0`` (the impact column holds ``rho``) and a polydisperse fit
+      that samples ``T0``: :data:`RIDGE_JUMP_WEIGHT` of the ridge jump along that column.
+    """
     moves = default_moves()
     ridge = getattr(posterior, "ridge", None)
     # a polydisperse fit samples T0 in its plain variables: the same jump along ln T0
     polydisperse = isinstance(getattr(posterior, "base", None),
                               mixturefit.MixtureLogPosterior) \
         and "initial_temperature" in posterior.space.names
-    if (ridge is None and not polydisperse) or RIDGE_JUMP_WEIGHT <= 0:
+    if ridge is None and not polydisperse:
         return moves
     names = posterior.space.names
-    col = names.index("initial_temperature" if "initial_temperature" in names
-                      else "impact_time")
     (de, w_de), *rest = moves
-    return [(de, w_de - RIDGE_JUMP_WEIGHT), *rest, (RidgeJumpMove(col), RIDGE_JUMP_WEIGHT)]
+    if ridge is not None and "initial_temperature" in names:
+        w_ridge, w_cool = RIDGE_T0_JUMP_WEIGHTS
+        col = names.index("initial_temperature")
+        jumps = [(RidgeJumpMove(col), w_ridge),
+                 (CoolingJumpMove(names.index("impact_time"), col), w_cool)]
+    else:
+        col = names.index("initial_temperature" if "initial_temperature" in names
+                          else "impact_time")
+        jumps = [(RidgeJumpMove(col), RIDGE_JUMP_WEIGHT)]
+    jumps = [(m, w) for m, w in jumps if w > 0]
+    return [(de, w_de - sum(w for _, w in jumps)), *rest, *jumps]
 
 
 # Checkpoint: granular_dating.inference.checkpoint (Checkpoint is re-exported here)
@@ -864,12 +883,47 @@ def _rho_sd(ridge: RidgeMap, mode: Mode) -> float:
     return math.sqrt(var) if np.isfinite(var) and var >= 0 else math.nan
 
 
+#: ``variables = "auto"``: the ridge variables also where the ridge is open, i.e. where the
+#: plain log posterior one or four units of ``ln T0`` up the ridge from the mode's optimum
+#: (``ln T_1``, ``ln k_1`` kept, ``ln delta`` up by a tenth as much, as the running
+#: dissipation ``ln delta - rho / 10`` stays) is at most this many nats below it.  A plateau
+#: that high holds a share of the posterior that the Laplace width at the optimum does not
+#: see: ~e^-8 per unit of ``ln T0`` over the up to 14 units of the default ``T0`` prior,
+#: against a peak ~0.05 wide (docs/dating.md, "Ridge variables").
+RIDGE_OPEN_NATS: float = 8.0
+
+#: The steps up the ridge, in ``ln T0``, of :data:`RIDGE_OPEN_NATS`.
+RIDGE_OPEN_STEPS: tuple[float, ...] = (1.0, 4.0)
+
+
+def _ridge_open(logpost: LogPosterior, ridge: RidgeMap, mode: Mode, new: np.ndarray) -> bool:
+    """Whether the plain posterior of the mode (``logpost`` restricted to its impact range)
+    stays within :data:`RIDGE_OPEN_NATS` of the optimum at one of :data:`RIDGE_OPEN_STEPS` up
+    the ridge from the optimum's ridge variables ``new`` (1, d)."""
+    names = logpost.space.names
+    if "initial_temperature" not in names:
+        return False
+    lp = logpost.restricted(mode.impact_range)
+    lp0 = float(np.atleast_1d(lp(mode.theta[None, :]))[0])
+    up = np.repeat(new, len(RIDGE_OPEN_STEPS), axis=0)
+    d = np.asarray(RIDGE_OPEN_STEPS, dtype=float)
+    up[:, names.index("initial_temperature")] += d
+    up[:, names.index("delta")] += d / 10.0
+    plain, _ = ridge.to_plain(up)
+    ok = np.all(np.isfinite(plain), axis=1)
+    if not (np.isfinite(lp0) and np.any(ok)):
+        return False
+    vals = np.atleast_1d(lp(plain[ok]))
+    return bool(np.max(vals) >= lp0 - RIDGE_OPEN_NATS)
+
+
 def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     """``variables = "auto"``: temperatures are measured, ``T0`` is sampled or follows from
     ``delta`` (a law of fixed scale), the mode's optimum is inside the map's domain, and
     there the gas has cooled by at least :data:`RIDGE_MIN_COOLING` before the first epoch,
     or by less with a Laplace standard deviation of ``rho`` of at least :data:`RIDGE_BROAD`
-    times its value and reaching :data:`RIDGE_MIN_COOLING` within one standard deviation."""
+    times its value and reaching :data:`RIDGE_MIN_COOLING` within one standard deviation,
+    or by less with the ridge open (:func:`_ridge_open`)."""
     space = logpost.space
     law_t0 = space.law is not None and space.law.fixed is not None
     if not (bool(np.any(logpost.data.has_temperature))
@@ -882,7 +936,9 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     if rho >= RIDGE_MIN_COOLING:
         return True
     sd = _rho_sd(ridge, mode)
-    return sd >= RIDGE_BROAD * rho and rho + sd >= RIDGE_MIN_COOLING
+    if sd >= RIDGE_BROAD * rho and rho + sd >= RIDGE_MIN_COOLING:
+        return True
+    return _ridge_open(logpost, ridge, mode, new)
 
 
 def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: Mode
