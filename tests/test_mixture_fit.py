@@ -367,3 +367,115 @@ def test_a_polydisperse_ensemble_jumps_along_ln_t0(private_cache):
         assert dict((type(m), w) for m, w in moves)[RidgeJumpMove] == RIDGE_JUMP_WEIGHT
     plain = SimpleNamespace(base=object(), space=logpost.space, ridge=None)
     assert not any(isinstance(m, RidgeJumpMove) for m, _ in ensemble_moves(plain))
+
+
+@pytest.fixture(scope="module")
+def power_logpost(private_cache):
+    """A two-class posterior with the size index sampled (the power-law family's table)."""
+    from granular_dating.inference.sampling import clock_frame
+
+    obs, truth, _ = _synthetic(n_epochs=6, a2_err=2e-3)
+    logpost, *_ = mixturefit.build_logpost(
+        obs, {"delta": LogUniform(0.05, 0.25, unit="", name="delta")})
+    logpost, t1 = clock_frame(logpost)
+    assert "size_index" in logpost.space.names
+    truth = {**truth, "impact_time": truth["impact_time"] - t1, "size_index": 3.0}
+    return logpost, logpost.space.from_physical({k: np.array([v]) for k, v in truth.items()
+                                                 if k in logpost.space.names})[0]
+
+
+def test_the_class_cooling_curve_and_its_inverse(power_logpost):
+    """class_log_u is the table's own interpolant (evaluate), its slope the derivative, and
+    invert_class_log_u its inverse to 1e-9; beyond the table it says outside."""
+    tab = power_logpost[0].table
+    rng = np.random.default_rng(4)
+    n = 60
+    d = np.exp(rng.uniform(np.log(0.06), np.log(0.24), n))
+    q = rng.uniform(*tab.p_range, n)
+    tau = 10 ** rng.uniform(-2, 4, n)
+    lu, slope = tab.class_log_u(tau, d, q)
+    want = np.log(np.diagonal(tab.evaluate(tau[:, None] * np.ones(n), np.zeros(n, int), d,
+                                           q)[0]))
+    np.testing.assert_allclose(lu, want, rtol=0, atol=1e-12)
+    h = 1e-6 * tau
+    up, _ = tab.class_log_u(tau + h, d, q)
+    dn, _ = tab.class_log_u(tau - h, d, q)
+    np.testing.assert_allclose(slope, (up - dn) / (2 * h), rtol=1e-4)
+    assert np.all(slope < 0)
+    back, s2, out = tab.invert_class_log_u(lu, d, q)
+    assert not out.any()
+    np.testing.assert_allclose(back, tau, rtol=1e-9)
+    np.testing.assert_allclose(s2, slope, rtol=1e-9)
+    _, _, flag = tab.invert_class_log_u(np.array([0.5, -1e4]), d[:2], q[:2])
+    assert flag.all()
+
+
+def test_the_polydisperse_ridge_map_is_exact(power_logpost):
+    """The ridge variables of a polydisperse fit (class 0's cooling): the map round trips,
+    its log Jacobian equals a finite-difference determinant, and the ensemble's density is
+    the plain one times it."""
+    from granular_dating.inference.ridge import MixtureRidgeMap
+    from granular_dating.inference.sampling import EnsemblePosterior, ridge_applies, ridge_map
+
+    lp, centre = power_logpost
+    assert ridge_applies(lp)
+    rm = ridge_map(lp)
+    assert isinstance(rm, MixtureRidgeMap)
+    # points about the truth (of finite density; far out, ln p ~ -4e4 is too steep for a
+    # comparison at 1e-9)
+    th = centre + 0.05 * np.random.default_rng(5).standard_normal((200, centre.size))
+    draws = th[np.isfinite(lp.log_prob(th))][:40]
+    assert draws.shape[0] >= 20
+    new = rm.from_plain(draws)
+    assert np.all(np.isfinite(new))
+    back, logj = rm.to_plain(new)
+    np.testing.assert_allclose(back, draws, rtol=1e-8, atol=1e-8)
+    for x, lj in zip(new[:8], logj[:8], strict=True):
+        jac = np.empty((x.size, x.size))
+        for j in range(x.size):
+            h = 1e-6 * max(1.0, abs(x[j]))
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] -= h
+            jac[:, j] = (rm.to_plain(xp[None])[0][0] - rm.to_plain(xm[None])[0][0]) / (2 * h)
+        assert np.log(abs(np.linalg.det(jac))) == pytest.approx(lj, abs=1e-4)
+    ens = EnsemblePosterior(lp, lp.space, ridge=rm)
+    np.testing.assert_allclose(ens.log_prob(new) - ens.log_jacobian(new), lp.log_prob(draws),
+                               rtol=1e-9)
+
+
+def test_the_compiled_table_kernel_is_the_numpy_interpolation(power_logpost):
+    """MixtureTable.evaluate (compiled) equals the numpy tensor-product interpolation to
+    rounding, at random rows, the impact and the table's last time included."""
+    tab = power_logpost[0].table
+    rng = np.random.default_rng(9)
+    W, R = 12, 30
+    d = np.exp(rng.uniform(np.log(0.06), np.log(0.24), W))
+    q = rng.uniform(*tab.p_range, W)
+    tau = 10 ** rng.uniform(-3, 5, (W, R))
+    tau[0, 0], tau[1, 1] = 0.0, 1e5
+    klass = np.arange(R) % tab.K
+    got, want = tab.evaluate(tau, klass, d, q), tab.evaluate_numpy(tau, klass, d, q)
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-13)
+    np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-15)
+
+
+def test_a_polydisperse_mode_takes_the_ridge_variables(power_logpost):
+    """variables = "auto": a polydisperse mode's ensemble is in the ridge variables of class
+    0, with the ridge and cooling jumps; "auto_plain" keeps the plain ones."""
+    from granular_dating.inference.modes import find_modes
+    from granular_dating.inference.moves import CoolingJumpMove, RidgeJumpMove
+    from granular_dating.inference.ridge import MixtureRidgeMap
+    from granular_dating.inference.sampling import ensemble_moves, ensemble_posterior
+    from granular_dating.inference.settings import SamplerSettings
+
+    lp, _ = power_logpost
+    st = SamplerSettings(progress=False, n_prior_draws=200, n_starts=4)
+    mode = max(find_modes(lp, st, np.random.default_rng(2)), key=lambda m: m.log_laplace)
+    ens = ensemble_posterior(lp, st, mode)
+    assert isinstance(ens.ridge, MixtureRidgeMap)
+    kinds = {type(m) for m, _ in ensemble_moves(ens)}
+    assert {RidgeJumpMove, CoolingJumpMove} <= kinds
+    plain = ensemble_posterior(lp, SamplerSettings(progress=False, variables="auto_plain"),
+                               mode)
+    assert plain.ridge is None

@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from ..kinetics.mixture_table import S_MAX
+
 
 @dataclass(frozen=True)
 class RidgeMap:
@@ -64,6 +66,25 @@ class RidgeMap:
         names = self.space.names
         return names.index("initial_temperature") if "initial_temperature" in names else None
 
+    def _delta(self, theta: np.ndarray) -> np.ndarray:
+        with np.errstate(over="ignore"):
+            return np.exp(theta[:, self.space.index("delta")])
+
+    def _invert_log_u(self, target: np.ndarray, theta: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(tau_1, d ln u / d tau, outside)`` where ``ln u(tau_1) = target`` for the rows
+        ``theta`` (their ``delta``; the compiled table's inverse)."""
+        return self.fused.invert_log_u(target, self._delta(theta))
+
+    def _log_u(self, tau1: np.ndarray, theta: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(ln u(tau_1), d ln u / d tau, outside)`` for the rows ``theta``."""
+        delta = self._delta(theta)
+        log_u, outside = self.fused.log_u(tau1, delta)
+        log_u = np.where(outside, np.nan, log_u)
+        _, slope, out2 = self.fused.invert_log_u(log_u, delta)
+        return log_u, slope, outside | out2
+
     def rho(self, theta: np.ndarray) -> np.ndarray:
         """``rho = ln(T0 / T(t_1))``, the cooling before the first epoch, of ridge variables
         ``(W, d)``."""
@@ -76,16 +97,14 @@ class RidgeMap:
         rows the map cannot take (``rho < 0``, outside the table) are NaN with ``-inf``."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         space = self.space
-        i_t, i_d, i_c = space.index("impact_time"), space.index("delta"), space.index("tau_c0")
+        i_t, i_c = space.index("impact_time"), space.index("tau_c0")
         rho = self.rho(theta)
         out = np.array(theta, dtype=float, copy=True)
         logj = np.full(theta.shape[0], -np.inf)
         ok = np.all(np.isfinite(theta), axis=1) & (rho >= 0.0)
         if np.any(ok):
             idx = np.flatnonzero(ok)
-            with np.errstate(over="ignore"):
-                delta = np.exp(theta[idx, i_d])
-            tau, slope, outside = self.fused.invert_log_u(-rho[idx], delta)
+            tau, slope, outside = self._invert_log_u(-rho[idx], theta[idx])
             good = ~outside & (slope < 0.0) & np.isfinite(tau)
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 ln_tc = np.log(-slope) - theta[idx, i_c]  # tau_c0 = |d ln u/d tau| / rate
@@ -109,9 +128,7 @@ class RidgeMap:
         rho = np.full(theta.shape[0], np.nan)
         rate = np.full(theta.shape[0], np.nan)
         if np.any(ok):
-            log_u, outside = self.fused.log_u(tau1[ok], delta[ok])
-            log_u = np.where(outside, np.nan, log_u)
-            _, slope, out2 = self.fused.invert_log_u(log_u, delta[ok])
+            log_u, slope, out2 = self._log_u(tau1[ok], theta[ok])
             rho[ok] = np.where(out2, np.nan, -log_u)
             with np.errstate(invalid="ignore", divide="ignore"):
                 rate[ok] = np.log(-slope) - theta[ok, i_c]
@@ -122,4 +139,55 @@ class RidgeMap:
         return out
 
 
-__all__ = ["RidgeMap"]
+@dataclass(frozen=True)
+class MixtureRidgeMap(RidgeMap):
+    """The ridge variables of a polydisperse fit: ``u`` is that of class 0 (the smallest
+    grains, whose ``T_0/m_0`` the ``T0`` column holds), from the fit's mixture table at the
+    walker's ``delta`` and size index (:meth:`MixtureTable.class_log_u
+    <granular_dating.kinetics.mixture_table.MixtureTable.class_log_u>` and its inverse).
+    ``fused`` is the :class:`~granular_dating.kinetics.mixture_table.MixtureTable`.  The map
+    and its Jacobian are those of :class:`RidgeMap`: the size index passes through, like
+    ``delta``."""
+
+    def _p(self, theta: np.ndarray) -> np.ndarray | None:
+        names = self.space.names
+        return theta[:, names.index("size_index")] if "size_index" in names else None
+
+    def _usable(self, theta: np.ndarray) -> np.ndarray:
+        """Rows whose ``delta`` and size index the table covers."""
+        lo, hi = self.fused.delta_range
+        ok = (self._delta(theta) >= lo) & (self._delta(theta) <= hi)
+        p = self._p(theta)
+        if p is not None:
+            plo, phi = self.fused.p_range
+            ok &= (p >= plo) & (p <= phi)
+        return ok
+
+    def _invert_log_u(self, target: np.ndarray, theta: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._on_table(theta, lambda d, p, rows: self.fused.invert_class_log_u(
+            target[rows], d, p))
+
+    def _log_u(self, tau1: np.ndarray, theta: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def one(d, p, rows):
+            t = tau1[rows]
+            v, slope = self.fused.class_log_u(np.clip(t, 0.0, S_MAX), d, p)
+            out = ~(t <= S_MAX) | ~(slope < 0.0)
+            return v, slope, out
+        return self._on_table(theta, one)
+
+    def _on_table(self, theta, fn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = theta.shape[0]
+        a, b = np.full(n, np.nan), np.full(n, np.nan)
+        outside = np.ones(n, dtype=bool)
+        ok = self._usable(theta)
+        if np.any(ok):
+            rows = np.flatnonzero(ok)
+            p = self._p(theta)
+            a[rows], b[rows], outside[rows] = fn(self._delta(theta)[rows],
+                                                 None if p is None else p[rows], rows)
+        return a, b, outside
+
+
+__all__ = ["MixtureRidgeMap", "RidgeMap"]

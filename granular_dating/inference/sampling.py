@@ -66,7 +66,7 @@ from .modelerror import check_choice as check_model_error
 from .modelerror import with_model_error
 from .modes import Mode, find_modes, mode_log_evidence
 from .moves import CoolingJumpMove, DEMove, RidgeJumpMove, SnookerMove, StretchMove
-from .ridge import RidgeMap
+from .ridge import MixtureRidgeMap, RidgeMap
 from .settings import (  # re-exported: granular_dating.inference.sampling.SamplerSettings
     MAX_CHAIN,
     MAX_DRAWS,
@@ -848,10 +848,22 @@ class EnsemblePosterior:
 
 def ridge_applies(logpost: LogPosterior) -> bool:
     """Whether the ridge variables (:mod:`granular_dating.inference.ridge`) can serve
-    ``logpost``: the compiled table of a fixed-volume cloud, in plain variables."""
+    ``logpost``: the compiled table of a fixed-volume cloud, or the mixture table of a
+    polydisperse fit, in plain variables."""
     space = logpost.space
-    return (logpost._fused is not None and not space.origin and space.age_from is None
+    tabled = (logpost._fused is not None
+              or isinstance(logpost, mixturefit.MixtureLogPosterior))
+    return (tabled and not space.origin and space.age_from is None
             and "expansion_time" not in space.names)
+
+
+def ridge_map(logpost: LogPosterior) -> RidgeMap:
+    """The ridge map of ``logpost`` (where :func:`ridge_applies`): on the compiled table, or
+    on class 0 of the mixture table."""
+    t1 = float(logpost.data.time[0])
+    if isinstance(logpost, mixturefit.MixtureLogPosterior):
+        return MixtureRidgeMap(logpost.space, t1, logpost.table)
+    return RidgeMap(logpost.space, t1, logpost._fused)
 
 
 #: ``variables = "auto"``: the ridge variables where the gas at the mode's optimum has cooled
@@ -923,7 +935,8 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     there the gas has cooled by at least :data:`RIDGE_MIN_COOLING` before the first epoch,
     or by less with a Laplace standard deviation of ``rho`` of at least :data:`RIDGE_BROAD`
     times its value and reaching :data:`RIDGE_MIN_COOLING` within one standard deviation,
-    or by less with the ridge open (:func:`_ridge_open`)."""
+    or by less with the ridge open (:func:`_ridge_open`); a polydisperse fit's mode wherever
+    the map covers it (docs/mixtures.md, "The fit's sampler")."""
     space = logpost.space
     law_t0 = space.law is not None and space.law.fixed is not None
     if not (bool(np.any(logpost.data.has_temperature))
@@ -933,7 +946,7 @@ def _ridge_suits(logpost: LogPosterior, ridge: RidgeMap, mode: Mode) -> bool:
     if not np.all(np.isfinite(new)) or not np.isfinite(ridge.to_plain(new)[1][0]):
         return False
     rho = float(ridge.rho(new)[0])
-    if rho >= RIDGE_MIN_COOLING:
+    if rho >= RIDGE_MIN_COOLING or isinstance(ridge, MixtureRidgeMap):
         return True
     sd = _rho_sd(ridge, mode)
     if sd >= RIDGE_BROAD * rho and rho + sd >= RIDGE_MIN_COOLING:
@@ -954,7 +967,7 @@ def ensemble_posterior(logpost: LogPosterior, settings: SamplerSettings, mode: M
     costs a fraction of the log posterior; a model solved directly would cost a second solve
     per evaluation, an expanding cloud's a second ODE run)."""
     if settings.variables in ("ridge", "auto") and ridge_applies(logpost):
-        ridge = RidgeMap(logpost.space, float(logpost.data.time[0]), logpost._fused)
+        ridge = ridge_map(logpost)
         if settings.variables == "ridge" or _ridge_suits(logpost, ridge, mode):
             return EnsemblePosterior(logpost, logpost.space, ridge=ridge)
     base = logpost.with_space(sampling_space(logpost, settings.variables, mode))

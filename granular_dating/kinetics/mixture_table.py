@@ -23,9 +23,11 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ..base.cache import cached_arrays, digest
 from ..base.progress import progress_bar as tqdm
@@ -120,6 +122,31 @@ class MixtureTable:
         ``[0, S_MAX]``) of the classes ``klass (R,)`` for walkers ``delta (W,)``, ``p (W,)``
         (inside the table's ranges; not checked here).  Tensor-product 4-point Lagrange
         interpolation: 4 x 4 x 4 nodes per row (4 x 4 for fixed fractions)."""
+        tau = np.ascontiguousarray(tau, dtype=float)
+        W, R = tau.shape
+        nx = self.ln_u.shape[-1]
+        delta = np.ascontiguousarray(np.broadcast_to(np.asarray(delta, dtype=float), (W,)))
+        pv = (np.zeros(W) if self.p.size == 1 else
+              np.ascontiguousarray(np.broadcast_to(np.asarray(p, dtype=float), (W,))))
+        lu, a2 = np.empty((W, R)), np.empty((W, R))
+        _evaluate_kernel(tau, np.ascontiguousarray(klass, dtype=np.int64), np.log(delta), pv,
+                         float(self.ln_delta[0]), float(self.ln_delta[1] - self.ln_delta[0]),
+                         float(self.p[0]),
+                         float(self.p[1] - self.p[0]) if self.p.size > 1 else 1.0,
+                         self.x_max / (nx - 1), self._flat_u, self._flat_a2, lu, a2)
+        return np.exp(lu), a2
+
+    @cached_property
+    def _flat_u(self) -> np.ndarray:
+        return np.ascontiguousarray(self.ln_u, dtype=float)
+
+    @cached_property
+    def _flat_a2(self) -> np.ndarray:
+        return np.ascontiguousarray(self.a2, dtype=float)
+
+    def evaluate_numpy(self, tau: np.ndarray, klass: np.ndarray, delta: np.ndarray,
+                       p: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`evaluate` in numpy (the reference of the compiled kernel's tests)."""
         tau = np.asarray(tau, dtype=float)
         W, R = tau.shape
         nx = self.ln_u.shape[-1]
@@ -145,6 +172,184 @@ class MixtureTable:
         lu = np.einsum("wrn,wrn->wr", w, self.ln_u.reshape(-1)[flat])
         a2 = np.einsum("wrn,wrn->wr", w, self.a2.reshape(-1)[flat])
         return np.exp(lu), a2
+
+
+    def class_log_u(self, tau: np.ndarray, delta: np.ndarray, p: np.ndarray | None = None,
+                    klass: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``(ln u, d ln u / d tau)`` of one class at ``tau (W,)`` (``tau_c(0)``, in
+        ``[0, S_MAX]``): the cubic of :meth:`evaluate` along ``x`` and its derivative
+        (compiled)."""
+        tau = np.ascontiguousarray(tau, dtype=float)
+        val, slope = np.empty(tau.size), np.empty(tau.size)
+        status = np.zeros(tau.size, dtype=np.int8)
+        _class_kernel(0, tau, *self._class_args(delta, p, klass, tau.size), val, slope,
+                      status)
+        return val, slope
+
+    def invert_class_log_u(self, target: np.ndarray, delta: np.ndarray,
+                           p: np.ndarray | None = None, klass: int = 0
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(tau, slope, outside)``: the time at which ``ln u`` of one class equals
+        ``target (W,)`` (<= 0), ``d ln u / d tau`` there, and the walkers the table does not
+        cover (``target`` above ``ln u`` at the impact or below it at ``S_MAX``, or a curve
+        that does not fall in the bracket; their values NaN).  The bracket is the node
+        interval where the tabulated curve crosses ``target`` (bisection over the nodes); in
+        it, Newton's method on the cubic of :meth:`class_log_u` (bisection where a step
+        leaves the bracket), to ``1e-13`` in ``ln u`` (compiled)."""
+        target = np.ascontiguousarray(target, dtype=float)
+        tau, slope = np.empty(target.size), np.empty(target.size)
+        status = np.zeros(target.size, dtype=np.int8)
+        _class_kernel(1, target, *self._class_args(delta, p, klass, target.size), tau,
+                      slope, status)
+        return tau, slope, status.astype(bool)
+
+    def _class_args(self, delta: np.ndarray, p: np.ndarray | None, klass: int, n: int
+                    ) -> tuple:
+        ln_d = np.ascontiguousarray(np.broadcast_to(np.log(np.asarray(delta, dtype=float)),
+                                                    (n,)))
+        pv = (np.zeros(n) if self.p.size == 1 else
+              np.ascontiguousarray(np.broadcast_to(np.asarray(p, dtype=float), (n,))))
+        nx = self.ln_u.shape[-1]
+        return (ln_d, pv, int(klass), float(self.ln_delta[0]),
+                float(self.ln_delta[1] - self.ln_delta[0]), float(self.p[0]),
+                float(self.p[1] - self.p[0]) if self.p.size > 1 else 1.0,
+                self.x_max / (nx - 1), self._flat_u)
+
+@njit(cache=True)
+def _stencil(z: float, n: int) -> tuple[int, float, float, float, float]:  # pragma: no cover
+    """First node and 4-point Lagrange weights of the scaled coordinate ``z`` (as
+    :func:`_weights`)."""
+    i0 = min(max(int(math.floor(z)) - 1, 0), n - 4)
+    s = z - i0
+    return (i0, -(s - 1) * (s - 2) * (s - 3) / 6, s * (s - 2) * (s - 3) / 2,
+            -s * (s - 1) * (s - 3) / 2, s * (s - 1) * (s - 2) / 6)
+
+
+@njit(cache=True)
+def _evaluate_kernel(tau, klass, ln_delta, p, d0, hd, p0, hp, hx, lu_tab, a2_tab, lu_out,
+                     a2_out):  # pragma: no cover - compiled
+    """The tensor-product 4-point Lagrange interpolation of :meth:`MixtureTable.evaluate`,
+    row by row: ``ln u`` and ``a2`` of ``(W, R)`` rows."""
+    nd, n_p, _, nx = lu_tab.shape
+    W, R = tau.shape
+    wd = np.empty(4)
+    wp = np.empty(4)
+    wx = np.empty(4)
+    for w in range(W):
+        i0, wd[0], wd[1], wd[2], wd[3] = _stencil((ln_delta[w] - d0) / hd, nd)
+        if n_p == 1:
+            j0, wp[0], wp[1], wp[2], wp[3] = 0, 1.0, 0.0, 0.0, 0.0
+            nj = 1
+        else:
+            j0, wp[0], wp[1], wp[2], wp[3] = _stencil((p[w] - p0) / hp, n_p)
+            nj = 4
+        for r in range(R):
+            k0, wx[0], wx[1], wx[2], wx[3] = _stencil(math.log1p(tau[w, r]) / hx, nx)
+            c = klass[r]
+            su = 0.0
+            sa = 0.0
+            for i in range(4):
+                for j in range(nj):
+                    wij = wd[i] * wp[j]
+                    for k in range(4):
+                        wt = wij * wx[k]
+                        su += wt * lu_tab[i0 + i, j0 + j, c, k0 + k]
+                        sa += wt * a2_tab[i0 + i, j0 + j, c, k0 + k]
+            lu_out[w, r] = su
+            a2_out[w, r] = sa
+
+
+@njit(cache=True)
+def _node(lu_tab, c, k, i0, j0, nj, wd, wp):  # pragma: no cover - compiled
+    """The class-``c`` curve at the ``x`` node ``k`` for one walker's stencil weights."""
+    v = 0.0
+    for i in range(4):
+        for j in range(nj):
+            v += wd[i] * wp[j] * lu_tab[i0 + i, j0 + j, c, k]
+    return v
+
+
+@njit(cache=True)
+def _class_kernel(mode, values, ln_delta, p, c, d0, hd, p0, hp, hx, lu_tab, out_a, out_b,
+                  status):  # pragma: no cover - compiled
+    """Per walker: ``mode = 0``, ``values`` are times: ``(ln u, d ln u/d tau)``; ``mode =
+    1``, ``values`` are targets of ``ln u``: ``(tau, d ln u/d tau)`` and ``status = 1``
+    where the table does not cover the target."""
+    nd, n_p, _, nx = lu_tab.shape
+    wd = np.empty(4)
+    wp = np.empty(4)
+    y = np.empty(4)
+    for w in range(values.size):
+        i0, wd[0], wd[1], wd[2], wd[3] = _stencil((ln_delta[w] - d0) / hd, nd)
+        if n_p == 1:
+            j0, wp[0], wp[1], wp[2], wp[3] = 0, 1.0, 0.0, 0.0, 0.0
+            nj = 1
+        else:
+            j0, wp[0], wp[1], wp[2], wp[3] = _stencil((p[w] - p0) / hp, n_p)
+            nj = 4
+        if mode == 0:
+            z = math.log1p(values[w]) / hx
+            k0 = min(max(int(math.floor(z)) - 1, 0), nx - 4)
+            s = z - k0
+        else:
+            target = values[w]
+            top = _node(lu_tab, c, 0, i0, j0, nj, wd, wp)
+            bottom = _node(lu_tab, c, nx - 1, i0, j0, nj, wd, wp)
+            if not (target <= top and target > bottom):
+                status[w] = 1
+                out_a[w] = np.nan
+                out_b[w] = np.nan
+                continue
+            a, b = 0, nx - 1  # curve(a) >= target > curve(b)
+            while b - a > 1:
+                mid = (a + b) // 2
+                if _node(lu_tab, c, mid, i0, j0, nj, wd, wp) >= target:
+                    a = mid
+                else:
+                    b = mid
+            k0 = min(max(a - 1, 0), nx - 4)
+        for k in range(4):
+            y[k] = _node(lu_tab, c, k0 + k, i0, j0, nj, wd, wp)
+        if mode == 1:
+            lo = float(a - k0)
+            hi = lo + 1.0
+            ya, yb = y[a - k0], y[a - k0 + 1]
+            s = lo + ((ya - target) / (ya - yb) if ya > yb else 0.5)
+            for _ in range(60):
+                v = (-(s - 1) * (s - 2) * (s - 3) / 6 * y[0] + s * (s - 2) * (s - 3) / 2 * y[1]
+                     - s * (s - 1) * (s - 3) / 2 * y[2] + s * (s - 1) * (s - 2) / 6 * y[3])
+                dv = (-(3 * s * s - 12 * s + 11) / 6 * y[0] + (3 * s * s - 10 * s + 6) / 2 * y[1]
+                      - (3 * s * s - 8 * s + 3) / 2 * y[2] + (3 * s * s - 6 * s + 2) / 6 * y[3])
+                f = v - target
+                if abs(f) <= 1e-13:
+                    break
+                if f > 0:
+                    lo = s
+                else:
+                    hi = s
+                new = s - f / dv if dv < 0 else 0.5 * (lo + hi)
+                if not (lo <= new <= hi):
+                    new = 0.5 * (lo + hi)
+                if new == s:
+                    break
+                s = new
+        v = (-(s - 1) * (s - 2) * (s - 3) / 6 * y[0] + s * (s - 2) * (s - 3) / 2 * y[1]
+             - s * (s - 1) * (s - 3) / 2 * y[2] + s * (s - 1) * (s - 2) / 6 * y[3])
+        dv = (-(3 * s * s - 12 * s + 11) / 6 * y[0] + (3 * s * s - 10 * s + 6) / 2 * y[1]
+              - (3 * s * s - 8 * s + 3) / 2 * y[2] + (3 * s * s - 6 * s + 2) / 6 * y[3])
+        x = hx * (k0 + s)
+        tau = math.expm1(x) if mode == 1 else values[w]
+        slope = dv / hx / (1.0 + tau)
+        if mode == 1:
+            if not (dv < 0):
+                status[w] = 1
+                out_a[w] = np.nan
+                out_b[w] = np.nan
+                continue
+            out_a[w] = tau
+        else:
+            out_a[w] = v
+        out_b[w] = slope
 
 
 def _weights(v: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
