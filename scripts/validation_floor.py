@@ -43,7 +43,6 @@ import json
 import logging
 import math
 import platform
-import shutil
 import subprocess
 import time
 from pathlib import Path
@@ -296,6 +295,14 @@ def compare(out: Path) -> dict:
     return report
 
 
+def ship(src: Path, dst: Path) -> None:
+    """Copy the runs into the package, their floats as float32: 6e-8 relative, far below
+    the noise of a record (1e-4 in a2, 3e-5 in u), at half the size (the times stay float64)."""
+    store = _load(src)
+    _save(dst, {k: v.astype(np.float32) if v.dtype == np.float64 and k != "t" else v
+                for k, v in store.items()})
+
+
 def _budget_or_none(out: Path) -> dict | None:
     p = out / "budget.json"
     return json.loads(p.read_text()) if p.exists() else None
@@ -426,7 +433,7 @@ def main() -> None:
             DOC.write_text(splice_section(DOC.read_text(), (a.out / "section.md").read_text()
                                           .rstrip("\n"), BEGIN, END))
         if a.write_data:
-            shutil.copy(a.out / "floor_dsmc.npz", DATA / "boltzmann_floor.npz")
+            ship(a.out / "floor_dsmc.npz", DATA / "boltzmann_floor.npz")
             shipped = {"provenance": json.loads((a.out / "provenance.json").read_text()),
                        "budget": _budget_or_none(a.out),
                        "report": json.loads((a.out / "report.json").read_text())}
