@@ -18,9 +18,9 @@ import argparse
 import json
 import math
 import platform
-import time
 
 import numpy as np
+from bench_mixture_forward import _best  # the timing rule of the benchmarks
 
 from granular_dating.kinetics.mixture_table import N_X, S_MAX, MixtureTable
 
@@ -33,21 +33,6 @@ def table(K: int = 4, nd: int = 44, n_p: int = 13, seed: int = 0) -> MixtureTabl
     return MixtureTable(ln_delta=np.linspace(math.log(1e-4), math.log(0.3), nd),
                         p=np.linspace(1.5, 5.5, n_p), x_max=float(x[-1]),
                         ln_u=-slope * x, a2=rng.normal(0, 0.01, (nd, n_p, K, N_X)))
-
-
-def _best(fn, repeats: int, min_time: float = 0.2) -> float:
-    fn()
-    best = np.inf
-    for _ in range(repeats):
-        n, t0 = 0, time.perf_counter()
-        while True:
-            fn()
-            n += 1
-            el = time.perf_counter() - t0
-            if el > min_time:
-                break
-        best = min(best, el / n)
-    return best
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -153,21 +153,33 @@ class RidgeJumpMove(VectorisedAcceptance):
                      ) -> tuple[np.ndarray, np.ndarray]:
         """Proposals for the walkers ``s`` (n, d) from the complementary sets ``c``."""
         comp = np.concatenate(c, axis=0)
-        j = self.column
-        v = comp[:, j]
         n = s.shape[0]
-        h = kernel_widths(v, self.neighbours)
-        if h is None:  # all at one value: no move
+        v, ys = self._coordinate(comp), self._coordinate(s)
+        h = None if v is None or ys is None else kernel_widths(v, self.neighbours)
+        if h is None:  # no coordinate, or all at one value: no move
             return s.copy(), np.zeros(n)
-        b = shear(comp, v)
-        b[j] = 1.0
+        b = self._shear(shear(comp, v))
         k = random.randint(v.size, size=n)
         y = v[k] + h[k] * random.randn(n)
-        q = s + (y - s[:, j])[:, None] * b[None, :]
-        return q, log_kde(s[:, j], v, h) - log_kde(y, v, h)
+        q = self._place(s + (y - ys)[:, None] * b[None, :], s, y)
+        return q, log_kde(ys, v, h) - log_kde(y, v, h) + self._log_jacobian(ys, y)
+
+    # the coordinate of the jump: here a column (subclasses: a function of the columns)
+    def _coordinate(self, x: np.ndarray) -> np.ndarray | None:
+        return x[:, self.column]
+
+    def _shear(self, b: np.ndarray) -> np.ndarray:
+        b[self.column] = 1.0
+        return b
+
+    def _place(self, q: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return q
+
+    def _log_jacobian(self, ys: np.ndarray, y: np.ndarray) -> np.ndarray | float:
+        return 0.0
 
 
-class CoolingJumpMove(VectorisedAcceptance):
+class CoolingJumpMove(RidgeJumpMove):
     """Jumps along the log of the cooling before the first epoch, ``ln rho``.
 
     In the ridge variables (:mod:`granular_dating.inference.ridge`) the impact column holds
@@ -192,30 +204,23 @@ class CoolingJumpMove(VectorisedAcceptance):
 
     def __init__(self, temperature_column: int, initial_column: int, neighbours: int = 2,
                  **kwargs) -> None:
-        self.a, self.c = int(temperature_column), int(initial_column)
-        self.neighbours = int(neighbours)
-        kwargs.setdefault("nsplits", 2)
-        super().__init__(**kwargs)
+        self.a = int(temperature_column)
+        super().__init__(initial_column, neighbours, **kwargs)
 
-    def get_proposal(self, s: np.ndarray, c: list[np.ndarray], random: np.random.RandomState
-                     ) -> tuple[np.ndarray, np.ndarray]:
-        """Proposals for the walkers ``s`` (n, d) from the complementary sets ``c``."""
-        comp = np.concatenate(c, axis=0)
-        n = s.shape[0]
-        rc, rs = comp[:, self.c] - comp[:, self.a], s[:, self.c] - s[:, self.a]
-        if not (np.all(rc > 0) and np.all(rs > 0)):  # no log of the cooling: no move
-            return s.copy(), np.zeros(n)
-        v, ys = np.log(rc), np.log(rs)
-        h = kernel_widths(v, self.neighbours)
-        if h is None:
-            return s.copy(), np.zeros(n)
-        b = shear(comp, v)
-        b[self.a] = b[self.c] = 0.0
-        k = random.randint(v.size, size=n)
-        y = v[k] + h[k] * random.randn(n)
-        q = s + (y - ys)[:, None] * b[None, :]
-        q[:, self.c] = s[:, self.a] + np.exp(y)
-        return q, log_kde(ys, v, h) - log_kde(y, v, h) + (y - ys)
+    def _coordinate(self, x: np.ndarray) -> np.ndarray | None:
+        rho = x[:, self.column] - x[:, self.a]
+        return np.log(rho) if np.all(rho > 0) else None  # no log of the cooling: no move
+
+    def _shear(self, b: np.ndarray) -> np.ndarray:
+        b[self.a] = b[self.column] = 0.0
+        return b
+
+    def _place(self, q: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+        q[:, self.column] = s[:, self.a] + np.exp(y)  # ln T0 = ln T_1 + rho
+        return q
+
+    def _log_jacobian(self, ys: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return y - ys
 
 
 def kernel_widths(v: np.ndarray, neighbours: int) -> np.ndarray | None:

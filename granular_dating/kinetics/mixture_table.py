@@ -260,6 +260,17 @@ def _evaluate_kernel(tau, klass, ln_delta, p, d0, hd, p0, hp, hx, lu_tab, a2_tab
 
 
 @njit(cache=True)
+def _cubic(y, s):  # pragma: no cover - compiled
+    """Value and derivative (per unit of ``s``) at ``s`` of the 4-point Lagrange cubic
+    through ``y[0..3]`` at the stencil's nodes 0..3 (the weights of :func:`_stencil`)."""
+    v = (-(s - 1) * (s - 2) * (s - 3) / 6 * y[0] + s * (s - 2) * (s - 3) / 2 * y[1]
+         - s * (s - 1) * (s - 3) / 2 * y[2] + s * (s - 1) * (s - 2) / 6 * y[3])
+    dv = (-(3 * s * s - 12 * s + 11) / 6 * y[0] + (3 * s * s - 10 * s + 6) / 2 * y[1]
+          - (3 * s * s - 8 * s + 3) / 2 * y[2] + (3 * s * s - 6 * s + 2) / 6 * y[3])
+    return v, dv
+
+
+@njit(cache=True)
 def _node(lu_tab, c, k, i0, j0, nj, wd, wp):  # pragma: no cover - compiled
     """The class-``c`` curve at the ``x`` node ``k`` for one walker's stencil weights."""
     v = 0.0
@@ -316,10 +327,7 @@ def _class_kernel(mode, values, ln_delta, p, c, d0, hd, p0, hp, hx, lu_tab, out_
             ya, yb = y[a - k0], y[a - k0 + 1]
             s = lo + ((ya - target) / (ya - yb) if ya > yb else 0.5)
             for _ in range(60):
-                v = (-(s - 1) * (s - 2) * (s - 3) / 6 * y[0] + s * (s - 2) * (s - 3) / 2 * y[1]
-                     - s * (s - 1) * (s - 3) / 2 * y[2] + s * (s - 1) * (s - 2) / 6 * y[3])
-                dv = (-(3 * s * s - 12 * s + 11) / 6 * y[0] + (3 * s * s - 10 * s + 6) / 2 * y[1]
-                      - (3 * s * s - 8 * s + 3) / 2 * y[2] + (3 * s * s - 6 * s + 2) / 6 * y[3])
+                v, dv = _cubic(y, s)
                 f = v - target
                 if abs(f) <= 1e-13:
                     break
@@ -333,10 +341,7 @@ def _class_kernel(mode, values, ln_delta, p, c, d0, hd, p0, hp, hx, lu_tab, out_
                 if new == s:
                     break
                 s = new
-        v = (-(s - 1) * (s - 2) * (s - 3) / 6 * y[0] + s * (s - 2) * (s - 3) / 2 * y[1]
-             - s * (s - 1) * (s - 3) / 2 * y[2] + s * (s - 1) * (s - 2) / 6 * y[3])
-        dv = (-(3 * s * s - 12 * s + 11) / 6 * y[0] + (3 * s * s - 10 * s + 6) / 2 * y[1]
-              - (3 * s * s - 8 * s + 3) / 2 * y[2] + (3 * s * s - 6 * s + 2) / 6 * y[3])
+        v, dv = _cubic(y, s)
         x = hx * (k0 + s)
         tau = math.expm1(x) if mode == 1 else values[w]
         slope = dv / hx / (1.0 + tau)
