@@ -97,3 +97,16 @@ def script_module(name: str) -> ModuleType:
     sys.modules[spec.name] = mod
     spec.loader.exec_module(mod)
     return mod
+
+
+def fd_log_det(to_plain, x: np.ndarray) -> float:
+    """``ln |det d to_plain / d x|`` at one point ``x`` (d,) by central differences (steps
+    ``1e-6 max(1, |x_j|)``); ``to_plain`` maps rows ``(W, d)`` to ``(plain rows, ...)``."""
+    jac = np.empty((x.size, x.size))
+    for j in range(x.size):
+        h = 1e-6 * max(1.0, abs(x[j]))
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        jac[:, j] = (to_plain(xp[None])[0][0] - to_plain(xm[None])[0][0]) / (2 * h)
+    return float(np.log(abs(np.linalg.det(jac))))

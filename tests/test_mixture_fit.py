@@ -33,6 +33,8 @@ from granular_dating.observations.classes import (
 )
 from granular_dating.scenefile import NO_SIZES_WARNING, load_scene
 
+from ._dating_cases import fd_log_det
+
 ICE = get_material("water_ice")
 
 #: Stated error of the table between its nodes against evolve_mixture (docs/mixtures.md,
@@ -431,14 +433,7 @@ def test_the_polydisperse_ridge_map_is_exact(power_logpost):
     back, logj = rm.to_plain(new)
     np.testing.assert_allclose(back, draws, rtol=1e-8, atol=1e-8)
     for x, lj in zip(new[:8], logj[:8], strict=True):
-        jac = np.empty((x.size, x.size))
-        for j in range(x.size):
-            h = 1e-6 * max(1.0, abs(x[j]))
-            xp, xm = x.copy(), x.copy()
-            xp[j] += h
-            xm[j] -= h
-            jac[:, j] = (rm.to_plain(xp[None])[0][0] - rm.to_plain(xm[None])[0][0]) / (2 * h)
-        assert np.log(abs(np.linalg.det(jac))) == pytest.approx(lj, abs=1e-4)
+        assert fd_log_det(rm.to_plain, x) == pytest.approx(lj, abs=1e-4)
     ens = EnsemblePosterior(lp, lp.space, ridge=rm)
     np.testing.assert_allclose(ens.log_prob(new) - ens.log_jacobian(new), lp.log_prob(draws),
                                rtol=1e-9)

@@ -16,6 +16,8 @@ from granular_dating.inference.sampling import (
 )
 from granular_dating.observations import Observations
 
+from ._dating_cases import fd_log_det
+
 
 @pytest.fixture(scope="module")
 def logpost():
@@ -77,15 +79,7 @@ def test_the_jacobian_is_exact(logpost, draws):
     new = rm.from_plain(draws[:12])
     _, logj = rm.to_plain(new)
     for x, lj in zip(new, logj, strict=True):
-        d = x.size
-        jac = np.empty((d, d))
-        for j in range(d):
-            h = 1e-6 * max(1.0, abs(x[j]))
-            xp, xm = x.copy(), x.copy()
-            xp[j] += h
-            xm[j] -= h
-            jac[:, j] = (rm.to_plain(xp[None])[0][0] - rm.to_plain(xm[None])[0][0]) / (2 * h)
-        assert np.log(abs(np.linalg.det(jac))) == pytest.approx(lj, abs=1e-4)
+        assert fd_log_det(rm.to_plain, x) == pytest.approx(lj, abs=1e-4)
 
 
 def test_the_density_is_the_plain_one_times_the_jacobian(logpost, draws):

@@ -226,6 +226,18 @@ def _stencil(z: float, n: int) -> tuple[int, float, float, float, float]:  # pra
 
 
 @njit(cache=True)
+def _walker_stencil(ln_d, p, d0, hd, p0, hp, nd, n_p, wd, wp):  # pragma: no cover - compiled
+    """One walker's stencils in ``ln delta`` and ``p``: their first nodes and the number of
+    ``p`` nodes used (1 for fixed fractions), the weights written into ``wd`` and ``wp``."""
+    i0, wd[0], wd[1], wd[2], wd[3] = _stencil((ln_d - d0) / hd, nd)
+    if n_p == 1:
+        wp[0], wp[1], wp[2], wp[3] = 1.0, 0.0, 0.0, 0.0
+        return i0, 0, 1
+    j0, wp[0], wp[1], wp[2], wp[3] = _stencil((p - p0) / hp, n_p)
+    return i0, j0, 4
+
+
+@njit(cache=True)
 def _evaluate_kernel(tau, klass, ln_delta, p, d0, hd, p0, hp, hx, lu_tab, a2_tab, lu_out,
                      a2_out):  # pragma: no cover - compiled
     """The tensor-product 4-point Lagrange interpolation of :meth:`MixtureTable.evaluate`,
@@ -236,13 +248,7 @@ def _evaluate_kernel(tau, klass, ln_delta, p, d0, hd, p0, hp, hx, lu_tab, a2_tab
     wp = np.empty(4)
     wx = np.empty(4)
     for w in range(W):
-        i0, wd[0], wd[1], wd[2], wd[3] = _stencil((ln_delta[w] - d0) / hd, nd)
-        if n_p == 1:
-            j0, wp[0], wp[1], wp[2], wp[3] = 0, 1.0, 0.0, 0.0, 0.0
-            nj = 1
-        else:
-            j0, wp[0], wp[1], wp[2], wp[3] = _stencil((p[w] - p0) / hp, n_p)
-            nj = 4
+        i0, j0, nj = _walker_stencil(ln_delta[w], p[w], d0, hd, p0, hp, nd, n_p, wd, wp)
         for r in range(R):
             k0, wx[0], wx[1], wx[2], wx[3] = _stencil(math.log1p(tau[w, r]) / hx, nx)
             c = klass[r]
@@ -291,13 +297,7 @@ def _class_kernel(mode, values, ln_delta, p, c, d0, hd, p0, hp, hx, lu_tab, out_
     wp = np.empty(4)
     y = np.empty(4)
     for w in range(values.size):
-        i0, wd[0], wd[1], wd[2], wd[3] = _stencil((ln_delta[w] - d0) / hd, nd)
-        if n_p == 1:
-            j0, wp[0], wp[1], wp[2], wp[3] = 0, 1.0, 0.0, 0.0, 0.0
-            nj = 1
-        else:
-            j0, wp[0], wp[1], wp[2], wp[3] = _stencil((p[w] - p0) / hp, n_p)
-            nj = 4
+        i0, j0, nj = _walker_stencil(ln_delta[w], p[w], d0, hd, p0, hp, nd, n_p, wd, wp)
         if mode == 0:
             z = math.log1p(values[w]) / hx
             k0 = min(max(int(math.floor(z)) - 1, 0), nx - 4)
