@@ -90,7 +90,8 @@ def fit(observations: Any, priors: Any = None, *, model: str = "auto", seed: int
         Whether the forward model's stated error against the Boltzmann equation, a function
         of ``(delta, t)``, enters the likelihood as a correlated systematic (``"include"``,
         ``docs/dating.md``, "The model's error") or not (``"ignore"``); default a scene's
-        ``[model] model_error``, else ``"ignore"``.  Recorded in
+        ``[model] model_error``, else included where the model states a bound of its error
+        (``"boltzmann"``; ``"ignore"`` with the reason elsewhere).  Recorded in
         ``summary.json["model_info"]["model_error"]``.
 
     Returns

@@ -79,8 +79,10 @@ def _at(spl: tuple[CubicSpline, CubicSpline], tau: np.ndarray) -> tuple[np.ndarr
     return a2, u
 
 
-def dataset(i: int, seed: int, delta: float, spl) -> tuple[dict, Observations]:
-    """Truth (``delta`` fixed, the rest from the prior) and observations from the DSMC."""
+def dataset(i: int, seed: int, delta: float, spl, a2_err: float = sbc.A2_ERR
+            ) -> tuple[dict, Observations]:
+    """Truth (``delta`` fixed, the rest from the prior) and observations from the DSMC, with
+    ``a2`` errors ``a2_err``."""
     rng = np.random.default_rng([seed, i])
     truth = {k: float(p.sample(rng)) for k, p in priors().items() if k != "delta"}
     truth["delta"] = delta
@@ -89,30 +91,35 @@ def dataset(i: int, seed: int, delta: float, spl) -> tuple[dict, Observations]:
     temp = u * truth["initial_temperature"]
     te = sbc.T_REL_ERR * temp
     n = sbc.TIMES.size
-    obs = Observations(time=sbc.TIMES, a2=a2 + sbc.A2_ERR * rng.standard_normal(n),
-                       a2_err=np.full(n, sbc.A2_ERR),
+    obs = Observations(time=sbc.TIMES, a2=a2 + a2_err * rng.standard_normal(n),
+                       a2_err=np.full(n, a2_err),
                        temperature=temp + te * rng.standard_normal(n), temperature_err=te,
                        time_unit="d", temperature_unit="m2 / s2")
     return truth, obs
 
 
-def run(path: Path, n: int, seed: int, deltas: list[float] | None) -> dict:
-    """Fit every data set with and without the model's error; coverage per choice."""
+def run(path: Path, n: int, seed: int, deltas: list[float] | None, fast: bool = True,
+        choices: tuple[str, ...] = ("ignore", "include"), a2_err: float = sbc.A2_ERR) -> dict:
+    """Fit every data set with and without the model's error; coverage per choice.
+
+    ``fast``: the short sampler budget of ``sbc.py --fast`` (most fits stop at its cap);
+    else the production convergence rules."""
     from granular_dating.fitting import fit
 
     spl = curves(path)
     use = sorted(spl) if deltas is None else deltas
-    data = [(d, *dataset(i, seed, d, spl[d])) for d in use for i in range(n)]
-    out: dict = {"runs_file": str(path), "deltas": use, "per_delta": n,
-                 "sampler": sbc.settings(True), "choices": {}}
-    for choice in ("ignore", "include"):
+    data = [(d, *dataset(i, seed, d, spl[d], a2_err)) for d in use for i in range(n)]
+    out: dict = {"runs_file": str(path), "deltas": use, "per_delta": n, "a2_err": a2_err,
+                 "sampler": sbc.settings(fast), "choices": {}}
+    for choice in choices:
         hits = {p: np.zeros((len(data), 2), bool) for p in PARAMS}
         quant = {p: [] for p in PARAMS}
-        c0, warned = time.process_time(), 0
+        c0, warned, converged = time.process_time(), 0, 0
         for j, (_d, truth, obs) in enumerate(data):
             res = fit(obs, priors(), model=sbc.MODEL[0], model_options=dict(sbc.MODEL[1]),
-                      seed=seed + j, sampler=sbc.settings(True), model_error=choice)
+                      seed=seed + j, sampler=sbc.settings(fast), model_error=choice)
             warned += any(w.startswith("model ") for w in res.summary()["warnings"])
+            converged += bool(res.summary()["convergence"]["converged"])
             for p in PARAMS:
                 x = res.draws(p)
                 q = np.quantile(x, [0.25, 0.75, 0.05, 0.95])
@@ -120,6 +127,7 @@ def run(path: Path, n: int, seed: int, deltas: list[float] | None) -> dict:
                 quant[p].append(float(np.mean(x < truth[p])))
         out["choices"][choice] = {
             "cpu_s": time.process_time() - c0, "fits_with_model_warning": warned,
+            "converged": converged,
             "coverage": {p: {"50": float(hits[p][:, 0].mean()), "90": float(hits[p][:, 1].mean()),
                              "by_delta": {f"{d:g}": [float(hits[p][[k for k, x in
                                                                       enumerate(data)
@@ -139,8 +147,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--deltas", type=float, nargs="*", default=None)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "sbc_dsmc")
+    ap.add_argument("--production", action="store_true",
+                    help="the production convergence rules instead of the short budget")
+    ap.add_argument("--choices", nargs="+", default=["ignore", "include"],
+                    choices=["ignore", "include"])
+    ap.add_argument("--a2-error", type=float, default=sbc.A2_ERR,
+                    help="the observations' a2 error (default that of scripts/sbc.py)")
     a = ap.parse_args(argv)
-    res = run(a.runs, a.n, a.seed, a.deltas)
+    res = run(a.runs, a.n, a.seed, a.deltas, fast=not a.production, choices=tuple(a.choices),
+              a2_err=a.a2_error)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "coverage.json").write_text(json.dumps(res, indent=2) + "\n")
     return 0

@@ -484,7 +484,8 @@ def _page(store: dict, results: dict, curves: dict) -> None:
       "strict bound "
       "`g_max = 2 max|v|`, equivalently Nanbu-Babovsky with a majorant); no time step, no "
       "acceptance bias; remaining bias O(1/N) (molecular chaos of the finite Kac system), "
-      "far below the statistical errors here.")
+      "far below the statistical errors here: measured in *Noise floor* below, the finite "
+      "gas cools faster, `u_N / u - 1 = c / N` with `c` about -2 late in the cooling.")
     w("")
     w("Checks of the simulation itself (`tests/test_dsmc.py`, each against independent "
       "truth, within statistical errors from independent seeds):")
@@ -613,9 +614,11 @@ def _page(store: dict, results: dict, curves: dict) -> None:
           f"{corr['bootstrap_sd']['k1']:.3f}, t_r = {corr['t_r']:g} tau_c(0); delta' "
           f"covered {corr['delta_prime_range'][0]:.4f} ... {corr['delta_prime_range'][1]:.3f}.")
         w("")
-        w(f"**Stated error bound** (delta in (0, 0.3], all t): "
+        w(f"**The fit's own error estimate** (delta in (0, 0.3], all t): "
           f"`|a2 - a2_Boltzmann| <= {eb['a2_rel']:.3f} |a2| + {eb['a2_abs']:.1e}` and "
-          f"`|u/u_Boltzmann - 1| <= {eb['u_rel']:.1e}`. The relative part is twice the "
+          f"`|u/u_Boltzmann - 1| <= {eb['u_rel']:.1e}`; the stated bound of the model is the "
+          "tighter one certified per delta on the high-statistics campaign (*Noise floor* "
+          "below). The relative part is twice the "
           "bootstrap spread of the correction factor, the absolute part the residual "
           "scatter in excess of the simulation's error (largest over delta), the u part "
           "the rms deviation of the base's u from the simulation, noise included (largest "

@@ -19,21 +19,30 @@ Stages (everything goes to ``--out DIR``, default ``out/validation_floor``):
     Every third run (run index ``r % 3 == 2``) is *held out*: no fit of a correction may
     read it (:func:`split`); the file says which.  Provenance (git commit, seeds, N, runs,
     CPU time, whether the campaign is reduced) goes to ``provenance.json``.
+``merge``
+    Joins the cases of several ``run`` directories (``--sources``, one process each).
 ``compare``
-    Deviations of ``boltzmann`` and ``closure3`` (solved directly) from the runs' means,
-    with z-scores (statistical errors only, and with the u floor of docs/validation.md), on
-    the held-out runs and on all runs, and whether the stated bound of ``boltzmann`` holds on
-    the held-out runs (``report.json``, ``section.md``).
+    The stated bound of ``boltzmann`` certified per delta on the runs no held-out check
+    reads (:func:`certify`; with ``--bias DIR ...``, runs of fewer grains, the finite-N
+    allowance of :func:`finite_n_bias`), and the deviations of ``boltzmann`` and
+    ``closure3`` (solved directly) from the runs' means, with z-scores (statistical errors
+    only, and with the u floor of docs/validation.md), on the held-out runs and on all runs,
+    and whether the stated bound holds on the held-out runs (``report.json``,
+    ``section.md``).
 
 ``--write-data`` copies the runs into ``granular_dating/data/boltzmann_floor.npz`` and their
-provenance, the budget and the comparison into ``boltzmann_floor.json``; ``--docs`` splices
+provenance, the budget, the certified bound (which :mod:`granular_dating.kinetics.validity`
+reads) and the comparison into ``boltzmann_floor.json``; ``--docs`` splices
 ``section.md`` into ``docs/validation.md``.  Neither is the default.
 
 Usage::
 
     python scripts/validation_floor.py budget
     python scripts/validation_floor.py run --deltas 0.05 0.1 0.3 --runs 150 --reduced
-    python scripts/validation_floor.py compare [--docs] [--write-data]
+    python scripts/validation_floor.py run --out out/n2000 --n 2000 --seed-offset 500 \\
+        --deltas 0.1 0.3 --runs 2000 --chunk 200
+    python scripts/validation_floor.py merge --out out/validation_floor --sources A B
+    python scripts/validation_floor.py compare --bias out/n2000 [--docs] [--write-data]
 """
 
 from __future__ import annotations
@@ -50,10 +59,10 @@ from pathlib import Path
 import numpy as np
 
 from granular_dating.kinetics.validity import (
+    A2_FLOOR,
     U_FLOOR,
     Z_MAX,
     splice_section,
-    validity,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,6 +83,17 @@ TARGET_U = 3e-5
 HOLDOUT_EVERY = 3
 SEED_BASE = 260_000
 MODELS = ("boltzmann", "closure3")
+#: The stated bound of ``boltzmann`` (:func:`certify`): deviations smoothed over this many
+#: consecutive records (a running mean over a factor 10^0.4 = 2.5 in t at 10 records per
+#: decade), a one-sided upper limit of CERT_Z bootstrap sd per record (N_BOOT resamples of
+#: the runs no held-out check reads).
+SMOOTH_RECORDS = 5
+CERT_Z = 2.0
+N_BOOT = 200
+CERT_SEED = 20261224
+#: Late records (t > this, tau_c(0)) where the finite-N bias of u is measured (it has
+#: settled there); the runs of fewer grains have seed offsets of their own.
+BIAS_T_MIN = 10.0
 
 log = logging.getLogger("validation_floor")
 
@@ -176,8 +196,13 @@ def _save(path: Path, store: dict) -> None:
     tmp.replace(path)
 
 
-def run(out: Path, deltas: list[float], n: int, n_runs: int, chunk: int, reduced: bool) -> None:
-    """Simulate the cases in chunks of ``chunk`` runs (resumable), with provenance."""
+def run(out: Path, deltas: list[float], n: int, n_runs: int, chunk: int, reduced: bool,
+        seed_offset: int = 0) -> None:
+    """Simulate the cases in chunks of ``chunk`` runs (resumable), with provenance.
+
+    Chunk ``c`` of delta ``d`` is seeded with ``SEED_BASE + 1000 * round(1000 d) +
+    seed_offset + c`` (``seed_offset`` keeps the runs of another ``n`` independent of the
+    main campaign's)."""
     from granular_dating.simulation import monodisperse as dsmc
 
     out.mkdir(parents=True, exist_ok=True)
@@ -199,7 +224,7 @@ def run(out: Path, deltas: list[float], n: int, n_runs: int, chunk: int, reduced
         have = store[k + "_a2"].shape[0] if k + "_a2" in store else 0
         while have < n_runs:
             m = min(chunk, n_runs - have)
-            seed = SEED_BASE + 1000 * int(round(d * 1000)) + len(case["seeds"])
+            seed = SEED_BASE + 1000 * int(round(d * 1000)) + seed_offset + len(case["seeds"])
             c0 = time.process_time()
             r = dsmc.simulate(n, TIMES, delta=d, restitution="exact", seed=seed, n_runs=m,
                               progress=False)
@@ -222,6 +247,148 @@ def run(out: Path, deltas: list[float], n: int, n_runs: int, chunk: int, reduced
                      n_runs, cpu, float(np.sum(r.runs_collisions[:, -1])) / cpu)
 
 
+def merge(out: Path, sources: list[Path]) -> None:
+    """Join the cases of several run directories (one process each) into ``out``: a case
+    (delta) held by more than one must be the same runs in all of them."""
+    store: dict = {}
+    prov: dict = {"cases": {}, "git_of_each_source": {}}
+    for src in sources:
+        part = _load(src / "floor_dsmc.npz")
+        p = json.loads((src / "provenance.json").read_text())
+        for k, v in part.items():
+            if k in store and not np.array_equal(store[k], v):
+                raise SystemExit(f"{src}: {k} differs from the same case in an earlier source")
+            store[k] = v
+        for k, case in p.get("cases", {}).items():
+            prov["cases"][k] = case
+        prov["git_of_each_source"][src.name] = p.get("git")
+        prov.update({k: v for k, v in p.items() if k not in ("cases", "git")})
+    prov["git"] = git_commit()
+    out.mkdir(parents=True, exist_ok=True)
+    _save(out / "floor_dsmc.npz", store)
+    (out / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n")
+
+
+# --------------------------------------------------------------------------- certify
+def smooth(x: np.ndarray, w: int = SMOOTH_RECORDS) -> np.ndarray:
+    """Running mean over ``w`` consecutive records along the last axis (the window shrinks
+    at the ends)."""
+    h, n = w // 2, x.shape[-1]
+    c = np.concatenate([np.zeros(x.shape[:-1] + (1,)), np.cumsum(x, axis=-1)], axis=-1)
+    lo = np.clip(np.arange(n) - h, 0, n)
+    hi = np.clip(np.arange(n) + h + 1, 0, n)
+    return (c[..., hi] - c[..., lo]) / (hi - lo)
+
+
+def finite_n_bias(big: dict, small: dict[int, dict]) -> dict:
+    """The O(1/N) bias of ``u`` of the campaign's runs, from runs of fewer grains.
+
+    For each case and each smaller ``N``: ``c = N (u_N / u_big - 1)`` averaged over the
+    records after :data:`BIAS_T_MIN`, with its standard error (records of a run are
+    correlated: the error is that of the per-run average).  An O(1/N) bias gives one ``c``
+    at every ``N`` (``chi2`` over the ``N`` of a case says whether it does); the bias of the
+    campaign's mean is ``c / N_big`` with ``c`` the inverse-variance mean over the ``N``.
+    Returns ``{"cases": {key: {N: {c, c_err, runs}, "c": ..., "c_err": ..., "chi2": ...}},
+    "allowance_u"}``: the largest ``(|c| + CERT_Z c_err) / N_big`` over the cases, the part
+    of the stated ``u`` bound the finite system adds.
+    """
+    t = big["t"]
+    late = t > BIAS_T_MIN
+    out: dict = {"cases": {}, "t_min": BIAS_T_MIN}
+    for n, store in sorted(small.items()):
+        for k in sorted(x[:-2] for x in store if x.endswith("_u")):
+            if k + "_u" not in big:
+                continue
+            ub = big[k + "_u"].astype(float)
+            us = store[k + "_u"].astype(float)
+            mean_big = ub.mean(0)
+            per_run = (us[:, late] / mean_big[late] - 1.0).mean(axis=1)
+            big_run = (ub[:, late] / mean_big[late] - 1.0).mean(axis=1)
+            c = float(n * per_run.mean())
+            c_err = float(n * math.hypot(per_run.std(ddof=1) / math.sqrt(per_run.size),
+                                         big_run.std(ddof=1) / math.sqrt(big_run.size)))
+            a2_run = store[k + "_a2"][:, late].astype(float).mean(axis=1)
+            a2_big = big[k + "_a2"][:, late].astype(float).mean(axis=1)
+            c_a2 = float(n * (a2_run.mean() - a2_big.mean()))
+            c_a2_err = float(n * math.hypot(a2_run.std(ddof=1) / math.sqrt(a2_run.size),
+                                            a2_big.std(ddof=1) / math.sqrt(a2_big.size)))
+            out["cases"].setdefault(k, {})[str(n)] = {"c": c, "c_err": c_err,
+                                                      "c_a2": c_a2, "c_a2_err": c_a2_err,
+                                                      "runs": int(us.shape[0])}
+    allowance = a2_bias = 0.0
+    for k, case in out["cases"].items():
+        n_big = int(big[k + "_n"])
+        for v in case.values():
+            a2_bias = max(a2_bias, (abs(v["c_a2"]) + CERT_Z * v["c_a2_err"]) / n_big)
+        cs = np.array([v["c"] for v in case.values()])
+        w = 1.0 / np.array([v["c_err"] for v in case.values()]) ** 2
+        c = float(np.sum(w * cs) / w.sum())
+        case.update({"c": c, "c_err": float(w.sum() ** -0.5),
+                     "chi2": float(np.sum(w * (cs - c) ** 2)), "n_big": int(big[k + "_n"])})
+        allowance = max(allowance, (abs(c) + CERT_Z * case["c_err"]) / case["n_big"])
+    out["allowance_u"] = allowance
+    out["a2_bias_limit"] = a2_bias
+    return out
+
+
+def certify_case(store: dict, k: str) -> dict:
+    """The stated bound of ``boltzmann`` at one delta, from the runs no held-out check reads.
+
+    Per record, the smoothed deviation (:func:`smooth`) plus :data:`CERT_Z` bootstrap sd
+    over the runs is an upper limit ``U(t)`` of the true deviation.  ``u_rel`` is the
+    largest ``U_u``; the ``a2`` part is the envelope ``a2_rel |a2_model(t)| + a2_abs`` that
+    covers every ``U_a2(t)`` with the least mean over the records (a linear program in two
+    unknowns), so that the likelihood's envelope keeps the model's shape: exact at
+    ``t = 0``, where the gas is Maxwellian.
+    """
+    from scipy.optimize import linprog
+
+    from granular_dating import evolve
+
+    t = store["t"]
+    sel = t > 0
+    d = float(k[1:])
+    rng = np.random.default_rng([CERT_SEED, int(round(d * 1e6))])  # one stream per case
+    ev = evolve(t, d, model="boltzmann", accelerate=False)
+    a2m, um = ev.a2[sel], ev.u[sel]
+    fit = ~store[k + "_holdout"]
+    a2_runs = store[k + "_a2"][fit][:, sel].astype(float)
+    u_runs = store[k + "_u"][fit][:, sel].astype(float)
+    n = a2_runs.shape[0]
+
+    def dev(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (smooth(a2m - a2_runs[idx].mean(0)), smooth(um / u_runs[idx].mean(0) - 1.0))
+
+    s_a2, s_u = dev(np.arange(n))
+    boot = [dev(rng.integers(0, n, n)) for _ in range(N_BOOT)]
+    up_a2 = np.abs(s_a2) + CERT_Z * np.std([b[0] for b in boot], axis=0)
+    up_u = np.abs(s_u) + CERT_Z * np.std([b[1] for b in boot], axis=0)
+    aa = np.abs(a2m)
+    lp = linprog(c=[aa.mean(), 1.0], A_ub=-np.stack([aa, np.ones_like(aa)], axis=1),
+                 b_ub=-up_a2, bounds=[(0, None), (0, None)], method="highs")
+    a2_rel, a2_abs = (float(x) for x in lp.x)
+    return {"delta": d, "fit_runs": int(n), "a2_rel": a2_rel, "a2_abs": a2_abs,
+            "u_rel_deviation": float(up_u.max()),
+            "max_a2": float(np.max(a2_rel * aa + a2_abs))}
+
+
+def certify(store: dict, bias: dict | None) -> dict:
+    """The stated bound of ``boltzmann`` per simulated delta (:func:`certify_case`), with the
+    finite-N allowance of :func:`finite_n_bias` added to ``u_rel``."""
+    keys = sorted((x[:-3] for x in store if x.endswith("_a2")), key=lambda s: float(s[1:]))
+    cases = [certify_case(store, k) for k in keys]
+    allow = bias["allowance_u"] if bias else U_FLOOR
+    for c in cases:
+        c["u_rel"] = c["u_rel_deviation"] + allow
+    return {"delta": [c["delta"] for c in cases], "a2_rel": [c["a2_rel"] for c in cases],
+            "a2_abs": [c["a2_abs"] for c in cases], "u_rel": [c["u_rel"] for c in cases],
+            "u_finite_n_allowance": allow, "cases": cases, "finite_n_bias": bias,
+            "rule": (f"per delta, on the runs no held-out check reads: deviations smoothed over "
+                     f"{SMOOTH_RECORDS} records plus {CERT_Z:g} bootstrap sd ({N_BOOT} "
+                     "resamples of the runs) per record; u_rel their largest plus the finite-N "
+                     "allowance; a2 the least-mean envelope a2_rel |a2| + a2_abs covering them")}
+
+
 # --------------------------------------------------------------------------- compare
 def moments(store: dict, k: str, mask: np.ndarray | None = None) -> dict:
     """Means and standard errors over the selected runs of one case."""
@@ -234,8 +401,10 @@ def moments(store: dict, k: str, mask: np.ndarray | None = None) -> dict:
     return out
 
 
-def deviations(model: str, delta: float, t: np.ndarray, sim: dict) -> dict:
-    """Errors of ``model`` against ``sim`` at ``t > 0`` with z-scores."""
+def deviations(model: str, delta: float, t: np.ndarray, sim: dict,
+               bound: tuple[float, float, float] | None = None) -> dict:
+    """Errors of ``model`` against ``sim`` at ``t > 0`` with z-scores, and how they stand to
+    ``bound = (a2_rel, a2_abs, u_rel)`` when given."""
     from granular_dating import evolve
 
     ev = evolve(t, delta, model=model, accelerate=False)
@@ -254,35 +423,71 @@ def deviations(model: str, delta: float, t: np.ndarray, sim: dict) -> dict:
            "mean_z2_a2": float(np.mean(z_a2**2)), "mean_z2_u": float(np.mean(z_u**2)),
            "max_z_u_with_floor": float(z_u_floor.max()),
            "median_a2_noise": float(np.median(e_a2)), "median_u_noise": float(np.median(e_u))}
-    bound = validity(model).stated_bound
-    if bound:
-        b_a2 = bound["a2_rel"] * np.abs(ev.a2[sel]) + bound["a2_abs"]
-        ok_a2, ok_u = np.abs(da2) <= b_a2, np.abs(du) <= bound["u_rel"]
+    if bound is not None:
+        a2_rel, a2_abs, u_rel = bound
+        b_a2 = a2_rel * np.abs(ev.a2[sel]) + a2_abs
+        ok_a2, ok_u = np.abs(da2) <= b_a2, np.abs(du) <= u_rel
         # a deviation beyond the bound by more than Z_MAX of its noise violates it (the
         # family-wise criterion of docs/validation.md); within the noise it is not resolved
-        ex_a2 = float(np.max((np.abs(da2) - b_a2) / e_a2))
-        ex_u = float(np.max((np.abs(du) - bound["u_rel"]) / e_u))
+        ex_a2 = float(np.max((np.abs(da2) - b_a2) / np.hypot(e_a2, A2_FLOOR)))
+        ex_u = float(np.max((np.abs(du) - u_rel) / e_u))
         rec["fraction_within_bound"] = [float(ok_a2.mean()), float(ok_u.mean())]
         rec["bound_excess_z"] = [ex_a2, ex_u]
         rec["stated_bound_holds"] = bool(max(ex_a2, ex_u) <= Z_MAX)
     return rec
 
 
-def compare(out: Path) -> dict:
-    """Deviations of the models on the held-out runs and on all runs of every case."""
+def _interpolation_check(store: dict, cert: dict) -> list[dict]:
+    """At each inner simulated delta, the bound interpolated linearly from its two neighbours
+    against that delta's held-out runs: does a bound linear in delta hold between nodes?"""
+    t = store["t"]
+    out = []
+    d = cert["delta"]
+    for j in range(1, len(d) - 1):
+        w = (d[j] - d[j - 1]) / (d[j + 1] - d[j - 1])
+        bound = tuple((1 - w) * cert[q][j - 1] + w * cert[q][j + 1]
+                      for q in ("a2_rel", "a2_abs", "u_rel"))
+        k = key_of(d[j])
+        sim = moments(store, k, store[k + "_holdout"])
+        r = deviations("boltzmann", d[j], t, sim, bound)
+        out.append({"delta": d[j], "bound": list(bound), "bound_excess_z": r["bound_excess_z"],
+                    "fraction_within_bound": r["fraction_within_bound"]})
+    return out
+
+
+def _small_n_stores(dirs: list[Path]) -> dict[int, dict]:
+    """The runs of fewer grains (``run --n N --seed-offset ...`` into each of ``dirs``)."""
+    out = {}
+    for d in dirs:
+        store = _load(d / "floor_dsmc.npz")
+        ns = {int(store[k]) for k in store if k.endswith("_n")}
+        if len(ns) != 1:
+            raise SystemExit(f"{d}: expected runs of one N, found {sorted(ns)}")
+        out[ns.pop()] = store
+    return out
+
+
+def compare(out: Path, bias_dirs: list[Path] | None = None) -> dict:
+    """The certified bound of ``boltzmann`` and the deviations of the models on the
+    held-out runs and on all runs of every case."""
     store = _load(out / "floor_dsmc.npz")
     prov_path = out / "provenance.json"
     prov = json.loads(prov_path.read_text()) if prov_path.exists() else {}
     t = store["t"]
-    report: dict = {"reduced": prov.get("reduced"), "cases": {}}
-    for k in sorted((x[:-3] for x in store if x.endswith("_a2")), key=lambda s: float(s[1:])):
+    bias = finite_n_bias(store, _small_n_stores(bias_dirs)) if bias_dirs else None
+    cert = certify(store, bias)
+    report: dict = {"reduced": prov.get("reduced"), "certified_bound": cert, "cases": {}}
+    for i, k in enumerate(sorted((x[:-3] for x in store if x.endswith("_a2")),
+                                 key=lambda s: float(s[1:]))):
         d = float(k[1:])
         hold = store[k + "_holdout"]
         entry = {"delta": d, "n_particles": int(store[k + "_n"]), "runs": int(hold.size),
                  "held_out_runs": int(hold.sum())}
+        bound = (cert["a2_rel"][i], cert["a2_abs"][i], cert["u_rel"][i])
         for part, mask in (("held_out", hold), ("all", None)):
             sim = moments(store, k, mask)
-            entry[part] = {m: deviations(m, d, t, sim) for m in MODELS}
+            entry[part] = {m: deviations(m, d, t, sim, bound if m == "boltzmann" else None)
+                           for m in MODELS}
         report["cases"][k] = entry
         for m in MODELS:
             a, h = entry["all"][m], entry["held_out"][m]
@@ -290,6 +495,13 @@ def compare(out: Path) -> dict:
                      "|da2| %.2e (z %.1f), |du/u| %.2e (z %.1f)", k, m, a["max_abs_a2_error"],
                      a["max_z_a2"], a["max_rel_u_error"], a["max_z_u"], h["max_abs_a2_error"],
                      h["max_z_a2"], h["max_rel_u_error"], h["max_z_u"])
+        c = cert["cases"][i]
+        log.info("%s certified: a2 <= %.3g |a2| + %.2e (at most %.2e), u <= %.2e", k,
+                 c["a2_rel"], c["a2_abs"], c["max_a2"], c["u_rel"])
+    report["interpolation_check"] = _interpolation_check(store, cert)
+    if bias_dirs:
+        report["finite_n_provenance"] = {
+            str(p): json.loads((p / "provenance.json").read_text()) for p in bias_dirs}
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     (out / "section.md").write_text(section(report, prov, _budget_or_none(out)))
     return report
@@ -342,6 +554,11 @@ def section(report: dict, prov: dict, bud: dict | None) -> str:
                   ""]
     reduced = report.get("reduced")
     cases = report["cases"]
+    cert = report.get("certified_bound")
+    if cert:
+        lines += _certified_lines(cert, report.get("interpolation_check"),
+                                  {round(r["delta"], 6): r["runs"] for r in bud["cases"]}
+                                  if bud else None)
     lines += ["### Deviations" + (" (REDUCED campaign)" if reduced else ""), ""]
     if reduced:
         runs = ", ".join(f"delta = {c['delta']:g}: {c['runs']} runs of {c['n_particles']}"
@@ -402,23 +619,98 @@ def _verdict(cases: dict) -> list[str]:
                        f"no deviation is resolved beyond the noise (|z| <= {Z_MAX:g}): the "
                        f"model's error is below about {Z_MAX:g} sigma, i.e. "
                        f"{Z_MAX * na:.1g} in a2 and {Z_MAX * nu:.1g} in u/u, here."))
-    out += ["", "A correction is refitted only on a campaign that resolves a deviation; this "
-            "one leaves the `boltzmann` correction and its stated bound as they are."]
+    out += ["", "No deviation of `boltzmann` exceeds the targets (3e-4 in a2, 2e-4 in u/u, "
+            "all runs): its correction is not refitted; its stated bound is the certified one "
+            "above."]
     return out
+
+
+def _certified_lines(cert: dict, report_interp: list[dict] | None = None,
+                     budget_runs: dict[float, int] | None = None) -> list[str]:
+    """The certified bound's table and how it was made."""
+    lines = ["### The stated bound of `boltzmann`", "",
+             f"Certified per delta on the runs no held-out check reads "
+             f"(`kinetics.validity.StatedBound`): the deviation of `boltzmann` from the runs' "
+             f"mean, smoothed over {SMOOTH_RECORDS} consecutive records (a factor "
+             f"{10 ** ((SMOOTH_RECORDS - 1) / 10):.2g} in t), plus {CERT_Z:g} standard "
+             f"deviations of it over {N_BOOT} bootstrap resamples of the runs, is an upper "
+             "limit of the model's error at each record. `u_rel` is the largest of them plus "
+             "the finite-N allowance below; for a2, `a2_rel |a2(t)| + a2_abs` is the envelope "
+             "of the model's shape (exact at t = 0, where the gas is Maxwellian) that covers "
+             "every record's limit with the least mean (a linear program). Between the "
+             "simulated deltas the bound is linear in delta (the likelihood's envelope and the "
+             "model-bias warning).", "",
+             "| delta | runs read (of the budget's two thirds) | a2_rel | a2_abs | stated max abs "
+             "a2 error | u_rel |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    budget_runs = budget_runs or {}
+    for c in cert["cases"]:
+        full = budget_runs.get(round(c["delta"], 6))
+        of = f" ({(2 * full) // 3})" if full else ""
+        lines.append(f"| {c['delta']:g} | {c['fit_runs']}{of} | {c['a2_rel']:.2g} | "
+                     f"{c['a2_abs']:.2g} | {c['max_a2']:.2g} | {c['u_rel']:.2g} |")
+    stated_a2 = max(c["max_a2"] for c in cert["cases"])
+    stated_u = max(c["u_rel"] for c in cert["cases"])
+    lines += ["", f"Over the simulated deltas: at most {stated_a2:.2g} in a2 and {stated_u:.2g} "
+              "in u/u, against the targets 3e-4 and 2e-4"
+              + (" (met)." if stated_a2 <= 3e-4 and stated_u <= 2e-4 else
+                 " (" + "; ".join(
+                     [f"a2 above at delta = {c['delta']:g}" for c in cert["cases"]
+                      if c["max_a2"] > 3e-4]
+                     + [f"u above at delta = {c['delta']:g}" for c in cert["cases"]
+                        if c["u_rel"] > 2e-4]) + ")."), ""]
+    short = [f"{c['delta']:g}" for c in cert["cases"]
+             if budget_runs.get(round(c["delta"], 6), 0) * 2 // 3 > c["fit_runs"]]
+    if short:
+        lines += ["Each limit is the model's error plus the noise of the runs read: where they "
+                  "are fewer than budgeted (delta = " + ", ".join(short) + ") the bound is "
+                  "looser than the model need be. Where the model's own deviation is resolved "
+                  "(the `max z` columns below) it is the model's.", ""]
+    interp = report_interp
+    if interp:
+        lines += ["**Between the simulated deltas.** At each inner delta, the bound interpolated "
+                  "from its two neighbours against that delta's held-out runs (largest excess "
+                  "over it in noise units, a2 and u; it is violated beyond "
+                  f"{Z_MAX:g}): " + "; ".join(
+                      f"{c['delta']:g}: {c['bound_excess_z'][0]:.1f}, "
+                      f"{c['bound_excess_z'][1]:.1f}" for c in interp) + ".", ""]
+    bias = cert.get("finite_n_bias")
+    if bias:
+        parts = [f"{k}: c = {v['c']:.2f} +- {v['c_err']:.2f} (" + ", ".join(
+            f"N = {n}: {w['c']:.2f} +- {w['c_err']:.2f}, {w['runs']} runs"
+            for n, w in v.items() if n.isdigit()) + f"; chi2 {v['chi2']:.1f})"
+            for k, v in bias["cases"].items()]
+        lines += [f"**Finite-N bias.** The simulated T(t) of N grains differs from the "
+                  f"Boltzmann equation's by O(1/N) (docs/validation.md, *What is simulated*). "
+                  f"Runs of fewer grains measure `c = N (u_N / u - 1)` over the records after "
+                  f"t = {bias['t_min']:g} tau_c(0), where it has settled: "
+                  + "; ".join(parts) + ". One c at both N is the 1/N law; the finite gas "
+                  f"cools faster. The allowance `(|c| + {CERT_Z:g} sd) / N` is "
+                  f"{cert['u_finite_n_allowance']:.2g} at the campaign's N, added to every "
+                  "`u_rel`. The same runs put the bias of a2 at the campaign's N below "
+                  f"{bias['a2_bias_limit']:.1g} (late records, `(|c_a2| + {CERT_Z:g} sd) / N`), "
+                  "far below the a2 bound.", ""]
+    return lines
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["budget", "run", "compare"])
+    ap.add_argument("stage", choices=["budget", "run", "merge", "compare"])
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "validation_floor")
     ap.add_argument("--deltas", type=float, nargs="+", default=list(DELTAS))
     ap.add_argument("--n", type=int, default=N_PARTICLES, help="grains per run")
     ap.add_argument("--runs", type=int, default=None,
                     help="runs per delta (default: the budget's, else 400)")
     ap.add_argument("--chunk", type=int, default=30, help="runs per saved chunk")
+    ap.add_argument("--seed-offset", type=int, default=0,
+                    help="added to every chunk's seed (runs of another --n: 500, 700)")
     ap.add_argument("--reduced", action="store_true",
                     help="mark the campaign as reduced (fewer runs or deltas than budgeted)")
     ap.add_argument("--docs", action="store_true", help="splice section.md into the docs")
+    ap.add_argument("--sources", type=Path, nargs="+", default=[],
+                    help="merge: the run directories whose cases go into --out")
+    ap.add_argument("--bias", type=Path, nargs="*", default=None,
+                    help="compare: run directories of fewer grains (the finite-N bias of u)")
     ap.add_argument("--write-data", action="store_true",
                     help="ship the runs and provenance in granular_dating/data")
     a = ap.parse_args()
@@ -426,9 +718,11 @@ def main() -> None:
     if a.stage == "budget":
         budget(a.out, a.n)
     elif a.stage == "run":
-        run(a.out, a.deltas, a.n, a.runs or 400, a.chunk, a.reduced)
+        run(a.out, a.deltas, a.n, a.runs or 400, a.chunk, a.reduced, a.seed_offset)
+    elif a.stage == "merge":
+        merge(a.out, a.sources)
     else:
-        compare(a.out)
+        report = compare(a.out, a.bias)
         if a.docs:
             DOC.write_text(splice_section(DOC.read_text(), (a.out / "section.md").read_text()
                                           .rstrip("\n"), BEGIN, END))
@@ -436,7 +730,8 @@ def main() -> None:
             ship(a.out / "floor_dsmc.npz", DATA / "boltzmann_floor.npz")
             shipped = {"provenance": json.loads((a.out / "provenance.json").read_text()),
                        "budget": _budget_or_none(a.out),
-                       "report": json.loads((a.out / "report.json").read_text())}
+                       "certified_bound": report.pop("certified_bound"),
+                       "report": report}
             (DATA / "boltzmann_floor.json").write_text(json.dumps(shipped, indent=1) + "\n")
 
 

@@ -14,6 +14,7 @@ import pytest
 from granular_dating import evolve
 from granular_dating.base.validation import InputError
 from granular_dating.kinetics import boltzmann
+from granular_dating.kinetics.validity import Z_MAX
 from granular_dating.simulation import monodisperse as dsmc
 
 
@@ -64,12 +65,12 @@ def test_agrees_with_fresh_dsmc_within_stated_error(delta, seed):
     t = np.concatenate([[0.0], np.logspace(-1, math.log10(300.0), 30)])
     r = dsmc.simulate(20_000, t, delta=delta, seed=seed, n_runs=6, progress=False)
     ev = evolve(t, delta, model="boltzmann")
-    bound_a2, bound_u = boltzmann.error_bound(ev.a2)
+    bound_a2, bound_u = boltzmann.error_bound(ev.a2, delta)
     for lo, hi in ((1.0, 10.0), (10.0, 300.0)):
         m_dsmc, s_dsmc = _window_means(t, r.runs_a2, lo, hi)
         sel = (t >= lo) & (t <= hi)
         m_model = ev.a2[sel].mean()
-        allowed = 3 * math.hypot(s_dsmc, bound_a2[sel].mean())
+        allowed = bound_a2[sel].max() + Z_MAX * s_dsmc
         assert abs(m_model - m_dsmc) < allowed, (lo, hi, m_model, m_dsmc, allowed)
     # temperature: pointwise within the bound plus 3 sigma
     rel = np.abs(ev.u[1:] / r.u[1:] - 1)

@@ -86,7 +86,13 @@ def test_a_prior_dominated_parameter_the_impact_follows_decides_both_ends():
     v = dating_verdict(th, th[:, 0], _space(), 0.0, time_unit="d")
     assert v["verdict"] == "undated"
     assert v["set_by_prior"]["early"][0]["prior_dominated"]
-    assert "the prior of initial_temperature" in v["statement"]
+    # each end named once, with the bound of the prior on its side
+    st = v["statement"]
+    assert "at its early end by the prior of initial_temperature" in st
+    assert "at its late end by the prior of initial_temperature" in st
+    assert st.count("the prior of initial_temperature") == 2
+    assert "upper bound" in st.split("at its late end")[0]
+    assert "lower bound" in st.split("at its late end")[1]
     # the same impact times with T0 narrow (data-dominated, same correlation): dated
     th[:, 3] = np.log(1.0) + 0.05 * (th[:, 3] - th[:, 3].mean())
     assert dating_verdict(th, th[:, 0], _space(), 0.0)["verdict"] == "dated"

@@ -145,8 +145,8 @@ def test_huge_expansion_time_is_fixed_volume(model):
     if model == "boltzmann":
         # its correction ramps in collisions N instead of t: a change well inside the
         # model's stated error (N = t (1 + O(1 - u)) while the ramp is on, t <~ 3 t_r)
-        bound, _ = error_bound(f.a2)
-        assert np.all(np.abs(e.a2 - f.a2) <= 0.1 * bound)
+        bound, _ = error_bound(f.a2, 0.15)
+        assert np.all(np.abs(e.a2 - f.a2) <= 0.2 * bound)
     else:
         np.testing.assert_allclose(e.a2, f.a2, rtol=1e-5, atol=1e-7)
     # the fixed-volume count (Simpson over the model's own solution, rho with a3 = 0)

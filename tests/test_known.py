@@ -327,7 +327,9 @@ def test_the_compiled_posterior_takes_the_joint_prior_from_numpy():
     fin = np.isfinite(ref)
     assert fin.sum() > 100
     np.testing.assert_array_equal(np.isfinite(got), fin)
-    np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-10, atol=1e-8)
+    # rtol 1e-8: far in the tail (ln p ~ -1e7) the model-error term subtracts two sums of
+    # that size, summed in another order by the compiled kernel
+    np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-8, atol=1e-8)
     # and the joint prior is in it: the posterior minus the columns' own priors
     base = replace(lp.space, known=None)
     diff = lp.space.log_prior(theta[fin]) - base.log_prior(theta[fin])

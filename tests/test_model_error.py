@@ -21,13 +21,13 @@ from granular_dating.inference.modelerror import (
 from granular_dating.inference.priors import LogUniform, PriorSet, Uniform
 from granular_dating.inference.sampling import build_logpost
 from granular_dating.kinetics import evolve
-from granular_dating.kinetics.auto import resolve
+from granular_dating.kinetics.auto import model_error_prefix, resolve
 from granular_dating.kinetics.validity import validity
 from granular_dating.observations import Observations
 
 TRUE = {"impact_time": -3.0, "delta": 0.05, "tau_c0": 0.02, "initial_temperature": 5.0}
 #: An envelope with every part non-zero and varying over delta (not a model's: the math).
-ENVELOPE = ModelError("boltzmann", 0.05, np.array([0.01, 0.1, 0.3]),
+ENVELOPE = ModelError("boltzmann", np.array([0.03, 0.05, 0.08]), np.array([0.01, 0.1, 0.3]),
                       np.array([4e-4, 6e-4, 1e-3]), np.array([1e-3, 2e-3, 3e-3]), "test")
 
 
@@ -82,19 +82,20 @@ def _dense_loglike(lp: LogPosterior, theta: np.ndarray) -> np.ndarray:
     out = []
     for w in range(theta.shape[0]):
         delta = par["delta"][w]
-        a_abs, u_rel = (float(np.interp(delta, me.delta_grid, x)) for x in (me.a2_abs, me.u_rel))
+        a_abs, u_rel, a_rel = (float(np.interp(delta, me.delta_grid, x))
+                               for x in (me.a2_abs, me.u_rel, me.a2_rel))
         res, cols, blocks = [], [], []
         for k in range(d.time.size):
             has_a, has_t = bool(d.has_a2[k]), bool(d.has_temperature[k])
             if has_a and has_t and d.cov is not None:
                 res += [a2m[w, k] - d.a2[k], tm[w, k] - d.temperature[k]]
                 blocks.append(d.cov[k])
-                cols += [(me.a2_rel * abs(a2m[w, k]) + a_abs, 0.0), (0.0, u_rel * abs(tm[w, k]))]
+                cols += [(a_rel * abs(a2m[w, k]) + a_abs, 0.0), (0.0, u_rel * abs(tm[w, k]))]
                 continue
             if has_a:
                 res.append(a2m[w, k] - d.a2[k])
                 blocks.append(np.array([[d.a2_err[k] ** 2]]))
-                cols.append((me.a2_rel * abs(a2m[w, k]) + a_abs, 0.0))
+                cols.append((a_rel * abs(a2m[w, k]) + a_abs, 0.0))
             if has_t:
                 res.append(tm[w, k] - d.temperature[k])
                 blocks.append(np.array([[d.temperature_err[k] ** 2]]))
@@ -138,8 +139,8 @@ def test_one_epoch_correlated_is_quadrature():
                       lp.data, "table", {"base": "boltzmann"})
     par = lp.space.to_physical(theta)
     a2m, _ = lp.predict(par)
-    s = ENVELOPE.a2_rel * np.abs(a2m[:, 0]) + np.interp(par["delta"], ENVELOPE.delta_grid,
-                                                          ENVELOPE.a2_abs)
+    a_abs, _, a_rel = ENVELOPE.at(par["delta"])
+    s = a_rel * np.abs(a2m[:, 0]) + a_abs
     direct = stats.norm.logpdf(one.a2[0], a2m[:, 0], np.hypot(one.a2_err[0], s))
     assert np.allclose(lp.log_likelihood_physical(par), direct, atol=1e-10)
 
@@ -178,11 +179,11 @@ def test_envelope_from_the_models_measurement():
                          tolerance_a2=2e-4)
     me = from_model_info(info)
     b = validity("boltzmann").stated_bound
-    assert me.a2_rel == pytest.approx(b["a2_rel"])
-    assert np.allclose(me.a2_abs, b["a2_abs"] + info["numerical_error_a2"])
-    assert np.allclose(me.u_rel, b["u_rel"] + info["numerical_error_u"])
+    assert np.array_equal(me.delta_grid, b.delta) and np.allclose(me.a2_rel, b.a2_rel)
+    assert np.allclose(me.a2_abs, np.array(b.a2_abs) + info["numerical_error_a2"])
+    assert np.allclose(me.u_rel, np.array(b.u_rel) + info["numerical_error_u"])
     c3 = from_model_info({"model": "closure3"})
-    assert c3.a2_rel == 0.0
+    assert np.all(c3.a2_rel == 0.0)
     assert c3.at(np.array([0.1]))[0][0] == pytest.approx(validity("closure3").by_delta[0.1][0])
     with pytest.raises(InputError, match="no measured error"):
         from_model_info({"model": "nonesuch"})
@@ -198,19 +199,51 @@ def test_build_logpost_records_the_choice():
                                  model_options={"model_error": "include"})
     assert lp.data.model_error is not None
     assert info["model_error"]["mode"] == "include" and info["model_error"]["model"] == "boltzmann"
-    lp0, info0, *_ = build_logpost(obs, _priors(), model="boltzmann")
+    lp0, info0, *_ = build_logpost(obs, _priors(), model="boltzmann",
+                                   model_options={"model_error": "ignore"})
     assert lp0.data.model_error is None and info0["model_error"] == {"mode": "ignore"}
-    # a2 errors of 1e-3 against the stated 9e-4: warned when ignored, not when included
-    assert any(w.startswith("model boltzmann:") for w in info0["warnings"])
+    # a2 errors of 1e-3: ignored, warned of exactly when the stated bound over the prior's
+    # delta range exceeds a third of them; included, never
+    warned = any(w.startswith("model boltzmann:") for w in info0["warnings"])
+    assert warned == (info0["physics_error_a2"] > 1e-3 / 3)
     assert not any(w.startswith("model boltzmann:") for w in info["warnings"])
+    # the default: included, and said to be the default
+    lpd, infod, *_ = build_logpost(obs, _priors(), model="boltzmann")
+    assert infod["model_error"] == info["model_error"] | {"default": True}
+    assert lpd.data.model_error.record() == lp.data.model_error.record()
+    assert not any(w.startswith("model boltzmann:") for w in infod["warnings"])
     with pytest.raises(InputError, match="model_error"):
         build_logpost(obs, _priors(), model="boltzmann", model_options={"model_error": 1})
 
 
+def test_the_default_says_why_it_leaves_the_error_out():
+    """The default includes the error where the model states a bound (boltzmann); for a law
+    of its own, an unmeasured model or one without a stated bound it is left out with the
+    reason, and the model-bias warning stays."""
+    data = DataArrays.from_observations(_obs(cov=False))
+    _, _, info = resolve("boltzmann", {}, delta_range=(0.01, 0.3), t_max=1e5,
+                         tolerance_a2=2e-4)
+    warned = dict(info, warnings=[model_error_prefix("haff") + "[0.1, 0.2] ..."])
+    for inf, law, why in ((dict(warned, model="haff"), False, "not measured"),
+                          (dict(warned, model="closure3"), False, "states no bound"),
+                          (dict(warned), True, "law of its own")):
+        out, rec = with_model_error(data, inf, None, law_of_its_own=law)
+        assert out is data and rec["mode"] == "ignore" and rec["default"] is True
+        assert why in rec["reason"]
+        assert inf["warnings"] == warned["warnings"]
+    out, rec = with_model_error(data, dict(info), None)
+    assert out.model_error is not None and rec["mode"] == "include" and rec["default"]
+
+
 def test_model_bias_warning_says_what_to_do_and_is_quiet_when_included():
+    """At delta = 0.1 the stated bound (~2e-4 in a2) is below a third of a2 errors of 1e-3:
+    no warning; against errors of 4e-4 it is not, and the warning says what to do."""
     info = {"model": "boltzmann", "delta_range": [0.01, 0.3], "smallest_a2_error": 1e-3,
             "smallest_temperature_error": None, "model_error": {"mode": "ignore"}}
     delta = np.full(100, 0.1)
+    record, msgs = fitcheck.posterior_model_error(info, delta)
+    assert msgs == [] and record["physics_error_a2"] <= 1e-3 / 3
+    info["smallest_a2_error"] = 4e-4
     _, msgs = fitcheck.posterior_model_error(info, delta)
     assert len(msgs) == 1 and 'model_error = "include"' in msgs[0]
     included = dict(info, model_error={"mode": "include"})
@@ -231,7 +264,8 @@ def _coverage(n_sets: int = 120, n_epochs: int = 30) -> dict[str, float]:
     tau = (t - TRUE["impact_time"]) / TRUE["tau_c0"]
     ev = evolve(tau, TRUE["delta"], "boltzmann")
     me = ENVELOPE
-    s_true = me.a2_rel * np.abs(ev.a2) + np.interp(TRUE["delta"], me.delta_grid, me.a2_abs)
+    a_abs, _, a_rel = me.at(TRUE["delta"])
+    s_true = a_rel * np.abs(ev.a2) + a_abs
     noise = 2e-4
     grid = np.geomspace(0.015, 0.15, 600)
     hits = {"ignore": 0, "include": 0, "quadrature": 0}
@@ -246,7 +280,8 @@ def _coverage(n_sets: int = 120, n_epochs: int = 30) -> dict[str, float]:
             lp = _post(obs, me if mode == "include" else None)
             if mode == "quadrature":
                 a2m, _ = lp.predict(par)
-                s = me.a2_rel * np.abs(a2m) + np.interp(grid, me.delta_grid, me.a2_abs)[:, None]
+                a_abs, _, a_rel = me.at(grid)
+                s = a_rel[:, None] * np.abs(a2m) + a_abs[:, None]
                 ll = np.sum(stats.norm.logpdf(a2, a2m, np.hypot(noise, s)), axis=1)
             else:
                 ll = lp.log_likelihood_physical(par)

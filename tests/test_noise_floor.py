@@ -9,7 +9,7 @@ from importlib import resources
 
 import numpy as np
 
-from granular_dating.kinetics import evolve
+from granular_dating.kinetics import boltzmann, evolve
 from granular_dating.kinetics.validity import Z_MAX, validity
 
 
@@ -36,12 +36,17 @@ def test_provenance_and_held_out_split():
 
 
 def test_boltzmann_stated_bound_on_the_held_out_runs():
-    """No held-out record exceeds the stated bound by more than Z_MAX of its noise."""
+    """No held-out record exceeds the stated bound by more than Z_MAX of its noise, nor does
+    the held-out deviation smoothed as the certification smooths it (a stricter test: its
+    noise is smaller)."""
     runs, _ = _shipped()
     t = runs["t"]
     sel = t > 0
     b = validity("boltzmann").stated_bound
-    for key in (k[:-3] for k in runs if k.endswith("_a2")):
+    assert "certified" in b.source
+    keys = [k[:-3] for k in runs if k.endswith("_a2")]
+    assert sorted(float(k[1:]) for k in keys) == list(b.delta)
+    for key in keys:
         hold = runs[key + "_holdout"]
         a2, u = runs[key + "_a2"][hold], runs[key + "_u"][hold]
         ev = evolve(t, float(key[1:]), model="boltzmann", accelerate=False)
@@ -50,9 +55,54 @@ def test_boltzmann_stated_bound_on_the_held_out_runs():
         e_u = (u.std(0, ddof=1) / u.mean(0))[sel] / m
         da2 = np.abs(ev.a2[sel] - a2.mean(0)[sel])
         du = np.abs(ev.u[sel] / u.mean(0)[sel] - 1)
-        bound_a2 = b["a2_rel"] * np.abs(ev.a2[sel]) + b["a2_abs"]
-        assert np.max((da2 - bound_a2) / e_a2) <= Z_MAX, key
-        assert np.max((du - b["u_rel"]) / e_u) <= Z_MAX, key
+        a2_rel, a2_abs, u_rel = b.at(float(key[1:]))
+        bound_a2 = a2_rel * np.abs(ev.a2[sel]) + a2_abs
+        assert np.max((da2 - bound_a2) / np.hypot(e_a2, 1e-5)) <= Z_MAX, key
+        assert np.max((du - u_rel) / e_u) <= Z_MAX, key
+        # smoothed over 5 records, run by run, so that its noise is measured
+        sm_a2 = _smooth(ev.a2[sel] - a2[:, sel])
+        sm_u = _smooth(ev.u[sel] / u.mean(0)[sel] - u[:, sel] / u.mean(0)[sel])
+        for dev, bnd in ((sm_a2, bound_a2), (sm_u, u_rel)):
+            noise = np.hypot(dev.std(0, ddof=1) / m, 1e-5)
+            assert np.max((np.abs(dev.mean(0)) - bnd) / noise) <= Z_MAX, key
+
+
+def _smooth(x: np.ndarray, w: int = 5) -> np.ndarray:
+    """Running mean over ``w`` records along the last axis (shrinking at the ends)."""
+    h, n = w // 2, x.shape[-1]
+    c = np.concatenate([np.zeros(x.shape[:-1] + (1,)), np.cumsum(x, axis=-1)], axis=-1)
+    lo, hi = np.clip(np.arange(n) - h, 0, n), np.clip(np.arange(n) + h + 1, 0, n)
+    return (c[..., hi] - c[..., lo]) / (hi - lo)
+
+
+def test_certified_bound_is_tighter_than_the_fit_estimate_and_the_finite_n_bias_scales():
+    """The certified bound is below the correction fit's one-for-all estimate at every
+    delta, and within the a2 target of 3e-4 where the campaign has its budgeted runs; the
+    O(1/N) bias of u it allows for was measured at two N and agrees between them (one
+    c = N du)."""
+    runs, meta = _shipped()
+    budget = {round(c["delta"], 6): c["runs"] for c in meta["budget"]["cases"]}
+    b = validity("boltzmann").stated_bound
+    c = boltzmann.correction()
+    t = np.concatenate([[0.0], np.logspace(-2, 4, 61)])
+    at_budget = 0
+    for d in b.delta:
+        a2_rel, a2_abs, u_rel = b.at(d)
+        a2 = np.abs(evolve(t, d, model="boltzmann", accelerate=False).a2)
+        stated = np.max(a2_rel * a2 + a2_abs)
+        assert stated < np.max(c.a2_rel * a2 + c.a2_abs), d
+        assert 0 < u_rel < c.u_rel, d
+        if runs[f"d{d:g}_a2"].shape[0] >= budget[round(d, 6)]:
+            assert stated <= TARGET_A2, d
+            at_budget += 1
+    assert at_budget >= 2
+    bias = meta["certified_bound"]["finite_n_bias"]
+    assert bias["cases"]
+    for case in bias["cases"].values():
+        assert len([k for k in case if k.isdigit()]) >= 2 and case["chi2"] < 6.6  # chi2(1) 1 %
+        assert case["c"] < 0  # the finite gas cools faster
+    assert meta["certified_bound"]["u_finite_n_allowance"] >= max(
+        abs(v["c"]) / v["n_big"] for v in bias["cases"].values())
 
 
 #: The dating model's targets at the noise floor: max |da2| and max |du/u| over the records

@@ -88,7 +88,12 @@ def test_the_density_is_the_plain_one_times_the_jacobian(logpost, draws):
     new = ens.from_plain(draws)
     got = ens.log_prob(new) - ens.log_jacobian(new)
     want = logpost.log_prob(draws)
-    np.testing.assert_allclose(got, want, rtol=1e-9)
+    # the round trip of the parameters is exact to ~1e-9 (the map's Newton inverse); far in
+    # the tail (ln p ~ -1e7, where the model-error term is steep) that moves ln p by 1e-6
+    near = want > want.max() - 1e4
+    assert near.sum() >= 10
+    np.testing.assert_allclose(got[near], want[near], rtol=1e-9)
+    np.testing.assert_allclose(got, want, rtol=1e-5)
     np.testing.assert_allclose(ens.to_plain(new), draws, rtol=1e-8, atol=1e-8)
     # outside the map's domain (rho < 0: a gas hotter than at the impact) the density is 0
     bad = new[:3].copy()

@@ -240,12 +240,16 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
     age_min, age_max = first_epoch - q95, first_epoch - q05
 
     def decided(items: list[dict[str, Any]]) -> str:
+        # one phrase per parameter: the one that moves the end most
+        first: dict[str, dict[str, Any]] = {}
+        for s in sorted(items, key=lambda s: -abs(s["early"] + s["late"])):
+            first.setdefault(s["parameter"], s)
         said = [f"the {s['side']} bound {s['bound']:.4g} of {s['parameter']}" if "side" in s
                 else f"the prior of {s['parameter']} (its posterior fills "
                 f"{100 * min(s['width_ratio'], 1.0):.0f} % of the prior's 90 % width; "
                 f"its {s['open_bound'][0]} bound {s['open_bound'][1]:.4g})"
-                for s in sorted(items, key=lambda s: -abs(s["early"] + s["late"]))]
-        return ", ".join(dict.fromkeys(said))
+                for s in first.values()]
+        return ", ".join(said)
 
     def remedy(items: list[dict[str, Any]]) -> str:
         names = list(dict.fromkeys(s["parameter"] for s in items))
@@ -271,8 +275,9 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
     else:
         verdict = "undated"
         statement = (f"undated: the impact-time interval ({age_min:.4g} to {age_max:.4g}"
-                     f"{unit} before the first epoch) is decided by {decided(early + late)}, "
-                     f"not by the data; {remedy(early + late)}")
+                     f"{unit} before the first epoch) is decided at its early end by "
+                     f"{decided(early)} and at its late end by {decided(late)}, not by the "
+                     f"data; {remedy(early + late)}")
 
     def record(items: list[dict[str, Any]], end: str) -> list[dict[str, Any]]:
         return [({"parameter": s["parameter"], "side": s["side"], "bound": s["bound"],

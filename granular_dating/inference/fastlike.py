@@ -51,8 +51,8 @@ def _kernel(theta, prior_given, lp_in, cols, origin, log_age, t_ref, flat_cols, 
     for a law of fixed scale, else NaN), ``Y`` the table's nodes in ln delta and ``J`` its
     cell map; ``tab_limits`` = (delta min, delta max, t max) of the
     table; ``me_on``: the model's error enters as a correlated systematic
-    (:mod:`granular_dating.inference.modelerror`), ``me_par = (a2_rel, K)``, ``me_grid`` its
-    delta nodes and ``me_tab`` the (a2_abs, u_rel) rows at them.
+    (:mod:`granular_dating.inference.modelerror`), ``me_par = (K,)``, ``me_grid`` its
+    delta nodes and ``me_tab`` the (a2_abs, u_rel, a2_rel) rows at them.
     """
     nw, nd = theta.shape
     n = time.shape[0]
@@ -168,9 +168,9 @@ def _model_error_term(delta, a2m, tm, ia, a2_ia, inv_a2_err, it, t_it, inv_t_err
                       inv_cov, me_par, me_grid, me_tab):  # pragma: no cover - compiled
     """``0.5 v^T M^-1 v - 0.5 ln det M`` of one walker: the fully correlated model error
     marginalised (the sums of :func:`granular_dating.inference.modelerror.correction`)."""
-    a2_rel = me_par[0]
     a_abs = _interp(delta, me_grid, me_tab[0])
     u_rel = _interp(delta, me_grid, me_tab[1])
+    a2_rel = _interp(delta, me_grid, me_tab[2])
     va = 0.0
     vu = 0.0
     maa = 0.0
@@ -374,7 +374,7 @@ _EMPTY = np.empty(0)
 def _model_error_args(me: Any) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's ``(me_on, me_par, me_grid, me_tab)`` of a data set's model error."""
     if me is None:
-        return False, np.zeros(2), np.zeros(1), np.zeros((2, 1))
+        return False, np.zeros(1), np.zeros(1), np.zeros((3, 1))
     par, grid, tab = me.arrays()
     return True, par, grid, tab
 

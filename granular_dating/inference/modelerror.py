@@ -3,13 +3,13 @@
 A dating model is not the Boltzmann equation: its stated error (``docs/validation.md``,
 :mod:`granular_dating.kinetics.validity`) is an envelope over ``(delta, t)``,
 
-    s_a2(t) = a2_rel |a2_model(t)| + a2_abs(delta),      s_u = u_rel(delta) |T_model(t)|,
+    s_a2(t) = a2_rel(delta) |a2_model(t)| + a2_abs(delta),      s_u = u_rel(delta) |T_model(t)|,
 
-(``boltzmann`` states ``a2_rel``, ``a2_abs``, ``u_rel``; a model without a stated bound has
-``a2_rel = 0`` and its largest measured deviation at each simulated delta, interpolated
-linearly in delta; a table adds its own numerical error).  The likelihood takes it as one
-*fully correlated* systematic per quantity (``docs/dating.md``, "The model's error"): the
-truth is ``model + b_a2 s_a2(t) + b_u s_u(t)`` with ``b ~ N(0, 1)`` independent, so the
+(``boltzmann`` states ``a2_rel``, ``a2_abs``, ``u_rel`` per simulated delta; a model without a
+stated bound has ``a2_rel = 0`` and its largest measured deviation at each simulated delta;
+linear in delta between the nodes; a table adds its own numerical error).  The likelihood
+takes it as one *fully correlated* systematic per quantity (``docs/dating.md``, "The model's
+error"): the truth is ``model + b_a2 s_a2(t) + b_u s_u(t)`` with ``b ~ N(0, 1)`` independent, so the
 residuals ``r = model - data`` have the covariance ``C = D + S S^T`` (``D`` the data's,
 ``S`` the ``(n, 2)`` envelopes), of rank 2 above the data's.  Marginalised analytically
 (Woodbury; Sherman-Morrison when only one quantity is measured):
@@ -36,10 +36,11 @@ from ..kinetics.validity import validity
 MODEL_ERROR_CHOICES: tuple[str, ...] = ("ignore", "include")
 
 
-def check_choice(value: Any, where: str = "model_error") -> str:
-    """``value`` as one of :data:`MODEL_ERROR_CHOICES`, else an :class:`InputError`."""
+def check_choice(value: Any, where: str = "model_error") -> str | None:
+    """``value`` as one of :data:`MODEL_ERROR_CHOICES` (None: the default, see
+    :func:`with_model_error`), else an :class:`InputError`."""
     if value is None:
-        return "ignore"
+        return None
     if not isinstance(value, str) or value not in MODEL_ERROR_CHOICES:
         raise InputError(f"{where} must be one of {', '.join(map(repr, MODEL_ERROR_CHOICES))}, "
                          f"got {value!r}")
@@ -54,8 +55,8 @@ class ModelError:
     ----------
     model : str
         The physics model whose error it is.
-    a2_rel : float
-        Part of the ``a2`` error proportional to ``|a2_model|``.
+    a2_rel : ndarray (K,)
+        Part of the ``a2`` error proportional to ``|a2_model|``, at the nodes.
     delta_grid : ndarray (K,)
         Increasing ``delta`` nodes (dimensionless); the envelope is linear between them and
         constant beyond them.
@@ -68,36 +69,38 @@ class ModelError:
     """
 
     model: str
-    a2_rel: float
+    a2_rel: np.ndarray
     delta_grid: np.ndarray
     a2_abs: np.ndarray
     u_rel: np.ndarray
     source: str
 
-    def at(self, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(a2_abs, u_rel)`` at ``delta`` (array of any shape)."""
+    def at(self, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(a2_abs, u_rel, a2_rel)`` at ``delta`` (array of any shape)."""
         d = np.asarray(delta, dtype=float)
         return (np.interp(d, self.delta_grid, self.a2_abs),
-                np.interp(d, self.delta_grid, self.u_rel))
+                np.interp(d, self.delta_grid, self.u_rel),
+                np.interp(d, self.delta_grid, self.a2_rel))
 
     def envelopes(self, delta: np.ndarray, a2m: np.ndarray, tm: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
         """``(s_a2, s_T)`` of shape ``(W, N)`` for walkers' ``delta (W,)`` and their model
         ``a2``, ``T`` at the epochs ``(W, N)``."""
-        a_abs, u_rel = self.at(delta)
-        return (self.a2_rel * np.abs(a2m) + a_abs[:, None], u_rel[:, None] * np.abs(tm))
+        a_abs, u_rel, a_rel = self.at(delta)
+        return (a_rel[:, None] * np.abs(a2m) + a_abs[:, None], u_rel[:, None] * np.abs(tm))
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``([a2_rel, K], delta_grid, stacked (a2_abs, u_rel))`` for the compiled kernel."""
-        return (np.array([self.a2_rel, float(self.delta_grid.size)]),
+        """``([K], delta_grid, stacked (a2_abs, u_rel, a2_rel))`` for the compiled kernel."""
+        return (np.array([float(self.delta_grid.size)]),
                 np.ascontiguousarray(self.delta_grid, dtype=float),
-                np.ascontiguousarray(np.stack([self.a2_abs, self.u_rel]), dtype=float))
+                np.ascontiguousarray(np.stack([self.a2_abs, self.u_rel, self.a2_rel]),
+                                     dtype=float))
 
     def record(self) -> dict[str, Any]:
         """JSON-ready description (``summary.json["model_info"]["model_error"]``)."""
         return {"mode": "include", "form": "fully correlated offset per quantity, "
                 "marginalised analytically (docs/dating.md)", "model": self.model,
-                "a2_rel": self.a2_rel, "delta": self.delta_grid.tolist(),
+                "a2_rel": self.a2_rel.tolist(), "delta": self.delta_grid.tolist(),
                 "a2_abs": self.a2_abs.tolist(), "u_rel": self.u_rel.tolist(),
                 "source": self.source}
 
@@ -115,17 +118,18 @@ def from_model_info(info: dict[str, Any]) -> ModelError:
         raise InputError(f"model_error = 'include': model {physics!r} has no measured error "
                          "against the Boltzmann equation (docs/validation.md); use a "
                          "measured model (e.g. 'boltzmann') or model_error = 'ignore'")
-    grid = np.array(sorted(v.by_delta), dtype=float)
     num_a2 = float(info.get("numerical_error_a2") or 0.0)
     num_u = float(info.get("numerical_error_u") or 0.0)
     b = v.stated_bound
-    if {"a2_rel", "a2_abs", "u_rel"} <= set(b):
-        a2_rel = float(b["a2_rel"])
-        a2_abs = np.full(grid.size, float(b["a2_abs"]) + num_a2)
-        u_rel = np.full(grid.size, float(b["u_rel"]) + num_u)
-        source = "stated bound (docs/validation.md)"
+    if b is not None:
+        grid = np.array(b.delta, dtype=float)
+        a2_rel = np.array(b.a2_rel, dtype=float)
+        a2_abs = np.array(b.a2_abs, dtype=float) + num_a2
+        u_rel = np.array(b.u_rel, dtype=float) + num_u
+        source = f"stated bound, {b.source}"
     else:
-        a2_rel = 0.0
+        grid = np.array(sorted(v.by_delta), dtype=float)
+        a2_rel = np.zeros(grid.size)
         a2_abs = np.array([v.by_delta[g][0] for g in grid]) + num_a2
         u_rel = np.array([v.by_delta[g][1] for g in grid]) + num_u
         source = "largest deviation measured against direct simulation per delta " \
@@ -135,13 +139,42 @@ def from_model_info(info: dict[str, Any]) -> ModelError:
     return ModelError(physics, a2_rel, grid, a2_abs, u_rel, source)
 
 
-def with_model_error(data: Any, info: dict[str, Any], choice: str, *,
+def _why_not_by_default(info: dict[str, Any], law_of_its_own: bool) -> str | None:
+    """Why the default leaves the model's error out (None: it does not)."""
+    if law_of_its_own:
+        return ("a restitution law of its own has no envelope measured against direct "
+                "simulation")
+    physics = str(info.get("model"))
+    v = validity(physics)
+    if not v.by_delta:
+        return f"model {physics!r} is not measured against direct simulation"
+    if v.stated_bound is None:
+        return (f"model {physics!r} states no bound of its error, only its largest deviation "
+                "from a direct simulation, the simulation's noise included (docs/validation.md)"
+                "; model_error = \"include\" takes that")
+    return None
+
+
+def with_model_error(data: Any, info: dict[str, Any], choice: str | None, *,
                      law_of_its_own: bool = False) -> tuple[Any, dict[str, Any]]:
     """``(data, record)``: the likelihood's data with the model's error when ``choice`` is
     ``"include"``, and the ``model_info["model_error"]`` record (``{"mode": "ignore"}``
     otherwise).  With ``"include"`` the pre-fit model-bias warning is dropped from
-    ``info["warnings"]``."""
-    if check_choice(choice) == "ignore":
+    ``info["warnings"]``.
+
+    ``choice=None`` (the default) includes it where the model states a bound of its error
+    (``"boltzmann"``; ``docs/sbc.md``: on observations made by direct simulation it
+    calibrates the intervals that ignoring it leaves too narrow) and records
+    ``"default": True``; elsewhere (a restitution law of its own, a model without a stated
+    bound) the record says why it is left out, and the model-bias warning stays."""
+    choice = check_choice(choice)
+    default = choice is None
+    if default:
+        why = _why_not_by_default(info, law_of_its_own)
+        if why is not None:
+            return data, {"mode": "ignore", "default": True, "reason": why}
+        choice = "include"
+    if choice == "ignore":
         return data, {"mode": "ignore"}
     if law_of_its_own:
         raise InputError("model_error = 'include' is for the viscoelastic (or a constant) "
@@ -151,7 +184,7 @@ def with_model_error(data: Any, info: dict[str, Any], choice: str, *,
     # the model-bias warning is answered: the likelihood now carries the model's error
     prefix = model_error_prefix(me.model)
     info["warnings"] = [w for w in info.get("warnings", []) or [] if not w.startswith(prefix)]
-    return replace(data, model_error=me), me.record()
+    return replace(data, model_error=me), me.record() | ({"default": True} if default else {})
 
 
 def correction(ra: np.ndarray, sa: np.ndarray, ia_w: np.ndarray,

@@ -72,7 +72,8 @@ class Choice:
         The reference's largest measured deviation from direct simulation over the delta
         range (it includes the simulation's own noise, ~0.002 in a2).
     stated_bound : dict
-        The reference's stated error bound, when it has one (:class:`.validity.Validity`).
+        The reference's stated error bound, when it has one
+        (:meth:`.validity.StatedBound.record`), else empty.
     """
 
     model: str
@@ -190,7 +191,7 @@ def choose(
     ref = reference_model()
     ref_validity = validity(ref)
     phys_a2, phys_u = ref_validity.error(lo, hi)
-    bound = ref_validity.stated_bound
+    bound = ref_validity.stated_bound.record() if ref_validity.stated_bound else {}
     candidates = _candidates(ref)
     considered = []
     for model, options in candidates:
@@ -223,22 +224,23 @@ def physics_error(model: str, delta_range: tuple[float, float]) -> tuple[float, 
     """The error of ``model`` against the Boltzmann equation over ``delta_range``.
 
     Returns ``(a2, u, source)``: the model's stated bound where it has one
-    (``"boltzmann"``: ``a2_rel |a2| + a2_abs`` with the largest ``|a2|`` of the model over the
-    range, and ``u_rel``), else the largest deviation measured against direct simulation
-    (:mod:`.validity`; it includes the simulation's own noise, ~0.002 in ``a2``); infinite
-    where the range was not measured.
+    (``"boltzmann"``: the largest ``a2_rel |a2| + a2_abs`` and ``u_rel`` over the range, linear
+    in delta between the simulated values, with the largest ``|a2|`` of the model over it),
+    else the largest deviation measured against direct simulation (:mod:`.validity`; it
+    includes the simulation's own noise, ~0.002 in ``a2``); infinite where the range was not
+    measured.
     """
     v = validity(model)
     lo, hi = delta_range
     m_a2, m_u = v.error(lo, hi)
     bound = v.stated_bound
-    if {"a2_rel", "a2_abs", "u_rel"} <= set(bound) and hi <= max(v.by_delta, default=0) * 1.001:
+    if bound is not None and hi <= max(bound.delta) * 1.001:
         t = np.concatenate([[0.0], np.geomspace(1e-2, 1e6, 60)])
         a2_max = max(float(np.max(np.abs(evolve(t, float(d), model).a2)))
                      for d in np.geomspace(lo, hi, 9))
-        s_a2 = bound["a2_rel"] * a2_max + bound["a2_abs"]
-        if s_a2 <= m_a2 and bound["u_rel"] <= m_u:
-            return s_a2, bound["u_rel"], "stated bound (docs/validation.md)"
+        s_a2, u_rel = bound.over(lo, hi, a2_max)
+        if s_a2 <= m_a2 and u_rel <= m_u:
+            return s_a2, u_rel, "stated bound (docs/validation.md)"
     return m_a2, m_u, "largest deviation measured against direct simulation (docs/validation.md)"
 
 

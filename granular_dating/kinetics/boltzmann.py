@@ -25,9 +25,11 @@ quasi-steady, so it carries over beyond the simulated times (``t > 1e4``) where 
 keeps falling; there ``kappa -> k0`` and the closures tend to their first-order limit
 (``a2`` proportional to ``delta'``).
 
-Error bound (stored with the fit, :func:`error_bound`): ``|a2 - a2_Boltzmann| <=
-a2_rel * |a2| + a2_abs`` and ``|u/u_Boltzmann - 1| <= u_rel`` for ``delta`` in ``(0, 0.3]``
-and all ``t``.
+Stated error (:func:`error_bound`): ``|a2 - a2_Boltzmann| <= a2_rel(delta) |a2| +
+a2_abs(delta)`` and ``|u/u_Boltzmann - 1| <= u_rel(delta)`` for ``delta`` in ``(0, 0.3]`` and
+all ``t``, certified per simulated delta on a high-statistics campaign
+(:class:`granular_dating.kinetics.validity.StatedBound`, docs/validation.md, *Noise floor*).
+The correction's own fit carries a coarser estimate for all deltas (:class:`Correction`).
 
 Speed: one call is one closure ODE solve (tens of ms); for dating use ``model="table"`` with
 ``base="boltzmann"`` (interpolation, microseconds per point), whose error against this
@@ -48,6 +50,7 @@ import numpy as np
 
 from ..base.validation import InputError, check_scalar
 from . import MODELS, get_solver
+from .validity import validity
 
 logger = logging.getLogger(__name__)
 
@@ -73,7 +76,8 @@ class Correction:
     delta_prime_range : (float, float)
         Range of ``delta'`` covered by the simulations.
     a2_rel, a2_abs, u_rel : float
-        Error bound of the model against the Boltzmann equation (see :func:`error_bound`).
+        The fit's own error estimate for all deltas (bootstrap and residual scatter of the
+        20-run campaign); the stated bound is :func:`error_bound`'s.
     """
 
     base: str
@@ -171,22 +175,30 @@ def solve_grid(t: np.ndarray, deltas: np.ndarray, **options: Any
     return u, apply(t[:, None], u, a2, deltas[None, :], c)
 
 
-def error_bound(a2: Any) -> tuple[np.ndarray, float]:
-    """Stated error of the model against the Boltzmann equation.
+def error_bound(a2: Any, delta: float) -> tuple[np.ndarray, float]:
+    """Stated error of the model against the Boltzmann equation at ``delta``.
 
     Parameters
     ----------
     a2 : array_like
-        Model values of ``a2``.
+        Model values of ``a2`` at ``delta``.
+    delta : float
+        Dissipation parameter (dimensionless), in (0, 0.3].
 
     Returns
     -------
     (ndarray, float)
         Bound on ``|a2_model - a2_Boltzmann|`` (same shape as ``a2``) and on
-        ``|u_model / u_Boltzmann - 1|``, valid for delta in (0, 0.3], all t.
+        ``|u_model / u_Boltzmann - 1|``, all t (:class:`.validity.StatedBound`, linear in
+        delta between the simulated values).
     """
-    c = correction()
-    return c.a2_rel * np.abs(np.asarray(a2, dtype=float)) + c.a2_abs, c.u_rel
+    delta = check_scalar("delta", delta, low=0.0, high=DELTA_MAX, low_inclusive=False)
+    bound = validity("boltzmann").stated_bound
+    if bound is None:  # pragma: no cover - packaging error
+        raise InputError("model 'boltzmann' has no stated bound; regenerate it with "
+                         "scripts/validation_floor.py compare --write-data")
+    a2_rel, a2_abs, u_rel = (float(x) for x in bound.at(delta))
+    return a2_rel * np.abs(np.asarray(a2, dtype=float)) + a2_abs, u_rel
 
 
 __all__ = ["solve", "correction", "apply", "error_bound", "Correction", "DELTA_MAX"]

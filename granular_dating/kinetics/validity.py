@@ -6,13 +6,18 @@ For every model it stores the maximum errors of ``a2`` (absolute) and ``u = T/T0
 (relative) over ``t <= 1e4 tau_c(0)`` at each simulated ``delta``, and the largest delta at
 which the model stays within the simulation's error.  A model without a measurement gets
 infinite error (never chosen by ``"auto"`` on accuracy grounds).
+
+The stated bound of ``"boltzmann"`` (:class:`StatedBound`) is the one certified against the
+high-statistics campaign (``granular_dating/data/boltzmann_floor.json``, written by
+``scripts/validation_floor.py``; docs/validation.md, *Noise floor*), per simulated delta;
+without that file, the bound of the correction's own fit (one for all deltas).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from typing import Any
@@ -32,6 +37,67 @@ A2_FLOOR: float = 1e-5
 
 
 @dataclass(frozen=True)
+class StatedBound:
+    """A model's stated error bound per simulated ``delta``:
+    ``|da2| <= a2_rel |a2_model(t)| + a2_abs`` and ``|du/u| <= u_rel`` for all ``t``.
+
+    Attributes
+    ----------
+    delta : tuple of float
+        Increasing nodes (dimensionless).
+    a2_rel, a2_abs, u_rel : tuple of float
+        The bound's parts at the nodes (``a2_rel``, ``u_rel`` relative, ``a2_abs``
+        absolute).
+    source : str
+        Where the numbers come from.
+    """
+
+    delta: tuple[float, ...]
+    a2_rel: tuple[float, ...]
+    a2_abs: tuple[float, ...]
+    u_rel: tuple[float, ...]
+    source: str
+
+    def at(self, delta: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(a2_rel, a2_abs, u_rel)`` at ``delta`` (any shape): linear between the nodes,
+        constant beyond them (the likelihood's envelope, :mod:`..inference.modelerror`)."""
+        d = np.asarray(delta, dtype=float)
+        return tuple(np.interp(d, self.delta, np.asarray(v)) for v in
+                     (self.a2_rel, self.a2_abs, self.u_rel))  # type: ignore[return-value]
+
+    def over(self, delta_low: float, delta_high: float, a2_max: float) -> tuple[float, float]:
+        """The largest ``(a2, u)`` bound over ``[delta_low, delta_high]`` for a model whose
+        ``|a2|`` reaches ``a2_max`` there: the envelope of :meth:`at` (piecewise linear, so
+        its largest value is at the ends or at a node inside)."""
+        grid = np.asarray(self.delta)
+        d = np.concatenate([[delta_low, delta_high],
+                            grid[(grid > delta_low) & (grid < delta_high)]])
+        a2_rel, a2_abs, u_rel = self.at(d)
+        return float(np.max(a2_rel * a2_max + a2_abs)), float(np.max(u_rel))
+
+    def record(self) -> dict[str, Any]:
+        """JSON-ready (``model_info["reference_stated_bound"]``)."""
+        return {"delta": list(self.delta), "a2_rel": list(self.a2_rel),
+                "a2_abs": list(self.a2_abs), "u_rel": list(self.u_rel), "source": self.source}
+
+
+def _stated_bound(entry: dict, grid: list[float]) -> StatedBound | None:
+    """The certified bound of the noise-floor campaign, else ``entry``'s one-for-all."""
+    cert = shipped_json("boltzmann_floor.json").get("certified_bound") if entry else None
+    if cert:
+        return StatedBound(tuple(map(float, cert["delta"])), tuple(map(float, cert["a2_rel"])),
+                           tuple(map(float, cert["a2_abs"])), tuple(map(float, cert["u_rel"])),
+                           "certified on the high-statistics campaign (docs/validation.md, "
+                           "Noise floor)")
+    b = entry.get("stated_error_bound", {})
+    if not {"a2_rel", "a2_abs", "u_rel"} <= set(b) or not grid:
+        return None
+    n = len(grid)
+    return StatedBound(tuple(grid), (float(b["a2_rel"]),) * n, (float(b["a2_abs"]),) * n,
+                       (float(b["u_rel"]),) * n, "the correction's fit (docs/validation.md)")
+
+
+@dataclass(frozen=True)
 class Validity:
     """Measured accuracy of one model.
 
@@ -44,16 +110,15 @@ class Validity:
         Largest simulated delta at which the model is within the simulation's error.
     note : str
         One line for warnings and the docs.
-    stated_bound : dict
-        The model's own stated error bound when it has one (``"boltzmann"``:
-        ``|da2| <= a2_rel |a2| + a2_abs``, ``|du/u| <= u_rel``), else empty.
+    stated_bound : StatedBound or None
+        The model's own stated error bound when it has one (``"boltzmann"``), else None.
     """
 
     model: str
     by_delta: dict[float, tuple[float, float]]
     delta_max_within_error: float
     note: str
-    stated_bound: dict = field(default_factory=dict)
+    stated_bound: StatedBound | None = None
 
     def error(self, delta_low: float, delta_high: float) -> tuple[float, float]:
         """Largest measured (a2, u) error over ``[delta_low, delta_high]``.
@@ -134,7 +199,7 @@ def validity(model: str) -> Validity:
         by_delta=by_delta,
         delta_max_within_error=float(data.get("delta_max_within_error", 0.0)),
         note=str(data.get("note", "not measured against direct simulation")),
-        stated_bound={k: float(v) for k, v in data.get("stated_error_bound", {}).items()},
+        stated_bound=_stated_bound(data, sorted(by_delta)) if model == "boltzmann" else None,
     )
 
 
@@ -147,5 +212,5 @@ def splice_section(doc: str, text: str, begin: str, end: str) -> str:
     return doc.rstrip("\n") + "\n\n" + text + "\n"
 
 
-__all__ = ["A2_FLOOR", "U_FLOOR", "Z2_MEAN_MAX", "Z_MAX", "Validity", "compare_to_simulation",
-           "validity", "splice_section", "shipped_json"]
+__all__ = ["A2_FLOOR", "U_FLOOR", "Z2_MEAN_MAX", "Z_MAX", "StatedBound", "Validity",
+           "compare_to_simulation", "validity", "splice_section", "shipped_json"]
