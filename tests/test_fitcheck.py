@@ -72,7 +72,8 @@ def _misfit_observations() -> Observations:
 
 @pytest.fixture(scope="module")
 def misfit():
-    return fit(_misfit_observations(), seed=1, sampler=TINY)
+    # data the model cannot make, fitted as the model states them (its error left out)
+    return fit(_misfit_observations(), seed=1, sampler=TINY, model_error="ignore")
 
 
 def test_a_misfit_is_flagged_in_summary_and_cli(misfit):

@@ -195,7 +195,9 @@ def _modes(prefix: str, seed: int, **scene_changes):
     scene = replace(next(s for s in campaign.SCENES if s.name.startswith(prefix)),
                     **scene_changes)
     task, _ = campaign.make_task(scene, seed)
-    lp, *_ = build_logpost(task.pop("observations"), task.get("priors"), model="auto")
+    # the posterior these rules were measured on: the model's error left out
+    lp, *_ = build_logpost(task.pop("observations"), task.get("priors"), model="auto",
+                           model_options={"model_error": "ignore"})
     lp, _ = clock_frame(lp)
     # the fit's own multi-start seed (run_fit: the first of five spawned from the seed)
     ss_multi = np.random.SeedSequence(task["seed"]).spawn(5)[0]

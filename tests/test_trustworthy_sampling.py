@@ -255,7 +255,8 @@ def _sbc_default_prior_posterior(i: int):
     sbc = script_module("sbc")
     truth, obs, pri = sbc.default_prior_dataset(i, 0)
     logpost, *_ = build_logpost(obs, {"initial_temperature": pri["initial_temperature"]},
-                                model=sbc.MODEL[0], model_options=dict(sbc.MODEL[1]))
+                                model=sbc.MODEL[0],
+                                model_options=dict(sbc.MODEL[1]) | {"model_error": "ignore"})
     return sbc, truth, obs, pri, logpost
 
 
@@ -329,7 +330,8 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
     task, _ = camp.make_task(camp.SCENES[5], 6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lp_c, *_ = build_logpost(task["observations"], task["priors"], model="auto")
+        lp_c, *_ = build_logpost(task["observations"], task["priors"], model="auto",
+                                 model_options={"model_error": "ignore"})
     _, _, _, _, lp_s = _sbc_default_prior_posterior(5)
     st = SamplerSettings(progress=False)
     for lp0, seed, origin in ((lp_c, 6, True), (lp_s, 5, False)):
