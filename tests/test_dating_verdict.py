@@ -167,8 +167,9 @@ def test_the_first_epoch_is_the_datas_bound_not_a_prior():
 def test_a_late_cloud_without_its_size_converges_and_is_bounded():
     """The basalt boulders seen 11 d after the impact, fitted with the default priors and
     sampler: a ridge from the data's T0 to the prior's; the fit converges with no walker
-    left behind and says the impact is not dated (bounded or undated: the T0 prior decides
-    where along the ridge the interval lies), naming what would date it."""
+    left behind and says the impact is not dated (bounded or undated: the T0 prior, or with
+    the model's error in the likelihood the upper bound of delta along the ridge, decides
+    where the interval lies), naming what would date it."""
     import warnings
 
     from granular_dating import fit
@@ -184,7 +185,7 @@ def test_a_late_cloud_without_its_size_converges_and_is_bounded():
     d = s["dating"]
     assert d["verdict"] in ("bounded", "undated")
     deciding = d["set_by_prior"]["early"] + d["set_by_prior"]["late"]
-    assert any(e["parameter"] == "initial_temperature" for e in deciding)
+    assert deciding and {e["parameter"] for e in deciding} <= {"initial_temperature", "delta"}
     assert "initial_temperature prior" in d["statement"]
     lo, hi = d["interval"]
     assert lo < truth["impact_time"] - 5.0  # the interval reaches far back along the ridge
