@@ -12,6 +12,8 @@ import numpy as np
 from granular_dating.kinetics import boltzmann, evolve
 from granular_dating.kinetics.validity import Z_MAX, validity
 
+from ._dating_cases import script_module
+
 
 def _shipped() -> tuple[dict, dict]:
     root = resources.files("granular_dating").joinpath("data")
@@ -46,6 +48,7 @@ def test_boltzmann_stated_bound_on_the_held_out_runs():
     assert "certified" in b.source
     keys = [k[:-3] for k in runs if k.endswith("_a2")]
     assert sorted(float(k[1:]) for k in keys) == list(b.delta)
+    floor = script_module("validation_floor")
     for key in keys:
         hold = runs[key + "_holdout"]
         a2, u = runs[key + "_a2"][hold], runs[key + "_u"][hold]
@@ -59,20 +62,12 @@ def test_boltzmann_stated_bound_on_the_held_out_runs():
         bound_a2 = a2_rel * np.abs(ev.a2[sel]) + a2_abs
         assert np.max((da2 - bound_a2) / np.hypot(e_a2, 1e-5)) <= Z_MAX, key
         assert np.max((du - u_rel) / e_u) <= Z_MAX, key
-        # smoothed over 5 records, run by run, so that its noise is measured
-        sm_a2 = _smooth(ev.a2[sel] - a2[:, sel])
-        sm_u = _smooth(ev.u[sel] / u.mean(0)[sel] - u[:, sel] / u.mean(0)[sel])
+        # smoothed as the certification smooths, run by run, so that its noise is measured
+        sm_a2 = floor.smooth(ev.a2[sel] - a2[:, sel])
+        sm_u = floor.smooth(ev.u[sel] / u.mean(0)[sel] - u[:, sel] / u.mean(0)[sel])
         for dev, bnd in ((sm_a2, bound_a2), (sm_u, u_rel)):
             noise = np.hypot(dev.std(0, ddof=1) / m, 1e-5)
             assert np.max((np.abs(dev.mean(0)) - bnd) / noise) <= Z_MAX, key
-
-
-def _smooth(x: np.ndarray, w: int = 5) -> np.ndarray:
-    """Running mean over ``w`` records along the last axis (shrinking at the ends)."""
-    h, n = w // 2, x.shape[-1]
-    c = np.concatenate([np.zeros(x.shape[:-1] + (1,)), np.cumsum(x, axis=-1)], axis=-1)
-    lo, hi = np.clip(np.arange(n) - h, 0, n), np.clip(np.arange(n) + h + 1, 0, n)
-    return (c[..., hi] - c[..., lo]) / (hi - lo)
 
 
 def test_certified_bound_is_tighter_than_the_fit_estimate_and_the_finite_n_bias_scales():
