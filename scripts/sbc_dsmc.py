@@ -43,6 +43,9 @@ from granular_dating.observations import Observations  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ("impact_time", "delta")
+#: With ``--draw-delta``, coverage is also reported per bin of the drawn ``delta`` (the
+#: lower edges).
+BINS = (0.01, 0.05, 0.15)
 
 
 def priors() -> PriorSet:
@@ -98,19 +101,76 @@ def dataset(i: int, seed: int, delta: float, spl, a2_err: float = sbc.A2_ERR
     return truth, obs
 
 
+def residuals(path: Path) -> tuple[np.ndarray, list[tuple[CubicSpline, CubicSpline]]]:
+    """The simulated deltas and, per delta, ``(a2_DSMC - a2_model, ln u_DSMC - ln u_model)``
+    as splines in ``ln t`` (the model: ``boltzmann`` solved directly)."""
+    from granular_dating import evolve
+
+    with np.load(path) as z:
+        t = z["t"]
+        sel = t > 0
+        keys = sorted((f[:-3] for f in z.files if f.endswith("_a2")), key=lambda k: float(k[1:]))
+        deltas = np.array([float(k[1:]) for k in keys])
+        out = []
+        for k, d in zip(keys, deltas, strict=True):
+            ev = evolve(t, float(d), model="boltzmann", accelerate=False)
+            da2 = z[k + "_a2"].mean(axis=0) - ev.a2
+            dlu = np.log(z[k + "_u"].mean(axis=0)) - np.log(ev.u)
+            out.append((CubicSpline(np.log(t[sel]), da2[sel]),
+                        CubicSpline(np.log(t[sel]), dlu[sel])))
+    return deltas, out
+
+
+def drawn_dataset(i: int, seed: int, res: tuple[np.ndarray, list], a2_err: float
+                  ) -> tuple[dict, Observations]:
+    """Truth drawn from the prior, ``delta`` included, and observations of ``boltzmann``
+    plus the simulation's own deviation from it, linear in ``delta`` between the simulated
+    values (so that the model's real error goes with the data, at any ``delta``)."""
+    from granular_dating import evolve
+
+    deltas, spl = res
+    rng = np.random.default_rng([seed, i, 2])
+    truth = {k: float(p.sample(rng)) for k, p in priors().items()}
+    tau = (sbc.TIMES - truth["impact_time"]) / truth["tau_c0"]
+    ev = evolve(tau, truth["delta"], model="boltzmann", accelerate=False)
+    j = int(np.clip(np.searchsorted(deltas, truth["delta"]), 1, deltas.size - 1))
+    w = (truth["delta"] - deltas[j - 1]) / (deltas[j] - deltas[j - 1])
+    t0 = float(np.exp(spl[0][0].x[0]))
+    lt = np.log(np.maximum(tau, t0))
+    ramp = np.minimum(tau / t0, 1.0)  # the deviation vanishes at t = 0 (Maxwellian start)
+    da2 = sum(wk * spl[k][0](lt) for k, wk in ((j - 1, 1 - w), (j, w))) * ramp
+    dlu = sum(wk * spl[k][1](lt) for k, wk in ((j - 1, 1 - w), (j, w))) * ramp
+    a2, temp = ev.a2 + da2, ev.u * np.exp(dlu) * truth["initial_temperature"]
+    te = sbc.T_REL_ERR * temp
+    n = sbc.TIMES.size
+    obs = Observations(time=sbc.TIMES, a2=a2 + a2_err * rng.standard_normal(n),
+                       a2_err=np.full(n, a2_err),
+                       temperature=temp + te * rng.standard_normal(n), temperature_err=te,
+                       time_unit="d", temperature_unit="m2 / s2")
+    return truth, obs
+
+
 def run(path: Path, n: int, seed: int, deltas: list[float] | None, fast: bool = True,
-        choices: tuple[str, ...] = ("ignore", "include"), a2_err: float = sbc.A2_ERR) -> dict:
+        choices: tuple[str, ...] = ("ignore", "include"), a2_err: float = sbc.A2_ERR,
+        draw_delta: bool = False) -> dict:
     """Fit every data set with and without the model's error; coverage per choice.
 
     ``fast``: the short sampler budget of ``sbc.py --fast`` (most fits stop at its cap);
     else the production convergence rules."""
     from granular_dating.fitting import fit
 
-    spl = curves(path)
-    use = sorted(spl) if deltas is None else deltas
-    data = [(d, *dataset(i, seed, d, spl[d], a2_err)) for d in use for i in range(n)]
-    out: dict = {"runs_file": str(path), "deltas": use, "per_delta": n, "a2_err": a2_err,
-                 "sampler": sbc.settings(fast), "choices": {}}
+    if draw_delta:
+        res = residuals(path)
+        data = [(BINS[int(np.searchsorted(BINS[1:], x[0]["delta"]))], *x)
+                for x in (drawn_dataset(i, seed, res, a2_err) for i in range(n))]
+        use = sorted({x[0] for x in data})
+    else:
+        spl = curves(path)
+        use = sorted(spl) if deltas is None else deltas
+        data = [(d, *dataset(i, seed, d, spl[d], a2_err)) for d in use for i in range(n)]
+    out: dict = {"runs_file": str(path), "deltas": "drawn from the prior" if draw_delta
+                 else use, "per_delta": n, "a2_err": a2_err, "sampler": sbc.settings(fast),
+                 "choices": {}}
     for choice in choices:
         hits = {p: np.zeros((len(data), 2), bool) for p in PARAMS}
         quant = {p: [] for p in PARAMS}
@@ -153,9 +213,13 @@ def main(argv: list[str] | None = None) -> int:
                     choices=["ignore", "include"])
     ap.add_argument("--a2-error", type=float, default=sbc.A2_ERR,
                     help="the observations' a2 error (default that of scripts/sbc.py)")
+    ap.add_argument("--draw-delta", action="store_true",
+                    help="draw delta from the prior too (--n data sets in all): observations "
+                         "of the model plus the simulation's deviation from it, linear in "
+                         "delta between the simulated values; an SBC of both parameters")
     a = ap.parse_args(argv)
     res = run(a.runs, a.n, a.seed, a.deltas, fast=not a.production, choices=tuple(a.choices),
-              a2_err=a.a2_error)
+              a2_err=a.a2_error, draw_delta=a.draw_delta)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "coverage.json").write_text(json.dumps(res, indent=2) + "\n")
     return 0

@@ -455,6 +455,8 @@ def _fmt_row(cells) -> str:
 def _page(store: dict, results: dict, curves: dict) -> None:
     t = store["t"]
     corr = json.loads(CORRECTION_FILE.read_text()) if CORRECTION_FILE.exists() else None
+    u_file = DATA / "boltzmann_u_correction.json"
+    ucorr = json.loads(u_file.read_text()) if u_file.exists() else None
     lines = []
     w = lines.append
     w("# Validation of the forward models against the Boltzmann equation")
@@ -593,9 +595,12 @@ def _page(store: dict, results: dict, curves: dict) -> None:
           "Sonine modes have relaxed (the a2-only truncation; for constant eps it is the "
           "same 15 % as van Noije-Ernst's). The a2 + a3 closure (`closure3`) agrees with the "
           "simulation within its errors. `boltzmann` is a base closure with a measured "
-          "correction of a2 that depends on the running delta' only:")
+          "correction of a2 that depends on the running delta' only, and a small "
+          "correction of the temperature:")
         w("")
-        w("    u = u_base,   a2 = a2_base (1 + (k0 + k1 delta'(t)) (1 - exp(-t/t_r)))")
+        w("    a2 = a2_base (1 + (k0 + k1 delta'(t)) (1 - exp(-t/t_r))),")
+        w("    u  = u_base exp(epsilon(delta) (1 - exp(-t/t_u))),   "
+          "epsilon = e_inf delta^2 / (delta^2 + delta_c^2)")
         w("")
         w("fitted by weighted least squares to all simulated delta, on each base; the base "
           "with the smaller chi2 is kept (bootstrap over the independent runs for the "
@@ -614,6 +619,17 @@ def _page(store: dict, results: dict, curves: dict) -> None:
           f"{corr['bootstrap_sd']['k1']:.3f}, t_r = {corr['t_r']:g} tau_c(0); delta' "
           f"covered {corr['delta_prime_range'][0]:.4f} ... {corr['delta_prime_range'][1]:.3f}.")
         w("")
+        if ucorr:
+            sd = ucorr["bootstrap_sd"]
+            w(f"The temperature's correction is fitted on the high-statistics campaign "
+              f"(*Noise floor* below; its runs no held-out check reads, "
+              f"`scripts/validation_floor.py fit-u`): e_inf = {ucorr['e_inf']:.2e} +- "
+              f"{sd['e_inf']:.1e}, delta_c = {ucorr['delta_c']:.3f} +- {sd['delta_c']:.3f}, "
+              f"t_u = {ucorr['t_u']:.0f} +- {sd['t_u']:.0f} tau_c(0) (a 20-run campaign "
+              "cannot resolve it): the base cools slightly too fast while the distribution "
+              "relaxes and keeps that offset, about 1e-4 in u at delta >= 0.1. It vanishes at "
+              "t = 0 and as delta -> 0.")
+            w("")
         w(f"**The fit's own error estimate** (delta in (0, 0.3], all t): "
           f"`|a2 - a2_Boltzmann| <= {eb['a2_rel']:.3f} |a2| + {eb['a2_abs']:.1e}` and "
           f"`|u/u_Boltzmann - 1| <= {eb['u_rel']:.1e}`; the stated bound of the model is the "

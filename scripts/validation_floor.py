@@ -21,6 +21,10 @@ Stages (everything goes to ``--out DIR``, default ``out/validation_floor``):
     CPU time, whether the campaign is reduced) goes to ``provenance.json``.
 ``merge``
     Joins the cases of several ``run`` directories (``--sources``, one process each).
+``fit-u``
+    Fits the temperature correction of ``boltzmann`` (:func:`fit_u`) on the runs no
+    held-out check reads and writes ``granular_dating/data/boltzmann_u_correction.json``
+    (the tables of ``boltzmann`` rebuild on their next use: the file is in their key).
 ``compare``
     The stated bound of ``boltzmann`` certified per delta on the runs no held-out check
     reads (:func:`certify`; with ``--bias DIR ...``, runs of fewer grains, the finite-N
@@ -42,6 +46,7 @@ Usage::
     python scripts/validation_floor.py run --out out/n2000 --n 2000 --seed-offset 500 \\
         --deltas 0.1 0.3 --runs 2000 --chunk 200
     python scripts/validation_floor.py merge --out out/validation_floor --sources A B
+    python scripts/validation_floor.py fit-u
     python scripts/validation_floor.py compare --bias out/n2000 [--docs] [--write-data]
 """
 
@@ -389,6 +394,90 @@ def certify(store: dict, bias: dict | None) -> dict:
                      "allowance; a2 the least-mean envelope a2_rel |a2| + a2_abs covering them")}
 
 
+# --------------------------------------------------------------------------- fit-u
+U_FILE = DATA / "boltzmann_u_correction.json"
+#: Starting point of the temperature correction's fit: (e_inf, delta_c, ln t_u).
+U_START = (1e-4, 0.07, math.log(10.0))
+
+
+def _u_offsets(store: dict, idx: dict[str, np.ndarray] | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(deltas, t, y, e)``: ``y = ln <u>_DSMC - ln u_base`` per case and record ``t > 0``
+    over the runs no held-out check reads (``idx``: which of them, for a bootstrap), ``e``
+    its standard error."""
+    from granular_dating.kinetics import boltzmann, get_solver
+
+    c = boltzmann.correction()
+    base = get_solver(c.base)
+    t = store["t"]
+    sel = t > 0
+    keys = sorted((x[:-3] for x in store if x.endswith("_a2")), key=lambda q: float(q[1:]))
+    deltas, ys, es = [], [], []
+    for k in keys:
+        d = float(k[1:])
+        runs = store[k + "_u"][~store[k + "_holdout"]][:, sel].astype(float)
+        if idx is not None:
+            runs = runs[idx[k]]
+        mean = runs.mean(0)
+        u_base = base(t, d, restitution=c.restitution)[0][sel]
+        deltas.append(d)
+        ys.append(np.log(mean / u_base))
+        es.append(runs.std(0, ddof=1) / math.sqrt(runs.shape[0]) / mean)
+    return np.array(deltas), t[sel], np.array(ys), np.array(es)
+
+
+def _fit_offsets(deltas: np.ndarray, t: np.ndarray, y: np.ndarray, e: np.ndarray
+                 ) -> tuple[np.ndarray, float]:
+    """Weighted least squares of ``epsilon(delta) (1 - exp(-t/t_u))`` (the form of
+    :class:`granular_dating.kinetics.boltzmann.UCorrection`) to ``y``: the parameters
+    ``(e_inf, delta_c, t_u)`` and the chi-square (records taken as independent)."""
+    from scipy.optimize import least_squares
+
+    from granular_dating.kinetics.boltzmann import UCorrection
+
+    def resid(p: np.ndarray) -> np.ndarray:
+        uc = UCorrection(p[0], abs(p[1]), math.exp(p[2]))
+        m = uc.epsilon(deltas)[:, None] * -np.expm1(-t / uc.t_u)[None, :]
+        return ((y - m) / e).ravel()
+
+    r = least_squares(resid, np.array(U_START), x_scale=[1e-4, 0.05, 1.0])
+    return np.array([r.x[0], abs(r.x[1]), math.exp(r.x[2])]), float(np.sum(r.fun**2))
+
+
+def fit_u(store: dict, n_boot: int = N_BOOT, path: Path | None = U_FILE) -> dict:
+    """Fit the temperature correction of ``boltzmann`` on the runs no held-out check reads,
+    with bootstrap errors over the runs, and write it to ``path`` (default
+    ``granular_dating/data/boltzmann_u_correction.json``; None: write nothing)."""
+    deltas, t, y, e = _u_offsets(store)
+    p, chi2 = _fit_offsets(deltas, t, y, e)
+    rng = np.random.default_rng([CERT_SEED, 1])
+    n_fit = {k[:-3]: int((~store[k[:-3] + "_holdout"]).sum()) for k in store
+             if k.endswith("_a2")}
+    boot = []
+    for _ in range(n_boot):
+        idx = {k: rng.integers(0, n, n) for k, n in n_fit.items()}
+        boot.append(_fit_offsets(*_u_offsets(store, idx))[0])
+    sd = np.std(boot, axis=0) if boot else np.full(3, np.nan)
+    out = {"e_inf": float(p[0]), "delta_c": float(p[1]), "t_u": float(p[2]),
+           "bootstrap_sd": {"e_inf": float(sd[0]), "delta_c": float(sd[1]), "t_u": float(sd[2])},
+           "chi2": chi2, "records": int(y.size),
+           "fit_runs": {k: n_fit[k] for k in sorted(n_fit, key=lambda q: float(q[1:]))},
+           "note": ("u = u_base exp(epsilon(delta) (1 - exp(-t/t_u))), epsilon = e_inf delta^2 "
+                    "/ (delta^2 + delta_c^2); ln <u>_DSMC - ln u_base fitted by weighted least "
+                    "squares over the records t > 0 of the runs no held-out check reads"),
+           "source": "scripts/validation_floor.py fit-u, data "
+                     "granular_dating/data/boltzmann_floor.npz"}
+    if path is None:
+        return out
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    from granular_dating.kinetics import boltzmann
+
+    boltzmann.u_correction.cache_clear()
+    log.info("u correction: e_inf %.3g +- %.2g, delta_c %.3g +- %.2g, t_u %.3g +- %.2g "
+             "(chi2 %.0f over %d records)", p[0], sd[0], p[1], sd[1], p[2], sd[2], chi2, y.size)
+    return out
+
+
 # --------------------------------------------------------------------------- compare
 def moments(store: dict, k: str, mask: np.ndarray | None = None) -> dict:
     """Means and standard errors over the selected runs of one case."""
@@ -559,6 +648,7 @@ def section(report: dict, prov: dict, bud: dict | None) -> str:
         lines += _certified_lines(cert, report.get("interpolation_check"),
                                   {round(r["delta"], 6): r["runs"] for r in bud["cases"]}
                                   if bud else None)
+    lines += _u_correction_lines(cases)
     lines += ["### Deviations" + (" (REDUCED campaign)" if reduced else ""), ""]
     if reduced:
         runs = ", ".join(f"delta = {c['delta']:g}: {c['runs']} runs of {c['n_particles']}"
@@ -596,6 +686,35 @@ def section(report: dict, prov: dict, bud: dict | None) -> str:
                        else "- | -") + " |")
     lines += ["", *_verdict(cases), "", END, ""]
     return "\n".join(lines)
+
+
+def _u_correction_lines(cases: dict) -> list[str]:
+    """The temperature correction of ``boltzmann`` (``fit-u``) and what it changed: the
+    held-out u deviation of its base (``closure3``, the u before the correction) beside the
+    corrected one."""
+    if not U_FILE.exists():
+        return []
+    uc = json.loads(U_FILE.read_text())
+    sd = uc["bootstrap_sd"]
+    runs = ", ".join(f"{k[1:]}: {n}" for k, n in uc["fit_runs"].items())
+    lines = ["### The temperature's correction", "",
+             "`boltzmann`'s u is its base's times `exp(epsilon(delta) (1 - exp(-t/t_u)))`, "
+             "`epsilon = e_inf delta^2 / (delta^2 + delta_c^2)` (`fit-u`, weighted least "
+             "squares of `ln <u>_DSMC - ln u_base` over every record of every delta, on the "
+             f"runs no held-out check reads; {runs}): e_inf = {uc['e_inf']:.3g} +- "
+             f"{sd['e_inf']:.2g}, delta_c = {uc['delta_c']:.3g} +- {sd['delta_c']:.2g}, "
+             f"t_u = {uc['t_u']:.3g} +- {sd['t_u']:.2g} tau_c(0) (bootstrap over the runs). "
+             "The base cools slightly too fast while the distribution relaxes (t ~ 1-100 "
+             "tau_c(0)) and keeps the offset; the form vanishes at t = 0 and as delta -> 0 and "
+             "is constant once the gas is quasi-steady. On the held-out runs, before (the "
+             "base) and after:", "",
+             "| delta | held-out runs | max abs du/u before | after | max z(u) before | after |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for c in cases.values():
+        b, a = c["held_out"]["closure3"], c["held_out"]["boltzmann"]
+        lines.append(f"| {c['delta']:g} | {c['held_out_runs']} | {b['max_rel_u_error']:.2g} | "
+                     f"{a['max_rel_u_error']:.2g} | {b['max_z_u']:.1f} | {a['max_z_u']:.1f} |")
+    return [*lines, ""]
 
 
 def _verdict(cases: dict) -> list[str]:
@@ -695,7 +814,7 @@ def _certified_lines(cert: dict, report_interp: list[dict] | None = None,
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["budget", "run", "merge", "compare"])
+    ap.add_argument("stage", choices=["budget", "run", "merge", "fit-u", "compare"])
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "validation_floor")
     ap.add_argument("--deltas", type=float, nargs="+", default=list(DELTAS))
     ap.add_argument("--n", type=int, default=N_PARTICLES, help="grains per run")
@@ -721,6 +840,8 @@ def main() -> None:
         run(a.out, a.deltas, a.n, a.runs or 400, a.chunk, a.reduced, a.seed_offset)
     elif a.stage == "merge":
         merge(a.out, a.sources)
+    elif a.stage == "fit-u":
+        fit_u(_load(a.out / "floor_dsmc.npz"))
     else:
         report = compare(a.out, a.bias)
         if a.docs:

@@ -44,8 +44,10 @@ def test_long_times_finite_and_tend_to_base_times_one_plus_kappa():
         ev = evolve(t, delta, model="boltzmann", accelerate=False)
         cl = evolve(t, delta, model=c.base, accelerate=False)
         assert np.all(np.isfinite(ev.a2)) and np.all(ev.u > 0)
-        np.testing.assert_allclose(ev.u, cl.u)
-        dp = delta * (2 * ev.u) ** 0.1
+        # the temperature's correction has settled to its late offset (t >> t_u)
+        np.testing.assert_allclose(ev.u / cl.u, np.exp(boltzmann.u_correction().epsilon(delta)),
+                                   rtol=1e-12)
+        dp = delta * (2 * cl.u) ** 0.1
         np.testing.assert_allclose(ev.a2 / cl.a2, 1 + c.k0 + c.k1 * dp, rtol=1e-9)
 
 

@@ -141,13 +141,14 @@ def test_huge_expansion_time_is_fixed_volume(model):
     """s_e -> infinity gives back the fixed-volume models; None is the fixed-volume code."""
     f = evolve(T, 0.15, model=model)
     e = evolve(T, 0.15, model=model, expansion_time=1e14)
-    np.testing.assert_allclose(e.u, f.u, rtol=1e-6)
     if model == "boltzmann":
-        # its correction ramps in collisions N instead of t: a change well inside the
-        # model's stated error (N = t (1 + O(1 - u)) while the ramp is on, t <~ 3 t_r)
-        bound, _ = error_bound(f.a2, 0.15)
+        # its corrections ramp in collisions N instead of t: a change well inside the
+        # model's stated error (N = t (1 + O(1 - u)) while the ramps are on)
+        bound, u_rel = error_bound(f.a2, 0.15)
         assert np.all(np.abs(e.a2 - f.a2) <= 0.2 * bound)
+        assert np.all(np.abs(e.u / f.u - 1) <= 0.2 * u_rel)
     else:
+        np.testing.assert_allclose(e.u, f.u, rtol=1e-6)
         np.testing.assert_allclose(e.a2, f.a2, rtol=1e-5, atol=1e-7)
     # the fixed-volume count (Simpson over the model's own solution, rho with a3 = 0)
     np.testing.assert_allclose(e.collisions, f.collisions, rtol=2e-4)

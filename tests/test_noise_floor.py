@@ -124,3 +124,51 @@ def test_boltzmann_meets_the_targets_where_the_campaign_has_its_budget():
             du = np.abs(ev.u[sel] / u.mean(0)[sel] - 1)
             assert da2.max() <= TARGET_A2, (key, da2.max())
             assert du.max() <= TARGET_U, (key, du.max())
+
+
+def test_stated_temperature_bound_meets_the_target_at_every_delta():
+    """With the temperature correction, the certified ``u_rel`` (finite-N allowance
+    included) is within the target of 2e-4 at every simulated delta."""
+    b = validity("boltzmann").stated_bound
+    assert max(b.u_rel) <= TARGET_U, b.u_rel
+
+
+def test_temperature_correction_beats_its_base_on_the_held_out_runs():
+    """On runs no fit read, the corrected temperature is closer to the DSMC than the base's
+    (``closure3``, the u of ``boltzmann`` before its correction) where the base's offset is
+    resolved (delta >= 0.1: the mean squared z of the smoothed deviation, summed, falls by
+    a fifth or more), and no worse anywhere beyond the noise."""
+    runs, _ = _shipped()
+    t = runs["t"]
+    sel = t > 0
+    floor = script_module("validation_floor")
+    resolved = {"boltzmann": 0.0, "closure3": 0.0}
+    for key in (k[:-3] for k in runs if k.endswith("_a2")):
+        d = float(key[1:])
+        u = runs[key + "_u"][runs[key + "_holdout"]].astype(float)
+        e = (u.std(0, ddof=1) / u.mean(0))[sel] / math.sqrt(u.shape[0])
+        chi2 = {}
+        for model in ("boltzmann", "closure3"):
+            um = evolve(t, d, model=model, accelerate=False).u[sel]
+            chi2[model] = float(np.mean(floor.smooth(um / u.mean(0)[sel] - 1) ** 2 / e**2))
+        assert chi2["boltzmann"] <= chi2["closure3"] + 1.0, (key, chi2)
+        if d >= 0.1:
+            resolved = {m: v + chi2[m] for m, v in resolved.items()}
+    assert resolved["boltzmann"] < 0.8 * resolved["closure3"], resolved
+
+
+def test_temperature_correction_is_the_fit_of_the_shipped_runs_and_vanishes_at_its_limits():
+    """The shipped correction is what ``fit-u`` gives on the shipped runs; it is exact at
+    ``t = 0`` and vanishes as ``delta -> 0`` (the closures' limit)."""
+    runs, _ = _shipped()
+    refit = script_module("validation_floor").fit_u(runs, n_boot=0, path=None)
+    c = boltzmann.u_correction()
+    assert math.isclose(refit["e_inf"], c.e_inf, rel_tol=1e-3)
+    assert math.isclose(refit["delta_c"], c.delta_c, rel_tol=1e-3)
+    assert math.isclose(refit["t_u"], c.t_u, rel_tol=1e-2)
+    u = np.array([1.0, 0.5, 0.01])
+    assert np.array_equal(boltzmann.apply_u(np.zeros(3), u, 0.3), u)
+    assert np.allclose(boltzmann.apply_u(np.full(3, 1e4), u, 1e-4), u, rtol=1e-9, atol=0)
+    late = boltzmann.apply_u(np.array([1e15]), np.array([1.0]), 0.3)[0]
+    assert math.isclose(math.log(late), float(c.epsilon(0.3)), rel_tol=1e-12)
+    assert 0 < c.epsilon(0.3) < 3e-4  # a small correction, of the size measured

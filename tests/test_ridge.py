@@ -206,16 +206,17 @@ def _modes(prefix: str, seed: int, **scene_changes):
 
 
 def test_auto_takes_the_ridge_variables_where_the_ridge_is_open():
-    """The line of sight with 400 000 grains per epoch (noise seed 2, docs/sbc.md): the
-    optimum is a young cloud (rho ~ 0.05, Laplace sd ~ 0.02), so the cooling and the width
-    rules keep the plain variables, in which the fit stopped at the cap (tau 818); the
-    posterior four units of ln T0 up the ridge is within 6 nats of the optimum, so the open
-    ridge takes the ridge variables.  A young mode whose ridge closes (water ice over 30 d,
-    12 nats down) keeps the plain ones."""
+    """The line of sight with 400 000 grains per epoch (noise seed 2, docs/sbc.md): its
+    young mode (rho ~ 0.05, Laplace sd ~ 0.02; within half a nat of an old one) is one the
+    cooling and the width rules alone would keep in the plain variables, in which the fit
+    once stopped at the cap (tau 818) when that mode was the optimum; the posterior four
+    units of ln T0 up the ridge is within 6 nats of it, so the open ridge takes the ridge
+    variables.  A young mode whose ridge closes (water ice over 30 d, 12 nats down) keeps
+    the plain ones."""
     from granular_dating.inference import sampling
 
     lp, ridge, modes = _modes("basalt, line of sight", 2, samples=400_000)
-    mode = max(modes, key=lambda m: m.log_laplace)
+    mode = min(modes, key=lambda m: float(ridge.rho(ridge.from_plain(m.theta[None, :]))[0]))
     new = ridge.from_plain(mode.theta[None, :])
     rho, sd = float(ridge.rho(new)[0]), sampling._rho_sd(ridge, mode)
     assert rho < sampling.RIDGE_MIN_COOLING and rho + sd < sampling.RIDGE_MIN_COOLING

@@ -313,8 +313,8 @@ def test_a_prior_dominated_fit_converges_within_the_cap():
 
 
 def test_the_time_variable_follows_the_regime_of_the_mode():
-    """Broad posteriors: deep in the power law (campaign "basalt, 10 d", old-age mode, 24
-    tau_0 after the impact) the log age of the power-law origin; near tau_0 (default-prior SBC
+    """Broad posteriors: deep in the power law (campaign "basalt, 10 d", noise seed 11,
+    old-age mode, 16 tau_0 after the impact) the log age of the power-law origin; near tau_0 (default-prior SBC
     dataset 5, 0.9 tau_0, whose bulk lies long before tau_0) the log age of the impact time.
     Each was measured to hit the step cap in the other variable (docs/dating.md)."""
     from granular_dating.inference.sampling import (
@@ -327,14 +327,14 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
     from granular_dating.physics.timescales import tau_0
 
     camp = script_module("campaign")
-    task, _ = camp.make_task(camp.SCENES[5], 6)
+    task, _ = camp.make_task(camp.SCENES[5], 11)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         lp_c, *_ = build_logpost(task["observations"], task["priors"], model="auto",
                                  model_options={"model_error": "ignore"})
     _, _, _, _, lp_s = _sbc_default_prior_posterior(5)
     st = SamplerSettings(progress=False)
-    for lp0, seed, origin in ((lp_c, 6, True), (lp_s, 5, False)):
+    for lp0, seed, origin in ((lp_c, 11, True), (lp_s, 5, False)):
         logpost, _ = clock_frame(lp0)
         modes = find_modes(logpost, st, np.random.default_rng(
             np.random.SeedSequence(seed).spawn(5)[0]))

@@ -9,21 +9,28 @@ t <= 1e4 tau_c(0), 1e6 particle-equivalents per point) shows that
   have relaxed (the error of keeping only ``a2``);
 * the ``a2 + a3`` closure (``"closure3"``) agrees with the simulation within its errors.
 
-The model is the base closure times a fitted correction,
+The model is the base closure times fitted corrections,
 
-    u(t)  = u_base(t),
+    u(t)  = u_base(t) * exp(epsilon(delta) * (1 - exp(-t / t_u))),
+    epsilon(delta) = e_inf * delta^2 / (delta^2 + delta_c^2),
     a2(t) = a2_base(t) * (1 + kappa(delta'(t)) * (1 - exp(-t / t_r))),
-    kappa(delta') = k0 + k1 * delta',      delta'(t) = delta (2 u(t))^(1/10),
+    kappa(delta') = k0 + k1 * delta',      delta'(t) = delta (2 u_base(t))^(1/10),
 
 where the base (the one of ``"closure"``, ``"closure3"`` with the smaller chi-square after
 correction; at present ``closure3``, whose correction is ~1-2 %, i.e. within the errors) and
 ``k0``, ``k1``, ``t_r`` are fitted to the DSMC data by ``scripts/validation.py fit``, shipped
 in ``granular_dating/data/boltzmann_correction.json`` with bootstrap errors over independent
-runs.  The transient factor vanishes at ``t = 0``, where the closures' slope is exact (the
-gas is Maxwellian), and the correction depends on ``delta'`` alone once the gas is
-quasi-steady, so it carries over beyond the simulated times (``t > 1e4``) where ``delta'``
-keeps falling; there ``kappa -> k0`` and the closures tend to their first-order limit
-(``a2`` proportional to ``delta'``).
+runs. The temperature's correction ``epsilon``, ``t_u`` (:class:`UCorrection`, about 1e-4:
+the base cools slightly too fast while the distribution relaxes, then keeps that offset) is
+fitted to the high-statistics campaign's runs that no held-out check reads by
+``scripts/validation_floor.py fit-u`` and shipped in
+``granular_dating/data/boltzmann_u_correction.json``; it vanishes at ``t = 0`` and as
+``delta -> 0``, and is constant once the gas is quasi-steady. The a2 correction's transient
+factor vanishes at ``t = 0``, where the closures' slope is exact (the gas is Maxwellian),
+and the correction depends on ``delta'`` alone once the gas is quasi-steady, so it carries
+over beyond the simulated times (``t > 1e4``) where ``delta'`` keeps falling; there ``kappa
+-> k0`` and the closures tend to their first-order limit (``a2`` proportional to
+``delta'``).
 
 Stated error (:func:`error_bound`): ``|a2 - a2_Boltzmann| <= a2_rel(delta) |a2| +
 a2_abs(delta)`` and ``|u/u_Boltzmann - 1| <= u_rel(delta)`` for ``delta`` in ``(0, 0.3]`` and
@@ -58,6 +65,7 @@ logger = logging.getLogger(__name__)
 DELTA_MAX: float = 0.3
 
 _FILE = "data/boltzmann_correction.json"
+_U_FILE = "data/boltzmann_u_correction.json"
 
 
 @dataclass(frozen=True)
@@ -94,13 +102,7 @@ class Correction:
 @lru_cache(maxsize=1)
 def correction() -> Correction:
     """The shipped correction (read once from ``granular_dating/data``)."""
-    try:
-        text = resources.files("granular_dating").joinpath(_FILE).read_text()
-    except (FileNotFoundError, OSError) as exc:  # pragma: no cover - packaging error
-        raise InputError(
-            f"model 'boltzmann' needs {_FILE}; regenerate it with scripts/validation.py fit"
-        ) from exc
-    d = json.loads(text)
+    d = _read(_FILE)
     return Correction(
         base=d["base"],
         restitution=d["restitution"],
@@ -114,9 +116,60 @@ def correction() -> Correction:
     )
 
 
+@dataclass(frozen=True)
+class UCorrection:
+    """The fitted correction of the base's temperature (see the module docstring).
+
+    Attributes
+    ----------
+    e_inf : float
+        Offset of ``ln u`` at large ``delta`` once the gas is quasi-steady (dimensionless).
+    delta_c : float
+        ``delta`` at which the offset is half of ``e_inf`` (dimensionless).
+    t_u : float
+        Time over which the offset builds up, units of ``tau_c(0)``.
+    """
+
+    e_inf: float
+    delta_c: float
+    t_u: float
+
+    def epsilon(self, delta: Any) -> np.ndarray:
+        """The late offset of ``ln u`` at ``delta`` (dimensionless)."""
+        d2 = np.square(np.asarray(delta, dtype=float))
+        return self.e_inf * d2 / (d2 + self.delta_c**2)
+
+
+def _read(name: str) -> dict:
+    try:
+        text = resources.files("granular_dating").joinpath(name).read_text()
+    except (FileNotFoundError, OSError) as exc:  # pragma: no cover - packaging error
+        script = "validation_floor.py fit-u" if name == _U_FILE else "validation.py fit"
+        raise InputError(
+            f"model 'boltzmann' needs {name}; regenerate it with scripts/{script}") from exc
+    return json.loads(text)
+
+
+@lru_cache(maxsize=1)
+def u_correction() -> UCorrection:
+    """The shipped temperature correction (read once from ``granular_dating/data``)."""
+    d = _read(_U_FILE)
+    return UCorrection(float(d["e_inf"]), float(d["delta_c"]), float(d["t_u"]))
+
+
+def apply_u(t: np.ndarray, u: np.ndarray, delta: Any, corr: UCorrection | None = None
+            ) -> np.ndarray:
+    """Corrected ``u`` from the base model's ``u`` at times ``t`` (units tau_c(0); the
+    collisions per grain in an expanding cloud, as for :func:`apply`)."""
+    c = u_correction() if corr is None else corr
+    ramp = -np.expm1(-np.asarray(t, dtype=float) / c.t_u)
+    return np.asarray(u, dtype=float) * np.exp(c.epsilon(delta) * ramp)
+
+
 def apply(t: np.ndarray, u: np.ndarray, a2: np.ndarray, delta: Any,
           corr: Correction | None = None) -> np.ndarray:
-    """Corrected ``a2`` from the base model's ``(u, a2)`` at times ``t`` (units tau_c(0))."""
+    """Corrected ``a2`` from the base model's ``(u, a2)`` at times ``t`` (units tau_c(0));
+    ``u`` is the base's (uncorrected) temperature."""
     c = correction() if corr is None else corr
     dp = delta * (2.0 * np.asarray(u, dtype=float)) ** 0.1
     kappa = c.k0 + c.k1 * np.minimum(dp, c.delta_prime_range[1])
@@ -147,8 +200,9 @@ def solve(t: np.ndarray, delta: float, **options: Any) -> tuple[np.ndarray, np.n
         raise InputError(f"model 'boltzmann' takes no option {unknown[0]!r} (options: rtol)")
     c = correction()
     base = get_solver(c.base)
-    u, a2 = base(np.asarray(t, dtype=float), delta, restitution=c.restitution, **options)
-    return np.asarray(u, dtype=float), apply(t, u, a2, delta, c)
+    t = np.asarray(t, dtype=float)
+    u, a2 = base(t, delta, restitution=c.restitution, **options)
+    return apply_u(t, u, delta), apply(t, u, a2, delta, c)
 
 
 def solve_grid(t: np.ndarray, deltas: np.ndarray, **options: Any
@@ -172,7 +226,7 @@ def solve_grid(t: np.ndarray, deltas: np.ndarray, **options: Any
         a2 = np.empty_like(u)
         for j, d in enumerate(deltas):
             u[:, j], a2[:, j] = module.solve(t, float(d), restitution=c.restitution, **options)
-    return u, apply(t[:, None], u, a2, deltas[None, :], c)
+    return apply_u(t[:, None], u, deltas[None, :]), apply(t[:, None], u, a2, deltas[None, :], c)
 
 
 def error_bound(a2: Any, delta: float) -> tuple[np.ndarray, float]:
@@ -201,4 +255,5 @@ def error_bound(a2: Any, delta: float) -> tuple[np.ndarray, float]:
     return a2_rel * np.abs(np.asarray(a2, dtype=float)) + a2_abs, u_rel
 
 
-__all__ = ["solve", "correction", "apply", "error_bound", "Correction", "DELTA_MAX"]
+__all__ = ["solve", "correction", "apply", "u_correction", "apply_u", "error_bound",
+           "Correction", "UCorrection", "DELTA_MAX"]

@@ -18,9 +18,9 @@ closures do; after freeze-out the right-hand side vanishes like ``D^(4/3)`` and 
 integration is trivial up to ``s = 1e15``.
 
 Models that can expand: ``"closure"``, ``"closure3"``, ``"boltzmann"`` (the ``closure3``
-base with its measured correction, whose transient ramp is taken in collisions, ``N``, instead
-of ``s``; the two agree in a fixed volume while ``u ~ 1``) and ``"haff"`` (constant
-restitution, closed form E15).  The others refuse ``expansion_time`` with an
+base with its measured corrections of ``a2`` and ``u``, whose transient ramps are taken in
+collisions, ``N``, instead of ``s``; the two agree in a fixed volume while ``u ~ 1``) and
+``"haff"`` (constant restitution, closed form E15).  The others refuse ``expansion_time`` with an
 :class:`~granular_dating.base.validation.InputError`.
 
 Speed: one expanding ``closure3`` curve takes 10-25 ms (41 times up to 1e6 ``tau_c(0)``);
@@ -48,7 +48,7 @@ from ..base.validation import InputError, check_scalar
 from ..physics.constants import b0, r0
 from ..physics.moments import moment_poly
 from . import T_MAX, Evolution, check_inputs, check_model_options, evolve
-from .boltzmann import apply, correction
+from .boltzmann import apply, apply_u, correction
 from .closure import check_options, moment_table
 from .closure3 import nu
 from .haff import a2_van_noije_ernst, inverse_haff_time
@@ -330,9 +330,9 @@ def forward_expanding(tau: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model
             corr = correction()
             out = solve_batch(tau, delta, s_e, restitution=corr.restitution,
                               **{k: v for k, v in opts.items() if k == "rtol"})
-            a2 = apply(out["collisions"], out["u"], out["a2"],
-                       np.asarray(delta, dtype=float)[:, None], corr)
-            return out["u"], a2
+            d = np.asarray(delta, dtype=float)[:, None]
+            a2 = apply(out["collisions"], out["u"], out["a2"], d, corr)
+            return apply_u(out["collisions"], out["u"], d), a2
         out = solve_batch(tau, delta, s_e, **opts)
     except RuntimeError as exc:
         raise InputError(f"expanding forward model failed: {exc}") from None
@@ -377,6 +377,7 @@ def evolve_expanding(t: Any, delta: float | None, model: str, expansion_time: An
         out = solve_closure(uniq, delta_f, s_e, model=corr.base, restitution=corr.restitution,
                             **options)
         out["a2"] = apply(out["collisions"], out["u"], out["a2"], delta_f, corr)
+        out["u"] = apply_u(out["collisions"], out["u"], delta_f)
     else:
         out = solve_closure(uniq, delta_f, s_e, model=model, **options)
 

@@ -198,7 +198,8 @@ def _base_fingerprint(base: str) -> str:
 
 #: The package data files each base model reads (part of the cache key).
 _DATA_FILES: dict[str, tuple[str, ...]] = {
-    "boltzmann": ("boltzmann_correction.json", "moments_coefficients.npz"),
+    "boltzmann": ("boltzmann_correction.json", "boltzmann_u_correction.json",
+                  "moments_coefficients.npz"),
     "closure": ("moments_coefficients.npz",),
     "closure3": ("moments_coefficients.npz",),
 }
