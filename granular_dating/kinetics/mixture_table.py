@@ -32,6 +32,8 @@ from numba import njit
 from ..base.cache import cached_arrays, digest
 from ..base.progress import progress_bar as tqdm
 from ..base.validation import InputError
+from ..physics.laws import is_law
+from .lawshape import shape_key
 from .mixture import mixture_forward  # the compiled closure3 (docs/mixtures.md)
 
 log = logging.getLogger(__name__)
@@ -369,8 +371,64 @@ def _weights(v: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, i0
 
 
+#: Spacing of the ``ln delta`` nodes for a one-scale law other than the viscoelastic one:
+#: its ``eps`` depends on ``delta_eff^5`` (``z = v / v_c``), so the curves bend faster in
+#: ``ln delta`` than the viscoelastic law's (``delta^1``); at the production spacing an
+#: exponential law's table missed ``u`` by 3.6e-4 at ``delta = 0.39``, at half of it by 2e-5
+#: (docs/mixtures.md, *Other restitution laws*).
+H_LN_DELTA_LAW: float = 0.1
+
+
+def law_spacing(law: Any) -> float:
+    """The ``ln delta`` spacing of the table of ``law`` (:func:`table_law`'s result):
+    :data:`H_LN_DELTA` for the viscoelastic and constant laws, :data:`H_LN_DELTA_LAW` for
+    the others."""
+    return H_LN_DELTA if law is None or law.kind == "constant" else H_LN_DELTA_LAW
+
+
+#: Kinds of restitution law a mixture table takes (those of ``mixture_forward``; the laws
+#: with a kink in ``eps`` are refused there).
+TABLE_LAWS: tuple[str, ...] = ("viscoelastic", "constant", "exponential")
+
+
+def table_law(law: Any) -> Any:
+    """The law a table is built for: ``None`` for the viscoelastic law (given or not; the
+    nodes do not depend on its scale), else the law itself.
+
+    Raises
+    ------
+    InputError
+        A law of a kind outside :data:`TABLE_LAWS`, or not a law.
+    """
+    if law is None:
+        return None
+    if not is_law(law):
+        raise InputError(f"law must be a restitution law of granular_dating.physics.laws, "
+                         f"got {type(law).__name__}")
+    if law.kind not in TABLE_LAWS:
+        raise InputError(f"law of kind {law.kind!r}: the mixture table takes the "
+                         f"{', '.join(TABLE_LAWS)} laws only (the kink of its eps is too "
+                         "rough for the compiled mixture model); solve it with evolve_mixture")
+    return None if law.kind == "viscoelastic" else law
+
+
+def _law_provenance(law: Any) -> dict[str, Any]:
+    """The cache key's part of a law: its shape (a one-scale law's nodes are solved at
+    ``delta_eff``, whatever its scale); nothing for the viscoelastic law (the key of the
+    tables built before laws were taken)."""
+    return {} if law is None else {"law": shape_key(law)}
+
+
+def _solve_node(t: np.ndarray, delta: float, radii: np.ndarray, fractions: np.ndarray,
+                law: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(ln u, a2)`` of one node, each ``(K, n)`` (``mixture_forward``, ``"closure3"``)."""
+    u, a = mixture_forward(t, delta, radii, fractions, law)[:2]
+    return np.log(u), a
+
+
 def build_table(radii: Any, p_nodes: Any, fractions: Any, delta_range: tuple[float, float],
-                *, h_ln_delta: float = H_LN_DELTA, progress: bool = False) -> MixtureTable:
+                *, h_ln_delta: float = H_LN_DELTA, progress: bool = False,
+                law: Any = None) -> MixtureTable:
     """The table of radii ``radii (K,)`` (relative to class 0) and fractions
     ``fractions (np, K)`` at the uniform parameter nodes ``p_nodes (np,)``, for ``delta`` in
     ``delta_range``: built (one solve per node) or read from the cache.
@@ -385,8 +443,27 @@ def build_table(radii: Any, p_nodes: Any, fractions: Any, delta_range: tuple[flo
     fractions : array_like (np, K)
         The number fractions at each node.
     delta_range : (float, float)
-        ``delta`` of the fits (class 0 with itself); the nodes cover it with a margin.
+        ``delta`` of the fits (class 0 with itself; ``delta_eff`` of a one-scale law); the
+        nodes cover it with a margin.
+    h_ln_delta : float
+        Spacing of the ``ln delta`` nodes.
+    progress : bool
+        Show a progress bar of the solves.
+    law : restitution law, optional
+        A law of :mod:`granular_dating.physics.laws` of a kind in :data:`TABLE_LAWS`
+        (default: the viscoelastic law), with the pair scaling of
+        :func:`granular_dating.kinetics.evolve_mixture`.  A constant law does not depend on
+        ``delta``: one solve per ``p`` node, the same on every ``delta`` node (the
+        interpolation in ``delta`` is then exact).
+
+    Raises
+    ------
+    InputError
+        Fractions of the wrong shape, an empty ``delta_range``, or a law the table does not
+        take (:func:`table_law`).
     """
+    law = table_law(law)
+    constant = law is not None and law.kind == "constant"
     r = np.asarray(radii, dtype=float)
     pn = np.atleast_1d(np.asarray(p_nodes, dtype=float))
     fr = np.atleast_2d(np.asarray(fractions, dtype=float))
@@ -402,18 +479,18 @@ def build_table(radii: Any, p_nodes: Any, fractions: Any, delta_range: tuple[flo
     provenance = {"version": TABLE_VERSION, "model": "closure3 (mixture_forward)",
                   "radii": r.tolist(),
                   "p": pn.tolist(), "fractions": digest({"f": fr}), "ln_delta": ln_d.tolist(),
-                  "n_x": N_X, "s_max": S_MAX}
+                  "n_x": N_X, "s_max": S_MAX} | _law_provenance(law)
 
     def build() -> dict[str, np.ndarray]:
         K = r.size
         lu = np.empty((ln_d.size, pn.size, K, N_X))
         a2 = np.empty_like(lu)
-        nodes = [(i, j) for i in range(ln_d.size) for j in range(pn.size)]
+        nodes = [(i, j) for i in range(1 if constant else ln_d.size) for j in range(pn.size)]
         log.info("mixture table: %d solves (K = %d)", len(nodes), K)
         for i, j in tqdm(nodes, desc="mixture table", disable=not progress):
-            u, a = mixture_forward(t, math.exp(ln_d[i]), r, fr[j])[:2]
-            lu[i, j] = np.log(u)
-            a2[i, j] = a
+            lu[i, j], a2[i, j] = _solve_node(t, math.exp(ln_d[i]), r, fr[j], law)
+        if constant:  # eps does not depend on the speed: every delta node is the same
+            lu[1:], a2[1:] = lu[0], a2[0]
         return {"ln_u": lu, "a2": a2}
 
     arrays, _ = cached_arrays("mixture-table", provenance, build,
@@ -423,4 +500,5 @@ def build_table(radii: Any, p_nodes: Any, fractions: Any, delta_range: tuple[flo
     return MixtureTable(ln_d, pn, x_max, np.asarray(arrays["ln_u"]), np.asarray(arrays["a2"]))
 
 
-__all__ = ["MixtureTable", "build_table", "mixture_forward", "S_MAX", "N_X", "TABLE_VERSION"]
+__all__ = ["MixtureTable", "build_table", "mixture_forward", "table_law", "S_MAX", "N_X",
+           "TABLE_LAWS", "TABLE_VERSION", "H_LN_DELTA_LAW", "law_spacing"]
