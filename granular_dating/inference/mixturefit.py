@@ -22,6 +22,15 @@ rows; the sampler, its convergence verdicts and the ``Result`` are the monodispe
 ``A alpha^(2/5)`` follows as ``delta / T0^(1/10)`` (of the class-0 pair) and, with a number
 density, nothing else: the grain sizes are the observed classes' (``number_density`` is
 derived from ``tau_c0`` instead, :func:`granular_dating.cloud.scene.number_density_from_tau`).
+
+A restitution law (``model_options["law"]``, a law of :mod:`granular_dating.physics.laws`
+of a kind in :data:`granular_dating.kinetics.mixture_table.TABLE_LAWS`) is taken as the
+monodisperse fit takes it (:mod:`granular_dating.inference.lawfit`): ``delta`` is its
+``delta_eff`` of class 0 at ``T0``, the pairs scaled as the viscoelastic law's
+(:func:`granular_dating.kinetics.evolve_mixture`); its scale ``v_c`` sampled (reported as
+``law_scale``) or fixed (``model_options["law_scale"]``; then ``T0`` follows from ``delta``);
+a constant law has no scale and its gas does not depend on ``delta``.  The table is built
+with the law (``docs/mixtures.md``, *Other restitution laws*).
 """
 
 from __future__ import annotations
@@ -37,8 +46,18 @@ import numpy as np
 from ..base.validation import InputError
 from ..cloud.scene import number_density_from_tau
 from ..cloud.sizes import power_law_fractions, power_law_fractions_many
-from ..kinetics.mixture_table import H_LN_DELTA, S_MAX, MixtureTable, _grid, build_table
+from ..kinetics import lawshape
+from ..kinetics.mixture_table import (
+    H_LN_DELTA,
+    S_MAX,
+    MixtureTable,
+    _grid,
+    build_table,
+    law_spacing,
+    table_law,
+)
 from ..observations.classes import ClassObservations
+from . import lawfit
 from . import priors as priors_mod
 from .likelihood import DataArrays, LogPosterior, ParameterSpace
 
@@ -65,7 +84,7 @@ H_Q: float = 0.3
 _TABLES: dict[tuple, MixtureTable] = {}
 
 #: Model options of a polydisperse fit.
-OPTIONS: tuple[str, ...] = ("size", "fractions", "model_error")
+OPTIONS: tuple[str, ...] = ("size", "fractions", "model_error", "law", "law_scale")
 
 #: The mixture model's error against the direct simulation as the likelihood takes it
 #: (``model_error = "include"``, the default of a polydisperse fit): a systematic of each
@@ -145,14 +164,15 @@ class MixtureLogPosterior(LogPosterior):
         """The mixture table of the fit's radii and size family (cached on disk, and kept
         in memory for the process: the restricted copies of the posterior share it)."""
         a = self.table_args
+        law = a.get("law")
         key = (self.radii, tuple(np.asarray(a["p_nodes"]).tolist()),
                np.asarray(a["fractions"]).tobytes(), tuple(a["delta_range"]),
-               a.get("h_ln_delta", H_LN_DELTA))
+               a.get("h_ln_delta", H_LN_DELTA), None if law is None else lawshape.shape_key(law))
         if key not in _TABLES:
             _TABLES.clear()  # one table at a time (a few MB)
             _TABLES[key] = build_table(np.array(self.radii), a["p_nodes"], a["fractions"],
                                        a["delta_range"],
-                                       h_ln_delta=a.get("h_ln_delta", H_LN_DELTA))
+                                       h_ln_delta=a.get("h_ln_delta", H_LN_DELTA), law=law)
         return _TABLES[key]
 
     def restricted(self, impact_range: tuple[float, float]) -> MixtureLogPosterior:
@@ -236,7 +256,8 @@ def _rows_data(obs: ClassObservations) -> tuple[DataArrays, np.ndarray]:
 
 def _options(model: str, model_options: dict[str, Any] | None, K: int
              ) -> tuple[str, np.ndarray | None, str]:
-    opts = dict(model_options or {})
+    opts = {k: v for k, v in dict(model_options or {}).items()
+            if k not in ("law", "law_scale")}  # (law_setup reads those)
     unknown = sorted(set(opts) - set(OPTIONS) - {"accelerate"})
     if unknown:
         raise InputError(f"a polydisperse fit: unknown model option {unknown[0]!r}; allowed: "
@@ -272,13 +293,129 @@ def _error_choice(opts: dict[str, Any]) -> str:
     return choice
 
 
-def _support(prior: Any, limits: tuple[float, float], name: str) -> tuple[float, float]:
+def _support(prior: Any, limits: tuple[float, float], name: str, where: str = ""
+             ) -> tuple[float, float]:
     lo, hi = (float(v) for v in prior.support)
     if lo < limits[0] or hi > limits[1]:
         raise InputError(f"a polydisperse fit: the {name} prior's support [{lo:g}, {hi:g}] "
-                         f"must lie within [{limits[0]:g}, {limits[1]:g}] (the mixture "
-                         f"table's range)")
+                         f"must lie within [{limits[0]:.4g}, {limits[1]:.4g}] (the mixture "
+                         f"table's range{where})")
     return lo, hi
+
+
+def law_setup(law: Any, choice: Any = None, scale_prior: Any = None) -> lawfit.LawSetup | None:
+    """How a polydisperse fit takes a restitution law (``None``: the viscoelastic law of the
+    default fit).
+
+    Parameters
+    ----------
+    law : restitution law or None
+        A law of :mod:`granular_dating.physics.laws` (or a scene file's ``SceneLaw``).
+    choice : {"sampled", "fixed"} or None
+        ``model_options["law_scale"]``; default sampled with a prior on the scale, else fixed.
+    scale_prior : Prior or None
+        The prior on the law's scale ``law_scale`` (m/s).
+
+    Returns
+    -------
+    LawSetup or None
+        ``scale`` ``"sampled"``, ``"fixed"`` or ``"none"`` (a constant law), ``delta_range``
+        the law's domain in ``delta_eff`` (``None`` for a constant law: its gas does not
+        depend on ``delta``), ``domain`` ``"provisional"`` for a law other than the
+        viscoelastic one (the mixture model was measured against direct simulation for
+        that law only).
+
+    Raises
+    ------
+    InputError
+        Not a law, a law the mixture table does not take (a kink in ``eps``), a scale choice
+        that is not ``"sampled"``/``"fixed"``, or a scale for a law that has none.
+    """
+    if law is None:
+        if choice is not None or scale_prior is not None:
+            raise InputError("law_scale (a prior or a choice) given without a restitution law")
+        return None
+    law = getattr(law, "law", law)  # a scene file's SceneLaw
+    try:
+        table_law(law)
+    except InputError as err:
+        raise InputError(f"a polydisperse fit: {err}") from None
+    if choice is not None and choice not in lawfit.SCALE_CHOICES:
+        raise InputError(f"law_scale must be one of {', '.join(lawfit.SCALE_CHOICES)}, got "
+                         f"{choice!r}")
+    if law.kind == "constant":
+        if choice == "sampled" or scale_prior is not None:
+            raise InputError("law_scale: a constant restitution law has no speed scale to "
+                             "sample; drop law_scale (and its prior)")
+        return lawfit.LawSetup(law, MODEL_NAME, {}, None, None, "none", "provisional")
+    scale = choice or ("sampled" if scale_prior is not None else "fixed")
+    if law.kind == "viscoelastic":
+        return lawfit.LawSetup(law, MODEL_NAME, {}, None, DELTA_LIMITS, scale)
+    lo, hi = lawshape.law_delta_range(law, "closure3")
+    return lawfit.LawSetup(law, MODEL_NAME, {}, None, (lo, hi), scale, "provisional")
+
+
+def _split_scale_prior(given: dict[str, Any]) -> tuple[dict[str, Any], Any]:
+    """``(priors without the law scale's, its prior in m/s or None)``."""
+    found = [k for k in lawfit.SCALE_PRIOR_NAMES if k in given]
+    if len(found) > 1:
+        raise InputError("priors: give law_scale or v_c, not both (the same speed scale)")
+    if not found:
+        return given, None
+    rest = {k: v for k, v in given.items() if k != found[0]}
+    return rest, lawfit.scale_prior(given[found[0]], where=f"priors {found[0]}")
+
+
+def _explicit(given: dict[str, Any], obs: ClassObservations) -> set[str]:
+    """The names of the priors given that are not the documented defaults (a scene file
+    fills those in)."""
+    out = set()
+    for k, p in given.items():
+        try:
+            default = priors_mod.default_prior(k, obs)
+        except (InputError, AttributeError, KeyError):
+            out.add(k)
+            continue
+        if not lawfit.is_default(p, default):
+            out.add(k)
+    return out
+
+
+def _law_priors(setup: lawfit.LawSetup | None, pri: dict[str, Any], given: dict[str, Any],
+                scale_prior: Any, obs: ClassObservations
+                ) -> tuple[dict[str, Any], lawfit.LawScale | None]:
+    """The priors of a fit with a law and its :class:`~granular_dating.inference.lawfit.LawScale`
+    (:func:`granular_dating.inference.lawfit.fit_priors`: a fixed scale turns the ``T0``
+    prior into the ``delta`` prior; a law's default ``delta`` prior is its domain)."""
+    if setup is None or setup.scale == "none":
+        return pri, None
+    if setup.scale == "sampled" and scale_prior is not None and not obs.has_temperature \
+            and "initial_temperature" not in pri:
+        raise InputError("a prior on the law's scale needs T0 (measured temperatures or an "
+                         "initial_temperature prior): v_c = sqrt(T0) / delta^5")
+    return lawfit.fit_priors(setup, pri, _explicit(given, obs), scale_prior,
+                             obs.temperature_unit)
+
+
+def _law_info(setup: lawfit.LawSetup | None, scale_prior: Any) -> tuple[dict[str, Any], list[str]]:
+    """``model_info["law"]`` of a fit with a law (empty without one) and its warnings."""
+    if setup is None:
+        return {}, []
+    rec = setup.record()
+    if setup.scale == "sampled":
+        rec["law_scale_prior"] = (
+            scale_prior.to_dict() if scale_prior is not None else
+            "none of its own: delta log-uniform over the law's domain (docs/dating.md)")
+    if setup.domain != "provisional":
+        return {"law": rec}, []
+    where = ("its gas does not depend on delta (delta is sampled from its prior alone)"
+             if setup.scale == "none" else
+             f"its domain delta in [{setup.delta_range[0]:.3g}, {setup.delta_range[1]:.3g}] "
+             "is the monodisperse closure3's")
+    return {"law": rec}, [
+        f"law {setup.law.kind}: the mixture model was measured against direct simulation for "
+        f"the viscoelastic law only; its included model error is that law's, and {where} "
+        "(docs/mixtures.md, Other restitution laws)"]
 
 
 def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
@@ -298,13 +435,16 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
         log.info("a polydisperse fit derives the number density from tau_c0 and the classes; "
                  "the given number density is not used")
     size, fixed, error_choice = _options(model, model_options, obs.K)
+    opts = dict(model_options or {})
+    given = {} if priors is None else {k: priors[k] for k in priors}
+    given, scale_prior = _split_scale_prior(given)
+    setup = law_setup(opts.get("law"), opts.get("law_scale"), scale_prior)
     notes = []
     if error_choice == "include" and obs.cov is not None:
         notes.append("model error: a polydisperse fit of raw samples does not include the "
                      "mixture model's error (0.7 % in T_k, 0.004 in a2_k, docs/mixtures.md); "
                      "with data errors near those the posterior is too narrow")
         error_choice = "ignore"
-    given = {} if priors is None else {k: priors[k] for k in priors}
     wanted = ["impact_time", "delta", "tau_c0"]
     if obs.has_temperature or "initial_temperature" in given:  # as the monodisperse fit
         wanted.append("initial_temperature")
@@ -327,7 +467,12 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
             pri[k] = p.in_unit(units[k]) if k in units else p
         else:
             pri[k] = priors_mod.default_prior(k, obs)
-    dlo, dhi = _support(pri["delta"], DELTA_LIMITS, "delta")
+    pri, scale = _law_priors(setup, pri, given, scale_prior, obs)
+    wanted = [k for k in wanted if k in pri]  # a fixed law scale: T0 follows from delta
+    law = None if setup is None else table_law(setup.law)
+    limits = DELTA_LIMITS if setup is None or setup.delta_range is None else setup.delta_range
+    dlo, dhi = _support(pri["delta"], limits, "delta",
+                        "" if law is None else f" for the {law.kind} law")
     radii_m = obs.radius_m
     rel = radii_m / radii_m[0]
     if size == "power":
@@ -347,14 +492,18 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     space = MixtureSpace(
         names=names, priors=tuple(pri[n] for n in names),
         log_scale=tuple(n in ("delta", "tau_c0", "initial_temperature") for n in names),
-        radius_m=tuple(float(r) for r in radii_m),
+        law=scale, radius_m=tuple(float(r) for r in radii_m),
         fixed_fractions=None if fixed is None else tuple(float(x) for x in fixed),
         time_to_s=float(u.Unit(obs.time_unit).to(u.s)),
         temperature_to_si=float(u.Unit(obs.temperature_unit).to(u.m**2 / u.s**2)))
     data, klass = _rows_data(obs)
-    table_args = {"p_nodes": p_nodes, "fractions": fractions, "delta_range": (dlo, dhi)}
+    table_args = {"p_nodes": p_nodes, "fractions": fractions, "delta_range": (dlo, dhi),
+                  "law": law, "h_ln_delta": law_spacing(law)}
     record = {"size": size, "model_error": error_choice} | (
-        {} if fixed is None else {"fractions": [float(x) for x in fixed]})
+        {} if fixed is None else {"fractions": [float(x) for x in fixed]}) | (
+        {} if law is None else {"law": lawshape.shape_key(law), "law_scale": setup.scale})
+    law_info, law_notes = _law_info(setup, scale_prior)
+    notes.extend(law_notes)
     logpost = MixtureLogPosterior(space, data, MODEL_NAME, record, delta_range=(dlo, dhi),
                                   t_max=S_MAX, klass=klass, radii=tuple(float(r) for r in rel),
                                   table_args=table_args,
@@ -363,7 +512,8 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     logpost.table  # noqa: B018 - built (or read) before the sampler starts
     info = {
         "model": "closure3 (mixture)",  # not the monodisperse closure3 of kinetics.MODELS
-        "method": "mixture table (docs/mixtures.md, The fit)",
+        "method": "mixture table (docs/mixtures.md, The fit)" + (
+            "" if law is None else f", built with the {law.kind} law"),
         "polydisperse": {
             "grain_radius": [f"{r:.10g} {obs.radius_unit}" for r in obs.radius],
             "size": size,
@@ -380,9 +530,9 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
                          "source": "docs/mixtures.md (closure3 against the mixture DSMC)"}
                         if error_choice == "include" else {"mode": "ignore"}),
         "warnings": notes,
-    }
+    } | law_info
     return logpost, info, pri, obs, None
 
 
 __all__ = ["MixtureLogPosterior", "MixtureSpace", "build_logpost", "is_polydisperse",
-           "MODEL_NAME", "Q_PRIOR_RANGE"]
+           "law_setup", "MODEL_NAME", "Q_PRIOR_RANGE"]
