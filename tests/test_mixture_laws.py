@@ -1,0 +1,237 @@
+"""A polydisperse fit with a restitution law other than the viscoelastic one.
+
+Truths: the mixture model solved directly with the law (``evolve_mixture(..., law=...)``,
+not the table) between the table's nodes; injected parameters of data made by that direct
+solve; the viscoelastic fit of the same data (the law must change the answer).
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+import granular_dating as gd
+from granular_dating.base.validation import InputError
+from granular_dating.cloud.sizes import power_law_fractions
+from granular_dating.inference import mixturefit
+from granular_dating.inference.priors import LogUniform, Uniform
+from granular_dating.kinetics import evolve_mixture
+from granular_dating.kinetics.mixture_table import H_LN_DELTA_LAW, _grid, build_table
+from granular_dating.observations.classes import ClassObservations
+from granular_dating.physics.laws import Constant, Exponential, PowerLaw, Viscoelastic
+
+#: Stated error of the mixture table between its nodes (docs/mixtures.md, The fit's table;
+#: the same for a law, Other restitution laws).
+TABLE_U_REL = 3e-4
+TABLE_A2_ABS = 6e-5
+
+TIMES = np.concatenate([[0.0, 0.05], np.geomspace(0.3, 9e4, 24)])
+
+SMALL = {"nwalkers": 16, "ess_min": 300, "n_starts": 4, "n_prior_draws": 300, "n_tau": 30.0,
+         "progress": False}
+
+FIXED = {"size": "fixed", "fractions": [0.8, 0.2]}
+
+
+@pytest.fixture(scope="module")
+def private_cache(tmp_path_factory):
+    """One private cache for the module's tables."""
+    path = tmp_path_factory.mktemp("mixture-law-cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("GRANULAR_DATING_CACHE", str(path))
+        mixturefit._TABLES.clear()
+        yield path
+    mixturefit._TABLES.clear()
+
+
+def _table_error(tab, r, fractions_of, d, q, law):
+    """Largest ``|u/u_ref - 1|`` and ``|a2 - a2_ref|`` of the table against direct solves."""
+    klass = np.arange(TIMES.size) % r.size
+    u_t, a2_t = tab.evaluate(np.repeat(TIMES[None, :], d.size, 0), klass, d, q)
+    eu = ea = 0.0
+    cols = np.arange(TIMES.size)
+    for w in range(d.size):
+        ev = evolve_mixture(TIMES, d[w], r, fractions_of(None if q is None else q[w]), law=law,
+                            rtol=1e-8)
+        eu = max(eu, float(np.max(np.abs(u_t[w] / ev.u[klass, cols] - 1))))
+        ea = max(ea, float(np.max(np.abs(a2_t[w] - ev.a2[klass, cols]))))
+    return eu, ea
+
+
+def test_exponential_law_table_is_within_its_stated_error(private_cache):
+    """Fixed fractions, at random delta between the nodes where the law bends most (the top
+    of its domain), against evolve_mixture with the law; the check can fail: at the spacing
+    of the viscoelastic table the same points are outside in u."""
+    law = Exponential(0.9, "1 cm/s")
+    r, x = np.array([1.0, 2.5]), np.array([0.7, 0.3])
+    d = np.exp(np.random.default_rng(21).uniform(math.log(0.25), math.log(0.8), 5))
+    tab = build_table(r, np.zeros(1), x[None, :], (0.25, 0.8), h_ln_delta=H_LN_DELTA_LAW,
+                      law=law)
+    eu, ea = _table_error(tab, r, lambda q: x, d, None, law)
+    assert eu < TABLE_U_REL and ea < TABLE_A2_ABS, (eu, ea)
+    coarse = build_table(r, np.zeros(1), x[None, :], (0.25, 0.8), h_ln_delta=4 * H_LN_DELTA_LAW,
+                         law=law)
+    assert _table_error(coarse, r, lambda q: x, d, None, law)[0] > TABLE_U_REL
+
+
+def test_constant_law_table_is_the_direct_solve(private_cache):
+    """A q family with a constant law: between the q nodes within the stated error of the
+    direct solve, whatever delta (the gas does not depend on it); and not the viscoelastic
+    table."""
+    law = Constant(0.8)
+    r = np.array([1.0, 2.0, 4.0])
+    qn = _grid(2.5, 4.0, mixturefit.H_Q)
+    fr = np.array([power_law_fractions(r, q) for q in qn])
+    tab = build_table(r, qn, fr, (1e-3, 0.3), law=law)
+    rng = np.random.default_rng(4)
+    d = np.exp(rng.uniform(math.log(1e-3), math.log(0.3), 4))
+    q = rng.uniform(2.5, 4.0, 4)
+    eu, ea = _table_error(tab, r, lambda qq: power_law_fractions(r, qq), d, q, law)
+    assert eu < TABLE_U_REL and ea < TABLE_A2_ABS, (eu, ea)
+    visco = build_table(r, qn, fr, (1e-3, 0.3))
+    assert _table_error(visco, r, lambda qq: power_law_fractions(r, qq), d, q, law)[0] > 0.1
+
+
+def _synthetic(law, delta, t0=1e-4, fractions=(0.8, 0.2), radii=(1.0, 2.0), impact=-2.0,
+               tc=1.0, n_epochs=10, rel_err=0.01, a2_err=0.002):
+    """Noise-free per-class data of the mixture model solved directly with ``law`` (days,
+    m2/s2, radii in m)."""
+    r, x = np.array(radii), np.array(fractions)
+    times = np.linspace(0.0, 60 * tc, n_epochs)
+    ev = evolve_mixture((times - impact * tc) / tc, delta, r, x, law=law, rtol=1e-9)
+    temp = t0 * (r[:, None] / r[0]) ** -3 * ev.u
+    obs = ClassObservations(times, r, ev.a2, np.full_like(temp, a2_err), temp, rel_err * temp,
+                            "day", "m2/s2", "m", source="synthetic")
+    return obs, {"impact_time": impact * tc, "tau_c0": tc, "initial_temperature": t0}
+
+
+def _exponential(delta=0.5, t0=1e-4, eps0=0.9):
+    """An exponential law whose delta_eff of class 0 at ``t0`` (m2/s2) is ``delta``."""
+    return Exponential(eps0, f"{math.sqrt(t0) / delta**5} m/s")
+
+
+def test_the_posterior_uses_the_law(private_cache):
+    """At the injected parameters the law's model is the data (within the table's error),
+    the viscoelastic one is not; T0 follows from delta with a fixed scale, v_c is derived
+    with a sampled one; the posterior pickles with its law."""
+    law = _exponential()
+    obs, truth = _synthetic(law, 0.5)
+    lp, info, pri, _, _ = mixturefit.build_logpost(
+        obs, model_options=FIXED | {"law": law, "law_scale": "fixed"})
+    assert "initial_temperature" not in lp.space.names
+    assert info["law"]["scale"] == "fixed" and info["law"]["record"]["kind"] == "exponential"
+    assert any("viscoelastic law only" in w for w in info["warnings"])
+    theta = lp.space.from_physical(truth | {"delta": 0.5})[None, :]
+    par = lp.space.to_physical(theta)
+    assert par["initial_temperature"][0] == pytest.approx(1e-4, rel=1e-9)
+    a2m, tm = lp.predict(par)
+    np.testing.assert_allclose(tm[0], lp.data.temperature, rtol=TABLE_U_REL)
+    np.testing.assert_allclose(a2m[0], lp.data.a2, atol=TABLE_A2_ABS)
+    again = pickle.loads(pickle.dumps(lp))
+    assert again(theta) == lp(theta) and np.isfinite(lp(theta))
+    # the viscoelastic posterior on the same data: another model at the same parameters
+    visco, *_ = mixturefit.build_logpost(obs, {"delta": LogUniform(0.1, 0.3, unit="",
+                                                                   name="delta")},
+                                         model_options=FIXED)
+    par_v = truth | {"delta": np.array([0.29])}
+    _, tv = visco.predict({k: np.atleast_1d(v) for k, v in par_v.items()})
+    assert np.max(np.abs(tv[0] / visco.data.temperature - 1)) > 0.5
+    # a sampled scale: T0 is a column and v_c = sqrt(T0)/delta^5 its derived value
+    _, info_d, *_ = mixturefit.build_logpost(obs, model_options=FIXED | {"law": law})
+    assert info_d["law"]["scale"] == "fixed"  # no choice, no prior on the scale: the law's
+    lp_s, info_s, *_ = mixturefit.build_logpost(
+        obs, model_options=FIXED | {"law": law, "law_scale": "sampled"})
+    assert "initial_temperature" in lp_s.space.names and lp_s.space.law.fixed is None
+    assert info_s["law"]["record"]["v_c"] == "sampled"
+    assert lp_s.space.law.v_c(np.array([0.5]), np.array([1e-4]))[0] == pytest.approx(
+        law.v_c.to_value("m/s"))
+
+
+@pytest.mark.parametrize("opts, priors, text", [
+    ({"law": PowerLaw(0.234, "1 cm/s")}, None, "law of kind 'power'"),
+    ({"law": "ice"}, None, "restitution law"),
+    ({"law": Exponential(0.9, "1 m/s"), "law_scale": "free"}, None,
+     "law_scale must be one of sampled, fixed"),
+    ({"law": Constant(0.8), "law_scale": "sampled"}, None, "law_scale: a constant"),
+    ({"law_scale": "sampled"}, None, "without a restitution law"),
+    ({"law": Exponential(0.9, "1 m/s"), "law_scale": "sampled"},
+     {"delta": LogUniform(0.9, 2.0, unit="", name="delta")},
+     r"delta prior \[0.9, 2\] .* outside the law's domain \[0.02, 0.812"),
+    ({"law": Exponential(0.9, "1 m/s"), "law_scale": "fixed"},
+     {"law_scale": LogUniform(0.1, 1.0, unit="m/s", name="law_scale")}, "not sampled"),
+])
+def test_bad_law_input_is_one_line(private_cache, opts, priors, text):
+    obs, _ = _synthetic(Constant(0.8), None, n_epochs=4)
+    with pytest.raises(InputError, match=text) as err:
+        mixturefit.build_logpost(obs, priors, model_options=FIXED | opts)
+    assert "\n" not in str(err.value)
+
+
+def test_a_law_without_scale_or_delta_is_refused():
+    """The direct solve and the table name the parameter that is missing or out of range."""
+    law = Exponential(0.9, "1 m/s")
+    with pytest.raises(InputError, match="needs delta") as err:
+        evolve_mixture(TIMES, None, [1.0, 2.0], [0.5, 0.5], law=law)
+    assert "\n" not in str(err.value)
+    with pytest.raises(InputError, match=r"delta must be in \(0, inf\)") as err:
+        evolve_mixture(TIMES, -0.1, [1.0, 2.0], [0.5, 0.5], law=law)
+    assert "\n" not in str(err.value)
+    with pytest.raises(InputError, match="law of kind 'power'") as err:
+        build_table([1.0, 2.0], np.zeros(1), [[0.5, 0.5]], (0.1, 0.3),
+                    law=PowerLaw(0.234, "1 cm/s"))
+    assert "\n" not in str(err.value)
+
+
+def test_the_viscoelastic_law_given_is_todays_fit(private_cache):
+    """A viscoelastic law given with the fit: the same table and density as without it
+    (the law's scale sampled: only the derived quantity changes, law_scale for A_alpha25)."""
+    obs, truth = _synthetic(None, 0.12)
+    pri = {"delta": LogUniform(0.05, 0.25, unit="", name="delta")}
+    base, *_ = mixturefit.build_logpost(obs, pri, model_options=FIXED)
+    with_law, info, *_ = mixturefit.build_logpost(
+        obs, pri, model_options=FIXED | {"law": Viscoelastic("1 s(1/5)/m(1/5)"),
+                                         "law_scale": "sampled"})
+    assert info["law"]["domain"] is None and info["law"]["scale"] == "sampled"
+    theta = base.space.from_physical(truth | {"delta": 0.12})[None, :]
+    assert with_law(theta) == base(theta)
+
+
+@pytest.mark.slow
+def test_a_fit_with_a_law_recovers_the_injected_parameters(private_cache):
+    """Exponential law of fixed scale, K = 2 (fixed fractions), data of the direct solve:
+    the injected impact time, delta, tau_c0 and T0 inside the 90 % intervals of a converged
+    fit, and the law in model_info (about a minute)."""
+    law = _exponential()
+    obs, truth = _synthetic(law, 0.5)
+    res = gd.fit(obs, model_options=FIXED, law=law, law_scale="fixed", seed=3, sampler=SMALL)
+    s = res.summary()
+    assert s["convergence"]["converged"], s["warnings"]
+    assert s["model_info"]["law"]["record"]["kind"] == "exponential"
+    for name, value in (truth | {"delta": 0.5}).items():
+        p = s["parameters"][name]
+        assert p["q05"] <= value <= p["q95"], (name, p, value)
+
+
+@pytest.mark.slow
+def test_a_constant_law_fit_differs_from_the_viscoelastic_one(private_cache):
+    """Data of a constant law (eps = 0.8) fitted with it: the injected impact time, tau_c0
+    and T0 inside the 90 % intervals; fitted with the viscoelastic law (the default) the
+    impact time is elsewhere and the fit misses the data (about two minutes)."""
+    law = Constant(0.8)
+    obs, truth = _synthetic(law, None)
+    pri = {"impact_time": Uniform(-20.0, 0.0, unit="day", name="impact_time")}
+    res = gd.fit(obs, pri, model_options=FIXED, law=law, seed=5, sampler=SMALL)
+    s = res.summary()
+    assert s["convergence"]["converged"], s["warnings"]
+    assert s["model_info"]["law"]["record"]["kind"] == "constant"
+    for name, value in truth.items():
+        p = s["parameters"][name]
+        assert p["q05"] <= value <= p["q95"], (name, p, value)
+    visco = gd.fit(obs, pri, model_options=FIXED, seed=5, sampler=SMALL).summary()
+    assert "law" not in visco["model_info"]
+    a, b = s["parameters"]["impact_time"], visco["parameters"]["impact_time"]
+    assert b["q95"] < a["q05"] or b["q05"] > a["q95"] or \
+        visco["goodness_of_fit"]["chi2"] > 10 * s["goodness_of_fit"]["chi2"], (a, b)
