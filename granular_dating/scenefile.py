@@ -38,6 +38,7 @@ from .inference import priors as _priors
 from .inference.expansionfit import check_expansion_prior, check_expansion_prior_spec
 from .inference.modelerror import check_choice as check_model_error
 from .kinetics import MODELS
+from .kinetics.mixture_table import TABLE_LAWS
 from .observations import SAMPLE_KINDS, Observations, from_samples, read_csv
 from .observations import data as _observations_data
 from .observations.classes import (
@@ -289,10 +290,16 @@ def _polydisperse_checks(material: Material | None, cloud: dict[str, Any], sizes
                          law: Any, src: str) -> tuple[dict[str, Any], list[str]]:
     """What a polydisperse ``[cloud]`` implies (``delta``, ``tau_c0_s``,
     ``packing_fraction``, where they can be computed) and its validity warnings, as a
-    :class:`granular_dating.Cloud` of its size classes gives them."""
+    :class:`granular_dating.Cloud` of its size classes gives them.  With ``[material]
+    law`` (of a kind the mixture table takes: the fit solves the mixture with it) none are
+    computed: a ``Cloud`` of size classes has the material's viscoelastic law."""
     if law is not None:
-        raise InputError(f"{src}: [material] law: a polydisperse cloud has the viscoelastic "
-                         "law (the mixture model of other laws is not fitted); drop law")
+        kind = getattr(law, "law", law).kind
+        if kind not in TABLE_LAWS:
+            raise InputError(f"{src}: [material] law: a polydisperse cloud takes the "
+                             f"{', '.join(TABLE_LAWS)} laws (the mixture table's), got kind "
+                             f"{kind!r}; drop law or fit one size class")
+        return {}, []
     n, t0 = cloud.get("number_density"), cloud.get("initial_temperature")
     if material is None or n is None or t0 is None or material.dissipative_constant is None:
         return {}, []

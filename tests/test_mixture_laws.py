@@ -22,6 +22,7 @@ from granular_dating.kinetics import evolve_mixture
 from granular_dating.kinetics.mixture_table import H_LN_DELTA_LAW, _grid, build_table
 from granular_dating.observations.classes import ClassObservations
 from granular_dating.physics.laws import Constant, Exponential, PowerLaw, Viscoelastic
+from granular_dating.scenefile import load_scene
 
 #: Stated error of the mixture table between its nodes (docs/mixtures.md, The fit's table;
 #: the same for a law, Other restitution laws).
@@ -199,17 +200,20 @@ def test_the_viscoelastic_law_given_is_todays_fit(private_cache):
     assert with_law(theta) == base(theta)
 
 
-@pytest.mark.slow
-def test_a_fit_with_a_law_recovers_the_injected_parameters(private_cache):
-    """Exponential law of fixed scale, K = 2 (fixed fractions), data of the direct solve:
-    the injected impact time, delta, tau_c0 and T0 inside the 90 % intervals of a converged
-    fit, and the law in model_info (about a minute)."""
+@pytest.mark.parametrize("scale", ["fixed", pytest.param("sampled", marks=pytest.mark.slow)])
+def test_a_fit_with_a_law_recovers_the_injected_parameters(private_cache, scale):
+    """Exponential law, K = 2 (fixed fractions), data of the direct solve: the injected
+    impact time, delta, tau_c0 and T0 (and with a sampled scale v_c) inside the 90 %
+    intervals of a converged fit, and the law in model_info (6-12 CPU s)."""
     law = _exponential()
     obs, truth = _synthetic(law, 0.5)
-    res = gd.fit(obs, model_options=FIXED, law=law, law_scale="fixed", seed=3, sampler=SMALL)
+    res = gd.fit(obs, model_options=FIXED, law=law, law_scale=scale, seed=3, sampler=SMALL)
     s = res.summary()
     assert s["convergence"]["converged"], s["warnings"]
     assert s["model_info"]["law"]["record"]["kind"] == "exponential"
+    assert s["model_info"]["law"]["scale"] == scale
+    if scale == "sampled":
+        truth = truth | {"law_scale": law.v_c.to_value("m/s")}
     for name, value in (truth | {"delta": 0.5}).items():
         p = s["parameters"][name]
         assert p["q05"] <= value <= p["q95"], (name, p, value)
@@ -219,7 +223,7 @@ def test_a_fit_with_a_law_recovers_the_injected_parameters(private_cache):
 def test_a_constant_law_fit_differs_from_the_viscoelastic_one(private_cache):
     """Data of a constant law (eps = 0.8) fitted with it: the injected impact time, tau_c0
     and T0 inside the 90 % intervals; fitted with the viscoelastic law (the default) the
-    impact time is elsewhere and the fit misses the data (about two minutes)."""
+    fit misses the data and tau_c0 (about 25 CPU s)."""
     law = Constant(0.8)
     obs, truth = _synthetic(law, None)
     pri = {"impact_time": Uniform(-20.0, 0.0, unit="day", name="impact_time")}
@@ -230,8 +234,54 @@ def test_a_constant_law_fit_differs_from_the_viscoelastic_one(private_cache):
     for name, value in truth.items():
         p = s["parameters"][name]
         assert p["q05"] <= value <= p["q95"], (name, p, value)
+    assert s["goodness_of_fit"]["p_value"] > 0.01
     visco = gd.fit(obs, pri, model_options=FIXED, seed=5, sampler=SMALL).summary()
     assert "law" not in visco["model_info"]
-    a, b = s["parameters"]["impact_time"], visco["parameters"]["impact_time"]
-    assert b["q95"] < a["q05"] or b["q05"] > a["q95"] or \
-        visco["goodness_of_fit"]["chi2"] > 10 * s["goodness_of_fit"]["chi2"], (a, b)
+    assert visco["goodness_of_fit"]["p_value"] < 1e-6, visco["goodness_of_fit"]
+    p = visco["parameters"]["tau_c0"]
+    assert not p["q05"] <= truth["tau_c0"] <= p["q95"], p
+
+
+CSV = """time,grain_radius,temperature,temperature_err,a2,a2_err
+0,1.0,1.0e-4,1e-6,,
+0,2.0,1.3e-5,1.3e-7,,
+1,1.0,8.0e-5,8e-7,-0.02,0.005
+1,2.0,1.1e-5,1.1e-7,,
+2,2.0,9.5e-6,1e-7,,
+"""
+
+
+def _scene(tmp_path, law):
+    (tmp_path / "obs.csv").write_text(CSV)
+    path = tmp_path / "scene.toml"
+    path.write_text(f"""name = "poly-law"
+[material]
+preset = "water_ice"
+law = {law}
+[cloud]
+number_density = "1e-3 m-3"
+size_classes = {{ grain_radius = ["1 m", "2 m"], number_fraction = [0.8, 0.2] }}
+[observations]
+file = "obs.csv"
+time_unit = "day"
+radius_unit = "m"
+""")
+    return path
+
+
+def test_a_polydisperse_scene_takes_a_law(tmp_path, private_cache):
+    """[material] law with [cloud] size_classes: the scene's law reaches the fit (a scale
+    not given is sampled); a law the mixture table does not take is a one-line error."""
+    sc = load_scene(_scene(tmp_path, '{ kind = "exponential", eps0 = 0.9 }'))
+    assert isinstance(sc.observations, ClassObservations) and not sc.law.scale_given
+    lp, info, *_ = mixturefit.build_logpost(
+        sc.observations, sc.priors, model_options=FIXED | {"law": sc.law})
+    assert info["law"]["scale"] == "sampled" and "initial_temperature" in lp.space.names
+    assert info["law"]["record"]["kind"] == "exponential"
+    sc = load_scene(_scene(tmp_path, '{ kind = "constant", eps = 0.8 }'))
+    _, info, *_ = mixturefit.build_logpost(sc.observations, sc.priors,
+                                           model_options=FIXED | {"law": sc.law.law})
+    assert info["law"]["scale"] == "none" and info["law"]["record"]["eps"] == "0.8"
+    with pytest.raises(InputError, match=r"\[material\] law: .*got kind 'power'") as err:
+        load_scene(_scene(tmp_path, '{ kind = "power", exponent = 0.234, v_c = "1 cm/s" }'))
+    assert "\n" not in str(err.value)

@@ -312,7 +312,8 @@ def law_setup(law: Any, choice: Any = None, scale_prior: Any = None) -> lawfit.L
     law : restitution law or None
         A law of :mod:`granular_dating.physics.laws` (or a scene file's ``SceneLaw``).
     choice : {"sampled", "fixed"} or None
-        ``model_options["law_scale"]``; default sampled with a prior on the scale, else fixed.
+        ``model_options["law_scale"]``; default sampled with a prior on the scale or for a
+        scene file's law without its scale, else fixed.
     scale_prior : Prior or None
         The prior on the law's scale ``law_scale`` (m/s).
 
@@ -335,6 +336,8 @@ def law_setup(law: Any, choice: Any = None, scale_prior: Any = None) -> lawfit.L
         if choice is not None or scale_prior is not None:
             raise InputError("law_scale (a prior or a choice) given without a restitution law")
         return None
+    if choice is None and getattr(law, "scale_given", True) is False:
+        choice = "sampled"  # a scene file's law without its scale
     law = getattr(law, "law", law)  # a scene file's SceneLaw
     try:
         table_law(law)
