@@ -124,7 +124,7 @@ def test_the_posterior_uses_the_law(private_cache):
         obs, model_options=FIXED | {"law": law, "law_scale": "fixed"})
     assert "initial_temperature" not in lp.space.names
     assert info["law"]["scale"] == "fixed" and info["law"]["record"]["kind"] == "exponential"
-    assert any("viscoelastic law only" in w for w in info["warnings"])
+    assert any("four cases" in w for w in info["warnings"])
     theta = lp.space.from_physical(truth | {"delta": 0.5})[None, :]
     par = lp.space.to_physical(theta)
     assert par["initial_temperature"][0] == pytest.approx(1e-4, rel=1e-9)
@@ -285,3 +285,38 @@ def test_a_polydisperse_scene_takes_a_law(tmp_path, private_cache):
     with pytest.raises(InputError, match=r"\[material\] law: .*got kind 'power'") as err:
         load_scene(_scene(tmp_path, '{ kind = "power", exponent = 0.234, v_c = "1 cm/s" }'))
     assert "\n" not in str(err.value)
+
+
+#: The stated error of closure3 against the mixture DSMC (docs/mixtures.md, *Stated error of
+#: "closure3"*, measured for the viscoelastic law): relative in T_k/T0, absolute in a2_k,
+#: each plus 3 standard errors of the simulation.
+CLOSURE3_U_REL = 3e-3
+CLOSURE3_A2_ABS = 3e-3
+
+
+def _within_stated(ev, sim):
+    du = np.abs(ev.u / sim.u - 1) - 3 * sim.u_err / sim.u
+    da = np.abs(ev.a2 - sim.a2) - 3 * sim.a2_err
+    return bool(np.all(du <= CLOSURE3_U_REL) and np.all(da <= CLOSURE3_A2_ABS))
+
+
+@pytest.mark.parametrize("radii, fractions, law, delta", [
+    ([1, 2], [0.5, 0.5], Constant(0.9), None),
+    ([1, 2, 4], [0.83, 0.15, 0.02], Constant(0.8), None),
+    ([1, 2], [0.8, 0.2], Exponential(0.9, f"{1 / 0.5**5} m/s"), 0.5),
+])
+def test_closure3_with_a_law_is_within_its_stated_error_of_the_direct_simulation(
+        radii, fractions, law, delta):
+    """The mixture model with the law against the mixture DSMC with the same law (1e5
+    grains, 4 runs, 1-150 tau_c(0); 3-5 CPU s each): within the error stated for the
+    viscoelastic law; the Maxwellian classes (a2_k = 0) are not."""
+    from granular_dating.simulation import simulate_mixture
+
+    times = np.array([1.0, 5.0, 16.0, 45.0, 150.0])
+    kw = {} if delta is None else {"initial_temperature": "1 m2/s2"}
+    sim = simulate_mixture(100_000, times, radii=radii, fractions=fractions, law=law,
+                           n_runs=4, seed=11, progress=False, **kw)
+    ev = evolve_mixture(times, delta, radii, fractions, law=law)
+    assert _within_stated(ev, sim)
+    assert not _within_stated(evolve_mixture(times, delta, radii, fractions, "maxwell", law),
+                              sim)

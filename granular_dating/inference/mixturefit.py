@@ -416,9 +416,10 @@ def _law_info(setup: lawfit.LawSetup | None, scale_prior: Any) -> tuple[dict[str
              f"its domain delta in [{setup.delta_range[0]:.3g}, {setup.delta_range[1]:.3g}] "
              "is the monodisperse closure3's")
     return {"law": rec}, [
-        f"law {setup.law.kind}: the mixture model was measured against direct simulation for "
-        f"the viscoelastic law only; its included model error is that law's, and {where} "
-        "(docs/mixtures.md, Other restitution laws)"]
+        f"law {setup.law.kind}: the mixture model's error was measured against direct "
+        f"simulation for the viscoelastic law and checked on four cases of constant and "
+        f"exponential laws only; its included model error is the viscoelastic law's, and "
+        f"{where} (docs/mixtures.md, Other restitution laws)"]
 
 
 def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
