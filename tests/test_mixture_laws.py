@@ -20,7 +20,7 @@ from granular_dating.inference import mixturefit
 from granular_dating.inference.priors import LogUniform, Uniform
 from granular_dating.kinetics import evolve_mixture
 from granular_dating.kinetics.mixture_table import H_LN_DELTA_LAW, _grid, build_table
-from granular_dating.observations.classes import ClassObservations
+from granular_dating.observations.classes import ClassObservations, write_class_csv
 from granular_dating.physics.laws import Constant, Exponential, PowerLaw, Viscoelastic
 from granular_dating.scenefile import load_scene
 
@@ -320,3 +320,44 @@ def test_closure3_with_a_law_is_within_its_stated_error_of_the_direct_simulation
     assert _within_stated(ev, sim)
     assert not _within_stated(evolve_mixture(times, delta, radii, fractions, "maxwell", law),
                               sim)
+
+
+@pytest.mark.slow
+def test_a_scene_with_a_law_and_size_classes_is_dated(tmp_path, private_cache):
+    """The scene-file path end to end: [material] law without v_c (its scale sampled) and
+    [cloud] size_classes with fixed fractions; data of the direct solve with an exponential
+    law; v_c = 0.32 m/s and the impact time inside the 90 % intervals (about 15 CPU s)."""
+    law = _exponential()
+    obs, truth = _synthetic(law, 0.5)
+    write_class_csv(obs, tmp_path / "obs.csv")
+    path = tmp_path / "scene.toml"
+    path.write_text("""name = "poly-exp"
+[material]
+preset = "water_ice"
+law = { kind = "exponential", eps0 = 0.9 }
+[cloud]
+number_density = "1e-3 m-3"
+size_classes = { grain_radius = ["1 m", "2 m"], number_fraction = [0.8, 0.2] }
+[observations]
+file = "obs.csv"
+time_unit = "day"
+radius_unit = "m"
+temperature_unit = "m2/s2"
+[model]
+size = "fixed"
+fractions = [0.8, 0.2]
+[sampler]
+nwalkers = 16
+ess_min = 300
+n_starts = 4
+n_prior_draws = 300
+n_tau = 30.0
+progress = false
+""")
+    s = gd.fit(str(path), seed=2).summary()
+    assert s["convergence"]["converged"], s["warnings"]
+    assert s["model_info"]["law"]["scale"] == "sampled"
+    for name, value in (("law_scale", law.v_c.to_value("m/s")),
+                        ("impact_time", truth["impact_time"])):
+        p = s["parameters"][name]
+        assert p["q05"] <= value <= p["q95"], (name, p, value)
