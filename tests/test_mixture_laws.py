@@ -235,6 +235,8 @@ def test_a_constant_law_fit_differs_from_the_viscoelastic_one(private_cache):
         p = s["parameters"][name]
         assert p["q05"] <= value <= p["q95"], (name, p, value)
     assert s["goodness_of_fit"]["p_value"] > 0.01
+    assert not any(w.startswith("prior edge: delta") for w in s["warnings"])
+    assert "constant restitution law" in s["parameters"]["delta"]["note"]
     visco = gd.fit(obs, pri, model_options=FIXED, seed=5, sampler=SMALL).summary()
     assert "law" not in visco["model_info"]
     assert visco["goodness_of_fit"]["p_value"] < 1e-6, visco["goodness_of_fit"]

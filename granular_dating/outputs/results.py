@@ -533,6 +533,9 @@ class ResultConverter:
             })
             if n in self.space.names:
                 entry["prior_edge"] = edges[n]["side"] if n in edges else None
+            if n in _DELTA_QUANTITIES and self._constant_law:
+                entry["note"] = ("a constant restitution law: the model does not depend on "
+                                 "delta (these draws are its prior's)")
             if n == "number_density" and "number_density" not in self.priors:
                 entry["note"] = "fixed input (no number_density_err given)"
             if n == "grain_diameter" and finite.size < x.size:
@@ -617,9 +620,18 @@ class ResultConverter:
         optima = [m.theta for m in run.modes if m.sampled]
         return np.concatenate([theta[best], np.atleast_2d(optima)]) if optima else theta[best]
 
+    @property
+    def _constant_law(self) -> bool:
+        """Whether the fit's restitution law is a constant one (no scale: the model does not
+        depend on ``delta``)."""
+        return ((self.run.model_info or {}).get("law") or {}).get("scale") == "none"
+
     @cached_property
     def _edges(self) -> dict[str, dict[str, float]]:
-        return fitcheck.prior_edges(self.run.logpost, self.q)
+        edges = fitcheck.prior_edges(self.run.logpost, self.q)
+        if self._constant_law:
+            edges.pop("delta", None)  # the model does not depend on delta
+        return edges
 
     def warnings(self) -> list[str]:
         """Every warning of the fit, in one list: convergence (the sampler's), model choice,
@@ -756,6 +768,10 @@ def build_result(run: FitRun, priors: dict[str, Any], obs: Observations, *,
     (:class:`ResultConverter`; ``scene_config``: the scene file, if the fit came from one)."""
     return ResultConverter(run, priors, obs, number_density=number_density, scene=scene,
                            scene_config=scene_config).to_result()
+
+
+#: Quantities of ``delta`` alone (or with ``T0``), which a constant law's model ignores.
+_DELTA_QUANTITIES: frozenset[str] = frozenset({"delta", "A_alpha25", "tau_0"})
 
 
 def _missing_note(n: str, space: Any, has_n: bool) -> str:
