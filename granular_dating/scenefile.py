@@ -290,22 +290,25 @@ def _polydisperse_checks(material: Material | None, cloud: dict[str, Any], sizes
                          law: Any, src: str) -> tuple[dict[str, Any], list[str]]:
     """What a polydisperse ``[cloud]`` implies (``delta``, ``tau_c0_s``,
     ``packing_fraction``, where they can be computed) and its validity warnings, as a
-    :class:`granular_dating.Cloud` of its size classes gives them.  With ``[material]
-    law`` (of a kind the mixture table takes: the fit solves the mixture with it) none are
-    computed: a ``Cloud`` of size classes has the material's viscoelastic law."""
+    :class:`granular_dating.Cloud` of its size classes gives them (with ``[material] law``
+    of a kind the mixture table takes, when the file gives its scale)."""
+    law_obj = None
     if law is not None:
         kind = getattr(law, "law", law).kind
         if kind not in TABLE_LAWS:
             raise InputError(f"{src}: [material] law: a polydisperse cloud takes the "
                              f"{', '.join(TABLE_LAWS)} laws (the mixture table's), got kind "
                              f"{kind!r}; drop law or fit one size class")
-        return {}, []
+        if not getattr(law, "scale_given", True):
+            return {}, []  # the scale is sampled: no delta to imply
+        law_obj = getattr(law, "law", law)
     n, t0 = cloud.get("number_density"), cloud.get("initial_temperature")
-    if material is None or n is None or t0 is None or material.dissipative_constant is None:
+    if material is None or n is None or t0 is None or (
+            law_obj is None and material.dissipative_constant is None):
         return {}, []
     try:
         c = Cloud(material, number_density=n, initial_temperature=t0, size_classes=sizes,
-                  warn=False)
+                  law=law_obj, warn=False)
     except InputError as err:
         raise InputError(f"{src}: [cloud] {err}") from None
     return ({"delta": c.delta, "tau_c0_s": float(c.tau_c0.to_value("s")),

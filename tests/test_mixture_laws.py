@@ -15,6 +15,7 @@ import pytest
 
 import granular_dating as gd
 from granular_dating.base.validation import InputError
+from granular_dating.cloud.scene import Cloud
 from granular_dating.cloud.sizes import power_law_fractions
 from granular_dating.inference import mixturefit
 from granular_dating.inference.priors import LogUniform, Uniform
@@ -363,3 +364,38 @@ progress = false
                         ("impact_time", truth["impact_time"])):
         p = s["parameters"][name]
         assert p["q05"] <= value <= p["q95"], (name, p, value)
+
+
+def test_a_polydisperse_cloud_predicts_with_its_law():
+    """Cloud.predict of size classes with a law is the mixture model solved directly with
+    that law at the cloud's delta_eff (T_k/m_k = T0 (R_0/R_k)^3 u_k); a constant law's gas is
+    not the material's viscoelastic one; the summary lists the classes and the law."""
+    sizes = {"grain_radius": ["1 m", "2 m"], "number_fraction": [0.8, 0.2]}
+    common = {"number_density": "1e-3 m-3", "initial_temperature": "1e-4 m2/s2",
+              "size_classes": sizes, "warn": False}
+    law = _exponential()  # delta_eff = 0.5 at T0 = 1e-4 m2/s2
+    cloud = Cloud("water_ice", law=law, **common)
+    assert cloud.delta == pytest.approx(0.5, rel=1e-12)
+    tau = np.array([0.0, 1.0, 10.0, 100.0])
+    a2, temp = cloud.predict(tau * cloud.tau_c0)
+    ev = evolve_mixture(tau, 0.5, [1.0, 2.0], [0.8, 0.2], law=law)
+    np.testing.assert_allclose(temp.to_value("m2/s2"),
+                               1e-4 * ev.u * np.array([[1.0], [1 / 8]]), rtol=1e-6)
+    np.testing.assert_allclose(a2.value, ev.a2, atol=1e-8)
+    summary = cloud.summary()
+    assert summary["law"]["kind"] == "exponential" and summary["number_fraction"] == [0.8, 0.2]
+    _, t_const = Cloud("water_ice", law=Constant(0.8), **common).predict(tau * cloud.tau_c0)
+    _, t_visco = Cloud("water_ice", **common).predict(tau * cloud.tau_c0)
+    assert np.max(np.abs(t_const[:, -1] / t_visco[:, -1] - 1)) > 0.5
+
+
+def test_a_polydisperse_scene_with_a_law_and_its_scale_implies_delta(tmp_path):
+    """[material] law with its v_c, [cloud] size_classes and initial_temperature: the scene's
+    implied delta is the law's delta_eff of class 0 at T0."""
+    path = _scene(tmp_path, '{ kind = "exponential", eps0 = 0.9, v_c = "0.32 m/s" }')
+    path.write_text(path.read_text().replace('number_density = "1e-3 m-3"',
+                                             'number_density = "1e-3 m-3"\n'
+                                             'initial_temperature = "1e-4 m2/s2"'))
+    sc = load_scene(path)
+    assert sc.law.scale_given
+    assert sc.cloud["delta"] == pytest.approx(0.5, rel=1e-9)

@@ -381,8 +381,9 @@ class Cloud:
         without this argument.  ``"measured"``: the material's measured law
         (``Material.law``).  A law of :mod:`granular_dating.physics.laws`: that law (then the
         material needs no ``A`` unless the law is viscoelastic).  :meth:`predict` solves the
-        gas of the law (``docs/theory.md``, "Restitution laws").  The only law of a
-        polydisperse cloud is the viscoelastic one (``law=None``).
+        gas of the law (``docs/theory.md``, "Restitution laws"); a polydisperse cloud's with
+        :func:`granular_dating.kinetics.evolve_mixture` (``law`` the law of the class-0 pair,
+        the pairs scaled as the viscoelastic law's, ``docs/mixtures.md``).
     size_classes : dict or SizeClasses, optional
         A polydisperse cloud: ``{"grain_radius": [...], "number_fraction": [...]}``
         (:func:`granular_dating.cloud.sizes.size_classes`); then ``grain_radius`` is not
@@ -394,7 +395,7 @@ class Cloud:
         is ``T0/m_0`` of class 0 (all classes start at one ``T_k = m_k <v^2>/3``),
         ``delta`` is class 0's with itself, ``tau_c0`` the mixture's
         (:func:`mixture_tau_c0`), and :meth:`predict` returns per-class values
-        (``docs/mixtures.md``, *Polydisperse clouds*); no expansion, no other law.
+        (``docs/mixtures.md``, *Polydisperse clouds*); no expansion.
 
     Raises
     ------
@@ -435,10 +436,9 @@ class Cloud:
             if grain_radius is not None:
                 raise InputError("give grain_radius (identical grains) or size_classes / "
                                  "size_distribution (a polydisperse cloud), not both")
-            if law is not None or expansion_time is not None:
-                raise InputError("a polydisperse cloud has the viscoelastic law and a fixed "
-                                 "volume (no law=, no expansion_time=): its expanding and "
-                                 "law models are not built")
+            if expansion_time is not None:
+                raise InputError("a polydisperse cloud has a fixed volume (no "
+                                 "expansion_time=): its expanding model is not built")
             object.__setattr__(self, "sizes", sizes)
             grain_radius = sizes.radius[0]
         elif grain_radius is None:
@@ -708,13 +708,18 @@ class Cloud:
         from astropy import units as u  # deferred: astropy.units, 0.7 s
 
         model = "closure3" if model is None else model
-        d = self.delta
-        msg = delta_warning(d)
-        if msg:
-            warnings.warn(msg, ValidityWarning, stacklevel=3)
+        law = self.given_law
         tau = np.asarray((t / self.tau_c0).to_value(u.one), dtype=float)
-        ev = evolve_mixture(tau.ravel(), d, self.sizes.relative_radius, self.sizes.fraction,
-                            model=model, **options)
+        r, x = self.sizes.relative_radius, self.sizes.fraction
+        if law is None:
+            msg = delta_warning(self.delta)
+            if msg:
+                warnings.warn(msg, ValidityWarning, stacklevel=3)
+            ev = evolve_mixture(tau.ravel(), self.delta, r, x, model=model, **options)
+        else:  # the law of the class-0 pair, delta_eff from T0 (docs/mixtures.md)
+            t0 = None if law.scale is None else self.initial_temperature
+            ev = evolve_mixture(tau.ravel(), None, r, x, model=model, law=law,
+                                initial_temperature=t0, **options)
         shape = (self.sizes.K,) + tau.shape
         per_mass = (1.0 / self.sizes.relative_radius**3)[:, None]  # (T0/m_k)/(T0/m_0)
         temperature = (ev.u * per_mass).reshape(shape) * self.initial_temperature
@@ -769,8 +774,12 @@ class Cloud:
             "g2": self.g2,
             "tau_c0": self.tau_c0,
             "tau_0": self.tau_0,
-            "mean_free_path": self.mean_free_path,
         })
+        if self.sizes is None:
+            out["mean_free_path"] = self.mean_free_path
+        else:  # the classes in place of one grain radius
+            out.pop("grain_radius")
+            out.update(self.sizes.record())
         return out
 
 
