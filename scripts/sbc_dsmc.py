@@ -12,12 +12,17 @@ and once including the model's error, with the short sampler budget of ``sbc.py 
 
 The coverage of the 50 % and 90 % central intervals of the impact time and ``delta`` is
 written to ``--out`` (``coverage.json``).  It is a coverage check at fixed ``delta`` (the
-truth is not drawn from the ``delta`` prior), so only the impact time's ranks are an SBC in
-the strict sense.
+truth is not drawn from the ``delta`` prior): coverage conditional on one ``delta`` need not
+be the nominal one even for a perfect model.  With ``--draw-delta`` it is an SBC of both:
+``delta`` is drawn from the prior too, and the observations are those of ``boltzmann`` plus
+the simulation's own deviation from it (``a2`` absolute, ``ln u``), linear in ``delta``
+between the simulated values, so that the model's real error goes with the data at any
+``delta``.
 
 Usage::
 
-    python scripts/sbc_dsmc.py --runs out/validation_floor/floor_dsmc.npz --n 12
+    python scripts/sbc_dsmc.py --n 12
+    python scripts/sbc_dsmc.py --draw-delta --n 80 --production --a2-error 2e-4
 """
 
 from __future__ import annotations
@@ -126,11 +131,17 @@ def drawn_dataset(i: int, seed: int, res: tuple[np.ndarray, list], a2_err: float
     """Truth drawn from the prior, ``delta`` included, and observations of ``boltzmann``
     plus the simulation's own deviation from it, linear in ``delta`` between the simulated
     values (so that the model's real error goes with the data, at any ``delta``)."""
+    rng = np.random.default_rng([seed, i, 2])
+    truth = {k: float(p.sample(rng)) for k, p in priors().items()}
+    return truth, observe(truth, res, a2_err, rng)
+
+
+def observe(truth: dict, res: tuple[np.ndarray, list], a2_err: float,
+            rng: np.random.Generator) -> Observations:
+    """The observations of :func:`drawn_dataset` for ``truth``."""
     from granular_dating import evolve
 
     deltas, spl = res
-    rng = np.random.default_rng([seed, i, 2])
-    truth = {k: float(p.sample(rng)) for k, p in priors().items()}
     tau = (sbc.TIMES - truth["impact_time"]) / truth["tau_c0"]
     ev = evolve(tau, truth["delta"], model="boltzmann", accelerate=False)
     j = int(np.clip(np.searchsorted(deltas, truth["delta"]), 1, deltas.size - 1))
@@ -143,11 +154,10 @@ def drawn_dataset(i: int, seed: int, res: tuple[np.ndarray, list], a2_err: float
     a2, temp = ev.a2 + da2, ev.u * np.exp(dlu) * truth["initial_temperature"]
     te = sbc.T_REL_ERR * temp
     n = sbc.TIMES.size
-    obs = Observations(time=sbc.TIMES, a2=a2 + a2_err * rng.standard_normal(n),
-                       a2_err=np.full(n, a2_err),
-                       temperature=temp + te * rng.standard_normal(n), temperature_err=te,
-                       time_unit="d", temperature_unit="m2 / s2")
-    return truth, obs
+    return Observations(time=sbc.TIMES, a2=a2 + a2_err * rng.standard_normal(n),
+                        a2_err=np.full(n, a2_err),
+                        temperature=temp + te * rng.standard_normal(n), temperature_err=te,
+                        time_unit="d", temperature_unit="m2 / s2")
 
 
 def run(path: Path, n: int, seed: int, deltas: list[float] | None, fast: bool = True,
@@ -201,9 +211,11 @@ def run(path: Path, n: int, seed: int, deltas: list[float] | None, fast: bool = 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=Path, default=ROOT / "out" / "validation_floor" /
-                    "floor_dsmc.npz", help="runs file of scripts/validation_floor.py")
-    ap.add_argument("--n", type=int, default=12, help="data sets per delta")
+    ap.add_argument("--runs", type=Path,
+                    default=ROOT / "granular_dating" / "data" / "boltzmann_floor.npz",
+                    help="runs file of scripts/validation_floor.py (default: the shipped runs)")
+    ap.add_argument("--n", type=int, default=12,
+                    help="data sets per delta (with --draw-delta: in all)")
     ap.add_argument("--deltas", type=float, nargs="*", default=None)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "sbc_dsmc")

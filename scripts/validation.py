@@ -625,10 +625,10 @@ def _page(store: dict, results: dict, curves: dict) -> None:
               f"(*Noise floor* below; its runs no held-out check reads, "
               f"`scripts/validation_floor.py fit-u`): e_inf = {ucorr['e_inf']:.2e} +- "
               f"{sd['e_inf']:.1e}, delta_c = {ucorr['delta_c']:.3f} +- {sd['delta_c']:.3f}, "
-              f"t_u = {ucorr['t_u']:.0f} +- {sd['t_u']:.0f} tau_c(0) (a 20-run campaign "
-              "cannot resolve it): the base cools slightly too fast while the distribution "
-              "relaxes and keeps that offset, about 1e-4 in u at delta >= 0.1. It vanishes at "
-              "t = 0 and as delta -> 0.")
+              f"t_u = {ucorr['t_u']:.0f} +- {sd['t_u']:.0f} tau_c(0) (too small for the "
+              "20-run campaign above to resolve): the base cools slightly too fast while "
+              "the distribution relaxes and keeps that offset, about 1e-4 in u at delta >= "
+              "0.1. It vanishes at t = 0 and as delta -> 0.")
             w("")
         w(f"**The fit's own error estimate** (delta in (0, 0.3], all t): "
           f"`|a2 - a2_Boltzmann| <= {eb['a2_rel']:.3f} |a2| + {eb['a2_abs']:.1e}` and "
@@ -678,6 +678,10 @@ def _page(store: dict, results: dict, curves: dict) -> None:
                        ("<!-- begin: noise floor", "<!-- end: noise floor -->")):
         if begin in old and end in old:
             lines += ["", old[old.index(begin):old.index(end) + len(end)]]
+    # and what follows the last of them (the pointer to the mixture simulation's page)
+    last = "<!-- end: noise floor -->"
+    if last in old and old[old.index(last) + len(last):].strip():
+        lines += ["", old[old.index(last) + len(last):].strip()]
     DOC.write_text("\n".join(lines) + "\n")
 
 

@@ -84,6 +84,9 @@ N_PARTICLES = 100_000
 #: Target noise per record: absolute in a2, relative in u.
 TARGET_A2 = 1e-4
 TARGET_U = 3e-5
+#: The dating model's targets: max |da2| and max |du/u| over delta <= 0.3, t <= 1e4.
+TARGET_A2_MODEL = 3e-4
+TARGET_U_MODEL = 2e-4
 #: Held-out runs: run index r with r % HOLDOUT_EVERY == HOLDOUT_EVERY - 1.
 HOLDOUT_EVERY = 3
 SEED_BASE = 260_000
@@ -738,9 +741,15 @@ def _verdict(cases: dict) -> list[str]:
                        f"no deviation is resolved beyond the noise (|z| <= {Z_MAX:g}): the "
                        f"model's error is below about {Z_MAX:g} sigma, i.e. "
                        f"{Z_MAX * na:.1g} in a2 and {Z_MAX * nu:.1g} in u/u, here."))
-    out += ["", "No deviation of `boltzmann` exceeds the targets (3e-4 in a2, 2e-4 in u/u, "
-            "all runs): its correction is not refitted; its stated bound is the certified one "
-            "above."]
+    rows = [c["all"]["boltzmann"] for c in cases.values()]
+    ea = max(r["max_abs_a2_error"] for r in rows)
+    eu = max(r["max_rel_u_error"] for r in rows)
+    within = ea <= TARGET_A2_MODEL and eu <= TARGET_U_MODEL
+    out += ["", f"Over all runs the largest deviations of `boltzmann` are {ea:.2g} in a2 and "
+            f"{eu:.2g} in u/u, {'within' if within else 'beyond'} the targets "
+            f"({TARGET_A2_MODEL:g} and {TARGET_U_MODEL:g}). Its a2 correction is the fit of "
+            "the 20-run campaign (`scripts/validation.py`), its temperature correction this "
+            "campaign's (`fit-u`, above); its stated bound is the certified one above."]
     return out
 
 
@@ -771,13 +780,13 @@ def _certified_lines(cert: dict, report_interp: list[dict] | None = None,
     stated_a2 = max(c["max_a2"] for c in cert["cases"])
     stated_u = max(c["u_rel"] for c in cert["cases"])
     lines += ["", f"Over the simulated deltas: at most {stated_a2:.2g} in a2 and {stated_u:.2g} "
-              "in u/u, against the targets 3e-4 and 2e-4"
-              + (" (met)." if stated_a2 <= 3e-4 and stated_u <= 2e-4 else
+              f"in u/u, against the targets {TARGET_A2_MODEL:g} and {TARGET_U_MODEL:g}"
+              + (" (met)." if stated_a2 <= TARGET_A2_MODEL and stated_u <= TARGET_U_MODEL else
                  " (" + "; ".join(
                      [f"a2 above at delta = {c['delta']:g}" for c in cert["cases"]
-                      if c["max_a2"] > 3e-4]
+                      if c["max_a2"] > TARGET_A2_MODEL]
                      + [f"u above at delta = {c['delta']:g}" for c in cert["cases"]
-                        if c["u_rel"] > 2e-4]) + ")."), ""]
+                        if c["u_rel"] > TARGET_U_MODEL]) + ")."), ""]
     short = [f"{c['delta']:g}" for c in cert["cases"]
              if budget_runs.get(round(c["delta"], 6), 0) * 2 // 3 > c["fit_runs"]]
     if short:

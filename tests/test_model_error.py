@@ -155,8 +155,9 @@ def test_compiled_and_numpy_paths_agree_with_model_error(cov):
     assert np.array_equal(np.isfinite(fast), np.isfinite(ref))
     ok = np.isfinite(ref)
     assert ok.sum() > 200
-    # far from the data r^T D^-1 r and v^T M^-1 v are large and cancel: round-off ~1e-10
-    np.testing.assert_allclose(fast[ok], ref[ok], rtol=1e-9, atol=1e-9)
+    # far from the data r^T D^-1 r and v^T M^-1 v are large and cancel: round-off up to
+    # ~2e-9 relative where ln p ~ -5e5
+    np.testing.assert_allclose(fast[ok], ref[ok], rtol=1e-8, atol=1e-9)
     near = slice(0, 200)
     np.testing.assert_allclose(fast[near], ref[near], rtol=1e-11, atol=1e-9)
     # the term changes the compiled result too (not silently dropped)

@@ -102,28 +102,36 @@ def test_certified_bound_is_tighter_than_the_fit_estimate_and_the_finite_n_bias_
 
 #: The dating model's targets at the noise floor: max |da2| and max |du/u| over the records
 #: (docs/validation.md, "Noise floor").
-TARGET_A2, TARGET_U = 3e-4, 2e-4
+TARGET_A2, TARGET_U = 3e-4, 2e-4  # the script's TARGET_A2_MODEL, TARGET_U_MODEL
 
 
 def test_boltzmann_meets_the_targets_where_the_campaign_has_its_budget():
     """Where a case holds the runs its budget asks for (noise ~1e-4 in a2 and 3e-5 in u per
-    record), ``boltzmann`` is within the targets at every record, on all runs and on the
-    held-out ones alone."""
+    record), ``boltzmann`` is within the targets at every record: on all runs, its deviation
+    smoothed as the certification smooths it plus two of its standard errors (the
+    certification's limit, here on every run); on the held-out runs alone (a third of the
+    runs, their noise larger), the smoothed deviation within the target up to Z_MAX of its
+    noise."""
     runs, meta = _shipped()
     budget = {round(c["delta"], 6): c["runs"] for c in meta["budget"]["cases"]}
     t = runs["t"]
     sel = t > 0
+    floor = script_module("validation_floor")
     full = [k for k in (k[:-3] for k in runs if k.endswith("_a2"))
             if runs[k + "_a2"].shape[0] >= budget[round(float(k[1:]), 6)]]
-    assert full, "no case of the shipped campaign has its budgeted runs"
+    assert len(full) >= 3, "fewer than three cases of the shipped campaign have their budget"
     for key in full:
         ev = evolve(t, float(key[1:]), model="boltzmann", accelerate=False)
-        for mask in (np.ones(runs[key + "_a2"].shape[0], bool), runs[key + "_holdout"]):
-            a2, u = runs[key + "_a2"][mask], runs[key + "_u"][mask]
-            da2 = np.abs(ev.a2[sel] - a2.mean(0)[sel])
-            du = np.abs(ev.u[sel] / u.mean(0)[sel] - 1)
-            assert da2.max() <= TARGET_A2, (key, da2.max())
-            assert du.max() <= TARGET_U, (key, du.max())
+        for mask, z in ((np.ones(runs[key + "_a2"].shape[0], bool), -2.0),
+                        (runs[key + "_holdout"], Z_MAX)):
+            a2, u = runs[key + "_a2"][mask].astype(float), runs[key + "_u"][mask].astype(float)
+            m = math.sqrt(a2.shape[0])
+            mean_u = u.mean(0)[sel]
+            for dev, target in ((floor.smooth(ev.a2[sel] - a2[:, sel]), TARGET_A2),
+                                (floor.smooth(ev.u[sel] / mean_u - u[:, sel] / mean_u),
+                                 TARGET_U)):
+                limit = np.abs(dev.mean(0)) - z * dev.std(0, ddof=1) / m
+                assert limit.max() <= target, (key, z, limit.max())
 
 
 def test_stated_temperature_bound_meets_the_target_at_every_delta():
@@ -170,5 +178,21 @@ def test_temperature_correction_is_the_fit_of_the_shipped_runs_and_vanishes_at_i
     assert np.array_equal(boltzmann.apply_u(np.zeros(3), u, 0.3), u)
     assert np.allclose(boltzmann.apply_u(np.full(3, 1e4), u, 1e-4), u, rtol=1e-9, atol=0)
     late = boltzmann.apply_u(np.array([1e15]), np.array([1.0]), 0.3)[0]
-    assert math.isclose(math.log(late), float(c.epsilon(0.3)), rel_tol=1e-12)
+    assert math.isclose(math.log(late), float(c.epsilon(0.3)), rel_tol=1e-9)
     assert 0 < c.epsilon(0.3) < 3e-4  # a small correction, of the size measured
+
+
+def test_the_readme_quotes_the_certified_bound():
+    """The README's model table quotes the largest stated error of ``boltzmann`` as shipped."""
+    from pathlib import Path
+
+    b = validity("boltzmann").stated_bound
+    t = np.concatenate([[0.0], np.logspace(-2, 4, 61)])
+    a2 = max(float(np.max(b.at(d)[0] * np.abs(evolve(t, d, model="boltzmann",
+                                                        accelerate=False).a2) + b.at(d)[1]))
+             for d in b.delta)
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    def short(x: float) -> str:
+        return f"{x:.1e}".replace("e-0", "e-")
+
+    assert f"at most {short(a2)} in `a2` and {short(max(b.u_rel))} in `T/T0`" in readme

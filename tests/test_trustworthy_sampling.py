@@ -314,8 +314,9 @@ def test_a_prior_dominated_fit_converges_within_the_cap():
 
 def test_the_time_variable_follows_the_regime_of_the_mode():
     """Broad posteriors: deep in the power law (campaign "basalt, 10 d", noise seed 11,
-    old-age mode, 16 tau_0 after the impact) the log age of the power-law origin; near tau_0 (default-prior SBC
-    dataset 5, 0.9 tau_0, whose bulk lies long before tau_0) the log age of the impact time.
+    old-age mode, 16 tau_0 after the impact) the log age of the power-law origin; near tau_0
+    (default-prior SBC dataset 5, 0.9 tau_0, whose bulk lies long before tau_0) the log age
+    of the impact time.
     Each was measured to hit the step cap in the other variable (docs/dating.md)."""
     from granular_dating.inference.sampling import (
         SamplerSettings,
