@@ -106,10 +106,21 @@ def dataset(i: int, seed: int, delta: float, spl, a2_err: float = sbc.A2_ERR
     return truth, obs
 
 
-def residuals(path: Path) -> tuple[np.ndarray, list[tuple[CubicSpline, CubicSpline]]]:
+def residuals(path: Path, smoothed: bool = True
+              ) -> tuple[np.ndarray, list[tuple[CubicSpline, CubicSpline]]]:
     """The simulated deltas and, per delta, ``(a2_DSMC - a2_model, ln u_DSMC - ln u_model)``
-    as splines in ``ln t`` (the model: ``boltzmann`` solved directly)."""
+    as splines in ``ln t`` (the model: ``boltzmann`` solved directly).
+
+    ``smoothed``: the deviations smoothed over the records as the certification of the
+    stated bound smooths them (``validation_floor.smooth``): the deviation of the model from
+    the Boltzmann equation is smooth in ``t``, while the mean of the runs carries their own
+    noise too (9e-5 per record in ``a2`` at ``delta = 0.01``, against data errors of 2e-4).
+    """
+    from validation_floor import smooth
+
     from granular_dating import evolve
+
+    keep = smooth if smoothed else (lambda x: x)
 
     with np.load(path) as z:
         t = z["t"]
@@ -121,8 +132,8 @@ def residuals(path: Path) -> tuple[np.ndarray, list[tuple[CubicSpline, CubicSpli
             ev = evolve(t, float(d), model="boltzmann", accelerate=False)
             da2 = z[k + "_a2"].mean(axis=0) - ev.a2
             dlu = np.log(z[k + "_u"].mean(axis=0)) - np.log(ev.u)
-            out.append((CubicSpline(np.log(t[sel]), da2[sel]),
-                        CubicSpline(np.log(t[sel]), dlu[sel])))
+            out.append((CubicSpline(np.log(t[sel]), keep(da2[sel])),
+                        CubicSpline(np.log(t[sel]), keep(dlu[sel]))))
     return deltas, out
 
 
@@ -162,7 +173,7 @@ def observe(truth: dict, res: tuple[np.ndarray, list], a2_err: float,
 
 def run(path: Path, n: int, seed: int, deltas: list[float] | None, fast: bool = True,
         choices: tuple[str, ...] = ("ignore", "include"), a2_err: float = sbc.A2_ERR,
-        draw_delta: bool = False) -> dict:
+        draw_delta: bool = False, smoothed: bool = True) -> dict:
     """Fit every data set with and without the model's error; coverage per choice.
 
     ``fast``: the short sampler budget of ``sbc.py --fast`` (most fits stop at its cap);
@@ -170,7 +181,7 @@ def run(path: Path, n: int, seed: int, deltas: list[float] | None, fast: bool = 
     from granular_dating.fitting import fit
 
     if draw_delta:
-        res = residuals(path)
+        res = residuals(path, smoothed)
         data = [(BINS[int(np.searchsorted(BINS[1:], x[0]["delta"]))], *x)
                 for x in (drawn_dataset(i, seed, res, a2_err) for i in range(n))]
         use = sorted({x[0] for x in data})
@@ -181,6 +192,8 @@ def run(path: Path, n: int, seed: int, deltas: list[float] | None, fast: bool = 
     out: dict = {"runs_file": str(path), "deltas": "drawn from the prior" if draw_delta
                  else use, "per_delta": n, "a2_err": a2_err, "sampler": sbc.settings(fast),
                  "choices": {}}
+    if draw_delta:
+        out["deviation"] = "smoothed" if smoothed else "raw"
     for choice in choices:
         hits = {p: np.zeros((len(data), 2), bool) for p in PARAMS}
         quant = {p: [] for p in PARAMS}
@@ -229,9 +242,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="draw delta from the prior too (--n data sets in all): observations "
                          "of the model plus the simulation's deviation from it, linear in "
                          "delta between the simulated values; an SBC of both parameters")
+    ap.add_argument("--raw-deviation", action="store_true",
+                    help="with --draw-delta: the simulation's deviation record by record, "
+                         "its own noise included (default: smoothed as the certification "
+                         "smooths it)")
     a = ap.parse_args(argv)
     res = run(a.runs, a.n, a.seed, a.deltas, fast=not a.production, choices=tuple(a.choices),
-              a2_err=a.a2_error, draw_delta=a.draw_delta)
+              a2_err=a.a2_error, draw_delta=a.draw_delta, smoothed=not a.raw_deviation)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "coverage.json").write_text(json.dumps(res, indent=2) + "\n")
     return 0

@@ -22,7 +22,7 @@ def test_at_a_simulated_delta_the_drawn_observations_are_the_simulations():
     switched off (a2 error 1e-15; the temperature's 2 % noise is common to both and cancels
     with the same generator)."""
     sd = script_module("sbc_dsmc")
-    res = sd.residuals(RUNS)
+    res = sd.residuals(RUNS, smoothed=False)
     spl = sd.curves(RUNS)
     for delta in (0.05, 0.2):
         truth = _truth(delta)
@@ -54,3 +54,18 @@ def test_between_simulated_deltas_the_deviation_is_interpolated():
         dev[delta] = obs.a2 - evolve(tau, delta, model="boltzmann", accelerate=False).a2
     np.testing.assert_allclose(dev[0.125], 0.5 * (dev[lo] + dev[hi]), rtol=0, atol=1e-12)
     assert np.max(np.abs(dev[0.125])) > 1e-5
+
+
+def test_the_default_deviation_is_the_certifications_smoothed_one():
+    """By default the deviation carried by the data is the simulation's smoothed over the
+    records as the stated bound's certification smooths it (its own noise averaged)."""
+    sd = script_module("sbc_dsmc")
+    floor = script_module("validation_floor")
+    deltas, raw = sd.residuals(RUNS, smoothed=False)
+    _, smoothed = sd.residuals(RUNS)
+    for k in (0, 3):
+        x = raw[k][0].x
+        for q in (0, 1):
+            np.testing.assert_allclose(smoothed[k][q](x), floor.smooth(raw[k][q](x)),
+                                       rtol=0, atol=1e-12)
+        assert np.std(np.diff(smoothed[k][0](x))) < np.std(np.diff(raw[k][0](x)))
