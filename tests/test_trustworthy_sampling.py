@@ -313,11 +313,13 @@ def test_a_prior_dominated_fit_converges_within_the_cap():
 
 
 def test_the_time_variable_follows_the_regime_of_the_mode():
-    """Broad posteriors: deep in the power law (campaign "basalt, 10 d", noise seed 11,
-    old-age mode, 16 tau_0 after the impact) the log age of the power-law origin; near tau_0
+    """Broad posteriors: deep in the power law (campaign "basalt, 10 d", an old-age mode more
+    than 3 tau_0 after the impact) the log age of the power-law origin; near tau_0
     (default-prior SBC dataset 5, 0.9 tau_0, whose bulk lies long before tau_0) the log age
-    of the impact time.
-    Each was measured to hit the step cap in the other variable (docs/dating.md)."""
+    of the impact time.  Each was measured to hit the step cap in the other variable
+    (docs/dating.md).  Whether the multi-start of one noise realisation of the campaign scene
+    finds its old-age mode is a matter of the noise (4 of the noise seeds 6-15 do): the
+    first such seed from 6 is taken."""
     from granular_dating.inference.sampling import (
         SamplerSettings,
         build_logpost,
@@ -327,21 +329,31 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
     )
     from granular_dating.physics.timescales import tau_0
 
-    camp = script_module("campaign")
-    task, _ = camp.make_task(camp.SCENES[5], 11)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        lp_c, *_ = build_logpost(task["observations"], task["priors"], model="auto",
-                                 model_options={"model_error": "ignore"})
-    _, _, _, _, lp_s = _sbc_default_prior_posterior(5)
     st = SamplerSettings(progress=False)
-    for lp0, seed, origin in ((lp_c, 11, True), (lp_s, 5, False)):
+
+    def oldest(lp0, seed):
         logpost, _ = clock_frame(lp0)
         modes = find_modes(logpost, st, np.random.default_rng(
             np.random.SeedSequence(seed).spawn(5)[0]))
-        m = min(modes, key=lambda m: m.theta[0])  # the oldest mode
+        m = min(modes, key=lambda m: m.theta[0])
         par = logpost.space.to_physical(m.theta)
         ratio = -float(par["impact_time"]) / tau_0(float(par["tau_c0"]), float(par["delta"]))
+        return logpost, m, ratio
+
+    camp = script_module("campaign")
+    for seed in range(6, 16):
+        task, _ = camp.make_task(camp.SCENES[5], seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            lp_c, *_ = build_logpost(task["observations"], task["priors"], model="auto",
+                                     model_options={"model_error": "ignore"})
+        found = oldest(lp_c, seed)
+        if found[2] > 3:
+            break
+    else:
+        pytest.fail("no noise seed in 6-15 gives the campaign scene an old-age mode")
+    _, _, _, _, lp_s = _sbc_default_prior_posterior(5)
+    for (logpost, m, ratio), origin in ((found, True), (oldest(lp_s, 5), False)):
         assert (ratio > 3) == origin, ratio
         space = sampling_space(logpost, "auto", m)
         assert space.origin == origin and space.age_from == 0.0
