@@ -130,14 +130,22 @@ def _campaign_fit(monkeypatch, prefix: str, seed: int, **scene_changes):
         return fit(obs, **task), used
 
 
-def _assert_converged_clean(res, used):
+def _assert_converged_clean(res, used, old_modes_in_origin: bool = False):
+    """Converged within the cap in the ridge variables (with ``old_modes_in_origin``: an
+    ensemble of an old-age mode may take the power-law origin's variables instead, the
+    regime rule of docs/dating.md), no walker re-seeded or lagging."""
     from granular_dating.inference.moves import RidgeJumpMove
     from granular_dating.inference.sampling import MAX_STEPS, ensemble_moves
 
     s = res.summary()
     conv = s["convergence"]
-    assert used and all(p.ridge is not None for p in used)  # the ridge variables
-    assert all(any(isinstance(m, RidgeJumpMove) for m, _ in ensemble_moves(p)) for p in used)
+    ridge = [p for p in used if p.ridge is not None]
+    assert ridge  # the ridge variables
+    if old_modes_in_origin:
+        assert all(p.ridge is not None or p.base.space.origin for p in used)
+    else:
+        assert len(ridge) == len(used)
+    assert all(any(isinstance(m, RidgeJumpMove) for m, _ in ensemble_moves(p)) for p in ridge)
     assert conv["converged"], conv["warnings"]
     assert conv["repaired_walkers"] == 0  # no walker was stuck
     for m in conv["modes"]:
@@ -173,12 +181,14 @@ def test_a_sharp_peak_on_a_plateau_converges_within_the_cap(monkeypatch, prefix,
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [2, 3])
 def test_the_line_of_sight_with_400_000_grains_converges(monkeypatch, seed):
-    """The line of sight with 400 000 grains per epoch, noise seeds 2 and 3: the optimum is a
-    young cloud whose ridge is open (:func:`sampling._ridge_open`); in the plain variables
-    each stopped at the cap (tau_max 818, R-hat 1.075 for seed 2), in the ridge variables each
-    converges inside it with no walker re-seeded or lagging."""
+    """The line of sight with 400 000 grains per epoch, noise seeds 2 and 3: a young mode
+    whose ridge is open (:func:`sampling._ridge_open`); in the plain variables each fit once
+    stopped at the cap (tau_max 818, R-hat 1.075 for seed 2), in the ridge variables each
+    converges inside it with no walker re-seeded or lagging.  An old-age mode beside it (seed
+    2, 134 d before the first epoch, found beside it since the temperature correction of
+    ``boltzmann``) is sampled in the power-law origin's variables."""
     res, used = _campaign_fit(monkeypatch, "basalt, line of sight", seed, samples=400_000)
-    _assert_converged_clean(res, used)
+    _assert_converged_clean(res, used, old_modes_in_origin=True)
 
 
 def _modes(prefix: str, seed: int, **scene_changes):
