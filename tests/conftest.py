@@ -22,3 +22,16 @@ def coarse_expansion_table(monkeypatch, tmp_path):
     et.load.cache_clear()
     yield et
     et.load.cache_clear()
+
+
+@pytest.fixture(scope="module")
+def private_cache(tmp_path_factory):
+    """One private cache for a module's mixture tables (built there, shared by its tests)."""
+    path = tmp_path_factory.mktemp("mixture-cache")
+    from granular_dating.inference import mixturefit
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("GRANULAR_DATING_CACHE", str(path))
+        mixturefit._TABLES.clear()
+        yield path
+    mixturefit._TABLES.clear()

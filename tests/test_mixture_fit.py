@@ -43,24 +43,15 @@ TABLE_U_REL = 3e-4
 TABLE_A2_ABS = 6e-5
 
 
-@pytest.fixture(scope="module")
-def private_cache(tmp_path_factory):
-    """One private cache for the module's tables (built here, shared by its tests)."""
-    path = tmp_path_factory.mktemp("mixture-cache")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("GRANULAR_DATING_CACHE", str(path))
-        mixturefit._TABLES.clear()
-        yield path
-    mixturefit._TABLES.clear()
-
-
-def _table_error(tab, r, fractions_of, d, q, t):
+def _table_error(tab, r, fractions_of, d, q, t, **solve):
+    """Largest ``|u/u_ref - 1|`` and ``|a2 - a2_ref|`` of the table against direct solves
+    (``solve``: ``law``, ``rtol`` of :func:`evolve_mixture`)."""
     klass = np.arange(t.size) % r.size
     u_t, a2_t = tab.evaluate(np.repeat(t[None, :], d.size, 0), klass, d, q)
     eu = ea = 0.0
     cols = np.arange(t.size)
     for w in range(d.size):
-        ev = evolve_mixture(t, d[w], r, fractions_of(None if q is None else q[w]))
+        ev = evolve_mixture(t, d[w], r, fractions_of(None if q is None else q[w]), **solve)
         uu, aa = ev.u, ev.a2
         eu = max(eu, float(np.max(np.abs(u_t[w] / uu[klass, cols] - 1))))
         ea = max(ea, float(np.max(np.abs(a2_t[w] - aa[klass, cols]))))

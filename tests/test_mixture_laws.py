@@ -25,6 +25,8 @@ from granular_dating.observations.classes import ClassObservations, write_class_
 from granular_dating.physics.laws import Constant, Exponential, PowerLaw, Viscoelastic
 from granular_dating.scenefile import load_scene
 
+from .test_mixture_fit import _table_error
+
 #: Stated error of the mixture table between its nodes (docs/mixtures.md, The fit's table;
 #: the same for a law, Other restitution laws).
 TABLE_U_REL = 3e-4
@@ -38,31 +40,6 @@ SMALL = {"nwalkers": 16, "ess_min": 300, "n_starts": 4, "n_prior_draws": 300, "n
 FIXED = {"size": "fixed", "fractions": [0.8, 0.2]}
 
 
-@pytest.fixture(scope="module")
-def private_cache(tmp_path_factory):
-    """One private cache for the module's tables."""
-    path = tmp_path_factory.mktemp("mixture-law-cache")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("GRANULAR_DATING_CACHE", str(path))
-        mixturefit._TABLES.clear()
-        yield path
-    mixturefit._TABLES.clear()
-
-
-def _table_error(tab, r, fractions_of, d, q, law):
-    """Largest ``|u/u_ref - 1|`` and ``|a2 - a2_ref|`` of the table against direct solves."""
-    klass = np.arange(TIMES.size) % r.size
-    u_t, a2_t = tab.evaluate(np.repeat(TIMES[None, :], d.size, 0), klass, d, q)
-    eu = ea = 0.0
-    cols = np.arange(TIMES.size)
-    for w in range(d.size):
-        ev = evolve_mixture(TIMES, d[w], r, fractions_of(None if q is None else q[w]), law=law,
-                            rtol=1e-8)
-        eu = max(eu, float(np.max(np.abs(u_t[w] / ev.u[klass, cols] - 1))))
-        ea = max(ea, float(np.max(np.abs(a2_t[w] - ev.a2[klass, cols]))))
-    return eu, ea
-
-
 def test_exponential_law_table_is_within_its_stated_error(private_cache):
     """Fixed fractions, at random delta between the nodes where the law bends most (the top
     of its domain), against evolve_mixture with the law; the check can fail: at the spacing
@@ -72,11 +49,11 @@ def test_exponential_law_table_is_within_its_stated_error(private_cache):
     d = np.exp(np.random.default_rng(21).uniform(math.log(0.25), math.log(0.8), 5))
     tab = build_table(r, np.zeros(1), x[None, :], (0.25, 0.8), h_ln_delta=H_LN_DELTA_LAW,
                       law=law)
-    eu, ea = _table_error(tab, r, lambda q: x, d, None, law)
+    eu, ea = _table_error(tab, r, lambda q: x, d, None, TIMES, law=law, rtol=1e-8)
     assert eu < TABLE_U_REL and ea < TABLE_A2_ABS, (eu, ea)
     coarse = build_table(r, np.zeros(1), x[None, :], (0.25, 0.8), h_ln_delta=4 * H_LN_DELTA_LAW,
                          law=law)
-    assert _table_error(coarse, r, lambda q: x, d, None, law)[0] > TABLE_U_REL
+    assert _table_error(coarse, r, lambda q: x, d, None, TIMES, law=law, rtol=1e-8)[0] > TABLE_U_REL
 
 
 def test_constant_law_table_is_the_direct_solve(private_cache):
@@ -91,10 +68,12 @@ def test_constant_law_table_is_the_direct_solve(private_cache):
     rng = np.random.default_rng(4)
     d = np.exp(rng.uniform(math.log(1e-3), math.log(0.3), 4))
     q = rng.uniform(2.5, 4.0, 4)
-    eu, ea = _table_error(tab, r, lambda qq: power_law_fractions(r, qq), d, q, law)
+    eu, ea = _table_error(tab, r, lambda qq: power_law_fractions(r, qq), d, q, TIMES, law=law,
+                          rtol=1e-8)
     assert eu < TABLE_U_REL and ea < TABLE_A2_ABS, (eu, ea)
     visco = build_table(r, qn, fr, (1e-3, 0.3))
-    assert _table_error(visco, r, lambda qq: power_law_fractions(r, qq), d, q, law)[0] > 0.1
+    assert _table_error(visco, r, lambda qq: power_law_fractions(r, qq), d, q, TIMES,
+                        law=law, rtol=1e-8)[0] > 0.1
 
 
 def _synthetic(law, delta, t0=1e-4, fractions=(0.8, 0.2), radii=(1.0, 2.0), impact=-2.0,
