@@ -403,28 +403,34 @@ U_FILE = DATA / "boltzmann_u_correction.json"
 U_START = (1e-4, 0.07, math.log(10.0))
 
 
-def _u_offsets(store: dict, idx: dict[str, np.ndarray] | None = None
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(deltas, t, y, e)``: ``y = ln <u>_DSMC - ln u_base`` per case and record ``t > 0``
-    over the runs no held-out check reads (``idx``: which of them, for a bootstrap), ``e``
-    its standard error."""
+def _base_u(store: dict) -> dict[str, np.ndarray]:
+    """``u`` of the base of ``boltzmann`` (uncorrected) per case, at the records ``t > 0``."""
     from granular_dating.kinetics import boltzmann, get_solver
 
     c = boltzmann.correction()
     base = get_solver(c.base)
     t = store["t"]
+    return {x[:-3]: base(t, float(x[1:-3]), restitution=c.restitution)[0][t > 0]
+            for x in store if x.endswith("_a2")}
+
+
+def _u_offsets(store: dict, u_base: dict[str, np.ndarray],
+               idx: dict[str, np.ndarray] | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(deltas, t, y, e)``: ``y = ln <u>_DSMC - ln u_base`` per case and record ``t > 0``
+    over the runs no held-out check reads (``idx``: which of them, for a bootstrap), ``e``
+    its standard error; ``u_base`` from :func:`_base_u`."""
+    t = store["t"]
     sel = t > 0
-    keys = sorted((x[:-3] for x in store if x.endswith("_a2")), key=lambda q: float(q[1:]))
+    keys = sorted(u_base, key=lambda q: float(q[1:]))
     deltas, ys, es = [], [], []
     for k in keys:
-        d = float(k[1:])
         runs = store[k + "_u"][~store[k + "_holdout"]][:, sel].astype(float)
         if idx is not None:
             runs = runs[idx[k]]
         mean = runs.mean(0)
-        u_base = base(t, d, restitution=c.restitution)[0][sel]
-        deltas.append(d)
-        ys.append(np.log(mean / u_base))
+        deltas.append(float(k[1:]))
+        ys.append(np.log(mean / u_base[k]))
         es.append(runs.std(0, ddof=1) / math.sqrt(runs.shape[0]) / mean)
     return np.array(deltas), t[sel], np.array(ys), np.array(es)
 
@@ -451,7 +457,8 @@ def fit_u(store: dict, n_boot: int = N_BOOT, path: Path | None = U_FILE) -> dict
     """Fit the temperature correction of ``boltzmann`` on the runs no held-out check reads,
     with bootstrap errors over the runs, and write it to ``path`` (default
     ``granular_dating/data/boltzmann_u_correction.json``; None: write nothing)."""
-    deltas, t, y, e = _u_offsets(store)
+    u_base = _base_u(store)
+    deltas, t, y, e = _u_offsets(store, u_base)
     p, chi2 = _fit_offsets(deltas, t, y, e)
     rng = np.random.default_rng([CERT_SEED, 1])
     n_fit = {k[:-3]: int((~store[k[:-3] + "_holdout"]).sum()) for k in store
@@ -459,7 +466,7 @@ def fit_u(store: dict, n_boot: int = N_BOOT, path: Path | None = U_FILE) -> dict
     boot = []
     for _ in range(n_boot):
         idx = {k: rng.integers(0, n, n) for k, n in n_fit.items()}
-        boot.append(_fit_offsets(*_u_offsets(store, idx))[0])
+        boot.append(_fit_offsets(*_u_offsets(store, u_base, idx))[0])
     sd = np.std(boot, axis=0) if boot else np.full(3, np.nan)
     out = {"e_inf": float(p[0]), "delta_c": float(p[1]), "t_u": float(p[2]),
            "bootstrap_sd": {"e_inf": float(sd[0]), "delta_c": float(sd[1]), "t_u": float(sd[2])},

@@ -177,6 +177,14 @@ def apply(t: np.ndarray, u: np.ndarray, a2: np.ndarray, delta: Any,
     return np.asarray(a2, dtype=float) * (1.0 + kappa * ramp)
 
 
+def correct(t: np.ndarray, u: np.ndarray, a2: np.ndarray, delta: Any,
+            corr: Correction | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, a2)`` of the model from its base's: both corrections (:func:`apply_u`,
+    :func:`apply`) at times ``t`` (units tau_c(0); the collisions per grain in an expanding
+    cloud)."""
+    return apply_u(t, u, delta), apply(t, u, a2, delta, corr)
+
+
 def solve(t: np.ndarray, delta: float, **options: Any) -> tuple[np.ndarray, np.ndarray]:
     """``(u, a2)`` at the sorted distinct times ``t >= 0`` (units of ``tau_c(0)``).
 
@@ -202,7 +210,7 @@ def solve(t: np.ndarray, delta: float, **options: Any) -> tuple[np.ndarray, np.n
     base = get_solver(c.base)
     t = np.asarray(t, dtype=float)
     u, a2 = base(t, delta, restitution=c.restitution, **options)
-    return apply_u(t, u, delta), apply(t, u, a2, delta, c)
+    return correct(t, u, a2, delta, c)
 
 
 def solve_grid(t: np.ndarray, deltas: np.ndarray, **options: Any
@@ -226,7 +234,7 @@ def solve_grid(t: np.ndarray, deltas: np.ndarray, **options: Any
         a2 = np.empty_like(u)
         for j, d in enumerate(deltas):
             u[:, j], a2[:, j] = module.solve(t, float(d), restitution=c.restitution, **options)
-    return apply_u(t[:, None], u, deltas[None, :]), apply(t[:, None], u, a2, deltas[None, :], c)
+    return correct(t[:, None], u, a2, deltas[None, :], c)
 
 
 def error_bound(a2: Any, delta: float) -> tuple[np.ndarray, float]:
@@ -255,5 +263,5 @@ def error_bound(a2: Any, delta: float) -> tuple[np.ndarray, float]:
     return a2_rel * np.abs(np.asarray(a2, dtype=float)) + a2_abs, u_rel
 
 
-__all__ = ["solve", "correction", "apply", "u_correction", "apply_u", "error_bound",
+__all__ = ["solve", "correction", "apply", "u_correction", "apply_u", "correct", "error_bound",
            "Correction", "UCorrection", "DELTA_MAX"]

@@ -48,7 +48,7 @@ from ..base.validation import InputError, check_scalar
 from ..physics.constants import b0, r0
 from ..physics.moments import moment_poly
 from . import T_MAX, Evolution, check_inputs, check_model_options, evolve
-from .boltzmann import apply, apply_u, correction
+from .boltzmann import correct, correction
 from .closure import check_options, moment_table
 from .closure3 import nu
 from .haff import a2_van_noije_ernst, inverse_haff_time
@@ -330,9 +330,8 @@ def forward_expanding(tau: np.ndarray, delta: np.ndarray, s_e: np.ndarray, model
             corr = correction()
             out = solve_batch(tau, delta, s_e, restitution=corr.restitution,
                               **{k: v for k, v in opts.items() if k == "rtol"})
-            d = np.asarray(delta, dtype=float)[:, None]
-            a2 = apply(out["collisions"], out["u"], out["a2"], d, corr)
-            return apply_u(out["collisions"], out["u"], d), a2
+            return correct(out["collisions"], out["u"], out["a2"],
+                           np.asarray(delta, dtype=float)[:, None], corr)
         out = solve_batch(tau, delta, s_e, **opts)
     except RuntimeError as exc:
         raise InputError(f"expanding forward model failed: {exc}") from None
@@ -376,8 +375,7 @@ def evolve_expanding(t: Any, delta: float | None, model: str, expansion_time: An
         corr = correction()
         out = solve_closure(uniq, delta_f, s_e, model=corr.base, restitution=corr.restitution,
                             **options)
-        out["a2"] = apply(out["collisions"], out["u"], out["a2"], delta_f, corr)
-        out["u"] = apply_u(out["collisions"], out["u"], delta_f)
+        out["u"], out["a2"] = correct(out["collisions"], out["u"], out["a2"], delta_f, corr)
     else:
         out = solve_closure(uniq, delta_f, s_e, model=model, **options)
 

@@ -63,7 +63,7 @@ from ..base.validation import InputError
 from ..physics.timescales import tau_0
 from . import MODELS, evolve
 from .auto import _candidate
-from .boltzmann import apply, apply_u, correction
+from .boltzmann import correct, correction
 from .expansion import forward_expanding
 from .expansion import solve_batch as ode_batch
 from .table import _base_fingerprint
@@ -197,9 +197,7 @@ def _solve_rows(model: str, s: np.ndarray, delta: np.ndarray, s_e: np.ndarray,
     if model == "boltzmann":
         corr = correction()
         out = ode_batch(s, delta, s_e, rtol=rtol, restitution=corr.restitution)
-        d = delta[:, None]
-        return (apply_u(out["collisions"], out["u"], d),
-                apply(out["collisions"], out["u"], out["a2"], d, corr))
+        return correct(out["collisions"], out["u"], out["a2"], delta[:, None], corr)
     out = ode_batch(s, delta, s_e, rtol=rtol)
     return out["u"], out["a2"]
 
