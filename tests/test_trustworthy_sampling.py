@@ -318,12 +318,15 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
     (default-prior SBC dataset 5, 0.9 tau_0, whose bulk lies long before tau_0) the log age
     of the impact time.  Each was measured to hit the step cap in the other variable
     (docs/dating.md).  Whether the multi-start of one noise realisation of the campaign scene
-    finds its old-age mode is a matter of the noise (4 of the noise seeds 6-15 do): the
-    first such seed from 6 is taken."""
+    finds an old-age mode, and whether that mode is broad in the origin (a mode hundreds of
+    tau_0 old can fix it to 3 %), is a matter of the noise and of the machine's rounding: the
+    first seed from 6 with a broad one (wider than ``LOG_WIDTH``) is taken, and every deep mode met
+    on the way must take the origin."""
     from granular_dating.inference.sampling import (
         SamplerSettings,
         build_logpost,
         clock_frame,
+        LOG_WIDTH,
         find_modes,
         sampling_space,
     )
@@ -337,8 +340,14 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
             np.random.SeedSequence(seed).spawn(5)[0]))
         m = min(modes, key=lambda m: m.theta[0])
         par = logpost.space.to_physical(m.theta)
-        ratio = -float(par["impact_time"]) / tau_0(float(par["tau_c0"]), float(par["delta"]))
-        return logpost, m, ratio
+        ti = float(par["impact_time"])
+        tau0 = tau_0(float(par["tau_c0"]), float(par["delta"]))
+        # the Laplace width of the power-law origin s = t_i - tau_0, relative to t_1 - s
+        sp = logpost.space
+        g = np.zeros(sp.ndim)
+        g[sp.index("impact_time")], g[sp.index("tau_c0")], g[sp.index("delta")] = 1, -tau0, tau0
+        width = np.sqrt(max(float(g @ m.cov @ g), 0.0)) / (float(logpost.data.time[0]) - ti + tau0)
+        return logpost, m, -ti / tau0, width
 
     camp = script_module("campaign")
     for seed in range(6, 16):
@@ -348,12 +357,14 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
             lp_c, *_ = build_logpost(task["observations"], task["priors"], model="auto",
                                      model_options={"model_error": "ignore"})
         found = oldest(lp_c, seed)
-        if found[2] > 3:
+        if found[2] > 3:  # deep in the power law: the origin, whatever its width
+            assert sampling_space(found[0], "auto", found[1]).origin, (seed, found[2:])
+        if found[2] > 3 and found[3] > LOG_WIDTH:  # and broad in it: its log age
             break
     else:
-        pytest.fail("no noise seed in 6-15 gives the campaign scene an old-age mode")
+        pytest.fail("no noise seed in 6-15 gives the campaign scene a broad old-age mode")
     _, _, _, _, lp_s = _sbc_default_prior_posterior(5)
-    for (logpost, m, ratio), origin in ((found, True), (oldest(lp_s, 5), False)):
+    for (logpost, m, ratio, _), origin in ((found, True), (oldest(lp_s, 5), False)):
         assert (ratio > 3) == origin, ratio
         space = sampling_space(logpost, "auto", m)
         assert space.origin == origin and space.age_from == 0.0
