@@ -19,12 +19,14 @@ import pytest
 from scipy.optimize import brentq
 
 from granular_dating.base.validation import InputError
-from granular_dating.kinetics import evolve, evolve_mixture
+from granular_dating.kinetics import evolve, evolve_mixture, mixture_error
 from granular_dating.kinetics import mixture as mix
 from granular_dating.physics import mixture_moments as mm
 from granular_dating.physics import moments
 from granular_dating.physics.laws import Constant, PowerLaw, Viscoelastic
 from granular_dating.physics.restitution import exact
+
+from ._dating_cases import script_module
 
 SQRT_2PI = math.sqrt(2.0 * math.pi)
 
@@ -296,12 +298,6 @@ def test_bad_input_is_one_clear_error(kwargs, match):
 
 
 # ----------------------------------------------------------------------------- direct simulation
-#: The stated error of ``"closure3"`` against the mixture DSMC (docs/mixtures.md): relative in
-#: ``T_k/T0`` and ``T_k/T_0``, absolute in ``a2_k``, plus three standard errors of the
-#: simulation.  Set on the cases A-D, checked on the independent case E.
-BOUND_T, BOUND_A2, N_SIGMA = 0.003, 0.003, 3.0
-
-
 def _dsmc_cases():
     path = Path(mix.__file__).parent.parent / "data" / "mixture_dsmc.npz"
     with np.load(path) as data:
@@ -311,22 +307,81 @@ def _dsmc_cases():
 
 
 def _worst_excess(case, model):
-    """Largest deviation over (times, classes) in units of the stated bound (<= 1: within)."""
+    """Largest deviation over (times, classes) in units of the stated bound (<= 1: within),
+    ``kinetics.mixture_error``."""
     d = case
-    ev = evolve_mixture(d["t"], float(d["delta"]), d["radii"], d["fractions"], model=model)
+    fr = d["fractions"] / d["fractions"].sum()
+    ev = evolve_mixture(d["t"], float(d["delta"]), d["radii"], fr, model=model)
     if model == "closure3":  # collisions per grain (mixture average) too
         np.testing.assert_allclose(ev.collisions, d["collisions"], rtol=5e-3)
-    du = np.abs(ev.u / d["u"] - 1) / (BOUND_T + N_SIGMA * d["u_err"] / d["u"])
-    dr = np.abs(ev.ratio / d["ratio"] - 1) / (BOUND_T + N_SIGMA * d["ratio_err"] / d["ratio"])
-    da = np.abs(ev.a2 - d["a2"]) / (BOUND_A2 + N_SIGMA * d["a2_err"])
-    return max(du.max(), dr[1:].max(), da.max())
+    ex = mixture_error.excess({"u": ev.u, "ratio": ev.ratio, "a2": ev.a2}, d)
+    return max(float(v.max()) for v in ex.values())
 
 
 def test_closure3_is_within_its_stated_error_of_the_direct_simulation():
+    """Every shipped case: the named ones and the random campaigns that set the bound, and
+    the campaigns that only check it (fresh draws and the domain's corners, simulated after
+    the bound was set)."""
     cases = _dsmc_cases()
-    assert len(cases) >= 5
+    check = {n: c for n, c in cases.items() if str(c["role"]) == "check"}
+    assert len(cases) >= 70 and len(check) >= 30
+    # the check campaigns reach the ends of the domain
+    dom = mixture_error.DOMAIN
+    assert max(c["radii"].size for c in check.values()) == dom["classes"][1]
+    assert max(c["radii"][-1] for c in check.values()) == pytest.approx(dom["ratio"][1])
+    assert max(float(c["delta"]) for c in check.values()) == pytest.approx(dom["delta"][1])
     for name, case in cases.items():
         assert _worst_excess(case, "closure3") <= 1.0, name
     # the bound discriminates: the Maxwellian theory and the a2-only closure leave it
-    assert max(_worst_excess(c, "maxwell") for c in cases.values()) > 2.0
-    assert max(_worst_excess(c, "closure") for c in cases.values()) > 1.0
+    named = [cases[n] for n in cases if n[0] in "ABCDEFG"]
+    assert max(_worst_excess(c, "maxwell") for c in named) > 2.0
+    assert max(_worst_excess(c, "closure") for c in named) > 1.0
+
+
+def test_the_stated_error_grows_into_the_corner_only():
+    """The bound is the flat 0.3 % and 3e-3 at one size or delta -> 0 and grows to 0.6 % and
+    8e-3 at a size ratio of 10 and delta = 0.3; the corner cases need it (without the
+    growth, the abundant small grains of a size ratio of 10 at delta = 0.3 leave it)."""
+    for d, r in ((0.3, 1.0), (1e-6, 10.0)):
+        b = mixture_error.bound(d, r)
+        assert b.t == pytest.approx(0.003, rel=1e-4) and b.a2 == pytest.approx(0.003, rel=1e-4)
+    b = mixture_error.bound(0.3, 10.0)
+    assert b.t == pytest.approx(0.006) and b.a2 == pytest.approx(0.008)
+    corner = _dsmc_cases()["Z1_K5_R10_q2.5_d0.3"]
+    fr = corner["fractions"] / corner["fractions"].sum()
+    ev = evolve_mixture(corner["t"], 0.3, corner["radii"], fr)
+    flat = mixture_error.Bound(t=0.003, a2=0.003)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(mixture_error, "bound", lambda delta, ratio: flat)
+        ex = mixture_error.excess({"u": ev.u, "ratio": ev.ratio, "a2": ev.a2}, corner)
+    assert ex["a2"][0].max() > 1.2
+
+
+def test_the_noise_floor_is_the_sampling_error_of_a_maxwellian():
+    """sqrt(2/(3N)) in T and sqrt(8/(15N)) in a2, against the scatter of Maxwellian samples."""
+    rng = np.random.default_rng(3)
+    n, m = 400, 3000
+    w = rng.normal(size=(m, n, 3))
+    w2 = np.sum((w - w.mean(axis=1, keepdims=True)) ** 2, axis=2)
+    t = w2.mean(axis=1)
+    a2 = 0.6 * np.mean(w2 ** 2, axis=1) / t ** 2 - 1
+    f_t, f_a2 = mixture_error.noise_floor([n], 1)
+    assert np.std(t / t.mean()) == pytest.approx(f_t[0, 0], rel=0.05)
+    assert np.std(a2) == pytest.approx(f_a2[0, 0], rel=0.08)
+
+
+@pytest.mark.slow
+def test_a_fresh_dsmc_mixture_is_within_the_stated_error():
+    """A mixture drawn now (campaign seed 99) and the worst corner, simulated now."""
+    from granular_dating.simulation.mixture import simulate_mixture
+
+    vm = script_module("validation_mixture")
+    fresh = {**vm.draw_cases(99, 1), "corner": vm._power_case(5, 10.0, 2.5, 0.3)}
+    for name, (radii, x, delta) in fresh.items():
+        res = simulate_mixture(200_000, vm.TIMES, radii=radii, fractions=x, delta=delta,
+                               seed=99, n_runs=8, progress=False)
+        case = {"t": res.t, "u": res.u, "u_err": res.u_err, "ratio": res.ratio,
+                "ratio_err": res.ratio_err, "a2": res.a2, "a2_err": res.a2_err,
+                "collisions": res.collisions, "radii": res.radii,
+                "fractions": res.fractions, "counts": res.counts, "delta": delta, "runs": 8}
+        assert _worst_excess(case, "closure3") <= 1.0, name

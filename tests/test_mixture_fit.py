@@ -137,6 +137,21 @@ def test_polydisperse_fit_recovers_injected_parameters(private_cache):
     assert s["dating"]["verdict"] == "dated"
 
 
+def test_the_fit_notes_classes_beyond_the_stated_error(private_cache):
+    """Five classes to a size ratio of 10 are inside the domain of the mixture model's stated
+    error (kinetics.mixture_error); six classes, or a ratio of 12, are noted."""
+    priors = {"delta": LogUniform(0.05, 0.2, unit="", name="delta")}
+    for radii, noted in (((1, 10), False), ((1, 12), True),
+                         ((1, 1.5, 2, 3, 4.5, 7), True), ((1, 1.5, 2, 3, 4.5), False)):
+        x = power_law_fractions(np.array(radii, float), 3.5)
+        obs, _, _ = _synthetic(fractions=tuple(x), radii=tuple(f"{r} m" for r in radii),
+                               n_epochs=3)
+        opts = {"size": "fixed", "fractions": list(x)}
+        _, info, *_ = mixturefit.build_logpost(obs, priors, model_options=opts)
+        hit = [w for w in info["warnings"] if w.startswith("validity:") and "classes" in w]
+        assert bool(hit) == noted, (radii, info["warnings"])
+
+
 def test_mixture_posterior_pickles_and_refuses_what_it_cannot_do(private_cache):
     obs, truth, _ = _synthetic(n_epochs=6)
     priors = {"delta": LogUniform(0.05, 0.25, unit="", name="delta")}
@@ -299,11 +314,16 @@ def test_a_cloud_made_by_the_mixture_dsmc_is_dated():
         assert lo <= value <= hi, (name, lo, hi, value)
 
 
-def test_the_model_error_of_each_class_is_the_dense_gaussian(private_cache):
+@pytest.mark.parametrize("delta, radii", [(0.12, ("1 m", "2 m")), (0.25, ("0.1 m", "1 m"))])
+def test_the_model_error_of_each_class_is_the_dense_gaussian(private_cache, delta, radii):
     """``model_error = "include"``: the log likelihood equals the Gaussian with covariance
-    ``D + sum_k s_k s_k^T`` (one systematic per class and quantity), by dense algebra."""
-    obs, truth, _ = _synthetic(n_epochs=5, a2_err=0.004)
-    priors = {"delta": LogUniform(0.05, 0.25, unit="", name="delta")}
+    ``D + sum_k s_k s_k^T`` (one systematic per class and quantity), by dense algebra; the
+    a2 systematic is never below the stated bound at the walker's delta (above A2_ABS in
+    the corner of a size ratio of 10 at delta = 0.25)."""
+    from granular_dating.kinetics import mixture_error
+
+    obs, truth, _ = _synthetic(delta=delta, radii=radii, n_epochs=5, a2_err=0.004)
+    priors = {"delta": LogUniform(0.05, 0.3, unit="", name="delta")}
     opts = {"size": "fixed", "fractions": [0.8, 0.2]}
     inc, *_ = mixturefit.build_logpost(obs, priors, model_options=opts)
     ign, *_ = mixturefit.build_logpost(obs, priors, model_options=opts | {
@@ -323,9 +343,13 @@ def test_the_model_error_of_each_class_is_the_dense_gaussian(private_cache):
             ok = np.isfinite(data)
             r = (model - data)[ok]
             cov = np.diag(err[ok] ** 2)
+            ratio = float(u.Quantity(radii[1]) / u.Quantity(radii[0]))
+            s_a2 = max(mixturefit.A2_ABS, mixture_error.bound(par["delta"][w], ratio).a2)
+            if delta > 0.2:
+                assert s_a2 > 1.5 * mixturefit.A2_ABS
             for k in range(2):
                 s = np.where(inc.klass[ok] == k, 1.0, 0.0)
-                s *= mixturefit.U_REL * np.abs(model[ok]) if is_t else mixturefit.A2_ABS
+                s *= mixturefit.U_REL * np.abs(model[ok]) if is_t else s_a2
                 cov += np.outer(s, s)
             total += -0.5 * (r @ np.linalg.solve(cov, r) + np.linalg.slogdet(cov)[1]
                              + r.size * math.log(2 * math.pi))

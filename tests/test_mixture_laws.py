@@ -19,7 +19,7 @@ from granular_dating.cloud.scene import Cloud
 from granular_dating.cloud.sizes import power_law_fractions
 from granular_dating.inference import mixturefit
 from granular_dating.inference.priors import LogUniform, Uniform
-from granular_dating.kinetics import evolve_mixture
+from granular_dating.kinetics import evolve_mixture, mixture_error
 from granular_dating.kinetics.mixture_table import H_LN_DELTA_LAW, _grid, build_table
 from granular_dating.observations.classes import ClassObservations, write_class_csv
 from granular_dating.physics.laws import Constant, Exponential, PowerLaw, Viscoelastic
@@ -269,17 +269,15 @@ def test_a_polydisperse_scene_takes_a_law(tmp_path, private_cache):
     assert "\n" not in str(err.value)
 
 
-#: The stated error of closure3 against the mixture DSMC (docs/mixtures.md, *Stated error of
-#: "closure3"*, measured for the viscoelastic law): relative in T_k/T0, absolute in a2_k,
-#: each plus 3 standard errors of the simulation.
-CLOSURE3_U_REL = 3e-3
-CLOSURE3_A2_ABS = 3e-3
-
-
-def _within_stated(ev, sim):
-    du = np.abs(ev.u / sim.u - 1) - 3 * sim.u_err / sim.u
-    da = np.abs(ev.a2 - sim.a2) - 3 * sim.a2_err
-    return bool(np.all(du <= CLOSURE3_U_REL) and np.all(da <= CLOSURE3_A2_ABS))
+def _within_stated(ev, sim, delta):
+    """Within the stated error of closure3 against the mixture DSMC
+    (``kinetics.mixture_error``, measured for the viscoelastic law; a constant law's
+    ``delta`` taken as 0, where the bound is flat)."""
+    rec = {"u": sim.u, "u_err": sim.u_err, "ratio": sim.ratio, "ratio_err": sim.ratio_err,
+           "a2": sim.a2, "a2_err": sim.a2_err, "counts": sim.counts, "runs": 4,
+           "radii": sim.radii, "delta": 0.0 if delta is None else delta}
+    ex = mixture_error.excess({"u": ev.u, "ratio": ev.ratio, "a2": ev.a2}, rec)
+    return max(float(v.max()) for v in ex.values()) <= 1.0
 
 
 @pytest.mark.parametrize("radii, fractions, law, delta", [
@@ -299,9 +297,9 @@ def test_closure3_with_a_law_is_within_its_stated_error_of_the_direct_simulation
     sim = simulate_mixture(100_000, times, radii=radii, fractions=fractions, law=law,
                            n_runs=4, seed=11, progress=False, **kw)
     ev = evolve_mixture(times, delta, radii, fractions, law=law)
-    assert _within_stated(ev, sim)
+    assert _within_stated(ev, sim, delta)
     assert not _within_stated(evolve_mixture(times, delta, radii, fractions, "maxwell", law),
-                              sim)
+                              sim, delta)
 
 
 @pytest.mark.slow

@@ -323,10 +323,10 @@ def test_the_time_variable_follows_the_regime_of_the_mode():
     first seed from 6 with a broad one (wider than ``LOG_WIDTH``) is taken, and every deep mode met
     on the way must take the origin."""
     from granular_dating.inference.sampling import (
+        LOG_WIDTH,
         SamplerSettings,
         build_logpost,
         clock_frame,
-        LOG_WIDTH,
         find_modes,
         sampling_space,
     )

@@ -46,7 +46,7 @@ import numpy as np
 from ..base.validation import InputError
 from ..cloud.scene import number_density_from_tau
 from ..cloud.sizes import power_law_fractions, power_law_fractions_many
-from ..kinetics import lawshape
+from ..kinetics import lawshape, mixture_error
 from ..kinetics.mixture_table import (
     H_LN_DELTA,
     S_MAX,
@@ -88,10 +88,12 @@ OPTIONS: tuple[str, ...] = ("size", "fractions", "model_error", "law", "law_scal
 
 #: The mixture model's error against the direct simulation as the likelihood takes it
 #: (``model_error = "include"``, the default of a polydisperse fit): a systematic of each
-#: class of relative size ``U_REL`` in ``T_k/m_k`` and absolute ``A2_ABS`` in ``a2_k``.
-#: From docs/mixtures.md (closure3 against the mixture DSMC, K <= 4, delta <= 0.3): the
-#: largest deviations of ``T_k/T0`` are 0.14 - 1.28 %, 0.7 % for three classes at
-#: delta = 0.15 (case B), and of ``a2_k`` 0.0024 - 0.0153, 0.0037 in case B.
+#: class of relative size ``U_REL`` in ``T_k/m_k`` and absolute ``A2_ABS`` in ``a2_k``, the
+#: latter never below the stated bound ``b_a2`` of ``kinetics.mixture_error`` at the walker's
+#: ``delta`` (viscoelastic law; it grows to 8e-3 at a size ratio of 10 and delta = 0.3).
+#: From docs/mixtures.md (closure3 against the mixture DSMC): the largest deviations of
+#: ``T_k/T0`` are 0.14 - 1.28 %, 0.7 % for three classes at delta = 0.15 (case B), and of
+#: ``a2_k`` 0.0024 - 0.0153, 0.0037 in case B.
 U_REL: float = 0.007
 A2_ABS: float = 0.004
 
@@ -208,7 +210,8 @@ class MixtureLogPosterior(LogPosterior):
         """The Gaussian log likelihood of the rows, with (``class_error``) the model's error
         as one fully correlated systematic per class and quantity, marginalised: the truth
         is ``model + b_k s`` with ``b_k ~ N(0, 1)`` for the rows of class ``k``,
-        ``s = u_rel T_model`` for ``T_k/m_k`` and ``s = a2_abs`` for ``a2_k``.  The classes'
+        ``s = u_rel T_model`` for ``T_k/m_k`` and ``s = a2_abs`` for ``a2_k`` (for the
+        viscoelastic law at least the stated bound at the walker's ``delta``).  The classes'
         row blocks are disjoint and the data's errors independent, so each block is a
         Sherman-Morrison update: ``+ v_k^2/(2 M_k) - ln(M_k)/2``, ``v_k = sum s r / e^2``,
         ``M_k = 1 + sum s^2 / e^2`` over the block's rows."""
@@ -223,7 +226,14 @@ class MixtureLogPosterior(LogPosterior):
             if not idx.size:
                 continue
             r = model[:, idx] - data
-            sd = u_rel * np.abs(model[:, idx]) if scale is None else np.full(r.shape, scale)
+            if scale is None:
+                sd = u_rel * np.abs(model[:, idx])
+            elif self.table_args.get("law") is None:  # the viscoelastic law's stated bound
+                ratio = self.radii[-1] / self.radii[0]
+                sd = np.broadcast_to(np.maximum(scale, mixture_error.a2_bound(
+                    np.asarray(delta, dtype=float), ratio))[:, None], r.shape)
+            else:
+                sd = np.full(r.shape, scale)
             w = inv_err**2
             onehot = np.eye(K)[self.klass[idx]]  # (rows, K)
             v = (sd * r * w) @ onehot
@@ -487,11 +497,13 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
     else:
         p_nodes = np.zeros(1)
         fractions = fixed[None, :]
-    if obs.K > 4 or rel[-1] > 8:
+    if not mixture_error.in_domain(obs.K, rel[-1]):
+        dom = mixture_error.DOMAIN
         notes.append(f"validity: {obs.K} classes with a size ratio of {rel[-1]:.3g}: the "
                      "mixture model's error was measured against the direct simulation for "
-                     "at most 4 classes and size ratios to 8 (docs/mixtures.md); beyond, "
-                     "its included error is not stated")
+                     f"at most {dom['classes'][1]:.0f} classes and size ratios to "
+                     f"{dom['ratio'][1]:g} (docs/mixtures.md); beyond, its included error "
+                     "is not stated")
     names = tuple(wanted)
     space = MixtureSpace(
         names=names, priors=tuple(pri[n] for n in names),
@@ -531,6 +543,8 @@ def build_logpost(observations: Any, priors: Any = None, *, model: str = "auto",
             obs.temperature_err / obs.temperature)) if obs.has_temperature else None,
         "smallest_a2_error": float(np.nanmin(obs.a2_err)) if obs.has_a2 else None,
         "model_error": ({"mode": "include", "per_class": True, "u_rel": U_REL, "a2_abs": A2_ABS,
+                         "a2_abs_at_least": ("the stated bound at delta" if law is None
+                                             else None),
                          "source": "docs/mixtures.md (closure3 against the mixture DSMC)"}
                         if error_choice == "include" else {"mode": "ignore"}),
         "warnings": notes,
