@@ -189,3 +189,31 @@ def test_a_late_cloud_without_its_size_converges_and_is_bounded():
     assert "initial_temperature prior" in d["statement"]
     lo, hi = d["interval"]
     assert lo < truth["impact_time"] - 5.0  # the interval reaches far back along the ridge
+
+
+def test_a_young_end_decided_by_a_prior_density_is_not_dated(monkeypatch):
+    """A late window that fixes the age in collision times, ``s = age / tau_c0``, only within
+    decades, with ``tau_c0`` free: the age is then the uniform impact-time prior's,
+    and ``tau_c0 = age / s`` fills decades of its prior (a polydisperse basalt cloud fitted
+    from a2 alone, 300 d old, was once called "bounded: at least 830 d", the 5 % quantile of
+    that uniform prior).  On the log age the two halves of ``tau_c0`` put the young end far
+    apart: the verdict names tau_c0's prior there; on the impact time alone (the test
+    before) the shift is a small part of the width the old tail makes long."""
+    rng = np.random.default_rng(4)
+    space = ParameterSpace(
+        names=("impact_time", "delta", "tau_c0", "initial_temperature"),
+        priors=(Uniform(-2e4, 0.0), LogUniform(1e-3, 0.3), LogUniform(2e-4, 2e3),
+                LogUniform(1e-3, 1e5)),
+        log_scale=(False, True, True, True))
+    n = 60000
+    age = rng.uniform(0.0, 2e4, n)
+    lt = np.log(age) - (np.log(140.0) + 2.5 * rng.standard_normal(n))
+    keep = (lt > np.log(2e-4)) & (lt < np.log(2e3))
+    th = np.column_stack([-age, np.log(0.1) + 0.3 * rng.standard_normal(n), lt,
+                          np.log(1.0) + 0.1 * rng.standard_normal(n)])[keep]
+    v = dating_verdict(th, th[:, 0], space, 0.0, time_unit="d")
+    assert v["verdict"] == "undated", v["statement"]
+    assert "tau_c0" in [e["parameter"] for e in v["set_by_prior"]["late"]]
+    monkeypatch.setattr(dating, "_clocks", lambda impact, first_epoch: [impact])
+    old = dating_verdict(th, th[:, 0], space, 0.0, time_unit="d")
+    assert not old["set_by_prior"]["late"], old["statement"]

@@ -23,6 +23,10 @@ prior's density, even where no draw piles up against a bound.  An end is also se
 when the two halves of such a parameter's draws (split at its median) put that end more than
 :data:`SPLIT_SHIFT` of the interval's width apart.
 
+Both measure each shift on the impact time and on the log age (:func:`_clocks`) and take the
+larger: over decades of age a prior's density can decide the young end by a small part of
+the width the old tail makes long on the impact time.
+
 The verdict: ``"dated"`` (both ends set by the data), ``"bounded"`` (one end set by a
 prior: a one-sided 95 % bound on the age), ``"undated"`` (neither).
 """
@@ -85,9 +89,44 @@ def _quantiles(x: np.ndarray) -> tuple[float, float]:
     return float(q05), float(q95)
 
 
+def _clocks(impact: np.ndarray, first_epoch: float | None) -> list[np.ndarray]:
+    """The scales on which the tests measure the ends: the impact time, and ``-ln(age)``,
+    ``age = t_1 - t_i`` (increasing with the impact time, so its 5 % quantile is the earliest
+    impact) where every age is positive.  An interval narrow against the age gives the same
+    shifts over widths on both (to first order); for one over decades of age, a prior's
+    density can decide the young end by a shift of a few percent of a width the old tail
+    makes long on the impact time, and the old end by a few percent of its logarithm."""
+    out = [impact]
+    if first_epoch is not None:
+        age = float(first_epoch) - impact
+        if np.all(age > 0):
+            out.append(-np.log(age))
+    return out
+
+
+def _shift(clocks: list[np.ndarray], keep_a: np.ndarray, keep_b: np.ndarray | None = None
+           ) -> tuple[float, float]:
+    """Largest signed shift, over the clocks, of the 5 % and 95 % quantiles of the draws
+    ``keep_a`` against those of ``keep_b`` (all the draws if None), over the whole
+    interval's width."""
+    early = late = 0.0
+    for y in clocks:
+        q05, q95 = _quantiles(y)
+        width = q95 - q05
+        if not width > 0:
+            continue
+        a05, a95 = _quantiles(y[keep_a])
+        b05, b95 = (q05, q95) if keep_b is None else _quantiles(y[keep_b])
+        e, la = (a05 - b05) / width, (a95 - b95) / width
+        early = e if abs(e) > abs(early) else early
+        late = la if abs(la) > abs(late) else late
+    return early, late
+
+
 def end_shifts(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: float
                ) -> list[dict[str, Any]]:
-    """How far each prior bound moves the impact-time interval's ends.
+    """How far each prior bound moves the impact-time interval's ends (the larger shift of
+    the impact time's and the log age's quantiles, :func:`_clocks`).
 
     Parameters
     ----------
@@ -107,10 +146,10 @@ def end_shifts(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: f
         unit), ``removed`` (fraction of draws), ``early``/``late`` (shift of the 5 % / 95 %
         quantile over the interval's width, signed).
     """
+    clocks = _clocks(impact, first_epoch)
     q05, q95 = _quantiles(impact)
-    width = q95 - q05
     out: list[dict[str, Any]] = []
-    if not width > 0:
+    if not q95 - q05 > 0:
         return out
     for j, (name, prior) in enumerate(zip(space.names, space.priors, strict=True)):
         lo, hi = (float(v) for v in prior.support)
@@ -135,16 +174,17 @@ def end_shifts(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoch: f
                 c *= 0.5
             if removed < MIN_REMOVED or keep.sum() < 20:
                 continue
-            n05, n95 = _quantiles(impact[keep])
+            early, late = _shift(clocks, keep)
             out.append({"parameter": name, "side": side, "bound": b, "removed": removed,
-                        "early": (n05 - q05) / width, "late": (n95 - q95) / width})
+                        "early": early, "late": late})
     return out
 
 
-def prior_dominated_splits(theta: np.ndarray, impact: np.ndarray, space: Any
-                           ) -> list[dict[str, Any]]:
+def prior_dominated_splits(theta: np.ndarray, impact: np.ndarray, space: Any,
+                           first_epoch: float | None = None) -> list[dict[str, Any]]:
     """How far the impact-time interval's ends lie apart in the two halves of each
-    prior-dominated parameter.
+    prior-dominated parameter (on the impact time and, given ``first_epoch``, the log age:
+    the larger, :func:`_clocks`).
 
     A parameter whose posterior fills its prior (:data:`PRIOR_DOMINATED`) is decided by its
     prior; if the impact time depends on it, so is the impact time, even where no draw piles
@@ -161,10 +201,10 @@ def prior_dominated_splits(theta: np.ndarray, impact: np.ndarray, space: Any
         halves' difference of the 5 % / 95 % quantile over the whole interval's width, upper
         half minus lower).
     """
+    clocks = _clocks(impact, first_epoch)
     q05, q95 = _quantiles(impact)
-    width = q95 - q05
     out: list[dict[str, Any]] = []
-    if not width > 0:
+    if not q95 - q05 > 0:
         return out
     pq = space.prior_quantiles(np.array([0.05, 0.95]))
     for j, name in enumerate(space.names):
@@ -178,13 +218,13 @@ def prior_dominated_splits(theta: np.ndarray, impact: np.ndarray, space: Any
         ratio = float(c95 - c05) / prior_width
         if ratio <= PRIOR_DOMINATED:
             continue
-        lower, upper = impact[col <= c50], impact[col > c50]
-        if lower.size < 20 or upper.size < 20:
+        lower, upper = col <= c50, col > c50
+        if lower.sum() < 20 or upper.sum() < 20:
             continue
-        (l05, l95), (u05, u95) = _quantiles(lower), _quantiles(upper)
+        early, late = _shift(clocks, upper, lower)
         lo, hi = (float(v) for v in space.priors[j].support)
         out.append({"parameter": name, "width_ratio": ratio, "low": lo, "high": hi,
-                    "early": (u05 - l05) / width, "late": (u95 - l95) / width})
+                    "early": early, "late": late})
     return out
 
 
@@ -227,7 +267,7 @@ def dating_verdict(theta: np.ndarray, impact: np.ndarray, space: Any, first_epoc
     impact, theta = impact[ok], theta[ok]
     q05, q95 = _quantiles(impact)
     shifts = end_shifts(theta, impact, space, first_epoch)
-    splits = prior_dominated_splits(theta, impact, space)
+    splits = prior_dominated_splits(theta, impact, space, first_epoch)
     # a prior-dominated parameter decides an end through the bound of its prior on the side
     # where the end moves out (the early end earlier, the late end later)
     early = ([s for s in shifts if abs(s["early"]) > SHIFT]
