@@ -1,8 +1,8 @@
 """The stated error of the mixture model ``"closure3"`` against the mixture DSMC.
 
-One statement, used by the validation script, the tests and the polydisperse fit's validity
-note (``docs/mixtures.md``, *Stated error*): over :data:`DOMAIN`, at every record time and for
-every class ``k``,
+One statement, used by the validation script, the tests, the polydisperse fit's validity note
+and its a2 systematic (``docs/mixtures.md``, *Stated error*): over :data:`DOMAIN`, at every
+record time and for every class ``k``::
 
     |T_k/T0 (model) / T_k/T0 (sim) - 1|   <= b_T + N_SIGMA sigma_T,
     |(T_k/T_0) (model) / (T_k/T_0) (sim) - 1| <= b_T + N_SIGMA sigma_ratio,
