@@ -230,8 +230,8 @@ class MixtureLogPosterior(LogPosterior):
                 sd = u_rel * np.abs(model[:, idx])
             elif self.table_args.get("law") is None:  # the viscoelastic law's stated bound
                 ratio = self.radii[-1] / self.radii[0]
-                sd = np.broadcast_to(np.maximum(scale, mixture_error.a2_bound(
-                    np.asarray(delta, dtype=float), ratio))[:, None], r.shape)
+                sd = np.broadcast_to(np.maximum(scale, mixture_error.a2_bound(delta, ratio))
+                                     [:, None], r.shape)
             else:
                 sd = np.full(r.shape, scale)
             w = inv_err**2

@@ -45,16 +45,16 @@ A2_CORNER_GAIN: float = 5.0 / 3.0
 N_SIGMA: float = 4.0
 
 
-def corner(delta: float, ratio: float) -> float:
-    """The corner variable ``g = (delta/0.3) ln(ratio)/ln 10`` (module docstring)."""
-    return float(delta) / 0.3 * math.log(max(float(ratio), 1.0)) / math.log(10.0)
+def corner(delta: Any, ratio: float) -> Any:
+    """The corner variable ``g = (delta/0.3) ln(ratio)/ln 10`` (module docstring); ``delta``
+    a number or an array (the likelihood's walkers)."""
+    return np.asarray(delta, dtype=float) / 0.3 * (math.log(max(float(ratio), 1.0))
+                                                   / math.log(10.0))
 
 
-def a2_bound(delta: np.ndarray, ratio: float) -> np.ndarray:
-    """``b_a2`` of :func:`bound` for an array of ``delta`` (the likelihood's walkers)."""
-    g = np.asarray(delta, dtype=float) / 0.3 * (math.log(max(float(ratio), 1.0))
-                                                / math.log(10.0))
-    return A2_ABS * (1.0 + A2_CORNER_GAIN * g)
+def a2_bound(delta: Any, ratio: float) -> Any:
+    """``b_a2`` of :func:`bound` for a number or an array of ``delta``."""
+    return A2_ABS * (1.0 + A2_CORNER_GAIN * corner(delta, ratio))
 
 
 @dataclass(frozen=True)
@@ -69,8 +69,8 @@ class Bound:
 
 def bound(delta: float, ratio: float) -> Bound:
     """The stated bound of ``"closure3"`` for class-0 ``delta`` and size ratio ``ratio``."""
-    g = corner(delta, ratio)
-    return Bound(t=T_REL * (1.0 + T_CORNER_GAIN * g), a2=A2_ABS * (1.0 + A2_CORNER_GAIN * g))
+    g = float(corner(delta, ratio))
+    return Bound(t=T_REL * (1.0 + T_CORNER_GAIN * g), a2=float(a2_bound(delta, ratio)))
 
 
 def in_domain(classes: int, ratio: float, delta: float | None = None) -> bool:
