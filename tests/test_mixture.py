@@ -385,3 +385,15 @@ def test_a_fresh_dsmc_mixture_is_within_the_stated_error():
                 "collisions": res.collisions, "radii": res.radii,
                 "fractions": res.fractions, "counts": res.counts, "delta": delta, "runs": 8}
         assert _worst_excess(case, "closure3") <= 1.0, name
+
+
+def test_the_readme_quotes_the_stated_error():
+    """The README's numbers are those of ``kinetics.mixture_error``."""
+    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    dom = mixture_error.DOMAIN
+    flat, corner = mixture_error.bound(0.0, 10.0), mixture_error.bound(0.3, 10.0)
+    quoted = (f"up to {dom['classes'][1]:.0f} classes, size ratios to {dom['ratio'][1]:g} and "
+              f"`delta` to {dom['delta'][1]:g}: {100 * flat.t:.1f} % in `T_k` and "
+              f"{flat.a2:.0e} in `a2_k`, growing to {100 * corner.t:.1f} % and "
+              f"{corner.a2:.0e} at a size ratio of 10")
+    assert quoted.replace("e-03", "e-3") in text, quoted
