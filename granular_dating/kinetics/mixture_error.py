@@ -73,12 +73,12 @@ def bound(delta: float, ratio: float) -> Bound:
     return Bound(t=T_REL * (1.0 + T_CORNER_GAIN * g), a2=float(a2_bound(delta, ratio)))
 
 
-def in_domain(classes: int, ratio: float, delta: float | None = None) -> bool:
-    """Whether ``classes`` classes with size ratio ``ratio`` (and ``delta``) are in
-    :data:`DOMAIN` (``q`` is not checked: fixed fractions have none)."""
-    ok = DOMAIN["classes"][0] <= classes <= DOMAIN["classes"][1]
-    ok = ok and float(ratio) <= DOMAIN["ratio"][1] * (1 + 1e-9)
-    return bool(ok and (delta is None or float(delta) <= DOMAIN["delta"][1] * (1 + 1e-9)))
+def in_domain(classes: int, ratio: float) -> bool:
+    """Whether ``classes`` classes with size ratio ``ratio`` are in :data:`DOMAIN` (``delta``
+    is not checked: a viscoelastic fit's prior lies within 0.3 by its limits; nor ``q``:
+    fixed fractions have none)."""
+    return bool(DOMAIN["classes"][0] <= classes <= DOMAIN["classes"][1]
+                and float(ratio) <= DOMAIN["ratio"][1] * (1 + 1e-9))
 
 
 def noise_floor(counts: Any, runs: int) -> tuple[np.ndarray, np.ndarray]:
